@@ -1,0 +1,37 @@
+"""``lime-sim perf ...``: benchmarks that print, last, one JSON line."""
+
+from __future__ import annotations
+
+import json
+
+import typer
+
+app = typer.Typer(help="Benchmarks; each prints one JSON line last.", no_args_is_help=True)
+
+
+def emit(result: dict) -> None:
+    typer.echo(json.dumps(result, sort_keys=True))
+
+
+@app.command("render")
+def render(
+    repeats: int = typer.Option(30, help="Frames timed per resolution."),
+    seed: int = typer.Option(0, help="Apartment seed."),
+    solves: int = typer.Option(30, help="Whole-body solves timed."),
+) -> None:
+    """Median ms per RGB+depth+seg frame (640×360 and 224×128) and per whole-body solve."""
+    from lime_sim.world.perf import perf_render
+
+    emit(perf_render(repeats=repeats, seed=seed, solves=solves))
+
+
+@app.command("policy")
+def policy(
+    ckpt: str = typer.Option(None, help="Checkpoint directory (default: the shipped one)."),
+    repeats: int = typer.Option(30, help="Timed propose calls."),
+    threads: int = typer.Option(2, help="torch threads."),
+) -> None:
+    """Median / p90 ms per LIME propose and the head's sampling alone."""
+    from lime_sim.policy.perf import perf_policy
+
+    emit(perf_policy(ckpt=ckpt, repeats=repeats, threads=threads))

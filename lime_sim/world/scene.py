@@ -1,0 +1,466 @@
+"""Built scenes: a validated :class:`SceneSpec` resolved into world-frame geometry.
+
+:func:`build_scene` places every object (floor / wall / on another object), cuts door openings
+into the walls, checks that everything fits, and assigns instance ids. The resulting
+:class:`Scene` is the single source of geometry for the backends (what they render), the
+semantic registry (names, categories, colours, AABBs, ground-truth meshes), the scene point cloud
+(collision-aware success) and the occupancy grid (base planning).
+"""
+
+from __future__ import annotations
+
+import functools
+from dataclasses import dataclass, field
+
+import numpy as np
+import trimesh
+
+from lime_sim.geometry.se3 import make_T, rot_z
+from lime_sim.world.assets import COLORS, Part, asset, build_parts, color_rgb
+from lime_sim.world.occupancy import OccupancyGrid
+from lime_sim.world.spec import WALL_THICKNESS, ObjectSpec, RoomSpec, SceneError, SceneSpec
+
+STRUCTURE_CATEGORIES = ("floor", "wall", "ceiling")
+#: Instance ids of robots start here (scene objects and structure use 1 … ROBOT_ID_BASE-1).
+ROBOT_ID_BASE = 10_000
+
+
+@functools.lru_cache(maxsize=16)
+def load_mesh_asset(path: str) -> trimesh.Trimesh:
+    """A normalised mesh asset (z-up, base at z = 0, 1 m tall), cached."""
+    m = trimesh.load(path, force="mesh", process=True)
+    if not isinstance(m, trimesh.Trimesh) or len(m.faces) == 0:
+        raise SceneError(f"{path}: mesh asset could not be loaded")
+    return m
+
+
+def part_mesh(part: Part) -> trimesh.Trimesh:
+    """Triangle mesh of a part in its own (part-centre) frame."""
+    if part.kind == "box":
+        return trimesh.creation.box(extents=part.size)
+    if part.kind == "cylinder":
+        return trimesh.creation.cylinder(radius=part.size[0] / 2, height=part.size[2], sections=24)
+    if part.kind == "sphere":
+        return trimesh.creation.icosphere(subdivisions=2, radius=part.size[0] / 2)
+    if part.kind == "mesh":
+        m = load_mesh_asset(part.mesh_path).copy()
+        m.apply_scale(part.size[2])
+        return m
+    raise ValueError(f"unknown part kind {part.kind!r}")
+
+
+def part_local_bounds(part: Part) -> np.ndarray:
+    """(8, 3) corners of the part's box in its own frame (meshes: their scaled bounds)."""
+    if part.kind == "mesh":
+        lo, hi = load_mesh_asset(part.mesh_path).bounds * part.size[2]
+    else:
+        half = np.asarray(part.size) / 2
+        lo, hi = -half, half
+    return np.array([[x, y, z] for x in (lo[0], hi[0]) for y in (lo[1], hi[1]) for z in (lo[2], hi[2])])
+
+
+@dataclass
+class Instance:
+    """One semantic instance: an object, a wall piece, a floor or a ceiling."""
+
+    id: int
+    name: str
+    category: str
+    color: str
+    room: str | None
+    T_world_obj: np.ndarray
+    size: tuple[float, float, float]
+    parts: list[tuple[Part, np.ndarray]]  # (part, T_world_part)
+    parent: str | None = None
+    placement: str = "floor"
+
+    @property
+    def is_structure(self) -> bool:
+        return self.category in STRUCTURE_CATEGORIES
+
+    @functools.cached_property
+    def aabb(self) -> tuple[np.ndarray, np.ndarray]:
+        pts = np.concatenate([c @ T[:3, :3].T + T[:3, 3] for p, T in self.parts for c in [part_local_bounds(p)]])
+        return pts.min(axis=0), pts.max(axis=0)
+
+    @property
+    def center(self) -> np.ndarray:
+        lo, hi = self.aabb
+        return (lo + hi) / 2
+
+    @property
+    def top_z(self) -> float:
+        return float(self.aabb[1][2])
+
+    def mesh(self) -> trimesh.Trimesh:
+        """Ground-truth surface mesh in world coordinates (what the renderer draws)."""
+        ms = []
+        for p, T in self.parts:
+            m = part_mesh(p)
+            m.apply_transform(T)
+            ms.append(m)
+        return trimesh.util.concatenate(ms)
+
+    def rgb(self) -> tuple[float, float, float]:
+        return COLORS.get(self.color, COLORS["grey"])
+
+    def describe(self) -> str:
+        return f"{self.name} ({self.category})"
+
+
+@dataclass
+class Scene:
+    """A built scene: rooms, instances and derived geometry."""
+
+    spec: SceneSpec
+    instances: list[Instance]
+    wall_height: float
+    _cache: dict = field(default_factory=dict, repr=False)
+
+    # ----- semantic registry ---------------------------------------------------------------
+    @property
+    def name(self) -> str:
+        return self.spec.name
+
+    @property
+    def rooms(self) -> list[RoomSpec]:
+        return self.spec.rooms
+
+    def by_id(self, iid: int) -> Instance:
+        for inst in self.instances:
+            if inst.id == iid:
+                return inst
+        raise KeyError(f"no instance with id {iid} in scene {self.name!r}")
+
+    def by_name(self, name: str) -> Instance:
+        for inst in self.instances:
+            if inst.name == name:
+                return inst
+        import difflib
+
+        close = difflib.get_close_matches(name, [i.name for i in self.objects], n=3)
+        hint = f"; did you mean {', '.join(repr(c) for c in close)}?" if close else ""
+        raise KeyError(f"no object named {name!r} in scene {self.name!r}{hint}")
+
+    @property
+    def objects(self) -> list[Instance]:
+        """Non-structural instances (furniture and small objects)."""
+        return [i for i in self.instances if not i.is_structure]
+
+    def room_of(self, xy: np.ndarray) -> RoomSpec | None:
+        x, y = float(xy[0]), float(xy[1])
+        for r in self.rooms:
+            x0, y0, x1, y1 = r.footprint
+            if x0 <= x <= x1 and y0 <= y <= y1:
+                return r
+        return None
+
+    def children_of(self, name: str) -> list[Instance]:
+        return [i for i in self.instances if i.parent == name]
+
+    @property
+    def bounds(self) -> tuple[np.ndarray, np.ndarray]:
+        fp = np.array([r.footprint for r in self.rooms])
+        lo = np.array([fp[:, 0].min(), fp[:, 1].min(), 0.0])
+        hi = np.array([fp[:, 2].max(), fp[:, 3].max(), self.wall_height])
+        return lo, hi
+
+    # ----- derived geometry ----------------------------------------------------------------
+    def point_cloud(self, density: float = 400.0, seed: int = 0) -> np.ndarray:
+        """Points sampled on every surface (≈ ``density`` per m²), cached; for clearance checks."""
+        key = ("pc", density, seed)
+        if key not in self._cache:
+            rng = np.random.default_rng(seed)
+            pts = []
+            for inst in self.instances:
+                m = inst.mesh()
+                n = max(8, int(m.area * density))
+                # uniform over area, seeded
+                tri = m.triangles
+                areas = m.area_faces
+                idx = rng.choice(len(tri), size=n, p=areas / areas.sum())
+                r1, r2 = rng.random(n), rng.random(n)
+                s = np.sqrt(r1)
+                a, b, c = tri[idx, 0], tri[idx, 1], tri[idx, 2]
+                pts.append(a * (1 - s)[:, None] + b * (s * (1 - r2))[:, None] + c * (s * r2)[:, None])
+            self._cache[key] = np.concatenate(pts).astype(np.float64)
+        return self._cache[key]
+
+    def kdtree(self):
+        if "kd" not in self._cache:
+            from scipy.spatial import cKDTree
+
+            self._cache["kd"] = cKDTree(self.point_cloud())
+        return self._cache["kd"]
+
+    def clearance(self, points: np.ndarray) -> np.ndarray:
+        """Distance (m) from each (N, 3) point to the scene point cloud."""
+        d, _ = self.kdtree().query(np.asarray(points, dtype=np.float64).reshape(-1, 3))
+        return d
+
+    def occupancy(self, resolution: float = 0.05, band: tuple[float, float] = (0.05, 1.0)) -> OccupancyGrid:
+        """Occupancy grid of everything intersecting the height ``band`` (cached)."""
+        key = ("occ", resolution, band)
+        if key not in self._cache:
+            self._cache[key] = _rasterize(self, resolution, band)
+        return self._cache[key]
+
+
+def _rasterize(scene: Scene, res: float, band: tuple[float, float]) -> OccupancyGrid:
+    lo, hi = scene.bounds
+    x0, y0 = lo[0] - 0.2, lo[1] - 0.2
+    nx = int(np.ceil((hi[0] + 0.2 - x0) / res))
+    ny = int(np.ceil((hi[1] + 0.2 - y0) / res))
+    occ = np.ones((ny, nx), dtype=bool)
+    cx = x0 + (np.arange(nx) + 0.5) * res
+    cy = y0 + (np.arange(ny) + 0.5) * res
+    X, Y = np.meshgrid(cx, cy)
+    for r in scene.rooms:  # room interiors are free …
+        a, b, c, d = r.footprint
+        occ[(a <= X) & (c >= X) & (b <= Y) & (d >= Y)] = False
+    for inst in scene.instances:  # … except where something stands in the band (walls included)
+        if inst.category in ("floor", "ceiling"):
+            continue
+        for p, T in inst.parts:
+            corners = part_local_bounds(p) @ T[:3, :3].T + T[:3, 3]
+            if corners[:, 2].max() < band[0] or corners[:, 2].min() > band[1]:
+                continue
+            if p.kind in ("cylinder", "sphere"):
+                r_ = p.size[0] / 2
+                occ |= (X - T[0, 3]) ** 2 + (Y - T[1, 3]) ** 2 <= r_**2
+            else:  # oriented box footprint (meshes: their bounding box)
+                loc = part_local_bounds(p)
+                plo, phi = loc.min(axis=0), loc.max(axis=0)
+                R = T[:3, :3]
+                dx, dy = X - T[0, 3], Y - T[1, 3]
+                # local coordinates (z-rotation assumed for footprints; tilted parts use their AABB)
+                if abs(R[2, 2]) > 0.999:
+                    u = R[0, 0] * dx + R[1, 0] * dy
+                    v = R[0, 1] * dx + R[1, 1] * dy
+                    occ |= (u >= plo[0]) & (u <= phi[0]) & (v >= plo[1]) & (v <= phi[1])
+                else:
+                    occ |= (corners[:, 0].min() <= X) & (corners[:, 0].max() >= X) & (corners[:, 1].min() <= Y) & (corners[:, 1].max() >= Y)
+    return OccupancyGrid(x0, y0, res, occ, band)
+
+
+# ----------------------------------------------------------------------------------------------
+# building
+# ----------------------------------------------------------------------------------------------
+
+def _footprint(size: tuple[float, float, float], x: float, y: float, yaw: float) -> np.ndarray:
+    sx, sy = size[0] / 2, size[1] / 2
+    c, s = np.cos(yaw), np.sin(yaw)
+    loc = np.array([[-sx, -sy], [sx, -sy], [sx, sy], [-sx, sy]])
+    return loc @ np.array([[c, s], [-s, c]]) + [x, y]
+
+
+def _rects_overlap(a: np.ndarray, b: np.ndarray, tol: float = 0.01) -> bool:
+    """Separating-axis test for two convex quads (4, 2); touching within ``tol`` is allowed."""
+    for poly in (a, b):
+        for i in range(4):
+            e = poly[(i + 1) % 4] - poly[i]
+            n = np.array([-e[1], e[0]])
+            n /= np.linalg.norm(n)
+            pa, pb = a @ n, b @ n
+            if pa.max() <= pb.min() + tol or pb.max() <= pa.min() + tol:
+                return False
+    return True
+
+
+def _actual_size(o: ObjectSpec) -> tuple[float, float, float]:
+    a = asset(o.category)
+    if o.size is not None:
+        return tuple(float(v) for v in o.size)  # type: ignore[return-value]
+    return a.size
+
+
+def _wall_segments(spec: SceneSpec, source: str):
+    """Axis-aligned wall pieces (with door openings cut) as (axis, c, a, b, z0, z1, height)."""
+    lines: dict[tuple[str, float], list[tuple[float, float, float]]] = {}
+    for r in spec.rooms:
+        x0, y0, x1, y1 = r.footprint
+        for key, a, b in [(("h", y0), x0, x1), (("h", y1), x0, x1), (("v", x0), y0, y1), (("v", x1), y0, y1)]:
+            lines.setdefault((key[0], round(key[1], 4)), []).append((a, b, r.height))
+    # merge intervals on each line
+    merged: dict[tuple[str, float], list[list[float]]] = {}
+    for key, ivs in lines.items():
+        ivs = sorted(ivs)
+        out: list[list[float]] = []
+        for a, b, h in ivs:
+            if out and a <= out[-1][1] + 1e-6:
+                out[-1][1] = max(out[-1][1], b)
+                out[-1][2] = max(out[-1][2], h)
+            else:
+                out.append([a, b, h])
+        merged[key] = out
+    doors_on: dict[tuple[str, float], list[tuple[float, float, float]]] = {}
+    for i, d in enumerate(spec.doors):
+        ra, rb = spec.room(d.rooms[0]), spec.room(d.rooms[1])
+        found = None
+        for (axis, c), _ in merged.items():
+            coord, along = (d.at[1], d.at[0]) if axis == "h" else (d.at[0], d.at[1])
+            if abs(coord - c) > 0.06:
+                continue
+            on_a = _on_edge(ra, axis, c, along)
+            on_b = _on_edge(rb, axis, c, along)
+            if on_a and on_b:
+                found = (axis, c, along)
+                break
+        if found is None:
+            raise SceneError(
+                f"{source}: doors[{i}]: point {list(d.at)} is not on a wall shared by rooms {d.rooms[0]!r} and {d.rooms[1]!r}"
+            )
+        axis, c, along = found
+        doors_on.setdefault((axis, c), []).append((along - d.width / 2, along + d.width / 2, d.height))
+    segs = []
+    for (axis, c), ivs in merged.items():
+        for a, b, h in ivs:
+            cuts = sorted(x for x in doors_on.get((axis, c), []) if a < x[0] + x[1] and (x[0] + x[1]) / 2 < b)
+            cur = a
+            ext_lo = True
+            for da, db, dh in cuts:
+                if da > cur:
+                    segs.append((axis, c, cur, da, 0.0, h, ext_lo, False))
+                segs.append((axis, c, da, db, dh, h, False, False))  # lintel
+                cur = db
+                ext_lo = False
+            if b > cur:
+                segs.append((axis, c, cur, b, 0.0, h, ext_lo, True))
+    return segs
+
+
+def _on_edge(r: RoomSpec, axis: str, c: float, along: float) -> bool:
+    x0, y0, x1, y1 = r.footprint
+    if axis == "h":
+        return (abs(y0 - c) < 0.06 or abs(y1 - c) < 0.06) and x0 < along < x1
+    return (abs(x0 - c) < 0.06 or abs(x1 - c) < 0.06) and y0 < along < y1
+
+
+def build_scene(spec: SceneSpec, source: str | None = None) -> Scene:
+    """Resolve placements, check fit and overlap, assign ids, and create the structure."""
+    source = source or f"scene {spec.name!r}"
+    instances: list[Instance] = []
+    by_name: dict[str, Instance] = {}
+    floor_rects: list[tuple[str, np.ndarray]] = []
+    next_id = 1
+    for i, o in enumerate(spec.objects):
+        where = f"{source}: objects[{i}] ({o.name!r})"
+        try:
+            a = asset(o.category)
+            color_rgb(o.color)
+        except KeyError as e:
+            raise SceneError(f"{where}: {e}") from None
+        size = _actual_size(o)
+        parts = build_parts(o.category, size)
+        if parts[0].kind == "mesh":  # uniform scale: the footprint follows the mesh's shape
+            lo, hi = load_mesh_asset(parts[0].mesh_path).bounds * size[2]
+            size = (float(hi[0] - lo[0]), float(hi[1] - lo[1]), float(size[2]))
+        parent = None
+        if o.placement == "top":
+            parent = by_name[o.support]  # type: ignore[index]
+            if not asset(parent.category).surface:
+                raise SceneError(f"{where}: cannot stand on {parent.name!r}: a {parent.category} has no usable top surface")
+            dx, dy = o.position or (0.0, 0.0)
+            yaw_rel = np.deg2rad(o.yaw)
+            psx, psy, psz = parent.size
+            fp = _footprint(size, dx, dy, yaw_rel)
+            if (np.abs(fp[:, 0]) > psx / 2 + 1e-6).any() or (np.abs(fp[:, 1]) > psy / 2 + 1e-6).any():
+                raise SceneError(
+                    f"{where}: does not fit on {parent.name!r}: its footprint {size[0]:.2f}×{size[1]:.2f} m at offset "
+                    f"({dx:.2f}, {dy:.2f}) leaves the parent's top ({psx:.2f}×{psy:.2f} m)"
+                )
+            T = parent.T_world_obj @ make_T(rot_z(yaw_rel), [dx, dy, psz])
+            for sib in by_name.values():
+                if sib.parent == parent.name:
+                    sfp = _footprint(sib.size, *_xy_yaw_in(parent.T_world_obj, sib.T_world_obj))
+                    if _rects_overlap(fp, sfp, tol=0.0):
+                        raise SceneError(f"{where}: overlaps {sib.name!r} on {parent.name!r}")
+            room = parent.room
+        else:
+            if o.placement == "wall":
+                r = spec.room(o.room)  # type: ignore[arg-type]
+                x0, y0, x1, y1 = r.inner
+                d = size[0] / 2 + 0.005
+                al = float(o.along)  # type: ignore[arg-type]
+                x, y, yaw = {
+                    "north": (r.footprint[0] + al, y1 - d, -np.pi / 2),
+                    "south": (r.footprint[0] + al, y0 + d, np.pi / 2),
+                    "east": (x1 - d, r.footprint[1] + al, np.pi),
+                    "west": (x0 + d, r.footprint[1] + al, 0.0),
+                }[o.wall]  # type: ignore[index]
+            else:
+                x, y = o.position  # type: ignore[misc]
+                yaw = np.deg2rad(o.yaw)
+            fp = _footprint(size, x, y, yaw)
+            room_spec = spec.room(o.room) if o.room else _room_containing(spec, (x, y))
+            if room_spec is None:
+                raise SceneError(f"{where}: position ({x:.2f}, {y:.2f}) lies outside every room")
+            ix0, iy0, ix1, iy1 = room_spec.inner
+            if (fp[:, 0] < ix0 - 1e-6).any() or (fp[:, 0] > ix1 + 1e-6).any() or (fp[:, 1] < iy0 - 1e-6).any() or (fp[:, 1] > iy1 + 1e-6).any():
+                raise SceneError(
+                    f"{where}: does not fit in room {room_spec.name!r}: its footprint {size[0]:.2f}×{size[1]:.2f} m at "
+                    f"({x:.2f}, {y:.2f}) leaves the room's interior {[round(v, 2) for v in room_spec.inner]}"
+                )
+            if size[2] > room_spec.height - 0.05:
+                raise SceneError(f"{where}: is {size[2]:.2f} m tall, taller than room {room_spec.name!r} ({room_spec.height} m)")
+            for other_name, ofp in floor_rects:
+                if _rects_overlap(fp, ofp):
+                    raise SceneError(f"{where}: overlaps {other_name!r} on the floor")
+            floor_rects.append((o.name, fp))
+            T = make_T(rot_z(yaw), [x, y, 0.0])
+            room = room_spec.name
+        inst = Instance(
+            id=next_id, name=o.name, category=o.category, color=o.color, room=room, T_world_obj=T, size=size,
+            parts=[(p, T @ p.T) for p in parts], parent=parent.name if parent else None, placement=o.placement,
+        )
+        if o.placement == "top":
+            z_top = inst.top_z
+            room_h = spec.room(room).height if room else 3.0
+            if z_top > room_h - 0.02:
+                raise SceneError(f"{where}: reaches {z_top:.2f} m, above the ceiling of room {room!r}")
+        next_id += 1
+        instances.append(inst)
+        by_name[o.name] = inst
+        _ = a
+    # structure: floors, ceilings, walls
+    t = WALL_THICKNESS
+    wall_h = max(r.height for r in spec.rooms)
+    for r in spec.rooms:
+        x0, y0, x1, y1 = r.footprint
+        cx, cy, sx, sy = (x0 + x1) / 2, (y0 + y1) / 2, x1 - x0, y1 - y0
+        for cat, z, col in (("floor", -0.025, r.floor_color), ("ceiling", r.height + 0.025, "white")):
+            T = make_T(t=[cx, cy, z])
+            p = Part("box", (sx, sy, 0.05), np.eye(4))
+            instances.append(Instance(next_id, f"{r.name} {cat}", cat, col, r.name, T, (sx, sy, 0.05), [(p, T)], placement="structure"))
+            next_id += 1
+    for k, (axis, c, a, b, z0, z1, ext_lo, ext_hi) in enumerate(_wall_segments(spec, source)):
+        lo = a - (t / 2 if ext_lo else 0.0)
+        hi = b + (t / 2 if ext_hi else 0.0)
+        length, mid = hi - lo, (lo + hi) / 2
+        if length < 1e-3 or z1 - z0 < 1e-3:
+            continue
+        if axis == "h":
+            T, size = make_T(t=[mid, c, (z0 + z1) / 2]), (length, t, z1 - z0)
+        else:
+            T, size = make_T(t=[c, mid, (z0 + z1) / 2]), (t, length, z1 - z0)
+        p = Part("box", size, np.eye(4))
+        room = _room_containing(spec, (T[0, 3], T[1, 3]))
+        col = room.wall_color if room else "cream"
+        instances.append(Instance(next_id, f"wall {k}", "wall", col, room.name if room else None, T, size, [(p, T)], placement="structure"))
+        next_id += 1
+    if next_id >= ROBOT_ID_BASE:
+        raise SceneError(f"{source}: too many instances ({next_id})")
+    return Scene(spec, instances, wall_h)
+
+
+def _xy_yaw_in(T_world_parent: np.ndarray, T_world_child: np.ndarray) -> tuple[float, float, float]:
+    T = np.linalg.inv(T_world_parent) @ T_world_child
+    return float(T[0, 3]), float(T[1, 3]), float(np.arctan2(T[1, 0], T[0, 0]))
+
+
+def _room_containing(spec: SceneSpec, xy: tuple[float, float]) -> RoomSpec | None:
+    for r in spec.rooms:
+        x0, y0, x1, y1 = r.footprint
+        if x0 <= xy[0] <= x1 and y0 <= xy[1] <= y1:
+            return r
+    return None

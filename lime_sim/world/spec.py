@@ -1,0 +1,197 @@
+"""Scene files: YAML validated into typed objects.
+
+A scene is rooms (axis-aligned rectangles with a height), door openings in the walls they share,
+objects placed on the floor, against a wall, or on top of another object, and robot spawns.
+Errors name the file, the key path and what was expected (:class:`SceneError`).
+
+Example (``scenes/studio.yaml``)::
+
+    name: studio
+    rooms:
+      - {name: studio, type: living_room, footprint: [0, 0, 6, 5], height: 2.6}
+    objects:
+      - {name: grey sofa, category: sofa, color: grey, placement: wall, room: studio, wall: north, along: 3.0}
+      - {name: coffee table, category: coffee table, color: wood, position: [3.0, 3.3]}
+      - {name: red mug, category: mug, color: red, placement: top, support: coffee table, position: [0.1, 0.0]}
+    robots:
+      - {name: spot, robot: legged_arm, pose: [1.5, 1.5, 45]}
+"""
+
+from __future__ import annotations
+
+import os
+from typing import Literal
+
+import yaml
+from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
+
+ROOM_TYPES = ("living_room", "kitchen", "bedroom", "office", "studio", "hallway")
+WALL_THICKNESS = 0.1
+
+
+class SceneError(ValueError):
+    """A scene file or spec is invalid; the message names file, key path and expectation."""
+
+
+class _Model(BaseModel):
+    model_config = ConfigDict(extra="forbid", frozen=False)
+
+
+class RoomSpec(_Model):
+    name: str
+    type: Literal["living_room", "kitchen", "bedroom", "office", "studio", "hallway"] = "living_room"
+    footprint: tuple[float, float, float, float] = Field(description="x_min, y_min, x_max, y_max in metres")
+    height: float = Field(2.6, gt=1.8, le=6.0)
+    floor_color: str = "beige"
+    wall_color: str = "cream"
+
+    @field_validator("footprint")
+    @classmethod
+    def _fp(cls, v: tuple[float, float, float, float]) -> tuple[float, float, float, float]:
+        if not (v[2] - v[0] >= 1.5 and v[3] - v[1] >= 1.5):
+            raise ValueError(f"footprint must be [x_min, y_min, x_max, y_max] with sides of at least 1.5 m, got {list(v)}")
+        return v
+
+    @property
+    def inner(self) -> tuple[float, float, float, float]:
+        """Footprint minus half a wall thickness on every side (the walkable interior)."""
+        h = WALL_THICKNESS / 2
+        x0, y0, x1, y1 = self.footprint
+        return (x0 + h, y0 + h, x1 - h, y1 - h)
+
+
+class DoorSpec(_Model):
+    rooms: tuple[str, str]
+    at: tuple[float, float] = Field(description="a point on the shared wall (x, y), the door's centre")
+    width: float = Field(0.9, gt=0.5, le=3.0)
+    height: float = Field(2.1, gt=1.5, le=3.0)
+
+
+class ObjectSpec(_Model):
+    name: str
+    category: str
+    color: str = "grey"
+    placement: Literal["floor", "wall", "top"] = "floor"
+    room: str | None = None
+    position: tuple[float, float] | None = Field(
+        None, description="floor: world (x, y); top: offset (dx, dy) from the parent's top centre, in the parent's frame"
+    )
+    yaw: float = Field(0.0, description="degrees about z; for 'top' relative to the parent; ignored for 'wall'")
+    size: tuple[float, float, float] | None = None
+    support: str | None = Field(None, description="name of the supporting object (placement: top)")
+    wall: Literal["north", "south", "east", "west"] | None = None
+    along: float | None = Field(None, description="wall placement: distance from the wall's west/south end to the object's centre")
+
+    @field_validator("size")
+    @classmethod
+    def _size(cls, v):
+        if v is not None and not all(s > 0 for s in v):
+            raise ValueError(f"size must be three positive numbers (x, y, z metres), got {list(v)}")
+        return v
+
+    @model_validator(mode="after")
+    def _placement(self) -> ObjectSpec:
+        if self.placement == "top" and not self.support:
+            raise ValueError("placement 'top' needs the key 'support' (the supporting object's name)")
+        if self.placement == "wall" and (self.wall is None or self.room is None or self.along is None):
+            raise ValueError("placement 'wall' needs 'room', 'wall' (north/south/east/west) and 'along'")
+        if self.placement == "floor" and self.position is None:
+            raise ValueError("placement 'floor' needs 'position' [x, y]")
+        return self
+
+
+class RobotSpawn(_Model):
+    name: str
+    robot: str = "legged_arm"
+    pose: tuple[float, float, float] = Field(description="x, y (metres), yaw (degrees)")
+
+
+class SceneSpec(_Model):
+    name: str
+    seed: int | None = None
+    rooms: list[RoomSpec]
+    doors: list[DoorSpec] = Field(default_factory=list)
+    objects: list[ObjectSpec] = Field(default_factory=list)
+    robots: list[RobotSpawn] = Field(default_factory=list)
+
+    @model_validator(mode="after")
+    def _refs(self) -> SceneSpec:
+        if not self.rooms:
+            raise ValueError("a scene needs at least one room")
+        names = [r.name for r in self.rooms]
+        if len(set(names)) != len(names):
+            raise ValueError(f"room names must be unique, got {names}")
+        obj_names = [o.name for o in self.objects]
+        dup = sorted({n for n in obj_names if obj_names.count(n) > 1})
+        if dup:
+            raise ValueError(f"object names must be unique; repeated: {dup}")
+        for i, d in enumerate(self.doors):
+            for r in d.rooms:
+                if r not in names:
+                    raise ValueError(f"doors[{i}].rooms: unknown room {r!r} (rooms: {names})")
+        seen: set[str] = set()
+        for i, o in enumerate(self.objects):
+            if o.room is not None and o.room not in names:
+                raise ValueError(f"objects[{i}].room: unknown room {o.room!r} (rooms: {names})")
+            if o.placement == "top" and o.support not in seen:
+                raise ValueError(
+                    f"objects[{i}].support: {o.support!r} must name an object listed before {o.name!r}"
+                )
+            seen.add(o.name)
+        rnames = [r.name for r in self.robots]
+        if len(set(rnames)) != len(rnames):
+            raise ValueError(f"robot names must be unique, got {rnames}")
+        return self
+
+    def room(self, name: str) -> RoomSpec:
+        for r in self.rooms:
+            if r.name == name:
+                return r
+        raise KeyError(name)
+
+    def to_yaml(self) -> str:
+        return yaml.safe_dump(self.model_dump(mode="json", exclude_none=True), sort_keys=False)
+
+
+def _fmt_loc(loc: tuple) -> str:
+    out = ""
+    for part in loc:
+        if isinstance(part, int):
+            out += f"[{part}]"
+        else:
+            out += ("." if out else "") + str(part)
+    return out or "<top level>"
+
+
+def format_validation_error(source: str, err: ValidationError) -> str:
+    lines = [f"{source}: invalid scene ({err.error_count()} problem{'s' if err.error_count() > 1 else ''})"]
+    for e in err.errors():
+        loc = _fmt_loc(tuple(x for x in e["loc"] if not (isinstance(x, str) and x.startswith("function-after"))))
+        msg = e["msg"].removeprefix("Value error, ")
+        got = e.get("input")
+        got_s = "" if e["type"] == "missing" or isinstance(got, dict) else f" (got {got!r})"
+        lines.append(f"  {loc}: {msg}{got_s}")
+    return "\n".join(lines)
+
+
+def parse_scene(data: object, source: str = "<scene>") -> SceneSpec:
+    """Validate a loaded mapping into a :class:`SceneSpec`, raising :class:`SceneError`."""
+    if not isinstance(data, dict):
+        raise SceneError(f"{source}: expected a mapping with keys name, rooms, ... at the top level, got {type(data).__name__}")
+    try:
+        return SceneSpec.model_validate(data)
+    except ValidationError as e:
+        raise SceneError(format_validation_error(source, e)) from None
+
+
+def load_scene_file(path: str | os.PathLike) -> SceneSpec:
+    """Read and validate a YAML scene file; geometry is checked when the scene is built."""
+    path = os.fspath(path)
+    if not os.path.exists(path):
+        raise SceneError(f"{path}: no such scene file")
+    try:
+        with open(path) as f:
+            data = yaml.safe_load(f)
+    except yaml.YAMLError as e:
+        raise SceneError(f"{path}: not valid YAML: {e}") from None
+    return parse_scene(data, source=path)
