@@ -1,0 +1,226 @@
+"""The LIME model: backbone (encode + gain decoder) + flow-matching pose head (paper §3).
+
+Training batch (built by :meth:`LimeModel.make_batch`, or by hand for the ``small`` backbone):
+
+=============== ============================== ==================================================
+key             type / shape                   meaning
+=============== ============================== ==================================================
+``images``      uint8 (B, H, W, 3)             RGB start frames (any size: resized to the
+                or float (B, 3, h, w) in [0,1] backbone's input size ``h × w``)
+``intent_ids``  int64 (B, Li), 0 = pad         intent word ids (``backbone.tokenize_intent``)
+``gain_ids``    int64 (B, Lg), 0 = pad         gain word ids then ``<eos>`` (``tokenize_gain``);
+                                               unused when ``use_gain=False``
+``psi``         float (B, 9)                   ψ(T_cam_target), *raw* (the model normalises it
+                                               with the statistics stored in the checkpoint)
+=============== ============================== ==================================================
+
+Loss: L = L_gain + λ_pose·L_pose with λ_pose = 1, L_gain the teacher-forced token cross-entropy and
+L_pose the flow-matching loss on **detached** H_{x,g} plus N(0, 0.01²) noise, so the pose loss trains
+only the head (its condition projection included). ``use_gain=False`` is the paper's "w/o gain"
+ablation: no gain tokens, no gain loss, the head sees H_x alone.
+"""
+
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass, field
+from typing import Any
+
+import numpy as np
+import torch
+import torch.nn.functional as F
+from torch import Tensor, nn
+
+from lime_sim.geometry.se3 import psi as psi_of
+from lime_sim.policy.backbones import get_backbone_class
+from lime_sim.policy.flow import FlowHead, FlowHeadConfig, flow_matching_loss, sample
+
+
+@dataclass
+class LimeModelConfig:
+    """Training-time switches of the LIME model (the architecture lives in the backbone and head configs)."""
+
+    use_gain: bool = True
+    lambda_pose: float = 1.0
+    hidden_noise: float = 0.01  # std of the noise added to the detached H_{x,g} in training
+    noise_draws: int = 1  # (t, ε) draws per example and step; the head is cheap, the backbone is not
+    max_gain_tokens: int = 128
+
+    def __post_init__(self) -> None:
+        if self.lambda_pose < 0 or self.hidden_noise < 0 or self.noise_draws < 1 or self.max_gain_tokens < 1:
+            raise ValueError(f"invalid LimeModelConfig: {self}")
+
+
+@dataclass
+class Normalization:
+    """Per-dimension mean/std of the ψ targets (stored in the checkpoint JSON).
+
+    The default mean is ψ(I), so an untrained head (zero output projection) proposes "stay".
+    """
+
+    mean: list[float] = field(default_factory=lambda: [0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0, 0.0])
+    std: list[float] = field(default_factory=lambda: [1.0] * 9)
+
+    def __post_init__(self) -> None:
+        if len(self.mean) != 9 or len(self.std) != 9:
+            raise ValueError("Normalization needs 9 means and 9 stds")
+        if not all(np.isfinite(self.mean)) or not all(s > 0 and np.isfinite(s) for s in self.std):
+            raise ValueError(f"Normalization must be finite with positive std, got {self}")
+
+    @classmethod
+    def fit(cls, psi: Any, min_std: float = 1e-3) -> Normalization:
+        p = np.asarray(psi, dtype=np.float64).reshape(-1, 9)
+        return cls(p.mean(0).tolist(), np.maximum(p.std(0), min_std).tolist())
+
+
+@dataclass
+class Prediction:
+    """One inference: gain text (None w/o gain), raw ψ samples (n, 9) float64 and the stage timings (ms)."""
+
+    gain_text: str | None
+    gain_ids: list[int]
+    psi: np.ndarray
+    ms_encode: float
+    ms_gain: float
+    ms_head: float
+
+
+class LimeModel(nn.Module):
+    """Backbone + flow head. ``training_loss(batch)`` for training, ``predict(...)`` for inference."""
+
+    def __init__(
+        self,
+        backbone: nn.Module,
+        head_config: FlowHeadConfig,
+        config: LimeModelConfig | None = None,
+        normalization: Normalization | None = None,
+    ) -> None:
+        super().__init__()
+        self.config = config or LimeModelConfig()
+        self.backbone = backbone
+        if head_config.cond_dim != backbone.hidden_size:
+            raise ValueError(
+                f"head cond_dim {head_config.cond_dim} ≠ backbone hidden size {backbone.hidden_size}"
+            )
+        self.head = FlowHead(head_config)
+        self.set_normalization(normalization or Normalization())
+
+    def set_normalization(self, normalization: Normalization) -> None:
+        self.normalization = normalization
+        self._mean = torch.tensor(normalization.mean, dtype=torch.float32)
+        self._std = torch.tensor(normalization.std, dtype=torch.float32)
+
+    # --------------------------------------------------------------------------------------- training
+    def make_batch(
+        self,
+        images: Any,
+        intents: list[str],
+        gains: list[str] | None,
+        psi: Any = None,
+        T_cam_target: Any = None,
+    ) -> dict[str, Tensor]:
+        """A training batch from raw examples; give ``psi`` (B, 9) or ``T_cam_target`` (B, 4, 4)."""
+        if (psi is None) == (T_cam_target is None):
+            raise ValueError("make_batch: give exactly one of psi or T_cam_target")
+        p = np.asarray(psi if psi is not None else psi_of(np.asarray(T_cam_target)), dtype=np.float32)
+        batch = self.backbone.prepare_batch(images, intents, gains if self.config.use_gain else None)
+        batch["psi"] = torch.from_numpy(p.reshape(-1, 9))
+        return batch
+
+    def training_loss(self, batch: dict[str, Tensor], generator: torch.Generator | None = None) -> dict[str, Tensor]:
+        """{"gain": CE, "pose": flow-matching loss on detached hidden states, "total": gain + λ·pose}."""
+        c = self.config
+        out = self.backbone.forward_train(batch, use_gain=c.use_gain)
+        if c.use_gain:
+            assert out.gain_logits is not None and out.gain_targets is not None
+            gain = F.cross_entropy(out.gain_logits.flatten(0, 1), out.gain_targets.flatten(), ignore_index=-100)
+        else:
+            gain = out.cond.new_zeros(())
+        cond = out.cond.detach()
+        if self.training and c.hidden_noise > 0:
+            noise = torch.randn(cond.shape, generator=generator, dtype=cond.dtype)
+            cond = cond + c.hidden_noise * noise
+        y = (batch["psi"].float() - self._mean) / self._std
+        cache = self.head.condition(cond, out.cond_mask)
+        pose = flow_matching_loss(self.head, y, cache, generator=generator, draws=c.noise_draws)
+        return {"gain": gain, "pose": pose, "total": gain + c.lambda_pose * pose}
+
+    # -------------------------------------------------------------------------------------- inference
+    @torch.inference_mode()
+    def predict(
+        self, image: Any, intent: str, n_samples: int, generator: torch.Generator, max_gain_tokens: int | None = None
+    ) -> Prediction:
+        """Encode, generate the gain greedily (KV cache), draw ``n_samples`` ψ in one batch. Raw ψ (n, 9)."""
+        import time
+
+        t0 = time.perf_counter()
+        prefix = self.backbone.encode(image, intent)
+        t1 = time.perf_counter()
+        if self.config.use_gain:
+            g = self.backbone.generate(prefix, max_gain_tokens or self.config.max_gain_tokens)
+            cond, text, ids = g.cond, g.text, g.ids
+        else:
+            cond, text, ids = self.backbone.prefix_condition(prefix), None, []
+        t2 = time.perf_counter()
+        psi_n = self.sample_head(cond, n_samples, generator)
+        t3 = time.perf_counter()
+        return Prediction(
+            gain_text=text,
+            gain_ids=ids,
+            psi=psi_n,
+            ms_encode=(t1 - t0) * 1e3,
+            ms_gain=(t2 - t1) * 1e3,
+            ms_head=(t3 - t2) * 1e3,
+        )
+
+    @torch.inference_mode()
+    def sample_head(self, cond: Tensor, n_samples: int, generator: torch.Generator) -> np.ndarray:
+        """Raw ψ samples (n, 9) float64 for one condition H_{x,g} (1, L, D): project K/V once, then Euler."""
+        cache = self.head.condition(cond.float())
+        z = sample(self.head, cache, n_samples, generator=generator)[0]
+        return (z * self._std + self._mean).double().numpy()
+
+    # ------------------------------------------------------------------------------------- checkpoint
+    def architecture(self) -> dict:
+        """Everything needed to rebuild this model without weights (saved in the checkpoint JSON)."""
+        return {
+            "type": type(self).__name__,
+            "backbone": self.backbone.to_json(),
+            "head": self.head.config.to_dict(),
+            "model": asdict(self.config),
+        }
+
+    @classmethod
+    def from_architecture(cls, arch: dict, normalization: Normalization | None = None) -> LimeModel:
+        if arch.get("type") != cls.__name__:
+            raise ValueError(f"checkpoint model type {arch.get('type')!r} is not {cls.__name__!r}")
+        bb = get_backbone_class(arch["backbone"]["type"]).from_json(arch["backbone"])
+        return cls(bb, FlowHeadConfig(**arch["head"]), LimeModelConfig(**arch["model"]), normalization)
+
+
+def default_head_config(backbone_hidden: int, small: bool = True) -> FlowHeadConfig:
+    """The head for a backbone: the paper's size for full backbones, scaled down for the small one."""
+    if not small:
+        return FlowHeadConfig(cond_dim=backbone_hidden)
+    return FlowHeadConfig(cond_dim=backbone_hidden, hidden=128, depth=3, heads=4, time_dim=256)
+
+
+def build_small_model(
+    texts: list[str],
+    backbone: dict | None = None,
+    head: dict | None = None,
+    model: dict | None = None,
+    normalization: Normalization | None = None,
+    min_count: int = 1,
+) -> LimeModel:
+    """A freshly initialised small LIME model with a vocabulary built from ``texts`` (intents and gains)."""
+    from lime_sim.policy.backbones.small import SmallBackbone, SmallBackboneConfig
+    from lime_sim.policy.tokenizer import WordTokenizer
+
+    bb = SmallBackbone(SmallBackboneConfig(**(backbone or {})), WordTokenizer.build(texts, min_count=min_count))
+    hc = default_head_config(bb.hidden_size)
+    hc = FlowHeadConfig(**{**hc.to_dict(), **(head or {}), "cond_dim": bb.hidden_size})
+    return LimeModel(bb, hc, LimeModelConfig(**(model or {})), normalization)
+
+
+def count_parameters(module: nn.Module) -> int:
+    return sum(p.numel() for p in module.parameters())

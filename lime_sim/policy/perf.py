@@ -1,0 +1,94 @@
+"""``lime-sim perf policy``: time LIME's ``propose`` (encode + gain + 5 samples × 10 Euler steps) on CPU."""
+
+from __future__ import annotations
+
+import time
+from pathlib import Path
+
+import numpy as np
+
+#: Gain length forced on an *untrained* model (it never emits <eos>); about a short caption's length.
+UNTRAINED_GAIN_TOKENS = 24
+
+
+def perf_policy(
+    ckpt: str | None = None,
+    repeats: int = 30,
+    threads: int = 2,
+    n_samples: int = 5,
+    warmup: int = 5,
+    intent: str = "look under the table next to the sofa",
+) -> dict:
+    """Median / p90 ms per propose, the stages' medians, the head's sampling alone, and model sizes.
+
+    Without a checkpoint (and none shipped), an untrained small model is timed with its gain capped at
+    :data:`UNTRAINED_GAIN_TOKENS` tokens; the result says so under ``"checkpoint"``.
+    """
+    import torch
+
+    from lime_sim.geometry.camera import Intrinsics
+    from lime_sim.geometry.se3 import camera_pose
+    from lime_sim.observation import Observation
+    from lime_sim.policy.lime import DEFAULT_CHECKPOINT, LimePolicy, LimePolicyConfig
+    from lime_sim.policy.model import count_parameters
+
+    torch.set_num_threads(threads)
+    trained = bool(ckpt) or (DEFAULT_CHECKPOINT / "config.json").is_file()
+    cfg = LimePolicyConfig(
+        checkpoint=ckpt,
+        allow_random_init=not trained,
+        max_gain_tokens=128 if trained else UNTRAINED_GAIN_TOKENS,
+    )
+    policy = LimePolicy.from_config(cfg)
+    model = policy.model
+    rng = np.random.default_rng(0)
+    H, W = 360, 640
+    obs = Observation(
+        rgb=rng.integers(0, 256, size=(H, W, 3), dtype=np.uint8),
+        depth=np.full((H, W), 2.0, np.float32),
+        seg=np.zeros((H, W), np.int32),
+        intrinsics=Intrinsics.from_focal(W, H, 300.0),
+        T_world_cam=camera_pose([0.0, 0.0, 1.5], 0.0),
+    )
+    rows = []
+    gain_lens = []
+    for i in range(warmup + repeats):
+        p = policy.propose(obs, intent, n_samples, rng)
+        if i >= warmup:
+            rows.append((p.ms_total, p.ms_encode, p.ms_gain, p.ms_head))
+            gain_lens.append(len(p.info["gain_ids"]))
+    a = np.array(rows)
+
+    # the head's sampling alone, on a condition of the length a propose produces
+    with torch.inference_mode():
+        prefix = model.backbone.encode(obs.rgb, intent)
+        cond = model.backbone.generate(prefix, cfg.max_gain_tokens).cond if model.config.use_gain else prefix.hidden
+    gen = torch.Generator().manual_seed(0)
+    head_ms = []
+    for i in range(warmup + repeats):
+        t0 = time.perf_counter()
+        model.sample_head(cond, n_samples, gen)
+        if i >= warmup:
+            head_ms.append((time.perf_counter() - t0) * 1e3)
+    med = float(np.median(a[:, 0]))
+    head_med = float(np.median(head_ms))
+    return {
+        "bench": "policy",
+        "checkpoint": str(Path(ckpt).resolve()) if ckpt else (str(DEFAULT_CHECKPOINT) if trained else "random-init"),
+        "threads": threads,
+        "repeats": repeats,
+        "n_samples": n_samples,
+        "euler_steps": model.head.config.euler_steps,
+        "gain_tokens_median": float(np.median(gain_lens)),
+        "condition_tokens": int(cond.shape[1]),
+        "propose_ms_median": round(med, 3),
+        "propose_ms_p90": round(float(np.percentile(a[:, 0], 90)), 3),
+        "encode_ms_median": round(float(np.median(a[:, 1])), 3),
+        "gain_ms_median": round(float(np.median(a[:, 2])), 3),
+        "head_ms_median_in_propose": round(float(np.median(a[:, 3])), 3),
+        "head_sampling_ms_median": round(head_med, 3),
+        "head_share": round(head_med / med, 3) if med > 0 else None,
+        "params_total": count_parameters(model),
+        "params_backbone": count_parameters(model.backbone),
+        "params_head": count_parameters(model.head),
+    }
