@@ -1,0 +1,284 @@
+"""The legged robot with an arm and a hand camera, and its whole-body camera-pose solver.
+
+Locomotion is kinematic: the base moves in SE(2) with a body height (crouch … tall) and a small
+pitch; the legs follow a trot gait with their feet on the floor. No physics walking.
+"""
+
+from __future__ import annotations
+
+import os
+import time
+from dataclasses import dataclass, field, replace
+
+import numpy as np
+
+from lime_sim.embodiment.base import ROBOTS, TOL_ROT, TOL_T, Solution, default_camera
+from lime_sim.embodiment.legged_arm_model import (
+    ARM_JOINTS,
+    LEGS,
+    LeggedArmParams,
+    P,
+    T_world_body,
+    arm_ik,
+    body_T_cam,
+    leg_joints,
+)
+from lime_sim.geometry.camera import Intrinsics
+from lime_sim.geometry.se3 import geodesic_angle, inv, wrap_angle
+from lime_sim.observation import Observation
+from lime_sim.world.backend import Backend, Contact
+from lime_sim.world.scene import ROBOT_ID_BASE, Scene
+
+ROBOT_DIR = os.path.join(os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__)))), "robots")
+URDF_PATH = os.path.join(ROBOT_DIR, "legged_arm", "legged_arm.urdf")
+
+ARM_LINKS = ["arm_upper", "arm_elbow", "arm_lower", "arm_wrist", "arm_hand", "hand_camera"]
+BODY_LINKS = ["base_link", "body_stripe", "arm_turret"]
+LEG_LINKS = [f"{leg}_{p}" for leg in LEGS for p in ("hip", "thigh", "shin", "foot")]
+SELF_PAIRS = [(a, b) for a in ("arm_lower", "arm_wrist", "arm_hand", "hand_camera") for b in ("base_link", *[f"{leg}_thigh" for leg in LEGS])] + [
+    ("arm_upper", "base_link"), ("arm_hand", "arm_upper"), ("hand_camera", "arm_upper")
+]
+
+def _ready_arm() -> np.ndarray:
+    """The "ready" arm pose: camera 0.75 m ahead of the body centre at about 1.5 m, pitched 10° down."""
+    from lime_sim.geometry.se3 import camera_pose
+
+    T_body_cam = camera_pose([0.75, 0.0, 1.5 - P.stand_height], yaw=0.0, pitch=np.deg2rad(-10))
+    q, exact = arm_ik(T_body_cam, P)
+    assert exact, "ready pose must be reachable"
+    return q
+
+
+READY_ARM = _ready_arm()
+
+
+@dataclass
+class LeggedArmState:
+    """Base SE(2) pose, body height/pitch/roll, arm joints and gait phase."""
+
+    x: float
+    y: float
+    yaw: float
+    height: float = P.stand_height
+    pitch: float = 0.0
+    roll: float = 0.0
+    arm: np.ndarray = field(default_factory=lambda: READY_ARM.copy())
+    phase: float = 0.0
+    stride: float = 0.0
+    walk_dir: float = 0.0
+
+    def T_world_body(self) -> np.ndarray:
+        return T_world_body(self.x, self.y, self.yaw, self.height, self.pitch, self.roll)
+
+    def copy(self) -> LeggedArmState:
+        return replace(self, arm=np.array(self.arm, dtype=np.float64))
+
+    def to_dict(self) -> dict:
+        return {"x": self.x, "y": self.y, "yaw": self.yaw, "height": self.height, "pitch": self.pitch,
+                "roll": self.roll, "arm": [float(v) for v in self.arm]}
+
+
+@dataclass(frozen=True)
+class SolverConfig:
+    reach_distances: tuple[float, ...] = (0.55, 0.42, 0.7, 0.3, 0.82, 0.18)
+    yaw_offsets: tuple[float, ...] = (0.0, 0.5, -0.5, 1.1, -1.1, 1.6, -1.6)
+    arm_dir_offsets: tuple[float, ...] = (0.0, 0.6, -0.6, 1.2, -1.2)
+    pitches: tuple[float, ...] = (0.0, 0.2, -0.2)
+    max_collision_checks: int = 60
+    footprint_margin: float = 0.06
+    contact_margin: float = 0.01
+
+
+@ROBOTS.register("legged_arm")
+class LeggedArm:
+    """A Spot-like quadruped (body 1.1 × 0.5 m) with a 6-DoF arm (reach 1 m) and an RGB-D hand camera."""
+
+    name = "legged_arm"
+
+    def __init__(
+        self, backend: Backend, scene: Scene, x: float = 0.0, y: float = 0.0, yaw: float = 0.0,
+        robot_name: str = "robot", index: int = 0, intrinsics: Intrinsics | None = None,
+        params: LeggedArmParams = P, solver: SolverConfig | None = None,
+    ) -> None:
+        self.backend = backend
+        self.scene = scene
+        self.params = params
+        self.robot_name = robot_name
+        self.instance_id = ROBOT_ID_BASE + index
+        self.intrinsics = intrinsics or default_camera()
+        self.solver = solver or SolverConfig()
+        self.handle = backend.add_robot(URDF_PATH, self.instance_id)
+        self._floor_ids = {i.id for i in scene.instances if i.category == "floor"}
+        self._occ = scene.occupancy()
+        self._state = LeggedArmState(x, y, yaw)
+        self.set_state(self._state)
+
+    # ------------------------------------------------------------------ state
+    @property
+    def state(self) -> LeggedArmState:
+        return self._state.copy()
+
+    def joint_positions(self, s: LeggedArmState) -> dict[str, float]:
+        j = dict(zip(ARM_JOINTS, (float(v) for v in s.arm), strict=True))
+        j.update(leg_joints(s.T_world_body(), s.phase, s.stride, s.walk_dir, self.params))
+        return j
+
+    def set_state(self, state: LeggedArmState) -> None:
+        self.backend.set_robot_state(self.handle, state.T_world_body(), self.joint_positions(state))
+        self._state = state.copy()
+
+    def camera_pose(self, state: LeggedArmState | None = None) -> np.ndarray:
+        s = state or self._state
+        return s.T_world_body() @ body_T_cam(np.asarray(s.arm), self.params)
+
+    def observe(self, extras: dict | None = None) -> Observation:
+        T = self.camera_pose()
+        f = self.backend.render(self.intrinsics, T)
+        return Observation(f.rgb, f.depth, f.seg, self.intrinsics, T, dict(extras or {}))
+
+    @property
+    def footprint(self) -> tuple[float, float]:
+        """Length and width of the base footprint used on the occupancy grid (legs included)."""
+        return self.params.body_size[0] + 0.1, self.params.body_size[1] + 0.12
+
+    # ------------------------------------------------------------------ collision
+    def contacts(self, state: LeggedArmState | None = None, margin: float | None = None) -> list[Contact]:
+        """Scene/robot contacts of ``state`` (applied temporarily) plus self-collisions of the arm."""
+        m = self.solver.contact_margin if margin is None else margin
+        prev = self._state
+        if state is not None:
+            self.backend.set_robot_state(self.handle, state.T_world_body(), self.joint_positions(state))
+        out = self.backend.robot_contacts(self.handle, m, ARM_LINKS + BODY_LINKS)
+        out += self.backend.robot_contacts(self.handle, m, LEG_LINKS, exclude_ids=self._floor_ids)
+        out += self.backend.self_contacts(self.handle, SELF_PAIRS, 0.0)
+        if state is not None:
+            self.backend.set_robot_state(self.handle, prev.T_world_body(), self.joint_positions(prev))
+        return out
+
+    def in_collision(self, state: LeggedArmState | None = None) -> bool:
+        return bool(self.contacts(state))
+
+    def base_free(self, x: float, y: float, yaw: float) -> bool:
+        L, W = self.footprint
+        mg = self.solver.footprint_margin
+        return self._occ.footprint_free(x, y, yaw, L + mg, W + mg)
+
+    # ------------------------------------------------------------------ whole-body solve
+    def _height_order(self, wz: float) -> list[float]:
+        lo, hi = self.params.height_range
+        st = self.params.stand_height
+        if wz > 1.25:
+            hs = [hi, st]
+        elif wz < 0.55:
+            hs = [lo, 0.42, st]
+        else:
+            hs = [st, 0.45, hi, lo]
+        return hs
+
+    def solve(self, T_world_cam: np.ndarray, hint: LeggedArmState | None = None) -> Solution:
+        """Base stance, body pose and arm joints putting the hand camera at ``T_world_cam``.
+
+        Candidates place the shoulder behind the wrist along the view direction at a few reach
+        distances, with the body turned by a few offsets, at heights and pitches suited to the
+        target's height. They are ordered by a preference cost (comfortable reach, small body
+        turn, little base motion from ``hint``), then checked in that order: exact IK, free
+        footprint on the occupancy grid, no contact with the scene or itself. The first that
+        passes is returned. If none is exact, the collision-free configuration with the smallest
+        residual is returned with ``reachable=False``.
+        """
+        t0 = time.perf_counter()
+        p, cfg = self.params, self.solver
+        hint = hint or self._state
+        T = np.asarray(T_world_cam, dtype=np.float64)
+        if not np.all(np.isfinite(T)):
+            raise ValueError("solve: target pose contains non-finite values")
+        R_hand = T[:3, :3] @ np.array([[0.0, 0.0, 1.0], [-1.0, 0.0, 0.0], [0.0, -1.0, 0.0]]).T
+        w = T[:3, 3] - p.hand * R_hand[:, 0]
+        fwd = T[:3, 2]
+        if np.hypot(fwd[0], fwd[1]) > 0.25:
+            psi0 = float(np.arctan2(fwd[1], fwd[0]))
+        else:  # looking (nearly) straight up or down: approach from where the robot is
+            psi0 = float(np.arctan2(w[1] - hint.y, w[0] - hint.x))
+        heights = self._height_order(float(w[2]))
+        best_inexact: tuple[float, LeggedArmState, np.ndarray] | None = None
+        n_tried = n_coll = 0
+        # pass 1: comfortable stances; pass 2 (only if nothing exact): farther stances, inexact allowed
+        around = tuple(np.deg2rad(a) for a in range(0, 360, 45))
+        passes = ((cfg.reach_distances, cfg.yaw_offsets, cfg.arm_dir_offsets), ((0.55, 0.8, 1.0, 1.3, 1.7, 2.2), (0.0, 0.6, -0.6), around))
+        for reach, yaw_offs, dir_offs in passes:
+            cands = self._candidates(w, psi0, hint, reach, yaw_offs, dir_offs)
+            sol, best_inexact, n_tried, n_coll = self._search(cands, T, heights, hint, best_inexact, n_tried, n_coll)
+            if sol is not None:
+                sol.time_ms = (time.perf_counter() - t0) * 1e3
+                return sol
+            if best_inexact is not None:
+                break
+        ms = (time.perf_counter() - t0) * 1e3
+        if best_inexact is not None:
+            _, st, Tc = best_inexact
+            rt = float(np.linalg.norm(Tc[:3, 3] - T[:3, 3]))
+            rr = geodesic_angle(Tc[:3, :3], T[:3, :3])
+            return Solution(st, Tc, rt, rr, False, True, n_tried, ms, "unreachable: nearest reachable pose returned",
+                            {"collision_checks": n_coll})
+        st = self._state.copy()
+        Tc = self.camera_pose(st)
+        return Solution(st, Tc, float(np.linalg.norm(Tc[:3, 3] - T[:3, 3])), geodesic_angle(Tc[:3, :3], T[:3, :3]),
+                        False, not self.in_collision(st), n_tried, ms, "no collision-free stance found; staying put",
+                        {"collision_checks": n_coll})
+
+    def _candidates(self, w, psi0, hint, reach, yaw_offs, dir_offs):
+        p = self.params
+        mx, my = p.arm_mount[0], p.arm_mount[1]
+        cands = []
+        for da in dir_offs:
+            psia = psi0 + da
+            for d in reach:
+                sx, sy = w[0] - d * np.cos(psia), w[1] - d * np.sin(psia)
+                for dy in yaw_offs:
+                    yaw = float(wrap_angle(psia + dy))
+                    bx = sx - (np.cos(yaw) * mx - np.sin(yaw) * my)
+                    by = sy - (np.sin(yaw) * mx + np.cos(yaw) * my)
+                    cost = abs(d - 0.5) + 0.6 * abs(dy) + 0.5 * abs(float(wrap_angle(da))) + 0.15 * np.hypot(bx - hint.x, by - hint.y) \
+                        + 0.1 * abs(float(wrap_angle(yaw - hint.yaw)))
+                    cands.append((cost, bx, by, yaw))
+        cands.sort(key=lambda c: c[0])
+        return cands
+
+    def _search(self, cands, T, heights, hint, best_inexact, n_tried, n_coll):
+        p, cfg = self.params, self.solver
+        free_cache: dict = {}
+        for _, bx, by, yaw in cands:
+            key = (round(bx, 3), round(by, 3), round(yaw, 3))
+            if key not in free_cache:
+                free_cache[key] = self.base_free(bx, by, yaw)
+            if not free_cache[key]:
+                continue
+            for h in heights:
+                for pitch in cfg.pitches:
+                    n_tried += 1
+                    Twb = T_world_body(bx, by, yaw, h, pitch)
+                    q, exact = arm_ik(inv(Twb) @ T, p, q_ref=hint.arm)
+                    st = LeggedArmState(bx, by, yaw, h, pitch, 0.0, q)
+                    if not exact:
+                        Tc = Twb @ body_T_cam(q, p)
+                        res = float(np.linalg.norm(Tc[:3, 3] - T[:3, 3])) + 0.2 * geodesic_angle(Tc[:3, :3], T[:3, :3])
+                        if (best_inexact is None or res < best_inexact[0]) and n_coll < cfg.max_collision_checks * 2:
+                            if not self.in_collision(st):
+                                best_inexact = (res, st, Tc)
+                            n_coll += 1
+                        continue
+                    if n_coll >= cfg.max_collision_checks:
+                        break
+                    n_coll += 1
+                    if self.in_collision(st):
+                        continue
+                    Tc = Twb @ body_T_cam(q, p)
+                    rt = float(np.linalg.norm(Tc[:3, 3] - T[:3, 3]))
+                    rr = geodesic_angle(Tc[:3, :3], T[:3, :3])
+                    sol = Solution(st, Tc, rt, rr, rt <= TOL_T and rr <= TOL_ROT, True, n_tried, 0.0, "ok",
+                                   {"collision_checks": n_coll})
+                    return sol, best_inexact, n_tried, n_coll
+        return None, best_inexact, n_tried, n_coll
+
+    def ready_pose(self, x: float, y: float, yaw: float) -> LeggedArmState:
+        return LeggedArmState(x, y, yaw)
