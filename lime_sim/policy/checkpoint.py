@@ -46,7 +46,9 @@ def git_commit() -> str | None:
         )
     except (OSError, subprocess.SubprocessError):
         return None
-    return out.stdout.strip() or None if out.returncode == 0 else None
+    if out.returncode != 0:
+        return None
+    return out.stdout.strip() or None
 
 
 def save_checkpoint(model: Any, directory: str | Path, provenance: dict | None = None) -> Path:
@@ -55,7 +57,7 @@ def save_checkpoint(model: Any, directory: str | Path, provenance: dict | None =
 
     d = Path(directory)
     d.mkdir(parents=True, exist_ok=True)
-    state = {k: v.detach().cpu().contiguous() for k, v in model.state_dict().items()}
+    state = {k: v.detach().cpu().contiguous() for k, v in model.checkpoint_state().items()}
     save_file(state, str(d / WEIGHTS_NAME), metadata={"format": FORMAT})
     prov = {"commit": git_commit(), **(provenance or {})}
     meta = {
@@ -116,7 +118,7 @@ def load_checkpoint(directory: str | Path) -> Any:
         model = LimeModel.from_architecture(meta["architecture"], Normalization(**meta["normalization"]))
     except (KeyError, TypeError, ValueError) as e:
         raise CheckpointError(f"checkpoint {d}: cannot build the model from its architecture: {e}") from e
-    expected = {k: tuple(v.shape) for k, v in model.state_dict().items()}
+    expected = {k: tuple(v.shape) for k, v in model.checkpoint_state().items()}
     got = {k: tuple(v.shape) for k, v in state.items()}
     recorded = {k: tuple(v) for k, v in meta["tensors"].items()}
     problems = mismatch_report(expected, got, "weights file")
@@ -124,7 +126,10 @@ def load_checkpoint(directory: str | Path) -> Any:
         problems += mismatch_report(recorded, got, f"weights file vs {CONFIG_NAME} 'tensors'")
     if problems:
         raise CheckpointError(f"checkpoint {d} does not match its architecture:\n  " + "\n  ".join(problems))
-    model.load_state_dict(state, strict=True)
+    # names and shapes were checked above against exactly the tensors a checkpoint stores; the rest
+    # (frozen base weights of a large backbone) came from the backbone's own files
+    result = model.load_state_dict(state, strict=False)
+    assert not result.unexpected_keys
     model.eval()
     model.provenance = meta.get("provenance", {})
     return model

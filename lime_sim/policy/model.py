@@ -180,6 +180,16 @@ class LimeModel(nn.Module):
         return (z * self._std + self._mean).double().numpy()
 
     # ------------------------------------------------------------------------------------- checkpoint
+    def checkpoint_state(self) -> dict[str, Tensor]:
+        """The tensors a checkpoint stores: everything, except frozen base weights a backbone re-reads
+        from its own files (``backbone.saved_key``)."""
+        keep = getattr(self.backbone, "saved_key", None)
+        return {
+            k: v
+            for k, v in self.state_dict().items()
+            if keep is None or not k.startswith("backbone.") or keep(k[len("backbone.") :])
+        }
+
     def architecture(self) -> dict:
         """Everything needed to rebuild this model without weights (saved in the checkpoint JSON)."""
         return {
@@ -220,6 +230,15 @@ def build_small_model(
     hc = default_head_config(bb.hidden_size)
     hc = FlowHeadConfig(**{**hc.to_dict(), **(head or {}), "cond_dim": bb.hidden_size})
     return LimeModel(bb, hc, LimeModelConfig(**(model or {})), normalization)
+
+
+def build_qwen_model(model_path: str, backbone: dict | None = None, head: dict | None = None, model: dict | None = None) -> LimeModel:
+    """A LIME model on a local Qwen3-VL (paper-size head by default). Needs the ``[qwen]`` extra."""
+    from lime_sim.policy.backbones.qwen3vl import Qwen3VLBackbone, Qwen3VLBackboneConfig
+
+    bb = Qwen3VLBackbone(Qwen3VLBackboneConfig(model_path=model_path, **(backbone or {})))
+    hc = FlowHeadConfig(**{**default_head_config(bb.hidden_size, small=False).to_dict(), **(head or {})})
+    return LimeModel(bb, hc, LimeModelConfig(**(model or {})))
 
 
 def count_parameters(module: nn.Module) -> int:
