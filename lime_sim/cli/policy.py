@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 import math
+from typing import Any
 
 import typer
 
@@ -18,10 +19,11 @@ def list_policies() -> None:
     from lime_sim.policy import POLICIES, policy_names
 
     for name in policy_names():
-        cls = POLICIES.get(name)
+        cls: Any = POLICIES.get(name)
         fields = []
         for f in dataclasses.fields(cls):
-            default = f.default if f.default is not dataclasses.MISSING else f.default_factory()  # type: ignore[misc]
+            factory: Any = f.default_factory
+            default = f.default if f.default is not dataclasses.MISSING else factory()
             fields.append(f"{f.name}={default!r}")
         typer.echo(f"{name}: {', '.join(fields)}")
 

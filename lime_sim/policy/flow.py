@@ -118,7 +118,7 @@ class FlowHead(nn.Module):
         if cond.dim() != 3 or cond.shape[-1] != self.config.cond_dim:
             raise ValueError(f"FlowHead.condition expects (B, L, {self.config.cond_dim}), got {tuple(cond.shape)}")
         h = self.cond_proj(cond)
-        kvs = [blk.project_kv(h) for blk in self.blocks]
+        kvs = [blk.project_kv(h) for blk in self.blocks if isinstance(blk, _Block)]
         mask = None if cond_mask is None else cond_mask[:, None, None, :].bool()
         return ConditionCache([k for k, _ in kvs], [v for _, v in kvs], mask)
 

@@ -87,6 +87,8 @@ class Prediction:
 class LimeModel(nn.Module):
     """Backbone + flow head. ``training_loss(batch)`` for training, ``predict(...)`` for inference."""
 
+    backbone: Any  # a Backbone (lime_sim.policy.backbones), an nn.Module
+
     def __init__(
         self,
         backbone: nn.Module,

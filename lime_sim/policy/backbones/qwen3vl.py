@@ -77,6 +77,8 @@ def _require_transformers() -> Any:
 
 class Qwen3VLBackbone(nn.Module):
     name = "qwen3-vl"
+    pixel_mean: Tensor
+    pixel_std: Tensor
 
     def __init__(self, config: Qwen3VLBackboneConfig) -> None:
         super().__init__()

@@ -137,6 +137,8 @@ class SmallBackbone(nn.Module):
 
     name = "small"
     SEG_IMAGE, SEG_INTENT, SEG_GAIN = 0, 1, 2
+    pixel_mean: Tensor
+    pixel_std: Tensor
 
     def __init__(self, config: SmallBackboneConfig, tokenizer: WordTokenizer) -> None:
         super().__init__()
