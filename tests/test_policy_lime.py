@@ -241,7 +241,10 @@ def test_mismatched_checkpoint_names_what_differs(trained, tmp_path):
     assert "missing tensor 'head.out_proj.bias'" in msg and "unexpected tensor 'extra.weight'" in msg
 
 
-def test_lime_without_checkpoint_fails_with_training_instructions():
+def test_lime_without_checkpoint_fails_with_training_instructions(monkeypatch, tmp_path):
+    import lime_sim.policy.lime as lime_mod
+
+    monkeypatch.setattr(lime_mod, "DEFAULT_CHECKPOINT", tmp_path / "lime-small")  # as if none shipped
     with pytest.raises(MissingCheckpointError, match=r"lime-sim mine.*lime-sim train"):
         make_policy("lime")
 
