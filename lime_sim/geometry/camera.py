@@ -134,12 +134,22 @@ def gl_view_matrix(T_world_cam: ArrayLike) -> list[float]:
     return [float(x) for x in view.flatten(order="F")]
 
 
-def gl_projection_matrix(intr: Intrinsics, near: float = 0.02, far: float = 30.0) -> list[float]:
+#: Offset between an OpenCV pixel coordinate and the rasteriser's sample position, per renderer:
+#: OpenGL (PyBullet's EGL plugin) samples pixel i at i + 0.5 in both axes; PyBullet's TinyRenderer
+#: samples columns at i and rows at i + 1 (measured: tests/test_world.py projects a sphere and a
+#: floor through both renderers and compares with the OpenCV model).
+PIXEL_OFFSET: dict[str, tuple[float, float]] = {"opengl": (0.5, 0.5), "tiny": (0.0, 1.0)}
+
+
+def gl_projection_matrix(
+    intr: Intrinsics, near: float = 0.02, far: float = 30.0, pixel_offset: tuple[float, float] = (0.5, 0.5)
+) -> list[float]:
     """PyBullet/OpenGL projection matrix (column-major) reproducing the OpenCV intrinsics exactly.
 
-    Derived from u = fx·x/z + cx with OpenCV pixel centres at integers (GL centres at +0.5)."""
+    Derived from u = fx·x/z + cx with OpenCV pixel centres at integers; ``pixel_offset`` is where
+    the renderer samples pixel i (see :data:`PIXEL_OFFSET`)."""
     W, H = intr.width, intr.height
-    cx_gl, cy_gl = intr.cx + 0.5, intr.cy + 0.5
+    cx_gl, cy_gl = intr.cx + pixel_offset[0], intr.cy + pixel_offset[1]
     P = np.array(
         [
             [2 * intr.fx / W, 0.0, 1 - 2 * cx_gl / W, 0.0],

@@ -15,11 +15,21 @@ import numpy as np
 import pybullet as pb
 from pybullet_utils.bullet_client import BulletClient
 
-from lime_sim.geometry.camera import Intrinsics, gl_projection_matrix, gl_view_matrix, linearize_gl_depth
+from lime_sim.geometry.camera import (
+    PIXEL_OFFSET,
+    Intrinsics,
+    gl_projection_matrix,
+    gl_view_matrix,
+    linearize_gl_depth,
+)
 from lime_sim.world.backend import BACKENDS, Contact, Frame
 from lime_sim.world.scene import Instance, Scene
 
 _LIGHT_DIR = [0.4, 0.3, 1.0]
+#: PyBullet's EGL plugin keeps one GL context per process: a second client that loads it while
+#: another is alive can be left with a dead context when either closes (seen here as a segfault).
+#: So at most one live backend per process renders with EGL; the others use TinyRenderer.
+_EGL_OWNER: list[int] = []
 
 
 def _quat(R: np.ndarray) -> list[float]:
@@ -64,8 +74,14 @@ class PyBulletBackend:
         self._egl_plugin = -1
         self.renderer = "tiny"
         if renderer in ("auto", "egl") and not gui:
-            self.renderer = "egl" if self._load_egl() else "tiny"
-            if renderer == "egl" and self.renderer != "egl":
+            if _EGL_OWNER:
+                if renderer == "egl":
+                    raise RuntimeError("another live PyBullet backend in this process already renders with EGL; "
+                                       "close it first or use renderer='tiny'")
+            elif self._load_egl():
+                self.renderer = "egl"
+                _EGL_OWNER.append(id(self))
+            elif renderer == "egl":
                 raise RuntimeError("the PyBullet EGL renderer plugin could not be loaded on this machine")
         self._body_to_instance: dict[int, int] = {}
         self._instance_bodies: dict[int, int] = {}
@@ -190,8 +206,9 @@ class PyBulletBackend:
     # ------------------------------------------------------------------ rendering
     def render(self, intr: Intrinsics, T_world_cam: np.ndarray, near: float = 0.02, far: float = 30.0) -> Frame:
         view = gl_view_matrix(T_world_cam)
-        proj = gl_projection_matrix(intr, near, far)
-        renderer = pb.ER_BULLET_HARDWARE_OPENGL if self.renderer == "egl" or self.gui else pb.ER_TINY_RENDERER
+        opengl = self.renderer == "egl" or self.gui
+        proj = gl_projection_matrix(intr, near, far, PIXEL_OFFSET["opengl" if opengl else "tiny"])
+        renderer = pb.ER_BULLET_HARDWARE_OPENGL if opengl else pb.ER_TINY_RENDERER
         _, _, rgba, zbuf, seg = self._client.getCameraImage(
             intr.width, intr.height, viewMatrix=view, projectionMatrix=proj, renderer=renderer,
             shadow=0, lightDirection=_LIGHT_DIR, lightAmbientCoeff=0.6, lightDiffuseCoeff=0.45, lightSpecularCoeff=0.05,
@@ -304,13 +321,20 @@ class PyBulletBackend:
         return frac, ids
 
     def close(self) -> None:
-        try:
+        """Disconnect once. PyBullet reuses client ids, so a stale second disconnect (e.g. from a
+        finaliser) would close whichever client owns the id by then; the id is cleared here."""
+        cid = getattr(self._client, "_client", -1)
+        if cid < 0:
+            return
+        with contextlib.suppress(Exception):
             if self._egl_plugin >= 0:
                 self._client.unloadPlugin(self._egl_plugin)
-            self._client.disconnect()
-        except Exception:
-            pass
+        with contextlib.suppress(Exception):
+            pb.disconnect(physicsClientId=cid)
+        self._client._client = -1
+        if id(self) in _EGL_OWNER:
+            _EGL_OWNER.remove(id(self))
 
     def __del__(self) -> None:  # pragma: no cover - best effort
         with contextlib.suppress(Exception):
-            self._client.disconnect()
+            self.close()
