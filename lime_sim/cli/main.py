@@ -32,16 +32,29 @@ def _root(
     """lime_sim command line."""
 
 
-def _add_groups() -> None:
-    from lime_sim.cli import perf, scenes
+#: Command modules: each ``lime_sim/cli/<module>.py`` exposes either ``app`` (a Typer group added
+#: under ``name``) or ``register(app)`` (adds top-level commands). Missing modules are skipped so
+#: sub-packages can land independently.
+GROUPS = [
+    ("scenes", "scenes"), ("policy", "policy"), ("perf", "perf"), ("run", None), ("data", None),
+    ("train", None), ("evaluate", None), ("scan", None), ("navigate", None),
+]
 
-    app.add_typer(scenes.app, name="scenes")
-    app.add_typer(perf.app, name="perf")
-    try:
-        from lime_sim.cli import policy
-    except ImportError:  # the policy group arrives with the policy sub-package
-        return
-    app.add_typer(policy.app, name="policy")
+
+def _add_groups() -> None:
+    import importlib
+
+    for module, name in GROUPS:
+        try:
+            mod = importlib.import_module(f"lime_sim.cli.{module}")
+        except ModuleNotFoundError as e:
+            if e.name == f"lime_sim.cli.{module}":
+                continue
+            raise
+        if hasattr(mod, "register"):
+            mod.register(app)
+        else:
+            app.add_typer(mod.app, name=name or module)
 
 
 _add_groups()
