@@ -1,0 +1,60 @@
+"""Export and load reconstructions: .ply / .pcd point clouds, .ply / .obj meshes."""
+
+from __future__ import annotations
+
+import os
+
+import numpy as np
+
+POINT_FORMATS = ("ply", "pcd")
+MESH_FORMATS = ("ply", "obj")
+
+
+def write_point_cloud(path: str, points: np.ndarray, colors: np.ndarray | None = None) -> str:
+    import open3d as o3d
+
+    ext = os.path.splitext(path)[1].lstrip(".").lower()
+    if ext not in POINT_FORMATS:
+        raise ValueError(f"point clouds are written as {'/'.join(POINT_FORMATS)}, not {ext!r} ({path})")
+    pcd = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(np.asarray(points, dtype=np.float64)))
+    if colors is not None and len(colors):
+        pcd.colors = o3d.utility.Vector3dVector(np.asarray(colors, dtype=np.float64))
+    os.makedirs(os.path.dirname(os.path.abspath(path)), exist_ok=True)
+    if not o3d.io.write_point_cloud(path, pcd, write_ascii=False):
+        raise OSError(f"could not write {path}")
+    return path
+
+
+def read_point_cloud(path: str) -> tuple[np.ndarray, np.ndarray]:
+    import open3d as o3d
+
+    if not os.path.exists(path):
+        raise FileNotFoundError(path)
+    pcd = o3d.io.read_point_cloud(path)
+    pts = np.asarray(pcd.points)
+    cols = np.asarray(pcd.colors) if pcd.has_colors() else np.zeros((0, 3))
+    return pts, cols
+
+
+def write_mesh(path: str, vertices: np.ndarray, faces: np.ndarray, colors: np.ndarray | None = None) -> str:
+    import open3d as o3d
+
+    ext = os.path.splitext(path)[1].lstrip(".").lower()
+    if ext not in MESH_FORMATS:
+        raise ValueError(f"meshes are written as {'/'.join(MESH_FORMATS)}, not {ext!r} ({path})")
+    m = o3d.geometry.TriangleMesh(o3d.utility.Vector3dVector(np.asarray(vertices, dtype=np.float64)),
+                                  o3d.utility.Vector3iVector(np.asarray(faces, dtype=np.int32)))
+    if colors is not None and len(colors):
+        m.vertex_colors = o3d.utility.Vector3dVector(np.asarray(colors, dtype=np.float64))
+    m.compute_vertex_normals()
+    os.makedirs(os.path.dirname(os.path.abspath(path)), exist_ok=True)
+    if not o3d.io.write_triangle_mesh(path, m):
+        raise OSError(f"could not write {path}")
+    return path
+
+
+def read_mesh(path: str) -> tuple[np.ndarray, np.ndarray]:
+    import open3d as o3d
+
+    m = o3d.io.read_triangle_mesh(path)
+    return np.asarray(m.vertices), np.asarray(m.triangles)
