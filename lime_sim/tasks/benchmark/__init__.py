@@ -1,0 +1,1 @@
+"""The budgeted multi-step benchmark: set generation, ground-truth judges, evaluation, statistics."""

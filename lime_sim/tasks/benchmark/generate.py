@@ -1,0 +1,371 @@
+"""Generating the benchmark set: deterministic examples on held-out scenes, saved as versioned JSON.
+
+Three families with the paper's proportions (152 target-approaching, 142 exploration, 131
+perspective-shift). Each start–reference pair carries one or two intents phrased from the templates
+the data engine keeps out of training (``lime_sim.data.intents.HELDOUT_TEMPLATES``), so the
+benchmark tests understanding of the intent rather than recall of training phrasings. Scenes come
+from the ``bench`` seed split, disjoint from training and validation.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import os
+from collections.abc import Iterator
+from dataclasses import dataclass
+
+import numpy as np
+
+from lime_sim.data.intents import Referent, make_intents
+from lime_sim.geometry.camera import Intrinsics
+from lime_sim.geometry.se3 import camera_pose, look_at
+from lime_sim.tasks.benchmark.judges import (
+    aabb_distance,
+    adaptive_threshold,
+    clearance_ok,
+    perspective_ok,
+    visibility,
+)
+from lime_sim.world.splits import SPLITS
+
+VERSION = "lime-bench-v1"
+FAMILIES = ("target_approaching", "exploration", "perspective_shift")
+QUOTAS = {"target_approaching": 152, "exploration": 142, "perspective_shift": 131}
+W, H = 640, 360
+#: Phrasings for "look at X from above": not in any training template (held out by construction).
+ABOVE_TEMPLATES = ("look down at {obj} from above", "view {obj} from overhead", "get a bird's-eye view of {obj}")
+UNDER_CATS = ("dining table", "coffee table", "desk")
+ABOVE_CATS = ("dining table", "coffee table", "desk", "bed", "counter", "cabinet", "tv stand")
+FREE_CATS = ("armchair", "plant", "floor lamp", "chair", "dining table", "coffee table")
+P10_P90_DEFAULT = (0.2, 2.0)
+
+
+@dataclass
+class _Ctx:
+    scene: object
+    backend: object
+    rng: np.random.Generator
+    seed: int
+
+
+def _render(ctx: _Ctx, intr: Intrinsics, T: np.ndarray):
+    return ctx.backend.render(intr, T)
+
+
+def _start_positions(ctx: _Ctx, n: int) -> list[np.ndarray]:
+    occ = ctx.scene.occupancy()
+    cells = occ.free_cells()
+    d = occ.distance[cells[:, 1], cells[:, 0]]
+    ok = cells[d > 0.5]
+    if len(ok) == 0:
+        return []
+    xy = occ.cell_centers(ok[ctx.rng.choice(len(ok), size=min(n, len(ok)), replace=False)])
+    return [np.array([x, y, float(ctx.rng.uniform(1.4, 1.8))]) for x, y in xy]
+
+
+def _ref_name(scene, inst) -> Referent:
+    rel = None
+    if inst.parent is not None:
+        rel = f"on the {scene.by_name(inst.parent).category}"
+    return Referent(inst.name, inst.category, inst.color, rel)
+
+
+def _pose_json(T: np.ndarray) -> list[list[float]]:
+    return [[round(float(v), 6) for v in row] for row in T]
+
+
+def _unambiguous(ctx: _Ctx, ref: Referent, text: str) -> bool:
+    """A phrase names its object unambiguously: with colour or relation when the category repeats."""
+    from lime_sim.data.intents import target_words
+
+    words = target_words(ref.category)
+    same = [o for o in ctx.scene.objects if o.category == ref.category or o.category in words]
+    if len(same) <= 1:
+        return True
+    same_colour = [o for o in same if o.color == ref.color]
+    if ref.color in text and len(same_colour) == 1:
+        return True
+    return bool(ref.relation and ref.relation in text and ref.color in text)
+
+
+def _intents(ctx: _Ctx, kind: str, situation: str, ref: Referent | None, n: int, templates: tuple[str, ...] | None = None) -> list[str]:
+    out: list[str] = []
+    for _ in range(12):
+        if templates is not None:
+            order = ctx.rng.permutation(len(templates))[:n]
+            cand = [templates[int(k)].format(obj=ref.phrase(ctx.rng)) for k in order]  # type: ignore[union-attr]
+        else:
+            cand = make_intents(kind, situation, ctx.rng, n, ref=ref, heldout=True)
+        for t in cand:
+            if (ref is None or _unambiguous(ctx, ref, t)) and t not in out:
+                out.append(t)
+        if len(out) >= n:
+            break
+    return out[:n]
+
+
+def _standoff_pose(ctx: _Ctx, inst, from_xy: np.ndarray, dist: float, height: float | None = None) -> np.ndarray:
+    lo, hi = inst.aabb
+    c = (lo + hi) / 2
+    d = from_xy - c[:2]
+    n = np.linalg.norm(d)
+    d = d / n if n > 1e-6 else np.array([1.0, 0.0])
+    half = float(np.abs(d) @ ((hi - lo)[:2] / 2))
+    p = c[:2] + d * (half + dist)
+    z = height if height is not None else float(np.clip(hi[2] + 0.45, 1.0, 1.7))
+    return look_at([p[0], p[1], z], c)
+
+
+def _valid_camera(ctx: _Ctx, T: np.ndarray) -> bool:
+    return ctx.scene.room_of(T[:3, 3]) is not None and clearance_ok(ctx.scene, T) and 0.2 < T[2, 3] < ctx.scene.wall_height - 0.2
+
+
+def _views(ctx: _Ctx, pos: np.ndarray, intr: Intrinsics) -> Iterator[tuple[np.ndarray, object]]:
+    for yaw in ctx.rng.permutation(np.linspace(-np.pi, np.pi, 8, endpoint=False)):
+        T = camera_pose(pos, yaw=float(yaw + ctx.rng.uniform(-0.2, 0.2)), pitch=float(ctx.rng.uniform(-0.35, -0.05)))
+        yield T, _render(ctx, intr, T)
+
+
+def _example(ctx, family, kind, pair_id, T0, intr, intents, intent_kind, Tref, inst, predicate) -> list[dict]:
+    out: list[dict] = []
+    for k, text in enumerate(intents):
+        out.append({
+            "id": f"{pair_id}-{k}", "pair_id": pair_id, "family": family, "intent": text, "intent_kind": intent_kind,
+            "scene": {"preset": "apartment", "seed": ctx.seed},
+            "start": {"T_world_cam": _pose_json(T0), "intrinsics": intr.to_dict()},
+            "reference": {"T_world_cam": _pose_json(Tref)},
+            "target": {"instance_id": inst.id, "name": inst.name, "category": inst.category,
+                       "aabb": [[round(float(v), 5) for v in inst.aabb[0]], [round(float(v), 5) for v in inst.aabb[1]]],
+                       "max_side": round(float((inst.aabb[1] - inst.aabb[0]).max()), 5)},
+            "predicate": predicate, "template_heldout": True, "kind": kind,
+        })
+    return out
+
+
+def _approach(ctx, T0, f0, intr, inst, pair_id, n_int) -> list[dict]:
+    vis0 = visibility(inst, f0.seg, f0.depth, intr, T0)
+    d0 = aabb_distance(T0[:3, 3], inst.aabb)
+    if vis0.visible_px < 150 or not (1.8 <= d0 <= 6.0):
+        return []
+    for dist in (0.55, 0.45, 0.7):
+        Tref = _standoff_pose(ctx, inst, T0[:3, 3][:2], dist)
+        if not _valid_camera(ctx, Tref):
+            continue
+        f = _render(ctx, intr, Tref)
+        if visibility(inst, f.seg, f.depth, intr, Tref).recognisable and aabb_distance(Tref[:3, 3], inst.aabb) < 0.8:
+            ref = _ref_name(ctx.scene, inst)
+            intents = _intents(ctx, "navigate", "object", ref, n_int)
+            return _example(ctx, "target_approaching", "approach", pair_id, T0, intr, intents, "navigate", Tref, inst,
+                            {"type": "approach", "start_distance": round(d0, 4)})
+    return []
+
+
+def _explore(ctx, T0, f0, intr, inst, pair_id, n_int) -> list[dict]:
+    if (f0.seg == inst.id).any():
+        return []
+    c = inst.center
+    best = None
+    for _ in range(10):
+        a = ctx.rng.uniform(-np.pi, np.pi)
+        r = ctx.rng.uniform(0.9, 2.0) + float((inst.aabb[1] - inst.aabb[0])[:2].max()) / 2
+        p = np.array([c[0] + r * np.cos(a), c[1] + r * np.sin(a), ctx.rng.uniform(1.2, 1.7)])
+        Tref = look_at(p, c)
+        if not _valid_camera(ctx, Tref):
+            continue
+        f = _render(ctx, intr, Tref)
+        if visibility(inst, f.seg, f.depth, intr, Tref).recognisable:
+            dd = np.linalg.norm(p - T0[:3, 3])
+            if best is None or dd < best[0]:
+                best = (dd, Tref)
+    if best is None:
+        return []
+    ref = _ref_name(ctx.scene, inst)
+    intents = _intents(ctx, "find", "object", ref, n_int)
+    return _example(ctx, "exploration", "evidence", pair_id, T0, intr, intents, "find", best[1], inst,
+                    {"type": "evidence_visible"})
+
+
+def _perspective(ctx, T0, f0, intr, inst, pair_id, n_int) -> list[dict]:
+    vis0 = visibility(inst, f0.seg, f0.depth, intr, T0)
+    if vis0.visible_px < 300:
+        return []
+    cat = inst.category
+    kinds = []
+    if cat in UNDER_CATS:
+        kinds.append("under")
+    if cat in ABOVE_CATS:
+        kinds.append("above")
+    if cat in FREE_CATS and inst.placement == "floor":
+        kinds += ["behind", "other_side"]
+    if aabb_distance(T0[:3, 3], inst.aabb) > 1.6:
+        kinds.append("closer")
+    if not kinds:
+        return []
+    if len(kinds) > 1 and "closer" in kinds and ctx.rng.random() < 0.75:
+        kinds.remove("closer")  # keep "closer" from dominating the family
+    kind = str(ctx.rng.choice(kinds))
+    lo, hi = inst.aabb
+    c = (lo + hi) / 2
+    To = inst.T_world_obj
+    for _ in range(8):
+        if kind == "under":
+            side = To[:3, :3] @ np.array([np.cos(a := ctx.rng.uniform(-np.pi, np.pi)), np.sin(a), 0.0])
+            half = float(np.abs(side[:2]) @ ((hi - lo)[:2] / 2))
+            p = c + side * (half + ctx.rng.uniform(0.6, 1.2))
+            p[2] = ctx.rng.uniform(0.25, max(0.3, hi[2] - 0.2))
+            region = np.array([c[0], c[1], lo[2] + 0.5 * (hi[2] - lo[2])])
+            Tref = look_at(p, region)
+        elif kind == "above":
+            off = ctx.rng.uniform(-np.pi, np.pi)
+            p = c + np.array([np.cos(off), np.sin(off), 0.0]) * ctx.rng.uniform(0.2, 0.6)
+            p[2] = min(hi[2] + ctx.rng.uniform(0.7, 1.1), ctx.scene.wall_height - 0.3)
+            Tref = look_at(p, c)
+        elif kind == "behind":
+            back = -To[:3, 0]
+            back[2] = 0
+            back /= np.linalg.norm(back)
+            lat = np.cross([0, 0, 1.0], back) * ctx.rng.uniform(-0.4, 0.4)
+            p = c + back * (float((hi - lo)[:2].max()) / 2 + ctx.rng.uniform(0.6, 1.3)) + lat
+            p[2] = ctx.rng.uniform(1.0, 1.6)
+            Tref = look_at(p, c)
+        elif kind == "other_side":
+            s = c[:2] - T0[:3, 3][:2]
+            s /= np.linalg.norm(s)
+            Tref = _standoff_pose(ctx, inst, c[:2] + s * 3.0, ctx.rng.uniform(0.7, 1.4), height=float(ctx.rng.uniform(1.2, 1.7)))
+        else:  # closer
+            Tref = _standoff_pose(ctx, inst, T0[:3, 3][:2], 0.5 * aabb_distance(T0[:3, 3], inst.aabb) * ctx.rng.uniform(0.3, 0.8))
+        if not _valid_camera(ctx, Tref):
+            continue
+        f = _render(ctx, intr, Tref)
+        v = visibility(inst, f.seg, f.depth, intr, Tref)
+        if perspective_ok(kind, inst, Tref, T0, v, intr, f.seg, f.depth) and not perspective_ok(kind, inst, T0, T0, vis0, intr, f0.seg, f0.depth):
+            ref = _ref_name(ctx.scene, inst)
+            if kind == "above":
+                intents, ik = _intents(ctx, "", "", ref, n_int, ABOVE_TEMPLATES), "inspect"
+            else:
+                situation = {"under": ("explore", "under"), "behind": ("explore", "behind"),
+                             "other_side": ("inspect", "side"), "closer": ("inspect", "closer")}[kind]
+                intents, ik = _intents(ctx, *situation, ref, n_int), situation[0]
+            return _example(ctx, "perspective_shift", kind, pair_id, T0, intr, intents, ik, Tref, inst,
+                            {"type": kind})
+    return []
+
+
+def generate_benchmark(n_scenes: int = 105, quotas: dict[str, int] | None = None, seed: int = 0, progress: bool = True,
+                       max_scenes: int = 400) -> dict:
+    """Generate the benchmark set (deterministic for a given ``seed``)."""
+    from lime_sim.world.backend import make_backend
+    from lime_sim.world.catalog import load_scene
+
+    quotas = dict(quotas or QUOTAS)
+    total = sum(quotas.values())
+    counts = dict.fromkeys(FAMILIES, 0)
+    examples: list[dict] = []
+    be = make_backend("pybullet")
+    seeds = list(SPLITS["bench"])
+    per_scene = total / n_scenes
+    bar = None
+    if progress:
+        from tqdm import tqdm
+
+        bar = tqdm(total=total, desc="benchmark examples", unit="ex")
+    used_scenes = 0
+    for si, sseed in enumerate(seeds[:max_scenes]):
+        if all(counts[f] >= quotas[f] for f in FAMILIES):
+            break
+        scene = load_scene("apartment", sseed)
+        be.load_scene(scene)
+        ctx = _Ctx(scene, be, np.random.default_rng([seed, sseed]), sseed)
+        budget = int(np.ceil(per_scene * (si + 1))) - len(examples)
+        made = 0
+        for pos in _start_positions(ctx, 6):
+            if made >= budget:
+                break
+            intr = Intrinsics.from_focal(W, H, float(ctx.rng.uniform(260, 350)))
+            for T0, f0 in _views(ctx, pos, intr):
+                if made >= budget:
+                    break
+                need = [f for f in FAMILIES if counts[f] < quotas[f]]
+                if not need:
+                    break
+                fam = need[int(np.argmin([counts[f] / quotas[f] for f in need]))]
+                objs = [o for o in scene.objects if o.category not in ("tv",)]
+                ctx.rng.shuffle(objs)
+                for inst in objs[:12]:
+                    n_int = 1 + int(ctx.rng.random() < 0.64)
+                    n_int = min(n_int, quotas[fam] - counts[fam])
+                    pair_id = f"s{sseed}-p{len({e['pair_id'] for e in examples})}"
+                    fn = {"target_approaching": _approach, "exploration": _explore, "perspective_shift": _perspective}[fam]
+                    ex = fn(ctx, T0, f0, intr, inst, pair_id, n_int)
+                    if ex:
+                        examples += ex
+                        counts[fam] += len(ex)
+                        made += len(ex)
+                        if bar is not None:
+                            bar.update(len(ex))
+                        break
+        used_scenes += 1
+    if bar is not None:
+        bar.close()
+    be.close()
+    # the adaptive approach threshold is defined over the benchmark's target-approaching targets
+    sides = [e["target"]["max_side"] for e in examples if e["family"] == "target_approaching"]
+    p10, p90 = (float(np.percentile(sides, 10)), float(np.percentile(sides, 90))) if sides else P10_P90_DEFAULT
+    for e in examples:
+        if e["family"] == "target_approaching":
+            e["predicate"]["threshold"] = round(adaptive_threshold(e["target"]["max_side"], p10, p90), 4)
+    quick = _quick_subset(examples, 10)
+    body = {"version": VERSION, "generator_seed": seed, "scene_split": "bench", "scene_preset": "apartment",
+            "n_scenes": len({e["scene"]["seed"] for e in examples}), "scenes_tried": used_scenes,
+            "n_pairs": len({e["pair_id"] for e in examples}), "n_examples": len(examples), "counts": counts,
+            "size_percentiles": {"p10": round(p10, 5), "p90": round(p90, 5)}, "quick_subset": quick,
+            "examples": examples}
+    body["sha256"] = benchmark_hash(body)
+    return body
+
+
+def _quick_subset(examples: list[dict], per_family: int) -> list[str]:
+    out = []
+    for fam in FAMILIES:
+        ids = sorted((hashlib.sha1(e["id"].encode()).hexdigest(), e["id"]) for e in examples if e["family"] == fam)
+        out += [i for _, i in ids[:per_family]]
+    return out
+
+
+def benchmark_hash(body: dict) -> str:
+    """SHA-256 over the examples (canonical JSON); the report prints it."""
+    return hashlib.sha256(json.dumps(body["examples"], sort_keys=True).encode()).hexdigest()
+
+
+DEFAULT_PATH = os.path.join(os.path.dirname(os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))),
+                            "scenes", "benchmarks", f"{VERSION}.json")
+
+
+def load_benchmark(path: str | None = None, subset: str | None = None) -> dict:
+    """Load the benchmark file, checking its hash; ``subset='quick'`` keeps the quick examples."""
+    path = path or DEFAULT_PATH
+    if not os.path.exists(path):
+        raise FileNotFoundError(f"{path}: benchmark file not found (generate it with `lime-sim evaluate generate`)")
+    with open(path) as f:
+        body = json.load(f)
+    if benchmark_hash(body) != body.get("sha256"):
+        raise ValueError(f"{path}: examples do not match the stored sha256 (file edited or corrupted)")
+    if subset == "quick":
+        keep = set(body["quick_subset"])
+        body = {**body, "examples": [e for e in body["examples"] if e["id"] in keep]}
+    elif subset not in (None, "full"):
+        raise ValueError(f"unknown subset {subset!r} (quick, full)")
+    return body
+
+
+def save_benchmark(body: dict, path: str | None = None) -> str:
+    path = path or DEFAULT_PATH
+    os.makedirs(os.path.dirname(path), exist_ok=True)
+    tmp = path + ".tmp"
+    with open(tmp, "w") as f:
+        json.dump(body, f, indent=1)
+    os.replace(tmp, path)
+    return path
+
+
