@@ -138,7 +138,15 @@ def gl_view_matrix(T_world_cam: ArrayLike) -> list[float]:
 #: OpenGL (PyBullet's EGL plugin) samples pixel i at i + 0.5 in both axes; PyBullet's TinyRenderer
 #: samples columns at i and rows at i + 1 (measured: tests/test_world.py projects a sphere and a
 #: floor through both renderers and compares with the OpenCV model).
-PIXEL_OFFSET: dict[str, tuple[float, float]] = {"opengl": (0.5, 0.5), "tiny": (0.0, 1.0)}
+#: SAPIEN 3 (Vulkan) takes an OpenCV K whose pixel centres sit at i + 0.5, and samples there
+#: (measured: tests/test_sapien.py projects a sphere and a floor through SAPIEN and compares).
+PIXEL_OFFSET: dict[str, tuple[float, float]] = {"opengl": (0.5, 0.5), "tiny": (0.0, 1.0), "sapien": (0.5, 0.5)}
+
+
+def sapien_intrinsics(intr: Intrinsics) -> tuple[float, float, float, float]:
+    """(fx, fy, cx, cy) to hand to a SAPIEN camera so that it draws exactly the OpenCV camera ``intr``."""
+    dx, dy = PIXEL_OFFSET["sapien"]
+    return intr.fx, intr.fy, intr.cx + dx, intr.cy + dy
 
 
 def gl_projection_matrix(
