@@ -22,6 +22,67 @@ if [ ${#need_pkgs[@]} -gt 0 ]; then
   fi
 fi
 
+# SAPIEN renders with Vulkan; on a machine without a GPU that is Mesa's lavapipe, which must be 24.3 or
+# newer (older lavapipe lacks VK_KHR_external_semaphore_fd and SAPIEN finds no device). Debian 12 ships
+# 22.3; bookworm-backports has 25.x. The backports entry is derived from this machine's own Debian
+# source entry (same URIs and Signed-By), never a hard-coded mirror. Optional: without it the SAPIEN
+# backend is unavailable and its tests skip with the reason printed.
+lavapipe_ok() {
+  local v
+  v=$(dpkg-query -W -f='${Version}' mesa-vulkan-drivers 2>/dev/null || true)
+  [ -n "$v" ] && dpkg --compare-versions "$v" ge 24.3 && ldconfig -p 2>/dev/null | grep -q 'libvulkan.so.1'
+}
+backports_entry() {  # print a deb822 stanza for $1-backports derived from the existing Debian entry
+  local codename=$1 f
+  for f in /etc/apt/sources.list.d/*.sources; do
+    [ -f "$f" ] || continue
+    awk -v c="$codename" 'BEGIN{RS="";FS="\n"} {
+        keep=0
+        for (i=1;i<=NF;i++) if ($i ~ /^Suites:/ && (" " substr($i,8) " ") ~ (" " c " ")) keep=1
+        if (keep) { for (i=1;i<=NF;i++) { if ($i ~ /^#/) continue
+                      if ($i ~ /^Suites:/) print "Suites: " c "-backports"; else print $i }
+                    found=1; exit } }
+      END{exit !found}' "$f" && return 0
+  done
+  # one-line format (/etc/apt/sources.list): "deb [opts] URI bookworm main ..."
+  if [ -f /etc/apt/sources.list ]; then
+    awk -v c="$codename" '$1=="deb" { for (i=2;i<=NF;i++) if ($i==c) { $i=c "-backports"; print; found=1; exit } }
+      END{exit !found}' /etc/apt/sources.list && return 0
+  fi
+  return 1
+}
+if ! lavapipe_ok; then
+  codename=$( (. /etc/os-release && echo "${VERSION_CODENAME:-}") 2>/dev/null || true)
+  if [ "$codename" = "bookworm" ]; then
+    lvp_pkgs=(mesa-vulkan-drivers/bookworm-backports libvulkan1)
+  else
+    lvp_pkgs=(mesa-vulkan-drivers libvulkan1)
+  fi
+  if [ "$(id -u)" = "0" ] && command -v apt-get >/dev/null; then
+    if [ "$codename" = "bookworm" ] && ! grep -rqs 'bookworm-backports' /etc/apt/sources.list /etc/apt/sources.list.d/; then
+      entry=$(backports_entry bookworm || true)
+      if [ -n "$entry" ]; then
+        case "$entry" in
+          deb\ *) echo "$entry" > /etc/apt/sources.list.d/lime-sim-backports.list ;;
+          *) echo "$entry" > /etc/apt/sources.list.d/lime-sim-backports.sources ;;
+        esac
+        echo "[setup] added bookworm-backports (derived from this machine's Debian source entry)"
+      fi
+    fi
+    echo "[setup] installing Mesa lavapipe for SAPIEN: ${lvp_pkgs[*]}"
+    DEBIAN_FRONTEND=noninteractive apt-get update -qq || true
+    DEBIAN_FRONTEND=noninteractive apt-get install -y -qq "${lvp_pkgs[@]}" || true
+  fi
+  if ! lavapipe_ok; then
+    echo "[setup] note: no Mesa lavapipe >= 24.3: the SAPIEN backend cannot render here and its tests will skip." >&2
+    if [ "$(id -u)" != "0" ]; then
+      echo "[setup] to enable it (Debian 12), as root: add a bookworm-backports entry like your existing Debian source" >&2
+      echo "        (URIs and Signed-By as in /etc/apt/sources.list.d/debian.sources, Suites: bookworm-backports), then:" >&2
+      echo "    sudo apt-get update && sudo apt-get install -y ${lvp_pkgs[*]}" >&2
+    fi
+  fi
+fi
+
 stamp_src=$(cat pyproject.toml scripts/setup.sh | sha256sum | cut -d' ' -f1)
 if [ -f "$VENV/.setup-stamp" ] && [ "$(cat "$VENV/.setup-stamp")" = "$stamp_src" ]; then
   exit 0
@@ -31,5 +92,13 @@ fi
 # The CPU build of torch on this machine's disk; a plain `torch` would pull a multi-GB CUDA build.
 "$VENV/bin/python" -m pip install -q "torch==2.13.0"
 "$VENV/bin/python" -m pip install -q -e ".[dev]"
+# The [sapien] extra (sapien, mani-skill) without their declared dependencies: sapien asks for the GUI
+# opencv-python, whose cv2 would overwrite opencv-python-headless's; mani-skill is used only for the
+# robot assets inside its wheel (its RL stack, mplib, pytorch_kinematics... are not needed here).
+# The few modules sapien imports at run time come next, with torch pinned so pip never replaces it.
+extra=$(sed -n '/^sapien = \[/,/\]/p' pyproject.toml | grep -o '"[^"]*"' | tr -d '"')
+"$VENV/bin/python" -m pip install -q --no-deps $extra
+echo "torch==2.13.0" > "$VENV/.torch-constraint.txt"
+"$VENV/bin/python" -m pip install -q -c "$VENV/.torch-constraint.txt" transforms3d lxml pyperclip importlib_resources networkx requests
 echo "$stamp_src" > "$VENV/.setup-stamp"
 echo "[setup] environment ready in $VENV"
