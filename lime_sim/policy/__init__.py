@@ -5,7 +5,7 @@
 Importing this package does not import torch; the LIME model loads it when built.
 """
 
-from lime_sim.policy import baselines, lime  # noqa: F401  (registers the built-in policies)
+from lime_sim.policy import baselines, lime, scan_baselines  # noqa: F401  (registers the built-in policies)
 from lime_sim.policy.base import (
     MAX_INTENT_CHARS,
     POLICIES,

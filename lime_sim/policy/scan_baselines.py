@@ -1,0 +1,119 @@
+"""Classical, non-learned scanning baselines behind the policy interface (anchors for `compare`).
+
+* ``orbit``: evenly spaced views on a circle around the target at a fixed distance and height;
+  each proposal is the next view on the circle (then its neighbours as alternatives).
+* ``nbv``: volumetric information gain (Isler et al. 2016 style): among candidate views on a view
+  sphere around the target, propose those that would observe the most unknown voxels of the current
+  visibility volume (``observation.extras["scan_volume"]``, a :class:`~lime_sim.recon.volume.VisibilityVolume`
+  kept by the scanning task), best first.
+
+Both are privileged (they read the target centre from ``observation.extras["target"]``), like the oracle.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+
+import numpy as np
+
+from lime_sim.geometry.se3 import inv, look_at
+from lime_sim.observation import Observation
+from lime_sim.policy.base import POLICIES, PolicyConfig, Proposal, check_request
+
+
+def _target_center(obs: Observation) -> tuple[np.ndarray, float]:
+    tgt = obs.extras.get("target") if isinstance(obs.extras, dict) else None
+    if not isinstance(tgt, dict) or "center" not in tgt:
+        raise ValueError("scanning baselines need observation.extras['target'] = {'center': xyz, 'size': max side}")
+    return np.asarray(tgt["center"], dtype=np.float64), float(tgt.get("size", 0.3))
+
+
+def _ring_pose(center: np.ndarray, azimuth: float, radius: float, height: float) -> np.ndarray:
+    eye = center + np.array([radius * np.cos(azimuth), radius * np.sin(azimuth), height])
+    return look_at(eye, center)
+
+
+@POLICIES.register("orbit")
+@dataclass
+class OrbitPolicyConfig(PolicyConfig):
+    """Views every ``360/views`` degrees on a circle at ``radius_factor`` × the object size (≥ ``min_radius_m``)."""
+
+    views: int = 12
+    radius_factor: float = 2.2
+    min_radius_m: float = 0.6
+    elevation_deg: float = 35.0
+
+    def build(self) -> OrbitPolicy:
+        if self.views < 3:
+            raise ValueError("orbit needs at least 3 views")
+        return OrbitPolicy(self)
+
+
+class OrbitPolicy:
+    name = "orbit"
+
+    def __init__(self, config: OrbitPolicyConfig) -> None:
+        self.config = config
+
+    def propose(self, observation: Observation, intent: str, n_samples: int, rng: np.random.Generator) -> Proposal:
+        check_request(observation, intent, n_samples, rng)
+        t0 = time.perf_counter()
+        c, size = _target_center(observation)
+        cfg = self.config
+        T = np.asarray(observation.T_world_cam)
+        r = max(cfg.min_radius_m, cfg.radius_factor * size)
+        h = r * np.tan(np.deg2rad(cfg.elevation_deg))
+        a_now = float(np.arctan2(T[1, 3] - c[1], T[0, 3] - c[0]))
+        step = 2 * np.pi / cfg.views
+        # next view on the circle, then alternatives further along and the other way round
+        offsets = [step * k for k in (1, 2, -1, 3, -2, 4, -3, 5)]
+        goals = [_ring_pose(c, a_now + offsets[i % len(offsets)], r, h) for i in range(n_samples)]
+        return Proposal(np.stack([inv(T) @ G for G in goals]), ms_total=(time.perf_counter() - t0) * 1e3)
+
+
+@POLICIES.register("nbv")
+@dataclass
+class NBVPolicyConfig(PolicyConfig):
+    """Candidates: ``azimuths`` × ``elevations`` views at ``radius_factor`` × size; ranked by unknown voxels seen."""
+
+    azimuths: int = 12
+    elevations_deg: tuple[float, ...] = (15.0, 40.0, 65.0)
+    radius_factor: float = 2.2
+    min_radius_m: float = 0.6
+
+    def build(self) -> NBVPolicy:
+        return NBVPolicy(self)
+
+
+class NBVPolicy:
+    name = "nbv"
+
+    def __init__(self, config: NBVPolicyConfig) -> None:
+        self.config = config
+
+    def propose(self, observation: Observation, intent: str, n_samples: int, rng: np.random.Generator) -> Proposal:
+        check_request(observation, intent, n_samples, rng)
+        t0 = time.perf_counter()
+        c, size = _target_center(observation)
+        vol = observation.extras.get("scan_volume")
+        if vol is None:
+            raise ValueError("the nbv policy needs observation.extras['scan_volume'] (run it inside the scanning task)")
+        cfg = self.config
+        T = np.asarray(observation.T_world_cam)
+        r = max(cfg.min_radius_m, cfg.radius_factor * size)
+        K = observation.intrinsics.K
+        W, H = observation.intrinsics.width, observation.intrinsics.height
+        cands = []
+        for el in cfg.elevations_deg:
+            for k in range(cfg.azimuths):
+                a = 2 * np.pi * k / cfg.azimuths + float(rng.uniform(-0.05, 0.05))
+                G = _ring_pose(c, a, r * np.cos(np.deg2rad(el)), r * np.sin(np.deg2rad(el)))
+                gain = vol.view_gain(G, K, W, H)
+                cands.append((gain, -float(np.linalg.norm(G[:3, 3] - T[:3, 3])), G))
+        cands.sort(key=lambda x: (x[0], x[1]), reverse=True)
+        goals = [g for _, _, g in cands[:n_samples]]
+        while len(goals) < n_samples:
+            goals.append(goals[-1])
+        return Proposal(np.stack([inv(T) @ G for G in goals]), ms_total=(time.perf_counter() - t0) * 1e3,
+                        info={"gains": [int(g) for g, _, _ in cands[:n_samples]]})
