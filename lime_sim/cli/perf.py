@@ -35,3 +35,16 @@ def policy(
     from lime_sim.policy.perf import perf_policy
 
     emit(perf_policy(ckpt=ckpt, repeats=repeats, threads=threads))
+
+
+@app.command("plan")
+def plan(
+    seed: int = typer.Option(0, help="Apartment seed."),
+    base_pairs: int = typer.Option(20, help="Base plans timed (start and goal in different rooms)."),
+    arm_pairs: int = typer.Option(15, help="Arm plans timed."),
+    steps: int = typer.Option(6, help="Runner steps timed for the overhead."),
+) -> None:
+    """Median base- and arm-planning ms and the runner's own overhead per step."""
+    from lime_sim.planning.perf import perf_plan
+
+    emit(perf_plan(seed=seed, base_pairs=base_pairs, arm_pairs=arm_pairs, steps=steps))

@@ -1,0 +1,266 @@
+"""OMPL planners: base SE(2) on the occupancy grid, arm joint space in PyBullet, free camera SE(3).
+
+Each ``plan`` builds a fresh ``SimpleSetup``, seeds OMPL, solves within a time limit, optionally
+simplifies, and re-checks the result with the independent checkers of :mod:`.checks`. None of them
+raises on a planning failure: the status says what went wrong.
+"""
+
+from __future__ import annotations
+
+import itertools
+import time
+
+import numpy as np
+
+from lime_sim.geometry.se3 import make_T
+from lime_sim.planning import checks
+from lime_sim.planning.ompl_util import OPTIMAL, make_planner, ompl_modules, seed_ompl, status_name
+from lime_sim.planning.result import PlanningConfig, PlanResult
+
+
+def _solve(ss, planner_name: str, time_s: float, simplify: bool, planner_range: float = 0.0) -> tuple[str, float]:
+    ob, _, _ = ompl_modules()
+    si = ss.getSpaceInformation()
+    planner = make_planner(planner_name, si)
+    if planner_range > 0 and hasattr(planner, "setRange"):
+        planner.setRange(float(planner_range))
+    ss.setPlanner(planner)
+    if planner_name in OPTIMAL:
+        ss.setOptimizationObjective(ob.PathLengthOptimizationObjective(si))
+    t0 = time.perf_counter()
+    st = ss.solve(float(time_s))
+    status = status_name(st)
+    if status == "exact" and not ss.haveExactSolutionPath():
+        status = "approximate"
+    if status == "exact" and simplify:
+        # shortcutting (reduceVertices) then dropping near-duplicate vertices: most of the gain of
+        # OMPL's full simplifySolution at a fraction of its validity checks
+        ps = ss.getPathSimplifier()
+        path = ss.getSolutionPath()
+        ps.reduceVertices(path, 0, 0, 0.33)
+        ps.collapseCloseVertices(path)
+        ps.reduceVertices(path, 0, 0, 0.33)
+    return status, (time.perf_counter() - t0) * 1e3
+
+
+class BasePlanner:
+    """SE(2) planning of a rectangular footprint on an :class:`~lime_sim.world.occupancy.OccupancyGrid`.
+
+    The validity function tests the footprint inflated by ``margin`` (the grid's sample-point test). Paths are re-checked exactly with the
+    uninflated footprint.
+    """
+
+    def __init__(self, occ, footprint: tuple[float, float], config: PlanningConfig | None = None) -> None:
+        self.occ = occ
+        self.L, self.W = footprint
+        self.cfg = config or PlanningConfig()
+        self.n_checks = 0
+
+    def lut(self, margin: float | None = None):
+        from lime_sim.planning.cspace import cspace_lut
+
+        m = self.cfg.base_margin_m if margin is None else margin
+        return cspace_lut(self.occ, self.L + m, self.W + m)
+
+    def valid(self, x: float, y: float, yaw: float, margin: float | None = None) -> bool:
+        self.n_checks += 1
+        return self.lut(margin).valid(x, y, yaw)
+
+    def plan(self, start: tuple[float, float, float], goal: tuple[float, float, float], seed: int = 0) -> PlanResult:
+        ob, og, _ = ompl_modules()
+        cfg = self.cfg
+        t0 = time.perf_counter()
+        margin = cfg.base_margin_m
+        if not self.valid(*start, margin):
+            if not self.valid(*start, 0.0):
+                return PlanResult("invalid_start", np.array([start]), (time.perf_counter() - t0) * 1e3, cfg.base_planner)
+            margin = 0.0  # standing closer to furniture than the margin (e.g. a scene's spawn): plan without it
+        if not self.valid(*goal, margin):
+            return PlanResult("invalid_goal", np.array([start]), (time.perf_counter() - t0) * 1e3, cfg.base_planner)
+        seed_ompl(seed)
+        space = ob.SE2StateSpace()
+        x0, x1, y0, y1 = self.occ.extent
+        b = ob.RealVectorBounds(2)
+        b.setLow(0, x0)
+        b.setHigh(0, x1)
+        b.setLow(1, y0)
+        b.setHigh(1, y1)
+        space.setBounds(b)
+        ss = og.SimpleSetup(space)
+        lut = self.lut(margin)
+
+        def valid_state(s) -> bool:
+            self.n_checks += 1
+            return lut.valid(s.getX(), s.getY(), s.getYaw())
+
+        ss.setStateValidityChecker(valid_state)
+        si = ss.getSpaceInformation()
+        si.setStateValidityCheckingResolution(min(0.5, cfg.base_step_m / space.getMaximumExtent()))
+        s, g = space.allocState(), space.allocState()
+        for st, v in ((s, start), (g, goal)):
+            st.setX(float(v[0]))
+            st.setY(float(v[1]))
+            st.setYaw(float(v[2]))
+        ss.setStartAndGoalStates(s, g)
+        status, _solve_ms = _solve(ss, cfg.base_planner, cfg.base_time_s, cfg.simplify, cfg.base_range_m)
+        if status != "exact":
+            return PlanResult(status, np.array([start]), (time.perf_counter() - t0) * 1e3, cfg.base_planner)
+        p = ss.getSolutionPath()
+        path = np.array([[p.getState(i).getX(), p.getState(i).getY(), p.getState(i).getYaw()] for i in range(p.getStateCount())])
+        path[0], path[-1] = start, goal
+        ms = (time.perf_counter() - t0) * 1e3
+        res = PlanResult("exact", path, ms, cfg.base_planner, length=float(np.linalg.norm(np.diff(path[:, :2], axis=0), axis=1).sum()),
+                         info={"margin": margin})
+        if cfg.recheck:
+            t1 = time.perf_counter()
+            ok, bad = checks.check_base_path(self.occ, path, self.L, self.W, cfg.recheck_base_step_m, cfg.recheck_yaw_step_rad)
+            res.info["recheck_ms"] = (time.perf_counter() - t1) * 1e3
+            res.checked = ok
+            if not ok:
+                res.status = "recheck_failed"
+                res.info["recheck_bad_index"] = bad
+        else:
+            res.checked = True
+        return res
+
+
+class ArmPlanner:
+    """Joint-space RRTConnect for the legged robot's arm at a fixed body pose, PyBullet collision checks."""
+
+    def __init__(self, robot, config: PlanningConfig | None = None) -> None:
+        self.robot = robot
+        self.cfg = config or PlanningConfig()
+        self.limits = np.array(robot.params.arm_limits, dtype=np.float64)
+
+    def plan(self, body_state, q_start: np.ndarray, q_goal: np.ndarray, seed: int = 0) -> PlanResult:
+        ob, og, _ = ompl_modules()
+        cfg = self.cfg
+        t0 = time.perf_counter()
+        st = body_state.copy()
+        lo, hi = self.limits[:, 0], self.limits[:, 1]
+        q_start = np.clip(np.asarray(q_start, float), lo, hi)
+        q_goal = np.clip(np.asarray(q_goal, float), lo, hi)
+
+        def valid_q(q) -> bool:
+            st.arm = np.asarray(q, dtype=np.float64)
+            return not self.robot.in_collision(st)
+
+        if not valid_q(q_start):
+            return PlanResult("invalid_start", q_start[None], (time.perf_counter() - t0) * 1e3, cfg.arm_planner)
+        if not valid_q(q_goal):
+            return PlanResult("invalid_goal", q_start[None], (time.perf_counter() - t0) * 1e3, cfg.arm_planner)
+        n = len(lo)
+        if np.abs(q_goal - q_start).max() < 1e-9:
+            path = np.stack([q_start, q_goal])
+        else:
+            seed_ompl(seed)
+            space = ob.RealVectorStateSpace(n)
+            b = ob.RealVectorBounds(n)
+            for i in range(n):
+                b.setLow(i, float(lo[i]))
+                b.setHigh(i, float(hi[i]))
+            space.setBounds(b)
+            ss = og.SimpleSetup(space)
+            ss.setStateValidityChecker(lambda s: valid_q([s[i] for i in range(n)]))
+            ss.getSpaceInformation().setStateValidityCheckingResolution(min(0.5, cfg.arm_step_rad / space.getMaximumExtent()))
+            s, g = space.allocState(), space.allocState()
+            for i in range(n):
+                s[i] = float(q_start[i])
+                g[i] = float(q_goal[i])
+            ss.setStartAndGoalStates(s, g)
+            status, _ = _solve(ss, cfg.arm_planner, cfg.arm_time_s, cfg.simplify)
+            if status != "exact":
+                return PlanResult(status, q_start[None], (time.perf_counter() - t0) * 1e3, cfg.arm_planner)
+            p = ss.getSolutionPath()
+            path = np.array([[p.getState(k)[i] for i in range(n)] for k in range(p.getStateCount())])
+            path[0], path[-1] = q_start, q_goal
+        ms = (time.perf_counter() - t0) * 1e3
+        res = PlanResult("exact", path, ms, cfg.arm_planner, length=float(np.linalg.norm(np.diff(path, axis=0), axis=1).sum()))
+        if cfg.recheck:
+            t1 = time.perf_counter()
+            ok, bad = checks.check_arm_path(self.robot, body_state, path, cfg.recheck_arm_step_rad)
+            res.info["recheck_ms"] = (time.perf_counter() - t1) * 1e3
+            res.checked = ok
+            if not ok:
+                res.status = "recheck_failed"
+                res.info["recheck_bad_index"] = bad
+        else:
+            res.checked = True
+        return res
+
+
+class CameraPlanner:
+    """SE(3) planning of a free camera keeping ``camera_clearance_m`` from the scene point cloud."""
+
+    def __init__(self, scene, config: PlanningConfig | None = None) -> None:
+        self.scene = scene
+        self.cfg = config or PlanningConfig()
+
+    def valid(self, p: np.ndarray) -> bool:
+        sc = self.scene
+        if sc.room_of(p[:2]) is None or not 0.0 < p[2] < sc.wall_height:
+            return False
+        return bool(sc.clearance(np.asarray(p, float)[None])[0] >= self.cfg.camera_clearance_m)
+
+    def plan(self, T_start: np.ndarray, T_goal: np.ndarray, seed: int = 0) -> PlanResult:
+        from scipy.spatial.transform import Rotation
+
+        ob, og, _ = ompl_modules()
+        cfg = self.cfg
+        t0 = time.perf_counter()
+        if not self.valid(T_start[:3, 3]):
+            return PlanResult("invalid_start", T_start[None], (time.perf_counter() - t0) * 1e3, cfg.camera_planner)
+        if not self.valid(T_goal[:3, 3]):
+            return PlanResult("invalid_goal", T_start[None], (time.perf_counter() - t0) * 1e3, cfg.camera_planner)
+        seed_ompl(seed)
+        space = ob.SE3StateSpace()
+        lo, hi = self.scene.bounds
+        b = ob.RealVectorBounds(3)
+        for i in range(3):
+            b.setLow(i, float(lo[i]))
+            b.setHigh(i, float(hi[i]))
+        space.setBounds(b)
+        ss = og.SimpleSetup(space)
+        ss.setStateValidityChecker(lambda s: self.valid(np.array([s.getX(), s.getY(), s.getZ()])))
+        ss.getSpaceInformation().setStateValidityCheckingResolution(min(0.5, cfg.camera_step_m / space.getMaximumExtent()))
+        s, g = space.allocState(), space.allocState()
+        for st, T in ((s, T_start), (g, T_goal)):
+            st.setXYZ(*(float(v) for v in T[:3, 3]))
+            qx, qy, qz, qw = Rotation.from_matrix(T[:3, :3]).as_quat()
+            r = st.rotation()
+            r.x, r.y, r.z, r.w = float(qx), float(qy), float(qz), float(qw)
+        ss.setStartAndGoalStates(s, g)
+        status, _ = _solve(ss, cfg.camera_planner, cfg.camera_time_s, cfg.simplify)
+        if status != "exact":
+            return PlanResult(status, T_start[None], (time.perf_counter() - t0) * 1e3, cfg.camera_planner)
+        p = ss.getSolutionPath()
+        Ts = []
+        for k in range(p.getStateCount()):
+            st = p.getState(k)
+            r = st.rotation()
+            Ts.append(make_T(Rotation.from_quat([r.x, r.y, r.z, r.w]).as_matrix(), [st.getX(), st.getY(), st.getZ()]))
+        Ts[0], Ts[-1] = np.asarray(T_start, float).copy(), np.asarray(T_goal, float).copy()
+        path = np.stack(Ts)
+        ms = (time.perf_counter() - t0) * 1e3
+        res = PlanResult("exact", path, ms, cfg.camera_planner,
+                         length=float(np.linalg.norm(np.diff(path[:, :3, 3], axis=0), axis=1).sum()))
+        if cfg.recheck:
+            t1 = time.perf_counter()
+            pos = _subdivide(path[:, :3, 3], 0.25)
+            ok, bad = checks.check_camera_path(self.scene, pos, cfg.camera_clearance_m)
+            res.info["recheck_ms"] = (time.perf_counter() - t1) * 1e3
+            res.checked = ok
+            if not ok:
+                res.status = "recheck_failed"
+                res.info["recheck_bad_index"] = bad
+        else:
+            res.checked = True
+        return res
+
+
+def _subdivide(P: np.ndarray, step: float) -> np.ndarray:
+    out = [P[0]]
+    for a, b in itertools.pairwise(P):
+        n = max(1, int(np.ceil(np.linalg.norm(b - a) / step)))
+        out.extend(a + s * (b - a) for s in np.linspace(0, 1, n + 1)[1:])
+    return np.array(out)

@@ -1,0 +1,208 @@
+"""Selection strategies (``mean``, ``first``, ``random``, ``novelty``, ``medoid``) and the feasibility filter.
+
+View distance (used by ``novelty``, ``medoid`` and the ``mean`` fallback order). Two camera poses
+a, b are compared on *position and viewing direction together*::
+
+    d(a, b) = sqrt( (‖t_a − t_b‖ / s_t)² + (∠(z_a, z_b) / s_θ)² )
+
+with t the camera centre, z the optical axis (OpenCV +z; roll about it does not change what is
+seen, so it is ignored), s_t = 0.5 m and s_θ = 45° by default: half a metre of displacement counts
+as much as a 45° turn of the view. The ``novelty`` of a sample is its distance to the *nearest*
+previously visited view (min over the history, the start view included); the paper's scanning rule
+executes the sample with the largest novelty.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from typing import Any, Protocol
+
+import numpy as np
+
+from lime_sim.geometry.se3 import mean_pose
+from lime_sim.registry import Registry
+
+
+@dataclass
+class Choice:
+    """One candidate target: the world pose, the sample it came from (None when synthesised, e.g. the mean) and why."""
+
+    T_world_target: np.ndarray
+    index: int | None
+    reason: str
+    score: float = 0.0
+    solution: Any = None  # an embodiment Solution when the feasibility filter already solved it
+
+    def to_dict(self) -> dict:
+        return {"index": self.index, "reason": self.reason, "score": float(self.score)}
+
+
+@dataclass
+class SelectionContext:
+    """What a strategy may look at besides the samples."""
+
+    T_world_cam: np.ndarray
+    visited: list[np.ndarray] = field(default_factory=list)  # world camera poses already seen (start included)
+    rng: np.random.Generator = field(default_factory=lambda: np.random.default_rng(0))
+
+
+class SelectionStrategy(Protocol):
+    name: str
+
+    def rank(self, T_world_samples: np.ndarray, ctx: SelectionContext) -> list[Choice]:
+        """All candidates, best first."""
+        ...
+
+
+STRATEGIES: Registry[type] = Registry("selection strategy")
+
+
+def view_distance(A: np.ndarray, B: np.ndarray, s_t: float = 0.5, s_theta: float = np.pi / 4) -> np.ndarray:
+    """Pairwise view distance (module docstring) between poses A (n, 4, 4) and B (m, 4, 4) → (n, m)."""
+    A = np.asarray(A, dtype=np.float64).reshape(-1, 4, 4)
+    B = np.asarray(B, dtype=np.float64).reshape(-1, 4, 4)
+    dt = np.linalg.norm(A[:, None, :3, 3] - B[None, :, :3, 3], axis=-1)
+    cos = np.clip(np.einsum("ni,mi->nm", A[:, :3, 2], B[:, :3, 2]), -1.0, 1.0)
+    return np.sqrt((dt / s_t) ** 2 + (np.arccos(cos) / s_theta) ** 2)
+
+
+def novelty_scores(T_world_samples: np.ndarray, visited: list[np.ndarray], s_t: float = 0.5, s_theta: float = np.pi / 4) -> np.ndarray:
+    """Distance of each sample to its nearest visited view (∞ when nothing was visited)."""
+    if not visited:
+        return np.full(len(T_world_samples), np.inf)
+    return view_distance(T_world_samples, np.stack(visited), s_t, s_theta).min(axis=1)
+
+
+def _order(scores: np.ndarray, descending: bool) -> list[int]:
+    # stable: ties keep sample order
+    key = -scores if descending else scores
+    return [int(i) for i in np.argsort(key, kind="stable")]
+
+
+@STRATEGIES.register("first")
+@dataclass
+class First:
+    """Samples in the order the policy returned them."""
+
+    name: str = "first"
+
+    def rank(self, T_world_samples: np.ndarray, ctx: SelectionContext) -> list[Choice]:
+        return [Choice(T_world_samples[i].copy(), i, "first" if i == 0 else f"fallback #{i}", float(-i)) for i in range(len(T_world_samples))]
+
+
+@STRATEGIES.register("random")
+@dataclass
+class RandomChoice:
+    """A uniformly random order (from the episode's generator)."""
+
+    name: str = "random"
+
+    def rank(self, T_world_samples: np.ndarray, ctx: SelectionContext) -> list[Choice]:
+        perm = ctx.rng.permutation(len(T_world_samples))
+        return [Choice(T_world_samples[i].copy(), int(i), "random" if k == 0 else f"random fallback #{k}", float(-k))
+                for k, i in enumerate(perm)]
+
+
+@STRATEGIES.register("mean")
+@dataclass
+class Mean:
+    """The paper's benchmark default: mean translation with the chordal mean rotation (projected to SO(3)).
+
+    Then, as fallbacks, the samples by increasing view distance to the mean. Opposite rotations
+    average to a degenerate matrix; :func:`~lime_sim.geometry.se3.chordal_mean_rotation` still
+    returns a valid rotation (deterministically), so the mean is always defined.
+    """
+
+    name: str = "mean"
+    s_t: float = 0.5
+    s_theta: float = float(np.pi / 4)
+
+    def rank(self, T_world_samples: np.ndarray, ctx: SelectionContext) -> list[Choice]:
+        M = mean_pose(T_world_samples)
+        d = view_distance(T_world_samples, M[None], self.s_t, self.s_theta)[:, 0]
+        out = [Choice(M, None, f"mean of {len(T_world_samples)} samples", 0.0)]
+        out += [Choice(T_world_samples[i].copy(), i, "fallback: sample nearest the mean", float(-d[i])) for i in _order(d, False)]
+        return out
+
+
+@STRATEGIES.register("medoid")
+@dataclass
+class Medoid:
+    """The sample with the smallest summed view distance to the others (a mean that is a real sample)."""
+
+    name: str = "medoid"
+    s_t: float = 0.5
+    s_theta: float = float(np.pi / 4)
+
+    def rank(self, T_world_samples: np.ndarray, ctx: SelectionContext) -> list[Choice]:
+        s = view_distance(T_world_samples, T_world_samples, self.s_t, self.s_theta).sum(axis=1)
+        return [Choice(T_world_samples[i].copy(), i, "medoid" if k == 0 else f"fallback #{k} by summed distance", float(-s[i]))
+                for k, i in enumerate(_order(s, False))]
+
+
+@STRATEGIES.register("novelty")
+@dataclass
+class Novelty:
+    """The paper's scanning rule: the sample farthest (view distance) from every visited view."""
+
+    name: str = "novelty"
+    s_t: float = 0.5
+    s_theta: float = float(np.pi / 4)
+
+    def rank(self, T_world_samples: np.ndarray, ctx: SelectionContext) -> list[Choice]:
+        nov = novelty_scores(T_world_samples, ctx.visited, self.s_t, self.s_theta)
+        return [Choice(T_world_samples[i].copy(), i, f"novelty {nov[i]:.2f}" + ("" if k == 0 else f" (fallback #{k})"), float(nov[i]))
+                for k, i in enumerate(_order(nov, True))]
+
+
+class Feasible:
+    """Drops candidates the embodiment cannot reach or that collide, before the inner order is used.
+
+    ``solve(T_world_target) -> Solution`` (the embodiment's whole-body solver). Survivors keep the
+    inner strategy's order and carry their solution. When none survives, the ``fallback`` decides:
+    ``'nearest'`` (default) keeps the inner order with the solver's nearest reachable, collision-free
+    poses (the runner records them as clipped); ``'stay'`` returns no candidate (the robot stays).
+    """
+
+    def __init__(self, inner: SelectionStrategy, solve: Callable[[np.ndarray], Any], fallback: str = "nearest") -> None:
+        if fallback not in ("nearest", "stay"):
+            raise ValueError(f"unknown feasibility fallback {fallback!r} (known: 'nearest', 'stay')")
+        self.inner, self.solve, self.fallback = inner, solve, fallback
+        self.name = f"feasible({inner.name})"
+        self.last_solve_ms = 0.0  # wall time of the solves of the last ``rank``
+
+    def rank(self, T_world_samples: np.ndarray, ctx: SelectionContext) -> list[Choice]:
+        import time
+
+        ranked = self.inner.rank(T_world_samples, ctx)
+        ok, clipped = [], []
+        self.last_solve_ms = 0.0
+        for c in ranked:
+            t0 = time.perf_counter()
+            c.solution = self.solve(c.T_world_target)
+            self.last_solve_ms += (time.perf_counter() - t0) * 1e3
+            if c.solution.reachable and c.solution.collision_free:
+                ok.append(c)
+            elif c.solution.collision_free:
+                clipped.append(c)
+        if ok:
+            for c in ok:
+                c.reason += " [feasible]"
+            return ok
+        if self.fallback == "stay" or not clipped:
+            return []
+        for c in clipped:
+            c.reason += " [no feasible sample: nearest reachable pose]"
+        return clipped
+
+
+def make_strategy(name: str, feasibility: bool = False, solve: Callable | None = None, fallback: str = "nearest",
+                  **params: Any) -> SelectionStrategy:
+    """Build a registered strategy; with ``feasibility`` wrap it in :class:`Feasible` (needs ``solve``)."""
+    strat = STRATEGIES.get(name)(**params)
+    if feasibility:
+        if solve is None:
+            raise ValueError("make_strategy(feasibility=True) needs the embodiment's solve function")
+        return Feasible(strat, solve, fallback)
+    return strat

@@ -1,0 +1,255 @@
+"""The plug-ins a task configures the loop with: intent sources, judges, metrics, stop rules.
+
+Each is a small class registered by name; the runner builds it from a
+:class:`~lime_sim.tasks.config.Component` (name + params). Judges and metrics follow habitat-lab's
+``reset`` / ``update`` pattern: ``reset(ctx, obs0)`` at the start view, ``update(ctx, obs, step)``
+after every executed step. A judge's ``update`` returns a dict with at least ``success``; the
+runner ignores success on frames past the budget (``step.eligible`` False).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Any, Protocol
+
+import numpy as np
+
+from lime_sim.observation import Observation
+from lime_sim.registry import Registry
+from lime_sim.tasks.records import StepRecord
+
+INTENTS: Registry[type] = Registry("intent source")
+JUDGES: Registry[type] = Registry("judge")
+METRICS: Registry[type] = Registry("metric")
+STOP_RULES: Registry[type] = Registry("stop rule")
+
+
+@dataclass
+class EpisodeContext:
+    """Everything plug-ins may read during an episode (built by the runner)."""
+
+    config: Any  # EpisodeConfig
+    scene: Any
+    backend: Any
+    robot: Any
+    rng: np.random.Generator
+    target: Any = None  # scene Instance of config.target, if any
+    steps: list[StepRecord] = field(default_factory=list)
+    visited: list[np.ndarray] = field(default_factory=list)  # world camera poses observed (start first)
+    out_dir: str | None = None
+    start_rgb: np.ndarray | None = None
+    start_base: tuple[float, float, float] | None = None
+
+    def extras(self) -> dict:
+        """Privileged observation extras (the oracle's target)."""
+        if self.target is None:
+            return {}
+        return {"target": {"center": np.asarray(self.target.center, float), "standoff_m": self.config.target_standoff_m,
+                           "name": self.target.name, "id": self.target.id}}
+
+
+# ------------------------------------------------------------------------------------ intents
+class IntentSource(Protocol):
+    def reset(self, ctx: EpisodeContext) -> None: ...
+    def intent(self, ctx: EpisodeContext, step: int) -> str: ...
+
+
+@INTENTS.register("fixed")
+@dataclass
+class FixedIntent:
+    """The same text every step (the benchmark and scanning)."""
+
+    text: str = "look around the room"
+
+    def reset(self, ctx: EpisodeContext) -> None:
+        if not self.text.strip():
+            raise ValueError("the fixed intent source needs a non-empty text")
+
+    def intent(self, ctx: EpisodeContext, step: int) -> str:
+        return self.text.format(target=ctx.target.name.replace("_", " ") if ctx.target is not None else "object")
+
+
+@INTENTS.register("cycle")
+@dataclass
+class CycleIntent:
+    """Phrasings used in turn (navigation repeats an intent with varied wording)."""
+
+    texts: list[str] = field(default_factory=lambda: ["go to the {target}"])
+
+    def reset(self, ctx: EpisodeContext) -> None:
+        if not self.texts:
+            raise ValueError("the cycle intent source needs at least one text")
+
+    def intent(self, ctx: EpisodeContext, step: int) -> str:
+        t = self.texts[(step - 1) % len(self.texts)]
+        return t.format(target=ctx.target.name.replace("_", " ") if ctx.target is not None else "object")
+
+
+# ------------------------------------------------------------------------------------ judges
+class Judge(Protocol):
+    def reset(self, ctx: EpisodeContext, obs: Observation) -> dict: ...
+    def update(self, ctx: EpisodeContext, obs: Observation, step: StepRecord) -> dict: ...
+
+
+@JUDGES.register("none")
+@dataclass
+class NoJudge:
+    """Never succeeds (free exploration runs, perf)."""
+
+    def reset(self, ctx: EpisodeContext, obs: Observation) -> dict:
+        return {}
+
+    def update(self, ctx: EpisodeContext, obs: Observation, step: StepRecord) -> dict:
+        return {"success": False}
+
+
+def aabb_surface_distance(p: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> float:
+    """Distance from a point to an axis-aligned box (0 inside)."""
+    return float(np.linalg.norm(np.maximum(np.maximum(lo - p, 0.0), p - hi)))
+
+
+@JUDGES.register("near_target")
+@dataclass
+class NearTarget:
+    """Camera centre within ``distance_m`` of the target's AABB surface and ≥ ``min_pixels`` target pixels.
+
+    A simple ground-truth judge for demos and tests; the benchmark issue adds the paper's adaptive
+    two-stage judge through the same interface.
+    """
+
+    distance_m: float = 1.2
+    min_pixels: int = 200
+
+    def reset(self, ctx: EpisodeContext, obs: Observation) -> dict:
+        if ctx.target is None:
+            raise ValueError("the near_target judge needs config.target (an object name)")
+        return self._eval(ctx, obs)
+
+    def _eval(self, ctx: EpisodeContext, obs: Observation) -> dict:
+        lo, hi = ctx.target.aabb
+        d = aabb_surface_distance(obs.T_world_cam[:3, 3], lo, hi)
+        px = int((obs.seg == ctx.target.id).sum())
+        return {"success": bool(d <= self.distance_m and px >= self.min_pixels), "distance_m": d, "pixels": px}
+
+    def update(self, ctx: EpisodeContext, obs: Observation, step: StepRecord) -> dict:
+        return self._eval(ctx, obs)
+
+
+# ------------------------------------------------------------------------------------ metrics
+class Metric(Protocol):
+    def reset(self, ctx: EpisodeContext) -> None: ...
+    def update(self, ctx: EpisodeContext, step: StepRecord) -> None: ...
+    def value(self) -> dict: ...
+
+
+@METRICS.register("path")
+@dataclass
+class PathMetric:
+    """Camera path length and base path length (metres)."""
+
+    camera_m: float = 0.0
+    base_m: float = 0.0
+
+    def reset(self, ctx: EpisodeContext) -> None:
+        self.camera_m = self.base_m = 0.0
+
+    def update(self, ctx: EpisodeContext, step: StepRecord) -> None:
+        self.camera_m += step.camera_path_m
+        bp = np.asarray(step.base_path)
+        if len(bp) > 1:
+            self.base_m += float(np.linalg.norm(np.diff(bp[:, :2], axis=0), axis=1).sum())
+
+    def value(self) -> dict:
+        return {"camera_path_m": self.camera_m, "base_path_m": self.base_m}
+
+
+@METRICS.register("planning")
+@dataclass
+class PlanningMetric:
+    """Attempts, planning failures, steps without motion, clipped targets."""
+
+    attempts: int = 0
+    failures: int = 0
+    stayed: int = 0
+    clipped: int = 0
+    statuses: dict = field(default_factory=dict)
+
+    def reset(self, ctx: EpisodeContext) -> None:
+        self.attempts = self.failures = self.stayed = self.clipped = 0
+        self.statuses = {}
+
+    def update(self, ctx: EpisodeContext, step: StepRecord) -> None:
+        for a in step.attempts:
+            self.attempts += 1
+            st = a.get("plan", {}).get("status", "not_planned")
+            if st != "ok":
+                self.failures += 1
+                self.statuses[st] = self.statuses.get(st, 0) + 1
+        self.stayed += int(not step.moved)
+        self.clipped += int(step.clipped and step.moved)
+
+    def value(self) -> dict:
+        return {"plan_attempts": self.attempts, "plan_failures": self.failures, "steps_without_motion": self.stayed,
+                "clipped_targets": self.clipped, "plan_failure_statuses": dict(sorted(self.statuses.items()))}
+
+
+@METRICS.register("clearance")
+@dataclass
+class ClearanceMetric:
+    """Minimum camera clearance to the scene point cloud over the observed frames, and robot collisions."""
+
+    min_clearance: float = float("inf")
+    collisions: int = 0
+
+    def reset(self, ctx: EpisodeContext) -> None:
+        self.min_clearance = float(ctx.scene.clearance(ctx.visited[0][:3, 3][None])[0]) if ctx.visited else float("inf")
+        self.collisions = 0
+
+    def update(self, ctx: EpisodeContext, step: StepRecord) -> None:
+        self.min_clearance = min(self.min_clearance, step.clearance_m)
+        if hasattr(ctx.robot, "in_collision") and step.moved:
+            self.collisions += int(ctx.robot.in_collision())
+
+    def value(self) -> dict:
+        return {"min_clearance_m": self.min_clearance, "collisions": self.collisions}
+
+
+# ------------------------------------------------------------------------------------ stop rules
+class StopRule(Protocol):
+    def reset(self, ctx: EpisodeContext) -> None: ...
+    def should_stop(self, ctx: EpisodeContext, step: StepRecord, success_so_far: bool) -> str | None: ...
+
+
+@STOP_RULES.register("default")
+@dataclass
+class DefaultStop:
+    """Budget spent, step limit, success (when ``stop_on_success``) or the policy's stop signal."""
+
+    max_steps: int = 8
+    budget: float = 60.0
+    stop_on_success: bool = False
+    honour_policy_stop: bool = True
+
+    def reset(self, ctx: EpisodeContext) -> None:
+        pass
+
+    def should_stop(self, ctx: EpisodeContext, step: StepRecord, success_so_far: bool) -> str | None:
+        if step.cum_cost >= self.budget - 1e-9:
+            return "budget"
+        if self.stop_on_success and success_so_far:
+            return "success"
+        if self.honour_policy_stop and step.policy_stop:
+            return "policy_stop"
+        if step.step >= self.max_steps:
+            return "max_steps"
+        return None
+
+
+def build(registry: Registry, name: str, params: dict) -> Any:
+    """Instantiate a registered plug-in; unknown parameters raise with the known ones."""
+    cls = registry.get(name)
+    try:
+        return cls(**params)
+    except TypeError as e:
+        fields = ", ".join(getattr(cls, "__dataclass_fields__", {}))
+        raise TypeError(f"bad parameters for {registry.kind} {name!r}: {e} (fields: {fields})") from e

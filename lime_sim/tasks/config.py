@@ -1,0 +1,99 @@
+"""Typed episode configuration: everything an episode depends on, as plain data.
+
+An :class:`EpisodeConfig` is the *only* input of :func:`lime_sim.tasks.episode.run_episode`, so an
+episode can run in this process, a worker process or a Ray task and give the same result. Plug-ins
+(intent source, judge, metrics, stop rule, recorders, policy) are referred to by registered name
+plus JSON-able parameters; tasks configure the loop by choosing them.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+from pydantic import BaseModel, ConfigDict, Field, field_validator
+
+from lime_sim.planning.result import PlanningConfig
+
+
+class Component(BaseModel):
+    """A registered plug-in by name with its keyword parameters."""
+
+    model_config = ConfigDict(extra="forbid")
+
+    name: str
+    params: dict[str, Any] = Field(default_factory=dict)
+
+
+class CameraConfig(BaseModel):
+    model_config = ConfigDict(extra="forbid")
+
+    width: int = Field(640, gt=0)
+    height: int = Field(360, gt=0)
+    f: float = Field(300.0, gt=0, description="Focal length in pixels at this width.")
+    preview_width: int = Field(192, gt=0, description="Width of the frames rendered along paths (GIF).")
+
+
+class StrategyConfig(BaseModel):
+    model_config = ConfigDict(extra="forbid")
+
+    name: str = "mean"
+    params: dict[str, Any] = Field(default_factory=dict)
+    feasibility: bool = True
+    fallback: str = "nearest"
+    max_attempts: int = Field(3, ge=1, description="Candidates tried (solve + plan) before the robot stays put.")
+
+
+class StopConfig(BaseModel):
+    """The default stop rule: budget spent, step limit, success (optional) or the policy's stop signal."""
+
+    model_config = ConfigDict(extra="forbid")
+
+    name: str = "default"
+    max_steps: int = Field(8, ge=1)
+    budget: float = Field(60.0, gt=0, description="Cumulative motion cost (paper: 60 = 6 m or 600°).")
+    stop_on_success: bool = False
+    honour_policy_stop: bool = True
+
+
+class EpisodeConfig(BaseModel):
+    """One episode of the loop (defaults run out of the box with the random policy)."""
+
+    model_config = ConfigDict(extra="forbid")
+
+    task: str = "run"
+    run_seed: int = 0
+    episode_id: int = Field(0, ge=0)
+    scene: str = "apartment"
+    scene_seed: int = 0
+    embodiment: str = "legged_arm"
+    robot_index: int = Field(0, ge=0, description="Which of the scene's robot spawns to start from.")
+    start: tuple[float, float, float] | None = Field(None, description="(x, y, yaw°) override of the spawn.")
+    start_height: float | None = Field(None, description="Free camera only: start camera height (m).")
+    renderer: str = "auto"
+    camera: CameraConfig = Field(default_factory=CameraConfig)
+    policy: Component = Field(default_factory=lambda: Component(name="random"))
+    n_samples: int = Field(5, ge=1)
+    intent: Component = Field(default_factory=lambda: Component(name="fixed", params={"text": "look around the room"}))
+    target: str | None = Field(None, description="Target object name: privileged info for the oracle and judges.")
+    target_standoff_m: float = 1.0
+    judge: Component = Field(default_factory=lambda: Component(name="none"))
+    metrics: list[Component] = Field(default_factory=lambda: [Component(name="path"), Component(name="planning"),
+                                                              Component(name="clearance")])
+    stop: StopConfig = Field(default_factory=StopConfig)
+    strategy: StrategyConfig = Field(default_factory=StrategyConfig)
+    planning: PlanningConfig = Field(default_factory=PlanningConfig)
+    recorders: list[Component] = Field(default_factory=lambda: [Component(name="steps"), Component(name="gif"),
+                                                                Component(name="topdown")])
+    render_stride: int = Field(4, ge=0, description="Render a preview frame every k executed waypoints (0: none).")
+    ca_clearance_m: float = Field(0.15, ge=0, description="CA-SR margin: camera centre to scene point cloud.")
+    out_dir: str | None = Field(None, description="Episode folder for recorders (None: record nothing to disk).")
+
+    @field_validator("embodiment")
+    @classmethod
+    def _known_embodiment(cls, v: str) -> str:
+        if v not in ("legged_arm", "free_camera"):
+            import difflib
+
+            close = difflib.get_close_matches(v, ["legged_arm", "free_camera"], n=1)
+            raise ValueError(f"unknown embodiment {v!r}" + (f"; did you mean {close[0]!r}?" if close else ""))
+        return v

@@ -1,0 +1,295 @@
+"""The one loop: :func:`run_episode` (an :class:`EpisodeConfig` in, an :class:`EpisodeResult` out).
+
+observe → policy proposes n relative targets → the strategy ranks them → for up to
+``max_attempts`` candidates: whole-body solve, OMPL plan, independent re-check → follow the path
+(rendering preview frames at a stride) → observe → charge the budget → judge, metrics, recorders →
+stop rule. A planning failure is recorded and the next candidate tried; when none works the robot
+stays put for that step. An unexpected exception ends the episode with ``status='error'`` and the
+traceback, never the run.
+
+Determinism: one ``numpy.random.Generator`` per episode from ``(run_seed, episode_id)``; OMPL is
+re-seeded from it before every plan. One backend per process is reused across episodes (its scene
+reloaded when it changes), so serial runs and worker processes render with the same renderer.
+"""
+
+from __future__ import annotations
+
+import os
+import time
+import traceback
+
+import numpy as np
+
+from lime_sim.tasks import components as C
+from lime_sim.tasks.budget import BudgetMeter
+from lime_sim.tasks.config import EpisodeConfig
+from lime_sim.tasks.recorders import RECORDERS
+from lime_sim.tasks.records import EpisodeResult, StepRecord
+
+_PROCESS: dict = {}
+
+
+def episode_rng(run_seed: int, episode_id: int) -> np.random.Generator:
+    """The episode's generator: a function of the run seed and the episode id only."""
+    return np.random.default_rng(np.random.SeedSequence([int(run_seed), int(episode_id), 0x11AE]))
+
+
+def _backend(renderer: str):
+    from lime_sim.world.backend import make_backend
+
+    be = _PROCESS.get("backend")
+    if be is None or _PROCESS.get("renderer") != renderer:
+        if be is not None:
+            be.close()
+        be = make_backend("pybullet", renderer=renderer)
+        _PROCESS.update(backend=be, renderer=renderer, scene_key=None)
+    return be
+
+
+def _scene(cfg: EpisodeConfig):
+    from lime_sim.world.catalog import load_scene
+
+    key = (cfg.scene, cfg.scene_seed)
+    cache = _PROCESS.setdefault("scenes", {})
+    if key not in cache:
+        if len(cache) > 4:
+            cache.clear()
+        cache[key] = load_scene(cfg.scene, cfg.scene_seed)
+    return cache[key]
+
+
+def setup_episode(cfg: EpisodeConfig) -> C.EpisodeContext:
+    """Scene, backend (reused per process), robot at its start, generator: the episode's context."""
+    from lime_sim.embodiment import make_robot
+    from lime_sim.geometry.camera import Intrinsics
+
+    scene = _scene(cfg)
+    be = _backend(cfg.renderer)
+    if _PROCESS.get("scene_key") != (cfg.scene, cfg.scene_seed):
+        be.load_scene(scene)
+        _PROCESS["scene_key"] = (cfg.scene, cfg.scene_seed)
+    if cfg.start is not None:
+        x, y, yaw_deg = cfg.start
+    else:
+        if not scene.spec.robots:
+            raise ValueError(f"scene {scene.name!r} has no robot spawn; give config.start")
+        sp = scene.spec.robots[min(cfg.robot_index, len(scene.spec.robots) - 1)]
+        x, y, yaw_deg = sp.pose
+    intr = Intrinsics.from_focal(cfg.camera.width, cfg.camera.height, cfg.camera.f)
+    kw = {"intrinsics": intr}
+    if cfg.embodiment == "legged_arm":
+        kw["index"] = cfg.robot_index
+    elif cfg.start_height is not None:
+        kw["height"] = cfg.start_height
+    robot = make_robot(cfg.embodiment, be, scene, float(x), float(y), float(np.deg2rad(yaw_deg)), **kw)
+    target = scene.by_name(cfg.target) if cfg.target else None
+    return C.EpisodeContext(cfg, scene, be, robot, episode_rng(cfg.run_seed, cfg.episode_id), target=target,
+                            out_dir=cfg.out_dir, start_base=(float(x), float(y), float(np.deg2rad(yaw_deg))))
+
+
+def _teardown(ctx: C.EpisodeContext) -> None:
+    h = getattr(ctx.robot, "handle", None)
+    if h is not None:
+        ctx.backend.remove_robot(h)
+
+
+def _base_pose(state) -> tuple[float, float, float] | None:
+    if hasattr(state, "x"):
+        return (float(state.x), float(state.y), float(state.yaw))
+    return None
+
+
+def _preview_intr(cfg: EpisodeConfig):
+    from lime_sim.geometry.camera import Intrinsics
+
+    w = cfg.camera.preview_width
+    h = max(1, round(cfg.camera.height * w / cfg.camera.width))
+    return Intrinsics.from_focal(w, h, cfg.camera.f * w / cfg.camera.width)
+
+
+def _camera_path_length(robot, states, T0: np.ndarray) -> float:
+    prev, total = T0[:3, 3], 0.0
+    for s in states:
+        p = robot.camera_pose(s)[:3, 3]
+        total += float(np.linalg.norm(p - prev))
+        prev = p
+    return total
+
+
+def run_episode(cfg: EpisodeConfig | dict, progress: bool = False) -> EpisodeResult:
+    """Run one episode of the loop; a pure function of ``cfg`` (timings aside)."""
+    from lime_sim.policy import make_policy
+    from lime_sim.selection import SelectionContext, make_strategy
+    from lime_sim.tasks.planning_bridge import plan_to
+
+    cfg = EpisodeConfig.model_validate(cfg)
+    t_ep = time.perf_counter()
+    res = EpisodeResult(cfg.episode_id, cfg.task, cfg.scene, cfg.scene_seed, cfg.policy.name, cfg.strategy.name,
+                        "", status="ok")
+    ctx = None
+    try:
+        ctx = setup_episode(cfg)
+        robot = ctx.robot
+        policy = make_policy(cfg.policy.name, **cfg.policy.params)
+        intents = C.build(C.INTENTS, cfg.intent.name, cfg.intent.params)
+        judge = C.build(C.JUDGES, cfg.judge.name, cfg.judge.params)
+        metrics = {m.name: C.build(C.METRICS, m.name, m.params) for m in cfg.metrics}
+        st = cfg.stop
+        stop = C.build(C.STOP_RULES, st.name, {"max_steps": st.max_steps, "budget": st.budget,
+                                               "stop_on_success": st.stop_on_success, "honour_policy_stop": st.honour_policy_stop})
+        sc = cfg.strategy
+        strategy = make_strategy(sc.name, feasibility=sc.feasibility, solve=lambda T: robot.solve(T, hint=robot.state),
+                                 fallback=sc.fallback, **sc.params)
+        intents.reset(ctx)
+        obs = robot.observe(ctx.extras())
+        ctx.visited.append(obs.T_world_cam.copy())
+        ctx.start_rgb = obs.rgb
+        recorders = []
+        if cfg.out_dir:
+            os.makedirs(cfg.out_dir, exist_ok=True)
+            recorders = [C.build(RECORDERS, r.name, r.params) for r in cfg.recorders]
+            for r in recorders:
+                r.reset(ctx)
+        res.judge["start"] = judge.reset(ctx, obs)
+        for m in metrics.values():
+            m.reset(ctx)
+        stop.reset(ctx)
+        meter = BudgetMeter(st.budget)
+        prev_intr = _preview_intr(cfg)
+        first_success: int | None = None
+        ca_ok_prefix = bool(ctx.scene.clearance(obs.T_world_cam[:3, 3][None])[0] >= cfg.ca_clearance_m)
+        ca_success = False
+        bar = None
+        if progress:
+            from tqdm import tqdm
+
+            bar = tqdm(total=st.max_steps, desc=f"episode {cfg.episode_id}", leave=False, unit="step")
+        res.stopped_by = "max_steps"
+        for k in range(1, st.max_steps + 1):
+            t_step = time.perf_counter()
+            tm: dict[str, float] = {}
+            text = intents.intent(ctx, k)
+            if not res.intent:
+                res.intent = text
+            t0 = time.perf_counter()
+            prop = policy.propose(obs, text, cfg.n_samples, ctx.rng)
+            tm["policy_ms"] = (time.perf_counter() - t0) * 1e3
+            T_wc = obs.T_world_cam.copy()
+            T_ws = T_wc[None] @ prop.T_cam_target
+            rec = StepRecord(k, text, prop.gain_text, T_wc, T_wc, prop.T_cam_target, T_ws, policy_stop=bool(prop.stop))
+            t0 = time.perf_counter()
+            choices = strategy.rank(T_ws, SelectionContext(T_wc, list(ctx.visited), ctx.rng))
+            solve_ms = float(getattr(strategy, "last_solve_ms", 0.0))  # the feasibility filter's solves
+            tm["select_ms"] = (time.perf_counter() - t0) * 1e3 - solve_ms
+            plan_ms = recheck_ms = 0.0
+            done = None
+            for choice in choices[: sc.max_attempts]:
+                attempt, mp, sol, dt_solve = plan_to(ctx, choice, cfg, int(ctx.rng.integers(2**31 - 1)))
+                solve_ms += dt_solve
+                rec.attempts.append(attempt)
+                if mp is not None:
+                    plan_ms += mp.plan_ms
+                    recheck_ms += mp.recheck_ms
+                if mp is not None and mp.ok:
+                    done = (choice, sol, mp)
+                    break
+            tm["solve_ms"] = solve_ms
+            tm["plan_ms"] = plan_ms
+            tm["recheck_ms"] = recheck_ms
+            render_ms = 0.0
+            path_frames: list[np.ndarray] = []
+            if done is None:
+                rec.planner_status = "no_candidate" if not choices else rec.attempts[-1]["plan"].get("status", "failed")
+                rec.chosen_reason = "no candidate could be planned: stayed" if choices else "no feasible candidate: stayed"
+            else:
+                choice, sol, mp = done
+                rec.chosen_index, rec.chosen_reason = choice.index, choice.reason
+                rec.T_world_target = choice.T_world_target
+                rec.T_world_reached = sol.T_world_cam
+                rec.clipped = not sol.reachable
+                rec.planner_status = "ok"
+                rec.base_path = mp.base_path
+                t0 = time.perf_counter()
+                rec.camera_path_m = _camera_path_length(robot, mp.states, T_wc)
+                for i, s in enumerate(mp.states):
+                    robot.set_state(s)
+                    if cfg.render_stride and i % cfg.render_stride == cfg.render_stride - 1 and "gif" in {r.name for r in cfg.recorders} and cfg.out_dir:
+                        t1 = time.perf_counter()
+                        path_frames.append(ctx.backend.render(prev_intr, robot.camera_pose()).rgb)
+                        render_ms += (time.perf_counter() - t1) * 1e3
+                final = sol.state
+                if hasattr(final, "stride"):
+                    final = final.copy()
+                    final.phase = mp.states[-1].phase if mp.states else final.phase
+                    final.stride = 0.0
+                robot.set_state(final)
+                rec.moved = True
+                tm["execute_ms"] = (time.perf_counter() - t0) * 1e3 - render_ms
+            t0 = time.perf_counter()
+            obs = robot.observe(ctx.extras())
+            render_ms += (time.perf_counter() - t0) * 1e3
+            tm["render_ms"] = render_ms
+            rec.T_world_cam = obs.T_world_cam.copy()
+            rec.base_xy_yaw = _base_pose(robot.state)
+            rec.cost, rec.cum_cost, rec.eligible = meter.charge(T_wc, rec.T_world_cam)
+            rec.clearance_m = float(ctx.scene.clearance(rec.T_world_cam[:3, 3][None])[0])
+            ctx.visited.append(rec.T_world_cam.copy())
+            rec.judge = judge.update(ctx, obs, rec)
+            rec.success = bool(rec.judge.get("success", False)) and rec.eligible
+            if first_success is None:
+                ca_ok_prefix = ca_ok_prefix and rec.clearance_m >= cfg.ca_clearance_m
+                if rec.success:
+                    first_success = k
+                    ca_success = ca_ok_prefix
+            for m in metrics.values():
+                m.update(ctx, rec)
+            ctx.steps.append(rec)
+            t0 = time.perf_counter()
+            for r in recorders:
+                r.on_step(ctx, rec, obs, path_frames)
+            tm["record_ms"] = (time.perf_counter() - t0) * 1e3
+            tm["step_ms"] = (time.perf_counter() - t_step) * 1e3
+            # the runner's own cost: selection, bookkeeping, budget, clearance, judge, metrics (execution
+            # in the backend, rendering, policy, solving, planning and recorders are timed separately)
+            tm["overhead_ms"] = tm["step_ms"] - tm["policy_ms"] - tm["render_ms"] - tm["solve_ms"] - tm["plan_ms"] \
+                - tm["recheck_ms"] - tm["record_ms"] - tm.get("execute_ms", 0.0)
+            rec.timing = tm
+            if bar is not None:
+                bar.update(1)
+            why = stop.should_stop(ctx, rec, first_success is not None)
+            if why is not None:
+                res.stopped_by = why
+                break
+        if bar is not None:
+            bar.close()
+        res.steps = len(ctx.steps)
+        res.cost = meter.spent
+        res.success = first_success is not None
+        res.success_step = first_success
+        res.ca_success = bool(ca_success)
+        for m in metrics.values():
+            res.metrics.update(m.value())
+        res.judge["final"] = ctx.steps[-1].judge if ctx.steps else {}
+        res.timing = _episode_timing(ctx.steps)
+        for r in recorders:
+            res.artefacts.update(r.finish(ctx, res))
+    except Exception as e:  # an episode never takes the run down with it
+        res.status = "error"
+        res.error = f"{type(e).__name__}: {e}\n{traceback.format_exc(limit=8)}"
+    finally:
+        if ctx is not None:
+            _teardown(ctx)
+    res.timing["episode_ms"] = (time.perf_counter() - t_ep) * 1e3
+    return res
+
+
+def _episode_timing(steps: list[StepRecord]) -> dict[str, float]:
+    out: dict[str, float] = {}
+    if not steps:
+        return out
+    for key in steps[0].timing:
+        out[f"mean_{key}"] = float(np.mean([s.timing.get(key, 0.0) for s in steps]))
+    return out
+
+
+__all__ = ["episode_rng", "run_episode", "setup_episode"]

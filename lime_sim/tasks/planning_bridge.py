@@ -1,0 +1,27 @@
+"""One attempt at a candidate: whole-body solve (unless the feasibility filter did it) and the OMPL motion plan."""
+
+from __future__ import annotations
+
+import time
+
+from lime_sim.planning import motion_planner
+
+
+def plan_to(ctx, choice, cfg, seed: int):
+    """Returns (attempt record, MotionPlan or None, Solution or None, solve ms)."""
+    robot = ctx.robot
+    t0 = time.perf_counter()
+    sol = choice.solution
+    dt_solve = 0.0
+    if sol is None:
+        sol = robot.solve(choice.T_world_target, hint=robot.state)
+        dt_solve = (time.perf_counter() - t0) * 1e3
+    attempt = {"index": choice.index, "reason": choice.reason,
+               "solve": {"reachable": bool(sol.reachable), "collision_free": bool(sol.collision_free),
+                         "residual_t": float(sol.residual_t), "residual_rot": float(sol.residual_rot), "reason": sol.reason}}
+    if not sol.collision_free:
+        attempt["plan"] = {"status": "goal_in_collision"}
+        return attempt, None, sol, dt_solve
+    mp = motion_planner(robot, cfg.planning).plan(robot.state, sol.state, seed)
+    attempt["plan"] = mp.to_dict()
+    return attempt, mp, sol, dt_solve

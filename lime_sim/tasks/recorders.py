@@ -1,0 +1,169 @@
+"""Recorders: what an episode writes to its folder (step records, frames, the GIF, the top-down map).
+
+A recorder has ``reset(ctx)``, ``on_step(ctx, step, obs, path_frames)`` and ``finish(ctx, result)``,
+the last returning ``{artefact name: path relative to the episode folder}``. Recorders never
+change the episode; with no ``out_dir`` they are not built.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from lime_sim.registry import Registry
+
+RECORDERS: Registry[type] = Registry("recorder")
+
+
+def _json_default(o):
+    if isinstance(o, np.generic):
+        return o.item()
+    if isinstance(o, np.ndarray):
+        return o.tolist()
+    raise TypeError(f"not JSON serialisable: {type(o).__name__}")
+
+
+def dumps(obj) -> str:
+    return json.dumps(obj, sort_keys=True, default=_json_default, allow_nan=False)
+
+
+@RECORDERS.register("steps")
+@dataclass
+class StepsRecorder:
+    """``steps.jsonl``: every step record (all samples, choice and why, costs, planner status, times)."""
+
+    filename: str = "steps.jsonl"
+
+    def reset(self, ctx) -> None:
+        self.path = os.path.join(ctx.out_dir, self.filename)
+        open(self.path, "w").close()
+
+    def on_step(self, ctx, step, obs, path_frames) -> None:
+        with open(self.path, "a") as f:
+            f.write(dumps(step.to_dict()) + "\n")
+
+    def finish(self, ctx, result) -> dict:
+        return {"steps": self.filename}
+
+
+@RECORDERS.register("frames")
+@dataclass
+class FramesRecorder:
+    """``frames/step_XXX.png``: the full-resolution hand-camera frame after every step (and the start)."""
+
+    def reset(self, ctx) -> None:
+        os.makedirs(os.path.join(ctx.out_dir, "frames"), exist_ok=True)
+
+    def write(self, ctx, k: int, rgb: np.ndarray) -> None:
+        import imageio.v3 as iio
+
+        iio.imwrite(os.path.join(ctx.out_dir, "frames", f"step_{k:03d}.png"), rgb)
+
+    def on_step(self, ctx, step, obs, path_frames) -> None:
+        if step.step == 1 and ctx.start_rgb is not None:
+            self.write(ctx, 0, ctx.start_rgb)
+        self.write(ctx, step.step, obs.rgb)
+
+    def finish(self, ctx, result) -> dict:
+        return {"frames": "frames"}
+
+
+def _resize(rgb: np.ndarray, width: int) -> np.ndarray:
+    from PIL import Image
+
+    h, w = rgb.shape[:2]
+    if w == width:
+        return rgb
+    return np.asarray(Image.fromarray(rgb).resize((width, max(1, round(h * width / w))), Image.BILINEAR))
+
+
+@RECORDERS.register("gif")
+@dataclass
+class GifRecorder:
+    """``camera.gif``: the hand-camera view along the whole trajectory (frames rendered along paths)."""
+
+    filename: str = "camera.gif"
+    fps: float = 8.0
+    frames: list = field(default_factory=list)
+
+    def reset(self, ctx) -> None:
+        self.frames = []
+        self.width = ctx.config.camera.preview_width
+        if ctx.start_rgb is not None:
+            self.frames.append(_resize(ctx.start_rgb, self.width))
+
+    def on_step(self, ctx, step, obs, path_frames) -> None:
+        self.frames += [_resize(f, self.width) for f in path_frames]
+        self.frames += [_resize(obs.rgb, self.width)] * 3  # linger on each step's view
+
+    def finish(self, ctx, result) -> dict:
+        import imageio.v2 as imageio
+
+        if not self.frames:
+            return {}
+        imageio.mimsave(os.path.join(ctx.out_dir, self.filename), self.frames, duration=1.0 / self.fps, loop=0)
+        return {"gif": self.filename}
+
+
+@RECORDERS.register("topdown")
+@dataclass
+class TopdownRecorder:
+    """``topdown.png``: scene map with the base path, footprints per step, every sampled target as a
+    frustum (light) and the chosen one highlighted, and the camera path."""
+
+    filename: str = "topdown.png"
+    max_width_in: float = 12.0
+
+    def reset(self, ctx) -> None:
+        self.steps = []
+
+    def on_step(self, ctx, step, obs, path_frames) -> None:
+        self.steps.append(step)
+
+    def finish(self, ctx, result) -> dict:
+        import matplotlib
+
+        matplotlib.use("Agg")
+        import matplotlib.pyplot as plt
+
+        from lime_sim.world.topdown import draw_frustum, draw_robot, draw_scene
+
+        sc = ctx.scene
+        lo, hi = sc.bounds
+        w, h = hi[0] - lo[0], hi[1] - lo[1]
+        fig, ax = plt.subplots(figsize=(min(self.max_width_in, 2.0 + w * 1.1), min(11, 1.5 + h * 1.1)), dpi=110)
+        draw_scene(ax, sc, label_small=False)
+        intr = ctx.robot.intrinsics
+        L, W = getattr(ctx.robot, "footprint", (0.0, 0.0))
+        cmap = plt.get_cmap("viridis")
+        n = max(1, len(self.steps))
+        if ctx.start_base is not None and L > 0:
+            draw_robot(ax, *ctx.start_base, L, W, color="#bbbbbb", alpha=0.6)
+        cams = [ctx.visited[0][:3, 3]] if ctx.visited else []
+        for k, st in enumerate(self.steps):
+            col = cmap(k / n)
+            for j, T in enumerate(st.T_world_samples):
+                if j != st.chosen_index:
+                    draw_frustum(ax, T, intr, color="#9ecae1", depth=0.35, lw=0.5, alpha=0.25)
+            if st.T_world_target is not None:
+                draw_frustum(ax, st.T_world_target, intr, color="#d62728", depth=0.5, lw=1.4, alpha=0.5)
+            bp = np.asarray(st.base_path)
+            if len(bp) > 1:
+                ax.plot(bp[:, 0], bp[:, 1], "-", color=col, lw=2.0, zorder=9)
+            if st.base_xy_yaw is not None and L > 0 and st.moved:
+                draw_robot(ax, *st.base_xy_yaw, L, W, color=col, alpha=0.45)
+            cams.append(st.T_world_cam[:3, 3])
+        if cams:
+            c = np.array(cams)
+            ax.plot(c[:, 0], c[:, 1], "--", color="k", lw=0.8, zorder=10)
+            for k, p in enumerate(c):
+                ax.text(p[0], p[1], str(k), fontsize=6, color="k", zorder=11)
+        ax.set_title(f"{ctx.config.task} · episode {ctx.config.episode_id} · {ctx.config.policy.name}/"
+                     f"{ctx.config.strategy.name} · {'success' if result.success else 'no success'}", fontsize=9)
+        fig.tight_layout()
+        fig.savefig(os.path.join(ctx.out_dir, self.filename))
+        plt.close(fig)
+        return {"topdown": self.filename}

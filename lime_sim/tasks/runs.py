@@ -1,0 +1,245 @@
+"""Run folders: many episodes of one configuration, serial or in a process pool, resumable.
+
+Layout of ``runs/<task>-<UTC time>-<short id>/`` (or ``--out DIR``)::
+
+    config.yaml        the resolved RunConfig (what --resume reads back)
+    episodes.jsonl     one EpisodeResult per finished episode (appended atomically; sorted by id at the end)
+    episodes/ep_00000/ steps.jsonl, camera.gif, topdown.png, ... (the episode's recorders)
+    summary.json       aggregate numbers
+    report.md          tables and the per-episode pictures
+
+An episode is written to ``episodes.jsonl`` only once it has finished, with a single ``write`` of
+one line on an ``O_APPEND`` descriptor followed by ``fsync``; a torn last line (a kill mid-write)
+is dropped on resume. ``--resume`` re-runs every episode that has no line (its folder is cleared
+first) and never duplicates one.
+"""
+
+from __future__ import annotations
+
+import datetime as _dt
+import json
+import os
+import shutil
+import uuid
+from concurrent.futures import ProcessPoolExecutor, as_completed
+from typing import Any
+
+import numpy as np
+import yaml
+from pydantic import BaseModel, ConfigDict, Field
+
+from lime_sim.tasks.config import EpisodeConfig
+from lime_sim.tasks.recorders import dumps
+from lime_sim.tasks.records import strip_timing
+
+RUNS_DIR = "runs"
+
+
+class RunConfig(BaseModel):
+    """A run: ``episodes`` episodes of ``episode`` (ids 0 … n−1), all from one run seed."""
+
+    model_config = ConfigDict(extra="forbid")
+
+    task: str = "run"
+    seed: int = 0
+    episodes: int = Field(1, ge=1)
+    vary_scene_seed: bool = Field(False, description="Episode i uses scene seed episode.scene_seed + i.")
+    episode: EpisodeConfig = Field(default_factory=EpisodeConfig)
+
+    def episode_configs(self, run_dir: str | None) -> list[EpisodeConfig]:
+        out = []
+        for i in range(self.episodes):
+            upd: dict[str, Any] = {"task": self.task, "run_seed": self.seed, "episode_id": i,
+                                   "out_dir": os.path.join(run_dir, "episodes", f"ep_{i:05d}") if run_dir else None}
+            if self.vary_scene_seed:
+                upd["scene_seed"] = self.episode.scene_seed + i
+            out.append(self.episode.model_copy(update=upd))
+        return out
+
+
+def new_run_dir(task: str, root: str = RUNS_DIR) -> str:
+    stamp = _dt.datetime.now(_dt.UTC).strftime("%Y%m%dT%H%M%SZ")
+    return os.path.join(root, f"{task}-{stamp}-{uuid.uuid4().hex[:6]}")
+
+
+def append_line(path: str, record: dict) -> None:
+    """Append one JSON line atomically (one write on an O_APPEND descriptor, then fsync)."""
+    data = (dumps(record) + "\n").encode()
+    fd = os.open(path, os.O_WRONLY | os.O_APPEND | os.O_CREAT, 0o644)
+    try:
+        os.write(fd, data)
+        os.fsync(fd)
+    finally:
+        os.close(fd)
+
+
+def read_episodes(path: str) -> list[dict]:
+    """Finished episodes of a run; a torn (unparseable) last line is ignored, duplicates keep the first."""
+    out, seen = [], set()
+    if not os.path.exists(path):
+        return out
+    with open(path) as f:
+        for line in f:
+            line = line.strip()
+            if not line:
+                continue
+            try:
+                rec = json.loads(line)
+            except json.JSONDecodeError:
+                continue
+            if rec.get("episode_id") in seen:
+                continue
+            seen.add(rec.get("episode_id"))
+            out.append(rec)
+    return out
+
+
+def _repair(path: str, records: list[dict]) -> None:
+    """Rewrite episodes.jsonl from parsed records (drops a torn line), sorted by episode id, atomically."""
+    tmp = path + ".tmp"
+    with open(tmp, "w") as f:
+        for r in sorted(records, key=lambda r: r["episode_id"]):
+            f.write(dumps(r) + "\n")
+        f.flush()
+        os.fsync(f.fileno())
+    os.replace(tmp, path)
+
+
+def _run_one(cfg_dict: dict) -> dict:
+    from lime_sim.tasks.episode import run_episode
+
+    cfg = EpisodeConfig.model_validate(cfg_dict)
+    if cfg.out_dir and os.path.isdir(cfg.out_dir):
+        shutil.rmtree(cfg.out_dir)  # leftovers of an interrupted attempt
+    return run_episode(cfg).to_dict()
+
+
+def _init_worker() -> None:
+    os.environ.setdefault("OMP_NUM_THREADS", "1")
+    try:
+        import torch
+
+        torch.set_num_threads(1)
+    except ImportError:  # pragma: no cover
+        pass
+
+
+def run(config: RunConfig | None = None, out: str | None = None, resume: str | None = None, workers: int = 1,
+        quiet: bool = False, root: str = RUNS_DIR) -> str:
+    """Run (or finish, with ``resume``) a run folder; returns its path."""
+    if resume:
+        run_dir = resume
+        with open(os.path.join(run_dir, "config.yaml")) as f:
+            data = yaml.safe_load(f)
+        data.pop("type", None)
+        config = RunConfig.model_validate(data)
+    else:
+        config = config or RunConfig()
+        run_dir = out or new_run_dir(config.task, root)
+        os.makedirs(run_dir, exist_ok=True)
+        if os.path.exists(os.path.join(run_dir, "episodes.jsonl")) and read_episodes(os.path.join(run_dir, "episodes.jsonl")):
+            raise FileExistsError(f"{run_dir} already holds finished episodes; use --resume {run_dir} to finish it")
+        with open(os.path.join(run_dir, "config.yaml"), "w") as f:
+            yaml.safe_dump({"type": "lime_sim.tasks.runs.RunConfig", **config.model_dump(mode="json")}, f, sort_keys=False)
+    ep_path = os.path.join(run_dir, "episodes.jsonl")
+    done = read_episodes(ep_path)
+    _repair(ep_path, done)
+    done_ids = {r["episode_id"] for r in done}
+    todo = [c for c in config.episode_configs(run_dir) if c.episode_id not in done_ids]
+    from tqdm import tqdm
+
+    bar = tqdm(total=config.episodes, initial=len(done_ids), desc=config.task, unit="ep", disable=quiet)
+    if workers <= 1:
+        for c in todo:
+            from lime_sim.tasks.episode import run_episode
+
+            if c.out_dir and os.path.isdir(c.out_dir):
+                shutil.rmtree(c.out_dir)
+            rec = run_episode(c, progress=not quiet).to_dict()
+            append_line(ep_path, rec)
+            bar.update(1)
+    elif todo:
+        import multiprocessing as mp
+
+        with ProcessPoolExecutor(max_workers=workers, mp_context=mp.get_context("spawn"), initializer=_init_worker) as ex:
+            futs = [ex.submit(_run_one, c.model_dump(mode="json")) for c in todo]
+            for fut in as_completed(futs):
+                append_line(ep_path, fut.result())
+                bar.update(1)
+    bar.close()
+    records = read_episodes(ep_path)
+    _repair(ep_path, records)
+    write_summary(run_dir, config, records)
+    return run_dir
+
+
+def _mean(xs: list) -> float | None:
+    xs = [x for x in xs if x is not None]
+    return float(np.mean(xs)) if xs else None
+
+
+def summarize(records: list[dict]) -> dict:
+    ok = [r for r in records if r["status"] == "ok"]
+    n = len(ok)
+    m = lambda k: _mean([r["metrics"].get(k) for r in ok])  # noqa: E731
+    t = lambda k: _mean([r["timing"].get(k) for r in ok])  # noqa: E731
+    return {
+        "episodes": len(records), "errors": len(records) - n,
+        "SR": sum(r["success"] for r in ok) / n if n else None,
+        "CA_SR": sum(r["ca_success"] for r in ok) / n if n else None,
+        "mean_steps": _mean([r["steps"] for r in ok]), "mean_cost": _mean([r["cost"] for r in ok]),
+        "mean_steps_to_success": _mean([r["success_step"] for r in ok]),
+        "mean_camera_path_m": m("camera_path_m"), "mean_base_path_m": m("base_path_m"),
+        "plan_failures": sum(r["metrics"].get("plan_failures", 0) for r in ok),
+        "plan_attempts": sum(r["metrics"].get("plan_attempts", 0) for r in ok),
+        "collisions": sum(r["metrics"].get("collisions", 0) for r in ok),
+        "timing": {"mean_policy_ms": t("mean_policy_ms"), "mean_plan_ms": t("mean_plan_ms"),
+                   "mean_solve_ms": t("mean_solve_ms"), "mean_overhead_ms": t("mean_overhead_ms"),
+                   "mean_step_ms": t("mean_step_ms"), "mean_episode_ms": t("episode_ms")},
+    }
+
+
+def write_summary(run_dir: str, config: RunConfig, records: list[dict]) -> dict:
+    s = summarize(records)
+    with open(os.path.join(run_dir, "summary.json"), "w") as f:
+        json.dump(s, f, indent=2, sort_keys=True)
+    ep = config.episode
+    L = [f"# {config.task}: {ep.policy.name} / {ep.strategy.name} on {ep.scene} (run seed {config.seed})", "",
+         f"Intent source `{ep.intent.name}` {json.dumps(ep.intent.params)}, judge `{ep.judge.name}`, "
+         f"embodiment `{ep.embodiment}`, {ep.n_samples} samples per step, at most {ep.stop.max_steps} steps, "
+         f"budget {ep.stop.budget:g}.", "",
+         "| episodes | errors | SR | CA-SR | mean steps | mean cost | camera path (m) | plan failures / attempts | collisions |",
+         "|---|---|---|---|---|---|---|---|---|",
+         f"| {s['episodes']} | {s['errors']} | {_fmt(s['SR'])} | {_fmt(s['CA_SR'])} | {_fmt(s['mean_steps'])} | "
+         f"{_fmt(s['mean_cost'])} | {_fmt(s['mean_camera_path_m'])} | {s['plan_failures']} / {s['plan_attempts']} | {s['collisions']} |",
+         "", "Mean times per step (ms): " + ", ".join(f"{k.removeprefix('mean_').removesuffix('_ms')} {_fmt(v)}"
+                                                      for k, v in s["timing"].items() if v is not None), "",
+         "## Episodes", ""]
+    for r in sorted(records, key=lambda r: r["episode_id"]):
+        d = f"episodes/ep_{r['episode_id']:05d}"
+        L.append(f"### Episode {r['episode_id']}: {'success' if r['success'] else 'no success'} "
+                 f"({r['steps']} steps, cost {r['cost']:.1f}, stopped by {r['stopped_by']})")
+        L.append("")
+        if r["status"] != "ok":
+            L += ["```", (r.get("error") or "").strip(), "```", ""]
+            continue
+        L.append(f"Intent: “{r['intent']}”")
+        L.append("")
+        arts = r.get("artefacts", {})
+        if "topdown" in arts:
+            L.append(f"![top-down map, episode {r['episode_id']}]({d}/{arts['topdown']})")
+        if "gif" in arts:
+            L.append(f"![hand camera, episode {r['episode_id']}]({d}/{arts['gif']})")
+        L.append("")
+    with open(os.path.join(run_dir, "report.md"), "w") as f:
+        f.write("\n".join(L) + "\n")
+    return s
+
+
+def _fmt(v) -> str:
+    return "–" if v is None else f"{v:.3g}" if isinstance(v, float) else str(v)
+
+
+def comparable(records: list[dict]) -> list[dict]:
+    """Records without timings and run-folder paths, for equality across runs."""
+    return [strip_timing({k: v for k, v in r.items()}) for r in sorted(records, key=lambda r: r["episode_id"])]

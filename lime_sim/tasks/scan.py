@@ -1,0 +1,249 @@
+"""Object scanning: repeated LIME queries with novelty-biased selection, fused into a TSDF.
+
+The scan is the one loop configured with: a fixed intent ("look at the object from a different
+angle"), ``K`` samples per step (default 8), the ``novelty`` strategy, the legged robot, a stop
+after ``N`` views (default 12) or when the budget is spent, and two plug-ins defined here:
+
+* judge ``scan_coverage`` fuses every hand-camera RGB-D frame (cropped to the target's region) into
+  an Open3D TSDF and reports coverage / accuracy / F-score at τ and Chamfer-L1 against the target's
+  ground-truth surface after each view; success = coverage at 2 cm ≥ ``success_coverage``;
+* recorder ``recon`` writes the reconstructed point cloud (``recon/cloud.ply``), mesh
+  (``recon/mesh.ply``), a picture of the cloud, the coverage-per-view curve and ``recon/metrics.json``.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from lime_sim.observation import Observation
+from lime_sim.tasks.components import JUDGES, EpisodeContext
+from lime_sim.tasks.recorders import RECORDERS
+
+DEFAULT_SCAN_INTENT = "look at the object from a different angle"
+COVERAGE_TAUS = (0.01, 0.02)
+
+
+def _region_mask(obs: Observation, lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
+    """Pixels whose back-projected depth lies in the crop box (what is fused)."""
+    from lime_sim.geometry.camera import backproject
+
+    H, W = obs.depth.shape
+    pts = backproject(obs.depth, obs.K, obs.T_world_cam)  # only depth > 0, row-major order
+    valid = np.isfinite(obs.depth) & (obs.depth > 0)
+    inside = np.all((pts >= lo) & (pts <= hi), axis=1)
+    m = np.zeros(H * W, dtype=bool)
+    m[np.flatnonzero(valid.ravel())] = inside
+    return m.reshape(H, W)
+
+
+@dataclass
+class ScanState:
+    """What the scanning judge keeps per episode (shared with the recorder and the nbv baseline)."""
+
+    fusion: object
+    volume: object
+    gt: np.ndarray
+    crop: tuple[np.ndarray, np.ndarray]
+    curve: list[dict] = field(default_factory=list)
+    integrate_ms: list[float] = field(default_factory=list)
+
+
+@JUDGES.register("scan_coverage")
+@dataclass
+class ScanCoverage:
+    """Fuse each view and measure the reconstruction against the target's ground-truth surface."""
+
+    voxel_size: float | None = None  # default: FusionConfig.for_object(target size)
+    success_coverage: float = 0.8  # at τ = 2 cm
+    gt_points: int = 20000
+    eval_every: int = 1
+
+    def _integrate(self, ctx: EpisodeContext, obs: Observation) -> None:
+        st: ScanState = ctx.scan  # type: ignore[attr-defined]
+        t0 = time.perf_counter()
+        mask = _region_mask(obs, *st.crop)
+        st.fusion.integrate(obs.rgb, obs.depth, obs.K, obs.T_world_cam, mask=mask)  # type: ignore[attr-defined]
+        st.integrate_ms.append((time.perf_counter() - t0) * 1e3)
+        st.volume.integrate(obs.depth, obs.K, obs.T_world_cam)  # type: ignore[attr-defined]
+
+    def _eval(self, ctx: EpisodeContext, view: int) -> dict:
+        from lime_sim.recon.metrics import recon_metrics
+
+        st: ScanState = ctx.scan  # type: ignore[attr-defined]
+        pts, _ = st.fusion.point_cloud(st.crop)  # type: ignore[attr-defined]
+        m = recon_metrics(pts, st.gt, COVERAGE_TAUS)
+        cum = ctx.steps[-1].cum_cost if ctx.steps else 0.0
+        path = float(sum(s.camera_path_m for s in ctx.steps))
+        d = {"view": view, "coverage@1cm": m.coverage[0], "coverage@2cm": m.coverage[1], "accuracy@1cm": m.accuracy[0],
+             "accuracy@2cm": m.accuracy[1], "fscore@1cm": m.fscore[0], "fscore@2cm": m.fscore[1],
+             "chamfer_l1_m": m.chamfer_l1, "points": m.n_points, "cum_cost": cum, "camera_path_m": path}
+        st.curve.append(d)
+        return d
+
+    def reset(self, ctx: EpisodeContext, obs: Observation) -> dict:
+        from lime_sim.recon.fusion import FusionConfig, TSDFFusion, crop_box
+        from lime_sim.recon.metrics import instance_gt_points
+        from lime_sim.recon.volume import VisibilityVolume
+
+        if ctx.target is None:
+            raise ValueError("the scan_coverage judge needs a target object (config.target)")
+        inst = ctx.target
+        side = float((inst.aabb[1] - inst.aabb[0]).max())
+        cfg = FusionConfig.for_object(side) if self.voxel_size is None else FusionConfig(voxel_size=self.voxel_size)
+        crop = crop_box(inst.aabb, margin=max(0.02, 2 * cfg.voxel_size))
+        vol = VisibilityVolume(crop[0] - 0.05, crop[1] + 0.05, voxel=max(0.01, side / 25))
+        ctx.scan = ScanState(TSDFFusion(cfg), vol, instance_gt_points(inst, self.gt_points), crop)  # type: ignore[attr-defined]
+        ctx.scan_extras = {"scan_volume": vol}  # type: ignore[attr-defined]
+        self._integrate(ctx, obs)
+        d = self._eval(ctx, 1)
+        return {**d, "success": d["coverage@2cm"] >= self.success_coverage}
+
+    def update(self, ctx: EpisodeContext, obs: Observation, step) -> dict:
+        self._integrate(ctx, obs)
+        d = self._eval(ctx, len(ctx.steps) + 2)
+        return {**d, "success": d["coverage@2cm"] >= self.success_coverage}
+
+
+def views_to(curve: list[dict], level: float, key: str = "coverage@2cm") -> dict | None:
+    """First point of the coverage curve reaching ``level`` (views, path length, motion cost)."""
+    for p in curve:
+        if p[key] >= level:
+            return {"views": p["view"], "camera_path_m": p["camera_path_m"], "cum_cost": p["cum_cost"]}
+    return None
+
+
+@RECORDERS.register("recon")
+@dataclass
+class ReconRecorder:
+    """Writes the reconstruction and its metrics into ``<episode>/recon/``."""
+
+    picture: bool = True
+
+    def reset(self, ctx) -> None:
+        self.dir = os.path.join(ctx.out_dir, "recon")
+        os.makedirs(self.dir, exist_ok=True)
+
+    def on_step(self, ctx, step, obs, path_frames) -> None:
+        pass
+
+    def finish(self, ctx, result) -> dict:
+        from lime_sim.recon.export import write_mesh, write_point_cloud
+        from lime_sim.recon.render import point_cloud_png
+
+        st: ScanState | None = getattr(ctx, "scan", None)
+        if st is None:
+            return {}
+        pts, cols = st.fusion.point_cloud(st.crop)  # type: ignore[attr-defined]
+        out = {"cloud": write_point_cloud(os.path.join(self.dir, "cloud.ply"), pts, cols)}
+        v, f, c = st.fusion.mesh(st.crop)  # type: ignore[attr-defined]
+        if len(f):
+            out["mesh"] = write_mesh(os.path.join(self.dir, "mesh.ply"), v, f, c)
+        write_point_cloud(os.path.join(self.dir, "gt.ply"), st.gt)
+        final = st.curve[-1] if st.curve else {}
+        summary = {
+            "target": ctx.target.name, "final": final, "curve": st.curve,
+            "to_80": views_to(st.curve, 0.8), "to_90": views_to(st.curve, 0.9),
+            "integrate_ms_median": float(np.median(st.integrate_ms)) if st.integrate_ms else None,
+            "voxel_size": st.fusion.config.voxel_size,  # type: ignore[attr-defined]
+        }
+        with open(os.path.join(self.dir, "metrics.json"), "w") as fh:
+            json.dump(summary, fh, indent=1)
+        out["metrics"] = os.path.join(self.dir, "metrics.json")
+        if self.picture:
+            title = f"{ctx.target.name}: {len(pts)} points, coverage@2cm {final.get('coverage@2cm', 0):.0%}"
+            out["cloud_png"] = point_cloud_png(os.path.join(self.dir, "cloud.png"), pts, cols, title, gt_points=st.gt)
+            out["coverage_png"] = coverage_png(os.path.join(self.dir, "coverage.png"), {"scan": [st.curve]})
+        result.metrics.update({
+            "coverage@1cm": final.get("coverage@1cm"), "coverage@2cm": final.get("coverage@2cm"),
+            "fscore@1cm": final.get("fscore@1cm"), "fscore@2cm": final.get("fscore@2cm"),
+            "chamfer_l1_m": final.get("chamfer_l1_m"), "views_to_80": (summary["to_80"] or {}).get("views"),
+            "views_to_90": (summary["to_90"] or {}).get("views"), "path_to_80_m": (summary["to_80"] or {}).get("camera_path_m"),
+            "path_to_90_m": (summary["to_90"] or {}).get("camera_path_m"),
+        })
+        return out
+
+
+def coverage_png(path: str, curves: dict[str, list[list[dict]]], x: str = "view", key: str = "coverage@2cm") -> str:
+    """Coverage against views (or path length), one line per strategy, mean ± std over seeds."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(6, 4), dpi=110)
+    for name, runs in curves.items():
+        if x == "view":
+            n = max(len(r) for r in runs)
+            xs = np.arange(1, n + 1)
+            ys = np.array([[r[min(i, len(r) - 1)][key] for i in range(n)] for r in runs])
+            m, s = ys.mean(axis=0), ys.std(axis=0)
+            ax.plot(xs, m, marker="o", ms=3, label=name)
+            ax.fill_between(xs, m - s, m + s, alpha=0.2)
+        else:
+            grid = np.linspace(0, max(r[-1][x] for r in runs) + 1e-6, 50)
+            ys = np.array([np.interp(grid, [p[x] for p in r], [p[key] for p in r]) for r in runs])
+            m, s = ys.mean(axis=0), ys.std(axis=0)
+            ax.plot(grid, m, label=name)
+            ax.fill_between(grid, m - s, m + s, alpha=0.2)
+    ax.set_xlabel("views" if x == "view" else "camera path length [m]")
+    ax.set_ylabel(key)
+    ax.set_ylim(0, 1)
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=8)
+    fig.tight_layout()
+    fig.savefig(path)
+    plt.close(fig)
+    return path
+
+
+def scan_start(scene, target_name: str, seed: int = 0, distances: tuple[float, ...] = (1.05, 1.25, 1.5, 1.8)) -> tuple[float, float, float]:
+    """A free base pose (x, y, yaw°) facing the target from a comfortable arm's distance."""
+    inst = scene.by_name(target_name)
+    c = inst.center
+    occ = scene.occupancy()
+    rng = np.random.default_rng(seed)
+    L, W = 1.2 + 0.06, 0.62 + 0.06
+    a0 = float(rng.uniform(-np.pi, np.pi))
+    for d in distances:
+        for k in range(16):
+            a = a0 + k * (2 * np.pi / 16)
+            x, y = c[0] + d * np.cos(a), c[1] + d * np.sin(a)
+            yaw = float(np.arctan2(c[1] - y, c[0] - x))
+            # the body centre sits behind the shoulder: keep the footprint clear around it
+            bx, by = x - 0.3 * np.cos(yaw), y - 0.3 * np.sin(yaw)
+            if occ.footprint_free(bx, by, yaw, L, W):
+                return float(bx), float(by), float(np.rad2deg(yaw))
+    raise ValueError(f"no free stance for the robot near {target_name!r} in scene {scene.name!r}")
+
+
+def scan_episode_config(scene: str = "studio", scene_seed: int = 0, target: str = "teddy bear", policy: str = "lime",
+                        policy_params: dict | None = None, strategy: str = "novelty", views: int = 12, samples: int = 8,
+                        intent: str = DEFAULT_SCAN_INTENT, seed: int = 0, embodiment: str = "legged_arm",
+                        renderer: str = "auto", gif: bool = True):
+    """The EpisodeConfig of one scan (the scanning task is this configuration of the loop)."""
+    from lime_sim.tasks.config import Component, EpisodeConfig, StopConfig, StrategyConfig
+    from lime_sim.world.catalog import load_scene
+
+    sc = load_scene(scene, scene_seed)
+    inst = sc.by_name(target)
+    x, y, yaw = scan_start(sc, target, seed)
+    recorders = [Component(name="steps"), Component(name="topdown"), Component(name="recon")]
+    if gif:
+        recorders.insert(1, Component(name="gif"))
+    return EpisodeConfig(
+        task="scan", run_seed=seed, scene=scene, scene_seed=scene_seed, embodiment=embodiment,
+        start=(x, y, yaw), start_look_at=tuple(float(v) for v in inst.center), renderer=renderer,
+        policy=Component(name=policy, params=policy_params or {}), n_samples=samples,
+        intent=Component(name="fixed", params={"text": intent}), target=target,
+        target_standoff_m=max(0.6, 2.2 * float((inst.aabb[1] - inst.aabb[0]).max())),
+        judge=Component(name="scan_coverage"),
+        metrics=[Component(name="path"), Component(name="planning"), Component(name="clearance")],
+        stop=StopConfig(max_steps=max(1, views - 1), stop_on_success=False),
+        strategy=StrategyConfig(name=strategy, feasibility=True, max_attempts=4),
+        recorders=recorders,
+    )

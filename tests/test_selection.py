@@ -1,0 +1,104 @@
+import numpy as np
+import pytest
+
+from lime_sim.embodiment.base import Solution
+from lime_sim.geometry.se3 import camera_pose, geodesic_angle
+from lime_sim.registry import RegistryError
+from lime_sim.selection import (
+    STRATEGIES,
+    Feasible,
+    SelectionContext,
+    make_strategy,
+    novelty_scores,
+    view_distance,
+)
+
+
+def cam(x, y, yaw_deg, z=1.5):
+    return camera_pose([x, y, z], yaw=np.deg2rad(yaw_deg))
+
+
+def ctx(visited=(), seed=0):
+    return SelectionContext(cam(0, 0, 0), [np.asarray(v) for v in visited], np.random.default_rng(seed))
+
+
+def test_first_and_random():
+    S = np.stack([cam(1, 0, 0), cam(0, 1, 90), cam(-1, 0, 180)])
+    r = make_strategy("first").rank(S, ctx())
+    assert [c.index for c in r] == [0, 1, 2]
+    rr = make_strategy("random").rank(S, ctx(seed=3))
+    assert sorted(c.index for c in rr) == [0, 1, 2]
+    assert [c.index for c in rr] == [c.index for c in make_strategy("random").rank(S, ctx(seed=3))]
+
+
+def test_mean_translation_and_rotation():
+    S = np.stack([cam(1, 0, 10), cam(3, 0, -10)])
+    r = make_strategy("mean").rank(S, ctx())
+    assert r[0].index is None
+    np.testing.assert_allclose(r[0].T_world_target[:3, 3], [2, 0, 1.5])
+    assert geodesic_angle(r[0].T_world_target[:3, :3], cam(0, 0, 0)[:3, :3]) < 1e-9
+    assert sorted(c.index for c in r[1:]) == [0, 1]
+
+
+def test_mean_of_opposite_yaws_is_well_defined():
+    S = np.stack([cam(0, 0, 0), cam(0, 0, 180)])
+    M = make_strategy("mean").rank(S, ctx())[0].T_world_target
+    R = M[:3, :3]
+    assert np.all(np.isfinite(M))
+    np.testing.assert_allclose(R.T @ R, np.eye(3), atol=1e-9)
+    assert np.linalg.det(R) == pytest.approx(1.0)
+    # deterministic
+    np.testing.assert_array_equal(M, make_strategy("mean").rank(S, ctx())[0].T_world_target)
+
+
+def test_novelty_picks_the_unvisited_side():
+    visited = [cam(0, 0, 0), cam(1, 0, 0), cam(0.5, 0.2, 10)]  # everything seen from the +x side looking +x
+    S = np.stack([cam(0.8, 0.1, 5), cam(-2, 0, 180), cam(1.1, 0, 0)])
+    r = make_strategy("novelty").rank(S, ctx(visited))
+    assert r[0].index == 1
+    # a sample identical to a visited view is never chosen when another exists
+    S2 = np.stack([visited[1], cam(1, 0, 30)])
+    assert make_strategy("novelty").rank(S2, ctx(visited))[0].index == 1
+    assert novelty_scores(S2, visited)[0] == pytest.approx(0.0)
+
+
+def test_view_distance_uses_position_and_direction():
+    a = cam(0, 0, 0)
+    assert view_distance(a, cam(0.5, 0, 0))[0, 0] == pytest.approx(1.0)  # 0.5 m ≡ 1
+    assert view_distance(a, cam(0, 0, 45))[0, 0] == pytest.approx(1.0)  # 45° ≡ 1
+    assert view_distance(a, cam(0.5, 0, 45))[0, 0] == pytest.approx(np.sqrt(2))
+
+
+def test_medoid_is_the_central_sample():
+    S = np.stack([cam(0, 0, 0), cam(1, 0, 0), cam(0.45, 0, 0), cam(5, 0, 90)])
+    assert make_strategy("medoid").rank(S, ctx())[0].index == 2
+
+
+def _sol(reachable, free=True):
+    return Solution(None, np.eye(4), 0.0, 0.0, reachable, free)
+
+
+def test_feasibility_filter_and_fallbacks():
+    S = np.stack([cam(1, 0, 0), cam(2, 0, 0), cam(3, 0, 0)])
+    reach = {1.0: False, 2.0: True, 3.0: True}
+    f = Feasible(make_strategy("first"), lambda T: _sol(reach[round(float(T[0, 3]), 1)]))
+    assert [c.index for c in f.rank(S, ctx())] == [1, 2]
+    none = Feasible(make_strategy("first"), lambda T: _sol(False))
+    r = none.rank(S, ctx())
+    assert [c.index for c in r] == [0, 1, 2] and "nearest" in r[0].reason
+    assert Feasible(make_strategy("first"), lambda T: _sol(False), fallback="stay").rank(S, ctx()) == []
+    assert Feasible(make_strategy("first"), lambda T: _sol(False, free=False)).rank(S, ctx()) == []
+    with pytest.raises(ValueError):
+        Feasible(make_strategy("first"), lambda T: _sol(True), fallback="bogus")
+
+
+def test_every_registered_strategy_ranks_every_sample():
+    S = np.stack([cam(k * 0.3, 0, k * 20) for k in range(5)])
+    for name in STRATEGIES.names():
+        r = make_strategy(name).rank(S, ctx([cam(0, 0, 0)]))
+        assert {c.index for c in r if c.index is not None} == set(range(5)), name
+
+
+def test_unknown_strategy_suggests():
+    with pytest.raises(RegistryError, match="did you mean"):
+        make_strategy("novelyt")
