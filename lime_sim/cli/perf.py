@@ -18,11 +18,14 @@ def render(
     repeats: int = typer.Option(30, help="Frames timed per resolution."),
     seed: int = typer.Option(0, help="Apartment seed."),
     solves: int = typer.Option(30, help="Whole-body solves timed."),
+    backend: str = typer.Option("pybullet", help="Backend, or several comma-separated (e.g. pybullet,sapien): "
+                                "the same frames on each, with their ratio."),
 ) -> None:
     """Median ms per RGB+depth+seg frame (640×360 and 224×128) and per whole-body solve."""
     from lime_sim.world.perf import perf_render
 
-    emit(perf_render(repeats=repeats, seed=seed, solves=solves))
+    names = tuple(b.strip() for b in backend.split(",") if b.strip())
+    emit(perf_render(repeats=repeats, seed=seed, solves=solves, backends=names))
 
 
 @app.command("policy")
