@@ -1,0 +1,93 @@
+"""``lime-sim mine`` and ``lime-sim data stats|show|balance``: mine start–goal pairs and look at a dataset."""
+
+from __future__ import annotations
+
+import json
+
+import typer
+
+app = typer.Typer(help="Mined datasets: statistics, one labelled pair side by side, re-balancing.", no_args_is_help=True)
+
+
+def mine_cmd(
+    out: str = typer.Option(..., "--out", help="Dataset folder (created; an existing one is resumed)."),
+    scenes: int = typer.Option(200, "--scenes", help="Number of generated scenes (seeds from the split)."),
+    split: str = typer.Option("train", help="Scene-seed split: train or val (bench/test are reserved)."),
+    offset: int = typer.Option(0, help="Skip this many seeds of the split."),
+    workers: int = typer.Option(1, help="Worker processes (each has its own renderer)."),
+    scenes_per_shard: int = typer.Option(4, help="Scenes per shard (the unit of resume)."),
+    labeller: str = typer.Option("privileged", help="privileged or vlm."),
+    vlm_url: str = typer.Option(None, help="VLM labeller: OpenAI-compatible base URL."),
+    vlm_model: str = typer.Option(None, help="VLM labeller: model name."),
+    external: str = typer.Option(None, help="Mine an external egocentric folder (rgb/, poses, intrinsics.json) instead."),
+    tours: int = typer.Option(1, help="Room tours per scene."),
+    interactions: int = typer.Option(6, help="Interaction clips per scene."),
+    max_translation: float = typer.Option(5.0, help="Displacement filter: max translation (m)."),
+    max_rotation: float = typer.Option(150.0, help="Displacement filter: max rotation (degrees)."),
+    width: int = typer.Option(192, help="Frame width (px); height follows 16:9 unless --height."),
+    height: int = typer.Option(108, help="Frame height (px)."),
+    seed: int = typer.Option(0, help="Mining seed (trajectories, pair sampling, phrasing)."),
+    keep_fraction: float = typer.Option(0.8, help="Balancing: fraction of examples kept."),
+) -> None:
+    """Mine labelled start–goal pairs from egocentric trajectories in generated scenes into OUT."""
+    from lime_sim.data.mining import MineConfig, mine, mine_external
+    from lime_sim.data.pose import DisplacementFilter
+    from lime_sim.data.trajectories import TrajectoryConfig
+
+    opts = {}
+    if vlm_url:
+        opts["base_url"] = vlm_url
+    if vlm_model:
+        opts["model"] = vlm_model
+    if split in ("bench", "test"):
+        typer.echo(f"error: split {split!r} is reserved for evaluation; mine from train or val", err=True)
+        raise typer.Exit(2)
+    cfg = MineConfig(
+        scenes=scenes, split=split, offset=offset, workers=workers, scenes_per_shard=scenes_per_shard,
+        labeller=labeller, labeller_options=opts, seed=seed,
+        filter=DisplacementFilter(max_translation=max_translation, max_rotation_deg=max_rotation),
+        trajectories=TrajectoryConfig(width=width, height=height, tours=tours, interactions=interactions),
+        balance={"keep_fraction": keep_fraction},
+    )
+    if external:
+        stats = mine_external(external, out, cfg)
+        typer.echo(json.dumps({k: stats[k] for k in ("pairs", "examples_balanced")}))
+        return
+    stats = mine(out, cfg)
+    m = stats["mining"]
+    typer.echo(
+        f"{stats['pairs']} pairs from {stats['scenes']} scenes ({stats['examples_balanced']} balanced examples) in {out}; "
+        f"this run: {m['new_pairs']} pairs in {m['seconds']:.0f} s = {m['pairs_per_s']:.1f} pairs/s"
+    )
+
+
+@app.command("stats")
+def stats_cmd(data: str = typer.Argument(..., help="Dataset folder.")) -> None:
+    """Pairs, scenes, examples and their distributions (recomputed from the shards)."""
+    from lime_sim.data.mining import finalize
+
+    s = finalize(data)
+    typer.echo(f"pairs {s['pairs']}  scenes {s['scenes']}  with gain {s['info_gain_pairs']}  "
+               f"examples mined {s['examples_mined']}  balanced {s['examples_balanced']} (quota {s['quota']})")
+    typer.echo(f"translation m: {s['translation_m']}\nrotation deg: {s['rotation_deg']}")
+    for f, d in s["balanced"].items():
+        typer.echo(f"{f:>12}: " + ", ".join(f"{k}={v}" for k, v in d.items()))
+    typer.echo(f"plots: {data}/plots/balance.png")
+
+
+@app.command("show")
+def show_cmd(
+    data: str = typer.Argument(..., help="Dataset folder."),
+    index: int = typer.Option(0, "--index", "-i", help="Pair index (stream order)."),
+    out: str = typer.Option(None, help="PNG to write (default DATA/plots/pair-<index>.png)."),
+) -> None:
+    """Start and goal frames side by side with the label and the pose summary."""
+    from lime_sim.data.show import show_pair
+
+    path = show_pair(data, index, out)
+    typer.echo(path)
+
+
+def register(root: typer.Typer) -> None:
+    root.command("mine")(mine_cmd)
+    root.add_typer(app, name="data")

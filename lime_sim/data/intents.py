@@ -1,0 +1,148 @@
+"""Varied intent phrasings: templates per intent kind, object references with colours, synonyms and relations.
+
+Training intents use :data:`TEMPLATES`; :data:`HELDOUT_TEMPLATES` are never used for training and
+serve to measure paraphrase robustness (training validation and the benchmark issue). Every
+template has a ``{obj}``, ``{room}``, ``{side}`` or no slot; :func:`fill` renders one.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from lime_sim.world.assets import ASSETS
+
+#: Training phrasings, by intent kind and situation (the key after the kind).
+TEMPLATES: dict[str, dict[str, tuple[str, ...]]] = {
+    "find": {
+        "object": (
+            "find {obj}", "where is {obj}?", "look for {obj}", "search for {obj}", "locate {obj}",
+            "show me {obj}", "i am looking for {obj}", "find {obj} for me",
+        ),
+    },
+    "inspect": {
+        "closer": ("take a closer look at {obj}", "get a closer view of {obj}", "look at {obj} more closely",
+                   "inspect {obj}", "examine {obj}"),
+        "side": ("look at {obj} from a different angle", "view {obj} from another side", "see the other side of {obj}",
+                 "inspect {obj} from a new angle"),
+        "full": ("get {obj} fully in view", "look at all of {obj}", "see the whole of {obj}"),
+        "below": ("look at the underside of {obj}", "inspect {obj} from below"),
+    },
+    "navigate": {
+        "object": ("go to {obj}", "walk over to {obj}", "approach {obj}", "move next to {obj}", "walk up to {obj}",
+                   "go and stand by {obj}"),
+        "room": ("go to {room}", "walk into {room}", "move to {room}", "go through the door to {room}"),
+    },
+    "explore": {
+        "under": ("look under {obj}", "check under {obj}", "what is under {obj}?", "look beneath {obj}"),
+        "up": ("look up at {obj}", "check the top of {obj}", "look at the upper part of {obj}"),
+        "side": ("look to the {side}", "see what is on the {side}", "turn {side} and look around", "check the {side} side"),
+        "overview": ("get an overview of {room}", "step back and look at {room}", "show me more of {room}",
+                     "explore {room}"),
+        "room": ("explore {room}", "look around {room}", "what is in {room}?", "explore the room"),
+        "behind": ("look behind {obj}", "what is behind {obj}?", "check behind {obj}"),
+    },
+}
+
+#: Phrasings kept out of training (paraphrase robustness); same kinds and situations.
+HELDOUT_TEMPLATES: dict[str, dict[str, tuple[str, ...]]] = {
+    "find": {"object": ("can you spot {obj}?", "i need to see {obj}", "help me find {obj}", "track down {obj}")},
+    "inspect": {
+        "closer": ("get a better view of {obj}", "i want to look at {obj} up close"),
+        "side": ("show me {obj} from another viewpoint", "circle around {obj} and look at it"),
+        "full": ("bring all of {obj} into the picture",),
+        "below": ("show me {obj} from underneath",),
+    },
+    "navigate": {
+        "object": ("head over to {obj}", "take me to {obj}", "bring the camera to {obj}"),
+        "room": ("take me to {room}", "head into {room}"),
+    },
+    "explore": {
+        "under": ("peek under {obj}", "is there anything under {obj}?"),
+        "up": ("raise your gaze to {obj}",),
+        "side": ("glance to the {side}", "what can be seen to the {side}?"),
+        "overview": ("give me a wide view of {room}", "back up to see {room}"),
+        "room": ("have a look around {room}", "survey {room}"),
+        "behind": ("peek behind {obj}",),
+    },
+}
+
+
+def all_templates(heldout: bool = False) -> list[str]:
+    src = HELDOUT_TEMPLATES if heldout else TEMPLATES
+    return [t for by in src.values() for ts in by.values() for t in ts]
+
+
+def fill(template: str, obj: str = "", room: str = "", side: str = "") -> str:
+    return template.format(obj=obj, room=room, side=side).strip()
+
+
+@dataclass(frozen=True)
+class Referent:
+    """An object as intents may name it: category, colour, optional relation phrase."""
+
+    name: str
+    category: str
+    color: str
+    relation: str | None = None  # e.g. "on the coffee table", "left of the oven"
+
+    def phrases(self) -> list[str]:
+        """Noun phrases (with article) for this object: colour, synonyms and relation variants."""
+        syn = ASSETS[self.category].synonyms if self.category in ASSETS else ()
+        syn = tuple(x for x in syn if x != self.category)
+        nouns = [self.category, *syn]
+        out = [f"the {self.color} {self.category}", f"the {self.category}"]
+        out += [f"the {self.color} {s}" for s in syn] + [f"the {s}" for s in syn]
+        if self.relation:
+            out += [f"the {n} {self.relation}" for n in nouns[:2]]
+            out.append(f"the {self.color} {self.category} {self.relation}")
+        return out
+
+    def phrase(self, rng: np.random.Generator) -> str:
+        ps = self.phrases()
+        # favour the unambiguous forms (colour / relation) a little
+        w = np.array([3.0 if (self.color in p or (self.relation and self.relation in p)) else 1.0 for p in ps])
+        return ps[int(rng.choice(len(ps), p=w / w.sum()))]
+
+    @property
+    def canonical(self) -> str:
+        return f"the {self.color} {self.category}"
+
+
+#: How a category is said in intents and captions (scanned assets are named like their plain twins).
+DISPLAY_NAMES = {"scanned mug": "mug"}
+
+
+def display_category(category: str) -> str:
+    return DISPLAY_NAMES.get(category, category)
+
+
+def room_phrase(room_type: str) -> str:
+    return "the " + room_type.replace("_", " ")
+
+
+def make_intents(kind: str, situation: str, rng: np.random.Generator, n: int, ref: Referent | None = None,
+                 room: str = "", side: str = "", heldout: bool = False) -> list[str]:
+    """``n`` distinct intent texts of one kind and situation (fewer if the templates run out)."""
+    src = HELDOUT_TEMPLATES if heldout else TEMPLATES
+    temps = list(src[kind][situation])
+    order = rng.permutation(len(temps))
+    out: list[str] = []
+    for k in order:
+        t = temps[int(k)]
+        obj = ref.phrase(rng) if ref is not None else ""
+        if "{obj}" in t and not obj:
+            continue
+        s = fill(t, obj=obj, room=room, side=side)
+        if s not in out:
+            out.append(s)
+        if len(out) >= n:
+            break
+    return out
+
+
+def target_words(category: str) -> list[str]:
+    """Words that count as naming an object of ``category`` in a gain text (category and synonyms)."""
+    syn = ASSETS[category].synonyms if category in ASSETS else ()
+    return [category, display_category(category), *syn]

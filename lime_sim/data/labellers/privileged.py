@@ -1,0 +1,317 @@
+"""The privileged labeller: fills the paper's schema from the simulator's segmentation, depth and registry.
+
+What it reads and how it decides (all thresholds in :class:`PrivilegedConfig`):
+
+* visibility of every object instance in both frames = its pixel count in the segmentation;
+  **newly visible** = (almost) absent from the start frame and clearly visible in the goal frame;
+  ``where_relative_to_current`` from the object's centre in the start camera (OpenCV) frame;
+* **enhanced** = visible in both and (a) at least ``grow`` times larger, (b) no longer cut off by the
+  image border, (c) seen from a side ≥ ``side_deg`` away, or (d) seen from below (camera under its top);
+* situations that give explore / navigate intents: looking under a table, looking up at a tall
+  object, turning to one side, stepping back for an overview, entering another room, revealing what a
+  foreground object hid, walking up to an object;
+* ``motion_type`` from the pose (:func:`lime_sim.data.pose.motion_type`); ``info_gain_present`` is
+  false for static moves and moves that reveal nothing, and such pairs get no intentions.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from lime_sim.data.intents import Referent, display_category, make_intents, room_phrase
+from lime_sim.data.labellers.base import LABELLERS, PairContext
+from lime_sim.data.pose import RelativeMotion, motion_type
+from lime_sim.data.schema import EnhancedView, Intention, NewlyVisible, PairLabel
+from lime_sim.geometry.se3 import inv, transform_points
+from lime_sim.world.assets import ASSETS
+
+_MOTION_WORDS = {
+    "stay": "barely moves", "move_forward": "moves forward", "move_backward": "steps back",
+    "strafe_left": "steps to the left", "strafe_right": "steps to the right", "move_up": "rises",
+    "move_down": "crouches down", "turn_left": "turns left", "turn_right": "turns right", "tilt_up": "tilts up",
+    "tilt_down": "tilts down", "orbit_left": "circles to the left", "orbit_right": "circles to the right",
+    "compound": "moves and turns",
+}
+
+
+@dataclass(frozen=True)
+class PrivilegedConfig:
+    visible_frac: float = 0.003  # ≥ this fraction of the pixels: visible
+    absent_frac: float = 0.0004  # < this fraction: absent
+    grow: float = 1.8
+    side_deg: float = 45.0
+    near_m: float = 1.3  # "walked up to" distance from the goal camera to the object's footprint
+    phrasings: int = 2  # intent phrasings per kind for the primary anchor
+    max_items: int = 4
+
+
+def _where(c_start: np.ndarray, hfov: float, vfov: float) -> str:
+    x, y, z = c_start
+    bearing = np.degrees(np.arctan2(x, z))
+    elev = np.degrees(np.arctan2(-y, np.hypot(x, z)))
+    d = float(np.linalg.norm(c_start))
+    side = "left" if bearing < 0 else "right"
+    hh = np.degrees(hfov) / 2
+    if abs(bearing) <= hh:
+        if elev < -np.degrees(vfov) / 2:
+            w = "below the current view"
+        elif elev > np.degrees(vfov) / 2:
+            w = "above the current view"
+        else:
+            w = "ahead, hidden from the current view"
+    elif abs(bearing) <= 115:
+        w = f"to the {side}"
+    else:
+        w = f"behind, to the {side}"
+    return f"{w}, about {d:.1f} m away"
+
+
+def _short_where(c_start: np.ndarray) -> str:
+    x, y, z = c_start
+    bearing = np.degrees(np.arctan2(x, z))
+    elev = np.degrees(np.arctan2(-y, np.hypot(x, z)))
+    if abs(bearing) > 115:
+        return "behind"
+    if abs(bearing) > 25:
+        return "on the left" if bearing < 0 else "on the right"
+    if elev < -25:
+        return "below"
+    return "ahead"
+
+
+@LABELLERS.register("privileged")
+class PrivilegedLabeller:
+    """Ground-truth labeller (needs ``ctx.scene``, ``ctx.seg_*`` and ``ctx.depth_*``)."""
+
+    name = "privileged"
+
+    def __init__(self, config: PrivilegedConfig | None = None, **kw) -> None:
+        self.config = config or PrivilegedConfig(**kw)
+
+    # ------------------------------------------------------------------------------------ helpers
+    def _referent(self, scene, inst, T_world_view: np.ndarray, rng: np.random.Generator) -> Referent:
+        rel = None
+        if inst.parent is not None:
+            rel = f"on the {display_category(scene.by_name(inst.parent).category)}"
+        else:
+            others = [o for o in scene.objects if o.parent is None and o.room == inst.room and o.id != inst.id
+                      and o.category != inst.category]
+            if others:
+                d = [np.linalg.norm(o.center[:2] - inst.center[:2]) for o in others]
+                k = int(np.argmin(d))
+                if d[k] < 1.8:
+                    ref = others[k]
+                    a, b = transform_points(inv(T_world_view), np.stack([inst.center, ref.center]))
+                    if abs(a[0] - b[0]) > 0.3 and rng.random() < 0.7:
+                        rel = f"{'left' if a[0] < b[0] else 'right'} of the {display_category(ref.category)}"
+                    else:
+                        rel = f"next to the {display_category(ref.category)}"
+        if rel is None and inst.room and rng.random() < 0.5:
+            rel = f"in {room_phrase(scene.spec.room(inst.room).type)}"
+        return Referent(inst.name, display_category(inst.category), inst.color, rel)
+
+    @staticmethod
+    def _kind(inst) -> str:
+        a = ASSETS.get(inst.category)
+        return "object" if a is not None and a.small else "furniture"
+
+    # -------------------------------------------------------------------------------------- label
+    def label(self, ctx: PairContext, rng: np.random.Generator) -> PairLabel:
+        c = self.config
+        scene = ctx.scene
+        if scene is None or ctx.seg_start is None or ctx.seg_goal is None:
+            raise ValueError("the privileged labeller needs the scene and both segmentations")
+        H, W = ctx.seg_start.shape
+        npx = H * W
+        vis, absent = max(12, c.visible_frac * npx), max(2, c.absent_frac * npx)
+        objs = {o.id: o for o in scene.objects}
+        n = max(max(objs, default=0), int(ctx.seg_start.max()), int(ctx.seg_goal.max())) + 2
+        cs = np.bincount((ctx.seg_start.ravel() + 1), minlength=n)[1:]
+        cg = np.bincount((ctx.seg_goal.ravel() + 1), minlength=n)[1:]
+        T_s, T_g = ctx.T_world_start, ctx.T_world_goal
+        T_sg = ctx.T_start_goal
+        m = RelativeMotion.of(T_sg)
+        mt = motion_type(T_sg)
+        intr = ctx.intrinsics
+        cam_s, cam_g = T_s[:3, 3], T_g[:3, 3]
+
+        def border(seg, iid) -> bool:
+            ys, xs = np.nonzero(seg == iid)
+            return bool(len(xs)) and (xs.min() == 0 or ys.min() == 0 or xs.max() == W - 1 or ys.max() == H - 1)
+
+        new, enh = [], []  # (score, inst, extra)
+        for iid, o in objs.items():
+            ps, pg = int(cs[iid]) if iid < len(cs) else 0, int(cg[iid]) if iid < len(cg) else 0
+            if pg >= vis and ps < absent:
+                new.append((pg, o))
+            elif pg >= vis and ps >= vis:
+                change = None
+                lo, hi = o.aabb
+                b0 = np.arctan2(cam_s[1] - o.center[1], cam_s[0] - o.center[0])
+                b1 = np.arctan2(cam_g[1] - o.center[1], cam_g[0] - o.center[0])
+                dside = abs(np.degrees((b1 - b0 + np.pi) % (2 * np.pi) - np.pi))
+                if cam_g[2] < o.top_z - 0.05 <= cam_s[2] and ASSETS.get(o.category) and ASSETS[o.category].surface:
+                    change = ("below", "seen from below, revealing the space under it")
+                elif pg >= c.grow * ps:
+                    change = ("closer", "appears larger and closer")
+                elif dside >= c.side_deg and np.linalg.norm(cam_g[:2] - o.center[:2]) < 4.0:
+                    change = ("side", "seen from a different side")
+                elif border(ctx.seg_start, iid) and not border(ctx.seg_goal, iid):
+                    change = ("full", "no longer cut off by the image border")
+                if change:
+                    enh.append((pg / max(ps, 1), o, change))
+        new.sort(key=lambda x: -x[0])
+        enh.sort(key=lambda x: -x[0])
+        new, enh = new[: c.max_items], enh[: c.max_items]
+
+        room_s, room_g = scene.room_of(cam_s[:2]), scene.room_of(cam_g[:2])
+        room_changed = room_s is not None and room_g is not None and room_s.name != room_g.name
+        goal_room = room_phrase(room_g.type) if room_g is not None else "the room"
+
+        newly = [NewlyVisible(item=self._referent(scene, o, T_g, rng).canonical, kind=self._kind(o),
+                              where_relative_to_current=_where(transform_points(inv(T_s), o.center[None])[0],
+                                                               intr.hfov, intr.vfov)) for _, o in new]
+        enhanced = [EnhancedView(item=f"the {o.color} {display_category(o.category)}", change=ch[1]) for _, o, ch in enh]
+        if room_changed:
+            newly.append(NewlyVisible(item=goal_room, kind="region", where_relative_to_current="through the doorway"))
+
+        # ---------------------------------------------------------------- situations → intents
+        intents: list[Intention] = []
+        targets: dict[str, str] = {}
+        clauses: list[str] = []
+        anchor_sentence = ""
+        k = c.phrasings
+
+        specs: list[dict] = []
+
+        def add(kind, situation, ref=None, room="", side="", anchor="", category=None, n=k):
+            for t in make_intents(kind, situation, rng, n, ref=ref, room=room, side=side):
+                intents.append(Intention(text=t, kind=kind, anchor=anchor))
+            specs.append({"kind": kind, "situation": situation, "ref": ref, "room": room, "side": side,
+                          "anchor": anchor, "category": category})
+            if category:
+                targets[anchor] = category
+
+        under = [(s, o, ch) for s, o, ch in enh if ch[0] == "below"]
+        if under:
+            _, o, _ = under[0]
+            ref = self._referent(scene, o, T_g, rng)
+            add("explore", "under", ref=ref, anchor=ref.canonical, category=o.category)
+            add("inspect", "below", ref=ref, anchor=ref.canonical, category=o.category)
+            clauses.append(f"the space under {ref.canonical} comes into view")
+        if new:
+            _, o = new[0]
+            ref = self._referent(scene, o, T_g, rng)
+            c_s = transform_points(inv(T_s), o.center[None])[0]
+            add("find", "object", ref=ref, anchor=ref.canonical, category=o.category)
+            clauses.append(f"{ref.canonical} {ref.relation + ' ' if ref.relation else ''}comes into view {_short_where(c_s)}")
+            anchor_sentence = f"{ref.canonical} is {ref.relation or 'in ' + goal_room}"
+            if len(new) > 1 and rng.random() < 0.6:
+                _, o2 = new[1]
+                ref2 = self._referent(scene, o2, T_g, rng)
+                add("find", "object", ref=ref2, anchor=ref2.canonical, category=o2.category, n=1)
+            # what hid it: the start frame's pixel at its projected centre
+            p = transform_points(inv(T_s), o.center[None])[0]
+            if p[2] > 0.2:
+                u = intr.fx * p[0] / p[2] + intr.cx
+                v = intr.fy * p[1] / p[2] + intr.cy
+                if 0 <= u < W and 0 <= v < H:
+                    hid = int(ctx.seg_start[int(v), int(u)])
+                    if hid in objs and hid != o.id and ctx.depth_start is not None and ctx.depth_start[int(v), int(u)] < p[2] - 0.3:
+                        h = objs[hid]
+                        href = self._referent(scene, h, T_s, rng)
+                        add("explore", "behind", ref=href, anchor=href.canonical, category=h.category)
+        if enh and not under:
+            _, o, ch = enh[0]
+            ref = self._referent(scene, o, T_g, rng)
+            add("inspect", ch[0], ref=ref, anchor=ref.canonical, category=o.category)
+            short = {"closer": f"a closer view of {ref.canonical}", "side": f"{ref.canonical} seen from another side",
+                     "full": f"{ref.canonical} fully in view"}[ch[0]]
+            clauses.append(short)
+            if not anchor_sentence:
+                anchor_sentence = f"{ref.canonical} is {ref.relation or 'in ' + goal_room}"
+        # walked up to an object
+        best_near = None
+        for iid, o in objs.items():
+            if cg[iid] < vis or o.parent is not None:
+                continue
+            lo, hi = o.aabb
+            dg = np.linalg.norm(np.maximum(0, np.maximum(lo[:2] - cam_g[:2], cam_g[:2] - hi[:2])))
+            ds = np.linalg.norm(np.maximum(0, np.maximum(lo[:2] - cam_s[:2], cam_s[:2] - hi[:2])))
+            if dg < c.near_m and ds > dg + 0.5 and (best_near is None or cg[iid] > best_near[0]):
+                best_near = (int(cg[iid]), o)
+        if best_near is not None:
+            o = best_near[1]
+            ref = self._referent(scene, o, T_g, rng)
+            add("navigate", "object", ref=ref, anchor=ref.canonical, category=o.category)
+            if not clauses:
+                clauses.append(f"{ref.canonical} up close")
+        if room_changed:
+            add("navigate", "room", room=goal_room, anchor=goal_room)
+            add("explore", "room", room=goal_room, anchor=goal_room)
+            clauses.insert(0, f"{goal_room} comes into view through the door")
+        # looking up at a tall object
+        if np.degrees(m.pitch) >= 12 and T_g[2, 2] > np.sin(np.radians(5)):  # tilted up, and looking above horizontal
+            tall = [(cg[o.id], o) for o in objs.values() if cg[o.id] >= vis and o.top_z > cam_g[2] - 0.4]
+            if tall:
+                o = max(tall, key=lambda x: x[0])[1]
+                ref = self._referent(scene, o, T_g, rng)
+                add("explore", "up", ref=ref, anchor=ref.canonical, category=o.category)
+                clauses.append(f"the upper part of {ref.canonical}")
+        if len(new) >= 3 and m.t[2] < -0.5:
+            add("explore", "overview", room=goal_room, anchor=goal_room)
+            clauses.append(f"a wider view of {goal_room}")
+        elif abs(np.degrees(m.yaw)) >= 40 and new:
+            side = "right" if m.yaw > 0 else "left"
+            add("explore", "side", side=side, anchor=f"the {side} side")
+        elif len(new) >= 2 and not room_changed:
+            add("explore", "room", room=goal_room, anchor=goal_room)
+
+        info = mt != "stay" and bool(intents)
+        if not info:
+            intents, clauses = [], []
+        cap_short = ", and ".join(clauses[:2]) if clauses else "nothing new comes into view"
+        words = cap_short.split()
+        if len(words) > 20:
+            cap_short = clauses[0] if len(clauses[0].split()) <= 20 else " ".join(clauses[0].split()[:20])
+        mw = _MOTION_WORDS[mt]
+        if info:
+            reason = f"The camera {mw} ({m.distance:.1f} m, {np.degrees(m.angle):.0f}°), so that " + (
+                ("; ".join(clauses)) + "."
+            )
+            detail = []
+            if newly:
+                detail.append("newly visible: " + ", ".join(f"{v.item} ({v.where_relative_to_current})" for v in newly))
+            if enhanced:
+                detail.append("seen better: " + ", ".join(f"{e.item} ({e.change})" for e in enhanced))
+            cap_long = f"After the camera {mw}, the next view reveals {'; '.join(clauses)}. " + ". ".join(detail).capitalize() + "."
+        else:
+            reason = f"The camera {mw}; no object enters the view or is seen clearly better."
+            cap_long = "The next view shows nothing that was not already visible."
+        q = 5
+        if info:
+            gpx = max([p for p, _ in new] + [cg[o.id] for _, o, _ in enh] + [0])
+            q -= int(gpx < 3 * vis)
+            if ctx.depth_goal is not None:
+                q -= int(np.mean(ctx.depth_goal > 0) < 0.8)
+            q -= int(not new and not under)
+        else:
+            q = 1
+        ctx.extras["targets"] = dict(targets) if info else {}
+        ctx.extras["intent_specs"] = specs if info else []
+        return PairLabel(
+            motion_type=mt, info_gain_present=info, reason=reason, newly_visible=newly, enhanced_views=enhanced,
+            spatial_anchor=(anchor_sentence + ".") if anchor_sentence else f"The camera is in {goal_room}.",
+            caption_long=cap_long, caption_short=cap_short, intentions=intents, quality_self_score=max(1, q),
+        )
+
+
+def heldout_intentions(specs: list[dict], rng: np.random.Generator, n: int = 1) -> list[dict]:
+    """Held-out phrasings (:data:`~lime_sim.data.intents.HELDOUT_TEMPLATES`) of the same intents."""
+    out = []
+    for s in specs:
+        for t in make_intents(s["kind"], s["situation"], rng, n, ref=s["ref"], room=s["room"], side=s["side"], heldout=True):
+            out.append({"text": t, "kind": s["kind"], "anchor": s["anchor"]})
+    return out

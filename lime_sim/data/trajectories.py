@@ -1,0 +1,480 @@
+"""Egocentric camera trajectories in generated apartments, like the paper's two video sources.
+
+* ``room_tour`` (RoomTour3D-like): a smooth walk at eye height (1.4–1.8 m) through several rooms,
+  door to door along a clearance-weighted shortest path, with natural head yaw and pitch.
+* ``interaction`` (Nymeria-like, body scale): approach an object, crouch and look under a table,
+  walk around an object, look up at a tall object, turn toward a door or a corner, step back.
+
+A :class:`Trajectory` is a sequence of OpenCV camera poses ``T_world_cam`` (N, 4, 4) with one
+intrinsics; :func:`render_trajectory` adds the frames (RGB, depth, segmentation).
+"""
+
+from __future__ import annotations
+
+import itertools
+from collections.abc import Callable
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from lime_sim.geometry.camera import Intrinsics, sample_focal
+from lime_sim.geometry.se3 import camera_pose, look_at, wrap_angle
+from lime_sim.world.scene import Instance, Scene
+
+SOURCES = ("room_tour", "interaction", "external")
+ACTIVITIES = ("tour", "approach", "look_under", "walk_around", "look_up", "turn_to", "step_back")
+TABLE_CATEGORIES = ("dining table", "coffee table", "desk")
+TALL_CATEGORIES = ("shelf", "fridge", "floor lamp", "plant", "cabinet")
+
+
+@dataclass
+class Trajectory:
+    """Camera poses (N, 4, 4) OpenCV ``T_world_cam`` + intrinsics; ``frames`` once rendered."""
+
+    source: str
+    activity: str
+    T_world_cam: np.ndarray
+    intrinsics: Intrinsics
+    scene_seed: int | None = None
+    target: str | None = None  # the object an interaction is about (for the record, never for labels)
+    frames: list = field(default_factory=list)  # lime_sim.world.backend.Frame
+    name: str = ""
+
+    def __len__(self) -> int:
+        return len(self.T_world_cam)
+
+
+@dataclass(frozen=True)
+class TrajectoryConfig:
+    """How trajectories are drawn; image size is the mined frame size (16:9 like the benchmark camera)."""
+
+    width: int = 192
+    height: int = 108
+    f_range: tuple[float, float] = (260.0, 350.0)  # at 640 px width, scaled to ``width``
+    eye_height: tuple[float, float] = (1.4, 1.8)
+    tours: int = 1
+    tour_rooms: tuple[int, int] = (2, 4)
+    tour_step: float = 0.3  # metres between tour frames
+    tour_max_frames: int = 40
+    interactions: int = 6
+    interaction_frames: tuple[int, int] = (7, 11)
+
+    def intrinsics(self, rng: np.random.Generator) -> Intrinsics:
+        f = sample_focal(rng, 640, self.f_range) * self.width / 640.0
+        return Intrinsics.from_focal(self.width, self.height, f)
+
+
+# ------------------------------------------------------------------------------------- navigation
+class _Nav:
+    """Clearance-weighted shortest paths on a 0.1 m grid derived from the scene's occupancy."""
+
+    def __init__(self, scene: Scene, body: float = 0.3, step: int = 2) -> None:
+        occ = scene.occupancy()
+        self.occ = occ
+        self.step = step
+        self.res = occ.resolution * step
+        d = occ.distance[::step, ::step]
+        self.dist = d
+        self.free = d > body
+        self.ny, self.nx = d.shape
+        self.x0 = occ.x0 + (step / 2) * occ.resolution
+        self.y0 = occ.y0 + (step / 2) * occ.resolution
+        self._graph = None
+
+    def xy(self, cells: np.ndarray) -> np.ndarray:
+        c = np.asarray(cells).reshape(-1, 2)
+        return np.stack([self.x0 - self.occ.resolution / 2 + (c[:, 0] + 0.5) * self.res,
+                         self.y0 - self.occ.resolution / 2 + (c[:, 1] + 0.5) * self.res], axis=1)
+
+    def cell(self, xy: np.ndarray) -> tuple[int, int]:
+        ix = int(np.clip(np.floor((xy[0] - self.occ.x0) / self.res), 0, self.nx - 1))
+        iy = int(np.clip(np.floor((xy[1] - self.occ.y0) / self.res), 0, self.ny - 1))
+        return ix, iy
+
+    def clearance(self, xy: np.ndarray) -> np.ndarray:
+        return self.occ.clearance(np.asarray(xy).reshape(-1, 2))
+
+    def graph(self):
+        if self._graph is None:
+            from scipy.sparse import coo_matrix
+
+            idx = -np.ones(self.free.shape, dtype=np.int64)
+            iy, ix = np.nonzero(self.free)
+            idx[iy, ix] = np.arange(len(ix))
+            rows, cols, w = [], [], []
+            pen = 1.0 + 1.5 / (self.dist + 0.15)  # prefer the middle of corridors and rooms
+            for dy, dx in ((0, 1), (1, 0), (1, 1), (1, -1)):
+                jy, jx = iy + dy, ix + dx
+                ok = (jy >= 0) & (jy < self.ny) & (jx >= 0) & (jx < self.nx)
+                ok[ok] &= self.free[jy[ok], jx[ok]]
+                a, b = idx[iy[ok], ix[ok]], idx[jy[ok], jx[ok]]
+                cost = np.hypot(dx, dy) * self.res * 0.5 * (pen[iy[ok], ix[ok]] + pen[jy[ok], jx[ok]])
+                rows += [a, b]
+                cols += [b, a]
+                w += [cost, cost]
+            n = len(ix)
+            g = coo_matrix((np.concatenate(w), (np.concatenate(rows), np.concatenate(cols))), shape=(n, n)).tocsr()
+            self._graph = (g, idx, np.stack([ix, iy], axis=1))
+        return self._graph
+
+    def path(self, a_xy: np.ndarray, b_xy: np.ndarray) -> np.ndarray | None:
+        """World xy waypoints (M, 2) from a to b through free space, or None if unreachable."""
+        from scipy.sparse.csgraph import dijkstra
+
+        g, idx, cells = self.graph()
+        ca, cb = self.cell(a_xy), self.cell(b_xy)
+        ia, ib = idx[ca[1], ca[0]], idx[cb[1], cb[0]]
+        if ia < 0 or ib < 0:
+            return None
+        dist, pred = dijkstra(g, indices=int(ia), return_predecessors=True)
+        if not np.isfinite(dist[ib]):
+            return None
+        chain = [int(ib)]
+        while chain[-1] != ia:
+            chain.append(int(pred[chain[-1]]))
+        pts = self.xy(cells[chain[::-1]])
+        pts[0], pts[-1] = a_xy, b_xy
+        return pts
+
+    def random_free(self, rng: np.random.Generator, box: tuple[float, float, float, float] | None = None,
+                    min_clear: float = 0.45) -> np.ndarray | None:
+        iy, ix = np.nonzero(self.free & (self.dist > min_clear))
+        xy = self.xy(np.stack([ix, iy], axis=1))
+        if box is not None:
+            x0, y0, x1, y1 = box
+            m = (xy[:, 0] > x0) & (xy[:, 0] < x1) & (xy[:, 1] > y0) & (xy[:, 1] < y1)
+            xy = xy[m]
+        if not len(xy):
+            return None
+        return xy[int(rng.integers(len(xy)))]
+
+
+def _resample(path: np.ndarray, step: float) -> np.ndarray:
+    seg = np.linalg.norm(np.diff(path, axis=0), axis=1)
+    s = np.concatenate([[0.0], np.cumsum(seg)])
+    if s[-1] < 1e-6:
+        return path[:1]
+    q = np.arange(0.0, s[-1] + 1e-9, step)
+    return np.stack([np.interp(q, s, path[:, 0]), np.interp(q, s, path[:, 1])], axis=1)
+
+
+def _smooth(path: np.ndarray, k: int = 5) -> np.ndarray:
+    if len(path) <= k:
+        return path
+    pad = np.concatenate([np.repeat(path[:1], k // 2, 0), path, np.repeat(path[-1:], k // 2, 0)])
+    ker = np.ones(k) / k
+    out = np.stack([np.convolve(pad[:, 0], ker, "valid"), np.convolve(pad[:, 1], ker, "valid")], axis=1)
+    out[0], out[-1] = path[0], path[-1]
+    return out
+
+
+def _smooth_noise(rng: np.random.Generator, n: int, amp: float, periods: tuple[float, float] = (8, 25)) -> np.ndarray:
+    """A sum of two random sinusoids (natural head motion), amplitude ≈ ``amp``."""
+    i = np.arange(n)
+    out = np.zeros(n)
+    for _ in range(2):
+        p = rng.uniform(*periods)
+        out += rng.uniform(0.3, 0.7) * amp * np.sin(2 * np.pi * i / p + rng.uniform(0, 2 * np.pi))
+    return out
+
+
+# ------------------------------------------------------------------------------------- room tours
+def room_tour(scene: Scene, rng: np.random.Generator, cfg: TrajectoryConfig, nav: _Nav | None = None) -> Trajectory | None:
+    """A walk through 2–4 rooms at eye height, looking roughly where it goes, head swaying."""
+    nav = nav or _Nav(scene)
+    rooms = list(scene.rooms)
+    n_rooms = int(rng.integers(cfg.tour_rooms[0], cfg.tour_rooms[1] + 1))
+    order = [rooms[int(k)] for k in rng.permutation(len(rooms))]
+    while len(order) < n_rooms:
+        order.append(rooms[int(rng.integers(len(rooms)))])
+    pts = []
+    for r in order[:n_rooms]:
+        p = nav.random_free(rng, r.inner)
+        if p is not None:
+            pts.append(p)
+    if len(pts) < 2:
+        p = nav.random_free(rng)
+        if p is None or not pts:
+            return None
+        pts.append(p)
+    full = [pts[0][None]]
+    for a, b in itertools.pairwise(pts):
+        seg = nav.path(a, b)
+        if seg is None:
+            continue
+        full.append(seg[1:])
+    path = np.concatenate(full)
+    path = _resample(_smooth(_resample(path, 0.1), 7), cfg.tour_step)
+    if len(path) < 4:
+        return None
+    if len(path) > cfg.tour_max_frames:
+        s = int(rng.integers(0, len(path) - cfg.tour_max_frames + 1))
+        path = path[s : s + cfg.tour_max_frames]
+    n = len(path)
+    d = np.gradient(path, axis=0)
+    heading = np.unwrap(np.arctan2(d[:, 1], d[:, 0]))
+    heading = np.convolve(np.pad(heading, 2, mode="edge"), np.ones(5) / 5, "valid")
+    yaw = heading + _smooth_noise(rng, n, np.deg2rad(rng.uniform(15, 40)))
+    pitch = np.deg2rad(rng.uniform(-14, 0)) + _smooth_noise(rng, n, np.deg2rad(8))
+    h = rng.uniform(*cfg.eye_height) + 0.01 * np.sin(np.arange(n) * np.pi)
+    Ts = np.stack([camera_pose([path[i, 0], path[i, 1], h[i]], yaw[i], pitch[i]) for i in range(n)])
+    return Trajectory("room_tour", "tour", Ts, cfg.intrinsics(rng), scene.spec.seed, name="tour")
+
+
+# ------------------------------------------------------------------------------------ interactions
+def _stand_near(nav: _Nav, inst: Instance, rng: np.random.Generator, dist: tuple[float, float],
+                min_clear: float = 0.3, tries: int = 60) -> np.ndarray | None:
+    """A free standing point whose distance to the object's footprint lies in ``dist``."""
+    lo, hi = inst.aabb
+    c = (lo[:2] + hi[:2]) / 2
+    half = (hi[:2] - lo[:2]) / 2
+    for _ in range(tries):
+        a = rng.uniform(-np.pi, np.pi)
+        r = rng.uniform(*dist)
+        u = np.array([np.cos(a), np.sin(a)])
+        # distance to the box along u: walk out to the box edge first
+        edge = min(half[0] / max(abs(u[0]), 1e-6), half[1] / max(abs(u[1]), 1e-6))
+        p = c + u * (edge + r)
+        if nav.clearance(p)[0] > min_clear and _same_room(nav, inst, p):
+            return p
+    return None
+
+
+def _same_room(nav: _Nav, inst: Instance, p: np.ndarray) -> bool:
+    scene = nav.scene if hasattr(nav, "scene") else None
+    if scene is None:
+        return True
+    r = scene.room_of(p)
+    return r is not None and r.name == inst.room
+
+
+def _gaze(eye: np.ndarray, target: np.ndarray) -> tuple[float, float]:
+    d = np.asarray(target, float) - np.asarray(eye, float)
+    return float(np.arctan2(d[1], d[0])), float(np.arctan2(d[2], np.hypot(d[0], d[1])))
+
+
+def _poses(eyes: np.ndarray, yaws: np.ndarray, pitches: np.ndarray) -> np.ndarray:
+    return np.stack([camera_pose(e, y, p) for e, y, p in zip(eyes, yaws, pitches, strict=True)])
+
+
+def _lerp(a, b, n: int) -> np.ndarray:
+    s = np.linspace(0.0, 1.0, n)[:, None]
+    return (1 - s) * np.asarray(a, float)[None] + s * np.asarray(b, float)[None]
+
+
+def _ease(n: int) -> np.ndarray:
+    s = np.linspace(0, 1, n)
+    return 0.5 - 0.5 * np.cos(np.pi * s)
+
+
+def approach(scene, nav, inst, rng, cfg, n) -> np.ndarray | None:
+    start = _stand_near(nav, inst, rng, (2.0, 4.0))
+    end = _stand_near(nav, inst, rng, (0.45, 0.9))
+    if start is None or end is None:
+        return None
+    path = nav.path(start, end)
+    if path is None:
+        return None
+    path = _resample(_smooth(_resample(path, 0.1), 5), 0.1)
+    xy = path[np.linspace(0, len(path) - 1, n).round().astype(int)]
+    h = rng.uniform(*cfg.eye_height)
+    eyes = np.column_stack([xy, np.full(n, h)])
+    tgt = inst.center
+    yaw_t = np.array([_gaze(e, tgt)[0] for e in eyes])
+    pitch_t = np.array([_gaze(e, tgt)[1] for e in eyes])
+    off = np.deg2rad(rng.choice([-1, 1]) * rng.uniform(35, 110))  # often starts looking elsewhere
+    s = np.clip(_ease(n) * 1.6, 0, 1)
+    yaw = yaw_t + (1 - s) * off
+    pitch = (1 - s) * np.deg2rad(rng.uniform(-12, 0)) + s * np.clip(pitch_t, -1.1, 0.3)
+    return _poses(eyes, yaw, pitch)
+
+
+def look_under(scene, nav, inst, rng, cfg, n) -> np.ndarray | None:
+    p = _stand_near(nav, inst, rng, (0.5, 1.2))
+    if p is None:
+        return None
+    h0, h1 = rng.uniform(*cfg.eye_height), min(rng.uniform(0.3, 0.55), inst.top_z - 0.12)
+    c = inst.center
+    s = _ease(n)
+    eyes = np.column_stack([np.repeat(p[None], n, 0), (1 - s) * h0 + s * h1])
+    under = np.array([c[0], c[1], max(0.12, 0.35 * inst.top_z)])
+    top = np.array([c[0], c[1], inst.top_z])
+    tg = (1 - s)[:, None] * top + s[:, None] * under
+    g = np.array([_gaze(e, t) for e, t in zip(eyes, tg, strict=True)])
+    return _poses(eyes, g[:, 0], g[:, 1])
+
+
+def walk_around(scene, nav, inst, rng, cfg, n) -> np.ndarray | None:
+    lo, hi = inst.aabb
+    c = (lo[:2] + hi[:2]) / 2
+    r = float(np.linalg.norm(hi[:2] - lo[:2]) / 2 + rng.uniform(0.5, 1.1))
+    a0 = rng.uniform(-np.pi, np.pi)
+    sweep = rng.choice([-1, 1]) * np.deg2rad(rng.uniform(70, 170))
+    angs = a0 + sweep * np.linspace(0, 1, n)
+    xy = c + r * np.column_stack([np.cos(angs), np.sin(angs)])
+    ok = (nav.clearance(xy) > 0.25) & np.array([_same_room(nav, inst, q) for q in xy])
+    # keep the longest free run
+    best, cur, bs = (0, 0), 0, 0
+    for i, v in enumerate(ok):
+        cur = cur + 1 if v else 0
+        if cur > best[1] - best[0]:
+            bs = i - cur + 1
+            best = (bs, i + 1)
+    a, b = best
+    if b - a < 4:
+        return None
+    xy = xy[a:b]
+    h = rng.uniform(*cfg.eye_height)
+    eyes = np.column_stack([xy, np.full(len(xy), h)])
+    tgt = inst.center
+    g = np.array([_gaze(e, tgt) for e in eyes])
+    return _poses(eyes, g[:, 0] + _smooth_noise(rng, len(xy), np.deg2rad(6)), g[:, 1])
+
+
+def look_up(scene, nav, inst, rng, cfg, n) -> np.ndarray | None:
+    p = _stand_near(nav, inst, rng, (0.5, 1.1))
+    if p is None:
+        return None
+    h = rng.uniform(*cfg.eye_height)
+    c = inst.center
+    eyes = np.column_stack([np.repeat(p[None], n, 0), np.full(n, h)])
+    s = _ease(n)
+    low = np.array([c[0], c[1], 0.3 * inst.top_z])
+    top = np.array([c[0], c[1], inst.top_z + 0.1])
+    tg = (1 - s)[:, None] * low + s[:, None] * top
+    g = np.array([_gaze(e, t) for e, t in zip(eyes, tg, strict=True)])
+    return _poses(eyes, g[:, 0], g[:, 1])
+
+
+def turn_to(scene, nav, inst, rng, cfg, n, room=None) -> np.ndarray | None:
+    room = room or scene.rooms[int(rng.integers(len(scene.rooms)))]
+    p = nav.random_free(rng, room.inner, min_clear=0.4)
+    if p is None:
+        return None
+    doors = [d for d in scene.spec.doors if room.name in d.rooms]
+    if doors and rng.random() < 0.7:
+        d = doors[int(rng.integers(len(doors)))]
+        tgt = np.array([d.at[0], d.at[1], 1.2])
+    else:
+        x0, y0, x1, y1 = room.inner
+        tgt = np.array([[x0, y0], [x0, y1], [x1, y0], [x1, y1]][int(rng.integers(4))] + [1.0])
+    y_end, _ = _gaze([*p, 1.6], tgt)
+    turn = rng.choice([-1, 1]) * np.deg2rad(rng.uniform(40, 140))
+    s = _ease(n)
+    yaw = y_end - turn * (1 - s)
+    h = rng.uniform(*cfg.eye_height)
+    step = np.array([np.cos(y_end), np.sin(y_end)]) * rng.uniform(0.0, 0.4)
+    xy = p[None] + s[:, None] * step[None]
+    if (nav.clearance(xy) < 0.25).any():
+        xy = np.repeat(p[None], n, 0)
+    eyes = np.column_stack([xy, np.full(n, h)])
+    pitch = np.deg2rad(rng.uniform(-10, 0)) + np.zeros(n)
+    return _poses(eyes, yaw, pitch)
+
+
+def step_back(scene, nav, inst, rng, cfg, n) -> np.ndarray | None:
+    p = _stand_near(nav, inst, rng, (0.35, 0.7))
+    if p is None:
+        return None
+    c = inst.center
+    u = p - c[:2]
+    u /= max(np.linalg.norm(u), 1e-6)
+    dist = rng.uniform(1.2, 2.8)
+    xy = _lerp(p, p + u * dist, n)
+    ok = nav.clearance(xy) > 0.25
+    k = int(np.argmin(ok)) if not ok.all() else n
+    if k < 4:
+        return None
+    xy = xy[:k]
+    h = rng.uniform(*cfg.eye_height)
+    eyes = np.column_stack([xy, np.full(len(xy), h)])
+    room = scene.spec.room(inst.room) if inst.room else None
+    g0 = np.array([_gaze(e, c) for e in eyes])
+    if room is not None:  # ends looking a little more into the room
+        x0, y0, x1, y1 = room.inner
+        rc = np.array([(x0 + x1) / 2, (y0 + y1) / 2, 0.8])
+        g1 = np.array([_gaze(e, rc) for e in eyes])
+        s = _ease(len(xy))[:, None] * 0.4
+        dy = wrap_angle(g1[:, 0] - g0[:, 0])
+        g = np.column_stack([g0[:, 0] + s[:, 0] * dy, (1 - s[:, 0]) * g0[:, 1] + s[:, 0] * g1[:, 1]])
+    else:
+        g = g0
+    return _poses(eyes, g[:, 0], g[:, 1])
+
+
+INTERACTIONS: dict[str, tuple[Callable, tuple[str, ...] | None]] = {
+    "approach": (approach, None),
+    "look_under": (look_under, TABLE_CATEGORIES),
+    "walk_around": (walk_around, None),
+    "look_up": (look_up, TALL_CATEGORIES),
+    "turn_to": (turn_to, ()),
+    "step_back": (step_back, None),
+}
+
+
+def interactions(scene: Scene, rng: np.random.Generator, cfg: TrajectoryConfig, nav: _Nav | None = None) -> list[Trajectory]:
+    """``cfg.interactions`` body-scale interaction clips (activities cycled, targets drawn per clip)."""
+    nav = nav or _Nav(scene)
+    nav.scene = scene  # type: ignore[attr-defined]
+    objs = [o for o in scene.objects if o.parent is None or o.category in ("tv", "laptop", "vase", "small plant")]
+    out = []
+    acts = list(INTERACTIONS)
+    start = int(rng.integers(len(acts)))
+    for k in range(cfg.interactions):
+        act = acts[(start + k) % len(acts)]
+        fn, cats = INTERACTIONS[act]
+        pool = objs if cats is None else [o for o in scene.objects if o.category in cats]
+        if cats == ():
+            pool = [None]
+        if not pool:
+            act, fn, pool = "approach", approach, objs
+        if not pool:
+            continue
+        inst = pool[int(rng.integers(len(pool)))]
+        n = int(rng.integers(cfg.interaction_frames[0], cfg.interaction_frames[1] + 1))
+        Ts = fn(scene, nav, inst, rng, cfg, n)
+        if Ts is None or len(Ts) < 3:
+            continue
+        out.append(Trajectory("interaction", act, Ts, cfg.intrinsics(rng), scene.spec.seed,
+                              target=inst.name if inst is not None else None, name=f"{act}{k}"))
+    return out
+
+
+def scene_trajectories(scene: Scene, rng: np.random.Generator, cfg: TrajectoryConfig) -> list[Trajectory]:
+    """Room tours plus interaction clips for one scene (poses only)."""
+    nav = _Nav(scene)
+    nav.scene = scene  # type: ignore[attr-defined]
+    out = []
+    for k in range(cfg.tours):
+        t = room_tour(scene, rng, cfg, nav)
+        if t is not None:
+            t.name = f"tour{k}"
+            out.append(t)
+    out += interactions(scene, rng, cfg, nav)
+    return out
+
+
+def camera_ok(scene: Scene, T_world_cam: np.ndarray, min_clear: float = 0.12) -> bool:
+    """The camera centre is inside a room and not inside or touching geometry."""
+    c = np.asarray(T_world_cam)[:3, 3]
+    return scene.room_of(c[:2]) is not None and float(scene.clearance(c[None])[0]) >= min_clear
+
+
+def render_trajectory(backend, traj: Trajectory) -> Trajectory:
+    """Render every pose of ``traj`` (fills ``traj.frames``)."""
+    traj.frames = [backend.render(traj.intrinsics, T) for T in traj.T_world_cam]
+    return traj
+
+
+__all__ = [
+    "ACTIVITIES",
+    "SOURCES",
+    "Trajectory",
+    "TrajectoryConfig",
+    "camera_ok",
+    "interactions",
+    "look_at",
+    "render_trajectory",
+    "room_tour",
+    "scene_trajectories",
+]

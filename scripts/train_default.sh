@@ -1,0 +1,55 @@
+#!/usr/bin/env bash
+# The exact recipe of the shipped checkpoint lime_sim/checkpoints/lime-small/ (2-core CPU, ~2 h).
+#   bash scripts/train_default.sh            # mine train + val, train, write the report
+# Environment: DATA (default /work/data/lime-default), TRAIN_SCENES (400), VAL_SCENES (40),
+# WORKERS (2), MAX_MINUTES (60), CKPT (runs/lime-small-train), SHIP (lime_sim/checkpoints/lime-small).
+# Every stage resumes: mining skips finished shards, training continues from CKPT/train_state.
+set -euo pipefail
+cd "$(dirname "$0")/.."
+PY=${PY:-.venv/bin/python}
+DATA=${DATA:-/work/data/lime-default}
+TRAIN_SCENES=${TRAIN_SCENES:-400}
+VAL_SCENES=${VAL_SCENES:-40}
+WORKERS=${WORKERS:-2}
+MAX_MINUTES=${MAX_MINUTES:-60}
+CKPT=${CKPT:-runs/lime-small-train}
+SHIP=${SHIP:-lime_sim/checkpoints/lime-small}
+TIMINGS="$DATA/timings.json"
+mkdir -p "$DATA"
+stamp() { date +%s; }
+record() {  # stage seconds
+  $PY - "$TIMINGS" "$1" "$2" <<'PY'
+import json, sys, os
+p, k, v = sys.argv[1], sys.argv[2], float(sys.argv[3])
+d = json.load(open(p)) if os.path.exists(p) else {}
+d[k] = d.get(k, 0.0) + v
+json.dump(d, open(p, "w"), indent=1)
+PY
+}
+
+t=$(stamp)
+$PY -m lime_sim.cli.main mine --split train --scenes "$TRAIN_SCENES" --workers "$WORKERS" --out "$DATA/train"
+record mine_train $(( $(stamp) - t ))
+
+t=$(stamp)
+$PY -m lime_sim.cli.main mine --split val --scenes "$VAL_SCENES" --workers "$WORKERS" --out "$DATA/val"
+record mine_val $(( $(stamp) - t ))
+
+if [ -n "${WAIT_FOR:-}" ]; then  # optional gate (a file whose presence starts training)
+  while [ ! -e "$WAIT_FOR" ]; do sleep 10; done
+fi
+
+t=$(stamp)
+RESUME=""
+[ -f "$CKPT/train_state/state.json" ] && RESUME="--resume"
+$PY -m lime_sim.cli.main train --data "$DATA/train" --val-data "$DATA/val" --out "$CKPT" \
+    --max-minutes "$MAX_MINUTES" --threads 2 $RESUME
+record train $(( $(stamp) - t ))
+
+mkdir -p "$SHIP"
+cp "$CKPT/config.json" "$CKPT/model.safetensors" "$SHIP/"
+cp "$CKPT/curves.png" "$SHIP/curves.png"
+cp "$DATA/train/plots/balance.png" "$SHIP/dataset_balance.png"
+$PY -m lime_sim.cli.main train-report "$CKPT" --data "$DATA/train" --val-data "$DATA/val" \
+    --timings "$TIMINGS" --out "$SHIP/TRAINING_REPORT.md"
+echo "shipped: $SHIP"
