@@ -215,7 +215,6 @@ class SapienBackend:
         # a fixed root link gets no contacts with static actors in PhysX: the root floats (zero gravity,
         # poses restored after every query step), which keeps the robot kinematic all the same
         loader.fix_root_link = False
-        loader.load_multiple_collisions_from_file = True
         art = loader.load(urdf_path)
         if isinstance(art, list):  # a URDF with several roots
             art = art[0]
