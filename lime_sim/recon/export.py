@@ -16,6 +16,15 @@ def write_point_cloud(path: str, points: np.ndarray, colors: np.ndarray | None =
     ext = os.path.splitext(path)[1].lstrip(".").lower()
     if ext not in POINT_FORMATS:
         raise ValueError(f"point clouds are written as {'/'.join(POINT_FORMATS)}, not {ext!r} ({path})")
+    os.makedirs(os.path.dirname(os.path.abspath(path)), exist_ok=True)
+    if len(points) == 0:  # Open3D refuses to write an empty cloud; an empty scan is still a valid result
+        with open(path, "w") as f:
+            if ext == "ply":
+                f.write("ply\nformat ascii 1.0\nelement vertex 0\nproperty float x\nproperty float y\nproperty float z\nend_header\n")
+            else:
+                f.write("VERSION .7\nFIELDS x y z\nSIZE 4 4 4\nTYPE F F F\nCOUNT 1 1 1\nWIDTH 0\nHEIGHT 1\n"
+                        "VIEWPOINT 0 0 0 1 0 0 0\nPOINTS 0\nDATA ascii\n")
+        return path
     pcd = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(np.asarray(points, dtype=np.float64)))
     if colors is not None and len(colors):
         pcd.colors = o3d.utility.Vector3dVector(np.asarray(colors, dtype=np.float64))

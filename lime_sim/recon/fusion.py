@@ -92,7 +92,7 @@ class TSDFFusion:
         """Surface points (N, 3) and colours (N, 3) in [0, 1], optionally cropped to an AABB."""
         if self.n_frames == 0:
             return np.zeros((0, 3)), np.zeros((0, 3))
-        pcd = self.vbg.extract_point_cloud(weight_threshold=1.0)
+        pcd = self.vbg.extract_point_cloud(weight_threshold=0.5)
         if "positions" not in pcd.point or len(pcd.point.positions) == 0:
             return np.zeros((0, 3)), np.zeros((0, 3))
         pts = pcd.point.positions.cpu().numpy().astype(np.float64)
@@ -106,7 +106,7 @@ class TSDFFusion:
         """Marching-cubes mesh: vertices (V, 3), faces (F, 3), vertex colours (V, 3); cropped to an AABB."""
         if self.n_frames == 0:
             return np.zeros((0, 3)), np.zeros((0, 3), dtype=np.int64), np.zeros((0, 3))
-        m = self.vbg.extract_triangle_mesh(weight_threshold=1.0)
+        m = self.vbg.extract_triangle_mesh(weight_threshold=0.5)
         v = m.vertex.positions.cpu().numpy().astype(np.float64) if "positions" in m.vertex else np.zeros((0, 3))
         if len(v) == 0:
             return np.zeros((0, 3)), np.zeros((0, 3), dtype=np.int64), np.zeros((0, 3))

@@ -40,12 +40,25 @@ class EpisodeContext:
     start_rgb: np.ndarray | None = None
     start_base: tuple[float, float, float] | None = None
 
+    obs_extras: dict = field(default_factory=dict)  # set by plug-ins during the episode (e.g. the scan volume)
+
     def extras(self) -> dict:
-        """Privileged observation extras (the oracle's target)."""
-        if self.target is None:
-            return {}
-        return {"target": {"center": np.asarray(self.target.center, float), "standoff_m": self.config.target_standoff_m,
-                           "name": self.target.name, "id": self.target.id}}
+        """Privileged observation extras: the target (oracles, scanning baselines), the config's static
+        extras (e.g. a benchmark example's reference pose) and what plug-ins publish in ``obs_extras``."""
+        out: dict = {}
+        if self.target is not None:
+            lo, hi = self.target.aabb
+            out["target"] = {"center": np.asarray(self.target.center, float), "standoff_m": self.config.target_standoff_m,
+                             "name": self.target.name, "id": self.target.id, "size": float((hi - lo).max())}
+        for k, v in (getattr(self.config, "extras", None) or {}).items():
+            if k == "target" and isinstance(v, dict):
+                t = dict(out.get("target", {}))
+                t.update({kk: (np.asarray(vv, float) if kk in ("T_world_goal", "center") else vv) for kk, vv in v.items()})
+                out["target"] = t
+            else:
+                out[k] = v
+        out.update(self.obs_extras)
+        return out
 
 
 # ------------------------------------------------------------------------------------ intents

@@ -69,6 +69,13 @@ class EpisodeConfig(BaseModel):
     robot_index: int = Field(0, ge=0, description="Which of the scene's robot spawns to start from.")
     start: tuple[float, float, float] | None = Field(None, description="(x, y, yaw°) override of the spawn.")
     start_height: float | None = Field(None, description="Free camera only: start camera height (m).")
+    start_T_world_cam: list[list[float]] | None = Field(
+        None, description="Exact start camera pose (4×4, OpenCV): set directly (free camera) or solved for (robots).")
+    start_look_at: tuple[float, float, float] | None = Field(
+        None, description="Aim the start camera at this world point (the robot solves for it from its spawn).")
+    motion: str = Field("plan", description="plan: solve + OMPL + execute; teleport: the renderer applies the chosen "
+                                            "pose directly (the paper's renderer-only benchmark protocol; free camera only).")
+    extras: dict[str, Any] = Field(default_factory=dict, description="Static privileged observation extras (oracles).")
     renderer: str = "auto"
     camera: CameraConfig = Field(default_factory=CameraConfig)
     policy: Component = Field(default_factory=lambda: Component(name="random"))
@@ -87,6 +94,13 @@ class EpisodeConfig(BaseModel):
     render_stride: int = Field(4, ge=0, description="Render a preview frame every k executed waypoints (0: none).")
     ca_clearance_m: float = Field(0.15, ge=0, description="CA-SR margin: camera centre to scene point cloud.")
     out_dir: str | None = Field(None, description="Episode folder for recorders (None: record nothing to disk).")
+
+    @field_validator("motion")
+    @classmethod
+    def _known_motion(cls, v: str) -> str:
+        if v not in ("plan", "teleport"):
+            raise ValueError(f"motion must be 'plan' or 'teleport', got {v!r}")
+        return v
 
     @field_validator("embodiment")
     @classmethod

@@ -82,9 +82,31 @@ def setup_episode(cfg: EpisodeConfig) -> C.EpisodeContext:
     elif cfg.start_height is not None:
         kw["height"] = cfg.start_height
     robot = make_robot(cfg.embodiment, be, scene, float(x), float(y), float(np.deg2rad(yaw_deg)), **kw)
+    _aim_start(robot, cfg)
     target = scene.by_name(cfg.target) if cfg.target else None
     return C.EpisodeContext(cfg, scene, be, robot, episode_rng(cfg.run_seed, cfg.episode_id), target=target,
                             out_dir=cfg.out_dir, start_base=(float(x), float(y), float(np.deg2rad(yaw_deg))))
+
+
+def _aim_start(robot, cfg: EpisodeConfig) -> None:
+    """Apply ``start_T_world_cam`` / ``start_look_at``: set directly (free camera) or solved for (robots)."""
+    from lime_sim.geometry.se3 import look_at
+
+    T = None
+    if cfg.start_T_world_cam is not None:
+        T = np.asarray(cfg.start_T_world_cam, dtype=np.float64)
+        if T.shape != (4, 4) or not np.all(np.isfinite(T)):
+            raise ValueError("start_T_world_cam must be a finite 4×4 matrix")
+    elif cfg.start_look_at is not None:
+        T = look_at(robot.camera_pose()[:3, 3], np.asarray(cfg.start_look_at, dtype=np.float64))
+    if T is None:
+        return
+    if cfg.embodiment == "free_camera":
+        robot.set_state(T)
+        return
+    sol = robot.solve(T, hint=robot.state)
+    if sol.collision_free:
+        robot.set_state(sol.state)
 
 
 def _teardown(ctx: C.EpisodeContext) -> None:
@@ -151,6 +173,7 @@ def run_episode(cfg: EpisodeConfig | dict, progress: bool = False) -> EpisodeRes
             for r in recorders:
                 r.reset(ctx)
         res.judge["start"] = judge.reset(ctx, obs)
+        obs.extras = ctx.extras()  # what the judge published at reset (e.g. the scan volume)
         for m in metrics.values():
             m.reset(ctx)
         stop.reset(ctx)
@@ -183,7 +206,20 @@ def run_episode(cfg: EpisodeConfig | dict, progress: bool = False) -> EpisodeRes
             tm["select_ms"] = (time.perf_counter() - t0) * 1e3 - solve_ms
             plan_ms = recheck_ms = 0.0
             done = None
-            for choice in choices[: sc.max_attempts]:
+            if cfg.motion == "teleport":
+                # the paper's renderer-only protocol: the renderer applies the chosen motion as is
+                choices_iter: list = []
+                if choices:
+                    ch = choices[0]
+                    robot.set_state(ch.T_world_target)
+                    rec.chosen_index, rec.chosen_reason = ch.index, ch.reason
+                    rec.T_world_target = ch.T_world_target
+                    rec.T_world_reached = ch.T_world_target
+                    rec.planner_status = "teleport"
+                    rec.moved = True
+            else:
+                choices_iter = choices[: sc.max_attempts]
+            for choice in choices_iter:
                 attempt, mp, sol, dt_solve = plan_to(ctx, choice, cfg, int(ctx.rng.integers(2**31 - 1)))
                 solve_ms += dt_solve
                 rec.attempts.append(attempt)
@@ -198,7 +234,9 @@ def run_episode(cfg: EpisodeConfig | dict, progress: bool = False) -> EpisodeRes
             tm["recheck_ms"] = recheck_ms
             render_ms = 0.0
             path_frames: list[np.ndarray] = []
-            if done is None:
+            if cfg.motion == "teleport":
+                pass
+            elif done is None:
                 rec.planner_status = "no_candidate" if not choices else rec.attempts[-1]["plan"].get("status", "failed")
                 rec.chosen_reason = "no candidate could be planned: stayed" if choices else "no feasible candidate: stayed"
             else:

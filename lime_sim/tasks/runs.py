@@ -45,15 +45,27 @@ class RunConfig(BaseModel):
     episodes: int = Field(1, ge=1)
     vary_scene_seed: bool = Field(False, description="Episode i uses scene seed episode.scene_seed + i.")
     episode: EpisodeConfig = Field(default_factory=EpisodeConfig)
+    overrides: list[dict[str, Any]] = Field(
+        default_factory=list, description="Per-episode field overrides of `episode` (heterogeneous runs: benchmark, "
+                                          "comparisons); when given, `episodes` is its length.")
 
     def episode_configs(self, run_dir: str | None) -> list[EpisodeConfig]:
         out = []
-        for i in range(self.episodes):
+        n = len(self.overrides) if self.overrides else self.episodes
+        base = self.episode.model_dump(mode="json")
+        for i in range(n):
             upd: dict[str, Any] = {"task": self.task, "run_seed": self.seed, "episode_id": i,
                                    "out_dir": os.path.join(run_dir, "episodes", f"ep_{i:05d}") if run_dir else None}
             if self.vary_scene_seed:
                 upd["scene_seed"] = self.episode.scene_seed + i
-            out.append(self.episode.model_copy(update=upd))
+            if self.overrides:
+                merged = {**base, **self.overrides[i], **{k: v for k, v in upd.items() if k != "run_seed"}}
+                merged.setdefault("run_seed", self.seed)
+                if "run_seed" not in self.overrides[i]:
+                    merged["run_seed"] = self.seed
+                out.append(EpisodeConfig.model_validate(merged))
+            else:
+                out.append(self.episode.model_copy(update=upd))
         return out
 
 
@@ -148,7 +160,7 @@ def run(config: RunConfig | None = None, out: str | None = None, resume: str | N
     todo = [c for c in config.episode_configs(run_dir) if c.episode_id not in done_ids]
     from tqdm import tqdm
 
-    bar = tqdm(total=config.episodes, initial=len(done_ids), desc=config.task, unit="ep", disable=quiet)
+    bar = tqdm(total=len(config.overrides) or config.episodes, initial=len(done_ids), desc=config.task, unit="ep", disable=quiet)
     if workers <= 1:
         for c in todo:
             from lime_sim.tasks.episode import run_episode

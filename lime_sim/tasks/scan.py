@@ -81,7 +81,8 @@ class ScanCoverage:
         path = float(sum(s.camera_path_m for s in ctx.steps))
         d = {"view": view, "coverage@1cm": m.coverage[0], "coverage@2cm": m.coverage[1], "accuracy@1cm": m.accuracy[0],
              "accuracy@2cm": m.accuracy[1], "fscore@1cm": m.fscore[0], "fscore@2cm": m.fscore[1],
-             "chamfer_l1_m": m.chamfer_l1, "points": m.n_points, "cum_cost": cum, "camera_path_m": path}
+             "chamfer_l1_m": m.chamfer_l1 if np.isfinite(m.chamfer_l1) else None, "points": m.n_points,
+             "cum_cost": cum, "camera_path_m": path}
         st.curve.append(d)
         return d
 
@@ -98,7 +99,7 @@ class ScanCoverage:
         crop = crop_box(inst.aabb, margin=max(0.02, 2 * cfg.voxel_size))
         vol = VisibilityVolume(crop[0] - 0.05, crop[1] + 0.05, voxel=max(0.01, side / 25))
         ctx.scan = ScanState(TSDFFusion(cfg), vol, instance_gt_points(inst, self.gt_points), crop)  # type: ignore[attr-defined]
-        ctx.scan_extras = {"scan_volume": vol}  # type: ignore[attr-defined]
+        ctx.obs_extras["scan_volume"] = vol
         self._integrate(ctx, obs)
         d = self._eval(ctx, 1)
         return {**d, "success": d["coverage@2cm"] >= self.success_coverage}
