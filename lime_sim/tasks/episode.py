@@ -138,179 +138,227 @@ def _camera_path_length(robot, states, T0: np.ndarray) -> float:
     return total
 
 
-def run_episode(cfg: EpisodeConfig | dict, progress: bool = False) -> EpisodeResult:
-    """Run one episode of the loop; a pure function of ``cfg`` (timings aside)."""
-    from lime_sim.policy import make_policy
-    from lime_sim.selection import SelectionContext, make_strategy
-    from lime_sim.tasks.planning_bridge import plan_to
+class RobotLoop:
+    """One robot's loop, split into ``start`` / ``step`` / ``finish`` so that several robots can share a scene.
 
-    cfg = EpisodeConfig.model_validate(cfg)
-    t_ep = time.perf_counter()
-    res = EpisodeResult(cfg.episode_id, cfg.task, cfg.scene, cfg.scene_seed, cfg.policy.name, cfg.strategy.name,
-                        "", status="ok")
-    ctx = None
-    try:
-        ctx = setup_episode(cfg)
+    :func:`run_episode` drives one loop to its stop; the multi-robot episode
+    (:mod:`lime_sim.tasks.multi`) drives several in turn inside one backend. Both go through this one
+    step body: there is no second copy of the loop. (Refactored out of ``run_episode`` unchanged:
+    same order of plug-in construction, generator draws and records.)
+    """
+
+    def __init__(self, cfg: EpisodeConfig, ctx: C.EpisodeContext, res: EpisodeResult, progress: bool = False) -> None:
+        from lime_sim.policy import make_policy
+        from lime_sim.selection import make_strategy
+
+        self.cfg, self.ctx, self.res = cfg, ctx, res
         robot = ctx.robot
-        policy = make_policy(cfg.policy.name, **cfg.policy.params)
-        intents = C.build(C.INTENTS, cfg.intent.name, cfg.intent.params)
-        judge = C.build(C.JUDGES, cfg.judge.name, cfg.judge.params)
-        metrics = {m.name: C.build(C.METRICS, m.name, m.params) for m in cfg.metrics}
+        self.policy = make_policy(cfg.policy.name, **cfg.policy.params)
+        self.intents = C.build(C.INTENTS, cfg.intent.name, cfg.intent.params)
+        self.judge = C.build(C.JUDGES, cfg.judge.name, cfg.judge.params)
+        self.metrics = {m.name: C.build(C.METRICS, m.name, m.params) for m in cfg.metrics}
         st = cfg.stop
-        stop = C.build(C.STOP_RULES, st.name, {"max_steps": st.max_steps, "budget": st.budget,
-                                               "stop_on_success": st.stop_on_success, "honour_policy_stop": st.honour_policy_stop})
+        self.stop = C.build(C.STOP_RULES, st.name, {"max_steps": st.max_steps, "budget": st.budget,
+                                                    "stop_on_success": st.stop_on_success, "honour_policy_stop": st.honour_policy_stop})
         sc = cfg.strategy
-        strategy = make_strategy(sc.name, feasibility=sc.feasibility, solve=lambda T: robot.solve(T, hint=robot.state),
-                                 fallback=sc.fallback, **sc.params)
-        intents.reset(ctx)
-        obs = robot.observe(ctx.extras())
+        self.strategy = make_strategy(sc.name, feasibility=sc.feasibility, solve=lambda T: robot.solve(T, hint=robot.state),
+                                      fallback=sc.fallback, **sc.params)
+        self.progress = progress
+        self.done = False
+
+    def start(self) -> None:
+        """Observe the start view; reset the intent source, recorders, judge, metrics and stop rule."""
+        cfg, ctx, res = self.cfg, self.ctx, self.res
+        st = cfg.stop
+        self.intents.reset(ctx)
+        obs = ctx.robot.observe(ctx.extras())
         ctx.visited.append(obs.T_world_cam.copy())
         ctx.start_rgb = obs.rgb
-        recorders = []
+        self.recorders = []
         if cfg.out_dir:
             os.makedirs(cfg.out_dir, exist_ok=True)
-            recorders = [C.build(RECORDERS, r.name, r.params) for r in cfg.recorders]
-            for r in recorders:
+            self.recorders = [C.build(RECORDERS, r.name, r.params) for r in cfg.recorders]
+            for r in self.recorders:
                 r.reset(ctx)
-        res.judge["start"] = judge.reset(ctx, obs)
+        res.judge["start"] = self.judge.reset(ctx, obs)
         obs.extras = ctx.extras()  # what the judge published at reset (e.g. the scan volume)
-        for m in metrics.values():
+        for m in self.metrics.values():
             m.reset(ctx)
-        stop.reset(ctx)
-        meter = BudgetMeter(st.budget)
-        prev_intr = _preview_intr(cfg)
-        first_success: int | None = None
-        ca_ok_prefix = bool(ctx.scene.clearance(obs.T_world_cam[:3, 3][None])[0] >= cfg.ca_clearance_m)
-        ca_success = False
-        bar = None
-        if progress:
+        self.stop.reset(ctx)
+        self.meter = BudgetMeter(st.budget)
+        self.prev_intr = _preview_intr(cfg)
+        self.first_success: int | None = None
+        self.ca_ok_prefix = bool(ctx.scene.clearance(obs.T_world_cam[:3, 3][None])[0] >= cfg.ca_clearance_m)
+        self.ca_success = False
+        self.obs = obs
+        self.bar = None
+        if self.progress:
             from tqdm import tqdm
 
-            bar = tqdm(total=st.max_steps, desc=f"episode {cfg.episode_id}", leave=False, unit="step")
+            self.bar = tqdm(total=st.max_steps, desc=f"episode {cfg.episode_id}", leave=False, unit="step")
         res.stopped_by = "max_steps"
-        for k in range(1, st.max_steps + 1):
-            t_step = time.perf_counter()
-            tm: dict[str, float] = {}
-            text = intents.intent(ctx, k)
-            if not res.intent:
-                res.intent = text
-            t0 = time.perf_counter()
-            prop = policy.propose(obs, text, cfg.n_samples, ctx.rng)
-            tm["policy_ms"] = (time.perf_counter() - t0) * 1e3
-            T_wc = obs.T_world_cam.copy()
-            T_ws = T_wc[None] @ prop.T_cam_target
-            rec = StepRecord(k, text, prop.gain_text, T_wc, T_wc, prop.T_cam_target, T_ws, policy_stop=bool(prop.stop))
-            t0 = time.perf_counter()
-            choices = strategy.rank(T_ws, SelectionContext(T_wc, list(ctx.visited), ctx.rng))
-            solve_ms = float(getattr(strategy, "last_solve_ms", 0.0))  # the feasibility filter's solves
-            tm["select_ms"] = (time.perf_counter() - t0) * 1e3 - solve_ms
-            plan_ms = recheck_ms = 0.0
-            done = None
-            if cfg.motion == "teleport":
-                # the paper's renderer-only protocol: the renderer applies the chosen motion as is
-                choices_iter: list = []
-                if choices:
-                    ch = choices[0]
-                    robot.set_state(ch.T_world_target)
-                    rec.chosen_index, rec.chosen_reason = ch.index, ch.reason
-                    rec.T_world_target = ch.T_world_target
-                    rec.T_world_reached = ch.T_world_target
-                    rec.planner_status = "teleport"
-                    rec.moved = True
-            else:
-                choices_iter = choices[: sc.max_attempts]
-            for choice in choices_iter:
-                attempt, mp, sol, dt_solve = plan_to(ctx, choice, cfg, int(ctx.rng.integers(2**31 - 1)))
-                solve_ms += dt_solve
-                rec.attempts.append(attempt)
-                if mp is not None:
-                    plan_ms += mp.plan_ms
-                    recheck_ms += mp.recheck_ms
-                if mp is not None and mp.ok:
-                    done = (choice, sol, mp)
-                    break
-            tm["solve_ms"] = solve_ms
-            tm["plan_ms"] = plan_ms
-            tm["recheck_ms"] = recheck_ms
-            render_ms = 0.0
-            path_frames: list[np.ndarray] = []
-            if cfg.motion == "teleport":
-                pass
-            elif done is None:
-                rec.planner_status = "no_candidate" if not choices else rec.attempts[-1]["plan"].get("status", "failed")
-                rec.chosen_reason = "no candidate could be planned: stayed" if choices else "no feasible candidate: stayed"
-            else:
-                choice, sol, mp = done
-                rec.chosen_index, rec.chosen_reason = choice.index, choice.reason
-                rec.T_world_target = choice.T_world_target
-                rec.T_world_reached = sol.T_world_cam
-                rec.clipped = not sol.reachable
-                rec.planner_status = "ok"
-                rec.base_path = mp.base_path
-                t0 = time.perf_counter()
-                rec.camera_path_m = _camera_path_length(robot, mp.states, T_wc)
-                for i, s in enumerate(mp.states):
-                    robot.set_state(s)
-                    if cfg.render_stride and i % cfg.render_stride == cfg.render_stride - 1 and "gif" in {r.name for r in cfg.recorders} and cfg.out_dir:
-                        t1 = time.perf_counter()
-                        path_frames.append(ctx.backend.render(prev_intr, robot.camera_pose()).rgb)
-                        render_ms += (time.perf_counter() - t1) * 1e3
-                final = sol.state
-                if hasattr(final, "stride"):
-                    final = final.copy()
-                    final.phase = mp.states[-1].phase if mp.states else final.phase
-                    final.stride = 0.0
-                robot.set_state(final)
+
+    def step(self, k: int) -> str | None:
+        """Step ``k`` (1-based) of the loop; returns why the loop stops after it, or None."""
+        from lime_sim.selection import SelectionContext
+        from lime_sim.tasks.planning_bridge import plan_to
+
+        cfg, ctx, res = self.cfg, self.ctx, self.res
+        robot, policy, strategy, sc = ctx.robot, self.policy, self.strategy, cfg.strategy
+        obs = self.obs
+        t_step = time.perf_counter()
+        tm: dict[str, float] = {}
+        text = self.intents.intent(ctx, k)
+        if not res.intent:
+            res.intent = text
+        t0 = time.perf_counter()
+        prop = policy.propose(obs, text, cfg.n_samples, ctx.rng)
+        tm["policy_ms"] = (time.perf_counter() - t0) * 1e3
+        T_wc = obs.T_world_cam.copy()
+        T_ws = T_wc[None] @ prop.T_cam_target
+        rec = StepRecord(k, text, prop.gain_text, T_wc, T_wc, prop.T_cam_target, T_ws, policy_stop=bool(prop.stop))
+        t0 = time.perf_counter()
+        choices = strategy.rank(T_ws, SelectionContext(T_wc, list(ctx.visited), ctx.rng))
+        solve_ms = float(getattr(strategy, "last_solve_ms", 0.0))  # the feasibility filter's solves
+        tm["select_ms"] = (time.perf_counter() - t0) * 1e3 - solve_ms
+        plan_ms = recheck_ms = 0.0
+        done = None
+        if cfg.motion == "teleport":
+            # the paper's renderer-only protocol: the renderer applies the chosen motion as is
+            choices_iter: list = []
+            if choices:
+                ch = choices[0]
+                robot.set_state(ch.T_world_target)
+                rec.chosen_index, rec.chosen_reason = ch.index, ch.reason
+                rec.T_world_target = ch.T_world_target
+                rec.T_world_reached = ch.T_world_target
+                rec.planner_status = "teleport"
                 rec.moved = True
-                tm["execute_ms"] = (time.perf_counter() - t0) * 1e3 - render_ms
-            t0 = time.perf_counter()
-            obs = robot.observe(ctx.extras())
-            render_ms += (time.perf_counter() - t0) * 1e3
-            tm["render_ms"] = render_ms
-            rec.T_world_cam = obs.T_world_cam.copy()
-            rec.base_xy_yaw = _base_pose(robot.state)
-            rec.cost, rec.cum_cost, rec.eligible = meter.charge(T_wc, rec.T_world_cam)
-            rec.clearance_m = float(ctx.scene.clearance(rec.T_world_cam[:3, 3][None])[0])
-            ctx.visited.append(rec.T_world_cam.copy())
-            rec.judge = judge.update(ctx, obs, rec)
-            rec.success = bool(rec.judge.get("success", False)) and rec.eligible
-            if first_success is None:
-                ca_ok_prefix = ca_ok_prefix and rec.clearance_m >= cfg.ca_clearance_m
-                if rec.success:
-                    first_success = k
-                    ca_success = ca_ok_prefix
-            for m in metrics.values():
-                m.update(ctx, rec)
-            ctx.steps.append(rec)
-            t0 = time.perf_counter()
-            for r in recorders:
-                r.on_step(ctx, rec, obs, path_frames)
-            tm["record_ms"] = (time.perf_counter() - t0) * 1e3
-            tm["step_ms"] = (time.perf_counter() - t_step) * 1e3
-            # the runner's own cost: selection, bookkeeping, budget, clearance, judge, metrics (execution
-            # in the backend, rendering, policy, solving, planning and recorders are timed separately)
-            tm["overhead_ms"] = tm["step_ms"] - tm["policy_ms"] - tm["render_ms"] - tm["solve_ms"] - tm["plan_ms"] \
-                - tm["recheck_ms"] - tm["record_ms"] - tm.get("execute_ms", 0.0)
-            rec.timing = tm
-            if bar is not None:
-                bar.update(1)
-            why = stop.should_stop(ctx, rec, first_success is not None)
-            if why is not None:
-                res.stopped_by = why
+        else:
+            choices_iter = choices[: sc.max_attempts]
+        for choice in choices_iter:
+            attempt, mp, sol, dt_solve = plan_to(ctx, choice, cfg, int(ctx.rng.integers(2**31 - 1)))
+            solve_ms += dt_solve
+            rec.attempts.append(attempt)
+            if mp is not None:
+                plan_ms += mp.plan_ms
+                recheck_ms += mp.recheck_ms
+            if mp is not None and mp.ok:
+                done = (choice, sol, mp)
                 break
-        if bar is not None:
-            bar.close()
+        tm["solve_ms"] = solve_ms
+        tm["plan_ms"] = plan_ms
+        tm["recheck_ms"] = recheck_ms
+        render_ms = 0.0
+        path_frames: list[np.ndarray] = []
+        if cfg.motion == "teleport":
+            pass
+        elif done is None:
+            rec.planner_status = "no_candidate" if not choices else rec.attempts[-1]["plan"].get("status", "failed")
+            rec.chosen_reason = "no candidate could be planned: stayed" if choices else "no feasible candidate: stayed"
+        else:
+            choice, sol, mp = done
+            rec.chosen_index, rec.chosen_reason = choice.index, choice.reason
+            rec.T_world_target = choice.T_world_target
+            rec.T_world_reached = sol.T_world_cam
+            rec.clipped = not sol.reachable
+            rec.planner_status = "ok"
+            rec.base_path = mp.base_path
+            t0 = time.perf_counter()
+            rec.camera_path_m = _camera_path_length(robot, mp.states, T_wc)
+            on_waypoint = getattr(ctx, "on_waypoint", None)  # multi-robot: the team's overlap monitor
+            for i, s in enumerate(mp.states):
+                robot.set_state(s)
+                if on_waypoint is not None:
+                    on_waypoint(ctx, s)
+                if cfg.render_stride and i % cfg.render_stride == cfg.render_stride - 1 and "gif" in {r.name for r in cfg.recorders} and cfg.out_dir:
+                    t1 = time.perf_counter()
+                    path_frames.append(ctx.backend.render(self.prev_intr, robot.camera_pose()).rgb)
+                    render_ms += (time.perf_counter() - t1) * 1e3
+            final = sol.state
+            if hasattr(final, "stride"):
+                final = final.copy()
+                final.phase = mp.states[-1].phase if mp.states else final.phase
+                final.stride = 0.0
+            robot.set_state(final)
+            rec.moved = True
+            tm["execute_ms"] = (time.perf_counter() - t0) * 1e3 - render_ms
+        t0 = time.perf_counter()
+        obs = robot.observe(ctx.extras())
+        self.obs = obs
+        render_ms += (time.perf_counter() - t0) * 1e3
+        tm["render_ms"] = render_ms
+        rec.T_world_cam = obs.T_world_cam.copy()
+        rec.base_xy_yaw = _base_pose(robot.state)
+        rec.cost, rec.cum_cost, rec.eligible = self.meter.charge(T_wc, rec.T_world_cam)
+        rec.clearance_m = float(ctx.scene.clearance(rec.T_world_cam[:3, 3][None])[0])
+        ctx.visited.append(rec.T_world_cam.copy())
+        rec.judge = self.judge.update(ctx, obs, rec)
+        rec.success = bool(rec.judge.get("success", False)) and rec.eligible
+        if self.first_success is None:
+            self.ca_ok_prefix = self.ca_ok_prefix and rec.clearance_m >= cfg.ca_clearance_m
+            if rec.success:
+                self.first_success = k
+                self.ca_success = self.ca_ok_prefix
+        for m in self.metrics.values():
+            m.update(ctx, rec)
+        ctx.steps.append(rec)
+        t0 = time.perf_counter()
+        for r in self.recorders:
+            r.on_step(ctx, rec, obs, path_frames)
+        tm["record_ms"] = (time.perf_counter() - t0) * 1e3
+        tm["step_ms"] = (time.perf_counter() - t_step) * 1e3
+        # the runner's own cost: selection, bookkeeping, budget, clearance, judge, metrics (execution
+        # in the backend, rendering, policy, solving, planning and recorders are timed separately)
+        tm["overhead_ms"] = tm["step_ms"] - tm["policy_ms"] - tm["render_ms"] - tm["solve_ms"] - tm["plan_ms"] \
+            - tm["recheck_ms"] - tm["record_ms"] - tm.get("execute_ms", 0.0)
+        rec.timing = tm
+        if self.bar is not None:
+            self.bar.update(1)
+        why = self.stop.should_stop(ctx, rec, self.first_success is not None)
+        if why is not None:
+            res.stopped_by = why
+            self.done = True
+        return why
+
+    def finish(self) -> EpisodeResult:
+        """Fill the result: counts, success, metrics, final verdict, timings, artefacts."""
+        ctx, res = self.ctx, self.res
+        if self.bar is not None:
+            self.bar.close()
         res.steps = len(ctx.steps)
-        res.cost = meter.spent
-        res.success = first_success is not None
-        res.success_step = first_success
-        res.ca_success = bool(ca_success)
-        for m in metrics.values():
+        res.cost = self.meter.spent
+        res.success = self.first_success is not None
+        res.success_step = self.first_success
+        res.ca_success = bool(self.ca_success)
+        for m in self.metrics.values():
             res.metrics.update(m.value())
         res.judge["final"] = ctx.steps[-1].judge if ctx.steps else {}
         res.timing = _episode_timing(ctx.steps)
-        for r in recorders:
+        for r in self.recorders:
             res.artefacts.update(r.finish(ctx, res))
+        return res
+
+
+def new_result(cfg: EpisodeConfig) -> EpisodeResult:
+    return EpisodeResult(cfg.episode_id, cfg.task, cfg.scene, cfg.scene_seed, cfg.policy.name, cfg.strategy.name,
+                         "", status="ok")
+
+
+def run_episode(cfg: EpisodeConfig | dict, progress: bool = False) -> EpisodeResult:
+    """Run one episode of the loop; a pure function of ``cfg`` (timings aside)."""
+    cfg = EpisodeConfig.model_validate(cfg)
+    t_ep = time.perf_counter()
+    res = new_result(cfg)
+    ctx = None
+    try:
+        ctx = setup_episode(cfg)
+        loop = RobotLoop(cfg, ctx, res, progress)
+        loop.start()
+        for k in range(1, cfg.stop.max_steps + 1):
+            if loop.step(k) is not None:
+                break
+        loop.finish()
     except Exception as e:  # an episode never takes the run down with it
         res.status = "error"
         res.error = f"{type(e).__name__}: {e}\n{traceback.format_exc(limit=8)}"
@@ -330,4 +378,4 @@ def _episode_timing(steps: list[StepRecord]) -> dict[str, float]:
     return out
 
 
-__all__ = ["episode_rng", "run_episode", "setup_episode"]
+__all__ = ["RobotLoop", "episode_rng", "new_result", "run_episode", "setup_episode"]
