@@ -84,3 +84,78 @@ def test_parity_default_shader(studio_scene, shader):
     pb.close()
     sp.close()
     assert within >= 0.95 and min(ious.values()) >= 0.9
+
+
+def _verdicts(example: dict, scene, be) -> dict[str, bool]:
+    """The benchmark judges' verdicts for an example's start and reference views on one backend."""
+    from lime_sim.tasks.benchmark.judges import perspective_ok, visibility
+
+    intr = Intrinsics(**example["start"]["intrinsics"])
+    inst = scene.by_id(example["target"]["instance_id"])
+    T0 = np.array(example["start"]["T_world_cam"])
+    out = {}
+    for view in ("start", "reference"):
+        T = np.array(example[view]["T_world_cam"])
+        f = be.render(intr, T)
+        v = visibility(inst, f.seg, f.depth, intr, T)
+        out[f"{view}_visible"] = bool((f.seg == inst.id).any())
+        out[f"{view}_recognisable"] = v.recognisable
+        out[f"{view}_margin"] = _margin(v)
+        if example["family"] == "perspective_shift":
+            out[f"{view}_predicate"] = perspective_ok(example["kind"], inst, T, T0, v, intr, f.seg, f.depth)
+    return out
+
+
+def _margin(v) -> float:
+    """Relative distance of the deciding visibility measure to its threshold (small = borderline)."""
+    from lime_sim.tasks.benchmark import judges as J
+
+    pairs = ((v.visible_frac, J.MIN_VISIBLE_FRAC), (v.in_image, J.MIN_IN_IMAGE), (v.unoccluded, J.MIN_UNOCCLUDED))
+    return float(min(abs(x - t) / t for x, t in pairs))
+
+
+def _judge_parity(per_family: int | None) -> tuple[int, list]:
+    from lime_sim.tasks.benchmark.generate import load_benchmark
+    from lime_sim.world.catalog import load_scene
+
+    examples = load_benchmark(subset="quick")["examples"]
+    if per_family is not None:
+        fams: dict[str, list] = {}
+        for e in examples:
+            fams.setdefault(e["family"], []).append(e)
+        examples = [e for es in fams.values() for e in es[:per_family]]
+    pb, sp = make_backend("pybullet"), make_backend("sapien")
+    diff, key = [], None
+    try:
+        for e in sorted(examples, key=lambda e: e["scene"]["seed"]):
+            if key != (e["scene"]["preset"], e["scene"]["seed"]):
+                key = (e["scene"]["preset"], e["scene"]["seed"])
+                scene = load_scene(*key)
+                pb.load_scene(scene)
+                sp.load_scene(scene)
+            a, b = _verdicts(e, scene, pb), _verdicts(e, scene, sp)
+            diff += [(e["id"], k, a[k], b[k], round(min(a[k.split("_")[0] + "_margin"], b[k.split("_")[0] + "_margin"]), 3))
+                     for k in a if not k.endswith("_margin") and a[k] != b[k]]
+    finally:
+        pb.close()
+        sp.close()
+    return len(examples), diff
+
+
+def test_judges_agree_on_part_of_the_quick_subset():
+    """Same verdicts on both backends: 2 examples per family here, the whole quick subset under -m slow."""
+    n, diff = _judge_parity(2)
+    assert n == 6 and all(d[4] < 0.1 for d in diff), diff
+
+
+@pytest.mark.slow
+def test_judges_agree_on_the_quick_subset():
+    """All verdicts agree but where a visibility measure is within 10 % of its threshold on a backend.
+
+    Measured: 1 of 30 examples differs (s9029-p74-1, a blue bottle seen with 471 px on PyBullet
+    and 448 px on SAPIEN against the 460 px threshold). The analytic silhouette of its 2.8 cm neck
+    covers 4 pixel centres per row; SAPIEN draws 4, PyBullet's EGL renderer 6."""
+    n, diff = _judge_parity(None)
+    print(f"judge verdicts compared on {n} quick-subset examples; differing (id, verdict, pybullet, sapien, margin): {diff}")
+    assert n == 30
+    assert all(d[4] < 0.1 for d in diff), diff
