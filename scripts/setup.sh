@@ -76,8 +76,17 @@ if ! lavapipe_ok; then
   if ! lavapipe_ok; then
     echo "[setup] note: no Mesa lavapipe >= 24.3: the SAPIEN backend cannot render here and its tests will skip." >&2
     if [ "$(id -u)" != "0" ]; then
-      echo "[setup] to enable it (Debian 12), as root: add a bookworm-backports entry like your existing Debian source" >&2
-      echo "        (URIs and Signed-By as in /etc/apt/sources.list.d/debian.sources, Suites: bookworm-backports), then:" >&2
+      echo "[setup] to enable it, run:" >&2
+      if [ "$codename" = "bookworm" ] && ! grep -rqs 'bookworm-backports' /etc/apt/sources.list /etc/apt/sources.list.d/; then
+        entry=$(backports_entry bookworm || true)
+        case "$entry" in
+          "") echo "    # add a bookworm-backports entry to your apt sources (same URIs as your Debian entry)" >&2 ;;
+          deb\ *) echo "    echo '$entry' | sudo tee /etc/apt/sources.list.d/lime-sim-backports.list" >&2 ;;
+          *) echo "    sudo tee /etc/apt/sources.list.d/lime-sim-backports.sources >/dev/null <<'EOF'" >&2
+             echo "$entry" >&2
+             echo "EOF" >&2 ;;
+        esac
+      fi
       echo "    sudo apt-get update && sudo apt-get install -y ${lvp_pkgs[*]}" >&2
     fi
   fi
