@@ -256,7 +256,10 @@ def mine(out: str | Path, cfg: MineConfig, progress: bool = True) -> dict:
 
 def finalize(root: str | Path, bcfg: BalanceConfig | None = None) -> dict:
     """Balance every example of the dataset, write ``index.json``, ``stats.json`` and ``plots/balance.png``."""
+    import lime_sim.data.dataset as dataset_mod
+
     ds = LimeDataset(root)
+    (Path(root) / "README.md").write_text("# lime_sim dataset\n\n" + (dataset_mod.__doc__ or ""))
     records = list(ds.iter_records())
     ex = examples_of(records)
     kept, quota = balance(ex, bcfg)

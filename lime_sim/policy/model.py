@@ -139,9 +139,9 @@ class LimeModel(nn.Module):
             gain = out.cond.new_zeros(())
         cond = out.cond.detach()
         if self.training and c.hidden_noise > 0:
-            noise = torch.randn(cond.shape, generator=generator, dtype=cond.dtype)
+            noise = torch.randn(cond.shape, generator=generator, dtype=cond.dtype, device=cond.device)
             cond = cond + c.hidden_noise * noise
-        y = (batch["psi"].float() - self._mean) / self._std
+        y = (batch["psi"].float() - self._mean.to(batch["psi"].device)) / self._std.to(batch["psi"].device)
         cache = self.head.condition(cond, out.cond_mask)
         pose = flow_matching_loss(self.head, y, cache, generator=generator, draws=c.noise_draws)
         return {"gain": gain, "pose": pose, "total": gain + c.lambda_pose * pose}

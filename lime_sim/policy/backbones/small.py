@@ -221,14 +221,14 @@ class SmallBackbone(nn.Module):
         B = images.shape[0]
         img = self.patch_tokens(images)
         txt = self._text_tokens(intent_ids, self.pos_intent, self.SEG_INTENT)
-        valid = [torch.ones(B, img.shape[1], dtype=torch.bool), intent_ids != WordTokenizer.PAD]
+        valid = [torch.ones(B, img.shape[1], dtype=torch.bool, device=img.device), intent_ids != WordTokenizer.PAD]
         parts = [img, txt]
         targets = None
         if use_gain:
             if "gain_ids" not in batch:
                 raise KeyError("forward_train(use_gain=True) needs batch['gain_ids']")
             targets = batch["gain_ids"].long()
-            gain_in = torch.cat([torch.full((B, 1), WordTokenizer.BOS, dtype=torch.long), targets[:, :-1]], dim=1)
+            gain_in = torch.cat([torch.full((B, 1), WordTokenizer.BOS, dtype=torch.long, device=targets.device), targets[:, :-1]], dim=1)
             gain_valid = targets != WordTokenizer.PAD  # positions <bos> g₁ … gₙ
             gain_in = gain_in.masked_fill(~gain_valid, WordTokenizer.PAD)
             parts.append(self._text_tokens(gain_in, self.pos_gain, self.SEG_GAIN))
@@ -238,8 +238,8 @@ class SmallBackbone(nn.Module):
         key_valid = torch.cat(valid, dim=1)  # (B, T)
         n_prefix = img.shape[1] + txt.shape[1]
         T = x.shape[1]
-        is_gain = torch.arange(T) >= n_prefix
-        causal = torch.ones(T, T, dtype=torch.bool).tril()
+        is_gain = torch.arange(T, device=x.device) >= n_prefix
+        causal = torch.ones(T, T, dtype=torch.bool, device=x.device).tril()
         allowed = ~is_gain[None, :] | (is_gain[:, None] & causal)  # (T, T): prefix full, gain causal
         mask = (allowed[None] & key_valid[:, None, :])[:, None]  # (B, 1, T, T)
         for blk in self.blocks:

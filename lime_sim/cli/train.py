@@ -1,0 +1,62 @@
+"""``lime-sim train``: train LIME-small on a mined dataset (and ``lime-sim train-report``)."""
+
+from __future__ import annotations
+
+import json
+
+import typer
+
+
+def train_cmd(
+    data: str = typer.Option(..., "--data", help="Training dataset folder (lime-sim mine --split train)."),
+    out: str = typer.Option(..., "--out", help="Checkpoint folder (written periodically; loadable at any save)."),
+    val_data: str = typer.Option(None, "--val-data", help="Validation dataset from held-out scenes (--split val)."),
+    steps: int = typer.Option(None, help="Total optimizer steps."),
+    epochs: float = typer.Option(None, help="Or: passes over the balanced examples."),
+    max_minutes: float = typer.Option(None, "--max-minutes", help="Wall-clock budget; without --steps the step count is fitted to it."),
+    batch_size: int = typer.Option(32, help="Batch size."),
+    lr: float = typer.Option(1e-3, help="Peak learning rate (AdamW, cosine, 3 % warm-up)."),
+    eval_every: int = typer.Option(400, help="Teacher-forced validation every N steps."),
+    save_every_minutes: float = typer.Option(5.0, help="Checkpoint period (minutes)."),
+    threads: int = typer.Option(None, help="torch threads (default: torch's)."),
+    device: str = typer.Option("auto", help="auto (CUDA with bf16 when present), cpu or cuda."),
+    resume: bool = typer.Option(False, "--resume", help="Continue from OUT/train_state."),
+    seed: int = typer.Option(0, help="Seed."),
+    width: int = typer.Option(None, help="Backbone width override (default: the small backbone's)."),
+    depth: int = typer.Option(None, help="Backbone depth override."),
+    no_eval: bool = typer.Option(False, "--no-eval", help="Skip the sampling metrics before and after training."),
+) -> None:
+    """Train the small LIME model (gain CE + flow matching) and write a checkpoint with curves and metrics."""
+    from pathlib import Path
+
+    from lime_sim.train.loop import TrainConfig, train
+
+    if not resume and (Path(out) / "train_state" / "state.json").is_file():
+        typer.echo(f"error: {out} already holds a training run; pass --resume to continue it or choose another --out", err=True)
+        raise typer.Exit(2)
+    bb = {k: v for k, v in (("width", width), ("depth", depth)) if v is not None}
+    if width is not None:
+        bb["heads"] = max(1, width // 32)
+    cfg = TrainConfig(data=data, out=out, val_data=val_data, steps=steps, epochs=epochs, max_minutes=max_minutes,
+                      batch_size=batch_size, lr=lr, eval_every=eval_every, save_every_minutes=save_every_minutes,
+                      threads=threads, device=device, seed=seed, backbone=bb, final_eval=not no_eval)
+    s = train(cfg)
+    typer.echo(json.dumps({k: s[k] for k in ("steps", "epochs", "examples_per_s", "train_seconds", "stopped_by_time")}))
+
+
+def report_cmd(
+    ckpt: str = typer.Argument(..., help="Checkpoint folder written by lime-sim train."),
+    data: str = typer.Option(..., "--data", help="Training dataset folder."),
+    val_data: str = typer.Option(None, "--val-data", help="Validation dataset folder."),
+    timings: str = typer.Option(None, help="JSON file of stage timings (scripts/train_default.sh writes it)."),
+    out: str = typer.Option(None, help="Report path (default CKPT/TRAINING_REPORT.md)."),
+) -> None:
+    """Write TRAINING_REPORT.md (commands, data statistics, curves, validation numbers, stage times)."""
+    from lime_sim.train.report import write_report
+
+    typer.echo(write_report(ckpt, data, val_data, timings, out))
+
+
+def register(app: typer.Typer) -> None:
+    app.command("train")(train_cmd)
+    app.command("train-report")(report_cmd)

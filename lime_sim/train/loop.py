@@ -1,0 +1,332 @@
+"""The training loop of LIME-small (paper §3: L = L_gain + λ·L_pose, teacher-forced gain, flow-matching pose).
+
+AdamW (weight decay 0.1), linear warm-up over 3 % of the steps then cosine decay, gradient-norm
+clip 1.0, λ_pose = 1 and hidden-state noise 0.01 (the model's config). Validation on held-out
+scenes (a separately mined ``val`` split): teacher-forced gain CE / pose loss every ``eval_every``
+steps, and the sampling metrics of :mod:`lime_sim.train.evaluate` before training (the untrained
+model) and at the end. The output folder is a loadable checkpoint at every save::
+
+    OUT/config.json, OUT/model.safetensors       the model (lime_sim.policy.checkpoint)
+    OUT/train_state/optimizer.safetensors, state.json   optimizer moments, step, schedule, RNG, history
+    OUT/train_config.json, OUT/metrics.jsonl, OUT/curves.png, OUT/eval.json
+
+``resume=True`` continues from ``OUT/train_state`` (same total steps and schedule). With
+``max_minutes`` and no ``steps``, the total step count is fixed after timing the first steps so the
+run (validation included) ends within the budget.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import time
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+
+import numpy as np
+import torch
+
+from lime_sim.policy.checkpoint import load_checkpoint, save_checkpoint
+from lime_sim.policy.model import Normalization, build_small_model
+from lime_sim.train.data import load_examples, vocabulary_texts
+from lime_sim.train.evaluate import mean_motion, sample_metrics, teacher_forced
+
+
+@dataclass
+class TrainConfig:
+    """A training run (saved as ``train_config.json``)."""
+
+    data: str
+    out: str
+    val_data: str | None = None
+    batch_size: int = 32
+    lr: float = 1e-3
+    weight_decay: float = 0.1
+    warmup_ratio: float = 0.03
+    min_lr_ratio: float = 0.05
+    grad_clip: float = 1.0
+    steps: int | None = None
+    epochs: float | None = None
+    max_minutes: float | None = None
+    eval_every: int = 400
+    save_every_minutes: float = 5.0
+    val_examples: int = 384  # teacher-forced subset
+    val_sample_examples: int = 240  # sampling-metrics subset
+    threads: int | None = None
+    device: str = "auto"
+    seed: int = 0
+    vocab_min_count: int = 2
+    backbone: dict = field(default_factory=dict)
+    head: dict = field(default_factory=dict)
+    model: dict = field(default_factory=dict)
+    final_eval: bool = True
+
+    def __post_init__(self) -> None:
+        if self.batch_size < 1 or self.lr <= 0 or not 0 <= self.warmup_ratio < 1 or self.grad_clip <= 0:
+            raise ValueError(f"invalid TrainConfig: {self}")
+        if self.steps is None and self.epochs is None and self.max_minutes is None:
+            raise ValueError("TrainConfig: give steps, epochs or max_minutes")
+
+
+def lr_at(step: int, total: int, cfg: TrainConfig) -> float:
+    warm = max(1, round(cfg.warmup_ratio * total))
+    if step < warm:
+        return cfg.lr * (step + 1) / warm
+    p = min(1.0, (step - warm) / max(1, total - warm))
+    return cfg.lr * (cfg.min_lr_ratio + (1 - cfg.min_lr_ratio) * 0.5 * (1 + math.cos(math.pi * p)))
+
+
+# ------------------------------------------------------------------------------- optimizer state
+def save_optimizer(opt: torch.optim.Optimizer, path: Path) -> None:
+    from safetensors.torch import save_file
+
+    sd = opt.state_dict()
+    tensors = {}
+    for pid, st in sd["state"].items():
+        for k, v in st.items():
+            tensors[f"{pid}.{k}"] = (v if torch.is_tensor(v) else torch.tensor(float(v))).detach().cpu().contiguous()
+    save_file(tensors, str(path))
+    path.with_suffix(".json").write_text(json.dumps(sd["param_groups"]))
+
+
+def load_optimizer(opt: torch.optim.Optimizer, path: Path) -> None:
+    from safetensors.torch import load_file
+
+    t = load_file(str(path))
+    state: dict = {}
+    for k, v in t.items():
+        pid, name = k.split(".", 1)
+        state.setdefault(int(pid), {})[name] = v
+    opt.load_state_dict({"state": state, "param_groups": json.loads(path.with_suffix(".json").read_text())})
+
+
+# ---------------------------------------------------------------------------------------- train
+def _device(name: str) -> str:
+    if name == "auto":
+        return "cuda" if torch.cuda.is_available() else "cpu"
+    return name
+
+
+def train(cfg: TrainConfig, progress: bool = True, log=print) -> dict:
+    """Run (or resume) training; returns the final summary (also written to ``OUT/eval.json``)."""
+    from tqdm import tqdm
+
+    t_start = time.perf_counter()
+    out = Path(cfg.out)
+    state_dir = out / "train_state"
+    resume = (state_dir / "state.json").is_file()
+    if cfg.threads:
+        torch.set_num_threads(cfg.threads)
+    device = _device(cfg.device)
+    torch.manual_seed(cfg.seed)
+    rng = np.random.default_rng(cfg.seed)
+
+    from lime_sim.policy.backbones.small import SmallBackboneConfig
+
+    bcfg = SmallBackboneConfig(**cfg.backbone)
+    t0 = time.perf_counter()
+    tr = load_examples(cfg.data, bcfg.image_width, bcfg.image_height)
+    va = load_examples(cfg.val_data, bcfg.image_width, bcfg.image_height, balanced=False) if cfg.val_data else None
+    t_load = time.perf_counter() - t0
+    if len(tr) == 0:
+        raise ValueError(f"{cfg.data} has no training examples")
+    log(f"data: {len(tr)} training examples ({len(tr.images)} start frames)"
+        + (f", {len(va)} validation examples" if va is not None else "") + f", loaded in {t_load:.1f} s")
+
+    if resume:
+        model = load_checkpoint(out)
+        st = json.loads((state_dir / "state.json").read_text())
+        log(f"resuming from step {st['step']} of {st['total_steps']}")
+    else:
+        model = build_small_model(vocabulary_texts(tr), backbone=cfg.backbone, head=cfg.head, model=cfg.model,
+                                  min_count=cfg.vocab_min_count)
+        model.set_normalization(Normalization.fit(tr.psi))
+        st = {"step": 0, "total_steps": None, "history": [], "elapsed_s": 0.0, "examples_seen": 0, "epoch": 0,
+              "perm_pos": 0, "evals": {}}
+    model.train()
+    model.to(device)
+    model._mean, model._std = model._mean.to(device), model._std.to(device)
+    decay = [p for n, p in model.named_parameters() if p.ndim >= 2 and "pos_" not in n]
+    no_decay = [p for n, p in model.named_parameters() if not (p.ndim >= 2 and "pos_" not in n)]
+    opt = torch.optim.AdamW([{"params": decay, "weight_decay": cfg.weight_decay}, {"params": no_decay, "weight_decay": 0.0}],
+                            lr=cfg.lr, betas=(0.9, 0.98))
+    if resume:
+        load_optimizer(opt, state_dir / "optimizer.safetensors")
+        rng = np.random.default_rng([cfg.seed, st["step"]])
+        torch.manual_seed(cfg.seed + st["step"])
+    out.mkdir(parents=True, exist_ok=True)
+    (out / "train_config.json").write_text(json.dumps(asdict(cfg), indent=1))
+
+    vrng = np.random.default_rng(12345)
+    v_idx = s_idx = None
+    if va is not None and len(va):
+        v_idx = np.sort(vrng.choice(len(va), size=min(cfg.val_examples, len(va)), replace=False))
+        s_idx = np.sort(vrng.choice(len(va), size=min(cfg.val_sample_examples, len(va)), replace=False))
+    baseline = mean_motion(tr.psi)
+
+    def full_eval(tag: str) -> dict:
+        if va is None or s_idx is None:
+            return {}
+        t = time.perf_counter()
+        model.cpu()
+        model._mean, model._std = model._mean.cpu(), model._std.cpu()
+        res = {"seen": sample_metrics(model, va, s_idx, seed=1, baseline=baseline),
+               "heldout": sample_metrics(model, va, s_idx, seed=1, heldout=True),
+               "teacher_forced": teacher_forced(model, va, v_idx)}
+        model.to(device)
+        model._mean, model._std = model._mean.to(device), model._std.to(device)
+        model.train()
+        res["seconds"] = time.perf_counter() - t
+        a = res["seen"]["all"]
+        log(f"[{tag}] val mean-of-5 t {a['mean_t']:.3f} m r {a['mean_r']:.1f}°, best-of-5 t {a['best_t']:.3f} m "
+            f"r {a['best_r']:.1f}°, mean-motion baseline t {a['base_t']:.3f} m r {a['base_r']:.1f}°, gain CE "
+            f"{res['teacher_forced']['gain']:.3f}, target named {a['target_named_rate']} ({res['seconds']:.0f} s)")
+        return res
+
+    if not resume and cfg.final_eval:
+        st["evals"]["untrained"] = full_eval("untrained")
+
+    N = len(tr)
+    perm = np.random.default_rng([cfg.seed, st["epoch"]]).permutation(N)
+    t_run0 = time.perf_counter()
+    elapsed0 = st["elapsed_s"]
+    budget_s = cfg.max_minutes * 60 if cfg.max_minutes else None
+    final_eval_s = 1.2 * st["evals"].get("untrained", {}).get("seconds", 0.0) + 10
+    total = cfg.steps or st["total_steps"]  # a resumed run may be given a new (longer) step count
+    if total is None:
+        if cfg.steps:
+            total = cfg.steps
+        elif cfg.epochs:
+            total = math.ceil(cfg.epochs * N / cfg.batch_size)
+    calib = 12 if total is None else 0
+    bar = tqdm(total=total, initial=st["step"], unit="step", disable=not progress, mininterval=2.0)
+    last_save = time.perf_counter()
+    ex_t0, ex_n = time.perf_counter(), 0
+    stopped_by_time = False
+    autocast = torch.autocast("cuda", dtype=torch.bfloat16) if device == "cuda" else None
+    while total is None or st["step"] < total:
+        step = st["step"]
+        if st["perm_pos"] + cfg.batch_size > N:
+            st["epoch"] += 1
+            st["perm_pos"] = 0
+            perm = np.random.default_rng([cfg.seed, st["epoch"]]).permutation(N)
+        b = perm[st["perm_pos"] : st["perm_pos"] + cfg.batch_size]
+        st["perm_pos"] += cfg.batch_size
+        texts = [tr.texts(int(e), rng) for e in b]
+        batch = model.make_batch(tr.images[tr.frame_of[b]], [t[0] for t in texts], [t[1] for t in texts], psi=tr.psi[b])
+        batch = {k: v.to(device) for k, v in batch.items()}
+        lr = lr_at(step, total or 10**9, cfg)
+        for gr in opt.param_groups:
+            gr["lr"] = lr
+        if autocast is not None:
+            with autocast:
+                loss = model.training_loss(batch)
+        else:
+            loss = model.training_loss(batch)
+        opt.zero_grad(set_to_none=True)
+        loss["total"].backward()
+        gn = float(torch.nn.utils.clip_grad_norm_(model.parameters(), cfg.grad_clip))
+        opt.step()
+        st["step"] += 1
+        st["examples_seen"] += len(b)
+        ex_n += len(b)
+        rec = {"step": st["step"], "lr": lr, "gain": loss["gain"].item(), "pose": loss["pose"].item(),
+               "total": loss["total"].item(), "grad_norm": gn}
+        elapsed = elapsed0 + time.perf_counter() - t_run0
+        if calib and st["step"] == calib:
+            s_per = (time.perf_counter() - t_run0) / calib
+            remaining = budget_s - (time.perf_counter() - t_start) - final_eval_s
+            evals = remaining / s_per / cfg.eval_every * (len(v_idx) / 64 * s_per * 0.5 if v_idx is not None else 0)
+            total = max(calib + 1, int((remaining - evals) / s_per * 0.93))
+            bar.total = total
+            log(f"timing: {s_per:.3f} s/step → {total} steps fit in the {cfg.max_minutes:g}-minute budget")
+        st["total_steps"] = total
+        if st["step"] % cfg.eval_every == 0 and v_idx is not None:
+            rec.update({f"val_{k}": v for k, v in teacher_forced(model, va, v_idx, device=device).items()})
+        st["history"].append(rec)
+        bar.update(1)
+        if st["step"] % 10 == 0:
+            bar.set_postfix(gain=f"{rec['gain']:.3f}", pose=f"{rec['pose']:.3f}", lr=f"{lr:.1e}",
+                            ex_s=f"{ex_n / (time.perf_counter() - ex_t0):.0f}")
+        if time.perf_counter() - last_save > cfg.save_every_minutes * 60:
+            st["elapsed_s"] = elapsed
+            _save(model, opt, st, out, cfg, len(tr))
+            last_save = time.perf_counter()
+        if budget_s is not None and time.perf_counter() - t_start > budget_s - final_eval_s:
+            stopped_by_time = True
+            log(f"time budget reached at step {st['step']} of {total}")
+            break
+    bar.close()
+    train_s = time.perf_counter() - t_run0
+    st["elapsed_s"] = elapsed0 + train_s
+    st["train_seconds_this_run"] = train_s
+    st["examples_per_s"] = ex_n / max(train_s, 1e-9)
+    st["stopped_by_time"] = stopped_by_time
+    if v_idx is not None:
+        st["history"][-1].update({f"val_{k}": v for k, v in teacher_forced(model, va, v_idx, device=device).items()})
+    _save(model, opt, st, out, cfg, len(tr))
+    if cfg.final_eval:
+        st["evals"]["trained"] = full_eval("trained")
+    summary = {"steps": st["step"], "total_steps": total, "epochs": st["examples_seen"] / N, "examples_seen": st["examples_seen"],
+               "train_examples": N, "train_frames": len(tr.images), "val_examples": len(va) if va is not None else 0,
+               "train_seconds": st["elapsed_s"], "examples_per_s": st["examples_per_s"], "load_seconds": t_load,
+               "stopped_by_time": stopped_by_time, "device": device, "threads": torch.get_num_threads(),
+               "evals": st["evals"], "baseline_mean_motion_psi": [float(v) for v in baseline.ravel()],
+               "wall_seconds": time.perf_counter() - t_start}
+    _save(model, opt, st, out, cfg, len(tr))
+    (out / "eval.json").write_text(json.dumps(summary, indent=1))
+    plot_curves(st["history"], out / "curves.png")
+    log(f"done: {st['step']} steps, {st['examples_per_s']:.1f} examples/s, {st['elapsed_s'] / 60:.1f} min of training")
+    return summary
+
+
+def _save(model, opt, st: dict, out: Path, cfg: TrainConfig, n_train: int) -> None:
+    model_cpu_mean = model._mean
+    sd = out / "train_state"
+    sd.mkdir(parents=True, exist_ok=True)
+    prov = {"data": str(cfg.data), "val_data": cfg.val_data, "steps": st["step"], "total_steps": st["total_steps"],
+            "train_examples": n_train, "examples_seen": st["examples_seen"], "train_config": asdict(cfg)}
+    # the checkpoint is written from CPU copies; the live model stays on its device
+    model._mean = model._mean.cpu()
+    model._std = model._std.cpu()
+    save_checkpoint(model, out, provenance=prov)
+    model._mean = model_cpu_mean.to(model_cpu_mean.device)
+    model._std = model._std.to(model_cpu_mean.device)
+    save_optimizer(opt, sd / "optimizer.safetensors")
+    (sd / "state.json").write_text(json.dumps(st))
+    with open(out / "metrics.jsonl", "w") as f:
+        for r in st["history"]:
+            f.write(json.dumps(r) + "\n")
+
+
+def plot_curves(history: list[dict], path: Path) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    if not history:
+        return
+    s = np.array([h["step"] for h in history])
+
+    def smooth(v, k=50):
+        v = np.asarray(v, dtype=float)
+        k = max(1, min(k, len(v) // 5 or 1))
+        return np.convolve(v, np.ones(k) / k, mode="valid"), s[k - 1 :]
+
+    fig, axes = plt.subplots(1, 3, figsize=(15, 4))
+    for ax, key in zip(axes[:2], ("gain", "pose"), strict=True):
+        v, x = smooth([h[key] for h in history])
+        ax.plot(x, v, label=f"train {key} (smoothed)")
+        vv = [(h["step"], h[f"val_{key}"]) for h in history if f"val_{key}" in h]
+        if vv:
+            ax.plot(*zip(*vv, strict=True), "o-", label=f"val {key}")
+        ax.set_xlabel("step")
+        ax.set_title("gain cross-entropy" if key == "gain" else "flow-matching pose loss")
+        ax.legend()
+    axes[2].plot(s, [h["lr"] for h in history])
+    axes[2].set_title("learning rate")
+    axes[2].set_xlabel("step")
+    fig.tight_layout()
+    fig.savefig(path, dpi=90)
+    plt.close(fig)

@@ -1,0 +1,151 @@
+"""TRAINING_REPORT.md for a trained checkpoint: commands, data, curves, validation numbers, stage times."""
+
+from __future__ import annotations
+
+import json
+import os
+from pathlib import Path
+
+
+def _f(v, nd=3) -> str:
+    if v is None:
+        return "–"
+    if isinstance(v, float):
+        return f"{v:.{nd}f}"
+    return str(v)
+
+
+def _pct(v) -> str:
+    return "–" if v is None else f"{100 * v:.1f} %"
+
+
+def write_report(ckpt: str, data: str, val_data: str | None = None, timings: str | None = None, out: str | None = None) -> str:
+    ck = Path(ckpt)
+    ev = json.loads((ck / "eval.json").read_text())
+    tcfg = json.loads((ck / "train_config.json").read_text())
+    dstats = json.loads((Path(data) / "stats.json").read_text())
+    dmeta = json.loads((Path(data) / "dataset.json").read_text())
+    vstats = json.loads((Path(val_data) / "stats.json").read_text()) if val_data else None
+    vmeta = json.loads((Path(val_data) / "dataset.json").read_text()) if val_data else None
+    tim = json.loads(Path(timings).read_text()) if timings and os.path.exists(timings) else {}
+    out_p = Path(out) if out else ck / "TRAINING_REPORT.md"
+    size_mb = (ck / "model.safetensors").stat().st_size / 1e6
+    cfg = json.loads((ck / "config.json").read_text())
+    import numpy as np
+
+    n_params = int(sum(np.prod(s) for s in cfg["tensors"].values()))
+    L = []
+    a = L.append
+    a("# LIME-small: training report\n")
+    a("The default checkpoint of the `lime` policy (`lime_sim/checkpoints/lime-small/`), trained by this project's "
+      "data engine on pairs mined in generated apartments. All numbers below were measured on this machine "
+      f"(2 shared CPU cores, device `{ev['device']}`, {ev['threads']} torch threads) and written by "
+      "`lime-sim train-report`.\n")
+    a("## Commands\n")
+    a("```bash\nbash scripts/train_default.sh   # = the four commands below, then this report\n")
+    mc, vc = dmeta["config"], (vmeta or {}).get("config", {})
+    a(f"lime-sim mine --split train --scenes {mc['scenes']} --workers {mc['workers']} --out {data}")
+    if vmeta:
+        a(f"lime-sim mine --split val --scenes {vc['scenes']} --workers {vc['workers']} --out {val_data}")
+    cmd = f"lime-sim train --data {tcfg['data']} --val-data {tcfg['val_data']} --out {tcfg['out']}"
+    if tcfg.get("max_minutes"):
+        cmd += f" --max-minutes {tcfg['max_minutes']:g}"
+    if tcfg.get("steps"):
+        cmd += f" --steps {tcfg['steps']}"
+    cmd += f" --threads {tcfg.get('threads') or 2}"
+    a(cmd)
+    a(f"lime-sim train-report {ckpt} --data {data} --val-data {val_data}\n```\n")
+    a(f"Training config: batch {tcfg['batch_size']}, AdamW lr {tcfg['lr']:g} (β = 0.9, 0.98), weight decay "
+      f"{tcfg['weight_decay']}, warm-up ratio {tcfg['warmup_ratio']}, cosine to {tcfg['min_lr_ratio']}×lr, grad clip "
+      f"{tcfg['grad_clip']}, λ_pose = 1, hidden-state noise 0.01, one intent per intent kind per pair and epoch, "
+      f"seed {tcfg['seed']}. Model: {n_params / 1e6:.2f} M parameters, `model.safetensors` {size_mb:.1f} MB.\n")
+    a("## Data\n")
+    sd = dmeta["seeds"]
+    a(f"* training scenes: `apartment` preset, split `train`, seeds {sd[0]}–{sd[1]} ({dstats['scenes']} scenes)")
+    if vmeta:
+        a(f"* validation scenes: split `val`, seeds {vmeta['seeds'][0]}–{vmeta['seeds'][1]} ({vstats['scenes']} scenes); "
+          "the `bench` split (9000–9999) was not touched")
+    a(f"* frames {mc['trajectories']['width']}×{mc['trajectories']['height']} px (16:9 like the benchmark camera), "
+      f"f ~ U(260, 350)·W/640; {mc['trajectories']['tours']} room tour + {mc['trajectories']['interactions']} "
+      "interaction clips per scene; displacement filter "
+      f"{mc['filter']['min_translation']}–{mc['filter']['max_translation']} m or "
+      f"{mc['filter']['min_rotation_deg']}–{mc['filter']['max_rotation_deg']}°; privileged labeller\n")
+    a("| | train | val |\n|---|---|---|")
+    for k in ("pairs", "info_gain_pairs", "intentions", "heldout_intentions", "examples_mined", "examples_balanced", "quota"):
+        a(f"| {k} | {dstats.get(k)} | {vstats.get(k) if vstats else '–'} |")
+    a(f"| pairs by source | {dstats['by_source_pairs']} | {vstats['by_source_pairs'] if vstats else '–'} |")
+    a(f"| pairs by activity | {dstats['by_activity_pairs']} | {vstats['by_activity_pairs'] if vstats else '–'} |")
+    a(f"| translation (m) mean / p50 / p90 / max | {' / '.join(_f(dstats['translation_m'][k], 2) for k in ('mean', 'p50', 'p90', 'max'))} | "
+      + (" / ".join(_f(vstats['translation_m'][k], 2) for k in ("mean", "p50", "p90", "max")) if vstats else "–") + " |")
+    a(f"| rotation (°) mean / p50 / p90 / max | {' / '.join(_f(dstats['rotation_deg'][k], 1) for k in ('mean', 'p50', 'p90', 'max'))} | "
+      + (" / ".join(_f(vstats['rotation_deg'][k], 1) for k in ("mean", "p50", "p90", "max")) if vstats else "–") + " |")
+    a("\nBalanced training examples per factor (mined → kept):\n")
+    for f_, d in dstats["balanced"].items():
+        a(f"* **{f_}**: " + ", ".join(f"{k} {dstats['mined'][f_].get(k, 0)}→{v}" for k, v in d.items()))
+    a("\n![dataset balance](dataset_balance.png)\n")
+    a("## Training\n")
+    a(f"{ev['steps']} steps of {ev['total_steps']} planned ({ev['epochs']:.2f} epochs over {ev['train_examples']} balanced "
+      f"examples from {ev['train_frames']} start frames), {ev['train_seconds'] / 60:.1f} min, "
+      f"**{ev['examples_per_s']:.1f} examples/s**" + (" — stopped by the time budget." if ev["stopped_by_time"] else ".") + "\n")
+    a("![loss curves](curves.png)\n")
+    hist = [json.loads(x) for x in (ck / "metrics.jsonl").read_text().splitlines() if x.strip()]
+    vals = [h for h in hist if "val_gain" in h]
+    if vals:
+        a("| step | train gain CE | train pose loss | val gain CE | val pose loss |\n|---|---|---|---|---|")
+        for h in vals[:: max(1, len(vals) // 8)] + ([vals[-1]] if len(vals) > 1 else []):
+            a(f"| {h['step']} | {h['gain']:.3f} | {h['pose']:.3f} | {h['val_gain']:.3f} | {h['val_pose']:.3f} |")
+        a("")
+    a("## Validation on held-out scenes\n")
+    evs = ev["evals"]
+    tr, un = evs.get("trained", {}), evs.get("untrained", {})
+    if tr:
+        s_all, h_all = tr["seen"]["all"], tr["heldout"]["all"]
+        u_all = un.get("seen", {}).get("all", {})
+        a(f"{s_all['n']} validation examples (pair × intent kind, seen phrasing; {h_all.get('n', 0)} of them also with a "
+          "held-out phrasing). Errors are translation (m) / rotation (°) against the mined goal pose; mean-of-5 = chordal "
+          "mean of 5 samples; best-of-5 = the sample with the smallest motion-cost error.\n")
+        a("| model | mean-of-5 t (m) | mean-of-5 r (°) | best-of-5 t (m) | best-of-5 r (°) | gain CE |\n|---|---|---|---|---|---|")
+        a(f"| dataset mean motion | {_f(s_all['base_t'])} | {_f(s_all['base_r'], 1)} | – | – | – |")
+        if u_all:
+            a(f"| untrained model | {_f(u_all['mean_t'])} | {_f(u_all['mean_r'], 1)} | {_f(u_all['best_t'])} | "
+              f"{_f(u_all['best_r'], 1)} | {_f(un['teacher_forced']['gain'])} |")
+        a(f"| **LIME-small (seen phrasings)** | **{_f(s_all['mean_t'])}** | **{_f(s_all['mean_r'], 1)}** | {_f(s_all['best_t'])} | "
+          f"{_f(s_all['best_r'], 1)} | {_f(tr['teacher_forced']['gain'])} |")
+        if h_all:
+            a(f"| LIME-small (held-out phrasings) | {_f(h_all['mean_t'])} | {_f(h_all['mean_r'], 1)} | {_f(h_all['best_t'])} | "
+              f"{_f(h_all['best_r'], 1)} | – |")
+        a("\nPer intent kind (seen phrasings): errors, sample spread (mean distance of the 5 sample positions to their "
+          "mean; mean angle of the 5 rotations to their chordal mean) and the rate at which the generated gain names "
+          "the intent's target object (category or synonym; the ground-truth caption's rate for reference).\n")
+        a("| kind | n | mean-of-5 t / r | baseline t / r | spread t (m) | spread r (°) | gain names target | GT caption names target |")
+        a("|---|---|---|---|---|---|---|---|")
+        for k, d in tr["seen"]["by_kind"].items():
+            a(f"| {k} | {d['n']} | {_f(d['mean_t'])} / {_f(d['mean_r'], 1)} | {_f(d['base_t'])} / {_f(d['base_r'], 1)} | "
+              f"{_f(d['spread_t'])} | {_f(d['spread_r'], 1)} | {_pct(d['target_named_rate'])} | {_pct(d['gt_caption_target_rate'])} |")
+        a(f"| all | {s_all['n']} | {_f(s_all['mean_t'])} / {_f(s_all['mean_r'], 1)} | {_f(s_all['base_t'])} / {_f(s_all['base_r'], 1)} | "
+          f"{_f(s_all['spread_t'])} | {_f(s_all['spread_r'], 1)} | {_pct(s_all['target_named_rate'])} | {_pct(s_all['gt_caption_target_rate'])} |")
+        if h_all:
+            a("\nSeen vs held-out phrasings (same pairs and kinds; held-out templates: "
+              "`lime_sim.data.intents.HELDOUT_TEMPLATES`, never trained on; words they add are `<unk>` to the model):\n")
+            a("| phrasing | n | mean-of-5 t | mean-of-5 r | best-of-5 t | best-of-5 r | gain names target |\n|---|---|---|---|---|---|---|")
+            for name, d in (("seen", s_all), ("held-out", h_all)):
+                a(f"| {name} | {d['n']} | {_f(d['mean_t'])} | {_f(d['mean_r'], 1)} | {_f(d['best_t'])} | {_f(d['best_r'], 1)} | "
+                  f"{_pct(d['target_named_rate'])} |")
+            a("\nBy kind, held-out phrasings: " + "; ".join(
+                f"{k} t {_f(d['mean_t'])} m / r {_f(d['mean_r'], 1)}° / names target {_pct(d['target_named_rate'])}"
+                for k, d in tr["heldout"]["by_kind"].items()))
+        a("\nSample generations (validation, seen phrasings):\n")
+        for e in tr["seen"]["examples"][:8]:
+            a(f"* [{e['kind']}] *{e['intent']}* → “{e['gain']}” (mean-of-5 error {e['mean_t']:.2f} m, {e['mean_r']:.0f}°)")
+    a("\n## Time per stage (this machine)\n")
+    a("| stage | minutes |\n|---|---|")
+    for k, v in tim.items():
+        a(f"| {k} | {v / 60:.1f} |")
+    a(f"| training loop (inside `train`) | {ev['train_seconds'] / 60:.1f} |")
+    for tag in ("untrained", "trained"):
+        if tag in evs and "seconds" in evs[tag]:
+            a(f"| validation sampling ({tag}) | {evs[tag]['seconds'] / 60:.1f} |")
+    a(f"\nMining throughput (train): {_f(dstats.get('mining', {}).get('pairs_per_s'), 1)} pairs/s "
+      f"({dstats.get('mining', {}).get('new_pairs')} pairs in {_f(dstats.get('mining', {}).get('seconds', 0) / 60, 1)} min).\n")
+    out_p.write_text("\n".join(L) + "\n")
+    return str(out_p)

@@ -1,0 +1,98 @@
+"""Training loop: a short run lowers both losses, checkpoints load into the ``lime`` policy, resume continues."""
+
+from __future__ import annotations
+
+import itertools
+import json
+
+import numpy as np
+import pytest
+import torch
+
+from lime_sim.data.mining import MineConfig, mine
+from lime_sim.data.trajectories import TrajectoryConfig
+from lime_sim.train.loop import TrainConfig, lr_at, train
+
+TINY_BACKBONE = {"width": 64, "depth": 2, "heads": 2, "stem_channels": [16, 32, 48]}
+TINY_HEAD = {"hidden": 64, "depth": 1, "heads": 2}
+
+
+@pytest.fixture(scope="module")
+def tiny_data(tmp_path_factory):
+    root = tmp_path_factory.mktemp("data")
+    traj = TrajectoryConfig(interactions=3, tour_max_frames=16)
+    kw = {"scenes": 1, "pairs_per_tour": 16, "pairs_per_interaction": 5, "trajectories": traj}
+    mine(root / "train", MineConfig(split="train", **kw), progress=False)
+    mine(root / "val", MineConfig(split="val", **kw), progress=False)
+    return root
+
+
+def _cfg(tiny_data, out, **kw) -> TrainConfig:
+    base = {"data": str(tiny_data / "train"), "out": str(out), "batch_size": 16, "lr": 3e-3, "threads": 2,
+            "backbone": TINY_BACKBONE, "head": TINY_HEAD, "final_eval": False, "eval_every": 10**6, "vocab_min_count": 1}
+    return TrainConfig(**{**base, **kw})
+
+
+def test_lr_schedule_warmup_then_cosine():
+    cfg = TrainConfig(data="x", out="y", steps=1000, lr=1e-3)
+    lrs = [lr_at(s, 1000, cfg) for s in range(1000)]
+    assert lrs[0] < lrs[29] and abs(max(lrs) - 1e-3) < 1e-9 and int(np.argmax(lrs)) == 29  # 3 % warm-up
+    assert all(a >= b for a, b in itertools.pairwise(lrs[30:])) and lrs[-1] >= 0.05e-3 - 1e-12
+
+
+def test_short_training_lowers_both_losses(tiny_data, tmp_path):
+    from lime_sim.policy.checkpoint import load_checkpoint
+    from lime_sim.policy.model import Normalization, build_small_model
+    from lime_sim.train.data import load_examples, vocabulary_texts
+    from lime_sim.train.evaluate import teacher_forced
+
+    cfg = _cfg(tiny_data, tmp_path / "ck", steps=40, val_data=str(tiny_data / "val"), eval_every=20, val_examples=32)
+    summary = train(cfg, progress=False, log=lambda *_: None)
+    assert summary["steps"] == 40 and summary["examples_per_s"] > 0
+    ex = load_examples(cfg.data, 160, 96)
+    idx = np.arange(min(len(ex), 64))
+    torch.manual_seed(0)
+    fresh = build_small_model(vocabulary_texts(ex), backbone=TINY_BACKBONE, head=TINY_HEAD, min_count=1)
+    fresh.set_normalization(Normalization.fit(ex.psi))
+    before = teacher_forced(fresh, ex, idx, seed=3)
+    trained = load_checkpoint(tmp_path / "ck")
+    after = teacher_forced(trained, ex, idx, seed=3)
+    assert after["gain"] < 0.7 * before["gain"], (before, after)
+    assert after["pose"] < 0.95 * before["pose"], (before, after)
+    hist = [json.loads(x) for x in (tmp_path / "ck" / "metrics.jsonl").read_text().splitlines()]
+    assert len(hist) == 40 and "val_gain" in hist[19]
+    assert (tmp_path / "ck" / "curves.png").is_file()
+    # the checkpoint is what the lime policy loads
+    from lime_sim.observation import Observation
+    from lime_sim.policy.lime import LimePolicy, LimePolicyConfig
+
+    pol = LimePolicy.from_config(LimePolicyConfig(checkpoint=str(tmp_path / "ck")))
+    from lime_sim.geometry.camera import Intrinsics
+
+    intr = Intrinsics.from_focal(64, 36, 30)
+    obs = Observation(np.zeros((36, 64, 3), np.uint8), np.ones((36, 64), np.float32), -np.ones((36, 64), np.int32), intr, np.eye(4))
+    prop = pol.propose(obs, "find the red mug", 5, np.random.default_rng(0))
+    assert prop.T_cam_target.shape == (5, 4, 4)
+
+
+def test_resume_continues_the_same_run(tiny_data, tmp_path):
+    out = tmp_path / "ck"
+    train(_cfg(tiny_data, out, steps=6, save_every_minutes=1e-6), progress=False, log=lambda *_: None)
+    st = json.loads((out / "train_state" / "state.json").read_text())
+    assert st["step"] == 6 and (out / "train_state" / "optimizer.safetensors").is_file()
+    s = train(_cfg(tiny_data, out, steps=10), progress=False, log=lambda *_: None)
+    assert s["steps"] == 10
+    hist = [json.loads(x) for x in (out / "metrics.jsonl").read_text().splitlines()]
+    assert [h["step"] for h in hist] == list(range(1, 11))
+
+
+@pytest.mark.slow
+def test_two_minute_training_run(tiny_data, tmp_path):
+    """The issue's two-minute run with the default-size model: both losses fall."""
+    cfg = TrainConfig(data=str(tiny_data / "train"), out=str(tmp_path / "ck"), val_data=str(tiny_data / "val"),
+                      max_minutes=2.0, batch_size=16, threads=2, final_eval=False, eval_every=50, vocab_min_count=1)
+    train(cfg, progress=False, log=lambda *_: None)
+    hist = [json.loads(x) for x in (tmp_path / "ck" / "metrics.jsonl").read_text().splitlines()]
+    k = max(3, len(hist) // 5)
+    for key in ("gain", "pose"):
+        assert np.mean([h[key] for h in hist[-k:]]) < np.mean([h[key] for h in hist[:k]])
