@@ -70,10 +70,11 @@ MOTION_PLANNERS: Registry[type] = Registry("motion planner")
 
 @MOTION_PLANNERS.register("legged_arm")
 class LeggedArmMotion:
-    def __init__(self, robot, config: PlanningConfig) -> None:
+    def __init__(self, robot, config: PlanningConfig, obstacles=None) -> None:
         self.robot = robot
         self.cfg = config
-        self.base = BasePlanner(robot.scene.occupancy(), robot.footprint, config)
+        # obstacles: other robots (lime_sim.planning.obstacles.RobotObstacles) for the base planner
+        self.base = BasePlanner(robot.scene.occupancy(), robot.footprint, config, obstacles=obstacles)
         self.arm = ArmPlanner(robot, config)
 
     def _arm_states(self, body, path: np.ndarray) -> list:
@@ -184,7 +185,8 @@ class LeggedArmMotion:
 
 @MOTION_PLANNERS.register("free_camera")
 class FreeCameraMotion:
-    def __init__(self, robot, config: PlanningConfig) -> None:
+    def __init__(self, robot, config: PlanningConfig, obstacles=None) -> None:
+        # a free camera has no footprint: other robots' floor rectangles do not constrain it
         self.robot = robot
         self.cfg = config
         self.planner = CameraPlanner(robot.scene, config.model_copy(update={"camera_clearance_m": min(config.camera_clearance_m, robot.clearance)}))
@@ -202,9 +204,9 @@ class FreeCameraMotion:
         return mp
 
 
-def motion_planner(robot, config: PlanningConfig | None = None):
-    """The whole-body motion planner registered for ``robot.name``."""
-    return MOTION_PLANNERS.get(robot.name)(robot, config or PlanningConfig())
+def motion_planner(robot, config: PlanningConfig | None = None, obstacles=None):
+    """The whole-body motion planner registered for ``robot.name``; ``obstacles``: other robots (multi-robot scenes)."""
+    return MOTION_PLANNERS.get(robot.name)(robot, config or PlanningConfig(), obstacles=obstacles)
 
 
 def plan_motion(robot, start, goal, config: PlanningConfig | None = None, seed: int = 0) -> MotionPlan:

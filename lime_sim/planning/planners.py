@@ -50,11 +50,13 @@ class BasePlanner:
     uninflated footprint.
     """
 
-    def __init__(self, occ, footprint: tuple[float, float], config: PlanningConfig | None = None) -> None:
+    def __init__(self, occ, footprint: tuple[float, float], config: PlanningConfig | None = None, obstacles=None) -> None:
         self.occ = occ
         self.L, self.W = footprint
         self.cfg = config or PlanningConfig()
         self.n_checks = 0
+        # multi-robot: other robots' footprints and reserved paths (RobotObstacles), or None when alone
+        self.obstacles = obstacles if obstacles is not None and len(obstacles) else None
 
     def lut(self, margin: float | None = None):
         from lime_sim.planning.cspace import cspace_lut
@@ -64,7 +66,11 @@ class BasePlanner:
 
     def valid(self, x: float, y: float, yaw: float, margin: float | None = None) -> bool:
         self.n_checks += 1
-        return self.lut(margin).valid(x, y, yaw)
+        m = self.cfg.base_margin_m if margin is None else margin
+        return self.lut(margin).valid(x, y, yaw) and self._robots_free(x, y, yaw, m)
+
+    def _robots_free(self, x: float, y: float, yaw: float, margin: float) -> bool:
+        return self.obstacles is None or self.obstacles.free(x, y, yaw, self.L + margin, self.W + margin)
 
     def plan(self, start: tuple[float, float, float], goal: tuple[float, float, float], seed: int = 0) -> PlanResult:
         ob, og, _ = ompl_modules()
@@ -91,7 +97,8 @@ class BasePlanner:
 
         def valid_state(s) -> bool:
             self.n_checks += 1
-            return lut.valid(s.getX(), s.getY(), s.getYaw())
+            x, y, yaw = s.getX(), s.getY(), s.getYaw()
+            return lut.valid(x, y, yaw) and self._robots_free(x, y, yaw, margin)
 
         ss.setStateValidityChecker(valid_state)
         si = ss.getSpaceInformation()
@@ -113,7 +120,9 @@ class BasePlanner:
                          info={"margin": margin})
         if cfg.recheck:
             t1 = time.perf_counter()
-            ok, bad = checks.check_base_path(self.occ, path, self.L, self.W, cfg.recheck_base_step_m, cfg.recheck_yaw_step_rad)
+            # other robots re-checked on the grid with their rectangles rasterised (not the planner's SAT test)
+            occ = self.obstacles.rasterize(self.occ) if self.obstacles is not None else self.occ
+            ok, bad = checks.check_base_path(occ, path, self.L, self.W, cfg.recheck_base_step_m, cfg.recheck_yaw_step_rad)
             res.info["recheck_ms"] = (time.perf_counter() - t1) * 1e3
             res.checked = ok
             if not ok:

@@ -22,6 +22,9 @@ def plan_to(ctx, choice, cfg, seed: int):
     if not sol.collision_free:
         attempt["plan"] = {"status": "goal_in_collision"}
         return attempt, None, sol, dt_solve
-    mp = motion_planner(robot, cfg.planning).plan(robot.state, sol.state, seed)
+    # multi-robot scenes set ctx.obstacles: a callable giving the other robots' footprints and reserved paths now
+    obstacles = getattr(ctx, "obstacles", None)
+    mp = motion_planner(robot, cfg.planning, obstacles=obstacles() if callable(obstacles) else obstacles).plan(
+        robot.state, sol.state, seed)
     attempt["plan"] = mp.to_dict()
     return attempt, mp, sol, dt_solve

@@ -137,8 +137,12 @@ def _init_worker() -> None:
 
 
 def run(config: RunConfig | None = None, out: str | None = None, resume: str | None = None, workers: int = 1,
-        quiet: bool = False, root: str = RUNS_DIR) -> str:
-    """Run (or finish, with ``resume``) a run folder; returns its path."""
+        quiet: bool = False, root: str = RUNS_DIR, ray: str | None = None) -> str:
+    """Run (or finish, with ``resume``) a run folder; returns its path.
+
+    ``ray``: None for this machine (serial or ``workers`` processes), ``"auto"`` or a cluster address
+    to run the same episode function as Ray tasks (:mod:`lime_sim.tasks.ray_runner`).
+    """
     if resume:
         run_dir = resume
         with open(os.path.join(run_dir, "config.yaml")) as f:
@@ -161,7 +165,14 @@ def run(config: RunConfig | None = None, out: str | None = None, resume: str | N
     from tqdm import tqdm
 
     bar = tqdm(total=len(config.overrides) or config.episodes, initial=len(done_ids), desc=config.task, unit="ep", disable=quiet)
-    if workers <= 1:
+    if ray and todo:
+        # the same pure episode function as Ray tasks; results merged exactly like the pool's
+        from lime_sim.tasks.ray_runner import map_episodes
+
+        for rec in map_episodes([c.model_dump(mode="json") for c in todo], address=ray, quiet=quiet):
+            append_line(ep_path, rec)
+            bar.update(1)
+    elif workers <= 1:
         for c in todo:
             from lime_sim.tasks.episode import run_episode
 

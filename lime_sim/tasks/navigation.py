@@ -1,0 +1,357 @@
+"""Mid-distance navigation: a target 3–10 m away, often in another room, reached by repeating one intent.
+
+Task Description
+    The legged robot starts at a scene spawn; the intent "go to the <target>" (held-out phrasings,
+    used in turn) is repeated every step. Each step is the one loop: policy samples → strategy →
+    whole-body goal → OMPL base path with the robot's footprint → walk with the gait → new view.
+Randomizations
+    Scene seeds from the held-out ``test`` split (:mod:`lime_sim.world.splits`); the target is drawn
+    among the scene's objects whose shortest walk from the spawn is ``min_m``–``max_m`` (other rooms
+    preferred); the phrasing order; the camera focal length.
+Success Conditions
+    The benchmark's target-approaching criterion (judge ``benchmark``, :mod:`.benchmark.judges`):
+    stage 1, camera centre to target AABB below the size-adaptive threshold; stage 2, the target is
+    recognisable. The episode stops at the first success (or the budget / step limit).
+Metrics
+    SR, SPL (Anderson et al. 2018: S · l / max(p, l), with l the shortest walk on the occupancy grid
+    from the start to the nearest base position from which the camera can be within the threshold,
+    for the robot's clearance, and p the base path walked), path length, steps, planning time,
+    collisions (must be 0) and minimum clearance (camera to the scene; base footprint to the grid).
+
+The shortest path: Dijkstra over the 8-connected free cells whose distance-transform value exceeds
+the robot's inscribed radius (half its footprint width), from the start cell; the goal set is every
+such cell within ``threshold + reach`` of the target's footprint in the plane, ``reach`` being the
+horizontal offset of the camera ahead of the base at the robot's ready pose (so l is a lower bound of
+any successful walk and SPL ≤ 1).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from lime_sim.tasks.components import METRICS, EpisodeContext
+from lime_sim.tasks.records import StepRecord
+
+NAV_BUDGET = 150.0  # 15 m or 1500°: mid-distance walks exceed the benchmark's local budget of 60
+NAV_STEPS = 12
+#: legged robot: footprint (legs included) and camera reach ahead of the base at the ready pose
+LEGGED_FOOTPRINT = (1.2, 0.62)
+LEGGED_REACH_M = 0.75
+P10_P90 = (0.2, 2.0)
+ORACLE_CLEARANCE_M = 0.5  # target-size percentiles of the adaptive threshold (the benchmark generator's defaults)
+
+
+# ------------------------------------------------------------------------------------ shortest paths
+def _free_graph(occ, radius: float):
+    from scipy.sparse import coo_matrix
+
+    free = occ.distance > radius
+    ny, nx = free.shape
+    idx = -np.ones(free.shape, dtype=np.int64)
+    iy, ix = np.nonzero(free)
+    idx[iy, ix] = np.arange(len(iy))
+    rows, cols, w = [], [], []
+    res = occ.resolution
+    for dy, dx in ((0, 1), (1, 0), (1, 1), (1, -1)):  # each undirected neighbour pair once: (y, x) – (y+dy, x+dx)
+        a = idx[0: ny - dy, max(0, -dx): nx - max(0, dx)]
+        b = idx[dy: ny, max(0, dx): nx + min(0, dx)]
+        m = (a >= 0) & (b >= 0)
+        rows.append(a[m])
+        cols.append(b[m])
+        w.append(np.full(int(m.sum()), res * (np.sqrt(2.0) if dx and dy else 1.0)))
+    r, c, ww = np.concatenate(rows), np.concatenate(cols), np.concatenate(w)
+    n = len(iy)
+    g = coo_matrix((np.r_[ww, ww], (np.r_[r, c], np.r_[c, r])), shape=(n, n)).tocsr()
+    return g, idx, free
+
+
+@dataclass
+class GeodesicField:
+    """Walking distances (metres) from a start cell to every reachable free cell of an occupancy grid."""
+
+    occ: object
+    dist: np.ndarray  # (ny, nx), inf where unreachable or not free
+
+    def to_region(self, mask: np.ndarray) -> tuple[float, tuple[int, int] | None]:
+        """Shortest distance to any cell of ``mask`` and that cell (ix, iy)."""
+        d = np.where(mask, self.dist, np.inf)
+        k = int(np.argmin(d))
+        if not np.isfinite(d.flat[k]):
+            return float("inf"), None
+        iy, ix = np.unravel_index(k, d.shape)
+        return float(d.flat[k]), (int(ix), int(iy))
+
+
+def geodesic_from(occ, xy: tuple[float, float], radius: float) -> GeodesicField:
+    """Dijkstra on the 8-connected grid of cells with clearance > ``radius`` from the cell nearest ``xy``."""
+    from scipy.sparse.csgraph import dijkstra
+
+    g, idx, free = _free_graph(occ, radius)
+    c = occ.world_to_cell(np.array([xy]))[0]
+    # the start may sit closer to furniture than the radius (a spawn): start from the nearest free cell
+    iy, ix = np.nonzero(free)
+    if not len(iy):
+        return GeodesicField(occ, np.full(free.shape, np.inf))
+    j = int(np.argmin((ix - c[0]) ** 2 + (iy - c[1]) ** 2))
+    d0 = float(np.hypot(ix[j] - c[0], iy[j] - c[1]) * occ.resolution)
+    d = dijkstra(g, indices=int(idx[iy[j], ix[j]]))
+    out = np.full(free.shape, np.inf)
+    out[iy, ix] = d + d0
+    return GeodesicField(occ, out)
+
+
+def region_near(occ, aabb: tuple[np.ndarray, np.ndarray], within: float) -> np.ndarray:
+    """Cells whose centre is within ``within`` of the box's footprint in the plane."""
+    ny, nx = occ.occ.shape
+    xs = occ.x0 + (np.arange(nx) + 0.5) * occ.resolution
+    ys = occ.y0 + (np.arange(ny) + 0.5) * occ.resolution
+    lo, hi = aabb
+    dx = np.maximum(np.maximum(lo[0] - xs, 0.0), xs - hi[0])
+    dy = np.maximum(np.maximum(lo[1] - ys, 0.0), ys - hi[1])
+    return np.hypot(dx[None, :], dy[:, None]) <= within
+
+
+def target_threshold(inst) -> float:
+    from lime_sim.tasks.benchmark.judges import adaptive_threshold
+
+    lo, hi = inst.aabb
+    return adaptive_threshold(float((hi - lo).max()), *P10_P90)
+
+
+def shortest_path_to_target(scene, start_xy: tuple[float, float], inst, radius: float = LEGGED_FOOTPRINT[1] / 2,
+                            reach: float = LEGGED_REACH_M, field: GeodesicField | None = None) -> tuple[float, tuple | None]:
+    """(l, goal cell) of the SPL denominator; ``l`` is inf when the target cannot be approached."""
+    occ = scene.occupancy()
+    field = field or geodesic_from(occ, start_xy, radius)
+    return field.to_region(region_near(occ, inst.aabb, target_threshold(inst) + reach))
+
+
+def footprint_clearance(occ, x: float, y: float, yaw: float, length: float, width: float) -> float:
+    """Distance from the footprint's outline to the nearest occupied cell (0 when touching)."""
+    pts = occ.footprint_points(x, y, yaw, length, width, step=occ.resolution)
+    c, s = np.cos(yaw), np.sin(yaw)
+    loc = (pts - [x, y]) @ np.array([[c, -s], [s, c]])
+    edge = (np.abs(np.abs(loc[:, 0]) - length / 2) < 1e-6) | (np.abs(np.abs(loc[:, 1]) - width / 2) < 1e-6)
+    return float(np.clip(occ.clearance(pts[edge]) - occ.resolution / 2, 0.0, None).min())
+
+
+# ------------------------------------------------------------------------------------ metric
+@METRICS.register("navigation")
+@dataclass
+class NavigationMetric:
+    """SPL, path walked until success, planning time, minimum base-footprint clearance.
+
+    ``shortest_path_m`` comes from the episode's config (computed once, when the episode is drawn).
+    """
+
+    shortest_path_m: float = 0.0
+    footprint: tuple[float, float] = LEGGED_FOOTPRINT
+
+    def reset(self, ctx: EpisodeContext) -> None:
+        self.path_m = 0.0
+        self.success = False
+        self.plan_time = 0.0
+        self.min_base = float("inf")
+        if ctx.start_base is not None and hasattr(ctx.robot, "footprint"):
+            self.min_base = footprint_clearance(ctx.scene.occupancy(), *ctx.start_base, *ctx.robot.footprint)
+
+    def update(self, ctx: EpisodeContext, step: StepRecord) -> None:
+        from lime_sim.planning.checks import densify_se2
+
+        for a in step.attempts:
+            self.plan_time += float(a.get("plan", {}).get("plan_ms", 0.0))
+        bp = np.asarray(step.base_path)
+        if len(bp) > 1:
+            if not self.success:
+                self.path_m += float(np.linalg.norm(np.diff(bp[:, :2], axis=0), axis=1).sum())
+            occ = ctx.scene.occupancy()
+            L, W = getattr(ctx.robot, "footprint", self.footprint)
+            for x, y, yaw in densify_se2(bp, 0.1, 0.2):
+                self.min_base = min(self.min_base, footprint_clearance(occ, x, y, yaw, L, W))
+        self.success = self.success or step.success
+
+    def value(self) -> dict:
+        p, ell = self.path_m, self.shortest_path_m
+        spl = float(ell / max(p, ell)) if self.success and ell > 0 else (1.0 if self.success else 0.0)
+        return {"spl": spl, "shortest_path_m": ell, "nav_path_m": p, "planning_total_ms": self.plan_time,
+                "min_base_clearance_m": self.min_base}
+
+
+# ------------------------------------------------------------------------------------ episodes
+def nav_phrasings(target_name: str, rng: np.random.Generator, heldout: bool = True) -> list[str]:
+    """The episode's navigation phrasings (held-out templates by default), in a drawn order."""
+    from lime_sim.data.intents import HELDOUT_TEMPLATES, TEMPLATES, fill
+
+    src = HELDOUT_TEMPLATES if heldout else TEMPLATES
+    ts = list(src["navigate"]["object"])
+    return [fill(ts[i], obj=f"the {target_name}") for i in rng.permutation(len(ts))]
+
+
+def oracle_goal(scene, inst, cell: tuple[int, int]) -> np.ndarray:
+    """A camera pose for the oracle: from the end of the shortest walk, reaching toward the target and looking at it."""
+    from lime_sim.geometry.se3 import look_at
+    from lime_sim.tasks.benchmark.judges import aabb_distance
+
+    occ = scene.occupancy()
+    base = occ.cell_centers(np.array([cell]))[0]
+    ctr = np.asarray(inst.center, float)
+    u = ctr[:2] - base
+    u = u / max(np.linalg.norm(u), 1e-9)
+    z = float(np.clip(ctr[2] + 0.45, 0.9, 1.6))
+    thr = target_threshold(inst)
+    eye = np.array([base[0], base[1], z])
+    for s in np.arange(0.0, 1.6, 0.05):  # reach toward the target until well inside the threshold
+        e = np.array([base[0] + s * u[0], base[1] + s * u[1], z])
+        if aabb_distance(e, inst.aabb) < 0.3:
+            break
+        eye = e
+        if aabb_distance(e, inst.aabb) < 0.75 * thr and s >= LEGGED_REACH_M * 0.6:
+            break
+    return look_at(eye, ctr)
+
+
+def draw_episode(scene, rng: np.random.Generator, min_m: float = 3.0, max_m: float = 10.0,
+                 start: tuple[float, float, float] | None = None, target: str | None = None) -> dict | None:
+    """A (start, target, shortest path, oracle goal) for ``scene``, or None when no object fits the range.
+
+    With ``target`` given, that object (any distance; ValueError when the robot cannot approach it).
+    """
+    occ = scene.occupancy()
+    if start is None:
+        start = tuple(scene.spec.robots[0].pose) if scene.spec.robots else None
+    if start is None:
+        return None
+    field = geodesic_from(occ, start[:2], LEGGED_FOOTPRINT[1] / 2)
+    # the oracle's stance: reachable with room to turn the 1.2 m body (the SPL bound keeps the inscribed radius)
+    roomy = geodesic_from(occ, start[:2], ORACLE_CLEARANCE_M)
+    room0 = scene.room_of(np.asarray(start[:2]))
+    names = [i.name for i in scene.objects if not i.is_structure]
+    cands = []
+    if target is not None:
+        inst = scene.by_name(target)  # raises with "did you mean"
+        ell, cell = shortest_path_to_target(scene, start[:2], inst, field=field)
+        _, cell_roomy = shortest_path_to_target(scene, start[:2], inst, field=roomy)
+        if cell is None:
+            raise ValueError(f"the robot cannot walk to within reach of {target!r} from {start}")
+        cands.append((inst.name, ell, cell_roomy or cell, scene.room_of(np.asarray(inst.center[:2])) is not room0))
+        names = []
+    for name in sorted(set(names)):
+        inst = scene.by_name(name)
+        if names.count(name) != 1 or name[-1].isdigit() or inst.parent is not None:
+            continue  # furniture standing on the floor, named unambiguously ("sofa 2" has a twin)
+        inst = scene.by_name(name)
+        ell, cell = shortest_path_to_target(scene, start[:2], inst, field=field)
+        if cell is None or not (min_m <= ell <= max_m):
+            continue
+        other = scene.room_of(np.asarray(inst.center[:2])) is not room0
+        _, cell_roomy = shortest_path_to_target(scene, start[:2], inst, field=roomy)
+        if cell_roomy is None:
+            continue  # only reachable through gaps the 1.2 m body cannot turn in: not a fair target
+        cands.append((name, ell, cell_roomy, other))
+    if not cands:
+        return None
+    pool = [c for c in cands if c[3]] or cands
+    name, ell, cell, other = pool[int(rng.integers(len(pool)))]
+    inst = scene.by_name(name)
+    return {"start": (float(start[0]), float(start[1]), float(start[2])), "target": name, "shortest_path_m": ell,
+            "other_room": bool(other), "T_world_goal": oracle_goal(scene, inst, cell).tolist(),
+            "threshold": target_threshold(inst), "max_side": float((inst.aabb[1] - inst.aabb[0]).max())}
+
+
+def nav_episode_config(scene: str, scene_seed: int, drawn: dict, policy: str = "oracle", policy_params: dict | None = None,
+                       strategy: str = "mean", samples: int = 5, steps: int = NAV_STEPS, budget: float = NAV_BUDGET,
+                       seed: int = 0, episode_id: int = 0, phrasings: list[str] | None = None, renderer: str = "auto",
+                       camera: dict | None = None, pictures: bool = True, gif: bool = True):
+    """The EpisodeConfig of one navigation episode (the loop configured for navigation)."""
+    from lime_sim.tasks.config import Component, EpisodeConfig, StopConfig, StrategyConfig
+
+    rng = np.random.default_rng([seed, episode_id, scene_seed, 404])
+    texts = phrasings or nav_phrasings(drawn["target"], rng)
+    recorders = [Component(name="steps")]
+    if pictures:
+        recorders.append(Component(name="topdown"))
+        if gif:
+            recorders.append(Component(name="gif"))
+    kw = {} if camera is None else {"camera": camera}
+    return EpisodeConfig(
+        task="navigate", run_seed=seed, episode_id=episode_id, scene=scene, scene_seed=scene_seed, embodiment="legged_arm",
+        start=drawn["start"], renderer=renderer, policy=Component(name=policy, params=policy_params or {}), n_samples=samples,
+        intent=Component(name="cycle", params={"texts": texts}), target=drawn["target"], target_standoff_m=0.8,
+        extras={"target": {"T_world_goal": drawn["T_world_goal"]}},
+        judge=Component(name="benchmark", params={"family": "target_approaching", "threshold": drawn["threshold"],
+                                                  "max_side": drawn["max_side"], "p10": P10_P90[0], "p90": P10_P90[1]}),
+        metrics=[Component(name="path"), Component(name="planning"), Component(name="clearance"),
+                 Component(name="navigation", params={"shortest_path_m": drawn["shortest_path_m"]})],
+        stop=StopConfig(max_steps=steps, budget=budget, stop_on_success=True, honour_policy_stop=True),
+        strategy=StrategyConfig(name=strategy, feasibility=True, max_attempts=3),
+        recorders=recorders, render_stride=6 if gif else 0, **kw,
+    )
+
+
+def heldout_episodes(n: int, seed: int = 0, preset: str = "apartment", min_m: float = 3.0, max_m: float = 10.0,
+                     split: str = "test", offset: int = 0, max_tries: int = 4) -> list[tuple[int, dict]]:
+    """``n`` (scene seed, drawn episode) pairs on held-out scenes of ``split`` (seeds without a fitting target are skipped)."""
+    from lime_sim.world.catalog import load_scene
+    from lime_sim.world.splits import split_seeds
+
+    out = []
+    for s in split_seeds(split, n * max_tries, offset):
+        sc = load_scene(preset, s)
+        d = draw_episode(sc, np.random.default_rng([seed, s, 17]), min_m, max_m)
+        if d is not None:
+            out.append((s, d))
+        if len(out) == n:
+            return out
+    raise ValueError(f"only {len(out)} of {n} held-out {preset!r} scenes had a target {min_m}–{max_m} m away")
+
+
+def nav_run_config(n: int = 10, seed: int = 0, policy: str = "oracle", policy_params: dict | None = None,
+                   strategy: str = "mean", samples: int = 5, steps: int = NAV_STEPS, preset: str = "apartment",
+                   renderer: str = "auto", camera: dict | None = None, pictures: bool = True, gif: bool = False):
+    """A RunConfig of ``n`` navigation episodes on held-out generated apartments (one per scene)."""
+    from lime_sim.tasks.runs import RunConfig
+
+    eps = heldout_episodes(n, seed, preset)
+    cfgs = [nav_episode_config(preset, s, d, policy, policy_params, strategy, samples, steps, seed=seed, episode_id=i,
+                               renderer=renderer, camera=camera, pictures=pictures, gif=gif)
+            for i, (s, d) in enumerate(eps)]
+    base = cfgs[0]
+    overrides = [c.model_dump(mode="json", include={"scene_seed", "start", "intent", "target", "extras", "judge", "metrics"})
+                 for c in cfgs]
+    return RunConfig(task="navigate", seed=seed, episode=base, overrides=overrides)
+
+
+def nav_table(records: list[dict]) -> dict:
+    """SR, SPL, path length, steps, planning time, collisions and minimum clearances over finished episodes."""
+    ok = [r for r in records if r["status"] == "ok"]
+    if not ok:
+        return {"episodes": len(records), "errors": len(records)}
+    m = lambda k: [r["metrics"].get(k) for r in ok]  # noqa: E731
+    return {
+        "episodes": len(records), "errors": len(records) - len(ok),
+        "SR": float(np.mean([r["success"] for r in ok])), "SPL": float(np.mean(m("spl"))),
+        "mean_path_m": float(np.mean(m("base_path_m"))), "mean_shortest_m": float(np.mean(m("shortest_path_m"))),
+        "mean_steps": float(np.mean([r["steps"] for r in ok])),
+        "mean_planning_s": float(np.mean(m("planning_total_ms")) / 1e3),
+        "collisions": int(sum(m("collisions"))),
+        "min_camera_clearance_m": float(np.min(m("min_clearance_m"))),
+        "min_base_clearance_m": float(np.min(m("min_base_clearance_m"))),
+    }
+
+
+def nav_table_markdown(rows: dict[str, dict]) -> str:
+    """One row per policy."""
+    head = ("| policy | episodes | SR | SPL | path (m) | shortest (m) | steps | planning (s/ep) | collisions | "
+            "min camera clearance (m) | min base clearance (m) |\n|---|---|---|---|---|---|---|---|---|---|---|\n")
+    f = lambda v: "–" if v is None else f"{v:.2f}"  # noqa: E731
+    body = "".join(f"| {p} | {t['episodes']} | {f(t.get('SR'))} | {f(t.get('SPL'))} | {f(t.get('mean_path_m'))} | "
+                   f"{f(t.get('mean_shortest_m'))} | {f(t.get('mean_steps'))} | {f(t.get('mean_planning_s'))} | "
+                   f"{t.get('collisions', '–')} | {f(t.get('min_camera_clearance_m'))} | {f(t.get('min_base_clearance_m'))} |\n"
+                   for p, t in rows.items())
+    return head + body
+
+
+__all__ = ["GeodesicField", "NavigationMetric", "draw_episode", "footprint_clearance", "geodesic_from", "heldout_episodes",
+           "nav_episode_config", "nav_run_config", "nav_table", "nav_table_markdown", "shortest_path_to_target"]

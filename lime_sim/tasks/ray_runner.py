@@ -1,0 +1,74 @@
+"""Episodes on Ray: the same pure episode function (:func:`lime_sim.tasks.runs._run_one`) as Ray tasks.
+
+``address``: ``"auto"`` joins the Ray instance running on this machine (``ray start --head``) or, if
+there is none, starts a local one; anything else (``"ray://host:10001"``, ``"host:6379"``) joins that
+cluster. Results come back as plain dicts in completion order; the run folder merges them exactly as
+it merges the process pool's (one atomic line per finished episode, sorted by id at the end), so a
+Ray run equals a serial run with the same seeds.
+
+Every node needs this package importable (the same image, or ``pip install -e .`` on each node);
+episode folders are written by the workers, so on a multi-node cluster ``--out`` must be on a shared
+file system (or set ``LIME_SIM_RAY_WORKING_DIR`` to ship the source as a Ray ``working_dir``).
+Ray is imported lazily: it is the optional ``[ray]`` extra.
+"""
+
+from __future__ import annotations
+
+import os
+from collections.abc import Iterator
+
+
+def _import_ray():
+    try:
+        import ray
+    except ImportError as e:  # pragma: no cover - depends on the extra
+        raise ImportError("--ray needs the optional dependency: pip install 'lime_sim[ray]'") from e
+    return ray
+
+
+def init_ray(address: str = "auto", num_cpus: int | None = None, quiet: bool = True) -> dict:
+    """Join (or for ``auto`` with none running, start) a Ray instance; returns its resources."""
+    ray = _import_ray()
+    if ray.is_initialized():
+        return dict(ray.cluster_resources())
+    env = {"env_vars": {"OMP_NUM_THREADS": "1", "MPLBACKEND": "Agg"}}
+    if os.environ.get("LIME_SIM_RAY_WORKING_DIR"):
+        env["working_dir"] = os.environ["LIME_SIM_RAY_WORKING_DIR"]
+    kw = {"runtime_env": env, "log_to_driver": not quiet, "include_dashboard": False}
+    if address == "auto":
+        try:
+            ray.init(address="auto", **kw)
+        except ConnectionError:  # nothing running here: start a local instance
+            ray.init(num_cpus=num_cpus, **kw)
+    else:
+        ray.init(address=address, **kw)
+    return dict(ray.cluster_resources())
+
+
+def _episode_task(cfg_dict: dict) -> dict:
+    from lime_sim.tasks.runs import _init_worker, _run_one
+
+    _init_worker()
+    return _run_one(cfg_dict)
+
+
+def map_episodes(cfg_dicts: list[dict], address: str = "auto", num_cpus: int | None = None,
+                 cpus_per_episode: float = 1.0, quiet: bool = True) -> Iterator[dict]:
+    """Run episode configs (plain dicts) as Ray tasks; yield each result as it finishes."""
+    ray = _import_ray()
+    init_ray(address, num_cpus, quiet)
+    task = ray.remote(num_cpus=cpus_per_episode, max_retries=1)(_episode_task)
+    pending = [task.remote(c) for c in cfg_dicts]
+    while pending:
+        done, pending = ray.wait(pending, num_returns=1)
+        for ref in done:
+            yield ray.get(ref)
+
+
+def shutdown() -> None:
+    ray = _import_ray()
+    if ray.is_initialized():
+        ray.shutdown()
+
+
+__all__ = ["init_ray", "map_episodes", "shutdown"]
