@@ -67,5 +67,7 @@ def test_nbv_prefers_unseen_side_and_orbit_steps_around(box_scene):
     # it looks at the object
     rel = relative(nxt, np.eye(4))
     assert rel.shape == (4, 4)
-    with pytest.raises(ValueError, match="scan_volume"):
-        make_policy("nbv").propose(_obs(T, {"target": {"center": c}}), "scan it", 2, np.random.default_rng(0))
+    with pytest.raises(ValueError, match="target"):
+        make_policy("nbv").propose(_obs(T, {}), "scan it", 2, np.random.default_rng(0))
+    # without a volume every candidate is equally unknown: still n rigid proposals
+    assert make_policy("nbv").propose(_obs(T, {"target": {"center": c}}), "scan it", 2, np.random.default_rng(0)).n == 2

@@ -5,7 +5,7 @@
 * ``nbv``: volumetric information gain (Isler et al. 2016 style): among candidate views on a view
   sphere around the target, propose those that would observe the most unknown voxels of the current
   visibility volume (``observation.extras["scan_volume"]``, a :class:`~lime_sim.recon.volume.VisibilityVolume`
-  kept by the scanning task), best first.
+  kept by the scanning task; without one, everything around the target counts as unknown), best first.
 
 Both are privileged (they read the target centre from ``observation.extras["target"]``), like the oracle.
 """
@@ -98,7 +98,11 @@ class NBVPolicy:
         c, size = _target_center(observation)
         vol = observation.extras.get("scan_volume")
         if vol is None:
-            raise ValueError("the nbv policy needs observation.extras['scan_volume'] (run it inside the scanning task)")
+            # nothing observed yet (outside the scanning task): every voxel around the target is unknown
+            from lime_sim.recon.volume import VisibilityVolume
+
+            half = np.full(3, max(size, 0.1) / 2 + 0.05)
+            vol = VisibilityVolume(c - half, c + half, voxel=max(0.01, size / 25))
         cfg = self.config
         T = np.asarray(observation.T_world_cam)
         r = max(cfg.min_radius_m, cfg.radius_factor * size)

@@ -8,7 +8,6 @@ Every conversion between the OpenCV camera and PyBullet's OpenGL matrices goes t
 
 from __future__ import annotations
 
-import contextlib
 import os
 
 import numpy as np
@@ -326,15 +325,21 @@ class PyBulletBackend:
         cid = getattr(self._client, "_client", -1)
         if cid < 0:
             return
-        with contextlib.suppress(Exception):
+        try:
             if self._egl_plugin >= 0:
                 self._client.unloadPlugin(self._egl_plugin)
-        with contextlib.suppress(Exception):
+        except Exception:
+            pass
+        try:
             pb.disconnect(physicsClientId=cid)
+        except Exception:
+            pass
         self._client._client = -1
         if id(self) in _EGL_OWNER:
             _EGL_OWNER.remove(id(self))
 
-    def __del__(self) -> None:  # pragma: no cover - best effort
-        with contextlib.suppress(Exception):
+    def __del__(self) -> None:  # pragma: no cover - best effort (may run during interpreter shutdown)
+        try:
             self.close()
+        except BaseException:
+            pass
