@@ -1,0 +1,400 @@
+"""Several robots in one scene, each running its own loop, planners treating the others as obstacles.
+
+A team episode (:class:`TeamConfig`: one :class:`~lime_sim.tasks.config.EpisodeConfig` per robot,
+same scene) sets every robot up in the one backend of the process (robot k gets instance id
+10000 + k), then runs **rounds**: in each round every robot that has not stopped takes one step of
+:class:`~lime_sim.tasks.episode.RobotLoop` — the same step body as a single-robot episode. Before a
+robot plans, it releases its previous reservation; its base planner then sees the other robots'
+current footprints (grown to cover an arm reaching out) and their reserved swept paths as obstacles
+(:mod:`lime_sim.planning.obstacles`: time-agnostic reservation, so the robots would not meet even
+if they executed concurrently). After the step it reserves the path it walked. The whole-body goal
+solver and the arm planner see the other robots directly through the backend's contacts.
+
+Cooperative scanning: the robots share one ``visited`` list (so ``novelty`` scores every robot's
+samples against every view the team has taken) and one TSDF (judge ``team_scan_coverage``), so the
+coverage curve is the team's.
+
+Safety is monitored, not assumed: at every executed waypoint the moving robot's footprint is tested
+against the others' (separating axes) and, every few waypoints and after each step, the backend is
+asked for robot–robot contacts. ``team.overlaps`` and ``team.robot_contacts`` must be 0.
+"""
+
+from __future__ import annotations
+
+import os
+import time
+import traceback
+from typing import Any
+
+import numpy as np
+from pydantic import BaseModel, ConfigDict, Field, model_validator
+
+from lime_sim.planning.obstacles import RobotObstacles, oriented_rect, rects_overlap, swept_rects
+from lime_sim.tasks.components import JUDGES
+from lime_sim.tasks.config import Component, EpisodeConfig
+from lime_sim.tasks.scan import ScanCoverage
+
+ROBOT_COLOURS = ("#d62728", "#1f77b4", "#2ca02c", "#9467bd", "#ff7f0e", "#8c564b")
+
+
+class TeamConfig(BaseModel):
+    """A multi-robot episode: one EpisodeConfig per robot (same scene, run seed and episode id)."""
+
+    model_config = ConfigDict(extra="forbid")
+
+    task: str = "team"
+    robots: list[EpisodeConfig] = Field(min_length=1)
+    rounds: int | None = Field(None, ge=1, description="Rounds (each robot one step); default: the largest max_steps.")
+    shared_visited: bool = Field(True, description="One visited-view memory for the team (novelty spreads the team).")
+    reserve_paths: bool = Field(True, description="Other robots' last committed swept paths are obstacles too.")
+    robot_gap_m: float = Field(0.05, ge=0, description="Gap kept between robots' footprints by the planners.")
+    monitor_every: int = Field(4, ge=1, description="Backend robot–robot contact check every k executed waypoints.")
+    out_dir: str | None = None
+
+    @model_validator(mode="after")
+    def _same_scene(self) -> TeamConfig:
+        r0 = self.robots[0]
+        for c in self.robots[1:]:
+            if (c.scene, c.scene_seed) != (r0.scene, r0.scene_seed):
+                raise ValueError("all robots of a team must share one scene (scene, scene_seed)")
+        return self
+
+
+def team_rng(run_seed: int, episode_id: int, k: int) -> np.random.Generator:
+    """Robot k's generator (robot 0 uses the single-episode generator, so a one-robot team equals run_episode)."""
+    from lime_sim.tasks.episode import episode_rng
+
+    if k == 0:
+        return episode_rng(run_seed, episode_id)
+    return np.random.default_rng(np.random.SeedSequence([int(run_seed), int(episode_id), 0x11AE, int(k)]))
+
+
+def robot_rect(robot, state=None, reach: bool = True) -> np.ndarray | None:
+    """The robot's floor rectangle (cx, cy, yaw, hl, hw); with ``reach`` grown to cover the hand camera."""
+    if not hasattr(robot, "footprint"):
+        return None  # a free camera: no body on the floor
+    s = robot.state if state is None else state
+    L, W = robot.footprint
+    x_lo, x_hi, y_lo, y_hi = -L / 2, L / 2, -W / 2, W / 2
+    if reach:
+        p = robot.camera_pose(s)[:3, 3]
+        c, sn = np.cos(s.yaw), np.sin(s.yaw)
+        dx, dy = p[0] - s.x, p[1] - s.y
+        u, v = c * dx + sn * dy, -sn * dx + c * dy
+        x_lo, x_hi = min(x_lo, u - 0.12), max(x_hi, u + 0.12)
+        y_lo, y_hi = min(y_lo, v - 0.12), max(y_hi, v + 0.12)
+    return oriented_rect(s.x, s.y, s.yaw, x_lo, x_hi, y_lo, y_hi)
+
+
+class Team:
+    """Current rectangles, reservations and the safety monitor of a team episode."""
+
+    def __init__(self, cfg: TeamConfig) -> None:
+        self.cfg = cfg
+        self.ctxs: list = []
+        self.reserved: list[np.ndarray] = []
+        self.overlaps = 0
+        self.contacts = 0
+        self.waypoints = 0
+        self.shared: dict = {}
+        self.waits = [0] * len(cfg.robots)
+
+    def add(self, ctx) -> None:
+        self.ctxs.append(ctx)
+        self.reserved.append(np.zeros((0, 5)))
+
+    def obstacles_for(self, k: int) -> RobotObstacles:
+        rects = []
+        for j, c in enumerate(self.ctxs):
+            if j == k:
+                continue
+            r = robot_rect(c.robot)
+            if r is not None:
+                rects.append(r[None])
+            if self.cfg.reserve_paths and len(self.reserved[j]):
+                rects.append(self.reserved[j])
+        return RobotObstacles(np.concatenate(rects) if rects else np.zeros((0, 5)), margin=self.cfg.robot_gap_m)
+
+    def release(self, k: int) -> None:
+        self.reserved[k] = np.zeros((0, 5))
+
+    def reserve(self, k: int, step) -> None:
+        """Robot k commits to the path it just walked (swept footprint plus its goal stance with the arm out)."""
+        robot = self.ctxs[k].robot
+        if not hasattr(robot, "footprint"):
+            return
+        parts = []
+        bp = np.asarray(step.base_path)
+        if len(bp) > 1:
+            parts.append(swept_rects(bp, *robot.footprint))
+        parts.append(robot_rect(robot)[None])
+        self.reserved[k] = np.concatenate(parts)
+
+    def _ids(self, k: int) -> set[int]:
+        ctx = self.ctxs[k]
+        return {i.id for i in ctx.scene.instances}
+
+    def monitor(self, ctx, state) -> None:
+        """Called at every executed waypoint of the moving robot: footprint overlaps and robot–robot contacts."""
+        k = next(i for i, c in enumerate(self.ctxs) if c is ctx)
+        self.waypoints += 1
+        mine = robot_rect(ctx.robot, state, reach=False)
+        if mine is None:
+            return
+        others = [r for j, c in enumerate(self.ctxs) if j != k and (r := robot_rect(c.robot, reach=False)) is not None]
+        if others and rects_overlap(mine, np.stack(others)).any():
+            self.overlaps += 1
+        if self.waypoints % self.cfg.monitor_every == 0:
+            self.contacts += self.robot_contacts(k)
+
+    def robot_contacts(self, k: int) -> int:
+        ctx = self.ctxs[k]
+        h = getattr(ctx.robot, "handle", None)
+        if h is None or len(self.ctxs) < 2:
+            return 0
+        hits = ctx.backend.robot_contacts(h, 0.0, None, exclude_ids=self._ids(k))
+        return int(len(hits) > 0)
+
+
+@JUDGES.register("team_scan_coverage")
+class TeamScanCoverage(ScanCoverage):
+    """``scan_coverage`` with one TSDF for the whole team (ctx.team['scan']); alone it is ``scan_coverage``."""
+
+    def reset(self, ctx, obs) -> dict:
+        team = getattr(ctx, "team", None)
+        if team is None or "scan" not in team:
+            out = super().reset(ctx, obs)
+            if team is not None:
+                team["scan"] = ctx.scan  # type: ignore[attr-defined]
+            return out
+        ctx.scan = team["scan"]  # type: ignore[attr-defined]
+        ctx.obs_extras["scan_volume"] = ctx.scan.volume  # type: ignore[attr-defined]
+        self._integrate(ctx, obs)
+        d = self._eval(ctx, 1)
+        return {**d, "success": d["coverage@2cm"] >= self.success_coverage}
+
+
+def run_team(cfg: TeamConfig | dict) -> dict:
+    """Run a team episode; returns ``{"robots": [EpisodeResult dicts], "team": {...}, "curve": [...]}``."""
+    from lime_sim.tasks.episode import RobotLoop, _teardown, new_result, setup_episode
+
+    cfg = TeamConfig.model_validate(cfg)
+    t0 = time.perf_counter()
+    cfgs = []
+    for k, c in enumerate(cfg.robots):
+        upd: dict[str, Any] = {"robot_index": k}
+        if cfg.out_dir:
+            upd["out_dir"] = os.path.join(cfg.out_dir, f"robot{k}")
+        cfgs.append(c.model_copy(update=upd))
+    team = Team(cfg)
+    loops: list = []
+    results = [new_result(c) for c in cfgs]
+    shared_visited: list = []
+    curve: list[dict] = []
+    status, error = "ok", None
+    try:
+        for k, c in enumerate(cfgs):
+            ctx = setup_episode(c)
+            ctx.rng = team_rng(c.run_seed, c.episode_id, k)
+            if cfg.shared_visited:
+                ctx.visited = shared_visited
+            ctx.team = team.shared  # type: ignore[attr-defined]
+            ctx.obstacles = lambda k=k: team.obstacles_for(k)  # type: ignore[attr-defined]
+            ctx.on_waypoint = team.monitor  # type: ignore[attr-defined]
+            team.add(ctx)
+        for k, c in enumerate(cfgs):
+            loop = RobotLoop(c, team.ctxs[k], results[k])
+            loop.start()
+            loops.append(loop)
+        curve.append(_curve_point(0, loops))
+        rounds = cfg.rounds or max(c.stop.max_steps for c in cfgs)
+        for r in range(1, rounds + 1):
+            active = [k for k, lp in enumerate(loops) if not lp.done and r <= cfgs[k].stop.max_steps]
+            if not active:
+                break
+            for k in active:
+                team.release(k)
+                loops[k].step(r)
+                step = team.ctxs[k].steps[-1]
+                team.waits[k] += int(not step.moved)
+                if loops[k].done:
+                    team.release(k)  # stopped for good: only its current footprint remains an obstacle
+                else:
+                    team.reserve(k, step)
+                team.contacts += team.robot_contacts(k)
+            curve.append(_curve_point(r, loops))
+        for lp in loops:
+            lp.finish()
+    except Exception as e:  # like an episode: a team run records its error
+        status, error = "error", f"{type(e).__name__}: {e}\n{traceback.format_exc(limit=8)}"
+    finally:
+        art = None
+        if cfg.out_dir and team.ctxs and status == "ok":
+            os.makedirs(cfg.out_dir, exist_ok=True)
+            art = team_topdown(os.path.join(cfg.out_dir, "team_topdown.png"), team.ctxs, cfgs, curve)
+        for ctx in team.ctxs:
+            _teardown(ctx)
+    summary = {
+        "robots": len(cfgs), "status": status, "error": error, "overlaps": team.overlaps, "robot_contacts": team.contacts,
+        "waypoints_checked": team.waypoints, "steps_without_motion": team.waits,
+        "success_any": any(r.success for r in results), "success_all": all(r.success for r in results),
+        "views": len(shared_visited) if cfg.shared_visited else sum(len(c.visited) for c in team.ctxs),
+        "final": curve[-1] if curve else {}, "episode_ms": (time.perf_counter() - t0) * 1e3,
+    }
+    if art:
+        summary["topdown"] = art
+    out = {"robots": [r.to_dict() for r in results], "team": summary, "curve": curve}
+    if cfg.out_dir:
+        from lime_sim.tasks.recorders import dumps
+
+        os.makedirs(cfg.out_dir, exist_ok=True)
+        with open(os.path.join(cfg.out_dir, "team.json"), "w") as f:
+            f.write(dumps(out))
+    return out
+
+
+def _curve_point(r: int, loops) -> dict:
+    """Team state after round r: views taken, and the shared scan's coverage when there is one."""
+    views = sum(1 + len(lp.ctx.steps) for lp in loops)
+    p: dict[str, Any] = {"round": r, "views": views, "success": [lp.first_success is not None for lp in loops]}
+    st = getattr(loops[0].ctx, "scan", None)
+    if st is not None and st.curve:
+        p["coverage@2cm"] = float(st.curve[-1]["coverage@2cm"])
+        p["coverage@1cm"] = float(st.curve[-1]["coverage@1cm"])
+    return p
+
+
+def team_topdown(path: str, ctxs, cfgs, curve) -> str:
+    """Top-down map with every robot's base path, stances and camera path in its own colour."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from lime_sim.world.topdown import draw_frustum, draw_robot, draw_scene
+
+    sc = ctxs[0].scene
+    lo, hi = sc.bounds
+    w, h = hi[0] - lo[0], hi[1] - lo[1]
+    fig, ax = plt.subplots(figsize=(min(12, 2.0 + w * 1.1), min(11, 1.5 + h * 1.1)), dpi=110)
+    draw_scene(ax, sc, label_small=False)
+    for k, ctx in enumerate(ctxs):
+        col = ROBOT_COLOURS[k % len(ROBOT_COLOURS)]
+        L, W = getattr(ctx.robot, "footprint", (0.0, 0.0))
+        if ctx.start_base is not None and L > 0:
+            draw_robot(ax, *ctx.start_base, L, W, color=col, alpha=0.25)
+        for st in ctx.steps:
+            bp = np.asarray(st.base_path)
+            if len(bp) > 1:
+                ax.plot(bp[:, 0], bp[:, 1], "-", color=col, lw=2.2, zorder=9)
+        cams = np.array([s.T_world_cam[:3, 3] for s in ctx.steps]) if ctx.steps else np.zeros((0, 3))
+        if len(cams):
+            ax.plot(cams[:, 0], cams[:, 1], ":", color=col, lw=1.0, zorder=10)
+            for s in ctx.steps:
+                draw_frustum(ax, s.T_world_cam, ctx.robot.intrinsics, color=col, depth=0.35, lw=0.8, alpha=0.3)
+        b = ctx.steps[-1].base_xy_yaw if ctx.steps and ctx.steps[-1].base_xy_yaw is not None else ctx.start_base
+        if b is not None and L > 0:
+            draw_robot(ax, *b, L, W, color=col, alpha=0.75)
+        ax.plot([], [], "-", color=col, lw=2.2, label=f"robot {k} ({cfgs[k].policy.name})")
+    last = curve[-1] if curve else {}
+    cov = f", team coverage@2cm {last['coverage@2cm']:.0%}" if "coverage@2cm" in last else ""
+    ax.set_title(f"{cfgs[0].task} · {len(ctxs)} robots · {last.get('round', 0)} rounds{cov}", fontsize=9)
+    ax.legend(fontsize=7, loc="upper right")
+    fig.tight_layout()
+    fig.savefig(path)
+    plt.close(fig)
+    return path
+
+
+# ------------------------------------------------------------------------------------ configurations
+def _free_of(rect: np.ndarray, taken: list[np.ndarray], gap: float = 0.1) -> bool:
+    if not taken:
+        return True
+    R = np.stack(taken).copy()
+    R[:, 3:] += gap
+    return not bool(rects_overlap(rect, R).any())
+
+
+def team_scan_starts(scene, target: str, n: int, seed: int = 0, distances: tuple[float, ...] = (1.05, 1.25, 1.5, 1.8, 2.1)):
+    """``n`` free base poses (x, y, yaw°) spread around the target, footprints (arm reach included) apart."""
+    inst = scene.by_name(target)
+    c = inst.center
+    occ = scene.occupancy()
+    rng = np.random.default_rng([seed, 2024])
+    L, W = 1.2 + 0.06, 0.62 + 0.06
+    a0 = float(rng.uniform(-np.pi, np.pi))
+    taken: list[np.ndarray] = []
+    out = []
+    reach = 0.75 + 0.12  # the ready arm's camera ahead of the body centre (LeggedArm ready pose), plus the grow
+    for k in range(n):
+        found = None
+        for d in distances:
+            for j in range(24):
+                a = a0 + 2 * np.pi * k / n + (j // 2 + 1) * (np.pi / 24) * (1 if j % 2 else -1) * (j > 0)
+                x, y = c[0] + d * np.cos(a), c[1] + d * np.sin(a)
+                yaw = float(np.arctan2(c[1] - y, c[0] - x))
+                bx, by = x - 0.3 * np.cos(yaw), y - 0.3 * np.sin(yaw)
+                rect = oriented_rect(bx, by, yaw, -L / 2, max(L / 2, reach), -W / 2, W / 2)
+                if occ.footprint_free(bx, by, yaw, L, W) and _free_of(rect, taken):
+                    found = (float(bx), float(by), float(np.rad2deg(yaw)))
+                    taken.append(rect)
+                    break
+            if found:
+                break
+        if found is None:
+            raise ValueError(f"no free stance for robot {k} of {n} around {target!r} in {scene.name!r}")
+        out.append(found)
+    return out
+
+
+def team_scan_config(scene: str = "studio", scene_seed: int = 0, target: str = "teddy bear", n: int = 2, policy: str = "oracle",
+                     policy_params: dict | None = None, rounds: int = 8, seed: int = 0, samples: int = 8, strategy: str = "novelty",
+                     renderer: str = "auto", camera: dict | None = None, recon: bool = True) -> TeamConfig:
+    """Cooperative scanning: ``n`` legged robots around one object, shared visited views and one TSDF."""
+    from lime_sim.tasks.scan import scan_episode_config
+    from lime_sim.world.catalog import load_scene
+
+    base = scan_episode_config(scene, scene_seed, target, policy, policy_params, strategy, rounds + 1, samples, seed=seed,
+                               renderer=renderer, gif=False)
+    starts = team_scan_starts(load_scene(scene, scene_seed), target, n, seed)
+    robots = []
+    for k, s in enumerate(starts):
+        rec = [Component(name="steps")] + ([Component(name="recon")] if (k == 0 and recon) else [])
+        upd: dict[str, Any] = {"start": s, "judge": Component(name="team_scan_coverage"), "recorders": rec, "task": "team-scan"}
+        if camera is not None:
+            upd["camera"] = base.camera.model_validate(camera)
+        robots.append(base.model_copy(update=upd))
+    return TeamConfig(task="team-scan", robots=robots, rounds=rounds)
+
+
+def team_nav_config(scene: str = "two_rooms", scene_seed: int = 0, target: str = "silver fridge", n: int = 2,
+                    policy: str = "oracle", policy_params: dict | None = None, rounds: int = 8, seed: int = 0,
+                    starts: list[tuple[float, float, float]] | None = None, renderer: str = "auto",
+                    camera: dict | None = None) -> TeamConfig:
+    """``n`` robots going to one target (each with its own shortest walk, judge and oracle goal)."""
+    from lime_sim.tasks.navigation import draw_episode, nav_episode_config
+    from lime_sim.world.catalog import load_scene
+    from lime_sim.world.generator import spawn_pose
+
+    sc = load_scene(scene, scene_seed)
+    if starts is None:
+        starts = [tuple(r.pose) for r in sc.spec.robots][:n]
+        rng = np.random.default_rng([seed, 99])
+        taken = [oriented_rect(x, y, np.deg2rad(yw), -0.7, 1.0, -0.4, 0.4) for x, y, yw in starts]
+        while len(starts) < n:
+            x, y, yaw = spawn_pose(sc, rng, sc.rooms[len(starts) % len(sc.rooms)].name)
+            r = oriented_rect(x, y, yaw, -0.7, 1.0, -0.4, 0.4)
+            if _free_of(r, taken):
+                taken.append(r)
+                starts.append((x, y, float(np.rad2deg(yaw))))
+    robots = []
+    for k, s in enumerate(starts[:n]):
+        d = draw_episode(sc, np.random.default_rng([seed, k]), start=s, target=target)
+        c = nav_episode_config(scene, scene_seed, d, policy, policy_params, steps=rounds, seed=seed, renderer=renderer,
+                               camera=camera, gif=False)
+        robots.append(c.model_copy(update={"task": "team-navigate"}))
+    return TeamConfig(task="team-navigate", robots=robots, rounds=rounds)
+
+
+__all__ = ["Team", "TeamConfig", "TeamScanCoverage", "robot_rect", "run_team", "team_nav_config", "team_scan_config",
+           "team_scan_starts", "team_topdown"]
