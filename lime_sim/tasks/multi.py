@@ -398,3 +398,46 @@ def team_nav_config(scene: str = "two_rooms", scene_seed: int = 0, target: str =
 
 __all__ = ["Team", "TeamConfig", "TeamScanCoverage", "robot_rect", "run_team", "team_nav_config", "team_scan_config",
            "team_scan_starts", "team_topdown"]
+
+
+def coverage_study(ns: tuple[int, ...] = (1, 2, 3), out_dir: str = "runs/team-coverage", scene: str = "studio", scene_seed: int = 0,
+                   target: str = "teddy bear", policy: str = "nbv", policy_params: dict | None = None, rounds: int = 8,
+                   seeds: tuple[int, ...] = (0,), renderer: str = "auto", camera: dict | None = None) -> dict:
+    """Cooperative scanning with 1, 2, 3 … robots: team coverage against rounds and against views.
+
+    Writes ``coverage.json`` (every curve) and ``coverage_vs_rounds.png`` / ``coverage_vs_views.png``.
+    """
+    import json
+
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    os.makedirs(out_dir, exist_ok=True)
+    rows: dict[str, list] = {}
+    for n in ns:
+        for s in seeds:
+            tc = team_scan_config(scene, scene_seed, target, n, policy, policy_params, rounds, s, renderer=renderer,
+                                  camera=camera, recon=False)
+            res = run_team(tc.model_copy(update={"out_dir": os.path.join(out_dir, f"{n}robots-seed{s}")}))
+            rows.setdefault(str(n), []).append({"seed": s, "curve": res["curve"], "team": res["team"]})
+    with open(os.path.join(out_dir, "coverage.json"), "w") as f:
+        json.dump({"scene": scene, "target": target, "policy": policy, "rounds": rounds, "runs": rows}, f, indent=1, default=str)
+    for x, fname in (("round", "coverage_vs_rounds.png"), ("views", "coverage_vs_views.png")):
+        fig, ax = plt.subplots(figsize=(5.5, 3.8), dpi=110)
+        for n, runs in rows.items():
+            for r in runs:
+                c = [p for p in r["curve"] if "coverage@2cm" in p]
+                ax.plot([p[x] for p in c], [p["coverage@2cm"] for p in c], marker="o", ms=3,
+                        label=f"{n} robot{'s' if n != '1' else ''}" + (f" (seed {r['seed']})" if len(seeds) > 1 else ""))
+        ax.set_xlabel("rounds (one step per robot)" if x == "round" else "views taken by the team")
+        ax.set_ylabel("team coverage@2cm")
+        ax.set_ylim(0, 1)
+        ax.grid(alpha=0.3)
+        ax.legend(fontsize=8)
+        ax.set_title(f"cooperative scan of the {target} ({policy}, novelty, shared memory)", fontsize=9)
+        fig.tight_layout()
+        fig.savefig(os.path.join(out_dir, fname))
+        plt.close(fig)
+    return rows

@@ -148,6 +148,10 @@ class NavigationMetric:
 
     shortest_path_m: float = 0.0
     footprint: tuple[float, float] = LEGGED_FOOTPRINT
+    path_m: float = 0.0
+    success: bool = False
+    plan_time: float = 0.0
+    min_base: float = float("inf")
 
     def reset(self, ctx: EpisodeContext) -> None:
         self.path_m = 0.0
