@@ -1,0 +1,97 @@
+"""Multi-robot scenes: rectangle tests, planning around other robots, the doorway, one-robot teams, shared memory."""
+
+import itertools
+
+import numpy as np
+import pytest
+
+from lime_sim.planning.obstacles import RobotObstacles, oriented_rect, rects_overlap, swept_rects
+
+SMALL = {"width": 160, "height": 90, "f": 75.0, "preview_width": 96}
+
+
+def test_rect_overlap_agrees_with_the_grid():
+    from lime_sim.planning.checks import footprint_collides
+    from lime_sim.world.occupancy import OccupancyGrid
+
+    rng = np.random.default_rng(0)
+    occ = OccupancyGrid(-3.0, -3.0, 0.02, np.zeros((300, 300), dtype=bool))
+    for _ in range(200):
+        a = np.array([*rng.uniform(-1, 1, 2), rng.uniform(-np.pi, np.pi), *rng.uniform(0.1, 0.6, 2)])
+        b = np.array([*rng.uniform(-1, 1, 2), rng.uniform(-np.pi, np.pi), *rng.uniform(0.1, 0.6, 2)])
+        sat = bool(rects_overlap(a, b[None])[0])
+        grid = RobotObstacles(b[None], margin=0.0).rasterize(occ)
+        on_grid = footprint_collides(grid, a[0], a[1], a[2], 2 * a[3], 2 * a[4])
+        if sat:  # the rasterised rectangle covers at least the rectangle: overlapping ones always hit
+            assert on_grid
+    r = oriented_rect(1.0, 2.0, np.pi / 2, -0.5, 1.0, -0.2, 0.2)
+    assert r[:2] == pytest.approx([1.0, 2.25]) and r[3:] == pytest.approx([0.75, 0.2])
+
+
+def test_base_planner_goes_around_another_robot_and_its_reservation():
+    from lime_sim.planning import BasePlanner, PlanningConfig
+    from lime_sim.planning.checks import densify_se2
+    from lime_sim.world.occupancy import OccupancyGrid
+
+    occ_a = np.zeros((80, 120), dtype=bool)
+    occ_a[0, :] = occ_a[-1, :] = occ_a[:, 0] = occ_a[:, -1] = True
+    occ = OccupancyGrid(0.0, 0.0, 0.05, occ_a)  # an empty 6 m × 4 m room
+    other = oriented_rect(3.0, 2.0, 0.0, -0.6, 0.6, -0.31, 0.31)
+    reserved = swept_rects(np.array([[3.0, 0.3, np.pi / 2], [3.0, 1.4, np.pi / 2]]), 1.2, 0.62)
+    obs = RobotObstacles(np.vstack([other[None], reserved]), margin=0.05)
+    bp = BasePlanner(occ, (1.2, 0.62), PlanningConfig(base_time_s=2.0), obstacles=obs)
+    res = bp.plan((1.0, 2.0, 0.0), (5.0, 2.0, 0.0), seed=3)
+    assert res.ok, res.status
+    for x, y, yaw in densify_se2(res.path, 0.02, 0.05):
+        assert obs.free(x, y, yaw, 1.2, 0.62)
+    blocked = bp.plan((1.0, 2.0, 0.0), (3.0, 2.0, 0.0), seed=3)  # the goal is where the other robot stands
+    assert blocked.status == "invalid_goal"
+
+
+@pytest.fixture(scope="module")
+def doorway_team(tmp_path_factory):
+    from lime_sim.tasks.multi import run_team, team_nav_config
+
+    tc = team_nav_config("two_rooms", 0, "silver fridge", 2, "oracle", rounds=3,
+                         starts=[(1.2, 2.2, 0.0), (2.6, 3.2, 0.0)], renderer="tiny", camera=SMALL)
+    out = str(tmp_path_factory.mktemp("team") / "doorway")
+    return run_team(tc.model_copy(update={"out_dir": out})), out
+
+
+def test_two_robots_through_one_doorway_never_overlap(doorway_team):
+    import os
+
+    res, out = doorway_team
+    t = res["team"]
+    assert t["status"] == "ok", t["error"]
+    assert t["overlaps"] == 0 and t["robot_contacts"] == 0
+    assert t["waypoints_checked"] > 50  # robots did move and were monitored
+    assert all(r["metrics"]["collisions"] == 0 for r in res["robots"])
+    # both went for the kitchen through the one door, one after the other: somebody got there
+    assert t["success_any"]
+    assert os.path.exists(os.path.join(out, "team_topdown.png"))
+
+
+def test_one_robot_team_equals_a_single_episode():
+    from lime_sim.tasks import Component, EpisodeConfig, StopConfig, run_episode
+    from lime_sim.tasks.multi import TeamConfig, run_team
+    from lime_sim.tasks.records import strip_timing
+
+    ep = EpisodeConfig(scene="studio", renderer="tiny", camera=SMALL, stop=StopConfig(max_steps=2), n_samples=3,
+                       recorders=[Component(name="steps")], run_seed=3)
+    single = strip_timing(run_episode(ep).to_dict())
+    team = run_team(TeamConfig(robots=[ep]))
+    assert strip_timing(team["robots"][0]) == single
+
+
+def test_cooperative_scan_shares_memory_and_tsdf():
+    from lime_sim.tasks.multi import run_team, team_scan_config
+
+    tc = team_scan_config("studio", 0, "teddy bear", 2, "oracle", rounds=2, renderer="tiny", camera=SMALL, samples=4, recon=False)
+    res = run_team(tc)
+    t = res["team"]
+    assert t["status"] == "ok", t["error"]
+    assert t["views"] == 2 * (2 + 1)  # one visited list: both robots' start views and steps
+    cov = [p["coverage@2cm"] for p in res["curve"]]
+    assert all(b >= a - 1e-9 for a, b in itertools.pairwise(cov)) and cov[-1] > cov[0]
+    assert t["overlaps"] == 0 and t["robot_contacts"] == 0
