@@ -1,0 +1,36 @@
+"""Gymnasium environments over the loop (the optional ``[gym]`` extra).
+
+Importing this package registers:
+
+* ``LimeSim/CameraMotion-v0`` – "take a closer look at the <object>" in the studio (target-approaching judge);
+* ``LimeSim/Scan-v0`` – scan the teddy bear (reward: gain in team-free coverage@2cm per view);
+* ``LimeSim/Navigate-v0`` – go to an object 3–10 m away on held-out apartments (target-approaching judge).
+
+Each takes ``action_type="pose"`` (ψ ∈ R⁹ of a relative camera pose, OpenCV camera frame) or
+``"index"`` (which of the ``n_samples`` policy samples, shown in the observation, to execute).
+``gymnasium.make("LimeSim/Navigate-v0", width=160, height=90)`` for a small camera.
+"""
+
+from __future__ import annotations
+
+try:
+    import gymnasium
+except ImportError as e:  # pragma: no cover - depends on the extra
+    raise ImportError("lime_sim.gym needs the optional dependency: pip install 'lime_sim[gym]'") from e
+
+from lime_sim.gym.envs import LimeSimEnv
+
+ENV_IDS = ("LimeSim/CameraMotion-v0", "LimeSim/Scan-v0", "LimeSim/Navigate-v0")
+_TASKS = {"LimeSim/CameraMotion-v0": "camera_motion", "LimeSim/Scan-v0": "scan", "LimeSim/Navigate-v0": "navigate"}
+
+
+def register_envs() -> None:
+    """Register the environments (idempotent)."""
+    for env_id, task in _TASKS.items():
+        if env_id not in gymnasium.registry:
+            gymnasium.register(id=env_id, entry_point="lime_sim.gym.envs:LimeSimEnv", kwargs={"task": task})
+
+
+register_envs()
+
+__all__ = ["ENV_IDS", "LimeSimEnv", "register_envs"]

@@ -1,0 +1,39 @@
+"""Gymnasium environments: registered, pass the env checker, seeded resets, NaN actions raise."""
+
+import numpy as np
+import pytest
+
+gym = pytest.importorskip("gymnasium", reason="gymnasium not installed (the [gym] extra): Gymnasium env tests skipped")
+
+import lime_sim.gym  # noqa: E402,F401  (registers the environments)
+
+KW = {"width": 64, "height": 36, "n_samples": 3, "max_steps": 3, "plan_time_s": 0.3}
+
+
+@pytest.mark.parametrize("env_id,action_type", [("LimeSim/CameraMotion-v0", "pose"), ("LimeSim/Scan-v0", "index"),
+                                                ("LimeSim/Navigate-v0", "index")])
+def test_env_checker_passes(env_id, action_type):
+    from gymnasium.utils.env_checker import check_env
+
+    env = gym.make(env_id, action_type=action_type, **KW)
+    try:
+        check_env(env.unwrapped, skip_render_check=True)
+    finally:
+        env.close()
+
+
+def test_seeded_reset_and_step_are_deterministic_and_nan_raises():
+    env = gym.make("LimeSim/CameraMotion-v0", **KW).unwrapped
+    try:
+        a = np.array([0.0, 0.0, 0.3, 1, 0, 0, 0, 1, 0], dtype=np.float32)  # 0.3 m forward, same orientation
+        o1, _ = env.reset(seed=5)
+        s1 = env.step(a)
+        o2, _ = env.reset(seed=5)
+        s2 = env.step(a)
+        assert np.array_equal(o1["rgb"], o2["rgb"]) and o1["intent"] == o2["intent"]
+        assert np.array_equal(s1[0]["rgb"], s2[0]["rgb"]) and s1[1:4] == s2[1:4]
+        with pytest.raises(ValueError):
+            env.step(np.full(9, np.nan, dtype=np.float32))
+        assert env.observation_space.contains(s1[0])
+    finally:
+        env.close()
