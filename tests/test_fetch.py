@@ -21,13 +21,28 @@ pytestmark = pytest.mark.skipif(not HAVE_MANISKILL, reason="mani-skill (the Fetc
 BACKENDS = ["pybullet", pytest.param("sapien", marks=requires_sapien)]
 
 
-@pytest.fixture(scope="module", params=BACKENDS)
-def fetch(request, studio_scene):
-    be = make_backend(request.param)
-    be.load_scene(studio_scene)
+@pytest.fixture(scope="module")
+def worlds(studio_scene):
+    """One backend of each kind for the module, the studio loaded (robots are added and removed per test)."""
+    made: dict = {}
+
+    def get(name):
+        if name not in made:
+            made[name] = make_backend(name)
+            made[name].load_scene(studio_scene)
+        return made[name]
+
+    yield get
+    for be in made.values():
+        be.close()
+
+
+@pytest.fixture(params=BACKENDS)
+def fetch(request, worlds, studio_scene):
+    be = worlds(request.param)
     r = make_robot("fetch", be, studio_scene, 1.5, 2.0, 0.3)
     yield r
-    be.close()
+    be.remove_robot(r.handle)
 
 
 def test_assets_come_from_the_installed_wheel():
@@ -70,16 +85,15 @@ def test_solve_exact_unreachable_and_collision_free(fetch):
 
 
 @requires_sapien
-def test_fetch_renders_alike_on_both(studio_scene):
+def test_fetch_renders_alike_on_both(worlds, studio_scene):
     """The same Fetch pose seen from outside: its pixels agree between the backends."""
     rs = []
     for name in ("pybullet", "sapien"):
-        be = make_backend(name)
-        be.load_scene(studio_scene)
+        be = worlds(name)
         r = make_robot("fetch", be, studio_scene, 2.0, 2.0, 0.3)
         f = be.render(Intrinsics.from_focal(320, 240, 200.0), look_at([3.8, 1.2, 1.4], [2.0, 2.0, 0.7]))
         rs.append(f.seg == r.instance_id)
-        be.close()
+        be.remove_robot(r.handle)
     a, b = rs
     assert a.sum() > 2000
     assert (a & b).sum() / (a | b).sum() > 0.9

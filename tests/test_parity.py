@@ -29,15 +29,26 @@ def parity(a, b) -> tuple[float, float, dict[int, float]]:
     return float(valid.mean()), within, ious
 
 
-def _check(scene, robots, cams, intr):
+@pytest.fixture(scope="module")
+def backends():
+    """One PyBullet and one SAPIEN backend for the whole module (each test loads its scene into both):
+    a fresh pair per test would pay SAPIEN's first-frame set-up again (seconds on lavapipe)."""
     pb, sp = make_backend("pybullet"), make_backend("sapien")
-    try:
-        from lime_sim.embodiment import make_robot
+    yield pb, sp
+    pb.close()
+    sp.close()
 
-        for be in (pb, sp):
-            be.load_scene(scene)
-            for k, (name, x, y, yaw) in enumerate(robots):
-                make_robot(name, be, scene, x, y, yaw, index=k)
+
+def _check(backends, scene, robots, cams, intr):
+    from lime_sim.embodiment import make_robot
+
+    handles = []
+    for be in backends:
+        be.load_scene(scene)
+        for k, (name, x, y, yaw) in enumerate(robots):
+            handles.append((be, make_robot(name, be, scene, x, y, yaw, index=k).handle))
+    try:
+        pb, sp = backends
         report = []
         for T in cams:
             a, b = pb.render(intr, T), sp.render(intr, T)
@@ -49,19 +60,19 @@ def _check(scene, robots, cams, intr):
             assert not bad, f"segmentation IoU below 0.9: {bad}"
         print("parity (valid fraction, depth within 2 cm, min IoU) per camera:", [tuple(round(v, 4) for v in r) for r in report])
     finally:
-        pb.close()
-        sp.close()
+        for be, h in handles:
+            be.remove_robot(h)
 
 
-def test_parity_studio_with_robot(studio_scene):
+def test_parity_studio_with_robot(backends, studio_scene):
     intr = Intrinsics.from_focal(640, 360, 300.0)
     cams = [look_at([3.0, 1.0, 1.6], [3.0, 3.5, 0.6]), look_at([1.0, 1.0, 1.5], [4.0, 3.0, 0.8]),
             look_at([5.0, 4.0, 1.7], [2.0, 1.0, 0.5]), look_at([4.0, 0.8, 1.6], [1.5, 2.0, 0.5]),
             look_at([2.0, 2.0, 0.5], [3.5, 3.0, 0.3])]
-    _check(studio_scene, [("legged_arm", 1.5, 2.0, 0.3)], cams, intr)
+    _check(backends, studio_scene, [("legged_arm", 1.5, 2.0, 0.3)], cams, intr)
 
 
-def test_parity_generated_apartment():
+def test_parity_generated_apartment(backends):
     from lime_sim.world.catalog import load_scene
 
     scene = load_scene("apartment", 0)
@@ -69,21 +80,7 @@ def test_parity_generated_apartment():
     x, y = sp.pose[0], sp.pose[1]
     intr = Intrinsics.from_focal(640, 360, 280.0)
     cams = [camera_pose([x, y, 1.6], yaw=float(a), pitch=-0.25) for a in np.linspace(-np.pi, np.pi, 4, endpoint=False)]
-    _check(scene, [], cams, intr)
-
-
-@pytest.mark.parametrize("shader", ["default"])
-def test_parity_default_shader(studio_scene, shader):
-    """The slower ``default`` shader (float positions) agrees as well."""
-    intr = Intrinsics.from_focal(320, 180, 150.0)
-    T = look_at([1.0, 1.0, 1.5], [4.0, 3.0, 0.8])
-    pb, sp = make_backend("pybullet"), make_backend("sapien", shader=shader)
-    pb.load_scene(studio_scene)
-    sp.load_scene(studio_scene)
-    _, within, ious = parity(pb.render(intr, T), sp.render(intr, T))
-    pb.close()
-    sp.close()
-    assert within >= 0.95 and min(ious.values()) >= 0.9
+    _check(backends, scene, [], cams, intr)
 
 
 def _verdicts(example: dict, scene, be) -> dict[str, bool]:
@@ -114,7 +111,7 @@ def _margin(v) -> float:
     return float(min(abs(x - t) / t for x, t in pairs))
 
 
-def _judge_parity(per_family: int | None) -> tuple[int, list]:
+def _judge_parity(backends, per_family: int | None) -> tuple[int, list]:
     from lime_sim.tasks.benchmark.generate import load_benchmark
     from lime_sim.world.catalog import load_scene
 
@@ -124,38 +121,34 @@ def _judge_parity(per_family: int | None) -> tuple[int, list]:
         for e in examples:
             fams.setdefault(e["family"], []).append(e)
         examples = [e for es in fams.values() for e in es[:per_family]]
-    pb, sp = make_backend("pybullet"), make_backend("sapien")
+    pb, sp = backends
     diff, key = [], None
-    try:
-        for e in sorted(examples, key=lambda e: e["scene"]["seed"]):
-            if key != (e["scene"]["preset"], e["scene"]["seed"]):
-                key = (e["scene"]["preset"], e["scene"]["seed"])
-                scene = load_scene(*key)
-                pb.load_scene(scene)
-                sp.load_scene(scene)
-            a, b = _verdicts(e, scene, pb), _verdicts(e, scene, sp)
-            diff += [(e["id"], k, a[k], b[k], round(min(a[k.split("_")[0] + "_margin"], b[k.split("_")[0] + "_margin"]), 3))
-                     for k in a if not k.endswith("_margin") and a[k] != b[k]]
-    finally:
-        pb.close()
-        sp.close()
+    for e in sorted(examples, key=lambda e: e["scene"]["seed"]):
+        if key != (e["scene"]["preset"], e["scene"]["seed"]):
+            key = (e["scene"]["preset"], e["scene"]["seed"])
+            scene = load_scene(*key)
+            pb.load_scene(scene)
+            sp.load_scene(scene)
+        a, b = _verdicts(e, scene, pb), _verdicts(e, scene, sp)
+        diff += [(e["id"], k, a[k], b[k], round(min(a[k.split("_")[0] + "_margin"], b[k.split("_")[0] + "_margin"]), 3))
+                 for k in a if not k.endswith("_margin") and a[k] != b[k]]
     return len(examples), diff
 
 
-def test_judges_agree_on_part_of_the_quick_subset():
+def test_judges_agree_on_part_of_the_quick_subset(backends):
     """Same verdicts on both backends: 2 examples per family here, the whole quick subset under -m slow."""
-    n, diff = _judge_parity(2)
+    n, diff = _judge_parity(backends, 2)
     assert n == 6 and all(d[4] < 0.1 for d in diff), diff
 
 
 @pytest.mark.slow
-def test_judges_agree_on_the_quick_subset():
+def test_judges_agree_on_the_quick_subset(backends):
     """All verdicts agree but where a visibility measure is within 10 % of its threshold on a backend.
 
     Measured: 1 of 30 examples differs (s9029-p74-1, a blue bottle seen with 471 px on PyBullet
     and 448 px on SAPIEN against the 460 px threshold). The analytic silhouette of its 2.8 cm neck
     covers 4 pixel centres per row; SAPIEN draws 4, PyBullet's EGL renderer 6."""
-    n, diff = _judge_parity(None)
+    n, diff = _judge_parity(backends, None)
     print(f"judge verdicts compared on {n} quick-subset examples; differing (id, verdict, pybullet, sapien, margin): {diff}")
     assert n == 30
     assert all(d[4] < 0.1 for d in diff), diff

@@ -54,6 +54,10 @@ def _srgb_to_linear(c: float) -> float:
 
 
 _STATUS: list[str | None] = []
+#: An empty render system held for the life of the process: SAPIEN frees its Vulkan context (and
+#: the shader pipelines compiled for it, seconds of work on lavapipe) when the last one goes, so a
+#: later backend would compile them all again.
+_KEEPALIVE: list = []
 
 
 def vulkan_status() -> str | None:
@@ -99,6 +103,8 @@ class SapienBackend:
             self._scene = sapien.Scene()
         except RuntimeError as e:
             raise RuntimeError(f"SAPIEN could not start: {e}. {SETUP_HINT}") from None
+        if not _KEEPALIVE:
+            _KEEPALIVE.append(sapien.render.RenderSystem())
         self._scene.set_timestep(1e-3)
         self._scene.set_ambient_light([_AMBIENT] * 3)
         d = -_LIGHT_DIR / np.linalg.norm(_LIGHT_DIR)
