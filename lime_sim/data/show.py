@@ -16,9 +16,9 @@ def show_pair(data: str, index: int, out: str | None = None) -> str:
 
     rec, a, b = LimeDataset(data).record(index)
     lab = rec["label"]
-    fig = plt.figure(figsize=(11, 7.5))
+    fig = plt.figure(figsize=(11, 5.6))
     for k, (img, title) in enumerate(((a, "start (current view)"), (b, "goal (next view)"))):
-        ax = fig.add_axes([0.02 + 0.49 * k, 0.5, 0.47, 0.45])
+        ax = fig.add_axes([0.02 + 0.49 * k, 0.36, 0.47, 0.58])
         ax.imshow(img)
         ax.set_title(title)
         ax.axis("off")
@@ -34,7 +34,7 @@ def show_pair(data: str, index: int, out: str | None = None) -> str:
         "held-out: " + "; ".join(f"[{i['kind']}] {i['text']}" for i in rec.get("heldout_intentions", [])),
     ]
     txt = "\n".join(textwrap.fill(s, 150, subsequent_indent="    ") for s in lines)
-    fig.text(0.02, 0.47, txt, va="top", family="monospace", fontsize=7.5)
+    fig.text(0.02, 0.33, txt, va="top", family="monospace", fontsize=7.5)
     path = out or str(Path(data) / "plots" / f"pair-{index}.png")
     Path(path).parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(path, dpi=100)
