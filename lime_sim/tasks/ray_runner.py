@@ -1,7 +1,8 @@
 """Episodes on Ray: the same pure episode function (:func:`lime_sim.tasks.runs._run_one`) as Ray tasks.
 
 ``address``: ``"auto"`` joins the Ray instance running on this machine (``ray start --head``) or, if
-there is none, starts a local one; anything else (``"ray://host:10001"``, ``"host:6379"``) joins that
+there is none, starts a local one; ``"local"`` always starts a fresh local instance (``num_cpus``
+CPUs); anything else (``"ray://host:10001"``, ``"host:6379"``) joins that
 cluster. Results come back as plain dicts in completion order; the run folder merges them exactly as
 it merges the process pool's (one atomic line per finished episode, sorted by id at the end), so a
 Ray run equals a serial run with the same seeds.
@@ -35,7 +36,9 @@ def init_ray(address: str = "auto", num_cpus: int | None = None, quiet: bool = T
     if os.environ.get("LIME_SIM_RAY_WORKING_DIR"):
         env["working_dir"] = os.environ["LIME_SIM_RAY_WORKING_DIR"]
     kw = {"runtime_env": env, "log_to_driver": not quiet, "include_dashboard": False}
-    if address == "auto":
+    if address == "local":
+        ray.init(num_cpus=num_cpus, **kw)
+    elif address == "auto":
         try:
             ray.init(address="auto", **kw)
         except ConnectionError:  # nothing running here: start a local instance
