@@ -84,20 +84,23 @@ class _Joint:
 def _chain(urdf_path: str, tip: str) -> tuple[_Joint, ...]:
     """Joints from the URDF's root link to ``tip``, in order."""
     root = ET.parse(urdf_path).getroot()
-    by_child = {}
-    for j in root.findall("joint"):
-        ax = j.find("axis")
-        lim = j.find("limit")
-        by_child[j.find("child").get("link")] = (j.find("parent").get("link"), _Joint(
-            j.get("name"), j.get("type"), _origin(j),
-            np.array([float(v) for v in (ax.get("xyz") if ax is not None else "1 0 0").split()]),
+    by_child: dict[str, tuple[str, _Joint]] = {}
+    for el in root.findall("joint"):
+        ax, lim = el.find("axis"), el.find("limit")
+        parent, child = el.find("parent"), el.find("child")
+        if parent is None or child is None:
+            raise ValueError(f"{urdf_path}: joint {el.get('name')!r} lacks a parent or child link")
+        axis = ax.get("xyz", "1 0 0") if ax is not None else "1 0 0"
+        by_child[str(child.get("link"))] = (str(parent.get("link")), _Joint(
+            str(el.get("name")), str(el.get("type")), _origin(el),
+            np.array([float(v) for v in axis.split()]),
             float(lim.get("lower", -np.inf)) if lim is not None else -np.inf,
             float(lim.get("upper", np.inf)) if lim is not None else np.inf))
-    out, link = [], tip
+    out: list[_Joint] = []
+    link = tip
     while link in by_child:
-        parent, j = by_child[link]
+        link, j = by_child[link]
         out.append(j)
-        link = parent
     return tuple(reversed(out))
 
 

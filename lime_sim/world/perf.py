@@ -16,7 +16,7 @@ def sample_reachable_targets(robot, rng: np.random.Generator, n: int, max_tries:
     from lime_sim.embodiment.legged_arm_model import P
 
     base = robot.state
-    out = []
+    out: list[np.ndarray] = []
     for _ in range(max_tries):
         if len(out) >= n:
             break

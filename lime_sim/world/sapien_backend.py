@@ -343,10 +343,10 @@ class SapienBackend:
                 found[k] = min(found.get(k, np.inf), sep)
         rid = self._robots[handle]["id"]
         out = []
-        for a, b in pairs:
-            k = frozenset((a, b))
+        for la, lb in pairs:
+            k = frozenset((la, lb))
             if k in found:
-                out.append(Contact(a, rid, b, float(found[k])))
+                out.append(Contact(la, rid, lb, float(found[k])))
         return out
 
     def ray_cast(self, starts: np.ndarray, ends: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
