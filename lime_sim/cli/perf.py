@@ -19,7 +19,8 @@ def render(
     seed: int = typer.Option(0, help="Apartment seed."),
     solves: int = typer.Option(30, help="Whole-body solves timed."),
     backend: str = typer.Option("pybullet", help="Backend, or several comma-separated (e.g. pybullet,sapien): "
-                                "the same frames on each, with their ratio."),
+                                "the same frames on each, with their ratio; NAME:RENDERER picks a renderer "
+                                "(pybullet:tiny, sapien:default)."),
 ) -> None:
     """Median ms per RGB+depth+seg frame (640×360 and 224×128) and per whole-body solve."""
     from lime_sim.world.perf import perf_render

@@ -35,10 +35,12 @@ def sample_reachable_targets(robot, rng: np.random.Generator, n: int, max_tries:
 
 
 def _setup(name: str, scene):
+    """``name`` is a backend, or ``backend:renderer`` (e.g. ``pybullet:tiny``)."""
     from lime_sim.embodiment import make_robot
     from lime_sim.world.backend import make_backend
 
-    be = make_backend(name)
+    backend, _, renderer = name.partition(":")
+    be = make_backend(backend, **({"renderer": renderer} if renderer else {}))
     be.load_scene(scene)
     sp = scene.spec.robots[0]
     return be, make_robot("legged_arm", be, scene, sp.pose[0], sp.pose[1], np.deg2rad(sp.pose[2]))

@@ -92,7 +92,11 @@ class SapienBackend:
 
     name = "sapien"
 
-    def __init__(self, shader: str = "minimal", **_: object) -> None:
+    def __init__(self, shader: str = "minimal", renderer: str = "auto", **_: object) -> None:
+        # ``renderer`` is what commands pass to every backend (PyBullet's auto/egl/tiny); here it may
+        # name a shader, anything else means the default choice
+        if renderer in ("minimal", "default"):
+            shader = renderer
         if shader not in ("minimal", "default"):
             raise ValueError(f"shader must be 'minimal' or 'default', got {shader!r}")
         self.shader = shader
