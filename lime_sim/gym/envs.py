@@ -57,7 +57,7 @@ class LimeSimEnv(gym.Env):
     def __init__(self, task: str = "camera_motion", action_type: str = "pose", width: int = 160, height: int = 90,
                  f: float | None = None, n_samples: int = 5, policy: str = "random", policy_params: dict | None = None,
                  max_steps: int | None = None, renderer: str = "tiny", plan_time_s: float = 0.5,
-                 render_mode: str | None = None) -> None:
+                 render_mode: str | None = None, scan_gt_points: int = 4000) -> None:
         if task not in ("camera_motion", "scan", "navigate"):
             raise ValueError(f"unknown task {task!r} (camera_motion, scan, navigate)")
         if action_type not in ("pose", "index"):
@@ -68,6 +68,7 @@ class LimeSimEnv(gym.Env):
         self.camera = {"width": width, "height": height, "f": f or 300.0 * width / 640, "preview_width": min(width, 96)}
         self.n_samples, self.policy_name, self.policy_params = n_samples, policy, policy_params or {}
         self.max_steps, self.renderer, self.plan_time_s = max_steps, renderer, plan_time_s
+        self.scan_gt_points = scan_gt_points
         obs = {"rgb": spaces.Box(0, 255, (height, width, 3), np.uint8),
                "depth": spaces.Box(0.0, 1000.0, (height, width), np.float32),
                "intent": spaces.Text(max_length=256, min_length=1, charset=CHARSET)}
@@ -93,11 +94,13 @@ class LimeSimEnv(gym.Env):
 
             cfg = scan_episode_config("studio", 0, "teddy bear", "random", None, "first", 12, self.n_samples, seed=seed,
                                       renderer=self.renderer, gif=False)
+            # a lighter ground-truth sample for the reward (the scan command keeps the judge's 20000)
+            cfg = cfg.model_copy(update={"judge": Component(name="scan_coverage", params={"gt_points": self.scan_gt_points})})
         elif self.task == "navigate":
             from lime_sim.tasks.navigation import heldout_episodes, nav_episode_config
 
             if self._nav_pool is None:
-                self._nav_pool = heldout_episodes(4, seed=0)
+                self._nav_pool = heldout_episodes(3, seed=0)
             s, d = self._nav_pool[int(rng.integers(len(self._nav_pool)))]
             cfg = nav_episode_config("apartment", s, d, "random", seed=seed, renderer=self.renderer, pictures=False)
         else:
