@@ -154,3 +154,24 @@ def register(app: typer.Typer) -> None:
             raise typer.Exit(2) from None
         _echo_paths(d)
         typer.echo(f"demo finished in {time.time() - t0:.0f} s")
+
+
+def _register_perf() -> None:
+    from lime_sim.cli.perf import app as perf_app
+    from lime_sim.cli.perf import emit
+
+    @perf_app.command("throughput")
+    def perf_throughput(
+        episodes: int = typer.Option(6, min=1, help="Episodes per measurement."),
+        workers: str = typer.Option("1,2", help="Comma-separated worker counts."),
+        ray: bool = typer.Option(True, "--ray/--no-ray", help="Also measure a local Ray instance with as many CPUs."),
+        steps: int = typer.Option(3, min=1, help="Steps per episode."),
+    ) -> None:
+        """Episodes per minute: local (serial / process pool) and Ray, for each worker count (JSON lines)."""
+        from lime_sim.tasks.ray_runner import throughput
+
+        for row in throughput(episodes, tuple(int(w) for w in workers.split(",") if w), ray, steps):
+            emit(row)
+
+
+_register_perf()

@@ -75,3 +75,44 @@ def shutdown() -> None:
 
 
 __all__ = ["init_ray", "map_episodes", "shutdown"]
+
+
+def throughput(episodes: int = 6, workers: tuple[int, ...] = (1, 2), use_ray: bool = True, steps: int = 3,
+               out_root: str | None = None) -> list[dict]:
+    """Episodes per minute of one small fixed run (random policy, studio, 320×180, ``steps`` steps) on this machine.
+
+    For each worker count: the local path (serial for 1, a process pool otherwise) and, with
+    ``use_ray``, a fresh local Ray instance with that many CPUs. Ray's start-up is timed separately
+    (``ray_start_s``) and excluded from the rate; the pool's start-up is included in its rate.
+    """
+    import tempfile
+    import time
+
+    from lime_sim.tasks.config import Component, EpisodeConfig, StopConfig
+    from lime_sim.tasks.runs import RunConfig, comparable, read_episodes, run
+
+    ep = EpisodeConfig(scene="studio", camera={"width": 320, "height": 180, "f": 150.0, "preview_width": 96},
+                       stop=StopConfig(max_steps=steps), recorders=[Component(name="steps")])
+    rc = RunConfig(task="throughput", seed=0, episodes=episodes, episode=ep)
+    root = out_root or tempfile.mkdtemp(prefix="lime-throughput-")
+    rows, ref = [], None
+    for w in workers:
+        for mode in ("local", "ray") if use_ray else ("local",):
+            d = os.path.join(root, f"{mode}-{w}")
+            start_s = 0.0
+            if mode == "ray":
+                shutdown()
+                t0 = time.perf_counter()
+                init_ray("local", num_cpus=w)
+                start_s = time.perf_counter() - t0
+            t0 = time.perf_counter()
+            run(rc, out=d, quiet=True, workers=w, ray="auto" if mode == "ray" else None)
+            dt = time.perf_counter() - t0
+            if mode == "ray":
+                shutdown()
+            recs = read_episodes(os.path.join(d, "episodes.jsonl"))
+            ref = ref if ref is not None else comparable(recs)
+            rows.append({"mode": mode, "workers": w, "episodes": episodes, "seconds": dt, "episodes_per_min": 60 * episodes / dt,
+                         "ray_start_s": start_s if mode == "ray" else None, "equal_to_first": comparable(recs) == ref,
+                         "errors": sum(r["status"] != "ok" for r in recs)})
+    return rows
