@@ -108,6 +108,8 @@ fi
 extra=$(sed -n '/^sapien = \[/,/\]/p' pyproject.toml | grep -o '"[^"]*"' | tr -d '"')
 "$VENV/bin/python" -m pip install -q --no-deps $extra
 echo "torch==2.13.0" > "$VENV/.torch-constraint.txt"
-"$VENV/bin/python" -m pip install -q -c "$VENV/.torch-constraint.txt" transforms3d lxml pyperclip importlib_resources networkx requests
+# ... and the [ray] and [gym] extras (Ray scale-out, Gymnasium environments; their tests skip without them)
+rg=$(sed -n -e '/^ray = \[/p' -e '/^gym = \[/p' pyproject.toml | grep -o '"[^"]*"' | tr -d '"')
+"$VENV/bin/python" -m pip install -q -c "$VENV/.torch-constraint.txt" transforms3d lxml pyperclip importlib_resources networkx requests $rg
 echo "$stamp_src" > "$VENV/.setup-stamp"
 echo "[setup] environment ready in $VENV"
