@@ -225,8 +225,10 @@ def run_team(cfg: TeamConfig | dict) -> dict:
             curve.append(_curve_point(r, loops))
         for lp in loops:
             lp.finish()
-    except Exception as e:  # like an episode: a team run records its error
+    except Exception as e:  # like an episode: a team run records its error (in every robot's result too)
         status, error = "error", f"{type(e).__name__}: {e}\n{traceback.format_exc(limit=8)}"
+        for r in results:
+            r.status, r.error = "error", error
     finally:
         art = None
         if cfg.out_dir and team.ctxs and status == "ok":
@@ -393,7 +395,8 @@ def team_nav_config(scene: str = "two_rooms", scene_seed: int = 0, target: str =
         c = nav_episode_config(scene, scene_seed, d, policy, policy_params, steps=rounds, seed=seed, renderer=renderer,
                                camera=camera, gif=False)
         robots.append(c.model_copy(update={"task": "team-navigate"}))
-    return TeamConfig(task="team-navigate", robots=robots, rounds=rounds)
+    # each robot judges its own start view (CA-SR, clearance): no shared memory when navigating
+    return TeamConfig(task="team-navigate", robots=robots, rounds=rounds, shared_visited=False)
 
 
 __all__ = ["Team", "TeamConfig", "TeamScanCoverage", "robot_rect", "run_team", "team_nav_config", "team_scan_config",
