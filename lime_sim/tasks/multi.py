@@ -317,7 +317,16 @@ def _free_of(rect: np.ndarray, taken: list[np.ndarray], gap: float = 0.1) -> boo
     return not bool(rects_overlap(rect, R).any())
 
 
-def team_scan_starts(scene, target: str, n: int, seed: int = 0, distances: tuple[float, ...] = (1.05, 1.25, 1.5, 1.8, 2.1)):
+def _clear_of_points(scene, x: float, y: float, yaw: float, L: float, W: float, clearance: float = 0.03) -> bool:
+    """The footprint's volume (0.1–0.9 m) is clear of the scene's surface points: thin parts (a lamp's pole)
+    can fall between the occupancy grid's cell centres."""
+    occ = scene.occupancy()
+    xy = occ.footprint_points(x, y, yaw, L, W, step=0.08)
+    pts = np.concatenate([np.c_[xy, np.full(len(xy), z)] for z in (0.1, 0.35, 0.6, 0.9)])
+    return bool(scene.clearance(pts).min() >= clearance)
+
+
+def team_scan_starts(scene, target: str, n: int, seed: int = 0, distances: tuple[float, ...] = (1.05, 1.25, 1.5, 1.8, 2.1, 2.4)):
     """``n`` free base poses (x, y, yaw°) spread around the target, footprints (arm reach included) apart."""
     inst = scene.by_name(target)
     c = inst.center
@@ -331,13 +340,13 @@ def team_scan_starts(scene, target: str, n: int, seed: int = 0, distances: tuple
     for k in range(n):
         found = None
         for d in distances:
-            for j in range(24):
+            for j in range(48):  # outward from the robot's sector, both ways, up to the full circle
                 a = a0 + 2 * np.pi * k / n + (j // 2 + 1) * (np.pi / 24) * (1 if j % 2 else -1) * (j > 0)
                 x, y = c[0] + d * np.cos(a), c[1] + d * np.sin(a)
                 yaw = float(np.arctan2(c[1] - y, c[0] - x))
                 bx, by = x - 0.3 * np.cos(yaw), y - 0.3 * np.sin(yaw)
                 rect = oriented_rect(bx, by, yaw, -L / 2, max(L / 2, reach), -W / 2, W / 2)
-                if occ.footprint_free(bx, by, yaw, L, W) and _free_of(rect, taken):
+                if occ.footprint_free(bx, by, yaw, L, W) and _free_of(rect, taken) and _clear_of_points(scene, bx, by, yaw, L, W):
                     found = (float(bx), float(by), float(np.rad2deg(yaw)))
                     taken.append(rect)
                     break
