@@ -89,3 +89,13 @@ def test_oracle_reaches_a_target_in_another_room(tmp_path):
             assert ok, bad
     mask = region_near(occ, sc.by_name("silver fridge").aabb, d["threshold"] + 0.75)
     assert mask.any()
+
+
+def test_worker_processes_know_the_navigation_plugins():
+    import subprocess
+    import sys
+
+    code = ("import lime_sim.tasks as T; assert 'navigation' in T.METRICS and 'team_scan_coverage' in T.JUDGES; "
+            "print('ok')")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60)
+    assert out.stdout.strip().endswith("ok"), out.stderr

@@ -8,7 +8,8 @@ folder, serially or in a process pool, and resumes interrupted runs.
 """
 
 # tasks that register plug-ins (judges, recorders): imported here so every process knows them
-from lime_sim.tasks import scan  # noqa: F401
+# (navigation: the "navigation" metric; multi: the "team_scan_coverage" judge)
+from lime_sim.tasks import multi, navigation, scan  # noqa: F401
 from lime_sim.tasks.benchmark import evaluate as _bench  # noqa: F401
 from lime_sim.tasks.budget import BudgetMeter, trajectory_costs
 from lime_sim.tasks.components import INTENTS, JUDGES, METRICS, STOP_RULES, EpisodeContext
