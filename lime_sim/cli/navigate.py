@@ -111,26 +111,42 @@ def register(app: typer.Typer) -> None:
     @app.command("team")
     def team(
         task: str = typer.Option("scan", help="scan (cooperative scanning with a shared visited-view memory) or navigate."),
-        robots: int = typer.Option(2, min=1, max=6, help="Robots in the scene."),
-        scene: str = typer.Option("studio", help="Scene file or preset."),
+        robots: str = typer.Option("2", help="Robots in the scene; for scan a list (1,2,3) runs the coverage study."),
+        scene: str = typer.Option(None, help="Scene file or preset (default: studio for scan, two_rooms for navigate)."),
         scene_seed: int = typer.Option(0, help="Preset seed."),
-        target: str = typer.Option("teddy bear", help="Object to scan / go to."),
-        policy: str = typer.Option("oracle", help="Policy of every robot (scan: lime, orbit, nbv, random, oracle...)."),
+        target: str = typer.Option(None, help="Object to scan / go to (default: teddy bear / silver fridge)."),
+        policy: str = typer.Option("nbv", help="Policy of every robot (lime, nbv, orbit, oracle, random, explorer)."),
         ckpt: str = typer.Option(None, help="LIME checkpoint directory."),
         rounds: int = typer.Option(8, min=1, help="Rounds: each robot takes one step per round."),
         seed: int = typer.Option(0, help="Run seed."),
+        small: bool = typer.Option(False, "--small", help="320×180 camera (faster)."),
         out: str = typer.Option(None, help="Output folder."),
     ) -> None:
         """Several robots in one scene, each with its own loop; planners avoid the others and their reserved paths."""
-        from lime_sim.tasks.multi import run_team, team_nav_config, team_scan_config
+        from lime_sim.tasks.multi import coverage_study, run_team, team_nav_config, team_scan_config
 
+        ns = [int(n) for n in robots.split(",") if n]
+        if not ns or min(ns) < 1 or max(ns) > 6:
+            raise typer.BadParameter("1 to 6 robots", param_hint="--robots")
+        cam = SMALL_CAMERA if small else None
         if task == "scan":
-            tc = team_scan_config(scene, scene_seed, target, robots, policy, _policy_params(policy, ckpt), rounds, seed)
+            scene, target = scene or "studio", target or "teddy bear"
+            if len(ns) > 1:
+                d = out or os.path.join("runs", f"team-coverage-{policy}-seed{seed}")
+                rows = coverage_study(tuple(ns), d, scene, scene_seed, target, policy, _policy_params(policy, ckpt), rounds,
+                                      (seed,), camera=cam)
+                for n, runs in rows.items():
+                    c = runs[0]["curve"]
+                    typer.echo(f"{n} robot(s): " + ", ".join(f"r{p['round']}/{p['views']}v {p.get('coverage@2cm', 0):.3f}" for p in c))
+                typer.echo(f"   folder: {d} (coverage.json, coverage_vs_rounds.png, coverage_vs_views.png)")
+                return
+            tc = team_scan_config(scene, scene_seed, target, ns[0], policy, _policy_params(policy, ckpt), rounds, seed, camera=cam)
         elif task == "navigate":
-            tc = team_nav_config(scene, scene_seed, target, robots, policy, _policy_params(policy, ckpt), rounds, seed)
+            tc = team_nav_config(scene or "two_rooms", scene_seed, target or "silver fridge", ns[0], policy,
+                                 _policy_params(policy, ckpt), rounds, seed, camera=cam)
         else:
             raise typer.BadParameter("scan or navigate", param_hint="--task")
-        d = out or os.path.join("runs", f"team-{task}-{robots}r-seed{seed}")
+        d = out or os.path.join("runs", f"team-{task}-{ns[0]}r-seed{seed}")
         res = run_team(tc.model_copy(update={"out_dir": d}))
         typer.echo(json.dumps(res["team"], indent=1))
         typer.echo(f"   folder: {d}")
