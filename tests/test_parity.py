@@ -152,3 +152,17 @@ def test_judges_agree_on_the_quick_subset(backends):
     print(f"judge verdicts compared on {n} quick-subset examples; differing (id, verdict, pybullet, sapien, margin): {diff}")
     assert n == 30
     assert all(d[4] < 0.1 for d in diff), diff
+
+
+def test_ray_casts_agree(backends, studio_scene):
+    """Random segments through the studio (many start inside furniture or walls) hit the same instance
+    at the same distance on both backends."""
+    pb, sp = backends
+    for be in backends:
+        be.load_scene(studio_scene)
+    rng = np.random.default_rng(0)
+    lo, hi = studio_scene.bounds
+    s, e = rng.uniform(lo, hi, (2000, 3)), rng.uniform(lo, hi, (2000, 3))
+    (fa, ia), (fb, ib) = pb.ray_cast(s, e), sp.ray_cast(s, e)
+    assert (ia == ib).mean() > 0.98
+    assert (np.abs(fa - fb) * np.linalg.norm(e - s, axis=1) < 0.01).mean() > 0.98

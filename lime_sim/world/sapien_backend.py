@@ -39,6 +39,8 @@ _AMBIENT = 0.32
 _SUN = 2.45
 #: Contact offset given to robot collision shapes: queries with a margin up to this are exact.
 _ROBOT_CONTACT_OFFSET = 0.05
+#: Step used to leave a shape a ray starts in (see ray_cast).
+_RAY_STEP = 0.01
 #: SAPIEN's cylinders lie along their local x axis; scene parts along z.
 _X_TO_Z = rot_y(-np.pi / 2)
 SETUP_HINT = ("SAPIEN needs a Vulkan device: on a machine without a GPU, Mesa's lavapipe 24.3 or newer "
@@ -364,9 +366,16 @@ class SapienBackend:
             L = float(np.linalg.norm(d))
             if L <= 0:
                 continue
-            hit = system.raycast(s[k].astype(np.float32), (d / L).astype(np.float32), L)
-            if hit is not None:
-                frac[k] = min(1.0, float(hit.distance) / L)
+            u = (d / L).astype(np.float32)
+            hit = system.raycast(s[k].astype(np.float32), u, L)
+            # PhysX reports a ray that starts inside a shape as a hit at distance 0; Bullet (and so
+            # the PyBullet backend) ignores the shape it starts in. March out of it in 1 cm steps.
+            off = 0.0
+            while hit is not None and hit.distance <= 0.0 and off + _RAY_STEP < L:
+                off += _RAY_STEP
+                hit = system.raycast((s[k] + off * d / L).astype(np.float32), u, L - off)
+            if hit is not None and hit.distance > 0.0:
+                frac[k] = min(1.0, (off + float(hit.distance)) / L)
                 ids[k] = self._psid_to_instance.get(hit.component.entity.per_scene_id, -1)
         return frac, ids
 
