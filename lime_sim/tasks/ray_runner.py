@@ -43,6 +43,8 @@ def init_ray(address: str = "auto", num_cpus: int | None = None, quiet: bool = T
             ray.init(address="auto", **kw)
         except ConnectionError:  # nothing running here: start a local instance
             ray.init(num_cpus=num_cpus, **kw)
+    elif address.startswith("ray://"):  # Ray Client: the driver-side options do not apply
+        ray.init(address=address, runtime_env=env)
     else:
         ray.init(address=address, **kw)
     return dict(ray.cluster_resources())
