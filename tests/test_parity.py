@@ -154,9 +154,24 @@ def test_judges_agree_on_the_quick_subset(backends):
     assert all(d[4] < 0.1 for d in diff), diff
 
 
+def _inside_any_part(scene, pts: np.ndarray) -> np.ndarray:
+    """Points inside some part's (oriented) bounding box."""
+    from lime_sim.world.scene import part_local_bounds
+
+    inside = np.zeros(len(pts), bool)
+    for inst in scene.instances:
+        for part, T in inst.parts:
+            c = part_local_bounds(part)
+            q = (pts - T[:3, 3]) @ T[:3, :3]
+            inside |= np.all((q >= c.min(axis=0) - 1e-3) & (q <= c.max(axis=0) + 1e-3), axis=1)
+    return inside
+
+
 def test_ray_casts_agree(backends, studio_scene):
-    """Random segments through the studio (many start inside furniture or walls) hit the same instance
-    at the same distance on both backends."""
+    """Random segments through the studio hit the same instance at the same distance on both backends.
+
+    Rays that start inside an object are compared on the instance hit only: Bullet then reports the
+    next inner face of the same multi-part body, SAPIEN leaves the body first (see ray_cast)."""
     pb, sp = backends
     for be in backends:
         be.load_scene(studio_scene)
@@ -165,4 +180,7 @@ def test_ray_casts_agree(backends, studio_scene):
     s, e = rng.uniform(lo, hi, (2000, 3)), rng.uniform(lo, hi, (2000, 3))
     (fa, ia), (fb, ib) = pb.ray_cast(s, e), sp.ray_cast(s, e)
     assert (ia == ib).mean() > 0.98
-    assert (np.abs(fa - fb) * np.linalg.norm(e - s, axis=1) < 0.01).mean() > 0.98
+    free = ~_inside_any_part(studio_scene, s)
+    assert free.sum() > 1000
+    close = np.abs(fa - fb) * np.linalg.norm(e - s, axis=1) < 0.01
+    assert close[free].mean() > 0.995 and (ia == ib)[free].mean() > 0.995
