@@ -97,3 +97,19 @@ def test_fetch_renders_alike_on_both(worlds, studio_scene):
     a, b = rs
     assert a.sum() > 2000
     assert (a & b).sum() / (a | b).sum() > 0.9
+
+
+def test_drive_to_a_solved_view(fetch):
+    """Solve a view across the room, plan the drive (OMPL base path, head interpolated), execute it."""
+    import lime_sim.planning.fetch_motion  # noqa: F401  (registers MOTION_PLANNERS["fetch"])
+    from lime_sim.planning.motion import plan_motion
+
+    T = camera_pose([2.4, 1.2, 1.2], yaw=1.2, pitch=-0.4)
+    sol = fetch.solve(T)
+    assert sol.reachable
+    mp = plan_motion(fetch, fetch.state, sol.state, seed=0)
+    assert mp.ok and len(mp.states) > 5 and len(mp.base_path) >= 2
+    for st in mp.states[::3]:
+        assert not fetch.in_collision(st)
+    fetch.set_state(mp.states[-1])
+    assert np.allclose(fetch.camera_pose(), T, atol=1e-6)

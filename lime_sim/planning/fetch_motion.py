@@ -1,0 +1,63 @@
+"""Whole-body motion of the Fetch (:mod:`lime_sim.embodiment.fetch`): an SE(2) drive, then the head.
+
+The arm stays tucked inside the footprint, so a move is the base's OMPL path on the occupancy grid
+(Fetch's footprint) with the torso lift and the head's pan and tilt interpolated along it; the
+whole body is re-checked for contacts in the backend every ``recheck_body_every_m``. Registered as
+``MOTION_PLANNERS["fetch"]`` when this module is imported.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from lime_sim.geometry.se3 import wrap_angle
+from lime_sim.planning import checks
+from lime_sim.planning.motion import MOTION_PLANNERS, MotionPlan
+from lime_sim.planning.planners import BasePlanner
+from lime_sim.planning.result import PlanningConfig
+
+
+@MOTION_PLANNERS.register("fetch")
+class FetchMotion:
+    def __init__(self, robot, config: PlanningConfig, obstacles=None) -> None:
+        self.robot = robot
+        self.cfg = config
+        self.base = BasePlanner(robot.scene.occupancy(), robot.footprint, config, obstacles)
+
+    def _blend(self, start, goal, s: float, x: float, y: float, yaw: float):
+        st = start.copy()
+        st.x, st.y, st.yaw = float(x), float(y), float(yaw)
+        st.torso = start.torso + s * (goal.torso - start.torso)
+        st.pan = start.pan + s * (goal.pan - start.pan)
+        st.tilt = start.tilt + s * (goal.tilt - start.tilt)
+        return st
+
+    def plan(self, start, goal, seed: int = 0) -> MotionPlan:
+        cfg = self.cfg
+        mp = MotionPlan("ok", [])
+        moved = np.hypot(goal.x - start.x, goal.y - start.y) > 0.02 or abs(float(wrap_angle(goal.yaw - start.yaw))) > np.deg2rad(2)
+        if not moved:
+            n = max(1, int(np.ceil(max(abs(goal.torso - start.torso) / 0.03, abs(goal.pan - start.pan) / 0.1,
+                                       abs(goal.tilt - start.tilt) / 0.1))))
+            mp.states = [self._blend(start, goal, s, goal.x, goal.y, goal.yaw) for s in np.linspace(0, 1, n + 1)[1:]]
+            if self.robot.in_collision(mp.states[-1]):
+                mp.status, mp.states = "head:goal_in_collision", []
+            return mp
+        res = self.base.plan((start.x, start.y, start.yaw), (goal.x, goal.y, goal.yaw), seed)
+        mp.add("base", res)
+        if not res.ok:
+            mp.status = f"base:{res.status}"
+            return mp
+        mp.base_path = res.path
+        dense = checks.densify_se2(res.path, cfg.exec_base_step_m, np.deg2rad(5))
+        seg = np.r_[0.0, np.cumsum(np.linalg.norm(np.diff(dense[:, :2], axis=0), axis=1))]
+        total = max(float(seg[-1]), 1e-9)
+        states = [self._blend(start, goal, float(seg[i] / total), *dense[i]) for i in range(1, len(dense))]
+        every = max(1, round(cfg.recheck_body_every_m / cfg.exec_base_step_m))
+        for i in [*range(0, len(states), every), len(states) - 1]:
+            if self.robot.in_collision(states[i]):
+                mp.segments.append({"kind": "drive_check", "status": "recheck_failed", "index": i})
+                mp.status = "drive:recheck_failed"
+                return mp
+        mp.states = states
+        return mp
