@@ -17,7 +17,7 @@ def evaluate(
     benchmark: str = typer.Option(None, help="Benchmark JSON (default the shipped lime-bench-v1)."),
     samples: int = typer.Option(5, min=1, help="Flow samples per step."),
     strategy: str = typer.Option("mean", help="Selection strategy (the paper uses mean)."),
-    max_steps: int = typer.Option(15, min=1, help="Step cap per episode (the budget usually ends it first)."),
+    max_steps: int = typer.Option(24, min=1, help="Step cap per episode; 24 lets fixed-step methods (explorer: cost 2.5–3 per move) spend the budget of 60."),
     ablations: bool = typer.Option(False, "--ablations", help="Add LIME with 1 / 10 samples, other strategies, and the w/o-gain checkpoint if present."),
     workers: int = typer.Option(1, min=1, help="Process-pool workers."),
     out: str = typer.Option(None, help="Run folder (default runs/evaluate-<time>-<id>)."),

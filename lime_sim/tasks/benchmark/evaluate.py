@@ -115,7 +115,7 @@ def policy_component(name: str, ckpt: str | None = None) -> dict:
 
 
 def evaluate_run_config(policies: list[str], runs: int = 3, subset: str | None = "quick", path: str | None = None,
-                        n_samples: int = 5, strategy: str = "mean", max_steps: int = 15, frames: bool = True,
+                        n_samples: int = 5, strategy: str = "mean", max_steps: int = 24, frames: bool = True,
                         variants: list[dict] | None = None):
     """The RunConfig of a benchmark evaluation: one episode per (method, run, example)."""
     from lime_sim.tasks.config import Component, EpisodeConfig, StopConfig, StrategyConfig
