@@ -269,6 +269,7 @@ def nav_episode_config(scene: str, scene_seed: int, drawn: dict, policy: str = "
                        seed: int = 0, episode_id: int = 0, phrasings: list[str] | None = None, renderer: str = "auto",
                        camera: dict | None = None, pictures: bool = True, gif: bool = True):
     """The EpisodeConfig of one navigation episode (the loop configured for navigation)."""
+    from lime_sim.planning.result import PlanningConfig
     from lime_sim.tasks.config import Component, EpisodeConfig, StopConfig, StrategyConfig
 
     rng = np.random.default_rng([seed, episode_id, scene_seed, 404])
@@ -290,6 +291,9 @@ def nav_episode_config(scene: str, scene_seed: int, drawn: dict, policy: str = "
                  Component(name="navigation", params={"shortest_path_m": drawn["shortest_path_m"]})],
         stop=StopConfig(max_steps=steps, budget=budget, stop_on_success=True, honour_policy_stop=True),
         strategy=StrategyConfig(name=strategy, feasibility=True, max_attempts=3),
+        # long walks: an asymptotically optimal base planner (BIT*, 1.5 s) instead of RRT-Connect's first path;
+        # on 7 oracle episodes it raised SPL from 0.46 to 0.53 at the same SR and time (see the report)
+        planning=PlanningConfig(base_planner="BITstar", base_time_s=1.5),
         recorders=recorders, render_stride=6 if gif else 0, **kw,
     )
 
