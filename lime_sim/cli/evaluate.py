@@ -20,6 +20,7 @@ def evaluate(
     max_steps: int = typer.Option(24, min=1, help="Step cap per episode; 24 lets fixed-step methods (explorer: cost 2.5–3 per move) spend the budget of 60."),
     ablations: bool = typer.Option(False, "--ablations", help="Add LIME with 1 / 10 samples, other strategies, and the w/o-gain checkpoint if present."),
     workers: int = typer.Option(1, min=1, help="Process-pool workers."),
+    backend: str = typer.Option("pybullet", help="Simulator backend: pybullet or sapien."),
     out: str = typer.Option(None, help="Run folder (default runs/evaluate-<time>-<id>)."),
     resume: str = typer.Option(None, help="Finish an interrupted evaluation."),
     quiet: bool = typer.Option(False, "--quiet"),
@@ -54,7 +55,8 @@ def evaluate(
             nogain = os.path.join(os.path.dirname(DEFAULT_CHECKPOINT), "lime-small-nogain")
             if os.path.isdir(nogain):
                 variants.append({"method": "lime w/o gain", "policy": policy_component("lime", nogain), "n_samples": samples, "strategy": strategy})
-        rc, body = evaluate_run_config(pols, runs, subset, benchmark, samples, strategy, max_steps, variants=variants)
+        rc, body = evaluate_run_config(pols, runs, subset, benchmark, samples, strategy, max_steps, variants=variants,
+                                       backend=backend)
         meta = {"version": body["version"], "sha256": body["sha256"], "subset": subset, "n_examples": len(body["examples"])}
     d = run(rc, out=out, resume=resume, workers=workers, quiet=quiet)
     if meta is not None:

@@ -17,7 +17,8 @@ def register(app: typer.Typer) -> None:
         judge: str = typer.Option("none", help="Judge name (none, near_target)."),
         strategy: str = typer.Option("mean", help="Selection strategy (mean, first, random, novelty, medoid)."),
         no_feasibility: bool = typer.Option(False, "--no-feasibility", help="Do not filter samples by reachability."),
-        robot: str = typer.Option("legged_arm", help="Embodiment (legged_arm, free_camera)."),
+        robot: str = typer.Option("legged_arm", help="Embodiment (legged_arm, free_camera, fetch)."),
+        backend: str = typer.Option("pybullet", help="Simulator backend: pybullet or sapien."),
         samples: int = typer.Option(5, help="Samples per step."),
         steps: int = typer.Option(6, help="Maximum steps per episode."),
         episodes: int = typer.Option(1, help="Episodes."),
@@ -47,7 +48,7 @@ def register(app: typer.Typer) -> None:
                 rc = RunConfig.model_validate(data)
             else:
                 ep = EpisodeConfig(
-                    scene=scene, scene_seed=scene_seed, embodiment=robot, renderer=renderer,
+                    scene=scene, scene_seed=scene_seed, embodiment=robot, renderer=renderer, backend=backend,
                     policy=Component(name=policy), n_samples=samples, target=target,
                     intent=Component(name="fixed", params={"text": intent}), judge=Component(name=judge),
                     stop=StopConfig(max_steps=steps), strategy=StrategyConfig(name=strategy, feasibility=not no_feasibility),

@@ -21,13 +21,14 @@ def _print_paths(run_dir: str) -> None:
     _ = ep
 
 
-def _scan(scene, seed, target, policy, ckpt, strategy, views, samples, intent, out, resume, quiet, backend_renderer) -> str:
+def _scan(scene, seed, target, policy, ckpt, strategy, views, samples, intent, out, resume, quiet, backend_renderer,
+          backend: str = "pybullet", embodiment: str = "legged_arm") -> str:
     from lime_sim.tasks.runs import RunConfig, run
     from lime_sim.tasks.scan import scan_episode_config
 
     params = {"checkpoint": ckpt} if (ckpt and policy == "lime") else None
     cfg = scan_episode_config(scene, seed, target, policy, params, strategy, views, samples, intent,
-                              renderer=backend_renderer)
+                              renderer=backend_renderer, backend=backend, embodiment=embodiment)
     return run(RunConfig(task="scan", seed=seed, episodes=1, episode=cfg), out=out, resume=resume, quiet=quiet)
 
 
@@ -43,13 +44,15 @@ def register(app: typer.Typer) -> None:
         views: int = typer.Option(12, min=2, help="Views to capture, the start view included."),
         samples: int = typer.Option(8, min=1, help="Samples drawn from the policy per step."),
         intent: str = typer.Option("look at the object from a different angle", help="The repeated intent."),
-        renderer: str = typer.Option("auto", help="PyBullet renderer: auto, egl, tiny."),
+        renderer: str = typer.Option("auto", help="PyBullet renderer: auto, egl, tiny (SAPIEN: minimal, default)."),
+        backend: str = typer.Option("pybullet", help="Simulator backend: pybullet or sapien."),
+        robot: str = typer.Option("legged_arm", help="Embodiment: legged_arm or fetch."),
         out: str = typer.Option(None, help="Run folder (default runs/scan-<time>-<id>)."),
         resume: str = typer.Option(None, help="Finish an interrupted run folder."),
         quiet: bool = typer.Option(False, "--quiet", help="No progress bars."),
     ) -> None:
         """Scan an object: repeated intent, novelty selection, whole-body OMPL motion, TSDF reconstruction."""
-        d = _scan(scene, seed, target, policy, ckpt, strategy, views, samples, intent, out, resume, quiet, renderer)
+        d = _scan(scene, seed, target, policy, ckpt, strategy, views, samples, intent, out, resume, quiet, renderer, backend, robot)
         _print_paths(d)
 
     @app.command("compare")
@@ -64,6 +67,8 @@ def register(app: typer.Typer) -> None:
         samples: int = typer.Option(8, min=1),
         anchors: str = typer.Option("orbit,nbv", help="Classical anchors to include (orbit, nbv; empty for none)."),
         workers: int = typer.Option(1, min=1, help="Process-pool workers."),
+        backend: str = typer.Option("pybullet", help="Simulator backend: pybullet or sapien."),
+        robot: str = typer.Option("legged_arm", help="Embodiment (legged_arm or fetch): compare per embodiment."),
         out: str = typer.Option(None, help="Run folder."),
         resume: str = typer.Option(None, help="Finish an interrupted comparison."),
         quiet: bool = typer.Option(False, "--quiet"),
@@ -78,7 +83,7 @@ def register(app: typer.Typer) -> None:
         if not resume:
             rc = compare_run_config([s for s in strategies.split(",") if s], [o.strip() for o in objects.split(",") if o.strip()],
                                     [int(s) for s in seeds.split(",") if s], scene, 0, policy, views, samples,
-                                    tuple(a for a in anchors.split(",") if a))
+                                    tuple(a for a in anchors.split(",") if a), backend=backend, embodiment=robot)
         d = run(rc, out=out, resume=resume, workers=workers, quiet=quiet)
         rep = compare_report(d)
         typer.echo(rep["markdown"])

@@ -4,6 +4,7 @@ Every path is re-checked by the independent checkers in :mod:`lime_sim.planning.
 returned as executable. OMPL is imported lazily on the first plan.
 """
 
+from lime_sim.planning import fetch_motion  # noqa: F401  (registers MOTION_PLANNERS["fetch"])
 from lime_sim.planning.motion import MOTION_PLANNERS, STOW_ARM, MotionPlan, motion_planner, plan_motion
 from lime_sim.planning.planners import ArmPlanner, BasePlanner, CameraPlanner
 from lime_sim.planning.result import PlanningConfig, PlanResult

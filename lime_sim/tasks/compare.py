@@ -15,7 +15,8 @@ ANCHORS = {"orbit": ("orbit", "first"), "nbv": ("nbv", "first")}
 
 def compare_run_config(strategies: list[str], objects: list[str], seeds: list[int], scene: str = "studio",
                        scene_seed: int = 0, policy: str = "lime", views: int = 12, samples: int = 8,
-                       anchors: tuple[str, ...] = ("orbit", "nbv"), gif: bool = False):
+                       anchors: tuple[str, ...] = ("orbit", "nbv"), gif: bool = False, backend: str = "pybullet",
+                       embodiment: str = "legged_arm"):
     """One RunConfig whose episodes are every (method, object, seed) scan."""
     from lime_sim.tasks.runs import RunConfig
 
@@ -25,7 +26,8 @@ def compare_run_config(strategies: list[str], objects: list[str], seeds: list[in
     for name, pol, strat in methods:
         for obj in objects:
             for sd in seeds:
-                cfg = scan_episode_config(scene, scene_seed, obj, pol, None, strat, views, samples, seed=sd, gif=gif)
+                cfg = scan_episode_config(scene, scene_seed, obj, pol, None, strat, views, samples, seed=sd, gif=gif,
+                                          backend=backend, embodiment=embodiment)
                 d = cfg.model_dump(mode="json")
                 d["extras"] = {"method": name}
                 if base is None:

@@ -76,6 +76,7 @@ class EpisodeConfig(BaseModel):
     motion: str = Field("plan", description="plan: solve + OMPL + execute; teleport: the renderer applies the chosen "
                                             "pose directly (the paper's renderer-only benchmark protocol; free camera only).")
     extras: dict[str, Any] = Field(default_factory=dict, description="Static privileged observation extras (oracles).")
+    backend: str = Field("pybullet", description="Simulator backend: pybullet or sapien.")
     renderer: str = "auto"
     camera: CameraConfig = Field(default_factory=CameraConfig)
     policy: Component = Field(default_factory=lambda: Component(name="random"))
@@ -105,9 +106,25 @@ class EpisodeConfig(BaseModel):
     @field_validator("embodiment")
     @classmethod
     def _known_embodiment(cls, v: str) -> str:
-        if v not in ("legged_arm", "free_camera"):
+        import lime_sim.embodiment.fetch
+        import lime_sim.embodiment.free_camera
+        import lime_sim.embodiment.legged_arm  # noqa: F401
+        from lime_sim.embodiment import ROBOTS, make_robot  # noqa: F401  (registers the built-in robots)
+
+        if v not in ROBOTS:
             import difflib
 
-            close = difflib.get_close_matches(v, ["legged_arm", "free_camera"], n=1)
-            raise ValueError(f"unknown embodiment {v!r}" + (f"; did you mean {close[0]!r}?" if close else ""))
+            close = difflib.get_close_matches(v, ROBOTS.names(), n=1)
+            raise ValueError(f"unknown embodiment {v!r}" + (f"; did you mean {close[0]!r}?" if close else "")
+                             + f" (known: {', '.join(ROBOTS.names())})")
+        return v
+
+    @field_validator("backend")
+    @classmethod
+    def _known_backend(cls, v: str) -> str:
+        if v not in ("pybullet", "sapien"):
+            import difflib
+
+            close = difflib.get_close_matches(v, ["pybullet", "sapien"], n=1)
+            raise ValueError(f"unknown backend {v!r}" + (f"; did you mean {close[0]!r}?" if close else " (pybullet, sapien)"))
         return v

@@ -34,15 +34,15 @@ def episode_rng(run_seed: int, episode_id: int) -> np.random.Generator:
     return np.random.default_rng(np.random.SeedSequence([int(run_seed), int(episode_id), 0x11AE]))
 
 
-def _backend(renderer: str):
+def _backend(renderer: str, backend: str = "pybullet"):
     from lime_sim.world.backend import make_backend
 
     be = _PROCESS.get("backend")
-    if be is None or _PROCESS.get("renderer") != renderer:
+    if be is None or _PROCESS.get("renderer") != (backend, renderer):
         if be is not None:
             be.close()
-        be = make_backend("pybullet", renderer=renderer)
-        _PROCESS.update(backend=be, renderer=renderer, scene_key=None)
+        be = make_backend(backend, renderer=renderer)  # SAPIEN maps "auto" to its minimal shader
+        _PROCESS.update(backend=be, renderer=(backend, renderer), scene_key=None)
     return be
 
 
@@ -64,7 +64,7 @@ def setup_episode(cfg: EpisodeConfig) -> C.EpisodeContext:
     from lime_sim.geometry.camera import Intrinsics
 
     scene = _scene(cfg)
-    be = _backend(cfg.renderer)
+    be = _backend(cfg.renderer, cfg.backend)
     if _PROCESS.get("scene_key") != (cfg.scene, cfg.scene_seed):
         be.load_scene(scene)
         _PROCESS["scene_key"] = (cfg.scene, cfg.scene_seed)
@@ -77,7 +77,7 @@ def setup_episode(cfg: EpisodeConfig) -> C.EpisodeContext:
         x, y, yaw_deg = sp.pose
     intr = Intrinsics.from_focal(cfg.camera.width, cfg.camera.height, cfg.camera.f)
     kw = {"intrinsics": intr}
-    if cfg.embodiment == "legged_arm":
+    if cfg.embodiment != "free_camera":
         kw["index"] = cfg.robot_index
     elif cfg.start_height is not None:
         kw["height"] = cfg.start_height

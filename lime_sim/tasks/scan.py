@@ -225,7 +225,7 @@ def scan_start(scene, target_name: str, seed: int = 0, distances: tuple[float, .
 def scan_episode_config(scene: str = "studio", scene_seed: int = 0, target: str = "teddy bear", policy: str = "lime",
                         policy_params: dict | None = None, strategy: str = "novelty", views: int = 12, samples: int = 8,
                         intent: str = DEFAULT_SCAN_INTENT, seed: int = 0, embodiment: str = "legged_arm",
-                        renderer: str = "auto", gif: bool = True):
+                        renderer: str = "auto", gif: bool = True, backend: str = "pybullet"):
     """The EpisodeConfig of one scan (the scanning task is this configuration of the loop)."""
     from lime_sim.tasks.config import Component, EpisodeConfig, StopConfig, StrategyConfig
     from lime_sim.world.catalog import load_scene
@@ -238,7 +238,7 @@ def scan_episode_config(scene: str = "studio", scene_seed: int = 0, target: str 
         recorders.insert(1, Component(name="gif"))
     return EpisodeConfig(
         task="scan", run_seed=seed, scene=scene, scene_seed=scene_seed, embodiment=embodiment,
-        start=(x, y, yaw), start_look_at=tuple(float(v) for v in inst.center), renderer=renderer,
+        start=(x, y, yaw), start_look_at=tuple(float(v) for v in inst.center), renderer=renderer, backend=backend,
         policy=Component(name=policy, params=policy_params or {}), n_samples=samples,
         intent=Component(name="fixed", params={"text": intent}), target=target,
         target_standoff_m=max(0.6, 2.2 * float((inst.aabb[1] - inst.aabb[0]).max())),

@@ -116,7 +116,7 @@ def policy_component(name: str, ckpt: str | None = None) -> dict:
 
 def evaluate_run_config(policies: list[str], runs: int = 3, subset: str | None = "quick", path: str | None = None,
                         n_samples: int = 5, strategy: str = "mean", max_steps: int = 24, frames: bool = True,
-                        variants: list[dict] | None = None):
+                        variants: list[dict] | None = None, backend: str = "pybullet"):
     """The RunConfig of a benchmark evaluation: one episode per (method, run, example)."""
     from lime_sim.tasks.config import Component, EpisodeConfig, StopConfig, StrategyConfig
     from lime_sim.tasks.runs import RunConfig
@@ -126,7 +126,7 @@ def evaluate_run_config(policies: list[str], runs: int = 3, subset: str | None =
     methods = [{"method": p, "policy": policy_component(p), "n_samples": n_samples, "strategy": strategy} for p in policies]
     methods += variants or []
     base = EpisodeConfig(
-        task="evaluate", embodiment="free_camera", motion="teleport", scene="apartment",
+        task="evaluate", embodiment="free_camera", motion="teleport", scene="apartment", backend=backend,
         stop=StopConfig(max_steps=max_steps, budget=60.0, stop_on_success=False),
         strategy=StrategyConfig(name=strategy, feasibility=False, max_attempts=1),
         metrics=[Component(name="path"), Component(name="clearance")],
