@@ -2,7 +2,10 @@
 # The exact recipe of the shipped checkpoint lime_sim/checkpoints/lime-small/ (2-core CPU, ~2 h).
 #   bash scripts/train_default.sh            # mine train + val, train, write the report
 # Environment: DATA (default /work/data/lime-default), TRAIN_SCENES (400), VAL_SCENES (40),
-# WORKERS (2), MAX_MINUTES (60), CKPT (runs/lime-small-train), SHIP (lime_sim/checkpoints/lime-small).
+# WORKERS (2), MAX_MINUTES (60), THREADS (1), CKPT (runs/lime-small-train), SHIP (lime_sim/checkpoints/lime-small),
+# SKIP_MINE (1 = use the mined folders as they are).
+# THREADS=1: on the shared 2-core machine a 2-thread torch step was 5-10x slower than a 1-thread one while
+# other jobs ran (OpenMP threads wait on each other); on an idle machine THREADS=2 is faster.
 # Every stage resumes: mining skips finished shards, training continues from CKPT/train_state.
 set -euo pipefail
 cd "$(dirname "$0")/.."
@@ -12,6 +15,7 @@ TRAIN_SCENES=${TRAIN_SCENES:-400}
 VAL_SCENES=${VAL_SCENES:-40}
 WORKERS=${WORKERS:-2}
 MAX_MINUTES=${MAX_MINUTES:-60}
+THREADS=${THREADS:-1}
 CKPT=${CKPT:-runs/lime-small-train}
 SHIP=${SHIP:-lime_sim/checkpoints/lime-small}
 TIMINGS="$DATA/timings.json"
@@ -27,6 +31,7 @@ json.dump(d, open(p, "w"), indent=1)
 PY
 }
 
+if [ -z "${SKIP_MINE:-}" ]; then
 t=$(stamp)
 $PY -m lime_sim.cli.main mine --split train --scenes "$TRAIN_SCENES" --workers "$WORKERS" --out "$DATA/train"
 record mine_train $(( $(stamp) - t ))
@@ -34,6 +39,7 @@ record mine_train $(( $(stamp) - t ))
 t=$(stamp)
 $PY -m lime_sim.cli.main mine --split val --scenes "$VAL_SCENES" --workers "$WORKERS" --out "$DATA/val"
 record mine_val $(( $(stamp) - t ))
+fi
 
 if [ -n "${WAIT_FOR:-}" ]; then  # optional gate (a file whose presence starts training)
   while [ ! -e "$WAIT_FOR" ]; do sleep 10; done
@@ -43,7 +49,7 @@ t=$(stamp)
 RESUME=""
 [ -f "$CKPT/train_state/state.json" ] && RESUME="--resume"
 $PY -m lime_sim.cli.main train --data "$DATA/train" --val-data "$DATA/val" --out "$CKPT" \
-    --max-minutes "$MAX_MINUTES" --threads 2 $RESUME
+    --max-minutes "$MAX_MINUTES" --threads "$THREADS" $RESUME
 record train $(( $(stamp) - t ))
 
 mkdir -p "$SHIP"

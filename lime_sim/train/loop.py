@@ -69,10 +69,21 @@ class TrainConfig:
 
 
 def lr_at(step: int, total: int, cfg: TrainConfig) -> float:
+    """Linear warm-up over ``warmup_ratio`` of the steps, then cosine decay to ``min_lr_ratio``·lr."""
     warm = max(1, round(cfg.warmup_ratio * total))
     if step < warm:
         return cfg.lr * (step + 1) / warm
     p = min(1.0, (step - warm) / max(1, total - warm))
+    return cfg.lr * (cfg.min_lr_ratio + (1 - cfg.min_lr_ratio) * 0.5 * (1 + math.cos(math.pi * p)))
+
+
+def lr_at_fraction(f: float, cfg: TrainConfig) -> float:
+    """The same schedule over the fraction ``f`` ∈ [0, 1] of a time budget (``--max-minutes`` without ``--steps``):
+    on a shared machine the step rate changes, so the schedule follows the clock and always anneals by the deadline."""
+    f = min(max(f, 0.0), 1.0)
+    if f < cfg.warmup_ratio:
+        return cfg.lr * max(f / cfg.warmup_ratio, 1e-3)
+    p = (f - cfg.warmup_ratio) / (1 - cfg.warmup_ratio)
     return cfg.lr * (cfg.min_lr_ratio + (1 - cfg.min_lr_ratio) * 0.5 * (1 + math.cos(math.pi * p)))
 
 
@@ -191,20 +202,25 @@ def train(cfg: TrainConfig, progress: bool = True, log=print) -> dict:
     t_run0 = time.perf_counter()
     elapsed0 = st["elapsed_s"]
     budget_s = cfg.max_minutes * 60 if cfg.max_minutes else None
-    final_eval_s = 1.2 * st["evals"].get("untrained", {}).get("seconds", 0.0) + 10
+    final_eval_s = 0.8 * st["evals"].get("untrained", {}).get("seconds", 0.0) + 30
     total = cfg.steps or st["total_steps"]  # a resumed run may be given a new (longer) step count
-    if total is None:
+    time_mode = cfg.steps is None and budget_s is not None
+    if time_mode:
+        total = None  # the schedule follows the clock (lr_at_fraction); the step count is what fits
+    if total is None and not time_mode:
         if cfg.steps:
             total = cfg.steps
         elif cfg.epochs:
             total = math.ceil(cfg.epochs * N / cfg.batch_size)
-    calib = 12 if total is None else 0
+    train_budget_s = None
+    if time_mode:
+        train_budget_s = max(0.25 * budget_s, budget_s - (time.perf_counter() - t_start) - final_eval_s)
     bar = tqdm(total=total, initial=st["step"], unit="step", disable=not progress, mininterval=2.0)
     last_save = time.perf_counter()
     ex_t0, ex_n = time.perf_counter(), 0
     stopped_by_time = False
     autocast = torch.autocast("cuda", dtype=torch.bfloat16) if device == "cuda" else None
-    while total is None or st["step"] < total:
+    while time_mode or st["step"] < total:
         step = st["step"]
         if st["perm_pos"] + cfg.batch_size > N:
             st["epoch"] += 1
@@ -215,7 +231,12 @@ def train(cfg: TrainConfig, progress: bool = True, log=print) -> dict:
         texts = [tr.texts(int(e), rng) for e in b]
         batch = model.make_batch(tr.images[tr.frame_of[b]], [t[0] for t in texts], [t[1] for t in texts], psi=tr.psi[b])
         batch = {k: v.to(device) for k, v in batch.items()}
-        lr = lr_at(step, total or 10**9, cfg)
+        frac = (time.perf_counter() - t_run0) / train_budget_s if time_mode else 0.0
+        if time_mode and frac >= 1.0:
+            stopped_by_time = True
+            log(f"time budget used: stopping at step {st['step']}")
+            break
+        lr = lr_at_fraction(frac, cfg) if time_mode else lr_at(step, total, cfg)
         for gr in opt.param_groups:
             gr["lr"] = lr
         if autocast is not None:
@@ -233,14 +254,7 @@ def train(cfg: TrainConfig, progress: bool = True, log=print) -> dict:
         rec = {"step": st["step"], "lr": lr, "gain": loss["gain"].item(), "pose": loss["pose"].item(),
                "total": loss["total"].item(), "grad_norm": gn}
         elapsed = elapsed0 + time.perf_counter() - t_run0
-        if calib and st["step"] == calib:
-            s_per = (time.perf_counter() - t_run0) / calib
-            remaining = budget_s - (time.perf_counter() - t_start) - final_eval_s
-            evals = remaining / s_per / cfg.eval_every * (len(v_idx) / 64 * s_per * 0.5 if v_idx is not None else 0)
-            total = max(calib + 1, int((remaining - evals) / s_per * 0.93))
-            bar.total = total
-            log(f"timing: {s_per:.3f} s/step → {total} steps fit in the {cfg.max_minutes:g}-minute budget")
-        st["total_steps"] = total
+        st["total_steps"] = total if not time_mode else st["step"]
         if st["step"] % cfg.eval_every == 0 and v_idx is not None:
             rec.update({f"val_{k}": v for k, v in teacher_forced(model, va, v_idx, device=device).items()})
         st["history"].append(rec)
@@ -252,7 +266,7 @@ def train(cfg: TrainConfig, progress: bool = True, log=print) -> dict:
             st["elapsed_s"] = elapsed
             _save(model, opt, st, out, cfg, len(tr))
             last_save = time.perf_counter()
-        if budget_s is not None and time.perf_counter() - t_start > budget_s - final_eval_s:
+        if not time_mode and budget_s is not None and time.perf_counter() - t_start > budget_s - final_eval_s:
             stopped_by_time = True
             log(f"time budget reached at step {st['step']} of {total}")
             break
@@ -267,7 +281,8 @@ def train(cfg: TrainConfig, progress: bool = True, log=print) -> dict:
     _save(model, opt, st, out, cfg, len(tr))
     if cfg.final_eval:
         st["evals"]["trained"] = full_eval("trained")
-    summary = {"steps": st["step"], "total_steps": total, "epochs": st["examples_seen"] / N, "examples_seen": st["examples_seen"],
+    summary = {"steps": st["step"], "total_steps": total if not time_mode else st["step"],
+               "schedule": "time-budgeted cosine" if time_mode else "step cosine", "epochs": st["examples_seen"] / N, "examples_seen": st["examples_seen"],
                "train_examples": N, "train_frames": len(tr.images), "val_examples": len(va) if va is not None else 0,
                "train_seconds": st["elapsed_s"], "examples_per_s": st["examples_per_s"], "load_seconds": t_load,
                "stopped_by_time": stopped_by_time, "device": device, "threads": torch.get_num_threads(),
