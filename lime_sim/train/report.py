@@ -84,15 +84,18 @@ def write_report(ckpt: str, data: str, val_data: str | None = None, timings: str
         a(f"* **{f_}**: " + ", ".join(f"{k} {dstats['mined'][f_].get(k, 0)}→{v}" for k, v in d.items()))
     a("\n![dataset balance](dataset_balance.png)\n")
     a("## Training\n")
-    a(f"{ev['steps']} steps of {ev['total_steps']} planned ({ev['epochs']:.2f} epochs over {ev['train_examples']} balanced "
+    a(f"Schedule: {ev.get('schedule', 'step cosine')}. "
+      f"{ev['steps']} steps of {ev['total_steps']} planned ({ev['epochs']:.2f} epochs over {ev['train_examples']} balanced "
       f"examples from {ev['train_frames']} start frames), {ev['train_seconds'] / 60:.1f} min, "
-      f"**{ev['examples_per_s']:.1f} examples/s**" + (" — stopped by the time budget." if ev["stopped_by_time"] else ".") + "\n")
+      f"**{ev['examples_per_s']:.1f} examples/s** in the last (resumed) run"
+      + (" — ended by the time budget." if ev["stopped_by_time"] else ".") + "\n")
     a("![loss curves](curves.png)\n")
     hist = [json.loads(x) for x in (ck / "metrics.jsonl").read_text().splitlines() if x.strip()]
     vals = [h for h in hist if "val_gain" in h]
     if vals:
         a("| step | train gain CE | train pose loss | val gain CE | val pose loss |\n|---|---|---|---|---|")
-        for h in vals[:: max(1, len(vals) // 8)] + ([vals[-1]] if len(vals) > 1 else []):
+        rows = vals[:: max(1, len(vals) // 8)]
+        for h in rows + ([vals[-1]] if rows[-1] is not vals[-1] else []):
             a(f"| {h['step']} | {h['gain']:.3f} | {h['pose']:.3f} | {h['val_gain']:.3f} | {h['val_pose']:.3f} |")
         a("")
     a("## Validation on held-out scenes\n")
@@ -109,7 +112,7 @@ def write_report(ckpt: str, data: str, val_data: str | None = None, timings: str
         if u_all:
             a(f"| untrained model | {_f(u_all['mean_t'])} | {_f(u_all['mean_r'], 1)} | {_f(u_all['best_t'])} | "
               f"{_f(u_all['best_r'], 1)} | {_f(un['teacher_forced']['gain'])} |")
-        a(f"| **LIME-small (seen phrasings)** | **{_f(s_all['mean_t'])}** | **{_f(s_all['mean_r'], 1)}** | {_f(s_all['best_t'])} | "
+        a(f"| **LIME-small, trained (seen phrasings)** | **{_f(s_all['mean_t'])}** | **{_f(s_all['mean_r'], 1)}** | {_f(s_all['best_t'])} | "
           f"{_f(s_all['best_r'], 1)} | {_f(tr['teacher_forced']['gain'])} |")
         if h_all:
             a(f"| LIME-small (held-out phrasings) | {_f(h_all['mean_t'])} | {_f(h_all['mean_r'], 1)} | {_f(h_all['best_t'])} | "
@@ -147,5 +150,8 @@ def write_report(ckpt: str, data: str, val_data: str | None = None, timings: str
             a(f"| validation sampling ({tag}) | {evs[tag]['seconds'] / 60:.1f} |")
     a(f"\nMining throughput (train): {_f(dstats.get('mining', {}).get('pairs_per_s'), 1)} pairs/s "
       f"({dstats.get('mining', {}).get('new_pairs')} pairs in {_f(dstats.get('mining', {}).get('seconds', 0) / 60, 1)} min).\n")
+    notes = ck / "REPORT_NOTES.md"
+    if notes.is_file():
+        a("\n" + notes.read_text())
     out_p.write_text("\n".join(L) + "\n")
     return str(out_p)
