@@ -1,11 +1,18 @@
 """Gymnasium environments: registered, pass the env checker, seeded resets, NaN actions raise."""
 
+import warnings
+
 import numpy as np
 import pytest
 
-gym = pytest.importorskip("gymnasium", reason="gymnasium not installed (the [gym] extra): Gymnasium env tests skipped")
+try:
+    import gymnasium as gym
+except ImportError as e:  # skip with the reason printed (a warning: the default summary shows it), never silently
+    _why = f"Gymnasium env tests skipped: gymnasium is not installed ({e}); scripts/setup.sh installs the [gym] extra"
+    warnings.warn(_why, UserWarning, stacklevel=1)
+    pytest.skip(_why, allow_module_level=True)
 
-import lime_sim.gym  # noqa: E402,F401  (registers the environments)
+import lime_sim.gym  # noqa: F401  (registers the environments)
 
 KW = {"width": 64, "height": 36, "n_samples": 3, "max_steps": 3, "plan_time_s": 0.3}
 

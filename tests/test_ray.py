@@ -1,13 +1,19 @@
 """Ray scale-out: the same episodes on a local 2-CPU Ray instance equal the serial run."""
 
 import os
+import warnings
 
 import pytest
 
-ray = pytest.importorskip("ray", reason="ray not installed (the [ray] extra): Ray scale-out tests skipped")
+try:
+    import ray  # noqa: F401
+except ImportError as e:  # skip with the reason printed (a warning: the default summary shows it), never silently
+    _why = f"Ray scale-out tests skipped: ray is not installed ({e}); scripts/setup.sh installs the [ray] extra"
+    warnings.warn(_why, UserWarning, stacklevel=1)
+    pytest.skip(_why, allow_module_level=True)
 
-from lime_sim.tasks import Component, EpisodeConfig, RunConfig, StopConfig, run  # noqa: E402
-from lime_sim.tasks.runs import comparable, read_episodes  # noqa: E402
+from lime_sim.tasks import Component, EpisodeConfig, RunConfig, StopConfig, run
+from lime_sim.tasks.runs import comparable, read_episodes
 
 SMALL = {"width": 160, "height": 90, "f": 75.0, "preview_width": 96}
 
