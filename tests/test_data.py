@@ -237,3 +237,21 @@ def test_dataset_roundtrip_and_external(tmp_path, studio_scene, studio_backend):
     assert a.shape == (108, 192, 3) and rec["source"] == "external"
     np.testing.assert_allclose(np.asarray(rec["T_start_goal"]), relative(np.asarray(rec["T_world_start"]), np.asarray(rec["T_world_goal"])), atol=1e-5)
     assert (tmp_path / "ds" / "index.json").is_file() and (tmp_path / "ds" / "plots" / "balance.png").is_file()
+
+
+def test_cli_mine_stats_show(tmp_path):
+    from typer.testing import CliRunner
+
+    from lime_sim.cli.main import app
+
+    r = CliRunner()
+    out = tmp_path / "ds"
+    res = r.invoke(app, ["mine", "--scenes", "1", "--out", str(out), "--interactions", "2", "--split", "val"])
+    assert res.exit_code == 0, res.output
+    assert "pairs/s" in res.output
+    res2 = r.invoke(app, ["mine", "--scenes", "1", "--out", str(out), "--interactions", "2", "--split", "val"])
+    assert res2.exit_code == 0 and "this run: 0 pairs" in res2.output  # resumed: nothing to redo
+    assert r.invoke(app, ["data", "stats", str(out)]).exit_code == 0
+    res3 = r.invoke(app, ["data", "show", str(out), "--index", "0"])
+    assert res3.exit_code == 0 and res3.output.strip().endswith(".png")
+    assert r.invoke(app, ["mine", "--scenes", "1", "--out", str(tmp_path / "b"), "--split", "bench"]).exit_code == 2

@@ -54,7 +54,7 @@ def mine_cmd(
         typer.echo(json.dumps({k: stats[k] for k in ("pairs", "examples_balanced")}))
         return
     stats = mine(out, cfg)
-    m = stats["mining"]
+    m = stats["this_run"]
     typer.echo(
         f"{stats['pairs']} pairs from {stats['scenes']} scenes ({stats['examples_balanced']} balanced examples) in {out}; "
         f"this run: {m['new_pairs']} pairs in {m['seconds']:.0f} s = {m['pairs_per_s']:.1f} pairs/s"

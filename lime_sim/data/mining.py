@@ -248,11 +248,12 @@ def mine(out: str | Path, cfg: MineConfig, progress: bool = True) -> dict:
             pool.join()
     secs = time.perf_counter() - t0
     stats = finalize(root, cfg.balance)
+    this_run = {"new_pairs": n_pairs, "seconds": secs, "pairs_per_s": n_pairs / secs if secs > 0 else 0.0,
+                "shards_mined": len(summaries), "shards_skipped": len(jobs) - len(todo)}
     if summaries or "mining" not in stats:  # a run that only resumed finished shards keeps the first run's figures
-        stats["mining"] = {"new_pairs": n_pairs, "seconds": secs, "pairs_per_s": n_pairs / secs if secs > 0 else 0.0,
-                           "shards_mined": len(summaries), "shards_skipped": len(jobs) - len(todo)}
+        stats["mining"] = this_run
     (root / "stats.json").write_text(json.dumps(stats, indent=1))
-    return stats
+    return {**stats, "this_run": this_run}
 
 
 def finalize(root: str | Path, bcfg: BalanceConfig | None = None) -> dict:
