@@ -96,3 +96,23 @@ def test_two_minute_training_run(tiny_data, tmp_path):
     k = max(3, len(hist) // 5)
     for key in ("gain", "pose"):
         assert np.mean([h[key] for h in hist[-k:]]) < np.mean([h[key] for h in hist[:k]])
+
+
+def test_shipped_checkpoint_loads_and_proposes():
+    """The committed default (lime_sim/checkpoints/lime-small) is small, loads, and generates a gain."""
+    from lime_sim.policy.lime import DEFAULT_CHECKPOINT, LimePolicy, LimePolicyConfig
+
+    if not (DEFAULT_CHECKPOINT / "config.json").is_file():
+        pytest.skip("no default checkpoint shipped")
+    assert (DEFAULT_CHECKPOINT / "model.safetensors").stat().st_size <= 50 * 2**20
+    assert (DEFAULT_CHECKPOINT / "TRAINING_REPORT.md").is_file()
+    from lime_sim.geometry.camera import Intrinsics
+    from lime_sim.observation import Observation
+
+    pol = LimePolicy.from_config(LimePolicyConfig())
+    intr = Intrinsics.from_focal(640, 360, 300)
+    rgb = np.random.default_rng(0).integers(0, 255, (360, 640, 3), dtype=np.uint8)
+    obs = Observation(rgb, np.ones((360, 640), np.float32), -np.ones((360, 640), np.int32), intr, np.eye(4))
+    prop = pol.propose(obs, "find the red mug", 5, np.random.default_rng(0))
+    assert prop.T_cam_target.shape == (5, 4, 4) and prop.gain_text
+    assert np.isfinite(prop.T_cam_target).all()
