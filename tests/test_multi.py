@@ -54,7 +54,8 @@ def doorway_team(tmp_path_factory):
 
     tc = team_nav_config("two_rooms", 0, "silver fridge", 2, "oracle", rounds=3,
                          starts=[(1.2, 2.2, 0.0), (2.6, 3.2, 0.0)], renderer="tiny", camera=SMALL)
-    fast = [r.model_copy(update={"planning": r.planning.model_copy(update={"base_time_s": 0.7, "arm_time_s": 0.7})})
+    # the test is about safety, not path quality: RRT-Connect finds the doorway fast (BIT* needs its full budget)
+    fast = [r.model_copy(update={"planning": r.planning.model_copy(update={"base_planner": "RRTConnect", "base_time_s": 1.0, "arm_time_s": 0.7})})
             for r in tc.robots]
     tc = tc.model_copy(update={"robots": fast})
     out = str(tmp_path_factory.mktemp("team") / "doorway")
