@@ -99,3 +99,16 @@ def test_cooperative_scan_shares_memory_and_tsdf():
     cov = [p["coverage@2cm"] for p in res["curve"]]
     assert all(b >= a - 1e-9 for a, b in itertools.pairwise(cov)) and cov[-1] > cov[0]
     assert t["overlaps"] == 0 and t["robot_contacts"] == 0
+
+
+def test_mixed_team_legged_robot_and_free_camera_keep_apart():
+    from lime_sim.tasks.multi import run_team, team_scan_config
+
+    tc = team_scan_config("studio", 0, "teddy bear", 2, "oracle", rounds=2, renderer="tiny", camera=SMALL, samples=4,
+                          recon=False, embodiments=["legged_arm", "free_camera"])
+    assert [r.embodiment for r in tc.robots] == ["legged_arm", "free_camera"]
+    res = run_team(tc)
+    t = res["team"]
+    assert t["status"] == "ok", t["error"]
+    assert t["overlaps"] == 0 and t["robot_contacts"] == 0
+    assert res["curve"][-1]["coverage@2cm"] > res["curve"][0]["coverage@2cm"]

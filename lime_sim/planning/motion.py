@@ -186,10 +186,11 @@ class LeggedArmMotion:
 @MOTION_PLANNERS.register("free_camera")
 class FreeCameraMotion:
     def __init__(self, robot, config: PlanningConfig, obstacles=None) -> None:
-        # a free camera has no footprint: other robots' floor rectangles do not constrain it
+        # obstacles: other robots' floor rectangles, which the camera keeps out of below their tops
         self.robot = robot
         self.cfg = config
-        self.planner = CameraPlanner(robot.scene, config.model_copy(update={"camera_clearance_m": min(config.camera_clearance_m, robot.clearance)}))
+        self.planner = CameraPlanner(robot.scene, config.model_copy(update={"camera_clearance_m": min(config.camera_clearance_m, robot.clearance)}),
+                                     obstacles=obstacles)
 
     def plan(self, start, goal, seed: int = 0) -> MotionPlan:
         mp = MotionPlan("ok", [])

@@ -91,6 +91,15 @@ class RobotObstacles:
             return True
         return not bool(rects_overlap(np.array([x, y, yaw, length / 2, width / 2]), self.rects).any())
 
+    def point_free(self, x: float, y: float) -> bool:
+        """True when the floor point (x, y) lies in none of the rectangles (a free camera below the robots' tops)."""
+        if not len(self.rects):
+            return True
+        R = self.rects
+        dx, dy = x - R[:, 0], y - R[:, 1]
+        c, s = np.cos(R[:, 2]), np.sin(R[:, 2])
+        return not bool(((np.abs(c * dx + s * dy) <= R[:, 3]) & (np.abs(-s * dx + c * dy) <= R[:, 4])).any())
+
     def rasterize(self, occ):
         """A copy of ``occ`` with every cell a rectangle touches marked occupied (exact cell intersection)."""
         from lime_sim.world.occupancy import OccupancyGrid
@@ -109,4 +118,7 @@ class RobotObstacles:
         return out
 
 
-__all__ = ["RobotObstacles", "oriented_rect", "rects_overlap", "swept_rects"]
+#: A free camera above this height passes over the robots (the legged robot's raised hand camera tops out near 1.9 m).
+ROBOT_TOP_M = 2.0
+
+__all__ = ["ROBOT_TOP_M", "RobotObstacles", "oriented_rect", "rects_overlap", "swept_rects"]

@@ -201,15 +201,22 @@ class ArmPlanner:
 class CameraPlanner:
     """SE(3) planning of a free camera keeping ``camera_clearance_m`` from the scene point cloud."""
 
-    def __init__(self, scene, config: PlanningConfig | None = None) -> None:
+    def __init__(self, scene, config: PlanningConfig | None = None, obstacles=None) -> None:
         self.scene = scene
         self.cfg = config or PlanningConfig()
+        # multi-robot: the robots' floor rectangles (RobotObstacles); the camera keeps out of them below their tops
+        self.obstacles = obstacles if obstacles is not None and len(obstacles) else None
+
+    def _robots_free(self, p: np.ndarray) -> bool:
+        from lime_sim.planning.obstacles import ROBOT_TOP_M
+
+        return bool(self.obstacles is None or p[2] >= ROBOT_TOP_M or self.obstacles.point_free(float(p[0]), float(p[1])))
 
     def valid(self, p: np.ndarray) -> bool:
         sc = self.scene
         if sc.room_of(p[:2]) is None or not 0.0 < p[2] < sc.wall_height:
             return False
-        return bool(sc.clearance(np.asarray(p, float)[None])[0] >= self.cfg.camera_clearance_m)
+        return bool(sc.clearance(np.asarray(p, float)[None])[0] >= self.cfg.camera_clearance_m) and self._robots_free(p)
 
     def plan(self, T_start: np.ndarray, T_goal: np.ndarray, seed: int = 0) -> PlanResult:
         from scipy.spatial.transform import Rotation
@@ -257,6 +264,10 @@ class CameraPlanner:
             t1 = time.perf_counter()
             pos = _subdivide(path[:, :3, 3], 0.25)
             ok, bad = checks.check_camera_path(self.scene, pos, cfg.camera_clearance_m)
+            if ok and self.obstacles is not None:  # other robots: every 2 cm along the path
+                dense = _subdivide(path[:, :3, 3], 0.02)
+                hits = [i for i, q in enumerate(dense) if not self._robots_free(q)]
+                ok, bad = (False, hits[0]) if hits else (True, -1)
             res.info["recheck_ms"] = (time.perf_counter() - t1) * 1e3
             res.checked = ok
             if not ok:

@@ -72,7 +72,13 @@ def team_rng(run_seed: int, episode_id: int, k: int) -> np.random.Generator:
 def robot_rect(robot, state=None, reach: bool = True) -> np.ndarray | None:
     """The robot's floor rectangle (cx, cy, yaw, hl, hw); with ``reach`` grown to cover the hand camera."""
     if not hasattr(robot, "footprint"):
-        return None  # a free camera: no body on the floor
+        # a free camera: a 0.3 m "drone" box around it while it is low enough to meet the robots
+        from lime_sim.planning.obstacles import ROBOT_TOP_M
+
+        T = np.asarray(robot.state if state is None else state)
+        if T[2, 3] >= ROBOT_TOP_M:
+            return None
+        return oriented_rect(float(T[0, 3]), float(T[1, 3]), 0.0, -0.15, 0.15, -0.15, 0.15)
     s = robot.state if state is None else state
     L, W = robot.footprint
     x_lo, x_hi, y_lo, y_hi = -L / 2, L / 2, -W / 2, W / 2
@@ -122,7 +128,7 @@ class Team:
         """Robot k commits to the path it just walked (swept footprint plus its goal stance with the arm out)."""
         robot = self.ctxs[k].robot
         if not hasattr(robot, "footprint"):
-            return
+            return  # a free camera reserves nothing: its current box is an obstacle, and it moves only on its turn
         parts = []
         bp = np.asarray(step.base_path)
         if len(bp) > 1:
@@ -360,8 +366,13 @@ def team_scan_starts(scene, target: str, n: int, seed: int = 0, distances: tuple
 
 def team_scan_config(scene: str = "studio", scene_seed: int = 0, target: str = "teddy bear", n: int = 2, policy: str = "oracle",
                      policy_params: dict | None = None, rounds: int = 8, seed: int = 0, samples: int = 8, strategy: str = "novelty",
-                     renderer: str = "auto", camera: dict | None = None, recon: bool = True) -> TeamConfig:
-    """Cooperative scanning: ``n`` legged robots around one object, shared visited views and one TSDF."""
+                     renderer: str = "auto", camera: dict | None = None, recon: bool = True,
+                     embodiments: list[str] | None = None) -> TeamConfig:
+    """Cooperative scanning: ``n`` robots around one object, shared visited views and one TSDF.
+
+    ``embodiments``: one per robot (default all ``legged_arm``); a ``free_camera`` member starts at
+    its stance's position, 1.4 m up, looking at the target.
+    """
     from lime_sim.tasks.scan import scan_episode_config
     from lime_sim.world.catalog import load_scene
 
@@ -372,9 +383,12 @@ def team_scan_config(scene: str = "studio", scene_seed: int = 0, target: str = "
     for k, s in enumerate(starts):
         rec = [Component(name="steps")] + ([Component(name="recon")] if (k == 0 and recon) else [])
         upd: dict[str, Any] = {"start": s, "judge": Component(name="team_scan_coverage"), "recorders": rec, "task": "team-scan"}
+        emb = (embodiments or ["legged_arm"] * n)[k]
+        if emb != "legged_arm":
+            upd.update(embodiment=emb, start_height=1.4 if emb == "free_camera" else None)
         if camera is not None:
             upd["camera"] = base.camera.model_validate(camera)
-        robots.append(base.model_copy(update=upd))
+        robots.append(EpisodeConfig.model_validate({**base.model_dump(), **upd}))  # validated: a bad embodiment raises
     return TeamConfig(task="team-scan", robots=robots, rounds=rounds)
 
 
