@@ -14,6 +14,11 @@ Cooperative scanning: the robots share one ``visited`` list (so ``novelty`` scor
 samples against every view the team has taken) and one TSDF (judge ``team_scan_coverage``), so the
 coverage curve is the team's.
 
+Embodiments may differ: a ``free_camera`` member has no footprint; it keeps out of the robots'
+rectangles below their tops (:data:`~lime_sim.planning.obstacles.ROBOT_TOP_M`) and is a 0.3 m box
+obstacle for them while it is that low. It reserves no path (it moves only on its own turn), so
+the concurrent-execution argument of the reservations covers the footprinted robots only.
+
 Safety is monitored, not assumed: at every executed waypoint the moving robot's footprint is tested
 against the others' (separating axes) and, every few waypoints and after each step, the backend is
 asked for robot–robot contacts. ``team.overlaps`` and ``team.robot_contacts`` must be 0.
