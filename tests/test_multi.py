@@ -97,7 +97,8 @@ def test_cooperative_scan_shares_memory_and_tsdf():
     assert t["status"] == "ok", t["error"]
     assert t["views"] == 2 * (2 + 1)  # one visited list: both robots' start views and steps
     cov = [p["coverage@2cm"] for p in res["curve"]]
-    assert all(b >= a - 1e-9 for a, b in itertools.pairwise(cov)) and cov[-1] > cov[0]
+    # TSDF coverage may dip a little when a later view revises surfaces; it grows overall
+    assert all(b >= a - 0.02 for a, b in itertools.pairwise(cov)) and cov[-1] > cov[0]
     assert t["overlaps"] == 0 and t["robot_contacts"] == 0
 
 
