@@ -49,7 +49,7 @@ t=$(stamp)
 RESUME=""
 [ -f "$CKPT/train_state/state.json" ] && RESUME="--resume"
 $PY -m lime_sim.cli.main train --data "$DATA/train" --val-data "$DATA/val" --out "$CKPT" \
-    --max-minutes "$MAX_MINUTES" --threads "$THREADS" $RESUME
+    --max-minutes "$MAX_MINUTES" --threads "$THREADS" --noise-draws "${NOISE_DRAWS:-4}" $RESUME
 record train $(( $(stamp) - t ))
 
 mkdir -p "$SHIP"

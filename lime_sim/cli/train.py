@@ -25,6 +25,7 @@ def train_cmd(
     width: int = typer.Option(None, help="Backbone width override (default: the small backbone's)."),
     depth: int = typer.Option(None, help="Backbone depth override."),
     no_eval: bool = typer.Option(False, "--no-eval", help="Skip the sampling metrics before and after training."),
+    noise_draws: int = typer.Option(None, help="(t, ε) draws per example and step for the pose loss (the head is cheap)."),
 ) -> None:
     """Train the small LIME model (gain CE + flow matching) and write a checkpoint with curves and metrics."""
     from pathlib import Path
@@ -39,7 +40,8 @@ def train_cmd(
         bb["heads"] = max(1, width // 32)
     cfg = TrainConfig(data=data, out=out, val_data=val_data, steps=steps, epochs=epochs, max_minutes=max_minutes,
                       batch_size=batch_size, lr=lr, eval_every=eval_every, save_every_minutes=save_every_minutes,
-                      threads=threads, device=device, seed=seed, backbone=bb, final_eval=not no_eval)
+                      threads=threads, device=device, seed=seed, backbone=bb, final_eval=not no_eval,
+                      model={"noise_draws": noise_draws} if noise_draws else {})
     s = train(cfg)
     typer.echo(json.dumps({k: s[k] for k in ("steps", "epochs", "examples_per_s", "train_seconds", "stopped_by_time")}))
 

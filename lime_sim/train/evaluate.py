@@ -59,8 +59,11 @@ def mean_motion(train_psi: np.ndarray) -> np.ndarray:
 
 @torch.no_grad()
 def sample_metrics(model, ex: Examples, idx: np.ndarray, n_samples: int = 5, seed: int = 0, heldout: bool = False,
-                   baseline: np.ndarray | None = None, max_gain_tokens: int = 40) -> dict:
-    """Pose errors (mean-of-n, best-of-n), spread per kind, target-naming rate; optionally the baseline's errors."""
+                   baseline: np.ndarray | None = None, max_gain_tokens: int = 40, noise_scale: float = 1.0) -> dict:
+    """Pose errors (mean-of-n, best-of-n), spread per kind, target-naming rate; optionally the baseline's errors.
+
+    ``noise_scale`` < 1 starts the Euler integration from N(0, noise_scale²) instead of N(0, I) (a sampling
+    temperature; 1 = the paper's sampler, what the ``lime`` policy does)."""
     model.eval()
     g = torch.Generator().manual_seed(seed)
     rows = []
@@ -71,8 +74,19 @@ def sample_metrics(model, ex: Examples, idx: np.ndarray, n_samples: int = 5, see
         intent, caption, anchor = ex.texts(e, None, heldout=heldout)
         rec = ex.records[ex.pair_of[e]]
         T = np.asarray(rec["T_start_goal"])
-        pred = model.predict(ex.images[ex.frame_of[e]], intent, n_samples, g, max_gain_tokens)
-        Ts = psi_inverse(pred.psi)
+        if noise_scale == 1.0:
+            pred = model.predict(ex.images[ex.frame_of[e]], intent, n_samples, g, max_gain_tokens)
+            gain_text, psi_n = pred.gain_text, pred.psi
+        else:
+            from lime_sim.policy.flow import sample
+
+            prefix = model.backbone.encode(ex.images[ex.frame_of[e]], intent)
+            gr = model.backbone.generate(prefix, max_gain_tokens)
+            cache = model.head.condition(gr.cond.float())
+            eps = noise_scale * torch.randn(1, n_samples, 9, generator=g)
+            z = sample(model.head, cache, n_samples, eps=eps)[0]
+            gain_text, psi_n = gr.text, (z * model._std + model._mean).double().numpy()
+        Ts = psi_inverse(psi_n)
         m_t, m_r = _errors(mean_pose(Ts), T)
         errs = [_errors(Ti, T) for Ti in Ts]
         best = min(errs, key=lambda x: max(x[0] / 0.1, x[1] / 10.0))
@@ -81,8 +95,8 @@ def sample_metrics(model, ex: Examples, idx: np.ndarray, n_samples: int = 5, see
         spread_r = float(np.mean([np.degrees(geodesic_angle(Ti[:3, :3], mu[:3, :3])) for Ti in Ts]))
         cat = rec.get("targets", {}).get(anchor)
         row = {"kind": ex.kinds[e], "mean_t": m_t, "mean_r": m_r, "best_t": best[0], "best_r": best[1],
-               "spread_t": spread_t, "spread_r": spread_r, "names_target": _names(pred.gain_text or "", cat),
-               "gt_names_target": _names(caption, cat), "gain": pred.gain_text, "intent": intent}
+               "spread_t": spread_t, "spread_r": spread_r, "names_target": _names(gain_text or "", cat),
+               "gt_names_target": _names(caption, cat), "gain": gain_text, "intent": intent}
         if baseline is not None:
             row["base_t"], row["base_r"] = _errors(baseline, T)
         rows.append(row)

@@ -146,6 +146,9 @@ def train(cfg: TrainConfig, progress: bool = True, log=print) -> dict:
 
     if resume:
         model = load_checkpoint(out)
+        for k, v in cfg.model.items():  # training-only switches (e.g. noise_draws) may change on resume
+            if k in ("noise_draws", "hidden_noise", "lambda_pose"):
+                setattr(model.config, k, v)
         st = json.loads((state_dir / "state.json").read_text())
         log(f"resuming from step {st['step']} of {st['total_steps']}")
     else:
