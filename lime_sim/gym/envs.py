@@ -41,6 +41,8 @@ CHARSET = frozenset(string.printable) - frozenset("\t\n\r\x0b\x0c")
 class _Action:
     """The policy slot of the loop: returns the environment's action as the only sample."""
 
+    name = "action"
+
     def __init__(self) -> None:
         self.T: np.ndarray | None = None
 
@@ -78,8 +80,8 @@ class LimeSimEnv(gym.Env):
         else:
             self.action_space = spaces.Box(-5.0, 5.0, (9,), np.float32)
         self.observation_space = spaces.Dict(obs)
-        self._loop = None
-        self._ctx = None
+        self._loop: Any = None  # RobotLoop of the current episode
+        self._ctx: Any = None  # its EpisodeContext
         self._samples: np.ndarray | None = None
         self._nav_pool: list | None = None
 

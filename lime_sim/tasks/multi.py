@@ -138,7 +138,9 @@ class Team:
         bp = np.asarray(step.base_path)
         if len(bp) > 1:
             parts.append(swept_rects(bp, *robot.footprint))
-        parts.append(robot_rect(robot)[None])
+        here = robot_rect(robot)
+        assert here is not None
+        parts.append(here[None])
         self.reserved[k] = np.concatenate(parts)
 
     def _ids(self, k: int) -> set[int]:
@@ -238,8 +240,8 @@ def run_team(cfg: TeamConfig | dict) -> dict:
             lp.finish()
     except Exception as e:  # like an episode: a team run records its error (in every robot's result too)
         status, error = "error", f"{type(e).__name__}: {e}\n{traceback.format_exc(limit=8)}"
-        for r in results:
-            r.status, r.error = "error", error
+        for res_k in results:
+            res_k.status, res_k.error = "error", error
     finally:
         art = None
         if cfg.out_dir and team.ctxs and status == "ok":

@@ -32,7 +32,7 @@ def init_ray(address: str = "auto", num_cpus: int | None = None, quiet: bool = T
     ray = _import_ray()
     if ray.is_initialized():
         return dict(ray.cluster_resources())
-    env = {"env_vars": {"OMP_NUM_THREADS": "1", "MPLBACKEND": "Agg"}}
+    env: dict = {"env_vars": {"OMP_NUM_THREADS": "1", "MPLBACKEND": "Agg"}}
     if os.environ.get("LIME_SIM_RAY_WORKING_DIR"):
         env["working_dir"] = os.environ["LIME_SIM_RAY_WORKING_DIR"]
     kw = {"runtime_env": env, "log_to_driver": not quiet, "include_dashboard": False}
