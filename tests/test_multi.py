@@ -113,3 +113,24 @@ def test_mixed_team_legged_robot_and_free_camera_keep_apart():
     assert t["status"] == "ok", t["error"]
     assert t["overlaps"] == 0 and t["robot_contacts"] == 0
     assert res["curve"][-1]["coverage@2cm"] > res["curve"][0]["coverage@2cm"]
+
+
+def test_mixed_team_legged_robot_and_fetch_keep_apart():
+    import warnings
+
+    from lime_sim.embodiment.fetch import FetchAssetsMissing, fetch_urdf_path
+
+    try:
+        fetch_urdf_path()
+    except FetchAssetsMissing as e:  # the assets ship in mani-skill's wheel (the [sapien] extra)
+        warnings.warn(f"legged+Fetch team test skipped: {e}", UserWarning, stacklevel=1)
+        pytest.skip(f"Fetch assets unavailable: {e}")
+    from lime_sim.tasks.multi import run_team, team_scan_config
+
+    tc = team_scan_config("studio", 0, "teddy bear", 2, "oracle", rounds=2, renderer="tiny", camera=SMALL, samples=4,
+                          recon=False, embodiments=["legged_arm", "fetch"])
+    res = run_team(tc)
+    t = res["team"]
+    assert t["status"] == "ok", t["error"]
+    assert t["overlaps"] == 0 and t["robot_contacts"] == 0 and t["waypoints_checked"] > 0
+    assert all(r["metrics"]["collisions"] == 0 for r in res["robots"])
