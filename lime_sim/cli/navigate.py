@@ -16,6 +16,12 @@ def _policy_params(policy: str, ckpt: str | None) -> dict | None:
     return {"checkpoint": ckpt} if (ckpt and policy == "lime") else None
 
 
+def _episode_errors(run_dir: str) -> list[str]:
+    from lime_sim.tasks.runs import read_episodes
+
+    return [r["error"] for r in read_episodes(os.path.join(run_dir, "episodes.jsonl")) if r["status"] != "ok"]
+
+
 def _echo_paths(run_dir: str) -> None:
     for label, rel in (("report", "report.md"), ("table", "navigation.md"), ("gif", "episodes/ep_00000/camera.gif"),
                        ("topdown", "episodes/ep_00000/topdown.png"), ("frames", "episodes/ep_00000/frames")):
@@ -107,6 +113,9 @@ def register(app: typer.Typer) -> None:
             raise typer.BadParameter("give --scene and --target for one episode, or --episodes N for a table")
         d = navigate_one(scene, target, seed, scene_seed, policy, ckpt, strategy, steps, samples, start, out, quiet, renderer, cam)
         _echo_paths(d)
+        for err in _episode_errors(d):
+            typer.echo(f"episode error: {err.splitlines()[0]}", err=True)
+            raise typer.Exit(1)
 
     @app.command("team")
     def team(
@@ -163,12 +172,19 @@ def register(app: typer.Typer) -> None:
         from lime_sim.policy import MissingCheckpointError
 
         t0 = time.time()
-        try:
-            d = navigate_one("two_rooms", "silver fridge", policy=policy, steps=10, out=out, quiet=quiet, camera=SMALL_CAMERA)
-        except MissingCheckpointError as e:
-            typer.echo(f"error: {e}\n(run with --policy oracle for the privileged ceiling)", err=True)
-            raise typer.Exit(2) from None
+        if policy == "lime":  # fail fast, before any episode, when the shipped checkpoint is not there yet
+            try:
+                from lime_sim.policy import make_policy
+
+                make_policy("lime")
+            except MissingCheckpointError as e:
+                typer.echo(f"error: {e}\n(run with --policy oracle for the privileged ceiling)", err=True)
+                raise typer.Exit(2) from None
+        d = navigate_one("two_rooms", "silver fridge", policy=policy, steps=10, out=out, quiet=quiet, camera=SMALL_CAMERA)
         _echo_paths(d)
+        for err in _episode_errors(d):
+            typer.echo(f"episode error: {err.splitlines()[0]}", err=True)
+            raise typer.Exit(1)
         typer.echo(f"demo finished in {time.time() - t0:.0f} s")
 
 
