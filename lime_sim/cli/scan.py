@@ -168,11 +168,14 @@ def _register_perf() -> None:
         ep = os.path.join(d, "episodes", "ep_00000")
         with open(os.path.join(ep, "recon", "metrics.json")) as f:
             m = json.load(f)
-        steps = [json.loads(line) for line in open(os.path.join(ep, "steps.jsonl"))]  # noqa: SIM115
-        step_ms = [s["timing"]["step_ms"] for s in steps if "timing" in s]
-        emit({"policy": policy, "views": views, "tsdf_integrate_ms_median": m["integrate_ms_median"],
-              "scan_step_ms_median": float(np.median(step_ms)) if step_ms else None, "demo_total_s": total,
+        with open(os.path.join(d, "episodes.jsonl")) as f:
+            rec = json.loads(f.readline())  # step records omit timings (determinism); the episode keeps them
+        tm = rec.get("timing", {})
+        emit({"policy": policy, "views": views, "views_taken": len(m["curve"]), "stopped_by": rec.get("stopped_by"),
+              "tsdf_integrate_ms_median": m["integrate_ms_median"], "scan_step_ms_mean": tm.get("mean_step_ms"),
+              "policy_ms_mean": tm.get("mean_policy_ms"), "demo_total_s": total,
               "final_coverage@2cm": m["final"].get("coverage@2cm"), "run_dir": d})
+        _ = np
 
 
 _register_perf()
