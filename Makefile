@@ -14,7 +14,7 @@ setup:
 	@bash scripts/setup.sh
 
 demo: setup
-	$(PY) -m lime_sim.cli.main scenes show apartment --seed 0 --out runs/demo-scene
+	$(PY) -m lime_sim.cli.main demo
 
 lint: setup
 	.venv/bin/ruff check lime_sim tests scripts

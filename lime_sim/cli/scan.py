@@ -132,7 +132,7 @@ def register(app: typer.Typer) -> None:
 
         t0 = time.time()
         try:
-            d = _scan("studio", 0, "teddy bear", "lime", None, "novelty", 12, 8, "look at the object from a different angle",
+            d = _scan("studio", 0, "teddy bear", "lime", None, "novelty", 12, 8, "look at the teddy bear from a different angle",
                       out, None, quiet, "auto")
         except MissingCheckpointError as e:
             typer.echo(f"error: {e}", err=True)
