@@ -71,14 +71,16 @@ class ScanCoverage:
         st.integrate_ms.append((time.perf_counter() - t0) * 1e3)
         st.volume.integrate(obs.depth, obs.K, obs.T_world_cam)  # type: ignore[attr-defined]
 
-    def _eval(self, ctx: EpisodeContext, view: int) -> dict:
+    def _eval(self, ctx: EpisodeContext, view: int, step=None) -> dict:
         from lime_sim.recon.metrics import recon_metrics
 
         st: ScanState = ctx.scan  # type: ignore[attr-defined]
         pts, _ = st.fusion.point_cloud(st.crop)  # type: ignore[attr-defined]
         m = recon_metrics(pts, st.gt, COVERAGE_TAUS)
-        cum = ctx.steps[-1].cum_cost if ctx.steps else 0.0
-        path = float(sum(s.camera_path_m for s in ctx.steps))
+        # the runner appends the current step to ctx.steps after the judge: count it here
+        done = [*ctx.steps, step] if step is not None else list(ctx.steps)
+        cum = done[-1].cum_cost if done else 0.0
+        path = float(sum(s.camera_path_m for s in done))
         d = {"view": view, "coverage@1cm": m.coverage[0], "coverage@2cm": m.coverage[1], "accuracy@1cm": m.accuracy[0],
              "accuracy@2cm": m.accuracy[1], "fscore@1cm": m.fscore[0], "fscore@2cm": m.fscore[1],
              "chamfer_l1_m": m.chamfer_l1 if np.isfinite(m.chamfer_l1) else None, "points": m.n_points,
@@ -106,7 +108,7 @@ class ScanCoverage:
 
     def update(self, ctx: EpisodeContext, obs: Observation, step) -> dict:
         self._integrate(ctx, obs)
-        d = self._eval(ctx, len(ctx.steps) + 2)
+        d = self._eval(ctx, len(ctx.steps) + 2, step)
         return {**d, "success": d["coverage@2cm"] >= self.success_coverage}
 
 
