@@ -118,19 +118,12 @@ class BasePlanner:
         ms = (time.perf_counter() - t0) * 1e3
         res = PlanResult("exact", path, ms, cfg.base_planner, length=float(np.linalg.norm(np.diff(path[:, :2], axis=0), axis=1).sum()),
                          info={"margin": margin})
-        if cfg.recheck:
-            t1 = time.perf_counter()
+        def recheck():
             # other robots re-checked on the grid with their rectangles rasterised (not the planner's SAT test)
             occ = self.obstacles.rasterize(self.occ) if self.obstacles is not None else self.occ
-            ok, bad = checks.check_base_path(occ, path, self.L, self.W, cfg.recheck_base_step_m, cfg.recheck_yaw_step_rad)
-            res.info["recheck_ms"] = (time.perf_counter() - t1) * 1e3
-            res.checked = ok
-            if not ok:
-                res.status = "recheck_failed"
-                res.info["recheck_bad_index"] = bad
-        else:
-            res.checked = True
-        return res
+            return checks.check_base_path(occ, path, self.L, self.W, cfg.recheck_base_step_m, cfg.recheck_yaw_step_rad)
+
+        return _apply_recheck(res, cfg.recheck, recheck)
 
 
 class ArmPlanner:
@@ -185,17 +178,8 @@ class ArmPlanner:
             path[0], path[-1] = q_start, q_goal
         ms = (time.perf_counter() - t0) * 1e3
         res = PlanResult("exact", path, ms, cfg.arm_planner, length=float(np.linalg.norm(np.diff(path, axis=0), axis=1).sum()))
-        if cfg.recheck:
-            t1 = time.perf_counter()
-            ok, bad = checks.check_arm_path(self.robot, body_state, path, cfg.recheck_arm_step_rad)
-            res.info["recheck_ms"] = (time.perf_counter() - t1) * 1e3
-            res.checked = ok
-            if not ok:
-                res.status = "recheck_failed"
-                res.info["recheck_bad_index"] = bad
-        else:
-            res.checked = True
-        return res
+        return _apply_recheck(res, cfg.recheck,
+                              lambda: checks.check_arm_path(self.robot, body_state, path, cfg.recheck_arm_step_rad))
 
 
 class CameraPlanner:
@@ -260,22 +244,30 @@ class CameraPlanner:
         ms = (time.perf_counter() - t0) * 1e3
         res = PlanResult("exact", path, ms, cfg.camera_planner,
                          length=float(np.linalg.norm(np.diff(path[:, :3, 3], axis=0), axis=1).sum()))
-        if cfg.recheck:
-            t1 = time.perf_counter()
-            pos = _subdivide(path[:, :3, 3], 0.25)
-            ok, bad = checks.check_camera_path(self.scene, pos, cfg.camera_clearance_m)
+        def recheck():
+            ok, bad = checks.check_camera_path(self.scene, _subdivide(path[:, :3, 3], 0.25), cfg.camera_clearance_m)
             if ok and self.obstacles is not None:  # other robots: every 2 cm along the path
                 dense = _subdivide(path[:, :3, 3], 0.02)
                 hits = [i for i, q in enumerate(dense) if not self._robots_free(q)]
                 ok, bad = (False, hits[0]) if hits else (True, -1)
-            res.info["recheck_ms"] = (time.perf_counter() - t1) * 1e3
-            res.checked = ok
-            if not ok:
-                res.status = "recheck_failed"
-                res.info["recheck_bad_index"] = bad
-        else:
-            res.checked = True
+            return ok, bad
+
+        return _apply_recheck(res, cfg.recheck, recheck)
+
+
+def _apply_recheck(res: PlanResult, enabled: bool, check) -> PlanResult:
+    """Run the independent dense re-check ``check() -> (ok, bad_index)`` on a found path and record it."""
+    if not enabled:
+        res.checked = True
         return res
+    t1 = time.perf_counter()
+    ok, bad = check()
+    res.info["recheck_ms"] = (time.perf_counter() - t1) * 1e3
+    res.checked = ok
+    if not ok:
+        res.status = "recheck_failed"
+        res.info["recheck_bad_index"] = bad
+    return res
 
 
 def _subdivide(P: np.ndarray, step: float) -> np.ndarray:
