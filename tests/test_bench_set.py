@@ -53,11 +53,23 @@ def test_tampered_file_is_rejected(tmp_path):
         load_benchmark(str(p))
 
 
+def _first_difference(a: dict, b: dict) -> str:
+    """Where two generated sets part (so that a failure says what changed, not just two hashes)."""
+    if len(a["examples"]) != len(b["examples"]):
+        return f"{len(a['examples'])} vs {len(b['examples'])} examples"
+    for x, y in zip(a["examples"], b["examples"], strict=True):
+        if x != y:
+            keys = [k for k in x if x[k] != y.get(k)]
+            return f"example {x['id']} vs {y['id']}: " + "; ".join(f"{k}: {x[k]!r:.200} ≠ {y.get(k)!r:.200}" for k in keys)
+    return "examples equal (hash of something else?)"
+
+
 def test_generation_is_deterministic():
     q = {"target_approaching": 3, "exploration": 3, "perspective_shift": 3}
     a = generate_benchmark(n_scenes=3, quotas=q, progress=False)
     b = generate_benchmark(n_scenes=3, quotas=q, progress=False)
-    assert a["sha256"] == b["sha256"]
+    assert a["renderer"] == b["renderer"]
+    assert a["sha256"] == b["sha256"], _first_difference(a, b)
     assert sum(a["counts"].values()) == 9
     for e in a["examples"]:
         T0 = np.array(e["start"]["T_world_cam"])

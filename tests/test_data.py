@@ -255,3 +255,57 @@ def test_cli_mine_stats_show(tmp_path):
     res3 = r.invoke(app, ["data", "show", str(out), "--index", "0"])
     assert res3.exit_code == 0 and res3.output.strip().endswith(".png")
     assert r.invoke(app, ["mine", "--scenes", "1", "--out", str(tmp_path / "b"), "--split", "bench"]).exit_code == 2
+
+
+# ------------------------------------------------------------------------------------ --backend (issue 9)
+def test_mine_config_backend_roundtrip_and_resume(tmp_path):
+    from lime_sim.data.mining import MineConfig, _cfg_dict, check_resume
+
+    cfg = MineConfig(scenes=1, backend="sapien")
+    d = _cfg_dict(cfg)
+    assert d["backend"] == "sapien" and MineConfig(**json.loads(json.dumps(d))).backend == "sapien"
+    old = dict(_cfg_dict(MineConfig(scenes=1)))
+    del old["backend"]  # a dataset.json written before the field existed
+    assert MineConfig(**old).backend == "pybullet"
+    with pytest.raises(ValueError, match=r"unknown backend 'bullet'; did you mean 'pybullet'"):
+        MineConfig(backend="bullet")
+    # resuming: an old dataset (no backend recorded) counts as PyBullet; another backend may not add shards to it
+    (tmp_path / "shards").mkdir()
+    (tmp_path / "dataset.json").write_text(json.dumps({"config": old}))
+    check_resume(tmp_path, MineConfig(scenes=1))
+    check_resume(tmp_path, MineConfig(scenes=1, backend="sapien"))  # nothing mined yet: fine
+    (tmp_path / "shards" / "shard-00000.json").write_text("{}")
+    check_resume(tmp_path, MineConfig(scenes=1))
+    with pytest.raises(ValueError, match="'pybullet' backend"):
+        check_resume(tmp_path, MineConfig(scenes=1, backend="sapien"))
+
+
+def test_cli_mine_unknown_backend_is_a_usage_error(tmp_path):
+    from typer.testing import CliRunner
+
+    from lime_sim.cli.main import app
+
+    res = CliRunner().invoke(app, ["mine", "--scenes", "1", "--out", str(tmp_path / "ds"), "--backend", "bullet"])
+    assert res.exit_code == 2, res.output
+    msg = " ".join(res.output.replace("│", " ").split())  # the error panel wraps long lines
+    assert "unknown backend 'bullet'; did you mean 'pybullet'?" in msg, res.output
+    assert not (tmp_path / "ds").exists()
+
+
+def test_sapien_mine_one_scene(tmp_path):
+    from sapien_guard import REASON
+
+    if REASON is not None:
+        pytest.skip(f"SAPIEN unavailable: {REASON}")
+    from lime_sim.data.dataset import LimeDataset
+    from lime_sim.data.mining import _WORKER, MineConfig, mine
+
+    cfg = MineConfig(scenes=1, split="val", backend="sapien",
+                     trajectories=TrajectoryConfig(interactions=1, tour_max_frames=12))
+    stats = mine(tmp_path / "ds", cfg, progress=False)
+    assert _WORKER["backend"].name == "sapien"
+    assert stats["pairs"] > 0
+    ds = LimeDataset(tmp_path / "ds")
+    assert ds.meta["config"]["backend"] == "sapien"
+    _rec, a, _b = ds.record(0)
+    assert a.shape == (108, 192, 3) and a.std() > 1.0  # a real picture, not a blank frame

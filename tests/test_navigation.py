@@ -99,3 +99,59 @@ def test_worker_processes_know_the_navigation_plugins():
             "print('ok')")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60)
     assert out.stdout.strip().endswith("ok"), out.stderr
+
+
+# ------------------------------------------------------------------------------------ --backend (issue 9)
+def test_navigation_configs_carry_the_backend():
+    from lime_sim.tasks.multi import TeamConfig, team_nav_config
+    from lime_sim.world.catalog import load_scene
+
+    d = draw_episode(load_scene("two_rooms"), np.random.default_rng(0), target="silver fridge")
+    assert nav_episode_config("two_rooms", 0, d).backend == "pybullet"
+    cfg = nav_episode_config("two_rooms", 0, d, backend="sapien")
+    assert cfg.backend == "sapien"
+    with pytest.raises(ValueError, match=r"unknown backend 'sapen'; did you mean 'sapien'"):
+        nav_episode_config("two_rooms", 0, d, backend="sapen")
+    tc = team_nav_config("two_rooms", 0, "silver fridge", 2, "oracle", rounds=1, backend="sapien")
+    assert [r.backend for r in tc.robots] == ["sapien", "sapien"]
+    mixed = [tc.robots[0], tc.robots[1].model_copy(update={"backend": "pybullet"})]
+    with pytest.raises(ValueError, match="one backend"):  # the robots of a team live in one world
+        TeamConfig(robots=mixed)
+
+
+def test_nav_run_config_carries_the_backend():
+    from lime_sim.tasks.navigation import nav_run_config
+
+    rc = nav_run_config(1, 0, "oracle", steps=2, backend="sapien")
+    assert rc.episode.backend == "sapien"
+
+
+@pytest.mark.parametrize("cmd", [["navigate", "--scene", "two_rooms", "--target", "silver fridge"], ["team"],
+                                 ["demo", "navigate", "--policy", "oracle"]])
+def test_cli_unknown_backend_is_a_usage_error(cmd):
+    from typer.testing import CliRunner
+
+    from lime_sim.cli.main import app
+
+    res = CliRunner().invoke(app, [*cmd, "--backend", "sapen"])
+    assert res.exit_code == 2, res.output
+    msg = " ".join(res.output.replace("│", " ").split())  # the error panel wraps long lines
+    assert "unknown backend 'sapen'; did you mean 'sapien'?" in msg, res.output
+    assert res.exception is None or isinstance(res.exception, SystemExit)  # no traceback
+
+
+def test_sapien_oracle_navigation_episode(tmp_path):
+    from sapien_guard import REASON
+
+    if REASON is not None:
+        pytest.skip(f"SAPIEN unavailable: {REASON}")
+    from lime_sim.tasks.episode import _PROCESS, run_episode
+    from lime_sim.world.catalog import load_scene
+
+    d = draw_episode(load_scene("two_rooms"), np.random.default_rng(0), target="silver fridge")
+    cfg = nav_episode_config("two_rooms", 0, d, "oracle", camera=SMALL, steps=2, gif=False, pictures=False,
+                             backend="sapien")
+    r = run_episode(cfg.model_copy(update={"out_dir": str(tmp_path / "ep")}))
+    assert r.status == "ok", r.error
+    assert _PROCESS["backend"].name == "sapien"
+    assert r.metrics["collisions"] == 0

@@ -116,3 +116,48 @@ def test_shipped_checkpoint_loads_and_proposes():
     prop = pol.propose(obs, "find the red mug", 5, np.random.default_rng(0))
     assert prop.T_cam_target.shape == (5, 4, 4) and prop.gain_text
     assert np.isfinite(prop.T_cam_target).all()
+
+
+def test_pose_grad_switch_decides_whether_the_pose_loss_reaches_the_backbone(tiny_data):
+    from lime_sim.policy.model import Normalization, build_small_model
+    from lime_sim.train.data import load_examples, vocabulary_texts
+
+    ex = load_examples(str(tiny_data / "train"), 160, 96)
+    rng = np.random.default_rng(0)
+    b = np.arange(8)
+    texts = [ex.texts(int(e), rng) for e in b]
+    for pose_grad in (False, True):
+        torch.manual_seed(0)
+        m = build_small_model(vocabulary_texts(ex), backbone=TINY_BACKBONE, head=TINY_HEAD, min_count=1,
+                              model={"pose_grad": pose_grad})
+        m.set_normalization(Normalization.fit(ex.psi))
+        # a non-zero output projection, so that the pose loss depends on the condition at all
+        torch.nn.init.normal_(m.head.out_proj.weight, std=0.1)
+        m.train()
+        batch = m.make_batch(ex.images[ex.frame_of[b]], [t[0] for t in texts], [t[1] for t in texts], psi=ex.psi[b])
+        m.zero_grad()
+        m.training_loss(batch, generator=torch.Generator().manual_seed(0))["pose"].backward()
+        g = sum(float(p.grad.abs().sum()) for p in m.backbone.parameters() if p.grad is not None)
+        assert (g > 0) == pose_grad, (pose_grad, g)
+
+
+def test_warm_start_continues_from_the_checkpoint_and_reports_both_stages(tiny_data, tmp_path):
+    from lime_sim.policy.checkpoint import load_checkpoint
+    from lime_sim.train.report import write_report
+
+    s1, s2 = tmp_path / "s1", tmp_path / "s2"
+    train(_cfg(tiny_data, s1, steps=8), progress=False, log=lambda *_: None)
+    first = load_checkpoint(s1)
+    # zero steps of stage 2 would be the stage-1 model; a few steps move it, from there, not from scratch
+    train(_cfg(tiny_data, s2, steps=3, init_from=str(s1), model={"pose_grad": True}, lr=1e-5), progress=False,
+          log=lambda *_: None)
+    second = load_checkpoint(s2)
+    assert second.config.pose_grad and not first.config.pose_grad
+    assert second.backbone.tokenizer.itos == first.backbone.tokenizer.itos
+    a, b = first.state_dict(), second.state_dict()
+    rel = max(float((a[k] - b[k]).norm() / (a[k].norm() + 1e-9)) for k in a if a[k].dtype.is_floating_point)
+    assert 0 < rel < 0.05, rel  # moved a little (lr 1e-5, 3 steps) — a fresh init would differ by ~1
+    md = write_report(str(s2), str(tiny_data / "train"), None, previous=[str(s1)])
+    text = open(md).read()
+    assert "Stage 1 (" in text and "Stage 2 (" in text and "--init-from" in text and "--pose-grad" in text
+    assert (s2 / "curves_stage1.png").is_file()

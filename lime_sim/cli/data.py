@@ -6,6 +6,8 @@ import json
 
 import typer
 
+from lime_sim.cli.options import backend_option
+
 app = typer.Typer(help="Mined datasets: statistics, one labelled pair side by side, re-balancing.", no_args_is_help=True)
 
 
@@ -28,9 +30,10 @@ def mine_cmd(
     height: int = typer.Option(108, help="Frame height (px)."),
     seed: int = typer.Option(0, help="Mining seed (trajectories, pair sampling, phrasing)."),
     keep_fraction: float = typer.Option(0.8, help="Balancing: fraction of examples kept."),
+    backend: str = typer.Option("pybullet", help="Simulator backend: pybullet or sapien.", callback=backend_option),
 ) -> None:
     """Mine labelled start–goal pairs from egocentric trajectories in generated scenes into OUT."""
-    from lime_sim.data.mining import MineConfig, mine, mine_external
+    from lime_sim.data.mining import MineConfig, check_resume, mine, mine_external
     from lime_sim.data.pose import DisplacementFilter
     from lime_sim.data.trajectories import TrajectoryConfig
 
@@ -47,12 +50,27 @@ def mine_cmd(
         labeller=labeller, labeller_options=opts, seed=seed,
         filter=DisplacementFilter(max_translation=max_translation, max_rotation_deg=max_rotation),
         trajectories=TrajectoryConfig(width=width, height=height, tours=tours, interactions=interactions),
-        balance={"keep_fraction": keep_fraction},
+        balance={"keep_fraction": keep_fraction}, backend=backend,
     )
-    if external:
+    if external:  # an external recording is not rendered: the backend plays no part
         stats = mine_external(external, out, cfg)
         typer.echo(json.dumps({k: stats[k] for k in ("pairs", "examples_balanced")}))
         return
+    try:
+        check_resume(out, cfg)
+    except ValueError as e:
+        typer.echo(f"error: {e}", err=True)
+        raise typer.Exit(2) from None
+    if backend == "sapien":  # say why SAPIEN cannot render here before any worker starts
+        try:
+            from lime_sim.world.sapien_backend import vulkan_status
+
+            reason = vulkan_status()
+        except ImportError as e:
+            reason = f"sapien is not installed ({e}); scripts/setup.sh installs the [sapien] extra"
+        if reason is not None:
+            typer.echo(f"error: the sapien backend cannot render here: {reason}", err=True)
+            raise typer.Exit(2)
     stats = mine(out, cfg)
     m = stats["this_run"]
     typer.echo(

@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import typer
 
+from lime_sim.cli.options import BACKEND_HELP, backend_option
+
 app = typer.Typer(help="The paper's budgeted multi-step benchmark on held-out scenes (`lime-sim evaluate --policies ...`, "
                        "or the subcommands below).", invoke_without_command=True)
 
@@ -20,7 +22,7 @@ def evaluate(
     max_steps: int = typer.Option(24, min=1, help="Step cap per episode; 24 lets fixed-step methods (explorer: cost 2.5–3 per move) spend the budget of 60."),
     ablations: bool = typer.Option(False, "--ablations", help="Add LIME with 1 / 10 samples, other strategies, and the w/o-gain checkpoint if present."),
     workers: int = typer.Option(1, min=1, help="Process-pool workers."),
-    backend: str = typer.Option("pybullet", help="Simulator backend: pybullet or sapien."),
+    backend: str = typer.Option("pybullet", help=BACKEND_HELP, callback=backend_option),
     out: str = typer.Option(None, help="Run folder (default runs/evaluate-<time>-<id>)."),
     resume: str = typer.Option(None, help="Finish an interrupted evaluation."),
     quiet: bool = typer.Option(False, "--quiet"),

@@ -7,6 +7,7 @@ import os
 
 import typer
 
+from lime_sim.cli.options import BACKEND_HELP, backend_option
 from lime_sim.cli.scan import demo_app
 
 SMALL_CAMERA = {"width": 320, "height": 180, "f": 150.0, "preview_width": 160}
@@ -32,7 +33,7 @@ def _echo_paths(run_dir: str) -> None:
 
 def navigate_one(scene: str, target: str, seed: int = 0, scene_seed: int = 0, policy: str = "oracle", ckpt: str | None = None,
                  strategy: str = "mean", steps: int = 12, samples: int = 5, start: str | None = None, out: str | None = None,
-                 quiet: bool = False, renderer: str = "auto", camera: dict | None = None) -> str:
+                 quiet: bool = False, renderer: str = "auto", camera: dict | None = None, backend: str = "pybullet") -> str:
     """One navigation episode with pictures (GIF, top-down map, frames); returns the run folder."""
     import numpy as np
 
@@ -47,7 +48,7 @@ def navigate_one(scene: str, target: str, seed: int = 0, scene_seed: int = 0, po
     if d is None:
         raise typer.BadParameter(f"scene {scene!r} has no robot spawn; give --start x,y,yaw", param_hint="--start")
     cfg = nav_episode_config(scene, scene_seed, d, policy, _policy_params(policy, ckpt), strategy, samples, steps, seed=seed,
-                             renderer=renderer, camera=camera)
+                             renderer=renderer, camera=camera, backend=backend)
     cfg = cfg.model_copy(update={"recorders": [*cfg.recorders, Component(name="frames")]})
     if not quiet:
         typer.echo(f"navigate to {d['target']!r}: shortest walk {d['shortest_path_m']:.2f} m"
@@ -57,7 +58,8 @@ def navigate_one(scene: str, target: str, seed: int = 0, scene_seed: int = 0, po
 
 def navigate_table(episodes: int, policies: list[str], seed: int = 0, ckpt: str | None = None, strategy: str = "mean",
                    steps: int = 12, samples: int = 5, preset: str = "apartment", out: str | None = None, workers: int = 1,
-                   ray: str | None = None, quiet: bool = False, renderer: str = "auto", camera: dict | None = None) -> str:
+                   ray: str | None = None, quiet: bool = False, renderer: str = "auto", camera: dict | None = None,
+                   backend: str = "pybullet") -> str:
     """``episodes`` held-out episodes per policy; writes ``navigation.md`` / ``navigation.json``; returns the folder."""
     from lime_sim.tasks.navigation import nav_run_config, nav_table, nav_table_markdown
     from lime_sim.tasks.runs import new_run_dir, read_episodes, run
@@ -66,7 +68,8 @@ def navigate_table(episodes: int, policies: list[str], seed: int = 0, ckpt: str 
     os.makedirs(root, exist_ok=True)
     rows = {}
     for p in policies:
-        rc = nav_run_config(episodes, seed, p, _policy_params(p, ckpt), strategy, samples, steps, preset, renderer, camera)
+        rc = nav_run_config(episodes, seed, p, _policy_params(p, ckpt), strategy, samples, steps, preset, renderer, camera,
+                            backend=backend)
         d = run(rc, out=os.path.join(root, p), quiet=quiet, workers=workers, ray=ray)
         rows[p] = nav_table(read_episodes(os.path.join(d, "episodes.jsonl")))
     md = (f"# Navigation on {episodes} held-out {preset!r} scenes (test split), seed {seed}\n\n"
@@ -95,7 +98,8 @@ def register(app: typer.Typer) -> None:
         start: str = typer.Option(None, help="Start base pose x,y,yaw° (default: the scene's spawn)."),
         preset: str = typer.Option("apartment", help="Generator preset of the held-out scenes (--episodes)."),
         small: bool = typer.Option(False, "--small", help="320×180 camera (faster)."),
-        renderer: str = typer.Option("auto", help="PyBullet renderer: auto, egl, tiny."),
+        renderer: str = typer.Option("auto", help="PyBullet renderer: auto, egl, tiny (SAPIEN: minimal, default)."),
+        backend: str = typer.Option("pybullet", help=BACKEND_HELP, callback=backend_option),
         workers: int = typer.Option(1, min=1, help="Local process-pool workers."),
         ray: str = typer.Option(None, help="Run the episodes on Ray: 'auto' (start or join a local instance) or a cluster address."),
         out: str = typer.Option(None, help="Run folder."),
@@ -105,13 +109,14 @@ def register(app: typer.Typer) -> None:
         cam = SMALL_CAMERA if small else None
         if episodes > 0:
             d = navigate_table(episodes, [p for p in policy.split(",") if p], seed, ckpt, strategy, steps, samples, preset, out,
-                               workers, ray, quiet, renderer, cam)
+                               workers, ray, quiet, renderer, cam, backend)
             typer.echo(open(os.path.join(d, "navigation.md")).read())  # noqa: SIM115
             typer.echo(f"table: {os.path.join(d, 'navigation.md')}")
             return
         if not scene or not target:
             raise typer.BadParameter("give --scene and --target for one episode, or --episodes N for a table")
-        d = navigate_one(scene, target, seed, scene_seed, policy, ckpt, strategy, steps, samples, start, out, quiet, renderer, cam)
+        d = navigate_one(scene, target, seed, scene_seed, policy, ckpt, strategy, steps, samples, start, out, quiet, renderer, cam,
+                         backend)
         _echo_paths(d)
         for err in _episode_errors(d):
             typer.echo(f"episode error: {err.splitlines()[0]}", err=True)
@@ -129,6 +134,7 @@ def register(app: typer.Typer) -> None:
         rounds: int = typer.Option(8, min=1, help="Rounds: each robot takes one step per round."),
         seed: int = typer.Option(0, help="Run seed."),
         small: bool = typer.Option(False, "--small", help="320×180 camera (faster)."),
+        backend: str = typer.Option("pybullet", help=BACKEND_HELP, callback=backend_option),
         out: str = typer.Option(None, help="Output folder."),
     ) -> None:
         """Several robots in one scene, each with its own loop; planners avoid the others and their reserved paths."""
@@ -143,16 +149,17 @@ def register(app: typer.Typer) -> None:
             if len(ns) > 1:
                 d = out or os.path.join("runs", f"team-coverage-{policy}-seed{seed}")
                 rows = coverage_study(tuple(ns), d, scene, scene_seed, target, policy, _policy_params(policy, ckpt), rounds,
-                                      (seed,), camera=cam)
+                                      (seed,), camera=cam, backend=backend)
                 for n, runs in rows.items():
                     c = runs[0]["curve"]
                     typer.echo(f"{n} robot(s): " + ", ".join(f"r{p['round']}/{p['views']}v {p.get('coverage@2cm', 0):.3f}" for p in c))
                 typer.echo(f"   folder: {d} (coverage.json, coverage_vs_rounds.png, coverage_vs_views.png)")
                 return
-            tc = team_scan_config(scene, scene_seed, target, ns[0], policy, _policy_params(policy, ckpt), rounds, seed, camera=cam)
+            tc = team_scan_config(scene, scene_seed, target, ns[0], policy, _policy_params(policy, ckpt), rounds, seed, camera=cam,
+                                  backend=backend)
         elif task == "navigate":
             tc = team_nav_config(scene or "two_rooms", scene_seed, target or "silver fridge", ns[0], policy,
-                                 _policy_params(policy, ckpt), rounds, seed, camera=cam)
+                                 _policy_params(policy, ckpt), rounds, seed, camera=cam, backend=backend)
         else:
             raise typer.BadParameter("scan or navigate", param_hint="--task")
         d = out or os.path.join("runs", f"team-{task}-{ns[0]}r-seed{seed}")
@@ -163,6 +170,7 @@ def register(app: typer.Typer) -> None:
     @demo_app.command("navigate")
     def demo_navigate(
         policy: str = typer.Option("lime", help="Policy (the shipped LIME checkpoint by default)."),
+        backend: str = typer.Option("pybullet", help=BACKEND_HELP, callback=backend_option),
         out: str = typer.Option(None, help="Run folder."),
         quiet: bool = typer.Option(False, "--quiet"),
     ) -> None:
@@ -180,7 +188,8 @@ def register(app: typer.Typer) -> None:
             except MissingCheckpointError as e:
                 typer.echo(f"error: {e}\n(run with --policy oracle for the privileged ceiling)", err=True)
                 raise typer.Exit(2) from None
-        d = navigate_one("two_rooms", "silver fridge", policy=policy, steps=10, out=out, quiet=quiet, camera=SMALL_CAMERA)
+        d = navigate_one("two_rooms", "silver fridge", policy=policy, steps=10, out=out, quiet=quiet, camera=SMALL_CAMERA,
+                         backend=backend)
         _echo_paths(d)
         for err in _episode_errors(d):
             typer.echo(f"episode error: {err.splitlines()[0]}", err=True)

@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import typer
 
+from lime_sim.cli.options import BACKEND_HELP, backend_option
+
 
 def register(app: typer.Typer) -> None:
     @app.command("run")
@@ -18,7 +20,7 @@ def register(app: typer.Typer) -> None:
         strategy: str = typer.Option("mean", help="Selection strategy (mean, first, random, novelty, medoid)."),
         no_feasibility: bool = typer.Option(False, "--no-feasibility", help="Do not filter samples by reachability."),
         robot: str = typer.Option("legged_arm", help="Embodiment (legged_arm, free_camera, fetch)."),
-        backend: str = typer.Option("pybullet", help="Simulator backend: pybullet or sapien."),
+        backend: str = typer.Option("pybullet", help=BACKEND_HELP, callback=backend_option),
         samples: int = typer.Option(5, help="Samples per step."),
         steps: int = typer.Option(6, help="Maximum steps per episode."),
         episodes: int = typer.Option(1, help="Episodes."),

@@ -7,6 +7,8 @@ import os
 
 import typer
 
+from lime_sim.cli.options import BACKEND_HELP, backend_option
+
 demo_app = typer.Typer(help="Demos: the scanning demo (default) and, where available, navigation.", invoke_without_command=True)
 
 
@@ -45,7 +47,7 @@ def register(app: typer.Typer) -> None:
         samples: int = typer.Option(8, min=1, help="Samples drawn from the policy per step."),
         intent: str = typer.Option("look at the object from a different angle", help="The repeated intent."),
         renderer: str = typer.Option("auto", help="PyBullet renderer: auto, egl, tiny (SAPIEN: minimal, default)."),
-        backend: str = typer.Option("pybullet", help="Simulator backend: pybullet or sapien."),
+        backend: str = typer.Option("pybullet", help=BACKEND_HELP, callback=backend_option),
         robot: str = typer.Option("legged_arm", help="Embodiment: legged_arm or fetch."),
         out: str = typer.Option(None, help="Run folder (default runs/scan-<time>-<id>)."),
         resume: str = typer.Option(None, help="Finish an interrupted run folder."),
@@ -67,7 +69,7 @@ def register(app: typer.Typer) -> None:
         samples: int = typer.Option(8, min=1),
         anchors: str = typer.Option("orbit,nbv", help="Classical anchors to include (orbit, nbv; empty for none)."),
         workers: int = typer.Option(1, min=1, help="Process-pool workers."),
-        backend: str = typer.Option("pybullet", help="Simulator backend: pybullet or sapien."),
+        backend: str = typer.Option("pybullet", help=BACKEND_HELP, callback=backend_option),
         robot: str = typer.Option("legged_arm", help="Embodiment (legged_arm or fetch): compare per embodiment."),
         out: str = typer.Option(None, help="Run folder."),
         resume: str = typer.Option(None, help="Finish an interrupted comparison."),

@@ -6,6 +6,8 @@ import os
 
 import typer
 
+from lime_sim.cli.options import BACKEND_HELP, backend_option
+
 app = typer.Typer(help="Scene presets and files: list them, render a preview, export generated ones.", no_args_is_help=True)
 
 
@@ -25,7 +27,7 @@ def show(
     name: str = typer.Argument("apartment", help="Preset name, scene-file name, or path to a YAML scene."),
     seed: int = typer.Option(0, help="Seed for generated presets."),
     out: str = typer.Option(None, help="Output folder (default runs/scenes-<name>-<seed>)."),
-    backend: str = typer.Option("pybullet", help="Simulator backend."),
+    backend: str = typer.Option("pybullet", help=BACKEND_HELP, callback=backend_option),
     renderer: str = typer.Option("auto", help="PyBullet renderer: auto, egl or tiny."),
     gui: bool = typer.Option(False, "--gui", help="Open a PyBullet window."),
 ) -> None:

@@ -26,6 +26,8 @@ def train_cmd(
     depth: int = typer.Option(None, help="Backbone depth override."),
     no_eval: bool = typer.Option(False, "--no-eval", help="Skip the sampling metrics before and after training."),
     noise_draws: int = typer.Option(None, help="(t, ε) draws per example and step for the pose loss (the head is cheap)."),
+    pose_grad: bool = typer.Option(False, "--pose-grad", help="Let the pose loss train the backbone too (the paper detaches it)."),
+    init_from: str = typer.Option(None, "--init-from", help="Warm start from this checkpoint folder (new optimizer and schedule)."),
 ) -> None:
     """Train the small LIME model (gain CE + flow matching) and write a checkpoint with curves and metrics."""
     from pathlib import Path
@@ -35,13 +37,25 @@ def train_cmd(
     if not resume and (Path(out) / "train_state" / "state.json").is_file():
         typer.echo(f"error: {out} already holds a training run; pass --resume to continue it or choose another --out", err=True)
         raise typer.Exit(2)
+    if init_from is not None:
+        from lime_sim.policy.checkpoint import CheckpointError, read_config
+
+        try:
+            read_config(Path(init_from))
+        except (CheckpointError, OSError) as e:
+            typer.echo(f"error: --init-from {init_from}: {e}", err=True)
+            raise typer.Exit(2) from None
+        if width is not None or depth is not None:
+            typer.echo("error: --init-from keeps the checkpoint's architecture; drop --width/--depth", err=True)
+            raise typer.Exit(2)
     bb = {k: v for k, v in (("width", width), ("depth", depth)) if v is not None}
     if width is not None:
         bb["heads"] = max(1, width // 32)
     cfg = TrainConfig(data=data, out=out, val_data=val_data, steps=steps, epochs=epochs, max_minutes=max_minutes,
                       batch_size=batch_size, lr=lr, eval_every=eval_every, save_every_minutes=save_every_minutes,
                       threads=threads, device=device, seed=seed, backbone=bb, final_eval=not no_eval,
-                      model={"noise_draws": noise_draws} if noise_draws else {})
+                      init_from=init_from,
+                      model={**({"noise_draws": noise_draws} if noise_draws else {}), **({"pose_grad": True} if pose_grad else {})})
     s = train(cfg)
     typer.echo(json.dumps({k: s[k] for k in ("steps", "epochs", "examples_per_s", "train_seconds", "stopped_by_time")}))
 
@@ -52,11 +66,12 @@ def report_cmd(
     val_data: str = typer.Option(None, "--val-data", help="Validation dataset folder."),
     timings: str = typer.Option(None, help="JSON file of stage timings (scripts/train_default.sh writes it)."),
     out: str = typer.Option(None, help="Report path (default CKPT/TRAINING_REPORT.md)."),
+    previous: list[str] = typer.Option(None, "--previous", help="Folder of an earlier stage this checkpoint was warm-started from (repeatable, oldest first)."),
 ) -> None:
     """Write TRAINING_REPORT.md (commands, data statistics, curves, validation numbers, stage times)."""
     from lime_sim.train.report import write_report
 
-    typer.echo(write_report(ckpt, data, val_data, timings, out))
+    typer.echo(write_report(ckpt, data, val_data, timings, out, previous=previous or None))
 
 
 def register(app: typer.Typer) -> None:

@@ -28,6 +28,7 @@ from lime_sim.data.trajectories import (
 )
 from lime_sim.geometry.camera import Intrinsics
 from lime_sim.geometry.se3 import relative
+from lime_sim.world.backend import check_backend_name
 
 
 @dataclass
@@ -51,8 +52,10 @@ class MineConfig:
     trajectories: TrajectoryConfig = field(default_factory=TrajectoryConfig)
     balance: BalanceConfig = field(default_factory=BalanceConfig)
     renderer: str = "auto"
+    backend: str = "pybullet"  # pybullet or sapien (datasets mined before this field default to pybullet)
 
     def __post_init__(self) -> None:
+        self.backend = check_backend_name(self.backend)
         if isinstance(self.filter, dict):
             self.filter = DisplacementFilter(**self.filter)
         if isinstance(self.trajectories, dict):
@@ -160,22 +163,27 @@ def mine_scene(seed: int, backend, cfg: MineConfig, labeller=None) -> tuple[dict
 _WORKER: dict = {}
 
 
-def _init_worker(renderer: str, threads: int = 1) -> None:
+def _init_worker(renderer: str, threads: int = 1, backend: str = "pybullet") -> None:
+    """One rendering backend per worker process, reused across its shards (``renderer`` is PyBullet's
+    auto/egl/tiny; SAPIEN takes it too and maps anything but a shader name to its minimal shader)."""
     import os
 
     os.environ.setdefault("OMP_NUM_THREADS", str(threads))
     from lime_sim.world.backend import make_backend
 
-    _WORKER["backend"] = make_backend("pybullet", renderer=renderer)
+    old = _WORKER.pop("backend", None)
+    if old is not None:
+        old.close()
+    _WORKER["backend"] = make_backend(backend, renderer=renderer)
+    _WORKER["key"] = (backend, renderer)
 
 
 def _mine_shard(args) -> dict:
     root, k, seeds, cfg_dict = args
     cfg = MineConfig(**cfg_dict)
-    backend = _WORKER.get("backend")
-    if backend is None:
-        _init_worker(cfg.renderer)
-        backend = _WORKER["backend"]
+    if _WORKER.get("backend") is None or _WORKER.get("key") != (cfg.backend, cfg.renderer):
+        _init_worker(cfg.renderer, backend=cfg.backend)
+    backend = _WORKER["backend"]
     labeller = make_labeller(cfg.labeller, **cfg.labeller_options)
     t0 = time.perf_counter()
     frames: dict[str, bytes] = {}
@@ -204,6 +212,21 @@ def _cfg_dict(cfg: MineConfig) -> dict:
     return d
 
 
+def check_resume(out: str | Path, cfg: MineConfig) -> None:
+    """ValueError when ``out`` holds a dataset that ``cfg`` cannot resume (another split, seed or backend)."""
+    root = Path(out)
+    meta_path = root / "dataset.json"
+    if not meta_path.is_file():
+        return
+    oc = json.loads(meta_path.read_text()).get("config", {})
+    if oc.get("split") != cfg.split or oc.get("seed") != cfg.seed:
+        raise ValueError(f"{root} holds a dataset mined with another split/seed; use a new --out")
+    prev = oc.get("backend", "pybullet")  # datasets from before the field was added were mined with PyBullet
+    if prev != cfg.backend and any((root / "shards").glob("shard-*.json")):  # one renderer per dataset
+        raise ValueError(f"{root} holds a dataset mined with the {prev!r} backend; resume it with --backend {prev} "
+                         "or use a new --out")
+
+
 def mine(out: str | Path, cfg: MineConfig, progress: bool = True) -> dict:
     """Mine ``cfg.scenes`` scenes into ``out`` (resuming finished shards); returns the run summary."""
     from tqdm import tqdm
@@ -212,10 +235,7 @@ def mine(out: str | Path, cfg: MineConfig, progress: bool = True) -> dict:
     root.mkdir(parents=True, exist_ok=True)
     meta_path = root / "dataset.json"
     d = _cfg_dict(cfg)
-    if meta_path.is_file():
-        old = json.loads(meta_path.read_text())
-        if old.get("config", {}).get("split") != cfg.split or old.get("config", {}).get("seed") != cfg.seed:
-            raise ValueError(f"{root} holds a dataset mined with another split/seed; use a new --out")
+    check_resume(root, cfg)
     seeds = cfg.seeds()
     meta_path.write_text(json.dumps({"format": FORMAT, "config": d, "split": cfg.split, "seeds": [seeds[0], seeds[-1]],
                                      "n_seeds": len(seeds), "created": time.strftime("%Y-%m-%d %H:%M:%S")}, indent=1))
@@ -232,7 +252,7 @@ def mine(out: str | Path, cfg: MineConfig, progress: bool = True) -> dict:
     else:
         import multiprocessing as mp
 
-        pool = mp.get_context("spawn").Pool(cfg.workers, initializer=_init_worker, initargs=(cfg.renderer,))
+        pool = mp.get_context("spawn").Pool(cfg.workers, initializer=_init_worker, initargs=(cfg.renderer, 1, cfg.backend))
         it = pool.imap_unordered(_mine_shard, todo)
     try:
         for s in it:

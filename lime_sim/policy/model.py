@@ -16,7 +16,10 @@ key             type / shape                   meaning
 
 Loss: L = L_gain + λ_pose·L_pose with λ_pose = 1, L_gain the teacher-forced token cross-entropy and
 L_pose the flow-matching loss on **detached** H_{x,g} plus N(0, 0.01²) noise, so the pose loss trains
-only the head (its condition projection included). ``use_gain=False`` is the paper's "w/o gain"
+only the head (its condition projection included). ``pose_grad=True`` (not the paper's recipe) lets the
+pose loss reach the backbone too: the paper's backbone is a pretrained VLM whose features already
+encode where things are, while the small backbone is trained from scratch and, with detached states,
+learns its features from the gain captions alone. ``use_gain=False`` is the paper's "w/o gain"
 ablation: no gain tokens, no gain loss, the head sees H_x alone.
 """
 
@@ -44,6 +47,7 @@ class LimeModelConfig:
     hidden_noise: float = 0.01  # std of the noise added to the detached H_{x,g} in training
     noise_draws: int = 1  # (t, ε) draws per example and step; the head is cheap, the backbone is not
     max_gain_tokens: int = 128
+    pose_grad: bool = False  # True: the pose loss also trains the backbone (H_{x,g} not detached)
 
     def __post_init__(self) -> None:
         if self.lambda_pose < 0 or self.hidden_noise < 0 or self.noise_draws < 1 or self.max_gain_tokens < 1:
@@ -129,7 +133,7 @@ class LimeModel(nn.Module):
         return batch
 
     def training_loss(self, batch: dict[str, Tensor], generator: torch.Generator | None = None) -> dict[str, Tensor]:
-        """{"gain": CE, "pose": flow-matching loss on detached hidden states, "total": gain + λ·pose}."""
+        """{"gain": CE, "pose": flow-matching loss on (detached unless ``pose_grad``) hidden states, "total": gain + λ·pose}."""
         c = self.config
         out = self.backbone.forward_train(batch, use_gain=c.use_gain)
         if c.use_gain:
@@ -137,7 +141,7 @@ class LimeModel(nn.Module):
             gain = F.cross_entropy(out.gain_logits.flatten(0, 1), out.gain_targets.flatten(), ignore_index=-100)
         else:
             gain = out.cond.new_zeros(())
-        cond = out.cond.detach()
+        cond = out.cond if c.pose_grad else out.cond.detach()
         if self.training and c.hidden_noise > 0:
             noise = torch.randn(cond.shape, generator=generator, dtype=cond.dtype, device=cond.device)
             cond = cond + c.hidden_noise * noise

@@ -122,9 +122,6 @@ class EpisodeConfig(BaseModel):
     @field_validator("backend")
     @classmethod
     def _known_backend(cls, v: str) -> str:
-        if v not in ("pybullet", "sapien"):
-            import difflib
+        from lime_sim.world.backend import check_backend_name
 
-            close = difflib.get_close_matches(v, ["pybullet", "sapien"], n=1)
-            raise ValueError(f"unknown backend {v!r}" + (f"; did you mean {close[0]!r}?" if close else " (pybullet, sapien)"))
-        return v
+        return check_backend_name(v)

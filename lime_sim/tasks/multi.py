@@ -62,6 +62,8 @@ class TeamConfig(BaseModel):
         for c in self.robots[1:]:
             if (c.scene, c.scene_seed) != (r0.scene, r0.scene_seed):
                 raise ValueError("all robots of a team must share one scene (scene, scene_seed)")
+            if (c.backend, c.renderer) != (r0.backend, r0.renderer):
+                raise ValueError("all robots of a team must share one backend and renderer (they live in one world)")
         return self
 
 
@@ -374,7 +376,7 @@ def team_scan_starts(scene, target: str, n: int, seed: int = 0, distances: tuple
 def team_scan_config(scene: str = "studio", scene_seed: int = 0, target: str = "teddy bear", n: int = 2, policy: str = "oracle",
                      policy_params: dict | None = None, rounds: int = 8, seed: int = 0, samples: int = 8, strategy: str = "novelty",
                      renderer: str = "auto", camera: dict | None = None, recon: bool = True,
-                     embodiments: list[str] | None = None) -> TeamConfig:
+                     embodiments: list[str] | None = None, backend: str = "pybullet") -> TeamConfig:
     """Cooperative scanning: ``n`` robots around one object, shared visited views and one TSDF.
 
     ``embodiments``: one per robot (default all ``legged_arm``); a ``free_camera`` member starts at
@@ -384,7 +386,7 @@ def team_scan_config(scene: str = "studio", scene_seed: int = 0, target: str = "
     from lime_sim.world.catalog import load_scene
 
     base = scan_episode_config(scene, scene_seed, target, policy, policy_params, strategy, rounds + 1, samples, seed=seed,
-                               renderer=renderer, gif=False)
+                               renderer=renderer, gif=False, backend=backend)
     starts = team_scan_starts(load_scene(scene, scene_seed), target, n, seed)
     robots = []
     for k, s in enumerate(starts):
@@ -402,7 +404,7 @@ def team_scan_config(scene: str = "studio", scene_seed: int = 0, target: str = "
 def team_nav_config(scene: str = "two_rooms", scene_seed: int = 0, target: str = "silver fridge", n: int = 2,
                     policy: str = "oracle", policy_params: dict | None = None, rounds: int = 8, seed: int = 0,
                     starts: list[tuple[float, float, float]] | None = None, renderer: str = "auto",
-                    camera: dict | None = None) -> TeamConfig:
+                    camera: dict | None = None, backend: str = "pybullet") -> TeamConfig:
     """``n`` robots going to one target (each with its own shortest walk, judge and oracle goal)."""
     from lime_sim.tasks.navigation import draw_episode, nav_episode_config
     from lime_sim.world.catalog import load_scene
@@ -423,7 +425,7 @@ def team_nav_config(scene: str = "two_rooms", scene_seed: int = 0, target: str =
     for k, s in enumerate(starts[:n]):
         d = draw_episode(sc, np.random.default_rng([seed, k]), start=s, target=target)
         c = nav_episode_config(scene, scene_seed, d, policy, policy_params, steps=rounds, seed=seed, renderer=renderer,
-                               camera=camera, gif=False)
+                               camera=camera, gif=False, backend=backend)
         robots.append(c.model_copy(update={"task": "team-navigate"}))
     # each robot judges its own start view (CA-SR, clearance): no shared memory when navigating
     return TeamConfig(task="team-navigate", robots=robots, rounds=rounds, shared_visited=False)
@@ -435,7 +437,8 @@ __all__ = ["Team", "TeamConfig", "TeamScanCoverage", "robot_rect", "run_team", "
 
 def coverage_study(ns: tuple[int, ...] = (1, 2, 3), out_dir: str = "runs/team-coverage", scene: str = "studio", scene_seed: int = 0,
                    target: str = "teddy bear", policy: str = "nbv", policy_params: dict | None = None, rounds: int = 8,
-                   seeds: tuple[int, ...] = (0,), renderer: str = "auto", camera: dict | None = None) -> dict:
+                   seeds: tuple[int, ...] = (0,), renderer: str = "auto", camera: dict | None = None,
+                   backend: str = "pybullet") -> dict:
     """Cooperative scanning with 1, 2, 3 … robots: team coverage against rounds and against views.
 
     Writes ``coverage.json`` (every curve) and ``coverage_vs_rounds.png`` / ``coverage_vs_views.png``.
@@ -452,7 +455,7 @@ def coverage_study(ns: tuple[int, ...] = (1, 2, 3), out_dir: str = "runs/team-co
     for n in ns:
         for s in seeds:
             tc = team_scan_config(scene, scene_seed, target, n, policy, policy_params, rounds, s, renderer=renderer,
-                                  camera=camera, recon=False)
+                                  camera=camera, recon=False, backend=backend)
             res = run_team(tc.model_copy(update={"out_dir": os.path.join(out_dir, f"{n}robots-seed{s}")}))
             rows.setdefault(str(n), []).append({"seed": s, "curve": res["curve"], "team": res["team"]})
     with open(os.path.join(out_dir, "coverage.json"), "w") as f:

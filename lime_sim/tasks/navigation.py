@@ -267,7 +267,7 @@ def draw_episode(scene, rng: np.random.Generator, min_m: float = 3.0, max_m: flo
 def nav_episode_config(scene: str, scene_seed: int, drawn: dict, policy: str = "oracle", policy_params: dict | None = None,
                        strategy: str = "mean", samples: int = 5, steps: int = NAV_STEPS, budget: float = NAV_BUDGET,
                        seed: int = 0, episode_id: int = 0, phrasings: list[str] | None = None, renderer: str = "auto",
-                       camera: dict | None = None, pictures: bool = True, gif: bool = True):
+                       camera: dict | None = None, pictures: bool = True, gif: bool = True, backend: str = "pybullet"):
     """The EpisodeConfig of one navigation episode (the loop configured for navigation)."""
     from lime_sim.planning.result import PlanningConfig
     from lime_sim.tasks.config import Component, EpisodeConfig, StopConfig, StrategyConfig
@@ -282,7 +282,7 @@ def nav_episode_config(scene: str, scene_seed: int, drawn: dict, policy: str = "
     kw = {} if camera is None else {"camera": camera}
     return EpisodeConfig(
         task="navigate", run_seed=seed, episode_id=episode_id, scene=scene, scene_seed=scene_seed, embodiment="legged_arm",
-        start=drawn["start"], renderer=renderer, policy=Component(name=policy, params=policy_params or {}), n_samples=samples,
+        start=drawn["start"], renderer=renderer, backend=backend, policy=Component(name=policy, params=policy_params or {}), n_samples=samples,
         intent=Component(name="cycle", params={"texts": texts}), target=drawn["target"], target_standoff_m=0.8,
         extras={"target": {"T_world_goal": drawn["T_world_goal"]}},
         judge=Component(name="benchmark", params={"family": "target_approaching", "threshold": drawn["threshold"],
@@ -317,13 +317,14 @@ def heldout_episodes(n: int, seed: int = 0, preset: str = "apartment", min_m: fl
 
 def nav_run_config(n: int = 10, seed: int = 0, policy: str = "oracle", policy_params: dict | None = None,
                    strategy: str = "mean", samples: int = 5, steps: int = NAV_STEPS, preset: str = "apartment",
-                   renderer: str = "auto", camera: dict | None = None, pictures: bool = True, gif: bool = False):
+                   renderer: str = "auto", camera: dict | None = None, pictures: bool = True, gif: bool = False,
+                   backend: str = "pybullet"):
     """A RunConfig of ``n`` navigation episodes on held-out generated apartments (one per scene)."""
     from lime_sim.tasks.runs import RunConfig
 
     eps = heldout_episodes(n, seed, preset)
     cfgs = [nav_episode_config(preset, s, d, policy, policy_params, strategy, samples, steps, seed=seed, episode_id=i,
-                               renderer=renderer, camera=camera, pictures=pictures, gif=gif)
+                               renderer=renderer, camera=camera, pictures=pictures, gif=gif, backend=backend)
             for i, (s, d) in enumerate(eps)]
     base = cfgs[0]
     overrides = [c.model_dump(mode="json", include={"scene_seed", "start", "intent", "target", "extras", "judge", "metrics"})

@@ -60,6 +60,7 @@ class TrainConfig:
     head: dict = field(default_factory=dict)
     model: dict = field(default_factory=dict)
     final_eval: bool = True
+    init_from: str | None = None  # warm start: weights, vocabulary and normalisation of this checkpoint
 
     def __post_init__(self) -> None:
         if self.batch_size < 1 or self.lr <= 0 or not 0 <= self.warmup_ratio < 1 or self.grad_clip <= 0:
@@ -147,14 +148,22 @@ def train(cfg: TrainConfig, progress: bool = True, log=print) -> dict:
     if resume:
         model = load_checkpoint(out)
         for k, v in cfg.model.items():  # training-only switches (e.g. noise_draws) may change on resume
-            if k in ("noise_draws", "hidden_noise", "lambda_pose"):
+            if k in ("noise_draws", "hidden_noise", "lambda_pose", "pose_grad"):
                 setattr(model.config, k, v)
         st = json.loads((state_dir / "state.json").read_text())
         log(f"resuming from step {st['step']} of {st['total_steps']}")
     else:
-        model = build_small_model(vocabulary_texts(tr), backbone=cfg.backbone, head=cfg.head, model=cfg.model,
-                                  min_count=cfg.vocab_min_count)
-        model.set_normalization(Normalization.fit(tr.psi))
+        if cfg.init_from:
+            # warm start (a second stage): the architecture, vocabulary and ψ normalisation come from the
+            # checkpoint; the optimizer, schedule and step count start afresh
+            model = load_checkpoint(cfg.init_from)
+            for k, v in cfg.model.items():
+                setattr(model.config, k, v)
+            log(f"warm start from {cfg.init_from}")
+        else:
+            model = build_small_model(vocabulary_texts(tr), backbone=cfg.backbone, head=cfg.head, model=cfg.model,
+                                      min_count=cfg.vocab_min_count)
+            model.set_normalization(Normalization.fit(tr.psi))
         st = {"step": 0, "total_steps": None, "history": [], "elapsed_s": 0.0, "examples_seen": 0, "epoch": 0,
               "perm_pos": 0, "evals": {}}
     model.train()
@@ -198,7 +207,7 @@ def train(cfg: TrainConfig, progress: bool = True, log=print) -> dict:
         return res
 
     if not resume and cfg.final_eval:
-        st["evals"]["untrained"] = full_eval("untrained")
+        st["evals"]["initial" if cfg.init_from else "untrained"] = full_eval("initial" if cfg.init_from else "untrained")
 
     N = len(tr)
     perm = np.random.default_rng([cfg.seed, st["epoch"]]).permutation(N)

@@ -19,8 +19,39 @@ def _pct(v) -> str:
     return "–" if v is None else f"{100 * v:.1f} %"
 
 
-def write_report(ckpt: str, data: str, val_data: str | None = None, timings: str | None = None, out: str | None = None) -> str:
+def _train_cmd(tcfg: dict) -> str:
+    """The ``lime-sim train`` command line that a saved ``train_config.json`` corresponds to."""
+    cmd = f"lime-sim train --data {tcfg['data']} --val-data {tcfg['val_data']} --out {tcfg['out']}"
+    if tcfg.get("max_minutes"):
+        cmd += f" --max-minutes {tcfg['max_minutes']:g}"
+    if tcfg.get("steps"):
+        cmd += f" --steps {tcfg['steps']}"
+    cmd += f" --threads {tcfg.get('threads') or 2}"
+    if tcfg.get("lr", 1e-3) != 1e-3:
+        cmd += f" --lr {tcfg['lr']:g}"
+    m = tcfg.get("model", {})
+    if m.get("noise_draws"):
+        cmd += f" --noise-draws {m['noise_draws']}"
+    if m.get("pose_grad"):
+        cmd += " --pose-grad"
+    if tcfg.get("init_from"):
+        cmd += f" --init-from {tcfg['init_from']}"
+    return cmd
+
+
+def _stage_line(ev: dict) -> str:
+    return (f"{ev.get('schedule', 'step cosine')}, {ev['steps']} steps ({ev['epochs']:.2f} epochs over {ev['train_examples']} "
+            f"balanced examples from {ev['train_frames']} start frames), {ev['train_seconds'] / 60:.1f} min, "
+            f"**{ev['examples_per_s']:.1f} examples/s** in its last (resumed) run"
+            + (" — ended by the time budget." if ev["stopped_by_time"] else "."))
+
+
+def write_report(ckpt: str, data: str, val_data: str | None = None, timings: str | None = None, out: str | None = None,
+                 previous: list[str] | None = None) -> str:
+    """``previous``: folders of the earlier stages when ``ckpt`` was warm-started (``--init-from``), oldest first."""
     ck = Path(ckpt)
+    prev = [(Path(d), json.loads((Path(d) / "eval.json").read_text()), json.loads((Path(d) / "train_config.json").read_text()))
+            for d in (previous or [])]
     ev = json.loads((ck / "eval.json").read_text())
     tcfg = json.loads((ck / "train_config.json").read_text())
     dstats = json.loads((Path(data) / "stats.json").read_text())
@@ -29,6 +60,7 @@ def write_report(ckpt: str, data: str, val_data: str | None = None, timings: str
     vmeta = json.loads((Path(val_data) / "dataset.json").read_text()) if val_data else None
     tim = json.loads(Path(timings).read_text()) if timings and os.path.exists(timings) else {}
     out_p = Path(out) if out else ck / "TRAINING_REPORT.md"
+    out_p.parent.mkdir(parents=True, exist_ok=True)
     size_mb = (ck / "model.safetensors").stat().st_size / 1e6
     cfg = json.loads((ck / "config.json").read_text())
     import numpy as np
@@ -47,14 +79,11 @@ def write_report(ckpt: str, data: str, val_data: str | None = None, timings: str
     a(f"lime-sim mine --split train --scenes {mc['scenes']} --workers {mc['workers']} --out {data}")
     if vmeta:
         a(f"lime-sim mine --split val --scenes {vc['scenes']} --workers {vc['workers']} --out {val_data}")
-    cmd = f"lime-sim train --data {tcfg['data']} --val-data {tcfg['val_data']} --out {tcfg['out']}"
-    if tcfg.get("max_minutes"):
-        cmd += f" --max-minutes {tcfg['max_minutes']:g}"
-    if tcfg.get("steps"):
-        cmd += f" --steps {tcfg['steps']}"
-    cmd += f" --threads {tcfg.get('threads') or 2}"
-    a(cmd)
-    a(f"lime-sim train-report {ckpt} --data {data} --val-data {val_data}\n```\n")
+    for _, _, ptc in prev:
+        a(_train_cmd(ptc))
+    a(_train_cmd(tcfg))
+    a(f"lime-sim train-report {ckpt} --data {data} --val-data {val_data}"
+      + "".join(f" --previous {d}" for d, _, _ in prev) + "\n```\n")
     a(f"Training config: batch {tcfg['batch_size']}, AdamW lr {tcfg['lr']:g} (β = 0.9, 0.98), weight decay "
       f"{tcfg['weight_decay']}, warm-up ratio {tcfg['warmup_ratio']}, cosine to {tcfg['min_lr_ratio']}×lr, grad clip "
       f"{tcfg['grad_clip']}, λ_pose = 1, hidden-state noise 0.01, one intent per intent kind per pair and epoch, "
@@ -84,11 +113,18 @@ def write_report(ckpt: str, data: str, val_data: str | None = None, timings: str
         a(f"* **{f_}**: " + ", ".join(f"{k} {dstats['mined'][f_].get(k, 0)}→{v}" for k, v in d.items()))
     a("\n![dataset balance](dataset_balance.png)\n")
     a("## Training\n")
-    a(f"Schedule: {ev.get('schedule', 'step cosine')}. "
-      f"{ev['steps']} steps of {ev['total_steps']} planned ({ev['epochs']:.2f} epochs over {ev['train_examples']} balanced "
-      f"examples from {ev['train_frames']} start frames), {ev['train_seconds'] / 60:.1f} min, "
-      f"**{ev['examples_per_s']:.1f} examples/s** in the last (resumed) run"
-      + (" — ended by the time budget." if ev["stopped_by_time"] else ".") + "\n")
+    if prev:
+        for i, (d, pev, ptc) in enumerate(prev, 1):
+            a(f"Stage {i} (`{ptc['out']}`): {_stage_line(pev)}\n")
+            if (d / "curves.png").is_file():
+                import shutil
+
+                shutil.copyfile(d / "curves.png", out_p.parent / f"curves_stage{i}.png")
+                a(f"![stage {i} loss curves](curves_stage{i}.png)\n")
+        a(f"Stage {len(prev) + 1} (`{tcfg['out']}`, warm start from stage {len(prev)}"
+          + (", pose loss into the backbone" if tcfg.get("model", {}).get("pose_grad") else "") + f"): {_stage_line(ev)}\n")
+    else:
+        a(f"Schedule: {_stage_line(ev)}\n")
     a("![loss curves](curves.png)\n")
     hist = [json.loads(x) for x in (ck / "metrics.jsonl").read_text().splitlines() if x.strip()]
     vals = [h for h in hist if "val_gain" in h]
@@ -101,6 +137,8 @@ def write_report(ckpt: str, data: str, val_data: str | None = None, timings: str
     a("## Validation on held-out scenes\n")
     evs = ev["evals"]
     tr, un = evs.get("trained", {}), evs.get("untrained", {})
+    if prev:  # the untrained model is the first stage's; each earlier stage's final numbers get a row
+        un = prev[0][1]["evals"].get("untrained", {})
     if tr:
         s_all, h_all = tr["seen"]["all"], tr["heldout"]["all"]
         u_all = un.get("seen", {}).get("all", {})
@@ -112,6 +150,12 @@ def write_report(ckpt: str, data: str, val_data: str | None = None, timings: str
         if u_all:
             a(f"| untrained model | {_f(u_all['mean_t'])} | {_f(u_all['mean_r'], 1)} | {_f(u_all['best_t'])} | "
               f"{_f(u_all['best_r'], 1)} | {_f(un['teacher_forced']['gain'])} |")
+        for i, (_, pev, _) in enumerate(prev, 1):
+            pt = pev["evals"].get("trained", {})
+            if pt:
+                p_all = pt["seen"]["all"]
+                a(f"| after stage {i} (seen phrasings) | {_f(p_all['mean_t'])} | {_f(p_all['mean_r'], 1)} | {_f(p_all['best_t'])} | "
+                  f"{_f(p_all['best_r'], 1)} | {_f(pt['teacher_forced']['gain'])} |")
         a(f"| **LIME-small, trained (seen phrasings)** | **{_f(s_all['mean_t'])}** | **{_f(s_all['mean_r'], 1)}** | {_f(s_all['best_t'])} | "
           f"{_f(s_all['best_r'], 1)} | {_f(tr['teacher_forced']['gain'])} |")
         if h_all:
@@ -144,12 +188,17 @@ def write_report(ckpt: str, data: str, val_data: str | None = None, timings: str
     a("| stage | minutes |\n|---|---|")
     for k, v in tim.items():
         a(f"| {k} | {v / 60:.1f} |")
-    a(f"| training loop (inside `train`) | {ev['train_seconds'] / 60:.1f} |")
-    for tag in ("untrained", "trained"):
+    for i, (_, pev, _) in enumerate(prev, 1):
+        a(f"| training loop, stage {i} | {pev['train_seconds'] / 60:.1f} |")
+    a(f"| training loop{f', stage {len(prev) + 1}' if prev else ''} (inside `train`) | {ev['train_seconds'] / 60:.1f} |")
+    for tag in ("untrained", "initial", "trained"):
         if tag in evs and "seconds" in evs[tag]:
             a(f"| validation sampling ({tag}) | {evs[tag]['seconds'] / 60:.1f} |")
     a(f"\nMining throughput (train): {_f(dstats.get('mining', {}).get('pairs_per_s'), 1)} pairs/s "
       f"({dstats.get('mining', {}).get('new_pairs')} pairs in {_f(dstats.get('mining', {}).get('seconds', 0) / 60, 1)} min).\n")
+    for i, (d, _, _) in enumerate(prev, 1):
+        if (d / "REPORT_NOTES.md").is_file():
+            a(f"\n## Notes on stage {i}\n\n" + (d / "REPORT_NOTES.md").read_text())
     notes = ck / "REPORT_NOTES.md"
     if notes.is_file():
         a("\n" + notes.read_text())

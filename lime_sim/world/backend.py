@@ -75,6 +75,21 @@ class Backend(Protocol):
 BACKENDS: Registry[type] = Registry("backend")
 
 
+#: The backends lime_sim ships (registered lazily, so the registry alone cannot list them before import).
+BACKEND_NAMES = ("pybullet", "sapien")
+
+
+def check_backend_name(name: str) -> str:
+    """``name`` when it is a backend lime_sim ships; else ValueError with a "did you mean"."""
+    if name not in BACKEND_NAMES:
+        import difflib
+
+        close = difflib.get_close_matches(name, BACKEND_NAMES, n=1)
+        raise ValueError(f"unknown backend {name!r}" + (f"; did you mean {close[0]!r}?" if close else "")
+                         + f" (known: {', '.join(BACKEND_NAMES)})")
+    return name
+
+
 def make_backend(name: str = "pybullet", **kwargs) -> Backend:
     """Instantiate a registered backend by name (imports it lazily)."""
     if name == "pybullet" and name not in BACKENDS:

@@ -74,6 +74,12 @@ class PyBulletBackend:
         self.renderer = "tiny"
         if renderer in ("auto", "egl") and not gui:
             if _EGL_OWNER:
+                # a backend that was dropped without close() may still hold EGL until the cycle
+                # collector runs; collect first so that the renderer does not depend on GC timing
+                import gc
+
+                gc.collect()
+            if _EGL_OWNER:
                 if renderer == "egl":
                     raise RuntimeError("another live PyBullet backend in this process already renders with EGL; "
                                        "close it first or use renderer='tiny'")

@@ -262,7 +262,17 @@ def generate_benchmark(n_scenes: int = 105, quotas: dict[str, int] | None = None
     total = sum(quotas.values())
     counts = dict.fromkeys(FAMILIES, 0)
     examples: list[dict] = []
-    be = make_backend("pybullet")
+    # the judges read rendered depth and segmentation, so the renderer is part of the recipe: prefer
+    # EGL (the shipped file was made with it) and say so when only TinyRenderer can be had
+    try:
+        be = make_backend("pybullet", renderer="egl")
+    except RuntimeError as e:
+        import warnings
+
+        warnings.warn(f"benchmark generation falls back to TinyRenderer ({e}); examples may differ from the "
+                      "shipped file, which was generated with EGL", stacklevel=2)
+        be = make_backend("pybullet", renderer="tiny")
+    renderer = be.renderer
     seeds = list(SPLITS["bench"])
     per_scene = total / n_scenes
     bar = None
@@ -318,7 +328,7 @@ def generate_benchmark(n_scenes: int = 105, quotas: dict[str, int] | None = None
     quick = _quick_subset(examples, 10)
     body = {"version": VERSION, "generator_seed": seed, "scene_split": "bench", "scene_preset": "apartment",
             "n_scenes": len({e["scene"]["seed"] for e in examples}), "scenes_tried": used_scenes,
-            "n_pairs": len({e["pair_id"] for e in examples}), "n_examples": len(examples), "counts": counts,
+            "renderer": renderer, "n_pairs": len({e["pair_id"] for e in examples}), "n_examples": len(examples), "counts": counts,
             "size_percentiles": {"p10": round(p10, 5), "p90": round(p90, 5)}, "quick_subset": quick,
             "examples": examples}
     body["sha256"] = benchmark_hash(body)
