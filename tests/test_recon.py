@@ -1,3 +1,5 @@
+import os
+
 import numpy as np
 import pytest
 import trimesh
@@ -108,6 +110,22 @@ def test_export_round_trips(tmp_path):
         assert len(trimesh.load(path, force="mesh").faces) == len(box.faces)
     with pytest.raises(ValueError, match="ply/pcd"):
         write_point_cloud(str(tmp_path / "c.xyz"), pts)
+
+
+def test_export_path_matches_the_format(tmp_path):
+    from lime_sim.recon.export import ExportPathError, export_path
+
+    d = str(tmp_path)
+    assert export_path("ply", None, d) == os.path.join(d, "export.ply")
+    assert export_path("pcd", None, d) == os.path.join(d, "export.pcd")
+    assert export_path("mesh", None, d) == os.path.join(d, "export_mesh.ply")
+    assert export_path("pcd", "out/cloud", d) == "out/cloud.pcd"  # a missing extension is added
+    assert export_path("mesh", "m.OBJ", d) == "m.OBJ"
+    for fmt, out in (("pcd", "a.ply"), ("ply", "x.xyz"), ("ply", "m.obj"), ("mesh", "c.pcd")):
+        with pytest.raises(ExportPathError, match="ends in"):
+            export_path(fmt, out, d)
+    with pytest.raises(ExportPathError, match="unknown format"):
+        export_path("xyz", None, d)
 
 
 def test_fusion_config_validation():

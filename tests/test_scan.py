@@ -3,6 +3,7 @@ import os
 
 import numpy as np
 import pytest
+import yaml
 from typer.testing import CliRunner
 
 from lime_sim.cli.main import app
@@ -40,6 +41,9 @@ def test_scan_with_nbv_builds_a_reconstruction(tmp_path):
     cov = [p["coverage@2cm"] for p in m["curve"]]
     assert len(cov) == 3 and cov[0] > 0.1 and cov[-1] > cov[0]  # coverage grows with views
     assert rec["metrics"]["collisions"] == 0
+    assert "cost_to_80" in rec["metrics"] and "cost_to_90" in rec["metrics"]
+    # per-step times for `perf scan` (median, p90, mean) over the 2 steps after the start view
+    assert m["step_ms"]["n"] == 2 and 0 < m["step_ms"]["median"] <= m["step_ms"]["p90"]
     # export round trip through the CLI
     r = CliRunner().invoke(app, ["export", d, "--format", "pcd", "--out", str(tmp_path / "c.pcd")])
     assert r.exit_code == 0, r.output
@@ -72,10 +76,59 @@ def test_unreachable_target_is_a_recorded_failure(tmp_path):
     assert any(a["solve"]["reason"] for s in steps for a in s["attempts"])
 
 
-@pytest.mark.slow
 def test_quick_strategy_comparison_cli(tmp_path):
+    # ~20 s on the shared 2-core machine: 2 strategies × 1 object × 1 seed, 3 views, 3 samples
     r = CliRunner().invoke(app, ["compare", "--strategies", "novelty,first", "--policy", "orbit", "--views", "3", "--samples", "3",
                                  "--seeds", "0", "--anchors", "", "--out", str(tmp_path / "cmp"), "--quiet"])
     assert r.exit_code == 0, r.output
-    assert "| novelty |" in r.output and "| first |" in r.output
+    assert "| novelty | 1 | 0 |" in r.output and "| first | 1 | 0 |" in r.output  # method, episodes, errors
+    assert "| errors |" in r.output and "| cost_to_80 | cost_to_90 |" in r.output
     assert os.path.exists(tmp_path / "cmp" / "coverage_vs_views.png")
+
+
+def test_compare_report_counts_errors_and_motion_cost(tmp_path):
+    from lime_sim.tasks.compare import compare_report, compare_run_config
+
+    rc = compare_run_config(["novelty", "first"], ["teddy bear"], [0, 1], anchors=())
+    d = tmp_path / "cmp"
+    d.mkdir()
+    (d / "config.yaml").write_text(yaml.safe_dump(rc.model_dump(mode="json")))
+    curve = [{"view": 1, "coverage@2cm": 0.5, "camera_path_m": 0.0, "cum_cost": 0.0},
+             {"view": 2, "coverage@2cm": 0.85, "camera_path_m": 1.0, "cum_cost": 7.0}]
+    lines = []
+    for i, ov in enumerate(rc.overrides):
+        method = ov["extras"]["method"]
+        if method == "first" or i == 1:  # first: both seeds failed; novelty: seed 1 failed
+            lines.append({"episode_id": i, "status": "error", "metrics": {}, "error": "NoStanceError: no free stance\nTraceback"})
+            continue
+        rdir = d / "episodes" / f"ep_{i:05d}" / "recon"
+        rdir.mkdir(parents=True)
+        (rdir / "metrics.json").write_text(json.dumps({"curve": curve, "to_80": views_to(curve, 0.8), "to_90": None}))
+        lines.append({"episode_id": i, "status": "ok", "metrics": {"coverage@2cm": 0.85, "views_to_80": 2, "path_to_80_m": 1.0}})
+    (d / "episodes.jsonl").write_text("".join(json.dumps(x) + "\n" for x in lines))
+    rep = compare_report(str(d))
+    rows = {r["method"]: r for r in rep["rows"]}
+    assert (rows["novelty"]["episodes"], rows["novelty"]["errors"]) == (1, 1)
+    assert (rows["first"]["episodes"], rows["first"]["errors"]) == (0, 2)  # all failed: still a row
+    assert rows["novelty"]["cost_to_80"] == "7.00 ± 0.00"  # from the recon summary (runs without the metric)
+    assert rows["novelty"]["cost_to_90"] == "–" and rows["first"]["coverage@2cm"] == "–"
+    assert rows["first"]["first_error"] == "NoStanceError: no free stance"
+    assert "- first: 2 failed; episode 2: NoStanceError: no free stance" in rep["markdown"]
+    assert (rep["errors"], rep["finished"]) == (3, 1)
+
+
+def test_no_stance_is_a_recorded_failure_in_multi_episode_runs(tmp_path):
+    from lime_sim.tasks.scan import NoStanceError
+    from lime_sim.world import parse_scene
+
+    spec = parse_scene({"name": "closet", "rooms": [{"name": "r", "footprint": [0, 0, 1.5, 1.5], "height": 2.5}],
+                        "objects": [{"name": "duck", "category": "rubber duck", "color": "yellow", "placement": "floor",
+                                     "position": [0.75, 0.75]}]})
+    p = tmp_path / "closet.yaml"
+    p.write_text(spec.to_yaml())
+    with pytest.raises(NoStanceError, match="no free stance for the robot near 'duck' in scene 'closet'"):
+        scan_episode_config(str(p), 0, "duck", "orbit", None, "first", views=2, samples=1, gif=False)
+    cfg = scan_episode_config(str(p), 0, "duck", "orbit", None, "first", views=2, samples=1, gif=False, no_stance="record")
+    d = run(RunConfig(task="scan", episodes=1, episode=cfg), out=str(tmp_path / "run"), quiet=True)
+    rec = json.loads(open(os.path.join(d, "episodes.jsonl")).readline())  # noqa: SIM115
+    assert rec["status"] == "error" and rec["error"].startswith("NoStanceError: no free stance")

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import itertools
 import json
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -158,6 +159,6 @@ def test_warm_start_continues_from_the_checkpoint_and_reports_both_stages(tiny_d
     rel = max(float((a[k] - b[k]).norm() / (a[k].norm() + 1e-9)) for k in a if a[k].dtype.is_floating_point)
     assert 0 < rel < 0.05, rel  # moved a little (lr 1e-5, 3 steps) — a fresh init would differ by ~1
     md = write_report(str(s2), str(tiny_data / "train"), None, previous=[str(s1)])
-    text = open(md).read()
+    text = Path(md).read_text()
     assert "Stage 1 (" in text and "Stage 2 (" in text and "--init-from" in text and "--pose-grad" in text
     assert (s2 / "curves_stage1.png").is_file()

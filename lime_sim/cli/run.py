@@ -1,63 +1,222 @@
-"""``lime-sim run``: episodes of the loop with any policy / strategy / intent into a run folder."""
+"""``lime-sim run``: episodes of the loop with any policy / strategy / intent into a run folder.
+
+Also the input checks the run-folder commands share (``run``, ``scan``, ``compare``): bad names and
+values are usage errors (exit 2) with the option and a "did you mean" before anything runs, and a
+run whose every episode failed exits 1 with the first error.
+"""
 
 from __future__ import annotations
+
+import os
+from typing import NoReturn
 
 import typer
 
 from lime_sim.cli.options import BACKEND_HELP, backend_option
 
+#: ``--renderer`` values per backend (SAPIEN: its camera shaders; the PyBullet names mean its default, minimal)
+PYBULLET_RENDERERS = ("auto", "tiny", "egl")
+SAPIEN_SHADERS = ("minimal", "default")
+RENDERER_HELP = ("PyBullet renderer: auto (EGL if it works, else tiny), tiny or egl. With --backend sapien it names the "
+                 "SAPIEN camera shader instead: minimal or default (auto/tiny/egl mean minimal).")
+
+#: EpisodeConfig / RunConfig field paths → the ``run`` option that sets them (for validation errors)
+RUN_FIELDS = {
+    "embodiment": "--robot", "n_samples": "--samples", "max_steps": "--steps", "stop.max_steps": "--steps",
+    "episodes": "--episodes", "scene": "--scene", "scene_seed": "--scene-seed", "renderer": "--renderer",
+    "backend": "--backend", "target": "--target", "seed": "--seed",
+}
+
+
+def fail(message: str, code: int = 2) -> NoReturn:
+    """Print ``error: message`` on stderr and exit (2: bad input, 1: the run itself failed)."""
+    typer.echo(f"error: {message}", err=True)
+    raise typer.Exit(code)
+
+
+def check_policy(name: str, hint: str = "--policy") -> str:
+    from lime_sim.policy import POLICIES, policy_names
+
+    policy_names()  # registers the built-in policies
+    try:
+        POLICIES.get(name)
+    except KeyError as e:
+        raise typer.BadParameter(str(e), param_hint=hint) from None
+    return name
+
+
+def check_strategy(name: str, hint: str = "--strategy") -> str:
+    from lime_sim.selection import STRATEGIES
+
+    try:
+        STRATEGIES.get(name)
+    except KeyError as e:
+        raise typer.BadParameter(str(e), param_hint=hint) from None
+    return name
+
+
+def check_judge(name: str, hint: str = "--judge") -> str:
+    import lime_sim.tasks  # noqa: F401  (registers the task judges)
+    from lime_sim.tasks.components import JUDGES
+
+    try:
+        JUDGES.get(name)
+    except KeyError as e:
+        raise typer.BadParameter(str(e), param_hint=hint) from None
+    return name
+
+
+def check_renderer(renderer: str, backend: str) -> str:
+    known = PYBULLET_RENDERERS + SAPIEN_SHADERS if backend == "sapien" else PYBULLET_RENDERERS
+    if renderer not in known:
+        extra = " (minimal and default are SAPIEN shaders: add --backend sapien)" if renderer in SAPIEN_SHADERS else ""
+        raise typer.BadParameter(f"unknown renderer {renderer!r} for backend {backend!r}; known: {', '.join(known)}{extra}",
+                                 param_hint="--renderer")
+    return renderer
+
+
+def check_resume(resume: str | None) -> None:
+    if resume and not os.path.exists(os.path.join(resume, "config.yaml")):
+        raise typer.BadParameter(f"{resume!r} is not a run folder (it has no config.yaml)", param_hint="--resume")
+
+
+def validation_error(e, fields: dict[str, str], source: str | None = None) -> NoReturn:
+    """Turn a pydantic ValidationError into a usage error naming the option (or config field) and why."""
+    problems = []
+    for err in e.errors():
+        loc = ".".join(str(p) for p in err.get("loc", ()))
+        msg = str(err.get("msg", "invalid value")).removeprefix("Value error, ")
+        opt = None if source else fields.get(loc, fields.get(loc.rsplit(".", 1)[-1]))
+        if opt and len(e.errors()) == 1:
+            raise typer.BadParameter(msg, param_hint=opt) from None
+        problems.append(f"{opt or loc or 'value'}: {msg}")
+    where = f" in {source}" if source else ""
+    fail(f"invalid configuration{where}: " + "; ".join(problems))
+
+
+def run_or_fail(fn, *args, **kwargs) -> str:
+    """``lime_sim.tasks.runs.run`` with its refusals (a folder that already holds episodes) as usage errors."""
+    try:
+        return fn(*args, **kwargs)
+    except FileExistsError as e:
+        fail(str(e))
+
+
+def episode_failures(run_dir: str) -> tuple[int, list[dict]]:
+    """(finished episodes, the failed ones) of a run folder."""
+    from lime_sim.tasks.runs import read_episodes
+
+    recs = read_episodes(os.path.join(run_dir, "episodes.jsonl"))
+    return len(recs), [r for r in recs if r.get("status") != "ok"]
+
+
+def first_error_line(rec: dict) -> str:
+    lines = (rec.get("error") or "").strip().splitlines()
+    return lines[0] if lines else "unknown error"
+
+
+def report_failures(run_dir: str, what: str = "episode") -> None:
+    """Warn when some episodes failed; exit 1 (with the first error) when every one did."""
+    n, bad = episode_failures(run_dir)
+    if not bad:
+        return
+    first = f"the first ({what} {bad[0]['episode_id']}): {first_error_line(bad[0])}"
+    where = f"(details in {os.path.join(run_dir, 'episodes.jsonl')})"
+    if len(bad) == n:
+        fail(f"{'the' if n == 1 else f'all {n}'} {what}{'' if n == 1 else 's'} failed; {first} {where}", code=1)
+    typer.echo(f"warning: {len(bad)} of {n} {what}s failed; {first} {where}", err=True)
+
 
 def register(app: typer.Typer) -> None:
     @app.command("run")
     def run_cmd(
-        policy: str = typer.Option("random", help="Policy name (random, explorer, oracle, lime)."),
+        ctx: typer.Context,
+        policy: str = typer.Option("random", help="Policy name (random, explorer, oracle, lime, orbit, nbv)."),
         scene: str = typer.Option("apartment", help="Scene preset or scene file."),
         scene_seed: int = typer.Option(0, help="Scene seed (procedural presets)."),
         seed: int = typer.Option(0, help="Run seed: every episode's generator derives from it and the episode id."),
         intent: str = typer.Option("look around the room", help="Intent text ({target} is replaced by the target)."),
         target: str = typer.Option(None, help="Target object name (privileged: oracle and judge)."),
-        judge: str = typer.Option("none", help="Judge name (none, near_target)."),
+        judge: str = typer.Option("none", help="Judge name (none, near_target, ...)."),
         strategy: str = typer.Option("mean", help="Selection strategy (mean, first, random, novelty, medoid)."),
         no_feasibility: bool = typer.Option(False, "--no-feasibility", help="Do not filter samples by reachability."),
         robot: str = typer.Option("legged_arm", help="Embodiment (legged_arm, free_camera, fetch)."),
         backend: str = typer.Option("pybullet", help=BACKEND_HELP, callback=backend_option),
-        samples: int = typer.Option(5, help="Samples per step."),
-        steps: int = typer.Option(6, help="Maximum steps per episode."),
-        episodes: int = typer.Option(1, help="Episodes."),
+        samples: int = typer.Option(5, min=1, help="Samples per step."),
+        steps: int = typer.Option(6, min=1, help="Maximum steps per episode."),
+        episodes: int = typer.Option(1, min=1, help="Episodes."),
         vary_scene: bool = typer.Option(False, help="Episode i uses scene seed + i."),
-        workers: int = typer.Option(1, help="Process-pool workers."),
-        renderer: str = typer.Option("auto", help="auto | tiny | egl."),
-        config: str = typer.Option(None, help="RunConfig YAML (CLI options given explicitly are not applied on top)."),
+        workers: int = typer.Option(1, min=1, help="Process-pool workers."),
+        renderer: str = typer.Option("auto", help=RENDERER_HELP),
+        config: str = typer.Option(None, help="RunConfig YAML (e.g. a run folder's config.yaml), used as it is: every "
+                                              "option that describes the episodes (--policy, --scene, --steps, --seed, "
+                                              "...) is ignored, given or not (a warning names those given); only --out, "
+                                              "--workers and --quiet apply."),
         out: str = typer.Option(None, help="Run folder (default runs/<task>-<UTC>-<id>)."),
-        resume: str = typer.Option(None, help="Finish an interrupted run folder."),
+        resume: str = typer.Option(None, help="Finish an interrupted run folder with its own config.yaml (all options "
+                                              "but --workers and --quiet are ignored)."),
         quiet: bool = typer.Option(False, "--quiet", help="No progress bars."),
     ) -> None:
-        """Run episodes and write config.yaml, episodes.jsonl, pictures, summary.json and report.md."""
+        """Run episodes and write config.yaml, episodes.jsonl, pictures, summary.json and report.md.
+
+        Exits 2 on bad input (before anything runs) and 1 when every episode failed.
+        """
         import json
 
         import yaml
+        from pydantic import ValidationError
 
         from lime_sim.tasks.config import Component, EpisodeConfig, StopConfig, StrategyConfig
         from lime_sim.tasks.runs import RunConfig, run
 
+        if resume or config:
+            keep = {"workers", "quiet", "resume", "config"} | (set() if resume else {"out"})
+            # (by the source's name: typer vendors its own click, whose ParameterSource is private)
+            given = [p.opts[0] for p in ctx.command.params if p.name and p.name not in keep
+                     and getattr(ctx.get_parameter_source(p.name), "name", "") in ("COMMANDLINE", "ENVIRONMENT")]
+            if given:
+                typer.echo(f"warning: {'--resume' if resume else '--config'} given: ignoring {', '.join(given)}", err=True)
         if resume:
-            run_dir = run(resume=resume, workers=workers, quiet=quiet)
+            check_resume(resume)
+            run_dir = run_or_fail(run, resume=resume, workers=workers, quiet=quiet)
         else:
             if config:
-                with open(config) as f:
-                    data = yaml.safe_load(f)
+                if not os.path.isfile(config):
+                    raise typer.BadParameter(f"{config!r} does not exist", param_hint="--config")
+                try:
+                    with open(config) as f:
+                        data = yaml.safe_load(f)
+                except yaml.YAMLError as e:
+                    raise typer.BadParameter(f"{config!r} is not valid YAML: {e}", param_hint="--config") from None
+                if not isinstance(data, dict):
+                    raise typer.BadParameter(f"{config!r} does not hold a RunConfig mapping", param_hint="--config")
                 data.pop("type", None)
-                rc = RunConfig.model_validate(data)
+                try:
+                    rc = RunConfig.model_validate(data)
+                except ValidationError as e:
+                    validation_error(e, RUN_FIELDS, source=config)
+                for hint, name, check in (("--config policy", rc.episode.policy.name, check_policy),
+                                          ("--config strategy", rc.episode.strategy.name, check_strategy),
+                                          ("--config judge", rc.episode.judge.name, check_judge)):
+                    check(name, hint)
             else:
-                ep = EpisodeConfig(
-                    scene=scene, scene_seed=scene_seed, embodiment=robot, renderer=renderer, backend=backend,
-                    policy=Component(name=policy), n_samples=samples, target=target,
-                    intent=Component(name="fixed", params={"text": intent}), judge=Component(name=judge),
-                    stop=StopConfig(max_steps=steps), strategy=StrategyConfig(name=strategy, feasibility=not no_feasibility),
-                )
-                rc = RunConfig(task="run", seed=seed, episodes=episodes, vary_scene_seed=vary_scene, episode=ep)
-            run_dir = run(rc, out=out, workers=workers, quiet=quiet)
+                check_policy(policy)
+                check_strategy(strategy)
+                check_judge(judge)
+                check_renderer(renderer, backend)
+                try:
+                    ep = EpisodeConfig(
+                        scene=scene, scene_seed=scene_seed, embodiment=robot, renderer=renderer, backend=backend,
+                        policy=Component(name=policy), n_samples=samples, target=target,
+                        intent=Component(name="fixed", params={"text": intent}), judge=Component(name=judge),
+                        stop=StopConfig(max_steps=steps), strategy=StrategyConfig(name=strategy, feasibility=not no_feasibility),
+                    )
+                    rc = RunConfig(task="run", seed=seed, episodes=episodes, vary_scene_seed=vary_scene, episode=ep)
+                except ValidationError as e:
+                    validation_error(e, RUN_FIELDS)
+            run_dir = run_or_fail(run, rc, out=out, workers=workers, quiet=quiet)
         with open(f"{run_dir}/summary.json") as f:
             s = json.load(f)
         typer.echo(f"run folder: {run_dir}  (report: {run_dir}/report.md)")
         typer.echo(json.dumps({k: s[k] for k in ("episodes", "errors", "SR", "CA_SR", "mean_steps", "plan_failures")}))
+        report_failures(run_dir)

@@ -8,6 +8,11 @@ import os
 import typer
 
 from lime_sim.cli.options import BACKEND_HELP, backend_option
+from lime_sim.cli.run import RENDERER_HELP
+
+#: scan_episode_config's fields → ``scan`` options (for validation errors)
+SCAN_FIELDS = {"embodiment": "--robot", "n_samples": "--samples", "renderer": "--renderer", "backend": "--backend",
+               "scene_seed": "--scene-seed"}
 
 demo_app = typer.Typer(help="Demos: the scanning demo (default) and, where available, navigation.", invoke_without_command=True)
 
@@ -24,38 +29,77 @@ def _print_paths(run_dir: str) -> None:
 
 
 def _scan(scene, seed, target, policy, ckpt, strategy, views, samples, intent, out, resume, quiet, backend_renderer,
-          backend: str = "pybullet", embodiment: str = "legged_arm") -> str:
-    from lime_sim.tasks.runs import RunConfig, run
-    from lime_sim.tasks.scan import scan_episode_config
+          backend: str = "pybullet", embodiment: str = "legged_arm", scene_seed: int = 0) -> str:
+    """One scan into a run folder. Bad input (unknown names, an unknown target, no free stance near it)
+    is a usage error (exit 2) raised before anything runs."""
+    from pydantic import ValidationError
 
+    from lime_sim.cli.run import (
+        check_policy,
+        check_renderer,
+        check_resume,
+        check_strategy,
+        fail,
+        run_or_fail,
+        validation_error,
+    )
+    from lime_sim.tasks.runs import RunConfig, run
+    from lime_sim.tasks.scan import NoStanceError, UnknownTargetError, scan_episode_config
+    from lime_sim.world.spec import SceneError
+
+    if resume:
+        check_resume(resume)
+        return run_or_fail(run, resume=resume, quiet=quiet)
+    check_policy(policy)
+    check_strategy(strategy)
+    check_renderer(backend_renderer, backend)
     params = {"checkpoint": ckpt} if (ckpt and policy == "lime") else None
-    cfg = scan_episode_config(scene, seed, target, policy, params, strategy, views, samples, intent,
-                              renderer=backend_renderer, backend=backend, embodiment=embodiment)
-    return run(RunConfig(task="scan", seed=seed, episodes=1, episode=cfg), out=out, resume=resume, quiet=quiet)
+    try:
+        cfg = scan_episode_config(scene, scene_seed, target, policy, params, strategy, views, samples, intent, seed=seed,
+                                  renderer=backend_renderer, backend=backend, embodiment=embodiment)
+    except SceneError as e:
+        raise typer.BadParameter(str(e), param_hint="--scene") from None
+    except UnknownTargetError as e:
+        raise typer.BadParameter(str(e), param_hint="--target") from None
+    except NoStanceError as e:
+        fail(f"cannot scan {target!r}: {e}")
+    except ValidationError as e:
+        validation_error(e, SCAN_FIELDS)
+    return run_or_fail(run, RunConfig(task="scan", seed=seed, episodes=1, episode=cfg), out=out, quiet=quiet)
 
 
 def register(app: typer.Typer) -> None:
     @app.command("scan")
     def scan(
         scene: str = typer.Option("studio", help="Scene file or preset."),
-        seed: int = typer.Option(0, help="Run seed (and preset seed)."),
-        target: str = typer.Option("teddy bear", help="Name of the object to scan."),
+        seed: int = typer.Option(0, help="Run seed: the policy's sampling and which free stance near the target the "
+                                         "robot starts from (the same seed as in compare)."),
+        scene_seed: int = typer.Option(0, help="Scene seed of procedural presets (scene files ignore it)."),
+        target: str = typer.Option("teddy bear", help="Name of the object to scan (an object of the scene)."),
         policy: str = typer.Option("lime", help="Policy: lime, orbit, nbv, random, oracle, ..."),
         ckpt: str = typer.Option(None, help="LIME checkpoint directory (default: the shipped one)."),
         strategy: str = typer.Option("novelty", help="Sample selection: novelty, mean, random, first, medoid."),
         views: int = typer.Option(12, min=2, help="Views to capture, the start view included."),
         samples: int = typer.Option(8, min=1, help="Samples drawn from the policy per step."),
         intent: str = typer.Option("look at the object from a different angle", help="The repeated intent."),
-        renderer: str = typer.Option("auto", help="PyBullet renderer: auto, egl, tiny (SAPIEN: minimal, default)."),
+        renderer: str = typer.Option("auto", help=RENDERER_HELP),
         backend: str = typer.Option("pybullet", help=BACKEND_HELP, callback=backend_option),
         robot: str = typer.Option("legged_arm", help="Embodiment: legged_arm or fetch."),
         out: str = typer.Option(None, help="Run folder (default runs/scan-<time>-<id>)."),
         resume: str = typer.Option(None, help="Finish an interrupted run folder."),
         quiet: bool = typer.Option(False, "--quiet", help="No progress bars."),
     ) -> None:
-        """Scan an object: repeated intent, novelty selection, whole-body OMPL motion, TSDF reconstruction."""
-        d = _scan(scene, seed, target, policy, ckpt, strategy, views, samples, intent, out, resume, quiet, renderer, backend, robot)
+        """Scan an object: repeated intent, novelty selection, whole-body OMPL motion, TSDF reconstruction.
+
+        Exits 2 on bad input (unknown names, a target that is not in the scene or has no free stance
+        near it) and 1 when the scan itself failed.
+        """
+        from lime_sim.cli.run import report_failures
+
+        d = _scan(scene, seed, target, policy, ckpt, strategy, views, samples, intent, out, resume, quiet, renderer, backend, robot,
+                  scene_seed=scene_seed)
         _print_paths(d)
+        report_failures(d, "scan")
 
     @app.command("compare")
     def compare(
@@ -65,62 +109,122 @@ def register(app: typer.Typer) -> None:
         seeds: str = typer.Option("0,1,2", help="Comma-separated seeds."),
         scene: str = typer.Option("studio", help="Scene file or preset."),
         policy: str = typer.Option("lime", help="Policy whose samples the strategies choose from."),
-        views: int = typer.Option(12, min=2),
-        samples: int = typer.Option(8, min=1),
+        views: int = typer.Option(12, min=2, help="Views per scan, the start view included (as scan --views)."),
+        samples: int = typer.Option(8, min=1, help="Samples drawn from the policy per step (as scan --samples)."),
         anchors: str = typer.Option("orbit,nbv", help="Classical anchors to include (orbit, nbv; empty for none)."),
         workers: int = typer.Option(1, min=1, help="Process-pool workers."),
         backend: str = typer.Option("pybullet", help=BACKEND_HELP, callback=backend_option),
         robot: str = typer.Option("legged_arm", help="Embodiment (legged_arm or fetch): compare per embodiment."),
         out: str = typer.Option(None, help="Run folder."),
         resume: str = typer.Option(None, help="Finish an interrupted comparison."),
-        quiet: bool = typer.Option(False, "--quiet"),
+        quiet: bool = typer.Option(False, "--quiet", help="No progress bars."),
     ) -> None:
-        """Run the same starts with each strategy and write a table and coverage plots."""
-        from lime_sim.tasks.compare import compare_report, compare_run_config
+        """Run the same starts with each strategy and write a table and coverage plots.
+
+        An object with no free stance near it is a failed episode of each method (counted in the
+        table's ``errors`` column); exits 2 on bad input and 1 when every episode failed.
+        """
+        from pydantic import ValidationError
+
+        from lime_sim.cli.run import (
+            check_policy,
+            check_resume,
+            check_strategy,
+            fail,
+            run_or_fail,
+            validation_error,
+        )
+        from lime_sim.tasks.compare import ANCHORS, compare_report, compare_run_config
         from lime_sim.tasks.runs import run
+        from lime_sim.tasks.scan import UnknownTargetError
+        from lime_sim.world.spec import SceneError
 
         if task != "scan":
-            raise typer.BadParameter("only --task scan is supported", param_hint="--task")
+            raise typer.BadParameter(f"only --task scan is supported, not {task!r}", param_hint="--task")
         rc = None
-        if not resume:
-            rc = compare_run_config([s for s in strategies.split(",") if s], [o.strip() for o in objects.split(",") if o.strip()],
-                                    [int(s) for s in seeds.split(",") if s], scene, 0, policy, views, samples,
-                                    tuple(a for a in anchors.split(",") if a), backend=backend, embodiment=robot)
-        d = run(rc, out=out, resume=resume, workers=workers, quiet=quiet)
+        if resume:
+            check_resume(resume)
+        else:
+            strats = [x.strip() for x in strategies.split(",") if x.strip()]
+            anchor_list = tuple(a.strip() for a in anchors.split(",") if a.strip())
+            objs = [o.strip() for o in objects.split(",") if o.strip()]
+            for st in strats:
+                check_strategy(st, "--strategies")
+            if strats:
+                check_policy(policy)
+            for a in anchor_list:
+                if a not in ANCHORS:
+                    import difflib
+
+                    close = difflib.get_close_matches(a, list(ANCHORS), n=1)
+                    raise typer.BadParameter(f"unknown anchor {a!r}" + (f"; did you mean {close[0]!r}?" if close else "")
+                                             + f" (known: {', '.join(ANCHORS)})", param_hint="--anchors")
+            try:
+                seed_list = [int(x) for x in seeds.split(",") if x.strip()]
+            except ValueError:
+                raise typer.BadParameter(f"seeds must be comma-separated integers, got {seeds!r}", param_hint="--seeds") from None
+            if not (strats or anchor_list) or not objs or not seed_list:
+                fail("compare needs at least one method (--strategies or --anchors), one object (--objects) and one seed (--seeds)")
+            try:
+                rc = compare_run_config(strats, objs, seed_list, scene, 0, policy, views, samples, anchor_list,
+                                        backend=backend, embodiment=robot)
+            except SceneError as e:
+                raise typer.BadParameter(str(e), param_hint="--scene") from None
+            except UnknownTargetError as e:
+                raise typer.BadParameter(str(e), param_hint="--objects") from None
+            except ValidationError as e:
+                validation_error(e, SCAN_FIELDS)
+        d = run_or_fail(run, rc, out=out, resume=resume, workers=workers, quiet=quiet)
         rep = compare_report(d)
         typer.echo(rep["markdown"])
         typer.echo(f"comparison: {os.path.join(d, 'compare.md')}")
+        if rep["errors"] and not rep["finished"]:
+            fail(f"every episode of the comparison failed ({rep['errors']}); see the errors above", code=1)
 
     @app.command("export")
     def export(
         run_dir: str = typer.Argument(..., help="A finished scan run folder."),
         format: str = typer.Option("ply", "--format", help="ply, pcd (point clouds) or mesh (.ply; use --out x.obj for OBJ)."),
-        out: str = typer.Option(None, help="Output path (default next to the reconstruction)."),
-        episode: int = typer.Option(0, help="Episode index in the run folder."),
+        out: str = typer.Option(None, help="Output path (default next to the reconstruction); its extension must match "
+                                           "--format (.ply, .pcd; mesh: .ply or .obj) and is added when missing."),
+        episode: int = typer.Option(0, min=0, help="Episode index in the run folder."),
     ) -> None:
         """Re-export a finished scan's reconstruction."""
-        from lime_sim.recon.export import read_mesh, read_point_cloud, write_mesh, write_point_cloud
+        from lime_sim.recon.export import (
+            EXPORT_FORMATS,
+            ExportPathError,
+            export_path,
+            read_mesh,
+            read_point_cloud,
+            write_mesh,
+            write_point_cloud,
+        )
 
+        if format not in EXPORT_FORMATS:
+            raise typer.BadParameter(f"unknown format {format!r} (known: {', '.join(EXPORT_FORMATS)})", param_hint="--format")
         rdir = os.path.join(run_dir, "episodes", f"ep_{episode:05d}", "recon")
+        try:
+            path = export_path(format, out, rdir)
+        except ExportPathError as e:
+            raise typer.BadParameter(str(e), param_hint="--out") from None
         if not os.path.isdir(rdir):
             found = sorted(glob.glob(os.path.join(run_dir, "episodes", "*", "recon")))
             raise typer.BadParameter(f"{rdir} not found" + (f"; scans in this run: {', '.join(found)}" if found else
                                                             " (is this a scan run folder?)"), param_hint="RUN_DIR")
         if format in ("ply", "pcd"):
-            pts, cols = read_point_cloud(os.path.join(rdir, "cloud.ply"))
-            path = out or os.path.join(rdir, f"export.{format}")
+            src = os.path.join(rdir, "cloud.ply")
+            if not os.path.exists(src):
+                raise typer.BadParameter(f"{src} not found: this scan has no point cloud", param_hint="RUN_DIR")
+            pts, cols = read_point_cloud(src)
             write_point_cloud(path, pts, cols if len(cols) else None)
             typer.echo(f"{path}: {len(pts)} points")
-        elif format == "mesh":
+        else:
             src = os.path.join(rdir, "mesh.ply")
             if not os.path.exists(src):
-                raise typer.BadParameter(f"{src} not found: this scan has no mesh")
+                raise typer.BadParameter(f"{src} not found: this scan has no mesh", param_hint="RUN_DIR")
             v, f = read_mesh(src)
-            path = out or os.path.join(rdir, "export_mesh.ply")
             write_mesh(path, v, f)
             typer.echo(f"{path}: {len(v)} vertices, {len(f)} triangles")
-        else:
-            raise typer.BadParameter(f"unknown format {format!r} (ply, pcd, mesh)", param_hint="--format")
 
     @demo_app.callback()
     def demo(ctx: typer.Context, out: str = typer.Option(None, help="Run folder (default runs/demo-scan-<time>)."),
@@ -141,6 +245,9 @@ def register(app: typer.Typer) -> None:
             raise typer.Exit(2) from None
         _print_paths(d)
         typer.echo(f"demo finished in {time.time() - t0:.0f} s")
+        from lime_sim.cli.run import report_failures
+
+        report_failures(d, "scan")
 
     app.add_typer(demo_app, name="demo")
 
@@ -155,29 +262,31 @@ def _register_perf() -> None:
         views: int = typer.Option(12, help="Views (the demo's setting)."),
         out: str = typer.Option(None, help="Run folder (default a temporary one)."),
     ) -> None:
-        """Median TSDF integration per 640×360 frame, median scanning step, total demo time."""
+        """Median TSDF integration per 640×360 frame, median (and p90, mean) scanning step, total demo time."""
         import json
         import tempfile
         import time
-
-        import numpy as np
 
         d = out or tempfile.mkdtemp(prefix="lime-perf-scan-")
         t0 = time.time()
         _scan("studio", 0, "teddy bear", policy, None, "novelty", views, 8, "look at the object from a different angle",
               d, None, True, "auto")
         total = time.time() - t0
+        from lime_sim.cli.run import report_failures
+
+        report_failures(d, "scan")  # a failed scan has no metrics to report: exit 1 with its error
         ep = os.path.join(d, "episodes", "ep_00000")
         with open(os.path.join(ep, "recon", "metrics.json")) as f:
             m = json.load(f)
         with open(os.path.join(d, "episodes.jsonl")) as f:
             rec = json.loads(f.readline())  # step records omit timings (determinism); the episode keeps them
         tm = rec.get("timing", {})
+        st = m.get("step_ms") or {}  # per-step distribution (the recon recorder keeps it)
         emit({"policy": policy, "views": views, "views_taken": len(m["curve"]), "stopped_by": rec.get("stopped_by"),
-              "tsdf_integrate_ms_median": m["integrate_ms_median"], "scan_step_ms_mean": tm.get("mean_step_ms"),
+              "tsdf_integrate_ms_median": m["integrate_ms_median"], "scan_step_ms_median": st.get("median"),
+              "scan_step_ms_p90": st.get("p90"), "scan_step_ms_mean": st.get("mean", tm.get("mean_step_ms")),
               "policy_ms_mean": tm.get("mean_policy_ms"), "demo_total_s": total,
               "final_coverage@2cm": m["final"].get("coverage@2cm"), "run_dir": d})
-        _ = np
 
 
 _register_perf()

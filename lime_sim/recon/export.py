@@ -8,6 +8,30 @@ import numpy as np
 
 POINT_FORMATS = ("ply", "pcd")
 MESH_FORMATS = ("ply", "obj")
+#: ``lime-sim export --format``: point clouds as .ply / .pcd, the mesh as .ply (or .obj by the path)
+EXPORT_FORMATS = ("ply", "pcd", "mesh")
+
+
+class ExportPathError(ValueError):
+    """An export format and output path that do not go together."""
+
+
+def export_path(fmt: str, out: str | None, default_dir: str) -> str:
+    """The file an export of ``fmt`` writes: ``out`` (its extension must match the format; none: added)
+    or a default next to the reconstruction. Raises :class:`ExportPathError` on a mismatch."""
+    if fmt not in EXPORT_FORMATS:
+        raise ExportPathError(f"unknown format {fmt!r} (known: {', '.join(EXPORT_FORMATS)})")
+    allowed = MESH_FORMATS if fmt == "mesh" else (fmt,)
+    if out is None:
+        return os.path.join(default_dir, "export_mesh.ply" if fmt == "mesh" else f"export.{fmt}")
+    ext = os.path.splitext(out)[1].lstrip(".").lower()
+    if not ext:
+        return f"{out}.{allowed[0]}"
+    if ext not in allowed:
+        what = "a mesh is written as .ply or .obj" if fmt == "mesh" else f"--format {fmt} writes a .{fmt} file"
+        other = {"ply": " (or --format ply)", "pcd": " (or --format pcd)", "obj": " (or --format mesh)"}.get(ext, "")
+        raise ExportPathError(f"{what}, but {out!r} ends in .{ext}: change the extension{other}")
+    return out
 
 
 def write_point_cloud(path: str, points: np.ndarray, colors: np.ndarray | None = None) -> str:

@@ -26,6 +26,15 @@ from lime_sim.tasks.recorders import RECORDERS
 
 DEFAULT_SCAN_INTENT = "look at the object from a different angle"
 COVERAGE_TAUS = (0.01, 0.02)
+STANCE_DISTANCES = (1.05, 1.25, 1.5, 1.8)
+
+
+class UnknownTargetError(ValueError):
+    """The scan target is not an object of the scene (the message lists names and a "did you mean")."""
+
+
+class NoStanceError(ValueError):
+    """No collision-free base pose near the target: the scan cannot start."""
 
 
 def _region_mask(obs: Observation, lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
@@ -62,6 +71,13 @@ class ScanCoverage:
     success_coverage: float = 0.8  # at τ = 2 cm
     gt_points: int = 20000
     eval_every: int = 1
+    #: set by :func:`scan_episode_config` (``no_stance="record"``) when the scan cannot start: the episode
+    #: then fails at once with this message (a recorded failure of a multi-episode run, not a crash)
+    setup_error: str | None = None
+
+    def __post_init__(self) -> None:
+        if self.setup_error:
+            raise NoStanceError(self.setup_error)
 
     def _integrate(self, ctx: EpisodeContext, obs: Observation) -> None:
         st: ScanState = ctx.scan  # type: ignore[attr-defined]
@@ -153,6 +169,9 @@ class ReconRecorder:
             "to_80": views_to(st.curve, 0.8), "to_90": views_to(st.curve, 0.9),
             "integrate_ms_median": float(np.median(st.integrate_ms)) if st.integrate_ms else None,
             "voxel_size": st.fusion.config.voxel_size,  # type: ignore[attr-defined]
+            # whole scanning steps (policy + selection + planning + motion + capture + fusion); the step
+            # records on disk omit timings (determinism), so the distribution is kept here
+            "step_ms": _stats([s.timing.get("step_ms") for s in ctx.steps]),
         }
         with open(os.path.join(self.dir, "metrics.json"), "w") as fh:
             json.dump(summary, fh, indent=1)
@@ -167,8 +186,17 @@ class ReconRecorder:
             "chamfer_l1_m": final.get("chamfer_l1_m"), "views_to_80": (summary["to_80"] or {}).get("views"),
             "views_to_90": (summary["to_90"] or {}).get("views"), "path_to_80_m": (summary["to_80"] or {}).get("camera_path_m"),
             "path_to_90_m": (summary["to_90"] or {}).get("camera_path_m"),
+            "cost_to_80": (summary["to_80"] or {}).get("cum_cost"), "cost_to_90": (summary["to_90"] or {}).get("cum_cost"),
         })
         return out
+
+
+def _stats(xs: list) -> dict:
+    """Median, 90th percentile and mean of the non-missing values (all None when there are none)."""
+    v = np.asarray([x for x in xs if x is not None], dtype=np.float64)
+    if not len(v):
+        return {"median": None, "p90": None, "mean": None, "n": 0}
+    return {"median": float(np.median(v)), "p90": float(np.percentile(v, 90)), "mean": float(v.mean()), "n": len(v)}
 
 
 def coverage_png(path: str, curves: dict[str, list[list[dict]]], x: str = "view", key: str = "coverage@2cm") -> str:
@@ -204,9 +232,26 @@ def coverage_png(path: str, curves: dict[str, list[list[dict]]], x: str = "view"
     return path
 
 
-def scan_start(scene, target_name: str, seed: int = 0, distances: tuple[float, ...] = (1.05, 1.25, 1.5, 1.8)) -> tuple[float, float, float]:
-    """A free base pose (x, y, yaw°) facing the target from a comfortable arm's distance."""
-    inst = scene.by_name(target_name)
+def scan_target(scene, target_name: str):
+    """The scene instance named ``target_name``; unknown names raise :class:`UnknownTargetError`."""
+    import difflib
+
+    for inst in scene.instances:
+        if inst.name == target_name:
+            return inst
+    names = [i.name for i in scene.objects]
+    close = difflib.get_close_matches(target_name, names, n=3, cutoff=0.5)
+    hint = f"; did you mean {', '.join(repr(c) for c in close)}?" if close else ""
+    shown = ", ".join(names[:12]) + (f", … ({len(names)} in all)" if len(names) > 12 else "")
+    raise UnknownTargetError(f"no object named {target_name!r} in scene {scene.name!r}{hint} (objects: {shown or 'none'})")
+
+
+def scan_start(scene, target_name: str, seed: int = 0, distances: tuple[float, ...] = STANCE_DISTANCES) -> tuple[float, float, float]:
+    """A free base pose (x, y, yaw°) facing the target from a comfortable arm's distance.
+
+    Raises :class:`NoStanceError` when none of the 16 directions at any of ``distances`` is free.
+    """
+    inst = scan_target(scene, target_name)
     c = inst.center
     occ = scene.occupancy()
     rng = np.random.default_rng(seed)
@@ -221,30 +266,51 @@ def scan_start(scene, target_name: str, seed: int = 0, distances: tuple[float, .
             bx, by = x - 0.3 * np.cos(yaw), y - 0.3 * np.sin(yaw)
             if occ.footprint_free(bx, by, yaw, L, W):
                 return float(bx), float(by), float(np.rad2deg(yaw))
-    raise ValueError(f"no free stance for the robot near {target_name!r} in scene {scene.name!r}")
+    raise NoStanceError(
+        f"no free stance for the robot near {target_name!r} in scene {scene.name!r}: at every one of 16 directions "
+        f"{min(distances):.2f}–{max(distances):.2f} m from the object the robot's {L:.2f} × {W:.2f} m footprint "
+        "overlaps a wall, furniture or the outside of the scene (choose another target or give the object room)")
 
 
 def scan_episode_config(scene: str = "studio", scene_seed: int = 0, target: str = "teddy bear", policy: str = "lime",
                         policy_params: dict | None = None, strategy: str = "novelty", views: int = 12, samples: int = 8,
                         intent: str = DEFAULT_SCAN_INTENT, seed: int = 0, embodiment: str = "legged_arm",
-                        renderer: str = "auto", gif: bool = True, backend: str = "pybullet"):
-    """The EpisodeConfig of one scan (the scanning task is this configuration of the loop)."""
+                        renderer: str = "auto", gif: bool = True, backend: str = "pybullet", no_stance: str = "raise"):
+    """The EpisodeConfig of one scan (the scanning task is this configuration of the loop).
+
+    An unknown ``target`` raises :class:`UnknownTargetError`. When no free stance exists near it,
+    ``no_stance="raise"`` raises :class:`NoStanceError`; ``"record"`` (multi-episode runs such as a
+    comparison) returns a config whose episode fails at once with that message, so the run records
+    the failure and goes on with its other episodes.
+    """
     from lime_sim.tasks.config import Component, EpisodeConfig, StopConfig, StrategyConfig
     from lime_sim.world.catalog import load_scene
 
+    if no_stance not in ("raise", "record"):
+        raise ValueError(f"no_stance must be 'raise' or 'record', got {no_stance!r}")
     sc = load_scene(scene, scene_seed)
-    inst = sc.by_name(target)
-    x, y, yaw = scan_start(sc, target, seed)
+    inst = scan_target(sc, target)
+    judge = Component(name="scan_coverage")
+    start_look_at: tuple[float, ...] | None = tuple(float(v) for v in inst.center)
+    try:
+        x, y, yaw = scan_start(sc, target, seed)
+    except NoStanceError as e:
+        if no_stance == "raise":
+            raise
+        # the episode fails while its judge is built, right after the robot is placed: any pose will do
+        judge = Component(name="scan_coverage", params={"setup_error": str(e)})
+        x, y, yaw = (*sc.spec.robots[0].pose,) if sc.spec.robots else (float(inst.center[0]), float(inst.center[1]), 0.0)
+        start_look_at = None
     recorders = [Component(name="steps"), Component(name="topdown"), Component(name="recon")]
     if gif:
         recorders.insert(1, Component(name="gif"))
     return EpisodeConfig(
         task="scan", run_seed=seed, scene=scene, scene_seed=scene_seed, embodiment=embodiment,
-        start=(x, y, yaw), start_look_at=tuple(float(v) for v in inst.center), renderer=renderer, backend=backend,
+        start=(x, y, yaw), start_look_at=start_look_at, renderer=renderer, backend=backend,
         policy=Component(name=policy, params=policy_params or {}), n_samples=samples,
         intent=Component(name="fixed", params={"text": intent}), target=target,
         target_standoff_m=max(0.6, 2.2 * float((inst.aabb[1] - inst.aabb[0]).max())),
-        judge=Component(name="scan_coverage"),
+        judge=judge,
         metrics=[Component(name="path"), Component(name="planning"), Component(name="clearance")],
         stop=StopConfig(max_steps=max(1, views - 1), stop_on_success=False),
         strategy=StrategyConfig(name=strategy, feasibility=True, max_attempts=4),
