@@ -134,3 +134,94 @@ def test_mixed_team_legged_robot_and_fetch_keep_apart():
     assert t["status"] == "ok", t["error"]
     assert t["overlaps"] == 0 and t["robot_contacts"] == 0 and t["waypoints_checked"] > 0
     assert all(r["metrics"]["collisions"] == 0 for r in res["robots"])
+
+
+# ------------------------------------------------------------------------------------ team CLI: --robot, run folder
+def _cli(args):
+    from typer.testing import CliRunner
+
+    from lime_sim.cli.main import app
+
+    return CliRunner().invoke(app, args)
+
+
+def _flat(text: str) -> str:
+    return " ".join(text.replace("│", " ").split())
+
+
+def test_embodiments_cycle_over_the_robots():
+    from lime_sim.tasks.multi import cycle_embodiments, team_nav_config
+
+    assert cycle_embodiments(["legged_arm", "fetch"], 3) == ["legged_arm", "fetch", "legged_arm"]
+    assert cycle_embodiments(None, 2) == ["legged_arm", "legged_arm"]
+    tc = team_nav_config("two_rooms", 0, "silver fridge", 2, "oracle", rounds=1, embodiments=["legged_arm", "fetch"])
+    assert [r.embodiment for r in tc.robots] == ["legged_arm", "fetch"]
+    nav = [next(m for m in r.metrics if m.name == "navigation") for r in tc.robots]
+    assert [tuple(m.params["footprint"]) for m in nav] == [(1.2, 0.62), (0.62, 0.62)]  # each robot's own shortest walk
+
+
+def test_cli_team_robot_list_and_fresh_default_folders(tmp_path, monkeypatch):
+    import lime_sim.tasks.multi as M
+
+    seen = []
+
+    def fake_run_team(tc):
+        seen.append(tc)
+        return {"team": {"status": "ok"}, "robots": [], "curve": []}
+
+    monkeypatch.setattr(M, "run_team", fake_run_team)
+    monkeypatch.chdir(tmp_path)
+    for _ in range(2):
+        res = _cli(["team", "--task", "scan", "--robots", "3", "--robot", "legged_arm,free_camera", "--rounds", "1",
+                    "--policy", "oracle"])
+        assert res.exit_code == 0, res.output
+    assert [r.embodiment for r in seen[0].robots] == ["legged_arm", "free_camera", "legged_arm"]
+    a, b = (tc.out_dir for tc in seen)
+    assert a != b and all(d.startswith("runs/team-scan-") for d in (a, b))  # a rerun never lands in the same folder
+
+
+@pytest.mark.parametrize("args,msg", [
+    (["--robot", "legged_arm,fetsh"], "did you mean 'fetch'?"),
+    (["--policy", "orcale"], "did you mean 'oracle'?"),
+    (["--task", "navigate", "--target", "nope"], "no object named 'nope'"),
+    (["--task", "dance"], "scan or navigate"),
+    (["--robots", "7"], "1 to 6 robots"),
+])
+def test_cli_team_bad_input_is_a_usage_error(args, msg, tmp_path):
+    res = _cli(["team", *args, "--out", str(tmp_path / "never")])
+    assert res.exit_code == 2, res.output
+    assert msg in _flat(res.output), res.output
+    assert res.exception is None or isinstance(res.exception, SystemExit)
+    assert not (tmp_path / "never").exists()
+
+
+def test_team_writes_a_run_folder_and_refuses_to_overwrite_it(doorway_team):
+    """config.yaml (the TeamConfig), report.md (what ran, one row per robot, the picture), team.json; never overwritten."""
+    import json
+    import os
+
+    import yaml
+
+    from lime_sim.tasks.multi import TeamConfig, run_team
+
+    res, out = doorway_team
+    with open(os.path.join(out, "config.yaml")) as f:
+        data = yaml.safe_load(f)
+    assert data.pop("type") == "lime_sim.tasks.multi.TeamConfig"
+    tc = TeamConfig.model_validate(data)  # the resolved TeamConfig, read back
+    assert tc.rounds == 3 and [r.embodiment for r in tc.robots] == ["legged_arm", "legged_arm"] and tc.out_dir == out
+    with open(os.path.join(out, "team.json")) as f:
+        assert json.load(f)["team"]["overlaps"] == res["team"]["overlaps"]
+    with open(os.path.join(out, "report.md")) as f:
+        md = f.read()
+    assert "# team-navigate: 2 robots on two_rooms" in md and "| SPL |" in md
+    assert "| 0 | legged_arm | oracle / mean |" in md and "| 1 | legged_arm | oracle / mean |" in md
+    assert "](team_topdown.png)" in md
+    before = os.path.getmtime(os.path.join(out, "team.json"))
+    with pytest.raises(FileExistsError, match="already holds a finished team run"):
+        run_team(tc)  # refused before anything runs
+    again = _cli(["team", "--task", "navigate", "--robots", "2", "--out", out])
+    assert again.exit_code == 2, again.output
+    assert "already holds a finished team run" in _flat(again.output)
+    assert again.exception is None or isinstance(again.exception, SystemExit)
+    assert os.path.getmtime(os.path.join(out, "team.json")) == before  # untouched

@@ -155,3 +155,171 @@ def test_sapien_oracle_navigation_episode(tmp_path):
     assert r.status == "ok", r.error
     assert _PROCESS["backend"].name == "sapien"
     assert r.metrics["collisions"] == 0
+
+
+# ------------------------------------------------------------------------------------ embodiments, --robot, --resume, bad input
+def _fetch_or_skip():
+    import warnings
+
+    from lime_sim.embodiment.fetch import FetchAssetsMissing, fetch_urdf_path
+
+    try:
+        return fetch_urdf_path()
+    except FetchAssetsMissing as e:  # the assets ship in mani-skill's wheel (the [sapien] extra)
+        warnings.warn(f"Fetch navigation test skipped: {e}", UserWarning, stacklevel=2)
+        pytest.skip(f"Fetch assets unavailable: {e}")
+
+
+def _cli(args, **kw):
+    from typer.testing import CliRunner
+
+    from lime_sim.cli.main import app
+
+    return CliRunner().invoke(app, args, **kw)
+
+
+def _flat(text: str) -> str:
+    return " ".join(text.replace("│", " ").split())  # the error panel wraps long lines
+
+
+def test_nav_bodies_follow_the_embodiments():
+    from lime_sim.embodiment.fetch import FetchSolverConfig
+    from lime_sim.embodiment.free_camera import CLEARANCE
+    from lime_sim.embodiment.legged_arm_model import LeggedArmParams
+    from lime_sim.tasks.navigation import NAV_BODIES, nav_body
+
+    bx, by, _ = LeggedArmParams().body_size  # LeggedArm.footprint: the body plus the legs
+    assert NAV_BODIES["legged_arm"].footprint == pytest.approx((bx + 0.1, by + 0.12))
+    assert NAV_BODIES["fetch"].footprint == FetchSolverConfig().footprint  # what Fetch's base planner plans with
+    assert NAV_BODIES["free_camera"].radius == pytest.approx(CLEARANCE)
+    with pytest.raises(ValueError, match="did you mean 'fetch'"):
+        nav_body("fetsh")
+    # Fetch's reach: the head camera's optical frame ahead of the base centre (mani-skill's URDF)
+    from lime_sim.embodiment.fetch import CAMERA_LINK, _chain, chain_fk
+
+    p = chain_fk(_chain(_fetch_or_skip(), CAMERA_LINK), {"head_pan_joint": 0.0, "head_tilt_joint": 0.0})[:3, 3]
+    assert NAV_BODIES["fetch"].reach_m == pytest.approx(float(p[0]), abs=0.02)
+
+
+def test_draw_episode_per_embodiment():
+    from lime_sim.world.catalog import load_scene
+
+    sc = load_scene("two_rooms")
+    legged = draw_episode(sc, np.random.default_rng(0), target="silver fridge")
+    fetch = draw_episode(sc, np.random.default_rng(0), target="silver fridge", embodiment="fetch")
+    assert legged["embodiment"] == "legged_arm" and fetch["embodiment"] == "fetch"
+    # the head camera reaches 0.16 m ahead, the arm 0.75 m: Fetch's shortest walk is longer
+    assert fetch["shortest_path_m"] > legged["shortest_path_m"] + 0.3
+    cfg = nav_episode_config("two_rooms", 0, fetch)
+    assert cfg.embodiment == "fetch"
+    nav = next(m for m in cfg.metrics if m.name == "navigation")
+    assert tuple(nav.params["footprint"]) == (0.62, 0.62)
+    with pytest.raises(ValueError, match="drawn for 'fetch'"):
+        nav_episode_config("two_rooms", 0, fetch, embodiment="legged_arm")
+
+
+def test_cli_fetch_oracle_episode_and_resume(tmp_path):
+    """One tiny Fetch oracle episode through the CLI; reusing --out is a clean error; --resume finishes it."""
+    import json
+
+    import yaml
+
+    from lime_sim.planning.checks import check_base_path
+    from lime_sim.world.catalog import load_scene
+
+    _fetch_or_skip()
+    out = str(tmp_path / "nav")
+    args = ["navigate", "--scene", "two_rooms", "--target", "silver fridge", "--robot", "fetch", "--policy", "oracle",
+            "--steps", "2", "--small", "--renderer", "tiny", "--quiet", "--out", out]
+    res = _cli(args)
+    assert res.exit_code == 0, res.output
+    with open(f"{out}/config.yaml") as f:
+        assert yaml.safe_load(f)["episode"]["embodiment"] == "fetch"
+    rec = json.loads(open(f"{out}/episodes.jsonl").readline())  # noqa: SIM115
+    assert rec["status"] == "ok", rec["error"]
+    assert rec["success"], rec["judge"]
+    m = rec["metrics"]
+    assert 0.0 < m["spl"] <= 1.0 and m["collisions"] == 0 and m["min_base_clearance_m"] >= 0.0
+    occ = load_scene("two_rooms").occupancy()
+    steps = [json.loads(x) for x in open(f"{out}/episodes/ep_00000/steps.jsonl").read().splitlines()]  # noqa: SIM115
+    walked = [s for s in steps if len(s["base_path"]) > 1]
+    assert walked
+    for s in walked:  # Fetch's base path, checked with Fetch's footprint (the base planner's)
+        ok, bad = check_base_path(occ, np.asarray(s["base_path"]), 0.62, 0.62)
+        assert ok, bad
+    again = _cli(args)
+    assert again.exit_code == 2, again.output
+    assert f"use --resume {out}" in _flat(again.output) and "Traceback" not in again.output
+    assert again.exception is None or isinstance(again.exception, SystemExit)
+    resumed = _cli(["navigate", "--resume", out, "--quiet"])
+    assert resumed.exit_code == 0, resumed.output
+    assert len(open(f"{out}/episodes.jsonl").read().splitlines()) == 1  # noqa: SIM115  (nothing re-run, no duplicate)
+
+
+def test_cli_navigation_table_resumes_per_policy(tmp_path, monkeypatch):
+    """An interrupted --episodes table continues with --resume: finished episodes are kept, the rest run."""
+    import json
+
+    import lime_sim.tasks.episode as E
+    from lime_sim.tasks.records import EpisodeResult
+
+    calls: list[tuple[str, int]] = []
+
+    def fake_run_episode(cfg, progress=False):
+        calls.append((cfg.policy.name, cfg.episode_id))
+        if len(calls) == 3:
+            raise KeyboardInterrupt  # the table is interrupted in the second policy's first episode
+        return EpisodeResult(cfg.episode_id, cfg.task, cfg.scene, cfg.scene_seed, cfg.policy.name, cfg.strategy.name, "go",
+                             "ok", success=True, steps=1, metrics={"spl": 0.5, "base_path_m": 4.0, "shortest_path_m": 3.0,
+                                                                   "planning_total_ms": 10.0, "collisions": 0,
+                                                                   "min_clearance_m": 0.3, "min_base_clearance_m": 0.1})
+
+    monkeypatch.setattr(E, "run_episode", fake_run_episode)
+    out = str(tmp_path / "table")
+    args = ["navigate", "--episodes", "2", "--policy", "oracle,random", "--steps", "1", "--small", "--quiet", "--out", out]
+    res = _cli(args)
+    assert res.exit_code != 0 and not (tmp_path / "table" / "navigation.md").exists()
+    assert calls == [("oracle", 0), ("oracle", 1), ("random", 0)]
+    again = _cli(args)  # the folder holds a table: a clean error pointing at --resume
+    assert again.exit_code == 2 and f"--resume {out}" in _flat(again.output), again.output
+    calls.clear()
+    resumed = _cli(["navigate", "--resume", out, "--quiet"])
+    assert resumed.exit_code == 0, resumed.output
+    assert calls == [("random", 0), ("random", 1)]  # oracle's finished episodes are not run again
+    rows = json.loads((tmp_path / "table" / "navigation.json").read_text())
+    assert rows["oracle"]["episodes"] == rows["random"]["episodes"] == 2
+    assert "| oracle |" in resumed.output and "| random |" in resumed.output
+
+
+@pytest.mark.parametrize("args,hint,msg", [
+    (["--scene", "two_rooms", "--target", "nope"], "--target", "no object named 'nope' in scene 'two_rooms'"),
+    (["--scene", "two_rooms", "--target", "silver fridg"], "--target", "did you mean 'silver fridge'?"),
+    (["--scene", "two_rooms", "--target", "silver fridge", "--start", "1,2"], "--start", "give x,y,yaw"),
+    (["--scene", "two_rooms", "--target", "silver fridge", "--start", "a,b,c"], "--start", "give x,y,yaw"),
+    (["--scene", "two_rooms", "--target", "silver fridge", "--policy", "orcale"], "--policy", "did you mean 'oracle'?"),
+    (["--episodes", "3", "--policy", "oracle,rnd"], "--policy", "unknown policy 'rnd'"),
+    (["--scene", "two_rooms", "--target", "silver fridge", "--strategy", "meen"], "--strategy", "did you mean 'mean'?"),
+    (["--scene", "two_rooms", "--target", "silver fridge", "--robot", "fetsh"], "--robot", "did you mean 'fetch'?"),
+    (["--scene", "tworooms", "--target", "silver fridge"], "--scene", "did you mean 'two_rooms'?"),
+    (["--resume", "no/such/folder"], "--resume", "neither a navigation table"),
+])
+def test_cli_navigate_bad_input_is_a_usage_error(args, hint, msg, tmp_path):
+    res = _cli(["navigate", *args, "--out", str(tmp_path / "never")])
+    assert res.exit_code == 2, res.output
+    text = _flat(res.output)
+    assert hint in text and msg in text, res.output
+    assert res.exception is None or isinstance(res.exception, SystemExit)  # no traceback
+    assert not (tmp_path / "never").exists()  # rejected before anything ran
+
+
+def test_cli_target_list_names_a_few_objects():
+    res = _cli(["navigate", "--scene", "two_rooms", "--target", "nope"])
+    assert res.exit_code == 2
+    assert "silver fridge" in _flat(res.output) and "blue sofa" in _flat(res.output)  # valid names to choose from
+
+
+def test_cli_demo_navigate_validates_policy_and_robot():
+    for args, msg in ((["--policy", "orcale"], "did you mean 'oracle'?"), (["--policy", "oracle", "--robot", "fetsh"],
+                                                                            "did you mean 'fetch'?")):
+        res = _cli(["demo", "navigate", *args])
+        assert res.exit_code == 2 and msg in _flat(res.output), res.output

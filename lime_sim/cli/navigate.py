@@ -3,7 +3,9 @@
 from __future__ import annotations
 
 import json
+import math
 import os
+from typing import NoReturn
 
 import typer
 
@@ -13,8 +15,111 @@ from lime_sim.cli.scan import demo_app
 SMALL_CAMERA = {"width": 320, "height": 180, "f": 150.0, "preview_width": 160}
 
 
+#: the parameters of a navigation table (``--episodes``), read back by ``--resume``
+TABLE_FILE = "navigation_table.yaml"
+ROBOT_HELP = "Embodiment: legged_arm (default), fetch (mani-skill's wheeled Fetch) or free_camera."
+
+
 def _policy_params(policy: str, ckpt: str | None) -> dict | None:
     return {"checkpoint": ckpt} if (ckpt and policy == "lime") else None
+
+
+def _fail(msg: str) -> NoReturn:
+    """A clean usage error: ``error: ...`` on stderr, exit status 2 (no traceback)."""
+    typer.echo(f"error: {msg}", err=True)
+    raise typer.Exit(2)
+
+
+def _check_policies(names: list[str], hint: str = "--policy") -> list[str]:
+    """Every name must be a registered policy (the registry's message has "did you mean")."""
+    from lime_sim.policy import POLICIES
+    from lime_sim.registry import RegistryError
+
+    if not names:
+        raise typer.BadParameter("give at least one policy", param_hint=hint)
+    for n in names:
+        try:
+            POLICIES.get(n)
+        except RegistryError as e:
+            raise typer.BadParameter(str(e), param_hint=hint) from None
+    return names
+
+
+def _check_strategy(name: str) -> str:
+    from lime_sim.registry import RegistryError
+    from lime_sim.selection import STRATEGIES
+
+    try:
+        STRATEGIES.get(name)
+    except RegistryError as e:
+        raise typer.BadParameter(str(e), param_hint="--strategy") from None
+    return name
+
+
+def _check_robots(names: list[str], hint: str = "--robot") -> list[str]:
+    """Registered embodiments that navigation knows; Fetch also needs mani-skill's assets."""
+    import lime_sim.embodiment.fetch
+    import lime_sim.embodiment.free_camera
+    import lime_sim.embodiment.legged_arm  # noqa: F401  (register the built-in robots)
+    from lime_sim.embodiment import ROBOTS
+    from lime_sim.registry import RegistryError
+    from lime_sim.tasks.navigation import nav_body
+
+    if not names:
+        raise typer.BadParameter("give at least one embodiment", param_hint=hint)
+    for n in names:
+        try:
+            ROBOTS.get(n)
+            nav_body(n)
+        except (RegistryError, ValueError) as e:
+            raise typer.BadParameter(str(e), param_hint=hint) from None
+        if n == "fetch":
+            from lime_sim.embodiment.fetch import FetchAssetsMissing, fetch_urdf_path
+
+            try:
+                fetch_urdf_path()
+            except FetchAssetsMissing as e:
+                raise typer.BadParameter(str(e), param_hint=hint) from None
+    return names
+
+
+def _split(value: str) -> list[str]:
+    return [v.strip() for v in value.split(",") if v.strip()]
+
+
+def _parse_start(start: str | None) -> tuple[float, float, float] | None:
+    if not start:
+        return None
+    try:
+        vals = tuple(float(v) for v in start.split(","))
+    except ValueError:
+        vals = ()
+    if len(vals) != 3 or not all(map(math.isfinite, vals)):
+        raise typer.BadParameter(f"{start!r}: give x,y,yaw (metres, metres, degrees), e.g. --start 1.2,2.2,0",
+                                 param_hint="--start")
+    return vals  # type: ignore[return-value]
+
+
+def _load_scene(scene: str, scene_seed: int):
+    from lime_sim.world.catalog import load_scene
+
+    try:
+        return load_scene(scene, scene_seed)
+    except (ValueError, OSError) as e:  # SceneError is a ValueError; a missing file an OSError
+        raise typer.BadParameter(str(e), param_hint="--scene") from None
+
+
+def _check_target(sc, target: str) -> None:
+    """An object of the scene; otherwise "did you mean" and a few of the scene's object names."""
+    import difflib
+
+    names = sorted({i.name for i in sc.objects})
+    if target in names:
+        return
+    close = difflib.get_close_matches(target, names, n=3, cutoff=0.5)
+    hint = f"; did you mean {', '.join(repr(c) for c in close)}?" if close else ""
+    few = ", ".join(names[:20]) + (f", … ({len(names)} in all)" if len(names) > 20 else "")
+    raise typer.BadParameter(f"no object named {target!r} in scene {sc.name!r}{hint} (objects: {few})", param_hint="--target")
 
 
 def _episode_errors(run_dir: str) -> list[str]:
@@ -33,46 +138,91 @@ def _echo_paths(run_dir: str) -> None:
 
 def navigate_one(scene: str, target: str, seed: int = 0, scene_seed: int = 0, policy: str = "oracle", ckpt: str | None = None,
                  strategy: str = "mean", steps: int = 12, samples: int = 5, start: str | None = None, out: str | None = None,
-                 quiet: bool = False, renderer: str = "auto", camera: dict | None = None, backend: str = "pybullet") -> str:
-    """One navigation episode with pictures (GIF, top-down map, frames); returns the run folder."""
+                 quiet: bool = False, renderer: str = "auto", camera: dict | None = None, backend: str = "pybullet",
+                 robot: str = "legged_arm") -> str:
+    """One navigation episode with pictures (GIF, top-down map, frames); returns the run folder.
+
+    Bad input (unknown scene or target, a malformed ``start``) raises :class:`typer.BadParameter`.
+    """
     import numpy as np
 
     from lime_sim.tasks.config import Component
     from lime_sim.tasks.navigation import draw_episode, nav_episode_config
     from lime_sim.tasks.runs import RunConfig, run
-    from lime_sim.world.catalog import load_scene
 
-    sc = load_scene(scene, scene_seed)
-    st = tuple(float(v) for v in start.split(",")) if start else None
-    d = draw_episode(sc, np.random.default_rng([seed, 17]), start=st, target=target)  # type: ignore[arg-type]
+    st = _parse_start(start)
+    sc = _load_scene(scene, scene_seed)
+    _check_target(sc, target)
+    try:
+        d = draw_episode(sc, np.random.default_rng([seed, 17]), start=st, target=target, embodiment=robot)
+    except ValueError as e:  # the robot cannot walk to within reach of the target from the start
+        raise typer.BadParameter(str(e), param_hint="--target") from None
     if d is None:
         raise typer.BadParameter(f"scene {scene!r} has no robot spawn; give --start x,y,yaw", param_hint="--start")
     cfg = nav_episode_config(scene, scene_seed, d, policy, _policy_params(policy, ckpt), strategy, samples, steps, seed=seed,
-                             renderer=renderer, camera=camera, backend=backend)
+                             renderer=renderer, camera=camera, backend=backend, embodiment=robot)
     cfg = cfg.model_copy(update={"recorders": [*cfg.recorders, Component(name="frames")]})
     if not quiet:
-        typer.echo(f"navigate to {d['target']!r}: shortest walk {d['shortest_path_m']:.2f} m"
+        typer.echo(f"navigate ({robot}) to {d['target']!r}: shortest walk {d['shortest_path_m']:.2f} m"
                    f"{' (another room)' if d['other_room'] else ''}, approach threshold {d['threshold']:.2f} m")
     return run(RunConfig(task="navigate", seed=seed, episodes=1, episode=cfg), out=out, quiet=quiet)
 
 
-def navigate_table(episodes: int, policies: list[str], seed: int = 0, ckpt: str | None = None, strategy: str = "mean",
-                   steps: int = 12, samples: int = 5, preset: str = "apartment", out: str | None = None, workers: int = 1,
-                   ray: str | None = None, quiet: bool = False, renderer: str = "auto", camera: dict | None = None,
-                   backend: str = "pybullet") -> str:
-    """``episodes`` held-out episodes per policy; writes ``navigation.md`` / ``navigation.json``; returns the folder."""
+def navigate_table(episodes: int = 0, policies: list[str] | None = None, seed: int = 0, ckpt: str | None = None,
+                   strategy: str = "mean", steps: int = 12, samples: int = 5, preset: str = "apartment", out: str | None = None,
+                   workers: int = 1, ray: str | None = None, quiet: bool = False, renderer: str = "auto",
+                   camera: dict | None = None, backend: str = "pybullet", robot: str = "legged_arm",
+                   resume: str | None = None) -> str:
+    """``episodes`` held-out episodes per policy; writes ``navigation.md`` / ``navigation.json``; returns the folder.
+
+    Layout: ``<root>/navigation_table.yaml`` (the table's parameters), one run folder per policy
+    (``<root>/<policy>/``, resumable) and the table. ``resume``: finish an interrupted table with the
+    parameters it was started with (only ``workers``, ``ray`` and ``quiet`` come from the call); every
+    policy's run folder continues where it stopped. A folder that already holds a table raises
+    FileExistsError (use ``resume``).
+    """
+    import yaml
+
     from lime_sim.tasks.navigation import nav_run_config, nav_table, nav_table_markdown
     from lime_sim.tasks.runs import new_run_dir, read_episodes, run
 
-    root = out or new_run_dir("navigate")
-    os.makedirs(root, exist_ok=True)
+    if resume:
+        root = resume
+        path = os.path.join(root, TABLE_FILE)
+        if not os.path.exists(path):
+            raise FileNotFoundError(f"{root} is not a navigation table (no {TABLE_FILE})")
+        with open(path) as f:
+            spec = yaml.safe_load(f)
+        episodes, policies, seed, ckpt = spec["episodes"], spec["policies"], spec["seed"], spec.get("ckpt")
+        strategy, steps, samples, preset = spec["strategy"], spec["steps"], spec["samples"], spec["preset"]
+        renderer, camera, backend, robot = spec["renderer"], spec.get("camera"), spec["backend"], spec.get("robot", "legged_arm")
+    else:
+        policies = list(policies or ["oracle"])
+        if episodes < 1:
+            raise ValueError("navigate_table needs episodes >= 1")
+        root = out or new_run_dir("navigate")
+        for marker in (TABLE_FILE, "navigation.md", "config.yaml"):
+            if os.path.exists(os.path.join(root, marker)):
+                what = "a navigation table" if marker != "config.yaml" else "a run"
+                raise FileExistsError(f"{root} already holds {what} ({marker}); use --resume {root} to finish it, "
+                                      f"or give another --out")
+        os.makedirs(root, exist_ok=True)
+        spec = {"episodes": episodes, "policies": policies, "seed": seed, "ckpt": ckpt, "strategy": strategy, "steps": steps,
+                "samples": samples, "preset": preset, "renderer": renderer, "camera": camera, "backend": backend,
+                "robot": robot}
+        with open(os.path.join(root, TABLE_FILE), "w") as f:
+            yaml.safe_dump(spec, f, sort_keys=False)
     rows = {}
     for p in policies:
-        rc = nav_run_config(episodes, seed, p, _policy_params(p, ckpt), strategy, samples, steps, preset, renderer, camera,
-                            backend=backend)
-        d = run(rc, out=os.path.join(root, p), quiet=quiet, workers=workers, ray=ray)
+        sub = os.path.join(root, p)
+        if resume and os.path.exists(os.path.join(sub, "config.yaml")):
+            d = run(resume=sub, quiet=quiet, workers=workers, ray=ray)  # continues where this policy stopped
+        else:
+            rc = nav_run_config(episodes, seed, p, _policy_params(p, ckpt), strategy, samples, steps, preset, renderer, camera,
+                                backend=backend, embodiment=robot)
+            d = run(rc, out=sub, quiet=quiet, workers=workers, ray=ray)
         rows[p] = nav_table(read_episodes(os.path.join(d, "episodes.jsonl")))
-    md = (f"# Navigation on {episodes} held-out {preset!r} scenes (test split), seed {seed}\n\n"
+    md = (f"# Navigation on {episodes} held-out {preset!r} scenes (test split), seed {seed}, robot {robot}\n\n"
           f"Judge: target-approaching (adaptive threshold, recognisable); SPL with the grid's shortest walk.\n\n"
           + nav_table_markdown(rows))
     with open(os.path.join(root, "navigation.md"), "w") as f:
@@ -97,26 +247,61 @@ def register(app: typer.Typer) -> None:
         scene_seed: int = typer.Option(0, help="Preset seed for --scene."),
         start: str = typer.Option(None, help="Start base pose x,y,yaw° (default: the scene's spawn)."),
         preset: str = typer.Option("apartment", help="Generator preset of the held-out scenes (--episodes)."),
+        robot: str = typer.Option("legged_arm", help=ROBOT_HELP),
         small: bool = typer.Option(False, "--small", help="320×180 camera (faster)."),
         renderer: str = typer.Option("auto", help="PyBullet renderer: auto, egl, tiny (SAPIEN: minimal, default)."),
         backend: str = typer.Option("pybullet", help=BACKEND_HELP, callback=backend_option),
         workers: int = typer.Option(1, min=1, help="Local process-pool workers."),
         ray: str = typer.Option(None, help="Run the episodes on Ray: 'auto' (start or join a local instance) or a cluster address."),
-        out: str = typer.Option(None, help="Run folder."),
+        out: str = typer.Option(None, help="Run folder (default runs/navigate-<time>-<id>)."),
+        resume: str = typer.Option(None, help="Finish an interrupted navigate run or --episodes table (its folder); the "
+                                              "table's own options are used, only --workers, --ray and --quiet apply."),
         quiet: bool = typer.Option(False, "--quiet", help="No progress bars."),
     ) -> None:
         """Mid-distance navigation: repeat "go to the <target>" until the target-approaching judge succeeds."""
+        from lime_sim.tasks.runs import run
+
         cam = SMALL_CAMERA if small else None
+        if resume:
+            if os.path.exists(os.path.join(resume, TABLE_FILE)):
+                if not quiet:
+                    typer.echo(f"resuming the navigation table in {resume} (its options: {TABLE_FILE})")
+                d = navigate_table(workers=workers, ray=ray, quiet=quiet, resume=resume)
+                typer.echo(open(os.path.join(d, "navigation.md")).read())  # noqa: SIM115
+                typer.echo(f"table: {os.path.join(d, 'navigation.md')}")
+                return
+            if not os.path.exists(os.path.join(resume, "config.yaml")):
+                raise typer.BadParameter(f"{resume} is neither a navigation table ({TABLE_FILE}) nor a run folder (config.yaml)",
+                                         param_hint="--resume")
+            d = run(resume=resume, quiet=quiet, workers=workers, ray=ray)
+            _echo_paths(d)
+            for err in _episode_errors(d):
+                typer.echo(f"episode error: {err.splitlines()[0]}", err=True)
+                raise typer.Exit(1)
+            return
+        # validate everything up front: a usage error, not a traceback or an episode error minutes later
+        policies = _check_policies(_split(policy))
+        _check_strategy(strategy)
+        _check_robots([robot])
         if episodes > 0:
-            d = navigate_table(episodes, [p for p in policy.split(",") if p], seed, ckpt, strategy, steps, samples, preset, out,
-                               workers, ray, quiet, renderer, cam, backend)
+            try:
+                d = navigate_table(episodes, policies, seed, ckpt, strategy, steps, samples, preset, out, workers, ray, quiet,
+                                   renderer, cam, backend, robot)
+            except FileExistsError as e:
+                _fail(str(e))
             typer.echo(open(os.path.join(d, "navigation.md")).read())  # noqa: SIM115
             typer.echo(f"table: {os.path.join(d, 'navigation.md')}")
             return
         if not scene or not target:
             raise typer.BadParameter("give --scene and --target for one episode, or --episodes N for a table")
-        d = navigate_one(scene, target, seed, scene_seed, policy, ckpt, strategy, steps, samples, start, out, quiet, renderer, cam,
-                         backend)
+        if len(policies) > 1:
+            raise typer.BadParameter("one policy for one episode (a comma-separated list needs --episodes N)",
+                                     param_hint="--policy")
+        try:
+            d = navigate_one(scene, target, seed, scene_seed, policies[0], ckpt, strategy, steps, samples, start, out, quiet,
+                             renderer, cam, backend, robot)
+        except FileExistsError as e:
+            _fail(str(e))
         _echo_paths(d)
         for err in _episode_errors(d):
             typer.echo(f"episode error: {err.splitlines()[0]}", err=True)
@@ -126,6 +311,8 @@ def register(app: typer.Typer) -> None:
     def team(
         task: str = typer.Option("scan", help="scan (cooperative scanning with a shared visited-view memory) or navigate."),
         robots: str = typer.Option("2", help="Robots in the scene; for scan a list (1,2,3) runs the coverage study."),
+        robot: str = typer.Option("legged_arm", help="Embodiment of each robot: one name, or a comma list cycled over the "
+                                                     "robots (legged_arm,fetch → robot 0 legged, robot 1 Fetch, robot 2 legged, …)."),
         scene: str = typer.Option(None, help="Scene file or preset (default: studio for scan, two_rooms for navigate)."),
         scene_seed: int = typer.Option(0, help="Preset seed."),
         target: str = typer.Option(None, help="Object to scan / go to (default: teddy bear / silver fridge)."),
@@ -134,42 +321,78 @@ def register(app: typer.Typer) -> None:
         rounds: int = typer.Option(8, min=1, help="Rounds: each robot takes one step per round."),
         seed: int = typer.Option(0, help="Run seed."),
         small: bool = typer.Option(False, "--small", help="320×180 camera (faster)."),
+        renderer: str = typer.Option("auto", help="PyBullet renderer: auto, egl, tiny (SAPIEN: minimal, default)."),
         backend: str = typer.Option("pybullet", help=BACKEND_HELP, callback=backend_option),
-        out: str = typer.Option(None, help="Output folder."),
+        out: str = typer.Option(None, help="Output folder (default a fresh runs/team-<task>-<time>-<id>); a finished one is "
+                                           "not overwritten."),
     ) -> None:
-        """Several robots in one scene, each with its own loop; planners avoid the others and their reserved paths."""
-        from lime_sim.tasks.multi import coverage_study, run_team, team_nav_config, team_scan_config
+        """Several robots in one scene, each with its own loop; planners avoid the others and their reserved paths.
 
-        ns = [int(n) for n in robots.split(",") if n]
+        Writes config.yaml (the TeamConfig), team.json, team_topdown.png and report.md.
+        """
+        from lime_sim.tasks.multi import (
+            check_team_out,
+            coverage_study,
+            cycle_embodiments,
+            run_team,
+            team_nav_config,
+            team_scan_config,
+        )
+        from lime_sim.tasks.runs import new_run_dir
+
+        try:
+            ns = [int(n) for n in robots.split(",") if n.strip()]
+        except ValueError:
+            ns = []
         if not ns or min(ns) < 1 or max(ns) > 6:
-            raise typer.BadParameter("1 to 6 robots", param_hint="--robots")
+            raise typer.BadParameter(f"{robots!r}: 1 to 6 robots (for scan a comma list such as 1,2,3)", param_hint="--robots")
+        if task not in ("scan", "navigate"):
+            raise typer.BadParameter(f"unknown task {task!r}: scan or navigate", param_hint="--task")
+        _check_policies([policy])
+        embodiments = _check_robots(_split(robot))
         cam = SMALL_CAMERA if small else None
-        if task == "scan":
-            scene, target = scene or "studio", target or "teddy bear"
-            if len(ns) > 1:
-                d = out or os.path.join("runs", f"team-coverage-{policy}-seed{seed}")
-                rows = coverage_study(tuple(ns), d, scene, scene_seed, target, policy, _policy_params(policy, ckpt), rounds,
-                                      (seed,), camera=cam, backend=backend)
-                for n, runs in rows.items():
-                    c = runs[0]["curve"]
-                    typer.echo(f"{n} robot(s): " + ", ".join(f"r{p['round']}/{p['views']}v {p.get('coverage@2cm', 0):.3f}" for p in c))
-                typer.echo(f"   folder: {d} (coverage.json, coverage_vs_rounds.png, coverage_vs_views.png)")
-                return
-            tc = team_scan_config(scene, scene_seed, target, ns[0], policy, _policy_params(policy, ckpt), rounds, seed, camera=cam,
-                                  backend=backend)
-        elif task == "navigate":
-            tc = team_nav_config(scene or "two_rooms", scene_seed, target or "silver fridge", ns[0], policy,
-                                 _policy_params(policy, ckpt), rounds, seed, camera=cam, backend=backend)
-        else:
-            raise typer.BadParameter("scan or navigate", param_hint="--task")
-        d = out or os.path.join("runs", f"team-{task}-{ns[0]}r-seed{seed}")
+        pp = _policy_params(policy, ckpt)
+        try:
+            if task == "scan":
+                scene, target = scene or "studio", target or "teddy bear"
+                if len(ns) > 1:
+                    d = out or new_run_dir(f"team-coverage-{policy}")
+                    rows = coverage_study(tuple(ns), d, scene, scene_seed, target, policy, pp, rounds, (seed,), renderer=renderer,
+                                          camera=cam, backend=backend, embodiments=embodiments)
+                    for n, runs in rows.items():
+                        c = runs[0]["curve"]
+                        typer.echo(f"{n} robot(s): " + ", ".join(f"r{p['round']}/{p['views']}v {p.get('coverage@2cm', 0):.3f}"
+                                                                 for p in c))
+                    typer.echo(f"   folder: {d} (coverage.json, coverage_vs_rounds.png, coverage_vs_views.png)")
+                    return
+                d = out or new_run_dir(f"team-{task}")
+                check_team_out(d)  # before the scene is built
+                sc = _load_scene(scene, scene_seed)
+                _check_target(sc, target)
+                tc = team_scan_config(scene, scene_seed, target, ns[0], policy, pp, rounds, seed, renderer=renderer, camera=cam,
+                                      backend=backend, embodiments=cycle_embodiments(embodiments, ns[0]))
+            else:
+                scene, target = scene or "two_rooms", target or "silver fridge"
+                d = out or new_run_dir(f"team-{task}")
+                check_team_out(d)
+                sc = _load_scene(scene, scene_seed)
+                _check_target(sc, target)
+                tc = team_nav_config(scene, scene_seed, target, ns[0], policy, pp, rounds, seed, renderer=renderer, camera=cam,
+                                     backend=backend, embodiments=embodiments)
+        except FileExistsError as e:
+            _fail(str(e))
+        except ValueError as e:  # no free stance for a robot, a target the robots cannot approach, ...
+            _fail(str(e))
         res = run_team(tc.model_copy(update={"out_dir": d}))
         typer.echo(json.dumps(res["team"], indent=1))
-        typer.echo(f"   folder: {d}")
+        typer.echo(f"   folder: {d} (report.md, config.yaml, team.json, team_topdown.png)")
+        if res["team"]["status"] != "ok":
+            raise typer.Exit(1)
 
     @demo_app.command("navigate")
     def demo_navigate(
         policy: str = typer.Option("lime", help="Policy (the shipped LIME checkpoint by default)."),
+        robot: str = typer.Option("legged_arm", help=ROBOT_HELP),
         backend: str = typer.Option("pybullet", help=BACKEND_HELP, callback=backend_option),
         out: str = typer.Option(None, help="Run folder."),
         quiet: bool = typer.Option(False, "--quiet"),
@@ -179,6 +402,8 @@ def register(app: typer.Typer) -> None:
 
         from lime_sim.policy import MissingCheckpointError
 
+        _check_policies([policy])
+        _check_robots([robot])
         t0 = time.time()
         if policy == "lime":  # fail fast, before any episode, when the shipped checkpoint is not there yet
             try:
@@ -188,8 +413,11 @@ def register(app: typer.Typer) -> None:
             except MissingCheckpointError as e:
                 typer.echo(f"error: {e}\n(run with --policy oracle for the privileged ceiling)", err=True)
                 raise typer.Exit(2) from None
-        d = navigate_one("two_rooms", "silver fridge", policy=policy, steps=10, out=out, quiet=quiet, camera=SMALL_CAMERA,
-                         backend=backend)
+        try:
+            d = navigate_one("two_rooms", "silver fridge", policy=policy, steps=10, out=out, quiet=quiet, camera=SMALL_CAMERA,
+                             backend=backend, robot=robot)
+        except FileExistsError as e:
+            _fail(str(e))
         _echo_paths(d)
         for err in _episode_errors(d):
             typer.echo(f"episode error: {err.splitlines()[0]}", err=True)

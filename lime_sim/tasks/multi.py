@@ -194,6 +194,9 @@ def run_team(cfg: TeamConfig | dict) -> dict:
     from lime_sim.tasks.episode import RobotLoop, _teardown, new_result, setup_episode
 
     cfg = TeamConfig.model_validate(cfg)
+    if cfg.out_dir:
+        check_team_out(cfg.out_dir)
+        write_team_config(cfg.out_dir, cfg)
     t0 = time.perf_counter()
     cfgs = []
     for k, c in enumerate(cfg.robots):
@@ -265,9 +268,72 @@ def run_team(cfg: TeamConfig | dict) -> dict:
         from lime_sim.tasks.recorders import dumps
 
         os.makedirs(cfg.out_dir, exist_ok=True)
-        with open(os.path.join(cfg.out_dir, "team.json"), "w") as f:
+        with open(os.path.join(cfg.out_dir, "report.md"), "w") as f:
+            f.write(team_report_markdown(cfg, out))
+        tmp = os.path.join(cfg.out_dir, "team.json.tmp")  # written last: its presence marks a finished team run
+        with open(tmp, "w") as f:
             f.write(dumps(out))
+        os.replace(tmp, os.path.join(cfg.out_dir, "team.json"))
     return out
+
+
+# ------------------------------------------------------------------------------------ run folder
+def check_team_out(out_dir: str) -> None:
+    """FileExistsError when ``out_dir`` already holds a finished team run (a team episode is not resumable)."""
+    if os.path.exists(os.path.join(out_dir, "team.json")):
+        raise FileExistsError(f"{out_dir} already holds a finished team run (team.json); give another --out, "
+                              f"or leave --out out for a fresh folder")
+
+
+def write_team_config(out_dir: str, cfg: TeamConfig) -> str:
+    """``config.yaml``: the resolved TeamConfig (as a run folder's config.yaml holds its RunConfig)."""
+    import yaml
+
+    os.makedirs(out_dir, exist_ok=True)
+    path = os.path.join(out_dir, "config.yaml")
+    with open(path, "w") as f:
+        yaml.safe_dump({"type": "lime_sim.tasks.multi.TeamConfig", **cfg.model_dump(mode="json")}, f, sort_keys=False)
+    return path
+
+
+def _f(v, fmt: str = ".2f") -> str:
+    return "–" if v is None else format(v, fmt) if isinstance(v, float) else str(v)
+
+
+def team_report_markdown(cfg: TeamConfig, out: dict) -> str:
+    """``report.md`` of a team run: what was run, the team's safety numbers, one row per robot, the picture."""
+    t = out["team"]
+    r0 = cfg.robots[0]
+    rounds = cfg.rounds or max(c.stop.max_steps for c in cfg.robots)
+    L = [f"# {cfg.task}: {len(cfg.robots)} robot{'s' if len(cfg.robots) != 1 else ''} on {r0.scene} "
+         f"(scene seed {r0.scene_seed}, run seed {r0.run_seed})", "",
+         f"Target `{r0.target}`, {rounds} round{'s' if rounds != 1 else ''} (one step per robot each), "
+         f"backend `{r0.backend}`, shared visited-view memory: {'yes' if cfg.shared_visited else 'no'}, "
+         f"reserved paths as obstacles: {'yes' if cfg.reserve_paths else 'no'} (gap {cfg.robot_gap_m:g} m).", "",
+         f"Status **{t['status']}**; footprint overlaps {t['overlaps']}, robot–robot contacts {t['robot_contacts']} "
+         f"({t['waypoints_checked']} waypoints checked); success: any {t['success_any']}, all {t['success_all']}; "
+         f"views taken {t['views']}" + (f"; final team coverage@2cm {t['final']['coverage@2cm']:.3f}"
+                                         if "coverage@2cm" in t.get("final", {}) else "") + ".", ""]
+    if t.get("error"):
+        L += ["```", str(t["error"]).strip(), "```", ""]
+    nav = any("spl" in r.get("metrics", {}) for r in out["robots"])
+    L += ["| robot | embodiment | policy / strategy | start (x, y, yaw°) | steps | success (step) | camera path (m) | "
+          "base path (m) |" + (" SPL |" if nav else "") + " collisions | steps without motion |",
+          "|---|---|---|---|---|---|---|---|" + ("---|" if nav else "") + "---|---|"]
+    for k, (c, r) in enumerate(zip(cfg.robots, out["robots"], strict=True)):
+        m = r.get("metrics", {})
+        st = ", ".join(f"{v:.2f}" for v in c.start) if c.start is not None else "spawn"
+        succ = f"yes ({r['success_step']})" if r["success"] else "no"
+        waits = t["steps_without_motion"][k] if k < len(t.get("steps_without_motion", [])) else "–"
+        L.append(f"| {k} | {c.embodiment} | {c.policy.name} / {c.strategy.name} | {st} | {r['steps']} | {succ} | "
+                 f"{_f(m.get('camera_path_m'))} | {_f(m.get('base_path_m'))} |" + (f" {_f(m.get('spl'))} |" if nav else "")
+                 + f" {_f(m.get('collisions'))} | {waits} |")
+    L.append("")
+    if t.get("topdown"):
+        L += [f"![every robot's path in its own colour]({os.path.basename(t['topdown'])})", ""]
+    L += ["Files: `config.yaml` (the TeamConfig), `team.json` (every robot's result, the team summary and the curve), "
+          "`robot<k>/` (each robot's step records).", ""]
+    return "\n".join(L)
 
 
 def _curve_point(r: int, loops) -> dict:
@@ -312,7 +378,7 @@ def team_topdown(path: str, ctxs, cfgs, curve) -> str:
         b = ctx.steps[-1].base_xy_yaw if ctx.steps and ctx.steps[-1].base_xy_yaw is not None else ctx.start_base
         if b is not None and L > 0:
             draw_robot(ax, *b, L, W, color=col, alpha=0.75)
-        ax.plot([], [], "-", color=col, lw=2.2, label=f"robot {k} ({cfgs[k].policy.name})")
+        ax.plot([], [], "-", color=col, lw=2.2, label=f"robot {k} ({cfgs[k].embodiment}, {cfgs[k].policy.name})")
     last = curve[-1] if curve else {}
     cov = f", team coverage@2cm {last['coverage@2cm']:.0%}" if "coverage@2cm" in last else ""
     ax.set_title(f"{cfgs[0].task} · {len(ctxs)} robots · {last.get('round', 0)} rounds{cov}", fontsize=9)
@@ -324,6 +390,12 @@ def team_topdown(path: str, ctxs, cfgs, curve) -> str:
 
 
 # ------------------------------------------------------------------------------------ configurations
+def cycle_embodiments(embodiments: list[str] | None, n: int) -> list[str]:
+    """``n`` embodiment names: the list repeated over the robots (``legged_arm,fetch`` → L, F, L, …)."""
+    names = [e for e in (embodiments or []) if e] or ["legged_arm"]
+    return [names[k % len(names)] for k in range(n)]
+
+
 def _free_of(rect: np.ndarray, taken: list[np.ndarray], gap: float = 0.1) -> bool:
     if not taken:
         return True
@@ -379,7 +451,7 @@ def team_scan_config(scene: str = "studio", scene_seed: int = 0, target: str = "
                      embodiments: list[str] | None = None, backend: str = "pybullet") -> TeamConfig:
     """Cooperative scanning: ``n`` robots around one object, shared visited views and one TSDF.
 
-    ``embodiments``: one per robot (default all ``legged_arm``); a ``free_camera`` member starts at
+    ``embodiments``: one per robot (cycled when shorter; default all ``legged_arm``); a ``free_camera`` member starts at
     its stance's position, 1.4 m up, looking at the target.
     """
     from lime_sim.tasks.scan import scan_episode_config
@@ -392,7 +464,7 @@ def team_scan_config(scene: str = "studio", scene_seed: int = 0, target: str = "
     for k, s in enumerate(starts):
         rec = [Component(name="steps")] + ([Component(name="recon")] if (k == 0 and recon) else [])
         upd: dict[str, Any] = {"start": s, "judge": Component(name="team_scan_coverage"), "recorders": rec, "task": "team-scan"}
-        emb = (embodiments or ["legged_arm"] * n)[k]
+        emb = cycle_embodiments(embodiments, n)[k]
         if emb != "legged_arm":
             upd.update(embodiment=emb, start_height=1.4 if emb == "free_camera" else None)
         if camera is not None:
@@ -404,8 +476,11 @@ def team_scan_config(scene: str = "studio", scene_seed: int = 0, target: str = "
 def team_nav_config(scene: str = "two_rooms", scene_seed: int = 0, target: str = "silver fridge", n: int = 2,
                     policy: str = "oracle", policy_params: dict | None = None, rounds: int = 8, seed: int = 0,
                     starts: list[tuple[float, float, float]] | None = None, renderer: str = "auto",
-                    camera: dict | None = None, backend: str = "pybullet") -> TeamConfig:
-    """``n`` robots going to one target (each with its own shortest walk, judge and oracle goal)."""
+                    camera: dict | None = None, backend: str = "pybullet", embodiments: list[str] | None = None) -> TeamConfig:
+    """``n`` robots going to one target (each with its own shortest walk, judge and oracle goal).
+
+    ``embodiments``: one per robot (cycled when shorter; default all ``legged_arm``).
+    """
     from lime_sim.tasks.navigation import draw_episode, nav_episode_config
     from lime_sim.world.catalog import load_scene
     from lime_sim.world.generator import spawn_pose
@@ -423,7 +498,8 @@ def team_nav_config(scene: str = "two_rooms", scene_seed: int = 0, target: str =
                 starts.append((x, y, float(np.rad2deg(yaw))))
     robots = []
     for k, s in enumerate(starts[:n]):
-        d = draw_episode(sc, np.random.default_rng([seed, k]), start=s, target=target)
+        emb = cycle_embodiments(embodiments, n)[k]
+        d = draw_episode(sc, np.random.default_rng([seed, k]), start=s, target=target, embodiment=emb)
         c = nav_episode_config(scene, scene_seed, d, policy, policy_params, steps=rounds, seed=seed, renderer=renderer,
                                camera=camera, gif=False, backend=backend)
         robots.append(c.model_copy(update={"task": "team-navigate"}))
@@ -431,14 +507,15 @@ def team_nav_config(scene: str = "two_rooms", scene_seed: int = 0, target: str =
     return TeamConfig(task="team-navigate", robots=robots, rounds=rounds, shared_visited=False)
 
 
-__all__ = ["Team", "TeamConfig", "TeamScanCoverage", "robot_rect", "run_team", "team_nav_config", "team_scan_config",
-           "team_scan_starts", "team_topdown"]
+__all__ = ["Team", "TeamConfig", "TeamScanCoverage", "check_team_out", "cycle_embodiments", "robot_rect", "run_team",
+           "team_nav_config", "team_report_markdown", "team_scan_config", "team_scan_starts", "team_topdown",
+           "write_team_config"]
 
 
 def coverage_study(ns: tuple[int, ...] = (1, 2, 3), out_dir: str = "runs/team-coverage", scene: str = "studio", scene_seed: int = 0,
                    target: str = "teddy bear", policy: str = "nbv", policy_params: dict | None = None, rounds: int = 8,
                    seeds: tuple[int, ...] = (0,), renderer: str = "auto", camera: dict | None = None,
-                   backend: str = "pybullet") -> dict:
+                   backend: str = "pybullet", embodiments: list[str] | None = None) -> dict:
     """Cooperative scanning with 1, 2, 3 … robots: team coverage against rounds and against views.
 
     Writes ``coverage.json`` (every curve) and ``coverage_vs_rounds.png`` / ``coverage_vs_views.png``.
@@ -450,16 +527,20 @@ def coverage_study(ns: tuple[int, ...] = (1, 2, 3), out_dir: str = "runs/team-co
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
+    if os.path.exists(os.path.join(out_dir, "coverage.json")):
+        raise FileExistsError(f"{out_dir} already holds a finished coverage study (coverage.json); give another --out, "
+                              f"or leave --out out for a fresh folder")
     os.makedirs(out_dir, exist_ok=True)
     rows: dict[str, list] = {}
     for n in ns:
         for s in seeds:
             tc = team_scan_config(scene, scene_seed, target, n, policy, policy_params, rounds, s, renderer=renderer,
-                                  camera=camera, recon=False, backend=backend)
+                                  camera=camera, recon=False, backend=backend, embodiments=embodiments)
             res = run_team(tc.model_copy(update={"out_dir": os.path.join(out_dir, f"{n}robots-seed{s}")}))
             rows.setdefault(str(n), []).append({"seed": s, "curve": res["curve"], "team": res["team"]})
     with open(os.path.join(out_dir, "coverage.json"), "w") as f:
-        json.dump({"scene": scene, "target": target, "policy": policy, "rounds": rounds, "runs": rows}, f, indent=1, default=str)
+        json.dump({"scene": scene, "target": target, "policy": policy, "rounds": rounds,
+                   "embodiments": cycle_embodiments(embodiments, max(ns)), "runs": rows}, f, indent=1, default=str)
     for x, fname in (("round", "coverage_vs_rounds.png"), ("views", "coverage_vs_views.png")):
         fig, ax = plt.subplots(figsize=(5.5, 3.8), dpi=110)
         for n, runs in rows.items():

@@ -1,7 +1,7 @@
 """Mid-distance navigation: a target 3–10 m away, often in another room, reached by repeating one intent.
 
 Task Description
-    The legged robot starts at a scene spawn; the intent "go to the <target>" (held-out phrasings,
+    The robot (``legged_arm`` by default; ``fetch`` or ``free_camera``) starts at a scene spawn; the intent "go to the <target>" (held-out phrasings,
     used in turn) is repeated every step. Each step is the one loop: policy samples → strategy →
     whole-body goal → OMPL base path with the robot's footprint → walk with the gait → new view.
 Randomizations
@@ -23,6 +23,13 @@ the robot's inscribed radius (half its footprint width), from the start cell; th
 such cell within ``threshold + reach`` of the target's footprint in the plane, ``reach`` being the
 horizontal offset of the camera ahead of the base at the robot's ready pose (so l is a lower bound of
 any successful walk and SPL ≤ 1).
+
+The footprint, reach and the oracle's stance clearance follow the embodiment (:data:`NAV_BODIES`):
+the legged robot's 1.2 × 0.62 m body with the camera 0.75 m ahead on the arm; Fetch's round base
+(the 0.62 m square the base planner uses, :class:`~lime_sim.embodiment.fetch.FetchSolverConfig`)
+with the head camera 0.16 m ahead; the free camera is a 0.15 m-clearance point whose path (for
+SPL) is the camera's own, and it may fly over low furniture, so for it ``l`` is not a strict lower
+bound (SPL stays capped at 1).
 """
 
 from __future__ import annotations
@@ -39,8 +46,45 @@ NAV_STEPS = 12
 #: legged robot: footprint (legs included) and camera reach ahead of the base at the ready pose
 LEGGED_FOOTPRINT = (1.2, 0.62)
 LEGGED_REACH_M = 0.75
-P10_P90 = (0.2, 2.0)
-ORACLE_CLEARANCE_M = 0.5  # target-size percentiles of the adaptive threshold (the benchmark generator's defaults)
+P10_P90 = (0.2, 2.0)  # target-size percentiles of the adaptive threshold (the benchmark generator's defaults)
+ORACLE_CLEARANCE_M = 0.5  # the legged oracle's stance: room to turn the 1.2 m body
+
+
+@dataclass(frozen=True)
+class NavBody:
+    """What navigation needs to know of an embodiment before one is built (no backend, no assets)."""
+
+    footprint: tuple[float, float]  # (length, width) on the occupancy grid; the base planner's rectangle
+    reach_m: float  # horizontal offset of the camera ahead of the base at the ready pose
+    stance_clearance_m: float  # the oracle's stance: grid clearance with room to turn
+    camera_z: tuple[float, float]  # heights the camera can take (the oracle's goal is clipped to them)
+    camera_path: bool = False  # SPL's p is the camera's path (no base)
+
+    @property
+    def radius(self) -> float:
+        """Inscribed radius: the clearance of the SPL bound's walk."""
+        return self.footprint[1] / 2
+
+
+#: legged_arm: LeggedArm.footprint (body 1.1 × 0.5 m plus legs); fetch: FetchSolverConfig.footprint and the
+#: head camera's optical frame 0.164 m ahead of the base centre at pan 0 (mani-skill's URDF, tested);
+#: free_camera: its clearance (lime_sim.embodiment.free_camera.CLEARANCE), no reach.
+NAV_BODIES: dict[str, NavBody] = {
+    "legged_arm": NavBody(LEGGED_FOOTPRINT, LEGGED_REACH_M, ORACLE_CLEARANCE_M, (0.9, 1.6)),
+    "fetch": NavBody((0.62, 0.62), 0.16, 0.4, (1.05, 1.42)),
+    "free_camera": NavBody((0.3, 0.3), 0.0, 0.2, (0.9, 1.6), camera_path=True),
+}
+
+
+def nav_body(embodiment: str) -> NavBody:
+    """The navigation parameters of ``embodiment``; ValueError (with "did you mean") when unknown."""
+    if embodiment not in NAV_BODIES:
+        import difflib
+
+        close = difflib.get_close_matches(embodiment, list(NAV_BODIES), n=1)
+        raise ValueError(f"unknown embodiment {embodiment!r} for navigation" + (f"; did you mean {close[0]!r}?" if close else "")
+                         + f" (known: {', '.join(NAV_BODIES)})")
+    return NAV_BODIES[embodiment]
 
 
 # ------------------------------------------------------------------------------------ shortest paths
@@ -148,6 +192,7 @@ class NavigationMetric:
 
     shortest_path_m: float = 0.0
     footprint: tuple[float, float] = LEGGED_FOOTPRINT
+    camera_path: bool = False  # p is the camera's path (a free camera has no base)
     path_m: float = 0.0
     success: bool = False
     plan_time: float = 0.0
@@ -166,6 +211,11 @@ class NavigationMetric:
 
         for a in step.attempts:
             self.plan_time += float(a.get("plan", {}).get("plan_ms", 0.0))
+        if self.camera_path or not hasattr(ctx.robot, "footprint"):  # a free camera: its own path, no base clearance
+            if not self.success:
+                self.path_m += float(step.camera_path_m)
+            self.success = self.success or step.success
+            return
         bp = np.asarray(step.base_path)
         if len(bp) > 1:
             if not self.success:
@@ -180,7 +230,7 @@ class NavigationMetric:
         p, ell = self.path_m, self.shortest_path_m
         spl = float(ell / max(p, ell)) if self.success and ell > 0 else (1.0 if self.success else 0.0)
         return {"spl": spl, "shortest_path_m": ell, "nav_path_m": p, "planning_total_ms": self.plan_time,
-                "min_base_clearance_m": self.min_base}
+                "min_base_clearance_m": self.min_base if np.isfinite(self.min_base) else None}
 
 
 # ------------------------------------------------------------------------------------ episodes
@@ -193,17 +243,18 @@ def nav_phrasings(target_name: str, rng: np.random.Generator, heldout: bool = Tr
     return [fill(ts[i], obj=f"the {target_name}") for i in rng.permutation(len(ts))]
 
 
-def oracle_goal(scene, inst, cell: tuple[int, int]) -> np.ndarray:
+def oracle_goal(scene, inst, cell: tuple[int, int], body: NavBody | None = None) -> np.ndarray:
     """A camera pose for the oracle: from the end of the shortest walk, reaching toward the target and looking at it."""
     from lime_sim.geometry.se3 import look_at
     from lime_sim.tasks.benchmark.judges import aabb_distance
 
+    body = body or NAV_BODIES["legged_arm"]
     occ = scene.occupancy()
     base = occ.cell_centers(np.array([cell]))[0]
     ctr = np.asarray(inst.center, float)
     u = ctr[:2] - base
     u = u / max(np.linalg.norm(u), 1e-9)
-    z = float(np.clip(ctr[2] + 0.45, 0.9, 1.6))
+    z = float(np.clip(ctr[2] + 0.45, *body.camera_z))
     thr = target_threshold(inst)
     eye = np.array([base[0], base[1], z])
     for s in np.arange(0.0, 1.6, 0.05):  # reach toward the target until well inside the threshold
@@ -211,32 +262,35 @@ def oracle_goal(scene, inst, cell: tuple[int, int]) -> np.ndarray:
         if aabb_distance(e, inst.aabb) < 0.3:
             break
         eye = e
-        if aabb_distance(e, inst.aabb) < 0.75 * thr and s >= LEGGED_REACH_M * 0.6:
+        if aabb_distance(e, inst.aabb) < 0.75 * thr and s >= body.reach_m * 0.6:
             break
     return look_at(eye, ctr)
 
 
 def draw_episode(scene, rng: np.random.Generator, min_m: float = 3.0, max_m: float = 10.0,
-                 start: tuple[float, float, float] | None = None, target: str | None = None) -> dict | None:
+                 start: tuple[float, float, float] | None = None, target: str | None = None,
+                 embodiment: str = "legged_arm") -> dict | None:
     """A (start, target, shortest path, oracle goal) for ``scene``, or None when no object fits the range.
 
-    With ``target`` given, that object (any distance; ValueError when the robot cannot approach it).
+    With ``target`` given, that object (any distance; KeyError for an unknown name, ValueError when the
+    robot cannot approach it). Footprint, reach and the oracle's stance follow ``embodiment``.
     """
+    body = nav_body(embodiment)
     occ = scene.occupancy()
     if start is None:
         start = tuple(scene.spec.robots[0].pose) if scene.spec.robots else None
     if start is None:
         return None
-    field = geodesic_from(occ, start[:2], LEGGED_FOOTPRINT[1] / 2)
-    # the oracle's stance: reachable with room to turn the 1.2 m body (the SPL bound keeps the inscribed radius)
-    roomy = geodesic_from(occ, start[:2], ORACLE_CLEARANCE_M)
+    field = geodesic_from(occ, start[:2], body.radius)
+    # the oracle's stance: reachable with room to turn the body (the SPL bound keeps the inscribed radius)
+    roomy = geodesic_from(occ, start[:2], body.stance_clearance_m)
     room0 = scene.room_of(np.asarray(start[:2]))
     names = [i.name for i in scene.objects if not i.is_structure]
     cands = []
     if target is not None:
         inst = scene.by_name(target)  # raises with "did you mean"
-        ell, cell = shortest_path_to_target(scene, start[:2], inst, field=field)
-        _, cell_roomy = shortest_path_to_target(scene, start[:2], inst, field=roomy)
+        ell, cell = shortest_path_to_target(scene, start[:2], inst, body.radius, body.reach_m, field=field)
+        _, cell_roomy = shortest_path_to_target(scene, start[:2], inst, body.radius, body.reach_m, field=roomy)
         if cell is None:
             raise ValueError(f"the robot cannot walk to within reach of {target!r} from {start}")
         cands.append((inst.name, ell, cell_roomy or cell, scene.room_of(np.asarray(inst.center[:2])) is not room0))
@@ -246,13 +300,13 @@ def draw_episode(scene, rng: np.random.Generator, min_m: float = 3.0, max_m: flo
         if names.count(name) != 1 or name[-1].isdigit() or inst.parent is not None:
             continue  # furniture standing on the floor, named unambiguously ("sofa 2" has a twin)
         inst = scene.by_name(name)
-        ell, cell = shortest_path_to_target(scene, start[:2], inst, field=field)
+        ell, cell = shortest_path_to_target(scene, start[:2], inst, body.radius, body.reach_m, field=field)
         if cell is None or not (min_m <= ell <= max_m):
             continue
         other = scene.room_of(np.asarray(inst.center[:2])) is not room0
-        _, cell_roomy = shortest_path_to_target(scene, start[:2], inst, field=roomy)
+        _, cell_roomy = shortest_path_to_target(scene, start[:2], inst, body.radius, body.reach_m, field=roomy)
         if cell_roomy is None:
-            continue  # only reachable through gaps the 1.2 m body cannot turn in: not a fair target
+            continue  # only reachable through gaps the body cannot turn in: not a fair target
         cands.append((name, ell, cell_roomy, other))
     if not cands:
         return None
@@ -260,17 +314,29 @@ def draw_episode(scene, rng: np.random.Generator, min_m: float = 3.0, max_m: flo
     name, ell, cell, other = pool[int(rng.integers(len(pool)))]
     inst = scene.by_name(name)
     return {"start": (float(start[0]), float(start[1]), float(start[2])), "target": name, "shortest_path_m": ell,
-            "other_room": bool(other), "T_world_goal": oracle_goal(scene, inst, cell).tolist(),
-            "threshold": target_threshold(inst), "max_side": float((inst.aabb[1] - inst.aabb[0]).max())}
+            "other_room": bool(other), "T_world_goal": oracle_goal(scene, inst, cell, body).tolist(),
+            "threshold": target_threshold(inst), "max_side": float((inst.aabb[1] - inst.aabb[0]).max()),
+            "embodiment": embodiment}
 
 
 def nav_episode_config(scene: str, scene_seed: int, drawn: dict, policy: str = "oracle", policy_params: dict | None = None,
                        strategy: str = "mean", samples: int = 5, steps: int = NAV_STEPS, budget: float = NAV_BUDGET,
                        seed: int = 0, episode_id: int = 0, phrasings: list[str] | None = None, renderer: str = "auto",
-                       camera: dict | None = None, pictures: bool = True, gif: bool = True, backend: str = "pybullet"):
-    """The EpisodeConfig of one navigation episode (the loop configured for navigation)."""
+                       camera: dict | None = None, pictures: bool = True, gif: bool = True, backend: str = "pybullet",
+                       embodiment: str | None = None):
+    """The EpisodeConfig of one navigation episode (the loop configured for navigation).
+
+    ``embodiment``: default the one ``drawn`` was drawn for (its shortest walk and oracle goal are that body's).
+    """
     from lime_sim.planning.result import PlanningConfig
     from lime_sim.tasks.config import Component, EpisodeConfig, StopConfig, StrategyConfig
+
+    drawn_for = drawn.get("embodiment", "legged_arm")
+    embodiment = embodiment or drawn_for
+    if embodiment != drawn_for:
+        raise ValueError(f"the episode was drawn for {drawn_for!r} (its shortest walk and oracle goal), not {embodiment!r}: "
+                         f"draw it with draw_episode(..., embodiment={embodiment!r})")
+    body = nav_body(embodiment)
 
     rng = np.random.default_rng([seed, episode_id, scene_seed, 404])
     texts = phrasings or nav_phrasings(drawn["target"], rng)
@@ -281,14 +347,15 @@ def nav_episode_config(scene: str, scene_seed: int, drawn: dict, policy: str = "
             recorders.append(Component(name="gif"))
     kw = {} if camera is None else {"camera": camera}
     return EpisodeConfig(
-        task="navigate", run_seed=seed, episode_id=episode_id, scene=scene, scene_seed=scene_seed, embodiment="legged_arm",
+        task="navigate", run_seed=seed, episode_id=episode_id, scene=scene, scene_seed=scene_seed, embodiment=embodiment,
         start=drawn["start"], renderer=renderer, backend=backend, policy=Component(name=policy, params=policy_params or {}), n_samples=samples,
         intent=Component(name="cycle", params={"texts": texts}), target=drawn["target"], target_standoff_m=0.8,
         extras={"target": {"T_world_goal": drawn["T_world_goal"]}},
         judge=Component(name="benchmark", params={"family": "target_approaching", "threshold": drawn["threshold"],
                                                   "max_side": drawn["max_side"], "p10": P10_P90[0], "p90": P10_P90[1]}),
         metrics=[Component(name="path"), Component(name="planning"), Component(name="clearance"),
-                 Component(name="navigation", params={"shortest_path_m": drawn["shortest_path_m"]})],
+                 Component(name="navigation", params={"shortest_path_m": drawn["shortest_path_m"], "footprint": list(body.footprint),
+                                                      "camera_path": body.camera_path})],
         stop=StopConfig(max_steps=steps, budget=budget, stop_on_success=True, honour_policy_stop=True),
         strategy=StrategyConfig(name=strategy, feasibility=True, max_attempts=3),
         # long walks: an asymptotically optimal base planner (BIT*, 1.5 s) instead of RRT-Connect's first path;
@@ -299,7 +366,8 @@ def nav_episode_config(scene: str, scene_seed: int, drawn: dict, policy: str = "
 
 
 def heldout_episodes(n: int, seed: int = 0, preset: str = "apartment", min_m: float = 3.0, max_m: float = 10.0,
-                     split: str = "test", offset: int = 0, max_tries: int = 4) -> list[tuple[int, dict]]:
+                     split: str = "test", offset: int = 0, max_tries: int = 4,
+                     embodiment: str = "legged_arm") -> list[tuple[int, dict]]:
     """``n`` (scene seed, drawn episode) pairs on held-out scenes of ``split`` (seeds without a fitting target are skipped)."""
     from lime_sim.world.catalog import load_scene
     from lime_sim.world.splits import split_seeds
@@ -307,7 +375,7 @@ def heldout_episodes(n: int, seed: int = 0, preset: str = "apartment", min_m: fl
     out = []
     for s in split_seeds(split, n * max_tries, offset):
         sc = load_scene(preset, s)
-        d = draw_episode(sc, np.random.default_rng([seed, s, 17]), min_m, max_m)
+        d = draw_episode(sc, np.random.default_rng([seed, s, 17]), min_m, max_m, embodiment=embodiment)
         if d is not None:
             out.append((s, d))
         if len(out) == n:
@@ -318,11 +386,11 @@ def heldout_episodes(n: int, seed: int = 0, preset: str = "apartment", min_m: fl
 def nav_run_config(n: int = 10, seed: int = 0, policy: str = "oracle", policy_params: dict | None = None,
                    strategy: str = "mean", samples: int = 5, steps: int = NAV_STEPS, preset: str = "apartment",
                    renderer: str = "auto", camera: dict | None = None, pictures: bool = True, gif: bool = False,
-                   backend: str = "pybullet"):
+                   backend: str = "pybullet", embodiment: str = "legged_arm"):
     """A RunConfig of ``n`` navigation episodes on held-out generated apartments (one per scene)."""
     from lime_sim.tasks.runs import RunConfig
 
-    eps = heldout_episodes(n, seed, preset)
+    eps = heldout_episodes(n, seed, preset, embodiment=embodiment)
     cfgs = [nav_episode_config(preset, s, d, policy, policy_params, strategy, samples, steps, seed=seed, episode_id=i,
                                renderer=renderer, camera=camera, pictures=pictures, gif=gif, backend=backend)
             for i, (s, d) in enumerate(eps)]
@@ -346,7 +414,7 @@ def nav_table(records: list[dict]) -> dict:
         "mean_planning_s": float(np.mean(m("planning_total_ms")) / 1e3),
         "collisions": int(sum(m("collisions"))),
         "min_camera_clearance_m": float(np.min(m("min_clearance_m"))),
-        "min_base_clearance_m": float(np.min(m("min_base_clearance_m"))),
+        "min_base_clearance_m": (float(np.min(b)) if (b := [v for v in m("min_base_clearance_m") if v is not None]) else None),
     }
 
 
@@ -362,5 +430,5 @@ def nav_table_markdown(rows: dict[str, dict]) -> str:
     return head + body
 
 
-__all__ = ["GeodesicField", "NavigationMetric", "draw_episode", "footprint_clearance", "geodesic_from", "heldout_episodes",
-           "nav_episode_config", "nav_run_config", "nav_table", "nav_table_markdown", "shortest_path_to_target"]
+__all__ = ["NAV_BODIES", "GeodesicField", "NavBody", "NavigationMetric", "draw_episode", "footprint_clearance", "geodesic_from", "heldout_episodes",
+           "nav_body", "nav_episode_config", "nav_run_config", "nav_table", "nav_table_markdown", "shortest_path_to_target"]
