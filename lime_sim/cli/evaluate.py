@@ -20,62 +20,91 @@ def evaluate(
     samples: int = typer.Option(5, min=1, help="Flow samples per step."),
     strategy: str = typer.Option("mean", help="Selection strategy (the paper uses mean)."),
     max_steps: int = typer.Option(24, min=1, help="Step cap per episode; 24 lets fixed-step methods (explorer: cost 2.5–3 per move) spend the budget of 60."),
-    ablations: bool = typer.Option(False, "--ablations", help="Add LIME with 1 / 10 samples, other strategies, and the w/o-gain checkpoint if present."),
+    ablations: bool = typer.Option(False, "--ablations", help="Ablation table for the first lime entry: flow samples 1 / 5 / 10, "
+                                   "every other selection strategy, and the w/o-gain checkpoint (--nogain-ckpt, or "
+                                   "lime_sim/checkpoints/lime-small-nogain when that folder exists)."),
+    nogain_ckpt: str = typer.Option(None, "--nogain-ckpt", help="Checkpoint trained without the gain loss "
+                                    "(`lime-sim train --no-gain --pose-grad --data ... --out lime_sim/checkpoints/lime-small-nogain`); "
+                                    "adds the 'lime w/o gain' row to the ablation table (also without --ablations)."),
+    judge: str = typer.Option("gt", help="gt (ground-truth judges, default) or vlm: also ask a VLM judge on an OpenAI-compatible "
+                              "endpoint (API key from OPENAI_API_KEY) and report its agreement with the ground truth."),
+    judge_url: str = typer.Option(None, "--judge-url", help="--judge vlm: base URL of the endpoint (e.g. http://localhost:8000/v1)."),
+    judge_model: str = typer.Option("qwen3-vl", "--judge-model", help="--judge vlm: model name."),
+    judge_retries: int = typer.Option(2, "--judge-retries", min=0, help="--judge vlm: extra attempts after an invalid reply (then: undecided)."),
+    judge_timeout: float = typer.Option(60.0, "--judge-timeout", help="--judge vlm: seconds per request."),
     workers: int = typer.Option(1, min=1, help="Process-pool workers."),
     backend: str = typer.Option("pybullet", help=BACKEND_HELP, callback=backend_option),
     out: str = typer.Option(None, help="Run folder (default runs/evaluate-<time>-<id>)."),
     resume: str = typer.Option(None, help="Finish an interrupted evaluation."),
     quiet: bool = typer.Option(False, "--quiet"),
 ) -> None:
-    """Evaluate policies: SR and CA-SR per family, threshold sweep, efficiency, qualitative figure."""
+    """Evaluate policies: SR and CA-SR per family, ablations, threshold sweep, efficiency, qualitative figure.
+
+    Writes a run folder whose report.md holds the benchmark report (episodes.md: the per-episode listing).
+    """
     if ctx.invoked_subcommand is not None:
         return
     import json
     import os
     import time
 
-    from lime_sim.tasks.benchmark.evaluate import evaluate_report, evaluate_run_config
-    from lime_sim.tasks.runs import run
+    from lime_sim.tasks.benchmark import evaluate as E
+    from lime_sim.tasks.runs import new_run_dir, read_episodes, run
+
+    def fail(msg: str) -> None:
+        typer.echo(f"error: {msg}", err=True)
+        raise typer.Exit(2)
 
     t0 = time.time()
     rc = None
-    meta = None
-    if not resume:
-        variants = []
-        pols = [p for p in policies.split(",") if p]
-        if ablations and any(p.split("@")[0] == "lime" for p in pols):
-            from lime_sim.tasks.benchmark.evaluate import policy_component
-
-            lime = next(p for p in pols if p.split("@")[0] == "lime")
-            for n in (1, 10):
-                variants.append({"method": f"lime (n={n})", "policy": policy_component(lime), "n_samples": n, "strategy": strategy})
-            for s in ("first", "medoid", "random"):
-                if s != strategy:
-                    variants.append({"method": f"lime ({s})", "policy": policy_component(lime), "n_samples": samples, "strategy": s})
-            from lime_sim.policy.lime import DEFAULT_CHECKPOINT
-
-            nogain = os.path.join(os.path.dirname(DEFAULT_CHECKPOINT), "lime-small-nogain")
-            if os.path.isdir(nogain):
-                variants.append({"method": "lime w/o gain", "policy": policy_component("lime", nogain), "n_samples": samples, "strategy": strategy})
-        rc, body = evaluate_run_config(pols, runs, subset, benchmark, samples, strategy, max_steps, variants=variants,
-                                       backend=backend)
-        meta = {"version": body["version"], "sha256": body["sha256"], "subset": subset, "n_examples": len(body["examples"])}
-    d = run(rc, out=out, resume=resume, workers=workers, quiet=quiet)
-    if meta is not None:
-        with open(os.path.join(d, "benchmark.json"), "w") as f:
-            json.dump(meta, f)
-    note = ""
-    try:
-        from lime_sim.policy.lime import DEFAULT_CHECKPOINT
-
-        with open(os.path.join(DEFAULT_CHECKPOINT, "config.json")) as f:
-            prov = json.load(f).get("provenance", {})
-        note = f"LIME checkpoint: `{DEFAULT_CHECKPOINT}` (provenance: {json.dumps(prov)[:300]})."
-    except (OSError, ValueError):
-        note = "LIME checkpoint: none shipped."
-    rep = evaluate_report(d, note)
+    if resume:
+        if not os.path.isfile(os.path.join(resume, "config.yaml")) or not os.path.isfile(os.path.join(resume, "benchmark.json")):
+            fail(f"--resume {resume}: not an evaluation run folder (needs config.yaml and benchmark.json)")
+        d = resume
+    else:
+        pols = [p.strip() for p in policies.split(",") if p.strip()]
+        try:
+            E.check_subset(subset)
+            E.check_strategy(strategy)
+            if judge not in ("gt", "vlm"):
+                raise E.EvaluateError(f"unknown --judge {judge!r} (gt, vlm)")
+            if judge == "vlm" and not judge_url:
+                raise E.EvaluateError("--judge vlm needs --judge-url (an OpenAI-compatible base URL)")
+            E.validate_policies(pols)
+            nogain = nogain_ckpt
+            if nogain is None and ablations and os.path.isdir(E.default_nogain_checkpoint()):
+                nogain = E.default_nogain_checkpoint()
+            if nogain is not None:
+                meta = E.check_checkpoint(nogain, "--nogain-ckpt")
+                if (meta.get("architecture") or {}).get("model", {}).get("use_gain", True):
+                    raise E.EvaluateError(f"--nogain-ckpt {nogain}: its config.json says use_gain true "
+                                          "(train it with `lime-sim train --no-gain`)")
+            has_lime = any(p.partition("@")[0] == "lime" for p in pols)
+            if ablations and not has_lime:
+                typer.echo("warning: --ablations needs a lime entry in --policies; only the w/o-gain row (if any) is added", err=True)
+            variants = E.ablation_variants(pols, samples, strategy, nogain, nogain_only=not (ablations and has_lime))
+            jcfg = ({"base_url": judge_url, "model": judge_model, "retries": judge_retries, "timeout_s": judge_timeout}
+                    if judge == "vlm" else None)
+            rc, body = E.evaluate_run_config(pols, runs, subset, benchmark, samples, strategy, max_steps, variants=variants,
+                                             backend=backend, judge=jcfg)
+        except E.EvaluateError as e:
+            fail(str(e))
+        except (FileNotFoundError, ValueError) as e:  # the benchmark file: missing, corrupted, hash mismatch
+            fail(f"--benchmark {benchmark or '(default)'}: {e}")
+        except KeyError as e:
+            fail(f"--benchmark {benchmark or '(default)'}: malformed benchmark file (missing {e})")
+        d = out or new_run_dir("evaluate")
+        if read_episodes(os.path.join(d, "episodes.jsonl")):
+            fail(f"{d} already holds finished episodes; use --resume {d} to finish it")
+        os.makedirs(d, exist_ok=True)
+        with open(os.path.join(d, "benchmark.json"), "w") as f:  # before the run, so --resume finds it
+            json.dump(E.benchmark_meta(body, subset, rc), f, indent=1)
+    d = run(rc, out=d if rc is not None else None, resume=resume, workers=workers, quiet=quiet)
+    rep = E.evaluate_report(d)
     typer.echo(rep["markdown"])
-    typer.echo(f"evaluation: {os.path.join(d, 'evaluate.md')} ({time.time() - t0:.0f} s)")
+    for w in rep["warnings"]:
+        typer.echo(f"warning: {w}", err=True)
+    typer.echo(f"evaluation: {os.path.join(d, 'report.md')} ({time.time() - t0:.0f} s)")
 
 
 @app.command("generate")

@@ -28,6 +28,10 @@ def train_cmd(
     noise_draws: int = typer.Option(None, help="(t, ε) draws per example and step for the pose loss (the head is cheap)."),
     pose_grad: bool = typer.Option(False, "--pose-grad", help="Let the pose loss train the backbone too (the paper detaches it)."),
     init_from: str = typer.Option(None, "--init-from", help="Warm start from this checkpoint folder (new optimizer and schedule)."),
+    no_gain: bool = typer.Option(False, "--no-gain", help="The paper's 'w/o gain' ablation: no gain tokens and no gain loss "
+                                 "(model use_gain=false). Evaluate it with `lime-sim evaluate --ablations --nogain-ckpt OUT` "
+                                 "(or write it to lime_sim/checkpoints/lime-small-nogain, where --ablations finds it). "
+                                 "With the small from-scratch backbone add --pose-grad, else only the head trains."),
 ) -> None:
     """Train the small LIME model (gain CE + flow matching) and write a checkpoint with curves and metrics."""
     from pathlib import Path
@@ -55,7 +59,8 @@ def train_cmd(
                       batch_size=batch_size, lr=lr, eval_every=eval_every, save_every_minutes=save_every_minutes,
                       threads=threads, device=device, seed=seed, backbone=bb, final_eval=not no_eval,
                       init_from=init_from,
-                      model={**({"noise_draws": noise_draws} if noise_draws else {}), **({"pose_grad": True} if pose_grad else {})})
+                      model={**({"noise_draws": noise_draws} if noise_draws else {}), **({"pose_grad": True} if pose_grad else {}),
+                             **({"use_gain": False} if no_gain else {})})
     s = train(cfg)
     typer.echo(json.dumps({k: s[k] for k in ("steps", "epochs", "examples_per_s", "train_seconds", "stopped_by_time")}))
 

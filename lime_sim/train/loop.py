@@ -147,6 +147,9 @@ def train(cfg: TrainConfig, progress: bool = True, log=print) -> dict:
 
     if resume:
         model = load_checkpoint(out)
+        if "use_gain" in cfg.model and bool(cfg.model["use_gain"]) != model.config.use_gain:
+            raise ValueError(f"{out} was trained with use_gain={model.config.use_gain}; resuming with "
+                             f"use_gain={cfg.model['use_gain']} (--no-gain) would mix two models")
         for k, v in cfg.model.items():  # training-only switches (e.g. noise_draws) may change on resume
             if k in ("noise_draws", "hidden_noise", "lambda_pose", "pose_grad"):
                 setattr(model.config, k, v)
@@ -166,6 +169,10 @@ def train(cfg: TrainConfig, progress: bool = True, log=print) -> dict:
             model.set_normalization(Normalization.fit(tr.psi))
         st = {"step": 0, "total_steps": None, "history": [], "elapsed_s": 0.0, "examples_seen": 0, "epoch": 0,
               "perm_pos": 0, "evals": {}}
+    if not model.config.use_gain:
+        log("w/o gain (use_gain=false): no gain tokens, no gain loss"
+            + ("" if model.config.pose_grad else "; the pose loss is detached (pose_grad=false), so only the head "
+               "trains and the backbone keeps its initial weights (pass --pose-grad to train it)"))
     model.train()
     model.to(device)
     model._mean, model._std = model._mean.to(device), model._std.to(device)

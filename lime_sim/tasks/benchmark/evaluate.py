@@ -74,6 +74,52 @@ class BenchmarkJudge:
         return out
 
 
+@JUDGES.register("benchmark_vlm")
+@dataclass
+class BenchmarkVLMJudge(BenchmarkJudge):
+    """The ground-truth benchmark judge plus the optional VLM judge (:mod:`lime_sim.tasks.benchmark.vlm_judge`).
+
+    ``success`` stays the ground truth. Every eligible frame is also sent to the VLM until its first
+    ``success`` verdict (an example succeeds if any eligible frame does, so later frames cannot change
+    it); the running VLM result is under ``vlm``: ``success`` (any frame so far), ``first_step``,
+    ``calls``, ``undecided`` (frames without a valid verdict: never a success) and the last verdict.
+    The API key comes from ``OPENAI_API_KEY`` (never stored in the run's config).
+    """
+
+    base_url: str = "http://localhost:8000/v1"
+    model: str = "qwen3-vl"
+    retries: int = 2
+    timeout_s: float = 60.0
+    temperature: float = 0.0
+    backoff_s: float = 0.5
+    send_start: bool = True  # also send the start view (exploration, perspective-shift)
+    _vlm: dict = field(default_factory=dict)
+
+    def reset(self, ctx: EpisodeContext, obs: Observation) -> dict:
+        from lime_sim.data.labellers.vlm import VLMConfig
+        from lime_sim.tasks.benchmark.vlm_judge import VLMJudge
+
+        self._client = VLMJudge(VLMConfig(base_url=self.base_url, model=self.model, retries=self.retries,
+                                          timeout_s=self.timeout_s, temperature=self.temperature,
+                                          backoff_s=self.backoff_s))
+        self._vlm = {"success": False, "first_step": None, "calls": 0, "undecided": 0, "verdict": None, "reason": ""}
+        return super().reset(ctx, obs)
+
+    def update(self, ctx: EpisodeContext, obs: Observation, step) -> dict:
+        out = super().update(ctx, obs, step)
+        v = self._vlm
+        if step.eligible and not v["success"]:
+            start = ctx.start_rgb if (self.send_start and self.family != "target_approaching") else None
+            verdict = self._client.judge(obs.rgb, step.intent, self.family, start)
+            v["calls"] += 1
+            v["undecided"] += verdict.status == "undecided"
+            v["verdict"], v["reason"] = verdict.status, verdict.reason
+            if verdict.success:
+                v["success"], v["first_step"] = True, int(step.step)
+        out["vlm"] = dict(v)
+        return out
+
+
 @RECORDERS.register("bench_frames")
 @dataclass
 class BenchFrames:
@@ -106,6 +152,23 @@ def _small(rgb: np.ndarray, width: int) -> np.ndarray:
     return np.ascontiguousarray(rgb[::s, ::s])
 
 
+class EvaluateError(ValueError):
+    """A bad evaluation request (unknown policy, unloadable checkpoint, unknown subset, ...): a usage error."""
+
+
+SUBSETS = ("quick", "full")
+ABLATION_SAMPLES = (1, 5, 10)
+#: Folder name of the "w/o gain" checkpoint next to the shipped one (``lime-sim train --no-gain --out ...``).
+NOGAIN_DIRNAME = "lime-small-nogain"
+
+
+def default_nogain_checkpoint() -> str:
+    """Where ``--ablations`` looks for the w/o-gain checkpoint when ``--nogain-ckpt`` is not given."""
+    from lime_sim.policy.lime import DEFAULT_CHECKPOINT
+
+    return str(DEFAULT_CHECKPOINT.parent / NOGAIN_DIRNAME)
+
+
 def policy_component(name: str, ckpt: str | None = None) -> dict:
     """A policy spec; ``lime@PATH`` selects a checkpoint, ``lime`` the shipped one."""
     if "@" in name:
@@ -114,17 +177,123 @@ def policy_component(name: str, ckpt: str | None = None) -> dict:
     return {"name": name, "params": params}
 
 
+def check_checkpoint(path: str | None, what: str = "lime") -> dict:
+    """Load the checkpoint (``None``: the shipped one) as the policy would; its config.json, or :class:`EvaluateError`."""
+    from lime_sim.policy.checkpoint import CheckpointError, load_checkpoint, read_config
+    from lime_sim.policy.lime import DEFAULT_CHECKPOINT
+
+    d = path or str(DEFAULT_CHECKPOINT)
+    if path is None and not (DEFAULT_CHECKPOINT / "config.json").is_file():
+        raise EvaluateError(f"{what}: no shipped checkpoint at {d}; train one (`lime-sim train`) and pass lime@DIR")
+    try:
+        load_checkpoint(d)
+        return read_config(d)
+    except (CheckpointError, OSError) as e:
+        raise EvaluateError(f"{what}: {d} is not a loadable LIME checkpoint folder: {e}") from None
+
+
+def validate_policies(policies: list[str]) -> None:
+    """Every name registered (with did-you-mean), no duplicates, every ``lime`` checkpoint loadable."""
+    from lime_sim.policy.base import POLICIES
+    from lime_sim.registry import RegistryError
+
+    if not policies:
+        raise EvaluateError("--policies is empty")
+    dup = sorted({p for p in policies if policies.count(p) > 1})
+    if dup:
+        raise EvaluateError(f"--policies lists {', '.join(dup)} more than once")
+    for p in policies:
+        name, at, ckpt = p.partition("@")
+        try:
+            POLICIES.get(name)
+        except RegistryError as e:
+            raise EvaluateError(f"--policies {p}: {e}") from None
+        if at and name != "lime":
+            raise EvaluateError(f"--policies {p}: only lime takes @CHECKPOINT_DIR")
+        if at and not ckpt:
+            raise EvaluateError(f"--policies {p}: empty checkpoint folder after '@'")
+        if name == "lime":
+            check_checkpoint(ckpt or None, f"--policies {p}")
+
+
+def check_subset(subset: str | None) -> None:
+    if subset not in (None, *SUBSETS):
+        raise EvaluateError(f"unknown subset {subset!r} (known: {', '.join(SUBSETS)})")
+
+
+def check_strategy(strategy: str) -> None:
+    from lime_sim.registry import RegistryError
+    from lime_sim.selection.strategies import STRATEGIES
+
+    try:
+        STRATEGIES.get(strategy)
+    except RegistryError as e:
+        raise EvaluateError(f"--strategy: {e}") from None
+
+
+def ablation_variants(policies: list[str], samples: int, strategy: str, nogain: str | None = None,
+                      nogain_only: bool = False) -> list[dict]:
+    """The ablation methods of the first ``lime`` entry: flow samples 1 / 5 / 10 (other than ``samples``), every
+    other selection strategy, and the w/o-gain checkpoint ``nogain`` when given (only that with ``nogain_only``)."""
+    from lime_sim.selection.strategies import STRATEGIES
+
+    lime = next((p for p in policies if p.partition("@")[0] == "lime"), None)
+    out: list[dict] = []
+    if lime is not None and not nogain_only:
+        for n in ABLATION_SAMPLES:
+            if n != samples:
+                out.append({"method": f"{lime} (n={n})", "policy": policy_component(lime), "n_samples": n,
+                            "strategy": strategy, "group": "ablation", "setting": f"flow samples {n}"})
+        for s in STRATEGIES.names():
+            if s != strategy:
+                out.append({"method": f"{lime} ({s})", "policy": policy_component(lime), "n_samples": samples,
+                            "strategy": s, "group": "ablation", "setting": f"selection {s}"})
+    if nogain:
+        out.append({"method": "lime w/o gain", "policy": policy_component("lime", nogain), "n_samples": samples,
+                    "strategy": strategy, "group": "ablation", "setting": "trained without the gain loss"})
+    return out
+
+
+def checkpoint_info(policy: dict) -> dict | None:
+    """Path, recorded weights sha256 and provenance of a ``lime`` policy spec's checkpoint; None for other policies."""
+    if policy.get("name") != "lime":
+        return None
+    from lime_sim.policy.lime import DEFAULT_CHECKPOINT
+
+    path = (policy.get("params") or {}).get("checkpoint") or str(DEFAULT_CHECKPOINT)
+    info: dict = {"path": str(path), "default": not (policy.get("params") or {}).get("checkpoint")}
+    try:
+        with open(os.path.join(path, "config.json")) as f:
+            meta = json.load(f)
+    except (OSError, ValueError) as e:
+        return {**info, "error": f"{type(e).__name__}: {e}"}
+    prov = meta.get("provenance") or {}
+    info.update(weights_sha256=meta.get("weights_sha256"),
+                use_gain=(meta.get("architecture") or {}).get("model", {}).get("use_gain"),
+                steps=prov.get("steps"), commit=prov.get("commit"), data=prov.get("data"))
+    return info
+
+
 def evaluate_run_config(policies: list[str], runs: int = 3, subset: str | None = "quick", path: str | None = None,
                         n_samples: int = 5, strategy: str = "mean", max_steps: int = 24, frames: bool = True,
-                        variants: list[dict] | None = None, backend: str = "pybullet"):
-    """The RunConfig of a benchmark evaluation: one episode per (method, run, example)."""
+                        variants: list[dict] | None = None, backend: str = "pybullet", judge: dict | None = None):
+    """The RunConfig of a benchmark evaluation: one episode per (method, run, example).
+
+    ``variants``: extra methods (see :func:`ablation_variants`); ``judge``: parameters of the VLM judge
+    (``base_url``, ``model``, ...) to run it alongside the ground truth (``benchmark_vlm``).
+    """
     from lime_sim.tasks.config import Component, EpisodeConfig, StopConfig, StrategyConfig
     from lime_sim.tasks.runs import RunConfig
 
+    check_subset(subset)
     body = load_benchmark(path, subset)
     p10, p90 = body["size_percentiles"]["p10"], body["size_percentiles"]["p90"]
-    methods = [{"method": p, "policy": policy_component(p), "n_samples": n_samples, "strategy": strategy} for p in policies]
+    methods = [{"method": p, "policy": policy_component(p), "n_samples": n_samples, "strategy": strategy,
+                "group": "main", "setting": ""} for p in policies]
     methods += variants or []
+    names = [m["method"] for m in methods]
+    if len(set(names)) != len(names):
+        raise EvaluateError(f"method names must be unique, got {names}")
     base = EpisodeConfig(
         task="evaluate", embodiment="free_camera", motion="teleport", scene="apartment", backend=backend,
         stop=StopConfig(max_steps=max_steps, budget=60.0, stop_on_success=False),
@@ -136,6 +305,10 @@ def evaluate_run_config(policies: list[str], runs: int = 3, subset: str | None =
     overrides = []
     for ex in body["examples"]:  # example-major: consecutive episodes share a scene (cached)
         K = ex["start"]["intrinsics"]
+        jparams = {"family": ex["family"], "kind": ex["kind"], "threshold": ex["predicate"].get("threshold", 1.0),
+                   "max_side": ex["target"]["max_side"], "p10": p10, "p90": p90}
+        jcomp = ({"name": "benchmark_vlm", "params": {**jparams, **judge}} if judge
+                 else {"name": "benchmark", "params": jparams})
         for m in methods:
             for r in range(runs):
                 overrides.append({
@@ -145,14 +318,24 @@ def evaluate_run_config(policies: list[str], runs: int = 3, subset: str | None =
                     "strategy": {"name": m["strategy"], "feasibility": False, "max_attempts": 1},
                     "intent": {"name": "fixed", "params": {"text": ex["intent"]}},
                     "target": ex["target"]["name"],
-                    "judge": {"name": "benchmark", "params": {
-                        "family": ex["family"], "kind": ex["kind"], "threshold": ex["predicate"].get("threshold", 1.0),
-                        "max_side": ex["target"]["max_side"], "p10": p10, "p90": p90}},
+                    "judge": jcomp,
                     "extras": {"target": {"T_world_goal": ex["reference"]["T_world_cam"]}, "example": ex["id"],
-                               "family": ex["family"], "method": m["method"], "run": r},
+                               "family": ex["family"], "method": m["method"], "run": r,
+                               "group": m.get("group", "main"), "setting": m.get("setting", "")},
                     "run_seed": 1000 * r + 17,
                 })
     return RunConfig(task="evaluate", seed=0, episode=base, overrides=overrides), body
+
+
+def benchmark_meta(body: dict, subset: str | None, rc=None) -> dict:
+    """What ``benchmark.json`` in the run folder holds: the benchmark's version and hash and, from the run config
+    ``rc``, every LIME method's checkpoint as it was when the evaluation started."""
+    meta = {"version": body["version"], "sha256": body["sha256"], "subset": subset or "full",
+            "n_examples": len(body["examples"])}
+    if rc is not None:
+        infos = {m: checkpoint_info(i["policy"]) for m, i in _methods_of(rc).items()}
+        meta["checkpoints"] = {m: c for m, c in infos.items() if c is not None}
+    return meta
 
 
 # ------------------------------------------------------------------------------------------------ report
@@ -162,8 +345,45 @@ def _mean_std(xs: list[float]) -> str:
     return f"{100 * np.mean(xs):.1f} ± {100 * np.std(xs):.1f}"
 
 
+def _last_line(err: str | None) -> str:
+    lines = [x for x in (err or "").strip().splitlines() if x.strip()]
+    return lines[-1].strip()[:200] if lines else "unknown error"
+
+
+def _methods_of(rc) -> dict[str, dict]:
+    """Per method (in run order): group, setting, samples, strategy and policy spec, from the overrides."""
+    out: dict[str, dict] = {}
+    for ov in rc.overrides:
+        ex = ov["extras"]
+        if ex["method"] not in out:
+            out[ex["method"]] = {"group": ex.get("group", "main"), "setting": ex.get("setting", ""),
+                                 "n_samples": ov.get("n_samples"), "strategy": (ov.get("strategy") or {}).get("name"),
+                                 "policy": ov.get("policy") or {}}
+    return out
+
+
+def _write_episode_listing(run_dir: str, rc, records: list[dict]) -> str:
+    """The generic run report (per-episode listing) as ``episodes.md``; ``report.md`` becomes the benchmark's."""
+    from lime_sim.tasks.runs import write_summary
+
+    write_summary(run_dir, rc, records)  # writes report.md (generic) and summary.json, deterministically
+    src, dst = os.path.join(run_dir, "report.md"), os.path.join(run_dir, "episodes.md")
+    with open(src) as f:
+        generic = f.read()
+    note = ("> Generic per-episode listing of this run folder. Its pooled numbers and heading mix every method "
+            "of the evaluation; the benchmark tables are in [report.md](report.md).\n\n")
+    with open(dst, "w") as f:
+        f.write(note + generic)
+    os.remove(src)
+    return dst
+
+
 def evaluate_report(run_dir: str, ckpt_note: str = "") -> dict:
-    """Tables (main, threshold sweep, efficiency, ablations), the qualitative figure, report.md."""
+    """The benchmark's ``report.md``: checkpoints, main table, ablations, efficiency, (VLM judge), figures.
+
+    Also ``evaluate.json`` (the numbers) and ``episodes.md`` (the generic per-episode listing).
+    Returns ``{"table", "markdown", "warnings", "checkpoints"}``.
+    """
     import yaml
 
     from lime_sim.tasks.runs import RunConfig, read_episodes
@@ -172,9 +392,11 @@ def evaluate_report(run_dir: str, ckpt_note: str = "") -> dict:
         data = yaml.safe_load(f)
     data.pop("type", None)
     rc = RunConfig.model_validate(data)
-    recs = {r["episode_id"]: r for r in read_episodes(os.path.join(run_dir, "episodes.jsonl"))}
+    records = read_episodes(os.path.join(run_dir, "episodes.jsonl"))
+    recs = {r["episode_id"]: r for r in records}
     with open(os.path.join(run_dir, "benchmark.json")) as f:
         meta = json.load(f)
+    minfo = _methods_of(rc)
     rows: dict[tuple[str, int], list[dict]] = {}
     for i, ov in enumerate(rc.overrides):
         r = recs.get(i)
@@ -182,9 +404,13 @@ def evaluate_report(run_dir: str, ckpt_note: str = "") -> dict:
             continue
         ex = ov["extras"]
         rows.setdefault((ex["method"], ex["run"]), []).append({**r, "family": ex["family"], "example": ex["example"], "ep": i})
-    methods = list(dict.fromkeys(m for m, _ in rows))
+    methods = [m for m in minfo if any(mm == m for mm, _ in rows)]
     fams = [*FAMILIES, "all"]
     table = {}
+    warnings = []
+    missing = len(rc.overrides) - len(recs)
+    if missing:
+        warnings.append(f"{missing} of {len(rc.overrides)} episodes have no result (interrupted? finish with --resume)")
     for m in methods:
         runs = sorted(r for mm, r in rows if mm == m)
         per = {f: {"sr": [], "ca": []} for f in fams}
@@ -192,9 +418,17 @@ def evaluate_report(run_dir: str, ckpt_note: str = "") -> dict:
         ms_inf: list[float] = []
         sweep = []
         errors = 0
+        n_eps = 0
+        first_error = None
+        vlm = {"sr": [], "agree": 0, "n": 0, "both": 0, "gt_only": 0, "vlm_only": 0, "neither": 0, "undecided": 0, "calls": 0}
+        have_vlm = False
         for r in runs:
             eps = rows[(m, r)]
-            errors += sum(e["status"] != "ok" for e in eps)
+            n_eps += len(eps)
+            bad = [e for e in eps if e["status"] != "ok"]
+            errors += len(bad)
+            if bad and first_error is None:
+                first_error = _last_line(bad[0].get("error"))
             for f in fams:
                 sel = [e for e in eps if f == "all" or e["family"] == f]
                 if not sel:
@@ -207,40 +441,118 @@ def evaluate_report(run_dir: str, ckpt_note: str = "") -> dict:
             if ta:
                 sw = np.array([e["judge"]["final"].get("sweep_stage1", [False] * len(THRESHOLD_SWEEP)) for e in ta], dtype=float)
                 sweep.append(sw.mean(axis=0))
-        table[m] = {"runs": len(runs), "errors": errors,
+            if rc.overrides[eps[0]["ep"]]["judge"]["name"] == "benchmark_vlm":
+                have_vlm = True
+                ok = [e for e in eps if e["status"] == "ok"]
+                vs = []
+                for e in ok:
+                    v = (e.get("judge", {}).get("final") or {}).get("vlm") or {}
+                    g, s = bool(e["success"]), bool(v.get("success", False))
+                    vs.append(s)
+                    vlm["n"] += 1
+                    vlm["agree"] += g == s
+                    vlm["both" if g and s else "gt_only" if g else "vlm_only" if s else "neither"] += 1
+                    vlm["undecided"] += int(v.get("undecided", 0))
+                    vlm["calls"] += int(v.get("calls", 0))
+                if ok:
+                    vlm["sr"].append(float(np.mean(vs)))
+        if errors:
+            warnings.append(f"{m}: {errors} of {n_eps} episodes errored (counted as failures); first: {first_error}")
+        table[m] = {"runs": len(runs), "episodes": n_eps, "errors": errors, "first_error": first_error,
+                    "group": minfo[m]["group"], "setting": minfo[m]["setting"], "n_samples": minfo[m]["n_samples"],
+                    "strategy": minfo[m]["strategy"],
                     **{f"SR_{f}": _mean_std(per[f]["sr"]) for f in fams}, **{f"CASR_{f}": _mean_std(per[f]["ca"]) for f in fams},
                     **{f"steps_{f}": (f"{np.mean(eff[f]):.2f}" if eff[f] else "–") for f in fams},
                     "ms_per_inference": float(np.median(ms_inf)) if ms_inf else None,
                     "sweep": (np.mean(sweep, axis=0).tolist() if sweep else None),
+                    **({"vlm": {**{k: v for k, v in vlm.items() if k != "sr"}, "SR_all": _mean_std(vlm["sr"]),
+                                "agreement": (vlm["agree"] / vlm["n"]) if vlm["n"] else None}} if have_vlm else {}),
                     "_sr": {f: per[f]["sr"] for f in fams}, "_ca": {f: per[f]["ca"] for f in fams}}
+    # ---- checkpoints actually used (per LIME method row); nothing when no LIME method ran
+    stored = meta.get("checkpoints") or {}
+    ckpts = {m: (stored.get(m) or checkpoint_info(minfo[m]["policy"])) for m in methods if minfo[m]["policy"].get("name") == "lime"}
     # ---- markdown
+    main = [m for m in methods if table[m]["group"] == "main"]
+    abl = [m for m in methods if table[m]["group"] != "main"]
     L = [f"# Benchmark evaluation\n\nbenchmark **{meta['version']}** ({meta['subset']}, {meta['n_examples']} examples), "
-         f"sha256 `{meta['sha256']}`. {ckpt_note}\n\nSR / CA-SR in %, mean ± std over runs. CA-SR: every camera centre "
-         "up to the first success keeps 0.15 m from the scene point cloud.\n"]
-    L.append("## Main table\n\n| method | runs | " + " | ".join(f"SR {f}" for f in fams) + " | " +
-             " | ".join(f"CA-SR {f}" for f in fams) + " |\n|" + "---|" * (2 + 2 * len(fams)))
-    for m, t in table.items():
-        L.append(f"| {m} | {t['runs']} | " + " | ".join(t[f"SR_{f}"] for f in fams) + " | " + " | ".join(t[f"CASR_{f}"] for f in fams) + " |")
+         f"sha256 `{meta['sha256']}`." + (f" {ckpt_note}" if ckpt_note else "") +
+         "\n\nSR / CA-SR in %, mean ± std over runs. CA-SR: every camera centre up to the first success keeps "
+         "0.15 m from the scene point cloud. Errored episodes count as failures.\n"]
+    if ckpts:
+        L.append("## Checkpoints evaluated\n\n| methods | checkpoint | weights sha256 | use_gain | training steps | commit |\n"
+                 "|---|---|---|---|---|---|")
+        groups: dict[str, list[str]] = {}
+        for m, c in ckpts.items():  # one row per checkpoint, naming every method row that used it
+            groups.setdefault(json.dumps(c, sort_keys=True), []).append(m)
+        for key, ms in groups.items():
+            c = json.loads(key)
+            if c.get("error"):
+                L.append(f"| {', '.join(ms)} | `{c['path']}` | unreadable: {c['error']} | – | – | – |")
+                continue
+            L.append(f"| {', '.join(ms)} | `{c['path']}`{' (shipped default)' if c.get('default') else ''} | "
+                     f"`{c.get('weights_sha256') or 'not recorded'}` | {c.get('use_gain')} | {c.get('steps') or '–'} | "
+                     f"{(c.get('commit') or '–')[:12]} |")
+        L.append("")
+
+    def _table(ms: list[str], extra_cols: list[str], extra) -> list[str]:
+        out = ["| method | " + "".join(f"{c} | " for c in extra_cols) + "runs | errored episodes | " +
+               " | ".join(f"SR {f}" for f in fams) + " | " + " | ".join(f"CA-SR {f}" for f in fams) +
+               " |\n|" + "---|" * (3 + len(extra_cols) + 2 * len(fams))]
+        for m in ms:
+            t = table[m]
+            out.append(f"| {m} | " + "".join(f"{x} | " for x in extra(m)) + f"{t['runs']} | {t['errors']} / {t['episodes']} | " +
+                       " | ".join(t[f"SR_{f}"] for f in fams) + " | " + " | ".join(t[f"CASR_{f}"] for f in fams) + " |")
+        return out
+
+    L.append("## Main table\n")
+    L += _table(main, [], lambda m: [])
+    if abl:
+        ref = next((m for m in main if minfo[m]["policy"].get("name") == "lime"), None)
+        L.append("\n## Ablations\n\nThe reference row is the main table's LIME entry; each other row changes one thing.\n")
+        L += _table(([ref] if ref else []) + abl, ["setting", "samples", "selection"],
+                    lambda m: [table[m]["setting"] or "reference", table[m]["n_samples"], table[m]["strategy"]])
+    elif any(minfo[m]["policy"].get("name") == "lime" for m in main):
+        L.append("\n## Ablations\n\nNot run (pass `--ablations`: flow samples 1 / 5 / 10, the other selection "
+                 "strategies, and the w/o-gain checkpoint when present).")
     L.append("\n## Efficiency\n\n| method | " + " | ".join(f"steps to success ({f})" for f in fams) + " | ms / inference |\n|" + "---|" * (2 + len(fams)))
-    for m, t in table.items():
+    for m in main + abl:
+        t = table[m]
         ms = f"{t['ms_per_inference']:.1f}" if t["ms_per_inference"] is not None else "–"
         L.append(f"| {m} | " + " | ".join(t[f"steps_{f}"] for f in fams) + f" | {ms} |")
+    if any("vlm" in t for t in table.values()):
+        L.append("\n## VLM judge vs ground truth\n\nThe tables above use the ground-truth judges. The VLM judge saw "
+                 "every eligible frame until its first positive verdict; a frame without a valid verdict after the "
+                 "retries is *undecided* and never a success. Agreement: same per-episode verdict as the ground truth.\n")
+        L.append("| method | episodes | GT SR all | VLM SR all | agreement | both succeed | GT only | VLM only | neither | "
+                 "VLM calls | undecided frames |\n|" + "---|" * 11)
+        for m in main + abl:
+            v = table[m].get("vlm")
+            if not v:
+                continue
+            ag = f"{100 * v['agreement']:.1f} %" if v["agreement"] is not None else "–"
+            L.append(f"| {m} | {v['n']} | {table[m]['SR_all']} | {v['SR_all']} | {ag} | {v['both']} | {v['gt_only']} | "
+                     f"{v['vlm_only']} | {v['neither']} | {v['calls']} | {v['undecided']} |")
+    if warnings:
+        L.append("\n## Warnings\n\n" + "\n".join(f"- {w}" for w in warnings))
     pics = {}
-    sweep_png = _sweep_png(os.path.join(run_dir, "threshold_sweep.png"), table)
+    sweep_png = _sweep_png(os.path.join(run_dir, "threshold_sweep.png"), {m: table[m] for m in main})
     if sweep_png:
         pics["threshold sweep (stage-1 SR, target-approaching)"] = sweep_png
-    qual = _qualitative_png(os.path.join(run_dir, "qualitative.png"), rc, recs, run_dir)
+    qual = _qualitative_png(os.path.join(run_dir, "qualitative.png"), rc, recs, run_dir, methods=main)
     if qual:
         pics["qualitative: start view and each method's first successful (or final) frame"] = qual
     for k, v in pics.items():
         L.append(f"\n## {k}\n\n![{k}]({os.path.basename(v)})\n")
+    L.append("\nPer-episode listing: [episodes.md](episodes.md).")
     text = "\n".join(L) + "\n"
-    with open(os.path.join(run_dir, "evaluate.md"), "w") as f:
+    _write_episode_listing(run_dir, rc, records)
+    with open(os.path.join(run_dir, "report.md"), "w") as f:
         f.write(text)
     clean = {m: {k: v for k, v in t.items() if not k.startswith("_")} for m, t in table.items()}
     with open(os.path.join(run_dir, "evaluate.json"), "w") as f:
-        json.dump(clean, f, indent=1)
-    return {"table": table, "markdown": text}
+        json.dump({"methods": clean, "checkpoints": ckpts, "benchmark": {k: meta[k] for k in ("version", "sha256", "subset", "n_examples")},
+                   "warnings": warnings}, f, indent=1)
+    return {"table": table, "markdown": text, "warnings": warnings, "checkpoints": ckpts}
 
 
 def _sweep_png(path: str, table: dict) -> str | None:
@@ -267,14 +579,14 @@ def _sweep_png(path: str, table: dict) -> str | None:
     return path
 
 
-def _qualitative_png(path: str, rc, recs: dict, run_dir: str) -> str | None:
+def _qualitative_png(path: str, rc, recs: dict, run_dir: str, methods: list[str] | None = None) -> str | None:
     import imageio.v2 as imageio
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    methods = list(dict.fromkeys(ov["extras"]["method"] for ov in rc.overrides))
+    methods = methods or list(dict.fromkeys(ov["extras"]["method"] for ov in rc.overrides))
     picks = []
     for fam in FAMILIES:
         for i, ov in enumerate(rc.overrides):
@@ -290,10 +602,10 @@ def _qualitative_png(path: str, rc, recs: dict, run_dir: str) -> str | None:
             axes[row, col].axis("off")
         for i, ov in enumerate(rc.overrides):
             ex = ov["extras"]
-            if ex["example"] != exid or ex["run"] != 0:
+            if ex["example"] != exid or ex["run"] != 0 or ex["method"] not in methods:
                 continue
             epd = os.path.join(run_dir, "episodes", f"ep_{i:05d}")
-            if row is not None and os.path.exists(os.path.join(epd, "start.png")) and axes[row, 0].images == []:
+            if os.path.exists(os.path.join(epd, "start.png")) and not len(axes[row, 0].images):
                 axes[row, 0].imshow(imageio.imread(os.path.join(epd, "start.png")))
                 axes[row, 0].set_title(f"{fam}\n\"{text}\"", fontsize=6)
             col = 1 + methods.index(ex["method"])
@@ -302,6 +614,8 @@ def _qualitative_png(path: str, rc, recs: dict, run_dir: str) -> str | None:
                 axes[row, col].imshow(imageio.imread(fp))
                 ok = recs.get(i, {}).get("success")
                 axes[row, col].set_title(f"{ex['method']}: {'success' if ok else 'fail'}", fontsize=7, color="green" if ok else "red")
+            elif recs.get(i, {}).get("status") == "error":
+                axes[row, col].set_title(f"{ex['method']}: episode error", fontsize=7, color="red")
     fig.tight_layout()
     fig.savefig(path)
     plt.close(fig)
