@@ -42,7 +42,7 @@ def _train_cmd(tcfg: dict) -> str:
 def _stage_line(ev: dict) -> str:
     return (f"{ev.get('schedule', 'step cosine')}, {ev['steps']} steps ({ev['epochs']:.2f} epochs over {ev['train_examples']} "
             f"balanced examples from {ev['train_frames']} start frames), {ev['train_seconds'] / 60:.1f} min, "
-            f"**{ev['examples_per_s']:.1f} examples/s** in its last (resumed) run"
+            f"**{ev['examples_per_s']:.1f} examples/s** in its last run segment"
             + (" — ended by the time budget." if ev["stopped_by_time"] else "."))
 
 
@@ -74,7 +74,7 @@ def write_report(ckpt: str, data: str, val_data: str | None = None, timings: str
       f"(2 shared CPU cores, device `{ev['device']}`, {ev['threads']} torch threads) and written by "
       "`lime-sim train-report`.\n")
     a("## Commands\n")
-    a("```bash\nbash scripts/train_default.sh   # = the four commands below, then this report\n")
+    a("```bash\nbash scripts/train_default.sh   # = the commands below, then this report\n")
     mc, vc = dmeta["config"], (vmeta or {}).get("config", {})
     a(f"lime-sim mine --split train --scenes {mc['scenes']} --workers {mc['workers']} --out {data}")
     if vmeta:
