@@ -98,3 +98,18 @@ def test_perspective_predicates(world):
     assert not perspective_ok("other_side", inst, T0, T0, v0, INTR)
     with pytest.raises(ValueError, match="unknown perspective"):
         perspective_ok("sideways", inst, T0, T0, v0, INTR)
+
+
+def test_surface_samples_belong_to_their_own_instance_across_scenes():
+    """Scenes come and go during generation and evaluation; CPython reuses the memory (and the id())
+    of dead instances, so a cache keyed by id() handed new instances a dead one's samples."""
+    from lime_sim.tasks.benchmark.judges import surface_samples
+    from lime_sim.world.catalog import load_scene
+
+    for seed in (9000, 9001, 9002, 9003):
+        scene = load_scene("apartment", seed)
+        for inst in scene.objects:
+            pts, _ = surface_samples(inst, 200)
+            lo, hi = inst.aabb
+            assert np.all(pts >= lo - 1e-6) and np.all(pts <= hi + 1e-6), (seed, inst.name)
+        del scene

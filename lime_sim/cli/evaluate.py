@@ -16,7 +16,7 @@ def evaluate(
     policies: str = typer.Option("lime,random,explorer,oracle", help="Comma-separated policies; lime@CKPT_DIR picks a checkpoint."),
     runs: int = typer.Option(3, min=1, help="Runs per method (mean ± std)."),
     subset: str = typer.Option("quick", help="quick (30 examples) or full (425)."),
-    benchmark: str = typer.Option(None, help="Benchmark JSON (default the shipped lime-bench-v1)."),
+    benchmark: str = typer.Option(None, help="Benchmark JSON (default the shipped lime-bench-v2)."),
     samples: int = typer.Option(5, min=1, help="Flow samples per step."),
     strategy: str = typer.Option("mean", help="Selection strategy (the paper uses mean)."),
     max_steps: int = typer.Option(24, min=1, help="Step cap per episode; 24 lets fixed-step methods (explorer: cost 2.5–3 per move) spend the budget of 60."),
@@ -109,7 +109,7 @@ def evaluate(
 
 @app.command("generate")
 def generate(
-    out: str = typer.Option(None, help="Where to write the benchmark JSON (default scenes/benchmarks/lime-bench-v1.json)."),
+    out: str = typer.Option(None, help="Where to write the benchmark JSON (default scenes/benchmarks/lime-bench-v2.json)."),
     scenes: int = typer.Option(105, help="Target number of scenes (from the bench seed split)."),
     seed: int = typer.Option(0, help="Generator seed."),
 ) -> None:
@@ -123,7 +123,7 @@ def generate(
 
 @app.command("stats")
 def stats(
-    path: str = typer.Option(None, help="Benchmark JSON (default: the shipped lime-bench-v1)."),
+    path: str = typer.Option(None, help="Benchmark JSON (default: the shipped lime-bench-v2)."),
     subset: str = typer.Option("full", help="full or quick."),
 ) -> None:
     """The statistics table: pairs, examples, median/p90 translation and rotation per family."""

@@ -29,7 +29,7 @@ from lime_sim.tasks.benchmark.judges import (
 )
 from lime_sim.world.splits import SPLITS
 
-VERSION = "lime-bench-v1"
+VERSION = "lime-bench-v2"
 FAMILIES = ("target_approaching", "exploration", "perspective_shift")
 QUOTAS = {"target_approaching": 152, "exploration": 142, "perspective_shift": 131}
 W, H = 640, 360

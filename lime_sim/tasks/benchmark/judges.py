@@ -31,19 +31,20 @@ THRESHOLD_SWEEP = ((0.8, 1.2), (1.0, 1.5), (1.2, 1.8), (1.4, 2.1), (1.6, 2.4))
 
 
 
-_SAMPLES: dict[tuple[int, int], tuple[np.ndarray, np.ndarray]] = {}
-
-
 def surface_samples(instance, n: int = 1500) -> tuple[np.ndarray, np.ndarray]:
-    """Seeded surface points and outward normals of an instance (cached per instance object)."""
-    key = (id(instance), n)
-    if key not in _SAMPLES:
+    """Seeded surface points and outward normals of an instance, cached on the instance itself.
+
+    (A process-wide cache keyed by ``id(instance)`` handed a new scene's instance the samples of a
+    dead one whose id Python had reused — verdicts then depended on garbage-collection timing.)
+    """
+    cache = instance.__dict__.setdefault("_surface_samples", {})
+    if n not in cache:
         import trimesh
 
         m = instance.mesh()
         pts, face = trimesh.sample.sample_surface(m, n, seed=instance.id)
-        _SAMPLES[key] = (np.asarray(pts), np.asarray(m.face_normals[face]))
-    return _SAMPLES[key]
+        cache[n] = (np.asarray(pts), np.asarray(m.face_normals[face]))
+    return cache[n]
 
 
 @dataclass
