@@ -3,11 +3,10 @@
 from __future__ import annotations
 
 import json
-import threading
-from http.server import BaseHTTPRequestHandler, HTTPServer
 
 import numpy as np
 import pytest
+from fake_openai import FakeChat, serve_fake_chat
 
 from lime_sim.data.balance import BalanceConfig, balance
 from lime_sim.data.intents import HELDOUT_TEMPLATES, TEMPLATES, all_templates
@@ -125,33 +124,10 @@ def test_schema_accepts_fenced_reply():
     assert validate_label("```json\n" + json.dumps(GOOD) + "\n```").motion_type == "turn_left"
 
 
-class _FakeVLM(BaseHTTPRequestHandler):
-    replies: list[str] = []
-    bodies: list[dict] = []
-
-    def do_POST(self):
-        body = json.loads(self.rfile.read(int(self.headers["Content-Length"])))
-        type(self).bodies.append(body)
-        content = type(self).replies.pop(0) if type(self).replies else "{}"
-        out = json.dumps({"choices": [{"message": {"role": "assistant", "content": content}}]}).encode()
-        self.send_response(200)
-        self.send_header("Content-Type", "application/json")
-        self.send_header("Content-Length", str(len(out)))
-        self.end_headers()
-        self.wfile.write(out)
-
-    def log_message(self, *a):
-        pass
-
-
 @pytest.fixture()
 def fake_vlm():
-    srv = HTTPServer(("127.0.0.1", 0), _FakeVLM)
-    th = threading.Thread(target=srv.serve_forever, daemon=True)
-    th.start()
-    _FakeVLM.replies, _FakeVLM.bodies = [], []
-    yield f"http://127.0.0.1:{srv.server_address[1]}/v1"
-    srv.shutdown()
+    with serve_fake_chat() as url:
+        yield url
 
 
 def _img_ctx():
@@ -161,12 +137,12 @@ def _img_ctx():
 
 
 def test_vlm_labeller_retries_then_validates(fake_vlm):
-    _FakeVLM.replies = ['{"motion_type": "nope"}', json.dumps(GOOD)]
+    FakeChat.replies = ['{"motion_type": "nope"}', json.dumps(GOOD)]
     lab = VLMLabeller(base_url=fake_vlm, model="m", backoff_s=0.0)
     out = lab.label(_img_ctx(), np.random.default_rng(0))
     assert out is not None and out.caption_short == GOOD["caption_short"]
     assert lab.stats["invalid"] == 1 and lab.stats["ok"] == 1
-    body = _FakeVLM.bodies[0]
+    body = FakeChat.bodies[0]
     user = body["messages"][1]["content"]
     assert body["model"] == "m" and body["messages"][0]["role"] == "system"
     assert sum(p["type"] == "image_url" for p in user) == 2
@@ -174,7 +150,7 @@ def test_vlm_labeller_retries_then_validates(fake_vlm):
 
 
 def test_vlm_labeller_drops_after_retries(fake_vlm):
-    _FakeVLM.replies = ["garbage", "still garbage", "{}"]
+    FakeChat.replies = ["garbage", "still garbage", "{}"]
     lab = VLMLabeller(base_url=fake_vlm, retries=2, backoff_s=0.0)
     assert lab.label(_img_ctx(), np.random.default_rng(0)) is None
     assert lab.stats["dropped"] == 1 and lab.stats["requests"] == 3

@@ -2,44 +2,18 @@
 
 import json
 import os
-import threading
-from http.server import BaseHTTPRequestHandler, HTTPServer
 
 import numpy as np
 import pytest
+from fake_openai import FakeChat, serve_fake_chat
 
 from lime_sim.tasks.benchmark.vlm_judge import FAMILY_CRITERIA, VerdictError, VLMJudge, parse_verdict
 
 
-class _FakeJudge(BaseHTTPRequestHandler):
-    replies: list[str] = []
-    bodies: list[dict] = []
-    default = "{}"
-
-    def do_POST(self):
-        body = json.loads(self.rfile.read(int(self.headers["Content-Length"])))
-        type(self).bodies.append(body)
-        content = type(self).replies.pop(0) if type(self).replies else type(self).default
-        out = json.dumps({"choices": [{"message": {"role": "assistant", "content": content}}]}).encode()
-        self.send_response(200)
-        self.send_header("Content-Type", "application/json")
-        self.send_header("Content-Length", str(len(out)))
-        self.end_headers()
-        self.wfile.write(out)
-
-    def log_message(self, *a):
-        pass
-
-
 @pytest.fixture()
 def fake_judge():
-    srv = HTTPServer(("127.0.0.1", 0), _FakeJudge)
-    th = threading.Thread(target=srv.serve_forever, daemon=True)
-    th.start()
-    _FakeJudge.replies, _FakeJudge.bodies, _FakeJudge.default = [], [], "{}"
-    yield f"http://127.0.0.1:{srv.server_address[1]}/v1"
-    srv.shutdown()
-    srv.server_close()
+    with serve_fake_chat() as url:
+        yield url
 
 
 RGB = np.full((24, 32, 3), 120, np.uint8)
@@ -57,13 +31,13 @@ def test_parse_verdict_accepts_only_the_schema():
 
 
 def test_malformed_replies_are_retried_then_validated(fake_judge):
-    _FakeJudge.replies = ["I think so!", '{"success": "yes", "reason": "x"}',
+    FakeChat.replies = ["I think so!", '{"success": "yes", "reason": "x"}',
                           '{"success": true, "reason": "the red armchair is close and fully visible"}']
     j = VLMJudge(base_url=fake_judge, model="judge-m", retries=2, backoff_s=0.0)
     v = j.judge(RGB, "go to the red armchair", "target_approaching")
     assert v.success and v.status == "success" and v.attempts == 3 and len(v.errors) == 2
     assert j.stats == {"requests": 3, "invalid": 2, "errors": 0, "undecided": 0, "ok": 1}
-    body = _FakeJudge.bodies[0]
+    body = FakeChat.bodies[0]
     assert body["model"] == "judge-m" and body["messages"][0]["role"] == "system"
     assert "JSON" in body["messages"][0]["content"]
     user = body["messages"][1]["content"]
@@ -74,12 +48,12 @@ def test_malformed_replies_are_retried_then_validated(fake_judge):
 
 
 def test_repeated_failure_is_undecided_never_success(fake_judge):
-    _FakeJudge.default = '{"success": "maybe", "reason": "hm"}'
+    FakeChat.default = '{"success": "maybe", "reason": "hm"}'
     j = VLMJudge(base_url=fake_judge, retries=1, backoff_s=0.0)
     v = j.judge(RGB, "look under the table", "perspective_shift", start_rgb=RGB)
     assert v.status == "undecided" and not v.success and v.attempts == 2
     assert j.stats["requests"] == 2 and j.stats["undecided"] == 1
-    assert sum(p["type"] == "image_url" for p in _FakeJudge.bodies[0]["messages"][1]["content"]) == 2  # start + current
+    assert sum(p["type"] == "image_url" for p in FakeChat.bodies[0]["messages"][1]["content"]) == 2  # start + current
     # an unreachable endpoint is undecided too (and never raises)
     dead = VLMJudge(base_url="http://127.0.0.1:9/v1", retries=0, timeout_s=2.0, backoff_s=0.0)
     v = dead.judge(RGB, "look under the table", "perspective_shift")
@@ -92,7 +66,7 @@ def test_evaluate_with_vlm_judge_reports_agreement(fake_judge, tmp_path):
     from lime_sim.tasks.benchmark.evaluate import benchmark_meta, evaluate_report, evaluate_run_config
     from lime_sim.tasks.runs import RunConfig, run
 
-    _FakeJudge.default = '{"success": true, "reason": "the target is right there"}'
+    FakeChat.default = '{"success": true, "reason": "the target is right there"}'
     rc, body = evaluate_run_config(["oracle"], runs=1, subset="quick",
                                    judge={"base_url": fake_judge, "model": "fake", "backoff_s": 0.0})
     rc = RunConfig.model_validate({**rc.model_dump(mode="json"), "overrides": rc.overrides[:1]})
@@ -104,7 +78,7 @@ def test_evaluate_with_vlm_judge_reports_agreement(fake_judge, tmp_path):
     assert rec["status"] == "ok", rec.get("error")
     vlm = rec["judge"]["final"]["vlm"]
     assert vlm["success"] and vlm["first_step"] == 1 and vlm["calls"] == 1  # stops asking after the first success
-    assert len(_FakeJudge.bodies) == 1
+    assert len(FakeChat.bodies) == 1
     rep = evaluate_report(d)
     t = rep["table"]["oracle"]["vlm"]
     assert t["n"] == 1 and t["calls"] == 1 and t["agreement"] == float(rec["success"])

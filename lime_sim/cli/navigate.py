@@ -9,7 +9,7 @@ from typing import NoReturn
 
 import typer
 
-from lime_sim.cli.options import BACKEND_HELP, backend_option
+from lime_sim.cli.options import BACKEND_HELP, backend_option, check_policy, check_strategy
 from lime_sim.cli.scan import demo_app
 
 SMALL_CAMERA = {"width": 320, "height": 180, "f": 150.0, "preview_width": 160}
@@ -32,28 +32,9 @@ def _fail(msg: str) -> NoReturn:
 
 def _check_policies(names: list[str], hint: str = "--policy") -> list[str]:
     """Every name must be a registered policy (the registry's message has "did you mean")."""
-    from lime_sim.policy import POLICIES
-    from lime_sim.registry import RegistryError
-
     if not names:
         raise typer.BadParameter("give at least one policy", param_hint=hint)
-    for n in names:
-        try:
-            POLICIES.get(n)
-        except RegistryError as e:
-            raise typer.BadParameter(str(e), param_hint=hint) from None
-    return names
-
-
-def _check_strategy(name: str) -> str:
-    from lime_sim.registry import RegistryError
-    from lime_sim.selection import STRATEGIES
-
-    try:
-        STRATEGIES.get(name)
-    except RegistryError as e:
-        raise typer.BadParameter(str(e), param_hint="--strategy") from None
-    return name
+    return [check_policy(n, hint) for n in names]
 
 
 def _check_robots(names: list[str], hint: str = "--robot") -> list[str]:
@@ -281,7 +262,7 @@ def register(app: typer.Typer) -> None:
             return
         # validate everything up front: a usage error, not a traceback or an episode error minutes later
         policies = _check_policies(_split(policy))
-        _check_strategy(strategy)
+        check_strategy(strategy)
         _check_robots([robot])
         if episodes > 0:
             try:

@@ -15,3 +15,32 @@ def backend_option(name: str) -> str:
         return check_backend_name(name)
     except ValueError as e:
         raise typer.BadParameter(str(e)) from None
+
+
+def _registered(registry, name: str, hint: str) -> str:
+    """``name`` when ``registry`` has it; else a usage error carrying the registry's "did you mean"."""
+    try:
+        registry.get(name)
+    except KeyError as e:
+        raise typer.BadParameter(str(e), param_hint=hint) from None
+    return name
+
+
+def check_policy(name: str, hint: str = "--policy") -> str:
+    from lime_sim.policy import POLICIES, policy_names
+
+    policy_names()  # registers the built-in policies
+    return _registered(POLICIES, name, hint)
+
+
+def check_strategy(name: str, hint: str = "--strategy") -> str:
+    from lime_sim.selection import STRATEGIES
+
+    return _registered(STRATEGIES, name, hint)
+
+
+def check_judge(name: str, hint: str = "--judge") -> str:
+    import lime_sim.tasks  # noqa: F401  (registers the task judges)
+    from lime_sim.tasks.components import JUDGES
+
+    return _registered(JUDGES, name, hint)

@@ -12,7 +12,7 @@ from typing import NoReturn
 
 import typer
 
-from lime_sim.cli.options import BACKEND_HELP, backend_option
+from lime_sim.cli.options import BACKEND_HELP, backend_option, check_judge, check_policy, check_strategy
 
 #: ``--renderer`` values per backend (SAPIEN: its camera shaders; the PyBullet names mean its default, minimal)
 PYBULLET_RENDERERS = ("auto", "tiny", "egl")
@@ -32,38 +32,6 @@ def fail(message: str, code: int = 2) -> NoReturn:
     """Print ``error: message`` on stderr and exit (2: bad input, 1: the run itself failed)."""
     typer.echo(f"error: {message}", err=True)
     raise typer.Exit(code)
-
-
-def check_policy(name: str, hint: str = "--policy") -> str:
-    from lime_sim.policy import POLICIES, policy_names
-
-    policy_names()  # registers the built-in policies
-    try:
-        POLICIES.get(name)
-    except KeyError as e:
-        raise typer.BadParameter(str(e), param_hint=hint) from None
-    return name
-
-
-def check_strategy(name: str, hint: str = "--strategy") -> str:
-    from lime_sim.selection import STRATEGIES
-
-    try:
-        STRATEGIES.get(name)
-    except KeyError as e:
-        raise typer.BadParameter(str(e), param_hint=hint) from None
-    return name
-
-
-def check_judge(name: str, hint: str = "--judge") -> str:
-    import lime_sim.tasks  # noqa: F401  (registers the task judges)
-    from lime_sim.tasks.components import JUDGES
-
-    try:
-        JUDGES.get(name)
-    except KeyError as e:
-        raise typer.BadParameter(str(e), param_hint=hint) from None
-    return name
 
 
 def check_renderer(renderer: str, backend: str) -> str:

@@ -7,7 +7,7 @@ import os
 
 import typer
 
-from lime_sim.cli.options import BACKEND_HELP, backend_option
+from lime_sim.cli.options import BACKEND_HELP, backend_option, check_policy, check_strategy
 from lime_sim.cli.run import RENDERER_HELP
 
 #: scan_episode_config's fields → ``scan`` options (for validation errors)
@@ -35,10 +35,8 @@ def _scan(scene, seed, target, policy, ckpt, strategy, views, samples, intent, o
     from pydantic import ValidationError
 
     from lime_sim.cli.run import (
-        check_policy,
         check_renderer,
         check_resume,
-        check_strategy,
         fail,
         run_or_fail,
         validation_error,
@@ -127,9 +125,7 @@ def register(app: typer.Typer) -> None:
         from pydantic import ValidationError
 
         from lime_sim.cli.run import (
-            check_policy,
             check_resume,
-            check_strategy,
             fail,
             run_or_fail,
             validation_error,
