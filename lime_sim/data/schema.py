@@ -91,17 +91,20 @@ class PairLabel(_M):
         return self
 
 
+def unfence(text: str) -> str:
+    """A model reply's JSON: the body of a ```json fenced block when there is one, else the text."""
+    m = re.search(r"```(?:json)?\s*(.*?)```", text, re.S)
+    return (m.group(1) if m else text).strip()
+
+
 def validate_label(data: object) -> PairLabel:
     """A :class:`PairLabel` from a dict or a JSON string (fenced code blocks allowed); raises :class:`LabelError`."""
     if isinstance(data, PairLabel):
         return data
     if isinstance(data, (str, bytes)):
         text = data.decode() if isinstance(data, bytes) else data
-        m = re.search(r"```(?:json)?\s*(.*?)```", text, re.S)
-        if m:
-            text = m.group(1)
         try:
-            data = json.loads(text)
+            data = json.loads(unfence(text))
         except json.JSONDecodeError as e:
             raise LabelError(f"label is not valid JSON: {e}") from None
     if not isinstance(data, dict):

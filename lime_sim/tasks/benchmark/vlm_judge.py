@@ -22,7 +22,6 @@ Ground truth stays the benchmark's judge; ``lime-sim evaluate --judge vlm`` runs
 from __future__ import annotations
 
 import json
-import re
 import time
 import urllib.error
 from dataclasses import dataclass, field
@@ -30,6 +29,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from lime_sim.data.labellers.vlm import VLMConfig, VLMLabeller, _png_data_url
+from lime_sim.data.schema import unfence
 
 SYSTEM_PROMPT = """You are the judge of an embodied camera-motion benchmark.
 A person gave a request (the intent) to a camera that can move freely in a room. The camera moved and
@@ -90,12 +90,8 @@ def parse_verdict(content: object) -> tuple[bool, str]:
     """``(success, reason)`` from a reply (a JSON string, fenced code blocks allowed); raises :class:`VerdictError`."""
     if not isinstance(content, str):
         raise VerdictError(f"reply content must be a string, got {type(content).__name__}")
-    text = content.strip()
-    m = re.search(r"```(?:json)?\s*(.*?)```", text, re.S)
-    if m:
-        text = m.group(1).strip()
     try:
-        data = json.loads(text)
+        data = json.loads(unfence(content))
     except json.JSONDecodeError as e:
         raise VerdictError(f"verdict is not valid JSON: {e}") from None
     if not isinstance(data, dict):
