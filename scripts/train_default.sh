@@ -1,11 +1,13 @@
 #!/usr/bin/env bash
-# The exact recipe of the shipped checkpoint lime_sim/checkpoints/lime-small/ (2-core CPU, ~2 h).
+# The exact recipe of the shipped checkpoint lime_sim/checkpoints/lime-small/ (2-core CPU, ~2 h:
+# ~21 min of mining, one training run of at most MAX_MINUTES (85) including its evaluations).
 #   bash scripts/train_default.sh            # mine train + val, train, write the report
 # Environment: DATA (default /work/data/lime-default), TRAIN_SCENES (400), VAL_SCENES (40),
-# WORKERS (2), MAX_MINUTES (60), THREADS (1), CKPT (runs/lime-small-train), SHIP (lime_sim/checkpoints/lime-small),
-# SKIP_MINE (1 = use the mined folders as they are), STAGE2_MINUTES (55; 0 = no second stage), CKPT2 (runs/lime-small-stage2).
-# Stage 1 trains as the paper does (pose loss on detached hidden states); stage 2 warm-starts from it with
-# --pose-grad (the pose loss also trains the small backbone, which has no pretrained features) at lr 5e-4.
+# WORKERS (2), MAX_MINUTES (85), THREADS (1), CKPT (runs/lime-small), SHIP (lime_sim/checkpoints/lime-small),
+# SKIP_MINE (1 = use the mined folders as they are), TIMINGS (DATA/timings.json), EXTRA (more `train` flags).
+# The run deviates from the paper in one flag, --pose-grad: the pose loss also trains the small backbone,
+# which has no pretrained features (the paper detaches the hidden states from the pose loss; with this
+# from-scratch backbone that left the pose head weak, see TRAINING_REPORT.md).
 # THREADS=1: on the shared 2-core machine a 2-thread torch step was 5-10x slower than a 1-thread one while
 # other jobs ran (OpenMP threads wait on each other); on an idle machine THREADS=2 is faster.
 # Every stage resumes: mining skips finished shards, training continues from CKPT/train_state.
@@ -16,11 +18,11 @@ DATA=${DATA:-/work/data/lime-default}
 TRAIN_SCENES=${TRAIN_SCENES:-400}
 VAL_SCENES=${VAL_SCENES:-40}
 WORKERS=${WORKERS:-2}
-MAX_MINUTES=${MAX_MINUTES:-60}
+MAX_MINUTES=${MAX_MINUTES:-85}
 THREADS=${THREADS:-1}
-CKPT=${CKPT:-runs/lime-small-train}
-SHIP=${SHIP:-lime_sim/checkpoints/lime-small}
-TIMINGS="$DATA/timings.json"
+CKPT=${CKPT:-runs/lime-small}
+SHIP=${SHIP-lime_sim/checkpoints/lime-small}
+TIMINGS=${TIMINGS:-$DATA/timings.json}
 mkdir -p "$DATA"
 stamp() { date +%s; }
 record() {  # stage seconds
@@ -51,27 +53,15 @@ t=$(stamp)
 RESUME=""
 [ -f "$CKPT/train_state/state.json" ] && RESUME="--resume"
 $PY -m lime_sim.cli.main train --data "$DATA/train" --val-data "$DATA/val" --out "$CKPT" \
-    --max-minutes "$MAX_MINUTES" --threads "$THREADS" --noise-draws "${NOISE_DRAWS:-4}" $RESUME
+    --max-minutes "$MAX_MINUTES" --threads "$THREADS" --noise-draws "${NOISE_DRAWS:-4}" --pose-grad ${EXTRA:-} $RESUME
 record train $(( $(stamp) - t ))
-
 FINAL="$CKPT"
-PREVIOUS=""
-STAGE2_MINUTES=${STAGE2_MINUTES:-55}
-CKPT2=${CKPT2:-runs/lime-small-stage2}
-if [ "$STAGE2_MINUTES" != "0" ]; then
-  t=$(stamp)
-  if [ -f "$CKPT2/train_state/state.json" ]; then S2="--resume"; else S2="--init-from $CKPT"; fi
-  $PY -m lime_sim.cli.main train --data "$DATA/train" --val-data "$DATA/val" --out "$CKPT2" \
-      --max-minutes "$STAGE2_MINUTES" --threads "$THREADS" --noise-draws "${NOISE_DRAWS:-4}" --lr 5e-4 --pose-grad $S2
-  record train_stage2 $(( $(stamp) - t ))
-  FINAL="$CKPT2"
-  PREVIOUS="--previous $CKPT"
-fi
+[ -z "$SHIP" ] && { echo "trained: $CKPT (SHIP empty: not shipped)"; exit 0; }
 
 mkdir -p "$SHIP"
 cp "$FINAL/config.json" "$FINAL/model.safetensors" "$SHIP/"
 cp "$FINAL/curves.png" "$SHIP/curves.png"
 cp "$DATA/train/plots/balance.png" "$SHIP/dataset_balance.png"
 $PY -m lime_sim.cli.main train-report "$FINAL" --data "$DATA/train" --val-data "$DATA/val" \
-    --timings "$TIMINGS" --out "$SHIP/TRAINING_REPORT.md" $PREVIOUS
+    --timings "$TIMINGS" --out "$SHIP/TRAINING_REPORT.md"
 echo "shipped: $SHIP"

@@ -162,3 +162,36 @@ def test_warm_start_continues_from_the_checkpoint_and_reports_both_stages(tiny_d
     text = Path(md).read_text()
     assert "Stage 1 (" in text and "Stage 2 (" in text and "--init-from" in text and "--pose-grad" in text
     assert (s2 / "curves_stage1.png").is_file()
+
+
+def _fake_trained_eval(mean_t: float, n: int = 4) -> dict:
+    row = {"n": n, "mean_t": mean_t, "mean_r": 40.0, "best_t": 0.5, "best_r": 30.0, "base_t": 1.4, "base_r": 54.0,
+           "spread_t": 0.7, "spread_r": 20.0, "target_named_rate": 0.75, "gt_caption_target_rate": 0.5}
+    return {"seen": {"all": row, "by_kind": {"find": row}, "examples": []}, "heldout": {"all": {}, "by_kind": {}},
+            "teacher_forced": {"gain": 0.4}, "seconds": 1.0}
+
+
+def test_report_compare_row_and_its_checks(tiny_data, tmp_path):
+    from lime_sim.train.report import write_report
+
+    runs = {}
+    for name in ("new", "old"):
+        d = tmp_path / name
+        train(_cfg(tiny_data, d, steps=2, val_data=str(tiny_data / "val")), progress=False, log=lambda *_: None)
+        ev = json.loads((d / "eval.json").read_text())
+        ev["evals"]["trained"] = _fake_trained_eval(1.111 if name == "new" else 2.222)
+        ev["train_seconds"] = 600.0 if name == "new" else 1800.0
+        (d / "eval.json").write_text(json.dumps(ev))
+        runs[name] = d
+    text = Path(write_report(str(runs["new"]), str(tiny_data / "train"), str(tiny_data / "val"),
+                             compare=[f"{runs['old']}=two-stage"])).read_text()
+    row = next(line for line in text.splitlines() if line.startswith("| two-stage ("))
+    assert "30 min of training" in row and "| 2.222 |" in row and "**1.111**" in text
+    # a folder validated on other examples is refused, naming both
+    ev = json.loads((runs["old"] / "eval.json").read_text())
+    ev["evals"]["trained"]["seen"]["all"]["n"] = 5
+    (runs["old"] / "eval.json").write_text(json.dumps(ev))
+    with pytest.raises(ValueError, match="not be comparable"):
+        write_report(str(runs["new"]), str(tiny_data / "train"), str(tiny_data / "val"), compare=[str(runs["old"])])
+    with pytest.raises(ValueError, match="not found"):
+        write_report(str(runs["new"]), str(tiny_data / "train"), str(tiny_data / "val"), compare=[str(tmp_path / "nope")])

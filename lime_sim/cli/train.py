@@ -72,11 +72,17 @@ def report_cmd(
     timings: str = typer.Option(None, help="JSON file of stage timings (scripts/train_default.sh writes it)."),
     out: str = typer.Option(None, help="Report path (default CKPT/TRAINING_REPORT.md)."),
     previous: list[str] = typer.Option(None, "--previous", help="Folder of an earlier stage this checkpoint was warm-started from (repeatable, oldest first)."),
+    compare: list[str] = typer.Option(None, "--compare", help="Another training folder, DIR or DIR=label, validated on the same "
+                                      "examples: its final numbers get a row of the validation table (repeatable)."),
 ) -> None:
     """Write TRAINING_REPORT.md (commands, data statistics, curves, validation numbers, stage times)."""
     from lime_sim.train.report import write_report
 
-    typer.echo(write_report(ckpt, data, val_data, timings, out, previous=previous or None))
+    try:
+        typer.echo(write_report(ckpt, data, val_data, timings, out, previous=previous or None, compare=compare or None))
+    except (ValueError, FileNotFoundError) as e:
+        typer.echo(f"error: {e}", err=True)
+        raise typer.Exit(2) from None
 
 
 def register(app: typer.Typer) -> None:

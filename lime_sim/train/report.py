@@ -46,14 +46,41 @@ def _stage_line(ev: dict) -> str:
             + (" — ended by the time budget." if ev["stopped_by_time"] else "."))
 
 
+def _load_compare(spec: str, ev: dict, tcfg: dict) -> tuple[str, dict, float]:
+    """A ``--compare DIR[=label]`` entry: (label, its eval.json, its total training minutes incl. earlier stages)."""
+    d, _, label = spec.partition("=")
+    dp = Path(d)
+    for f in ("eval.json", "train_config.json"):
+        if not (dp / f).is_file():
+            raise ValueError(f"--compare {spec}: {dp / f} not found (a folder written by lime-sim train)")
+    oev = json.loads((dp / "eval.json").read_text())
+    otc = json.loads((dp / "train_config.json").read_text())
+    if "trained" not in oev.get("evals", {}):
+        raise ValueError(f"--compare {spec}: {dp / 'eval.json'} has no final validation (trained without it?)")
+    n_o, n_s = oev["evals"]["trained"]["seen"]["all"]["n"], ev["evals"].get("trained", {}).get("seen", {}).get("all", {}).get("n")
+    if Path(otc.get("val_data") or "").resolve() != Path(tcfg.get("val_data") or "").resolve() or n_o != n_s:
+        raise ValueError(f"--compare {spec}: validated on {otc.get('val_data')} ({n_o} examples), this checkpoint on "
+                         f"{tcfg.get('val_data')} ({n_s}); the rows would not be comparable")
+    minutes = oev["train_seconds"] / 60
+    if otc.get("init_from"):  # a warm start: add the earlier stage when its folder is known
+        prev = Path(otc["init_from"])
+        if (prev / "eval.json").is_file():
+            minutes += json.loads((prev / "eval.json").read_text())["train_seconds"] / 60
+    return (label or dp.name), oev, minutes
+
+
 def write_report(ckpt: str, data: str, val_data: str | None = None, timings: str | None = None, out: str | None = None,
-                 previous: list[str] | None = None) -> str:
-    """``previous``: folders of the earlier stages when ``ckpt`` was warm-started (``--init-from``), oldest first."""
+                 previous: list[str] | None = None, compare: list[str] | None = None) -> str:
+    """``previous``: folders of the earlier stages when ``ckpt`` was warm-started (``--init-from``), oldest first.
+
+    ``compare``: other training folders (``DIR`` or ``DIR=label``) whose final validation numbers get a row of the
+    validation table; they must have been validated on the same dataset with the same number of examples."""
     ck = Path(ckpt)
     prev = [(Path(d), json.loads((Path(d) / "eval.json").read_text()), json.loads((Path(d) / "train_config.json").read_text()))
             for d in (previous or [])]
     ev = json.loads((ck / "eval.json").read_text())
     tcfg = json.loads((ck / "train_config.json").read_text())
+    others = [_load_compare(c, ev, tcfg) for c in (compare or [])]
     dstats = json.loads((Path(data) / "stats.json").read_text())
     dmeta = json.loads((Path(data) / "dataset.json").read_text())
     vstats = json.loads((Path(val_data) / "stats.json").read_text()) if val_data else None
@@ -158,6 +185,10 @@ def write_report(ckpt: str, data: str, val_data: str | None = None, timings: str
                   f"{_f(p_all['best_r'], 1)} | {_f(pt['teacher_forced']['gain'])} |")
         a(f"| **LIME-small, trained (seen phrasings)** | **{_f(s_all['mean_t'])}** | **{_f(s_all['mean_r'], 1)}** | {_f(s_all['best_t'])} | "
           f"{_f(s_all['best_r'], 1)} | {_f(tr['teacher_forced']['gain'])} |")
+        for label, oev, minutes in others:
+            o_all, ot = oev["evals"]["trained"]["seen"]["all"], oev["evals"]["trained"]
+            a(f"| {label} ({minutes:.0f} min of training; seen phrasings) | {_f(o_all['mean_t'])} | {_f(o_all['mean_r'], 1)} | "
+              f"{_f(o_all['best_t'])} | {_f(o_all['best_r'], 1)} | {_f(ot['teacher_forced'].get('gain'))} |")
         if h_all:
             a(f"| LIME-small (held-out phrasings) | {_f(h_all['mean_t'])} | {_f(h_all['mean_r'], 1)} | {_f(h_all['best_t'])} | "
               f"{_f(h_all['best_r'], 1)} | – |")
