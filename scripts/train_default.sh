@@ -1,15 +1,17 @@
 #!/usr/bin/env bash
 # The exact recipe of the shipped checkpoint lime_sim/checkpoints/lime-small/ (2-core CPU, ~2 h:
-# ~21 min of mining, one training run of at most MAX_MINUTES (85) including its evaluations).
+# ~21 min of mining, one training run of EPOCHS (4) passes, ~30 min on an idle machine, capped at MAX_MINUTES (85)).
 #   bash scripts/train_default.sh            # mine train + val, train, write the report
 # Environment: DATA (default /work/data/lime-default), TRAIN_SCENES (400), VAL_SCENES (40),
-# WORKERS (2), MAX_MINUTES (85), THREADS (1), CKPT (runs/lime-small), SHIP (lime_sim/checkpoints/lime-small),
+# WORKERS (2), EPOCHS (4), MAX_MINUTES (85, a cap), THREADS (2), CKPT (runs/lime-small), SHIP (lime_sim/checkpoints/lime-small;
+# empty = do not ship),
 # SKIP_MINE (1 = use the mined folders as they are), TIMINGS (DATA/timings.json), EXTRA (more `train` flags).
 # The run deviates from the paper in one flag, --pose-grad: the pose loss also trains the small backbone,
 # which has no pretrained features (the paper detaches the hidden states from the pose loss; with this
 # from-scratch backbone that left the pose head weak, see TRAINING_REPORT.md).
-# THREADS=1: on the shared 2-core machine a 2-thread torch step was 5-10x slower than a 1-thread one while
-# other jobs ran (OpenMP threads wait on each other); on an idle machine THREADS=2 is faster.
+# Four epochs, not more: an 85-minute run (7.5 epochs) overfitted (validation gain CE rose from 0.37 to 0.44).
+# THREADS=2 on an idle machine (2.4-3.1 steps/s here); while other jobs run use THREADS=1: a 2-thread torch
+# step was then 5-10x slower than a 1-thread one (OpenMP threads wait on each other).
 # Every stage resumes: mining skips finished shards, training continues from CKPT/train_state.
 set -euo pipefail
 cd "$(dirname "$0")/.."
@@ -18,8 +20,9 @@ DATA=${DATA:-/work/data/lime-default}
 TRAIN_SCENES=${TRAIN_SCENES:-400}
 VAL_SCENES=${VAL_SCENES:-40}
 WORKERS=${WORKERS:-2}
+EPOCHS=${EPOCHS:-4}
 MAX_MINUTES=${MAX_MINUTES:-85}
-THREADS=${THREADS:-1}
+THREADS=${THREADS:-2}
 CKPT=${CKPT:-runs/lime-small}
 SHIP=${SHIP-lime_sim/checkpoints/lime-small}
 TIMINGS=${TIMINGS:-$DATA/timings.json}
@@ -53,7 +56,7 @@ t=$(stamp)
 RESUME=""
 [ -f "$CKPT/train_state/state.json" ] && RESUME="--resume"
 $PY -m lime_sim.cli.main train --data "$DATA/train" --val-data "$DATA/val" --out "$CKPT" \
-    --max-minutes "$MAX_MINUTES" --threads "$THREADS" --noise-draws "${NOISE_DRAWS:-4}" --pose-grad ${EXTRA:-} $RESUME
+    --epochs "$EPOCHS" --max-minutes "$MAX_MINUTES" --threads "$THREADS" --noise-draws "${NOISE_DRAWS:-4}" --pose-grad ${EXTRA:-} $RESUME
 record train $(( $(stamp) - t ))
 FINAL="$CKPT"
 [ -z "$SHIP" ] && { echo "trained: $CKPT (SHIP empty: not shipped)"; exit 0; }

@@ -195,3 +195,28 @@ def test_report_compare_row_and_its_checks(tiny_data, tmp_path):
         write_report(str(runs["new"]), str(tiny_data / "train"), str(tiny_data / "val"), compare=[str(runs["old"])])
     with pytest.raises(ValueError, match="not found"):
         write_report(str(runs["new"]), str(tiny_data / "train"), str(tiny_data / "val"), compare=[str(tmp_path / "nope")])
+
+
+def test_report_of_a_no_gain_checkpoint_shows_no_gain_figures(tiny_data, tmp_path):
+    from lime_sim.train.report import write_report
+
+    d = tmp_path / "ng"
+    train(_cfg(tiny_data, d, steps=2, val_data=str(tiny_data / "val"), model={"use_gain": False, "pose_grad": True}),
+          progress=False, log=lambda *_: None)
+    ev = json.loads((d / "eval.json").read_text())
+    ev["evals"]["trained"] = _fake_trained_eval(1.5)
+    (d / "eval.json").write_text(json.dumps(ev))
+    text = Path(write_report(str(d), str(tiny_data / "train"), str(tiny_data / "val"))).read_text()
+    assert text.startswith("# LIME-small w/o gain") and "--no-gain" in text
+    row = next(line for line in text.splitlines() if line.startswith("| **LIME-small, trained"))
+    assert row.endswith("| – |") and "75.0 %" not in text  # no gain CE, no 'names target' rate
+
+
+def test_epochs_with_a_time_cap_train_by_step(tiny_data, tmp_path):
+    """--epochs with --max-minutes: the schedule is by step (ceil(epochs·N/batch) steps), the minutes only cap it."""
+    cfg = _cfg(tiny_data, tmp_path / "ck", epochs=2.0, max_minutes=10.0)
+    s = train(cfg, progress=False, log=lambda *_: None)
+    n = json.loads((tmp_path / "ck" / "eval.json").read_text())["train_examples"]
+    assert s["steps"] == int(np.ceil(2.0 * n / 16)) and not s["stopped_by_time"], (s["steps"], n)
+    lrs = [json.loads(x)["lr"] for x in (tmp_path / "ck" / "metrics.jsonl").read_text().splitlines()]
+    assert lrs[-1] < max(lrs)  # the cosine decayed within those steps

@@ -13,7 +13,7 @@ def train_cmd(
     val_data: str = typer.Option(None, "--val-data", help="Validation dataset from held-out scenes (--split val)."),
     steps: int = typer.Option(None, help="Total optimizer steps."),
     epochs: float = typer.Option(None, help="Or: passes over the balanced examples."),
-    max_minutes: float = typer.Option(None, "--max-minutes", help="Wall-clock budget; without --steps the step count is fitted to it."),
+    max_minutes: float = typer.Option(None, "--max-minutes", help="Wall-clock budget: without --steps/--epochs the cosine schedule follows the clock; with them it only caps the run."),
     batch_size: int = typer.Option(32, help="Batch size."),
     lr: float = typer.Option(1e-3, help="Peak learning rate (AdamW, cosine, 3 % warm-up)."),
     eval_every: int = typer.Option(400, help="Teacher-forced validation every N steps."),

@@ -11,8 +11,9 @@ model) and at the end. The output folder is a loadable checkpoint at every save:
     OUT/train_config.json, OUT/metrics.jsonl, OUT/curves.png, OUT/eval.json
 
 ``resume=True`` continues from ``OUT/train_state`` (same total steps and schedule). With
-``max_minutes`` and no ``steps``, the total step count is fixed after timing the first steps so the
-run (validation included) ends within the budget.
+``max_minutes`` and neither ``steps`` nor ``epochs``, the cosine schedule follows the clock so the run
+(validation included) ends within the budget; with ``steps`` or ``epochs`` the schedule is by step
+and ``max_minutes`` only caps the run.
 """
 
 from __future__ import annotations
@@ -223,7 +224,7 @@ def train(cfg: TrainConfig, progress: bool = True, log=print) -> dict:
     budget_s = cfg.max_minutes * 60 if cfg.max_minutes else None
     final_eval_s = 0.8 * st["evals"].get("untrained", {}).get("seconds", 0.0) + 30
     total = cfg.steps or st["total_steps"]  # a resumed run may be given a new (longer) step count
-    time_mode = cfg.steps is None and budget_s is not None
+    time_mode = cfg.steps is None and cfg.epochs is None and budget_s is not None  # steps/epochs: max_minutes is a cap
     if time_mode:
         total = None  # the schedule follows the clock (lr_at_fraction); the step count is what fits
     if total is None and not time_mode:

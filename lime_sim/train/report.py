@@ -26,6 +26,8 @@ def _train_cmd(tcfg: dict) -> str:
         cmd += f" --max-minutes {tcfg['max_minutes']:g}"
     if tcfg.get("steps"):
         cmd += f" --steps {tcfg['steps']}"
+    if tcfg.get("epochs"):
+        cmd += f" --epochs {tcfg['epochs']:g}"
     cmd += f" --threads {tcfg.get('threads') or 2}"
     if tcfg.get("lr", 1e-3) != 1e-3:
         cmd += f" --lr {tcfg['lr']:g}"
@@ -34,6 +36,8 @@ def _train_cmd(tcfg: dict) -> str:
         cmd += f" --noise-draws {m['noise_draws']}"
     if m.get("pose_grad"):
         cmd += " --pose-grad"
+    if m.get("use_gain") is False:
+        cmd += " --no-gain"
     if tcfg.get("init_from"):
         cmd += f" --init-from {tcfg['init_from']}"
     return cmd
@@ -46,8 +50,8 @@ def _stage_line(ev: dict) -> str:
             + (" — ended by the time budget." if ev["stopped_by_time"] else "."))
 
 
-def _load_compare(spec: str, ev: dict, tcfg: dict) -> tuple[str, dict, float]:
-    """A ``--compare DIR[=label]`` entry: (label, its eval.json, its total training minutes incl. earlier stages)."""
+def _load_compare(spec: str, ev: dict, tcfg: dict) -> tuple[str, dict, str]:
+    """A ``--compare DIR[=label]`` entry: (label, its eval.json, its training time in words, earlier stages included)."""
     d, _, label = spec.partition("=")
     dp = Path(d)
     for f in ("eval.json", "train_config.json"):
@@ -61,11 +65,13 @@ def _load_compare(spec: str, ev: dict, tcfg: dict) -> tuple[str, dict, float]:
     if Path(otc.get("val_data") or "").resolve() != Path(tcfg.get("val_data") or "").resolve() or n_o != n_s:
         raise ValueError(f"--compare {spec}: validated on {otc.get('val_data')} ({n_o} examples), this checkpoint on "
                          f"{tcfg.get('val_data')} ({n_s}); the rows would not be comparable")
-    minutes = oev["train_seconds"] / 60
-    if otc.get("init_from"):  # a warm start: add the earlier stage when its folder is known
+    minutes = f"{oev['train_seconds'] / 60:.0f} min of training"
+    if otc.get("init_from"):  # a warm start: name the earlier stage's time when its folder still says it
         prev = Path(otc["init_from"])
         if (prev / "eval.json").is_file():
-            minutes += json.loads((prev / "eval.json").read_text())["train_seconds"] / 60
+            minutes = f"{(oev['train_seconds'] + json.loads((prev / 'eval.json').read_text())['train_seconds']) / 60:.0f} min of training"
+        else:
+            minutes += f" after a warm start from {prev}"
     return (label or dp.name), oev, minutes
 
 
@@ -95,13 +101,24 @@ def write_report(ckpt: str, data: str, val_data: str | None = None, timings: str
     n_params = int(sum(np.prod(s) for s in cfg["tensors"].values()))
     L = []
     a = L.append
-    a("# LIME-small: training report\n")
-    a("The default checkpoint of the `lime` policy (`lime_sim/checkpoints/lime-small/`), trained by this project's "
-      "data engine on pairs mined in generated apartments. All numbers below were measured on this machine "
+    use_gain = cfg["architecture"].get("model", {}).get("use_gain", True)
+    if use_gain:
+        a("# LIME-small: training report\n")
+        intro = "The default checkpoint of the `lime` policy (`lime_sim/checkpoints/lime-small/`), trained by this project's "
+    else:
+        a("# LIME-small w/o gain: training report\n")
+        intro = ("The paper's 'w/o gain' ablation (no observation-gain tokens, no gain loss: the pose head is conditioned "
+                 "on the image and intent alone; `lime-sim evaluate --ablations` uses it from "
+                 "`lime_sim/checkpoints/lime-small-nogain/`), trained by this project's ")
+    def G(v):  # gain figures mean nothing for a model without gain tokens
+        return v if use_gain else None
+
+    a(intro + "data engine on pairs mined in generated apartments. All numbers below were measured on this machine "
       f"(2 shared CPU cores, device `{ev['device']}`, {ev['threads']} torch threads) and written by "
       "`lime-sim train-report`.\n")
     a("## Commands\n")
-    a("```bash\nbash scripts/train_default.sh   # = the commands below, then this report\n")
+    a("```bash\n" + ("bash scripts/train_default.sh   # = the commands below, then this report\n" if use_gain else
+                     f"SHIP= CKPT={tcfg['out']} EXTRA=--no-gain bash scripts/train_default.sh   # the same recipe w/o gain\n"))
     mc, vc = dmeta["config"], (vmeta or {}).get("config", {})
     a(f"lime-sim mine --split train --scenes {mc['scenes']} --workers {mc['workers']} --out {data}")
     if vmeta:
@@ -176,7 +193,7 @@ def write_report(ckpt: str, data: str, val_data: str | None = None, timings: str
         a(f"| dataset mean motion | {_f(s_all['base_t'])} | {_f(s_all['base_r'], 1)} | – | – | – |")
         if u_all:
             a(f"| untrained model | {_f(u_all['mean_t'])} | {_f(u_all['mean_r'], 1)} | {_f(u_all['best_t'])} | "
-              f"{_f(u_all['best_r'], 1)} | {_f(un['teacher_forced']['gain'])} |")
+              f"{_f(u_all['best_r'], 1)} | {_f(G(un['teacher_forced']['gain']))} |")
         for i, (_, pev, _) in enumerate(prev, 1):
             pt = pev["evals"].get("trained", {})
             if pt:
@@ -184,10 +201,10 @@ def write_report(ckpt: str, data: str, val_data: str | None = None, timings: str
                 a(f"| after stage {i} (seen phrasings) | {_f(p_all['mean_t'])} | {_f(p_all['mean_r'], 1)} | {_f(p_all['best_t'])} | "
                   f"{_f(p_all['best_r'], 1)} | {_f(pt['teacher_forced']['gain'])} |")
         a(f"| **LIME-small, trained (seen phrasings)** | **{_f(s_all['mean_t'])}** | **{_f(s_all['mean_r'], 1)}** | {_f(s_all['best_t'])} | "
-          f"{_f(s_all['best_r'], 1)} | {_f(tr['teacher_forced']['gain'])} |")
+          f"{_f(s_all['best_r'], 1)} | {_f(G(tr['teacher_forced']['gain']))} |")
         for label, oev, minutes in others:
             o_all, ot = oev["evals"]["trained"]["seen"]["all"], oev["evals"]["trained"]
-            a(f"| {label} ({minutes:.0f} min of training; seen phrasings) | {_f(o_all['mean_t'])} | {_f(o_all['mean_r'], 1)} | "
+            a(f"| {label} ({minutes}; seen phrasings) | {_f(o_all['mean_t'])} | {_f(o_all['mean_r'], 1)} | "
               f"{_f(o_all['best_t'])} | {_f(o_all['best_r'], 1)} | {_f(ot['teacher_forced'].get('gain'))} |")
         if h_all:
             a(f"| LIME-small (held-out phrasings) | {_f(h_all['mean_t'])} | {_f(h_all['mean_r'], 1)} | {_f(h_all['best_t'])} | "
@@ -199,21 +216,22 @@ def write_report(ckpt: str, data: str, val_data: str | None = None, timings: str
         a("|---|---|---|---|---|---|---|---|")
         for k, d in tr["seen"]["by_kind"].items():
             a(f"| {k} | {d['n']} | {_f(d['mean_t'])} / {_f(d['mean_r'], 1)} | {_f(d['base_t'])} / {_f(d['base_r'], 1)} | "
-              f"{_f(d['spread_t'])} | {_f(d['spread_r'], 1)} | {_pct(d['target_named_rate'])} | {_pct(d['gt_caption_target_rate'])} |")
+              f"{_f(d['spread_t'])} | {_f(d['spread_r'], 1)} | {_pct(G(d['target_named_rate']))} | {_pct(d['gt_caption_target_rate'])} |")
         a(f"| all | {s_all['n']} | {_f(s_all['mean_t'])} / {_f(s_all['mean_r'], 1)} | {_f(s_all['base_t'])} / {_f(s_all['base_r'], 1)} | "
-          f"{_f(s_all['spread_t'])} | {_f(s_all['spread_r'], 1)} | {_pct(s_all['target_named_rate'])} | {_pct(s_all['gt_caption_target_rate'])} |")
+          f"{_f(s_all['spread_t'])} | {_f(s_all['spread_r'], 1)} | {_pct(G(s_all['target_named_rate']))} | {_pct(s_all['gt_caption_target_rate'])} |")
         if h_all:
             a("\nSeen vs held-out phrasings (same pairs and kinds; held-out templates: "
               "`lime_sim.data.intents.HELDOUT_TEMPLATES`, never trained on; words they add are `<unk>` to the model):\n")
             a("| phrasing | n | mean-of-5 t | mean-of-5 r | best-of-5 t | best-of-5 r | gain names target |\n|---|---|---|---|---|---|---|")
             for name, d in (("seen", s_all), ("held-out", h_all)):
                 a(f"| {name} | {d['n']} | {_f(d['mean_t'])} | {_f(d['mean_r'], 1)} | {_f(d['best_t'])} | {_f(d['best_r'], 1)} | "
-                  f"{_pct(d['target_named_rate'])} |")
+                  f"{_pct(G(d['target_named_rate']))} |")
             a("\nBy kind, held-out phrasings: " + "; ".join(
-                f"{k} t {_f(d['mean_t'])} m / r {_f(d['mean_r'], 1)}° / names target {_pct(d['target_named_rate'])}"
+                f"{k} t {_f(d['mean_t'])} m / r {_f(d['mean_r'], 1)}° / names target {_pct(G(d['target_named_rate']))}"
                 for k, d in tr["heldout"]["by_kind"].items()))
-        a("\nSample generations (validation, seen phrasings):\n")
-        for e in tr["seen"]["examples"][:8]:
+        if use_gain:
+            a("\nSample generations (validation, seen phrasings):\n")
+        for e in (tr["seen"]["examples"][:8] if use_gain else []):
             a(f"* [{e['kind']}] *{e['intent']}* → “{e['gain']}” (mean-of-5 error {e['mean_t']:.2f} m, {e['mean_r']:.0f}°)")
     a("\n## Time per stage (this machine)\n")
     a("| stage | minutes |\n|---|---|")
