@@ -71,7 +71,8 @@ def _load_compare(spec: str, ev: dict, tcfg: dict) -> tuple[str, dict, str]:
         if (prev / "eval.json").is_file():
             minutes = f"{(oev['train_seconds'] + json.loads((prev / 'eval.json').read_text())['train_seconds']) / 60:.0f} min of training"
         else:
-            minutes += f" after a warm start from {prev}"
+            minutes += ", plus that of the checkpoint it was warm-started from"
+    oev = {**oev, "use_gain": otc.get("model", {}).get("use_gain", True)}
     return (label or dp.name), oev, minutes
 
 
@@ -205,7 +206,8 @@ def write_report(ckpt: str, data: str, val_data: str | None = None, timings: str
         for label, oev, minutes in others:
             o_all, ot = oev["evals"]["trained"]["seen"]["all"], oev["evals"]["trained"]
             a(f"| {label} ({minutes}; seen phrasings) | {_f(o_all['mean_t'])} | {_f(o_all['mean_r'], 1)} | "
-              f"{_f(o_all['best_t'])} | {_f(o_all['best_r'], 1)} | {_f(ot['teacher_forced'].get('gain'))} |")
+              f"{_f(o_all['best_t'])} | {_f(o_all['best_r'], 1)} | "
+              f"{_f(ot['teacher_forced'].get('gain') if oev['use_gain'] else None)} |")
         if h_all:
             a(f"| LIME-small (held-out phrasings) | {_f(h_all['mean_t'])} | {_f(h_all['mean_r'], 1)} | {_f(h_all['best_t'])} | "
               f"{_f(h_all['best_r'], 1)} | – |")
