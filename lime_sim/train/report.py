@@ -50,8 +50,9 @@ def _stage_line(ev: dict) -> str:
             + (" — ended by the time budget." if ev["stopped_by_time"] else "."))
 
 
-def _load_compare(spec: str, ev: dict, tcfg: dict) -> tuple[str, dict, str]:
-    """A ``--compare DIR[=label]`` entry: (label, its eval.json, its training time in words, earlier stages included)."""
+def _load_compare(spec: str, ev: dict, tcfg: dict) -> tuple[str, dict, str, bool]:
+    """A ``--compare DIR[=label]`` entry: (label, its eval.json, its training time in words, earlier stages included,
+    whether it has gain tokens)."""
     d, _, label = spec.partition("=")
     dp = Path(d)
     for f in ("eval.json", "train_config.json"):
@@ -72,8 +73,7 @@ def _load_compare(spec: str, ev: dict, tcfg: dict) -> tuple[str, dict, str]:
             minutes = f"{(oev['train_seconds'] + json.loads((prev / 'eval.json').read_text())['train_seconds']) / 60:.0f} min of training"
         else:
             minutes += ", plus that of the checkpoint it was warm-started from"
-    oev = {**oev, "use_gain": otc.get("model", {}).get("use_gain", True)}
-    return (label or dp.name), oev, minutes
+    return (label or dp.name), oev, minutes, otc.get("model", {}).get("use_gain", True)
 
 
 def write_report(ckpt: str, data: str, val_data: str | None = None, timings: str | None = None, out: str | None = None,
@@ -203,11 +203,11 @@ def write_report(ckpt: str, data: str, val_data: str | None = None, timings: str
                   f"{_f(p_all['best_r'], 1)} | {_f(pt['teacher_forced']['gain'])} |")
         a(f"| **LIME-small, trained (seen phrasings)** | **{_f(s_all['mean_t'])}** | **{_f(s_all['mean_r'], 1)}** | {_f(s_all['best_t'])} | "
           f"{_f(s_all['best_r'], 1)} | {_f(G(tr['teacher_forced']['gain']))} |")
-        for label, oev, minutes in others:
+        for label, oev, minutes, o_gain in others:
             o_all, ot = oev["evals"]["trained"]["seen"]["all"], oev["evals"]["trained"]
             a(f"| {label} ({minutes}; seen phrasings) | {_f(o_all['mean_t'])} | {_f(o_all['mean_r'], 1)} | "
               f"{_f(o_all['best_t'])} | {_f(o_all['best_r'], 1)} | "
-              f"{_f(ot['teacher_forced'].get('gain') if oev['use_gain'] else None)} |")
+              f"{_f(ot['teacher_forced'].get('gain') if o_gain else None)} |")
         if h_all:
             a(f"| LIME-small (held-out phrasings) | {_f(h_all['mean_t'])} | {_f(h_all['mean_r'], 1)} | {_f(h_all['best_t'])} | "
               f"{_f(h_all['best_r'], 1)} | – |")
