@@ -16,7 +16,7 @@ TINY_LIME = {
     "allow_random_init": True,
     "max_gain_tokens": 4,
     "random_init": {
-        "backbone": {"image_width": 64, "image_height": 32, "stem_channels": [8, 16, 32], "width": 32, "depth": 1, "heads": 2},
+        "backbone": {"image_width": 64, "image_height": 32, "stem_channels": [8, 16], "width": 32, "depth": 1, "heads": 2},
         "head": {"hidden": 32, "depth": 1, "heads": 2, "time_dim": 32},
     },
 }

@@ -20,7 +20,7 @@ TINY_BACKBONE = {
     "image_width": 64,
     "image_height": 32,
     "patch": 16,
-    "stem_channels": [8, 16, 32],
+    "stem_channels": [8, 16],
     "width": 64,
     "depth": 2,
     "heads": 4,

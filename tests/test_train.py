@@ -14,7 +14,7 @@ from lime_sim.data.mining import MineConfig, mine
 from lime_sim.data.trajectories import TrajectoryConfig
 from lime_sim.train.loop import TrainConfig, lr_at, train
 
-TINY_BACKBONE = {"width": 64, "depth": 2, "heads": 2, "stem_channels": [16, 32, 48]}
+TINY_BACKBONE = {"width": 64, "depth": 2, "heads": 2, "stem_channels": [16, 32]}
 TINY_HEAD = {"hidden": 64, "depth": 1, "heads": 2}
 
 

@@ -63,3 +63,47 @@ def info(
         "weights_verified": bool(load),
     }
     typer.echo(json.dumps(out, indent=1))
+
+
+@app.command("probe")
+def probe(
+    ckpt: str = typer.Argument(..., help="LIME checkpoint directory (config.json + model.safetensors)."),
+    starts: int = typer.Option(40, "--starts", min=1, help="Number of target-visible approach starts."),
+    seed: int = typer.Option(0, "--seed", help="Seed of the start sampling and of the policies' rng."),
+    samples: int = typer.Option(5, "--samples", min=1, help="Samples per proposal (metrics use their mean)."),
+    benchmark: str | None = typer.Option(
+        None, "--benchmark", help="Take the target-approaching starts of this benchmark JSON file instead of val scenes."
+    ),
+    out: str | None = typer.Option(None, "--out", help="Write probe.json and probe.md into this folder."),
+    width: int = typer.Option(640, "--width", min=16, help="Render width (the benchmark camera is 640×360)."),
+    height: int = typer.Option(360, "--height", min=16, help="Render height."),
+    threads: int | None = typer.Option(None, "--threads", min=1, help="Torch threads for the LIME model."),
+    progress: bool = typer.Option(True, "--progress/--no-progress", help="Show a progress bar while sampling starts."),
+) -> None:
+    """Does the policy look where it is told? Grounding probes of CKPT against the oracle and the mean motion.
+
+    Starts come from val-split scenes (never the benchmark's), the named target in view; see
+    ``lime_sim.policy.probe`` for every metric.
+    """
+    from lime_sim.policy.checkpoint import CheckpointError
+    from lime_sim.policy.probe import ProbeError, check_checkpoint, run_probe
+
+    try:
+        check_checkpoint(ckpt)
+    except CheckpointError as e:
+        raise typer.BadParameter(str(e), param_hint="CKPT") from None
+    try:
+        result = run_probe(ckpt, starts=starts, seed=seed, benchmark=benchmark, n_samples=samples, width=width,
+                           height=height, out=out, progress=progress, threads=threads)
+    except CheckpointError as e:
+        raise typer.BadParameter(str(e), param_hint="CKPT") from None
+    except ProbeError as e:
+        raise typer.BadParameter(str(e), param_hint="--benchmark" if benchmark else "--starts") from None
+    typer.echo(f"{result['n_starts']} starts from {result['starts_source']}, {samples} samples, seed {seed} "
+               f"({result['seconds']['total']:.0f} s)")
+    typer.echo(result["table"])
+    t = result["targets"]
+    typer.echo(f"grounded: r ≥ {t['bearing_yaw_r']}, mirror x r ≤ {t['mirror_x_r']}, closer ≥ {t['closer_frac']:.0%}, "
+               f"swap/noise ≥ {t['swap_over_noise']}")
+    if out:
+        typer.echo(f"wrote {out}/probe.json and {out}/probe.md")

@@ -27,6 +27,11 @@ def train_cmd(
     no_eval: bool = typer.Option(False, "--no-eval", help="Skip the sampling metrics before and after training."),
     noise_draws: int = typer.Option(None, help="(t, ε) draws per example and step for the pose loss (the head is cheap)."),
     pose_grad: bool = typer.Option(False, "--pose-grad", help="Let the pose loss train the backbone too (the paper detaches it)."),
+    gain_noise: float = typer.Option(None, "--gain-noise", help="Probability that a teacher-forced gain input word is replaced by a "
+                                     "random one (training only; the pose head then cannot lean on words the model may not generate)."),
+    lambda_aux: float = typer.Option(None, "--lambda-aux", help="Weight of the training-time grounding losses (target pointer + "
+                                     "direction; default 0.5; 0 = off). Needs a dataset with per-intent metadata."),
+    legacy: bool = typer.Option(False, "--legacy-backbone", help="The pre-v3 backbone: 160×96 input, conv stem, no FiLM, no pointer."),
     init_from: str = typer.Option(None, "--init-from", help="Warm start from this checkpoint folder (new optimizer and schedule)."),
     no_gain: bool = typer.Option(False, "--no-gain", help="The paper's 'w/o gain' ablation: no gain tokens and no gain loss "
                                  "(model use_gain=false). Evaluate it with `lime-sim evaluate --ablations --nogain-ckpt OUT` "
@@ -53,6 +58,8 @@ def train_cmd(
             typer.echo("error: --init-from keeps the checkpoint's architecture; drop --width/--depth", err=True)
             raise typer.Exit(2)
     bb = {k: v for k, v in (("width", width), ("depth", depth)) if v is not None}
+    if legacy:
+        bb.update(image_width=160, image_height=96, stem="conv", stem_channels=[32, 64, 128], film=False, pointer=False)
     if width is not None:
         bb["heads"] = max(1, width // 32)
     cfg = TrainConfig(data=data, out=out, val_data=val_data, steps=steps, epochs=epochs, max_minutes=max_minutes,
@@ -60,7 +67,9 @@ def train_cmd(
                       threads=threads, device=device, seed=seed, backbone=bb, final_eval=not no_eval,
                       init_from=init_from,
                       model={**({"noise_draws": noise_draws} if noise_draws else {}), **({"pose_grad": True} if pose_grad else {}),
-                             **({"use_gain": False} if no_gain else {})})
+                             **({"use_gain": False} if no_gain else {}),
+                             **({"gain_input_noise": gain_noise} if gain_noise is not None else {}),
+                             **({"lambda_aux": lambda_aux} if lambda_aux is not None else {})})
     s = train(cfg)
     typer.echo(json.dumps({k: s[k] for k in ("steps", "epochs", "examples_per_s", "train_seconds", "stopped_by_time")}))
 

@@ -91,6 +91,11 @@ def select_pairs(traj: Trajectory, valid: np.ndarray, flt: DisplacementFilter, n
     if traj.source == "interaction" and (0, N - 1) in cands:
         out.append((0, N - 1))
         cands.remove((0, N - 1))
+    if traj.activity == "approach":  # walking up to an object: every start ends where it is recognisable
+        ends = [(i, N - 1) for i in range(1, N - 2) if (i, N - 1) in cands]
+        for e in [ends[int(i)] for i in rng.permutation(len(ends))[: max(0, n // 2 - 1)]]:
+            out.append(e)
+            cands.remove(e)
     if cands:
         k = min(n - len(out), len(cands))
         out += [cands[int(i)] for i in rng.choice(len(cands), size=k, replace=False)]
@@ -124,6 +129,7 @@ def label_pairs(traj: Trajectory, pairs, labeller, scene, rng, heldout_n: int, k
             "motion_type": lab.motion_type, "labeller": labeller.name, "label": lab.model_dump(),
             "heldout_intentions": heldout_intentions(specs, rng, heldout_n) if specs else [],
             "targets": ctx.extras.get("targets", {}),
+            "intent_meta": ctx.extras.get("intent_meta", []),
         })
         used.update((i, j))
     return recs, used

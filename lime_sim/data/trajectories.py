@@ -48,15 +48,15 @@ class Trajectory:
 class TrajectoryConfig:
     """How trajectories are drawn; image size is the mined frame size (16:9 like the benchmark camera)."""
 
-    width: int = 192
-    height: int = 108
+    width: int = 256
+    height: int = 144
     f_range: tuple[float, float] = (260.0, 350.0)  # at 640 px width, scaled to ``width``
     eye_height: tuple[float, float] = (1.4, 1.8)
     tours: int = 1
     tour_rooms: tuple[int, int] = (2, 4)
     tour_step: float = 0.3  # metres between tour frames
     tour_max_frames: int = 40
-    interactions: int = 6
+    interactions: int = 9
     interaction_frames: tuple[int, int] = (7, 11)
 
     def intrinsics(self, rng: np.random.Generator) -> Intrinsics:
@@ -268,7 +268,7 @@ def _ease(n: int) -> np.ndarray:
 
 
 def approach(scene, nav, inst, rng, cfg, n) -> np.ndarray | None:
-    start = _stand_near(nav, inst, rng, (2.0, 4.0))
+    start = _stand_near(nav, inst, rng, (1.5, 6.0))
     end = _stand_near(nav, inst, rng, (0.45, 0.9))
     if start is None or end is None:
         return None
@@ -282,7 +282,8 @@ def approach(scene, nav, inst, rng, cfg, n) -> np.ndarray | None:
     tgt = inst.center
     yaw_t = np.array([_gaze(e, tgt)[0] for e in eyes])
     pitch_t = np.array([_gaze(e, tgt)[1] for e in eyes])
-    off = np.deg2rad(rng.choice([-1, 1]) * rng.uniform(35, 110))  # often starts looking elsewhere
+    # half the clips start with the object in view (the benchmark's approach task), half looking elsewhere
+    off = np.deg2rad(rng.choice([-1, 1]) * (rng.uniform(0, 22) if rng.random() < 0.5 else rng.uniform(35, 110)))
     s = np.clip(_ease(n) * 1.6, 0, 1)
     yaw = yaw_t + (1 - s) * off
     pitch = (1 - s) * np.deg2rad(rng.uniform(-12, 0)) + s * np.clip(pitch_t, -1.1, 0.3)
@@ -418,12 +419,13 @@ def interactions(scene: Scene, rng: np.random.Generator, cfg: TrajectoryConfig, 
     nav.scene = scene  # type: ignore[attr-defined]
     objs = [o for o in scene.objects if o.parent is None or o.category in ("tv", "laptop", "vase", "small plant")]
     out = []
-    acts = list(INTERACTIONS)
+    acts = [*INTERACTIONS, "approach", "approach", "walk_around"]  # walking up to things is the common task
     start = int(rng.integers(len(acts)))
     for k in range(cfg.interactions):
         act = acts[(start + k) % len(acts)]
         fn, cats = INTERACTIONS[act]
-        pool = objs if cats is None else [o for o in scene.objects if o.category in cats]
+        pool = (list(scene.objects) if act == "approach" else objs) if cats is None else [
+            o for o in scene.objects if o.category in cats]
         if cats == ():
             pool = [None]
         if not pool:

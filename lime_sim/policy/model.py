@@ -48,9 +48,17 @@ class LimeModelConfig:
     noise_draws: int = 1  # (t, ε) draws per example and step; the head is cheap, the backbone is not
     max_gain_tokens: int = 128
     pose_grad: bool = False  # True: the pose loss also trains the backbone (H_{x,g} not detached)
+    #: weight of the training-time grounding losses (backbones with a target pointer, batches with
+    #: ``ptr_target``): cross-entropy of the pointer against the named target's patch mask (or "not in
+    #: view") plus half the squared error of the predicted target direction. Inference stays RGB + intent.
+    lambda_aux: float = 0.5
+    #: teacher-forced gain *inputs* replaced by random words with this probability (training only), so the
+    #: pose head cannot lean on a word the model may not generate at inference (cheap scheduled sampling)
+    gain_input_noise: float = 0.0
 
     def __post_init__(self) -> None:
-        if self.lambda_pose < 0 or self.hidden_noise < 0 or self.noise_draws < 1 or self.max_gain_tokens < 1:
+        if (self.lambda_pose < 0 or self.hidden_noise < 0 or self.noise_draws < 1 or self.max_gain_tokens < 1
+                or self.lambda_aux < 0 or not 0 <= self.gain_input_noise < 1):
             raise ValueError(f"invalid LimeModelConfig: {self}")
 
 
@@ -135,7 +143,8 @@ class LimeModel(nn.Module):
     def training_loss(self, batch: dict[str, Tensor], generator: torch.Generator | None = None) -> dict[str, Tensor]:
         """{"gain": CE, "pose": flow-matching loss on (detached unless ``pose_grad``) hidden states, "total": gain + λ·pose}."""
         c = self.config
-        out = self.backbone.forward_train(batch, use_gain=c.use_gain)
+        kw = {"gain_noise": c.gain_input_noise, "generator": generator} if c.gain_input_noise > 0 and c.use_gain else {}
+        out = self.backbone.forward_train(batch, use_gain=c.use_gain, **kw)
         if c.use_gain:
             assert out.gain_logits is not None and out.gain_targets is not None
             gain = F.cross_entropy(out.gain_logits.flatten(0, 1), out.gain_targets.flatten(), ignore_index=-100)
@@ -148,7 +157,12 @@ class LimeModel(nn.Module):
         y = (batch["psi"].float() - self._mean.to(batch["psi"].device)) / self._std.to(batch["psi"].device)
         cache = self.head.condition(cond, out.cond_mask)
         pose = flow_matching_loss(self.head, y, cache, generator=generator, draws=c.noise_draws)
-        return {"gain": gain, "pose": pose, "total": gain + c.lambda_pose * pose}
+        res = {"gain": gain, "pose": pose, "total": gain + c.lambda_pose * pose}
+        if out.aux is not None and "ptr_target" in batch:
+            ptr, dirl = grounding_losses(out.aux, batch)
+            res.update(pointer=ptr, direction=dirl)
+            res["total"] = res["total"] + c.lambda_aux * (ptr + 0.5 * dirl)
+        return res
 
     # -------------------------------------------------------------------------------------- inference
     @torch.inference_mode()
@@ -213,6 +227,21 @@ class LimeModel(nn.Module):
         return cls(bb, FlowHeadConfig(**arch["head"]), LimeModelConfig(**arch["model"]), normalization)
 
 
+def grounding_losses(aux: dict, batch: dict[str, Tensor]) -> tuple[Tensor, Tensor]:
+    """Pointer cross-entropy against the soft target ``ptr_target`` (B, P + 1) on rows with ``ptr_mask``,
+    and the squared error of ``target_dir`` against ``dir_target`` (B, 4) on rows with ``dir_mask``."""
+    logits = aux["pointer_logits"].float()
+    tgt = batch["ptr_target"].float()
+    if tgt.shape != logits.shape:
+        raise ValueError(f"ptr_target {tuple(tgt.shape)} does not match the pointer logits {tuple(logits.shape)}")
+    m = batch["ptr_mask"].float()
+    ce = -(tgt * logits.log_softmax(-1)).sum(-1)
+    ptr = (ce * m).sum() / m.sum().clamp(min=1.0)
+    dm = batch["dir_mask"].float()
+    se = ((aux["target_dir"].float() - batch["dir_target"].float()) ** 2).sum(-1)
+    return ptr, (se * dm).sum() / dm.sum().clamp(min=1.0)
+
+
 def default_head_config(backbone_hidden: int, small: bool = True) -> FlowHeadConfig:
     """The head for a backbone: the paper's size for full backbones, scaled down for the small one."""
     if not small:
@@ -232,7 +261,7 @@ def build_small_model(
     from lime_sim.policy.backbones.small import SmallBackbone, SmallBackboneConfig
     from lime_sim.policy.tokenizer import WordTokenizer
 
-    bb = SmallBackbone(SmallBackboneConfig(**(backbone or {})), WordTokenizer.build(texts, min_count=min_count))
+    bb = SmallBackbone(SmallBackboneConfig(**(backbone or {})), WordTokenizer.build(texts, min_count=min_count, subwords=True))
     hc = default_head_config(bb.hidden_size)
     hc = FlowHeadConfig(**{**hc.to_dict(), **(head or {}), "cond_dim": bb.hidden_size})
     return LimeModel(bb, hc, LimeModelConfig(**(model or {})), normalization)

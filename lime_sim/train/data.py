@@ -3,6 +3,11 @@
 Each balanced index entry (pair, intent kind) yields one example per epoch whose intent text is drawn
 at random among the pair's intentions of that kind ("one intent per intent kind per pair").
 Start frames are decoded and resized to the model's input size once, at load time.
+
+Datasets mined with per-intent metadata (``intent_meta``, format v3) give each (pair, intention) its own
+gain caption about the intention's object, written from what the start image and the intent support,
+and its target as the start frame sees it; :meth:`Examples.grounding` turns the latter into the
+training-time pointer / direction targets. Older datasets fall back to the pair's ``caption_short``.
 """
 
 from __future__ import annotations
@@ -38,7 +43,50 @@ class Examples:
         if not opts:
             raise KeyError("no intention of this kind")
         it = opts[int(rng.integers(len(opts)))] if rng is not None else opts[0]
-        return it["text"], r["label"]["caption_short"], it["anchor"]
+        meta = self.meta(e, it["anchor"])
+        return it["text"], meta["caption"] if meta else r["label"]["caption_short"], it["anchor"]
+
+    def meta(self, e: int, anchor: str | None) -> dict | None:
+        """The per-intent metadata of example ``e`` for the intention about ``anchor`` (None for old datasets)."""
+        r = self.records[self.pair_of[e]]
+        for m in r.get("intent_meta") or ():
+            if m["kind"] == self.kinds[e] and m["anchor"] == anchor:
+                return m
+        return None
+
+    def grounding(self, items: list[tuple[int, str | None]], grid: tuple[int, int]) -> dict[str, np.ndarray]:
+        """Training-time targets for (example, anchor) rows on a ``grid`` = (rows, cols) patch grid.
+
+        ``ptr_target`` (B, P + 1): the named target's pixel mass per patch (normalised), or all mass on the
+        last entry ("not in view") when the start frame does not show it; ``ptr_mask`` (B,): the intention
+        names an object; ``dir_target`` (B, 4): (sin, cos) of its bearing, its elevation (rad) and log
+        distance in the start camera; ``dir_mask`` = ``ptr_mask``.
+        """
+        from lime_sim.data.labellers.privileged import GRID_H, GRID_W, grid_dense
+
+        gh, gw = grid
+        B, P = len(items), gh * gw
+        ptr = np.zeros((B, P + 1), np.float32)
+        pm = np.zeros(B, np.float32)
+        dt = np.zeros((B, 4), np.float32)
+        for b, (e, anchor) in enumerate(items):
+            m = self.meta(e, anchor)
+            t = m.get("target") if m else None
+            if not t:
+                ptr[b, P] = 1.0
+                continue
+            g = grid_dense(t["grid"])
+            if (gh, gw) != (GRID_H, GRID_W):
+                g = _resample_grid(g, gh, gw)
+            if t["visible"] and g.sum() > 0:
+                ptr[b, :P] = g.ravel() / g.sum()
+            else:
+                ptr[b, P] = 1.0
+            pm[b] = 1.0
+            x, y, z = t["c_start"]
+            bearing = np.arctan2(x, z)
+            dt[b] = [np.sin(bearing), np.cos(bearing), np.arctan2(-y, np.hypot(x, z)), np.log(max(np.linalg.norm([x, y, z]), 0.1))]
+        return {"ptr_target": ptr, "ptr_mask": pm, "dir_target": dt, "dir_mask": pm.copy()}
 
     def has_heldout(self, e: int) -> bool:
         r = self.records[self.pair_of[e]]
@@ -75,6 +123,19 @@ def load_examples(root: str, width: int, height: int, balanced: bool = True, lim
     return Examples(imgs, frame_of, pair_of, [k for _, k in pairs], records, P.astype(np.float32))
 
 
+def add_grounding(model, batch: dict, ex: Examples, b, texts) -> dict:
+    """Add the grounding targets of rows ``b`` (with their chosen ``texts``) to ``batch`` when the model's
+    backbone has a target pointer (a no-op otherwise)."""
+    import torch
+
+    cfg = getattr(model.backbone, "config", None)
+    if not getattr(cfg, "pointer", False):
+        return batch
+    g = ex.grounding([(int(e), t[2]) for e, t in zip(b, texts, strict=True)], cfg.grid)
+    batch.update({k: torch.from_numpy(v) for k, v in g.items()})
+    return batch
+
+
 def vocabulary_texts(ex: Examples) -> list[str]:
     """Every training intent and caption (the word vocabulary; held-out phrasings are not included)."""
     out = []
@@ -82,4 +143,14 @@ def vocabulary_texts(ex: Examples) -> list[str]:
         lab = ex.records[r]["label"]
         out.append(lab["caption_short"])
         out += [i["text"] for i in lab["intentions"]]
+        out += [m["caption"] for m in ex.records[r].get("intent_meta") or ()]
     return out
+
+
+def _resample_grid(g: np.ndarray, gh: int, gw: int) -> np.ndarray:
+    """Area-resample a (h, w) coverage grid to (gh, gw)."""
+    import torch
+    import torch.nn.functional as F
+
+    t = torch.from_numpy(g)[None, None]
+    return F.interpolate(t, size=(gh, gw), mode="area" if gh <= g.shape[0] else "bilinear").numpy()[0, 0]

@@ -39,12 +39,17 @@ def teacher_forced(model, ex: Examples, idx: np.ndarray, batch_size: int = 64, s
     g = torch.Generator().manual_seed(seed)
     tot = {"gain": 0.0, "pose": 0.0}
     n = 0
+    from lime_sim.train.data import add_grounding
+
     for s in range(0, len(idx), batch_size):
         b = idx[s : s + batch_size]
         texts = [ex.texts(int(e), None) for e in b]
         batch = model.make_batch(ex.images[ex.frame_of[b]], [t[0] for t in texts], [t[1] for t in texts], psi=ex.psi[b])
-        batch = {k: v.to(device) for k, v in batch.items()}
+        batch = {k: v.to(device) for k, v in add_grounding(model, batch, ex, b, texts).items()}
         out = model.training_loss(batch, generator=g if device == "cpu" else None)
+        for k in ("pointer", "direction"):
+            if k in out:
+                tot.setdefault(k, 0.0)
         for k in tot:
             tot[k] += float(out[k]) * len(b)
         n += len(b)

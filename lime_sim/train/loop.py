@@ -29,7 +29,7 @@ import torch
 
 from lime_sim.policy.checkpoint import load_checkpoint, save_checkpoint
 from lime_sim.policy.model import Normalization, build_small_model
-from lime_sim.train.data import load_examples, vocabulary_texts
+from lime_sim.train.data import add_grounding, load_examples, vocabulary_texts
 from lime_sim.train.evaluate import mean_motion, sample_metrics, teacher_forced
 
 
@@ -152,7 +152,7 @@ def train(cfg: TrainConfig, progress: bool = True, log=print) -> dict:
             raise ValueError(f"{out} was trained with use_gain={model.config.use_gain}; resuming with "
                              f"use_gain={cfg.model['use_gain']} (--no-gain) would mix two models")
         for k, v in cfg.model.items():  # training-only switches (e.g. noise_draws) may change on resume
-            if k in ("noise_draws", "hidden_noise", "lambda_pose", "pose_grad"):
+            if k in ("noise_draws", "hidden_noise", "lambda_pose", "pose_grad", "lambda_aux", "gain_input_noise"):
                 setattr(model.config, k, v)
         st = json.loads((state_dir / "state.json").read_text())
         log(f"resuming from step {st['step']} of {st['total_steps']}")
@@ -250,7 +250,7 @@ def train(cfg: TrainConfig, progress: bool = True, log=print) -> dict:
         st["perm_pos"] += cfg.batch_size
         texts = [tr.texts(int(e), rng) for e in b]
         batch = model.make_batch(tr.images[tr.frame_of[b]], [t[0] for t in texts], [t[1] for t in texts], psi=tr.psi[b])
-        batch = {k: v.to(device) for k, v in batch.items()}
+        batch = {k: v.to(device) for k, v in add_grounding(model, batch, tr, b, texts).items()}
         frac = (time.perf_counter() - t_run0) / train_budget_s if time_mode else 0.0
         if time_mode and frac >= 1.0:
             stopped_by_time = True
@@ -273,6 +273,9 @@ def train(cfg: TrainConfig, progress: bool = True, log=print) -> dict:
         ex_n += len(b)
         rec = {"step": st["step"], "lr": lr, "gain": loss["gain"].item(), "pose": loss["pose"].item(),
                "total": loss["total"].item(), "grad_norm": gn}
+        for k in ("pointer", "direction"):
+            if k in loss:
+                rec[k] = loss[k].item()
         elapsed = elapsed0 + time.perf_counter() - t_run0
         st["total_steps"] = total if not time_mode else st["step"]
         if st["step"] % cfg.eval_every == 0 and v_idx is not None:

@@ -117,6 +117,47 @@ class PrivilegedLabeller:
         a = ASSETS.get(inst.category)
         return "object" if a is not None and a.small else "furniture"
 
+    # ------------------------------------------------------------------ per-intent caption + target
+    #: per (intent kind, situation): the observation gain in words, about the intent's own object and
+    #: written only from what the *start* image and the intent support (no side words from the goal frame)
+    CAPTIONS = {
+        ("explore", "under"): "the space under {a}", ("inspect", "below"): "{a} seen from below",
+        ("find", "object"): "{a} comes into view", ("explore", "behind"): "what is behind {a}",
+        ("inspect", "closer"): "a closer view of {a}", ("inspect", "side"): "{a} seen from another side",
+        ("inspect", "full"): "{a} fully in view", ("navigate", "object"): "{a} up close",
+        ("navigate", "room"): "{r} comes into view", ("explore", "room"): "more of {r}",
+        ("explore", "up"): "the upper part of {a}", ("explore", "overview"): "a wider view of {r}",
+        ("explore", "side"): "what is on the {s} side",
+    }
+
+    def _intent_meta(self, ctx: PairContext, kind: str, situation: str, anchor: str, inst, room: str, side: str,
+                     vis: float, counts: np.ndarray) -> dict:
+        """One intention's caption and its target as the *start* frame sees it (training-time supervision).
+
+        ``target``: the instance id, its centre in the start camera (OpenCV, metres), its pixel fraction in
+        the start frame and the fraction of each cell of a 16 × 9 grid its pixels cover (sparse
+        ``[[cell, frac], ...]``, cell = row·16 + col). A visible target's caption also says where it is in
+        the start image (ahead / on the left / on the right): the start image supports that word.
+        """
+        cap = self.CAPTIONS.get((kind, situation), "{a}").format(a=anchor, r=room or anchor, s=side)
+        meta: dict = {"kind": kind, "situation": situation, "anchor": anchor, "caption": cap, "target": None}
+        if inst is None:
+            return meta
+        seg = ctx.seg_start
+        H, W = seg.shape
+        c = transform_points(inv(ctx.T_world_start), inst.center[None])[0]
+        px = int(counts[inst.id]) if inst.id < len(counts) else 0
+        t: dict = {"id": int(inst.id), "c_start": [round(float(v), 4) for v in c], "px_frac": round(px / (H * W), 6),
+                   "visible": bool(px >= vis), "grid": []}
+        if px > 0:
+            t["grid"] = grid_fractions(seg == inst.id)
+        if t["visible"] and situation not in ("side", "room", "overview"):
+            bearing = np.degrees(np.arctan2(c[0], c[2]))
+            where = "ahead" if abs(bearing) < 12 else ("on the left" if bearing < 0 else "on the right")
+            meta["caption"] = f"{cap}, {where}"
+        meta["target"] = t
+        return meta
+
     # -------------------------------------------------------------------------------------- label
     def label(self, ctx: PairContext, rng: np.random.Generator) -> PairLabel:
         c = self.config
@@ -186,32 +227,35 @@ class PrivilegedLabeller:
 
         specs: list[dict] = []
 
-        def add(kind, situation, ref=None, room="", side="", anchor="", category=None, n=k):
+        metas: list[dict] = []
+
+        def add(kind, situation, ref=None, room="", side="", anchor="", category=None, n=k, inst=None):
             for t in make_intents(kind, situation, rng, n, ref=ref, room=room, side=side):
                 intents.append(Intention(text=t, kind=kind, anchor=anchor))
             specs.append({"kind": kind, "situation": situation, "ref": ref, "room": room, "side": side,
                           "anchor": anchor, "category": category})
             if category:
                 targets[anchor] = category
+            metas.append(self._intent_meta(ctx, kind, situation, anchor, inst, room, side, vis, cs))
 
         under = [(s, o, ch) for s, o, ch in enh if ch[0] == "below"]
         if under:
             _, o, _ = under[0]
             ref = self._referent(scene, o, T_g, rng)
-            add("explore", "under", ref=ref, anchor=ref.canonical, category=o.category)
-            add("inspect", "below", ref=ref, anchor=ref.canonical, category=o.category)
+            add("explore", "under", ref=ref, anchor=ref.canonical, category=o.category, inst=o)
+            add("inspect", "below", ref=ref, anchor=ref.canonical, category=o.category, inst=o)
             clauses.append(f"the space under {ref.canonical} comes into view")
         if new:
             _, o = new[0]
             ref = self._referent(scene, o, T_g, rng)
             c_s = transform_points(inv(T_s), o.center[None])[0]
-            add("find", "object", ref=ref, anchor=ref.canonical, category=o.category)
+            add("find", "object", ref=ref, anchor=ref.canonical, category=o.category, inst=o)
             clauses.append(f"{ref.canonical} {ref.relation + ' ' if ref.relation else ''}comes into view {_short_where(c_s)}")
             anchor_sentence = f"{ref.canonical} is {ref.relation or 'in ' + goal_room}"
             if len(new) > 1 and rng.random() < 0.6:
                 _, o2 = new[1]
                 ref2 = self._referent(scene, o2, T_g, rng)
-                add("find", "object", ref=ref2, anchor=ref2.canonical, category=o2.category, n=1)
+                add("find", "object", ref=ref2, anchor=ref2.canonical, category=o2.category, n=1, inst=o2)
             # what hid it: the start frame's pixel at its projected centre
             p = transform_points(inv(T_s), o.center[None])[0]
             if p[2] > 0.2:
@@ -222,11 +266,11 @@ class PrivilegedLabeller:
                     if hid in objs and hid != o.id and ctx.depth_start is not None and ctx.depth_start[int(v), int(u)] < p[2] - 0.3:
                         h = objs[hid]
                         href = self._referent(scene, h, T_s, rng)
-                        add("explore", "behind", ref=href, anchor=href.canonical, category=h.category)
+                        add("explore", "behind", ref=href, anchor=href.canonical, category=h.category, inst=h)
         if enh and not under:
             _, o, ch = enh[0]
             ref = self._referent(scene, o, T_g, rng)
-            add("inspect", ch[0], ref=ref, anchor=ref.canonical, category=o.category)
+            add("inspect", ch[0], ref=ref, anchor=ref.canonical, category=o.category, inst=o)
             short = {"closer": f"a closer view of {ref.canonical}", "side": f"{ref.canonical} seen from another side",
                      "full": f"{ref.canonical} fully in view"}[ch[0]]
             clauses.append(short)
@@ -245,7 +289,7 @@ class PrivilegedLabeller:
         if best_near is not None:
             o = best_near[1]
             ref = self._referent(scene, o, T_g, rng)
-            add("navigate", "object", ref=ref, anchor=ref.canonical, category=o.category)
+            add("navigate", "object", ref=ref, anchor=ref.canonical, category=o.category, inst=o)
             if not clauses:
                 clauses.append(f"{ref.canonical} up close")
         if room_changed:
@@ -258,7 +302,7 @@ class PrivilegedLabeller:
             if tall:
                 o = max(tall, key=lambda x: x[0])[1]
                 ref = self._referent(scene, o, T_g, rng)
-                add("explore", "up", ref=ref, anchor=ref.canonical, category=o.category)
+                add("explore", "up", ref=ref, anchor=ref.canonical, category=o.category, inst=o)
                 clauses.append(f"the upper part of {ref.canonical}")
         if len(new) >= 3 and m.t[2] < -0.5:
             add("explore", "overview", room=goal_room, anchor=goal_room)
@@ -301,6 +345,7 @@ class PrivilegedLabeller:
             q = 1
         ctx.extras["targets"] = dict(targets) if info else {}
         ctx.extras["intent_specs"] = specs if info else []
+        ctx.extras["intent_meta"] = metas if info else []
         return PairLabel(
             motion_type=mt, info_gain_present=info, reason=reason, newly_visible=newly, enhanced_views=enhanced,
             spatial_anchor=(anchor_sentence + ".") if anchor_sentence else f"The camera is in {goal_room}.",
@@ -315,3 +360,26 @@ def heldout_intentions(specs: list[dict], rng: np.random.Generator, n: int = 1) 
         for t in make_intents(s["kind"], s["situation"], rng, n, ref=s["ref"], room=s["room"], side=s["side"], heldout=True):
             out.append({"text": t, "kind": s["kind"], "anchor": s["anchor"]})
     return out
+
+
+GRID_W, GRID_H = 16, 9  # the target-mask grid of the mined records (the 256 × 144 model's patch grid)
+
+
+def grid_fractions(mask: np.ndarray, gw: int = GRID_W, gh: int = GRID_H) -> list[list]:
+    """Sparse ``[[cell, fraction], ...]`` of a boolean (H, W) mask over a ``gw × gh`` grid (cell = row·gw + col)."""
+    H, W = mask.shape
+    ys = np.arange(H) * gh // H
+    xs = np.arange(W) * gw // W
+    cell = np.zeros((gh, gw), np.float64)
+    np.add.at(cell, (np.broadcast_to(ys[:, None], (H, W)), np.broadcast_to(xs[None, :], (H, W))), mask.astype(np.float64))
+    area = np.bincount(ys, minlength=gh)[:, None] * np.bincount(xs, minlength=gw)[None, :]
+    frac = cell / np.maximum(area, 1)
+    return [[int(i), round(float(frac.flat[i]), 4)] for i in np.flatnonzero(frac > 0)]
+
+
+def grid_dense(sparse: list, gw: int = GRID_W, gh: int = GRID_H) -> np.ndarray:
+    """The dense (gh, gw) float32 grid of :func:`grid_fractions`' output."""
+    out = np.zeros(gh * gw, np.float32)
+    for i, f in sparse:
+        out[int(i)] = float(f)
+    return out.reshape(gh, gw)

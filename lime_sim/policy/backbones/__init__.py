@@ -49,6 +49,9 @@ class BackboneOutput:
     cond_mask: Tensor
     gain_logits: Tensor | None
     gain_targets: Tensor | None
+    #: training-time auxiliary outputs of backbones that have them (``small`` with ``pointer``):
+    #: "pointer_logits" (B, P + 1), "target_dir" (B, 4)
+    aux: dict | None = None
 
 
 @dataclass

@@ -31,10 +31,15 @@ from lime_sim.policy.tokenizer import WordTokenizer
 class SmallBackboneConfig:
     """Size of the small backbone. Input images are resized to ``image_width × image_height``."""
 
-    image_width: int = 160
-    image_height: int = 96
+    image_width: int = 256
+    image_height: int = 144
     patch: int = 16  # total stride of the conv stem (a power of two); P = (W/patch)·(H/patch)
-    stem_channels: list[int] = field(default_factory=lambda: [32, 64, 128])
+    stem_channels: list[int] = field(default_factory=lambda: [48, 96])
+    #: "s2d": 4×4 space-to-depth, one stride-1 conv, then one stride-2 conv per remaining channel entry
+    #: (cheap at 256 × 144 on a CPU); "conv": stride-2 convs from the pixels (checkpoints before v3)
+    stem: str = "s2d"
+    film: bool = True  # early fusion: the intent's word embeddings modulate the stem (FiLM), so it can look for the named object
+    pointer: bool = True  # a target pointer over the image patches (+ "not in view"), appended to H_{x,g} as one token
     width: int = 192
     depth: int = 4
     heads: int = 6
@@ -46,15 +51,18 @@ class SmallBackboneConfig:
         n_down = round(math.log2(self.patch))
         if 2**n_down != self.patch:
             raise ValueError(f"SmallBackboneConfig.patch must be a power of two, got {self.patch}")
+        if self.stem not in ("conv", "s2d"):
+            raise ValueError(f"SmallBackboneConfig.stem must be 'conv' or 's2d', got {self.stem!r}")
         if self.image_width % self.patch or self.image_height % self.patch:
             raise ValueError(
                 f"SmallBackboneConfig: image size {self.image_width}×{self.image_height} must be a multiple "
                 f"of patch {self.patch}"
             )
-        if len(self.stem_channels) != n_down - 1:
+        need = n_down - 1 if self.stem == "conv" else n_down - 2
+        if len(self.stem_channels) != need or need < 1:
             raise ValueError(
-                f"SmallBackboneConfig.stem_channels needs log2(patch) − 1 = {n_down - 1} entries, "
-                f"got {self.stem_channels}"
+                f"SmallBackboneConfig.stem_channels needs {need} entries for patch {self.patch} and stem "
+                f"{self.stem!r} (conv: log2(patch) − 1, s2d: log2(patch) − 2, at least 1), got {self.stem_channels}"
             )
         if self.width % self.heads:
             raise ValueError(f"SmallBackboneConfig: width ({self.width}) must be divisible by heads ({self.heads})")
@@ -64,6 +72,15 @@ class SmallBackboneConfig:
     @property
     def n_patches(self) -> int:
         return (self.image_width // self.patch) * (self.image_height // self.patch)
+
+    @property
+    def grid(self) -> tuple[int, int]:
+        """(rows, cols) of the patch grid."""
+        return self.image_height // self.patch, self.image_width // self.patch
+
+
+#: fields added after the first checkpoints; a saved config without them is the old architecture
+_OLD_DEFAULTS = {"stem": "conv", "film": False, "pointer": False}
 
 
 def images_to_tensor(images: Any, width: int, height: int) -> Tensor:
@@ -130,6 +147,8 @@ class SmallPrefix:
 
     hidden: Tensor
     past: list[tuple[Tensor, Tensor]]
+    pointer: Tensor | None = None  # (1, 1, D) the target-pointer token (``pointer=True``)
+    pointer_probs: Tensor | None = None  # (1, P + 1) where the named target is (last entry: not in view)
 
 
 class SmallBackbone(nn.Module):
@@ -146,13 +165,33 @@ class SmallBackbone(nn.Module):
         self.tokenizer = tokenizer
         self.hidden_size = c.width
         self.max_gain_tokens = c.max_gain_tokens
-        chans = [3, *c.stem_channels, c.width]
         layers: list[nn.Module] = []
-        for i in range(len(chans) - 1):
-            layers.append(nn.Conv2d(chans[i], chans[i + 1], 3, stride=2, padding=1))
-            if i < len(chans) - 2:
-                layers.append(nn.GELU(approximate="tanh"))
+        if c.stem == "conv":
+            chans = [3, *c.stem_channels, c.width]
+            for i in range(len(chans) - 1):
+                layers.append(nn.Conv2d(chans[i], chans[i + 1], 3, stride=2, padding=1))
+                if i < len(chans) - 2:
+                    layers.append(nn.GELU(approximate="tanh"))
+        else:
+            chans = [48, *c.stem_channels, c.width]
+            for i in range(len(chans) - 1):
+                layers.append(nn.Conv2d(chans[i], chans[i + 1], 3, stride=1 if i == 0 else 2, padding=1))
+                if i < len(chans) - 2:
+                    layers.append(nn.GELU(approximate="tanh"))
         self.stem = nn.Sequential(*layers)
+        if c.film:  # γ, β per hidden stem stage from the intent; zero-initialised: starts as the plain stem
+            self.film = nn.Linear(c.width, 2 * sum(c.stem_channels))
+            nn.init.zeros_(self.film.weight)
+            nn.init.zeros_(self.film.bias)
+        if c.pointer:
+            self.ptr_patch = nn.Linear(c.width, 1)
+            self.ptr_absent = nn.Linear(c.width, 1)
+            self.ptr_feat = nn.Linear(c.width, c.width)
+            self.ptr_where = nn.Linear(3, c.width)
+            self.ptr_dir = nn.Linear(c.width, 4)  # training-time: (sin, cos) bearing, elevation, log distance
+            gh, gw = c.grid
+            uu, vv = torch.meshgrid(torch.linspace(-1, 1, gw), torch.linspace(-1, 1, gh), indexing="xy")
+            self.register_buffer("ptr_uv", torch.stack([uu.flatten(), vv.flatten()], 1), persistent=False)
         self.register_buffer("pixel_mean", torch.tensor([0.485, 0.456, 0.406]).view(1, 3, 1, 1), persistent=False)
         self.register_buffer("pixel_std", torch.tensor([0.229, 0.224, 0.225]).view(1, 3, 1, 1), persistent=False)
         self.patch_norm = nn.LayerNorm(c.width)
@@ -195,11 +234,42 @@ class SmallBackbone(nn.Module):
             batch["gain_ids"] = _pad([self.tokenize_gain(g) for g in gains])
         return batch
 
-    def patch_tokens(self, images: Tensor) -> Tensor:
-        """float (B, 3, H, W) in [0, 1] → (B, P, D) patch tokens with positions."""
-        x = self.stem((images - self.pixel_mean) / self.pixel_std)
+    def patch_tokens(self, images: Tensor, intent_ids: Tensor | None = None) -> Tensor:
+        """float (B, 3, H, W) in [0, 1] → (B, P, D) patch tokens with positions (FiLM-ed by the intent)."""
+        x = (images - self.pixel_mean) / self.pixel_std
+        if self.config.stem == "s2d":
+            x = F.pixel_unshuffle(x, 4)
+        if not self.config.film:
+            x = self.stem(x)
+        else:
+            if intent_ids is None:
+                raise ValueError("patch_tokens: a FiLM backbone needs the intent ids")
+            keep = (intent_ids != WordTokenizer.PAD).float()[..., None]
+            e = (self.embed(intent_ids) * keep).sum(1) / keep.sum(1).clamp(min=1.0)
+            gb = self.film(e)
+            k = 0
+            for layer in self.stem:
+                x = layer(x)
+                if isinstance(layer, nn.GELU):
+                    n = x.shape[1]
+                    g, b = gb[:, k : k + n], gb[:, k + n : k + 2 * n]
+                    x = x * (1 + g[:, :, None, None]) + b[:, :, None, None]
+                    k += 2 * n
         x = x.flatten(2).transpose(1, 2)
         return self.patch_norm(x) + self.pos_image + self.segment[self.SEG_IMAGE]
+
+    def pointer_of(self, h: Tensor, n_img: int, intent_valid: Tensor) -> tuple[Tensor, Tensor, Tensor]:
+        """From the prefix hidden states (B, P + Li, D): pointer logits (B, P + 1) over the patches and "not in
+        view", the pointer token (B, 1, D) and the target-direction regression (B, 4)."""
+        img, txt = h[:, :n_img], h[:, n_img:]
+        keep = intent_valid.float()[..., None]
+        q = (txt * keep).sum(1) / keep.sum(1).clamp(min=1.0)
+        logits = torch.cat([self.ptr_patch(img)[..., 0], self.ptr_absent(q)], dim=1)
+        p = logits.softmax(-1)
+        feat = torch.einsum("bp,bpd->bd", p[:, :n_img], img)
+        where = torch.cat([p[:, :n_img] @ self.ptr_uv, p[:, n_img:]], dim=1)
+        tok = self.ptr_feat(feat) + self.ptr_where(where) + q
+        return logits, tok[:, None], self.ptr_dir(q)
 
     def _text_tokens(self, ids: Tensor, pos: Tensor, seg: int, offset: int = 0) -> Tensor:
         n = ids.shape[1]
@@ -208,7 +278,8 @@ class SmallBackbone(nn.Module):
         return self.embed(ids) + pos[offset : offset + n] + self.segment[seg]
 
     # --------------------------------------------------------------------------------------- training
-    def forward_train(self, batch: dict[str, Tensor], use_gain: bool = True) -> BackboneOutput:
+    def forward_train(self, batch: dict[str, Tensor], use_gain: bool = True, gain_noise: float = 0.0,
+                      generator: torch.Generator | None = None) -> BackboneOutput:
         """Teacher-forced pass.
 
         batch: ``images`` uint8 (B, H, W, 3) (resized to the input size) or float (B, 3, h, w) in [0, 1];
@@ -219,7 +290,7 @@ class SmallBackbone(nn.Module):
         images = images_to_tensor(batch["images"], c.image_width, c.image_height)
         intent_ids = batch["intent_ids"].long()
         B = images.shape[0]
-        img = self.patch_tokens(images)
+        img = self.patch_tokens(images, intent_ids)
         txt = self._text_tokens(intent_ids, self.pos_intent, self.SEG_INTENT)
         valid = [torch.ones(B, img.shape[1], dtype=torch.bool, device=img.device), intent_ids != WordTokenizer.PAD]
         parts = [img, txt]
@@ -231,6 +302,10 @@ class SmallBackbone(nn.Module):
             gain_in = torch.cat([torch.full((B, 1), WordTokenizer.BOS, dtype=torch.long, device=targets.device), targets[:, :-1]], dim=1)
             gain_valid = targets != WordTokenizer.PAD  # positions <bos> g₁ … gₙ
             gain_in = gain_in.masked_fill(~gain_valid, WordTokenizer.PAD)
+            if gain_noise > 0 and self.training:  # the head learns not to trust every teacher-forced word
+                flip = (torch.rand(gain_in.shape, generator=generator, device=gain_in.device) < gain_noise) & (gain_in > WordTokenizer.EOS)
+                rnd = torch.randint(4, len(self.tokenizer), gain_in.shape, generator=generator, device=gain_in.device)
+                gain_in = torch.where(flip, rnd, gain_in)
             parts.append(self._text_tokens(gain_in, self.pos_gain, self.SEG_GAIN))
             valid.append(gain_valid)
             targets = targets.masked_fill(~gain_valid, -100)
@@ -248,7 +323,13 @@ class SmallBackbone(nn.Module):
         logits = None
         if use_gain:
             logits = h[:, n_prefix:] @ self.embed.weight.T
-        return BackboneOutput(cond=h, cond_mask=key_valid, gain_logits=logits, gain_targets=targets)
+        out = BackboneOutput(cond=h, cond_mask=key_valid, gain_logits=logits, gain_targets=targets)
+        if c.pointer:
+            ptr_logits, tok, direction = self.pointer_of(h[:, :n_prefix], img.shape[1], intent_ids != WordTokenizer.PAD)
+            out.cond = torch.cat([h, tok], dim=1)
+            out.cond_mask = torch.cat([key_valid, key_valid.new_ones(B, 1)], dim=1)
+            out.aux = {"pointer_logits": ptr_logits, "target_dir": direction}
+        return out
 
     # -------------------------------------------------------------------------------------- inference
     def encode(self, image: Any, intent: str) -> SmallPrefix:
@@ -258,16 +339,22 @@ class SmallBackbone(nn.Module):
         if images.shape[0] != 1:
             raise ValueError(f"encode takes one image, got a batch of {images.shape[0]}")
         ids = torch.tensor([self.tokenize_intent(intent)])
-        x = torch.cat([self.patch_tokens(images), self._text_tokens(ids, self.pos_intent, self.SEG_INTENT)], dim=1)
+        img = self.patch_tokens(images, ids)
+        x = torch.cat([img, self._text_tokens(ids, self.pos_intent, self.SEG_INTENT)], dim=1)
         past = []
         for blk in self.blocks:
             x, kv = blk(x, None)
             past.append(kv)
-        return SmallPrefix(hidden=self.norm(x), past=past)
+        h = self.norm(x)
+        pre = SmallPrefix(hidden=h, past=past)
+        if c.pointer:
+            logits, pre.pointer, _ = self.pointer_of(h, img.shape[1], ids != WordTokenizer.PAD)
+            pre.pointer_probs = logits.softmax(-1)
+        return pre
 
     def prefix_condition(self, prefix: SmallPrefix) -> Tensor:
-        """H_x alone (the "w/o gain" ablation's condition)."""
-        return prefix.hidden
+        """H_x alone (the "w/o gain" ablation's condition), with the pointer token when there is one."""
+        return prefix.hidden if prefix.pointer is None else torch.cat([prefix.hidden, prefix.pointer], dim=1)
 
     def generate(self, prefix: SmallPrefix, max_new_tokens: int | None = None) -> GainResult:
         """Greedy gain decoding with the KV cache; returns the text and H_{x,g} = [H_x; H(<bos> g₁ … gₙ)]."""
@@ -286,7 +373,7 @@ class SmallBackbone(nn.Module):
             if token == WordTokenizer.EOS:
                 break
             ids.append(token)
-        cond = torch.cat([prefix.hidden, *hs], dim=1)
+        cond = torch.cat([prefix.hidden, *hs] + ([prefix.pointer] if prefix.pointer is not None else []), dim=1)
         return GainResult(ids=ids, text=self.tokenizer.decode(ids), cond=cond)
 
     # ------------------------------------------------------------------------------------- checkpoint
@@ -295,7 +382,7 @@ class SmallBackbone(nn.Module):
 
     @classmethod
     def from_json(cls, d: dict) -> SmallBackbone:
-        return cls(SmallBackboneConfig(**d["config"]), WordTokenizer.from_dict(d["tokenizer"]))
+        return cls(SmallBackboneConfig(**{**_OLD_DEFAULTS, **d["config"]}), WordTokenizer.from_dict(d["tokenizer"]))
 
 
 def _pad(rows: list[list[int]]) -> Tensor:
