@@ -1,9 +1,12 @@
 #!/usr/bin/env bash
-# The exact recipe of the shipped checkpoint lime_sim/checkpoints/lime-small/ (2-core CPU, ~2 h:
-# ~21 min of mining, one training run of EPOCHS (4) passes, ~30 min on an idle machine, capped at MAX_MINUTES (85)).
+# The exact recipe of the shipped checkpoint lime_sim/checkpoints/lime-small/ (2-core CPU, at most 150 min:
+# ~20 min of mining 500 train + 40 val scenes, one training run of EPOCHS (4) passes capped at MAX_MINUTES (110)).
+# v3 (grounded LIME): 256×144 frames with per-intent captions and start-frame target metadata, the
+# space-to-depth stem with intent FiLM and a target pointer (training-time grounding losses, weight 0.5),
+# gain input noise 0.1, subword tokenizer fallback.
 #   bash scripts/train_default.sh            # mine train + val, train, write the report
-# Environment: DATA (default /work/data/lime-default), TRAIN_SCENES (400), VAL_SCENES (40),
-# WORKERS (2), EPOCHS (4), MAX_MINUTES (85, a cap), THREADS (2), CKPT (runs/lime-small), SHIP (lime_sim/checkpoints/lime-small;
+# Environment: DATA (default /work/data/lime-v3), TRAIN_SCENES (500), VAL_SCENES (40),
+# WORKERS (2), EPOCHS (4), MAX_MINUTES (110, a cap), THREADS (2), CKPT (runs/lime-small), SHIP (lime_sim/checkpoints/lime-small;
 # empty = do not ship),
 # SKIP_MINE (1 = use the mined folders as they are), TIMINGS (DATA/timings.json), EXTRA (more `train` flags).
 # The run deviates from the paper in one flag, --pose-grad: the pose loss also trains the small backbone,
@@ -16,12 +19,12 @@
 set -euo pipefail
 cd "$(dirname "$0")/.."
 PY=${PY:-.venv/bin/python}
-DATA=${DATA:-/work/data/lime-default}
-TRAIN_SCENES=${TRAIN_SCENES:-400}
+DATA=${DATA:-/work/data/lime-v3}
+TRAIN_SCENES=${TRAIN_SCENES:-500}
 VAL_SCENES=${VAL_SCENES:-40}
 WORKERS=${WORKERS:-2}
 EPOCHS=${EPOCHS:-4}
-MAX_MINUTES=${MAX_MINUTES:-85}
+MAX_MINUTES=${MAX_MINUTES:-110}
 THREADS=${THREADS:-2}
 CKPT=${CKPT:-runs/lime-small}
 SHIP=${SHIP-lime_sim/checkpoints/lime-small}
@@ -56,7 +59,8 @@ t=$(stamp)
 RESUME=""
 [ -f "$CKPT/train_state/state.json" ] && RESUME="--resume"
 $PY -m lime_sim.cli.main train --data "$DATA/train" --val-data "$DATA/val" --out "$CKPT" \
-    --epochs "$EPOCHS" --max-minutes "$MAX_MINUTES" --threads "$THREADS" --noise-draws "${NOISE_DRAWS:-4}" --pose-grad ${EXTRA:-} $RESUME
+    --epochs "$EPOCHS" --max-minutes "$MAX_MINUTES" --threads "$THREADS" --noise-draws "${NOISE_DRAWS:-4}" --pose-grad \
+    --gain-noise "${GAIN_NOISE:-0.1}" ${EXTRA:-} $RESUME
 record train $(( $(stamp) - t ))
 FINAL="$CKPT"
 [ -z "$SHIP" ] && { echo "trained: $CKPT (SHIP empty: not shipped)"; exit 0; }

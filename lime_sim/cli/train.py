@@ -81,6 +81,8 @@ def report_cmd(
     timings: str = typer.Option(None, help="JSON file of stage timings (scripts/train_default.sh writes it)."),
     out: str = typer.Option(None, help="Report path (default CKPT/TRAINING_REPORT.md)."),
     previous: list[str] = typer.Option(None, "--previous", help="Folder of an earlier stage this checkpoint was warm-started from (repeatable, oldest first)."),
+    probe: str = typer.Option(None, "--probe", help="probe.json written by `lime-sim policy probe CKPT --out DIR` (default: "
+                              "CKPT/probe.json when present): its table becomes a section of the report."),
     compare: list[str] = typer.Option(None, "--compare", help="Another training folder, DIR or DIR=label, validated on the same "
                                       "examples: its final numbers get a row of the validation table (repeatable)."),
 ) -> None:
@@ -88,7 +90,8 @@ def report_cmd(
     from lime_sim.train.report import write_report
 
     try:
-        typer.echo(write_report(ckpt, data, val_data, timings, out, previous=previous or None, compare=compare or None))
+        typer.echo(write_report(ckpt, data, val_data, timings, out, previous=previous or None, compare=compare or None,
+                                probe=probe))
     except (ValueError, FileNotFoundError) as e:
         typer.echo(f"error: {e}", err=True)
         raise typer.Exit(2) from None

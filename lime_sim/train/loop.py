@@ -322,8 +322,11 @@ def _save(model, opt, st: dict, out: Path, cfg: TrainConfig, n_train: int) -> No
     model_cpu_mean = model._mean
     sd = out / "train_state"
     sd.mkdir(parents=True, exist_ok=True)
-    prov = {"data": str(cfg.data), "val_data": cfg.val_data, "steps": st["step"], "total_steps": st["total_steps"],
-            "train_examples": n_train, "examples_seen": st["examples_seen"], "train_config": asdict(cfg)}
+    tc = asdict(cfg)
+    for k in ("data", "val_data", "out", "init_from"):
+        tc[k] = portable_path(tc[k])
+    prov = {"data": tc["data"], "val_data": tc["val_data"], "steps": st["step"], "total_steps": st["total_steps"],
+            "train_examples": n_train, "examples_seen": st["examples_seen"], "train_config": tc}
     # the checkpoint is written from CPU copies; the live model stays on its device
     model._mean = model._mean.cpu()
     model._std = model._std.cpu()
@@ -335,6 +338,18 @@ def _save(model, opt, st: dict, out: Path, cfg: TrainConfig, n_train: int) -> No
     with open(out / "metrics.jsonl", "w") as f:
         for r in st["history"]:
             f.write(json.dumps(r) + "\n")
+
+
+def portable_path(p: str | None) -> str | None:
+    """A path as provenance may record it: relative to the working directory when inside it, else its last two
+    parts (``lime-v3/train``), so no machine path ends up in a shipped checkpoint."""
+    if p is None:
+        return None
+    path = Path(p).resolve()
+    try:
+        return str(path.relative_to(Path.cwd().resolve()))
+    except ValueError:
+        return "/".join(path.parts[-2:])
 
 
 def plot_curves(history: list[dict], path: Path) -> None:

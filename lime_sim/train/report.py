@@ -21,7 +21,10 @@ def _pct(v) -> str:
 
 def _train_cmd(tcfg: dict) -> str:
     """The ``lime-sim train`` command line that a saved ``train_config.json`` corresponds to."""
-    cmd = f"lime-sim train --data {tcfg['data']} --val-data {tcfg['val_data']} --out {tcfg['out']}"
+    from lime_sim.train.loop import portable_path
+
+    pp = portable_path
+    cmd = f"lime-sim train --data {pp(tcfg['data'])} --val-data {pp(tcfg['val_data'])} --out {pp(tcfg['out'])}"
     if tcfg.get("max_minutes"):
         cmd += f" --max-minutes {tcfg['max_minutes']:g}"
     if tcfg.get("steps"):
@@ -38,6 +41,13 @@ def _train_cmd(tcfg: dict) -> str:
         cmd += " --pose-grad"
     if m.get("use_gain") is False:
         cmd += " --no-gain"
+    if m.get("gain_input_noise"):
+        cmd += f" --gain-noise {m['gain_input_noise']:g}"
+    if m.get("lambda_aux") is not None and m["lambda_aux"] != 0.5:
+        cmd += f" --lambda-aux {m['lambda_aux']:g}"
+    b = tcfg.get("backbone", {})
+    if b.get("stem") == "conv" and b.get("pointer") is False:
+        cmd += " --legacy-backbone"
     if tcfg.get("init_from"):
         cmd += f" --init-from {tcfg['init_from']}"
     return cmd
@@ -77,7 +87,7 @@ def _load_compare(spec: str, ev: dict, tcfg: dict) -> tuple[str, dict, str, bool
 
 
 def write_report(ckpt: str, data: str, val_data: str | None = None, timings: str | None = None, out: str | None = None,
-                 previous: list[str] | None = None, compare: list[str] | None = None) -> str:
+                 previous: list[str] | None = None, compare: list[str] | None = None, probe: str | None = None) -> str:
     """``previous``: folders of the earlier stages when ``ckpt`` was warm-started (``--init-from``), oldest first.
 
     ``compare``: other training folders (``DIR`` or ``DIR=label``) whose final validation numbers get a row of the
@@ -250,6 +260,16 @@ def write_report(ckpt: str, data: str, val_data: str | None = None, timings: str
     for i, (d, _, _) in enumerate(prev, 1):
         if (d / "REPORT_NOTES.md").is_file():
             a(f"\n## Notes on stage {i}\n\n" + (d / "REPORT_NOTES.md").read_text())
+    probe_p = Path(probe) if probe else ck / "probe.json"
+    if probe_p.is_file():
+        pr = json.loads(probe_p.read_text())
+        a("\n## Grounding probes (`lime-sim policy probe`)\n")
+        a(f"{pr.get('starts', '?') if not isinstance(pr.get('starts'), list) else len(pr['starts'])} starts from "
+          f"val-split scenes with the named target in view (never the benchmark's scenes). Does the policy look where "
+          "it is told? Bearing→yaw correlation, median direction error of the first step, how often the first step gets "
+          "closer, the mirror test (lateral motion on the mirrored image; negative = grounded), name-swap vs flow-noise "
+          "sensitivity, and whether the generated gain names the target and the right side.\n")
+        a(pr["table"])
     notes = ck / "REPORT_NOTES.md"
     if notes.is_file():
         a("\n" + notes.read_text())
