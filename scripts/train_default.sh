@@ -1,18 +1,18 @@
 #!/usr/bin/env bash
 # The exact recipe of the shipped checkpoint lime_sim/checkpoints/lime-small/ (2-core CPU, at most 150 min:
-# ~20 min of mining 500 train + 40 val scenes, one training run of EPOCHS (4) passes capped at MAX_MINUTES (110)).
+# ~20 min of mining 500 train + 40 val scenes, one training run of STEPS (3600) steps, ~60-70 min on 1-2 threads, capped at MAX_MINUTES (110)).
 # v3 (grounded LIME): 256×144 frames with per-intent captions and start-frame target metadata, the
 # space-to-depth stem with intent FiLM and a target pointer (training-time grounding losses, weight 0.5),
 # gain input noise 0.1, subword tokenizer fallback.
 #   bash scripts/train_default.sh            # mine train + val, train, write the report
 # Environment: DATA (default /work/data/lime-v3), TRAIN_SCENES (500), VAL_SCENES (40),
-# WORKERS (2), EPOCHS (4), MAX_MINUTES (110, a cap), THREADS (2), CKPT (runs/lime-small), SHIP (lime_sim/checkpoints/lime-small;
+# WORKERS (2), STEPS (3600), MAX_MINUTES (110, a cap), THREADS (2), CKPT (runs/lime-small), SHIP (lime_sim/checkpoints/lime-small;
 # empty = do not ship),
 # SKIP_MINE (1 = use the mined folders as they are), TIMINGS (DATA/timings.json), EXTRA (more `train` flags).
 # The run deviates from the paper in one flag, --pose-grad: the pose loss also trains the small backbone,
 # which has no pretrained features (the paper detaches the hidden states from the pose loss; with this
 # from-scratch backbone that left the pose head weak, see TRAINING_REPORT.md).
-# Four epochs, not more: an 85-minute run (7.5 epochs) overfitted (validation gain CE rose from 0.37 to 0.44).
+# v2 note: an 85-minute run (7.5 epochs) overfitted (validation gain CE rose from 0.37 to 0.44); v3 trains 3600 steps (2.4 epochs).
 # THREADS=2 on an idle machine (2.4-3.1 steps/s here); while other jobs run use THREADS=1: a 2-thread torch
 # step was then 5-10x slower than a 1-thread one (OpenMP threads wait on each other).
 # Every stage resumes: mining skips finished shards, training continues from CKPT/train_state.
@@ -23,7 +23,7 @@ DATA=${DATA:-/work/data/lime-v3}
 TRAIN_SCENES=${TRAIN_SCENES:-500}
 VAL_SCENES=${VAL_SCENES:-40}
 WORKERS=${WORKERS:-2}
-EPOCHS=${EPOCHS:-4}
+STEPS=${STEPS:-3600}  # 2.4 passes over the ~47k balanced examples (batch 32)
 MAX_MINUTES=${MAX_MINUTES:-110}
 THREADS=${THREADS:-2}
 CKPT=${CKPT:-runs/lime-small}
@@ -59,7 +59,7 @@ t=$(stamp)
 RESUME=""
 [ -f "$CKPT/train_state/state.json" ] && RESUME="--resume"
 $PY -m lime_sim.cli.main train --data "$DATA/train" --val-data "$DATA/val" --out "$CKPT" \
-    --epochs "$EPOCHS" --max-minutes "$MAX_MINUTES" --threads "$THREADS" --noise-draws "${NOISE_DRAWS:-4}" --pose-grad \
+    --steps "$STEPS" --max-minutes "$MAX_MINUTES" --threads "$THREADS" --noise-draws "${NOISE_DRAWS:-4}" --pose-grad \
     --gain-noise "${GAIN_NOISE:-0.1}" ${EXTRA:-} $RESUME
 record train $(( $(stamp) - t ))
 FINAL="$CKPT"

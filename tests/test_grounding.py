@@ -117,3 +117,22 @@ def test_configs_saved_before_v3_rebuild_the_old_architecture():
     assert not hasattr(bb, "film") and not hasattr(bb, "ptr_patch")
     with pytest.raises(ValueError, match="stem_channels needs 2 entries"):
         SmallBackboneConfig(stem_channels=[32, 64, 128])
+
+
+def test_prediction_reports_where_the_pointer_looks():
+    model = build_small_model(["go to the red mug", "the red mug up close"], backbone=TINY,
+                              head={"hidden": 32, "depth": 1, "heads": 2, "time_dim": 32})
+    model.eval()
+    torch.manual_seed(3)
+    with torch.no_grad():
+        torch.nn.init.normal_(model.backbone.ptr_patch.weight, std=2.0)
+    img = (np.random.default_rng(1).random((32, 64, 3)) * 255).astype(np.uint8)
+    pred = model.predict(img, "go to the red mug", 2, torch.Generator().manual_seed(0), 4)
+    probs = model.backbone.encode(img, "go to the red mug").pointer_probs[0].detach().double().numpy()
+    # the 4 × 2 patch grid, row-major: columns at u = −1, −1/3, 1/3, 1, rows at v = −1, 1
+    u = np.tile(np.linspace(-1, 1, 4), 2)
+    v = np.repeat([-1.0, 1.0], 4)
+    w = probs[:8] / probs[:8].sum()
+    assert pred.pointer is not None
+    assert abs(pred.pointer["not_in_view"] - probs[8]) < 1e-6
+    assert abs(pred.pointer["u"] - (w * u).sum()) < 1e-6 and abs(pred.pointer["v"] - (w * v).sum()) < 1e-6

@@ -119,5 +119,5 @@ class LimePolicy:
             ms_encode=pred.ms_encode,
             ms_gain=pred.ms_gain,
             ms_head=pred.ms_head,
-            info={"gain_ids": pred.gain_ids},
+            info={"gain_ids": pred.gain_ids, **({"pointer": pred.pointer} if pred.pointer is not None else {})},
         )

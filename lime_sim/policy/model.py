@@ -94,6 +94,9 @@ class Prediction:
     ms_encode: float
     ms_gain: float
     ms_head: float
+    #: backbones with a target pointer: where the model believes the named target is in the input image —
+    #: {"not_in_view": p, "u": …, "v": …} with (u, v) the expected patch centre in [−1, 1] (x right, y down)
+    pointer: dict | None = None
 
 
 class LimeModel(nn.Module):
@@ -183,7 +186,14 @@ class LimeModel(nn.Module):
         t2 = time.perf_counter()
         psi_n = self.sample_head(cond, n_samples, generator)
         t3 = time.perf_counter()
+        pointer = None
+        probs = getattr(prefix, "pointer_probs", None)
+        if probs is not None:
+            p = probs[0].double()
+            uv = (p[:-1, None] * self.backbone.ptr_uv.double()).sum(0) / p[:-1].sum().clamp(min=1e-9)
+            pointer = {"not_in_view": float(p[-1]), "u": float(uv[0]), "v": float(uv[1])}
         return Prediction(
+            pointer=pointer,
             gain_text=text,
             gain_ids=ids,
             psi=psi_n,
