@@ -284,4 +284,4 @@ def test_sapien_mine_one_scene(tmp_path):
     ds = LimeDataset(tmp_path / "ds")
     assert ds.meta["config"]["backend"] == "sapien"
     _rec, a, _b = ds.record(0)
-    assert a.shape == (144, 256, 3) and a.std() > 1.0  # a real picture, not a blank frame
+    assert a.shape == (108, 192, 3) and a.std() > 1.0  # a real picture, not a blank frame

@@ -15,9 +15,19 @@ TEXTS = [
     "looking at the mugs, then turning left",
     "turned right and looked at the tables",
 ]
-CHECKPOINTS = sorted(
+ALL_CHECKPOINTS = sorted(
     p.parent for p in (Path(__file__).parents[1] / "lime_sim" / "checkpoints").glob("*/config.json")
 )
+
+
+def _has_subwords(ckpt: Path) -> bool:
+    return "subwords" in json.loads((ckpt / "config.json").read_text())["architecture"]["backbone"]["tokenizer"]
+
+
+#: checkpoints saved before the subword fallback (their tokenizers must behave exactly as before)
+CHECKPOINTS = [c for c in ALL_CHECKPOINTS if not _has_subwords(c)]
+#: checkpoints trained with it (the v3 default and its w/o-gain ablation)
+SUBWORD_CHECKPOINTS = [c for c in ALL_CHECKPOINTS if _has_subwords(c)]
 
 
 def test_hand_computed_split():
@@ -139,3 +149,14 @@ def test_shipped_checkpoint_loads(ckpt):
     tok = model.backbone.tokenizer
     assert not tok.subwords and tok.itos == stored["vocab"]
     assert model.architecture()["backbone"]["tokenizer"] == stored
+
+
+@pytest.mark.parametrize("ckpt", SUBWORD_CHECKPOINTS, ids=lambda p: p.name)
+def test_subword_checkpoint_has_no_unk_for_benchmark_words(ckpt):
+    stored = json.loads((ckpt / "config.json").read_text())["architecture"]["backbone"]["tokenizer"]
+    tok = WordTokenizer.from_dict(stored)
+    assert tok.subwords and tok.to_dict() == stored
+    # "scanned" (the benchmark's "scanned mug") was never a training word: pieces, not <unk>
+    ids = tok.encode("go to the scanned mug")
+    assert WordTokenizer.UNK not in ids
+    assert tok.decode(ids) == "go to the scanned mug"

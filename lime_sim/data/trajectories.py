@@ -48,15 +48,15 @@ class Trajectory:
 class TrajectoryConfig:
     """How trajectories are drawn; image size is the mined frame size (16:9 like the benchmark camera)."""
 
-    width: int = 256
-    height: int = 144
+    width: int = 192  # the v3 default was mined at this size and upsampled to the 256 × 144 model input
+    height: int = 108
     f_range: tuple[float, float] = (260.0, 350.0)  # at 640 px width, scaled to ``width``
     eye_height: tuple[float, float] = (1.4, 1.8)
     tours: int = 1
     tour_rooms: tuple[int, int] = (2, 4)
     tour_step: float = 0.3  # metres between tour frames
     tour_max_frames: int = 40
-    interactions: int = 9
+    interactions: int = 6  # consecutive entries of the 9-entry activity cycle (approach 3 times in it)
     interaction_frames: tuple[int, int] = (7, 11)
 
     def intrinsics(self, rng: np.random.Generator) -> Intrinsics:

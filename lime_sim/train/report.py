@@ -131,6 +131,10 @@ def write_report(ckpt: str, data: str, val_data: str | None = None, timings: str
     a("```bash\n" + ("bash scripts/train_default.sh   # = the commands below, then this report\n" if use_gain else
                      f"SHIP= CKPT={tcfg['out']} EXTRA=--no-gain bash scripts/train_default.sh   # the same recipe w/o gain\n"))
     mc, vc = dmeta["config"], (vmeta or {}).get("config", {})
+    from lime_sim.train.loop import portable_path
+
+    data, val_data = portable_path(data), portable_path(val_data)  # type: ignore[assignment]
+    ckpt = portable_path(ckpt)  # type: ignore[assignment]
     a(f"lime-sim mine --split train --scenes {mc['scenes']} --workers {mc['workers']} --out {data}")
     if vmeta:
         a(f"lime-sim mine --split val --scenes {vc['scenes']} --workers {vc['workers']} --out {val_data}")
