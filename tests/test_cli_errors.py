@@ -65,11 +65,19 @@ def test_run_bad_config_file_names_the_field(tmp_path):
 
 
 def test_run_exits_1_when_every_episode_failed(tmp_path):
-    r = runner.invoke(app, ["run", "--scene", "studio", "--target", "no such thing", "--steps", "1", "--renderer", "tiny",
+    # (an unknown --target used to be this test's failing episode; since issue 16 it is a usage error before the
+    # run, so the episode fails another way: the near_target judge without a target raises in the episode)
+    r = runner.invoke(app, ["run", "--scene", "studio", "--judge", "near_target", "--steps", "1", "--renderer", "tiny",
                             "--quiet", "--out", str(tmp_path / "r")])
     assert r.exit_code == 1, r.output
-    assert "error: the episode failed" in r.output and "no object named 'no such thing'" in r.output
+    assert "error: the episode failed" in r.output and "needs config.target" in r.output
     assert "Traceback" not in r.output
+
+
+def test_run_unknown_target_is_a_usage_error_before_the_run(tmp_path):
+    r, text = invoke("run", "--scene", "studio", "--target", "no such thing", "--quiet", "--out", str(tmp_path / "r"))
+    assert_usage_error(r, text, "--target", "no object named 'no such thing'")
+    assert not os.path.exists(tmp_path / "r")
 
 
 @pytest.mark.parametrize("args, needles", [

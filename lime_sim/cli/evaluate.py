@@ -13,13 +13,14 @@ app = typer.Typer(help="The paper's budgeted multi-step benchmark on held-out sc
 @app.callback()
 def evaluate(
     ctx: typer.Context,
-    policies: str = typer.Option("lime,random,explorer,oracle", help="Comma-separated policies; lime@CKPT_DIR picks a checkpoint."),
+    policies: str = typer.Option("lime,random,explorer,oracle", help="Comma-separated policies (lime, random, explorer, "
+                                 "visible_oracle, oracle; the two oracles are privileged ceilings); lime@CKPT_DIR picks a checkpoint."),
     runs: int = typer.Option(3, min=1, help="Runs per method (mean ± std)."),
     subset: str = typer.Option("quick", help="quick (30 examples) or full (425)."),
     benchmark: str = typer.Option(None, help="Benchmark JSON (default the shipped lime-bench-v2)."),
-    samples: int = typer.Option(5, min=1, help="Flow samples per step."),
+    samples: int = typer.Option(5, min=1, max=1024, help="Flow samples per step (at most 1024)."),
     strategy: str = typer.Option("mean", help="Selection strategy (the paper uses mean)."),
-    max_steps: int = typer.Option(24, min=1, help="Step cap per episode; 24 lets fixed-step methods (explorer: cost 2.5–3 per move) spend the budget of 60."),
+    max_steps: int = typer.Option(24, min=1, max=1000, help="Step cap per episode; 24 lets fixed-step methods (explorer: cost 2.5–3 per move) spend the budget of 60."),
     ablations: bool = typer.Option(False, "--ablations", help="Ablation table for the first lime entry: flow samples 1 / 5 / 10, "
                                    "every other selection strategy, and the w/o-gain checkpoint (--nogain-ckpt, or "
                                    "lime_sim/checkpoints/lime-small-nogain when that folder exists)."),
@@ -60,9 +61,19 @@ def evaluate(
     if resume:
         if not os.path.isfile(os.path.join(resume, "config.yaml")) or not os.path.isfile(os.path.join(resume, "benchmark.json")):
             fail(f"--resume {resume}: not an evaluation run folder (needs config.yaml and benchmark.json)")
+        from lime_sim.tasks.runs import RunConfigError, load_run_config
+
+        try:
+            load_run_config(resume)
+        except RunConfigError as e:
+            fail(f"--resume {resume}: {e}")
         d = resume
     else:
         pols = [p.strip() for p in policies.split(",") if p.strip()]
+        import math
+
+        if not (math.isfinite(judge_timeout) and 0 < judge_timeout <= 3600):
+            fail(f"--judge-timeout {judge_timeout:g}: give the seconds per VLM request, more than 0 and at most 3600")
         try:
             E.check_subset(subset)
             E.check_strategy(strategy)

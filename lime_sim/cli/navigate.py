@@ -90,6 +90,14 @@ def _load_scene(scene: str, scene_seed: int):
         raise typer.BadParameter(str(e), param_hint="--scene") from None
 
 
+def _check_start(sc, start: tuple[float, float, float] | None) -> None:
+    """A ``--start`` inside one of the scene's rooms (else the robot would plan in the void)."""
+    if start is not None and sc.room_of(start[:2]) is None:
+        rooms = ", ".join(f"{r.name} {[round(v, 2) for v in r.footprint]}" for r in sc.rooms)
+        raise typer.BadParameter(f"({start[0]:g}, {start[1]:g}) lies outside every room of scene {sc.name!r} (rooms: {rooms})",
+                                 param_hint="--start")
+
+
 def _check_target(sc, target: str) -> None:
     """An object of the scene; otherwise "did you mean" and a few of the scene's object names."""
     import difflib
@@ -133,6 +141,7 @@ def navigate_one(scene: str, target: str, seed: int = 0, scene_seed: int = 0, po
 
     st = _parse_start(start)
     sc = _load_scene(scene, scene_seed)
+    _check_start(sc, st)
     _check_target(sc, target)
     try:
         d = draw_episode(sc, np.random.default_rng([seed, 17]), start=st, target=target, embodiment=robot)
@@ -254,6 +263,9 @@ def register(app: typer.Typer) -> None:
             if not os.path.exists(os.path.join(resume, "config.yaml")):
                 raise typer.BadParameter(f"{resume} is neither a navigation table ({TABLE_FILE}) nor a run folder (config.yaml)",
                                          param_hint="--resume")
+            from lime_sim.cli.run import check_resume
+
+            check_resume(resume)  # a corrupt config.yaml: a usage error naming the file
             d = run(resume=resume, quiet=quiet, workers=workers, ray=ray)
             _echo_paths(d)
             for err in _episode_errors(d):

@@ -15,7 +15,7 @@ def emit(result: dict) -> None:
 
 @app.command("render")
 def render(
-    repeats: int = typer.Option(30, help="Frames timed per resolution."),
+    repeats: int = typer.Option(30, min=1, help="Frames timed per resolution."),
     seed: int = typer.Option(0, help="Apartment seed."),
     solves: int = typer.Option(30, help="Whole-body solves timed."),
     backend: str = typer.Option("pybullet", help="Backend, or several comma-separated (e.g. pybullet,sapien): "
@@ -32,8 +32,8 @@ def render(
 @app.command("policy")
 def policy(
     ckpt: str = typer.Option(None, help="Checkpoint directory (default: the shipped one)."),
-    repeats: int = typer.Option(30, help="Timed propose calls."),
-    threads: int = typer.Option(2, help="torch threads."),
+    repeats: int = typer.Option(30, min=1, help="Timed propose calls."),
+    threads: int = typer.Option(2, min=1, help="torch threads."),
 ) -> None:
     """Median / p90 ms per LIME propose and the head's sampling alone."""
     from lime_sim.policy.perf import perf_policy
@@ -44,9 +44,9 @@ def policy(
 @app.command("plan")
 def plan(
     seed: int = typer.Option(0, help="Apartment seed."),
-    base_pairs: int = typer.Option(20, help="Base plans timed (start and goal in different rooms)."),
-    arm_pairs: int = typer.Option(15, help="Arm plans timed."),
-    steps: int = typer.Option(6, help="Runner steps timed for the overhead."),
+    base_pairs: int = typer.Option(20, min=1, help="Base plans timed (start and goal in different rooms)."),
+    arm_pairs: int = typer.Option(15, min=1, help="Arm plans timed."),
+    steps: int = typer.Option(6, min=1, max=1000, help="Runner steps timed for the overhead (1 to 1000)."),
 ) -> None:
     """Median base- and arm-planning ms and the runner's own overhead per step."""
     from lime_sim.planning.perf import perf_plan

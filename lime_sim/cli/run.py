@@ -44,8 +44,64 @@ def check_renderer(renderer: str, backend: str) -> str:
 
 
 def check_resume(resume: str | None) -> None:
+    """A run folder whose config.yaml reads back as a RunConfig (else a usage error naming the file and why)."""
     if resume and not os.path.exists(os.path.join(resume, "config.yaml")):
         raise typer.BadParameter(f"{resume!r} is not a run folder (it has no config.yaml)", param_hint="--resume")
+    if resume:
+        from lime_sim.tasks.runs import RunConfigError, load_run_config
+
+        try:
+            load_run_config(resume)
+        except RunConfigError as e:
+            raise typer.BadParameter(str(e), param_hint="--resume") from None
+
+
+def check_intent(text: object, hint: str = "--intent") -> None:
+    from lime_sim.tasks.components import check_intent_text
+
+    try:
+        check_intent_text(text)
+    except ValueError as e:
+        raise typer.BadParameter(str(e), param_hint=hint) from None
+
+
+def check_episode_inputs(rc, source: str | None = None) -> None:
+    """The scene (read and built), start pose, target and intent of a run's episodes: usage errors before any run
+    folder exists. ``source``: the --config file the run came from (hints then name its fields)."""
+    import math
+
+    from lime_sim.cli.navigate import _check_target
+    from lime_sim.world.catalog import load_scene
+
+    ep = rc.episode
+    hint = (lambda opt, field: f"--config {field}" if source else opt)  # noqa: E731
+    if ep.intent.name in ("fixed", "cycle"):
+        texts = [ep.intent.params.get("text", "look around the room")] if ep.intent.name == "fixed" \
+            else list(ep.intent.params.get("texts") or [])
+        for t in texts:
+            check_intent(t, hint("--intent", "episode.intent.params"))
+    if rc.overrides:  # heterogeneous runs (benchmark, comparisons): each episode's scene is checked when it runs
+        return
+    try:
+        sc = load_scene(ep.scene, ep.scene_seed)
+    except (ValueError, OSError) as e:  # SceneError is a ValueError (file, key path, expectation)
+        raise typer.BadParameter(str(e), param_hint=hint("--scene", "episode.scene")) from None
+    if ep.start is not None:
+        if not all(math.isfinite(v) for v in ep.start):
+            raise typer.BadParameter(f"start {list(ep.start)}: x, y, yaw must be finite numbers",
+                                     param_hint=hint("--start", "episode.start"))
+        if sc.room_of(ep.start[:2]) is None:
+            raise typer.BadParameter(f"start ({ep.start[0]:g}, {ep.start[1]:g}) lies outside every room of scene "
+                                     f"{sc.name!r} (rooms: {', '.join(f'{r.name} {list(r.footprint)}' for r in sc.rooms)})",
+                                     param_hint=hint("--start", "episode.start"))
+    elif not sc.spec.robots and ep.start_T_world_cam is None:
+        raise typer.BadParameter(f"scene {sc.name!r} has no robot spawn (a `robots:` entry) to start from",
+                                 param_hint=hint("--scene", "episode.scene"))
+    if ep.target is not None:
+        try:
+            _check_target(sc, ep.target)
+        except typer.BadParameter as e:
+            raise typer.BadParameter(e.message, param_hint=hint("--target", "episode.target")) from None
 
 
 def validation_error(e, fields: dict[str, str], source: str | None = None) -> NoReturn:
@@ -110,8 +166,8 @@ def register(app: typer.Typer) -> None:
         no_feasibility: bool = typer.Option(False, "--no-feasibility", help="Do not filter samples by reachability."),
         robot: str = typer.Option("legged_arm", help="Embodiment (legged_arm, free_camera, fetch)."),
         backend: str = typer.Option("pybullet", help=BACKEND_HELP, callback=backend_option),
-        samples: int = typer.Option(5, min=1, help="Samples per step."),
-        steps: int = typer.Option(6, min=1, help="Maximum steps per episode."),
+        samples: int = typer.Option(5, min=1, help="Samples per step (at most 1024)."),
+        steps: int = typer.Option(6, min=1, help="Maximum steps per episode (at most 1000)."),
         episodes: int = typer.Option(1, min=1, help="Episodes."),
         vary_scene: bool = typer.Option(False, help="Episode i uses scene seed + i."),
         workers: int = typer.Option(1, min=1, help="Process-pool workers."),
@@ -167,6 +223,7 @@ def register(app: typer.Typer) -> None:
                                           ("--config strategy", rc.episode.strategy.name, check_strategy),
                                           ("--config judge", rc.episode.judge.name, check_judge)):
                     check(name, hint)
+                check_episode_inputs(rc, source=config)
             else:
                 check_policy(policy)
                 check_strategy(strategy)
@@ -182,6 +239,7 @@ def register(app: typer.Typer) -> None:
                     rc = RunConfig(task="run", seed=seed, episodes=episodes, vary_scene_seed=vary_scene, episode=ep)
                 except ValidationError as e:
                     validation_error(e, RUN_FIELDS)
+                check_episode_inputs(rc)
             run_dir = run_or_fail(run, rc, out=out, workers=workers, quiet=quiet)
         with open(f"{run_dir}/summary.json") as f:
             s = json.load(f)

@@ -1,5 +1,6 @@
 """Non-learned policies behind the same interface: ``random`` (chance), ``explorer`` (depth heuristic),
-``oracle`` (privileged ceiling). numpy only; no torch.
+``oracle`` (privileged ceiling) and ``visible_oracle`` (privileged grounded ceiling: the target's pixels in
+the current frame only). numpy only; no torch.
 
 Moves are built *gravity-aligned*: from the current camera pose, translate in the world horizontal
 plane (forward = the optical axis projected onto it), change world yaw/pitch, keep roll at zero; the
@@ -8,8 +9,11 @@ result is returned as ``T_cam_target = inv(T_world_cam) @ T_world_target``.
 
 from __future__ import annotations
 
+import re
 import time
+import warnings
 from dataclasses import dataclass
+from typing import ClassVar
 
 import numpy as np
 
@@ -183,6 +187,8 @@ class ExplorerPolicy:
 class OraclePolicyConfig(PolicyConfig):
     """Privileged ceiling: reads ``observation.extras["target"]`` (schema in :class:`OraclePolicy`)."""
 
+    privileged: ClassVar[bool] = True  # reads privileged episode data; benchmark reports list it as a ceiling
+
     standoff_m: float = 1.0  # distance kept to a ``center`` target
     translation_noise_m: float = 0.05  # jitter of samples 1 … n−1 (sample 0 is exact)
     rotation_noise_deg: float = 3.0
@@ -267,3 +273,263 @@ def _jitter(T: np.ndarray, rng: np.random.Generator, sigma_t: float, sigma_r: fl
     if sigma_r > 0:
         out[:3, :3] = T[:3, :3] @ rotvec_to_R(rng.normal(0.0, sigma_r, size=3))
     return out
+
+
+# --------------------------------------------------------------------------------- visible oracle
+#: Intent kinds the visible oracle tells apart, with the words that select them (first match wins).
+VISIBLE_KINDS: tuple[tuple[str, tuple[str, ...]], ...] = (
+    ("under", ("under", "beneath", "below", "underside")),
+    ("above", ("above", "overhead", "bird's-eye", "birds-eye", "bird's eye", "from the top", "top-down", "top down")),
+    ("behind", ("behind", "back of", "rear of")),
+    ("other_side", ("other side", "another side", "opposite side", "far side", "another viewpoint", "other viewpoint",
+                    "different angle", "another angle", "new angle", "different side", "circle around", "walk around")),
+    ("closer", ("closer", "up close", "close up", "close-up", "better view", "more closely", "inspect", "examine", "zoom")),
+    ("find", ("find", "spot", "where is", "where's", "search", "locate", "look for", "track down", "need to see", "show me")),
+)
+
+
+def visible_intent_kind(intent: str) -> str:
+    """The intent kind the visible oracle acts on: under, above, behind, other_side, closer, find or approach."""
+    text = " " + re.sub(r"\s+", " ", intent.lower()) + " "
+    for kind, words in VISIBLE_KINDS:
+        if any(w in text for w in words):
+            return kind
+    return "approach"  # go to / head over to / take me to / bring the camera to ...
+
+
+@dataclass
+class VisibleTarget:
+    """What one frame shows of the target: its pixels back-projected with their depth (world frame)."""
+
+    pixels: int  # target pixels with a depth return
+    centroid_uv: np.ndarray  # (2,) pixel centroid
+    points: np.ndarray  # (N, 3) world points
+    cut: tuple[bool, bool, bool, bool]  # the target touches the image's left, top, right, bottom border
+    occluded: float  # fraction of the target's outline where a nearer surface borders it (something in front)
+
+
+@POLICIES.register("visible_oracle")
+@dataclass
+class VisibleOraclePolicyConfig(PolicyConfig):
+    """Privileged grounded ceiling (privileged like ``oracle``, for evaluation only) that reads only the *current*
+    frame: the pixels of the target instance in ``observation.seg`` (its id from ``observation.extras["target"]``)
+    and their depth. No map, no goal pose, no target centre, no memory (behaviour in :class:`VisibleOraclePolicy`).
+    Its benchmark row tells how much of a policy's gap is grounding (this policy has it perfectly) and how much
+    is search (it only turns on the spot when the target is out of view)."""
+
+    privileged: ClassVar[bool] = True  # reads privileged episode data; benchmark reports list it as a ceiling
+
+    min_pixels: int = 4  # fewer target pixels with depth than this: not in view → search
+    approach_m: float = 0.7  # camera to the nearest visible target point after an approach
+    max_standoff_m: float = 1.05  # never farther than this horizontally when fitting a large target into view
+    fill: float = 0.75  # a target's visible extent may take this fraction of the field of view
+    orbit_radius_m: float = 1.0  # "other side" / "behind": distance kept from the target's estimated edge
+    other_side_deg: float = 135.0  # "other side": go this far around the target (past its far side's edge)
+    orbit_deg: float = 120.0  # "behind": step around the target by this much (always the same way)
+    under_m: float = 0.8  # "under": horizontal distance kept to the target's near edge
+    above_m: float = 0.9  # "above": height over the target's visible top
+    max_height_m: float = 2.2  # never raise the camera above this (ceilings are ~2.5 m)
+    find_standoff_m: float = 2.0  # "find": may stay this far when a large target needs it to fit into view
+    find_fraction: float = 0.006  # "find": move toward a seen target until it would fill this much of the image
+    occluded_frac: float = 0.25  # "find": a target whose outline is more occluded than this is approached fully
+    find_min_step_m: float = 0.5  # ... but at least this far per step (until the approach stand-off)
+    search_turn_deg: float = 75.0  # target not in view: yaw step (positive: to the left)
+    search_pitch_deg: float = -25.0  # ... at this pitch (most objects lie below a 1.4–1.8 m camera)
+    translation_noise_m: float = 0.03  # jitter of samples 1 … n−1 (sample 0 is exact)
+    rotation_noise_deg: float = 2.0
+
+    def __post_init__(self) -> None:
+        vals = (self.approach_m, self.max_standoff_m, self.orbit_radius_m, self.under_m, self.above_m,
+                self.max_height_m, self.find_standoff_m, self.find_fraction, self.occluded_frac, self.find_min_step_m,
+                self.translation_noise_m, self.rotation_noise_deg)
+        if self.min_pixels < 1 or min(vals) < 0 or not 0 < self.fill <= 1 or self.search_turn_deg == 0:
+            raise ValueError(f"invalid VisibleOraclePolicyConfig: {self}")
+
+    def build(self) -> VisibleOraclePolicy:
+        return VisibleOraclePolicy(self)
+
+
+class VisibleOraclePolicy:
+    """Moves for the intent kind from what the current frame shows of the target. For evaluation only.
+
+    The target's instance id comes from ``observation.extras["target"]["instance_id"]`` (or ``["id"]``, as the
+    episode runner publishes it); nothing else of the target is read. Its pixels in ``seg`` with a depth return are
+    back-projected to world points; the intent kind comes from the intent's words (:func:`visible_intent_kind`):
+
+    * approach / closer: turn toward the target and move along the horizontal viewing ray to a stand-off
+      (``approach_m`` from the nearest visible point, farther — up to ``max_standoff_m`` — when the visible extent
+      would not fit in ``fill`` of the field of view; "closer" also at most about half the current distance), at
+      a height a little above the target's visible top, looking at the centre of its visible extent (shifted
+      toward an image border that cuts it off, since it continues there);
+    * find: the same, but only as close as needed for the target to fill ``find_fraction`` of the image (at least
+      ``find_min_step_m`` per step), and up to ``find_standoff_m`` away for a large target, unless more than
+      ``occluded_frac`` of its outline borders something nearer (then it is approached like "approach");
+    * under: down to about half the target's height, ``under_m`` from its near edge, looking at the region below
+      its top; above: over the visible centre, ``above_m`` above its top, looking down;
+    * other side: ``other_side_deg`` around the target's estimated centre; behind: ``orbit_deg`` around it (the
+      same way every step, so repeated steps circle the target); both ``orbit_radius_m`` from its edge;
+    * target not in view (fewer than ``min_pixels`` pixels with depth): turn on the spot by ``search_turn_deg``
+      at pitch ``search_pitch_deg`` (a memoryless policy cannot tell where it has looked, so it keeps turning the
+      same way; stepping into free space while turning measured no better on lime-bench-v2).
+
+    Moves are gravity-aligned (zero roll). Sample 0 is exact; the others are jittered by the config's noise.
+    """
+
+    name = "visible_oracle"
+
+    def __init__(self, config: VisibleOraclePolicyConfig) -> None:
+        self.config = config
+
+    # ------------------------------------------------------------------------------ reading the frame
+    @staticmethod
+    def target_id(observation: Observation) -> int | None:
+        """The target's instance id; ``None`` (with a warning) when the target dict names none."""
+        tgt = observation.extras.get("target") if isinstance(observation.extras, dict) else None
+        if not isinstance(tgt, dict):
+            keys = sorted(observation.extras) if isinstance(observation.extras, dict) else "(extras is not a dict)"
+            raise ValueError(
+                "the visible_oracle policy needs observation.extras['target'] = {'instance_id': int} (the target's id "
+                f"in observation.seg); extras has keys {keys}"
+            )
+        tid = tgt.get("instance_id", tgt.get("id"))
+        if tid is None:
+            warnings.warn("visible_oracle: extras['target'] has no 'instance_id' (or 'id'); the target can never be "
+                          f"seen, so the policy only searches (target keys: {sorted(tgt)})", stacklevel=3)
+            return None
+        if isinstance(tid, bool) or not isinstance(tid, int | np.integer):
+            raise ValueError(f"visible_oracle: extras['target']['instance_id'] must be an integer, got {tid!r}")
+        return int(tid)
+
+    @staticmethod
+    def visible_target(observation: Observation, tid: int | None) -> VisibleTarget | None:
+        """The target as the frame shows it, or None when no target pixel has depth."""
+        seg = np.asarray(observation.seg)
+        if not np.issubdtype(seg.dtype, np.integer):
+            raise ValueError(f"visible_oracle: observation.seg must hold integer instance ids, got {seg.dtype}")
+        if tid is None:
+            return None
+        depth = np.asarray(observation.depth, dtype=np.float64)
+        mask = (seg == tid) & np.isfinite(depth) & (depth > 0)
+        v, u = np.nonzero(mask)
+        if len(u) == 0:
+            return None
+        K = observation.K
+        z = depth[v, u]
+        pc = np.stack([(u - K[0, 2]) / K[0, 0] * z, (v - K[1, 2]) / K[1, 1] * z, z], axis=1)
+        T = np.asarray(observation.T_world_cam, dtype=np.float64)
+        pw = pc @ T[:3, :3].T + T[:3, 3]
+        H, W = seg.shape
+        cut = (bool(u.min() == 0), bool(v.min() == 0), bool(u.max() == W - 1), bool(v.max() == H - 1))
+        edges = occluders = 0
+        shifts = ((np.s_[:, 1:], np.s_[:, :-1]), (np.s_[:, :-1], np.s_[:, 1:]), (np.s_[1:, :], np.s_[:-1, :]),
+                  (np.s_[:-1, :], np.s_[1:, :]))
+        for a, b in shifts:  # the 4-neighbours of every pixel
+            e = mask[a] & ~mask[b]  # a target pixel whose neighbour is not the target
+            edges += int(e.sum())
+            nb = depth[b][e]
+            occluders += int(((nb > 0) & np.isfinite(nb) & (nb < depth[a][e] - 0.05)).sum())
+        return VisibleTarget(len(u), np.array([u.mean(), v.mean()]), pw, cut, occluders / max(edges, 1))
+
+    # ------------------------------------------------------------------------------------- moves
+    @staticmethod
+    def _look(eye: np.ndarray, point: np.ndarray) -> np.ndarray:
+        """Gravity-aligned pose at ``eye`` looking toward ``point`` (pitch clipped to ±80°)."""
+        d = np.asarray(point, float) - eye
+        yaw = float(np.arctan2(d[1], d[0]))
+        pitch = float(np.clip(np.arctan2(d[2], np.hypot(d[0], d[1])), -_MAX_PITCH, _MAX_PITCH))
+        return camera_pose(eye, yaw, pitch)
+
+    def _fov_tan(self, observation: Observation) -> tuple[float, float]:
+        i = observation.intrinsics
+        K = observation.K
+        return float(i.width / 2 / K[0, 0]), float(i.height / 2 / K[1, 1])
+
+    def goal(self, observation: Observation, kind: str, tgt: VisibleTarget | None) -> tuple[np.ndarray, str]:
+        """World goal pose (sample 0) and the move's name."""
+        c = self.config
+        T = np.asarray(observation.T_world_cam, dtype=np.float64)
+        eye = T[:3, 3]
+        if tgt is None or tgt.pixels < c.min_pixels:
+            return self._search(observation), "search"
+        P = tgt.points
+        cen = np.median(P, axis=0)
+        ztop, zlow = float(np.percentile(P[:, 2], 98)), float(np.percentile(P[:, 2], 2))
+        ray = cen[:2] - eye[:2]
+        dist_c = float(np.linalg.norm(ray))
+        u = ray / dist_c if dist_c > 1e-6 else np.array([np.cos(yaw_pitch_of(T)[0]), np.sin(yaw_pitch_of(T)[0])])
+        perp = np.array([-u[1], u[0]])
+        rel = P[:, :2] - eye[:2]
+        along, across = rel @ u, rel @ perp
+        d_near = float(np.percentile(along, 3))
+        width = float(np.percentile(across, 98) - np.percentile(across, 2))
+        height = ztop - zlow
+        # where to look: the visible centroid, moved toward a border that cuts the target (it extends beyond)
+        lo_a, hi_a = float(np.percentile(across, 2)), float(np.percentile(across, 98))
+
+        def toward(lo: float, hi: float, cut_lo: bool, cut_hi: bool) -> float:  # 3/4 of the way to a cut side
+            return lo + (hi - lo) * (0.5 + 0.25 * (int(cut_hi) - int(cut_lo)))
+
+        a_side = toward(lo_a, hi_a, tgt.cut[2], tgt.cut[0])  # image left = +perp
+        aim = np.array([*(eye[:2] + u * float(np.median(along)) + perp * a_side), toward(zlow, ztop, tgt.cut[3], tgt.cut[1])])
+        # the footprint's centre: behind the visible surface by about half its width (a square-ish footprint)
+        half = min(0.5 * width, 0.8)
+        centre_xy = eye[:2] + u * max(float(np.median(along)), d_near + half)
+        tan_w, tan_h = self._fov_tan(observation)
+        seg_px = float(np.asarray(observation.seg).size)
+        if kind in ("approach", "find", "closer"):
+            z = float(np.clip(ztop + 0.45, 0.8, 1.7))
+            gap = max(0.0, z - ztop)
+            s = float(np.sqrt(max(c.approach_m**2 - gap**2, 0.3**2)))
+            fit = max(0.5 * width / (c.fill * tan_w), 0.5 * height / (c.fill * tan_h) - gap)
+            far = c.find_standoff_m if kind == "find" and tgt.occluded < c.occluded_frac else c.max_standoff_m
+            s = max(s, min(fit, far))
+            if kind == "closer":  # end up at most ~half as far (3-D) from the target as now
+                now = 0.45 * float(np.min(np.linalg.norm(P - eye, axis=1)))
+                s = min(s, float(np.sqrt(max(now**2 - gap**2, 0.35**2))))
+            fwd = d_near - s
+            if kind == "find" and fwd > 0:  # seeing it is the goal: only as close as needed to see it well
+                near = max(d_near, 1e-3)
+                keep = near * min(1.0, np.sqrt(tgt.pixels / (c.find_fraction * seg_px)))
+                keep = min(keep, near - c.find_min_step_m)  # never stall: what is seen may be occluded
+                f_ = float(np.clip(near - keep, 0.0, fwd))
+                z = float(eye[2] + (z - eye[2]) * f_ / fwd)
+                fwd = f_
+            new_eye = np.array([*(eye[:2] + u * fwd), z])
+            return self._look(new_eye, aim), kind
+        if kind == "under":
+            z = float(np.clip(0.5 * ztop, 0.25, max(0.25, ztop - 0.2)))
+            region = np.array([*centre_xy, zlow + 0.5 * (ztop - zlow)])
+            new_eye = np.array([*(eye[:2] + u * (d_near - c.under_m)), z])
+            return self._look(new_eye, region), kind
+        if kind == "above":
+            z = min(ztop + c.above_m, c.max_height_m)
+            new_eye = np.array([*(centre_xy - u * 0.3), z])
+            return self._look(new_eye, np.array([*centre_xy, ztop])), kind
+        # other side / behind: around the estimated centre, orbit_radius_m from its edge, at a viewing height
+        r = half + c.orbit_radius_m
+        back = (eye[:2] - centre_xy) / max(float(np.linalg.norm(eye[:2] - centre_xy)), 1e-6)
+        a = np.deg2rad(c.other_side_deg if kind == "other_side" else c.orbit_deg)
+        rot = np.array([[np.cos(a), -np.sin(a)], [np.sin(a), np.cos(a)]])
+        z = float(np.clip(eye[2], 1.2, 1.7))
+        new_eye = np.array([*(centre_xy + r * (rot @ back)), z])
+        return self._look(new_eye, np.array([*centre_xy, zlow + 0.5 * height])), kind
+
+    def _search(self, observation: Observation) -> np.ndarray:
+        c = self.config
+        T = np.asarray(observation.T_world_cam, dtype=np.float64)
+        _, pitch = yaw_pitch_of(T)
+        dpitch = np.deg2rad(c.search_pitch_deg) - pitch
+        return T @ gravity_aligned_move(T, 0.0, 0.0, 0.0, np.deg2rad(c.search_turn_deg), dpitch)
+
+    def propose(self, observation: Observation, intent: str, n_samples: int, rng: np.random.Generator) -> Proposal:
+        intent = check_request(observation, intent, n_samples, rng)
+        t0 = time.perf_counter()
+        c = self.config
+        kind = visible_intent_kind(intent)
+        tgt = self.visible_target(observation, self.target_id(observation))
+        T_wc = np.asarray(observation.T_world_cam, dtype=np.float64)
+        G, move = self.goal(observation, kind, tgt)
+        goals = [G] + [_jitter(G, rng, c.translation_noise_m, np.deg2rad(c.rotation_noise_deg)) for _ in range(n_samples - 1)]
+        T = np.stack([inv(T_wc) @ g for g in goals])
+        return _timed(t0, T, info={"kind": kind, "move": move, "target_px": tgt.pixels if tgt else 0,
+                                   "target_uv": tgt.centroid_uv.tolist() if tgt else None})

@@ -90,6 +90,12 @@ def read_config(directory: str | Path) -> dict:
     for key in ("architecture", "normalization", "tensors"):
         if key not in meta:
             raise CheckpointError(f"checkpoint {cfg_path} lacks the {key!r} entry")
+        if not isinstance(meta[key], dict):
+            raise CheckpointError(f"checkpoint {cfg_path}: {key!r} must be a JSON object, got "
+                                  f"{'null' if meta[key] is None else type(meta[key]).__name__}")
+    for name, shape in meta["tensors"].items():
+        if not (isinstance(shape, list) and all(isinstance(n, int) and not isinstance(n, bool) and n >= 0 for n in shape)):
+            raise CheckpointError(f"checkpoint {cfg_path}: tensors.{name} must be a shape (a list of sizes), got {shape!r}")
     return meta
 
 
@@ -116,7 +122,7 @@ def load_checkpoint(directory: str | Path) -> Any:
         raise CheckpointError(f"checkpoint weights {w_path} cannot be read (corrupted?): {e}") from e
     try:
         model = LimeModel.from_architecture(meta["architecture"], Normalization(**meta["normalization"]))
-    except (KeyError, TypeError, ValueError) as e:
+    except (KeyError, TypeError, ValueError, AttributeError) as e:
         raise CheckpointError(f"checkpoint {d}: cannot build the model from its architecture: {e}") from e
     expected = {k: tuple(v.shape) for k, v in model.checkpoint_state().items()}
     got = {k: tuple(v.shape) for k, v in state.items()}

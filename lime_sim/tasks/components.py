@@ -62,6 +62,38 @@ class EpisodeContext:
 
 
 # ------------------------------------------------------------------------------------ intents
+#: longest intent text (characters)
+MAX_INTENT_CHARS = 500
+
+
+def check_intent_text(text: object) -> str:
+    """A usable intent: non-empty text of at most :data:`MAX_INTENT_CHARS` characters, no control characters.
+
+    Raises ValueError naming the problem (a control character is shown escaped, with its position).
+    """
+    import unicodedata
+
+    if not isinstance(text, str):
+        raise ValueError(f"an intent is text, got {type(text).__name__}")
+    if not text.strip():
+        raise ValueError("the intent is empty")
+    if len(text) > MAX_INTENT_CHARS:
+        raise ValueError(f"the intent has {len(text)} characters; at most {MAX_INTENT_CHARS}")
+    for i, ch in enumerate(text):
+        if unicodedata.category(ch) in ("Cc", "Cs") or "\u202a" <= ch <= "\u202e" or "\u2066" <= ch <= "\u2069":
+            raise ValueError(f"the intent holds the control character {ch!r} at position {i}; give plain text on one line")
+    return text
+
+
+def fill_target(text: str, ctx: EpisodeContext) -> str:
+    """``text`` with ``{target}`` replaced by the target's name; other braces (``{bogus}``) are kept as they are."""
+    name = ctx.target.name.replace("_", " ") if ctx.target is not None else "object"
+    try:
+        return text.format(target=name)
+    except (KeyError, IndexError, ValueError, AttributeError, TypeError):
+        return text.replace("{target}", name)
+
+
 class IntentSource(Protocol):
     def reset(self, ctx: EpisodeContext) -> None: ...
     def intent(self, ctx: EpisodeContext, step: int) -> str: ...
@@ -75,11 +107,12 @@ class FixedIntent:
     text: str = "look around the room"
 
     def reset(self, ctx: EpisodeContext) -> None:
-        if not self.text.strip():
+        if not isinstance(self.text, str) or not self.text.strip():
             raise ValueError("the fixed intent source needs a non-empty text")
+        check_intent_text(self.text)
 
     def intent(self, ctx: EpisodeContext, step: int) -> str:
-        return self.text.format(target=ctx.target.name.replace("_", " ") if ctx.target is not None else "object")
+        return fill_target(self.text, ctx)
 
 
 @INTENTS.register("cycle")
@@ -92,10 +125,12 @@ class CycleIntent:
     def reset(self, ctx: EpisodeContext) -> None:
         if not self.texts:
             raise ValueError("the cycle intent source needs at least one text")
+        for t in self.texts:
+            check_intent_text(t)
 
     def intent(self, ctx: EpisodeContext, step: int) -> str:
         t = self.texts[(step - 1) % len(self.texts)]
-        return t.format(target=ctx.target.name.replace("_", " ") if ctx.target is not None else "object")
+        return fill_target(t, ctx)
 
 
 # ------------------------------------------------------------------------------------ judges

@@ -14,6 +14,10 @@ from pydantic import BaseModel, ConfigDict, Field, field_validator
 
 from lime_sim.planning.result import PlanningConfig
 
+#: bounds of an episode (a million samples per step or steps would run without end)
+MAX_SAMPLES = 1024
+MAX_STEPS = 1000
+
 
 class Component(BaseModel):
     """A registered plug-in by name with its keyword parameters."""
@@ -49,7 +53,7 @@ class StopConfig(BaseModel):
     model_config = ConfigDict(extra="forbid")
 
     name: str = "default"
-    max_steps: int = Field(8, ge=1)
+    max_steps: int = Field(8, ge=1, le=MAX_STEPS)
     budget: float = Field(60.0, gt=0, description="Cumulative motion cost (paper: 60 = 6 m or 600°).")
     stop_on_success: bool = False
     honour_policy_stop: bool = True
@@ -80,7 +84,7 @@ class EpisodeConfig(BaseModel):
     renderer: str = "auto"
     camera: CameraConfig = Field(default_factory=CameraConfig)
     policy: Component = Field(default_factory=lambda: Component(name="random"))
-    n_samples: int = Field(5, ge=1)
+    n_samples: int = Field(5, ge=1, le=MAX_SAMPLES)
     intent: Component = Field(default_factory=lambda: Component(name="fixed", params={"text": "look around the room"}))
     target: str | None = Field(None, description="Target object name: privileged info for the oracle and judges.")
     target_standoff_m: float = 1.0

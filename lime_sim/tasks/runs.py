@@ -69,6 +69,38 @@ class RunConfig(BaseModel):
         return out
 
 
+class RunConfigError(ValueError):
+    """A run folder's config.yaml cannot be read back (missing, not YAML, not a RunConfig); names file and why."""
+
+
+def load_run_config(run_dir: str) -> RunConfig:
+    """The RunConfig recorded in ``run_dir/config.yaml``; :class:`RunConfigError` when it is unreadable or invalid."""
+    from pydantic import ValidationError
+
+    path = os.path.join(run_dir, "config.yaml")
+    if not os.path.isfile(path):
+        raise RunConfigError(f"{run_dir} is not a run folder (it has no config.yaml)")
+    try:
+        with open(path, "rb") as f:
+            data = yaml.safe_load(f.read().decode("utf-8"))
+    except (OSError, UnicodeDecodeError, yaml.YAMLError, RecursionError) as e:
+        raise RunConfigError(f"{path}: cannot be read as YAML ({type(e).__name__}: {str(e).splitlines()[0] if str(e) else ''}); "
+                             f"the run folder's config is corrupt") from None
+    if not isinstance(data, dict):
+        raise RunConfigError(f"{path}: expected a RunConfig mapping (task, seed, episodes, episode, ...), "
+                             f"got {type(data).__name__}; the run folder's config is corrupt")
+    data.pop("type", None)
+    try:
+        return RunConfig.model_validate(data)
+    except ValidationError as e:
+        probs = "; ".join(f"{'.'.join(str(p) for p in err.get('loc', ())) or 'value'}: "
+                          f"{str(err.get('msg', '')).removeprefix('Value error, ')}" for err in e.errors()[:5])
+        raise RunConfigError(f"{path}: not a valid RunConfig ({e.error_count()} problem"
+                             f"{'s' if e.error_count() > 1 else ''}: {probs})") from None
+    except RecursionError:
+        raise RunConfigError(f"{path}: nested too deeply; the run folder's config is corrupt") from None
+
+
 def new_run_dir(task: str, root: str = RUNS_DIR) -> str:
     stamp = _dt.datetime.now(_dt.UTC).strftime("%Y%m%dT%H%M%SZ")
     return os.path.join(root, f"{task}-{stamp}-{uuid.uuid4().hex[:6]}")
@@ -126,7 +158,35 @@ def _run_one(cfg_dict: dict) -> dict:
     return run_episode(cfg).to_dict()
 
 
-def _init_worker() -> None:
+_WATCHING = False
+
+
+def _exit_with_parent(parent_pid: int, interval_s: float = 0.5) -> None:
+    """A daemon thread that ends this worker process as soon as its parent has gone (kill -9 of the parent
+    would otherwise leave the pool's workers, and with them the resource tracker, blocked on a pipe for ever)."""
+    import threading
+    import time
+
+    global _WATCHING
+    if _WATCHING:  # once per process (a Ray worker calls the initializer for every task)
+        return
+    _WATCHING = True
+
+    def watch() -> None:
+        while True:
+            time.sleep(interval_s)
+            if os.getppid() != parent_pid:  # re-parented: the run that started us is dead
+                os._exit(3)
+
+    threading.Thread(target=watch, name="lime-sim-parent-watch", daemon=True).start()
+
+
+def _init_worker(parent_pid: int | None = None) -> None:
+    # the parent's pid comes from the parent: a worker that starts after its parent died must not take init's
+    parent_pid = parent_pid or os.getppid()
+    if os.getppid() != parent_pid:
+        os._exit(3)
+    _exit_with_parent(parent_pid)
     os.environ.setdefault("OMP_NUM_THREADS", "1")
     try:
         import torch
@@ -134,6 +194,14 @@ def _init_worker() -> None:
         torch.set_num_threads(1)
     except ImportError:  # pragma: no cover
         pass
+
+
+def worker_pool(workers: int) -> ProcessPoolExecutor:
+    """The local process pool of a run: spawned workers that exit when this process dies (even by kill -9)."""
+    import multiprocessing as mp
+
+    return ProcessPoolExecutor(max_workers=workers, mp_context=mp.get_context("spawn"), initializer=_init_worker,
+                               initargs=(os.getpid(),))
 
 
 def run(config: RunConfig | None = None, out: str | None = None, resume: str | None = None, workers: int = 1,
@@ -145,10 +213,7 @@ def run(config: RunConfig | None = None, out: str | None = None, resume: str | N
     """
     if resume:
         run_dir = resume
-        with open(os.path.join(run_dir, "config.yaml")) as f:
-            data = yaml.safe_load(f)
-        data.pop("type", None)
-        config = RunConfig.model_validate(data)
+        config = load_run_config(run_dir)
     else:
         config = config or RunConfig()
         run_dir = out or new_run_dir(config.task, root)
@@ -182,9 +247,7 @@ def run(config: RunConfig | None = None, out: str | None = None, resume: str | N
             append_line(ep_path, rec)
             bar.update(1)
     elif todo:
-        import multiprocessing as mp
-
-        with ProcessPoolExecutor(max_workers=workers, mp_context=mp.get_context("spawn"), initializer=_init_worker) as ex:
+        with worker_pool(workers) as ex:
             futs = [ex.submit(_run_one, c.model_dump(mode="json")) for c in todo]
             for fut in as_completed(futs):
                 append_line(ep_path, fut.result())

@@ -341,7 +341,7 @@ def build_scene(spec: SceneSpec, source: str | None = None) -> Scene:
     source = source or f"scene {spec.name!r}"
     instances: list[Instance] = []
     by_name: dict[str, Instance] = {}
-    floor_rects: list[tuple[str, np.ndarray]] = []
+    floor_rects: list[tuple[str, np.ndarray, tuple[float, float, float, float]]] = []
     next_id = 1
     for i, o in enumerate(spec.objects):
         where = f"{source}: objects[{i}] ({o.name!r})"
@@ -403,10 +403,16 @@ def build_scene(spec: SceneSpec, source: str | None = None) -> Scene:
                 )
             if size[2] > room_spec.height - 0.05:
                 raise SceneError(f"{where}: is {size[2]:.2f} m tall, taller than room {room_spec.name!r} ({room_spec.height} m)")
-            for other_name, ofp in floor_rects:
+            # bounding boxes strictly apart cannot overlap: skip the exact test (same verdicts, no quadratic
+            # numpy work for a scene with many objects)
+            bx0, by0 = fp.min(axis=0)
+            bx1, by1 = fp.max(axis=0)
+            for other_name, ofp, (ox0, oy0, ox1, oy1) in floor_rects:
+                if bx1 < ox0 or ox1 < bx0 or by1 < oy0 or oy1 < by0:
+                    continue
                 if _rects_overlap(fp, ofp):
                     raise SceneError(f"{where}: overlaps {other_name!r} on the floor")
-            floor_rects.append((o.name, fp))
+            floor_rects.append((o.name, fp, (float(bx0), float(by0), float(bx1), float(by1))))
             T = make_T(rot_z(yaw), [x, y, 0.0])
             room = room_spec.name
         inst = Instance(

@@ -28,13 +28,30 @@ from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_valida
 ROOM_TYPES = ("living_room", "kitchen", "bedroom", "office", "studio", "hallway")
 WALL_THICKNESS = 0.1
 
+# Limits of a scene (file or spec): bad or hostile input is a SceneError naming the limit, never a hang,
+# a memory blow-up or a raw Python error.
+#: largest scene file read (bytes)
+MAX_SCENE_BYTES = 2 * 1024 * 1024
+#: YAML nodes after alias expansion (an "alias bomb" of a few hundred bytes would expand to billions)
+MAX_YAML_NODES = 200_000
+#: nesting depth of the YAML document (a scene file needs 4)
+MAX_YAML_DEPTH = 32
+MAX_ROOMS = 64
+MAX_DOORS = 256
+MAX_OBJECTS = 1000
+MAX_ROBOTS = 64
+#: longest room side and the largest extent of all rooms together (metres; the occupancy grid is 5 cm)
+MAX_ROOM_SIDE_M = 50.0
+MAX_SCENE_EXTENT_M = 100.0
+
 
 class SceneError(ValueError):
     """A scene file or spec is invalid; the message names file, key path and expectation."""
 
 
 class _Model(BaseModel):
-    model_config = ConfigDict(extra="forbid", frozen=False)
+    # NaN / infinite numbers are refused (a NaN yaw would otherwise read as an overlap, an infinite size overflow)
+    model_config = ConfigDict(extra="forbid", frozen=False, allow_inf_nan=False)
 
 
 class RoomSpec(_Model):
@@ -50,6 +67,8 @@ class RoomSpec(_Model):
     def _fp(cls, v: tuple[float, float, float, float]) -> tuple[float, float, float, float]:
         if not (v[2] - v[0] >= 1.5 and v[3] - v[1] >= 1.5):
             raise ValueError(f"footprint must be [x_min, y_min, x_max, y_max] with sides of at least 1.5 m, got {list(v)}")
+        if v[2] - v[0] > MAX_ROOM_SIDE_M or v[3] - v[1] > MAX_ROOM_SIDE_M:
+            raise ValueError(f"footprint sides must be at most {MAX_ROOM_SIDE_M:g} m, got {list(v)}")
         return v
 
     @property
@@ -109,10 +128,10 @@ class RobotSpawn(_Model):
 class SceneSpec(_Model):
     name: str
     seed: int | None = None
-    rooms: list[RoomSpec]
-    doors: list[DoorSpec] = Field(default_factory=list)
-    objects: list[ObjectSpec] = Field(default_factory=list)
-    robots: list[RobotSpawn] = Field(default_factory=list)
+    rooms: list[RoomSpec] = Field(max_length=MAX_ROOMS)
+    doors: list[DoorSpec] = Field(default_factory=list, max_length=MAX_DOORS)
+    objects: list[ObjectSpec] = Field(default_factory=list, max_length=MAX_OBJECTS)
+    robots: list[RobotSpawn] = Field(default_factory=list, max_length=MAX_ROBOTS)
 
     @model_validator(mode="after")
     def _refs(self) -> SceneSpec:
@@ -141,6 +160,15 @@ class SceneSpec(_Model):
         rnames = [r.name for r in self.robots]
         if len(set(rnames)) != len(rnames):
             raise ValueError(f"robot names must be unique, got {rnames}")
+        fps = [r.footprint for r in self.rooms]
+        ext = (max(f[2] for f in fps) - min(f[0] for f in fps), max(f[3] for f in fps) - min(f[1] for f in fps))
+        if max(ext) > MAX_SCENE_EXTENT_M:
+            raise ValueError(f"the rooms span {ext[0]:.1f} m × {ext[1]:.1f} m; at most {MAX_SCENE_EXTENT_M:g} m a side")
+        for i, rb in enumerate(self.robots):
+            x, y = rb.pose[0], rb.pose[1]
+            if not any(f[0] <= x <= f[2] and f[1] <= y <= f[3] for f in fps):
+                raise ValueError(f"robots[{i}].pose: spawn ({x:g}, {y:g}) of {rb.name!r} lies outside every room "
+                                 f"(rooms: {', '.join(f'{r.name} {list(r.footprint)}' for r in self.rooms)})")
         return self
 
     def room(self, name: str) -> RoomSpec:
@@ -169,7 +197,10 @@ def format_validation_error(source: str, err: ValidationError) -> str:
         loc = _fmt_loc(tuple(x for x in e["loc"] if not (isinstance(x, str) and x.startswith("function-after"))))
         msg = e["msg"].removeprefix("Value error, ")
         got = e.get("input")
-        got_s = "" if e["type"] == "missing" or isinstance(got, dict) else f" (got {got!r})"
+        got_r = repr(got)
+        if len(got_r) > 80:  # a list of 10,000 objects is not printed whole
+            got_r = got_r[:60] + f"… ({type(got).__name__}" + (f" of {len(got)})" if hasattr(got, "__len__") else ")")
+        got_s = "" if e["type"] == "missing" or isinstance(got, dict) else f" (got {got_r})"
         lines.append(f"  {loc}: {msg}{got_s}")
     return "\n".join(lines)
 
@@ -182,16 +213,90 @@ def parse_scene(data: object, source: str = "<scene>") -> SceneSpec:
         return SceneSpec.model_validate(data)
     except ValidationError as e:
         raise SceneError(format_validation_error(source, e)) from None
+    except RecursionError:
+        raise SceneError(f"{source}: nested too deeply") from None
+
+
+def _yaml_children(node: yaml.Node) -> list[yaml.Node]:
+    if isinstance(node, yaml.SequenceNode):
+        return list(node.value)
+    if isinstance(node, yaml.MappingNode):
+        return [n for kv in node.value for n in kv]
+    return []
+
+
+def _check_yaml_budget(root: yaml.Node, source: str) -> None:
+    """Refuse a document whose alias-expanded size or depth passes the limits (iterative: no recursion)."""
+    size: dict[int, int] = {}
+    height: dict[int, int] = {}
+    on_path: set[int] = set()
+    stack: list[tuple[yaml.Node, bool]] = [(root, False)]
+    while stack:
+        node, done = stack.pop()
+        k = id(node)
+        if done:
+            on_path.discard(k)
+            kids = _yaml_children(node)
+            size[k] = 1 + sum(size[id(c)] for c in kids)
+            height[k] = 1 + max((height[id(c)] for c in kids), default=0)
+            if size[k] > MAX_YAML_NODES:
+                raise SceneError(f"{source}: the YAML expands to more than {MAX_YAML_NODES:,} nodes (aliases "
+                                 f"included); a scene file is limited to that")
+            if height[k] > MAX_YAML_DEPTH:
+                raise SceneError(f"{source}: the YAML is nested more than {MAX_YAML_DEPTH} levels deep")
+            continue
+        if k in size:
+            continue
+        if k in on_path:
+            raise SceneError(f"{source}: the YAML holds a recursive alias (an anchor used inside itself)")
+        on_path.add(k)
+        stack.append((node, True))
+        stack.extend((c, False) for c in _yaml_children(node) if id(c) not in size)
+
+
+def safe_load_yaml(text: str, source: str) -> object:
+    """``yaml.safe_load`` with the scene limits: alias expansion and depth bounded, errors as SceneError."""
+    loader = yaml.SafeLoader(text)
+    try:
+        node = loader.get_single_node()
+        if node is None:
+            return None
+        _check_yaml_budget(node, source)
+        return loader.construct_document(node)
+    except yaml.YAMLError as e:
+        raise SceneError(f"{source}: not valid YAML: {e}") from None
+    except RecursionError:
+        raise SceneError(f"{source}: the YAML is nested more than {MAX_YAML_DEPTH} levels deep") from None
+    finally:
+        loader.dispose()
 
 
 def load_scene_file(path: str | os.PathLike) -> SceneSpec:
-    """Read and validate a YAML scene file; geometry is checked when the scene is built."""
+    """Read and validate a YAML scene file; geometry is checked when the scene is built.
+
+    Refused with a :class:`SceneError`: a missing file or a directory, more than
+    :data:`MAX_SCENE_BYTES`, text that is not UTF-8, invalid YAML, alias expansion past
+    :data:`MAX_YAML_NODES` or nesting past :data:`MAX_YAML_DEPTH`, and every invalid value.
+    """
     path = os.fspath(path)
     if not os.path.exists(path):
         raise SceneError(f"{path}: no such scene file")
+    if os.path.isdir(path):
+        raise SceneError(f"{path}: is a directory, not a scene file (give a .yaml file)")
     try:
-        with open(path) as f:
-            data = yaml.safe_load(f)
-    except yaml.YAMLError as e:
-        raise SceneError(f"{path}: not valid YAML: {e}") from None
+        n = os.path.getsize(path)
+        if n > MAX_SCENE_BYTES:
+            raise SceneError(f"{path}: {n:,} bytes; a scene file may hold at most {MAX_SCENE_BYTES:,}")
+        with open(path, "rb") as f:
+            raw = f.read(MAX_SCENE_BYTES + 1)
+    except OSError as e:
+        raise SceneError(f"{path}: cannot read the scene file: {e.strerror or e}") from None
+    if len(raw) > MAX_SCENE_BYTES:
+        raise SceneError(f"{path}: more than {MAX_SCENE_BYTES:,} bytes; a scene file may hold at most that")
+    try:
+        text = raw.decode("utf-8")
+    except UnicodeDecodeError as e:
+        raise SceneError(f"{path}: not UTF-8 text (byte 0x{raw[e.start]:02x} at offset {e.start}); "
+                         f"a scene file is YAML saved as UTF-8") from None
+    data = safe_load_yaml(text, path)
     return parse_scene(data, source=path)

@@ -254,6 +254,17 @@ def ablation_variants(policies: list[str], samples: int, strategy: str, nogain: 
     return out
 
 
+def is_privileged(policy: dict) -> bool:
+    """Whether a policy spec names a policy that reads privileged episode data (``oracle``, ``visible_oracle``)."""
+    from lime_sim.policy.base import POLICIES
+    from lime_sim.registry import RegistryError
+
+    try:
+        return bool(getattr(POLICIES.get(policy.get("name", "")), "privileged", False))
+    except RegistryError:
+        return False
+
+
 def checkpoint_info(policy: dict) -> dict | None:
     """Path, recorded weights sha256 and provenance of a ``lime`` policy spec's checkpoint; None for other policies."""
     if policy.get("name") != "lime":
@@ -459,6 +470,7 @@ def evaluate_report(run_dir: str, ckpt_note: str = "") -> dict:
         if errors:
             warnings.append(f"{m}: {errors} of {n_eps} episodes errored (counted as failures); first: {first_error}")
         table[m] = {"runs": len(runs), "episodes": n_eps, "errors": errors, "first_error": first_error,
+                    "privileged": is_privileged(minfo[m]["policy"]),
                     "group": minfo[m]["group"], "setting": minfo[m]["setting"], "n_samples": minfo[m]["n_samples"],
                     "strategy": minfo[m]["strategy"],
                     **{f"SR_{f}": _mean_std(per[f]["sr"]) for f in fams}, **{f"CASR_{f}": _mean_std(per[f]["ca"]) for f in fams},
@@ -506,6 +518,11 @@ def evaluate_report(run_dir: str, ckpt_note: str = "") -> dict:
 
     L.append("## Main table\n")
     L += _table(main, [], lambda m: [])
+    priv = [m for m in main if table[m]["privileged"]]
+    if priv:  # ceilings, not competitors (the rows keep their plain names: scripts match on them)
+        L.append(f"\nPrivileged (a ceiling, not a competitor: reads episode data a deployed policy does not have): "
+                 f"{', '.join(f'**{m}**' for m in priv)}. `oracle` reads the reference pose; `visible_oracle` only the "
+                 "target's pixels and their depth in the current frame.")
     if abl:
         ref = next((m for m in main if minfo[m]["policy"].get("name") == "lime"), None)
         L.append("\n## Ablations\n\nThe reference row is the main table's LIME entry; each other row changes one thing.\n")

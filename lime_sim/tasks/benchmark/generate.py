@@ -344,8 +344,35 @@ def _quick_subset(examples: list[dict], per_family: int) -> list[str]:
 
 
 def benchmark_hash(body: dict) -> str:
-    """SHA-256 over the examples (canonical JSON); the report prints it."""
+    """SHA-256 over the examples (canonical JSON); the report prints it.
+
+    The stored ``sha256`` covers the examples; every other field that changes results (``quick_subset``,
+    ``size_percentiles``, ``counts``) is derived from the examples and checked against them on load
+    (:func:`check_derived_fields`), so an edit to any of them is refused just like an edited example.
+    """
     return hashlib.sha256(json.dumps(body["examples"], sort_keys=True).encode()).hexdigest()
+
+
+def _size_percentiles(examples: list[dict]) -> dict:
+    sides = [e["target"]["max_side"] for e in examples if e["family"] == "target_approaching"]
+    p10, p90 = (float(np.percentile(sides, 10)), float(np.percentile(sides, 90))) if sides else P10_P90_DEFAULT
+    return {"p10": round(p10, 5), "p90": round(p90, 5)}
+
+
+def check_derived_fields(body: dict, path: str) -> None:
+    """``quick_subset``, ``size_percentiles`` and ``counts`` must be what the examples give (ValueError otherwise)."""
+    ex = body["examples"]
+    if body.get("quick_subset") != _quick_subset(ex, 10):
+        raise ValueError(f"{path}: quick_subset does not match the examples (file edited or corrupted; it is derived "
+                         f"from the example ids, 10 per family)")
+    sp = body.get("size_percentiles")
+    want = _size_percentiles(ex)
+    if not isinstance(sp, dict) or set(sp) != {"p10", "p90"} or any(
+            not isinstance(sp[k], int | float) or abs(float(sp[k]) - want[k]) > 1e-9 for k in want):
+        raise ValueError(f"{path}: size_percentiles {sp!r} do not match the examples' target sizes {want} "
+                         f"(file edited or corrupted)")
+    if "counts" in body and body["counts"] != {f: sum(e.get("family") == f for e in ex) for f in FAMILIES}:
+        raise ValueError(f"{path}: counts {body['counts']!r} do not match the examples (file edited or corrupted)")
 
 
 DEFAULT_PATH = os.path.join(os.path.dirname(os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))),
@@ -353,19 +380,46 @@ DEFAULT_PATH = os.path.join(os.path.dirname(os.path.dirname(os.path.dirname(os.p
 
 
 def load_benchmark(path: str | None = None, subset: str | None = None) -> dict:
-    """Load the benchmark file, checking its hash; ``subset='quick'`` keeps the quick examples."""
+    """Load the benchmark file, checking its hash; ``subset='quick'`` keeps the quick examples.
+
+    Every problem with the file (missing, a directory, not JSON, not a benchmark object, an edited
+    example or derived field, an empty subset) raises FileNotFoundError or ValueError naming the file.
+    """
     path = path or DEFAULT_PATH
     if not os.path.exists(path):
         raise FileNotFoundError(f"{path}: benchmark file not found (generate it with `lime-sim evaluate generate`)")
-    with open(path) as f:
-        body = json.load(f)
+    if os.path.isdir(path):
+        raise ValueError(f"{path}: is a directory, not a benchmark JSON file")
+    try:
+        with open(path, encoding="utf-8") as f:
+            body = json.load(f)
+    except (ValueError, RecursionError) as e:  # JSONDecodeError and UnicodeDecodeError are ValueErrors
+        raise ValueError(f"{path}: not a benchmark JSON file ({type(e).__name__}: {str(e)[:200]})") from None
+    except OSError as e:
+        raise ValueError(f"{path}: cannot read the benchmark file: {e.strerror or e}") from None
+    if not isinstance(body, dict):
+        raise ValueError(f"{path}: expected a JSON object with version, examples, quick_subset, size_percentiles and "
+                         f"sha256 at the top level, got a {type(body).__name__}")
+    missing = [k for k in ("examples", "sha256", "quick_subset", "size_percentiles") if k not in body]
+    if missing:
+        raise ValueError(f"{path}: malformed benchmark file (missing {', '.join(missing)})")
+    if not isinstance(body["examples"], list) or not all(isinstance(e, dict) for e in body["examples"]):
+        raise ValueError(f"{path}: examples must be a list of objects")
     if benchmark_hash(body) != body.get("sha256"):
         raise ValueError(f"{path}: examples do not match the stored sha256 (file edited or corrupted)")
+    try:
+        check_derived_fields(body, path)
+    except (KeyError, TypeError, AttributeError) as e:
+        raise ValueError(f"{path}: malformed benchmark example ({type(e).__name__}: {e})") from None
     if subset == "quick":
         keep = set(body["quick_subset"])
+        if not keep:
+            raise ValueError(f"{path}: the quick subset is empty")
         body = {**body, "examples": [e for e in body["examples"] if e["id"] in keep]}
     elif subset not in (None, "full"):
         raise ValueError(f"unknown subset {subset!r} (quick, full)")
+    if not body["examples"]:
+        raise ValueError(f"{path}: no examples{' in the quick subset' if subset == 'quick' else ''}")
     return body
 
 
