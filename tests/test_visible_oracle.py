@@ -118,6 +118,17 @@ def test_perspective_moves():
     assert np.linalg.norm(pts - closer[0, :3, 3], axis=1).min() < 0.5 * np.linalg.norm(pts - EYE, axis=1).min()
 
 
+def test_behind_orbits_the_other_way_when_the_frame_shows_that_side_blocked():
+    target = (slice(28, 44), slice(56, 72))  # a narrow object 2.5 m ahead, in the middle of the view
+    free = frame(target, depth=2.5)
+    _, g = goal(free, "peek behind the lamp")
+    assert g[0, 1, 3] < -0.3  # the default way round: to the right (world −y)
+    walled = frame(target, depth=2.5)
+    walled.seg[:, 80:], walled.depth[:, 80:] = 2, 1.5  # something 1.5 m away fills the right of the view
+    _, g = goal(walled, "peek behind the lamp")
+    assert g[0, 1, 3] > 0.3  # so it goes round the left
+
+
 def test_benchmark_phrasings_map_to_their_kind():
     obj = "the red chair"
     expect = {("explore", "under"): "under", ("explore", "behind"): "behind", ("inspect", "side"): "other_side",

@@ -306,6 +306,7 @@ class VisibleTarget:
     points: np.ndarray  # (N, 3) world points
     cut: tuple[bool, bool, bool, bool]  # the target touches the image's left, top, right, bottom border
     occluded: float  # fraction of the target's outline where a nearer surface borders it (something in front)
+    instance_id: int = -1
 
 
 @POLICIES.register("visible_oracle")
@@ -365,9 +366,11 @@ class VisibleOraclePolicy:
       ``find_min_step_m`` per step), and up to ``find_standoff_m`` away for a large target, unless more than
       ``occluded_frac`` of its outline borders something nearer (then it is approached like "approach");
     * under: down to about half the target's height, ``under_m`` from its near edge, looking at the region below
-      its top; above: over the visible centre, ``above_m`` above its top, looking down;
+      its top; above: over the visible centre, ``above_m`` above its top, looking down (keeping the heading once
+      over it);
     * other side: ``other_side_deg`` around the target's estimated centre; behind: ``orbit_deg`` around it (the
-      same way every step, so repeated steps circle the target); both ``orbit_radius_m`` from its edge;
+      same way every step, so repeated steps circle the target); both ``orbit_radius_m`` from its edge, and the
+      other way round when the frame shows a surface (not the target) in front of the first spot;
     * target not in view (fewer than ``min_pixels`` pixels with depth): turn on the spot by ``search_turn_deg``
       at pitch ``search_pitch_deg`` (a memoryless policy cannot tell where it has looked, so it keeps turning the
       same way; stepping into free space while turning measured no better on lime-bench-v2).
@@ -428,7 +431,7 @@ class VisibleOraclePolicy:
             edges += int(e.sum())
             nb = depth[b][e]
             occluders += int(((nb > 0) & np.isfinite(nb) & (nb < depth[a][e] - 0.05)).sum())
-        return VisibleTarget(len(u), np.array([u.mean(), v.mean()]), pw, cut, occluders / max(edges, 1))
+        return VisibleTarget(len(u), np.array([u.mean(), v.mean()]), pw, cut, occluders / max(edges, 1), tid)
 
     # ------------------------------------------------------------------------------------- moves
     @staticmethod
@@ -503,16 +506,37 @@ class VisibleOraclePolicy:
             return self._look(new_eye, region), kind
         if kind == "above":
             z = min(ztop + c.above_m, c.max_height_m)
-            new_eye = np.array([*(centre_xy - u * 0.3), z])
+            yaw_now = yaw_pitch_of(T)[0]
+            # already over it: keep the heading (the bearing of a point straight below is ill-defined)
+            h = u if np.linalg.norm(centre_xy - eye[:2]) > 0.6 else np.array([np.cos(yaw_now), np.sin(yaw_now)])
+            new_eye = np.array([*(centre_xy - h * 0.3), z])
             return self._look(new_eye, np.array([*centre_xy, ztop])), kind
         # other side / behind: around the estimated centre, orbit_radius_m from its edge, at a viewing height
         r = half + c.orbit_radius_m
         back = (eye[:2] - centre_xy) / max(float(np.linalg.norm(eye[:2] - centre_xy)), 1e-6)
         a = np.deg2rad(c.other_side_deg if kind == "other_side" else c.orbit_deg)
-        rot = np.array([[np.cos(a), -np.sin(a)], [np.sin(a), np.cos(a)]])
         z = float(np.clip(eye[2], 1.2, 1.7))
-        new_eye = np.array([*(centre_xy + r * (rot @ back)), z])
+        spots = []
+        for sign in (1.0, -1.0):  # this way round first; the other way when the frame shows this spot blocked
+            rot = np.array([[np.cos(sign * a), -np.sin(sign * a)], [np.sin(sign * a), np.cos(sign * a)]])
+            spots.append(np.array([*(centre_xy + r * (rot @ back)), z]))
+        new_eye = next((p for p in spots if not self._blocked(observation, p, tgt)), spots[0])
         return self._look(new_eye, np.array([*centre_xy, zlow + 0.5 * height])), kind
+
+    @staticmethod
+    def _blocked(observation: Observation, point: np.ndarray, tgt: VisibleTarget) -> bool:
+        """The current frame shows a surface other than the target in front of ``point`` (a wall, furniture)."""
+        from lime_sim.geometry.camera import project
+
+        uv, zc = project(point[None], observation.K, observation.T_world_cam)
+        H, W = observation.depth.shape
+        if zc[0] <= 0 or not np.all(np.isfinite(uv)):
+            return False  # behind the camera: nothing known
+        u, v = int(np.rint(uv[0, 0])), int(np.rint(uv[0, 1]))
+        if not (0 <= u < W and 0 <= v < H) or observation.seg[v, u] == tgt.instance_id:
+            return False  # out of view, or hidden by the target itself: nothing known
+        d = float(observation.depth[v, u])
+        return bool(np.isfinite(d) and 0 < d < zc[0] + 0.3)
 
     def _search(self, observation: Observation) -> np.ndarray:
         c = self.config
