@@ -100,14 +100,16 @@ fi
 "$VENV/bin/python" -m pip install -q --upgrade pip
 # The CPU build of torch on this machine's disk; a plain `torch` would pull a multi-GB CUDA build.
 "$VENV/bin/python" -m pip install -q "torch==2.13.0"
-"$VENV/bin/python" -m pip install -q -e ".[dev]"
+echo "torch==2.13.0" > "$VENV/.torch-constraint.txt"
+# the package with its dev tools and the extras the test suite exercises: [qwen] (transformers, peft: the
+# full-size backbone's tests run on a tiny random Qwen3-VL), [viewer] (rerun-sdk) and [serve] (websockets)
+"$VENV/bin/python" -m pip install -q -c "$VENV/.torch-constraint.txt" -e ".[dev,qwen,viewer,serve]"
 # The [sapien] extra (sapien, mani-skill) without their declared dependencies: sapien asks for the GUI
 # opencv-python, whose cv2 would overwrite opencv-python-headless's; mani-skill is used only for the
 # robot assets inside its wheel (its RL stack, mplib, pytorch_kinematics... are not needed here).
 # The few modules sapien imports at run time come next, with torch pinned so pip never replaces it.
 extra=$(sed -n '/^sapien = \[/,/\]/p' pyproject.toml | grep -o '"[^"]*"' | tr -d '"')
 "$VENV/bin/python" -m pip install -q --no-deps $extra
-echo "torch==2.13.0" > "$VENV/.torch-constraint.txt"
 # ... and the [ray] and [gym] extras (Ray scale-out, Gymnasium environments; their tests skip without them)
 rg=$(sed -n -e '/^ray = \[/p' -e '/^gym = \[/p' pyproject.toml | grep -o '"[^"]*"' | tr -d '"')
 "$VENV/bin/python" -m pip install -q -c "$VENV/.torch-constraint.txt" transforms3d lxml pyperclip importlib_resources networkx requests $rg

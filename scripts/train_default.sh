@@ -4,11 +4,13 @@
 # v3 (grounded LIME): 256×144 frames with per-intent captions and start-frame target metadata, the
 # space-to-depth stem with intent FiLM and a target pointer (training-time grounding losses, weight 0.5),
 # gain input noise 0.1, subword tokenizer fallback.
+# v4: mirror augmentation 0.5 (image, motion, left/right words, grounding targets flipped together) and the
+# pose head reading the target-pointer token as a global condition (--global-pointer, the default).
 #   bash scripts/train_default.sh            # mine train + val, train, write the report
 # Environment: DATA (default /work/data/lime-v3), TRAIN_SCENES (500), VAL_SCENES (40),
 # WORKERS (2), STEPS (3600), MAX_MINUTES (110, a cap), THREADS (2), CKPT (runs/lime-small), SHIP (lime_sim/checkpoints/lime-small;
 # empty = do not ship),
-# SKIP_MINE (1 = use the mined folders as they are), TIMINGS (DATA/timings.json), EXTRA (more `train` flags).
+# MIRROR (0.5), SKIP_MINE (1 = use the mined folders as they are), TIMINGS (DATA/timings.json), EXTRA (more `train` flags).
 # The run deviates from the paper in one flag, --pose-grad: the pose loss also trains the small backbone,
 # which has no pretrained features (the paper detaches the hidden states from the pose loss; with this
 # from-scratch backbone that left the pose head weak, see TRAINING_REPORT.md).
@@ -60,7 +62,7 @@ RESUME=""
 [ -f "$CKPT/train_state/state.json" ] && RESUME="--resume"
 $PY -m lime_sim.cli.main train --data "$DATA/train" --val-data "$DATA/val" --out "$CKPT" \
     --steps "$STEPS" --max-minutes "$MAX_MINUTES" --threads "$THREADS" --noise-draws "${NOISE_DRAWS:-4}" --pose-grad \
-    --gain-noise "${GAIN_NOISE:-0.1}" ${EXTRA:-} $RESUME
+    --gain-noise "${GAIN_NOISE:-0.1}" --mirror "${MIRROR:-0.5}" ${EXTRA:-} $RESUME
 record train $(( $(stamp) - t ))
 FINAL="$CKPT"
 [ -z "$SHIP" ] && { echo "trained: $CKPT (SHIP empty: not shipped)"; exit 0; }

@@ -1,5 +1,7 @@
 """The optional qwen3-vl backbone on a tiny randomly initialised Qwen3-VL built here (no download)."""
 
+import json
+
 import numpy as np
 import pytest
 import torch
@@ -121,3 +123,99 @@ def test_checkpoint_stores_only_trained_tensors_and_round_trips(model_dir, tmp_p
     b = loaded.predict(imgs[0], intents[0], 3, torch.Generator().manual_seed(1), max_gain_tokens=3)
     assert a.gain_ids == b.gain_ids
     np.testing.assert_allclose(a.psi, b.psi, atol=1e-6)
+
+
+# ------------------------------------------------------------------ training through the CLI, robot adaptation
+@pytest.fixture(scope="module")
+def mined(tmp_path_factory):
+    from lime_sim.data.mining import MineConfig, mine
+    from lime_sim.data.trajectories import TrajectoryConfig
+
+    root = tmp_path_factory.mktemp("qwen-data")
+    kw = {"scenes": 1, "pairs_per_tour": 8, "pairs_per_interaction": 4}
+    mine(root / "ego", MineConfig(split="train", trajectories=TrajectoryConfig(interactions=2, tour_max_frames=12), **kw),
+         progress=False)
+    hand = TrajectoryConfig.for_camera("hand", interactions=2, tour_max_frames=12)
+    mine(root / "hand", MineConfig(split="train", offset=1, trajectories=hand, **kw), progress=False)
+    return root
+
+
+def _cli(*args):
+    from typer.testing import CliRunner
+
+    from lime_sim.cli.main import app
+
+    r = CliRunner().invoke(app, list(args))
+    return r.exit_code, r.output + (r.stderr if r.stderr_bytes is not None else "")
+
+
+def test_hand_camera_data_is_mined_at_robot_heights_with_the_hand_focal(mined):
+    from lime_sim.data.dataset import LimeDataset
+
+    recs, _ = LimeDataset(mined / "hand").load()
+    assert recs
+    fx = {round(r["intrinsics"]["fx"], 3) for r in recs}
+    assert fx == {round(300.0 * 192 / 640, 3)}  # the hand camera's f = 300 px at 640 wide, at the mined 192 px
+    ego, _ = LimeDataset(mined / "ego").load()
+    assert len({round(r["intrinsics"]["fx"], 3) for r in ego}) > 1  # egocentric focal lengths vary
+    meta = json.loads((mined / "hand" / "dataset.json").read_text())
+    assert meta["config"]["trajectories"]["camera"] == "hand"
+
+
+def test_train_cli_qwen_then_lora_robot_adaptation(model_dir, mined, tmp_path):
+    from safetensors import safe_open
+
+    # stage 1: the full-size path on egocentric data (language model fine-tuned, vision frozen)
+    code, out = _cli("train", "--backbone", "qwen3-vl", "--model-path", str(model_dir), "--data", str(mined / "ego"),
+                     "--out", str(tmp_path / "q1"), "--steps", "2", "--batch-size", "2", "--no-eval", "--device", "cpu",
+                     "--threads", "1")
+    assert code == 0, out
+    q1 = load_checkpoint(tmp_path / "q1")
+    assert q1.backbone.name == "qwen3-vl" and q1.backbone.config.lora_rank == 0
+    # stage 2: the paper's robot adaptation — LoRA (64, 128, 0) on the backbone, the head fine-tuned, hand-camera data
+    code, out = _cli("train", "--init-from", str(tmp_path / "q1"), "--lora", "64", "--data", str(mined / "hand"),
+                     "--out", str(tmp_path / "q2"), "--steps", "2", "--batch-size", "2", "--no-eval", "--threads", "1")
+    assert code == 0, out
+    q2 = load_checkpoint(tmp_path / "q2")
+    c = q2.backbone.config
+    assert (c.lora_rank, c.lora_alpha, c.lora_dropout, c.lm_finetuned) == (64, 128, 0.0, True)
+    trainable = [n for n, p in q2.named_parameters() if p.requires_grad]
+    assert any(n.startswith("head.") for n in trainable)
+    assert all(n.startswith("head.") or "lora_" in n for n in trainable)
+    with safe_open(str(tmp_path / "q2" / "model.safetensors"), "pt") as f:
+        keys = list(f.keys())
+    # the adapters, the head and the stage-1 language model (the frozen LoRA base), never the vision encoder
+    assert any("lora_" in k for k in keys) and any("base_layer" in k for k in keys) and not any("visual" in k for k in keys)
+    # the stage-1 weights are the base under the adapters: a zero-initialised LoRA B means the same LM output
+    n1 = dict(q1.backbone.named_parameters())
+    n2 = dict(q2.backbone.named_parameters())
+    k1 = next(k for k in n1 if k.endswith("layers.0.mlp.up_proj.weight"))
+    k2 = next(k for k in n2 if k.endswith("layers.0.mlp.up_proj.weight"))
+    torch.testing.assert_close(n1[k1], n2[k2])
+    imgs, intents, _ = batch_inputs(1)
+    p = q2.predict(imgs[0], intents[0], 3, torch.Generator().manual_seed(0), max_gain_tokens=3)
+    assert p.psi.shape == (3, 9) and np.isfinite(p.psi).all()
+
+
+def test_train_cli_qwen_bad_input_is_named(model_dir, tmp_path):
+    code, out = _cli("train", "--backbone", "qwen3-vl", "--data", "x", "--out", str(tmp_path / "a"), "--steps", "1")
+    assert code == 2 and "--model-path" in out
+    code, out = _cli("train", "--backbone", "qwen3-vl", "--model-path", str(tmp_path), "--data", "x",
+                     "--out", str(tmp_path / "b"), "--steps", "1")
+    assert code == 2 and "config.json" in out
+    code, out = _cli("train", "--backbone", "tiny", "--data", "x", "--out", str(tmp_path / "c"), "--steps", "1")
+    assert code == 2 and "small or qwen3-vl" in out
+
+
+def test_device_plumbing_on_cpu(model_dir):
+    from lime_sim.train.loop import _device
+
+    assert _device("cpu") == "cpu"
+    assert _device("auto") == ("cuda" if torch.cuda.is_available() else "cpu")
+    model = build_qwen_model(str(model_dir), backbone=BACKBONE, head=TINY_HEAD).eval()
+    model.to(_device("auto"))
+    imgs, intents, _ = batch_inputs(1)
+    a = model.predict(imgs[0], intents[0], 2, torch.Generator().manual_seed(5), max_gain_tokens=2)
+    # the ε of the flow head comes from the CPU generator whatever the device: same seed, same samples
+    b = model.predict(imgs[0], intents[0], 2, torch.Generator().manual_seed(5), max_gain_tokens=2)
+    np.testing.assert_array_equal(a.psi, b.psi)

@@ -29,6 +29,9 @@ def mine_cmd(
     width: int = typer.Option(192, help="Frame width (px); height follows 16:9 unless --height."),
     height: int = typer.Option(108, help="Frame height (px)."),
     seed: int = typer.Option(0, help="Mining seed (trajectories, pair sampling, phrasing)."),
+    camera: str = typer.Option("egocentric", help="egocentric (a person's eye height, the paper's video sources) or hand "
+                               "(robot-camera-aligned: the hand camera's focal length and the heights its arm reaches — the "
+                               "data of the paper's robot-adaptation recipe, `train --init-from CKPT --lora 64`)."),
     keep_fraction: float = typer.Option(0.8, help="Balancing: fraction of examples kept."),
     backend: str = typer.Option("pybullet", help="Simulator backend: pybullet or sapien.", callback=backend_option),
 ) -> None:
@@ -42,6 +45,9 @@ def mine_cmd(
         opts["base_url"] = vlm_url
     if vlm_model:
         opts["model"] = vlm_model
+    if camera not in ("egocentric", "hand"):
+        typer.echo(f"error: --camera must be egocentric or hand, got {camera!r}", err=True)
+        raise typer.Exit(2)
     if split in ("bench", "test"):
         typer.echo(f"error: split {split!r} is reserved for evaluation; mine from train or val", err=True)
         raise typer.Exit(2)
@@ -49,7 +55,7 @@ def mine_cmd(
         scenes=scenes, split=split, offset=offset, workers=workers, scenes_per_shard=scenes_per_shard,
         labeller=labeller, labeller_options=opts, seed=seed,
         filter=DisplacementFilter(max_translation=max_translation, max_rotation_deg=max_rotation),
-        trajectories=TrajectoryConfig(width=width, height=height, tours=tours, interactions=interactions),
+        trajectories=TrajectoryConfig.for_camera(camera, width=width, height=height, tours=tours, interactions=interactions),
         balance={"keep_fraction": keep_fraction}, backend=backend,
     )
     if external:  # an external recording is not rendered: the backend plays no part

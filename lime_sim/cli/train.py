@@ -1,4 +1,5 @@
-"""``lime-sim train``: train LIME-small on a mined dataset (and ``lime-sim train-report``)."""
+"""``lime-sim train``: train LIME on a mined dataset — the small backbone, or the paper's Qwen3-VL from a local
+directory (``--backbone qwen3-vl --model-path DIR``) — and ``lime-sim train-report``."""
 
 from __future__ import annotations
 
@@ -31,6 +32,21 @@ def train_cmd(
                                      "random one (training only; the pose head then cannot lean on words the model may not generate)."),
     lambda_aux: float = typer.Option(None, "--lambda-aux", help="Weight of the training-time grounding losses (target pointer + "
                                      "direction; default 0.5; 0 = off). Needs a dataset with per-intent metadata."),
+    mirror: float = typer.Option(0.0, "--mirror", min=0.0, max=1.0, help="Probability of mirroring a training example "
+                                 "left-right (image, motion, left/right words, grounding targets; not in the paper). The shipped "
+                                 "recipe uses 0.5: the lateral motion then has to come from where the target is in the image."),
+    global_pointer: bool = typer.Option(True, "--global-pointer/--no-global-pointer", help="Pointer backbones: the pose head "
+                                        "also reads the target-pointer token as a global condition (not only by cross-attention)."),
+    backbone: str = typer.Option("small", "--backbone", help="small (from scratch, CPU-sized) or qwen3-vl (the paper's "
+                                 "backbone from --model-path; needs the [qwen] extra; CUDA with bf16 when present)."),
+    model_path: str = typer.Option(None, "--model-path", help="qwen3-vl: a local Qwen3-VL directory (config.json, weights, "
+                                   "tokenizer); nothing is downloaded."),
+    lora: int = typer.Option(None, "--lora", min=1, help="qwen3-vl: LoRA rank on the language model (the vision encoder "
+                             "stays frozen, the head trains fully). With --init-from a trained qwen3-vl LIME this is the "
+                             "paper's robot-adaptation recipe (rank 64, alpha 128, dropout 0) on robot-camera data "
+                             "(`lime-sim mine --camera hand`)."),
+    lora_alpha: int = typer.Option(None, "--lora-alpha", min=1, help="LoRA alpha (default 2 × rank, the paper's 128 for 64)."),
+    lora_dropout: float = typer.Option(0.0, "--lora-dropout", min=0.0, max=0.99, help="LoRA dropout (the paper: 0)."),
     legacy: bool = typer.Option(False, "--legacy-backbone", help="The pre-v3 backbone: 160×96 input, conv stem, no FiLM, no pointer."),
     init_from: str = typer.Option(None, "--init-from", help="Warm start from this checkpoint folder (new optimizer and schedule)."),
     no_gain: bool = typer.Option(False, "--no-gain", help="The paper's 'w/o gain' ablation: no gain tokens and no gain loss "
@@ -57,7 +73,27 @@ def train_cmd(
         if width is not None or depth is not None:
             typer.echo("error: --init-from keeps the checkpoint's architecture; drop --width/--depth", err=True)
             raise typer.Exit(2)
+    if backbone not in ("small", "qwen3-vl"):
+        typer.echo(f"error: --backbone must be small or qwen3-vl, got {backbone!r}", err=True)
+        raise typer.Exit(2)
+    qwen = backbone == "qwen3-vl"
+    if qwen and not model_path and not init_from:
+        typer.echo("error: --backbone qwen3-vl needs --model-path DIR (a local Qwen3-VL directory) or --init-from CKPT", err=True)
+        raise typer.Exit(2)
+    if model_path is not None and not (Path(model_path) / "config.json").is_file():
+        typer.echo(f"error: --model-path {model_path}: no config.json there (a saved Qwen3-VL directory is needed; "
+                   "nothing is downloaded)", err=True)
+        raise typer.Exit(2)
+    if (lora is not None or model_path is not None) and not qwen and init_from is None:
+        typer.echo("error: --lora and --model-path belong to --backbone qwen3-vl", err=True)
+        raise typer.Exit(2)
+    if qwen and (legacy or width is not None or depth is not None):
+        typer.echo("error: --legacy-backbone, --width and --depth belong to the small backbone", err=True)
+        raise typer.Exit(2)
+    lora_cfg = None if lora is None else {"rank": lora, "alpha": lora_alpha or 2 * lora, "dropout": lora_dropout}
     bb = {k: v for k, v in (("width", width), ("depth", depth)) if v is not None}
+    if qwen and lora_cfg and not init_from:
+        bb = {"lora_rank": lora_cfg["rank"], "lora_alpha": lora_cfg["alpha"], "lora_dropout": lora_cfg["dropout"]}
     if legacy:
         bb.update(image_width=160, image_height=96, stem="conv", stem_channels=[32, 64, 128], film=False, pointer=False)
     if width is not None:
@@ -65,7 +101,9 @@ def train_cmd(
     cfg = TrainConfig(data=data, out=out, val_data=val_data, steps=steps, epochs=epochs, max_minutes=max_minutes,
                       batch_size=batch_size, lr=lr, eval_every=eval_every, save_every_minutes=save_every_minutes,
                       threads=threads, device=device, seed=seed, backbone=bb, final_eval=not no_eval,
-                      init_from=init_from,
+                      init_from=init_from, mirror=mirror, backbone_type=backbone, model_path=model_path,
+                      adapt_lora=lora_cfg if init_from else None,
+                      head={} if (legacy or qwen or init_from) else {"global_last": bool(global_pointer)},
                       model={**({"noise_draws": noise_draws} if noise_draws else {}), **({"pose_grad": True} if pose_grad else {}),
                              **({"use_gain": False} if no_gain else {}),
                              **({"gain_input_noise": gain_noise} if gain_noise is not None else {}),

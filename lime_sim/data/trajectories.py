@@ -57,7 +57,21 @@ class TrajectoryConfig:
     tour_step: float = 0.3  # metres between tour frames
     tour_max_frames: int = 40
     interactions: int = 6  # consecutive entries of the 9-entry activity cycle (approach 3 times in it)
+    #: "egocentric" (a person's head: eye height, the paper's video sources) or "hand" (robot-camera-aligned: the
+    #: legged robot's hand camera, f = 300 px at 640 wide and heights its arm reaches; see :meth:`for_camera`)
+    camera: str = "egocentric"
     interaction_frames: tuple[int, int] = (7, 11)
+
+    @classmethod
+    def for_camera(cls, camera: str, **kw) -> TrajectoryConfig:
+        """The trajectory settings of a camera: ``egocentric`` (the defaults) or ``hand`` — the robot's hand camera
+        (:func:`lime_sim.embodiment.base.default_camera`: f = 300 px at 640 px wide; camera heights 0.5–1.4 m, what the
+        arm on the 0.30–0.66 m body reaches while looking ahead), for the paper's robot-adaptation data."""
+        if camera == "egocentric":
+            return cls(camera=camera, **kw)
+        if camera == "hand":
+            return cls(camera=camera, f_range=(300.0, 300.0), eye_height=(0.5, 1.4), **kw)
+        raise ValueError(f"unknown camera {camera!r}: egocentric or hand")
 
     def intrinsics(self, rng: np.random.Generator) -> Intrinsics:
         f = sample_focal(rng, 640, self.f_range) * self.width / 640.0

@@ -39,6 +39,10 @@ class FlowHeadConfig:
     pose_dim: int = 9  # ψ: translation (3) + two rotation columns (6)
     euler_steps: int = 10
     n_samples: int = 5
+    #: also condition every query on the *last* condition token through an MLP added to its input (like the
+    #: time embedding), not only through cross-attention. Backbones with a target pointer end H_{x,g} with the
+    #: pointer token (where the named target is), so the pose is driven directly by it. False in old checkpoints.
+    global_last: bool = False
 
     def __post_init__(self) -> None:
         for name in ("cond_dim", "hidden", "depth", "heads", "time_dim", "pose_dim", "euler_steps", "n_samples"):
@@ -67,10 +71,11 @@ class ConditionCache:
     keys[i], values[i]: (B, heads, L, head_dim); mask: (B, 1, 1, L) bool (True = attend) or None.
     """
 
-    def __init__(self, keys: list[Tensor], values: list[Tensor], mask: Tensor | None) -> None:
+    def __init__(self, keys: list[Tensor], values: list[Tensor], mask: Tensor | None, glob: Tensor | None = None) -> None:
         self.keys = keys
         self.values = values
         self.mask = mask
+        self.glob = glob  # (B, hidden) global conditioning (``global_last``) or None
 
 
 class _Block(nn.Module):
@@ -110,6 +115,8 @@ class FlowHead(nn.Module):
         self.blocks = nn.ModuleList(_Block(c) for _ in range(c.depth))
         self.norm_out = nn.LayerNorm(c.hidden)
         self.out_proj = nn.Linear(c.hidden, c.pose_dim)
+        if c.global_last:
+            self.glob_mlp = nn.Sequential(nn.Linear(c.hidden, c.hidden), nn.SiLU(), nn.Linear(c.hidden, c.hidden))
         nn.init.zeros_(self.out_proj.weight)  # zero-initialised output: ŷ = 0 before training
         nn.init.zeros_(self.out_proj.bias)
 
@@ -120,7 +127,8 @@ class FlowHead(nn.Module):
         h = self.cond_proj(cond)
         kvs = [blk.project_kv(h) for blk in self.blocks if isinstance(blk, _Block)]
         mask = None if cond_mask is None else cond_mask[:, None, None, :].bool()
-        return ConditionCache([k for k, _ in kvs], [v for _, v in kvs], mask)
+        glob = self.glob_mlp(h[:, -1]) if self.config.global_last else None
+        return ConditionCache([k for k, _ in kvs], [v for _, v in kvs], mask, glob)
 
     def time_embedding(self, t: Tensor) -> Tensor:
         """MLP(sinusoidal(t)): (N,) → (N, hidden)."""
@@ -129,6 +137,8 @@ class FlowHead(nn.Module):
     def forward(self, z_t: Tensor, temb: Tensor, cache: ConditionCache) -> Tensor:
         """ŷ for z_t (B, S, 9) with time embeddings temb broadcastable to (B, S, hidden)."""
         x = self.in_proj(z_t) + temb
+        if cache.glob is not None:
+            x = x + cache.glob[:, None, :]
         for blk, k, v in zip(self.blocks, cache.keys, cache.values, strict=True):
             x = blk(x, k, v, cache.mask)
         return self.out_proj(self.norm_out(x))
@@ -175,9 +185,11 @@ def sample(
     """
     steps = steps or head.config.euler_steps
     B = cache.keys[0].shape[0]
-    z = eps if eps is not None else torch.randn(B, n_samples, head.config.pose_dim, generator=generator)
+    dev = cache.keys[0].device
+    # the noise is drawn on the CPU generator and moved, so a CUDA model samples the same ε as a CPU one
+    z = (eps if eps is not None else torch.randn(B, n_samples, head.config.pose_dim, generator=generator)).to(dev)
     ts = euler_times(steps)
-    temb_all = head.time_embedding(torch.tensor(ts))  # all steps' time embeddings in one call
+    temb_all = head.time_embedding(torch.tensor(ts, device=dev))  # all steps' time embeddings in one call
     dt = 1.0 / steps
     for k, t in enumerate(ts):
         y_hat = head(z, temb_all[k], cache)

@@ -118,6 +118,9 @@ class LimeModel(nn.Module):
             raise ValueError(
                 f"head cond_dim {head_config.cond_dim} ≠ backbone hidden size {backbone.hidden_size}"
             )
+        if head_config.global_last and not getattr(getattr(backbone, "config", None), "pointer", False):
+            raise ValueError("head global_last=True reads the last condition token as the target pointer, but the "
+                             f"backbone {type(backbone).__name__} has no target pointer (pointer=False)")
         self.head = FlowHead(head_config)
         self.set_normalization(normalization or Normalization())
 
@@ -206,8 +209,8 @@ class LimeModel(nn.Module):
     def sample_head(self, cond: Tensor, n_samples: int, generator: torch.Generator) -> np.ndarray:
         """Raw ψ samples (n, 9) float64 for one condition H_{x,g} (1, L, D): project K/V once, then Euler."""
         cache = self.head.condition(cond.float())
-        z = sample(self.head, cache, n_samples, generator=generator)[0]
-        return (z * self._std + self._mean).double().numpy()
+        z = sample(self.head, cache, n_samples, generator=generator)[0].float().cpu()
+        return (z * self._std.cpu() + self._mean.cpu()).double().numpy()
 
     # ------------------------------------------------------------------------------------- checkpoint
     def checkpoint_state(self) -> dict[str, Tensor]:
@@ -273,7 +276,8 @@ def build_small_model(
 
     bb = SmallBackbone(SmallBackboneConfig(**(backbone or {})), WordTokenizer.build(texts, min_count=min_count, subwords=True))
     hc = default_head_config(bb.hidden_size)
-    hc = FlowHeadConfig(**{**hc.to_dict(), **(head or {}), "cond_dim": bb.hidden_size})
+    # a pointer backbone ends H_{x,g} with its target-pointer token: the head reads it globally too
+    hc = FlowHeadConfig(**{**hc.to_dict(), "global_last": bool(bb.config.pointer), **(head or {}), "cond_dim": bb.hidden_size})
     return LimeModel(bb, hc, LimeModelConfig(**(model or {})), normalization)
 
 

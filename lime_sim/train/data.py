@@ -12,6 +12,7 @@ training-time pointer / direction targets. Older datasets fall back to the pair'
 
 from __future__ import annotations
 
+import re
 from dataclasses import dataclass
 
 import numpy as np
@@ -123,15 +124,58 @@ def load_examples(root: str, width: int, height: int, balanced: bool = True, lim
     return Examples(imgs, frame_of, pair_of, [k for _, k in pairs], records, P.astype(np.float32))
 
 
-def add_grounding(model, batch: dict, ex: Examples, b, texts) -> dict:
+# ------------------------------------------------------------------------------- mirror augmentation
+#: ψ of the left-right mirrored motion: with M = diag(−1, 1, 1) in the camera frame (x right, y down, z forward),
+#: T' = M·T·M negates t_x, the y and z rows of the first rotation column and the x row of the second.
+MIRROR_PSI_SIGN = np.array([-1, 1, 1, 1, -1, -1, -1, 1, 1], dtype=np.float32)
+_SIDE = re.compile(r"\b(left|right)\b", re.IGNORECASE)
+
+
+def mirror_text(text: str) -> str:
+    """Swap the words "left" and "right" (case kept): the intent or caption of the mirrored image."""
+
+    def swap(m: re.Match) -> str:
+        w = m.group(0)
+        new = "right" if w.lower() == "left" else "left"
+        return new.capitalize() if w[0].isupper() else new
+
+    return _SIDE.sub(swap, text)
+
+
+def mirror_examples(images: np.ndarray, psi_rows: np.ndarray, texts: list, flip: np.ndarray):
+    """Rows ``flip`` of a batch mirrored left-right: the image flipped, ψ mirrored, left/right swapped in the
+    intent and the caption. Returns new (images, ψ, texts); the inputs are not modified."""
+    images, psi_rows, texts = images.copy(), psi_rows.copy(), list(texts)
+    images[flip] = images[flip][:, :, ::-1]
+    psi_rows[flip] = psi_rows[flip] * MIRROR_PSI_SIGN
+    for i in np.flatnonzero(flip):
+        intent, caption, anchor = texts[i]
+        texts[i] = (mirror_text(intent), mirror_text(caption), anchor)
+    return images, psi_rows, texts
+
+
+def mirror_grounding(g: dict[str, np.ndarray], grid: tuple[int, int], flip: np.ndarray) -> dict[str, np.ndarray]:
+    """The grounding targets of mirrored rows: the pointer grid's columns reversed, the bearing's sine negated."""
+    gh, gw = grid
+    g = {k: v.copy() for k, v in g.items()}
+    P = gh * gw
+    p = g["ptr_target"]
+    p[flip, :P] = p[flip, :P].reshape(-1, gh, gw)[:, :, ::-1].reshape(-1, P)
+    g["dir_target"][flip, 0] *= -1.0
+    return g
+
+
+def add_grounding(model, batch: dict, ex: Examples, b, texts, flip: np.ndarray | None = None) -> dict:
     """Add the grounding targets of rows ``b`` (with their chosen ``texts``) to ``batch`` when the model's
-    backbone has a target pointer (a no-op otherwise)."""
+    backbone has a target pointer (a no-op otherwise); rows ``flip`` get mirrored targets."""
     import torch
 
     cfg = getattr(model.backbone, "config", None)
     if not getattr(cfg, "pointer", False):
         return batch
     g = ex.grounding([(int(e), t[2]) for e, t in zip(b, texts, strict=True)], cfg.grid)
+    if flip is not None and flip.any():
+        g = mirror_grounding(g, cfg.grid, flip)
     batch.update({k: torch.from_numpy(v) for k, v in g.items()})
     return batch
 

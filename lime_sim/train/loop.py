@@ -29,7 +29,13 @@ import torch
 
 from lime_sim.policy.checkpoint import load_checkpoint, save_checkpoint
 from lime_sim.policy.model import Normalization, build_small_model
-from lime_sim.train.data import add_grounding, load_examples, vocabulary_texts
+from lime_sim.train.data import (
+    MIRROR_PSI_SIGN,
+    add_grounding,
+    load_examples,
+    mirror_examples,
+    vocabulary_texts,
+)
 from lime_sim.train.evaluate import mean_motion, sample_metrics, teacher_forced
 
 
@@ -58,14 +64,30 @@ class TrainConfig:
     seed: int = 0
     vocab_min_count: int = 2
     backbone: dict = field(default_factory=dict)
+    backbone_type: str = "small"  # or "qwen3-vl" (needs model_path: a local Qwen3-VL directory, the [qwen] extra)
+    model_path: str | None = None
+    #: LoRA adapters added to a warm-started qwen3-vl LIME (``init_from``): {"rank", "alpha", "dropout"} — the
+    #: paper's robot-adaptation recipe is rank 64, alpha 128, dropout 0 with the head fine-tuned
+    adapt_lora: dict | None = None
     head: dict = field(default_factory=dict)
     model: dict = field(default_factory=dict)
     final_eval: bool = True
     init_from: str | None = None  # warm start: weights, vocabulary and normalisation of this checkpoint
+    #: probability that a training example is mirrored left-right (image, ψ, left/right words, grounding
+    #: targets): the pose can then only get its lateral sign from the image. 0 = off (the paper's recipe).
+    mirror: float = 0.0
 
     def __post_init__(self) -> None:
         if self.batch_size < 1 or self.lr <= 0 or not 0 <= self.warmup_ratio < 1 or self.grad_clip <= 0:
             raise ValueError(f"invalid TrainConfig: {self}")
+        if self.backbone_type not in ("small", "qwen3-vl"):
+            raise ValueError(f"TrainConfig.backbone_type must be 'small' or 'qwen3-vl', got {self.backbone_type!r}")
+        if self.backbone_type == "qwen3-vl" and not self.model_path and not self.init_from:
+            raise ValueError("TrainConfig: backbone_type 'qwen3-vl' needs model_path (a local Qwen3-VL directory) or init_from")
+        if self.adapt_lora is not None and not self.init_from:
+            raise ValueError("TrainConfig.adapt_lora adds adapters to a trained LIME: give init_from")
+        if not 0.0 <= self.mirror <= 1.0:
+            raise ValueError(f"TrainConfig.mirror must be in [0, 1], got {self.mirror}")
         if self.steps is None and self.epochs is None and self.max_minutes is None:
             raise ValueError("TrainConfig: give steps, epochs or max_minutes")
 
@@ -134,12 +156,10 @@ def train(cfg: TrainConfig, progress: bool = True, log=print) -> dict:
     torch.manual_seed(cfg.seed)
     rng = np.random.default_rng(cfg.seed)
 
-    from lime_sim.policy.backbones.small import SmallBackboneConfig
-
-    bcfg = SmallBackboneConfig(**cfg.backbone)
+    iw, ih = _input_size(cfg)
     t0 = time.perf_counter()
-    tr = load_examples(cfg.data, bcfg.image_width, bcfg.image_height)
-    va = load_examples(cfg.val_data, bcfg.image_width, bcfg.image_height, balanced=False) if cfg.val_data else None
+    tr = load_examples(cfg.data, iw, ih)
+    va = load_examples(cfg.val_data, iw, ih, balanced=False) if cfg.val_data else None
     t_load = time.perf_counter() - t0
     if len(tr) == 0:
         raise ValueError(f"{cfg.data} has no training examples")
@@ -164,10 +184,24 @@ def train(cfg: TrainConfig, progress: bool = True, log=print) -> dict:
             for k, v in cfg.model.items():
                 setattr(model.config, k, v)
             log(f"warm start from {cfg.init_from}")
+            if cfg.adapt_lora is not None:
+                if not hasattr(model.backbone, "add_lora"):
+                    raise ValueError(f"adapt_lora: the {model.backbone.name} backbone of {cfg.init_from} has no LoRA path "
+                                     "(only qwen3-vl does)")
+                lo = cfg.adapt_lora
+                model.backbone.add_lora(int(lo.get("rank", 64)), int(lo.get("alpha", 128)), float(lo.get("dropout", 0.0)))
+                log(f"LoRA adapters on the backbone (rank {model.backbone.config.lora_rank}, alpha "
+                    f"{model.backbone.config.lora_alpha}, dropout {model.backbone.config.lora_dropout}); the head trains fully")
+        elif cfg.backbone_type == "qwen3-vl":
+            from lime_sim.policy.model import build_qwen_model
+
+            model = build_qwen_model(str(cfg.model_path), backbone=cfg.backbone, head=cfg.head, model=cfg.model)
+            model.set_normalization(Normalization.fit(np.concatenate([tr.psi, tr.psi * MIRROR_PSI_SIGN]) if cfg.mirror > 0 else tr.psi))
         else:
             model = build_small_model(vocabulary_texts(tr), backbone=cfg.backbone, head=cfg.head, model=cfg.model,
                                       min_count=cfg.vocab_min_count)
-            model.set_normalization(Normalization.fit(tr.psi))
+            # mirrored examples are part of the training distribution: fit ψ's normalisation on both
+            model.set_normalization(Normalization.fit(np.concatenate([tr.psi, tr.psi * MIRROR_PSI_SIGN]) if cfg.mirror > 0 else tr.psi))
         st = {"step": 0, "total_steps": None, "history": [], "elapsed_s": 0.0, "examples_seen": 0, "epoch": 0,
               "perm_pos": 0, "evals": {}}
     if not model.config.use_gain:
@@ -177,8 +211,9 @@ def train(cfg: TrainConfig, progress: bool = True, log=print) -> dict:
     model.train()
     model.to(device)
     model._mean, model._std = model._mean.to(device), model._std.to(device)
-    decay = [p for n, p in model.named_parameters() if p.ndim >= 2 and "pos_" not in n]
-    no_decay = [p for n, p in model.named_parameters() if not (p.ndim >= 2 and "pos_" not in n)]
+    params = [(n, p) for n, p in model.named_parameters() if p.requires_grad]  # frozen vision / LoRA base stay out
+    decay = [p for n, p in params if p.ndim >= 2 and "pos_" not in n]
+    no_decay = [p for n, p in params if not (p.ndim >= 2 and "pos_" not in n)]
     opt = torch.optim.AdamW([{"params": decay, "weight_decay": cfg.weight_decay}, {"params": no_decay, "weight_decay": 0.0}],
                             lr=cfg.lr, betas=(0.9, 0.98))
     if resume:
@@ -249,8 +284,12 @@ def train(cfg: TrainConfig, progress: bool = True, log=print) -> dict:
         b = perm[st["perm_pos"] : st["perm_pos"] + cfg.batch_size]
         st["perm_pos"] += cfg.batch_size
         texts = [tr.texts(int(e), rng) for e in b]
-        batch = model.make_batch(tr.images[tr.frame_of[b]], [t[0] for t in texts], [t[1] for t in texts], psi=tr.psi[b])
-        batch = {k: v.to(device) for k, v in add_grounding(model, batch, tr, b, texts).items()}
+        imgs, psi_b, flip = tr.images[tr.frame_of[b]], tr.psi[b], None
+        if cfg.mirror > 0:
+            flip = rng.random(len(b)) < cfg.mirror
+            imgs, psi_b, texts = mirror_examples(imgs, psi_b, texts, flip)
+        batch = model.make_batch(imgs, [t[0] for t in texts], [t[1] for t in texts], psi=psi_b)
+        batch = {k: v.to(device) for k, v in add_grounding(model, batch, tr, b, texts, flip).items()}
         frac = (time.perf_counter() - t_run0) / train_budget_s if time_mode else 0.0
         if time_mode and frac >= 1.0:
             stopped_by_time = True
@@ -318,12 +357,31 @@ def train(cfg: TrainConfig, progress: bool = True, log=print) -> dict:
     return summary
 
 
+def _input_size(cfg: TrainConfig) -> tuple[int, int]:
+    """The model's input (width, height): start frames are resized to it once, at load time."""
+    if cfg.init_from:
+        from lime_sim.policy.checkpoint import read_config
+
+        bb = read_config(cfg.init_from)["architecture"]["backbone"]["config"]
+        if "image_width" in bb:
+            return int(bb["image_width"]), int(bb["image_height"])
+    if cfg.backbone_type == "qwen3-vl":
+        from lime_sim.policy.backbones.qwen3vl import Qwen3VLBackboneConfig
+
+        q = Qwen3VLBackboneConfig(model_path=str(cfg.model_path), **cfg.backbone)
+        return q.image_width, q.image_height
+    from lime_sim.policy.backbones.small import SmallBackboneConfig
+
+    b = SmallBackboneConfig(**cfg.backbone)
+    return b.image_width, b.image_height
+
+
 def _save(model, opt, st: dict, out: Path, cfg: TrainConfig, n_train: int) -> None:
     model_cpu_mean = model._mean
     sd = out / "train_state"
     sd.mkdir(parents=True, exist_ok=True)
     tc = asdict(cfg)
-    for k in ("data", "val_data", "out", "init_from"):
+    for k in ("data", "val_data", "out", "init_from", "model_path"):
         tc[k] = portable_path(tc[k])
     prov = {"data": tc["data"], "val_data": tc["val_data"], "steps": st["step"], "total_steps": st["total_steps"],
             "train_examples": n_train, "examples_seen": st["examples_seen"], "train_config": tc}

@@ -45,6 +45,13 @@ class Qwen3VLBackboneConfig:
     freeze_vision: bool = True
     lora_rank: int = 0  # 0 = fine-tune the language model fully; > 0 = LoRA adapters only
     lora_alpha: int = 32
+    lora_dropout: float = 0.0
+    #: the language model's own weights differ from ``model_path``'s (a full fine-tune came first, then LoRA
+    #: was added by :meth:`Qwen3VLBackbone.add_lora`): checkpoints then store them too, not only the adapters
+    lm_finetuned: bool = False
+    #: weights' dtype: "auto" = bfloat16 when CUDA is available (a 4 B model then fits one GPU with its optimizer),
+    #: float32 on the CPU; or "float32" / "bfloat16" explicitly
+    dtype: str = "auto"
     lora_targets: list[str] = field(default_factory=lambda: ["q_proj", "k_proj", "v_proj", "o_proj"])
     image_mean: list[float] = field(default_factory=lambda: [0.5, 0.5, 0.5])
     image_std: list[float] = field(default_factory=lambda: [0.5, 0.5, 0.5])
@@ -89,7 +96,7 @@ class Qwen3VLBackbone(nn.Module):
             raise FileNotFoundError(f"qwen3-vl: no model at {path} (expected a saved model directory, no download)")
         self.tokenizer = tf.AutoTokenizer.from_pretrained(str(path), local_files_only=True)
         self.vlm = tf.Qwen3VLForConditionalGeneration.from_pretrained(
-            str(path), local_files_only=True, dtype=torch.float32
+            str(path), local_files_only=True, dtype=self.torch_dtype()
         )
         mc = self.vlm.config
         self.hidden_size = mc.text_config.hidden_size
@@ -106,16 +113,41 @@ class Qwen3VLBackbone(nn.Module):
             for p in self.vlm.model.visual.parameters():
                 p.requires_grad_(False)
         if c.lora_rank > 0:
-            import peft
-
-            lcfg = peft.LoraConfig(r=c.lora_rank, lora_alpha=c.lora_alpha, target_modules=list(c.lora_targets))
-            self.vlm.model.language_model = peft.get_peft_model(self.vlm.model.language_model, lcfg)
-            for p in self.vlm.lm_head.parameters():  # with LoRA only the adapters train
-                p.requires_grad_(False)
+            self._wrap_lora()
         self.register_buffer("pixel_mean", torch.tensor(c.image_mean).view(1, 3, 1, 1), persistent=False)
         self.register_buffer("pixel_std", torch.tensor(c.image_std).view(1, 3, 1, 1), persistent=False)
         params = inspect.signature(type(self.vlm.model).forward).parameters
         self._cache_kw = "cache" if "cache" in params else "past_key_values"
+
+    def torch_dtype(self) -> torch.dtype:
+        d = self.config.dtype
+        if d == "auto":
+            return torch.bfloat16 if torch.cuda.is_available() else torch.float32
+        if d not in ("float32", "bfloat16"):
+            raise ValueError(f"Qwen3VLBackboneConfig.dtype must be auto, float32 or bfloat16, got {d!r}")
+        return getattr(torch, d)
+
+    def _wrap_lora(self) -> None:
+        import peft
+
+        c = self.config
+        lcfg = peft.LoraConfig(r=c.lora_rank, lora_alpha=c.lora_alpha, lora_dropout=c.lora_dropout,
+                               target_modules=list(c.lora_targets))
+        self.vlm.model.language_model = peft.get_peft_model(self.vlm.model.language_model, lcfg)
+        for p in self.vlm.lm_head.parameters():  # with LoRA only the adapters train
+            p.requires_grad_(False)
+
+    def add_lora(self, rank: int, alpha: int, dropout: float = 0.0) -> None:
+        """LoRA adapters on a backbone that was built (or fine-tuned) without them: the paper's robot-adaptation
+        recipe (rank 64, alpha 128, dropout 0) on top of a trained LIME. The current language-model weights stay
+        as the frozen base, and checkpoints keep them (``lm_finetuned``)."""
+        c = self.config
+        if c.lora_rank > 0:
+            raise ValueError(f"this qwen3-vl backbone already has LoRA adapters (rank {c.lora_rank})")
+        if rank < 1 or alpha < 1 or not 0.0 <= dropout < 1.0:
+            raise ValueError(f"add_lora: rank and alpha must be ≥ 1 and dropout in [0, 1), got {rank}, {alpha}, {dropout}")
+        c.lora_rank, c.lora_alpha, c.lora_dropout, c.lm_finetuned = int(rank), int(alpha), float(dropout), True
+        self._wrap_lora()
 
     # ----------------------------------------------------------------------------------------- inputs
     def _text(self, s: str) -> list[int]:
@@ -198,7 +230,7 @@ class Qwen3VLBackbone(nn.Module):
         h = out.last_hidden_state
         valid = mask.bool()
         if not use_gain:
-            valid = valid & (torch.arange(ids.shape[1])[None] < batch["prompt_len"][:, None])
+            valid = valid & (torch.arange(ids.shape[1], device=ids.device)[None] < batch["prompt_len"][:, None])
             return BackboneOutput(cond=h, cond_mask=valid, gain_logits=None, gain_targets=None)
         sel_b, sel_t, tgt = [], [], []
         for b in range(ids.shape[0]):
@@ -207,12 +239,14 @@ class Qwen3VLBackbone(nn.Module):
                 sel_b.append(b)
                 sel_t.append(P - 1 + j)
                 tgt.append(int(ids[b, P + j]) if j < n else self.eos_id)
-        logits = self.vlm.lm_head(h[torch.tensor(sel_b), torch.tensor(sel_t)])
-        return BackboneOutput(cond=h, cond_mask=valid, gain_logits=logits[None], gain_targets=torch.tensor([tgt]))
+        dev = h.device
+        logits = self.vlm.lm_head(h[torch.tensor(sel_b, device=dev), torch.tensor(sel_t, device=dev)])
+        return BackboneOutput(cond=h, cond_mask=valid, gain_logits=logits[None], gain_targets=torch.tensor([tgt], device=dev))
 
     # -------------------------------------------------------------------------------------- inference
     def encode(self, image: Any, intent: str) -> QwenPrefix:
-        b = self.prepare_batch(image, [intent])
+        dev = self.pixel_mean.device  # inputs follow the model (CUDA when it was moved there)
+        b = {k: v.to(dev) for k, v in self.prepare_batch(image, [intent]).items()}
         ids = b["input_ids"]
         out = self._lm(
             input_ids=ids,
@@ -238,7 +272,7 @@ class Qwen3VLBackbone(nn.Module):
             if token == self.eos_id:
                 break
             ids.append(token)
-            out = self._lm(input_ids=torch.tensor([[token]]), cache=cache, use_cache=True)
+            out = self._lm(input_ids=torch.tensor([[token]], device=logits.device), cache=cache, use_cache=True)
             cache = out.past_key_values
             hs.append(out.last_hidden_state)
             logits = self.vlm.lm_head(out.last_hidden_state[:, -1])
@@ -249,7 +283,7 @@ class Qwen3VLBackbone(nn.Module):
     def saved_key(self, key: str) -> bool:
         """Whether a state-dict key (relative to this module) goes into a LIME checkpoint."""
         if self.config.lora_rank > 0:
-            return "lora_" in key
+            return "lora_" in key or (self.config.lm_finetuned and not key.startswith("vlm.model.visual."))
         return not key.startswith("vlm.model.visual.") or not self.config.freeze_vision
 
     def to_json(self) -> dict:
