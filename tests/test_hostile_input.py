@@ -193,7 +193,7 @@ def test_intent_braces_do_not_crash(text, want):
 @pytest.mark.parametrize("intent, needles", [
     ("look\x1b[31m around", ["--intent", "control character '\\x1b' at position 4"]),
     ("look\naround", ["--intent", "control character '\\n'"]),
-    ("x" * 501, ["--intent", "at most 500"]),
+    ("x" * 513, ["--intent", "at most 512"]),
 ])
 def test_run_intent_is_checked(tmp_path, intent, needles):
     r, text, out = run_scene(tmp_path, "studio", "--intent", intent)
@@ -373,3 +373,22 @@ def test_pool_workers_die_with_a_killed_parent(tmp_path):
     for x in left:  # do not leave them behind even when the test fails
         os.kill(x, signal.SIGKILL)
     assert not left, f"workers {left} outlived their killed parent"
+
+
+# ------------------------------------------------------------------------------------ train
+@pytest.mark.parametrize("args, needles", [
+    (["--data", "/nonexistent/data", "--steps", "1"], ["--data", "/nonexistent/data", "no dataset.json"]),
+    (["--data", "DATA", "--steps", "1", "--batch-size", "0"], ["--batch-size", "greater than or equal to 1"]),
+    (["--data", "DATA", "--steps", "0"], ["--steps"]),
+    (["--data", "DATA"], ["--steps, --epochs or --max-minutes"]),
+    (["--data", "DATA", "--steps", "1", "--val-data", "/nope"], ["--val-data", "no dataset.json"]),
+])
+def test_train_bad_input(tmp_path, args, needles):
+    data = tmp_path / "data"
+    data.mkdir()
+    (data / "dataset.json").write_text("{}")
+    args = [str(data) if a == "DATA" else a for a in args]
+    out = tmp_path / "ck"
+    r, text = invoke("train", "--out", str(out), *args)
+    assert_usage_error(r, text, *needles)
+    assert not out.exists()

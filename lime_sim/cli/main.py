@@ -37,7 +37,7 @@ def _root(
 #: sub-packages can land independently.
 GROUPS = [
     ("scenes", "scenes"), ("policy", "policy"), ("perf", "perf"), ("run", None), ("data", None),
-    ("train", None), ("evaluate", "evaluate"), ("scan", None), ("navigate", None),
+    ("train", None), ("evaluate", "evaluate"), ("scan", None), ("navigate", None), ("serve", None), ("view", None),
 ]
 
 

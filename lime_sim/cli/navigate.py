@@ -143,15 +143,17 @@ def navigate_one(scene: str, target: str, seed: int = 0, scene_seed: int = 0, po
     sc = _load_scene(scene, scene_seed)
     _check_start(sc, st)
     _check_target(sc, target)
+    if st is None and sc.spec.robots:
+        st = tuple(sc.spec.robots[0].pose)  # the spawn, checked like a given start
     try:
         d = draw_episode(sc, np.random.default_rng([seed, 17]), start=st, target=target, embodiment=robot)
-    except ValueError as e:  # the robot cannot walk to within reach of the target from the start
-        raise typer.BadParameter(str(e), param_hint="--target") from None
+    except ValueError as e:  # the start overlaps furniture, or the robot cannot walk to within reach of the target
+        raise typer.BadParameter(str(e), param_hint="--start" if "overlaps" in str(e) else "--target") from None
     if d is None:
         raise typer.BadParameter(f"scene {scene!r} has no robot spawn; give --start x,y,yaw", param_hint="--start")
     cfg = nav_episode_config(scene, scene_seed, d, policy, _policy_params(policy, ckpt), strategy, samples, steps, seed=seed,
                              renderer=renderer, camera=camera, backend=backend, embodiment=robot)
-    cfg = cfg.model_copy(update={"recorders": [*cfg.recorders, Component(name="frames")]})
+    cfg = cfg.model_copy(update={"recorders": [*cfg.recorders, Component(name="frames", params={"depth": True})]})
     if not quiet:
         typer.echo(f"navigate ({robot}) to {d['target']!r}: shortest walk {d['shortest_path_m']:.2f} m"
                    f"{' (another room)' if d['other_room'] else ''}, approach threshold {d['threshold']:.2f} m")

@@ -52,3 +52,16 @@ def plan(
     from lime_sim.planning.perf import perf_plan
 
     emit(perf_plan(seed=seed, base_pairs=base_pairs, arm_pairs=arm_pairs, steps=steps))
+
+
+@app.command("serve")
+def serve(
+    policy: str = typer.Option("lime", help="Policy served and called locally (lime = the shipped checkpoint; lime@CKPT_DIR, "
+                               "random, ...)."),
+    repeats: int = typer.Option(30, min=1, help="Timed propose pairs (local, remote)."),
+    threads: int = typer.Option(1, min=1, help="torch threads on both sides."),
+) -> None:
+    """Overhead of a remote propose (`lime-sim serve` in a child process, loopback websocket) over a local one at 640×360."""
+    from lime_sim.serve.perf import perf_serve
+
+    emit(perf_serve(policy=policy, repeats=repeats, threads=threads))

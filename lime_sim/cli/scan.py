@@ -14,6 +14,9 @@ from lime_sim.cli.run import RENDERER_HELP
 SCAN_FIELDS = {"embodiment": "--robot", "n_samples": "--samples", "renderer": "--renderer", "backend": "--backend",
                "scene_seed": "--scene-seed"}
 
+#: the scanning demo's selection strategy: the best LIME strategy of the issue-15 comparison (README, Scanning)
+DEMO_STRATEGY = "infogain_near"
+
 demo_app = typer.Typer(help="Demos: the scanning demo (default) and, where available, navigation.", invoke_without_command=True)
 
 
@@ -29,7 +32,8 @@ def _print_paths(run_dir: str) -> None:
 
 
 def _scan(scene, seed, target, policy, ckpt, strategy, views, samples, intent, out, resume, quiet, backend_renderer,
-          backend: str = "pybullet", embodiment: str = "legged_arm", scene_seed: int = 0) -> str:
+          backend: str = "pybullet", embodiment: str = "legged_arm", scene_seed: int = 0, max_path_m: float | None = None,
+          path_of: str = "camera") -> str:
     """One scan into a run folder. Bad input (unknown names, an unknown target, no free stance near it)
     is a usage error (exit 2) raised before anything runs."""
     from pydantic import ValidationError
@@ -54,7 +58,8 @@ def _scan(scene, seed, target, policy, ckpt, strategy, views, samples, intent, o
     params = {"checkpoint": ckpt} if (ckpt and policy == "lime") else None
     try:
         cfg = scan_episode_config(scene, scene_seed, target, policy, params, strategy, views, samples, intent, seed=seed,
-                                  renderer=backend_renderer, backend=backend, embodiment=embodiment)
+                                  renderer=backend_renderer, backend=backend, embodiment=embodiment, replay=True,
+                                  max_path_m=max_path_m, path_of=path_of)
     except SceneError as e:
         raise typer.BadParameter(str(e), param_hint="--scene") from None
     except UnknownTargetError as e:
@@ -74,10 +79,14 @@ def register(app: typer.Typer) -> None:
                                          "robot starts from (the same seed as in compare)."),
         scene_seed: int = typer.Option(0, help="Scene seed of procedural presets (scene files ignore it)."),
         target: str = typer.Option("teddy bear", help="Name of the object to scan (an object of the scene)."),
-        policy: str = typer.Option("lime", help="Policy: lime, orbit, nbv, random, oracle, ..."),
+        policy: str = typer.Option("lime", help="Policy: lime, orbit, nbv (privileged), nbv_own, random, oracle, ..."),
         ckpt: str = typer.Option(None, help="LIME checkpoint directory (default: the shipped one)."),
-        strategy: str = typer.Option("novelty", help="Sample selection: novelty, mean, random, first, medoid."),
-        views: int = typer.Option(12, min=2, help="Views to capture, the start view included."),
+        strategy: str = typer.Option("novelty", help="Sample selection: novelty (the paper's), infogain (the robot's own "
+                                                     "volume ranks the samples), infogain_near (the same, discounted by the distance to go; "
+                                                     "the demo's), mean, random, first, medoid."),
+        views: int = typer.Option(12, min=2, help="Views to capture, the start view included (the scan's budget)."),
+        max_path: float = typer.Option(None, "--max-path", min=0.01, help="Also stop after the move whose path reaches this many metres."),
+        path_of: str = typer.Option("camera", "--path-of", help="Which path --max-path bounds: camera or base."),
         samples: int = typer.Option(8, min=1, help="Samples drawn from the policy per step."),
         intent: str = typer.Option("look at the object from a different angle", help="The repeated intent."),
         renderer: str = typer.Option("auto", help=RENDERER_HELP),
@@ -89,27 +98,35 @@ def register(app: typer.Typer) -> None:
     ) -> None:
         """Scan an object: repeated intent, novelty selection, whole-body OMPL motion, TSDF reconstruction.
 
+        The scan's budget is its views (and, with --max-path, a path length); the benchmark's motion cost is
+        recorded per view but never stops a scan. The robot reaches a view without walking when it can.
+
         Exits 2 on bad input (unknown names, a target that is not in the scene or has no free stance
         near it) and 1 when the scan itself failed.
         """
         from lime_sim.cli.run import report_failures
 
+        if path_of not in ("camera", "base"):
+            raise typer.BadParameter(f"--path-of must be camera or base, not {path_of!r}", param_hint="--path-of")
         d = _scan(scene, seed, target, policy, ckpt, strategy, views, samples, intent, out, resume, quiet, renderer, backend, robot,
-                  scene_seed=scene_seed)
+                  scene_seed=scene_seed, max_path_m=max_path, path_of=path_of)
         _print_paths(d)
         report_failures(d, "scan")
 
     @app.command("compare")
     def compare(
         task: str = typer.Option("scan", help="Task to compare strategies on (scan)."),
-        strategies: str = typer.Option("novelty,mean,random,first,medoid", help="Comma-separated strategies."),
+        strategies: str = typer.Option("novelty,infogain,random,mean,first,medoid", help="Comma-separated strategies."),
         objects: str = typer.Option("teddy bear", help="Comma-separated object names in the scene."),
         seeds: str = typer.Option("0,1,2", help="Comma-separated seeds."),
         scene: str = typer.Option("studio", help="Scene file or preset."),
         policy: str = typer.Option("lime", help="Policy whose samples the strategies choose from."),
         views: int = typer.Option(12, min=2, help="Views per scan, the start view included (as scan --views)."),
         samples: int = typer.Option(8, min=1, help="Samples drawn from the policy per step (as scan --samples)."),
-        anchors: str = typer.Option("orbit,nbv", help="Classical anchors to include (orbit, nbv; empty for none)."),
+        anchors: str = typer.Option("orbit,nbv,nbv_own", help="Classical anchors to include (orbit, nbv: privileged; nbv_own: "
+                                                      "the robot's own volume only; empty for none)."),
+        max_path: float = typer.Option(None, "--max-path", min=0.01, help="Also bound every scan's path (metres)."),
+        path_of: str = typer.Option("camera", "--path-of", help="Which path --max-path bounds: camera or base."),
         workers: int = typer.Option(1, min=1, help="Process-pool workers."),
         backend: str = typer.Option("pybullet", help=BACKEND_HELP, callback=backend_option),
         robot: str = typer.Option("legged_arm", help="Embodiment (legged_arm or fetch): compare per embodiment."),
@@ -159,11 +176,13 @@ def register(app: typer.Typer) -> None:
                 seed_list = [int(x) for x in seeds.split(",") if x.strip()]
             except ValueError:
                 raise typer.BadParameter(f"seeds must be comma-separated integers, got {seeds!r}", param_hint="--seeds") from None
+            if path_of not in ("camera", "base"):
+                raise typer.BadParameter(f"--path-of must be camera or base, not {path_of!r}", param_hint="--path-of")
             if not (strats or anchor_list) or not objs or not seed_list:
                 fail("compare needs at least one method (--strategies or --anchors), one object (--objects) and one seed (--seeds)")
             try:
                 rc = compare_run_config(strats, objs, seed_list, scene, 0, policy, views, samples, anchor_list,
-                                        backend=backend, embodiment=robot)
+                                        backend=backend, embodiment=robot, max_path_m=max_path, path_of=path_of)
             except SceneError as e:
                 raise typer.BadParameter(str(e), param_hint="--scene") from None
             except UnknownTargetError as e:
@@ -225,7 +244,8 @@ def register(app: typer.Typer) -> None:
     @demo_app.callback()
     def demo(ctx: typer.Context, out: str = typer.Option(None, help="Run folder (default runs/demo-scan-<time>)."),
              quiet: bool = typer.Option(False, "--quiet")) -> None:
-        """The scanning demo: the shipped LIME checkpoint scans the teddy bear in the studio."""
+        """The scanning demo: the shipped LIME checkpoint proposes, the robot's own volume chooses (``infogain_near``),
+        12 views of the teddy bear in the studio."""
         if ctx.invoked_subcommand is not None:
             return
         import time
@@ -234,7 +254,7 @@ def register(app: typer.Typer) -> None:
 
         t0 = time.time()
         try:
-            d = _scan("studio", 0, "teddy bear", "lime", None, "novelty", 12, 8, "look at the teddy bear from a different angle",
+            d = _scan("studio", 0, "teddy bear", "lime", None, DEMO_STRATEGY, 12, 8, "look at the teddy bear from a different angle",
                       out, None, quiet, "auto")
         except MissingCheckpointError as e:
             typer.echo(f"error: {e}", err=True)
@@ -256,6 +276,7 @@ def _register_perf() -> None:
     def perf_scan(
         policy: str = typer.Option("lime", help="Policy driving the scan (the demo uses lime)."),
         views: int = typer.Option(12, help="Views (the demo's setting)."),
+        strategy: str = typer.Option(DEMO_STRATEGY, help="Selection strategy (default: the demo's)."),
         out: str = typer.Option(None, help="Run folder (default a temporary one)."),
     ) -> None:
         """Median TSDF integration per 640×360 frame, median (and p90, mean) scanning step, total demo time."""
@@ -265,7 +286,8 @@ def _register_perf() -> None:
 
         d = out or tempfile.mkdtemp(prefix="lime-perf-scan-")
         t0 = time.time()
-        _scan("studio", 0, "teddy bear", policy, None, "novelty", views, 8, "look at the object from a different angle",
+        check_strategy(strategy)
+        _scan("studio", 0, "teddy bear", policy, None, strategy, views, 8, "look at the object from a different angle",
               d, None, True, "auto")
         total = time.time() - t0
         from lime_sim.cli.run import report_failures
@@ -278,7 +300,7 @@ def _register_perf() -> None:
             rec = json.loads(f.readline())  # step records omit timings (determinism); the episode keeps them
         tm = rec.get("timing", {})
         st = m.get("step_ms") or {}  # per-step distribution (the recon recorder keeps it)
-        emit({"policy": policy, "views": views, "views_taken": len(m["curve"]), "stopped_by": rec.get("stopped_by"),
+        emit({"policy": policy, "strategy": strategy, "views": views, "views_taken": len(m["curve"]), "stopped_by": rec.get("stopped_by"),
               "tsdf_integrate_ms_median": m["integrate_ms_median"], "scan_step_ms_median": st.get("median"),
               "scan_step_ms_p90": st.get("p90"), "scan_step_ms_mean": st.get("mean", tm.get("mean_step_ms")),
               "policy_ms_mean": tm.get("mean_policy_ms"), "demo_total_s": total,

@@ -12,11 +12,11 @@ def train_cmd(
     data: str = typer.Option(..., "--data", help="Training dataset folder (lime-sim mine --split train)."),
     out: str = typer.Option(..., "--out", help="Checkpoint folder (written periodically; loadable at any save)."),
     val_data: str = typer.Option(None, "--val-data", help="Validation dataset from held-out scenes (--split val)."),
-    steps: int = typer.Option(None, help="Total optimizer steps."),
-    epochs: float = typer.Option(None, help="Or: passes over the balanced examples."),
+    steps: int = typer.Option(None, min=1, help="Total optimizer steps."),
+    epochs: float = typer.Option(None, min=0.001, help="Or: passes over the balanced examples."),
     max_minutes: float = typer.Option(None, "--max-minutes", help="Wall-clock budget: without --steps/--epochs the cosine schedule follows the clock; with them it only caps the run."),
-    batch_size: int = typer.Option(32, help="Batch size."),
-    lr: float = typer.Option(1e-3, help="Peak learning rate (AdamW, cosine, 3 % warm-up)."),
+    batch_size: int = typer.Option(32, min=1, max=4096, help="Batch size."),
+    lr: float = typer.Option(1e-3, min=1e-12, help="Peak learning rate (AdamW, cosine, 3 % warm-up)."),
     eval_every: int = typer.Option(400, help="Teacher-forced validation every N steps."),
     save_every_minutes: float = typer.Option(5.0, help="Checkpoint period (minutes)."),
     threads: int = typer.Option(None, help="torch threads (default: torch's)."),
@@ -98,7 +98,16 @@ def train_cmd(
         bb.update(image_width=160, image_height=96, stem="conv", stem_channels=[32, 64, 128], film=False, pointer=False)
     if width is not None:
         bb["heads"] = max(1, width // 32)
-    cfg = TrainConfig(data=data, out=out, val_data=val_data, steps=steps, epochs=epochs, max_minutes=max_minutes,
+    for opt, folder in (("--data", data), ("--val-data", val_data)):
+        if folder is not None and not (Path(folder) / "dataset.json").is_file():
+            typer.echo(f"error: {opt} {folder}: not a lime_sim dataset (no dataset.json there); mine one with "
+                       "`lime-sim mine --out DIR`", err=True)
+            raise typer.Exit(2)
+    if steps is None and epochs is None and max_minutes is None:
+        typer.echo("error: give --steps, --epochs or --max-minutes (how long to train)", err=True)
+        raise typer.Exit(2)
+    try:
+        cfg = TrainConfig(data=data, out=out, val_data=val_data, steps=steps, epochs=epochs, max_minutes=max_minutes,
                       batch_size=batch_size, lr=lr, eval_every=eval_every, save_every_minutes=save_every_minutes,
                       threads=threads, device=device, seed=seed, backbone=bb, final_eval=not no_eval,
                       init_from=init_from, mirror=mirror, backbone_type=backbone, model_path=model_path,
@@ -108,6 +117,9 @@ def train_cmd(
                              **({"use_gain": False} if no_gain else {}),
                              **({"gain_input_noise": gain_noise} if gain_noise is not None else {}),
                              **({"lambda_aux": lambda_aux} if lambda_aux is not None else {})})
+    except ValueError as e:
+        typer.echo(f"error: {e}", err=True)
+        raise typer.Exit(2) from None
     s = train(cfg)
     typer.echo(json.dumps({k: s[k] for k in ("steps", "epochs", "examples_per_s", "train_seconds", "stopped_by_time")}))
 

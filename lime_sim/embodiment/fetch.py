@@ -162,7 +162,7 @@ class Fetch:
 
     def __init__(self, backend: Backend, scene: Scene, x: float = 0.0, y: float = 0.0, yaw: float = 0.0,
                  robot_name: str = "fetch", index: int = 0, intrinsics: Intrinsics | None = None,
-                 solver: FetchSolverConfig | None = None, **_: object) -> None:
+                 solver: FetchSolverConfig | None = None, occupancy=None, **_: object) -> None:
         self.backend = backend
         self.scene = scene
         self.robot_name = robot_name
@@ -178,7 +178,8 @@ class Fetch:
         self.handle = backend.add_robot(self.urdf_path, self.instance_id)
         self._links = backend.robot_link_names(self.handle) if hasattr(backend, "robot_link_names") else []
         self._floor_ids = {i.id for i in scene.instances if i.category == "floor"}
-        self._occ = scene.occupancy()
+        # the grid the solver checks stances on: the base planner's (a navigation episode's conservative grid)
+        self._occ = occupancy if occupancy is not None else scene.occupancy()
         self._state = FetchState(x, y, yaw)
         self.set_state(self._state)
 

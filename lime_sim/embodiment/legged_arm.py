@@ -27,6 +27,7 @@ from lime_sim.geometry.camera import Intrinsics
 from lime_sim.geometry.se3 import geodesic_angle, inv, wrap_angle
 from lime_sim.observation import Observation
 from lime_sim.world.backend import Backend, Contact
+from lime_sim.world.occupancy import OccupancyGrid
 from lime_sim.world.scene import ROBOT_ID_BASE, Scene
 
 ROBOT_DIR = os.path.join(os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__)))), "robots")
@@ -87,6 +88,9 @@ class SolverConfig:
     max_collision_checks: int = 60
     footprint_margin: float = 0.06
     contact_margin: float = 0.01
+    #: try the target from where the robot stands first: the arm alone, then the body's height / pitch with
+    #: the base's SE(2) pose held; walk only when neither reaches it (the scanning task turns this on)
+    short_moves: bool = False
 
 
 @ROBOTS.register("legged_arm")
@@ -98,7 +102,7 @@ class LeggedArm:
     def __init__(
         self, backend: Backend, scene: Scene, x: float = 0.0, y: float = 0.0, yaw: float = 0.0,
         robot_name: str = "robot", index: int = 0, intrinsics: Intrinsics | None = None,
-        params: LeggedArmParams = P, solver: SolverConfig | None = None,
+        params: LeggedArmParams = P, solver: SolverConfig | None = None, occupancy: OccupancyGrid | None = None,
     ) -> None:
         self.backend = backend
         self.scene = scene
@@ -109,7 +113,8 @@ class LeggedArm:
         self.solver = solver or SolverConfig()
         self.handle = backend.add_robot(URDF_PATH, self.instance_id)
         self._floor_ids = {i.id for i in scene.instances if i.category == "floor"}
-        self._occ = scene.occupancy()
+        # the grid the solver checks stances on: the base planner's (a navigation episode's conservative grid)
+        self._occ = occupancy if occupancy is not None else scene.occupancy()
         self._state = LeggedArmState(x, y, yaw)
         self.set_state(self._state)
 
@@ -200,6 +205,11 @@ class LeggedArm:
         else:  # looking (nearly) straight up or down: approach from where the robot is
             psi0 = float(np.arctan2(w[1] - hint.y, w[0] - hint.x))
         heights = self._height_order(float(w[2]))
+        if cfg.short_moves:
+            sol = self._solve_in_place(T, hint, heights)
+            if sol is not None:
+                sol.time_ms = (time.perf_counter() - t0) * 1e3
+                return sol
         best_inexact: tuple[float, LeggedArmState, np.ndarray] | None = None
         n_tried = n_coll = 0
         # pass 1: comfortable stances; pass 2 (only if nothing exact): farther stances, inexact allowed
@@ -225,6 +235,32 @@ class LeggedArm:
         return Solution(st, Tc, float(np.linalg.norm(Tc[:3, 3] - T[:3, 3])), geodesic_angle(Tc[:3, :3], T[:3, :3]),
                         False, not self.in_collision(st), n_tried, ms, "no collision-free stance found; staying put",
                         {"collision_checks": n_coll})
+
+    def _solve_in_place(self, T: np.ndarray, hint: LeggedArmState, heights: list[float]) -> Solution | None:
+        """An exact, collision-free solve with the base's x, y and yaw held at ``hint``'s: the arm alone at the
+        current body height and pitch first (``info["move"] == "arm"``), then other heights and pitches
+        (``"body"``). None when the target needs a step."""
+        p, cfg = self.params, self.solver
+        bodies = [(hint.height, hint.pitch)] + [(h, pt) for h in heights for pt in cfg.pitches
+                                                 if (abs(h - hint.height) > 1e-9 or abs(pt - hint.pitch) > 1e-9)]
+        n_coll = 0
+        for k, (h, pitch) in enumerate(bodies):
+            Twb = T_world_body(hint.x, hint.y, hint.yaw, h, pitch)
+            q, exact = arm_ik(inv(Twb) @ T, p, q_ref=hint.arm)
+            if not exact:
+                continue
+            Tc = Twb @ body_T_cam(q, p)
+            rt = float(np.linalg.norm(Tc[:3, 3] - T[:3, 3]))
+            rr = geodesic_angle(Tc[:3, :3], T[:3, :3])
+            if rt > TOL_T or rr > TOL_ROT:
+                continue
+            st = LeggedArmState(hint.x, hint.y, hint.yaw, h, pitch, 0.0, q)
+            n_coll += 1
+            if self.in_collision(st):
+                continue
+            move = "arm" if k == 0 else "body"
+            return Solution(st, Tc, rt, rr, True, True, k + 1, 0.0, "ok", {"collision_checks": n_coll, "move": move})
+        return None
 
     def _candidates(self, w, psi0, hint, reach, yaw_offs, dir_offs):
         p = self.params

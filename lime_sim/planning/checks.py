@@ -2,7 +2,8 @@
 
 They deliberately share no code with the planners' validity functions: the base planner tests
 sample points of an inflated footprint; the checker here intersects the true footprint rectangle
-exactly with every grid cell (separating-axis test). The arm planner asks the embodiment's
+exactly with every grid cell (separating-axis test) and, where the planning config asks for it
+(``recheck_exact``), with the scene's own floor shapes, which share nothing with the grid. The arm planner asks the embodiment's
 ``in_collision`` (1 cm margin); the checker queries the backend's contact lists itself, at a finer
 joint-space step. The free-camera planner tests clearance at states; the checker computes the
 exact distance from each straight path segment to the scene point cloud.
@@ -72,6 +73,23 @@ def check_base_path(occ, path: np.ndarray, length: float, width: float, step_m: 
         if footprint_collides(occ, x, y, yaw, length, width):
             return False, i
     return True, -1
+
+
+# ------------------------------------------------------------------------------ base, on the scene's shapes
+def check_base_path_exact(shapes, path: np.ndarray, length: float, width: float, step_m: float = 0.02,
+                          step_yaw: float = 0.05) -> tuple[bool, int, str]:
+    """Dense footprint check of an SE(2) path against the scene's exact floor shapes (no grid).
+
+    ``shapes``: :class:`~lime_sim.world.footprints.FloorShapes`. Returns (free, index of the first bad
+    pose or -1, what it hits: an instance name, ``'outside the rooms'`` or ``''``).
+    """
+    for i, (x, y, yaw) in enumerate(densify_se2(path, step_m, step_yaw)):
+        if not shapes.rect_inside_rooms(x, y, yaw, length, width):
+            return False, i, "outside the rooms"
+        hits = shapes.rect_hits(x, y, yaw, length, width)
+        if hits:
+            return False, i, hits[0]
+    return True, -1, ""
 
 
 # ------------------------------------------------------------------------------ arm, in PyBullet

@@ -12,6 +12,7 @@ import numpy as np
 
 from lime_sim.geometry.se3 import wrap_angle
 from lime_sim.planning import checks
+from lime_sim.planning.grid import planning_occupancy, planning_shapes
 from lime_sim.planning.motion import MOTION_PLANNERS, MotionPlan
 from lime_sim.planning.planners import BasePlanner
 from lime_sim.planning.result import PlanningConfig
@@ -22,7 +23,8 @@ class FetchMotion:
     def __init__(self, robot, config: PlanningConfig, obstacles=None) -> None:
         self.robot = robot
         self.cfg = config
-        self.base = BasePlanner(robot.scene.occupancy(), robot.footprint, config, obstacles)
+        self.base = BasePlanner(planning_occupancy(robot.scene, config), robot.footprint, config, obstacles,
+                                shapes=planning_shapes(robot.scene, config))
 
     def _blend(self, start, goal, s: float, x: float, y: float, yaw: float):
         st = start.copy()

@@ -22,6 +22,7 @@ import numpy as np
 
 from lime_sim.geometry.se3 import interpolate_pose, wrap_angle
 from lime_sim.planning import checks
+from lime_sim.planning.grid import planning_occupancy, planning_shapes
 from lime_sim.planning.planners import ArmPlanner, BasePlanner, CameraPlanner
 from lime_sim.planning.result import PlanningConfig, PlanResult
 from lime_sim.registry import Registry
@@ -74,7 +75,8 @@ class LeggedArmMotion:
         self.robot = robot
         self.cfg = config
         # obstacles: other robots (lime_sim.planning.obstacles.RobotObstacles) for the base planner
-        self.base = BasePlanner(robot.scene.occupancy(), robot.footprint, config, obstacles=obstacles)
+        self.base = BasePlanner(planning_occupancy(robot.scene, config), robot.footprint, config, obstacles=obstacles,
+                                shapes=planning_shapes(robot.scene, config))
         self.arm = ArmPlanner(robot, config)
 
     def _arm_states(self, body, path: np.ndarray) -> list:

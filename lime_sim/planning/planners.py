@@ -1,8 +1,10 @@
 """OMPL planners: base SE(2) on the occupancy grid, arm joint space in PyBullet, free camera SE(3).
 
-Each ``plan`` builds a fresh ``SimpleSetup``, seeds OMPL, solves within a time limit, optionally
-simplifies, and re-checks the result with the independent checkers of :mod:`.checks`. None of them
-raises on a planning failure: the status says what went wrong.
+Each ``plan`` builds a fresh ``SimpleSetup``, seeds OMPL, solves within a time limit or (the
+config's ``*_iterations``) a fixed number of planner iterations — the deterministic choice: the same
+problem and seed then give the same path under any load — optionally simplifies, and re-checks the
+result with the independent checkers of :mod:`.checks`. None of them raises on a planning failure:
+the status says what went wrong.
 """
 
 from __future__ import annotations
@@ -18,7 +20,15 @@ from lime_sim.planning.ompl_util import OPTIMAL, make_planner, ompl_modules, see
 from lime_sim.planning.result import PlanningConfig, PlanResult
 
 
-def _solve(ss, planner_name: str, time_s: float, simplify: bool, planner_range: float = 0.0) -> tuple[str, float]:
+def _solve(ss, planner_name: str, time_s: float, simplify: bool, planner_range: float = 0.0,
+           iterations: int = 0, info: dict | None = None, simplify_max: bool = False) -> tuple[str, float]:
+    """Solve with a time limit, or (``iterations`` > 0) for a fixed number of planner iterations.
+
+    An iteration is one evaluation of the termination condition, which OMPL's planners make once per
+    pass of their main loop (OMPL's own ``IterationTerminationCondition``): a function of the seeded
+    search alone, so the same problem and seed give the same path whatever the machine's load. The
+    iterations used go to ``info['iterations']``.
+    """
     ob, _, _ = ompl_modules()
     si = ss.getSpaceInformation()
     planner = make_planner(planner_name, si)
@@ -28,11 +38,25 @@ def _solve(ss, planner_name: str, time_s: float, simplify: bool, planner_range: 
     if planner_name in OPTIMAL:
         ss.setOptimizationObjective(ob.PathLengthOptimizationObjective(si))
     t0 = time.perf_counter()
-    st = ss.solve(float(time_s))
+    if iterations > 0:
+        used = [0]
+
+        def done() -> bool:
+            used[0] += 1
+            return used[0] > iterations
+
+        st = ss.solve(ob.PlannerTerminationCondition(done))
+        if info is not None:
+            info["iterations"] = min(used[0], iterations)
+    else:
+        st = ss.solve(float(time_s))
     status = status_name(st)
     if status == "exact" and not ss.haveExactSolutionPath():
         status = "approximate"
-    if status == "exact" and simplify:
+    if status == "exact" and simplify and simplify_max:
+        # OMPL's full simplification until it stops gaining (no time limit: seeded, so deterministic)
+        ss.getPathSimplifier().simplifyMax(ss.getSolutionPath())
+    elif status == "exact" and simplify:
         # shortcutting (reduceVertices) then dropping near-duplicate vertices: most of the gain of
         # OMPL's full simplifySolution at a fraction of its validity checks
         ps = ss.getPathSimplifier()
@@ -47,14 +71,19 @@ class BasePlanner:
     """SE(2) planning of a rectangular footprint on an :class:`~lime_sim.world.occupancy.OccupancyGrid`.
 
     The validity function tests the footprint inflated by ``margin`` (the grid's sample-point test). Paths are re-checked exactly with the
-    uninflated footprint.
+    uninflated footprint: on the grid (every cell under the rectangle) and, given ``shapes``, against the
+    scene's exact floor shapes, which share nothing with the grid.
     """
 
-    def __init__(self, occ, footprint: tuple[float, float], config: PlanningConfig | None = None, obstacles=None) -> None:
+    def __init__(self, occ, footprint: tuple[float, float], config: PlanningConfig | None = None, obstacles=None,
+                 shapes=None) -> None:
         self.occ = occ
         self.L, self.W = footprint
         self.cfg = config or PlanningConfig()
         self.n_checks = 0
+        # the scene's exact floor shapes (lime_sim.world.footprints.FloorShapes): the re-check's second
+        # opinion, independent of the grid the planner searched on (None: grid re-check only)
+        self.shapes = shapes
         # multi-robot: other robots' footprints and reserved paths (RobotObstacles), or None when alone
         self.obstacles = obstacles if obstacles is not None and len(obstacles) else None
 
@@ -72,17 +101,10 @@ class BasePlanner:
     def _robots_free(self, x: float, y: float, yaw: float, margin: float) -> bool:
         return self.obstacles is None or self.obstacles.free(x, y, yaw, self.L + margin, self.W + margin)
 
-    def plan(self, start: tuple[float, float, float], goal: tuple[float, float, float], seed: int = 0) -> PlanResult:
+    def _search(self, start, goal, seed: int, margin: float) -> tuple[str, np.ndarray | None, dict]:
+        """One seeded OMPL search with a fresh ``SimpleSetup``: (status, (N, 3) path or None, info)."""
         ob, og, _ = ompl_modules()
         cfg = self.cfg
-        t0 = time.perf_counter()
-        margin = cfg.base_margin_m
-        if not self.valid(*start, margin):
-            if not self.valid(*start, 0.0):
-                return PlanResult("invalid_start", np.array([start]), (time.perf_counter() - t0) * 1e3, cfg.base_planner)
-            margin = 0.0  # standing closer to furniture than the margin (e.g. a scene's spawn): plan without it
-        if not self.valid(*goal, margin):
-            return PlanResult("invalid_goal", np.array([start]), (time.perf_counter() - t0) * 1e3, cfg.base_planner)
         seed_ompl(seed)
         space = ob.SE2StateSpace()
         x0, x1, y0, y1 = self.occ.extent
@@ -109,19 +131,57 @@ class BasePlanner:
             st.setY(float(v[1]))
             st.setYaw(float(v[2]))
         ss.setStartAndGoalStates(s, g)
-        status, _solve_ms = _solve(ss, cfg.base_planner, cfg.base_time_s, cfg.simplify, cfg.base_range_m)
+        info: dict = {}
+        status, _solve_ms = _solve(ss, cfg.base_planner, cfg.base_time_s, cfg.simplify, cfg.base_range_m, cfg.base_iterations, info,
+                                   simplify_max=cfg.base_simplify_max)
         if status != "exact":
-            return PlanResult(status, np.array([start]), (time.perf_counter() - t0) * 1e3, cfg.base_planner)
+            return status, None, info
         p = ss.getSolutionPath()
         path = np.array([[p.getState(i).getX(), p.getState(i).getY(), p.getState(i).getYaw()] for i in range(p.getStateCount())])
         path[0], path[-1] = start, goal
+        return status, path, info
+
+    def plan(self, start: tuple[float, float, float], goal: tuple[float, float, float], seed: int = 0) -> PlanResult:
+        cfg = self.cfg
+        t0 = time.perf_counter()
+        margin = cfg.base_margin_m
+        if not self.valid(*start, margin):
+            if not self.valid(*start, 0.0):
+                return PlanResult("invalid_start", np.array([start]), (time.perf_counter() - t0) * 1e3, cfg.base_planner)
+            margin = 0.0  # standing closer to furniture than the margin (e.g. a scene's spawn): plan without it
+        if not self.valid(*goal, margin):
+            return PlanResult("invalid_goal", np.array([start]), (time.perf_counter() - t0) * 1e3, cfg.base_planner)
+        status, path, info = self._search(start, goal, seed, margin)
+        if status != "exact" or path is None:
+            return PlanResult(status, np.array([start]), (time.perf_counter() - t0) * 1e3, cfg.base_planner, info=info)
+        if cfg.base_restarts > 1:
+            # a fixed, seeded schedule of further searches; the shortest path wins (a first search that
+            # fails ends the schedule: the problem is hard, not the path long)
+            best, chosen = _xy_length(path), 0
+            for k in range(1, cfg.base_restarts):
+                st_k, path_k, info_k = self._search(start, goal, seed + 104_729 * k, margin)
+                if "iterations" in info_k:
+                    info["iterations"] = info.get("iterations", 0) + info_k["iterations"]
+                if st_k == "exact" and path_k is not None and _xy_length(path_k) < best - 1e-9:
+                    best, chosen, path = _xy_length(path_k), k, path_k
+            info.update(restarts=cfg.base_restarts, chosen_restart=chosen)
         ms = (time.perf_counter() - t0) * 1e3
-        res = PlanResult("exact", path, ms, cfg.base_planner, length=float(np.linalg.norm(np.diff(path[:, :2], axis=0), axis=1).sum()),
-                         info={"margin": margin})
+        res = PlanResult("exact", path, ms, cfg.base_planner, length=_xy_length(path), info={"margin": margin, **info})
         def recheck():
             # other robots re-checked on the grid with their rectangles rasterised (not the planner's SAT test)
             occ = self.obstacles.rasterize(self.occ) if self.obstacles is not None else self.occ
-            return checks.check_base_path(occ, path, self.L, self.W, cfg.recheck_base_step_m, cfg.recheck_yaw_step_rad)
+            ok, bad = checks.check_base_path(occ, path, self.L, self.W, cfg.recheck_base_step_m, cfg.recheck_yaw_step_rad)
+            if self.shapes is None:
+                return ok, bad
+            if not ok:
+                res.info["recheck_by"] = "grid"
+                return ok, bad
+            # the second opinion: the scene's own shapes, no grid
+            ok, bad, hit = checks.check_base_path_exact(self.shapes, path, self.L, self.W, cfg.recheck_base_step_m,
+                                                        cfg.recheck_yaw_step_rad)
+            if not ok:
+                res.info.update(recheck_by="shapes", recheck_hit=hit)
+            return ok, bad
 
         return _apply_recheck(res, cfg.recheck, recheck)
 
@@ -152,6 +212,7 @@ class ArmPlanner:
         if not valid_q(q_goal):
             return PlanResult("invalid_goal", q_start[None], (time.perf_counter() - t0) * 1e3, cfg.arm_planner)
         n = len(lo)
+        info: dict = {}
         if np.abs(q_goal - q_start).max() < 1e-9:
             path = np.stack([q_start, q_goal])
         else:
@@ -170,14 +231,15 @@ class ArmPlanner:
                 s[i] = float(q_start[i])
                 g[i] = float(q_goal[i])
             ss.setStartAndGoalStates(s, g)
-            status, _ = _solve(ss, cfg.arm_planner, cfg.arm_time_s, cfg.simplify)
+            status, _ = _solve(ss, cfg.arm_planner, cfg.arm_time_s, cfg.simplify, iterations=cfg.arm_iterations, info=info)
             if status != "exact":
-                return PlanResult(status, q_start[None], (time.perf_counter() - t0) * 1e3, cfg.arm_planner)
+                return PlanResult(status, q_start[None], (time.perf_counter() - t0) * 1e3, cfg.arm_planner, info=info)
             p = ss.getSolutionPath()
             path = np.array([[p.getState(k)[i] for i in range(n)] for k in range(p.getStateCount())])
             path[0], path[-1] = q_start, q_goal
         ms = (time.perf_counter() - t0) * 1e3
-        res = PlanResult("exact", path, ms, cfg.arm_planner, length=float(np.linalg.norm(np.diff(path, axis=0), axis=1).sum()))
+        res = PlanResult("exact", path, ms, cfg.arm_planner, length=float(np.linalg.norm(np.diff(path, axis=0), axis=1).sum()),
+                         info=info)
         return _apply_recheck(res, cfg.recheck,
                               lambda: checks.check_arm_path(self.robot, body_state, path, cfg.recheck_arm_step_rad))
 
@@ -230,9 +292,10 @@ class CameraPlanner:
             r = st.rotation()
             r.x, r.y, r.z, r.w = float(qx), float(qy), float(qz), float(qw)
         ss.setStartAndGoalStates(s, g)
-        status, _ = _solve(ss, cfg.camera_planner, cfg.camera_time_s, cfg.simplify)
+        info: dict = {}
+        status, _ = _solve(ss, cfg.camera_planner, cfg.camera_time_s, cfg.simplify, iterations=cfg.camera_iterations, info=info)
         if status != "exact":
-            return PlanResult(status, T_start[None], (time.perf_counter() - t0) * 1e3, cfg.camera_planner)
+            return PlanResult(status, T_start[None], (time.perf_counter() - t0) * 1e3, cfg.camera_planner, info=info)
         p = ss.getSolutionPath()
         Ts = []
         for k in range(p.getStateCount()):
@@ -243,7 +306,7 @@ class CameraPlanner:
         path = np.stack(Ts)
         ms = (time.perf_counter() - t0) * 1e3
         res = PlanResult("exact", path, ms, cfg.camera_planner,
-                         length=float(np.linalg.norm(np.diff(path[:, :3, 3], axis=0), axis=1).sum()))
+                         length=float(np.linalg.norm(np.diff(path[:, :3, 3], axis=0), axis=1).sum()), info=info)
         def recheck():
             ok, bad = checks.check_camera_path(self.scene, _subdivide(path[:, :3, 3], 0.25), cfg.camera_clearance_m)
             if ok and self.obstacles is not None:  # other robots: every 2 cm along the path
@@ -268,6 +331,10 @@ def _apply_recheck(res: PlanResult, enabled: bool, check) -> PlanResult:
         res.status = "recheck_failed"
         res.info["recheck_bad_index"] = bad
     return res
+
+
+def _xy_length(path: np.ndarray) -> float:
+    return float(np.linalg.norm(np.diff(np.asarray(path)[:, :2], axis=0), axis=1).sum())
 
 
 def _subdivide(P: np.ndarray, step: float) -> np.ndarray:

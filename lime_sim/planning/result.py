@@ -3,9 +3,10 @@
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from typing import Literal
 
 import numpy as np
-from pydantic import BaseModel, ConfigDict, Field
+from pydantic import BaseModel, ConfigDict, Field, field_validator
 
 
 class PlanningConfig(BaseModel):
@@ -19,7 +20,22 @@ class PlanningConfig(BaseModel):
     base_time_s: float = Field(2.0, gt=0, description="Time limit of one base plan (a budget for optimal planners).")
     arm_time_s: float = Field(2.0, gt=0)
     camera_time_s: float = Field(3.0, gt=0)
+    # termination by work instead of wall-clock time: the same seed then gives the same plan on any
+    # machine and under any load (0 keeps the time limit above)
+    base_iterations: int = Field(0, ge=0, description="> 0: a base plan stops after this many planner iterations, not base_time_s.")
+    arm_iterations: int = Field(0, ge=0, description="> 0: an arm plan stops after this many planner iterations, not arm_time_s.")
+    camera_iterations: int = Field(0, ge=0, description="> 0: a camera plan stops after this many planner iterations, not camera_time_s.")
+    base_restarts: int = Field(1, ge=1, description="Base searches with seeds derived from the plan's (a fixed schedule); the "
+                                                   "shortest path wins. After a failed first search no more are run.")
+    grid: Literal["centre", "conservative"] = Field(
+        "centre", description="Base planning grid: 'centre' (cells whose centre lies in a footprint, band 0.05–1.0 m: the "
+                              "scene generator's grid) or 'conservative' (every cell a part in grid_band_m touches).")
+    grid_band_m: tuple[float, float] = Field((0.0, 1.2), description="Heights the walking body, legs and feet sweep: the "
+                                                                     "conservative grid's band and the exact re-check's.")
+    recheck_exact: bool = Field(False, description="Also re-check base paths against the scene's exact shapes (no grid).")
     simplify: bool = True
+    base_simplify_max: bool = Field(False, description="Simplify base paths with OMPL's simplifyMax (shortcuts until no gain) "
+                                                       "instead of two shortcut passes: near-optimal paths from a fast planner.")
     base_margin_m: float = Field(0.06, ge=0, description="Footprint inflation used by the base planner.")
     base_step_m: float = Field(0.05, gt=0, description="Validity-check resolution along base edges (exact re-check is denser).")
     base_range_m: float = Field(1.5, ge=0, description="RRT extension range in metres (0 = OMPL default); short edges waste fewer checks at walls.")
@@ -35,6 +51,13 @@ class PlanningConfig(BaseModel):
     exec_arm_step_rad: float = Field(0.1, gt=0)
     stride_m: float = 0.3
     gait_cycle_m: float = 0.6
+
+    @field_validator("grid_band_m")
+    @classmethod
+    def _band(cls, v: tuple[float, float]) -> tuple[float, float]:
+        if not v[0] < v[1]:
+            raise ValueError(f"grid_band_m must be (low, high) with low < high, got {v}")
+        return v
 
 
 @dataclass

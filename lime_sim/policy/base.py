@@ -2,19 +2,21 @@
 
 A policy is a config dataclass registered by name (``@POLICIES.register("name")``) whose ``build()``
 returns the policy; heavy imports (torch) happen inside ``build``. ``make_policy(name, **cfg)``
-is the one factory.
+is the one factory. A policy *spec* ``name@ARG`` fills the one config field the policy names in
+``spec_field`` (``lime@CKPT_DIR``, ``remote@HOST:PORT``); :func:`parse_policy_spec` reads it, and
+``POLICIES.get`` and ``make_policy`` accept specs wherever they accept names.
 """
 
 from __future__ import annotations
 
 import warnings
 from dataclasses import dataclass, field
-from typing import Any, Protocol, runtime_checkable
+from typing import Any, ClassVar, Protocol, runtime_checkable
 
 import numpy as np
 
 from lime_sim.observation import Observation
-from lime_sim.registry import Registry
+from lime_sim.registry import Registry, RegistryError
 
 #: Longest intent (characters) any policy accepts; longer ones are truncated with a warning.
 MAX_INTENT_CHARS = 512
@@ -100,33 +102,82 @@ def check_request(observation: Observation, intent: str, n_samples: int, rng: np
 
 
 class PolicyConfig:
-    """Base of the registered policy configs: ``build()`` returns the policy."""
+    """Base of the registered policy configs: ``build()`` returns the policy.
+
+    Class-level declarations a config may override: ``spec_field`` / ``spec_metavar``, the field a
+    spec's ``@ARG`` fills and how help texts name it; ``observation_fields``, the parts of an
+    :class:`Observation` the policy reads besides ``intrinsics`` and ``T_world_cam`` (a remote client
+    sends only these); ``needs_server``, the policy cannot be built without a running server (so
+    :func:`policy_names` leaves it out of the every-policy listing).
+    """
+
+    spec_field: ClassVar[str | None] = None
+    spec_metavar: ClassVar[str] = "ARG"
+    observation_fields: ClassVar[tuple[str, ...]] = ("rgb", "depth", "seg", "extras")
+    needs_server: ClassVar[bool] = False
 
     def build(self) -> CameraMotionPolicy:  # pragma: no cover - each config overrides
         raise NotImplementedError
 
 
+class PolicyRegistry(Registry[type[PolicyConfig]]):
+    """The policy registry: ``get`` also takes a spec ``name@ARG`` (checked by :func:`parse_policy_spec`)."""
+
+    def get(self, name: str) -> type[PolicyConfig]:
+        _load_builtin()
+        base, at, _ = name.partition("@")
+        if at:
+            parse_policy_spec(name)
+        return super().get(base)
+
+
 #: name → config dataclass (a subclass of :class:`PolicyConfig`).
-POLICIES: Registry[type[PolicyConfig]] = Registry("policy")
+POLICIES: PolicyRegistry = PolicyRegistry("policy")
+
+
+def parse_policy_spec(spec: str) -> tuple[str, dict[str, Any]]:
+    """``"name"`` → ``("name", {})``; ``"name@ARG"`` → ``("name", {spec_field: "ARG"})``.
+
+    Raises :class:`~lime_sim.registry.RegistryError` for an unknown name (with "did you mean"), an
+    ``@`` on a policy that takes none, or an empty ``ARG``.
+    """
+    _load_builtin()
+    name, at, arg = spec.partition("@")
+    cls = Registry.get(POLICIES, name)
+    if not at:
+        return name, {}
+    field_name = getattr(cls, "spec_field", None)
+    if field_name is None:
+        takes = [f"{n} takes @{Registry.get(POLICIES, n).spec_metavar}" for n in POLICIES.names()
+                 if getattr(Registry.get(POLICIES, n), "spec_field", None)]
+        raise RegistryError(f"policy {name!r} takes no @ARG (only {' and '.join(takes)})")
+    if not arg:
+        raise RegistryError(f"{spec!r}: empty {cls.spec_metavar} after '@'")
+    return name, {field_name: arg}
 
 
 def make_policy(name: str, **config: Any) -> CameraMotionPolicy:
-    """Build the policy registered as ``name`` from keyword config fields (unknown fields raise)."""
-    _load_builtin()
-    cls = POLICIES.get(name)
+    """Build the policy registered as ``name`` (or a spec ``name@ARG``) from keyword config fields (unknown fields raise)."""
+    base, params = parse_policy_spec(name)
+    cls = POLICIES.get(base)
+    clash = {k for k in params if k in config and config[k] != params[k]}
+    if clash:
+        raise TypeError(f"policy spec {name!r} and the config disagree on {', '.join(sorted(clash))}")
     try:
-        cfg = cls(**config)
+        cfg = cls(**{**params, **config})
     except TypeError as e:
         fields = ", ".join(getattr(cls, "__dataclass_fields__", {}))
-        raise TypeError(f"bad config for policy {name!r}: {e} (fields: {fields})") from e
+        raise TypeError(f"bad config for policy {base!r}: {e} (fields: {fields})") from e
     return cfg.build()
 
 
-def policy_names() -> list[str]:
+def policy_names(include_remote: bool = False) -> list[str]:
+    """Registered policy names; those that need a running server (``remote``) only with ``include_remote``."""
     _load_builtin()
-    return POLICIES.names()
+    return [n for n in POLICIES.names() if include_remote or not getattr(Registry.get(POLICIES, n), "needs_server", False)]
 
 
 def _load_builtin() -> None:
-    # registration happens on import of these light modules (no torch at import time)
+    # registration happens on import of these light modules (no torch, websockets or msgpack at import time)
     from lime_sim.policy import baselines, lime  # noqa: F401
+    from lime_sim.serve import client  # noqa: F401  (the ``remote`` policy)

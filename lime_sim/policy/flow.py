@@ -45,9 +45,14 @@ class FlowHeadConfig:
     global_last: bool = False
 
     def __post_init__(self) -> None:
-        for name in ("cond_dim", "hidden", "depth", "heads", "time_dim", "pose_dim", "euler_steps", "n_samples"):
-            if int(getattr(self, name)) < 1:
-                raise ValueError(f"FlowHeadConfig.{name} must be ≥ 1, got {getattr(self, name)}")
+        limits = {"cond_dim": 65536, "hidden": 16384, "depth": 128, "heads": 256, "time_dim": 8192, "pose_dim": 64,
+                  "euler_steps": 10000, "n_samples": 4096}
+        for name, hi in limits.items():
+            v = getattr(self, name)
+            if isinstance(v, bool) or not isinstance(v, int) or not 1 <= v <= hi:
+                raise ValueError(f"FlowHeadConfig.{name} must be an integer in [1, {hi}], got {v!r}")
+        if not isinstance(self.mlp_ratio, int | float) or not 0.25 <= self.mlp_ratio <= 16:
+            raise ValueError(f"FlowHeadConfig.mlp_ratio must be a number in [0.25, 16], got {self.mlp_ratio!r}")
         if self.hidden % self.heads:
             raise ValueError(f"FlowHeadConfig: hidden ({self.hidden}) must be divisible by heads ({self.heads})")
         if self.time_dim % 2:

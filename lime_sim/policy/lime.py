@@ -10,7 +10,7 @@ from __future__ import annotations
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import Any, ClassVar
 
 import numpy as np
 
@@ -34,6 +34,10 @@ class LimePolicyConfig(PolicyConfig):
     (None = leave torch's setting); allow_random_init: build an *untrained* small model when no
     checkpoint exists (for tests and benchmarks only); random_init: its backbone/head overrides.
     """
+
+    spec_field: ClassVar[str | None] = "checkpoint"  # lime@CKPT_DIR
+    spec_metavar: ClassVar[str] = "CHECKPOINT_DIR"
+    observation_fields: ClassVar[tuple[str, ...]] = ("rgb",)  # the model reads only the image
 
     checkpoint: str | None = None
     max_gain_tokens: int = 128

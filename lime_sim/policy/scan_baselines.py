@@ -7,13 +7,20 @@
   visibility volume (``observation.extras["scan_volume"]``, a :class:`~lime_sim.recon.volume.VisibilityVolume`
   kept by the scanning task; without one, everything around the target counts as unknown), best first.
 
-Both are privileged (they read the target centre from ``observation.extras["target"]``), like the oracle.
+* ``nbv_own``: the same volumetric gain on the same volume, but **not privileged**: it never reads
+  ``observation.extras["target"]``. Its candidate sphere is centred on the occupied voxels of the robot's
+  own volume (the surface it has seen so far) with a radius from the volume's extent (the scan region
+  the task gives every method: the box it fuses and evaluates).
+
+``orbit`` and ``nbv`` are privileged (they read the target's true centre and size from
+``observation.extras["target"]``), like the oracle; their configs say so (``privileged = True``).
 """
 
 from __future__ import annotations
 
 import time
 from dataclasses import dataclass
+from typing import ClassVar
 
 import numpy as np
 
@@ -43,6 +50,7 @@ class OrbitPolicyConfig(PolicyConfig):
     radius_factor: float = 2.2
     min_radius_m: float = 0.6
     elevation_deg: float = 35.0
+    privileged: ClassVar[bool] = True  # reads the target's true centre and size
 
     def build(self) -> OrbitPolicy:
         if self.views < 3:
@@ -81,6 +89,7 @@ class NBVPolicyConfig(PolicyConfig):
     elevations_deg: tuple[float, ...] = (15.0, 40.0, 65.0)
     radius_factor: float = 2.2
     min_radius_m: float = 0.6
+    privileged: ClassVar[bool] = True  # reads the target's true centre and size
 
     def build(self) -> NBVPolicy:
         return NBVPolicy(self)
@@ -104,20 +113,63 @@ class NBVPolicy:
             half = np.full(3, max(size, 0.1) / 2 + 0.05)
             vol = VisibilityVolume(c - half, c + half, voxel=max(0.01, size / 25))
         cfg = self.config
-        T = np.asarray(observation.T_world_cam)
         r = max(cfg.min_radius_m, cfg.radius_factor * size)
-        K = observation.intrinsics.K
-        W, H = observation.intrinsics.width, observation.intrinsics.height
-        cands = []
-        for el in cfg.elevations_deg:
-            for k in range(cfg.azimuths):
-                a = 2 * np.pi * k / cfg.azimuths + float(rng.uniform(-0.05, 0.05))
-                G = _ring_pose(c, a, r * np.cos(np.deg2rad(el)), r * np.sin(np.deg2rad(el)))
-                gain = vol.view_gain(G, K, W, H)
-                cands.append((gain, -float(np.linalg.norm(G[:3, 3] - T[:3, 3])), G))
-        cands.sort(key=lambda x: (x[0], x[1]), reverse=True)
-        goals = [g for _, _, g in cands[:n_samples]]
-        while len(goals) < n_samples:
-            goals.append(goals[-1])
-        return Proposal(np.stack([inv(T) @ G for G in goals]), ms_total=(time.perf_counter() - t0) * 1e3,
-                        info={"gains": [int(g) for g, _, _ in cands[:n_samples]]})
+        return _best_views(observation, vol, c, r, cfg.azimuths, cfg.elevations_deg, n_samples, rng, t0)
+
+
+def _best_views(observation: Observation, vol, c: np.ndarray, r: float, azimuths: int, elevations_deg: tuple[float, ...],
+                n_samples: int, rng: np.random.Generator, t0: float) -> Proposal:
+    """Candidates on a view sphere (radius ``r`` around ``c``), best volumetric gain first (nearest breaks ties)."""
+    T = np.asarray(observation.T_world_cam)
+    K = observation.intrinsics.K
+    W, H = observation.intrinsics.width, observation.intrinsics.height
+    cands = []
+    for el in elevations_deg:
+        for k in range(azimuths):
+            a = 2 * np.pi * k / azimuths + float(rng.uniform(-0.05, 0.05))
+            G = _ring_pose(c, a, r * np.cos(np.deg2rad(el)), r * np.sin(np.deg2rad(el)))
+            gain = vol.view_gain(G, K, W, H)
+            cands.append((gain, -float(np.linalg.norm(G[:3, 3] - T[:3, 3])), G))
+    cands.sort(key=lambda x: (x[0], x[1]), reverse=True)
+    goals = [g for _, _, g in cands[:n_samples]]
+    while len(goals) < n_samples:
+        goals.append(goals[-1])
+    return Proposal(np.stack([inv(T) @ G for G in goals]), ms_total=(time.perf_counter() - t0) * 1e3,
+                    info={"gains": [int(g) for g, _, _ in cands[:n_samples]]})
+
+
+@POLICIES.register("nbv_own")
+@dataclass
+class OwnNBVPolicyConfig(PolicyConfig):
+    """``nbv`` without the privileged target: the view sphere is centred on the surface the robot has seen
+    (occupied voxels of its own volume), radius ``radius_factor`` × the scan region's largest side."""
+
+    azimuths: int = 12
+    elevations_deg: tuple[float, ...] = (15.0, 40.0, 65.0)
+    radius_factor: float = 1.6
+    min_radius_m: float = 0.6
+
+    def build(self) -> OwnNBVPolicy:
+        return OwnNBVPolicy(self)
+
+
+class OwnNBVPolicy:
+    name = "nbv_own"
+
+    def __init__(self, config: OwnNBVPolicyConfig) -> None:
+        self.config = config
+
+    def propose(self, observation: Observation, intent: str, n_samples: int, rng: np.random.Generator) -> Proposal:
+        from lime_sim.recon.volume import OCCUPIED
+
+        check_request(observation, intent, n_samples, rng)
+        t0 = time.perf_counter()
+        vol = observation.extras.get("scan_volume") if isinstance(observation.extras, dict) else None
+        if vol is None:
+            raise ValueError("nbv_own needs the robot's own volume, observation.extras['scan_volume'] (the scanning task's)")
+        occ = np.argwhere(vol.state == OCCUPIED)
+        # the seen surface's centroid; before anything is seen, the middle of the scan region
+        c = vol.lo + (occ.mean(axis=0) + 0.5) * vol.voxel if len(occ) else (vol.lo + vol.hi) / 2
+        cfg = self.config
+        r = max(cfg.min_radius_m, cfg.radius_factor * float((vol.hi - vol.lo).max()))
+        return _best_views(observation, vol, c, r, cfg.azimuths, cfg.elevations_deg, n_samples, rng, t0)

@@ -1,7 +1,9 @@
 """A voxel visibility volume over a target region: unknown / free / occupied, from depth frames.
 
-Used by the volumetric next-best-view baseline (Isler et al. 2016 style: among candidate views,
-pick the one that would observe the most unknown voxels of the region) and for coverage pictures.
+Used by the volumetric next-best-view baselines (Isler et al. 2016 style: among candidate views,
+pick the one that would observe the most unknown voxels of the region), by the ``infogain`` selection
+strategy (which of a policy's samples would reveal the most unknown space) and for coverage pictures.
+Built only from the robot's own depth frames and poses.
 """
 
 from __future__ import annotations
@@ -20,6 +22,9 @@ class VisibilityVolume:
         self.shape = tuple(np.maximum(1, np.ceil((np.asarray(hi) - self.lo) / voxel).astype(int)))
         self.hi = self.lo + np.array(self.shape) * voxel
         self.state = np.zeros(self.shape, dtype=np.uint8)
+        #: (K, (width, height)) of the frames fused so far (None before the first): the camera whose next views
+        #: a strategy predicts with
+        self.camera: tuple[np.ndarray, tuple[int, int]] | None = None
 
     def _index(self, p: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         idx = np.floor((p - self.lo) / self.voxel).astype(np.int64)
@@ -37,6 +42,7 @@ class VisibilityVolume:
 
     def integrate(self, depth: np.ndarray, K: np.ndarray, T_world_cam: np.ndarray, stride: int = 4) -> None:
         """Mark voxels before each depth return free and the return's voxel occupied."""
+        self.camera = (np.asarray(K, dtype=np.float64).copy(), (int(np.shape(depth)[1]), int(np.shape(depth)[0])))
         d = np.asarray(depth)[::stride, ::stride]
         H, W = d.shape
         v, u = np.mgrid[0:H, 0:W]
@@ -64,33 +70,70 @@ class VisibilityVolume:
         idx = idx[ok]
         self.state[idx[:, 0], idx[:, 1], idx[:, 2]] = OCCUPIED
 
-    def view_gain(self, T_world_cam: np.ndarray, K: np.ndarray, width: int, height: int, rays: tuple[int, int] = (32, 18),
-                  max_range: float = 4.0) -> int:
-        """Unknown voxels a camera at ``T_world_cam`` would see (rays stop at occupied voxels)."""
+    def _rays(self, T_world_cam: np.ndarray, K: np.ndarray, width: int, height: int,
+              rays: tuple[int, int]) -> tuple[np.ndarray, np.ndarray]:
+        """Camera centre (3,) and unit world ray directions (rays[0]·rays[1], 3) on a pixel grid."""
         us = (np.arange(rays[0]) + 0.5) * width / rays[0]
         vs = (np.arange(rays[1]) + 0.5) * height / rays[1]
         U, V = np.meshgrid(us, vs)
         rc = np.stack([(U - K[0, 2]) / K[0, 0], (V - K[1, 2]) / K[1, 1], np.ones_like(U)], -1).reshape(-1, 3)
         rc /= np.linalg.norm(rc, axis=1, keepdims=True)
-        dirs = rc @ T_world_cam[:3, :3].T
-        o = T_world_cam[:3, 3]
+        return np.asarray(T_world_cam[:3, 3], dtype=np.float64), rc @ np.asarray(T_world_cam[:3, :3]).T
+
+    def cast(self, T_world_cam: np.ndarray, K: np.ndarray, width: int, height: int, rays: tuple[int, int] = (32, 18),
+             max_range: float = 4.0) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """March rays of a camera at ``T_world_cam`` through the grid, half a voxel per step.
+
+        Returns ``flat`` (R, n) voxel indices (−1 outside the ray's span in the box), ``state`` (R, n)
+        their states (UNKNOWN where ``flat`` is −1: never counted, see ``visible``) and ``visible``
+        (R, n): inside the span and not behind the ray's first occupied voxel.
+        """
+        o, dirs = self._rays(T_world_cam, K, width, height, rays)
         t0, t1 = self._ray_box(np.broadcast_to(o, dirs.shape), dirs)
         t1 = np.minimum(t1, max_range)
-        seen: set[int] = set()
         step = 0.5 * self.voxel
-        for k in np.nonzero(t1 > t0)[0]:
-            ts = np.arange(t0[k], t1[k], step)
-            idx, ok = self._index(o + dirs[k] * ts[:, None])
-            idx = idx[ok]
-            if len(idx) == 0:
-                continue
-            st = self.state[idx[:, 0], idx[:, 1], idx[:, 2]]
-            occ = np.nonzero(st == OCCUPIED)[0]
-            end = occ[0] if len(occ) else len(st)
-            unk = idx[:end][st[:end] == UNKNOWN]
-            flat = np.ravel_multi_index(unk.T, self.shape) if len(unk) else np.zeros(0, dtype=np.int64)
-            seen.update(flat.tolist())
-        return len(seen)
+        live = t1 > t0
+        R = len(dirs)
+        if not live.any():
+            z = np.zeros((R, 0), dtype=np.int64)
+            return z, z.astype(np.uint8), z.astype(bool)
+        n = int(np.ceil(((t1 - t0)[live] / step).max()))
+        ts = t0[:, None] + np.arange(n)[None] * step  # (R, n)
+        span = live[:, None] & (ts < t1[:, None])
+        idx, ok = self._index(o + dirs[:, None, :] * ts[..., None])
+        ok &= span
+        flat = np.where(ok, np.ravel_multi_index(tuple(np.clip(idx, 0, np.array(self.shape) - 1).transpose(2, 0, 1)),
+                                                 self.shape), -1)
+        st = np.where(ok, self.state.reshape(-1)[np.maximum(flat, 0)], UNKNOWN).astype(np.uint8)
+        occ = ok & (st == OCCUPIED)
+        # a ray sees up to and including its first occupied voxel, nothing behind it
+        behind = (np.cumsum(occ, axis=1) - occ) > 0
+        return flat, st, ok & ~behind
+
+    def view_gain(self, T_world_cam: np.ndarray, K: np.ndarray, width: int, height: int, rays: tuple[int, int] = (32, 18),
+                  max_range: float = 4.0) -> int:
+        """Unknown voxels a camera at ``T_world_cam`` would see (rays stop at occupied voxels)."""
+        flat, st, vis = self.cast(T_world_cam, K, width, height, rays, max_range)
+        return len(np.unique(flat[vis & (st == UNKNOWN)]))
+
+    def frontier_gain(self, T_world_cam: np.ndarray, K: np.ndarray, width: int, height: int,
+                      rays: tuple[int, int] = (64, 36), max_range: float = 4.0) -> int:
+        """Where new surface can appear: the distinct unknown voxels at which the camera's rays first leave
+        observed free space (each ray stops at its first unknown or occupied voxel).
+
+        Unknown space inside the scanned region is either unseen surface or the interior behind it, so a
+        ray that reaches unknown space before any observed surface will, in expectation, show new surface
+        there; counting the voxels where rays enter unknown space measures the unseen area in view (in
+        voxels) without rewarding rays that run on through an object's unknown interior.
+        """
+        flat, st, vis = self.cast(T_world_cam, K, width, height, rays, max_range)
+        if flat.shape[1] == 0:
+            return 0
+        stop = vis & (st != FREE)
+        first = np.argmax(stop, axis=1)
+        hit = stop[np.arange(len(flat)), first]
+        unk = hit & (st[np.arange(len(flat)), first] == UNKNOWN)
+        return len(np.unique(flat[np.arange(len(flat)), first][unk]))
 
     def fractions(self) -> dict[str, float]:
         n = self.state.size

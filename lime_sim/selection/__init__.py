@@ -6,6 +6,7 @@ tries them in order until one can be planned and executed. Strategies are regist
 the :class:`Feasible` filter.
 """
 
+from lime_sim.selection import explore, infogain  # noqa: F401  (register "explore_then_mean", "infogain")
 from lime_sim.selection.strategies import (
     STRATEGIES,
     Choice,

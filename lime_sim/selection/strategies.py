@@ -45,6 +45,12 @@ class SelectionContext:
     T_world_cam: np.ndarray
     visited: list[np.ndarray] = field(default_factory=list)  # world camera poses already seen (start included)
     rng: np.random.Generator = field(default_factory=lambda: np.random.default_rng(0))
+    #: what the episode's plug-ins published from the robot's own frames (``EpisodeContext.obs_extras``, e.g. the
+    #: scan's ``scan_volume``); never the privileged target, which only policies' observation extras carry
+    extras: dict = field(default_factory=dict)
+    #: what the policy said about its own proposal (``Proposal.info``, e.g. LIME's target ``pointer``: where it
+    #: believes the named target is in the current image, with its ``not_in_view`` probability)
+    policy_info: dict = field(default_factory=dict)
 
 
 class SelectionStrategy(Protocol):

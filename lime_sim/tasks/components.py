@@ -38,6 +38,7 @@ class EpisodeContext:
     visited: list[np.ndarray] = field(default_factory=list)  # world camera poses observed (start first)
     out_dir: str | None = None
     start_rgb: np.ndarray | None = None
+    start_depth: np.ndarray | None = None  # (H, W) float32 metres of the start view
     start_base: tuple[float, float, float] | None = None
 
     obs_extras: dict = field(default_factory=dict)  # set by plug-ins during the episode (e.g. the scan volume)
@@ -63,7 +64,7 @@ class EpisodeContext:
 
 # ------------------------------------------------------------------------------------ intents
 #: longest intent text (characters)
-MAX_INTENT_CHARS = 500
+from lime_sim.policy.base import MAX_INTENT_CHARS  # noqa: E402  (one limit: policies truncate past it)
 
 
 def check_intent_text(text: object) -> str:

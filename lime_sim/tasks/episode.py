@@ -79,6 +79,10 @@ def setup_episode(cfg: EpisodeConfig) -> C.EpisodeContext:
     kw = {"intrinsics": intr}
     if cfg.embodiment != "free_camera":
         kw["index"] = cfg.robot_index
+        if cfg.planning.grid != "centre":  # the solver checks stances on the base planner's grid
+            from lime_sim.planning.grid import planning_occupancy
+
+            kw["occupancy"] = planning_occupancy(scene, cfg.planning)
     elif cfg.start_height is not None:
         kw["height"] = cfg.start_height
     robot = make_robot(cfg.embodiment, be, scene, float(x), float(y), float(np.deg2rad(yaw_deg)), **kw)
@@ -129,13 +133,16 @@ def _preview_intr(cfg: EpisodeConfig):
     return Intrinsics.from_focal(w, h, cfg.camera.f * w / cfg.camera.width)
 
 
-def _camera_path_length(robot, states, T0: np.ndarray) -> float:
+def _camera_path(robot, states, T0: np.ndarray) -> tuple[np.ndarray, float]:
+    """Camera centres along the path, the start first, ((k + 1, 3)), and the path's length."""
     prev, total = T0[:3, 3], 0.0
+    pts = [prev]
     for s in states:
         p = robot.camera_pose(s)[:3, 3]
         total += float(np.linalg.norm(p - prev))
         prev = p
-    return total
+        pts.append(p)
+    return np.asarray(pts, dtype=np.float64), total
 
 
 class RobotLoop:
@@ -174,6 +181,7 @@ class RobotLoop:
         obs = ctx.robot.observe(ctx.extras())
         ctx.visited.append(obs.T_world_cam.copy())
         ctx.start_rgb = obs.rgb
+        ctx.start_depth = obs.depth
         self.recorders = []
         if cfg.out_dir:
             os.makedirs(cfg.out_dir, exist_ok=True)
@@ -218,7 +226,8 @@ class RobotLoop:
         T_ws = T_wc[None] @ prop.T_cam_target
         rec = StepRecord(k, text, prop.gain_text, T_wc, T_wc, prop.T_cam_target, T_ws, policy_stop=bool(prop.stop))
         t0 = time.perf_counter()
-        choices = strategy.rank(T_ws, SelectionContext(T_wc, list(ctx.visited), ctx.rng))
+        choices = strategy.rank(T_ws, SelectionContext(T_wc, list(ctx.visited), ctx.rng, dict(ctx.obs_extras),
+                                                        dict(prop.info)))
         solve_ms = float(getattr(strategy, "last_solve_ms", 0.0))  # the feasibility filter's solves
         tm["select_ms"] = (time.perf_counter() - t0) * 1e3 - solve_ms
         plan_ms = recheck_ms = 0.0
@@ -265,7 +274,7 @@ class RobotLoop:
             rec.planner_status = "ok"
             rec.base_path = mp.base_path
             t0 = time.perf_counter()
-            rec.camera_path_m = _camera_path_length(robot, mp.states, T_wc)
+            rec.camera_path, rec.camera_path_m = _camera_path(robot, mp.states, T_wc)
             on_waypoint = getattr(ctx, "on_waypoint", None)  # multi-robot: the team's overlap monitor
             for i, s in enumerate(mp.states):
                 robot.set_state(s)

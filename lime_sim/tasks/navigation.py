@@ -18,7 +18,14 @@ Metrics
     for the robot's clearance, and p the base path walked), path length, steps, planning time,
     collisions (must be 0) and minimum clearance (camera to the scene; base footprint to the grid).
 
-The shortest path: Dijkstra over the 8-connected free cells whose distance-transform value exceeds
+Planning (:func:`nav_planning`): the base plans on the conservative occupancy grid (every cell a
+part between the floor and 1.2 m touches), its paths are re-checked against the scene's exact floor
+shapes and, whole-body, in the backend; every planner stops after a fixed number of iterations, so
+a seed gives the same records on any machine, twice or in a worker pool. The oracle's goal is a
+stand-off the robot's solver reaches and from which the judge's own test finds the target
+(:func:`oracle_standoff`), checked when the episode is drawn.
+
+The shortest path: Dijkstra over the 8-connected free cells (of the planning grid) whose distance-transform value exceeds
 the robot's inscribed radius (half its footprint width), from the start cell; the goal set is every
 such cell within ``threshold + reach`` of the target's footprint in the plane, ``reach`` being the
 horizontal offset of the camera ahead of the base at the robot's ready pose (so l is a lower bound of
@@ -35,11 +42,15 @@ bound (SPL stays capped at 1).
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from lime_sim.tasks.components import METRICS, EpisodeContext
 from lime_sim.tasks.records import StepRecord
+
+if TYPE_CHECKING:
+    from lime_sim.world.occupancy import OccupancyGrid
 
 NAV_BUDGET = 150.0  # 15 m or 1500°: mid-distance walks exceed the benchmark's local budget of 60
 NAV_STEPS = 12
@@ -48,6 +59,32 @@ LEGGED_FOOTPRINT = (1.2, 0.62)
 LEGGED_REACH_M = 0.75
 P10_P90 = (0.2, 2.0)  # target-size percentiles of the adaptive threshold (the benchmark generator's defaults)
 ORACLE_CLEARANCE_M = 0.5  # the legged oracle's stance: room to turn the 1.2 m body
+
+
+def nav_planning():
+    """The planning configuration of navigation episodes (also the grid their shortest walks are measured on).
+
+    * the conservative grid (every cell a part between the floor and 1.2 m touches: thin poles, lamp
+      bases) and, as the re-check's second opinion, the scene's exact floor shapes;
+    * termination by iterations, never by wall-clock time, so a seed gives the same records on any
+      machine and in any pool: RRT-Connect (at most 20 000 iterations) whose path OMPL's
+      ``simplifyMax`` then shortens (on 6 cross-room problems within 2–6 % of BIT*'s 1.5 s paths,
+      and it also solved doorways where BIT* ran out of time), three seeded searches per walk keeping
+      the shortest (a detour around the wrong side of a table is not something shortcutting can
+      undo; on the 8 lowest-SPL oracle episodes of 30 it raised their SPL from 0.69 to 0.75); arm
+      plans 1 000 iterations (direct connections usually take 1), free-camera plans 5 000.
+    """
+    from lime_sim.planning.result import PlanningConfig
+
+    return PlanningConfig(base_planner="RRTConnect", base_iterations=20_000, base_simplify_max=True, base_restarts=3,
+                          arm_iterations=1_000, camera_iterations=5_000, grid="conservative", recheck_exact=True)
+
+
+def nav_occupancy(scene):
+    """The grid navigation plans on and measures shortest walks on (:func:`nav_planning`'s)."""
+    from lime_sim.planning.grid import planning_occupancy
+
+    return planning_occupancy(scene, nav_planning())
 
 
 @dataclass(frozen=True)
@@ -115,7 +152,7 @@ def _free_graph(occ, radius: float):
 class GeodesicField:
     """Walking distances (metres) from a start cell to every reachable free cell of an occupancy grid."""
 
-    occ: object
+    occ: OccupancyGrid
     dist: np.ndarray  # (ny, nx), inf where unreachable or not free
 
     def to_region(self, mask: np.ndarray) -> tuple[float, tuple[int, int] | None]:
@@ -167,7 +204,7 @@ def target_threshold(inst) -> float:
 def shortest_path_to_target(scene, start_xy: tuple[float, float], inst, radius: float = LEGGED_FOOTPRINT[1] / 2,
                             reach: float = LEGGED_REACH_M, field: GeodesicField | None = None) -> tuple[float, tuple | None]:
     """(l, goal cell) of the SPL denominator; ``l`` is inf when the target cannot be approached."""
-    occ = scene.occupancy()
+    occ = nav_occupancy(scene)
     field = field or geodesic_from(occ, start_xy, radius)
     return field.to_region(region_near(occ, inst.aabb, target_threshold(inst) + reach))
 
@@ -182,6 +219,13 @@ def footprint_clearance(occ, x: float, y: float, yaw: float, length: float, widt
 
 
 # ------------------------------------------------------------------------------------ metric
+def _grid_of(ctx: EpisodeContext):
+    """The grid the episode's base planner plans on (the base clearance is measured on it)."""
+    from lime_sim.planning.grid import planning_occupancy
+
+    return planning_occupancy(ctx.scene, ctx.config.planning)
+
+
 @METRICS.register("navigation")
 @dataclass
 class NavigationMetric:
@@ -204,7 +248,7 @@ class NavigationMetric:
         self.plan_time = 0.0
         self.min_base = float("inf")
         if ctx.start_base is not None and hasattr(ctx.robot, "footprint"):
-            self.min_base = footprint_clearance(ctx.scene.occupancy(), *ctx.start_base, *ctx.robot.footprint)
+            self.min_base = footprint_clearance(_grid_of(ctx), *ctx.start_base, *ctx.robot.footprint)
 
     def update(self, ctx: EpisodeContext, step: StepRecord) -> None:
         from lime_sim.planning.checks import densify_se2
@@ -220,7 +264,7 @@ class NavigationMetric:
         if len(bp) > 1:
             if not self.success:
                 self.path_m += float(np.linalg.norm(np.diff(bp[:, :2], axis=0), axis=1).sum())
-            occ = ctx.scene.occupancy()
+            occ = _grid_of(ctx)
             L, W = getattr(ctx.robot, "footprint", self.footprint)
             for x, y, yaw in densify_se2(bp, 0.1, 0.2):
                 self.min_base = min(self.min_base, footprint_clearance(occ, x, y, yaw, L, W))
@@ -244,12 +288,15 @@ def nav_phrasings(target_name: str, rng: np.random.Generator, heldout: bool = Tr
 
 
 def oracle_goal(scene, inst, cell: tuple[int, int], body: NavBody | None = None) -> np.ndarray:
-    """A camera pose for the oracle: from the end of the shortest walk, reaching toward the target and looking at it."""
+    """A camera pose from the end of the shortest walk, reaching toward the target and looking at it (unverified).
+
+    :func:`oracle_standoff` is the oracle's goal; this geometric guess is its fallback.
+    """
     from lime_sim.geometry.se3 import look_at
     from lime_sim.tasks.benchmark.judges import aabb_distance
 
     body = body or NAV_BODIES["legged_arm"]
-    occ = scene.occupancy()
+    occ = nav_occupancy(scene)
     base = occ.cell_centers(np.array([cell]))[0]
     ctr = np.asarray(inst.center, float)
     u = ctr[:2] - base
@@ -267,20 +314,161 @@ def oracle_goal(scene, inst, cell: tuple[int, int], body: NavBody | None = None)
     return look_at(eye, ctr)
 
 
+#: The oracle's view check renders at the navigation camera's field of view (640×360 at f = 300 px,
+#: the default and ``--small`` cameras alike) at a quarter of the pixels; the judge's criteria are fractions.
+ORACLE_VIEW = (320, 180, 150.0)
+#: Margins over the judge's thresholds that a verified stand-off must keep (the oracle's samples are
+#: jittered, the solver meets a pose within 1 cm / 1°): distance ≤ 0.9 · threshold, and
+#: recognisability with 2× the pixel fraction and +0.1 on the in-image and unoccluded fractions.
+ORACLE_MARGIN = (0.9, 2.0, 0.1)
+
+
+class ViewCheck:
+    """The navigation judge's success test at the pose the robot would actually reach for a candidate goal.
+
+    A private PyBullet world (TinyRenderer: no GL context in the parent process of a worker pool)
+    holds the scene and the embodiment at the episode's start; a candidate camera pose is solved
+    for with the robot's own whole-body solver (on the navigation grid) and must be reachable and
+    collision-free; the view rendered from the reached camera pose, robot included, must then pass
+    the episode judge's criteria (approach distance, :func:`~lime_sim.tasks.benchmark.judges.visibility`).
+    Without the robot's assets (Fetch without mani-skill) the candidate pose itself is judged.
+    """
+
+    def __init__(self, scene, embodiment: str = "legged_arm", start: tuple[float, float, float] | None = None) -> None:
+        from lime_sim.geometry.camera import Intrinsics
+        from lime_sim.world.backend import make_backend
+
+        self.scene = scene
+        self.intr = Intrinsics.from_focal(*ORACLE_VIEW)
+        self.backend = make_backend("pybullet", renderer="tiny")
+        self.backend.load_scene(scene)
+        self.robot = None
+        self.renders = 0
+        if start is not None:
+            from lime_sim.embodiment import make_robot
+
+            try:
+                self.robot = make_robot(embodiment, self.backend, scene, float(start[0]), float(start[1]),
+                                        float(np.deg2rad(start[2])), intrinsics=self.intr, occupancy=nav_occupancy(scene))
+            except (ImportError, OSError, RuntimeError, FileNotFoundError):  # e.g. Fetch's assets missing
+                self.robot = None
+            self.start_state = self.robot.state if self.robot is not None else None
+
+    def __call__(self, inst, T_world_cam: np.ndarray, threshold: float, margin: bool = True) -> bool:
+        from lime_sim.tasks.benchmark.judges import (
+            MIN_IN_IMAGE,
+            MIN_UNOCCLUDED,
+            MIN_VISIBLE_FRAC,
+            aabb_distance,
+            visibility,
+        )
+
+        fd, fpx, ff = ORACLE_MARGIN if margin else (1.0, 1.0, 0.0)
+        if aabb_distance(T_world_cam[:3, 3], inst.aabb) >= fd * threshold:
+            return False
+        T = T_world_cam
+        if self.robot is not None:
+            sol = self.robot.solve(T_world_cam, hint=self.start_state)
+            if not (sol.reachable and sol.collision_free):
+                return False
+            self.robot.set_state(sol.state)
+            T = sol.T_world_cam
+            if aabb_distance(T[:3, 3], inst.aabb) >= fd * threshold:
+                return False
+        self.renders += 1
+        f = self.backend.render(self.intr, T)
+        v = visibility(inst, f.seg, f.depth, self.intr, T)
+        return bool(v.visible_frac >= fpx * MIN_VISIBLE_FRAC and v.in_image >= MIN_IN_IMAGE + ff and v.unoccluded >= MIN_UNOCCLUDED + ff)
+
+    def close(self) -> None:
+        self.backend.close()
+
+
+def oracle_standoff(scene, inst, fields: list[GeodesicField], body: NavBody, check: ViewCheck,
+                    max_renders: int = 120) -> np.ndarray | None:
+    """The oracle's goal: the camera pose nearest by walk from which the judge would call the target found.
+
+    Candidate eyes ring the target (every 15° of azimuth, at 0.3, 0.45, 0.6 and 0.75 of the approach
+    threshold from its box, at four heights the body can hold), keep 0.2 m from the scene, and need
+    a stance: a cell of a stance field (cells reachable from the start) within the body's reach
+    (+ 0.1 m) of the eye. For each of ``fields`` in turn (room to turn first, then any clearance),
+    candidates are tried nearest walk first (ties: the nearer ring) with :class:`ViewCheck`, the
+    judge's own test, with its margins; then all again without them; None when none passes.
+    """
+    per_field = [_standoff_candidates(scene, inst, f, body) for f in fields]
+    thr = target_threshold(inst)
+    for margin in (True, False):
+        for cands in per_field:
+            for T in cands[:max_renders]:
+                if check(inst, T, thr, margin=margin):
+                    return T
+    return None
+
+
+def _standoff_candidates(scene, inst, stances: GeodesicField, body: NavBody) -> list[np.ndarray]:
+    from lime_sim.geometry.se3 import look_at
+    from lime_sim.tasks.benchmark.judges import aabb_distance
+
+    thr = target_threshold(inst)
+    occ = stances.occ
+    lo, hi = inst.aabb
+    ctr = np.asarray(inst.center, float)
+    zlo, zhi = body.camera_z
+    heights = list(dict.fromkeys(float(np.clip(ctr[2] + dz, zlo, zhi)) for dz in (0.45, 0.8, 0.15, 2.0)))
+    half = (hi[:2] - lo[:2]) / 2
+    R = body.reach_m + 0.1
+    nr = int(np.ceil(R / occ.resolution))
+    ny, nx = occ.shape
+    cands = []
+    for ring, frac in enumerate((0.3, 0.45, 0.6, 0.75)):
+        for a in np.deg2rad(np.arange(0.0, 360.0, 15.0)):
+            u = np.array([np.cos(a), np.sin(a)])
+            # from the box centre out along u to the box's outline, then frac · threshold further
+            t_box = float(np.min(np.where(np.abs(u) > 1e-9, half / np.maximum(np.abs(u), 1e-9), np.inf)))
+            xy = ctr[:2] + (t_box + frac * thr) * u
+            c = occ.world_to_cell(xy[None])[0]
+            win = stances.dist[max(c[1] - nr, 0): min(c[1] + nr + 1, ny), max(c[0] - nr, 0): min(c[0] + nr + 1, nx)]
+            if not win.size:
+                continue
+            gy, gx = np.mgrid[max(c[1] - nr, 0): min(c[1] + nr + 1, ny), max(c[0] - nr, 0): min(c[0] + nr + 1, nx)]
+            cc = occ.cell_centers(np.stack([gx.ravel(), gy.ravel()], axis=1))
+            near = np.linalg.norm(cc - xy, axis=1) <= R
+            walk = float(np.min(np.where(near, win.ravel(), np.inf)))
+            if not np.isfinite(walk):
+                continue
+            for k, z in enumerate(heights):
+                eye = np.array([xy[0], xy[1], z])
+                d = aabb_distance(eye, (lo, hi))
+                if not 0.3 <= d < thr or scene.room_of(eye[:2]) is None or scene.clearance(eye[None])[0] < 0.2:
+                    continue
+                cands.append((round(walk, 6), ring, k, float(a), look_at(eye, ctr)))
+    cands.sort(key=lambda c: c[:4])
+    return [c[4] for c in cands]
+
+
 def draw_episode(scene, rng: np.random.Generator, min_m: float = 3.0, max_m: float = 10.0,
                  start: tuple[float, float, float] | None = None, target: str | None = None,
-                 embodiment: str = "legged_arm") -> dict | None:
+                 embodiment: str = "legged_arm", verify_view: bool = True) -> dict | None:
     """A (start, target, shortest path, oracle goal) for ``scene``, or None when no object fits the range.
 
     With ``target`` given, that object (any distance; KeyError for an unknown name, ValueError when the
-    robot cannot approach it). Footprint, reach and the oracle's stance follow ``embodiment``.
+    robot cannot approach it). Footprint, reach and the oracle's stance follow ``embodiment``. The
+    oracle's goal is the :func:`oracle_standoff` the judge would accept (``goal_verified``), rendered
+    in a private world; ``verify_view=False`` (or no such pose) keeps the unverified :func:`oracle_goal`.
     """
     body = nav_body(embodiment)
-    occ = scene.occupancy()
+    occ = nav_occupancy(scene)
+    given = start is not None
     if start is None:
         start = tuple(scene.spec.robots[0].pose) if scene.spec.robots else None
     if start is None:
         return None
+    # a spawn the generator placed on its centre-sampled grid can stand in a thin part (a lamp's pole)
+    hits = scene.floor_shapes(nav_planning().grid_band_m).rect_hits(start[0], start[1], np.deg2rad(start[2]), *body.footprint)
+    if hits:
+        if given:
+            raise ValueError(f"the robot's footprint at the start {tuple(start)} overlaps {hits[0]!r}")
+        return None  # a held-out scene whose spawn overlaps furniture: not a fair episode
     field = geodesic_from(occ, start[:2], body.radius)
     # the oracle's stance: reachable with room to turn the body (the SPL bound keeps the inscribed radius)
     roomy = geodesic_from(occ, start[:2], body.stance_clearance_m)
@@ -313,8 +501,17 @@ def draw_episode(scene, rng: np.random.Generator, min_m: float = 3.0, max_m: flo
     pool = [c for c in cands if c[3]] or cands
     name, ell, cell, other = pool[int(rng.integers(len(pool)))]
     inst = scene.by_name(name)
+    goal, verified = oracle_goal(scene, inst, cell, body), False
+    if verify_view:
+        check = ViewCheck(scene, embodiment, start)
+        try:  # stances with room to turn first, then any the body reaches (a target behind a narrow gap)
+            found = oracle_standoff(scene, inst, [roomy, field], body, check)
+        finally:
+            check.close()
+        if found is not None:
+            goal, verified = found, True
     return {"start": (float(start[0]), float(start[1]), float(start[2])), "target": name, "shortest_path_m": ell,
-            "other_room": bool(other), "T_world_goal": oracle_goal(scene, inst, cell, body).tolist(),
+            "other_room": bool(other), "T_world_goal": goal.tolist(), "goal_verified": verified,
             "threshold": target_threshold(inst), "max_side": float((inst.aabb[1] - inst.aabb[0]).max()),
             "embodiment": embodiment}
 
@@ -328,7 +525,6 @@ def nav_episode_config(scene: str, scene_seed: int, drawn: dict, policy: str = "
 
     ``embodiment``: default the one ``drawn`` was drawn for (its shortest walk and oracle goal are that body's).
     """
-    from lime_sim.planning.result import PlanningConfig
     from lime_sim.tasks.config import Component, EpisodeConfig, StopConfig, StrategyConfig
 
     drawn_for = drawn.get("embodiment", "legged_arm")
@@ -358,9 +554,8 @@ def nav_episode_config(scene: str, scene_seed: int, drawn: dict, policy: str = "
                                                       "camera_path": body.camera_path})],
         stop=StopConfig(max_steps=steps, budget=budget, stop_on_success=True, honour_policy_stop=True),
         strategy=StrategyConfig(name=strategy, feasibility=True, max_attempts=3),
-        # long walks: an asymptotically optimal base planner (BIT*, 1.5 s) instead of RRT-Connect's first path;
-        # on 7 oracle episodes it raised SPL from 0.46 to 0.53 at the same SR and time (see the report)
-        planning=PlanningConfig(base_planner="BITstar", base_time_s=1.5),
+        # iteration-limited planning on the conservative grid, exact re-check (nav_planning's docstring)
+        planning=nav_planning(),
         recorders=recorders, render_stride=6 if gif else 0, **kw,
     )
 
@@ -368,10 +563,18 @@ def nav_episode_config(scene: str, scene_seed: int, drawn: dict, policy: str = "
 def heldout_episodes(n: int, seed: int = 0, preset: str = "apartment", min_m: float = 3.0, max_m: float = 10.0,
                      split: str = "test", offset: int = 0, max_tries: int = 4,
                      embodiment: str = "legged_arm") -> list[tuple[int, dict]]:
-    """``n`` (scene seed, drawn episode) pairs on held-out scenes of ``split`` (seeds without a fitting target are skipped)."""
+    """``n`` (scene seed, drawn episode) pairs on held-out scenes of ``split`` (seeds without a fitting target are skipped).
+
+    Drawn once per process for the same arguments (a table draws the same episodes for every policy).
+    """
+    import copy
+
     from lime_sim.world.catalog import load_scene
     from lime_sim.world.splits import split_seeds
 
+    key = (n, seed, preset, min_m, max_m, split, offset, max_tries, embodiment)
+    if key in _DRAWN:
+        return copy.deepcopy(_DRAWN[key])
     out = []
     for s in split_seeds(split, n * max_tries, offset):
         sc = load_scene(preset, s)
@@ -379,8 +582,14 @@ def heldout_episodes(n: int, seed: int = 0, preset: str = "apartment", min_m: fl
         if d is not None:
             out.append((s, d))
         if len(out) == n:
+            if len(_DRAWN) > 8:
+                _DRAWN.clear()
+            _DRAWN[key] = copy.deepcopy(out)
             return out
     raise ValueError(f"only {len(out)} of {n} held-out {preset!r} scenes had a target {min_m}–{max_m} m away")
+
+
+_DRAWN: dict[tuple, list[tuple[int, dict]]] = {}
 
 
 def nav_run_config(n: int = 10, seed: int = 0, policy: str = "oracle", policy_params: dict | None = None,
@@ -430,5 +639,6 @@ def nav_table_markdown(rows: dict[str, dict]) -> str:
     return head + body
 
 
-__all__ = ["NAV_BODIES", "GeodesicField", "NavBody", "NavigationMetric", "draw_episode", "footprint_clearance", "geodesic_from", "heldout_episodes",
-           "nav_body", "nav_episode_config", "nav_run_config", "nav_table", "nav_table_markdown", "shortest_path_to_target"]
+__all__ = ["NAV_BODIES", "GeodesicField", "NavBody", "NavigationMetric", "ViewCheck", "draw_episode", "footprint_clearance", "geodesic_from",
+           "heldout_episodes", "nav_body", "nav_episode_config", "nav_occupancy", "nav_planning", "nav_run_config", "nav_table",
+           "nav_table_markdown", "oracle_standoff", "shortest_path_to_target"]

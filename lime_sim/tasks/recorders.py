@@ -52,23 +52,38 @@ class StepsRecorder:
 @RECORDERS.register("frames")
 @dataclass
 class FramesRecorder:
-    """``frames/step_XXX.png``: the full-resolution hand-camera frame after every step (and the start)."""
+    """``frames/step_XXX.png``: the full-resolution hand-camera frame after every step (and the start).
+
+    ``depth``: also ``frames/depth_XXX.png``, the depth as 16-bit millimetres (0: no return), for
+    ``lime-sim view``.
+    """
+
+    depth: bool = False
 
     def reset(self, ctx) -> None:
         os.makedirs(os.path.join(ctx.out_dir, "frames"), exist_ok=True)
 
-    def write(self, ctx, k: int, rgb: np.ndarray) -> None:
+    def write(self, ctx, k: int, rgb: np.ndarray, depth: np.ndarray | None = None) -> None:
         import imageio.v3 as iio
 
         iio.imwrite(os.path.join(ctx.out_dir, "frames", f"step_{k:03d}.png"), rgb)
+        if self.depth and depth is not None:
+            iio.imwrite(os.path.join(ctx.out_dir, "frames", f"depth_{k:03d}.png"), depth_mm(depth))
 
     def on_step(self, ctx, step, obs, path_frames) -> None:
         if step.step == 1 and ctx.start_rgb is not None:
-            self.write(ctx, 0, ctx.start_rgb)
-        self.write(ctx, step.step, obs.rgb)
+            self.write(ctx, 0, ctx.start_rgb, ctx.start_depth)
+        self.write(ctx, step.step, obs.rgb, obs.depth)
 
     def finish(self, ctx, result) -> dict:
         return {"frames": "frames"}
+
+
+def depth_mm(depth: np.ndarray) -> np.ndarray:
+    """(H, W) float metres → uint16 millimetres; no return, non-finite or beyond 65.5 m → 0."""
+    d = np.nan_to_num(np.asarray(depth, dtype=np.float64), nan=0.0, posinf=0.0, neginf=0.0)
+    mm = np.round(d * 1000.0)
+    return np.where((mm > 0) & (mm <= 65535), mm, 0).astype(np.uint16)
 
 
 def _resize(rgb: np.ndarray, width: int) -> np.ndarray:

@@ -40,6 +40,8 @@ class StepRecord:
     eligible: bool = True
     clearance_m: float = float("inf")
     camera_path_m: float = 0.0
+    #: (k, 3) camera centres (world) along the executed path, the start first (empty: no motion was planned)
+    camera_path: np.ndarray = field(default_factory=lambda: np.zeros((0, 3)))
     base_path: np.ndarray = field(default_factory=lambda: np.zeros((0, 3)))
     base_xy_yaw: tuple[float, float, float] | None = None
     success: bool = False
@@ -65,7 +67,8 @@ class StepRecord:
             "planner_status": self.planner_status, "attempts": self.attempts, "moved": self.moved,
             "cost": self.cost, "cum_cost": self.cum_cost, "eligible": self.eligible,
             "clearance_m": None if not np.isfinite(self.clearance_m) else float(self.clearance_m),
-            "camera_path_m": self.camera_path_m, "base_path": np.asarray(self.base_path).round(6).tolist(),
+            "camera_path_m": self.camera_path_m, "camera_path": np.asarray(self.camera_path).round(4).tolist(),
+            "base_path": np.asarray(self.base_path).round(6).tolist(),
             "base_xy_yaw": None if self.base_xy_yaw is None else [float(v) for v in self.base_xy_yaw],
             "success": self.success, "judge": self.judge, "policy_stop": self.policy_stop, "timing": self.timing,
         }

@@ -42,7 +42,7 @@ class RunConfig(BaseModel):
 
     task: str = "run"
     seed: int = 0
-    episodes: int = Field(1, ge=1)
+    episodes: int = Field(1, ge=1, le=100_000)
     vary_scene_seed: bool = Field(False, description="Episode i uses scene seed episode.scene_seed + i.")
     episode: EpisodeConfig = Field(default_factory=EpisodeConfig)
     overrides: list[dict[str, Any]] = Field(

@@ -1,14 +1,21 @@
 """Object scanning: repeated LIME queries with novelty-biased selection, fused into a TSDF.
 
 The scan is the one loop configured with: a fixed intent ("look at the object from a different
-angle"), ``K`` samples per step (default 8), the ``novelty`` strategy, the legged robot, a stop
-after ``N`` views (default 12) or when the budget is spent, and two plug-ins defined here:
+angle"), ``K`` samples per step (default 8), the ``novelty`` strategy, the legged robot, and a scan
+budget of its own (stop rule ``scan``): ``N`` views (default 12, the start view included) and,
+optionally, a path length (camera or base, metres). The benchmark's motion budget (cost ≤ 60) does not
+bound a scan: the cost is still recorded per view, never used to stop or to judge. Plug-ins defined here:
 
 * judge ``scan_coverage`` fuses every hand-camera RGB-D frame (cropped to the target's region) into
   an Open3D TSDF and reports coverage / accuracy / F-score at τ and Chamfer-L1 against the target's
-  ground-truth surface after each view; success = coverage at 2 cm ≥ ``success_coverage``;
+  ground-truth surface after each view; success = coverage at 2 cm ≥ ``success_coverage``. It keeps,
+  per view, the camera and base path of that view's move and what moved (``arm``/``body`` with the
+  base's stance held, ``walk``, or ``stay``), and with ``short_moves`` asks the robot to reach a target
+  without walking when it can (the legged robot's ``SolverConfig.short_moves``);
+* stop rule ``scan``: the view limit, the judge's path limit (``max_path_m``), the policy's stop signal;
 * recorder ``recon`` writes the reconstructed point cloud (``recon/cloud.ply``), mesh
-  (``recon/mesh.ply``), a picture of the cloud, the coverage-per-view curve and ``recon/metrics.json``.
+  (``recon/mesh.ply``), a picture of the cloud, the coverage-per-view curve and ``recon/metrics.json``
+  (with ``views``, also the growing cloud after every step, ``recon/views/cloud_XXX.ply``).
 """
 
 from __future__ import annotations
@@ -21,12 +28,17 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from lime_sim.observation import Observation
-from lime_sim.tasks.components import JUDGES, EpisodeContext
+from lime_sim.tasks.components import JUDGES, STOP_RULES, EpisodeContext
 from lime_sim.tasks.recorders import RECORDERS
 
 DEFAULT_SCAN_INTENT = "look at the object from a different angle"
 COVERAGE_TAUS = (0.01, 0.02)
 STANCE_DISTANCES = (1.05, 1.25, 1.5, 1.8)
+#: views of a scan by default (the start view included)
+SCAN_VIEWS = 12
+#: the scan's StopConfig.budget: motion cost is recorded per view but never bounds a scan (views and path do)
+SCAN_COST_UNBOUNDED = 1e6
+PATH_KINDS = ("camera", "base")
 
 
 class UnknownTargetError(ValueError):
@@ -60,6 +72,29 @@ class ScanState:
     crop: tuple[np.ndarray, np.ndarray]
     curve: list[dict] = field(default_factory=list)
     integrate_ms: list[float] = field(default_factory=list)
+    #: each robot's body height and pitch at its last view (what ``move_kind`` compares; a team shares the state)
+    bodies: dict = field(default_factory=dict)
+
+
+def base_path_length(base_path) -> float:
+    """Length (metres) of a step's SE(2) base path, translation only (as the ``path`` metric counts it)."""
+    bp = np.asarray(base_path)
+    return float(np.linalg.norm(np.diff(bp[:, :2], axis=0), axis=1).sum()) if len(bp) > 1 else 0.0
+
+
+def move_kind(step, body_changed: bool = False) -> str:
+    """What a step moved: ``walk`` (the base travelled), ``arm`` / ``body`` (the stance held: the arm alone, or
+    the body's height / pitch too), ``stay`` (nothing could be planned)."""
+    if not step.moved:
+        return "stay"
+    if len(np.asarray(step.base_path)) > 1:
+        return "walk"
+    return "body" if body_changed else "arm"
+
+
+def _body(robot) -> tuple:
+    state = getattr(robot, "state", None)
+    return (getattr(state, "height", None), getattr(state, "pitch", None))
 
 
 @JUDGES.register("scan_coverage")
@@ -71,6 +106,12 @@ class ScanCoverage:
     success_coverage: float = 0.8  # at τ = 2 cm
     gt_points: int = 20000
     eval_every: int = 1
+    #: the scan's optional path budget (metres of ``path_of`` path): the scan stops after the move that reaches it
+    #: (that move's view still counts: a path is known only once planned); None: views alone bound the scan
+    max_path_m: float | None = None
+    path_of: str = "camera"
+    #: ask the robot for arm-only / body-only moves when they reach the target (robots that offer it)
+    short_moves: bool = True
     #: set by :func:`scan_episode_config` (``no_stance="record"``) when the scan cannot start: the episode
     #: then fails at once with this message (a recorded failure of a multi-episode run, not a crash)
     setup_error: str | None = None
@@ -78,6 +119,10 @@ class ScanCoverage:
     def __post_init__(self) -> None:
         if self.setup_error:
             raise NoStanceError(self.setup_error)
+        if self.path_of not in PATH_KINDS:
+            raise ValueError(f"scan_coverage: path_of must be one of {', '.join(PATH_KINDS)}, got {self.path_of!r}")
+        if self.max_path_m is not None and not self.max_path_m > 0:
+            raise ValueError(f"scan_coverage: max_path_m must be > 0 (or None), got {self.max_path_m}")
 
     def _integrate(self, ctx: EpisodeContext, obs: Observation) -> None:
         st: ScanState = ctx.scan  # type: ignore[attr-defined]
@@ -87,7 +132,7 @@ class ScanCoverage:
         st.integrate_ms.append((time.perf_counter() - t0) * 1e3)
         st.volume.integrate(obs.depth, obs.K, obs.T_world_cam)  # type: ignore[attr-defined]
 
-    def _eval(self, ctx: EpisodeContext, view: int, step=None) -> dict:
+    def _eval(self, ctx: EpisodeContext, view: int, step=None, move: str = "start") -> dict:
         from lime_sim.recon.metrics import recon_metrics
 
         st: ScanState = ctx.scan  # type: ignore[attr-defined]
@@ -97,10 +142,16 @@ class ScanCoverage:
         done = [*ctx.steps, step] if step is not None else list(ctx.steps)
         cum = done[-1].cum_cost if done else 0.0
         path = float(sum(s.camera_path_m for s in done))
+        base = float(sum(base_path_length(s.base_path) for s in done))
+        last = done[-1] if done else None
+        per_view = {"move": move,
+                    "step_camera_path_m": float(last.camera_path_m) if last is not None else 0.0,
+                    "step_base_path_m": base_path_length(last.base_path) if last is not None else 0.0}
+        spent = self.max_path_m is not None and (path if self.path_of == "camera" else base) >= self.max_path_m - 1e-9
         d = {"view": view, "coverage@1cm": m.coverage[0], "coverage@2cm": m.coverage[1], "accuracy@1cm": m.accuracy[0],
              "accuracy@2cm": m.accuracy[1], "fscore@1cm": m.fscore[0], "fscore@2cm": m.fscore[1],
              "chamfer_l1_m": m.chamfer_l1 if np.isfinite(m.chamfer_l1) else None, "points": m.n_points,
-             "cum_cost": cum, "camera_path_m": path}
+             "cum_cost": cum, "camera_path_m": path, "base_path_m": base, **per_view, "path_spent": bool(spent)}
         st.curve.append(d)
         return d
 
@@ -118,14 +169,58 @@ class ScanCoverage:
         vol = VisibilityVolume(crop[0] - 0.05, crop[1] + 0.05, voxel=max(0.01, side / 25))
         ctx.scan = ScanState(TSDFFusion(cfg), vol, instance_gt_points(inst, self.gt_points), crop)  # type: ignore[attr-defined]
         ctx.obs_extras["scan_volume"] = vol
+        if self.short_moves:
+            _prefer_short_moves(ctx.robot)
+        ctx.scan.bodies[id(ctx.robot)] = _body(ctx.robot)  # type: ignore[attr-defined]
         self._integrate(ctx, obs)
         d = self._eval(ctx, 1)
         return {**d, "success": d["coverage@2cm"] >= self.success_coverage}
 
     def update(self, ctx: EpisodeContext, obs: Observation, step) -> dict:
+        st: ScanState = ctx.scan  # type: ignore[attr-defined]
+        body, prev = _body(ctx.robot), st.bodies.get(id(ctx.robot))
+        changed = prev is not None and None not in body and None not in prev and not np.allclose(prev, body)
+        st.bodies[id(ctx.robot)] = body
+        move = move_kind(step, changed)
         self._integrate(ctx, obs)
-        d = self._eval(ctx, len(ctx.steps) + 2, step)
+        d = self._eval(ctx, len(ctx.steps) + 2, step, move)
         return {**d, "success": d["coverage@2cm"] >= self.success_coverage}
+
+
+def _prefer_short_moves(robot) -> None:
+    """Turn on the robot's short-move preference when its solver offers one (the legged robot's does)."""
+    import dataclasses
+
+    solver = getattr(robot, "solver", None)
+    if dataclasses.is_dataclass(solver) and not isinstance(solver, type) \
+            and "short_moves" in {f.name for f in dataclasses.fields(solver)}:
+        robot.solver = dataclasses.replace(solver, short_moves=True)
+
+
+@STOP_RULES.register("scan")
+@dataclass
+class ScanStop:
+    """The scan's own budget: ``max_steps`` moves (views − 1), the judge's path limit (``path_spent``) or the
+    policy's stop signal; ``budget`` (the motion cost) is recorded by the runner but never stops a scan."""
+
+    max_steps: int = SCAN_VIEWS - 1
+    budget: float = SCAN_COST_UNBOUNDED
+    stop_on_success: bool = False
+    honour_policy_stop: bool = True
+
+    def reset(self, ctx: EpisodeContext) -> None:
+        pass
+
+    def should_stop(self, ctx: EpisodeContext, step, success_so_far: bool) -> str | None:
+        if step.judge.get("path_spent"):
+            return "path_budget"
+        if self.stop_on_success and success_so_far:
+            return "success"
+        if self.honour_policy_stop and step.policy_stop:
+            return "policy_stop"
+        if step.step >= self.max_steps:
+            return "max_steps"
+        return None
 
 
 def views_to(curve: list[dict], level: float, key: str = "coverage@2cm") -> dict | None:
@@ -139,16 +234,27 @@ def views_to(curve: list[dict], level: float, key: str = "coverage@2cm") -> dict
 @RECORDERS.register("recon")
 @dataclass
 class ReconRecorder:
-    """Writes the reconstruction and its metrics into ``<episode>/recon/``."""
+    """Writes the reconstruction and its metrics into ``<episode>/recon/``.
+
+    ``views``: also the cloud fused so far after every step, ``recon/views/cloud_XXX.ply`` (what
+    ``lime-sim view`` shows growing).
+    """
 
     picture: bool = True
+    views: bool = False
 
     def reset(self, ctx) -> None:
         self.dir = os.path.join(ctx.out_dir, "recon")
         os.makedirs(self.dir, exist_ok=True)
 
     def on_step(self, ctx, step, obs, path_frames) -> None:
-        pass
+        from lime_sim.recon.export import write_point_cloud
+
+        st: ScanState | None = getattr(ctx, "scan", None)
+        if not self.views or st is None:
+            return
+        pts, cols = st.fusion.point_cloud(st.crop)  # type: ignore[attr-defined]
+        write_point_cloud(os.path.join(self.dir, "views", f"cloud_{step.step:03d}.ply"), pts, cols)
 
     def finish(self, ctx, result) -> dict:
         from lime_sim.recon.export import write_mesh, write_point_cloud
@@ -172,6 +278,8 @@ class ReconRecorder:
             # whole scanning steps (policy + selection + planning + motion + capture + fusion); the step
             # records on disk omit timings (determinism), so the distribution is kept here
             "step_ms": _stats([s.timing.get("step_ms") for s in ctx.steps]),
+            # what each view's move took: arm / body (stance held), walk, stay
+            "moves": {k: sum(1 for p in st.curve[1:] if p.get("move") == k) for k in ("arm", "body", "walk", "stay")},
         }
         with open(os.path.join(self.dir, "metrics.json"), "w") as fh:
             json.dump(summary, fh, indent=1)
@@ -187,6 +295,7 @@ class ReconRecorder:
             "views_to_90": (summary["to_90"] or {}).get("views"), "path_to_80_m": (summary["to_80"] or {}).get("camera_path_m"),
             "path_to_90_m": (summary["to_90"] or {}).get("camera_path_m"),
             "cost_to_80": (summary["to_80"] or {}).get("cum_cost"), "cost_to_90": (summary["to_90"] or {}).get("cum_cost"),
+            "views": final.get("view"), "moves": summary["moves"],
         })
         return out
 
@@ -216,12 +325,12 @@ def coverage_png(path: str, curves: dict[str, list[list[dict]]], x: str = "view"
             ax.plot(xs, m, marker="o", ms=3, label=name)
             ax.fill_between(xs, m - s, m + s, alpha=0.2)
         else:
-            grid = np.linspace(0, max(r[-1][x] for r in runs) + 1e-6, 50)
-            ys = np.array([np.interp(grid, [p[x] for p in r], [p[key] for p in r]) for r in runs])
+            grid = np.linspace(0, max(r[-1].get(x, 0.0) for r in runs) + 1e-6, 50)
+            ys = np.array([np.interp(grid, [p.get(x, 0.0) for p in r], [p[key] for p in r]) for r in runs])
             m, s = ys.mean(axis=0), ys.std(axis=0)
             ax.plot(grid, m, label=name)
             ax.fill_between(grid, m - s, m + s, alpha=0.2)
-    ax.set_xlabel("views" if x == "view" else "camera path length [m]")
+    ax.set_xlabel({"view": "views", "base_path_m": "base path length [m]"}.get(x, "camera path length [m]"))
     ax.set_ylabel(key)
     ax.set_ylim(0, 1)
     ax.grid(alpha=0.3)
@@ -273,10 +382,20 @@ def scan_start(scene, target_name: str, seed: int = 0, distances: tuple[float, .
 
 
 def scan_episode_config(scene: str = "studio", scene_seed: int = 0, target: str = "teddy bear", policy: str = "lime",
-                        policy_params: dict | None = None, strategy: str = "novelty", views: int = 12, samples: int = 8,
+                        policy_params: dict | None = None, strategy: str = "novelty", views: int = SCAN_VIEWS, samples: int = 8,
                         intent: str = DEFAULT_SCAN_INTENT, seed: int = 0, embodiment: str = "legged_arm",
-                        renderer: str = "auto", gif: bool = True, backend: str = "pybullet", no_stance: str = "raise"):
+                        renderer: str = "auto", gif: bool = True, backend: str = "pybullet", no_stance: str = "raise",
+                        replay: bool = False, max_path_m: float | None = None, path_of: str = "camera",
+                        short_moves: bool = True):
     """The EpisodeConfig of one scan (the scanning task is this configuration of the loop).
+
+    The scan's budget: ``views`` (the start view included) and, when given, ``max_path_m`` metres of
+    ``path_of`` (``camera`` or ``base``) path; the benchmark's motion cost is recorded, never a limit.
+    ``short_moves``: the robot reaches a target without walking when its arm (or its body's height and
+    pitch) can.
+
+    ``replay``: also record what ``lime-sim view`` replays: every frame with its depth
+    (``frames/``) and the growing cloud after every step (``recon/views/``).
 
     An unknown ``target`` raises :class:`UnknownTargetError`. When no free stance exists near it,
     ``no_stance="raise"`` raises :class:`NoStanceError`; ``"record"`` (multi-episode runs such as a
@@ -290,7 +409,10 @@ def scan_episode_config(scene: str = "studio", scene_seed: int = 0, target: str 
         raise ValueError(f"no_stance must be 'raise' or 'record', got {no_stance!r}")
     sc = load_scene(scene, scene_seed)
     inst = scan_target(sc, target)
-    judge = Component(name="scan_coverage")
+    jp: dict = {} if short_moves else {"short_moves": False}
+    if max_path_m is not None:
+        jp.update(max_path_m=float(max_path_m), path_of=path_of)
+    judge = Component(name="scan_coverage", params=jp)
     start_look_at: tuple[float, ...] | None = tuple(float(v) for v in inst.center)
     try:
         x, y, yaw = scan_start(sc, target, seed)
@@ -298,12 +420,15 @@ def scan_episode_config(scene: str = "studio", scene_seed: int = 0, target: str 
         if no_stance == "raise":
             raise
         # the episode fails while its judge is built, right after the robot is placed: any pose will do
-        judge = Component(name="scan_coverage", params={"setup_error": str(e)})
+        judge = Component(name="scan_coverage", params={**jp, "setup_error": str(e)})
         x, y, yaw = (*sc.spec.robots[0].pose,) if sc.spec.robots else (float(inst.center[0]), float(inst.center[1]), 0.0)
         start_look_at = None
-    recorders = [Component(name="steps"), Component(name="topdown"), Component(name="recon")]
+    recorders = [Component(name="steps"), Component(name="topdown"),
+                 Component(name="recon", params={"views": True} if replay else {})]
     if gif:
         recorders.insert(1, Component(name="gif"))
+    if replay:
+        recorders.append(Component(name="frames", params={"depth": True}))
     return EpisodeConfig(
         task="scan", run_seed=seed, scene=scene, scene_seed=scene_seed, embodiment=embodiment,
         start=(x, y, yaw), start_look_at=start_look_at, renderer=renderer, backend=backend,
@@ -312,7 +437,7 @@ def scan_episode_config(scene: str = "studio", scene_seed: int = 0, target: str 
         target_standoff_m=max(0.6, 2.2 * float((inst.aabb[1] - inst.aabb[0]).max())),
         judge=judge,
         metrics=[Component(name="path"), Component(name="planning"), Component(name="clearance")],
-        stop=StopConfig(max_steps=max(1, views - 1), stop_on_success=False),
+        stop=StopConfig(name="scan", max_steps=max(1, views - 1), budget=SCAN_COST_UNBOUNDED, stop_on_success=False),
         strategy=StrategyConfig(name=strategy, feasibility=True, max_attempts=4),
         recorders=recorders,
     )

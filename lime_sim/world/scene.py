@@ -198,11 +198,34 @@ class Scene:
         d, _ = self.kdtree().query(np.asarray(points, dtype=np.float64).reshape(-1, 3))
         return d
 
-    def occupancy(self, resolution: float = 0.05, band: tuple[float, float] = (0.05, 1.0)) -> OccupancyGrid:
-        """Occupancy grid of everything intersecting the height ``band`` (cached)."""
-        key = ("occ", resolution, band)
+    def occupancy(self, resolution: float = 0.05, band: tuple[float, float] = (0.05, 1.0), conservative: bool = False) -> OccupancyGrid:
+        """Occupancy grid of everything intersecting the height ``band`` (cached).
+
+        The default (cell centres inside a footprint, band 0.05–1.0 m) is the grid the scene generator
+        accepts scenes with and the benchmark draws from; it can miss thin parts (a lamp's pole) and
+        low ones (its base). ``conservative=True`` marks every cell a footprint touches
+        (:func:`lime_sim.world.footprints.conservative_grid`): the grid to plan a body on, with
+        ``band`` the heights it sweeps (:data:`~lime_sim.world.footprints.BODY_BAND`).
+        """
+        key = ("occ", resolution, tuple(band), conservative)
         if key not in self._cache:
-            self._cache[key] = _rasterize(self, resolution, band)
+            if conservative:
+                from lime_sim.world.footprints import conservative_grid
+
+                self._cache[key] = conservative_grid(self, self.floor_shapes(band), resolution)
+            else:
+                self._cache[key] = _rasterize(self, resolution, band)
+        return self._cache[key]
+
+    def floor_shapes(self, band: tuple[float, float] | None = None):
+        """Exact footprints of the parts meeting ``band`` (default :data:`~lime_sim.world.footprints.BODY_BAND`;
+        :class:`~lime_sim.world.footprints.FloorShapes`, cached)."""
+        from lime_sim.world.footprints import BODY_BAND, floor_shapes
+
+        band = BODY_BAND if band is None else band
+        key = ("shapes", tuple(band))
+        if key not in self._cache:
+            self._cache[key] = floor_shapes(self, tuple(band))
         return self._cache[key]
 
 

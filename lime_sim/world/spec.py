@@ -256,7 +256,10 @@ def _check_yaml_budget(root: yaml.Node, source: str) -> None:
 
 def safe_load_yaml(text: str, source: str) -> object:
     """``yaml.safe_load`` with the scene limits: alias expansion and depth bounded, errors as SceneError."""
-    loader = yaml.SafeLoader(text)
+    try:
+        loader = yaml.SafeLoader(text)  # the reader refuses unprintable characters already here
+    except yaml.YAMLError as e:
+        raise SceneError(f"{source}: not valid YAML: {e}") from None
     try:
         node = loader.get_single_node()
         if node is None:

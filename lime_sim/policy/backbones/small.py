@@ -48,6 +48,18 @@ class SmallBackboneConfig:
     max_gain_tokens: int = 128
 
     def __post_init__(self) -> None:
+        # bounds first, so a damaged or hostile config cannot allocate a giant model
+        for name, lo, hi in (("image_width", 16, 4096), ("image_height", 16, 4096), ("patch", 4, 256), ("width", 8, 8192),
+                             ("depth", 1, 128), ("heads", 1, 256), ("max_intent_tokens", 1, 4096),
+                             ("max_gain_tokens", 1, 4096)):
+            v = getattr(self, name)
+            if isinstance(v, bool) or not isinstance(v, int) or not lo <= v <= hi:
+                raise ValueError(f"SmallBackboneConfig.{name} must be an integer in [{lo}, {hi}], got {v!r}")
+        if not isinstance(self.stem_channels, list) or not all(
+                isinstance(c, int) and not isinstance(c, bool) and 1 <= c <= 4096 for c in self.stem_channels):
+            raise ValueError(f"SmallBackboneConfig.stem_channels must be a list of integers in [1, 4096], got {self.stem_channels!r}")
+        if not isinstance(self.mlp_ratio, int | float) or not 0.25 <= self.mlp_ratio <= 16:
+            raise ValueError(f"SmallBackboneConfig.mlp_ratio must be a number in [0.25, 16], got {self.mlp_ratio!r}")
         n_down = round(math.log2(self.patch))
         if 2**n_down != self.patch:
             raise ValueError(f"SmallBackboneConfig.patch must be a power of two, got {self.patch}")

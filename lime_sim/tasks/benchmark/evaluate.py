@@ -170,10 +170,12 @@ def default_nogain_checkpoint() -> str:
 
 
 def policy_component(name: str, ckpt: str | None = None) -> dict:
-    """A policy spec; ``lime@PATH`` selects a checkpoint, ``lime`` the shipped one."""
-    if "@" in name:
-        name, ckpt = name.split("@", 1)
-    params = {"checkpoint": ckpt} if (name == "lime" and ckpt) else {}
+    """A policy spec; ``lime@PATH`` selects a checkpoint, ``lime`` the shipped one; ``remote@HOST:PORT`` a served policy."""
+    from lime_sim.policy.base import parse_policy_spec
+
+    name, params = parse_policy_spec(name)
+    if name == "lime" and ckpt and "checkpoint" not in params:
+        params = {"checkpoint": ckpt}
     return {"name": name, "params": params}
 
 
@@ -203,15 +205,11 @@ def validate_policies(policies: list[str]) -> None:
     if dup:
         raise EvaluateError(f"--policies lists {', '.join(dup)} more than once")
     for p in policies:
-        name, at, ckpt = p.partition("@")
+        name, _, ckpt = p.partition("@")
         try:
-            POLICIES.get(name)
+            POLICIES.get(p)  # the name, and an @ARG only where the policy takes one (lime, remote)
         except RegistryError as e:
             raise EvaluateError(f"--policies {p}: {e}") from None
-        if at and name != "lime":
-            raise EvaluateError(f"--policies {p}: only lime takes @CHECKPOINT_DIR")
-        if at and not ckpt:
-            raise EvaluateError(f"--policies {p}: empty checkpoint folder after '@'")
         if name == "lime":
             check_checkpoint(ckpt or None, f"--policies {p}")
 
@@ -245,7 +243,8 @@ def ablation_variants(policies: list[str], samples: int, strategy: str, nogain: 
                 out.append({"method": f"{lime} (n={n})", "policy": policy_component(lime), "n_samples": n,
                             "strategy": strategy, "group": "ablation", "setting": f"flow samples {n}"})
         for s in STRATEGIES.names():
-            if s != strategy:
+            # strategies that read what a task publishes (``needs``, e.g. the scan's volume) have nothing to read here
+            if s != strategy and not getattr(STRATEGIES.get(s), "needs", ()):
                 out.append({"method": f"{lime} ({s})", "policy": policy_component(lime), "n_samples": samples,
                             "strategy": s, "group": "ablation", "setting": f"selection {s}"})
     if nogain:

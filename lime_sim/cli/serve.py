@@ -1,0 +1,68 @@
+"""``lime-sim serve``: serve a registered policy over a websocket (see :mod:`lime_sim.serve`)."""
+
+from __future__ import annotations
+
+import typer
+
+
+def register(app: typer.Typer) -> None:
+    @app.command("serve")
+    def serve(
+        policy: str = typer.Option("lime", help="Policy to serve: any registered name; lime@CKPT_DIR picks a checkpoint."),
+        host: str = typer.Option("127.0.0.1", help="Interface to listen on (0.0.0.0: every interface; there is no authentication)."),
+        port: int = typer.Option(8765, min=0, max=65535, help="Port (0: any free port; the chosen one is printed)."),
+        threads: int = typer.Option(None, min=1, help="torch threads of the served policy (default: leave torch's setting). "
+                                    "Bit-equal results with a local run need the same thread count on both sides."),
+        max_mb: float = typer.Option(16.0, "--max-mb", min=0.001, help="Largest request in MiB (larger ones get error 413)."),
+        max_samples: int = typer.Option(1024, min=1, help="Largest n per request."),
+        max_side: int = typer.Option(4096, min=1, help="Largest image height or width in pixels."),
+        verbose: bool = typer.Option(False, "--verbose", help="Log every rejected request."),
+    ) -> None:
+        """Answer propose requests for POLICY on ws://HOST:PORT until interrupted (Ctrl-C).
+
+        Clients: `--policy remote@HOST:PORT` in any command, or lime_sim.serve.PolicyClient.
+        """
+        import logging
+
+        try:
+            import msgpack  # noqa: F401
+            import websockets  # noqa: F401
+        except ModuleNotFoundError as e:
+            typer.echo(f"error: `lime-sim serve` needs {e.name}: pip install 'lime-sim[serve]'", err=True)
+            raise typer.Exit(2) from None
+        from lime_sim.policy.base import parse_policy_spec
+        from lime_sim.registry import RegistryError
+        from lime_sim.serve.server import READY, PolicyServer, ServeConfig
+
+        logging.basicConfig(level=logging.INFO if verbose else logging.WARNING, format="%(asctime)s %(name)s: %(message)s")
+        try:
+            name, params = parse_policy_spec(policy)
+        except RegistryError as e:
+            raise typer.BadParameter(str(e), param_hint="--policy") from None
+        if threads is not None:
+            if name == "lime":
+                params["threads"] = threads
+            else:
+                import torch
+
+                torch.set_num_threads(threads)
+        cfg = ServeConfig(host=host, port=port, max_bytes=int(max_mb * 2**20), max_samples=max_samples, max_side=max_side)
+        try:
+            server = PolicyServer.from_spec(name, cfg, **params)
+        except (OSError, ValueError, TypeError) as e:  # an unloadable checkpoint, a bad config
+            typer.echo(f"error: --policy {policy}: {e}", err=True)
+            raise typer.Exit(2) from None
+        server.spec = policy
+        try:
+            server.bind()
+        except OSError as e:
+            typer.echo(f"error: cannot listen on {host}:{port}: {e}", err=True)
+            raise typer.Exit(2) from None
+        h = server.hello()["policy"]
+        typer.echo(f"{READY}{server.address} ({policy}: name {h['name']}, reads {', '.join(h['fields'])}"
+                   f"{', privileged' if h['privileged'] else ''})")
+        try:
+            server.serve_forever()
+        except KeyboardInterrupt:
+            pass
+        typer.echo(f"lime-sim serve: stopped after {server.requests} requests ({server.errors} rejected or failed)", err=True)

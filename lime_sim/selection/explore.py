@@ -1,0 +1,77 @@
+"""``explore_then_mean``: navigation without a map, from what the robot has seen only.
+
+The paper navigates by repeating one target-directed intent and executing the mean of LIME's
+samples. Without a memory that walks in circles when the target is out of view: every step's mean
+points back to where the robot already looked. This strategy adds the smallest memory there is —
+the camera poses the robot has visited (``SelectionContext.visited``, its own trajectory):
+
+* **target not in view**: LIME's samples ordered by how far they lead from every visited place
+  (the horizontal distance from the sample's camera centre to the nearest visited one; ties: the
+  sample farther from the current camera), then their mean;
+* **target in view**: the paper's mean (then the samples nearest it), as in :class:`~.strategies.Mean`.
+
+"In view" is the policy's own belief: LIME's target pointer (``SelectionContext.policy_info
+["pointer"]["not_in_view"]`` below ``in_view_below``). A policy without a pointer is judged by its
+samples' agreement instead: samples whose camera centres lie within ``agree_m`` of their mean (on
+average) count as a policy that sees where to go. Nothing privileged is read: no target pose, mesh,
+segmentation or map — only LIME's samples, what LIME said about its input image, and where the robot
+has been.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from lime_sim.geometry.se3 import mean_pose
+from lime_sim.selection.strategies import STRATEGIES, Choice, Mean, SelectionContext
+
+
+@STRATEGIES.register("explore_then_mean")
+@dataclass
+class ExploreThenMean:
+    """LIME's samples leading away from visited places until the target is in view, then their mean."""
+
+    name: str = "explore_then_mean"
+    in_view_below: float = 0.5  # the pointer's not_in_view probability under which the target counts as in view
+    agree_m: float = 0.35  # without a pointer: mean distance of the samples' camera centres to their mean
+    s_t: float = 0.5
+    s_theta: float = float(np.pi / 4)
+
+    def __post_init__(self) -> None:
+        if not 0.0 <= self.in_view_below <= 1.0:
+            raise ValueError(f"explore_then_mean: in_view_below must be in [0, 1], got {self.in_view_below}")
+        if not (np.isfinite(self.agree_m) and self.agree_m >= 0):
+            raise ValueError(f"explore_then_mean: agree_m must be ≥ 0, got {self.agree_m}")
+
+    def target_in_view(self, T_world_samples: np.ndarray, ctx: SelectionContext) -> tuple[bool, str]:
+        """The policy's belief that the target is in view, and what it was read from."""
+        ptr = ctx.policy_info.get("pointer") if isinstance(ctx.policy_info, dict) else None
+        if isinstance(ptr, dict) and "not_in_view" in ptr:
+            p = float(ptr["not_in_view"])
+            return p < self.in_view_below, f"pointer not-in-view {p:.2f}"
+        P = np.asarray(T_world_samples)[:, :3, 3]
+        spread = float(np.linalg.norm(P - P.mean(axis=0), axis=1).mean())
+        return spread <= self.agree_m, f"sample spread {spread:.2f} m"
+
+    def rank(self, T_world_samples: np.ndarray, ctx: SelectionContext) -> list[Choice]:
+        seen, why = self.target_in_view(T_world_samples, ctx)
+        if seen:
+            out = Mean(s_t=self.s_t, s_theta=self.s_theta).rank(T_world_samples, ctx)
+            for c in out:
+                c.reason = f"target in view ({why}): {c.reason}"
+            return out
+        P = np.asarray(T_world_samples)[:, :3, 3]
+        visited = [np.asarray(v)[:3, 3] for v in ctx.visited] or [np.asarray(ctx.T_world_cam)[:3, 3]]
+        V = np.stack(visited)
+        away = np.linalg.norm(P[:, None, :2] - V[None, :, :2], axis=-1).min(axis=1)
+        ahead = np.linalg.norm(P[:, :2] - np.asarray(ctx.T_world_cam)[:2, 3], axis=1)
+        order = sorted(range(len(P)), key=lambda i: (-round(float(away[i]), 6), -float(ahead[i]), i))
+        out = [Choice(T_world_samples[i].copy(), i, f"exploring ({why}): {away[i]:.2f} m from visited places"
+                      + ("" if k == 0 else f" (fallback #{k})"), float(away[i])) for k, i in enumerate(order)]
+        out.append(Choice(mean_pose(T_world_samples), None, f"exploring ({why}): fallback mean of {len(P)} samples", 0.0))
+        return out
+
+
+__all__ = ["ExploreThenMean"]

@@ -1,0 +1,45 @@
+"""``explore_then_mean``: away from visited places until the policy sees the target, then the paper's mean."""
+
+import numpy as np
+import pytest
+
+from lime_sim.geometry.se3 import camera_pose
+from lime_sim.selection import SelectionContext, make_strategy
+
+
+def cam(x, y, yaw_deg=0.0, z=1.5):
+    return camera_pose([x, y, z], yaw=np.deg2rad(yaw_deg))
+
+
+def _ctx(visited, info=None):
+    return SelectionContext(visited[-1], list(visited), np.random.default_rng(0), {}, info or {})
+
+
+def test_out_of_view_prefers_the_sample_leading_away_from_visited_places():
+    visited = [cam(0, 0), cam(1, 0), cam(2, 0)]  # walked along +x, now at (2, 0)
+    S = np.stack([cam(1.2, 0.2, 180), cam(2.0, 1.5, 90), cam(3.0, 0.0)])  # back, sideways, onward
+    r = make_strategy("explore_then_mean").rank(S, _ctx(visited, {"pointer": {"not_in_view": 0.9, "u": 0.5, "v": 0.5}}))
+    assert r[0].index in (1, 2) and r[0].index != 0  # never back to where it has been
+    assert [c.index for c in r][-2:] == [0, None]  # the way back last but one, the mean last
+    assert "exploring" in r[0].reason and "pointer not-in-view 0.90" in r[0].reason
+
+
+def test_in_view_is_the_papers_mean():
+    visited = [cam(0, 0), cam(1, 0)]
+    S = np.stack([cam(1.5, 0.1), cam(1.7, -0.1), cam(1.6, 0.0)])
+    r = make_strategy("explore_then_mean").rank(S, _ctx(visited, {"pointer": {"not_in_view": 0.1}}))
+    m = make_strategy("mean").rank(S, _ctx(visited))
+    assert r[0].index is None and "target in view" in r[0].reason
+    np.testing.assert_allclose(r[0].T_world_target, m[0].T_world_target)
+    assert [c.index for c in r] == [c.index for c in m]
+
+
+def test_without_a_pointer_sample_agreement_decides():
+    visited = [cam(0, 0)]
+    tight = np.stack([cam(1.0, 0.05), cam(1.05, -0.05), cam(0.95, 0.0)])
+    loose = np.stack([cam(1.0, 2.0, 90), cam(1.0, -2.0, -90), cam(-1.5, 0.0, 180)])
+    s = make_strategy("explore_then_mean")
+    assert s.target_in_view(tight, _ctx(visited))[0]
+    assert not s.target_in_view(loose, _ctx(visited))[0]
+    with pytest.raises(ValueError, match="in_view_below"):
+        make_strategy("explore_then_mean", in_view_below=1.5)
