@@ -108,8 +108,10 @@ def test_nbv_own_needs_no_target_and_privileged_flags(seen_box):
     prop = make_policy("nbv_own").propose(_obs(T, {"scan_volume": vol}), "scan it", 3, np.random.default_rng(0))
     best = T @ prop.T_cam_target[0]
     assert best[0, 3] > inst.center[0]  # the best view is on the unseen (+x) side
-    with pytest.raises(ValueError, match="own volume"):
-        make_policy("nbv_own").propose(_obs(T, {"target": {"center": inst.center}}), "scan it", 2, np.random.default_rng(0))
+    # without a volume it circles what the camera looks at, and never reads a target it is handed
+    a = make_policy("nbv_own").propose(_obs(T, {"target": {"center": inst.center}}), "scan it", 2, np.random.default_rng(0))
+    b = make_policy("nbv_own").propose(_obs(T, {}), "scan it", 2, np.random.default_rng(0))
+    np.testing.assert_array_equal(a.T_cam_target, b.T_cam_target)
     assert POLICIES.get("nbv").privileged and POLICIES.get("orbit").privileged
     assert not getattr(POLICIES.get("nbv_own"), "privileged", False) and not getattr(POLICIES.get("lime"), "privileged", False)
 

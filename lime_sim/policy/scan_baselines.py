@@ -138,6 +138,27 @@ def _best_views(observation: Observation, vol, c: np.ndarray, r: float, azimuths
                     info={"gains": [int(g) for g, _, _ in cands[:n_samples]]})
 
 
+class _NoVolume:
+    """Stands in for a volume before the robot has one: every view gains nothing, so the nearest come first."""
+
+    def view_gain(self, *_: object) -> int:
+        return 0
+
+
+def _looked_at(observation: Observation) -> np.ndarray:
+    """The world point on the optical axis at the median valid depth of the image centre (1 m without depth)."""
+    T = np.asarray(observation.T_world_cam, dtype=np.float64)
+    d = 1.0
+    depth = observation.depth
+    if depth is not None:
+        h, w = depth.shape[:2]
+        c = np.asarray(depth[h // 3 : 2 * h // 3, w // 3 : 2 * w // 3], dtype=np.float64)
+        c = c[np.isfinite(c) & (c > 0.05)]
+        if c.size:
+            d = float(np.clip(np.median(c), 0.3, 5.0))
+    return T[:3, 3] + d * T[:3, 2]
+
+
 @POLICIES.register("nbv_own")
 @dataclass
 class OwnNBVPolicyConfig(PolicyConfig):
@@ -165,11 +186,12 @@ class OwnNBVPolicy:
         check_request(observation, intent, n_samples, rng)
         t0 = time.perf_counter()
         vol = observation.extras.get("scan_volume") if isinstance(observation.extras, dict) else None
-        if vol is None:
-            raise ValueError("nbv_own needs the robot's own volume, observation.extras['scan_volume'] (the scanning task's)")
+        cfg = self.config
+        if vol is None:  # nothing fused yet (or outside the scan task): circle what the camera looks at
+            return _best_views(observation, _NoVolume(), _looked_at(observation), cfg.min_radius_m, cfg.azimuths,
+                               cfg.elevations_deg, n_samples, rng, t0)
         occ = np.argwhere(vol.state == OCCUPIED)
         # the seen surface's centroid; before anything is seen, the middle of the scan region
         c = vol.lo + (occ.mean(axis=0) + 0.5) * vol.voxel if len(occ) else (vol.lo + vol.hi) / 2
-        cfg = self.config
         r = max(cfg.min_radius_m, cfg.radius_factor * float((vol.hi - vol.lo).max()))
         return _best_views(observation, vol, c, r, cfg.azimuths, cfg.elevations_deg, n_samples, rng, t0)
