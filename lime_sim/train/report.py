@@ -45,6 +45,12 @@ def _train_cmd(tcfg: dict) -> str:
         cmd += f" --gain-noise {m['gain_input_noise']:g}"
     if m.get("lambda_aux") is not None and m["lambda_aux"] != 0.5:
         cmd += f" --lambda-aux {m['lambda_aux']:g}"
+    if tcfg.get("mirror"):
+        cmd += f" --mirror {tcfg['mirror']:g}"
+    if tcfg.get("head", {}).get("global_last") is False and tcfg.get("backbone", {}).get("pointer", True):
+        cmd += " --no-global-pointer"
+    if tcfg.get("backbone_type", "small") != "small":
+        cmd += f" --backbone {tcfg['backbone_type']} --model-path {tcfg.get('model_path')}"
     b = tcfg.get("backbone", {})
     if b.get("stem") == "conv" and b.get("pointer") is False:
         cmd += " --legacy-backbone"
@@ -113,9 +119,16 @@ def write_report(ckpt: str, data: str, val_data: str | None = None, timings: str
     L = []
     a = L.append
     use_gain = cfg["architecture"].get("model", {}).get("use_gain", True)
+    from lime_sim.train.loop import portable_path as _pp
+
+    shipped_default = out_p.resolve().parent == (Path(__file__).resolve().parents[1] / "checkpoints" / "lime-small")
+    where = _pp(str(out_p.parent))
     if use_gain:
         a("# LIME-small: training report\n")
-        intro = "The default checkpoint of the `lime` policy (`lime_sim/checkpoints/lime-small/`), trained by this project's "
+        intro = ("The default checkpoint of the `lime` policy (`lime_sim/checkpoints/lime-small/`), trained by this project's "
+                 if shipped_default or out is None else
+                 f"A LIME-small checkpoint (`{where}/`, use it with `--policies lime@{where}`), "
+                 "trained by this project's ")
     else:
         a("# LIME-small w/o gain: training report\n")
         intro = ("The paper's 'w/o gain' ablation (no observation-gain tokens, no gain loss: the pose head is conditioned "
