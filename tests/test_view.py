@@ -297,3 +297,27 @@ def test_depth_and_frustum_helpers():
     assert len(s) == 5
     np.testing.assert_allclose(s[0], [[-1, -2, 2], [3, -2, 2], [3, 2, 2], [-1, 2, 2], [-1, -2, 2]])
     np.testing.assert_allclose(s[1], [[1, 0, 0], [-1, -2, 2]])
+
+
+def test_live_recording_of_a_run(tmp_path):
+    """``lime-sim run --rerun``: EPISODE/live.rrd is written while the episode runs; its camera poses, samples and
+    chosen targets equal the step records."""
+    out = tmp_path / "run"
+    r = CliRunner().invoke(app, ["run", "--policy", "random", "--scene", "studio", "--steps", "3", "--samples", "4",
+                                 "--renderer", "tiny", "--rerun", "--quiet", "--out", str(out)])
+    assert r.exit_code == 0, r.output
+    live = out / "episodes" / "ep_00000" / "live.rrd"
+    assert live.is_file()
+    rec = read_rrd(str(live))
+    steps = steps_of(str(out))
+    assert steps
+    cam = pose_at(rec["world/camera"])
+    assert sorted(s for s in cam if s is not None) == list(range(len(steps) + 1))
+    np.testing.assert_allclose(cam[0], steps[0]["T_world_cam_before"], atol=1e-5)
+    for st in steps:
+        np.testing.assert_allclose(cam[st["step"]], st["T_world_cam"], atol=1e-5)
+    origins = latest(rec["world/samples"], "Arrows3D:origins")
+    for st in steps:
+        np.testing.assert_allclose(np.asarray(origins[st["step"]]), np.asarray(st["T_world_samples"])[:, :3, 3], atol=1e-5)
+    images = {s for s, row in rec["world/camera/image"] if any(k.startswith("Image:") for k in row)}
+    assert images == set(range(len(steps) + 1))

@@ -180,6 +180,9 @@ def register(app: typer.Typer) -> None:
         resume: str = typer.Option(None, help="Finish an interrupted run folder with its own config.yaml (all options "
                                               "but --workers and --quiet are ignored)."),
         quiet: bool = typer.Option(False, "--quiet", help="No progress bars."),
+        rerun: bool = typer.Option(False, "--rerun", help="Record each episode live into EPISODE/live.rrd (Rerun; the "
+                                   "[viewer] extra), step by step as it runs. `lime-sim view RUN_DIR` writes the fuller "
+                                   "recording afterwards."),
     ) -> None:
         """Run episodes and write config.yaml, episodes.jsonl, pictures, summary.json and report.md.
 
@@ -236,6 +239,8 @@ def register(app: typer.Typer) -> None:
                         intent=Component(name="fixed", params={"text": intent}), judge=Component(name=judge),
                         stop=StopConfig(max_steps=steps), strategy=StrategyConfig(name=strategy, feasibility=not no_feasibility),
                     )
+                    if rerun:
+                        ep.recorders = [*ep.recorders, Component(name="rerun")]
                     rc = RunConfig(task="run", seed=seed, episodes=episodes, vary_scene_seed=vary_scene, episode=ep)
                 except ValidationError as e:
                     validation_error(e, RUN_FIELDS)

@@ -182,3 +182,71 @@ class TopdownRecorder:
         fig.savefig(os.path.join(ctx.out_dir, self.filename))
         plt.close(fig)
         return {"topdown": self.filename}
+
+
+@RECORDERS.register("rerun")
+@dataclass
+class RerunRecorder:
+    """``live.rrd``: a Rerun recording written *while* the episode runs (``--rerun`` on run commands). Per step,
+    on the ``step`` timeline: the camera pose and its frame (``world/camera``), every sampled and the chosen
+    camera pose (``world/samples``, ``world/chosen``), the executed camera path and the gain text.
+
+    ``spawn``: stream to a Rerun viewer this recorder starts instead of the file (needs a display).
+    ``lime-sim view RUN_DIR`` later writes the fuller recording (scene, reconstruction) from the records.
+    """
+
+    spawn: bool = False
+    file: str = "live.rrd"
+
+    def reset(self, ctx) -> None:
+        try:
+            import rerun as rr
+        except ImportError as e:  # pragma: no cover - depends on the environment
+            raise ImportError("the rerun recorder needs the [viewer] extra: pip install 'lime_sim[viewer]'") from e
+        self._rr = rr
+        cfg = ctx.config
+        self._rec = rr.RecordingStream(application_id="lime_sim", recording_id=f"live-ep{cfg.episode_id:05d}")
+        if self.spawn:
+            self._rec.spawn()
+        else:
+            self._rec.save(os.path.join(ctx.out_dir, self.file))
+        self._rec.log("world", rr.ViewCoordinates.RIGHT_HAND_Z_UP, static=True)
+        self._pinhole_logged = False
+
+    def _camera(self, rr, obs) -> None:
+        if not self._pinhole_logged:
+            intr = obs.intrinsics
+            self._rec.log("world/camera", rr.Pinhole(image_from_camera=intr.K, resolution=[intr.width, intr.height],
+                                                     camera_xyz=rr.ViewCoordinates.RDF, image_plane_distance=0.3),
+                          static=True)
+            self._pinhole_logged = True
+
+    def on_step(self, ctx, step, obs, path_frames) -> None:
+        rr, rec = self._rr, self._rec
+        self._camera(rr, obs)
+        if step.step == 1:
+            rec.set_time("step", sequence=0)
+            T0 = np.asarray(step.T_world_cam_before)
+            rec.log("world/camera", rr.Transform3D(translation=T0[:3, 3], mat3x3=T0[:3, :3]))
+            if ctx.start_rgb is not None:
+                rec.log("world/camera/image", rr.Image(ctx.start_rgb))
+        rec.set_time("step", sequence=step.step)
+        T = np.asarray(step.T_world_cam)
+        rec.log("world/camera", rr.Transform3D(translation=T[:3, 3], mat3x3=T[:3, :3]))
+        rec.log("world/camera/image", rr.Image(obs.rgb))
+        S = np.asarray(step.T_world_samples)
+        if len(S):
+            rec.log("world/samples", rr.Arrows3D(origins=S[:, :3, 3], vectors=0.25 * S[:, :3, 2], colors=[90, 160, 255]))
+        if step.T_world_target is not None:
+            G = np.asarray(step.T_world_target)
+            rec.log("world/chosen", rr.Arrows3D(origins=G[None, :3, 3], vectors=0.35 * G[None, :3, 2], colors=[230, 40, 40]))
+        path = np.asarray(step.camera_path)
+        if len(path) > 1:
+            rec.log("world/camera_path", rr.LineStrips3D([path], colors=[20, 20, 20]))
+        rec.log("gain", rr.TextDocument(f"**Intent:** {step.intent}\n\n**Observation gain:** {step.gain_text or '—'}",
+                                        media_type=rr.MediaType.MARKDOWN))
+
+    def finish(self, ctx, result) -> dict:
+        self._rec.flush()
+        self._rec.disconnect()
+        return {} if self.spawn else {"rerun": self.file}
