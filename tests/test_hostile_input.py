@@ -392,3 +392,11 @@ def test_train_bad_input(tmp_path, args, needles):
     r, text = invoke("train", "--out", str(out), *args)
     assert_usage_error(r, text, *needles)
     assert not out.exists()
+
+
+def test_run_start_inside_furniture_is_a_usage_error(tmp_path):
+    cfg = write(tmp_path, "cfg.yaml", {"episode": {"scene": "studio", "start": [3.0, 3.2, 0.0]}})
+    out = tmp_path / "run"
+    r, text = invoke("run", "--config", cfg, "--out", str(out), "--quiet")
+    assert_usage_error(r, text, "--config episode.start", "footprint", "overlaps")
+    assert not out.exists()

@@ -94,6 +94,7 @@ def check_episode_inputs(rc, source: str | None = None) -> None:
             raise typer.BadParameter(f"start ({ep.start[0]:g}, {ep.start[1]:g}) lies outside every room of scene "
                                      f"{sc.name!r} (rooms: {', '.join(f'{r.name} {list(r.footprint)}' for r in sc.rooms)})",
                                      param_hint=hint("--start", "episode.start"))
+        _check_start_clear(sc, ep, hint("--start", "episode.start"))
     elif not sc.spec.robots and ep.start_T_world_cam is None:
         raise typer.BadParameter(f"scene {sc.name!r} has no robot spawn (a `robots:` entry) to start from",
                                  param_hint=hint("--scene", "episode.scene"))
@@ -102,6 +103,22 @@ def check_episode_inputs(rc, source: str | None = None) -> None:
             _check_target(sc, ep.target)
         except typer.BadParameter as e:
             raise typer.BadParameter(e.message, param_hint=hint("--target", "episode.target")) from None
+
+
+def _check_start_clear(sc, ep, hint: str) -> None:
+    """A robot's footprint at ``--start`` must not stand in furniture (the exact floor shapes, thin poles included)."""
+    import numpy as np
+
+    from lime_sim.tasks.navigation import NAV_BODIES, nav_planning
+
+    body = NAV_BODIES.get(ep.embodiment)
+    if body is None:  # the free camera has no footprint
+        return
+    x, y, yaw = ep.start
+    hits = sc.floor_shapes(nav_planning().grid_band_m).rect_hits(x, y, np.deg2rad(yaw), *body.footprint)
+    if hits:
+        raise typer.BadParameter(f"start ({x:g}, {y:g}, {yaw:g}°): the {ep.embodiment} robot's footprint "
+                                 f"{body.footprint[0]:g} × {body.footprint[1]:g} m overlaps {hits[0]!r}", param_hint=hint)
 
 
 def validation_error(e, fields: dict[str, str], source: str | None = None) -> NoReturn:
