@@ -4,13 +4,13 @@
 # v3 (grounded LIME): 256×144 frames with per-intent captions and start-frame target metadata, the
 # space-to-depth stem with intent FiLM and a target pointer (training-time grounding losses, weight 0.5),
 # gain input noise 0.1, subword tokenizer fallback.
-# v4: mirror augmentation 0.5 (image, motion, left/right words, grounding targets flipped together) and the
-# pose head reading the target-pointer token as a global condition (--global-pointer, the default).
+# RECIPE=v4 (lime-small-v4, shipped beside the default): mirror augmentation 0.5 (image, motion, left/right words,
+# grounding targets flipped together) and the pose head reading the target-pointer token as a global condition.
 #   bash scripts/train_default.sh            # mine train + val, train, write the report
 # Environment: DATA (default /work/data/lime-v3), TRAIN_SCENES (500), VAL_SCENES (40),
 # WORKERS (2), STEPS (3600), MAX_MINUTES (110, a cap), THREADS (2), CKPT (runs/lime-small), SHIP (lime_sim/checkpoints/lime-small;
 # empty = do not ship),
-# MIRROR (0.5), SKIP_MINE (1 = use the mined folders as they are), TIMINGS (DATA/timings.json), EXTRA (more `train` flags).
+# RECIPE (v3 | v4), MIRROR (v4: 0.5), SKIP_MINE (1 = use the mined folders as they are), TIMINGS (DATA/timings.json), EXTRA (more `train` flags).
 # The run deviates from the paper in one flag, --pose-grad: the pose loss also trains the small backbone,
 # which has no pretrained features (the paper detaches the hidden states from the pose loss; with this
 # from-scratch backbone that left the pose head weak, see TRAINING_REPORT.md).
@@ -25,7 +25,16 @@ DATA=${DATA:-/work/data/lime-v3}
 TRAIN_SCENES=${TRAIN_SCENES:-500}
 VAL_SCENES=${VAL_SCENES:-40}
 WORKERS=${WORKERS:-2}
-STEPS=${STEPS:-3600}  # 2.4 passes over the ~47k balanced examples (batch 32)
+# RECIPE=v3 (default): the shipped lime-small; RECIPE=v4: + mirror augmentation and the global pointer condition
+# (lime-small-v4, which trained 3000 steps; see its report for the schedule change mid-run)
+RECIPE=${RECIPE:-v3}
+case "$RECIPE" in
+  v3) RECIPE_FLAGS="--mirror 0 --no-global-pointer"; STEPS=${STEPS:-3600} ;;
+  v4) RECIPE_FLAGS="--mirror ${MIRROR:-0.5} --global-pointer"; STEPS=${STEPS:-3000}
+      CKPT=${CKPT:-runs/lime-small-v4}; SHIP=${SHIP-lime_sim/checkpoints/lime-small-v4} ;;
+  *) echo "RECIPE must be v3 or v4, got $RECIPE" >&2; exit 2 ;;
+esac
+STEPS=${STEPS:-3600}  # v3: 2.4 passes over the ~47k balanced examples (batch 32)
 MAX_MINUTES=${MAX_MINUTES:-110}
 THREADS=${THREADS:-2}
 CKPT=${CKPT:-runs/lime-small}
@@ -62,7 +71,7 @@ RESUME=""
 [ -f "$CKPT/train_state/state.json" ] && RESUME="--resume"
 $PY -m lime_sim.cli.main train --data "$DATA/train" --val-data "$DATA/val" --out "$CKPT" \
     --steps "$STEPS" --max-minutes "$MAX_MINUTES" --threads "$THREADS" --noise-draws "${NOISE_DRAWS:-4}" --pose-grad \
-    --gain-noise "${GAIN_NOISE:-0.1}" --mirror "${MIRROR:-0.5}" ${EXTRA:-} $RESUME
+    --gain-noise "${GAIN_NOISE:-0.1}" $RECIPE_FLAGS ${EXTRA:-} $RESUME
 record train $(( $(stamp) - t ))
 FINAL="$CKPT"
 [ -z "$SHIP" ] && { echo "trained: $CKPT (SHIP empty: not shipped)"; exit 0; }
