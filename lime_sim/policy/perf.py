@@ -11,6 +11,18 @@ import numpy as np
 UNTRAINED_GAIN_TOKENS = 24
 
 
+def bench_observation(rng: np.random.Generator, extras: dict | None = None):
+    """The benchmarks' fixed 640×360 observation: RGB drawn from ``rng``, 2 m depth, empty segmentation, f = 300 px."""
+    from lime_sim.geometry.camera import Intrinsics
+    from lime_sim.geometry.se3 import camera_pose
+    from lime_sim.observation import Observation
+
+    H, W = 360, 640
+    return Observation(rgb=rng.integers(0, 256, size=(H, W, 3), dtype=np.uint8), depth=np.full((H, W), 2.0, np.float32),
+                       seg=np.zeros((H, W), np.int32), intrinsics=Intrinsics.from_focal(W, H, 300.0),
+                       T_world_cam=camera_pose([0.0, 0.0, 1.5], 0.0), extras=extras or {})
+
+
 def perf_policy(
     ckpt: str | None = None,
     repeats: int = 30,
@@ -26,9 +38,6 @@ def perf_policy(
     """
     import torch
 
-    from lime_sim.geometry.camera import Intrinsics
-    from lime_sim.geometry.se3 import camera_pose
-    from lime_sim.observation import Observation
     from lime_sim.policy.lime import DEFAULT_CHECKPOINT, LimePolicy, LimePolicyConfig
     from lime_sim.policy.model import count_parameters
 
@@ -42,14 +51,7 @@ def perf_policy(
     policy = LimePolicy.from_config(cfg)
     model = policy.model
     rng = np.random.default_rng(0)
-    H, W = 360, 640
-    obs = Observation(
-        rgb=rng.integers(0, 256, size=(H, W, 3), dtype=np.uint8),
-        depth=np.full((H, W), 2.0, np.float32),
-        seg=np.zeros((H, W), np.int32),
-        intrinsics=Intrinsics.from_focal(W, H, 300.0),
-        T_world_cam=camera_pose([0.0, 0.0, 1.5], 0.0),
-    )
+    obs = bench_observation(rng)
     rows = []
     gain_lens = []
     for i in range(warmup + repeats):

@@ -22,10 +22,8 @@ def perf_serve(policy: str = "lime", repeats: int = 30, warmup: int = 3, threads
     """
     import os
 
-    from lime_sim.geometry.camera import Intrinsics
-    from lime_sim.geometry.se3 import camera_pose
-    from lime_sim.observation import Observation
     from lime_sim.policy.base import make_policy, parse_policy_spec
+    from lime_sim.policy.perf import bench_observation
     from lime_sim.serve import wire
     from lime_sim.serve.client import encode_observation
     from lime_sim.serve.server import spawn_server
@@ -40,16 +38,9 @@ def perf_serve(policy: str = "lime", repeats: int = 30, warmup: int = 3, threads
     except ModuleNotFoundError:  # pragma: no cover - torch is a core dependency
         pass
     local = make_policy(policy, **({"threads": threads} if name == "lime" else {}))
-    H, W = 360, 640
     rng = np.random.default_rng(0)
-    obs = Observation(
-        rgb=rng.integers(0, 256, size=(H, W, 3), dtype=np.uint8),
-        depth=np.full((H, W), 2.0, np.float32),
-        seg=np.zeros((H, W), np.int32),
-        intrinsics=Intrinsics.from_focal(W, H, 300.0),
-        T_world_cam=camera_pose([0.0, 0.0, 1.5], 0.0),
-        extras={"target": {"center": np.array([2.0, 0.5, 0.8]), "standoff_m": 0.8, "instance_id": 0, "size": 1.0}},
-    )
+    obs = bench_observation(rng, {"target": {"center": np.array([2.0, 0.5, 0.8]), "standoff_m": 0.8, "instance_id": 0, "size": 1.0}})
+    H, W = obs.rgb.shape[:2]
     env = {"OMP_NUM_THREADS": str(threads), "MKL_NUM_THREADS": str(threads)}
     with spawn_server(policy, args=("--threads", str(threads)), env=env) as proc:
         remote = make_policy(f"remote@{proc.address}")

@@ -285,13 +285,19 @@ class DefaultStop:
     def should_stop(self, ctx: EpisodeContext, step: StepRecord, success_so_far: bool) -> str | None:
         if step.cum_cost >= self.budget - 1e-9:
             return "budget"
-        if self.stop_on_success and success_so_far:
-            return "success"
-        if self.honour_policy_stop and step.policy_stop:
-            return "policy_stop"
-        if step.step >= self.max_steps:
-            return "max_steps"
-        return None
+        return common_stop(self, step, success_so_far)
+
+
+def common_stop(rule, step: StepRecord, success_so_far: bool) -> str | None:
+    """The checks every stop rule shares, in order: success (``stop_on_success``), the policy's own stop
+    (``honour_policy_stop``), the step limit (``max_steps``)."""
+    if rule.stop_on_success and success_so_far:
+        return "success"
+    if rule.honour_policy_stop and step.policy_stop:
+        return "policy_stop"
+    if step.step >= rule.max_steps:
+        return "max_steps"
+    return None
 
 
 def build(registry: Registry, name: str, params: dict) -> Any:

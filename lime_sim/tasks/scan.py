@@ -28,7 +28,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from lime_sim.observation import Observation
-from lime_sim.tasks.components import JUDGES, STOP_RULES, EpisodeContext
+from lime_sim.tasks.components import JUDGES, STOP_RULES, EpisodeContext, common_stop
 from lime_sim.tasks.recorders import RECORDERS
 
 DEFAULT_SCAN_INTENT = "look at the object from a different angle"
@@ -214,13 +214,7 @@ class ScanStop:
     def should_stop(self, ctx: EpisodeContext, step, success_so_far: bool) -> str | None:
         if step.judge.get("path_spent"):
             return "path_budget"
-        if self.stop_on_success and success_so_far:
-            return "success"
-        if self.honour_policy_stop and step.policy_stop:
-            return "policy_stop"
-        if step.step >= self.max_steps:
-            return "max_steps"
-        return None
+        return common_stop(self, step, success_so_far)
 
 
 def views_to(curve: list[dict], level: float, key: str = "coverage@2cm") -> dict | None:

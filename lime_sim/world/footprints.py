@@ -140,15 +140,10 @@ def floor_shapes(scene, band: tuple[float, float] = BODY_BAND) -> FloorShapes:
 def conservative_grid(scene, shapes: FloorShapes, res: float):
     """An :class:`~lime_sim.world.occupancy.OccupancyGrid` marking every cell a shape touches, and everything outside the rooms."""
     from lime_sim.world.occupancy import OccupancyGrid
+    from lime_sim.world.scene import grid_frame
 
-    lo, hi = scene.bounds
-    x0, y0 = lo[0] - 0.2, lo[1] - 0.2
-    nx = int(np.ceil((hi[0] + 0.2 - x0) / res))
-    ny = int(np.ceil((hi[1] + 0.2 - y0) / res))
-    occ = np.ones((ny, nx), dtype=bool)
-    cx = x0 + (np.arange(nx) + 0.5) * res
-    cy = y0 + (np.arange(ny) + 0.5) * res
-    X, Y = np.meshgrid(cx, cy)
+    x0, y0, occ, X, Y = grid_frame(scene, res)
+    ny, nx = occ.shape
     for a, b, c, d in shapes.rooms:  # room interiors are free (as in the centre-sampled grid) …
         occ[(a <= X) & (c >= X) & (b <= Y) & (d >= Y)] = False
     h = res / 2

@@ -229,15 +229,19 @@ class Scene:
         return self._cache[key]
 
 
-def _rasterize(scene: Scene, res: float, band: tuple[float, float]) -> OccupancyGrid:
+def grid_frame(scene: Scene, res: float) -> tuple[float, float, np.ndarray, np.ndarray, np.ndarray]:
+    """The occupancy grids' common frame: origin (x0, y0) 0.2 m outside the scene bounds, an all-occupied
+    (ny, nx) array and the cell-centre coordinates X, Y."""
     lo, hi = scene.bounds
     x0, y0 = lo[0] - 0.2, lo[1] - 0.2
     nx = int(np.ceil((hi[0] + 0.2 - x0) / res))
     ny = int(np.ceil((hi[1] + 0.2 - y0) / res))
-    occ = np.ones((ny, nx), dtype=bool)
-    cx = x0 + (np.arange(nx) + 0.5) * res
-    cy = y0 + (np.arange(ny) + 0.5) * res
-    X, Y = np.meshgrid(cx, cy)
+    X, Y = np.meshgrid(x0 + (np.arange(nx) + 0.5) * res, y0 + (np.arange(ny) + 0.5) * res)
+    return x0, y0, np.ones((ny, nx), dtype=bool), X, Y
+
+
+def _rasterize(scene: Scene, res: float, band: tuple[float, float]) -> OccupancyGrid:
+    x0, y0, occ, X, Y = grid_frame(scene, res)
     for r in scene.rooms:  # room interiors are free …
         a, b, c, d = r.footprint
         occ[(a <= X) & (c >= X) & (b <= Y) & (d >= Y)] = False
