@@ -40,3 +40,46 @@ def test_ray_run_equals_serial_run(local_ray, tmp_path):
     assert all(r["status"] == "ok" for r in b), [r["error"] for r in b]
     assert comparable(a) == comparable(b)
     assert os.path.exists(os.path.join(on_ray, "episodes", "ep_00002", "steps.jsonl"))  # workers wrote the folders
+
+
+def test_kill_9_of_a_ray_parent_leaves_no_ray_process_behind(tmp_path):
+    """A driver that started its own local Ray instance is killed with SIGKILL: its watchdog takes the GCS,
+    raylet, agents and workers down with it (without it, ray::DashboardAgent and ray::RuntimeEnvAgent stay)."""
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    import psutil
+
+    ready = tmp_path / "ready"
+    code = ("import sys, time\n"
+            "from lime_sim.tasks.ray_runner import init_ray\n"
+            "init_ray('local', num_cpus=1)\n"
+            f"open({str(ready)!r}, 'w').write('ok')\n"
+            "time.sleep(600)\n")
+    child = subprocess.Popen([sys.executable, "-c", code], stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    try:
+        t0 = time.time()
+        while not ready.exists():
+            assert child.poll() is None, "the driver died before Ray was up"
+            assert time.time() - t0 < 120, "Ray did not start within 120 s"
+            time.sleep(0.2)
+        time.sleep(1.5)  # let the watchdog take a snapshot with the agents in it
+        kids = psutil.Process(child.pid).children(recursive=True)
+        ray_kids = [p for p in kids if "reaper" not in " ".join(p.cmdline())]
+        names = {p.name() for p in ray_kids}
+        assert any("raylet" in n for n in names), names  # the test sees a real local instance
+        os.kill(child.pid, signal.SIGKILL)
+        child.wait(10)
+        t0 = time.time()
+        alive = ray_kids
+        while time.time() - t0 < 30:
+            alive = [p for p in ray_kids if p.is_running() and p.status() != psutil.STATUS_ZOMBIE]
+            if not alive:
+                break
+            time.sleep(0.5)
+        assert not alive, f"left behind: {[(p.pid, p.name()) for p in alive]}"
+    finally:
+        if child.poll() is None:
+            child.kill()

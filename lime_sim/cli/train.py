@@ -37,6 +37,10 @@ def train_cmd(
                                  "recipe uses 0.5: the lateral motion then has to come from where the target is in the image."),
     global_pointer: bool = typer.Option(True, "--global-pointer/--no-global-pointer", help="Pointer backbones: the pose head "
                                         "also reads the target-pointer token as a global condition (not only by cross-attention)."),
+    pointer_frame: bool = typer.Option(None, "--pointer-frame/--no-pointer-frame", help="Pointer backbones: the pose head "
+                                       "predicts the motion in the start camera turned toward where the model's own target "
+                                       "pointer sees the named object (rotated back at inference; not in the paper). Works with "
+                                       "--init-from (the normalisation is refitted)."),
     backbone: str = typer.Option("small", "--backbone", help="small (from scratch, CPU-sized) or qwen3-vl (the paper's "
                                  "backbone from --model-path; needs the [qwen] extra; CUDA with bf16 when present)."),
     model_path: str = typer.Option(None, "--model-path", help="qwen3-vl: a local Qwen3-VL directory (config.json, weights, "
@@ -116,7 +120,8 @@ def train_cmd(
                       model={**({"noise_draws": noise_draws} if noise_draws else {}), **({"pose_grad": True} if pose_grad else {}),
                              **({"use_gain": False} if no_gain else {}),
                              **({"gain_input_noise": gain_noise} if gain_noise is not None else {}),
-                             **({"lambda_aux": lambda_aux} if lambda_aux is not None else {})})
+                             **({"lambda_aux": lambda_aux} if lambda_aux is not None else {}),
+                             **({"pointer_frame": bool(pointer_frame)} if pointer_frame is not None else {})})
     except ValueError as e:
         typer.echo(f"error: {e}", err=True)
         raise typer.Exit(2) from None

@@ -55,10 +55,18 @@ class LimeModelConfig:
     #: teacher-forced gain *inputs* replaced by random words with this probability (training only), so the
     #: pose head cannot lean on a word the model may not generate at inference (cheap scheduled sampling)
     gain_input_noise: float = 0.0
+    #: the head predicts ψ in the *pointer frame*: the start camera turned about its vertical axis toward the
+    #: bearing where the model's own target pointer says the named object is, θ̂ = (1 − p_absent)·atan(k·u)
+    #: (u the pointer's expected column in [−1, 1], k = ``pointer_frame_tan``). Training rotates the labels into
+    #: that frame with the (detached) predicted θ̂, inference rotates the samples back, so "walk up to it" is
+    #: the same canonical motion wherever the object is in the image. Needs a backbone with a pointer.
+    pointer_frame: bool = False
+    pointer_frame_tan: float = 1.0  # ≈ tan(hfov/2) of the training cameras times the patch-centre span
 
     def __post_init__(self) -> None:
         if (self.lambda_pose < 0 or self.hidden_noise < 0 or self.noise_draws < 1 or self.max_gain_tokens < 1
-                or self.lambda_aux < 0 or not 0 <= self.gain_input_noise < 1):
+                or self.lambda_aux < 0 or not 0 <= self.gain_input_noise < 1
+                or not 0.05 <= self.pointer_frame_tan <= 20):
             raise ValueError(f"invalid LimeModelConfig: {self}")
 
 
@@ -121,6 +129,9 @@ class LimeModel(nn.Module):
         if head_config.global_last and not getattr(getattr(backbone, "config", None), "pointer", False):
             raise ValueError("head global_last=True reads the last condition token as the target pointer, but the "
                              f"backbone {type(backbone).__name__} has no target pointer (pointer=False)")
+        if self.config.pointer_frame and not getattr(getattr(backbone, "config", None), "pointer", False):
+            raise ValueError("LimeModelConfig.pointer_frame=True turns the pose frame toward the target pointer, but the "
+                             f"backbone {type(backbone).__name__} has no target pointer (pointer=False)")
         self.head = FlowHead(head_config)
         self.set_normalization(normalization or Normalization())
 
@@ -160,7 +171,11 @@ class LimeModel(nn.Module):
         if self.training and c.hidden_noise > 0:
             noise = torch.randn(cond.shape, generator=generator, dtype=cond.dtype, device=cond.device)
             cond = cond + c.hidden_noise * noise
-        y = (batch["psi"].float() - self._mean.to(batch["psi"].device)) / self._std.to(batch["psi"].device)
+        psi_t = batch["psi"].float()
+        if c.pointer_frame:  # labels in the frame turned toward the model's own (detached) pointer bearing
+            assert out.aux is not None
+            psi_t = rotate_psi_yaw(psi_t, -self.pointer_yaw(out.aux["pointer_logits"].detach().float().softmax(-1)))
+        y = (psi_t - self._mean.to(psi_t.device)) / self._std.to(psi_t.device)
         cache = self.head.condition(cond, out.cond_mask)
         pose = flow_matching_loss(self.head, y, cache, generator=generator, draws=c.noise_draws)
         res = {"gain": gain, "pose": pose, "total": gain + c.lambda_pose * pose}
@@ -187,7 +202,8 @@ class LimeModel(nn.Module):
         else:
             cond, text, ids = self.backbone.prefix_condition(prefix), None, []
         t2 = time.perf_counter()
-        psi_n = self.sample_head(cond, n_samples, generator)
+        yaw = self.prefix_yaw(prefix)
+        psi_n = self.sample_head(cond, n_samples, generator, yaw=yaw)
         t3 = time.perf_counter()
         pointer = None
         probs = getattr(prefix, "pointer_probs", None)
@@ -195,6 +211,8 @@ class LimeModel(nn.Module):
             p = probs[0].double()
             uv = (p[:-1, None] * self.backbone.ptr_uv.double()).sum(0) / p[:-1].sum().clamp(min=1e-9)
             pointer = {"not_in_view": float(p[-1]), "u": float(uv[0]), "v": float(uv[1])}
+            if self.config.pointer_frame:
+                pointer["frame_yaw"] = yaw
         return Prediction(
             pointer=pointer,
             gain_text=text,
@@ -205,12 +223,32 @@ class LimeModel(nn.Module):
             ms_head=(t3 - t2) * 1e3,
         )
 
+    def pointer_yaw(self, probs: Tensor) -> Tensor:
+        """θ̂ (B,) of the pointer frame from pointer probabilities (B, P + 1): (1 − p_absent)·atan(k·u)."""
+        pv = probs[:, :-1]
+        u = (pv @ self.backbone.ptr_uv[:, 0].to(pv)) / pv.sum(-1).clamp(min=1e-9)
+        return (1.0 - probs[:, -1]) * torch.atan(self.config.pointer_frame_tan * u)
+
+    def prefix_yaw(self, prefix: Any) -> float:
+        """The pointer-frame yaw of one encoded prefix (0 when the model has no pointer frame)."""
+        if not self.config.pointer_frame:
+            return 0.0
+        return float(self.pointer_yaw(prefix.pointer_probs.detach().float())[0])
+
     @torch.inference_mode()
-    def sample_head(self, cond: Tensor, n_samples: int, generator: torch.Generator) -> np.ndarray:
-        """Raw ψ samples (n, 9) float64 for one condition H_{x,g} (1, L, D): project K/V once, then Euler."""
+    def sample_head(self, cond: Tensor, n_samples: int, generator: torch.Generator, yaw: float = 0.0,
+                    noise_scale: float = 1.0) -> np.ndarray:
+        """Raw ψ samples (n, 9) float64 for one condition H_{x,g} (1, L, D): project K/V once, then Euler.
+
+        ``yaw``: the pointer-frame angle the head's samples are rotated back from (:meth:`prefix_yaw`);
+        ``noise_scale`` < 1 starts the integration from N(0, noise_scale²) (a sampling temperature)."""
         cache = self.head.condition(cond.float())
-        z = sample(self.head, cache, n_samples, generator=generator)[0].float().cpu()
-        return (z * self._std.cpu() + self._mean.cpu()).double().numpy()
+        eps = None if noise_scale == 1.0 else noise_scale * torch.randn(1, n_samples, self.head.config.pose_dim, generator=generator)
+        z = sample(self.head, cache, n_samples, generator=generator, eps=eps)[0].float().cpu()
+        p = (z * self._std.cpu() + self._mean.cpu()).double()
+        if yaw:
+            p = rotate_psi_yaw(p, torch.tensor(yaw, dtype=torch.float64))
+        return p.numpy()
 
     # ------------------------------------------------------------------------------------- checkpoint
     def checkpoint_state(self) -> dict[str, Tensor]:
@@ -238,6 +276,15 @@ class LimeModel(nn.Module):
             raise ValueError(f"checkpoint model type {arch.get('type')!r} is not {cls.__name__!r}")
         bb = get_backbone_class(arch["backbone"]["type"]).from_json(arch["backbone"])
         return cls(bb, FlowHeadConfig(**arch["head"]), LimeModelConfig(**arch["model"]), normalization)
+
+
+def rotate_psi_yaw(psi: Tensor, yaw: Tensor) -> Tensor:
+    """ψ of R_y(yaw)·T: translation and both rotation columns turned about the camera's y axis (down) by ``yaw``
+    (positive = toward +x, the image's right). psi (..., 9), yaw broadcastable to psi's leading dims."""
+    c, s = torch.cos(yaw).to(psi)[..., None], torch.sin(yaw).to(psi)[..., None]
+    v = psi.unflatten(-1, (3, 3))  # (..., 3 vectors, xyz)
+    x, y, z = v[..., 0], v[..., 1], v[..., 2]
+    return torch.stack([c * x + s * z, y, -s * x + c * z], dim=-1).flatten(-2)
 
 
 def grounding_losses(aux: dict, batch: dict[str, Tensor]) -> tuple[Tensor, Tensor]:

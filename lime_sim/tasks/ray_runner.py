@@ -37,17 +37,31 @@ def init_ray(address: str = "auto", num_cpus: int | None = None, quiet: bool = T
         env["working_dir"] = os.environ["LIME_SIM_RAY_WORKING_DIR"]
     kw = {"runtime_env": env, "log_to_driver": not quiet, "include_dashboard": False}
     if address == "local":
-        ray.init(num_cpus=num_cpus, **kw)
+        _start_local(ray, num_cpus, kw)
     elif address == "auto":
         try:
             ray.init(address="auto", **kw)
         except ConnectionError:  # nothing running here: start a local instance
-            ray.init(num_cpus=num_cpus, **kw)
+            _start_local(ray, num_cpus, kw)
     elif address.startswith("ray://"):  # Ray Client: the driver-side options do not apply
         ray.init(address=address, runtime_env=env)
     else:
         ray.init(address=address, **kw)
     return dict(ray.cluster_resources())
+
+
+_REAPER = None
+
+
+def _start_local(ray, num_cpus: int | None, kw: dict) -> None:
+    """Start a Ray instance owned by this process, with a watchdog that kills it if this process is killed
+    (``kill -9`` leaves Ray's agents running otherwise; see :mod:`lime_sim.tasks.reaper`)."""
+    global _REAPER
+    if _REAPER is None or _REAPER.poll() is not None:
+        from lime_sim.tasks.reaper import start_reaper
+
+        _REAPER = start_reaper()
+    ray.init(num_cpus=num_cpus, **kw)
 
 
 def _episode_task(cfg_dict: dict) -> dict:

@@ -89,6 +89,20 @@ class Examples:
             dt[b] = [np.sin(bearing), np.cos(bearing), np.arctan2(-y, np.hypot(x, z)), np.log(max(np.linalg.norm([x, y, z]), 0.1))]
         return {"ptr_target": ptr, "ptr_mask": pm, "dir_target": dt, "dir_mask": pm.copy()}
 
+    def target_bearings(self) -> np.ndarray:
+        """(E,) the start-camera bearing (rad, + = right) of each example's named target where its first
+        phrasing names one that the start frame shows, else 0: the ideal pointer-frame yaw."""
+        out = np.zeros(len(self), np.float64)
+        for e in range(len(self)):
+            r = self.records[self.pair_of[e]]
+            opts = [i for i in r["label"]["intentions"] if i["kind"] == self.kinds[e]]
+            m = self.meta(e, opts[0]["anchor"]) if opts else None
+            t = m.get("target") if m else None
+            if t and t.get("visible"):
+                x, _, z = t["c_start"]
+                out[e] = np.arctan2(x, z)
+        return out
+
     def has_heldout(self, e: int) -> bool:
         r = self.records[self.pair_of[e]]
         return any(i["kind"] == self.kinds[e] for i in r["heldout_intentions"])

@@ -83,14 +83,10 @@ def sample_metrics(model, ex: Examples, idx: np.ndarray, n_samples: int = 5, see
             pred = model.predict(ex.images[ex.frame_of[e]], intent, n_samples, g, max_gain_tokens)
             gain_text, psi_n = pred.gain_text, pred.psi
         else:
-            from lime_sim.policy.flow import sample
-
             prefix = model.backbone.encode(ex.images[ex.frame_of[e]], intent)
             gr = model.backbone.generate(prefix, max_gain_tokens)
-            cache = model.head.condition(gr.cond.float())
-            eps = noise_scale * torch.randn(1, n_samples, 9, generator=g)
-            z = sample(model.head, cache, n_samples, eps=eps)[0]
-            gain_text, psi_n = gr.text, (z * model._std + model._mean).double().numpy()
+            psi_n = model.sample_head(gr.cond, n_samples, g, yaw=model.prefix_yaw(prefix), noise_scale=noise_scale)
+            gain_text = gr.text
         Ts = psi_inverse(psi_n)
         m_t, m_r = _errors(mean_pose(Ts), T)
         errs = [_errors(Ti, T) for Ti in Ts]

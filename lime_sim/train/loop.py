@@ -184,6 +184,8 @@ def train(cfg: TrainConfig, progress: bool = True, log=print) -> dict:
             for k, v in cfg.model.items():
                 setattr(model.config, k, v)
             log(f"warm start from {cfg.init_from}")
+            if model.config.pointer_frame and not getattr(getattr(model.backbone, "config", None), "pointer", False):
+                raise ValueError(f"pointer_frame needs a backbone with a target pointer; {cfg.init_from} has none")
             if cfg.adapt_lora is not None:
                 if not hasattr(model.backbone, "add_lora"):
                     raise ValueError(f"adapt_lora: the {model.backbone.name} backbone of {cfg.init_from} has no LoRA path "
@@ -202,6 +204,18 @@ def train(cfg: TrainConfig, progress: bool = True, log=print) -> dict:
                                       min_count=cfg.vocab_min_count)
             # mirrored examples are part of the training distribution: fit ψ's normalisation on both
             model.set_normalization(Normalization.fit(np.concatenate([tr.psi, tr.psi * MIRROR_PSI_SIGN]) if cfg.mirror > 0 else tr.psi))
+        if model.config.pointer_frame:
+            # the head's targets live in the pointer frame: fit ψ's normalisation there, turning each label by
+            # its target's true bearing (what a perfect pointer would give)
+            from lime_sim.policy.checkpoint import read_config
+
+            init_pf = bool(cfg.init_from) and bool(read_config(cfg.init_from)["architecture"]["model"].get("pointer_frame"))
+            if not init_pf:
+                from lime_sim.policy.model import rotate_psi_yaw
+
+                canon = rotate_psi_yaw(torch.from_numpy(tr.psi).double(), -torch.from_numpy(tr.target_bearings())).numpy()
+                model.set_normalization(Normalization.fit(np.concatenate([canon, canon * MIRROR_PSI_SIGN]) if cfg.mirror > 0 else canon))
+                log("pointer frame: the head predicts ψ turned toward the pointer's bearing; ψ normalisation refitted there")
         st = {"step": 0, "total_steps": None, "history": [], "elapsed_s": 0.0, "examples_seen": 0, "epoch": 0,
               "perm_pos": 0, "evals": {}}
     if not model.config.use_gain:
