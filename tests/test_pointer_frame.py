@@ -111,7 +111,7 @@ def test_training_targets_live_in_the_pointer_frame():
     l_plain = plain.training_loss(b0, generator=torch.Generator().manual_seed(0))["pose"]
     torch.testing.assert_close(l_pf, l_plain, atol=1e-5, rtol=1e-5)
     l_wrong = pf.training_loss(b0, generator=torch.Generator().manual_seed(0))["pose"]
-    assert abs(float(l_wrong) - float(l_plain)) > 1e-4
+    assert abs(float(l_wrong.detach()) - float(l_plain.detach())) > 1e-4
 
 
 def test_pointer_frame_needs_a_pointer_and_a_sane_tangent():
@@ -121,3 +121,31 @@ def test_pointer_frame_needs_a_pointer_and_a_sane_tangent():
     with pytest.raises(ValueError, match="LimeModelConfig"):
         LimeModelConfig(pointer_frame=True, pointer_frame_tan=0.0)
     assert LimeModelConfig().pointer_frame is False  # old checkpoints load as before
+
+
+def test_noise_scale_is_the_std_of_the_sampler_start_and_defaults_to_the_checkpoint():
+    from lime_sim.policy.flow import FlowHeadConfig, sample
+
+    m = _model(True)
+    m.eval()
+    img = np.random.default_rng(2).integers(0, 255, (32, 64, 3), dtype=np.uint8)
+    pre = m.backbone.encode(img, "go to the mug")
+    cond = m.backbone.generate(pre, m.config.max_gain_tokens).cond
+    eps = 0.4 * torch.randn(1, 6, 9, generator=torch.Generator().manual_seed(3))
+    with torch.no_grad():
+        z = sample(m.head, m.head.condition(cond.float()), 6, eps=eps)[0]
+    want = (z * m._std + m._mean).double().numpy()
+    got = m.sample_head(cond, 6, torch.Generator().manual_seed(3), noise_scale=0.4)
+    np.testing.assert_allclose(got, want, atol=1e-6)
+    m.head.config.noise_scale = 0.4  # the checkpoint's own setting is the default
+    np.testing.assert_allclose(m.sample_head(cond, 6, torch.Generator().manual_seed(3)), want, atol=1e-6)
+    with pytest.raises(ValueError, match="noise_scale"):
+        FlowHeadConfig(noise_scale=0.0)
+
+
+def test_lime_policy_noise_scale_must_be_positive():
+    from lime_sim.policy.lime import LimePolicyConfig
+
+    with pytest.raises(ValueError, match="noise_scale"):
+        LimePolicyConfig(noise_scale=-1.0)
+    assert LimePolicyConfig(noise_scale=0.5).noise_scale == 0.5

@@ -220,3 +220,18 @@ def test_epochs_with_a_time_cap_train_by_step(tiny_data, tmp_path):
     assert s["steps"] == int(np.ceil(2.0 * n / 16)) and not s["stopped_by_time"], (s["steps"], n)
     lrs = [json.loads(x)["lr"] for x in (tmp_path / "ck" / "metrics.jsonl").read_text().splitlines()]
     assert lrs[-1] < max(lrs)  # the cosine decayed within those steps
+
+
+def test_shipped_checkpoints_record_no_machine_paths():
+    """Provenance and reports of every checkpoint in the package: relative paths only (no /work, /root, /tmp, /home)."""
+    import re
+    from pathlib import Path
+
+    import lime_sim
+
+    root = Path(lime_sim.__file__).parent / "checkpoints"
+    files = sorted(p for p in root.glob("*/*") if p.suffix in (".json", ".md"))
+    assert len(files) >= 4
+    bad = re.compile(r"(?<![\w.])/(work|root|tmp|home|Users)/")
+    hits = [(p.relative_to(root), m.group(0)) for p in files for m in [bad.search(p.read_text())] if m]
+    assert not hits, hits

@@ -123,11 +123,21 @@ def generate(
     out: str = typer.Option(None, help="Where to write the benchmark JSON (default scenes/benchmarks/lime-bench-v2.json)."),
     scenes: int = typer.Option(105, help="Target number of scenes (from the bench seed split)."),
     seed: int = typer.Option(0, help="Generator seed."),
+    split: str = typer.Option("bench", help="Scene split of the seeds: bench (lime-bench-v2) or val / train / test (a "
+                              "set of the same recipe on other scenes, for choosing settings without touching the benchmark)."),
+    offset: int = typer.Option(0, min=0, help="Skip this many seeds of the split (val: 500 stays clear of the mined val scenes)."),
 ) -> None:
     """Regenerate the benchmark set deterministically (152 / 142 / 131 examples)."""
     from lime_sim.tasks.benchmark.generate import generate_benchmark, save_benchmark
 
-    body = generate_benchmark(n_scenes=scenes, seed=seed)
+    if out is None and split != "bench":
+        typer.echo("error: --split other than bench needs --out (the default path is the shipped lime-bench-v2)", err=True)
+        raise typer.Exit(2)
+    try:
+        body = generate_benchmark(n_scenes=scenes, seed=seed, split=split, offset=offset)
+    except ValueError as e:
+        typer.echo(f"error: {e}", err=True)
+        raise typer.Exit(2) from None
     path = save_benchmark(body, out)
     typer.echo(f"{path}: {body['n_examples']} examples, {body['n_pairs']} pairs, {body['n_scenes']} scenes, sha256 {body['sha256'][:16]}")
 

@@ -30,7 +30,7 @@ from lime_sim.world.backend import Backend, Contact
 from lime_sim.world.occupancy import OccupancyGrid
 from lime_sim.world.scene import ROBOT_ID_BASE, Scene
 
-ROBOT_DIR = os.path.join(os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__)))), "robots")
+ROBOT_DIR = os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))), "assets", "robots")
 URDF_PATH = os.path.join(ROBOT_DIR, "legged_arm", "legged_arm.urdf")
 
 ARM_LINKS = ["arm_upper", "arm_elbow", "arm_lower", "arm_wrist", "arm_hand", "hand_camera"]

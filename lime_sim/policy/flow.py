@@ -39,6 +39,9 @@ class FlowHeadConfig:
     pose_dim: int = 9  # ψ: translation (3) + two rotation columns (6)
     euler_steps: int = 10
     n_samples: int = 5
+    #: std of the starting noise of the sampler, z_0 ~ N(0, noise_scale²·I): 1 is the paper's sampler; < 1 is a
+    #: sampling temperature (samples nearer the conditional mode). Stored with the checkpoint, overridable per policy.
+    noise_scale: float = 1.0
     #: also condition every query on the *last* condition token through an MLP added to its input (like the
     #: time embedding), not only through cross-attention. Backbones with a target pointer end H_{x,g} with the
     #: pointer token (where the named target is), so the pose is driven directly by it. False in old checkpoints.
@@ -51,6 +54,8 @@ class FlowHeadConfig:
             v = getattr(self, name)
             if isinstance(v, bool) or not isinstance(v, int) or not 1 <= v <= hi:
                 raise ValueError(f"FlowHeadConfig.{name} must be an integer in [1, {hi}], got {v!r}")
+        if isinstance(self.noise_scale, bool) or not isinstance(self.noise_scale, int | float) or not 0.0 < self.noise_scale <= 4.0:
+            raise ValueError(f"FlowHeadConfig.noise_scale must be a number in (0, 4], got {self.noise_scale!r}")
         if not isinstance(self.mlp_ratio, int | float) or not 0.25 <= self.mlp_ratio <= 16:
             raise ValueError(f"FlowHeadConfig.mlp_ratio must be a number in [0.25, 16], got {self.mlp_ratio!r}")
         if self.hidden % self.heads:

@@ -30,7 +30,8 @@ class LimePolicyConfig(PolicyConfig):
     """Settings of the LIME policy.
 
     checkpoint: directory with ``config.json`` + ``model.safetensors`` (default: the shipped one);
-    max_gain_tokens: cap on generated gain tokens (≤ the model's own cap); threads: torch threads
+    max_gain_tokens: cap on generated gain tokens (≤ the model's own cap); noise_scale: the flow sampler's
+    starting-noise std (None = the checkpoint's, itself 1 — the paper's sampler — unless chosen on val); threads: torch threads
     (None = leave torch's setting); allow_random_init: build an *untrained* small model when no
     checkpoint exists (for tests and benchmarks only); random_init: its backbone/head overrides.
     """
@@ -41,6 +42,7 @@ class LimePolicyConfig(PolicyConfig):
 
     checkpoint: str | None = None
     max_gain_tokens: int = 128
+    noise_scale: float | None = None
     threads: int | None = None
     allow_random_init: bool = False
     random_init: dict[str, Any] = field(default_factory=dict)
@@ -48,6 +50,8 @@ class LimePolicyConfig(PolicyConfig):
     def __post_init__(self) -> None:
         if self.max_gain_tokens < 1:
             raise ValueError(f"LimePolicyConfig.max_gain_tokens must be ≥ 1, got {self.max_gain_tokens}")
+        if self.noise_scale is not None and not 0.0 < float(self.noise_scale) <= 4.0:
+            raise ValueError(f"LimePolicyConfig.noise_scale must be in (0, 4], got {self.noise_scale}")
         if self.threads is not None and self.threads < 1:
             raise ValueError(f"LimePolicyConfig.threads must be ≥ 1, got {self.threads}")
 
@@ -109,7 +113,8 @@ class LimePolicy:
         intent = check_request(observation, intent, n_samples, rng)
         t0 = time.perf_counter()
         gen = torch.Generator().manual_seed(int(rng.integers(0, 2**63 - 1)))
-        pred = self.model.predict(observation.rgb, intent, int(n_samples), gen, self.config.max_gain_tokens)
+        pred = self.model.predict(observation.rgb, intent, int(n_samples), gen, self.config.max_gain_tokens,
+                                  noise_scale=self.config.noise_scale)
         if not np.all(np.isfinite(pred.psi)):
             raise ValueError("LIME produced non-finite pose samples; refusing to return them")
         try:

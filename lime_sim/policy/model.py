@@ -188,9 +188,12 @@ class LimeModel(nn.Module):
     # -------------------------------------------------------------------------------------- inference
     @torch.inference_mode()
     def predict(
-        self, image: Any, intent: str, n_samples: int, generator: torch.Generator, max_gain_tokens: int | None = None
+        self, image: Any, intent: str, n_samples: int, generator: torch.Generator, max_gain_tokens: int | None = None,
+        noise_scale: float | None = None,
     ) -> Prediction:
-        """Encode, generate the gain greedily (KV cache), draw ``n_samples`` ψ in one batch. Raw ψ (n, 9)."""
+        """Encode, generate the gain greedily (KV cache), draw ``n_samples`` ψ in one batch. Raw ψ (n, 9).
+
+        ``noise_scale``: the sampler's starting-noise std (default: the head config's, 1 = the paper's)."""
         import time
 
         t0 = time.perf_counter()
@@ -203,7 +206,7 @@ class LimeModel(nn.Module):
             cond, text, ids = self.backbone.prefix_condition(prefix), None, []
         t2 = time.perf_counter()
         yaw = self.prefix_yaw(prefix)
-        psi_n = self.sample_head(cond, n_samples, generator, yaw=yaw)
+        psi_n = self.sample_head(cond, n_samples, generator, yaw=yaw, noise_scale=noise_scale)
         t3 = time.perf_counter()
         pointer = None
         probs = getattr(prefix, "pointer_probs", None)
@@ -237,11 +240,14 @@ class LimeModel(nn.Module):
 
     @torch.inference_mode()
     def sample_head(self, cond: Tensor, n_samples: int, generator: torch.Generator, yaw: float = 0.0,
-                    noise_scale: float = 1.0) -> np.ndarray:
+                    noise_scale: float | None = None) -> np.ndarray:
         """Raw ψ samples (n, 9) float64 for one condition H_{x,g} (1, L, D): project K/V once, then Euler.
 
         ``yaw``: the pointer-frame angle the head's samples are rotated back from (:meth:`prefix_yaw`);
-        ``noise_scale`` < 1 starts the integration from N(0, noise_scale²) (a sampling temperature)."""
+        ``noise_scale`` < 1 starts the integration from N(0, noise_scale²) (a sampling temperature; default: the
+        head config's)."""
+        if noise_scale is None:
+            noise_scale = self.head.config.noise_scale
         cache = self.head.condition(cond.float())
         eps = None if noise_scale == 1.0 else noise_scale * torch.randn(1, n_samples, self.head.config.pose_dim, generator=generator)
         z = sample(self.head, cache, n_samples, generator=generator, eps=eps)[0].float().cpu()

@@ -64,11 +64,11 @@ def mean_motion(train_psi: np.ndarray) -> np.ndarray:
 
 @torch.no_grad()
 def sample_metrics(model, ex: Examples, idx: np.ndarray, n_samples: int = 5, seed: int = 0, heldout: bool = False,
-                   baseline: np.ndarray | None = None, max_gain_tokens: int = 40, noise_scale: float = 1.0) -> dict:
+                   baseline: np.ndarray | None = None, max_gain_tokens: int = 40, noise_scale: float | None = None) -> dict:
     """Pose errors (mean-of-n, best-of-n), spread per kind, target-naming rate; optionally the baseline's errors.
 
     ``noise_scale`` < 1 starts the Euler integration from N(0, noise_scale²) instead of N(0, I) (a sampling
-    temperature; 1 = the paper's sampler, what the ``lime`` policy does)."""
+    temperature; None = the checkpoint's, what the ``lime`` policy does)."""
     model.eval()
     g = torch.Generator().manual_seed(seed)
     rows = []
@@ -79,14 +79,8 @@ def sample_metrics(model, ex: Examples, idx: np.ndarray, n_samples: int = 5, see
         intent, caption, anchor = ex.texts(e, None, heldout=heldout)
         rec = ex.records[ex.pair_of[e]]
         T = np.asarray(rec["T_start_goal"])
-        if noise_scale == 1.0:
-            pred = model.predict(ex.images[ex.frame_of[e]], intent, n_samples, g, max_gain_tokens)
-            gain_text, psi_n = pred.gain_text, pred.psi
-        else:
-            prefix = model.backbone.encode(ex.images[ex.frame_of[e]], intent)
-            gr = model.backbone.generate(prefix, max_gain_tokens)
-            psi_n = model.sample_head(gr.cond, n_samples, g, yaw=model.prefix_yaw(prefix), noise_scale=noise_scale)
-            gain_text = gr.text
+        pred = model.predict(ex.images[ex.frame_of[e]], intent, n_samples, g, max_gain_tokens, noise_scale=noise_scale)
+        gain_text, psi_n = pred.gain_text, pred.psi
         Ts = psi_inverse(psi_n)
         m_t, m_r = _errors(mean_pose(Ts), T)
         errs = [_errors(Ti, T) for Ti in Ts]

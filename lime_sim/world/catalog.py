@@ -9,18 +9,19 @@ from lime_sim.world.generator import PRESETS, generate_apartment
 from lime_sim.world.scene import Scene, build_scene
 from lime_sim.world.spec import SceneError, SceneSpec, load_scene_file
 
-REPO_ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+#: the scenes that ship inside the package (``lime_sim/assets/scenes``; the repository's ``scenes`` links there)
+PACKAGE_SCENES = os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))), "assets", "scenes")
 
 
 def scene_dirs() -> list[str]:
     dirs = []
     if os.environ.get("LIME_SIM_SCENES"):
         dirs.append(os.environ["LIME_SIM_SCENES"])
-    dirs += [os.path.join(REPO_ROOT, "scenes"), os.path.join(os.getcwd(), "scenes")]
+    dirs += [PACKAGE_SCENES, os.path.join(os.getcwd(), "scenes")]
     out = []
     for d in dirs:
-        if os.path.isdir(d) and os.path.abspath(d) not in out:
-            out.append(os.path.abspath(d))
+        if os.path.isdir(d) and os.path.realpath(d) not in out:
+            out.append(os.path.realpath(d))
     return out
 
 

@@ -253,8 +253,16 @@ def _perspective(ctx, T0, f0, intr, inst, pair_id, n_int) -> list[dict]:
 
 
 def generate_benchmark(n_scenes: int = 105, quotas: dict[str, int] | None = None, seed: int = 0, progress: bool = True,
-                       max_scenes: int = 400) -> dict:
-    """Generate the benchmark set (deterministic for a given ``seed``)."""
+                       max_scenes: int = 400, split: str = "bench", offset: int = 0) -> dict:
+    """Generate the benchmark set (deterministic for a given ``seed``).
+
+    ``split`` / ``offset``: where its scene seeds come from. The shipped lime-bench-v2 is ``bench`` from offset
+    0; a set from ``val`` (e.g. offset 500, past the mined validation scenes) is for choosing settings without
+    touching the benchmark's scenes. Any other split gets the version name ``lime-bench-v2-<split>``."""
+    if split not in SPLITS:
+        raise ValueError(f"unknown split {split!r} (known: {', '.join(SPLITS)})")
+    if not 0 <= offset < len(SPLITS[split]):
+        raise ValueError(f"offset {offset} is outside the {split} split ({len(SPLITS[split])} seeds)")
     from lime_sim.world.backend import make_backend
     from lime_sim.world.catalog import load_scene
 
@@ -273,7 +281,7 @@ def generate_benchmark(n_scenes: int = 105, quotas: dict[str, int] | None = None
                       "shipped file, which was generated with EGL", stacklevel=2)
         be = make_backend("pybullet", renderer="tiny")
     renderer = be.renderer
-    seeds = list(SPLITS["bench"])
+    seeds = list(SPLITS[split])[offset:]
     per_scene = total / n_scenes
     bar = None
     if progress:
@@ -326,7 +334,8 @@ def generate_benchmark(n_scenes: int = 105, quotas: dict[str, int] | None = None
         if e["family"] == "target_approaching":
             e["predicate"]["threshold"] = round(adaptive_threshold(e["target"]["max_side"], p10, p90), 4)
     quick = _quick_subset(examples, 10)
-    body = {"version": VERSION, "generator_seed": seed, "scene_split": "bench", "scene_preset": "apartment",
+    body = {"version": VERSION if split == "bench" else f"{VERSION}-{split}", "generator_seed": seed,
+            "scene_split": split, **({"scene_offset": offset} if offset else {}), "scene_preset": "apartment",
             "n_scenes": len({e["scene"]["seed"] for e in examples}), "scenes_tried": used_scenes,
             "renderer": renderer, "n_pairs": len({e["pair_id"] for e in examples}), "n_examples": len(examples), "counts": counts,
             "size_percentiles": {"p10": round(p10, 5), "p90": round(p90, 5)}, "quick_subset": quick,
@@ -375,8 +384,8 @@ def check_derived_fields(body: dict, path: str) -> None:
         raise ValueError(f"{path}: counts {body['counts']!r} do not match the examples (file edited or corrupted)")
 
 
-DEFAULT_PATH = os.path.join(os.path.dirname(os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))),
-                            "scenes", "benchmarks", f"{VERSION}.json")
+DEFAULT_PATH = os.path.join(os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__)))),
+                            "assets", "scenes", "benchmarks", f"{VERSION}.json")
 
 
 def load_benchmark(path: str | None = None, subset: str | None = None) -> dict:
