@@ -6,6 +6,9 @@
 # gain input noise 0.1, subword tokenizer fallback.
 # RECIPE=v4 (lime-small-v4, shipped beside the default): mirror augmentation 0.5 (image, motion, left/right words,
 # grounding targets flipped together) and the pose head reading the target-pointer token as a global condition.
+# RECIPE=v5: the v3 run (stage 1, CKPT1 = runs/lime-v3), then a second stage of STEPS2 (1500) steps at lr 5e-4 from it
+# with --pointer-frame: the pose head predicts the motion in the start camera turned toward where the model's own
+# target pointer sees the named object (rotated back at inference).
 #   bash scripts/train_default.sh            # mine train + val, train, write the report
 # Environment: DATA (default /work/data/lime-v3), TRAIN_SCENES (500), VAL_SCENES (40),
 # WORKERS (2), STEPS (3600), MAX_MINUTES (110, a cap), THREADS (2), CKPT (runs/lime-small), SHIP (lime_sim/checkpoints/lime-small;
@@ -32,7 +35,9 @@ case "$RECIPE" in
   v3) RECIPE_FLAGS="--mirror 0 --no-global-pointer"; STEPS=${STEPS:-3600} ;;
   v4) RECIPE_FLAGS="--mirror ${MIRROR:-0.5} --global-pointer"; STEPS=${STEPS:-3000}
       CKPT=${CKPT:-runs/lime-small-v4}; SHIP=${SHIP-lime_sim/checkpoints/lime-small-v4} ;;
-  *) echo "RECIPE must be v3 or v4, got $RECIPE" >&2; exit 2 ;;
+  v5) RECIPE_FLAGS="--mirror 0 --no-global-pointer"; STEPS=${STEPS:-3600}
+      CKPT2=${CKPT2:-runs/lime-v5}; CKPT=${CKPT1:-runs/lime-v3}; STEPS2=${STEPS2:-1500} ;;
+  *) echo "RECIPE must be v3, v4 or v5, got $RECIPE" >&2; exit 2 ;;
 esac
 STEPS=${STEPS:-3600}  # v3: 2.4 passes over the ~47k balanced examples (batch 32)
 MAX_MINUTES=${MAX_MINUTES:-110}
@@ -74,6 +79,16 @@ $PY -m lime_sim.cli.main train --data "$DATA/train" --val-data "$DATA/val" --out
     --gain-noise "${GAIN_NOISE:-0.1}" $RECIPE_FLAGS ${EXTRA:-} $RESUME
 record train $(( $(stamp) - t ))
 FINAL="$CKPT"
+if [ "$RECIPE" = v5 ]; then  # stage 2: the pointer frame, warm-started from stage 1
+  t=$(stamp)
+  RESUME2=""
+  [ -f "$CKPT2/train_state/state.json" ] && RESUME2="--resume"
+  $PY -m lime_sim.cli.main train --data "$DATA/train" --val-data "$DATA/val" --out "$CKPT2" --init-from "$CKPT" \
+      --steps "$STEPS2" --max-minutes "$MAX_MINUTES" --lr 5e-4 --threads "$THREADS" --noise-draws "${NOISE_DRAWS:-4}" --pose-grad \
+      --gain-noise "${GAIN_NOISE:-0.1}" --pointer-frame ${EXTRA:-} $RESUME2
+  record train_stage2 $(( $(stamp) - t ))
+  FINAL="$CKPT2"
+fi
 [ -z "$SHIP" ] && { echo "trained: $CKPT (SHIP empty: not shipped)"; exit 0; }
 
 mkdir -p "$SHIP"

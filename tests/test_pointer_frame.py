@@ -149,3 +149,24 @@ def test_lime_policy_noise_scale_must_be_positive():
     with pytest.raises(ValueError, match="noise_scale"):
         LimePolicyConfig(noise_scale=-1.0)
     assert LimePolicyConfig(noise_scale=0.5).noise_scale == 0.5
+
+
+def test_policy_sampling_command_sets_the_checkpoint_noise_scale_and_records_why(tmp_path):
+    import json as _json
+
+    from typer.testing import CliRunner
+
+    from lime_sim.cli.main import app
+    from lime_sim.policy.checkpoint import load_checkpoint, save_checkpoint
+
+    src = save_checkpoint(_model(True), tmp_path / "src", provenance={"data": "none"})
+    res = CliRunner().invoke(app, ["policy", "sampling", str(src), "--noise-scale", "0.3", "--why", "val set, 1 run",
+                                   "--out", str(tmp_path / "dst")])
+    assert res.exit_code == 0, res.output
+    m = load_checkpoint(tmp_path / "dst")
+    assert m.head.config.noise_scale == 0.3
+    prov = _json.loads((tmp_path / "dst" / "config.json").read_text())["provenance"]
+    assert prov["sampling_changes"] == [{"noise_scale": [1.0, 0.3], "why": "val set, 1 run"}]
+    assert load_checkpoint(src).head.config.noise_scale == 1.0  # the source is untouched
+    bad = CliRunner().invoke(app, ["policy", "sampling", str(src), "--noise-scale", "0", "--why", "x"])
+    assert bad.exit_code == 2 and "noise_scale" in bad.output

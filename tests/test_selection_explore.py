@@ -43,3 +43,21 @@ def test_without_a_pointer_sample_agreement_decides():
     assert not s.target_in_view(loose, _ctx(visited))[0]
     with pytest.raises(ValueError, match="in_view_below"):
         make_strategy("explore_then_mean", in_view_below=1.5)
+
+
+def test_look_then_mean_turns_to_the_heading_not_looked_in_yet():
+    # looked along +x (0°) and +y (90°) from the origin; samples look 10°, 180° (after a 1 m walk), -100°, 175°
+    visited = [cam(0, 0, 0), cam(0, 0, 90)]
+    S = np.stack([cam(0.0, 0.0, 10), cam(1.0, 0.0, 180), cam(0.0, 0.0, -100), cam(0.2, 0.0, 175)])
+    r = make_strategy("look_then_mean").rank(S, _ctx(visited, {"pointer": {"not_in_view": 0.95}}))
+    # nearest looked-in heading: 10° → 10° away, 180° → 90° (from 90°), -100° → 100° (from 0°), 175° → 85°
+    assert r[0].index == 2, [c.reason for c in r]
+    assert [c.index for c in r][:3] == [2, 1, 3] and r[-1].index is None
+    assert "from every heading looked in" in r[0].reason
+    # in view: the paper's mean, like explore_then_mean
+    r2 = make_strategy("look_then_mean").rank(S, _ctx(visited, {"pointer": {"not_in_view": 0.05}}))
+    assert r2[0].index is None and "target in view" in r2[0].reason
+    from lime_sim.selection.explore import ExploreThenMean
+
+    with pytest.raises(ValueError, match="away"):
+        ExploreThenMean(away="sideways")

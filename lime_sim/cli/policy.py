@@ -107,3 +107,43 @@ def probe(
                f"swap/noise ≥ {t['swap_over_noise']}")
     if out:
         typer.echo(f"wrote {out}/probe.json and {out}/probe.md")
+
+
+@app.command("sampling")
+def sampling(
+    ckpt: str = typer.Argument(..., help="LIME checkpoint directory (config.json + model.safetensors)."),
+    noise_scale: float = typer.Option(..., "--noise-scale", help="Std of the flow sampler's starting noise, in (0, 4]: "
+                                      "1 = the paper's sampler, < 1 samples nearer the conditional mode."),
+    why: str = typer.Option(..., "--why", help="How the value was chosen (recorded in the provenance), e.g. "
+                            "'val set lime-bench-v2-val, 1 run: SR 30.8 vs 25.9 at 1.0'."),
+    out: str | None = typer.Option(None, "--out", help="Write the changed checkpoint here (default: change CKPT in place)."),
+) -> None:
+    """Set the sampling temperature a checkpoint uses by default (weights unchanged; a `noise_scale` policy
+    parameter still overrides it). The change and its reason are recorded in the checkpoint's provenance."""
+    import shutil
+    from pathlib import Path
+
+    from lime_sim.policy.checkpoint import CONFIG_NAME, WEIGHTS_NAME, CheckpointError, read_config
+    from lime_sim.policy.flow import FlowHeadConfig
+
+    try:
+        cfg = read_config(ckpt)
+    except CheckpointError as e:
+        raise typer.BadParameter(str(e), param_hint="CKPT") from None
+    head = dict(cfg["architecture"]["head"])
+    try:
+        FlowHeadConfig(**{**head, "noise_scale": noise_scale})
+    except ValueError as e:
+        raise typer.BadParameter(str(e), param_hint="--noise-scale") from None
+    if not why.strip():
+        raise typer.BadParameter("say how the value was chosen", param_hint="--why")
+    old = head.get("noise_scale", 1.0)
+    cfg["architecture"]["head"] = {**head, "noise_scale": float(noise_scale)}
+    cfg.setdefault("provenance", {}).setdefault("sampling_changes", []).append(
+        {"noise_scale": [old, float(noise_scale)], "why": why.strip()})
+    dst = Path(out) if out else Path(ckpt)
+    if dst.resolve() != Path(ckpt).resolve():
+        dst.mkdir(parents=True, exist_ok=True)
+        shutil.copy2(Path(ckpt) / WEIGHTS_NAME, dst / WEIGHTS_NAME)
+    (dst / CONFIG_NAME).write_text(json.dumps(cfg, indent=1))
+    typer.echo(f"{dst}: noise_scale {old} → {noise_scale}")

@@ -10,6 +10,11 @@ the camera poses the robot has visited (``SelectionContext.visited``, its own tr
   sample farther from the current camera), then their mean;
 * **target in view**: the paper's mean (then the samples nearest it), as in :class:`~.strategies.Mean`.
 
+``look_then_mean`` is the same rule with a different memory for the "not in view" case: the sample whose
+*heading* (the horizontal direction the camera looks) is farthest from every heading the robot has already
+looked in (ties: the shorter move), i.e. look somewhere new before walking somewhere new — what a person does
+when asked to find something in a room.
+
 "In view" is the policy's own belief: LIME's target pointer (``SelectionContext.policy_info
 ["pointer"]["not_in_view"]`` below ``in_view_below``). A policy without a pointer is judged by its
 samples' agreement instead: samples whose camera centres lie within ``agree_m`` of their mean (on
@@ -38,8 +43,12 @@ class ExploreThenMean:
     agree_m: float = 0.35  # without a pointer: mean distance of the samples' camera centres to their mean
     s_t: float = 0.5
     s_theta: float = float(np.pi / 4)
+    #: memory of the "not in view" case: "place" (camera centres visited) or "heading" (directions looked in)
+    away: str = "place"
 
     def __post_init__(self) -> None:
+        if self.away not in ("place", "heading"):
+            raise ValueError(f"{self.name}: away must be 'place' or 'heading', got {self.away!r}")
         if not 0.0 <= self.in_view_below <= 1.0:
             raise ValueError(f"explore_then_mean: in_view_below must be in [0, 1], got {self.in_view_below}")
         if not (np.isfinite(self.agree_m) and self.agree_m >= 0):
@@ -63,15 +72,39 @@ class ExploreThenMean:
                 c.reason = f"target in view ({why}): {c.reason}"
             return out
         P = np.asarray(T_world_samples)[:, :3, 3]
-        visited = [np.asarray(v)[:3, 3] for v in ctx.visited] or [np.asarray(ctx.T_world_cam)[:3, 3]]
-        V = np.stack(visited)
-        away = np.linalg.norm(P[:, None, :2] - V[None, :, :2], axis=-1).min(axis=1)
         ahead = np.linalg.norm(P[:, :2] - np.asarray(ctx.T_world_cam)[:2, 3], axis=1)
-        order = sorted(range(len(P)), key=lambda i: (-round(float(away[i]), 6), -float(ahead[i]), i))
-        out = [Choice(T_world_samples[i].copy(), i, f"exploring ({why}): {away[i]:.2f} m from visited places"
+        if self.away == "heading":
+            Vh = [np.asarray(v) for v in ctx.visited] or [np.asarray(ctx.T_world_cam)]
+            hv = np.array([_heading(v) for v in Vh])
+            hs = np.array([_heading(T) for T in np.asarray(T_world_samples)])
+            away = np.abs((hs[:, None] - hv[None, :] + np.pi) % (2 * np.pi) - np.pi).min(axis=1)
+            order = sorted(range(len(P)), key=lambda i: (-round(float(away[i]), 6), float(ahead[i]), i))
+            what = [f"{np.degrees(a):.0f}° from every heading looked in" for a in away]
+        else:
+            visited = [np.asarray(v)[:3, 3] for v in ctx.visited] or [np.asarray(ctx.T_world_cam)[:3, 3]]
+            V = np.stack(visited)
+            away = np.linalg.norm(P[:, None, :2] - V[None, :, :2], axis=-1).min(axis=1)
+            order = sorted(range(len(P)), key=lambda i: (-round(float(away[i]), 6), -float(ahead[i]), i))
+            what = [f"{a:.2f} m from visited places" for a in away]
+        out = [Choice(T_world_samples[i].copy(), i, f"exploring ({why}): {what[i]}"
                       + ("" if k == 0 else f" (fallback #{k})"), float(away[i])) for k, i in enumerate(order)]
         out.append(Choice(mean_pose(T_world_samples), None, f"exploring ({why}): fallback mean of {len(P)} samples", 0.0))
         return out
 
 
-__all__ = ["ExploreThenMean"]
+def _heading(T_world_cam: np.ndarray) -> float:
+    """World yaw of the camera's optical axis projected on the floor (z up)."""
+    f = np.asarray(T_world_cam)[:3, 2]
+    return float(np.arctan2(f[1], f[0]))
+
+
+@STRATEGIES.register("look_then_mean")
+@dataclass
+class LookThenMean(ExploreThenMean):
+    """LIME's samples looking in directions not looked in yet until the target is in view, then their mean."""
+
+    name: str = "look_then_mean"
+    away: str = "heading"
+
+
+__all__ = ["ExploreThenMean", "LookThenMean"]
