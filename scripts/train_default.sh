@@ -1,6 +1,8 @@
 #!/usr/bin/env bash
 # The exact recipe of the shipped checkpoint lime_sim/checkpoints/lime-small/ (2-core CPU, at most 150 min:
-# ~20 min of mining 500 train + 40 val scenes, one training run of STEPS (3600) steps, ~60-70 min on 1-2 threads, capped at MAX_MINUTES (110)).
+# ~20 min of mining 500 train + 40 val scenes, a training run of STEPS (3600) steps, ~60-70 min on 1-2 threads, capped at
+# MAX_MINUTES (110), then (v5) a second stage of STEPS2 (1500) steps, ~13-20 min, and the sampling noise scale
+# chosen on val (NOISE_SCALE, 0.3)).
 # v3 (grounded LIME): 256×144 frames with per-intent captions and start-frame target metadata, the
 # space-to-depth stem with intent FiLM and a target pointer (training-time grounding losses, weight 0.5),
 # gain input noise 0.1, subword tokenizer fallback.
@@ -13,7 +15,7 @@
 # Environment: DATA (default /work/data/lime-v3), TRAIN_SCENES (500), VAL_SCENES (40),
 # WORKERS (2), STEPS (3600), MAX_MINUTES (110, a cap), THREADS (2), CKPT (runs/lime-small), SHIP (lime_sim/checkpoints/lime-small;
 # empty = do not ship),
-# RECIPE (v3 | v4), MIRROR (v4: 0.5), SKIP_MINE (1 = use the mined folders as they are), TIMINGS (DATA/timings.json), EXTRA (more `train` flags).
+# RECIPE (v5 | v3 | v4), STEPS2 (v5: 1500), NOISE_SCALE (v5: 0.3), MIRROR (v4: 0.5), SKIP_MINE (1 = use the mined folders as they are), TIMINGS (DATA/timings.json), EXTRA (more `train` flags).
 # The run deviates from the paper in one flag, --pose-grad: the pose loss also trains the small backbone,
 # which has no pretrained features (the paper detaches the hidden states from the pose loss; with this
 # from-scratch backbone that left the pose head weak, see TRAINING_REPORT.md).
@@ -28,11 +30,13 @@ DATA=${DATA:-/work/data/lime-v3}
 TRAIN_SCENES=${TRAIN_SCENES:-500}
 VAL_SCENES=${VAL_SCENES:-40}
 WORKERS=${WORKERS:-2}
-# RECIPE=v3 (default): the shipped lime-small; RECIPE=v4: + mirror augmentation and the global pointer condition
+# RECIPE=v5 (default): the shipped lime-small (v3 stage, then the pointer-frame stage); RECIPE=v3: stage 1 alone
+# (lime-small-v3, the previous default); RECIPE=v4: + mirror augmentation and the global pointer condition
 # (lime-small-v4, which trained 3000 steps; see its report for the schedule change mid-run)
-RECIPE=${RECIPE:-v3}
+RECIPE=${RECIPE:-v5}
 case "$RECIPE" in
-  v3) RECIPE_FLAGS="--mirror 0 --no-global-pointer"; STEPS=${STEPS:-3600} ;;
+  v3) RECIPE_FLAGS="--mirror 0 --no-global-pointer"; STEPS=${STEPS:-3600}
+      SHIP=${SHIP-lime_sim/checkpoints/lime-small-v3} ;;
   v4) RECIPE_FLAGS="--mirror ${MIRROR:-0.5} --global-pointer"; STEPS=${STEPS:-3000}
       CKPT=${CKPT:-runs/lime-small-v4}; SHIP=${SHIP-lime_sim/checkpoints/lime-small-v4} ;;
   v5) RECIPE_FLAGS="--mirror 0 --no-global-pointer"; STEPS=${STEPS:-3600}
@@ -87,6 +91,9 @@ if [ "$RECIPE" = v5 ]; then  # stage 2: the pointer frame, warm-started from sta
       --steps "$STEPS2" --max-minutes "$MAX_MINUTES" --lr 5e-4 --threads "$THREADS" --noise-draws "${NOISE_DRAWS:-4}" --pose-grad \
       --gain-noise "${GAIN_NOISE:-0.1}" --pointer-frame ${EXTRA:-} $RESUME2
   record train_stage2 $(( $(stamp) - t ))
+  # the sampler's noise scale was chosen on the val set of the benchmark recipe (see the training report)
+  $PY -m lime_sim.cli.main policy sampling "$CKPT2" --noise-scale "${NOISE_SCALE:-0.3}" \
+      --why "${NOISE_WHY:-chosen on val (lime-bench-v2-val and the val probe), see TRAINING_REPORT.md}"
   FINAL="$CKPT2"
 fi
 [ -z "$SHIP" ] && { echo "trained: $CKPT (SHIP empty: not shipped)"; exit 0; }
@@ -95,6 +102,8 @@ mkdir -p "$SHIP"
 cp "$FINAL/config.json" "$FINAL/model.safetensors" "$SHIP/"
 cp "$FINAL/curves.png" "$SHIP/curves.png"
 cp "$DATA/train/plots/balance.png" "$SHIP/dataset_balance.png"
+PREV=""
+[ "$FINAL" != "$CKPT" ] && PREV="--previous $CKPT"
 $PY -m lime_sim.cli.main train-report "$FINAL" --data "$DATA/train" --val-data "$DATA/val" \
-    --timings "$TIMINGS" --out "$SHIP/TRAINING_REPORT.md"
+    --timings "$TIMINGS" --out "$SHIP/TRAINING_REPORT.md" $PREV
 echo "shipped: $SHIP"

@@ -19,8 +19,9 @@ def _pct(v) -> str:
     return "–" if v is None else f"{100 * v:.1f} %"
 
 
-def _train_cmd(tcfg: dict) -> str:
-    """The ``lime-sim train`` command line that a saved ``train_config.json`` corresponds to."""
+def _train_cmd(tcfg: dict, init_from: str | None = None) -> str:
+    """The ``lime-sim train`` command line that a saved ``train_config.json`` corresponds to (``init_from``:
+    the earlier stage's folder, shown instead of the path recorded, which may since hold other weights)."""
     from lime_sim.train.loop import portable_path
 
     pp = portable_path
@@ -45,6 +46,8 @@ def _train_cmd(tcfg: dict) -> str:
         cmd += f" --gain-noise {m['gain_input_noise']:g}"
     if m.get("lambda_aux") is not None and m["lambda_aux"] != 0.5:
         cmd += f" --lambda-aux {m['lambda_aux']:g}"
+    if m.get("pointer_frame"):
+        cmd += " --pointer-frame"
     if tcfg.get("mirror"):
         cmd += f" --mirror {tcfg['mirror']:g}"
     if tcfg.get("head", {}).get("global_last") is False and tcfg.get("backbone", {}).get("pointer", True):
@@ -55,7 +58,7 @@ def _train_cmd(tcfg: dict) -> str:
     if b.get("stem") == "conv" and b.get("pointer") is False:
         cmd += " --legacy-backbone"
     if tcfg.get("init_from"):
-        cmd += f" --init-from {tcfg['init_from']}"
+        cmd += f" --init-from {init_from or tcfg['init_from']}"
     return cmd
 
 
@@ -153,7 +156,9 @@ def write_report(ckpt: str, data: str, val_data: str | None = None, timings: str
         a(f"lime-sim mine --split val --scenes {vc['scenes']} --workers {vc['workers']} --out {val_data}")
     for _, _, ptc in prev:
         a(_train_cmd(ptc))
-    a(_train_cmd(tcfg))
+    a(_train_cmd(tcfg, init_from=portable_path(prev[-1][0]) if prev else None))
+    for ch in (cfg.get("provenance") or {}).get("sampling_changes") or ():
+        a(f"lime-sim policy sampling {ckpt} --noise-scale {ch['noise_scale'][1]:g} --why '…'   # {ch['why']}")
     a(f"lime-sim train-report {ckpt} --data {data} --val-data {val_data}"
       + "".join(f" --previous {d}" for d, _, _ in prev) + "\n```\n")
     a(f"Training config: batch {tcfg['batch_size']}, AdamW lr {tcfg['lr']:g} (β = 0.9, 0.98), weight decay "
