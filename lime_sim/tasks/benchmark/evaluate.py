@@ -271,7 +271,9 @@ def checkpoint_info(policy: dict) -> dict | None:
     from lime_sim.policy.lime import DEFAULT_CHECKPOINT
 
     path = (policy.get("params") or {}).get("checkpoint") or str(DEFAULT_CHECKPOINT)
-    info: dict = {"path": str(path), "default": not (policy.get("params") or {}).get("checkpoint")}
+    default = not (policy.get("params") or {}).get("checkpoint")
+    # the shipped default is named by its place in the package, not by this machine's install path
+    info: dict = {"path": "lime_sim/checkpoints/" + DEFAULT_CHECKPOINT.name if default else str(path), "default": default}
     try:
         with open(os.path.join(path, "config.json")) as f:
             meta = json.load(f)
