@@ -145,7 +145,9 @@ def write_report(ckpt: str, data: str, val_data: str | None = None, timings: str
       "`lime-sim train-report`.\n")
     a("## Commands\n")
     a("```bash\n" + ("bash scripts/train_default.sh   # = the commands below, then this report\n" if use_gain else
-                     f"SHIP= CKPT={tcfg['out']} EXTRA=--no-gain bash scripts/train_default.sh   # the same recipe w/o gain\n"))
+                     (f"SHIP= CKPT1={_pp(prev[-1][0])} CKPT2={_pp(tcfg['out'])} EXTRA=--no-gain "
+                      "bash scripts/train_default.sh   # the same recipe w/o gain\n" if prev else
+                      f"SHIP= CKPT={tcfg['out']} EXTRA=--no-gain bash scripts/train_default.sh   # the same recipe w/o gain\n")))
     mc, vc = dmeta["config"], (vmeta or {}).get("config", {})
     from lime_sim.train.loop import portable_path
 
