@@ -204,7 +204,7 @@ def navigate_table(episodes: int = 0, policies: list[str] | None = None, seed: i
                 "robot": robot}
         with open(os.path.join(root, TABLE_FILE), "w") as f:
             yaml.safe_dump(spec, f, sort_keys=False)
-    rows = {}
+    rows, sheets = {}, {}
     for p in policies:
         sub = os.path.join(root, p)
         if resume and os.path.exists(os.path.join(sub, "config.yaml")):
@@ -213,15 +213,35 @@ def navigate_table(episodes: int = 0, policies: list[str] | None = None, seed: i
             rc = nav_run_config(episodes, seed, p, _policy_params(p, ckpt), strategy, samples, steps, preset, renderer, camera,
                                 backend=backend, embodiment=robot)
             d = run(rc, out=sub, quiet=quiet, workers=workers, ray=ray)
-        rows[p] = nav_table(read_episodes(os.path.join(d, "episodes.jsonl")))
+        recs = read_episodes(os.path.join(d, "episodes.jsonl"))
+        rows[p] = nav_table(recs)
+        sheets[p] = _topdown_sheet(recs, d, os.path.join(root, f"{p}_topdowns.jpg"))
     md = (f"# Navigation on {episodes} held-out {preset!r} scenes (test split), seed {seed}, robot {robot}\n\n"
           f"Judge: target-approaching (adaptive threshold, recognisable); SPL with the grid's shortest walk.\n\n"
           + nav_table_markdown(rows))
+    for p, sheet in sheets.items():
+        if sheet:
+            md += f"\n## {p}: the top-down of every episode (green: success)\n\n![{p}]({os.path.basename(sheet)})\n"
     with open(os.path.join(root, "navigation.md"), "w") as f:
         f.write(md)
     with open(os.path.join(root, "navigation.json"), "w") as f:
         json.dump(rows, f, indent=1)
     return root
+
+
+def _topdown_sheet(recs: list[dict], run_dir: str, out: str) -> str | None:
+    """One contact sheet of the episodes' top-down pictures, labelled with id, outcome and intent (None if none)."""
+    from lime_sim.viz.sheet import contact_sheet
+
+    recs = sorted(recs, key=lambda r: r["episode_id"])
+    paths = [os.path.join(run_dir, "episodes", f"ep_{r['episode_id']:05d}", (r.get("artefacts") or {}).get("topdown", "topdown.png"))
+             for r in recs]
+    if not any(os.path.exists(q) for q in paths):
+        return None
+    labels = [f"{r['episode_id']} {'ok' if r.get('success') else 'fail' if r.get('status') == 'ok' else 'error'}: "
+              f"{(r.get('intent') or '')[:34]}" for r in recs]
+    colors = [(30, 130, 60) if r.get("success") else (160, 40, 40) for r in recs]
+    return contact_sheet(paths, labels, out, cols=6, tile_w=240, colors=colors)
 
 
 def register(app: typer.Typer) -> None:
