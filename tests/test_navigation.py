@@ -323,3 +323,14 @@ def test_cli_demo_navigate_validates_policy_and_robot():
                                                                             "did you mean 'fetch'?")):
         res = _cli(["demo", "navigate", *args])
         assert res.exit_code == 2 and msg in _flat(res.output), res.output
+
+
+def test_demo_navigate_with_the_shipped_lime_reaches_the_fridge(tmp_path):
+    """The navigation demo runs the shipped LIME checkpoint and says whether it arrived; with the default it does."""
+    res = _cli(["demo", "navigate", "--out", str(tmp_path / "nav"), "--quiet"])
+    assert res.exit_code == 0, res.output
+    assert "lime reached the silver fridge in" in _flat(res.output), res.output
+    import json
+
+    rec = json.loads((tmp_path / "nav" / "episodes.jsonl").read_text().splitlines()[0])
+    assert rec["success"] is True and rec["policy"] == "lime"

@@ -437,6 +437,15 @@ def register(app: typer.Typer) -> None:
         for err in _episode_errors(d):
             typer.echo(f"episode error: {err.splitlines()[0]}", err=True)
             raise typer.Exit(1)
+        from lime_sim.tasks.runs import read_episodes
+
+        rec = read_episodes(os.path.join(d, "episodes.jsonl"))[0]
+        walked = (rec.get("metrics") or {}).get("base_path_m")
+        if rec.get("success"):
+            typer.echo(f"{policy} reached the silver fridge in {rec['success_step']} steps"
+                       + (f", walking {walked:.1f} m" if walked is not None else ""))
+        else:
+            typer.echo(f"{policy} did not reach the silver fridge in {rec['steps']} steps (stopped by {rec.get('stopped_by')})")
         typer.echo(f"demo finished in {time.time() - t0:.0f} s")
 
 
