@@ -4,6 +4,7 @@ import os
 import numpy as np
 import pytest
 import yaml
+from conftest import run_scan_episode
 from typer.testing import CliRunner
 
 from lime_sim.cli.main import app
@@ -33,11 +34,7 @@ def test_views_to_coverage_level():
 
 def test_scan_with_nbv_builds_a_reconstruction(tmp_path):
     cfg = scan_episode_config("studio", 0, "teddy bear", "nbv", None, "first", views=3, samples=2, gif=False)
-    d = run(RunConfig(task="scan", episodes=1, episode=cfg), out=str(tmp_path / "scan"), quiet=True)
-    rec = json.loads(open(os.path.join(d, "episodes.jsonl")).readline())  # noqa: SIM115
-    assert rec["status"] == "ok", rec.get("error")
-    with open(os.path.join(d, "episodes", "ep_00000", "recon", "metrics.json")) as f:
-        m = json.load(f)
+    d, rec, m = run_scan_episode(cfg, str(tmp_path / "scan"))
     cov = [p["coverage@2cm"] for p in m["curve"]]
     assert len(cov) == 3 and cov[0] > 0.1 and cov[-1] > cov[0]  # coverage grows with views
     assert rec["metrics"]["collisions"] == 0

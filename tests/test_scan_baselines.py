@@ -5,20 +5,8 @@ from lime_sim.geometry import Intrinsics, look_at, relative
 from lime_sim.observation import Observation
 from lime_sim.policy import make_policy
 from lime_sim.recon.volume import FREE, OCCUPIED, UNKNOWN, VisibilityVolume
-from lime_sim.world import build_scene, make_backend, parse_scene
 
-ROOM = {"name": "r", "footprint": [0, 0, 5, 4], "height": 2.6}
-INTR = Intrinsics.from_focal(320, 180, 150.0)
-
-
-@pytest.fixture(scope="module")
-def box_scene():
-    scene = build_scene(parse_scene({"name": "t", "rooms": [ROOM], "objects": [
-        {"name": "box", "category": "box", "color": "brown", "position": [2.5, 2.0]}]}))
-    be = make_backend("pybullet")
-    be.load_scene(scene)
-    yield scene, be
-    be.close()
+INTR = Intrinsics.from_focal(320, 180, 150.0)  # box_scene: tests/conftest.py
 
 
 def test_volume_marks_free_occupied_and_keeps_the_back_unknown(box_scene):

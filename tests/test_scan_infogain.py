@@ -1,7 +1,6 @@
 """Issue 15: the scan's own budget, "LIME proposes, the volume chooses", the non-privileged NBV, short moves."""
 
 import json
-import os
 
 import numpy as np
 import pytest
@@ -12,25 +11,19 @@ from lime_sim.observation import Observation
 from lime_sim.policy import make_policy
 from lime_sim.recon.volume import UNKNOWN, VisibilityVolume
 from lime_sim.selection import SelectionContext, make_strategy
-from lime_sim.world import build_scene, make_backend, parse_scene
 
-ROOM = {"name": "r", "footprint": [0, 0, 5, 4], "height": 2.6}
 INTR = Intrinsics.from_focal(320, 180, 150.0)
 
 
 @pytest.fixture(scope="module")
-def seen_box():
+def seen_box(box_scene):
     """A box on the floor seen once from its −x side: the robot's own volume after its first view."""
-    scene = build_scene(parse_scene({"name": "t", "rooms": [ROOM], "objects": [
-        {"name": "box", "category": "box", "color": "brown", "position": [2.5, 2.0]}]}))
-    be = make_backend("pybullet")
-    be.load_scene(scene)
+    scene, be = box_scene
     inst = scene.by_name("box")
     vol = VisibilityVolume(inst.aabb[0] - 0.1, inst.aabb[1] + 0.1, voxel=0.02)
     T = look_at([1.5, 2.0, 0.6], inst.center)
     vol.integrate(be.render(INTR, T).depth, INTR.K, T, stride=2)
-    yield inst, vol, T
-    be.close()
+    return inst, vol, T
 
 
 def _loop_view_gain(vol, T, K, W, H, rays=(32, 18), max_range=4.0):
@@ -167,15 +160,12 @@ def test_scan_stop_rule_and_config():
 
 
 def test_scan_reports_path_and_move_per_view(tmp_path):
-    from lime_sim.tasks.runs import RunConfig, run
+    from conftest import run_scan_episode
+
     from lime_sim.tasks.scan import scan_episode_config
 
     cfg = scan_episode_config("studio", 0, "teddy bear", "nbv_own", None, "first", views=3, samples=2, gif=False)
-    d = run(RunConfig(task="scan", episodes=1, episode=cfg), out=str(tmp_path / "scan"), quiet=True)
-    rec = json.loads(open(os.path.join(d, "episodes.jsonl")).readline())  # noqa: SIM115
-    assert rec["status"] == "ok", rec.get("error")
-    with open(os.path.join(d, "episodes", "ep_00000", "recon", "metrics.json")) as f:
-        m = json.load(f)
+    _, rec, m = run_scan_episode(cfg, str(tmp_path / "scan"))
     c = m["curve"]
     assert [p["view"] for p in c] == [1, 2, 3] and c[0]["move"] == "start"
     assert all(p["move"] in ("arm", "body", "walk", "stay") for p in c[1:])

@@ -149,16 +149,14 @@ def write_report(ckpt: str, data: str, val_data: str | None = None, timings: str
                       "bash scripts/train_default.sh   # the same recipe w/o gain\n" if prev else
                       f"SHIP= CKPT={tcfg['out']} EXTRA=--no-gain bash scripts/train_default.sh   # the same recipe w/o gain\n")))
     mc, vc = dmeta["config"], (vmeta or {}).get("config", {})
-    from lime_sim.train.loop import portable_path
-
-    data, val_data = portable_path(data), portable_path(val_data)  # type: ignore[assignment]
-    ckpt = portable_path(ckpt)  # type: ignore[assignment]
+    data, val_data = _pp(data), _pp(val_data)  # type: ignore[assignment]
+    ckpt = _pp(ckpt)  # type: ignore[assignment]
     a(f"lime-sim mine --split train --scenes {mc['scenes']} --workers {mc['workers']} --out {data}")
     if vmeta:
         a(f"lime-sim mine --split val --scenes {vc['scenes']} --workers {vc['workers']} --out {val_data}")
     for _, _, ptc in prev:
         a(_train_cmd(ptc))
-    a(_train_cmd(tcfg, init_from=portable_path(prev[-1][0]) if prev else None))
+    a(_train_cmd(tcfg, init_from=_pp(prev[-1][0]) if prev else None))
     for ch in (cfg.get("provenance") or {}).get("sampling_changes") or ():
         a(f"lime-sim policy sampling {ckpt} --noise-scale {ch['noise_scale'][1]:g} --why '…'   # {ch['why']}")
     a(f"lime-sim train-report {ckpt} --data {data} --val-data {val_data}"
