@@ -24,6 +24,10 @@ def mine_cmd(
     external: str = typer.Option(None, help="Mine an external egocentric folder (rgb/, poses, intrinsics.json) instead."),
     tours: int = typer.Option(1, help="Room tours per scene."),
     interactions: int = typer.Option(6, help="Interaction clips per scene."),
+    activities: str = typer.Option(None, help="Comma-separated interaction activities to cycle through (default: the "
+                                   "standard cycle; e.g. look_down,walk_behind,approach for a supplementary dataset). "
+                                   "Known: approach, look_under, walk_around, look_up, turn_to, step_back, look_down, "
+                                   "walk_behind."),
     max_translation: float = typer.Option(5.0, help="Displacement filter: max translation (m)."),
     max_rotation: float = typer.Option(150.0, help="Displacement filter: max rotation (degrees)."),
     width: int = typer.Option(192, help="Frame width (px); height follows 16:9 unless --height."),
@@ -48,6 +52,13 @@ def mine_cmd(
     if camera not in ("egocentric", "hand"):
         typer.echo(f"error: --camera must be egocentric or hand, got {camera!r}", err=True)
         raise typer.Exit(2)
+    acts = tuple(a.strip() for a in activities.split(",") if a.strip()) if activities else None
+    from lime_sim.data.trajectories import INTERACTIONS
+
+    if acts is not None and (not acts or any(a not in INTERACTIONS for a in acts)):
+        bad = [a for a in acts if a not in INTERACTIONS] or ["(none)"]
+        typer.echo(f"error: --activities: unknown activity {', '.join(bad)}; known: {', '.join(INTERACTIONS)}", err=True)
+        raise typer.Exit(2)
     if split in ("bench", "test"):
         typer.echo(f"error: split {split!r} is reserved for evaluation; mine from train or val", err=True)
         raise typer.Exit(2)
@@ -55,7 +66,8 @@ def mine_cmd(
         scenes=scenes, split=split, offset=offset, workers=workers, scenes_per_shard=scenes_per_shard,
         labeller=labeller, labeller_options=opts, seed=seed,
         filter=DisplacementFilter(max_translation=max_translation, max_rotation_deg=max_rotation),
-        trajectories=TrajectoryConfig.for_camera(camera, width=width, height=height, tours=tours, interactions=interactions),
+        trajectories=TrajectoryConfig.for_camera(camera, width=width, height=height, tours=tours, interactions=interactions,
+                                                 activities=acts),
         balance={"keep_fraction": keep_fraction}, backend=backend,
     )
     if external:  # an external recording is not rendered: the backend plays no part

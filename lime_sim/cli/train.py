@@ -9,9 +9,9 @@ import typer
 
 
 def train_cmd(
-    data: str = typer.Option(..., "--data", help="Training dataset folder (lime-sim mine --split train)."),
+    data: str = typer.Option(..., "--data", help="Training dataset folder (lime-sim mine --split train); several folders, comma-separated, train on their examples together (e.g. the standard dataset plus a supplementary one)."),
     out: str = typer.Option(..., "--out", help="Checkpoint folder (written periodically; loadable at any save)."),
-    val_data: str = typer.Option(None, "--val-data", help="Validation dataset from held-out scenes (--split val)."),
+    val_data: str = typer.Option(None, "--val-data", help="Validation dataset from held-out scenes (--split val); comma-separated for several."),
     steps: int = typer.Option(None, min=1, help="Total optimizer steps."),
     epochs: float = typer.Option(None, min=0.001, help="Or: passes over the balanced examples."),
     max_minutes: float = typer.Option(None, "--max-minutes", help="Wall-clock budget: without --steps/--epochs the cosine schedule follows the clock; with them it only caps the run."),
@@ -102,7 +102,10 @@ def train_cmd(
         bb.update(image_width=160, image_height=96, stem="conv", stem_channels=[32, 64, 128], film=False, pointer=False)
     if width is not None:
         bb["heads"] = max(1, width // 32)
-    for opt, folder in (("--data", data), ("--val-data", val_data)):
+    from lime_sim.train.data import data_folders
+
+    for opt, folder in [*(("--data", f) for f in data_folders(data)),
+                        *(("--val-data", f) for f in (data_folders(val_data) if val_data else ()))]:
         if folder is not None and not (Path(folder) / "dataset.json").is_file():
             typer.echo(f"error: {opt} {folder}: not a lime_sim dataset (no dataset.json there); mine one with "
                        "`lime-sim mine --out DIR`", err=True)

@@ -28,6 +28,8 @@ TEMPLATES: dict[str, dict[str, tuple[str, ...]]] = {
                  "inspect {obj} from a new angle"),
         "full": ("get {obj} fully in view", "look at all of {obj}", "see the whole of {obj}"),
         "below": ("look at the underside of {obj}", "inspect {obj} from below"),
+        "above": ("look at {obj} from above", "look down on {obj}", "get a top-down view of {obj}",
+                  "inspect {obj} from above", "look down at the top of {obj}"),
     },
     "navigate": {
         "object": ("go to {obj}", "walk over to {obj}", "approach {obj}", "move next to {obj}", "walk up to {obj}",
@@ -42,6 +44,8 @@ TEMPLATES: dict[str, dict[str, tuple[str, ...]]] = {
                      "explore {room}"),
         "room": ("explore {room}", "look around {room}", "what is in {room}?", "explore the room"),
         "behind": ("look behind {obj}", "what is behind {obj}?", "check behind {obj}"),
+        "back": ("look at the back of {obj}", "go behind {obj} and look at it", "see {obj} from behind",
+                 "walk round to the back of {obj}"),
     },
 }
 
@@ -53,6 +57,7 @@ HELDOUT_TEMPLATES: dict[str, dict[str, tuple[str, ...]]] = {
         "side": ("show me {obj} from another viewpoint", "circle around {obj} and look at it"),
         "full": ("bring all of {obj} into the picture",),
         "below": ("show me {obj} from underneath",),
+        "above": ("show me {obj} from directly above",),
     },
     "navigate": {
         "object": ("head over to {obj}", "take me to {obj}", "bring the camera to {obj}"),
@@ -65,6 +70,7 @@ HELDOUT_TEMPLATES: dict[str, dict[str, tuple[str, ...]]] = {
         "overview": ("give me a wide view of {room}", "back up to see {room}"),
         "room": ("have a look around {room}", "survey {room}"),
         "behind": ("peek behind {obj}",),
+        "back": ("show me the rear of {obj}",),
     },
 }
 

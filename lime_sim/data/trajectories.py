@@ -19,10 +19,12 @@ import numpy as np
 
 from lime_sim.geometry.camera import Intrinsics, sample_focal
 from lime_sim.geometry.se3 import camera_pose, look_at, wrap_angle
+from lime_sim.world.assets import ASSETS
 from lime_sim.world.scene import Instance, Scene
 
 SOURCES = ("room_tour", "interaction", "external")
-ACTIVITIES = ("tour", "approach", "look_under", "walk_around", "look_up", "turn_to", "step_back")
+ACTIVITIES = ("tour", "approach", "look_under", "walk_around", "look_up", "turn_to", "step_back", "look_down",
+              "walk_behind")
 TABLE_CATEGORIES = ("dining table", "coffee table", "desk")
 TALL_CATEGORIES = ("shelf", "fridge", "floor lamp", "plant", "cabinet")
 
@@ -61,6 +63,18 @@ class TrajectoryConfig:
     #: legged robot's hand camera, f = 300 px at 640 wide and heights its arm reaches; see :meth:`for_camera`)
     camera: str = "egocentric"
     interaction_frames: tuple[int, int] = (7, 11)
+    #: the interaction activities cycled through per scene (names of :data:`INTERACTIONS`); None = the default
+    #: cycle :data:`DEFAULT_CYCLE` (the v3 datasets' mix). E.g. ``("look_down", "walk_behind")`` for a
+    #: supplementary dataset of views from above and from behind.
+    activities: tuple[str, ...] | None = None
+
+    def __post_init__(self) -> None:
+        if self.activities is not None:
+            object.__setattr__(self, "activities", tuple(self.activities))
+            bad = [a for a in self.activities if a not in INTERACTIONS]
+            if bad or not self.activities:
+                raise ValueError(f"TrajectoryConfig.activities: unknown activity {bad or '(none given)'}; "
+                                 f"known: {', '.join(INTERACTIONS)}")
 
     @classmethod
     def for_camera(cls, camera: str, **kw) -> TrajectoryConfig:
@@ -417,6 +431,67 @@ def step_back(scene, nav, inst, rng, cfg, n) -> np.ndarray | None:
     return _poses(eyes, g[:, 0], g[:, 1])
 
 
+def look_down(scene, nav, inst, rng, cfg, n) -> np.ndarray | None:
+    """Walk up to a low object and look down on it from above: the camera ends over the edge of its
+    footprint (leaning in by up to 0.45 m from where the person stands) at least 0.45 m above its top,
+    pitched down 50–75°."""
+    h = rng.uniform(*cfg.eye_height)
+    if inst.top_z > h - 0.45:
+        return None
+    start = _stand_near(nav, inst, rng, (1.2, 3.5))
+    stand = _stand_near(nav, inst, rng, (0.3, 0.6))
+    if start is None or stand is None:
+        return None
+    path = nav.path(start, stand)
+    if path is None:
+        return None
+    path = _resample(_smooth(_resample(path, 0.1), 5), 0.1)
+    m = max(2, n - 3)
+    xy = path[np.linspace(0, len(path) - 1, m).round().astype(int)]
+    lo, hi = inst.aabb
+    c = inst.center
+    # lean over the footprint edge: the nearest footprint point to where the person stands, a little inside
+    edge = np.clip(stand, lo[:2], hi[:2])
+    u = edge - stand
+    lean = min(float(np.linalg.norm(u)) + rng.uniform(0.0, 0.15), 0.45)
+    over = stand + (u / max(np.linalg.norm(u), 1e-6)) * lean
+    xy = np.vstack([xy, _lerp(stand, over, 4)[1:]])
+    k = len(xy)
+    eyes = np.column_stack([xy, np.full(k, h)])
+    yaw_t = np.array([_gaze(e, c)[0] for e in eyes])
+    pitch_look = np.array([_gaze(e, c)[1] for e in eyes])
+    s = _ease(k)
+    end_pitch = -np.deg2rad(rng.uniform(50, 75))
+    pitch = (1 - s) * np.clip(pitch_look, -0.6, 0.1) + s * np.minimum(end_pitch, pitch_look)
+    # the last view looks straight at the object's top centre when that is steeper than the drawn pitch
+    yaw = yaw_t + (1 - s) * np.deg2rad(rng.uniform(-15, 15))
+    return _poses(eyes, yaw, pitch)
+
+
+def walk_behind(scene, nav, inst, rng, cfg, n) -> np.ndarray | None:
+    """Walk around an object from in front of it (its local +x side) to behind it or to its far side, looking
+    at it all the way (sweep 120–200°)."""
+    lo, hi = inst.aabb
+    c = (lo[:2] + hi[:2]) / 2
+    front = float(np.arctan2(inst.T_world_obj[1, 0], inst.T_world_obj[0, 0]))
+    r = float(np.linalg.norm(hi[:2] - lo[:2]) / 2 + rng.uniform(0.5, 1.2))
+    a0 = front + np.deg2rad(rng.uniform(-40, 40))
+    sweep = rng.choice([-1, 1]) * np.deg2rad(rng.uniform(120, 200))
+    angs = a0 + sweep * np.linspace(0, 1, n)
+    xy = c + r * np.column_stack([np.cos(angs), np.sin(angs)])
+    ok = (nav.clearance(xy) > 0.25) & np.array([_same_room(nav, inst, q) for q in xy])
+    if not ok[0]:
+        return None
+    k = int(np.argmin(ok)) if not ok.all() else n  # the free run from the front
+    if k < 4:
+        return None
+    xy = xy[:k]
+    h = rng.uniform(*cfg.eye_height)
+    eyes = np.column_stack([xy, np.full(len(xy), h)])
+    g = np.array([_gaze(e, inst.center) for e in eyes])
+    return _poses(eyes, g[:, 0] + _smooth_noise(rng, len(xy), np.deg2rad(5)), g[:, 1])
+
+
 INTERACTIONS: dict[str, tuple[Callable, tuple[str, ...] | None]] = {
     "approach": (approach, None),
     "look_under": (look_under, TABLE_CATEGORIES),
@@ -424,7 +499,12 @@ INTERACTIONS: dict[str, tuple[Callable, tuple[str, ...] | None]] = {
     "look_up": (look_up, TALL_CATEGORIES),
     "turn_to": (turn_to, ()),
     "step_back": (step_back, None),
+    "look_down": (look_down, None),
+    "walk_behind": (walk_behind, None),
 }
+#: the default activity cycle (walking up to things is the common task); the v3 datasets were mined with it
+DEFAULT_CYCLE = ("approach", "look_under", "walk_around", "look_up", "turn_to", "step_back", "approach", "approach",
+                 "walk_around")
 
 
 def interactions(scene: Scene, rng: np.random.Generator, cfg: TrajectoryConfig, nav: _Nav | None = None) -> list[Trajectory]:
@@ -433,15 +513,17 @@ def interactions(scene: Scene, rng: np.random.Generator, cfg: TrajectoryConfig, 
     nav.scene = scene  # type: ignore[attr-defined]
     objs = [o for o in scene.objects if o.parent is None or o.category in ("tv", "laptop", "vase", "small plant")]
     out = []
-    acts = [*INTERACTIONS, "approach", "approach", "walk_around"]  # walking up to things is the common task
+    acts = list(cfg.activities or DEFAULT_CYCLE)
     start = int(rng.integers(len(acts)))
     for k in range(cfg.interactions):
         act = acts[(start + k) % len(acts)]
         fn, cats = INTERACTIONS[act]
-        pool = (list(scene.objects) if act == "approach" else objs) if cats is None else [
+        pool = (list(scene.objects) if act in ("approach", "look_down") else objs) if cats is None else [
             o for o in scene.objects if o.category in cats]
         if cats == ():
             pool = [None]
+        if act == "walk_behind":  # an object's back can only be seen when it does not stand against a wall
+            pool = [o for o in objs if o.parent is None and not (o.category in ASSETS and ASSETS[o.category].wall)]
         if not pool:
             act, fn, pool = "approach", approach, objs
         if not pool:

@@ -279,7 +279,8 @@ def _jitter(T: np.ndarray, rng: np.random.Generator, sigma_t: float, sigma_r: fl
 #: Intent kinds the visible oracle tells apart, with the words that select them (first match wins).
 VISIBLE_KINDS: tuple[tuple[str, tuple[str, ...]], ...] = (
     ("under", ("under", "beneath", "below", "underside")),
-    ("above", ("above", "overhead", "bird's-eye", "birds-eye", "bird's eye", "from the top", "top-down", "top down")),
+    ("above", ("above", "overhead", "bird's-eye", "birds-eye", "bird's eye", "from the top", "top-down", "top down",
+               "look down on", "look down at the top")),
     ("behind", ("behind", "back of", "rear of")),
     ("other_side", ("other side", "another side", "opposite side", "far side", "another viewpoint", "other viewpoint",
                     "different angle", "another angle", "new angle", "different side", "circle around", "walk around")),

@@ -108,9 +108,38 @@ class Examples:
         return any(i["kind"] == self.kinds[e] for i in r["heldout_intentions"])
 
 
+def data_folders(root: str) -> list[str]:
+    """The dataset folders of a ``--data`` value: one folder, or several separated by commas."""
+    out = [p.strip() for p in str(root).split(",") if p.strip()]
+    if not out:
+        raise ValueError(f"no dataset folder in {root!r}")
+    return out
+
+
+def merge_examples(parts: list[Examples]) -> Examples:
+    """One :class:`Examples` of several datasets' (their frames, records and examples side by side)."""
+    if len(parts) == 1:
+        return parts[0]
+    f_off = np.cumsum([0] + [len(p.images) for p in parts[:-1]])
+    r_off = np.cumsum([0] + [len(p.records) for p in parts[:-1]])
+    return Examples(
+        images=np.concatenate([p.images for p in parts]),
+        frame_of=np.concatenate([p.frame_of + f for p, f in zip(parts, f_off, strict=True)]),
+        pair_of=np.concatenate([p.pair_of + r for p, r in zip(parts, r_off, strict=True)]),
+        kinds=[k for p in parts for k in p.kinds],
+        records=[r for p in parts for r in p.records],
+        psi=np.concatenate([p.psi for p in parts]).astype(np.float32),
+    )
+
+
 def load_examples(root: str, width: int, height: int, balanced: bool = True, limit: int | None = None,
                   seed: int = 0) -> Examples:
-    """Load a dataset folder: the balanced index (or every example) with decoded start frames."""
+    """Load a dataset folder (or several, comma-separated: their examples side by side): the balanced index
+    (or every example) with decoded start frames; ``limit`` applies per folder."""
+    folders = data_folders(root)
+    if len(folders) > 1:
+        return merge_examples([load_examples(f, width, height, balanced, limit, seed) for f in folders])
+    root = folders[0]
     import torch
 
     from lime_sim.policy.backbones.small import images_to_tensor

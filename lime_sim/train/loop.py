@@ -417,6 +417,8 @@ def portable_path(p: str | None) -> str | None:
     parts (``lime-v3/train``), so no machine path ends up in a shipped checkpoint."""
     if p is None:
         return None
+    if "," in str(p):  # several dataset folders (``--data A,B``)
+        return ",".join(str(portable_path(q.strip())) for q in str(p).split(",") if q.strip())
     path = Path(p).resolve()
     try:
         return str(path.relative_to(Path.cwd().resolve()))

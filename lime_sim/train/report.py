@@ -107,6 +107,15 @@ def write_report(ckpt: str, data: str, val_data: str | None = None, timings: str
     ev = json.loads((ck / "eval.json").read_text())
     tcfg = json.loads((ck / "train_config.json").read_text())
     others = [_load_compare(c, ev, tcfg) for c in (compare or [])]
+    from lime_sim.train.data import data_folders
+
+    # the first folder of a comma-separated --data is the standard dataset; the others are supplementary
+    data, *extra = data_folders(data)
+    val_extra: list[str] = []
+    if val_data:
+        val_data, *val_extra = data_folders(val_data)
+    supp = [(f, json.loads((Path(f) / "dataset.json").read_text()), json.loads((Path(f) / "stats.json").read_text()))
+            for f in [*extra, *val_extra]]
     dstats = json.loads((Path(data) / "stats.json").read_text())
     dmeta = json.loads((Path(data) / "dataset.json").read_text())
     vstats = json.loads((Path(val_data) / "stats.json").read_text()) if val_data else None
@@ -154,6 +163,13 @@ def write_report(ckpt: str, data: str, val_data: str | None = None, timings: str
     a(f"lime-sim mine --split train --scenes {mc['scenes']} --workers {mc['workers']} --out {data}")
     if vmeta:
         a(f"lime-sim mine --split val --scenes {vc['scenes']} --workers {vc['workers']} --out {val_data}")
+    for f, m, _ in supp:  # supplementary datasets
+        c_ = m["config"]
+        acts = (c_["trajectories"].get("activities") or ())
+        a(f"lime-sim mine --split {c_['split']} --offset {c_['offset']} --scenes {c_['scenes']} --tours "
+          f"{c_['trajectories']['tours']} --interactions {c_['trajectories']['interactions']}"
+          + (f" --activities {','.join(acts)}" if acts else "") + f" --seed {c_['seed']} --workers {c_['workers']} "
+          f"--out {_pp(f)}")
     for _, _, ptc in prev:
         a(_train_cmd(ptc))
     a(_train_cmd(tcfg, init_from=_pp(prev[-1][0]) if prev else None))
@@ -185,6 +201,10 @@ def write_report(ckpt: str, data: str, val_data: str | None = None, timings: str
       + (" / ".join(_f(vstats['translation_m'][k], 2) for k in ("mean", "p50", "p90", "max")) if vstats else "–") + " |")
     a(f"| rotation (°) mean / p50 / p90 / max | {' / '.join(_f(dstats['rotation_deg'][k], 1) for k in ('mean', 'p50', 'p90', 'max'))} | "
       + (" / ".join(_f(vstats['rotation_deg'][k], 1) for k in ("mean", "p50", "p90", "max")) if vstats else "–") + " |")
+    for f, m, st_ in supp:
+        a(f"\nSupplementary dataset `{_pp(f)}` (split `{m['split']}`, seeds {m['seeds'][0]}–{m['seeds'][1]}): "
+          f"{st_.get('pairs')} pairs, {st_.get('examples_balanced')} balanced examples; pairs by activity "
+          f"{st_['by_activity_pairs']}.")
     a("\nBalanced training examples per factor (mined → kept):\n")
     for f_, d in dstats["balanced"].items():
         a(f"* **{f_}**: " + ", ".join(f"{k} {dstats['mined'][f_].get(k, 0)}→{v}" for k, v in d.items()))

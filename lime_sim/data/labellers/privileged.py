@@ -9,7 +9,9 @@ What it reads and how it decides (all thresholds in :class:`PrivilegedConfig`):
   image border, (c) seen from a side ≥ ``side_deg`` away, or (d) seen from below (camera under its top);
 * situations that give explore / navigate intents: looking under a table, looking up at a tall
   object, turning to one side, stepping back for an overview, entering another room, revealing what a
-  foreground object hid, walking up to an object;
+  foreground object hid, walking up to an object, looking down on an object from above (the goal camera
+  over its footprint, above its top, pitched down), walking round to an object's back (behind the side it
+  faces);
 * ``motion_type`` from the pose (:func:`lime_sim.data.pose.motion_type`); ``info_gain_present`` is
   false for static moves and moves that reveal nothing, and such pairs get no intentions.
 """
@@ -43,6 +45,9 @@ class PrivilegedConfig:
     grow: float = 1.8
     side_deg: float = 45.0
     near_m: float = 1.3  # "walked up to" distance from the goal camera to the object's footprint
+    above_m: float = 0.35  # "from above": the goal camera this far over the object's top,
+    above_reach_m: float = 0.6  # within this horizontal distance of its footprint,
+    above_pitch_deg: float = 40.0  # looking down at least this steeply
     phrasings: int = 2  # intent phrasings per kind for the primary anchor
     max_items: int = 4
 
@@ -128,6 +133,7 @@ class PrivilegedLabeller:
         ("navigate", "room"): "{r} comes into view", ("explore", "room"): "more of {r}",
         ("explore", "up"): "the upper part of {a}", ("explore", "overview"): "a wider view of {r}",
         ("explore", "side"): "what is on the {s} side",
+        ("inspect", "above"): "{a} seen from above", ("explore", "back"): "the back of {a}",
     }
 
     def _intent_meta(self, ctx: PairContext, kind: str, situation: str, anchor: str, inst, room: str, side: str,
@@ -238,7 +244,40 @@ class PrivilegedLabeller:
                 targets[anchor] = category
             metas.append(self._intent_meta(ctx, kind, situation, anchor, inst, room, side, vis, cs))
 
+        def over(T, o) -> bool:  # the camera of T looks down on o from above
+            p, f = T[:3, 3], T[:3, 2]
+            lo, hi = o.aabb
+            dxy = float(np.linalg.norm(np.maximum(0, np.maximum(lo[:2] - p[:2], p[:2] - hi[:2]))))
+            return bool(p[2] > o.top_z + c.above_m and dxy <= c.above_reach_m
+                        and f[2] < -np.sin(np.radians(c.above_pitch_deg)))
+
+        def at_back(T, o) -> bool:  # the camera of T is behind o (objects face their local +x)
+            back = -o.T_world_obj[:3, 0]
+            return bool((T[:3, 3] - o.T_world_obj[:3, 3]) @ back > (o.aabb[1] - o.aabb[0])[:2].max() / 2 + 0.1)
+
+        above = [(int(cg[iid]), o) for iid, o in objs.items() if iid < len(cg) and cg[iid] >= 3 * vis
+                 and over(T_g, o) and not over(T_s, o)]
+        def off_axis(o) -> float:  # the angle between the goal camera's axis and the object's centre
+            d = o.center - cam_g
+            return float(np.arccos(np.clip(T_g[:3, 2] @ d / max(np.linalg.norm(d), 1e-6), -1.0, 1.0)))
+
+        # of several candidates, the one the goal camera looks at
+        above_obj = min(above, key=lambda x: off_axis(x[1]))[1] if above else None
+        if above_obj is not None:
+            enh = [e for e in enh if e[1].id != above_obj.id]
+        backs = [(int(cg[iid]), o) for iid, o in objs.items() if iid < len(cg) and cg[iid] >= 3 * vis
+                 and o.parent is None and at_back(T_g, o) and not at_back(T_s, o)]
+        back_obj = min(backs, key=lambda x: off_axis(x[1]))[1] if backs else None
+
         under = [(s, o, ch) for s, o, ch in enh if ch[0] == "below"]
+        if above_obj is not None:
+            ref = self._referent(scene, above_obj, T_g, rng)
+            add("inspect", "above", ref=ref, anchor=ref.canonical, category=above_obj.category, inst=above_obj)
+            clauses.append(f"{ref.canonical} seen from above")
+        if back_obj is not None:
+            ref = self._referent(scene, back_obj, T_g, rng)
+            add("explore", "back", ref=ref, anchor=ref.canonical, category=back_obj.category, inst=back_obj)
+            clauses.append(f"the back of {ref.canonical}")
         if under:
             _, o, _ = under[0]
             ref = self._referent(scene, o, T_g, rng)
@@ -263,11 +302,13 @@ class PrivilegedLabeller:
                 v = intr.fy * p[1] / p[2] + intr.cy
                 if 0 <= u < W and 0 <= v < H:
                     hid = int(ctx.seg_start[int(v), int(u)])
-                    if hid in objs and hid != o.id and ctx.depth_start is not None and ctx.depth_start[int(v), int(u)] < p[2] - 0.3:
+                    if (hid in objs and hid != o.id and ctx.depth_start is not None
+                            and ctx.depth_start[int(v), int(u)] < p[2] - 0.3
+                            and (back_obj is None or hid != back_obj.id)):
                         h = objs[hid]
                         href = self._referent(scene, h, T_s, rng)
                         add("explore", "behind", ref=href, anchor=href.canonical, category=h.category, inst=h)
-        if enh and not under:
+        if enh and not under and above_obj is None:
             _, o, ch = enh[0]
             ref = self._referent(scene, o, T_g, rng)
             add("inspect", ch[0], ref=ref, anchor=ref.canonical, category=o.category, inst=o)

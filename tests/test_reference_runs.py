@@ -1,0 +1,138 @@
+"""Four reference runs whose records are pinned: a benchmark subset, a scan, a navigation table and a team.
+
+Refactors of the loop, the tasks and the embodiments must leave these records unchanged (issue 17). The pinned
+records live in ``tests/reference/*.json``; wall-clock fields and run-folder paths are left out, floats are
+rounded to 9 significant digits.
+
+After a deliberate behaviour change, rewrite them with ``python tests/test_reference_runs.py --write`` and say
+why in the commit message.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import re
+import sys
+
+import pytest
+
+HERE = os.path.dirname(os.path.abspath(__file__))
+REF = os.path.join(HERE, "reference")
+REPO = os.path.dirname(HERE)
+FROZEN_LIME = os.path.join(REPO, "lime_sim", "checkpoints", "lime-small-v3")
+SMALL = {"width": 160, "height": 90, "f": 75.0, "preview_width": 96}
+
+
+_WALL = re.compile(r"(_ms|_s)(_|$)")  # wall-clock fields: step_ms, integrate_ms_median, wall_s, ...
+
+
+def _canon(obj, root: str):
+    """Records as compared: no timings, no artefact paths, the run folder replaced, floats to 9 significant digits."""
+    if isinstance(obj, dict):
+        return {k: _canon(v, root) for k, v in sorted(obj.items())
+                if k not in ("timing", "artefacts", "created", "seconds") and not _WALL.search(k)}
+    if isinstance(obj, list | tuple):
+        return [_canon(v, root) for v in obj]
+    if isinstance(obj, float):
+        return float(f"{obj:.9g}")
+    if isinstance(obj, str):
+        return obj.replace(root, "<out>").replace(REPO, "<repo>")
+    return obj
+
+
+def _episodes(d: str) -> list[dict]:
+    """Every episode record of a run folder with its step records."""
+    with open(os.path.join(d, "episodes.jsonl")) as f:
+        eps = sorted((json.loads(x) for x in f if x.strip()), key=lambda r: r["episode_id"])
+    out = []
+    for r in eps:
+        p = os.path.join(d, "episodes", f"ep_{r['episode_id']:05d}", "steps.jsonl")
+        steps = []
+        if os.path.isfile(p):
+            with open(p) as f:
+                steps = [json.loads(x) for x in f if x.strip()]
+        out.append({"episode": r, "steps": steps})
+    return out
+
+
+def run_benchmark(tmp: str) -> list[dict]:
+    """Three quick-subset examples (one per family): random and a frozen LIME checkpoint (v3, which no new default
+    replaces) for 2 steps each."""
+    from lime_sim.tasks.benchmark.evaluate import evaluate_run_config
+    from lime_sim.tasks.runs import RunConfig, run
+
+    rc, _ = evaluate_run_config(["random", f"lime@{FROZEN_LIME}"], runs=1, subset="quick")
+    keep, fams = [], set()
+    for ov in rc.overrides:
+        fam = ov["extras"]["family"]
+        if ov["extras"]["method"] == "random" and fam not in fams:
+            fams.add(fam)
+            keep.append(ov["extras"]["example"])
+    ovs = []
+    for ov in rc.overrides:
+        if ov["extras"]["example"] in keep:
+            ovs.append({**ov, "stop": {**rc.episode.stop.model_dump(), "max_steps": 2}})
+    rc = RunConfig.model_validate({**rc.model_dump(mode="json"), "overrides": ovs})
+    d = run(rc, out=os.path.join(tmp, "bench"), quiet=True)
+    return _canon(_episodes(d), d)
+
+
+def run_scan(tmp: str) -> list[dict]:
+    """The studio teddy bear, nbv, 3 views."""
+    from lime_sim.tasks.runs import RunConfig, run
+    from lime_sim.tasks.scan import scan_episode_config
+
+    cfg = scan_episode_config("studio", 0, "teddy bear", "nbv", None, "first", views=3, samples=2, gif=False)
+    d = run(RunConfig(task="scan", episodes=1, episode=cfg), out=os.path.join(tmp, "scan"), quiet=True)
+    with open(os.path.join(d, "episodes", "ep_00000", "recon", "metrics.json")) as f:
+        metrics = json.load(f)
+    return _canon({"episodes": _episodes(d), "recon": metrics}, d)
+
+
+def run_navigation(tmp: str) -> list[dict]:
+    """A navigation table: 2 held-out episodes, the oracle and random, 2 steps each."""
+    from lime_sim.cli.navigate import navigate_table
+    from lime_sim.tasks import navigation
+
+    navigation._DRAWN.clear()
+    root = navigate_table(out=os.path.join(tmp, "nav"), workers=1, episodes=2, policies=["oracle", "random"], seed=3,
+                          steps=2, renderer="tiny", quiet=True, camera=SMALL)
+    return _canon({p: _episodes(os.path.join(root, p)) for p in ("oracle", "random")}, root)
+
+
+def run_team_ref(tmp: str) -> dict:
+    """A 2-robot cooperative scan of the studio teddy bear with the oracle, 2 rounds."""
+    from lime_sim.tasks.multi import run_team, team_scan_config
+
+    tc = team_scan_config("studio", 0, "teddy bear", 2, "oracle", rounds=2, renderer="tiny", camera=SMALL, samples=4,
+                          recon=False)
+    return _canon(run_team(tc), tmp)
+
+
+RUNS = {"benchmark": run_benchmark, "scan": run_scan, "navigation": run_navigation, "team": run_team_ref}
+
+
+@pytest.mark.parametrize("name", list(RUNS))
+def test_reference_run_records_are_unchanged(name, tmp_path):
+    path = os.path.join(REF, f"{name}.json")
+    assert os.path.isfile(path), f"{path} missing: python tests/test_reference_runs.py --write"
+    with open(path) as f:
+        want = json.load(f)
+    got = json.loads(json.dumps(RUNS[name](str(tmp_path))))
+    assert got == want, f"the {name} reference run changed (see the module docstring)"
+
+
+if __name__ == "__main__":  # python tests/test_reference_runs.py --write
+    import tempfile
+
+    if "--write" not in sys.argv:
+        sys.exit("usage: python tests/test_reference_runs.py --write   (rewrites tests/reference/*.json)")
+    os.makedirs(REF, exist_ok=True)
+    for name, fn in RUNS.items():
+        with tempfile.TemporaryDirectory() as t:
+            rec = fn(t)
+        with open(os.path.join(REF, f"{name}.json"), "w") as f:
+            json.dump(rec, f, indent=1, sort_keys=True)
+            f.write("\n")
+        print(f"wrote {name}")
