@@ -123,3 +123,60 @@ def test_free_camera(studio_backend, studio_scene):
     cam.set_state(ok.state)
     obs = cam.observe()
     assert obs.rgb.shape == (360, 640, 3)
+
+
+# ------------------------------------------------------------------ embodiments describe themselves (issue 17)
+def test_every_robot_declares_a_body_that_matches_what_it_can_do():
+    import inspect
+
+    from lime_sim.embodiment import ROBOTS, BodySpec, body_of, robot_class
+    from lime_sim.embodiment.legged_arm_model import LeggedArmParams
+
+    from lime_sim.embodiment.base import load_builtin_robots
+
+    load_builtin_robots()
+    assert set(ROBOTS.names()) >= {"legged_arm", "fetch", "free_camera"}
+    for name in ROBOTS.names():
+        cls = ROBOTS.get(name)
+        spec = body_of(name)
+        assert isinstance(spec, BodySpec) and body_of(cls) is spec
+        members = dict(inspect.getmembers(cls))
+        # a declared capability is backed by the methods the loop calls, and an undeclared one is not needed
+        assert spec.has("base") == ("base_free" in members and "footprint" in members), name
+        assert spec.has("contact") == ("in_collision" in members), name
+        assert not (spec.has("base") and spec.camera_path), name
+    assert body_of("free_camera").camera_path and not body_of("free_camera").capabilities
+    assert body_of("legged_arm").has("gait") and not body_of("fetch").has("gait")
+    bx, by, _ = LeggedArmParams().body_size  # LeggedArm.footprint at the default parameters
+    assert body_of("legged_arm").footprint == pytest.approx((bx + 0.1, by + 0.12))
+
+
+def test_body_spec_rejects_bad_declarations_and_names():
+    from lime_sim.embodiment import BodySpec, body_of
+    from lime_sim.registry import RegistryError
+
+    with pytest.raises(ValueError, match="fly"):
+        BodySpec((1.0, 0.5), 0.5, 0.3, (1.0, 1.5), frozenset({"base", "fly"}))
+    with pytest.raises(ValueError, match="footprint"):
+        BodySpec((1.0, 0.0), 0.5, 0.3, (1.0, 1.5))
+    with pytest.raises(ValueError, match="wheels"):
+        body_of("legged_arm").has("wheels")
+    with pytest.raises(RegistryError, match="did you mean 'legged_arm'"):
+        body_of("leged_arm")
+
+
+def test_no_capability_tests_outside_embodiment():
+    """Tasks and planners ask a robot's BODY, never hasattr (the one hasattr left probes an OMPL planner's API)."""
+    import pathlib
+    import re
+
+    root = pathlib.Path(__file__).resolve().parents[1] / "lime_sim"
+    found = []
+    for sub in ("tasks", "planning"):
+        for p in sorted((root / sub).rglob("*.py")):
+            for i, line in enumerate(p.read_text().splitlines(), 1):
+                if re.search(r"\bhasattr\(", line):
+                    found.append(f"{p.relative_to(root)}:{i}: {line.strip()}")
+    assert all('hasattr(planner, "setRange")' in f for f in found), found
+    nav = (root / "tasks" / "navigation.py").read_text()
+    assert "NAV_BODIES" not in nav and "LEGGED_FOOTPRINT" not in nav

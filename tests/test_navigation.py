@@ -186,19 +186,19 @@ def test_nav_bodies_follow_the_embodiments():
     from lime_sim.embodiment.fetch import FetchSolverConfig
     from lime_sim.embodiment.free_camera import CLEARANCE
     from lime_sim.embodiment.legged_arm_model import LeggedArmParams
-    from lime_sim.tasks.navigation import NAV_BODIES, nav_body
+    from lime_sim.tasks.navigation import nav_body
 
     bx, by, _ = LeggedArmParams().body_size  # LeggedArm.footprint: the body plus the legs
-    assert NAV_BODIES["legged_arm"].footprint == pytest.approx((bx + 0.1, by + 0.12))
-    assert NAV_BODIES["fetch"].footprint == FetchSolverConfig().footprint  # what Fetch's base planner plans with
-    assert NAV_BODIES["free_camera"].radius == pytest.approx(CLEARANCE)
+    assert nav_body("legged_arm").footprint == pytest.approx((bx + 0.1, by + 0.12))
+    assert nav_body("fetch").footprint == FetchSolverConfig().footprint  # what Fetch's base planner plans with
+    assert nav_body("free_camera").radius == pytest.approx(CLEARANCE)
     with pytest.raises(ValueError, match="did you mean 'fetch'"):
         nav_body("fetsh")
     # Fetch's reach: the head camera's optical frame ahead of the base centre (mani-skill's URDF)
     from lime_sim.embodiment.fetch import CAMERA_LINK, _chain, chain_fk
 
     p = chain_fk(_chain(_fetch_or_skip(), CAMERA_LINK), {"head_pan_joint": 0.0, "head_tilt_joint": 0.0})[:3, 3]
-    assert NAV_BODIES["fetch"].reach_m == pytest.approx(float(p[0]), abs=0.02)
+    assert nav_body("fetch").reach_m == pytest.approx(float(p[0]), abs=0.02)
 
 
 def test_draw_episode_per_embodiment():

@@ -39,13 +39,12 @@ def _check_policies(names: list[str], hint: str = "--policy") -> list[str]:
 
 def _check_robots(names: list[str], hint: str = "--robot") -> list[str]:
     """Registered embodiments that navigation knows; Fetch also needs mani-skill's assets."""
-    import lime_sim.embodiment.fetch
-    import lime_sim.embodiment.free_camera
-    import lime_sim.embodiment.legged_arm  # noqa: F401  (register the built-in robots)
     from lime_sim.embodiment import ROBOTS
+    from lime_sim.embodiment.base import load_builtin_robots
     from lime_sim.registry import RegistryError
     from lime_sim.tasks.navigation import nav_body
 
+    load_builtin_robots()
     if not names:
         raise typer.BadParameter("give at least one embodiment", param_hint=hint)
     for n in names:

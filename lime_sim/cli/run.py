@@ -109,10 +109,11 @@ def _check_start_clear(sc, ep, hint: str) -> None:
     """A robot's footprint at ``--start`` must not stand in furniture (the exact floor shapes, thin poles included)."""
     import numpy as np
 
-    from lime_sim.tasks.navigation import NAV_BODIES, nav_planning
+    from lime_sim.embodiment.base import body_of
+    from lime_sim.tasks.navigation import nav_planning
 
-    body = NAV_BODIES.get(ep.embodiment)
-    if body is None:  # the free camera has no footprint
+    body = body_of(ep.embodiment)
+    if not body.has("base"):  # the free camera has no footprint on the floor
         return
     x, y, yaw = ep.start
     hits = sc.floor_shapes(nav_planning().grid_band_m).rect_hits(x, y, np.deg2rad(yaw), *body.footprint)

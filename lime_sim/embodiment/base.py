@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import Any, Protocol
+from typing import Any, ClassVar, Protocol
 
 import numpy as np
 
@@ -33,9 +33,51 @@ class Solution:
     info: dict = field(default_factory=dict)
 
 
+#: What an embodiment can do, as the loop, the tasks and the planners ask it (never ``hasattr``):
+#: ``base`` — a mobile base with a footprint on the occupancy grid (``footprint``, ``base_free``, a base path);
+#: ``arm`` — an arm that carries the camera; ``gait`` — legs that step (a walking gait between base poses);
+#: ``contact`` — a whole-body contact check against the scene (``in_collision``, ``contacts``).
+CAPABILITIES = ("base", "arm", "gait", "contact")
+
+
+@dataclass(frozen=True)
+class BodySpec:
+    """What an embodiment is, declared by its class (``BODY``), known before one is built (no backend, no assets).
+
+    Navigation, the scan and team tasks and the planners read these fields instead of retyping a robot's size.
+    """
+
+    footprint: tuple[float, float]  # (length, width) on the occupancy grid; the base planner's rectangle
+    reach_m: float  # horizontal offset of the camera ahead of the base at the ready pose
+    stance_clearance_m: float  # the navigation oracle's stance: grid clearance with room to turn
+    camera_z: tuple[float, float]  # heights the camera can take (the oracle's goal is clipped to them)
+    capabilities: frozenset[str] = frozenset()
+    camera_path: bool = False  # navigation's SPL path is the camera's own (no base)
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "capabilities", frozenset(self.capabilities))
+        bad = sorted(self.capabilities - set(CAPABILITIES))
+        if bad:
+            raise ValueError(f"BodySpec: unknown capabilities {bad} (known: {', '.join(CAPABILITIES)})")
+        if len(self.footprint) != 2 or min(self.footprint) <= 0:
+            raise ValueError(f"BodySpec: footprint must be (length, width) > 0, got {self.footprint}")
+
+    @property
+    def radius(self) -> float:
+        """Inscribed radius: the clearance of the shortest-path bound's walk."""
+        return self.footprint[1] / 2
+
+    def has(self, capability: str) -> bool:
+        """Whether the embodiment has ``capability`` (one of :data:`CAPABILITIES`; anything else raises)."""
+        if capability not in CAPABILITIES:
+            raise ValueError(f"unknown capability {capability!r} (known: {', '.join(CAPABILITIES)})")
+        return capability in self.capabilities
+
+
 class Embodiment(Protocol):
     name: str
     intrinsics: Intrinsics
+    BODY: ClassVar[BodySpec]
 
     @property
     def state(self) -> Any: ...
@@ -54,6 +96,29 @@ class Embodiment(Protocol):
 
 
 ROBOTS: Registry[type] = Registry("robot")
+
+
+def robot_class(name: str) -> type:
+    """The registered robot class ``name`` (the built-in robots are imported on first use); unknown names raise
+    :class:`~lime_sim.registry.RegistryError` with a "did you mean"."""
+    load_builtin_robots()
+    return ROBOTS.get(name)
+
+
+def load_builtin_robots() -> None:
+    """Import (register) the robots that ship with lime_sim: each registers itself where it is defined."""
+    import lime_sim.embodiment.fetch
+    import lime_sim.embodiment.free_camera
+    import lime_sim.embodiment.legged_arm  # noqa: F401
+
+
+def body_of(robot: Any) -> BodySpec:
+    """The :class:`BodySpec` of a robot, a robot class or a registered robot name."""
+    cls = robot_class(robot) if isinstance(robot, str) else (robot if isinstance(robot, type) else type(robot))
+    spec = getattr(cls, "BODY", None)
+    if not isinstance(spec, BodySpec):
+        raise TypeError(f"{cls.__name__} declares no BODY (a lime_sim.embodiment.base.BodySpec)")
+    return spec
 
 #: Solver tolerances (the issue's 1 cm / 1°).
 TOL_T = 0.01

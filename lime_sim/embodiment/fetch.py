@@ -27,7 +27,7 @@ from dataclasses import dataclass, field, replace
 
 import numpy as np
 
-from lime_sim.embodiment.base import ROBOTS, TOL_ROT, TOL_T, Solution, default_camera
+from lime_sim.embodiment.base import ROBOTS, TOL_ROT, TOL_T, BodySpec, Solution, default_camera
 from lime_sim.geometry.camera import Intrinsics
 from lime_sim.geometry.se3 import geodesic_angle, make_T, rot_x, rot_y, rot_z, se2_to_T, wrap_angle
 from lime_sim.observation import Observation
@@ -159,6 +159,10 @@ class Fetch:
     """mani-skill's Fetch: differential-drive base, torso lift, pan/tilt head camera, tucked 7-DoF arm."""
 
     name = "fetch"
+    #: the base planner's square (:class:`FetchSolverConfig`.footprint); the head camera's optical frame is 0.164 m
+    #: ahead of the base centre at pan 0 (mani-skill's URDF, tested); camera heights 1.05–1.42 m (the torso lift).
+    #: The arm stays tucked (it does not carry the camera), so no "arm".
+    BODY = BodySpec((0.62, 0.62), 0.16, 0.4, (1.05, 1.42), frozenset({"base", "contact"}))
 
     def __init__(self, backend: Backend, scene: Scene, x: float = 0.0, y: float = 0.0, yaw: float = 0.0,
                  robot_name: str = "fetch", index: int = 0, intrinsics: Intrinsics | None = None,

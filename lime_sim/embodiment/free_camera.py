@@ -6,7 +6,7 @@ import time
 
 import numpy as np
 
-from lime_sim.embodiment.base import ROBOTS, Solution, default_camera
+from lime_sim.embodiment.base import ROBOTS, BodySpec, Solution, default_camera
 from lime_sim.geometry.camera import Intrinsics
 from lime_sim.geometry.se3 import camera_pose, geodesic_angle, make_T
 from lime_sim.observation import Observation
@@ -22,6 +22,8 @@ class FreeCamera:
     """A camera that can be anywhere with at least 0.15 m clearance inside the scene's rooms."""
 
     name = "free_camera"
+    #: a point with CLEARANCE (0.15 m) around it (a 0.3 m box on the grid), no reach; its navigation path is its own
+    BODY = BodySpec((0.3, 0.3), 0.0, 0.2, (0.9, 1.6), frozenset(), camera_path=True)
 
     def __init__(self, backend: Backend, scene: Scene, x: float = 0.0, y: float = 0.0, yaw: float = 0.0,
                  height: float = 1.6, intrinsics: Intrinsics | None = None, clearance: float = CLEARANCE, **_: object) -> None:

@@ -12,7 +12,7 @@ from dataclasses import dataclass, field, replace
 
 import numpy as np
 
-from lime_sim.embodiment.base import ROBOTS, TOL_ROT, TOL_T, Solution, default_camera
+from lime_sim.embodiment.base import ROBOTS, TOL_ROT, TOL_T, BodySpec, Solution, default_camera
 from lime_sim.embodiment.legged_arm_model import (
     ARM_JOINTS,
     LEGS,
@@ -98,6 +98,10 @@ class LeggedArm:
     """A Spot-like quadruped (body 1.1 × 0.5 m) with a 6-DoF arm (reach 1 m) and an RGB-D hand camera."""
 
     name = "legged_arm"
+    #: the footprint is the body plus the legs (:attr:`footprint` with the default parameters); the camera is
+    #: 0.75 m ahead of the base on the arm at the ready pose; the navigation oracle stands with 0.5 m of clearance
+    #: (room to turn the 1.2 m body)
+    BODY = BodySpec((1.2, 0.62), 0.75, 0.5, (0.9, 1.6), frozenset({"base", "arm", "gait", "contact"}))
 
     def __init__(
         self, backend: Backend, scene: Scene, x: float = 0.0, y: float = 0.0, yaw: float = 0.0,
@@ -162,6 +166,20 @@ class LeggedArm:
 
     def in_collision(self, state: LeggedArmState | None = None) -> bool:
         return bool(self.contacts(state))
+
+    def collides_exactly(self, state: LeggedArmState) -> bool:
+        """Contacts of ``state`` straight from the backend, no margin (the planners' exact re-check): scene and other
+        robots for the arm and body, the scene but the floor for the legs, and self-contacts deeper than 0.1 mm."""
+        be = self.backend
+        prev = self._state
+        be.set_robot_state(self.handle, state.T_world_body(), self.joint_positions(state))
+        try:
+            hits = be.robot_contacts(self.handle, 0.0, ARM_LINKS + BODY_LINKS)
+            hits = hits or be.robot_contacts(self.handle, 0.0, LEG_LINKS, exclude_ids=self._floor_ids)
+            hits = hits or be.self_contacts(self.handle, SELF_PAIRS, -1e-4)
+        finally:
+            be.set_robot_state(self.handle, prev.T_world_body(), self.joint_positions(prev))
+        return bool(hits)
 
     def base_free(self, x: float, y: float, yaw: float) -> bool:
         L, W = self.footprint

@@ -104,19 +104,9 @@ def densify_joints(path: np.ndarray, step: float) -> np.ndarray:
 
 
 def robot_state_collides(robot, state) -> bool:
-    """Contacts of a legged-arm state straight from the backend (no margin), scene, other robots and self."""
-    from lime_sim.embodiment.legged_arm import ARM_LINKS, BODY_LINKS, LEG_LINKS, SELF_PAIRS
-
-    be = robot.backend
-    prev = robot._state
-    be.set_robot_state(robot.handle, state.T_world_body(), robot.joint_positions(state))
-    try:
-        hits = be.robot_contacts(robot.handle, 0.0, ARM_LINKS + BODY_LINKS)
-        hits = hits or be.robot_contacts(robot.handle, 0.0, LEG_LINKS, exclude_ids=robot._floor_ids)
-        hits = hits or be.self_contacts(robot.handle, SELF_PAIRS, -1e-4)
-    finally:
-        be.set_robot_state(robot.handle, prev.T_world_body(), robot.joint_positions(prev))
-    return bool(hits)
+    """Contacts of a state straight from the backend (no margin): scene, other robots and self
+    (the embodiment's own exact check, :meth:`~lime_sim.embodiment.legged_arm.LeggedArm.collides_exactly`)."""
+    return bool(robot.collides_exactly(state))
 
 
 def check_arm_path(robot, body_state, path: np.ndarray, step: float = 0.05) -> tuple[bool, int]:

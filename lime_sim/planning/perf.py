@@ -30,6 +30,7 @@ def random_arm_config(robot, body, rng: np.random.Generator, tries: int = 500) -
 
 def perf_plan(seed: int = 0, base_pairs: int = 20, arm_pairs: int = 15, steps: int = 6, preset: str = "apartment") -> dict:
     from lime_sim.embodiment import make_robot
+    from lime_sim.embodiment.base import body_of
     from lime_sim.planning.planners import ArmPlanner, BasePlanner
     from lime_sim.planning.result import PlanningConfig
     from lime_sim.tasks.config import Component, EpisodeConfig, StopConfig
@@ -41,7 +42,7 @@ def perf_plan(seed: int = 0, base_pairs: int = 20, arm_pairs: int = 15, steps: i
     rng = np.random.default_rng(seed)
     cfg = PlanningConfig()
     t0 = time.perf_counter()
-    bp = BasePlanner(scene.occupancy(), (1.2, 0.62), cfg)
+    bp = BasePlanner(scene.occupancy(), body_of("legged_arm").footprint, cfg)
     be = make_backend("pybullet", renderer="tiny")
     be.load_scene(scene)
     sp = scene.spec.robots[0]

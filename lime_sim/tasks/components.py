@@ -14,6 +14,7 @@ from typing import Any, Protocol
 
 import numpy as np
 
+from lime_sim.embodiment.base import body_of
 from lime_sim.observation import Observation
 from lime_sim.registry import Registry
 from lime_sim.tasks.records import StepRecord
@@ -256,7 +257,7 @@ class ClearanceMetric:
 
     def update(self, ctx: EpisodeContext, step: StepRecord) -> None:
         self.min_clearance = min(self.min_clearance, step.clearance_m)
-        if hasattr(ctx.robot, "in_collision") and step.moved:
+        if step.moved and body_of(ctx.robot).has("contact"):
             self.collisions += int(ctx.robot.in_collision())
 
     def value(self) -> dict:

@@ -20,6 +20,7 @@ import traceback
 
 import numpy as np
 
+from lime_sim.embodiment.base import body_of
 from lime_sim.tasks import components as C
 from lime_sim.tasks.budget import BudgetMeter
 from lime_sim.tasks.config import EpisodeConfig
@@ -119,8 +120,10 @@ def _teardown(ctx: C.EpisodeContext) -> None:
         ctx.backend.remove_robot(h)
 
 
-def _base_pose(state) -> tuple[float, float, float] | None:
-    if hasattr(state, "x"):
+def _base_pose(robot) -> tuple[float, float, float] | None:
+    """(x, y, yaw) of a robot's base; None for an embodiment without one."""
+    if body_of(robot).has("base"):
+        state = robot.state
         return (float(state.x), float(state.y), float(state.yaw))
     return None
 
@@ -285,7 +288,7 @@ class RobotLoop:
                     path_frames.append(ctx.backend.render(self.prev_intr, robot.camera_pose()).rgb)
                     render_ms += (time.perf_counter() - t1) * 1e3
             final = sol.state
-            if hasattr(final, "stride"):
+            if body_of(robot).has("gait"):  # the gait comes to rest at the goal
                 final = final.copy()
                 final.phase = mp.states[-1].phase if mp.states else final.phase
                 final.stride = 0.0
@@ -298,7 +301,7 @@ class RobotLoop:
         render_ms += (time.perf_counter() - t0) * 1e3
         tm["render_ms"] = render_ms
         rec.T_world_cam = obs.T_world_cam.copy()
-        rec.base_xy_yaw = _base_pose(robot.state)
+        rec.base_xy_yaw = _base_pose(robot)
         rec.cost, rec.cum_cost, rec.eligible = self.meter.charge(T_wc, rec.T_world_cam)
         rec.clearance_m = float(ctx.scene.clearance(rec.T_world_cam[:3, 3][None])[0])
         ctx.visited.append(rec.T_world_cam.copy())

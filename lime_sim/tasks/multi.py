@@ -34,6 +34,7 @@ from typing import Any
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field, model_validator
 
+from lime_sim.embodiment.base import body_of
 from lime_sim.planning.obstacles import RobotObstacles, oriented_rect, rects_overlap, swept_rects
 from lime_sim.tasks.components import JUDGES
 from lime_sim.tasks.config import Component, EpisodeConfig
@@ -78,7 +79,7 @@ def team_rng(run_seed: int, episode_id: int, k: int) -> np.random.Generator:
 
 def robot_rect(robot, state=None, reach: bool = True) -> np.ndarray | None:
     """The robot's floor rectangle (cx, cy, yaw, hl, hw); with ``reach`` grown to cover the hand camera."""
-    if not hasattr(robot, "footprint"):
+    if not body_of(robot).has("base"):
         # a free camera: a 0.3 m "drone" box around it while it is low enough to meet the robots
         from lime_sim.planning.obstacles import ROBOT_TOP_M
 
@@ -134,7 +135,7 @@ class Team:
     def reserve(self, k: int, step) -> None:
         """Robot k commits to the path it just walked (swept footprint plus its goal stance with the arm out)."""
         robot = self.ctxs[k].robot
-        if not hasattr(robot, "footprint"):
+        if not body_of(robot).has("base"):
             return  # a free camera reserves nothing: its current box is an obstacle, and it moves only on its turn
         parts = []
         bp = np.asarray(step.base_path)
@@ -363,7 +364,7 @@ def team_topdown(path: str, ctxs, cfgs, curve) -> str:
     draw_scene(ax, sc, label_small=False)
     for k, ctx in enumerate(ctxs):
         col = ROBOT_COLOURS[k % len(ROBOT_COLOURS)]
-        L, W = getattr(ctx.robot, "footprint", (0.0, 0.0))
+        L, W = ctx.robot.footprint if body_of(ctx.robot).has("base") else (0.0, 0.0)
         if ctx.start_base is not None and L > 0:
             draw_robot(ax, *ctx.start_base, L, W, color=col, alpha=0.25)
         for st in ctx.steps:
@@ -419,11 +420,12 @@ def team_scan_starts(scene, target: str, n: int, seed: int = 0, distances: tuple
     c = inst.center
     occ = scene.occupancy()
     rng = np.random.default_rng([seed, 2024])
-    L, W = 1.2 + 0.06, 0.62 + 0.06
+    legged = body_of("legged_arm")  # spaced for the legged robot, the largest body, whatever the team
+    L, W = legged.footprint[0] + 0.06, legged.footprint[1] + 0.06
     a0 = float(rng.uniform(-np.pi, np.pi))
     taken: list[np.ndarray] = []
     out = []
-    reach = 0.75 + 0.12  # the ready arm's camera ahead of the body centre (LeggedArm ready pose), plus the grow
+    reach = legged.reach_m + 0.12  # the ready arm's camera ahead of the body centre, plus the grow
     for k in range(n):
         found = None
         for d in distances:

@@ -31,12 +31,12 @@ such cell within ``threshold + reach`` of the target's footprint in the plane, `
 horizontal offset of the camera ahead of the base at the robot's ready pose (so l is a lower bound of
 any successful walk and SPL ≤ 1).
 
-The footprint, reach and the oracle's stance clearance follow the embodiment (:data:`NAV_BODIES`):
-the legged robot's 1.2 × 0.62 m body with the camera 0.75 m ahead on the arm; Fetch's round base
-(the 0.62 m square the base planner uses, :class:`~lime_sim.embodiment.fetch.FetchSolverConfig`)
-with the head camera 0.16 m ahead; the free camera is a 0.15 m-clearance point whose path (for
-SPL) is the camera's own, and it may fly over low furniture, so for it ``l`` is not a strict lower
-bound (SPL stays capped at 1).
+The footprint, reach and the oracle's stance clearance are what the embodiment declares (its ``BODY``, a
+:class:`~lime_sim.embodiment.base.BodySpec`): the legged robot's 1.2 × 0.62 m body with the camera 0.75 m
+ahead on the arm; Fetch's round base (the 0.62 m square the base planner uses,
+:class:`~lime_sim.embodiment.fetch.FetchSolverConfig`) with the head camera 0.16 m ahead; the free camera
+is a 0.15 m-clearance point whose path (for SPL) is the camera's own, and it may fly over low furniture,
+so for it ``l`` is not a strict lower bound (SPL stays capped at 1).
 """
 
 from __future__ import annotations
@@ -46,6 +46,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
+from lime_sim.embodiment.base import BodySpec, body_of
 from lime_sim.tasks.components import METRICS, EpisodeContext
 from lime_sim.tasks.records import StepRecord
 
@@ -54,11 +55,7 @@ if TYPE_CHECKING:
 
 NAV_BUDGET = 150.0  # 15 m or 1500°: mid-distance walks exceed the benchmark's local budget of 60
 NAV_STEPS = 12
-#: legged robot: footprint (legs included) and camera reach ahead of the base at the ready pose
-LEGGED_FOOTPRINT = (1.2, 0.62)
-LEGGED_REACH_M = 0.75
 P10_P90 = (0.2, 2.0)  # target-size percentiles of the adaptive threshold (the benchmark generator's defaults)
-ORACLE_CLEARANCE_M = 0.5  # the legged oracle's stance: room to turn the 1.2 m body
 
 
 def nav_planning():
@@ -87,41 +84,20 @@ def nav_occupancy(scene):
     return planning_occupancy(scene, nav_planning())
 
 
-@dataclass(frozen=True)
-class NavBody:
-    """What navigation needs to know of an embodiment before one is built (no backend, no assets)."""
+def nav_body(embodiment: str) -> BodySpec:
+    """The :class:`~lime_sim.embodiment.base.BodySpec` ``embodiment`` declares; ValueError (with "did you mean")
+    when no robot of that name is registered."""
+    from lime_sim.embodiment.base import body_of
+    from lime_sim.registry import RegistryError
 
-    footprint: tuple[float, float]  # (length, width) on the occupancy grid; the base planner's rectangle
-    reach_m: float  # horizontal offset of the camera ahead of the base at the ready pose
-    stance_clearance_m: float  # the oracle's stance: grid clearance with room to turn
-    camera_z: tuple[float, float]  # heights the camera can take (the oracle's goal is clipped to them)
-    camera_path: bool = False  # SPL's p is the camera's path (no base)
-
-    @property
-    def radius(self) -> float:
-        """Inscribed radius: the clearance of the SPL bound's walk."""
-        return self.footprint[1] / 2
+    try:
+        return body_of(embodiment)
+    except RegistryError as e:
+        raise ValueError(f"navigation: {e}") from None
 
 
-#: legged_arm: LeggedArm.footprint (body 1.1 × 0.5 m plus legs); fetch: FetchSolverConfig.footprint and the
-#: head camera's optical frame 0.164 m ahead of the base centre at pan 0 (mani-skill's URDF, tested);
-#: free_camera: its clearance (lime_sim.embodiment.free_camera.CLEARANCE), no reach.
-NAV_BODIES: dict[str, NavBody] = {
-    "legged_arm": NavBody(LEGGED_FOOTPRINT, LEGGED_REACH_M, ORACLE_CLEARANCE_M, (0.9, 1.6)),
-    "fetch": NavBody((0.62, 0.62), 0.16, 0.4, (1.05, 1.42)),
-    "free_camera": NavBody((0.3, 0.3), 0.0, 0.2, (0.9, 1.6), camera_path=True),
-}
-
-
-def nav_body(embodiment: str) -> NavBody:
-    """The navigation parameters of ``embodiment``; ValueError (with "did you mean") when unknown."""
-    if embodiment not in NAV_BODIES:
-        import difflib
-
-        close = difflib.get_close_matches(embodiment, list(NAV_BODIES), n=1)
-        raise ValueError(f"unknown embodiment {embodiment!r} for navigation" + (f"; did you mean {close[0]!r}?" if close else "")
-                         + f" (known: {', '.join(NAV_BODIES)})")
-    return NAV_BODIES[embodiment]
+def _legged() -> BodySpec:
+    return nav_body("legged_arm")
 
 
 # ------------------------------------------------------------------------------------ shortest paths
@@ -201,10 +177,13 @@ def target_threshold(inst) -> float:
     return adaptive_threshold(float((hi - lo).max()), *P10_P90)
 
 
-def shortest_path_to_target(scene, start_xy: tuple[float, float], inst, radius: float = LEGGED_FOOTPRINT[1] / 2,
-                            reach: float = LEGGED_REACH_M, field: GeodesicField | None = None) -> tuple[float, tuple | None]:
-    """(l, goal cell) of the SPL denominator; ``l`` is inf when the target cannot be approached."""
+def shortest_path_to_target(scene, start_xy: tuple[float, float], inst, radius: float | None = None,
+                            reach: float | None = None, field: GeodesicField | None = None) -> tuple[float, tuple | None]:
+    """(l, goal cell) of the SPL denominator; ``l`` is inf when the target cannot be approached. ``radius`` and
+    ``reach`` default to the legged robot's."""
     occ = nav_occupancy(scene)
+    radius = _legged().radius if radius is None else radius
+    reach = _legged().reach_m if reach is None else reach
     field = field or geodesic_from(occ, start_xy, radius)
     return field.to_region(region_near(occ, inst.aabb, target_threshold(inst) + reach))
 
@@ -235,7 +214,7 @@ class NavigationMetric:
     """
 
     shortest_path_m: float = 0.0
-    footprint: tuple[float, float] = LEGGED_FOOTPRINT
+    footprint: tuple[float, float] = (1.2, 0.62)  # the legged robot's (navigation passes the episode robot's)
     camera_path: bool = False  # p is the camera's path (a free camera has no base)
     path_m: float = 0.0
     success: bool = False
@@ -247,7 +226,7 @@ class NavigationMetric:
         self.success = False
         self.plan_time = 0.0
         self.min_base = float("inf")
-        if ctx.start_base is not None and hasattr(ctx.robot, "footprint"):
+        if ctx.start_base is not None and body_of(ctx.robot).has("base"):
             self.min_base = footprint_clearance(_grid_of(ctx), *ctx.start_base, *ctx.robot.footprint)
 
     def update(self, ctx: EpisodeContext, step: StepRecord) -> None:
@@ -255,7 +234,7 @@ class NavigationMetric:
 
         for a in step.attempts:
             self.plan_time += float(a.get("plan", {}).get("plan_ms", 0.0))
-        if self.camera_path or not hasattr(ctx.robot, "footprint"):  # a free camera: its own path, no base clearance
+        if self.camera_path or not body_of(ctx.robot).has("base"):  # a free camera: its own path, no base clearance
             if not self.success:
                 self.path_m += float(step.camera_path_m)
             self.success = self.success or step.success
@@ -265,7 +244,7 @@ class NavigationMetric:
             if not self.success:
                 self.path_m += float(np.linalg.norm(np.diff(bp[:, :2], axis=0), axis=1).sum())
             occ = _grid_of(ctx)
-            L, W = getattr(ctx.robot, "footprint", self.footprint)
+            L, W = ctx.robot.footprint
             for x, y, yaw in densify_se2(bp, 0.1, 0.2):
                 self.min_base = min(self.min_base, footprint_clearance(occ, x, y, yaw, L, W))
         self.success = self.success or step.success
@@ -287,7 +266,7 @@ def nav_phrasings(target_name: str, rng: np.random.Generator, heldout: bool = Tr
     return [fill(ts[i], obj=f"the {target_name}") for i in rng.permutation(len(ts))]
 
 
-def oracle_goal(scene, inst, cell: tuple[int, int], body: NavBody | None = None) -> np.ndarray:
+def oracle_goal(scene, inst, cell: tuple[int, int], body: BodySpec | None = None) -> np.ndarray:
     """A camera pose from the end of the shortest walk, reaching toward the target and looking at it (unverified).
 
     :func:`oracle_standoff` is the oracle's goal; this geometric guess is its fallback.
@@ -295,7 +274,7 @@ def oracle_goal(scene, inst, cell: tuple[int, int], body: NavBody | None = None)
     from lime_sim.geometry.se3 import look_at
     from lime_sim.tasks.benchmark.judges import aabb_distance
 
-    body = body or NAV_BODIES["legged_arm"]
+    body = body or _legged()
     occ = nav_occupancy(scene)
     base = occ.cell_centers(np.array([cell]))[0]
     ctr = np.asarray(inst.center, float)
@@ -384,7 +363,7 @@ class ViewCheck:
         self.backend.close()
 
 
-def oracle_standoff(scene, inst, fields: list[GeodesicField], body: NavBody, check: ViewCheck,
+def oracle_standoff(scene, inst, fields: list[GeodesicField], body: BodySpec, check: ViewCheck,
                     max_renders: int = 120) -> np.ndarray | None:
     """The oracle's goal: the camera pose nearest by walk from which the judge would call the target found.
 
@@ -405,7 +384,7 @@ def oracle_standoff(scene, inst, fields: list[GeodesicField], body: NavBody, che
     return None
 
 
-def _standoff_candidates(scene, inst, stances: GeodesicField, body: NavBody) -> list[np.ndarray]:
+def _standoff_candidates(scene, inst, stances: GeodesicField, body: BodySpec) -> list[np.ndarray]:
     from lime_sim.geometry.se3 import look_at
     from lime_sim.tasks.benchmark.judges import aabb_distance
 
@@ -639,6 +618,6 @@ def nav_table_markdown(rows: dict[str, dict]) -> str:
     return head + body
 
 
-__all__ = ["NAV_BODIES", "GeodesicField", "NavBody", "NavigationMetric", "ViewCheck", "draw_episode", "footprint_clearance", "geodesic_from",
+__all__ = ["GeodesicField", "NavigationMetric", "ViewCheck", "draw_episode", "footprint_clearance", "geodesic_from",
            "heldout_episodes", "nav_body", "nav_episode_config", "nav_occupancy", "nav_planning", "nav_run_config", "nav_table",
            "nav_table_markdown", "oracle_standoff", "shortest_path_to_target"]

@@ -13,6 +13,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from lime_sim.embodiment.base import body_of
 from lime_sim.registry import Registry
 
 RECORDERS: Registry[type] = Registry("recorder")
@@ -152,7 +153,7 @@ class TopdownRecorder:
         fig, ax = plt.subplots(figsize=(min(self.max_width_in, 2.0 + w * 1.1), min(11, 1.5 + h * 1.1)), dpi=110)
         draw_scene(ax, sc, label_small=False)
         intr = ctx.robot.intrinsics
-        L, W = getattr(ctx.robot, "footprint", (0.0, 0.0))
+        L, W = ctx.robot.footprint if body_of(ctx.robot).has("base") else (0.0, 0.0)
         cmap = plt.get_cmap("viridis")
         n = max(1, len(self.steps))
         if ctx.start_base is not None and L > 0:

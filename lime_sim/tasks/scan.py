@@ -27,6 +27,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from lime_sim.embodiment.base import body_of
 from lime_sim.observation import Observation
 from lime_sim.tasks.components import JUDGES, STOP_RULES, EpisodeContext, common_stop
 from lime_sim.tasks.recorders import RECORDERS
@@ -349,8 +350,12 @@ def scan_target(scene, target_name: str):
     raise UnknownTargetError(f"no object named {target_name!r} in scene {scene.name!r}{hint} (objects: {shown or 'none'})")
 
 
-def scan_start(scene, target_name: str, seed: int = 0, distances: tuple[float, ...] = STANCE_DISTANCES) -> tuple[float, float, float]:
+def scan_start(scene, target_name: str, seed: int = 0, distances: tuple[float, ...] = STANCE_DISTANCES,
+               embodiment: str = "legged_arm") -> tuple[float, float, float]:
     """A free base pose (x, y, yaw°) facing the target from a comfortable arm's distance.
+
+    The stance keeps ``embodiment``'s footprint (its ``BODY``; the legged robot's by default, the largest, so the
+    same stance serves Fetch) clear with a 0.06 m margin.
 
     Raises :class:`NoStanceError` when none of the 16 directions at any of ``distances`` is free.
     """
@@ -358,7 +363,8 @@ def scan_start(scene, target_name: str, seed: int = 0, distances: tuple[float, .
     c = inst.center
     occ = scene.occupancy()
     rng = np.random.default_rng(seed)
-    L, W = 1.2 + 0.06, 0.62 + 0.06
+    fp = body_of(embodiment).footprint
+    L, W = fp[0] + 0.06, fp[1] + 0.06
     a0 = float(rng.uniform(-np.pi, np.pi))
     for d in distances:
         for k in range(16):

@@ -261,10 +261,14 @@ def _start_base(ep: EpisodeRecords, scene) -> tuple[float, float, float] | None:
 
 
 def _footprint(embodiment: str) -> tuple[float, float] | None:
-    from lime_sim.tasks.navigation import NAV_BODIES
+    from lime_sim.embodiment.base import body_of
+    from lime_sim.registry import RegistryError
 
-    body = NAV_BODIES.get(embodiment)
-    return None if body is None or embodiment == "free_camera" else body.footprint
+    try:
+        body = body_of(embodiment)
+    except (RegistryError, TypeError):
+        return None
+    return body.footprint if body.has("base") else None
 
 
 def _log_base(rec, rr, pose: tuple[float, float, float], footprint: tuple[float, float], label: str) -> None:
