@@ -274,12 +274,13 @@ def test_sapien_mine_one_scene(tmp_path):
     if REASON is not None:
         pytest.skip(f"SAPIEN unavailable: {REASON}")
     from lime_sim.data.dataset import LimeDataset
-    from lime_sim.data.mining import _WORKER, MineConfig, mine
+    from lime_sim.data.mining import MineConfig, mine
+    from lime_sim.tasks.worker import Worker
 
     cfg = MineConfig(scenes=1, split="val", backend="sapien",
                      trajectories=TrajectoryConfig(interactions=1, tour_max_frames=12))
     stats = mine(tmp_path / "ds", cfg, progress=False)
-    assert _WORKER["backend"].name == "sapien"
+    assert Worker.default().backend_name == "sapien"
     assert stats["pairs"] > 0
     ds = LimeDataset(tmp_path / "ds")
     assert ds.meta["config"]["backend"] == "sapien"

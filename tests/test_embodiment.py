@@ -129,10 +129,9 @@ def test_free_camera(studio_backend, studio_scene):
 def test_every_robot_declares_a_body_that_matches_what_it_can_do():
     import inspect
 
-    from lime_sim.embodiment import ROBOTS, BodySpec, body_of, robot_class
-    from lime_sim.embodiment.legged_arm_model import LeggedArmParams
-
+    from lime_sim.embodiment import ROBOTS, BodySpec, body_of
     from lime_sim.embodiment.base import load_builtin_robots
+    from lime_sim.embodiment.legged_arm_model import LeggedArmParams
 
     load_builtin_robots()
     assert set(ROBOTS.names()) >= {"legged_arm", "fetch", "free_camera"}

@@ -145,15 +145,16 @@ def test_sapien_oracle_navigation_episode(tmp_path):
 
     if REASON is not None:
         pytest.skip(f"SAPIEN unavailable: {REASON}")
-    from lime_sim.tasks.episode import _PROCESS, run_episode
+    from lime_sim.tasks.episode import Worker, run_episode
     from lime_sim.world.catalog import load_scene
 
     d = draw_episode(load_scene("two_rooms"), np.random.default_rng(0), target="silver fridge")
     cfg = nav_episode_config("two_rooms", 0, d, "oracle", camera=SMALL, steps=2, gif=False, pictures=False,
                              backend="sapien")
-    r = run_episode(cfg.model_copy(update={"out_dir": str(tmp_path / "ep")}))
+    with Worker() as worker:
+        r = run_episode(cfg.model_copy(update={"out_dir": str(tmp_path / "ep")}), worker=worker)
+        assert worker.backend_name == "sapien"
     assert r.status == "ok", r.error
-    assert _PROCESS["backend"].name == "sapien"
     assert r.metrics["collisions"] == 0
 
 

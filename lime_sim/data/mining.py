@@ -166,30 +166,25 @@ def mine_scene(seed: int, backend, cfg: MineConfig, labeller=None) -> tuple[dict
 
 
 # --------------------------------------------------------------------------------------- workers
-_WORKER: dict = {}
-
-
 def _init_worker(renderer: str, threads: int = 1, backend: str = "pybullet") -> None:
-    """One rendering backend per worker process, reused across its shards (``renderer`` is PyBullet's
+    """The process's worker builds one rendering backend, reused across its shards (``renderer`` is PyBullet's
     auto/egl/tiny; SAPIEN takes it too and maps anything but a shader name to its minimal shader)."""
     import os
 
     os.environ.setdefault("OMP_NUM_THREADS", str(threads))
-    from lime_sim.world.backend import make_backend
+    from lime_sim.tasks.worker import Worker
 
-    old = _WORKER.pop("backend", None)
-    if old is not None:
-        old.close()
-    _WORKER["backend"] = make_backend(backend, renderer=renderer)
-    _WORKER["key"] = (backend, renderer)
+    Worker.default().backend(renderer, backend)
 
 
 def _mine_shard(args) -> dict:
     root, k, seeds, cfg_dict = args
+    from lime_sim.tasks.worker import Worker
+
     cfg = MineConfig(**cfg_dict)
-    if _WORKER.get("backend") is None or _WORKER.get("key") != (cfg.backend, cfg.renderer):
-        _init_worker(cfg.renderer, backend=cfg.backend)
-    backend = _WORKER["backend"]
+    worker = Worker.default()
+    backend = worker.backend(cfg.renderer, cfg.backend)
+    worker.scene_changed()  # mine_scene loads its scenes into the backend itself
     labeller = make_labeller(cfg.labeller, **cfg.labeller_options)
     t0 = time.perf_counter()
     frames: dict[str, bytes] = {}

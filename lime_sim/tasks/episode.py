@@ -26,8 +26,7 @@ from lime_sim.tasks.budget import BudgetMeter
 from lime_sim.tasks.config import EpisodeConfig
 from lime_sim.tasks.recorders import RECORDERS
 from lime_sim.tasks.records import EpisodeResult, StepRecord
-
-_PROCESS: dict = {}
+from lime_sim.tasks.worker import Worker
 
 
 def episode_rng(run_seed: int, episode_id: int) -> np.random.Generator:
@@ -35,40 +34,12 @@ def episode_rng(run_seed: int, episode_id: int) -> np.random.Generator:
     return np.random.default_rng(np.random.SeedSequence([int(run_seed), int(episode_id), 0x11AE]))
 
 
-def _backend(renderer: str, backend: str = "pybullet"):
-    from lime_sim.world.backend import make_backend
-
-    be = _PROCESS.get("backend")
-    if be is None or _PROCESS.get("renderer") != (backend, renderer):
-        if be is not None:
-            be.close()
-        be = make_backend(backend, renderer=renderer)  # SAPIEN maps "auto" to its minimal shader
-        _PROCESS.update(backend=be, renderer=(backend, renderer), scene_key=None)
-    return be
-
-
-def _scene(cfg: EpisodeConfig):
-    from lime_sim.world.catalog import load_scene
-
-    key = (cfg.scene, cfg.scene_seed)
-    cache = _PROCESS.setdefault("scenes", {})
-    if key not in cache:
-        if len(cache) > 4:
-            cache.clear()
-        cache[key] = load_scene(cfg.scene, cfg.scene_seed)
-    return cache[key]
-
-
-def setup_episode(cfg: EpisodeConfig) -> C.EpisodeContext:
-    """Scene, backend (reused per process), robot at its start, generator: the episode's context."""
+def setup_episode(cfg: EpisodeConfig, worker: Worker | None = None) -> C.EpisodeContext:
+    """Scene, backend (the worker's, reused between episodes), robot at its start, generator: the episode's context."""
     from lime_sim.embodiment import make_robot
     from lime_sim.geometry.camera import Intrinsics
 
-    scene = _scene(cfg)
-    be = _backend(cfg.renderer, cfg.backend)
-    if _PROCESS.get("scene_key") != (cfg.scene, cfg.scene_seed):
-        be.load_scene(scene)
-        _PROCESS["scene_key"] = (cfg.scene, cfg.scene_seed)
+    scene, be = (worker or Worker.default()).load(cfg)
     if cfg.start is not None:
         x, y, yaw_deg = cfg.start
     else:
@@ -157,13 +128,13 @@ class RobotLoop:
     same order of plug-in construction, generator draws and records.)
     """
 
-    def __init__(self, cfg: EpisodeConfig, ctx: C.EpisodeContext, res: EpisodeResult, progress: bool = False) -> None:
-        from lime_sim.policy import make_policy
+    def __init__(self, cfg: EpisodeConfig, ctx: C.EpisodeContext, res: EpisodeResult, progress: bool = False,
+                 worker: Worker | None = None) -> None:
         from lime_sim.selection import make_strategy
 
         self.cfg, self.ctx, self.res = cfg, ctx, res
         robot = ctx.robot
-        self.policy = make_policy(cfg.policy.name, **cfg.policy.params)
+        self.policy = (worker or Worker.default()).policy(cfg.policy)  # built once per process
         self.intents = C.build(C.INTENTS, cfg.intent.name, cfg.intent.params)
         self.judge = C.build(C.JUDGES, cfg.judge.name, cfg.judge.params)
         self.metrics = {m.name: C.build(C.METRICS, m.name, m.params) for m in cfg.metrics}
@@ -357,15 +328,19 @@ def new_result(cfg: EpisodeConfig) -> EpisodeResult:
                          "", status="ok")
 
 
-def run_episode(cfg: EpisodeConfig | dict, progress: bool = False) -> EpisodeResult:
-    """Run one episode of the loop; a pure function of ``cfg`` (timings aside)."""
+def run_episode(cfg: EpisodeConfig | dict, progress: bool = False, worker: Worker | None = None) -> EpisodeResult:
+    """Run one episode of the loop; a pure function of ``cfg`` (timings aside).
+
+    ``worker`` keeps the backend, scenes and policies between episodes (default: the process's
+    :meth:`Worker.default`)."""
     cfg = EpisodeConfig.model_validate(cfg)
     t_ep = time.perf_counter()
     res = new_result(cfg)
     ctx = None
+    worker = worker or Worker.default()
     try:
-        ctx = setup_episode(cfg)
-        loop = RobotLoop(cfg, ctx, res, progress)
+        ctx = setup_episode(cfg, worker)
+        loop = RobotLoop(cfg, ctx, res, progress, worker)
         loop.start()
         for k in range(1, cfg.stop.max_steps + 1):
             if loop.step(k) is not None:
@@ -390,4 +365,4 @@ def _episode_timing(steps: list[StepRecord]) -> dict[str, float]:
     return out
 
 
-__all__ = ["RobotLoop", "episode_rng", "new_result", "run_episode", "setup_episode"]
+__all__ = ["RobotLoop", "Worker", "episode_rng", "new_result", "run_episode", "setup_episode"]

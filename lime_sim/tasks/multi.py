@@ -190,10 +190,15 @@ class TeamScanCoverage(ScanCoverage):
         return {**d, "success": d["coverage@2cm"] >= self.success_coverage}
 
 
-def run_team(cfg: TeamConfig | dict) -> dict:
-    """Run a team episode; returns ``{"robots": [EpisodeResult dicts], "team": {...}, "curve": [...]}``."""
-    from lime_sim.tasks.episode import RobotLoop, _teardown, new_result, setup_episode
+def run_team(cfg: TeamConfig | dict, worker=None) -> dict:
+    """Run a team episode; returns ``{"robots": [EpisodeResult dicts], "team": {...}, "curve": [...]}``.
 
+    ``worker``: the :class:`~lime_sim.tasks.worker.Worker` whose backend, scenes and policies the robots share
+    (default: the process's)."""
+    from lime_sim.tasks.episode import RobotLoop, _teardown, new_result, setup_episode
+    from lime_sim.tasks.worker import Worker
+
+    worker = worker or Worker.default()
     cfg = TeamConfig.model_validate(cfg)
     if cfg.out_dir:
         check_team_out(cfg.out_dir)
@@ -213,7 +218,7 @@ def run_team(cfg: TeamConfig | dict) -> dict:
     status, error = "ok", None
     try:
         for k, c in enumerate(cfgs):
-            ctx = setup_episode(c)
+            ctx = setup_episode(c, worker)
             ctx.rng = team_rng(c.run_seed, c.episode_id, k)
             if cfg.shared_visited:
                 ctx.visited = shared_visited
@@ -222,7 +227,7 @@ def run_team(cfg: TeamConfig | dict) -> dict:
             ctx.on_waypoint = team.monitor  # type: ignore[attr-defined]
             team.add(ctx)
         for k, c in enumerate(cfgs):
-            loop = RobotLoop(c, team.ctxs[k], results[k])
+            loop = RobotLoop(c, team.ctxs[k], results[k], worker=worker)
             loop.start()
             loops.append(loop)
         curve.append(_curve_point(0, loops))

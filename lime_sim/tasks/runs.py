@@ -238,12 +238,14 @@ def run(config: RunConfig | None = None, out: str | None = None, resume: str | N
             append_line(ep_path, rec)
             bar.update(1)
     elif workers <= 1:
-        for c in todo:
-            from lime_sim.tasks.episode import run_episode
+        from lime_sim.tasks.episode import run_episode
+        from lime_sim.tasks.worker import Worker
 
+        worker = Worker.default()  # this process's backend, scenes and policies, kept between the run's episodes
+        for c in todo:
             if c.out_dir and os.path.isdir(c.out_dir):
                 shutil.rmtree(c.out_dir)
-            rec = run_episode(c, progress=not quiet).to_dict()
+            rec = run_episode(c, progress=not quiet, worker=worker).to_dict()
             append_line(ep_path, rec)
             bar.update(1)
     elif todo:
