@@ -13,6 +13,13 @@ from typing import Generic, TypeVar
 T = TypeVar("T")
 
 
+def did_you_mean(name: str, known, n: int = 3, cutoff: float = 0.5) -> str:
+    """``"; did you mean 'a', 'b'?"`` for the known names closest to ``name`` (empty when none is close): the one
+    suggestion helper of every unknown-name error."""
+    close = difflib.get_close_matches(str(name), [str(k) for k in known], n=n, cutoff=cutoff)
+    return f"; did you mean {', '.join(repr(c) for c in close)}?" if close else ""
+
+
 class RegistryError(KeyError):
     """Unknown or duplicate registry name."""
 
@@ -41,8 +48,7 @@ class Registry(Generic[T]):
     def get(self, name: str) -> T:
         """The plug-in registered as ``name``; unknown names raise with suggestions."""
         if name not in self._items:
-            close = difflib.get_close_matches(name, list(self._items), n=3, cutoff=0.5)
-            hint = f"; did you mean {', '.join(repr(c) for c in close)}?" if close else ""
+            hint = did_you_mean(name, self._items)
             raise RegistryError(
                 f"unknown {self.kind} {name!r}{hint} (known: {', '.join(sorted(self._items)) or 'none'})"
             )

@@ -6,7 +6,7 @@ import json
 
 import typer
 
-from lime_sim.cli.options import backend_option
+from lime_sim.cli.options import backend_option, fail
 
 app = typer.Typer(help="Mined datasets: statistics, one labelled pair side by side, re-balancing.", no_args_is_help=True)
 
@@ -50,18 +50,15 @@ def mine_cmd(
     if vlm_model:
         opts["model"] = vlm_model
     if camera not in ("egocentric", "hand"):
-        typer.echo(f"error: --camera must be egocentric or hand, got {camera!r}", err=True)
-        raise typer.Exit(2)
+        fail(f"--camera must be egocentric or hand, got {camera!r}")
     acts = tuple(a.strip() for a in activities.split(",") if a.strip()) if activities else None
     from lime_sim.data.trajectories import INTERACTIONS
 
     if acts is not None and (not acts or any(a not in INTERACTIONS for a in acts)):
         bad = [a for a in acts if a not in INTERACTIONS] or ["(none)"]
-        typer.echo(f"error: --activities: unknown activity {', '.join(bad)}; known: {', '.join(INTERACTIONS)}", err=True)
-        raise typer.Exit(2)
+        fail(f"--activities: unknown activity {', '.join(bad)}; known: {', '.join(INTERACTIONS)}")
     if split in ("bench", "test"):
-        typer.echo(f"error: split {split!r} is reserved for evaluation; mine from train or val", err=True)
-        raise typer.Exit(2)
+        fail(f"split {split!r} is reserved for evaluation; mine from train or val")
     cfg = MineConfig(
         scenes=scenes, split=split, offset=offset, workers=workers, scenes_per_shard=scenes_per_shard,
         labeller=labeller, labeller_options=opts, seed=seed,
@@ -77,8 +74,7 @@ def mine_cmd(
     try:
         check_resume(out, cfg)
     except ValueError as e:
-        typer.echo(f"error: {e}", err=True)
-        raise typer.Exit(2) from None
+        fail(str(e))
     if backend == "sapien":  # say why SAPIEN cannot render here before any worker starts
         try:
             from lime_sim.world.sapien_backend import vulkan_status
@@ -87,8 +83,7 @@ def mine_cmd(
         except ImportError as e:
             reason = f"sapien is not installed ({e}); scripts/setup.sh installs the [sapien] extra"
         if reason is not None:
-            typer.echo(f"error: the sapien backend cannot render here: {reason}", err=True)
-            raise typer.Exit(2)
+            fail(f"the sapien backend cannot render here: {reason}")
     stats = mine(out, cfg)
     m = stats["this_run"]
     typer.echo(

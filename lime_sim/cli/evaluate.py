@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import typer
 
-from lime_sim.cli.options import BACKEND_HELP, backend_option
+from lime_sim.cli.options import BACKEND_HELP, backend_option, fail
 
 app = typer.Typer(help="The paper's budgeted multi-step benchmark on held-out scenes (`lime-sim evaluate --policies ...`, "
                        "or the subcommands below).", invoke_without_command=True)
@@ -51,10 +51,6 @@ def evaluate(
 
     from lime_sim.tasks.benchmark import evaluate as E
     from lime_sim.tasks.runs import new_run_dir, read_episodes, run
-
-    def fail(msg: str) -> None:
-        typer.echo(f"error: {msg}", err=True)
-        raise typer.Exit(2)
 
     t0 = time.time()
     rc = None
@@ -131,13 +127,11 @@ def generate(
     from lime_sim.tasks.benchmark.generate import generate_benchmark, save_benchmark
 
     if out is None and split != "bench":
-        typer.echo("error: --split other than bench needs --out (the default path is the shipped lime-bench-v2)", err=True)
-        raise typer.Exit(2)
+        fail("--split other than bench needs --out (the default path is the shipped lime-bench-v2)")
     try:
         body = generate_benchmark(n_scenes=scenes, seed=seed, split=split, offset=offset)
     except ValueError as e:
-        typer.echo(f"error: {e}", err=True)
-        raise typer.Exit(2) from None
+        fail(str(e))
     path = save_benchmark(body, out)
     typer.echo(f"{path}: {body['n_examples']} examples, {body['n_pairs']} pairs, {body['n_scenes']} scenes, sha256 {body['sha256'][:16]}")
 
@@ -154,6 +148,5 @@ def stats(
     try:
         body = load_benchmark(path, subset)
     except (FileNotFoundError, ValueError) as e:
-        typer.echo(f"error: {e}", err=True)
-        raise typer.Exit(2) from None
+        fail(str(e))
     typer.echo(stats_markdown(body))

@@ -5,12 +5,12 @@ from __future__ import annotations
 import json
 import math
 import os
-from typing import NoReturn
 
 import typer
 
-from lime_sim.cli.options import BACKEND_HELP, backend_option, check_policy, check_strategy
+from lime_sim.cli.options import BACKEND_HELP, backend_option, check_policy, check_strategy, fail
 from lime_sim.cli.scan import demo_app
+from lime_sim.registry import did_you_mean
 
 SMALL_CAMERA = {"width": 320, "height": 180, "f": 150.0, "preview_width": 160}
 
@@ -22,12 +22,6 @@ ROBOT_HELP = "Embodiment: legged_arm (default), fetch (mani-skill's wheeled Fetc
 
 def _policy_params(policy: str, ckpt: str | None) -> dict | None:
     return {"checkpoint": ckpt} if (ckpt and policy == "lime") else None
-
-
-def _fail(msg: str) -> NoReturn:
-    """A clean usage error: ``error: ...`` on stderr, exit status 2 (no traceback)."""
-    typer.echo(f"error: {msg}", err=True)
-    raise typer.Exit(2)
 
 
 def _check_policies(names: list[str], hint: str = "--policy") -> list[str]:
@@ -99,13 +93,11 @@ def _check_start(sc, start: tuple[float, float, float] | None) -> None:
 
 def _check_target(sc, target: str) -> None:
     """An object of the scene; otherwise "did you mean" and a few of the scene's object names."""
-    import difflib
 
     names = sorted({i.name for i in sc.objects})
     if target in names:
         return
-    close = difflib.get_close_matches(target, names, n=3, cutoff=0.5)
-    hint = f"; did you mean {', '.join(repr(c) for c in close)}?" if close else ""
+    hint = did_you_mean(target, names)
     few = ", ".join(names[:20]) + (f", … ({len(names)} in all)" if len(names) > 20 else "")
     raise typer.BadParameter(f"no object named {target!r} in scene {sc.name!r}{hint} (objects: {few})", param_hint="--target")
 
@@ -302,7 +294,7 @@ def register(app: typer.Typer) -> None:
                 d = navigate_table(episodes, policies, seed, ckpt, strategy, steps, samples, preset, out, workers, ray, quiet,
                                    renderer, cam, backend, robot)
             except FileExistsError as e:
-                _fail(str(e))
+                fail(str(e))
             typer.echo(open(os.path.join(d, "navigation.md")).read())  # noqa: SIM115
             typer.echo(f"table: {os.path.join(d, 'navigation.md')}")
             return
@@ -315,7 +307,7 @@ def register(app: typer.Typer) -> None:
             d = navigate_one(scene, target, seed, scene_seed, policies[0], ckpt, strategy, steps, samples, start, out, quiet,
                              renderer, cam, backend, robot)
         except FileExistsError as e:
-            _fail(str(e))
+            fail(str(e))
         _echo_paths(d)
         for err in _episode_errors(d):
             typer.echo(f"episode error: {err.splitlines()[0]}", err=True)
@@ -394,9 +386,9 @@ def register(app: typer.Typer) -> None:
                 tc = team_nav_config(scene, scene_seed, target, ns[0], policy, pp, rounds, seed, renderer=renderer, camera=cam,
                                      backend=backend, embodiments=embodiments)
         except FileExistsError as e:
-            _fail(str(e))
+            fail(str(e))
         except ValueError as e:  # no free stance for a robot, a target the robots cannot approach, ...
-            _fail(str(e))
+            fail(str(e))
         res = run_team(tc.model_copy(update={"out_dir": d}))
         typer.echo(json.dumps(res["team"], indent=1))
         typer.echo(f"   folder: {d} (report.md, config.yaml, team.json, team_topdown.png)")
@@ -425,13 +417,12 @@ def register(app: typer.Typer) -> None:
 
                 make_policy("lime")
             except MissingCheckpointError as e:
-                typer.echo(f"error: {e}\n(run with --policy oracle for the privileged ceiling)", err=True)
-                raise typer.Exit(2) from None
+                fail(f"{e}\n(run with --policy oracle for the privileged ceiling)")
         try:
             d = navigate_one("two_rooms", "silver fridge", policy=policy, steps=10, out=out, quiet=quiet, camera=SMALL_CAMERA,
                              backend=backend, robot=robot)
         except FileExistsError as e:
-            _fail(str(e))
+            fail(str(e))
         _echo_paths(d)
         for err in _episode_errors(d):
             typer.echo(f"episode error: {err.splitlines()[0]}", err=True)

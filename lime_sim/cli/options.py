@@ -2,9 +2,21 @@
 
 from __future__ import annotations
 
+from typing import NoReturn
+
 import typer
 
 BACKEND_HELP = "Simulator backend: pybullet or sapien."
+
+
+def fail(message: str, code: int = 2) -> NoReturn:
+    """The CLI's one error exit: ``error: message`` on stderr, no traceback, exit status ``code``.
+
+    The exit policy of every command: 2 for bad input (the default), 1 when the work itself failed (every
+    episode of a run errored, a checkpoint could not be read), 0 otherwise; a partial failure is a printed
+    warning, not an exit status."""
+    typer.echo(f"error: {message}", err=True)
+    raise typer.Exit(code)
 
 
 def backend_option(name: str) -> str:

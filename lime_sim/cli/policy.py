@@ -8,6 +8,8 @@ from typing import Any
 
 import typer
 
+from lime_sim.cli.options import fail
+
 app = typer.Typer(help="Camera-motion policies and LIME checkpoints.", no_args_is_help=True)
 
 
@@ -41,8 +43,7 @@ def info(
         if load:
             load_checkpoint(ckpt)
     except CheckpointError as e:
-        typer.echo(f"error: {e}", err=True)
-        raise typer.Exit(1) from e
+        fail(str(e), code=1)
     arch = meta["architecture"]
     bb = dict(arch.get("backbone", {}))
     tok = bb.pop("tokenizer", None)

@@ -12,7 +12,7 @@ from typing import NoReturn
 
 import typer
 
-from lime_sim.cli.options import BACKEND_HELP, backend_option, check_judge, check_policy, check_strategy
+from lime_sim.cli.options import BACKEND_HELP, backend_option, check_judge, check_policy, check_strategy, fail
 
 #: ``--renderer`` values per backend (SAPIEN: its camera shaders; the PyBullet names mean its default, minimal)
 PYBULLET_RENDERERS = ("auto", "tiny", "egl")
@@ -26,12 +26,6 @@ RUN_FIELDS = {
     "episodes": "--episodes", "scene": "--scene", "scene_seed": "--scene-seed", "renderer": "--renderer",
     "backend": "--backend", "target": "--target", "seed": "--seed",
 }
-
-
-def fail(message: str, code: int = 2) -> NoReturn:
-    """Print ``error: message`` on stderr and exit (2: bad input, 1: the run itself failed)."""
-    typer.echo(f"error: {message}", err=True)
-    raise typer.Exit(code)
 
 
 def check_renderer(renderer: str, backend: str) -> str:

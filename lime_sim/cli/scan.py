@@ -7,8 +7,9 @@ import os
 
 import typer
 
-from lime_sim.cli.options import BACKEND_HELP, backend_option, check_policy, check_strategy
+from lime_sim.cli.options import BACKEND_HELP, backend_option, check_policy, check_strategy, fail
 from lime_sim.cli.run import RENDERER_HELP
+from lime_sim.registry import did_you_mean
 
 #: scan_episode_config's fields → ``scan`` options (for validation errors)
 SCAN_FIELDS = {"embodiment": "--robot", "n_samples": "--samples", "renderer": "--renderer", "backend": "--backend",
@@ -167,10 +168,8 @@ def register(app: typer.Typer) -> None:
                 check_policy(policy)
             for a in anchor_list:
                 if a not in ANCHORS:
-                    import difflib
 
-                    close = difflib.get_close_matches(a, list(ANCHORS), n=1)
-                    raise typer.BadParameter(f"unknown anchor {a!r}" + (f"; did you mean {close[0]!r}?" if close else "")
+                    raise typer.BadParameter(f"unknown anchor {a!r}" + did_you_mean(a, ANCHORS, n=1, cutoff=0.6)
                                              + f" (known: {', '.join(ANCHORS)})", param_hint="--anchors")
             try:
                 seed_list = [int(x) for x in seeds.split(",") if x.strip()]
@@ -257,8 +256,7 @@ def register(app: typer.Typer) -> None:
             d = _scan("studio", 0, "teddy bear", "lime", None, DEMO_STRATEGY, 12, 8, "look at the teddy bear from a different angle",
                       out, None, quiet, "auto")
         except MissingCheckpointError as e:
-            typer.echo(f"error: {e}", err=True)
-            raise typer.Exit(2) from None
+            fail(str(e))
         _print_paths(d)
         typer.echo(f"demo finished in {time.time() - t0:.0f} s")
         from lime_sim.cli.run import report_failures

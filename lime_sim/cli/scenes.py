@@ -6,7 +6,7 @@ import os
 
 import typer
 
-from lime_sim.cli.options import BACKEND_HELP, backend_option
+from lime_sim.cli.options import BACKEND_HELP, backend_option, fail
 
 app = typer.Typer(help="Scene presets and files: list them, render a preview, export generated ones.", no_args_is_help=True)
 
@@ -39,8 +39,7 @@ def show(
     try:
         paths = scene_preview(name, seed, out, backend=backend, renderer=renderer, gui=gui)
     except SceneError as e:
-        typer.echo(f"error: {e}", err=True)
-        raise typer.Exit(2) from None
+        fail(str(e))
     for k, v in paths.items():
         typer.echo(f"{k:>8}: {v}")
 

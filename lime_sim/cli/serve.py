@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import typer
 
+from lime_sim.cli.options import fail
+
 
 def register(app: typer.Typer) -> None:
     @app.command("serve")
@@ -28,8 +30,7 @@ def register(app: typer.Typer) -> None:
             import msgpack  # noqa: F401
             import websockets  # noqa: F401
         except ModuleNotFoundError as e:
-            typer.echo(f"error: `lime-sim serve` needs {e.name}: pip install 'lime-sim[serve]'", err=True)
-            raise typer.Exit(2) from None
+            fail(f"`lime-sim serve` needs {e.name}: pip install 'lime-sim[serve]'")
         from lime_sim.policy.base import parse_policy_spec
         from lime_sim.registry import RegistryError
         from lime_sim.serve.server import READY, PolicyServer, ServeConfig
@@ -50,14 +51,12 @@ def register(app: typer.Typer) -> None:
         try:
             server = PolicyServer.from_spec(name, cfg, **params)
         except (OSError, ValueError, TypeError) as e:  # an unloadable checkpoint, a bad config
-            typer.echo(f"error: --policy {policy}: {e}", err=True)
-            raise typer.Exit(2) from None
+            fail(f"--policy {policy}: {e}")
         server.spec = policy
         try:
             server.bind()
         except OSError as e:
-            typer.echo(f"error: cannot listen on {host}:{port}: {e}", err=True)
-            raise typer.Exit(2) from None
+            fail(f"cannot listen on {host}:{port}: {e}")
         h = server.hello()["policy"]
         typer.echo(f"{READY}{server.address} ({policy}: name {h['name']}, reads {', '.join(h['fields'])}"
                    f"{', privileged' if h['privileged'] else ''})")

@@ -7,6 +7,8 @@ import json
 
 import typer
 
+from lime_sim.cli.options import fail
+
 
 def train_cmd(
     data: str = typer.Option(..., "--data", help="Training dataset folder (lime-sim mine --split train); several folders, comma-separated, train on their examples together (e.g. the standard dataset plus a supplementary one)."),
@@ -64,36 +66,28 @@ def train_cmd(
     from lime_sim.train.loop import TrainConfig, train
 
     if not resume and (Path(out) / "train_state" / "state.json").is_file():
-        typer.echo(f"error: {out} already holds a training run; pass --resume to continue it or choose another --out", err=True)
-        raise typer.Exit(2)
+        fail(f"{out} already holds a training run; pass --resume to continue it or choose another --out")
     if init_from is not None:
         from lime_sim.policy.checkpoint import CheckpointError, read_config
 
         try:
             read_config(Path(init_from))
         except (CheckpointError, OSError) as e:
-            typer.echo(f"error: --init-from {init_from}: {e}", err=True)
-            raise typer.Exit(2) from None
+            fail(f"--init-from {init_from}: {e}")
         if width is not None or depth is not None:
-            typer.echo("error: --init-from keeps the checkpoint's architecture; drop --width/--depth", err=True)
-            raise typer.Exit(2)
+            fail("--init-from keeps the checkpoint's architecture; drop --width/--depth")
     if backbone not in ("small", "qwen3-vl"):
-        typer.echo(f"error: --backbone must be small or qwen3-vl, got {backbone!r}", err=True)
-        raise typer.Exit(2)
+        fail(f"--backbone must be small or qwen3-vl, got {backbone!r}")
     qwen = backbone == "qwen3-vl"
     if qwen and not model_path and not init_from:
-        typer.echo("error: --backbone qwen3-vl needs --model-path DIR (a local Qwen3-VL directory) or --init-from CKPT", err=True)
-        raise typer.Exit(2)
+        fail("--backbone qwen3-vl needs --model-path DIR (a local Qwen3-VL directory) or --init-from CKPT")
     if model_path is not None and not (Path(model_path) / "config.json").is_file():
-        typer.echo(f"error: --model-path {model_path}: no config.json there (a saved Qwen3-VL directory is needed; "
-                   "nothing is downloaded)", err=True)
-        raise typer.Exit(2)
+        fail(f"--model-path {model_path}: no config.json there (a saved Qwen3-VL directory is needed; "
+                   "nothing is downloaded)")
     if (lora is not None or model_path is not None) and not qwen and init_from is None:
-        typer.echo("error: --lora and --model-path belong to --backbone qwen3-vl", err=True)
-        raise typer.Exit(2)
+        fail("--lora and --model-path belong to --backbone qwen3-vl")
     if qwen and (legacy or width is not None or depth is not None):
-        typer.echo("error: --legacy-backbone, --width and --depth belong to the small backbone", err=True)
-        raise typer.Exit(2)
+        fail("--legacy-backbone, --width and --depth belong to the small backbone")
     lora_cfg = None if lora is None else {"rank": lora, "alpha": lora_alpha or 2 * lora, "dropout": lora_dropout}
     bb = {k: v for k, v in (("width", width), ("depth", depth)) if v is not None}
     if qwen and lora_cfg and not init_from:
@@ -107,12 +101,10 @@ def train_cmd(
     for opt, folder in [*(("--data", f) for f in data_folders(data)),
                         *(("--val-data", f) for f in (data_folders(val_data) if val_data else ()))]:
         if folder is not None and not (Path(folder) / "dataset.json").is_file():
-            typer.echo(f"error: {opt} {folder}: not a lime_sim dataset (no dataset.json there); mine one with "
-                       "`lime-sim mine --out DIR`", err=True)
-            raise typer.Exit(2)
+            fail(f"{opt} {folder}: not a lime_sim dataset (no dataset.json there); mine one with "
+                       "`lime-sim mine --out DIR`")
     if steps is None and epochs is None and max_minutes is None:
-        typer.echo("error: give --steps, --epochs or --max-minutes (how long to train)", err=True)
-        raise typer.Exit(2)
+        fail("give --steps, --epochs or --max-minutes (how long to train)")
     try:
         cfg = TrainConfig(data=data, out=out, val_data=val_data, steps=steps, epochs=epochs, max_minutes=max_minutes,
                       batch_size=batch_size, lr=lr, eval_every=eval_every, save_every_minutes=save_every_minutes,
@@ -126,8 +118,7 @@ def train_cmd(
                              **({"lambda_aux": lambda_aux} if lambda_aux is not None else {}),
                              **({"pointer_frame": bool(pointer_frame)} if pointer_frame is not None else {})})
     except ValueError as e:
-        typer.echo(f"error: {e}", err=True)
-        raise typer.Exit(2) from None
+        fail(str(e))
     s = train(cfg)
     typer.echo(json.dumps({k: s[k] for k in ("steps", "epochs", "examples_per_s", "train_seconds", "stopped_by_time")}))
 
@@ -151,8 +142,7 @@ def report_cmd(
         typer.echo(write_report(ckpt, data, val_data, timings, out, previous=previous or None, compare=compare or None,
                                 probe=probe))
     except (ValueError, FileNotFoundError) as e:
-        typer.echo(f"error: {e}", err=True)
-        raise typer.Exit(2) from None
+        fail(str(e))
 
 
 def register(app: typer.Typer) -> None:

@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import typer
 
+from lime_sim.cli.options import fail
+
 
 def register(app: typer.Typer) -> None:
     @app.command("view")
@@ -25,11 +27,9 @@ def register(app: typer.Typer) -> None:
         try:
             s = write_recording(run_dir, episode, out, spawn)
         except ViewError as e:
-            typer.echo(f"error: {e}", err=True)
-            raise typer.Exit(2) from None
+            fail(str(e))
         except ViewerUnavailable as e:
-            typer.echo(f"error: {e}", err=True)
-            raise typer.Exit(1) from None
+            fail(f"{e}", code=1)
         for w in s["warnings"]:
             typer.echo(f"warning: {w}", err=True)
         typer.echo(f"recording: {s['out']}  ({s['kind']}, episode {s['episode']}, {s['steps']} steps; open it with `rerun {s['out']}`)")

@@ -11,6 +11,8 @@ from __future__ import annotations
 
 import functools
 
+from lime_sim.registry import did_you_mean
+
 
 @functools.lru_cache(maxsize=1)
 def ompl_modules():
@@ -38,10 +40,8 @@ OPTIMAL = {"RRTstar", "InformedRRTstar", "BITstar", "AORRTC", "PRMstar"}
 def make_planner(name: str, si):
     _, og, _ = ompl_modules()
     if name not in PLANNERS:
-        import difflib
 
-        close = difflib.get_close_matches(name, PLANNERS, n=2)
-        raise ValueError(f"unknown OMPL planner {name!r}" + (f"; did you mean {close[0]!r}?" if close else "")
+        raise ValueError(f"unknown OMPL planner {name!r}" + did_you_mean(name, PLANNERS, n=1, cutoff=0.6)
                          + f" (known: {', '.join(PLANNERS)})")
     return getattr(og, name)(si)
 

@@ -13,6 +13,7 @@ from typing import Any
 from pydantic import BaseModel, ConfigDict, Field, field_validator
 
 from lime_sim.planning.result import PlanningConfig
+from lime_sim.registry import did_you_mean
 
 #: bounds of an episode (a million samples per step or steps would run without end)
 MAX_SAMPLES = 1024
@@ -116,10 +117,8 @@ class EpisodeConfig(BaseModel):
         from lime_sim.embodiment import ROBOTS, make_robot  # noqa: F401  (registers the built-in robots)
 
         if v not in ROBOTS:
-            import difflib
 
-            close = difflib.get_close_matches(v, ROBOTS.names(), n=1)
-            raise ValueError(f"unknown embodiment {v!r}" + (f"; did you mean {close[0]!r}?" if close else "")
+            raise ValueError(f"unknown embodiment {v!r}" + did_you_mean(v, ROBOTS.names(), n=1, cutoff=0.6)
                              + f" (known: {', '.join(ROBOTS.names())})")
         return v
 

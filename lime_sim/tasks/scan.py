@@ -29,6 +29,7 @@ import numpy as np
 
 from lime_sim.embodiment.base import body_of
 from lime_sim.observation import Observation
+from lime_sim.registry import did_you_mean
 from lime_sim.tasks.components import JUDGES, STOP_RULES, EpisodeContext, common_stop
 from lime_sim.tasks.recorders import RECORDERS
 
@@ -338,14 +339,12 @@ def coverage_png(path: str, curves: dict[str, list[list[dict]]], x: str = "view"
 
 def scan_target(scene, target_name: str):
     """The scene instance named ``target_name``; unknown names raise :class:`UnknownTargetError`."""
-    import difflib
 
     for inst in scene.instances:
         if inst.name == target_name:
             return inst
     names = [i.name for i in scene.objects]
-    close = difflib.get_close_matches(target_name, names, n=3, cutoff=0.5)
-    hint = f"; did you mean {', '.join(repr(c) for c in close)}?" if close else ""
+    hint = did_you_mean(target_name, names)
     shown = ", ".join(names[:12]) + (f", … ({len(names)} in all)" if len(names) > 12 else "")
     raise UnknownTargetError(f"no object named {target_name!r} in scene {scene.name!r}{hint} (objects: {shown or 'none'})")
 

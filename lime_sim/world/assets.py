@@ -8,7 +8,6 @@ all of them describe one geometry.
 
 from __future__ import annotations
 
-import difflib
 import os
 from collections.abc import Callable
 from dataclasses import dataclass, field
@@ -16,6 +15,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from lime_sim.geometry.se3 import make_T
+from lime_sim.registry import did_you_mean
 
 MESH_DIR = os.path.join(os.path.dirname(os.path.dirname(__file__)), "assets", "meshes")
 
@@ -293,8 +293,7 @@ class UnknownAsset(KeyError):
 def asset(category: str) -> AssetDef:
     """The asset definition of ``category``; unknown names raise with suggestions."""
     if category not in ASSETS:
-        close = difflib.get_close_matches(category, list(ASSETS), n=3, cutoff=0.5)
-        hint = f"; did you mean {', '.join(repr(c) for c in close)}?" if close else ""
+        hint = did_you_mean(category, ASSETS)
         raise UnknownAsset(f"unknown object category {category!r}{hint}")
     return ASSETS[category]
 
@@ -306,7 +305,6 @@ def build_parts(category: str, size: tuple[float, float, float]) -> list[Part]:
 
 def color_rgb(name: str) -> tuple[float, float, float]:
     if name not in COLORS:
-        close = difflib.get_close_matches(name, list(COLORS), n=3, cutoff=0.5)
-        hint = f"; did you mean {', '.join(repr(c) for c in close)}?" if close else ""
+        hint = did_you_mean(name, COLORS)
         raise UnknownAsset(f"unknown colour {name!r}{hint}")
     return COLORS[name]

@@ -12,7 +12,7 @@ from typing import Protocol, runtime_checkable
 import numpy as np
 
 from lime_sim.geometry.camera import Intrinsics
-from lime_sim.registry import Registry
+from lime_sim.registry import Registry, did_you_mean
 from lime_sim.world.scene import Scene
 
 
@@ -82,10 +82,8 @@ BACKEND_NAMES = ("pybullet", "sapien")
 def check_backend_name(name: str) -> str:
     """``name`` when it is a backend lime_sim ships; else ValueError with a "did you mean"."""
     if name not in BACKEND_NAMES:
-        import difflib
 
-        close = difflib.get_close_matches(name, BACKEND_NAMES, n=1)
-        raise ValueError(f"unknown backend {name!r}" + (f"; did you mean {close[0]!r}?" if close else "")
+        raise ValueError(f"unknown backend {name!r}" + did_you_mean(name, BACKEND_NAMES, n=1, cutoff=0.6)
                          + f" (known: {', '.join(BACKEND_NAMES)})")
     return name
 

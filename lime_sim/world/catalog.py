@@ -5,6 +5,7 @@ from __future__ import annotations
 import glob
 import os
 
+from lime_sim.registry import did_you_mean
 from lime_sim.world.generator import PRESETS, generate_apartment
 from lime_sim.world.scene import Scene, build_scene
 from lime_sim.world.spec import SceneError, SceneSpec, load_scene_file
@@ -51,11 +52,9 @@ def resolve_spec(name: str, seed: int = 0) -> SceneSpec:
     files = scene_files()
     if name in files:
         return load_scene_file(files[name])
-    import difflib
 
     known = list(PRESETS) + list(files)
-    close = difflib.get_close_matches(name, known, n=3)
-    hint = f"; did you mean {', '.join(repr(c) for c in close)}?" if close else ""
+    hint = did_you_mean(name, known, cutoff=0.6)
     raise SceneError(f"unknown scene {name!r}{hint} (presets and files: {', '.join(known)})")
 
 

@@ -13,6 +13,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy import ndimage
 
+from lime_sim.registry import did_you_mean
 from lime_sim.world.assets import ASSETS, asset
 from lime_sim.world.scene import Scene, build_scene
 from lime_sim.world.spec import DoorSpec, ObjectSpec, RobotSpawn, RoomSpec, SceneError, SceneSpec
@@ -349,10 +350,9 @@ def spawn_pose(scene: Scene, rng: np.random.Generator, room: str | None = None, 
 def generate_apartment(seed: int, preset: str = DEFAULT_PRESET, n_robots: int = 1, scanned_p: float = 0.12) -> SceneSpec:
     """A furnished apartment drawn from ``seed`` (same seed, same scene)."""
     if preset not in PRESETS:
-        import difflib
 
-        close = difflib.get_close_matches(preset, list(PRESETS), n=2)
-        raise SceneError(f"unknown preset {preset!r}" + (f"; did you mean {close[0]!r}?" if close else f" (known: {', '.join(PRESETS)})"))
+        hint = did_you_mean(preset, PRESETS, n=1, cutoff=0.6)
+        raise SceneError(f"unknown preset {preset!r}" + (hint or f" (known: {', '.join(PRESETS)})"))
     root = np.random.default_rng([seed, 7919])
     n = int(root.choice(PRESETS[preset].n_rooms))
     for attempt in range(30):

@@ -16,6 +16,7 @@ import numpy as np
 import trimesh
 
 from lime_sim.geometry.se3 import make_T, rot_z
+from lime_sim.registry import did_you_mean
 from lime_sim.world.assets import COLORS, Part, asset, build_parts, color_rgb
 from lime_sim.world.occupancy import OccupancyGrid
 from lime_sim.world.spec import WALL_THICKNESS, ObjectSpec, RoomSpec, SceneError, SceneSpec
@@ -136,10 +137,8 @@ class Scene:
         for inst in self.instances:
             if inst.name == name:
                 return inst
-        import difflib
 
-        close = difflib.get_close_matches(name, [i.name for i in self.objects], n=3)
-        hint = f"; did you mean {', '.join(repr(c) for c in close)}?" if close else ""
+        hint = did_you_mean(name, [i.name for i in self.objects], cutoff=0.6)
         raise KeyError(f"no object named {name!r} in scene {self.name!r}{hint}")
 
     @property
