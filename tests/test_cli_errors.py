@@ -140,3 +140,17 @@ def test_compare_records_an_object_without_stance(tmp_path):
     assert [(x["method"], x["episodes"], x["errors"]) for x in rows] == [("first", 0, 1)]
     assert "no free stance" in rows[0]["first_error"]
     assert "every episode of the comparison failed" in r.output
+
+
+def test_device_options_are_checked_before_any_work(tmp_path):
+    from typer.testing import CliRunner
+
+    from lime_sim.cli.main import app
+
+    r = CliRunner().invoke(app, ["evaluate", "--policies", "random", "--device", "tpu9", "--out", str(tmp_path / "e")])
+    assert r.exit_code == 2 and "--device tpu9" in r.output
+    assert not (tmp_path / "e").exists()
+    from lime_sim.policy.lime import LimePolicyConfig
+
+    with pytest.raises(ValueError, match="device"):
+        LimePolicyConfig(device="gpu")

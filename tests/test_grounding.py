@@ -136,3 +136,32 @@ def test_prediction_reports_where_the_pointer_looks():
     assert pred.pointer is not None
     assert abs(pred.pointer["not_in_view"] - probs[8]) < 1e-6
     assert abs(pred.pointer["u"] - (w * u).sum()) < 1e-6 and abs(pred.pointer["v"] - (w * v).sum()) < 1e-6
+
+
+def test_normalisation_statistics_follow_the_model_device_and_stay_out_of_the_weights():
+    """ψ's statistics are buffers: .to(device) moves them (the meta device stands in for a GPU here), and the
+    checkpoint's tensors do not hold them (they live in its config)."""
+    from lime_sim.policy.model import Normalization
+
+    model = build_small_model(["go to the red mug", "the red mug up close"], backbone=TINY,
+                              head={"hidden": 32, "depth": 1, "heads": 2, "time_dim": 32})
+    model.set_normalization(Normalization([0.1] * 9, [2.0] * 9))
+    assert {"_mean", "_std"} <= set(dict(model.named_buffers()))
+    assert not any(k.endswith(("_mean", "_std")) for k in model.checkpoint_state())
+    meta = model.to(torch.device("meta"))
+    assert meta._mean.device.type == "meta" and meta._std.device.type == "meta"
+    meta.set_normalization(Normalization([0.0] * 9, [1.0] * 9))  # a refit keeps the model's device
+    assert meta._mean.device.type == "meta"
+
+
+def test_inference_inputs_go_to_the_model_device():
+    """Encoding on the meta device (a stand-in for a GPU on a CPU-only CI) raises on any input left on the CPU."""
+    model = build_small_model(["go to the red mug", "the red mug up close"], backbone=TINY,
+                              head={"hidden": 32, "depth": 1, "heads": 2, "time_dim": 32}).eval()
+    meta = model.to(torch.device("meta"))
+    img = (np.random.default_rng(0).random((32, 64, 3)) * 255).astype(np.uint8)
+    with torch.no_grad():
+        pre = meta.backbone.encode(img, "go to the red mug")
+        assert pre.hidden.device.type == "meta" and pre.pointer.device.type == "meta"
+        cond = meta.backbone.prefix_condition(pre)
+        assert cond.device.type == "meta"

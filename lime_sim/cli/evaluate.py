@@ -35,6 +35,7 @@ def evaluate(
     judge_timeout: float = typer.Option(60.0, "--judge-timeout", help="--judge vlm: seconds per request."),
     workers: int = typer.Option(1, min=1, help="Process-pool workers."),
     backend: str = typer.Option("pybullet", help=BACKEND_HELP, callback=backend_option),
+    device: str = typer.Option("cpu", "--device", help="Where the LIME models run: cpu, cuda, cuda:N or auto."),
     out: str = typer.Option(None, help="Run folder (default runs/evaluate-<time>-<id>)."),
     resume: str = typer.Option(None, help="Finish an interrupted evaluation."),
     quiet: bool = typer.Option(False, "--quiet"),
@@ -52,6 +53,12 @@ def evaluate(
     from lime_sim.tasks.benchmark import evaluate as E
     from lime_sim.tasks.runs import new_run_dir, read_episodes, run
 
+    from lime_sim.policy.lime import _torch_device
+
+    try:
+        _torch_device(device)
+    except (ValueError, RuntimeError) as e:
+        fail(f"--device {device}: {e}")
     t0 = time.time()
     rc = None
     if resume:
@@ -93,7 +100,7 @@ def evaluate(
             jcfg = ({"base_url": judge_url, "model": judge_model, "retries": judge_retries, "timeout_s": judge_timeout}
                     if judge == "vlm" else None)
             rc, body = E.evaluate_run_config(pols, runs, subset, benchmark, samples, strategy, max_steps, variants=variants,
-                                             backend=backend, judge=jcfg)
+                                             backend=backend, judge=jcfg, device=device)
         except E.EvaluateError as e:
             fail(str(e))
         except (FileNotFoundError, ValueError) as e:  # the benchmark file: missing, corrupted, hash mismatch

@@ -79,6 +79,7 @@ def probe(
     width: int = typer.Option(640, "--width", min=16, help="Render width (the benchmark camera is 640×360)."),
     height: int = typer.Option(360, "--height", min=16, help="Render height."),
     threads: int | None = typer.Option(None, "--threads", min=1, help="Torch threads for the LIME model."),
+    device: str = typer.Option("cpu", "--device", help="Where the LIME model runs: cpu, cuda, cuda:N or auto."),
     progress: bool = typer.Option(True, "--progress/--no-progress", help="Show a progress bar while sampling starts."),
 ) -> None:
     """Does the policy look where it is told? Grounding probes of CKPT against the oracle and the mean motion.
@@ -95,11 +96,15 @@ def probe(
         raise typer.BadParameter(str(e), param_hint="CKPT") from None
     try:
         result = run_probe(ckpt, starts=starts, seed=seed, benchmark=benchmark, n_samples=samples, width=width,
-                           height=height, out=out, progress=progress, threads=threads)
+                           height=height, out=out, progress=progress, threads=threads, device=device)
     except CheckpointError as e:
         raise typer.BadParameter(str(e), param_hint="CKPT") from None
     except ProbeError as e:
         raise typer.BadParameter(str(e), param_hint="--benchmark" if benchmark else "--starts") from None
+    except ValueError as e:
+        if "device" not in str(e):
+            raise
+        raise typer.BadParameter(str(e), param_hint="--device") from None
     typer.echo(f"{result['n_starts']} starts from {result['starts_source']}, {samples} samples, seed {seed} "
                f"({result['seconds']['total']:.0f} s)")
     typer.echo(result["table"])

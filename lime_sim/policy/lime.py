@@ -44,6 +44,7 @@ class LimePolicyConfig(PolicyConfig):
     max_gain_tokens: int = 128
     noise_scale: float | None = None
     threads: int | None = None
+    device: str = "cpu"  # cpu, cuda, cuda:N or auto (CUDA when present)
     allow_random_init: bool = False
     random_init: dict[str, Any] = field(default_factory=dict)
 
@@ -54,6 +55,8 @@ class LimePolicyConfig(PolicyConfig):
             raise ValueError(f"LimePolicyConfig.noise_scale must be in (0, 4], got {self.noise_scale}")
         if self.threads is not None and self.threads < 1:
             raise ValueError(f"LimePolicyConfig.threads must be ≥ 1, got {self.threads}")
+        if not (self.device in ("cpu", "cuda", "auto") or str(self.device).startswith("cuda:")):
+            raise ValueError(f"LimePolicyConfig.device must be cpu, cuda, cuda:N or auto, got {self.device!r}")
 
     def build(self) -> LimePolicy:
         return LimePolicy.from_config(self)
@@ -69,6 +72,17 @@ _RANDOM_INIT_TEXTS = [
     "explore the kitchen and the hallway",
     "the next view should reveal the space under the table with the chair legs",
 ]
+
+
+def _torch_device(name: str):
+    """The torch device of ``LimePolicyConfig.device`` ("auto": CUDA when present, else the CPU)."""
+    import torch
+
+    if name == "auto":
+        return torch.device("cuda" if torch.cuda.is_available() else "cpu")
+    if name.startswith("cuda") and not torch.cuda.is_available():
+        raise ValueError(f"LimePolicyConfig.device {name!r}: this machine has no CUDA device (use cpu or auto)")
+    return torch.device(name)
 
 
 class LimePolicy:
@@ -101,8 +115,8 @@ class LimePolicy:
             model = build_small_model(
                 _RANDOM_INIT_TEXTS, backbone=rc.get("backbone"), head=rc.get("head"), model=rc.get("model")
             )
-            return cls(model, config)
-        return cls(load_checkpoint(ckpt), config)
+            return cls(model.to(_torch_device(config.device)), config)
+        return cls(load_checkpoint(ckpt).to(_torch_device(config.device)), config)
 
     def propose(self, observation: Observation, intent: str, n_samples: int, rng: np.random.Generator) -> Proposal:
         """Encode image + intent, generate the gain (greedy, KV cache), sample n poses from the flow head."""

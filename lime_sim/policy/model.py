@@ -136,9 +136,12 @@ class LimeModel(nn.Module):
         self.set_normalization(normalization or Normalization())
 
     def set_normalization(self, normalization: Normalization) -> None:
+        """ψ's normalisation statistics, kept as (non-persistent) buffers: ``model.to(device)`` moves them with the
+        weights, and the checkpoint stores them in its config, not its tensors."""
         self.normalization = normalization
-        self._mean = torch.tensor(normalization.mean, dtype=torch.float32)
-        self._std = torch.tensor(normalization.std, dtype=torch.float32)
+        dev = self._mean.device if "_mean" in self._buffers else None
+        self.register_buffer("_mean", torch.tensor(normalization.mean, dtype=torch.float32, device=dev), persistent=False)
+        self.register_buffer("_std", torch.tensor(normalization.std, dtype=torch.float32, device=dev), persistent=False)
 
     # --------------------------------------------------------------------------------------- training
     def make_batch(
@@ -175,7 +178,7 @@ class LimeModel(nn.Module):
         if c.pointer_frame:  # labels in the frame turned toward the model's own (detached) pointer bearing
             assert out.aux is not None
             psi_t = rotate_psi_yaw(psi_t, -self.pointer_yaw(out.aux["pointer_logits"].detach().float().softmax(-1)))
-        y = (psi_t - self._mean.to(psi_t.device)) / self._std.to(psi_t.device)
+        y = (psi_t - self._mean) / self._std
         cache = self.head.condition(cond, out.cond_mask)
         pose = flow_matching_loss(self.head, y, cache, generator=generator, draws=c.noise_draws)
         res = {"gain": gain, "pose": pose, "total": gain + c.lambda_pose * pose}

@@ -554,7 +554,8 @@ def check_checkpoint(ckpt: str | Path) -> dict:
 
 def run_probe(ckpt: str | Path, starts: int = 40, seed: int = 0, benchmark: str | None = None, n_samples: int = 5,
               width: int = REF_W, height: int = REF_H, out: str | Path | None = None, progress: bool = False,
-              threads: int | None = None, split: str = "val", start_list: list[ProbeStart] | None = None) -> dict:
+              threads: int | None = None, split: str = "val", start_list: list[ProbeStart] | None = None,
+              device: str = "cpu") -> dict:
     """Probe a LIME checkpoint against the oracle and the dataset's mean motion; a JSON-ready dict.
 
     ``starts`` val starts (or the benchmark file's target-approaching starts with ``benchmark``),
@@ -566,7 +567,7 @@ def run_probe(ckpt: str | Path, starts: int = 40, seed: int = 0, benchmark: str 
 
     t_all = time.perf_counter()
     check_checkpoint(ckpt)
-    policy: Any = make_policy("lime", checkpoint=str(ckpt), threads=threads)
+    policy: Any = make_policy("lime", checkpoint=str(ckpt), threads=threads, device=device)
     t_starts = time.perf_counter()
     if start_list is None:
         if benchmark is not None:

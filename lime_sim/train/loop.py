@@ -391,7 +391,6 @@ def _input_size(cfg: TrainConfig) -> tuple[int, int]:
 
 
 def _save(model, opt, st: dict, out: Path, cfg: TrainConfig, n_train: int) -> None:
-    model_cpu_mean = model._mean
     sd = out / "train_state"
     sd.mkdir(parents=True, exist_ok=True)
     tc = asdict(cfg)
@@ -399,12 +398,7 @@ def _save(model, opt, st: dict, out: Path, cfg: TrainConfig, n_train: int) -> No
         tc[k] = portable_path(tc[k])
     prov = {"data": tc["data"], "val_data": tc["val_data"], "steps": st["step"], "total_steps": st["total_steps"],
             "train_examples": n_train, "examples_seen": st["examples_seen"], "train_config": tc}
-    # the checkpoint is written from CPU copies; the live model stays on its device
-    model._mean = model._mean.cpu()
-    model._std = model._std.cpu()
-    save_checkpoint(model, out, provenance=prov)
-    model._mean = model_cpu_mean.to(model_cpu_mean.device)
-    model._std = model._std.to(model_cpu_mean.device)
+    save_checkpoint(model, out, provenance=prov)  # the statistics are buffers that follow the model's device
     save_optimizer(opt, sd / "optimizer.safetensors")
     (sd / "state.json").write_text(json.dumps(st))
     with open(out / "metrics.jsonl", "w") as f:

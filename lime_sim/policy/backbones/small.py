@@ -347,10 +347,11 @@ class SmallBackbone(nn.Module):
     def encode(self, image: Any, intent: str) -> SmallPrefix:
         """Encode one image (H, W, 3) uint8 and intent into H_x and the KV cache."""
         c = self.config
-        images = images_to_tensor(image, c.image_width, c.image_height)
+        dev = self.embed.weight.device  # inputs go where the weights are (CPU, CUDA, ...)
+        images = images_to_tensor(image, c.image_width, c.image_height).to(dev)
         if images.shape[0] != 1:
             raise ValueError(f"encode takes one image, got a batch of {images.shape[0]}")
-        ids = torch.tensor([self.tokenize_intent(intent)])
+        ids = torch.tensor([self.tokenize_intent(intent)], device=dev)
         img = self.patch_tokens(images, ids)
         x = torch.cat([img, self._text_tokens(ids, self.pos_intent, self.SEG_INTENT)], dim=1)
         past = []
@@ -376,7 +377,8 @@ class SmallBackbone(nn.Module):
         ids: list[int] = []
         hs: list[Tensor] = []
         for j in range(limit):
-            x = self._text_tokens(torch.tensor([[token]]), self.pos_gain, self.SEG_GAIN, offset=j)
+            x = self._text_tokens(torch.tensor([[token]], device=self.embed.weight.device), self.pos_gain, self.SEG_GAIN,
+                                  offset=j)
             for i, blk in enumerate(self.blocks):
                 x, past[i] = blk(x, None, past[i])
             h = self.norm(x)

@@ -288,8 +288,11 @@ def checkpoint_info(policy: dict) -> dict | None:
 
 def evaluate_run_config(policies: list[str], runs: int = 3, subset: str | None = "quick", path: str | None = None,
                         n_samples: int = 5, strategy: str = "mean", max_steps: int = 24, frames: bool = True,
-                        variants: list[dict] | None = None, backend: str = "pybullet", judge: dict | None = None):
+                        variants: list[dict] | None = None, backend: str = "pybullet", judge: dict | None = None,
+                        device: str = "cpu"):
     """The RunConfig of a benchmark evaluation: one episode per (method, run, example).
+
+    ``device``: where every ``lime`` method's model runs (cpu, cuda, cuda:N, auto; recorded only when not cpu).
 
     ``variants``: extra methods (see :func:`ablation_variants`); ``judge``: parameters of the VLM judge
     (``base_url``, ``model``, ...) to run it alongside the ground truth (``benchmark_vlm``).
@@ -303,6 +306,10 @@ def evaluate_run_config(policies: list[str], runs: int = 3, subset: str | None =
     methods = [{"method": p, "policy": policy_component(p), "n_samples": n_samples, "strategy": strategy,
                 "group": "main", "setting": ""} for p in policies]
     methods += variants or []
+    if device != "cpu":
+        for m in methods:
+            if m["policy"]["name"] == "lime":
+                m["policy"] = {**m["policy"], "params": {**m["policy"]["params"], "device": device}}
     names = [m["method"] for m in methods]
     if len(set(names)) != len(names):
         raise EvaluateError(f"method names must be unique, got {names}")
