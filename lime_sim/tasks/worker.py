@@ -65,7 +65,7 @@ class Worker:
         if key not in self._scenes:
             if len(self._scenes) >= self.max_scenes:
                 self._scenes.popitem(last=False)
-            self._scenes[key] = load_scene(name, seed)
+            self._scenes[key] = load_scene(name, 0 if seed is None else seed)
         return self._scenes[key]
 
     def show(self, scene, key: tuple) -> None:

@@ -86,7 +86,8 @@ class Examples:
             pm[b] = 1.0
             x, y, z = t["c_start"]
             bearing = np.arctan2(x, z)
-            dt[b] = [np.sin(bearing), np.cos(bearing), np.arctan2(-y, np.hypot(x, z)), np.log(max(np.linalg.norm([x, y, z]), 0.1))]
+            dist = max(float(np.linalg.norm([x, y, z])), 0.1)
+            dt[b] = [np.sin(bearing), np.cos(bearing), np.arctan2(-y, np.hypot(x, z)), np.log(dist)]
         return {"ptr_target": ptr, "ptr_mask": pm, "dir_target": dt, "dir_mask": pm.copy()}
 
     def target_bearings(self) -> np.ndarray:
@@ -214,7 +215,7 @@ def add_grounding(model, batch: dict, ex: Examples, b, texts, flip: np.ndarray |
     import torch
 
     cfg = getattr(model.backbone, "config", None)
-    if not getattr(cfg, "pointer", False):
+    if cfg is None or not getattr(cfg, "pointer", False):
         return batch
     g = ex.grounding([(int(e), t[2]) for e, t in zip(b, texts, strict=True)], cfg.grid)
     if flip is not None and flip.any():
