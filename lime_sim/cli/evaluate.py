@@ -50,10 +50,9 @@ def evaluate(
     import os
     import time
 
+    from lime_sim.policy.lime import _torch_device
     from lime_sim.tasks.benchmark import evaluate as E
     from lime_sim.tasks.runs import new_run_dir, read_episodes, run
-
-    from lime_sim.policy.lime import _torch_device
 
     try:
         _torch_device(device)
