@@ -205,3 +205,29 @@ def test_cli_policy_list_and_info(tmp_path):
     assert info["params"] == sum(p.numel() for p in policy.model.parameters()) and info["weights_verified"]
     r = runner.invoke(app, ["info", str(tmp_path / "missing")])
     assert r.exit_code == 1 and "does not exist" in r.output
+
+
+def test_readme_policy_example_registers_and_proposes():
+    """The README's "adding a policy" snippet is real code: it registers, builds and proposes."""
+    import pathlib
+    import re
+
+    import numpy as np
+
+    from lime_sim.observation import Observation
+    from lime_sim.policy.base import POLICIES, make_policy
+
+    text = (pathlib.Path(__file__).resolve().parents[1] / "README.md").read_text()
+    block = re.search(r"\*\*A policy\*\*.*?```python\n(.*?)```", text, re.S).group(1)
+    assert "forward" not in POLICIES
+    exec(compile(block, "README.md", "exec"), {})
+    try:
+        pol = make_policy("forward", step_m=0.25)
+    finally:
+        POLICIES._items.pop("forward")  # the other tests sweep every registered policy
+    from lime_sim.geometry.camera import Intrinsics
+
+    obs = Observation(np.zeros((36, 64, 3), np.uint8), np.ones((36, 64), np.float32), np.zeros((36, 64), np.int32),
+                      Intrinsics.from_focal(64, 36, 30.0), np.eye(4), {})
+    prop = pol.propose(obs, "go ahead", 3, np.random.default_rng(0))
+    assert prop.T_cam_target.shape == (3, 4, 4) and np.allclose(prop.T_cam_target[:, 2, 3], 0.25)
