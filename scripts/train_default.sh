@@ -11,6 +11,10 @@
 # RECIPE=v5: the v3 run (stage 1, CKPT1 = runs/lime-v3), then a second stage of STEPS2 (1500) steps at lr 5e-4 from it
 # with --pointer-frame: the pose head predicts the motion in the start camera turned toward where the model's own
 # target pointer sees the named object (rotated back at inference).
+# RECIPE=v6: the v5 run (stages 1 and 2), then a supplementary dataset of views from above and from behind
+# (`mine --activities look_down,walk_behind,look_down,walk_behind,approach --tours 0 --kinds inspect,explore,navigate`:
+# the kinds those clips are about, not the incidental "find" pairs of walking round an object; on 600 further train scenes and
+# 60 val scenes, EXTRA_DATA), and a third stage of STEPS3 (1500) steps at lr 3e-4 from stage 2 on both datasets.
 #   bash scripts/train_default.sh            # mine train + val, train, write the report
 # Environment: DATA (default /work/data/lime-v3), TRAIN_SCENES (500), VAL_SCENES (40),
 # WORKERS (2), STEPS (3600), MAX_MINUTES (110, a cap), THREADS (2), CKPT (runs/lime-small), SHIP (lime_sim/checkpoints/lime-small;
@@ -41,7 +45,10 @@ case "$RECIPE" in
       CKPT=${CKPT:-runs/lime-small-v4}; SHIP=${SHIP-lime_sim/checkpoints/lime-small-v4} ;;
   v5) RECIPE_FLAGS="--mirror 0 --no-global-pointer"; STEPS=${STEPS:-3600}
       CKPT2=${CKPT2:-runs/lime-v5}; CKPT=${CKPT1:-runs/lime-v3}; STEPS2=${STEPS2:-1500} ;;
-  *) echo "RECIPE must be v3, v4 or v5, got $RECIPE" >&2; exit 2 ;;
+  v6) RECIPE_FLAGS="--mirror 0 --no-global-pointer"; STEPS=${STEPS:-3600}
+      CKPT2=${CKPT2:-runs/lime-v5}; CKPT=${CKPT1:-runs/lime-v3}; STEPS2=${STEPS2:-1500}
+      CKPT3=${CKPT3:-runs/lime-v6}; STEPS3=${STEPS3:-1500}; EXTRA_DATA=${EXTRA_DATA:-/work/data/lime-v6} ;;
+  *) echo "RECIPE must be v3, v4, v5 or v6, got $RECIPE" >&2; exit 2 ;;
 esac
 STEPS=${STEPS:-3600}  # v3: 2.4 passes over the ~47k balanced examples (batch 32)
 MAX_MINUTES=${MAX_MINUTES:-110}
@@ -70,6 +77,15 @@ t=$(stamp)
 $PY -m lime_sim.cli.main mine --split val --scenes "$VAL_SCENES" --workers "$WORKERS" --out "$DATA/val"
 record mine_val $(( $(stamp) - t ))
 fi
+if [ "$RECIPE" = v6 ] && [ -z "${SKIP_MINE:-}" ]; then  # the supplementary views from above and from behind
+  ACTS=look_down,walk_behind,look_down,walk_behind,approach
+  t=$(stamp)
+  $PY -m lime_sim.cli.main mine --split train --offset 500 --scenes 600 --tours 0 --interactions 6 --activities $ACTS \
+      --seed 1 --kinds inspect,explore,navigate --workers "$WORKERS" --out "$EXTRA_DATA/train-extra"
+  $PY -m lime_sim.cli.main mine --split val --offset 100 --scenes 60 --tours 0 --interactions 6 --activities $ACTS \
+      --seed 1 --kinds inspect,explore,navigate --workers "$WORKERS" --out "$EXTRA_DATA/val-extra"
+  record mine_extra $(( $(stamp) - t ))
+fi
 
 if [ -n "${WAIT_FOR:-}" ]; then  # optional gate (a file whose presence starts training)
   while [ ! -e "$WAIT_FOR" ]; do sleep 10; done
@@ -83,7 +99,7 @@ $PY -m lime_sim.cli.main train --data "$DATA/train" --val-data "$DATA/val" --out
     --gain-noise "${GAIN_NOISE:-0.1}" $RECIPE_FLAGS ${EXTRA:-} $RESUME
 record train $(( $(stamp) - t ))
 FINAL="$CKPT"
-if [ "$RECIPE" = v5 ]; then  # stage 2: the pointer frame, warm-started from stage 1
+if [ "$RECIPE" = v5 ] || [ "$RECIPE" = v6 ]; then  # stage 2: the pointer frame, warm-started from stage 1
   t=$(stamp)
   RESUME2=""
   [ -f "$CKPT2/train_state/state.json" ] && RESUME2="--resume"
@@ -96,6 +112,18 @@ if [ "$RECIPE" = v5 ]; then  # stage 2: the pointer frame, warm-started from sta
       --why "${NOISE_WHY:-chosen on val (lime-bench-v2-val and the val probe), see TRAINING_REPORT.md}"
   FINAL="$CKPT2"
 fi
+if [ "$RECIPE" = v6 ]; then  # stage 3: the standard and the supplementary data together, warm-started from stage 2
+  t=$(stamp)
+  RESUME3=""
+  [ -f "$CKPT3/train_state/state.json" ] && RESUME3="--resume"
+  $PY -m lime_sim.cli.main train --data "$DATA/train,$EXTRA_DATA/train-extra" --val-data "$DATA/val,$EXTRA_DATA/val-extra" \
+      --out "$CKPT3" --init-from "$CKPT2" --steps "$STEPS3" --max-minutes "$MAX_MINUTES" --lr 3e-4 --threads "$THREADS" \
+      --noise-draws "${NOISE_DRAWS:-4}" --pose-grad --gain-noise "${GAIN_NOISE:-0.1}" --pointer-frame ${EXTRA:-} $RESUME3
+  record train_stage3 $(( $(stamp) - t ))
+  $PY -m lime_sim.cli.main policy sampling "$CKPT3" --noise-scale "${NOISE_SCALE:-0.3}" \
+      --why "${NOISE_WHY:-chosen on val (lime-bench-v2-val and the val probe) for v5, kept for v6; see TRAINING_REPORT.md}"
+  FINAL="$CKPT3"
+fi
 [ -z "$SHIP" ] && { echo "trained: $CKPT (SHIP empty: not shipped)"; exit 0; }
 
 mkdir -p "$SHIP"
@@ -104,6 +132,9 @@ cp "$FINAL/curves.png" "$SHIP/curves.png"
 cp "$DATA/train/plots/balance.png" "$SHIP/dataset_balance.png"
 PREV=""
 [ "$FINAL" != "$CKPT" ] && PREV="--previous $CKPT"
-$PY -m lime_sim.cli.main train-report "$FINAL" --data "$DATA/train" --val-data "$DATA/val" \
+[ "$RECIPE" = v6 ] && PREV="--previous $CKPT --previous $CKPT2"
+RDATA="$DATA/train"; RVAL="$DATA/val"
+[ "$RECIPE" = v6 ] && RDATA="$DATA/train,$EXTRA_DATA/train-extra" && RVAL="$DATA/val,$EXTRA_DATA/val-extra"
+$PY -m lime_sim.cli.main train-report "$FINAL" --data "$RDATA" --val-data "$RVAL" \
     --timings "$TIMINGS" --out "$SHIP/TRAINING_REPORT.md" $PREV
 echo "shipped: $SHIP"

@@ -66,7 +66,6 @@ def test_labeller_says_back_when_the_goal_is_behind_the_side_it_faces(studio_sce
 
 def test_look_down_ends_over_the_object_looking_down(studio_scene):
     nav = _Nav(studio_scene)
-    nav.scene = studio_scene
     cfg = TrajectoryConfig()
     made = 0
     for name in ("coffee table", "dining table"):
@@ -92,7 +91,6 @@ def test_look_down_ends_over_the_object_looking_down(studio_scene):
 
 def test_walk_behind_starts_in_front_and_walks_round(studio_scene):
     nav = _Nav(studio_scene)
-    nav.scene = studio_scene
     inst = studio_scene.by_name("coffee table")
     fwd = inst.T_world_obj[:3, 0]
     ctr = inst.center
@@ -161,3 +159,16 @@ def test_merge_examples_offsets_and_data_folders():
     with pytest.raises(ValueError):
         data_folders(" , ")
     assert portable_path("/somewhere/else/lime-v3/train,/a/b/extra") == "lime-v3/train,b/extra"
+
+
+def test_balance_keeps_only_the_kinds_asked_for():
+    from lime_sim.data.balance import BalanceConfig, balance
+
+    ex = [{"id": f"p{i}", "kind": k, "source": "interaction", "motion_type": "move_forward", "tbin": "1", "rbin": "1"}
+          for i in range(20) for k in ("find", "inspect", "navigate")]
+    kept, _ = balance(ex, BalanceConfig(keep_fraction=1.0, kinds=("inspect", "navigate")))
+    assert len(kept) == 40 and {e["kind"] for e in kept} == {"inspect", "navigate"}
+    kept_all, _ = balance(ex, BalanceConfig(keep_fraction=1.0))
+    assert len(kept_all) == 60
+    with pytest.raises(ValueError, match="hunt"):
+        BalanceConfig(kinds=("inspect", "hunt"))

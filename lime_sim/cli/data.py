@@ -37,6 +37,8 @@ def mine_cmd(
                                "(robot-camera-aligned: the hand camera's focal length and the heights its arm reaches — the "
                                "data of the paper's robot-adaptation recipe, `train --init-from CKPT --lora 64`)."),
     keep_fraction: float = typer.Option(0.8, help="Balancing: fraction of examples kept."),
+    kinds: str = typer.Option(None, help="Balancing: comma-separated intent kinds to keep (find, inspect, navigate, "
+                              "explore; default all). Re-running mine on a finished dataset re-balances it."),
     backend: str = typer.Option("pybullet", help="Simulator backend: pybullet or sapien.", callback=backend_option),
 ) -> None:
     """Mine labelled start–goal pairs from egocentric trajectories in generated scenes into OUT."""
@@ -57,6 +59,11 @@ def mine_cmd(
     if acts is not None and (not acts or any(a not in INTERACTIONS for a in acts)):
         bad = [a for a in acts if a not in INTERACTIONS] or ["(none)"]
         fail(f"--activities: unknown activity {', '.join(bad)}; known: {', '.join(INTERACTIONS)}")
+    from lime_sim.data.balance import INTENT_KINDS
+
+    kind_list = tuple(k.strip() for k in kinds.split(",") if k.strip()) if kinds else None
+    if kind_list is not None and (not kind_list or any(k not in INTENT_KINDS for k in kind_list)):
+        fail(f"--kinds: unknown intent kind in {kinds!r} (known: {', '.join(INTENT_KINDS)})")
     if split in ("bench", "test"):
         fail(f"split {split!r} is reserved for evaluation; mine from train or val")
     cfg = MineConfig(
@@ -65,7 +72,7 @@ def mine_cmd(
         filter=DisplacementFilter(max_translation=max_translation, max_rotation_deg=max_rotation),
         trajectories=TrajectoryConfig.for_camera(camera, width=width, height=height, tours=tours, interactions=interactions,
                                                  activities=acts),
-        balance={"keep_fraction": keep_fraction}, backend=backend,
+        balance={"keep_fraction": keep_fraction, "kinds": kind_list}, backend=backend,
     )
     if external:  # an external recording is not rendered: the backend plays no part
         stats = mine_external(external, out, cfg)

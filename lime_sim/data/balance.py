@@ -17,6 +17,7 @@ import numpy as np
 from lime_sim.data.pose import rotation_bin, translation_bin
 
 FACTORS = ("source", "kind", "motion_type", "tbin", "rbin")
+INTENT_KINDS = ("find", "inspect", "navigate", "explore")
 
 
 @dataclass(frozen=True)
@@ -24,10 +25,18 @@ class BalanceConfig:
     keep_fraction: float = 0.8
     quota: int | None = None
     seed: int = 0
+    #: intent kinds whose examples the balanced set keeps (None: all); a supplementary dataset keeps the kinds its
+    #: clips are about (e.g. inspect, explore, navigate for views from above and behind)
+    kinds: tuple[str, ...] | None = None
 
     def __post_init__(self) -> None:
         if not 0 < self.keep_fraction <= 1 or (self.quota is not None and self.quota < 1):
             raise ValueError(f"invalid BalanceConfig: {self}")
+        if self.kinds is not None:
+            object.__setattr__(self, "kinds", tuple(self.kinds))
+            bad = sorted(set(self.kinds) - set(INTENT_KINDS))
+            if bad or not self.kinds:
+                raise ValueError(f"BalanceConfig.kinds: unknown intent kinds {bad or '(none)'} (known: {', '.join(INTENT_KINDS)})")
 
 
 def examples_of(records: list[dict]) -> list[dict]:
@@ -62,6 +71,8 @@ def choose_quota(counts: list[int], keep: int) -> int:
 def balance(examples: list[dict], config: BalanceConfig | None = None) -> tuple[list[dict], int]:
     """The kept examples (each joint bin ≤ quota) and the quota."""
     c = config or BalanceConfig()
+    if c.kinds is not None:
+        examples = [e for e in examples if e["kind"] in c.kinds]
     groups: dict[tuple, list[int]] = {}
     for i, e in enumerate(examples):
         groups.setdefault(_key(e), []).append(i)

@@ -97,6 +97,7 @@ class _Nav:
     """Clearance-weighted shortest paths on a 0.1 m grid derived from the scene's occupancy."""
 
     def __init__(self, scene: Scene, body: float = 0.3, step: int = 2) -> None:
+        self.scene = scene
         occ = scene.occupancy()
         self.occ = occ
         self.step = step
@@ -269,10 +270,7 @@ def _stand_near(nav: _Nav, inst: Instance, rng: np.random.Generator, dist: tuple
 
 
 def _same_room(nav: _Nav, inst: Instance, p: np.ndarray) -> bool:
-    scene = nav.scene if hasattr(nav, "scene") else None
-    if scene is None:
-        return True
-    r = scene.room_of(p)
+    r = nav.scene.room_of(p)
     return r is not None and r.name == inst.room
 
 
@@ -510,7 +508,6 @@ DEFAULT_CYCLE = ("approach", "look_under", "walk_around", "look_up", "turn_to", 
 def interactions(scene: Scene, rng: np.random.Generator, cfg: TrajectoryConfig, nav: _Nav | None = None) -> list[Trajectory]:
     """``cfg.interactions`` body-scale interaction clips (activities cycled, targets drawn per clip)."""
     nav = nav or _Nav(scene)
-    nav.scene = scene  # type: ignore[attr-defined]
     objs = [o for o in scene.objects if o.parent is None or o.category in ("tv", "laptop", "vase", "small plant")]
     out = []
     acts = list(cfg.activities or DEFAULT_CYCLE)
@@ -541,7 +538,6 @@ def interactions(scene: Scene, rng: np.random.Generator, cfg: TrajectoryConfig, 
 def scene_trajectories(scene: Scene, rng: np.random.Generator, cfg: TrajectoryConfig) -> list[Trajectory]:
     """Room tours plus interaction clips for one scene (poses only)."""
     nav = _Nav(scene)
-    nav.scene = scene  # type: ignore[attr-defined]
     out = []
     for k in range(cfg.tours):
         t = room_tour(scene, rng, cfg, nav)

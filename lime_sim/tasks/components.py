@@ -9,12 +9,16 @@ runner ignores success on frames past the budget (``step.eligible`` False).
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass, field
-from typing import Any, Protocol
+from typing import TYPE_CHECKING, Any, Protocol
 
 import numpy as np
 
 from lime_sim.embodiment.base import body_of
+
+if TYPE_CHECKING:
+    from lime_sim.tasks.scan import ScanState
 from lime_sim.observation import Observation
 from lime_sim.registry import Registry
 from lime_sim.tasks.records import StepRecord
@@ -43,6 +47,12 @@ class EpisodeContext:
     start_base: tuple[float, float, float] | None = None
 
     obs_extras: dict = field(default_factory=dict)  # set by plug-ins during the episode (e.g. the scan volume)
+
+    # shared state and hooks that tasks declare here (None where a task does not use them)
+    scan: ScanState | None = None  # the scan judge's fused volume and curve (tasks/scan.py; a team shares one)
+    team: dict | None = None  # a team's shared state (tasks/multi.py; e.g. its one scan state)
+    obstacles: Callable[[], Any] | None = None  # the other robots now, as obstacles for this robot's planner
+    on_waypoint: Callable[[EpisodeContext, Any], None] | None = None  # called at every executed waypoint (teams)
 
     def extras(self) -> dict:
         """Privileged observation extras: the target (oracles, scanning baselines), the config's static

@@ -249,7 +249,7 @@ class RobotLoop:
             rec.base_path = mp.base_path
             t0 = time.perf_counter()
             rec.camera_path, rec.camera_path_m = _camera_path(robot, mp.states, T_wc)
-            on_waypoint = getattr(ctx, "on_waypoint", None)  # multi-robot: the team's overlap monitor
+            on_waypoint = ctx.on_waypoint  # multi-robot: the team's overlap monitor
             for i, s in enumerate(mp.states):
                 robot.set_state(s)
                 if on_waypoint is not None:

@@ -177,14 +177,14 @@ class TeamScanCoverage(ScanCoverage):
     """``scan_coverage`` with one TSDF for the whole team (ctx.team['scan']); alone it is ``scan_coverage``."""
 
     def reset(self, ctx, obs) -> dict:
-        team = getattr(ctx, "team", None)
+        team = ctx.team
         if team is None or "scan" not in team:
             out = super().reset(ctx, obs)
             if team is not None:
-                team["scan"] = ctx.scan  # type: ignore[attr-defined]
+                team["scan"] = ctx.scan
             return out
-        ctx.scan = team["scan"]  # type: ignore[attr-defined]
-        ctx.obs_extras["scan_volume"] = ctx.scan.volume  # type: ignore[attr-defined]
+        ctx.scan = team["scan"]
+        ctx.obs_extras["scan_volume"] = team["scan"].volume
         self._integrate(ctx, obs)
         d = self._eval(ctx, 1)
         return {**d, "success": d["coverage@2cm"] >= self.success_coverage}
@@ -222,9 +222,9 @@ def run_team(cfg: TeamConfig | dict, worker=None) -> dict:
             ctx.rng = team_rng(c.run_seed, c.episode_id, k)
             if cfg.shared_visited:
                 ctx.visited = shared_visited
-            ctx.team = team.shared  # type: ignore[attr-defined]
-            ctx.obstacles = lambda k=k: team.obstacles_for(k)  # type: ignore[attr-defined]
-            ctx.on_waypoint = team.monitor  # type: ignore[attr-defined]
+            ctx.team = team.shared
+            ctx.obstacles = lambda k=k: team.obstacles_for(k)
+            ctx.on_waypoint = team.monitor
             team.add(ctx)
         for k, c in enumerate(cfgs):
             loop = RobotLoop(c, team.ctxs[k], results[k], worker=worker)

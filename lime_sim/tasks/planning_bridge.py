@@ -23,7 +23,7 @@ def plan_to(ctx, choice, cfg, seed: int):
         attempt["plan"] = {"status": "goal_in_collision"}
         return attempt, None, sol, dt_solve
     # multi-robot scenes set ctx.obstacles: a callable giving the other robots' footprints and reserved paths now
-    obstacles = getattr(ctx, "obstacles", None)
+    obstacles = ctx.obstacles
     mp = motion_planner(robot, cfg.planning, obstacles=obstacles() if callable(obstacles) else obstacles).plan(
         robot.state, sol.state, seed)
     attempt["plan"] = mp.to_dict()

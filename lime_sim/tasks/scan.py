@@ -24,6 +24,7 @@ import json
 import os
 import time
 from dataclasses import dataclass, field
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -32,6 +33,10 @@ from lime_sim.observation import Observation
 from lime_sim.registry import did_you_mean
 from lime_sim.tasks.components import JUDGES, STOP_RULES, EpisodeContext, common_stop
 from lime_sim.tasks.recorders import RECORDERS
+
+if TYPE_CHECKING:
+    from lime_sim.recon.fusion import TSDFFusion
+    from lime_sim.recon.volume import VisibilityVolume
 
 DEFAULT_SCAN_INTENT = "look at the object from a different angle"
 COVERAGE_TAUS = (0.01, 0.02)
@@ -68,8 +73,8 @@ def _region_mask(obs: Observation, lo: np.ndarray, hi: np.ndarray) -> np.ndarray
 class ScanState:
     """What the scanning judge keeps per episode (shared with the recorder and the nbv baseline)."""
 
-    fusion: object
-    volume: object
+    fusion: TSDFFusion
+    volume: VisibilityVolume
     gt: np.ndarray
     crop: tuple[np.ndarray, np.ndarray]
     curve: list[dict] = field(default_factory=list)
@@ -97,6 +102,13 @@ def move_kind(step, body_changed: bool = False) -> str:
 def _body(robot) -> tuple:
     state = getattr(robot, "state", None)
     return (getattr(state, "height", None), getattr(state, "pitch", None))
+
+
+def _scan_state(ctx: EpisodeContext) -> ScanState:
+    """The episode's scan state (the scan judge builds it at reset)."""
+    if ctx.scan is None:
+        raise RuntimeError("no scan state in this episode: the scan_coverage judge builds it at reset")
+    return ctx.scan
 
 
 @JUDGES.register("scan_coverage")
@@ -127,18 +139,18 @@ class ScanCoverage:
             raise ValueError(f"scan_coverage: max_path_m must be > 0 (or None), got {self.max_path_m}")
 
     def _integrate(self, ctx: EpisodeContext, obs: Observation) -> None:
-        st: ScanState = ctx.scan  # type: ignore[attr-defined]
+        st = _scan_state(ctx)
         t0 = time.perf_counter()
         mask = _region_mask(obs, *st.crop)
-        st.fusion.integrate(obs.rgb, obs.depth, obs.K, obs.T_world_cam, mask=mask)  # type: ignore[attr-defined]
+        st.fusion.integrate(obs.rgb, obs.depth, obs.K, obs.T_world_cam, mask=mask)
         st.integrate_ms.append((time.perf_counter() - t0) * 1e3)
-        st.volume.integrate(obs.depth, obs.K, obs.T_world_cam)  # type: ignore[attr-defined]
+        st.volume.integrate(obs.depth, obs.K, obs.T_world_cam)
 
     def _eval(self, ctx: EpisodeContext, view: int, step=None, move: str = "start") -> dict:
         from lime_sim.recon.metrics import recon_metrics
 
-        st: ScanState = ctx.scan  # type: ignore[attr-defined]
-        pts, _ = st.fusion.point_cloud(st.crop)  # type: ignore[attr-defined]
+        st = _scan_state(ctx)
+        pts, _ = st.fusion.point_cloud(st.crop)
         m = recon_metrics(pts, st.gt, COVERAGE_TAUS)
         # the runner appends the current step to ctx.steps after the judge: count it here
         done = [*ctx.steps, step] if step is not None else list(ctx.steps)
@@ -169,17 +181,17 @@ class ScanCoverage:
         cfg = FusionConfig.for_object(side) if self.voxel_size is None else FusionConfig(voxel_size=self.voxel_size)
         crop = crop_box(inst.aabb, margin=max(0.02, 2 * cfg.voxel_size))
         vol = VisibilityVolume(crop[0] - 0.05, crop[1] + 0.05, voxel=max(0.01, side / 25))
-        ctx.scan = ScanState(TSDFFusion(cfg), vol, instance_gt_points(inst, self.gt_points), crop)  # type: ignore[attr-defined]
+        ctx.scan = ScanState(TSDFFusion(cfg), vol, instance_gt_points(inst, self.gt_points), crop)
         ctx.obs_extras["scan_volume"] = vol
         if self.short_moves:
             _prefer_short_moves(ctx.robot)
-        ctx.scan.bodies[id(ctx.robot)] = _body(ctx.robot)  # type: ignore[attr-defined]
+        ctx.scan.bodies[id(ctx.robot)] = _body(ctx.robot)
         self._integrate(ctx, obs)
         d = self._eval(ctx, 1)
         return {**d, "success": d["coverage@2cm"] >= self.success_coverage}
 
     def update(self, ctx: EpisodeContext, obs: Observation, step) -> dict:
-        st: ScanState = ctx.scan  # type: ignore[attr-defined]
+        st = _scan_state(ctx)
         body, prev = _body(ctx.robot), st.bodies.get(id(ctx.robot))
         changed = prev is not None and None not in body and None not in prev and not np.allclose(prev, body)
         st.bodies[id(ctx.robot)] = body
@@ -246,22 +258,22 @@ class ReconRecorder:
     def on_step(self, ctx, step, obs, path_frames) -> None:
         from lime_sim.recon.export import write_point_cloud
 
-        st: ScanState | None = getattr(ctx, "scan", None)
+        st: ScanState | None = ctx.scan
         if not self.views or st is None:
             return
-        pts, cols = st.fusion.point_cloud(st.crop)  # type: ignore[attr-defined]
+        pts, cols = st.fusion.point_cloud(st.crop)
         write_point_cloud(os.path.join(self.dir, "views", f"cloud_{step.step:03d}.ply"), pts, cols)
 
     def finish(self, ctx, result) -> dict:
         from lime_sim.recon.export import write_mesh, write_point_cloud
         from lime_sim.recon.render import point_cloud_png
 
-        st: ScanState | None = getattr(ctx, "scan", None)
+        st: ScanState | None = ctx.scan
         if st is None:
             return {}
-        pts, cols = st.fusion.point_cloud(st.crop)  # type: ignore[attr-defined]
+        pts, cols = st.fusion.point_cloud(st.crop)
         out = {"cloud": write_point_cloud(os.path.join(self.dir, "cloud.ply"), pts, cols)}
-        v, f, c = st.fusion.mesh(st.crop)  # type: ignore[attr-defined]
+        v, f, c = st.fusion.mesh(st.crop)
         if len(f):
             out["mesh"] = write_mesh(os.path.join(self.dir, "mesh.ply"), v, f, c)
         write_point_cloud(os.path.join(self.dir, "gt.ply"), st.gt)
@@ -270,7 +282,7 @@ class ReconRecorder:
             "target": ctx.target.name, "final": final, "curve": st.curve,
             "to_80": views_to(st.curve, 0.8), "to_90": views_to(st.curve, 0.9),
             "integrate_ms_median": float(np.median(st.integrate_ms)) if st.integrate_ms else None,
-            "voxel_size": st.fusion.config.voxel_size,  # type: ignore[attr-defined]
+            "voxel_size": st.fusion.config.voxel_size,
             # whole scanning steps (policy + selection + planning + motion + capture + fusion); the step
             # records on disk omit timings (determinism), so the distribution is kept here
             "step_ms": _stats([s.timing.get("step_ms") for s in ctx.steps]),
