@@ -32,16 +32,16 @@ def small_eval(tmp_path_factory):
     # three examples, one per family
     keep, seen = [], set()
     for i, ov in enumerate(rc.overrides):
-        fam = ov["extras"]["family"]
-        if fam not in seen or ov["extras"]["example"] in {rc.overrides[k]["extras"]["example"] for k in keep}:
+        fam = ov["labels"]["family"]
+        if fam not in seen or ov["labels"]["example"] in {rc.overrides[k]["labels"]["example"] for k in keep}:
             seen.add(fam)
             keep.append(i)
-    first = rc.overrides[keep[0]]["extras"]["example"]
+    first = rc.overrides[keep[0]]["labels"]["example"]
     # the shipped LIME model on CPU: one episode of two steps is enough to check the report
-    ovs = [rc.overrides[i] for i in keep if rc.overrides[i]["extras"]["method"] != "lime"
-           or rc.overrides[i]["extras"]["example"] == first]
+    ovs = [rc.overrides[i] for i in keep if rc.overrides[i]["labels"]["method"] != "lime"
+           or rc.overrides[i]["labels"]["example"] == first]
     for ov in ovs:
-        if ov["extras"]["method"] == "lime":
+        if ov["labels"]["method"] == "lime":
             ov["stop"] = {**rc.episode.stop.model_dump(), "max_steps": 2}
     rc = RunConfig.model_validate({**rc.model_dump(mode="json"), "overrides": ovs})
     d = str(tmp_path_factory.mktemp("ev") / "run")
@@ -59,7 +59,7 @@ def _recs(d):
 def test_oracle_succeeds_and_ca_sr_never_exceeds_sr(small_eval):
     d, rc = small_eval
     by = dict(enumerate(_recs(d)))
-    methods = [ov["extras"]["method"] for ov in rc.overrides]
+    methods = [ov["labels"]["method"] for ov in rc.overrides]
     assert all(by[i]["status"] == "ok" for i, m in enumerate(methods) if m != "broken"), [r.get("error") for r in by.values()]
     oracle = [by[i] for i, m in enumerate(methods) if m == "oracle"]
     assert sum(r["success"] for r in oracle) >= 2
@@ -174,3 +174,17 @@ def test_train_no_gain_writes_a_use_gain_false_checkpoint(tmp_path):
     assert [x["setting"] for x in v][:2] == ["flow samples 1", "flow samples 10"]
     assert v[-1]["method"] == "lime w/o gain" and v[-1]["policy"]["params"]["checkpoint"] == str(ck)
     assert {x["strategy"] for x in v} >= {"first", "medoid", "random"}
+
+
+def test_run_bookkeeping_never_reaches_a_policy():
+    """method / run / group / example / family are labels of the run, not observation extras."""
+    from lime_sim.tasks.components import EpisodeContext
+    from lime_sim.tasks.config import EpisodeConfig
+
+    rc, _ = evaluate_run_config(["random"], runs=1, subset="quick")
+    ov = rc.overrides[0]
+    assert set(ov["labels"]) == {"example", "family", "method", "run", "group", "setting"}
+    assert set(ov["extras"]) == {"target"}
+    cfg = EpisodeConfig.model_validate({**rc.episode.model_dump(mode="json"), **ov})
+    seen = EpisodeContext(cfg, None, None, None, None).extras()
+    assert not set(seen) & set(ov["labels"]), seen

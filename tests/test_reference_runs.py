@@ -65,13 +65,13 @@ def run_benchmark(tmp: str) -> list[dict]:
     rc, _ = evaluate_run_config(["random", f"lime@{FROZEN_LIME}"], runs=1, subset="quick")
     keep, fams = [], set()
     for ov in rc.overrides:
-        fam = ov["extras"]["family"]
-        if ov["extras"]["method"] == "random" and fam not in fams:
+        fam = ov["labels"]["family"]
+        if ov["labels"]["method"] == "random" and fam not in fams:
             fams.add(fam)
-            keep.append(ov["extras"]["example"])
+            keep.append(ov["labels"]["example"])
     ovs = []
     for ov in rc.overrides:
-        if ov["extras"]["example"] in keep:
+        if ov["labels"]["example"] in keep:
             ovs.append({**ov, "stop": {**rc.episode.stop.model_dump(), "max_steps": 2}})
     rc = RunConfig.model_validate({**rc.model_dump(mode="json"), "overrides": ovs})
     d = run(rc, out=os.path.join(tmp, "bench"), quiet=True)

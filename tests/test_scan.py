@@ -94,7 +94,7 @@ def test_compare_report_counts_errors_and_motion_cost(tmp_path):
              {"view": 2, "coverage@2cm": 0.85, "camera_path_m": 1.0, "cum_cost": 7.0}]
     lines = []
     for i, ov in enumerate(rc.overrides):
-        method = ov["extras"]["method"]
+        method = ov["labels"]["method"]
         if method == "first" or i == 1:  # first: both seeds failed; novelty: seed 1 failed
             lines.append({"episode_id": i, "status": "error", "metrics": {}, "error": "NoStanceError: no free stance\nTraceback"})
             continue

@@ -188,7 +188,7 @@ def test_compare_headline_at_equal_views_and_path(tmp_path):
     (d / "config.yaml").write_text(yaml.safe_dump(rc.model_dump(mode="json")))
     lines = []
     for i, ov in enumerate(rc.overrides):
-        m = ov["extras"]["method"]
+        m = ov["labels"]["method"]
         up = {"novelty": 0.0, "infogain": 0.05 + 0.01 * ov["run_seed"], "nbv": 0.08}[m]
         cv = [dict(p, **{"coverage@2cm": min(1.0, p["coverage@2cm"] + up)}) for p in curve]
         rdir = d / "episodes" / f"ep_{i:05d}" / "recon"

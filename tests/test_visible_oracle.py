@@ -176,14 +176,14 @@ def test_runs_in_the_benchmark_loop_and_is_reported_as_privileged(tmp_path):
     from lime_sim.tasks.runs import RunConfig, read_episodes, run
 
     rc, body = evaluate_run_config(["visible_oracle", "oracle", "random"], runs=1, subset="quick", max_steps=3, frames=False)
-    first = next(ov["extras"]["example"] for ov in rc.overrides if ov["extras"]["family"] == "target_approaching")
-    ovs = [ov for ov in rc.overrides if ov["extras"]["example"] == first]
+    first = next(ov["labels"]["example"] for ov in rc.overrides if ov["labels"]["family"] == "target_approaching")
+    ovs = [ov for ov in rc.overrides if ov["labels"]["example"] == first]
     rc = RunConfig.model_validate({**rc.model_dump(mode="json"), "overrides": ovs})
     d = run(rc, out=str(tmp_path / "run"), quiet=True)
     with open(os.path.join(d, "benchmark.json"), "w") as f:
         json.dump({**benchmark_meta(body, "quick", rc), "n_examples": 1}, f)
     recs = {r["episode_id"]: r for r in read_episodes(os.path.join(d, "episodes.jsonl"))}
-    vo = next(recs[i] for i, ov in enumerate(ovs) if ov["extras"]["method"] == "visible_oracle")
+    vo = next(recs[i] for i, ov in enumerate(ovs) if ov["labels"]["method"] == "visible_oracle")
     assert vo["status"] == "ok" and vo["success"], vo.get("error") or vo["judge"]
     rep = evaluate_report(d)
     assert rep["table"]["visible_oracle"]["privileged"] and rep["table"]["oracle"]["privileged"]

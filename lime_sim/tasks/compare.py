@@ -14,6 +14,7 @@ import os
 
 import numpy as np
 
+from lime_sim.tasks.benchmark.evaluate import labels_of
 from lime_sim.tasks.scan import coverage_png, scan_episode_config
 
 #: Classical anchors: (row name, policy, strategy). ``orbit`` and ``nbv`` are privileged (they read the target's
@@ -42,11 +43,11 @@ def compare_run_config(strategies: list[str], objects: list[str], seeds: list[in
                                           backend=backend, embodiment=embodiment, no_stance="record",
                                           max_path_m=max_path_m, path_of=path_of)
                 d = cfg.model_dump(mode="json")
-                d["extras"] = {"method": name}
+                d["labels"] = {"method": name}
                 if base is None:
                     base = cfg
                 overrides.append({k: d[k] for k in ("start", "start_look_at", "policy", "strategy", "target",
-                                                    "target_standoff_m", "judge", "run_seed", "extras")})
+                                                    "target_standoff_m", "judge", "run_seed", "labels")})
     if base is None:
         raise ValueError("compare needs at least one method, object and seed")
     return RunConfig(task="compare-scan", seed=0, episode=base, overrides=overrides)
@@ -172,7 +173,7 @@ def compare_report(run_dir: str) -> dict:
     keyed: dict[str, list] = {}
     policy_of: dict[str, str] = {}
     for i, ov in enumerate(rc.overrides):
-        method = ov["extras"]["method"]
+        method = labels_of(ov)["method"]
         if method not in methods:
             methods.append(method)
         r = recs.get(i)
@@ -217,7 +218,7 @@ def compare_report(run_dir: str) -> dict:
         pics["coverage_vs_path"] = coverage_png(os.path.join(run_dir, "coverage_vs_path.png"), curves, "camera_path_m")
         pics["coverage_vs_base_path"] = coverage_png(os.path.join(run_dir, "coverage_vs_base_path.png"), curves, "base_path_m")
     for ov in rc.overrides:
-        policy_of.setdefault(ov["extras"]["method"], (ov.get("policy") or {}).get("name", ""))
+        policy_of.setdefault(labels_of(ov)["method"], (ov.get("policy") or {}).get("name", ""))
     views = int(rc.episode.stop.max_steps) + 1
     ref = next((m for m in ("novelty", *methods) if m in keyed), None)
     head = headline(methods, keyed, {m: _privileged(p) for m, p in policy_of.items()}, views, ref)

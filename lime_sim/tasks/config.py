@@ -81,6 +81,8 @@ class EpisodeConfig(BaseModel):
     motion: str = Field("plan", description="plan: solve + OMPL + execute; teleport: the renderer applies the chosen "
                                             "pose directly (the paper's renderer-only benchmark protocol; free camera only).")
     extras: dict[str, Any] = Field(default_factory=dict, description="Static privileged observation extras (oracles).")
+    labels: dict[str, Any] = Field(default_factory=dict, description="Run bookkeeping (method, run, group, example, "
+                                   "family): kept with the run's config for its reports, never given to a policy.")
     backend: str = Field("pybullet", description="Simulator backend: pybullet or sapien.")
     renderer: str = "auto"
     camera: CameraConfig = Field(default_factory=CameraConfig)

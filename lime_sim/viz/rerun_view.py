@@ -352,7 +352,7 @@ def _step_markdown(st: dict) -> str:
 
 def _episode_markdown(ep: EpisodeRecords) -> str:
     cfg, r = ep.config, ep.result or {}
-    ex = cfg.extras or {}
+    ex = cfg.labels or cfg.extras or {}  # run folders from before ``labels`` kept the bookkeeping in extras
     rows = [("run folder", ep.run_dir), ("episode", ep.episode_id), ("kind", ep.kind), ("scene", f"{cfg.scene} (seed {cfg.scene_seed})"),
             ("robot", cfg.embodiment), ("policy", cfg.policy.name), ("strategy", cfg.strategy.name),
             ("samples per step", cfg.n_samples), ("target", cfg.target or "–")]

@@ -338,8 +338,8 @@ def evaluate_run_config(policies: list[str], runs: int = 3, subset: str | None =
                     "intent": {"name": "fixed", "params": {"text": ex["intent"]}},
                     "target": ex["target"]["name"],
                     "judge": jcomp,
-                    "extras": {"target": {"T_world_goal": ex["reference"]["T_world_cam"]}, "example": ex["id"],
-                               "family": ex["family"], "method": m["method"], "run": r,
+                    "extras": {"target": {"T_world_goal": ex["reference"]["T_world_cam"]}},
+                    "labels": {"example": ex["id"], "family": ex["family"], "method": m["method"], "run": r,
                                "group": m.get("group", "main"), "setting": m.get("setting", "")},
                     "run_seed": 1000 * r + 17,
                 })
@@ -369,11 +369,16 @@ def _last_line(err: str | None) -> str:
     return lines[-1].strip()[:200] if lines else "unknown error"
 
 
+def labels_of(ov: dict) -> dict:
+    """An episode override's bookkeeping labels (run folders from before ``labels`` kept them in ``extras``)."""
+    return ov.get("labels") or ov.get("extras") or {}
+
+
 def _methods_of(rc) -> dict[str, dict]:
     """Per method (in run order): group, setting, samples, strategy and policy spec, from the overrides."""
     out: dict[str, dict] = {}
     for ov in rc.overrides:
-        ex = ov["extras"]
+        ex = labels_of(ov)
         if ex["method"] not in out:
             out[ex["method"]] = {"group": ex.get("group", "main"), "setting": ex.get("setting", ""),
                                  "n_samples": ov.get("n_samples"), "strategy": (ov.get("strategy") or {}).get("name"),
@@ -421,7 +426,7 @@ def evaluate_report(run_dir: str, ckpt_note: str = "") -> dict:
         r = recs.get(i)
         if r is None:
             continue
-        ex = ov["extras"]
+        ex = labels_of(ov)
         rows.setdefault((ex["method"], ex["run"]), []).append({**r, "family": ex["family"], "example": ex["example"], "ep": i})
     methods = [m for m in minfo if any(mm == m for mm, _ in rows)]
     fams = [*FAMILIES, "all"]
@@ -611,11 +616,11 @@ def _qualitative_png(path: str, rc, recs: dict, run_dir: str, methods: list[str]
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    methods = methods or list(dict.fromkeys(ov["extras"]["method"] for ov in rc.overrides))
+    methods = methods or list(dict.fromkeys(labels_of(ov)["method"] for ov in rc.overrides))
     picks = []
     for fam in FAMILIES:
         for i, ov in enumerate(rc.overrides):
-            ex = ov["extras"]
+            ex = labels_of(ov)
             if ex["family"] == fam and ex["run"] == 0 and i in recs:
                 picks.append((fam, ex["example"], ov["intent"]["params"]["text"]))
                 break
@@ -626,7 +631,7 @@ def _qualitative_png(path: str, rc, recs: dict, run_dir: str, methods: list[str]
         for col in range(1 + len(methods)):
             axes[row, col].axis("off")
         for i, ov in enumerate(rc.overrides):
-            ex = ov["extras"]
+            ex = labels_of(ov)
             if ex["example"] != exid or ex["run"] != 0 or ex["method"] not in methods:
                 continue
             epd = os.path.join(run_dir, "episodes", f"ep_{i:05d}")
