@@ -225,3 +225,14 @@ def test_team_writes_a_run_folder_and_refuses_to_overwrite_it(doorway_team):
     assert "already holds a finished team run" in _flat(again.output)
     assert again.exception is None or isinstance(again.exception, SystemExit)
     assert os.path.getmtime(os.path.join(out, "team.json")) == before  # untouched
+
+
+def test_rounds_to_coverage_counts_the_first_round_at_each_level():
+    from lime_sim.tasks.multi import rounds_to_coverage
+
+    a = [{"round": 0, "coverage@2cm": 0.5}, {"round": 1, "coverage@2cm": 0.85}, {"round": 2, "coverage@2cm": 0.93}]
+    b = [{"round": 0, "coverage@2cm": 0.6}, {"round": 1, "coverage@2cm": 0.7}, {"round": 2, "coverage@2cm": 0.82}]
+    s = rounds_to_coverage([a, b])
+    assert s["n"] == 2 and s["to_80"] == 1.5 and s["n_80"] == 2 and s["to_90"] == 2.0 and s["n_90"] == 1
+    assert abs(s["final"] - 0.875) < 1e-12
+    assert rounds_to_coverage([b])["to_90"] is None

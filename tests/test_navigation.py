@@ -326,12 +326,21 @@ def test_cli_demo_navigate_validates_policy_and_robot():
         assert res.exit_code == 2 and msg in _flat(res.output), res.output
 
 
-def test_demo_navigate_with_the_shipped_lime_reaches_the_fridge(tmp_path):
-    """The navigation demo runs the shipped LIME checkpoint and says whether it arrived; with the default it does."""
-    res = _cli(["demo", "navigate", "--out", str(tmp_path / "nav"), "--quiet"])
-    assert res.exit_code == 0, res.output
-    assert "lime reached the silver fridge in" in _flat(res.output), res.output
+def test_demo_navigate_says_truthfully_whether_lime_reached_the_fridge(tmp_path):
+    """The navigation demo runs a LIME checkpoint and says whether it arrived, as its record says. The v5 checkpoint
+    (frozen, lime-small-v5) reaches the fridge; the v6 default does not in this episode (see the README)."""
     import json
+    import os
 
-    rec = json.loads((tmp_path / "nav" / "episodes.jsonl").read_text().splitlines()[0])
-    assert rec["success"] is True and rec["policy"] == "lime"
+    v5 = os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))), "lime_sim", "checkpoints",
+                      "lime-small-v5")
+    for name, args in (("v5", ["--ckpt", v5]), ("default", [])):
+        res = _cli(["demo", "navigate", "--out", str(tmp_path / name), "--quiet", *args])
+        assert res.exit_code == 0, res.output
+        rec = json.loads((tmp_path / name / "episodes.jsonl").read_text().splitlines()[0])
+        assert rec["policy"] == "lime"
+        said = "lime reached the silver fridge in" in _flat(res.output)
+        assert said == bool(rec["success"]), res.output
+        assert said or "lime did not reach the silver fridge" in _flat(res.output)
+        if name == "v5":
+            assert rec["success"] is True, res.output

@@ -398,6 +398,7 @@ def register(app: typer.Typer) -> None:
     @demo_app.command("navigate")
     def demo_navigate(
         policy: str = typer.Option("lime", help="Policy (the shipped LIME checkpoint by default)."),
+        ckpt: str = typer.Option(None, "--ckpt", help="LIME checkpoint directory (default: the shipped one)."),
         robot: str = typer.Option("legged_arm", help=ROBOT_HELP),
         backend: str = typer.Option("pybullet", help=BACKEND_HELP, callback=backend_option),
         out: str = typer.Option(None, help="Run folder."),
@@ -415,12 +416,14 @@ def register(app: typer.Typer) -> None:
             try:
                 from lime_sim.policy import make_policy
 
-                make_policy("lime")
+                make_policy("lime", **({"checkpoint": ckpt} if ckpt else {}))
             except MissingCheckpointError as e:
                 fail(f"{e}\n(run with --policy oracle for the privileged ceiling)")
+            except Exception as e:  # a --ckpt that is not a LIME checkpoint
+                fail(f"--ckpt {ckpt}: {e}")
         try:
-            d = navigate_one("two_rooms", "silver fridge", policy=policy, steps=10, out=out, quiet=quiet, camera=SMALL_CAMERA,
-                             backend=backend, robot=robot)
+            d = navigate_one("two_rooms", "silver fridge", policy=policy, ckpt=ckpt, steps=10, out=out, quiet=quiet,
+                             camera=SMALL_CAMERA, backend=backend, robot=robot)
         except FileExistsError as e:
             fail(str(e))
         _echo_paths(d)

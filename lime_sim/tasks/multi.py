@@ -519,6 +519,26 @@ __all__ = ["Team", "TeamConfig", "TeamScanCoverage", "check_team_out", "cycle_em
            "write_team_config"]
 
 
+def rounds_to_coverage(curves: list[list[dict]]) -> dict:
+    """Per team: the first round whose coverage@2cm reaches 0.8 / 0.9 (mean over the curves that reach it, how many
+    do) and the mean final coverage."""
+    def first(c, level):
+        return next((p["round"] for p in c if p.get("coverage@2cm", 0.0) >= level), None)
+
+    out: dict = {"n": len(curves)}
+    for lv, key in ((0.8, "80"), (0.9, "90")):
+        hit = [r for r in (first(c, lv) for c in curves) if r is not None]
+        out[f"to_{key}"] = float(np.mean(hit)) if hit else None
+        out[f"n_{key}"] = len(hit)
+    finals = [c[-1].get("coverage@2cm", 0.0) for c in curves if c]
+    out["final"] = float(np.mean(finals)) if finals else 0.0
+    return out
+
+
+def _fmt(v) -> str:
+    return "–" if v is None else f"{v:.1f}"
+
+
 def coverage_study(ns: tuple[int, ...] = (1, 2, 3), out_dir: str = "runs/team-coverage", scene: str = "studio", scene_seed: int = 0,
                    target: str = "teddy bear", policy: str = "nbv", policy_params: dict | None = None, rounds: int = 8,
                    seeds: tuple[int, ...] = (0,), renderer: str = "auto", camera: dict | None = None,
@@ -545,9 +565,19 @@ def coverage_study(ns: tuple[int, ...] = (1, 2, 3), out_dir: str = "runs/team-co
                                   camera=camera, recon=False, backend=backend, embodiments=embodiments)
             res = run_team(tc.model_copy(update={"out_dir": os.path.join(out_dir, f"{n}robots-seed{s}")}))
             rows.setdefault(str(n), []).append({"seed": s, "curve": res["curve"], "team": res["team"]})
+    summary = {n: rounds_to_coverage([r["curve"] for r in runs]) for n, runs in rows.items()}
     with open(os.path.join(out_dir, "coverage.json"), "w") as f:
         json.dump({"scene": scene, "target": target, "policy": policy, "rounds": rounds,
-                   "embodiments": cycle_embodiments(embodiments, max(ns)), "runs": rows}, f, indent=1, default=str)
+                   "embodiments": cycle_embodiments(embodiments, max(ns)), "runs": rows, "summary": summary}, f,
+                  indent=1, default=str)
+    with open(os.path.join(out_dir, "coverage.md"), "w") as f:
+        f.write(f"# Cooperative scan of the {target} in {scene} ({policy}), {len(seeds)} seed(s), {rounds} rounds\n\n"
+                "Rounds to a team coverage@2cm level (one step per robot per round; the start views are round 0), "
+                "mean over the seeds that reached it; `reached` counts them.\n\n"
+                "| robots | rounds to 80 % | reached | rounds to 90 % | reached | final coverage@2cm |\n|---|---|---|---|---|---|\n")
+        for n, sm in summary.items():
+            f.write(f"| {n} | {_fmt(sm['to_80'])} | {sm['n_80']}/{sm['n']} | {_fmt(sm['to_90'])} | {sm['n_90']}/{sm['n']} | "
+                    f"{sm['final']:.3f} |\n")
     for x, fname in (("round", "coverage_vs_rounds.png"), ("views", "coverage_vs_views.png")):
         fig, ax = plt.subplots(figsize=(5.5, 3.8), dpi=110)
         for n, runs in rows.items():

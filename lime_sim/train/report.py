@@ -154,7 +154,9 @@ def write_report(ckpt: str, data: str, val_data: str | None = None, timings: str
       "`lime-sim train-report`.\n")
     a("## Commands\n")
     a("```bash\n" + ("bash scripts/train_default.sh   # = the commands below, then this report\n" if use_gain else
-                     (f"SHIP= CKPT1={_pp(prev[-1][0])} CKPT2={_pp(tcfg['out'])} EXTRA=--no-gain "
+                     (f"SHIP= RECIPE=v6 CKPT1={_pp(prev[0][0])} CKPT2={_pp(prev[1][0])} CKPT3={_pp(tcfg['out'])} "
+                      "EXTRA=--no-gain bash scripts/train_default.sh   # the same recipe w/o gain\n" if len(prev) == 2 else
+                      f"SHIP= CKPT1={_pp(prev[-1][0])} CKPT2={_pp(tcfg['out'])} EXTRA=--no-gain "
                       "bash scripts/train_default.sh   # the same recipe w/o gain\n" if prev else
                       f"SHIP= CKPT={tcfg['out']} EXTRA=--no-gain bash scripts/train_default.sh   # the same recipe w/o gain\n")))
     mc, vc = dmeta["config"], (vmeta or {}).get("config", {})
@@ -166,16 +168,19 @@ def write_report(ckpt: str, data: str, val_data: str | None = None, timings: str
     for f, m, _ in supp:  # supplementary datasets
         c_ = m["config"]
         acts = (c_["trajectories"].get("activities") or ())
+        kinds = (c_.get("balance") or {}).get("kinds")
         a(f"lime-sim mine --split {c_['split']} --offset {c_['offset']} --scenes {c_['scenes']} --tours "
           f"{c_['trajectories']['tours']} --interactions {c_['trajectories']['interactions']}"
-          + (f" --activities {','.join(acts)}" if acts else "") + f" --seed {c_['seed']} --workers {c_['workers']} "
-          f"--out {_pp(f)}")
-    for _, _, ptc in prev:
-        a(_train_cmd(ptc))
+          + (f" --activities {','.join(acts)}" if acts else "") + f" --seed {c_['seed']}"
+          + (f" --kinds {','.join(kinds)}" if kinds else "") + f" --workers {c_['workers']} --out {_pp(f)}")
+    for i, (_, _, ptc) in enumerate(prev):  # each stage warm-starts from the one before it
+        a(_train_cmd(ptc, init_from=_pp(prev[i - 1][0]) if i else None))
     a(_train_cmd(tcfg, init_from=_pp(prev[-1][0]) if prev else None))
     for ch in (cfg.get("provenance") or {}).get("sampling_changes") or ():
         a(f"lime-sim policy sampling {ckpt} --noise-scale {ch['noise_scale'][1]:g} --why '…'   # {ch['why']}")
-    a(f"lime-sim train-report {ckpt} --data {data} --val-data {val_data}"
+    all_data = ",".join(str(_pp(f)) for f in [data, *extra])
+    all_val = ",".join(str(_pp(f)) for f in [val_data, *val_extra]) if val_data else None
+    a(f"lime-sim train-report {ckpt} --data {all_data} --val-data {all_val}"
       + "".join(f" --previous {d}" for d, _, _ in prev) + "\n```\n")
     a(f"Training config: batch {tcfg['batch_size']}, AdamW lr {tcfg['lr']:g} (β = 0.9, 0.98), weight decay "
       f"{tcfg['weight_decay']}, warm-up ratio {tcfg['warmup_ratio']}, cosine to {tcfg['min_lr_ratio']}×lr, grad clip "
