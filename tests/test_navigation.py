@@ -266,7 +266,7 @@ def test_cli_navigation_table_resumes_per_policy(tmp_path, monkeypatch):
 
     calls: list[tuple[str, int]] = []
 
-    def fake_run_episode(cfg, progress=False):
+    def fake_run_episode(cfg, progress=False, worker=None):
         calls.append((cfg.policy.name, cfg.episode_id))
         if len(calls) == 3:
             raise KeyboardInterrupt  # the table is interrupted in the second policy's first episode
