@@ -133,6 +133,9 @@ mkdir -p "$SHIP"
 cp "$FINAL/config.json" "$FINAL/model.safetensors" "$SHIP/"
 cp "$FINAL/curves.png" "$SHIP/curves.png"
 cp "$DATA/train/plots/balance.png" "$SHIP/dataset_balance.png"
+# the grounding probes on 40 val starts (the report's probe table reads $FINAL/probe.json)
+$PY -m lime_sim.cli.main policy probe "$FINAL" --out "$FINAL" --no-progress
+cp "$FINAL/probe.json" "$SHIP/probe.json"
 PREV=""
 [ "$FINAL" != "$CKPT" ] && PREV="--previous $CKPT"
 [ "$RECIPE" = v6 ] && PREV="--previous $CKPT --previous $CKPT2"
