@@ -12,7 +12,7 @@ from typing import Protocol, runtime_checkable
 import numpy as np
 
 from lime_sim.geometry.camera import Intrinsics
-from lime_sim.registry import Registry, did_you_mean
+from lime_sim.registry import Registry, RegistryError, did_you_mean
 from lime_sim.world.scene import Scene
 
 
@@ -80,21 +80,28 @@ BACKEND_NAMES = ("pybullet", "sapien")
 
 
 def check_backend_name(name: str) -> str:
-    """``name`` when it is a backend lime_sim ships; else ValueError with a "did you mean"."""
-    if name not in BACKEND_NAMES:
-
-        raise ValueError(f"unknown backend {name!r}" + did_you_mean(name, BACKEND_NAMES, n=1, cutoff=0.6)
-                         + f" (known: {', '.join(BACKEND_NAMES)})")
+    """``name`` when it is a backend lime_sim ships or one registered in ``BACKENDS``; else ValueError with a
+    "did you mean"."""
+    if name not in BACKEND_NAMES and name not in BACKENDS:
+        known = sorted(set(BACKEND_NAMES) | set(BACKENDS.names()))
+        raise ValueError(f"unknown backend {name!r}" + did_you_mean(name, known, n=1, cutoff=0.6)
+                         + f" (known: {', '.join(known)})")
     return name
 
 
 def make_backend(name: str = "pybullet", **kwargs) -> Backend:
-    """Instantiate a registered backend by name (imports it lazily)."""
-    if name == "pybullet" and name not in BACKENDS:
-        import lime_sim.world.pybullet_backend
-    if name == "sapien" and name not in BACKENDS:
+    """Instantiate a registered backend by name; a shipped one registers itself when its module
+    (``lime_sim.world.<name>_backend``) is first imported."""
+    if name not in BACKEND_NAMES and name not in BACKENDS:
+        known = sorted(set(BACKEND_NAMES) | set(BACKENDS.names()))
+        raise RegistryError(f"unknown backend {name!r}" + did_you_mean(name, known) + f" (known: {', '.join(known)})")
+    if name in BACKEND_NAMES and name not in BACKENDS:
+        import importlib
+
         try:
-            import lime_sim.world.sapien_backend  # noqa: F401
+            importlib.import_module(f"lime_sim.world.{name}_backend")
         except ImportError as e:
-            raise RuntimeError(f"the sapien backend is not available: {e}") from None
+            if name == "pybullet":
+                raise
+            raise RuntimeError(f"the {name} backend is not available: {e}") from None
     return BACKENDS.get(name)(**kwargs)
