@@ -53,17 +53,16 @@ def mine_cmd(
         opts["model"] = vlm_model
     if camera not in ("egocentric", "hand"):
         fail(f"--camera must be egocentric or hand, got {camera!r}")
-    acts = tuple(a.strip() for a in activities.split(",") if a.strip()) if activities else None
-    from lime_sim.data.trajectories import INTERACTIONS
+    from lime_sim.data.balance import BalanceConfig
 
-    if acts is not None and (not acts or any(a not in INTERACTIONS for a in acts)):
-        bad = [a for a in acts if a not in INTERACTIONS] or ["(none)"]
-        fail(f"--activities: unknown activity {', '.join(bad)}; known: {', '.join(INTERACTIONS)}")
-    from lime_sim.data.balance import INTENT_KINDS
-
-    kind_list = tuple(k.strip() for k in kinds.split(",") if k.strip()) if kinds else None
-    if kind_list is not None and (not kind_list or any(k not in INTENT_KINDS for k in kind_list)):
-        fail(f"--kinds: unknown intent kind in {kinds!r} (known: {', '.join(INTENT_KINDS)})")
+    acts = tuple(a.strip() for a in activities.split(",") if a.strip()) if activities is not None else None
+    kind_list = tuple(k.strip() for k in kinds.split(",") if k.strip()) if kinds is not None else None
+    for opt, check in (("--activities", lambda: TrajectoryConfig(activities=acts)),
+                       ("--kinds", lambda: BalanceConfig(kinds=kind_list))):
+        try:  # the configs name what is wrong and what is known
+            check()
+        except ValueError as e:
+            fail(f"{opt}: {e}")
     if split in ("bench", "test"):
         fail(f"split {split!r} is reserved for evaluation; mine from train or val")
     cfg = MineConfig(

@@ -293,16 +293,24 @@ def _ease(n: int) -> np.ndarray:
     return 0.5 - 0.5 * np.cos(np.pi * s)
 
 
-def approach(scene, nav, inst, rng, cfg, n) -> np.ndarray | None:
-    start = _stand_near(nav, inst, rng, (1.5, 6.0))
-    end = _stand_near(nav, inst, rng, (0.45, 0.9))
+def _walk(nav: _Nav, start: np.ndarray | None, end: np.ndarray | None, n: int) -> np.ndarray | None:
+    """``n`` points (x, y) along the smoothed shortest walk from ``start`` to ``end`` (None when either is missing
+    or no walk exists)."""
     if start is None or end is None:
         return None
     path = nav.path(start, end)
     if path is None:
         return None
     path = _resample(_smooth(_resample(path, 0.1), 5), 0.1)
-    xy = path[np.linspace(0, len(path) - 1, n).round().astype(int)]
+    return path[np.linspace(0, len(path) - 1, n).round().astype(int)]
+
+
+def approach(scene, nav, inst, rng, cfg, n) -> np.ndarray | None:
+    start = _stand_near(nav, inst, rng, (1.5, 6.0))
+    end = _stand_near(nav, inst, rng, (0.45, 0.9))
+    xy = _walk(nav, start, end, n)
+    if xy is None:
+        return None
     h = rng.uniform(*cfg.eye_height)
     eyes = np.column_stack([xy, np.full(n, h)])
     tgt = inst.center
@@ -438,14 +446,9 @@ def look_down(scene, nav, inst, rng, cfg, n) -> np.ndarray | None:
         return None
     start = _stand_near(nav, inst, rng, (1.2, 3.5))
     stand = _stand_near(nav, inst, rng, (0.3, 0.6))
-    if start is None or stand is None:
+    xy = _walk(nav, start, stand, max(2, n - 3))
+    if xy is None or stand is None:
         return None
-    path = nav.path(start, stand)
-    if path is None:
-        return None
-    path = _resample(_smooth(_resample(path, 0.1), 5), 0.1)
-    m = max(2, n - 3)
-    xy = path[np.linspace(0, len(path) - 1, m).round().astype(int)]
     lo, hi = inst.aabb
     c = inst.center
     # lean over the footprint edge: the nearest footprint point to where the person stands, a little inside
