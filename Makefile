@@ -5,7 +5,8 @@ export MPLBACKEND := Agg
 .PHONY: setup demo test lint typecheck bench clean help
 # the packages the issue-17 redesign touched, type-checked in `make test` (imports followed silently)
 TYPED := lime_sim/embodiment lime_sim/registry.py lime_sim/cli/options.py lime_sim/tasks/worker.py \
-	lime_sim/tasks/episode.py lime_sim/tasks/components.py lime_sim/tasks/config.py lime_sim/train/data.py
+	lime_sim/tasks/episode.py lime_sim/tasks/components.py lime_sim/tasks/config.py lime_sim/train/data.py \
+	lime_sim/tasks/task.py lime_sim/tasks/nav_task.py lime_sim/gym/envs.py
 
 help:
 	@echo "make demo   - set up, then run the demo (writes a run folder and prints where)"

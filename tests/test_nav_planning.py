@@ -213,8 +213,8 @@ def _table_records(root: str) -> list:
 
 def test_navigation_table_records_are_identical_twice_and_in_a_pool(tmp_path):
     """The same seed: the same records (timings aside) run twice in one process and with two worker processes."""
-    from lime_sim.cli.navigate import navigate_table
     from lime_sim.tasks import navigation
+    from lime_sim.tasks.nav_task import navigate_table
 
     kw = {"episodes": 2, "policies": ["oracle"], "seed": 3, "steps": 2, "renderer": "tiny", "quiet": True,
           "camera": {"width": 160, "height": 90, "f": 75.0, "preview_width": 96}}

@@ -62,3 +62,77 @@ def test_every_backend_implements_the_backend_interface(name):
     wanted = [n for n, v in inspect.getmembers(Backend) if callable(v) and not n.startswith("_")]
     missing = [n for n in wanted if not callable(getattr(cls, n, None))]
     assert not missing, f"backend {name!r} lacks {missing}"
+
+
+# ------------------------------------------------------------------------------------------------ tasks
+def test_every_task_is_registered_builds_from_defaults_and_checks_its_options():
+    from lime_sim.registry import RegistryError
+    from lime_sim.tasks.task import TASKS, Task, load_builtin_tasks, task_of
+
+    load_builtin_tasks()
+    assert {"evaluate", "navigate", "scan", "camera_motion"} <= set(TASKS.names())
+    for name in TASKS.names():
+        t = task_of(name)
+        assert isinstance(t, Task) and t.name == name
+        for m in ("run_config", "gym_episode", "start_outcome", "step_outcome", "outcome", "table", "report"):
+            assert callable(getattr(t, m))
+        with pytest.raises(TypeError, match="no_such_option"):
+            task_of(name, no_such_option=1)
+    with pytest.raises(RegistryError, match="navigate"):
+        task_of("navgate")
+
+
+class _Step:
+    def __init__(self, success, cost, cum_cost):
+        self.success, self.cost, self.cum_cost = success, cost, cum_cost
+
+
+class _Ctx:
+    def __init__(self, steps, budget=60.0, scan=None):
+        from types import SimpleNamespace
+
+        self.steps = steps
+        self.config = SimpleNamespace(stop=SimpleNamespace(budget=budget))
+        self.scan = scan
+
+
+def test_task_outcomes_are_computed_by_hand():
+    from types import SimpleNamespace
+
+    from lime_sim.tasks.task import Outcome, task_of
+
+    nav = task_of("navigate")
+    # +1 at the first success, minus cost / budget: 1 − 6/60
+    out = nav.step_outcome(_Ctx([_Step(True, 6.0, 10.0)]), SimpleNamespace(first_success=2), 2, Outcome(False))
+    assert out.success and out.reward == pytest.approx(0.9) and out.metrics["cum_cost"] == 10.0
+    # a later successful step earns no second bonus
+    out = nav.step_outcome(_Ctx([_Step(True, 3.0, 13.0)]), SimpleNamespace(first_success=2), 3, out)
+    assert out.reward == pytest.approx(-0.05)
+    # scanning: the gain in coverage@2cm since the previous outcome
+    scan = task_of("scan")
+    st = SimpleNamespace(curve=[{"coverage@2cm": 0.5}])
+    ctx = _Ctx([], scan=st)
+    o0 = scan.start_outcome(ctx, SimpleNamespace(first_success=None))
+    st.curve.append({"coverage@2cm": 0.72})
+    o1 = scan.step_outcome(ctx, SimpleNamespace(first_success=None), 1, o0)
+    assert o0.metrics["coverage@2cm"] == 0.5 and o1.reward == pytest.approx(0.22) and not o1.success
+    # finished records: errors never succeed; the benchmark's outcome carries CA
+    bench = task_of("evaluate")
+    ok = {"status": "ok", "success": True, "ca_success": False, "success_step": 3}
+    bad = {"status": "error", "success": True, "ca_success": True}
+    assert bench.outcome(ok) == Outcome(True, 1.0, {"ca_success": 0.0, "success_step": 3.0})
+    assert not bench.outcome(bad).success
+    t = bench.table([ok, bad, {"status": "ok", "success": False, "ca_success": False}])
+    assert t == {"episodes": 3, "errors": 1, "SR": 0.5, "CA-SR": 0.0}
+
+
+def test_navigation_table_goes_through_the_task():
+    from lime_sim.tasks.navigation import nav_table
+    from lime_sim.tasks.task import task_of
+
+    m = {"spl": 0.5, "base_path_m": 4.0, "shortest_path_m": 3.0, "planning_total_ms": 1200.0, "collisions": 0,
+         "min_clearance_m": 0.2, "min_base_clearance_m": 0.1}
+    recs = [{"status": "ok", "success": True, "steps": 4, "metrics": m},
+            {"status": "ok", "success": False, "steps": 12, "metrics": {**m, "spl": 0.0}}]
+    assert task_of("navigate").table(recs) == nav_table(recs)
+    assert task_of("navigate").table(recs)["SR"] == 0.5

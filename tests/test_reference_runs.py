@@ -92,8 +92,8 @@ def run_scan(tmp: str) -> list[dict]:
 
 def run_navigation(tmp: str) -> list[dict]:
     """A navigation table: 2 held-out episodes, the oracle and random, 2 steps each."""
-    from lime_sim.cli.navigate import navigate_table
     from lime_sim.tasks import navigation
+    from lime_sim.tasks.nav_task import navigate_table
 
     navigation._DRAWN.clear()
     root = navigate_table(out=os.path.join(tmp, "nav"), workers=1, episodes=2, policies=["oracle", "random"], seed=3,

@@ -11,17 +11,13 @@ import typer
 from lime_sim.cli.options import BACKEND_HELP, backend_option, check_policy, check_strategy, fail
 from lime_sim.cli.scan import demo_app
 from lime_sim.registry import did_you_mean
+from lime_sim.tasks.nav_task import TABLE_FILE, navigate_table
+from lime_sim.tasks.nav_task import policy_params as _policy_params
 
 SMALL_CAMERA = {"width": 320, "height": 180, "f": 150.0, "preview_width": 160}
 
 
-#: the parameters of a navigation table (``--episodes``), read back by ``--resume``
-TABLE_FILE = "navigation_table.yaml"
 ROBOT_HELP = "Embodiment: legged_arm (default), fetch (mani-skill's wheeled Fetch) or free_camera."
-
-
-def _policy_params(policy: str, ckpt: str | None) -> dict | None:
-    return {"checkpoint": ckpt} if (ckpt and policy == "lime") else None
 
 
 def _check_policies(names: list[str], hint: str = "--policy") -> list[str]:
@@ -149,90 +145,6 @@ def navigate_one(scene: str, target: str, seed: int = 0, scene_seed: int = 0, po
         typer.echo(f"navigate ({robot}) to {d['target']!r}: shortest walk {d['shortest_path_m']:.2f} m"
                    f"{' (another room)' if d['other_room'] else ''}, approach threshold {d['threshold']:.2f} m")
     return run(RunConfig(task="navigate", seed=seed, episodes=1, episode=cfg), out=out, quiet=quiet)
-
-
-def navigate_table(episodes: int = 0, policies: list[str] | None = None, seed: int = 0, ckpt: str | None = None,
-                   strategy: str = "mean", steps: int = 12, samples: int = 5, preset: str = "apartment", out: str | None = None,
-                   workers: int = 1, ray: str | None = None, quiet: bool = False, renderer: str = "auto",
-                   camera: dict | None = None, backend: str = "pybullet", robot: str = "legged_arm",
-                   resume: str | None = None) -> str:
-    """``episodes`` held-out episodes per policy; writes ``navigation.md`` / ``navigation.json``; returns the folder.
-
-    Layout: ``<root>/navigation_table.yaml`` (the table's parameters), one run folder per policy
-    (``<root>/<policy>/``, resumable) and the table. ``resume``: finish an interrupted table with the
-    parameters it was started with (only ``workers``, ``ray`` and ``quiet`` come from the call); every
-    policy's run folder continues where it stopped. A folder that already holds a table raises
-    FileExistsError (use ``resume``).
-    """
-    import yaml
-
-    from lime_sim.tasks.navigation import nav_run_config, nav_table, nav_table_markdown
-    from lime_sim.tasks.runs import new_run_dir, read_episodes, run
-
-    if resume:
-        root = resume
-        path = os.path.join(root, TABLE_FILE)
-        if not os.path.exists(path):
-            raise FileNotFoundError(f"{root} is not a navigation table (no {TABLE_FILE})")
-        with open(path) as f:
-            spec = yaml.safe_load(f)
-        episodes, policies, seed, ckpt = spec["episodes"], spec["policies"], spec["seed"], spec.get("ckpt")
-        strategy, steps, samples, preset = spec["strategy"], spec["steps"], spec["samples"], spec["preset"]
-        renderer, camera, backend, robot = spec["renderer"], spec.get("camera"), spec["backend"], spec.get("robot", "legged_arm")
-    else:
-        policies = list(policies or ["oracle"])
-        if episodes < 1:
-            raise ValueError("navigate_table needs episodes >= 1")
-        root = out or new_run_dir("navigate")
-        for marker in (TABLE_FILE, "navigation.md", "config.yaml"):
-            if os.path.exists(os.path.join(root, marker)):
-                what = "a navigation table" if marker != "config.yaml" else "a run"
-                raise FileExistsError(f"{root} already holds {what} ({marker}); use --resume {root} to finish it, "
-                                      f"or give another --out")
-        os.makedirs(root, exist_ok=True)
-        spec = {"episodes": episodes, "policies": policies, "seed": seed, "ckpt": ckpt, "strategy": strategy, "steps": steps,
-                "samples": samples, "preset": preset, "renderer": renderer, "camera": camera, "backend": backend,
-                "robot": robot}
-        with open(os.path.join(root, TABLE_FILE), "w") as f:
-            yaml.safe_dump(spec, f, sort_keys=False)
-    rows, sheets = {}, {}
-    for p in policies:
-        sub = os.path.join(root, p)
-        if resume and os.path.exists(os.path.join(sub, "config.yaml")):
-            d = run(resume=sub, quiet=quiet, workers=workers, ray=ray)  # continues where this policy stopped
-        else:
-            rc = nav_run_config(episodes, seed, p, _policy_params(p, ckpt), strategy, samples, steps, preset, renderer, camera,
-                                backend=backend, embodiment=robot)
-            d = run(rc, out=sub, quiet=quiet, workers=workers, ray=ray)
-        recs = read_episodes(os.path.join(d, "episodes.jsonl"))
-        rows[p] = nav_table(recs)
-        sheets[p] = _topdown_sheet(recs, d, os.path.join(root, f"{p}_topdowns.jpg"))
-    md = (f"# Navigation on {episodes} held-out {preset!r} scenes (test split), seed {seed}, robot {robot}\n\n"
-          f"Judge: target-approaching (adaptive threshold, recognisable); SPL with the grid's shortest walk.\n\n"
-          + nav_table_markdown(rows))
-    for p, sheet in sheets.items():
-        if sheet:
-            md += f"\n## {p}: the top-down of every episode (green: success)\n\n![{p}]({os.path.basename(sheet)})\n"
-    with open(os.path.join(root, "navigation.md"), "w") as f:
-        f.write(md)
-    with open(os.path.join(root, "navigation.json"), "w") as f:
-        json.dump(rows, f, indent=1)
-    return root
-
-
-def _topdown_sheet(recs: list[dict], run_dir: str, out: str) -> str | None:
-    """One contact sheet of the episodes' top-down pictures, labelled with id, outcome and intent (None if none)."""
-    from lime_sim.viz.sheet import contact_sheet
-
-    recs = sorted(recs, key=lambda r: r["episode_id"])
-    paths = [os.path.join(run_dir, "episodes", f"ep_{r['episode_id']:05d}", (r.get("artefacts") or {}).get("topdown", "topdown.png"))
-             for r in recs]
-    if not any(os.path.exists(q) for q in paths):
-        return None
-    labels = [f"{r['episode_id']} {'ok' if r.get('success') else 'fail' if r.get('status') == 'ok' else 'error'}: "
-              f"{(r.get('intent') or '')[:34]}" for r in recs]
-    colors = [(30, 130, 60) if r.get("success") else (160, 40, 40) for r in recs]
-    return contact_sheet(paths, labels, out, cols=6, tile_w=240, colors=colors)
 
 
 def register(app: typer.Typer) -> None:

@@ -3,7 +3,8 @@
 * ``room_tour`` (RoomTour3D-like): a smooth walk at eye height (1.4–1.8 m) through several rooms,
   door to door along a clearance-weighted shortest path, with natural head yaw and pitch.
 * ``interaction`` (Nymeria-like, body scale): approach an object, crouch and look under a table,
-  walk around an object, look up at a tall object, turn toward a door or a corner, step back.
+  walk around an object, look up at a tall object, turn toward a door or a corner, step back, look down on an
+  object from above, walk round to an object's back, look round the room for an object (always turning left).
 
 A :class:`Trajectory` is a sequence of OpenCV camera poses ``T_world_cam`` (N, 4, 4) with one
 intrinsics; :func:`render_trajectory` adds the frames (RGB, depth, segmentation).
@@ -24,7 +25,7 @@ from lime_sim.world.scene import Instance, Scene
 
 SOURCES = ("room_tour", "interaction", "external")
 ACTIVITIES = ("tour", "approach", "look_under", "walk_around", "look_up", "turn_to", "step_back", "look_down",
-              "walk_behind")
+              "walk_behind", "look_around")
 TABLE_CATEGORIES = ("dining table", "coffee table", "desk")
 TALL_CATEGORIES = ("shelf", "fridge", "floor lamp", "plant", "cabinet")
 
@@ -493,6 +494,34 @@ def walk_behind(scene, nav, inst, rng, cfg, n) -> np.ndarray | None:
     return _poses(eyes, g[:, 0] + _smooth_noise(rng, len(xy), np.deg2rad(5)), g[:, 1])
 
 
+#: the turning direction of :func:`look_around` (+1: to the left, counter-clockwise seen from above)
+SEARCH_TURN_SIGN = 1.0
+
+
+def look_around(scene, nav, inst, rng, cfg, n) -> np.ndarray | None:
+    """Look round the room for an object: standing 1–4.5 m from it in its room with it out of view, turn on the
+    spot — always to the left (:data:`SEARCH_TURN_SIGN`), by 60–140° — until it is centred, tilting the gaze
+    down toward it on the way.
+
+    One turning direction is a convention, like a person who sweeps a room one way: a start image that does not
+    show the object cannot say on which side it is, and a consistent sweep is what a memoryless searcher can
+    learn (a mix of left and right turns averages to standing still). Every pair of the clip turns the same way.
+    """
+    p = _stand_near(nav, inst, rng, (1.0, 4.5), min_clear=0.35)
+    if p is None:
+        return None
+    h = rng.uniform(*cfg.eye_height)
+    eye = np.array([p[0], p[1], h])
+    yaw_end, pitch_look = _gaze(eye, inst.center)
+    yaw_end += np.deg2rad(rng.uniform(-8, 8))
+    turn = SEARCH_TURN_SIGN * np.deg2rad(rng.uniform(60, 140))
+    s = _ease(n)
+    yaw = yaw_end - turn * (1 - s)
+    p0, p1 = np.deg2rad(rng.uniform(-15, 0)), float(np.clip(pitch_look, np.deg2rad(-40), np.deg2rad(5)))
+    pitch = (1 - s) * p0 + s * p1
+    return _poses(np.repeat(eye[None], n, 0), yaw, pitch)
+
+
 INTERACTIONS: dict[str, tuple[Callable, tuple[str, ...] | None]] = {
     "approach": (approach, None),
     "look_under": (look_under, TABLE_CATEGORIES),
@@ -502,6 +531,7 @@ INTERACTIONS: dict[str, tuple[Callable, tuple[str, ...] | None]] = {
     "step_back": (step_back, None),
     "look_down": (look_down, None),
     "walk_behind": (walk_behind, None),
+    "look_around": (look_around, None),
 }
 #: the default activity cycle (walking up to things is the common task); the v3 datasets were mined with it
 DEFAULT_CYCLE = ("approach", "look_under", "walk_around", "look_up", "turn_to", "step_back", "approach", "approach",
@@ -518,7 +548,7 @@ def interactions(scene: Scene, rng: np.random.Generator, cfg: TrajectoryConfig, 
     for k in range(cfg.interactions):
         act = acts[(start + k) % len(acts)]
         fn, cats = INTERACTIONS[act]
-        pool = (list(scene.objects) if act in ("approach", "look_down") else objs) if cats is None else [
+        pool = (list(scene.objects) if act in ("approach", "look_down", "look_around") else objs) if cats is None else [
             o for o in scene.objects if o.category in cats]
         if cats == ():
             pool = [None]
@@ -565,6 +595,7 @@ def render_trajectory(backend, traj: Trajectory) -> Trajectory:
 
 __all__ = [
     "ACTIVITIES",
+    "SEARCH_TURN_SIGN",
     "SOURCES",
     "Trajectory",
     "TrajectoryConfig",

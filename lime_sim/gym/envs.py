@@ -13,8 +13,8 @@ Action
     ``"pose"``: ψ ∈ R⁹ (translation, first two rotation columns; Gram-Schmidt) of T_cam_target in
     the current OpenCV camera frame. ``"index"``: the sample to execute. Non-finite actions raise.
 Reward, termination
-    navigate / camera_motion: +1 at the first success, minus motion cost / budget each step; scan: the
-    gain in coverage@2cm. ``terminated`` on success (the judge's verdict, budget-eligible frames
+    The task's :meth:`~lime_sim.tasks.task.Task.step_outcome` (the one place it comes from): navigate /
+    camera_motion: +1 at the first success, minus motion cost / budget each step; scan: the gain in coverage@2cm. ``terminated`` on success (the judge's verdict, budget-eligible frames
     only); ``truncated`` when the motion budget is spent or the step limit is reached.
 Randomizations
     ``reset(seed=s)``: the episode's run seed (so the loop's generator, OMPL seeds, the drawn target
@@ -34,8 +34,11 @@ from gymnasium import spaces
 
 from lime_sim.geometry.se3 import psi, psi_inverse
 from lime_sim.policy.base import Proposal
+from lime_sim.tasks.config import Component
 
 CHARSET = frozenset(string.printable) - frozenset("\t\n\r\x0b\x0c")
+#: the tasks a Gym environment can run (each a registered :class:`~lime_sim.tasks.task.Task` with a Gym episode)
+GYM_TASKS = ("camera_motion", "scan", "navigate")
 
 
 class _Action:
@@ -60,8 +63,15 @@ class LimeSimEnv(gym.Env):
                  f: float | None = None, n_samples: int = 5, policy: str = "random", policy_params: dict | None = None,
                  max_steps: int | None = None, renderer: str = "tiny", plan_time_s: float = 0.5,
                  render_mode: str | None = None, scan_gt_points: int = 4000) -> None:
-        if task not in ("camera_motion", "scan", "navigate"):
-            raise ValueError(f"unknown task {task!r} (camera_motion, scan, navigate)")
+        from lime_sim.registry import RegistryError
+        from lime_sim.tasks.task import task_of
+
+        if task not in GYM_TASKS:
+            raise ValueError(f"unknown task {task!r} ({', '.join(GYM_TASKS)})")
+        try:
+            self._task = task_of(task, **({"gt_points": scan_gt_points} if task == "scan" else {}))
+        except RegistryError as e:
+            raise ValueError(str(e)) from None
         if action_type not in ("pose", "index"):
             raise ValueError(f"action_type must be 'pose' or 'index', got {action_type!r}")
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
@@ -71,7 +81,7 @@ class LimeSimEnv(gym.Env):
         self.n_samples, self.policy_name, self.policy_params = n_samples, policy, policy_params or {}
         self.max_steps, self.renderer, self.plan_time_s = max_steps, renderer, plan_time_s
         self.scan_gt_points = scan_gt_points
-        obs = {"rgb": spaces.Box(0, 255, (height, width, 3), np.uint8),
+        obs: dict[str, spaces.Space[Any]] = {"rgb": spaces.Box(0, 255, (height, width, 3), np.uint8),
                "depth": spaces.Box(0.0, 1000.0, (height, width), np.float32),
                "intent": spaces.Text(max_length=256, min_length=1, charset=CHARSET)}
         if action_type == "index":
@@ -83,52 +93,20 @@ class LimeSimEnv(gym.Env):
         self._loop: Any = None  # RobotLoop of the current episode
         self._ctx: Any = None  # its EpisodeContext
         self._samples: np.ndarray | None = None
-        self._nav_pool: list | None = None
 
     # ------------------------------------------------------------------ configs
     def _config(self, seed: int, rng: np.random.Generator):
-        from lime_sim.tasks.config import Component, StopConfig, StrategyConfig
+        """The task's Gym episode with this environment's camera, samples, renderer, planning time and step limit."""
+        from lime_sim.tasks.config import StrategyConfig
 
-        common = {"renderer": self.renderer, "camera": self.camera, "n_samples": self.n_samples, "recorders": [],
-                  "strategy": StrategyConfig(name="first", feasibility=True, max_attempts=1)}
-        if self.task == "scan":
-            from lime_sim.tasks.scan import scan_episode_config
-
-            cfg = scan_episode_config("studio", 0, "teddy bear", "random", None, "first", 12, self.n_samples, seed=seed,
-                                      renderer=self.renderer, gif=False)
-            # a lighter ground-truth sample for the reward (the scan command keeps the judge's 20000)
-            cfg = cfg.model_copy(update={"judge": Component(name="scan_coverage", params={"gt_points": self.scan_gt_points})})
-        elif self.task == "navigate":
-            from lime_sim.tasks.navigation import heldout_episodes, nav_episode_config
-
-            if self._nav_pool is None:
-                self._nav_pool = heldout_episodes(3, seed=0)
-            s, d = self._nav_pool[int(rng.integers(len(self._nav_pool)))]
-            cfg = nav_episode_config("apartment", s, d, "random", seed=seed, renderer=self.renderer, pictures=False)
-        else:
-            from lime_sim.tasks.config import EpisodeConfig
-            from lime_sim.tasks.navigation import P10_P90, target_threshold
-            from lime_sim.world.catalog import load_scene
-
-            sc = load_scene("studio")
-            objs = sorted({i.name for i in sc.objects if not i.is_structure})
-            name = objs[int(rng.integers(len(objs)))]
-            inst = sc.by_name(name)
-            cfg = EpisodeConfig(task="camera_motion", scene="studio", target=name,
-                                intent=Component(name="fixed", params={"text": "take a closer look at the {target}"}),
-                                judge=Component(name="benchmark", params={"family": "target_approaching",
-                                                                          "threshold": target_threshold(inst),
-                                                                          "max_side": float((inst.aabb[1] - inst.aabb[0]).max()),
-                                                                          "p10": P10_P90[0], "p90": P10_P90[1]}),
-                                stop=StopConfig(max_steps=8, stop_on_success=True))
-        upd: dict[str, Any] = dict(common, run_seed=seed, policy=Component(name=self.policy_name, params=self.policy_params))
+        cfg = self._task.gym_episode(seed, rng)
+        upd: dict[str, Any] = {"renderer": self.renderer, "n_samples": self.n_samples, "recorders": [],
+                               "strategy": StrategyConfig(name="first", feasibility=True, max_attempts=1), "run_seed": seed,
+                               "policy": Component(name=self.policy_name, params=self.policy_params)}
         upd["camera"] = cfg.camera.model_validate(self.camera)
         upd["planning"] = cfg.planning.model_copy(update={"base_time_s": self.plan_time_s, "arm_time_s": self.plan_time_s})
         if self.max_steps is not None:
             upd["stop"] = cfg.stop.model_copy(update={"max_steps": self.max_steps})
-        if self.task == "scan":
-            upd.pop("strategy")
-            upd["strategy"] = StrategyConfig(name="first", feasibility=True, max_attempts=1)
         return cfg.model_copy(update=upd)
 
     # ------------------------------------------------------------------ gym API
@@ -147,7 +125,7 @@ class LimeSimEnv(gym.Env):
         loop.policy = self._action
         loop.start()
         self._loop, self._k, self._cfg = loop, 0, cfg
-        self._last_cov = self._coverage()
+        self._last = self._task.start_outcome(self._ctx, loop)
         return self._observation(), self._info()
 
     def step(self, action):
@@ -164,12 +142,9 @@ class LimeSimEnv(gym.Env):
             why = "max_steps"
         terminated = why == "success" or (rec.success and self._cfg.stop.stop_on_success)
         truncated = why is not None and not terminated
-        if self.task == "scan":
-            cov = self._coverage()
-            reward = cov - self._last_cov
-            self._last_cov = cov
-        else:
-            reward = float(rec.success and self._loop.first_success == self._k) - rec.cost / self._cfg.stop.budget
+        out = self._task.step_outcome(self._ctx, self._loop, self._k, self._last)  # the task's verdict and reward
+        self._last = out
+        reward = out.reward
         info = self._info()
         info.update({"moved": rec.moved, "planner_status": rec.planner_status, "cost": rec.cost, "cum_cost": rec.cum_cost,
                      "success": rec.success, "stopped_by": why})
@@ -210,10 +185,6 @@ class LimeSimEnv(gym.Env):
             self._samples = np.asarray(prop.T_cam_target)
             out["samples"] = np.clip(np.stack([psi(T) for T in self._samples]), -1e3, 1e3).astype(np.float32)
         return out
-
-    def _coverage(self) -> float:
-        st = getattr(self._ctx, "scan", None)
-        return float(st.curve[-1]["coverage@2cm"]) if st is not None and st.curve else 0.0
 
     def _info(self) -> dict:
         return {"step": self._k, "target": self._cfg.target, "T_world_cam": self._loop.obs.T_world_cam.copy()}

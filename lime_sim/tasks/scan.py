@@ -452,3 +452,62 @@ def scan_episode_config(scene: str = "studio", scene_seed: int = 0, target: str 
         strategy=StrategyConfig(name=strategy, feasibility=True, max_attempts=4),
         recorders=recorders,
     )
+
+
+# ------------------------------------------------------------------------------------------------ the task
+from lime_sim.tasks.task import TASKS, Outcome, Task  # noqa: E402
+
+
+@TASKS.register("scan")
+@dataclass
+class ScanTask(Task):
+    """Scanning: the repeated intent, a selection strategy and TSDF fusion; success is the judge's coverage level.
+
+    Gym (``LimeSim-Scan-v0``): the studio's teddy bear, the random policy's samples; the reward of a step is its gain
+    in coverage@2cm. ``gt_points``: the ground-truth surface sample the coverage is measured on (the scan command keeps
+    the judge's 20000; Gym uses a lighter one)."""
+
+    gt_points: int = 20000
+
+    name = "scan"
+
+    def run_config(self, **options):
+        from lime_sim.tasks.runs import RunConfig
+
+        cfg = scan_episode_config(**options)
+        return RunConfig(task="scan", seed=cfg.run_seed, episodes=1, episode=cfg)
+
+    def gym_episode(self, seed: int, rng: np.random.Generator):
+        from lime_sim.tasks.config import Component
+
+        cfg = scan_episode_config("studio", 0, "teddy bear", "random", None, "first", SCAN_VIEWS, seed=seed, gif=False)
+        return cfg.model_copy(update={"judge": Component(name="scan_coverage", params={"gt_points": self.gt_points})})
+
+    @staticmethod
+    def _coverage(ctx: EpisodeContext) -> float:
+        st = ctx.scan
+        return float(st.curve[-1]["coverage@2cm"]) if st is not None and st.curve else 0.0
+
+    def start_outcome(self, ctx, loop) -> Outcome:
+        return Outcome(False, 0.0, {"coverage@2cm": self._coverage(ctx)})
+
+    def step_outcome(self, ctx, loop, k, previous) -> Outcome:
+        cov = self._coverage(ctx)
+        return Outcome(bool(loop.first_success is not None), cov - previous.metrics.get("coverage@2cm", 0.0),
+                       {"coverage@2cm": cov})
+
+    def outcome(self, record: dict) -> Outcome:
+        ok = record.get("status") == "ok"
+        m = record.get("metrics") or {}
+        keys = ("coverage@2cm", "coverage@1cm", "fscore@2cm", "chamfer_l1_m", "camera_path_m", "base_path_m")
+        return Outcome(bool(ok and record.get("success")), float(m.get("coverage@2cm") or 0.0) if ok else 0.0,
+                       {k: float(m[k]) for k in keys if isinstance(m.get(k), int | float)})
+
+    def table(self, records: list[dict]) -> dict:
+        base = super().table(records)
+        outs = [self.outcome(r) for r in records if r.get("status") == "ok"]
+        for k in ("coverage@2cm", "camera_path_m", "base_path_m"):
+            vals = [o.metrics[k] for o in outs if k in o.metrics]
+            if vals:
+                base[f"mean_{k}"] = float(np.mean(vals))
+        return base

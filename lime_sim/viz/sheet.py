@@ -7,7 +7,7 @@ from collections.abc import Sequence
 
 
 def contact_sheet(paths: Sequence[str], labels: Sequence[str], out: str, cols: int = 6, tile_w: int = 320,
-                  colors: Sequence[str] | None = None) -> str:
+                  colors: Sequence[str | tuple[int, int, int]] | None = None) -> str:
     """Tile ``paths`` (any image files; missing ones become grey tiles) ``cols`` per row, each scaled to ``tile_w``
     pixels wide with its aspect kept, under a caption strip with its label (``colors``: one per tile, e.g. green
     for a success). Writes ``out`` (format from its suffix) and returns it."""

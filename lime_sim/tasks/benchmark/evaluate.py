@@ -650,3 +650,36 @@ def _qualitative_png(path: str, rc, recs: dict, run_dir: str, methods: list[str]
     fig.savefig(path)
     plt.close(fig)
     return path
+
+
+# ------------------------------------------------------------------------------------------------ the task
+from lime_sim.tasks.task import TASKS, Outcome, Task  # noqa: E402
+
+
+@TASKS.register("evaluate")
+@dataclass
+class BenchmarkTask(Task):
+    """The paper's budgeted benchmark (lime-bench-v2): one episode per (method, run, example), free camera, teleport
+    motion, the shared budget of 60; success from the ground-truth judge, CA-SR from the prefix's clearance."""
+
+    name = "evaluate"
+
+    def run_config(self, **options):
+        return evaluate_run_config(**options)[0]
+
+    def outcome(self, record: dict) -> Outcome:
+        ok = record.get("status") == "ok"
+        s = bool(ok and record.get("success"))
+        return Outcome(s, float(s), {"ca_success": float(bool(ok and record.get("ca_success"))),
+                                     **({"success_step": float(record["success_step"])} if s and record.get("success_step") else {})})
+
+    def table(self, records: list[dict]) -> dict:
+        base = super().table(records)
+        outs = [self.outcome(r) for r in records if r.get("status") == "ok"]
+        if outs:
+            base["CA-SR"] = float(np.mean([o.metrics["ca_success"] for o in outs]))
+        return base
+
+    def report(self, run_dir: str) -> str:
+        evaluate_report(run_dir)
+        return os.path.join(run_dir, "report.md")
