@@ -136,3 +136,29 @@ def test_navigation_table_goes_through_the_task():
             {"status": "ok", "success": False, "steps": 12, "metrics": {**m, "spl": 0.0}}]
     assert task_of("navigate").table(recs) == nav_table(recs)
     assert task_of("navigate").table(recs)["SR"] == 0.5
+
+
+def test_third_party_plug_ins_register_through_entry_points(monkeypatch, tmp_path):
+    import sys
+    from importlib.metadata import EntryPoint
+
+    import lime_sim.registry as reg
+    from lime_sim.registry import Registry, RegistryError
+
+    mod = tmp_path / "lime_sim_ep_probe.py"
+    mod.write_text("from lime_sim.tasks.components import INTENTS\n"
+                   "@INTENTS.register('ep_probe')\nclass P:\n    def reset(self, ctx): pass\n"
+                   "    def intent(self, ctx, step): return 'x'\n")
+    monkeypatch.syspath_prepend(str(tmp_path))
+    eps = [EntryPoint("probe", "lime_sim_ep_probe", reg.ENTRY_POINT_GROUP),
+           EntryPoint("broken", "lime_sim_no_such_module_xyz", reg.ENTRY_POINT_GROUP)]
+    monkeypatch.setattr("importlib.metadata.entry_points", lambda group=None: eps if group == reg.ENTRY_POINT_GROUP else [])
+    monkeypatch.setattr(reg, "_plugins_loaded", False)
+    monkeypatch.setattr(reg, "_plugin_errors", [])
+    try:
+        assert INTENTS.get("ep_probe").__name__ == "P"  # imported on the first unknown lookup
+        with pytest.raises(RegistryError, match="lime_sim_no_such_module_xyz"):  # a broken plug-in is named
+            Registry("thing").get("nothing")
+    finally:
+        INTENTS._items.pop("ep_probe", None)
+        sys.modules.pop("lime_sim_ep_probe", None)
