@@ -50,8 +50,13 @@ case "$RECIPE" in
       SHIP=${SHIP-lime_sim/checkpoints/lime-small-v5} ;;
   v6) RECIPE_FLAGS="--mirror 0 --no-global-pointer"; STEPS=${STEPS:-3600}
       CKPT2=${CKPT2:-runs/lime-v5}; CKPT=${CKPT1:-runs/lime-v3}; STEPS2=${STEPS2:-1500}
-      CKPT3=${CKPT3:-runs/lime-v6b}; STEPS3=${STEPS3:-1500}; EXTRA_DATA=${EXTRA_DATA:-/work/data/lime-v6} ;;
-  *) echo "RECIPE must be v3, v4, v5 or v6, got $RECIPE" >&2; exit 2 ;;
+      CKPT3=${CKPT3:-runs/lime-v6b}; STEPS3=${STEPS3:-1500}; EXTRA_DATA=${EXTRA_DATA:-/work/data/lime-v6}
+      SHIP=${SHIP-lime_sim/checkpoints/lime-small-v6} ;;
+  v7) RECIPE_FLAGS="--mirror 0 --no-global-pointer"; STEPS=${STEPS:-3600}
+      CKPT2=${CKPT2:-runs/lime-v5}; CKPT=${CKPT1:-runs/lime-v3}; STEPS2=${STEPS2:-1500}
+      CKPT3=${CKPT3:-runs/lime-v7}; STEPS3=${STEPS3:-1500}; EXTRA_DATA=${EXTRA_DATA:-/work/data/lime-v6}
+      SEARCH_DATA=${SEARCH_DATA:-/work/data/lime-v7} ;;
+  *) echo "RECIPE must be v3, v4, v5, v6 or v7, got $RECIPE" >&2; exit 2 ;;
 esac
 STEPS=${STEPS:-3600}  # v3: 2.4 passes over the ~47k balanced examples (batch 32)
 MAX_MINUTES=${MAX_MINUTES:-110}
@@ -80,7 +85,7 @@ t=$(stamp)
 $PY -m lime_sim.cli.main mine --split val --scenes "$VAL_SCENES" --workers "$WORKERS" --out "$DATA/val"
 record mine_val $(( $(stamp) - t ))
 fi
-if [ "$RECIPE" = v6 ] && [ -z "${SKIP_MINE:-}" ]; then  # the supplementary views from above and from behind
+if { [ "$RECIPE" = v6 ] || [ "$RECIPE" = v7 ]; } && [ -z "${SKIP_MINE:-}" ]; then  # the supplementary views from above and from behind
   ACTS=look_down,walk_behind,look_down,walk_behind,approach
   t=$(stamp)
   $PY -m lime_sim.cli.main mine --split train --offset 500 --scenes 600 --tours 0 --interactions 6 --activities $ACTS \
@@ -88,6 +93,14 @@ if [ "$RECIPE" = v6 ] && [ -z "${SKIP_MINE:-}" ]; then  # the supplementary view
   $PY -m lime_sim.cli.main mine --split val --offset 100 --scenes 60 --tours 0 --interactions 6 --activities $ACTS \
       --seed 1 --kinds inspect,explore,navigate --workers "$WORKERS" --out "$EXTRA_DATA/val-extra"
   record mine_extra $(( $(stamp) - t ))
+fi
+if [ "$RECIPE" = v7 ] && [ -z "${SKIP_MINE:-}" ]; then  # the search clips: look round the room, always turning left
+  t=$(stamp)
+  $PY -m lime_sim.cli.main mine --split train --offset 1100 --scenes 600 --tours 0 --interactions 6 --activities look_around \
+      --seed 2 --kinds find --workers "$WORKERS" --out "$SEARCH_DATA/train-search"
+  $PY -m lime_sim.cli.main mine --split val --offset 200 --scenes 40 --tours 0 --interactions 6 --activities look_around \
+      --seed 2 --kinds find --workers "$WORKERS" --out "$SEARCH_DATA/val-search"
+  record mine_search $(( $(stamp) - t ))
 fi
 
 if [ -n "${WAIT_FOR:-}" ]; then  # optional gate (a file whose presence starts training)
@@ -102,7 +115,7 @@ $PY -m lime_sim.cli.main train --data "$DATA/train" --val-data "$DATA/val" --out
     --gain-noise "${GAIN_NOISE:-0.1}" $RECIPE_FLAGS ${EXTRA:-} $RESUME
 record train $(( $(stamp) - t ))
 FINAL="$CKPT"
-if [ "$RECIPE" = v5 ] || [ "$RECIPE" = v6 ]; then  # stage 2: the pointer frame, warm-started from stage 1
+if [ "$RECIPE" = v5 ] || [ "$RECIPE" = v6 ] || [ "$RECIPE" = v7 ]; then  # stage 2: the pointer frame, warm-started from stage 1
   t=$(stamp)
   RESUME2=""
   [ -f "$CKPT2/train_state/state.json" ] && RESUME2="--resume"
@@ -115,11 +128,15 @@ if [ "$RECIPE" = v5 ] || [ "$RECIPE" = v6 ]; then  # stage 2: the pointer frame,
       --why "${NOISE_WHY:-chosen on val (lime-bench-v2-val and the val probe), see TRAINING_REPORT.md}"
   FINAL="$CKPT2"
 fi
-if [ "$RECIPE" = v6 ]; then  # stage 3: the standard and the supplementary data together, warm-started from stage 2
+S3DATA="$DATA/train,$EXTRA_DATA/train-extra"; S3VAL="$DATA/val,$EXTRA_DATA/val-extra"
+if [ "$RECIPE" = v7 ]; then
+  S3DATA="$S3DATA,$SEARCH_DATA/train-search"; S3VAL="$S3VAL,$SEARCH_DATA/val-search"
+fi
+if [ "$RECIPE" = v6 ] || [ "$RECIPE" = v7 ]; then  # stage 3: the standard and the supplementary data together, from stage 2
   t=$(stamp)
   RESUME3=""
   [ -f "$CKPT3/train_state/state.json" ] && RESUME3="--resume"
-  $PY -m lime_sim.cli.main train --data "$DATA/train,$EXTRA_DATA/train-extra" --val-data "$DATA/val,$EXTRA_DATA/val-extra" \
+  $PY -m lime_sim.cli.main train --data "$S3DATA" --val-data "$S3VAL" \
       --out "$CKPT3" --init-from "$CKPT2" --steps "$STEPS3" --max-minutes "$MAX_MINUTES" --lr 3e-4 --threads "$THREADS" \
       --noise-draws "${NOISE_DRAWS:-4}" --pose-grad --gain-noise "${GAIN_NOISE:-0.1}" --pointer-frame ${EXTRA:-} $RESUME3
   record train_stage3 $(( $(stamp) - t ))
@@ -138,9 +155,9 @@ $PY -m lime_sim.cli.main policy probe "$FINAL" --out "$FINAL" --no-progress
 cp "$FINAL/probe.json" "$SHIP/probe.json"
 PREV=""
 [ "$FINAL" != "$CKPT" ] && PREV="--previous $CKPT"
-[ "$RECIPE" = v6 ] && PREV="--previous $CKPT --previous $CKPT2"
+{ [ "$RECIPE" = v6 ] || [ "$RECIPE" = v7 ]; } && PREV="--previous $CKPT --previous $CKPT2"
 RDATA="$DATA/train"; RVAL="$DATA/val"
-[ "$RECIPE" = v6 ] && RDATA="$DATA/train,$EXTRA_DATA/train-extra" && RVAL="$DATA/val,$EXTRA_DATA/val-extra"
+{ [ "$RECIPE" = v6 ] || [ "$RECIPE" = v7 ]; } && RDATA="$S3DATA" && RVAL="$S3VAL"
 $PY -m lime_sim.cli.main train-report "$FINAL" --data "$RDATA" --val-data "$RVAL" \
     --timings "$TIMINGS" --out "$SHIP/TRAINING_REPORT.md" $PREV
 echo "shipped: $SHIP"

@@ -102,3 +102,23 @@ def test_every_registered_strategy_ranks_every_sample():
 def test_unknown_strategy_suggests():
     with pytest.raises(RegistryError, match="did you mean"):
         make_strategy("novelyt")
+
+
+def test_mode_mean_averages_the_majority_mode_and_equals_mean_when_samples_agree():
+    from lime_sim.geometry.se3 import yaw_pitch_of
+
+    # three samples turn ~60° left, two ~60° right: the mean would barely turn; mode_mean turns left
+    S = np.stack([cam(0, 0, 55), cam(0, 0, 60), cam(0, 0, 65), cam(0, 0, -60), cam(0, 0, -58)])
+    r = make_strategy("mode_mean").rank(S, ctx())
+    assert r[0].index is None and r[0].score == 3.0
+    assert np.degrees(yaw_pitch_of(r[0].T_world_target)[0]) == pytest.approx(60.0, abs=1e-6)
+    assert abs(np.degrees(yaw_pitch_of(make_strategy("mean").rank(S, ctx())[0].T_world_target)[0])) < 25  # ~19°
+    assert [c.index for c in r[1:4]] == [1, 0, 2] or [c.index for c in r[1:4]] == [1, 2, 0]
+    # samples within the radius of one another: exactly the paper's mean
+    S2 = np.stack([cam(1, 0, 10), cam(1.2, 0, -10), cam(1.1, 0.1, 0)])
+    np.testing.assert_allclose(make_strategy("mode_mean").rank(S2, ctx())[0].T_world_target,
+                               make_strategy("mean").rank(S2, ctx())[0].T_world_target, atol=1e-12)
+    # a tie in size goes to the tighter group
+    S3 = np.stack([cam(0, 0, 50), cam(0, 0, 70), cam(0, 0, -60), cam(0, 0, -61)])
+    r3 = make_strategy("mode_mean").rank(S3, ctx())
+    assert np.degrees(yaw_pitch_of(r3[0].T_world_target)[0]) == pytest.approx(-60.5, abs=1e-6)

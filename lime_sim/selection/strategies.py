@@ -1,4 +1,4 @@
-"""Selection strategies (``mean``, ``first``, ``random``, ``novelty``, ``medoid``) and the feasibility filter.
+"""Selection strategies (``mean``, ``mode_mean``, ``first``, ``random``, ``novelty``, ``medoid``) and the feasibility filter.
 
 View distance (used by ``novelty``, ``medoid`` and the ``mean`` fallback order). Two camera poses
 a, b are compared on *position and viewing direction together*::
@@ -145,6 +145,39 @@ class Medoid:
         s = view_distance(T_world_samples, T_world_samples, self.s_t, self.s_theta).sum(axis=1)
         return [Choice(T_world_samples[i].copy(), i, "medoid" if k == 0 else f"fallback #{k} by summed distance", float(-s[i]))
                 for k, i in enumerate(_order(s, False))]
+
+
+@STRATEGIES.register("mode_mean")
+@dataclass
+class ModeMean:
+    """The mean of the largest group of samples that agree: the paper's ``mean`` when every sample lies within
+    ``radius`` (view distance) of one of them, otherwise the mean of the densest sample's neighbourhood.
+
+    Averaging a split proposal (some samples turning left, some right; some going round an object one way, some
+    the other) gives a pose between the modes that none of them meant; this commits to the mode most samples
+    share and still averages the flow noise within it. The densest sample has the most neighbours within
+    ``radius`` (ties: the smaller summed distance to them, then the earlier sample). Fallbacks: the samples by
+    increasing view distance to that mean.
+    """
+
+    name: str = "mode_mean"
+    radius: float = 1.0  # view distance: 0.5 m of displacement or a 45° turn at the default scales
+    s_t: float = 0.5
+    s_theta: float = float(np.pi / 4)
+
+    def rank(self, T_world_samples: np.ndarray, ctx: SelectionContext) -> list[Choice]:
+        D = view_distance(T_world_samples, T_world_samples, self.s_t, self.s_theta)
+        near = D <= self.radius
+        count = near.sum(axis=1)
+        spread = np.where(near, D, 0.0).sum(axis=1)
+        best = min(range(len(D)), key=lambda i: (-int(count[i]), float(spread[i]), i))
+        group = np.flatnonzero(near[best])
+        M = mean_pose(T_world_samples[group])
+        d = view_distance(T_world_samples, M[None], self.s_t, self.s_theta)[:, 0]
+        out = [Choice(M, None, f"mean of the {len(group)} of {len(T_world_samples)} samples that agree", float(len(group)))]
+        out += [Choice(T_world_samples[i].copy(), i, "fallback: sample nearest the mode's mean", float(-d[i]))
+                for i in _order(d, False)]
+        return out
 
 
 @STRATEGIES.register("novelty")
