@@ -50,12 +50,11 @@ case "$RECIPE" in
       SHIP=${SHIP-lime_sim/checkpoints/lime-small-v5} ;;
   v6) RECIPE_FLAGS="--mirror 0 --no-global-pointer"; STEPS=${STEPS:-3600}
       CKPT2=${CKPT2:-runs/lime-v5}; CKPT=${CKPT1:-runs/lime-v3}; STEPS2=${STEPS2:-1500}
-      CKPT3=${CKPT3:-runs/lime-v6b}; STEPS3=${STEPS3:-1500}; EXTRA_DATA=${EXTRA_DATA:-/work/data/lime-v6}
-      SHIP=${SHIP-lime_sim/checkpoints/lime-small-v6} ;;
+      CKPT3=${CKPT3:-runs/lime-v6b}; STEPS3=${STEPS3:-1500}; EXTRA_DATA=${EXTRA_DATA:-/work/data/lime-v6} ;;
   v7) RECIPE_FLAGS="--mirror 0 --no-global-pointer"; STEPS=${STEPS:-3600}
       CKPT2=${CKPT2:-runs/lime-v5}; CKPT=${CKPT1:-runs/lime-v3}; STEPS2=${STEPS2:-1500}
       CKPT3=${CKPT3:-runs/lime-v7}; STEPS3=${STEPS3:-1500}; EXTRA_DATA=${EXTRA_DATA:-/work/data/lime-v6}
-      SEARCH_DATA=${SEARCH_DATA:-/work/data/lime-v7} ;;
+      SEARCH_DATA=${SEARCH_DATA:-/work/data/lime-v7}; SHIP=${SHIP-lime_sim/checkpoints/lime-small-v7} ;;
   *) echo "RECIPE must be v3, v4, v5, v6 or v7, got $RECIPE" >&2; exit 2 ;;
 esac
 STEPS=${STEPS:-3600}  # v3: 2.4 passes over the ~47k balanced examples (batch 32)
