@@ -166,11 +166,11 @@ class ModeMean:
     s_theta: float = float(np.pi / 4)
 
     def rank(self, T_world_samples: np.ndarray, ctx: SelectionContext) -> list[Choice]:
-        D = view_distance(T_world_samples, T_world_samples, self.s_t, self.s_theta)
-        near = D <= self.radius
+        dist = view_distance(T_world_samples, T_world_samples, self.s_t, self.s_theta)
+        near = dist <= self.radius
         count = near.sum(axis=1)
-        spread = np.where(near, D, 0.0).sum(axis=1)
-        best = min(range(len(D)), key=lambda i: (-int(count[i]), float(spread[i]), i))
+        spread = np.where(near, dist, 0.0).sum(axis=1)
+        best = min(range(len(dist)), key=lambda i: (-int(count[i]), float(spread[i]), i))
         group = np.flatnonzero(near[best])
         M = mean_pose(T_world_samples[group])
         d = view_distance(T_world_samples, M[None], self.s_t, self.s_theta)[:, 0]
@@ -202,11 +202,19 @@ class Feasible:
     inner strategy's order and carry their solution. When none survives, the ``fallback`` decides:
     ``'nearest'`` (default) keeps the inner order with the solver's nearest reachable, collision-free
     poses (the runner records them as clipped); ``'stay'`` returns no candidate (the robot stays).
+
+    ``limit``: stop solving once this many candidates are feasible (the runner tries at most its
+    ``max_attempts`` of them; the solver is deterministic, so the candidates tried are the same as with
+    every sample solved, at a fraction of the solves).
     """
 
-    def __init__(self, inner: SelectionStrategy, solve: Callable[[np.ndarray], Any], fallback: str = "nearest") -> None:
+    def __init__(self, inner: SelectionStrategy, solve: Callable[[np.ndarray], Any], fallback: str = "nearest",
+                 limit: int | None = None) -> None:
         if fallback not in ("nearest", "stay"):
             raise ValueError(f"unknown feasibility fallback {fallback!r} (known: 'nearest', 'stay')")
+        if limit is not None and limit < 1:
+            raise ValueError(f"Feasible: limit must be ≥ 1 or None, got {limit}")
+        self.limit = limit
         self.inner, self.solve, self.fallback = inner, solve, fallback
         self.name = f"feasible({inner.name})"
         self.last_solve_ms = 0.0  # wall time of the solves of the last ``rank``
@@ -223,6 +231,8 @@ class Feasible:
             self.last_solve_ms += (time.perf_counter() - t0) * 1e3
             if c.solution.reachable and c.solution.collision_free:
                 ok.append(c)
+                if self.limit is not None and len(ok) >= self.limit:
+                    break
             elif c.solution.collision_free:
                 clipped.append(c)
         if ok:
@@ -237,11 +247,12 @@ class Feasible:
 
 
 def make_strategy(name: str, feasibility: bool = False, solve: Callable | None = None, fallback: str = "nearest",
-                  **params: Any) -> SelectionStrategy:
-    """Build a registered strategy; with ``feasibility`` wrap it in :class:`Feasible` (needs ``solve``)."""
+                  limit: int | None = None, **params: Any) -> SelectionStrategy:
+    """Build a registered strategy; with ``feasibility`` wrap it in :class:`Feasible` (needs ``solve``; ``limit``: the
+    feasible candidates wanted, see :class:`Feasible`)."""
     strat = STRATEGIES.get(name)(**params)
     if feasibility:
         if solve is None:
             raise ValueError("make_strategy(feasibility=True) needs the embodiment's solve function")
-        return Feasible(strat, solve, fallback)
+        return Feasible(strat, solve, fallback, limit)
     return strat

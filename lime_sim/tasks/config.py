@@ -100,6 +100,8 @@ class EpisodeConfig(BaseModel):
     recorders: list[Component] = Field(default_factory=lambda: [Component(name="steps"), Component(name="gif"),
                                                                 Component(name="topdown")])
     render_stride: int = Field(4, ge=0, description="Render a preview frame every k executed waypoints (0: none).")
+    preview_frames_per_step: int = Field(6, ge=0, description="At most this many preview frames of one step's path (the "
+                                         "stride grows on long paths; 0: no cap).")
     ca_clearance_m: float = Field(0.15, ge=0, description="CA-SR margin: camera centre to scene point cloud.")
     out_dir: str | None = Field(None, description="Episode folder for recorders (None: record nothing to disk).")
 

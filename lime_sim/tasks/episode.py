@@ -143,7 +143,7 @@ class RobotLoop:
                                                     "stop_on_success": st.stop_on_success, "honour_policy_stop": st.honour_policy_stop})
         sc = cfg.strategy
         self.strategy = make_strategy(sc.name, feasibility=sc.feasibility, solve=lambda T: robot.solve(T, hint=robot.state),
-                                      fallback=sc.fallback, **sc.params)
+                                      fallback=sc.fallback, limit=sc.max_attempts, **sc.params)
         self.progress = progress
         self.done = False
 
@@ -250,11 +250,15 @@ class RobotLoop:
             t0 = time.perf_counter()
             rec.camera_path, rec.camera_path_m = _camera_path(robot, mp.states, T_wc)
             on_waypoint = ctx.on_waypoint  # multi-robot: the team's overlap monitor
+            gif = "gif" in {r.name for r in cfg.recorders} and bool(cfg.out_dir)
+            stride = cfg.render_stride
+            if stride and cfg.preview_frames_per_step:  # a long path gets at most that many preview frames
+                stride = max(stride, -(-len(mp.states) // cfg.preview_frames_per_step))
             for i, s in enumerate(mp.states):
                 robot.set_state(s)
                 if on_waypoint is not None:
                     on_waypoint(ctx, s)
-                if cfg.render_stride and i % cfg.render_stride == cfg.render_stride - 1 and "gif" in {r.name for r in cfg.recorders} and cfg.out_dir:
+                if stride and i % stride == stride - 1 and gif:
                     t1 = time.perf_counter()
                     path_frames.append(ctx.backend.render(self.prev_intr, robot.camera_pose()).rgb)
                     render_ms += (time.perf_counter() - t1) * 1e3
