@@ -2,8 +2,9 @@
 # The exact recipe of the shipped checkpoint lime_sim/checkpoints/lime-small/ (2-core CPU, at most 150 min:
 # ~20 min of mining 500 train + 40 val scenes, a training run of STEPS (3600) steps, ~60-70 min on 1-2 threads, capped at
 # MAX_MINUTES (110), then (v5) a second stage of STEPS2 (1500) steps, ~13-20 min, and the sampling noise scale
-# chosen on val (NOISE_SCALE, 0.3)), then (v6, the default) ~7 min of mining the supplementary views and a third stage
-# of STEPS3 (1500) steps, ~17 min: 19 + 7 + 69 + 20 + 17 = ~132 min measured.
+# chosen on val (NOISE_SCALE, 0.3)), then (v6) ~7 min of mining the supplementary views and a third stage
+# of STEPS3 (1500) steps, ~17 min: 19 + 7 + 69 + 20 + 17 = ~132 min measured; v7 (the default) adds ~9 min of mining the
+# search clips and its stage 3 reads the three datasets (18.6 min measured, beside other jobs): ~142 min.
 # v3 (grounded LIME): 256×144 frames with per-intent captions and start-frame target metadata, the
 # space-to-depth stem with intent FiLM and a target pointer (training-time grounding losses, weight 0.5),
 # gain input noise 0.1, subword tokenizer fallback.
@@ -12,7 +13,12 @@
 # RECIPE=v5: the v3 run (stage 1, CKPT1 = runs/lime-v3), then a second stage of STEPS2 (1500) steps at lr 5e-4 from it
 # with --pointer-frame: the pose head predicts the motion in the start camera turned toward where the model's own
 # target pointer sees the named object (rotated back at inference).
-# RECIPE=v6 (the default, lime-small since session 7; v5 ships as lime-small-v5): the v5 run (stages 1 and 2), then a supplementary dataset of views from above and from behind
+# RECIPE=v7 (the default, lime-small since session 8; v6 ships as lime-small-v6): v6 plus a dataset of search clips
+# (`mine --activities look_around --tours 0 --kinds find`: stand in a room with an object out of view and turn on the spot,
+# always to the left, until it is centred; 600 further train scenes and 40 val scenes, SEARCH_DATA), read by stage 3 beside
+# the other two. One turning direction is a convention a memoryless searcher can learn: left and right turns average to
+# standing still under the mean of the samples.
+# RECIPE=v6 (lime-small-v6, the default of session 7): the v5 run (stages 1 and 2), then a supplementary dataset of views from above and from behind
 # (`mine --activities look_down,walk_behind,look_down,walk_behind,approach --tours 0 --kinds inspect,explore,navigate`:
 # the kinds those clips are about, not the incidental "find" pairs of walking round an object; on 600 further train scenes and
 # 60 val scenes, EXTRA_DATA), and a third stage of STEPS3 (1500) steps at lr 3e-4 from stage 2 on both datasets.
@@ -20,7 +26,8 @@
 # Environment: DATA (default /work/data/lime-v3), TRAIN_SCENES (500), VAL_SCENES (40),
 # WORKERS (2), STEPS (3600), MAX_MINUTES (110, a cap), THREADS (2), CKPT (runs/lime-small), SHIP (lime_sim/checkpoints/lime-small;
 # empty = do not ship),
-# RECIPE (v6 | v5 | v3 | v4), STEPS2 (v5, v6: 1500), STEPS3 (v6: 1500), EXTRA_DATA (v6: /work/data/lime-v6), NOISE_SCALE (v5: 0.3), MIRROR (v4: 0.5), SKIP_MINE (1 = use the mined folders as they are), TIMINGS (DATA/timings.json), EXTRA (more `train` flags).
+# RECIPE (v7 | v6 | v5 | v3 | v4), STEPS2 (v5, v6, v7: 1500), STEPS3 (v6, v7: 1500), EXTRA_DATA (v6, v7: /work/data/lime-v6),
+# SEARCH_DATA (v7: /work/data/lime-v7), NOISE_SCALE (v5: 0.3), MIRROR (v4: 0.5), SKIP_MINE (1 = use the mined folders as they are), TIMINGS (DATA/timings.json), EXTRA (more `train` flags).
 # The run deviates from the paper in one flag, --pose-grad: the pose loss also trains the small backbone,
 # which has no pretrained features (the paper detaches the hidden states from the pose loss; with this
 # from-scratch backbone that left the pose head weak, see TRAINING_REPORT.md).
@@ -35,11 +42,12 @@ DATA=${DATA:-/work/data/lime-v3}
 TRAIN_SCENES=${TRAIN_SCENES:-500}
 VAL_SCENES=${VAL_SCENES:-40}
 WORKERS=${WORKERS:-2}
-# RECIPE=v6 (default): the shipped lime-small (v5, then the supplementary-views stage); RECIPE=v5: lime-small-v5
+# RECIPE=v7 (default): the shipped lime-small (v6's stages with the search clips added to stage 3); RECIPE=v6: lime-small-v6
+# (v5, then the supplementary-views stage); RECIPE=v5: lime-small-v5
 # (v3 stage, then the pointer-frame stage); RECIPE=v3: stage 1 alone
 # (lime-small-v3, the previous default); RECIPE=v4: + mirror augmentation and the global pointer condition
 # (lime-small-v4, which trained 3000 steps; see its report for the schedule change mid-run)
-RECIPE=${RECIPE:-v6}
+RECIPE=${RECIPE:-v7}
 case "$RECIPE" in
   v3) RECIPE_FLAGS="--mirror 0 --no-global-pointer"; STEPS=${STEPS:-3600}
       SHIP=${SHIP-lime_sim/checkpoints/lime-small-v3} ;;
@@ -50,11 +58,12 @@ case "$RECIPE" in
       SHIP=${SHIP-lime_sim/checkpoints/lime-small-v5} ;;
   v6) RECIPE_FLAGS="--mirror 0 --no-global-pointer"; STEPS=${STEPS:-3600}
       CKPT2=${CKPT2:-runs/lime-v5}; CKPT=${CKPT1:-runs/lime-v3}; STEPS2=${STEPS2:-1500}
-      CKPT3=${CKPT3:-runs/lime-v6b}; STEPS3=${STEPS3:-1500}; EXTRA_DATA=${EXTRA_DATA:-/work/data/lime-v6} ;;
+      CKPT3=${CKPT3:-runs/lime-v6b}; STEPS3=${STEPS3:-1500}; EXTRA_DATA=${EXTRA_DATA:-/work/data/lime-v6}
+      SHIP=${SHIP-lime_sim/checkpoints/lime-small-v6} ;;
   v7) RECIPE_FLAGS="--mirror 0 --no-global-pointer"; STEPS=${STEPS:-3600}
       CKPT2=${CKPT2:-runs/lime-v5}; CKPT=${CKPT1:-runs/lime-v3}; STEPS2=${STEPS2:-1500}
       CKPT3=${CKPT3:-runs/lime-v7}; STEPS3=${STEPS3:-1500}; EXTRA_DATA=${EXTRA_DATA:-/work/data/lime-v6}
-      SEARCH_DATA=${SEARCH_DATA:-/work/data/lime-v7}; SHIP=${SHIP-lime_sim/checkpoints/lime-small-v7} ;;
+      SEARCH_DATA=${SEARCH_DATA:-/work/data/lime-v7} ;;
   *) echo "RECIPE must be v3, v4, v5, v6 or v7, got $RECIPE" >&2; exit 2 ;;
 esac
 STEPS=${STEPS:-3600}  # v3: 2.4 passes over the ~47k balanced examples (batch 32)
@@ -140,7 +149,7 @@ if [ "$RECIPE" = v6 ] || [ "$RECIPE" = v7 ]; then  # stage 3: the standard and t
       --noise-draws "${NOISE_DRAWS:-4}" --pose-grad --gain-noise "${GAIN_NOISE:-0.1}" --pointer-frame ${EXTRA:-} $RESUME3
   record train_stage3 $(( $(stamp) - t ))
   $PY -m lime_sim.cli.main policy sampling "$CKPT3" --noise-scale "${NOISE_SCALE:-0.3}" \
-      --why "${NOISE_WHY:-chosen on val (lime-bench-v2-val and the val probe) for v5, kept for v6; see TRAINING_REPORT.md}"
+      --why "${NOISE_WHY:-chosen on val (lime-bench-v2-val and the val probe) for v5, kept for v6 and v7; see TRAINING_REPORT.md}"
   FINAL="$CKPT3"
 fi
 [ -z "$SHIP" ] && { echo "trained: $CKPT (SHIP empty: not shipped)"; exit 0; }
