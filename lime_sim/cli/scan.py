@@ -120,7 +120,9 @@ def register(app: typer.Typer) -> None:
         strategies: str = typer.Option("novelty,infogain,random,mean,first,medoid", help="Comma-separated strategies."),
         objects: str = typer.Option("teddy bear", help="Comma-separated object names in the scene."),
         seeds: str = typer.Option("0,1,2", help="Comma-separated seeds."),
-        scene: str = typer.Option("studio", help="Scene file or preset."),
+        scene: str = typer.Option("studio", help="Scene file or preset, or a comma-separated list (each holding every "
+                                                 "object): e.g. scan_table,scan_cabinet,scan_floor, the scanning study's "
+                                                 "six meshes on three supports."),
         policy: str = typer.Option("lime", help="Policy whose samples the strategies choose from."),
         views: int = typer.Option(12, min=2, help="Views per scan, the start view included (as scan --views)."),
         samples: int = typer.Option(8, min=1, help="Samples drawn from the policy per step (as scan --samples)."),
@@ -180,7 +182,9 @@ def register(app: typer.Typer) -> None:
             if not (strats or anchor_list) or not objs or not seed_list:
                 fail("compare needs at least one method (--strategies or --anchors), one object (--objects) and one seed (--seeds)")
             try:
-                rc = compare_run_config(strats, objs, seed_list, scene, 0, policy, views, samples, anchor_list,
+                scene_list = [x.strip() for x in scene.split(",") if x.strip()] or ["studio"]
+                rc = compare_run_config(strats, objs, seed_list, scene_list if len(scene_list) > 1 else scene_list[0], 0,
+                                        policy, views, samples, anchor_list,
                                         backend=backend, embodiment=robot, max_path_m=max_path, path_of=path_of)
             except SceneError as e:
                 raise typer.BadParameter(str(e), param_hint="--scene") from None

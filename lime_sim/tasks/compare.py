@@ -24,30 +24,35 @@ ANCHORS = {"orbit": ("orbit", "first"), "nbv": ("nbv", "first"), "nbv_own": ("nb
 AT_VIEWS = (6,)
 
 
-def compare_run_config(strategies: list[str], objects: list[str], seeds: list[int], scene: str = "studio",
+def compare_run_config(strategies: list[str], objects: list[str], seeds: list[int], scene: str | list[str] = "studio",
                        scene_seed: int = 0, policy: str = "lime", views: int = 12, samples: int = 8,
                        anchors: tuple[str, ...] = ("orbit", "nbv"), gif: bool = False, backend: str = "pybullet",
                        embodiment: str = "legged_arm", max_path_m: float | None = None, path_of: str = "camera"):
-    """One RunConfig whose episodes are every (method, object, seed) scan (each with the scan's own budget:
-    ``views`` and, when given, ``max_path_m`` of ``path_of`` path)."""
+    """One RunConfig whose episodes are every (method, scene, object, seed) scan (each with the scan's own budget:
+    ``views`` and, when given, ``max_path_m`` of ``path_of`` path). ``scene``: one scene, or several (each must hold
+    every object; the paired test then pairs the same scene × object × seed starts)."""
     from lime_sim.tasks.runs import RunConfig
 
+    scenes = [scene] if isinstance(scene, str) else list(scene)
     methods = [(s, policy, s) for s in strategies] + [(a, *ANCHORS[a]) for a in anchors]
     base = None
     overrides = []
+    keys = ["start", "start_look_at", "policy", "strategy", "target", "target_standoff_m", "judge", "run_seed", "labels"]
+    if len(scenes) > 1:
+        keys.append("scene")
     for name, pol, strat in methods:
-        for obj in objects:
-            for sd in seeds:
-                # an object without a free stance is a recorded failure of its episodes, not an abort
-                cfg = scan_episode_config(scene, scene_seed, obj, pol, None, strat, views, samples, seed=sd, gif=gif,
-                                          backend=backend, embodiment=embodiment, no_stance="record",
-                                          max_path_m=max_path_m, path_of=path_of)
-                d = cfg.model_dump(mode="json")
-                d["labels"] = {"method": name}
-                if base is None:
-                    base = cfg
-                overrides.append({k: d[k] for k in ("start", "start_look_at", "policy", "strategy", "target",
-                                                    "target_standoff_m", "judge", "run_seed", "labels")})
+        for sc in scenes:
+            for obj in objects:
+                for sd in seeds:
+                    # an object without a free stance is a recorded failure of its episodes, not an abort
+                    cfg = scan_episode_config(sc, scene_seed, obj, pol, None, strat, views, samples, seed=sd, gif=gif,
+                                              backend=backend, embodiment=embodiment, no_stance="record",
+                                              max_path_m=max_path_m, path_of=path_of)
+                    d = cfg.model_dump(mode="json")
+                    d["labels"] = {"method": name, **({"scene": sc} if len(scenes) > 1 else {})}
+                    if base is None:
+                        base = cfg
+                    overrides.append({k: d[k] for k in keys})
     if base is None:
         raise ValueError("compare needs at least one method, object and seed")
     return RunConfig(task="compare-scan", seed=0, episode=base, overrides=overrides)
@@ -147,6 +152,25 @@ def headline(methods: list[str], groups: dict, privileged: dict[str, bool], view
     return {"rows": rows, "markdown": "\n".join(md), "equal_camera_path_m": float(lc), "equal_base_path_m": float(lb)}
 
 
+def breakdown(methods: list[str], keyed: dict, views: int) -> str:
+    """Coverage@2cm after ``views`` views by scene and by object (mean over the other factors; empty for one scene and
+    one object)."""
+    parts = []
+    for idx, what in ((0, "scene"), (1, "object")):
+        levels = sorted({k[idx] for m in methods for k, _, rec in keyed.get(m, []) if rec.get("curve")}, key=str)
+        if len(levels) < 2:
+            continue
+        lines = [f"| method | {' | '.join(str(v) for v in levels)} |", "|---|" + "---|" * len(levels)]
+        for m in methods:
+            cells = []
+            for v in levels:
+                xs = [coverage_at_view(rec["curve"], views) for k, _, rec in keyed.get(m, []) if rec.get("curve") and k[idx] == v]
+                cells.append(f"{np.mean(xs):.3f} (n={len(xs)})" if xs else "–")
+            lines.append(f"| {m} | {' | '.join(cells)} |")
+        parts.append(f"Coverage@2cm after {views} views by {what}:\n\n" + "\n".join(lines))
+    return "\n\n".join(parts)
+
+
 COLUMNS = ["method", "episodes", "errors", "coverage@2cm", "coverage@1cm", "fscore@2cm", "chamfer_mm", "views_to_80",
            "views_to_90", "path_to_80_m", "path_to_90_m", "cost_to_80", "cost_to_90", "plan_failures"]
 
@@ -189,7 +213,7 @@ def compare_report(run_dir: str) -> dict:
                 recon = json.load(f)
             curves.setdefault(method, []).append(recon["curve"])
         groups.setdefault(method, []).append((r, recon))
-        keyed.setdefault(method, []).append(((ov.get("target"), ov.get("run_seed")), r, recon))
+        keyed.setdefault(method, []).append(((ov.get("scene"), ov.get("target"), ov.get("run_seed")), r, recon))
         policy_of[method] = (ov.get("policy") or {}).get("name", "")
     rows = []
     for method in methods:
@@ -227,7 +251,8 @@ def compare_report(run_dir: str) -> dict:
         r["headline"] = {k: v for k, v in h.items() if not k.startswith("_")}
     md = ["| " + " | ".join(COLUMNS) + " |", "|" + "---|" * len(COLUMNS)]
     md += ["| " + " | ".join(str(r[c]) for c in COLUMNS) + " |" for r in rows]
-    text = "# Strategy comparison (scanning)\n\n" + head["markdown"] + "\n\n" \
+    by = breakdown(methods, keyed, views)
+    text = "# Strategy comparison (scanning)\n\n" + head["markdown"] + "\n\n" + (by + "\n\n" if by else "") + \
         f"The scan's own budget: {views} views (the start view is view 1), no motion-cost limit. Coverage at 2 cm, " \
         "mean ± std over objects × seeds, after the given number of views and within the given camera / base path " \
         "(equal path = the shortest mean whole-scan path of any method, and half of it; the coverage of the last " \

@@ -235,6 +235,9 @@ class AssetDef:
     colors: tuple[str, ...] = ("grey",)
     wall: bool = False           # usually placed with its back against a wall
     synonyms: tuple[str, ...] = ()
+    #: the apartment generator draws it (False: hand-made scenes only, so the generated scenes and lime-bench-v2,
+    #: which the generator made, stay as they were when an asset is added)
+    generated: bool = True
 
 
 def _a(cat, build, size, **kw) -> AssetDef:
@@ -281,6 +284,11 @@ ASSETS: dict[str, AssetDef] = {
         _a("rubber duck", _mesh("duck"), (0.16, 0.11, 0.15), small=True, colors=("yellow",), synonyms=("duck",)),
         _a("bunny", _mesh("bunny"), (0.1, 0.15, 0.2), small=True, colors=("white", "grey", "pink"), synonyms=("rabbit", "bunny figurine")),
         _a("scanned mug", _mesh("mug"), (0.1, 0.12, 0.1), small=True, colors=("white", "blue", "red")),
+        # further pybullet_data meshes for the scanning study (issue 15), kept out of the generator
+        _a("soccer ball", _mesh("soccerball"), (0.22, 0.22, 0.22), small=True, colors=("white",), synonyms=("football", "ball"),
+           generated=False),
+        _a("toy brick", _mesh("lego"), (0.16, 0.16, 0.116), small=True, colors=("red", "yellow", "blue"),
+           synonyms=("lego brick", "duplo brick"), generated=False),
     ]
 }
 

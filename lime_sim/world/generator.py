@@ -43,7 +43,7 @@ FLOOR_COLORS = {"living_room": ("wood", "beige", "light grey"), "kitchen": ("lig
                 "bedroom": ("beige", "wood", "cream"), "office": ("light grey", "wood", "beige"),
                 "studio": ("wood", "beige")}
 WALL_COLORS = ("cream", "white", "beige", "light grey")
-SMALL = [c for c, a in ASSETS.items() if a.small and c not in ("tv",)]
+SMALL = [c for c, a in ASSETS.items() if a.small and a.generated and c not in ("tv",)]
 SCANNED = ["teddy bear", "rubber duck", "bunny", "scanned mug"]
 
 
