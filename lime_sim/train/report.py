@@ -154,7 +154,7 @@ def write_report(ckpt: str, data: str, val_data: str | None = None, timings: str
       "`lime-sim train-report`.\n")
     a("## Commands\n")
     a("```bash\n" + ("bash scripts/train_default.sh   # = the commands below, then this report\n" if use_gain else
-                     (f"SHIP= RECIPE=v6 CKPT1={_pp(prev[0][0])} CKPT2={_pp(prev[1][0])} CKPT3={_pp(tcfg['out'])} "
+                     (f"SHIP= RECIPE={'v7' if any('search' in str(f) for f in extra) else 'v6'} CKPT1={_pp(prev[0][0])} CKPT2={_pp(prev[1][0])} CKPT3={_pp(tcfg['out'])} "
                       "EXTRA=--no-gain bash scripts/train_default.sh   # the same recipe w/o gain\n" if len(prev) == 2 else
                       f"SHIP= CKPT1={_pp(prev[-1][0])} CKPT2={_pp(tcfg['out'])} EXTRA=--no-gain "
                       "bash scripts/train_default.sh   # the same recipe w/o gain\n" if prev else
