@@ -3,17 +3,15 @@ PY := .venv/bin/python
 export MPLBACKEND := Agg
 
 .PHONY: setup demo test lint typecheck bench clean help
-# the packages the issue-17 redesign touched, type-checked in `make test` (imports followed silently)
-TYPED := lime_sim/embodiment lime_sim/registry.py lime_sim/cli/options.py lime_sim/tasks/worker.py \
-	lime_sim/tasks/episode.py lime_sim/tasks/components.py lime_sim/tasks/config.py lime_sim/train/data.py \
-	lime_sim/tasks/task.py lime_sim/tasks/nav_task.py lime_sim/gym/envs.py
+# the whole package is type-checked in `make test` (imports of third-party packages followed silently)
+TYPED := lime_sim
 
 help:
 	@echo "make demo   - set up, then run the demo (writes a run folder and prints where)"
 	@echo "make test   - set up, then ruff + the fast test suite"
 	@echo "make bench  - the perf benchmarks (JSON lines)"
 	@echo "make lint   - ruff"
-	@echo "make typecheck - mypy on the typed packages (part of make test)"
+	@echo "make typecheck - mypy on the whole package (part of make test)"
 
 setup:
 	@bash scripts/setup.sh

@@ -71,7 +71,7 @@ def mine_cmd(
         filter=DisplacementFilter(max_translation=max_translation, max_rotation_deg=max_rotation),
         trajectories=TrajectoryConfig.for_camera(camera, width=width, height=height, tours=tours, interactions=interactions,
                                                  activities=acts),
-        balance={"keep_fraction": keep_fraction, "kinds": kind_list}, backend=backend,
+        balance=BalanceConfig(keep_fraction=keep_fraction, kinds=kind_list), backend=backend,
     )
     if external:  # an external recording is not rendered: the backend plays no part
         stats = mine_external(external, out, cfg)

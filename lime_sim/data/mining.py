@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import json
 import time
+from collections.abc import Iterator
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
@@ -107,7 +108,8 @@ def label_pairs(traj: Trajectory, pairs, labeller, scene, rng, heldout_n: int, k
     """Label each pair; returns the records and the frame indices they use."""
     from lime_sim.data.labellers.privileged import heldout_intentions
 
-    recs, used = [], set()
+    recs: list[dict] = []
+    used: set[int] = set()
     for i, j in pairs:
         fi, fj = traj.frames[i], traj.frames[j]
         Ti, Tj = traj.T_world_cam[i], traj.T_world_cam[j]
@@ -251,6 +253,7 @@ def mine(out: str | Path, cfg: MineConfig, progress: bool = True) -> dict:
     n_pairs = 0
     summaries = []
     bar = tqdm(total=len(seeds), initial=len(seeds) - sum(len(j[2]) for j in todo), unit="scene", disable=not progress)
+    it: Iterator[dict]
     if cfg.workers == 1:
         it = map(_mine_shard, todo)
         pool = None

@@ -18,7 +18,7 @@ def show_pair(data: str, index: int, out: str | None = None) -> str:
     lab = rec["label"]
     fig = plt.figure(figsize=(11, 5.6))
     for k, (img, title) in enumerate(((a, "start (current view)"), (b, "goal (next view)"))):
-        ax = fig.add_axes([0.02 + 0.49 * k, 0.36, 0.47, 0.58])
+        ax = fig.add_axes((0.02 + 0.49 * k, 0.36, 0.47, 0.58))
         ax.imshow(img)
         ax.set_title(title)
         ax.axis("off")

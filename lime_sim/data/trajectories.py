@@ -394,7 +394,7 @@ def turn_to(scene, nav, inst, rng, cfg, n, room=None) -> np.ndarray | None:
     else:
         x0, y0, x1, y1 = room.inner
         tgt = np.array([[x0, y0], [x0, y1], [x1, y0], [x1, y1]][int(rng.integers(4))] + [1.0])
-    y_end, _ = _gaze([*p, 1.6], tgt)
+    y_end, _ = _gaze(np.array([*p, 1.6]), tgt)
     turn = rng.choice([-1, 1]) * np.deg2rad(rng.uniform(40, 140))
     s = _ease(n)
     yaw = y_end - turn * (1 - s)
@@ -548,7 +548,7 @@ def interactions(scene: Scene, rng: np.random.Generator, cfg: TrajectoryConfig, 
     for k in range(cfg.interactions):
         act = acts[(start + k) % len(acts)]
         fn, cats = INTERACTIONS[act]
-        pool = (list(scene.objects) if act in ("approach", "look_down", "look_around") else objs) if cats is None else [
+        pool: list = (list(scene.objects) if act in ("approach", "look_down", "look_around") else objs) if cats is None else [
             o for o in scene.objects if o.category in cats]
         if cats == ():
             pool = [None]

@@ -28,8 +28,8 @@ def footprint_cells(occ, x: float, y: float, yaw: float, length: float, width: f
     res = occ.resolution
     lo = np.floor((corners.min(axis=0) - [occ.x0, occ.y0]) / res).astype(int)
     hi = np.floor((corners.max(axis=0) - [occ.x0, occ.y0]) / res).astype(int)
-    ix, iy = np.meshgrid(np.arange(lo[0], hi[0] + 1), np.arange(lo[1], hi[1] + 1))
-    ix, iy = ix.ravel(), iy.ravel()
+    gx, gy = np.meshgrid(np.arange(lo[0], hi[0] + 1), np.arange(lo[1], hi[1] + 1))
+    ix, iy = gx.ravel(), gy.ravel()
     cx = occ.x0 + (ix + 0.5) * res - x
     cy = occ.y0 + (iy + 0.5) * res - y
     h = res / 2
@@ -128,7 +128,7 @@ def segment_clearance(scene, a: np.ndarray, b: np.ndarray) -> float:
     # any point closer to the segment than d_mid - half lies within d_mid + half of the midpoint
     pts = scene.point_cloud()[scene.kdtree().query_ball_point(mid, d_mid + half + 1e-9)]
     if len(pts) == 0:
-        return max(d_mid - half, 0.0)
+        return max(d_mid - float(half), 0.0)
     ab = b - a
     L2 = float(ab @ ab)
     t = np.clip(((pts - a) @ ab) / L2, 0.0, 1.0) if L2 > 1e-12 else np.zeros(len(pts))

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import time
+from typing import Any
 
 import numpy as np
 
@@ -46,7 +47,7 @@ def perf_plan(seed: int = 0, base_pairs: int = 20, arm_pairs: int = 15, steps: i
     be = make_backend("pybullet", renderer="tiny")
     be.load_scene(scene)
     sp = scene.spec.robots[0]
-    robot = make_robot("legged_arm", be, scene, sp.pose[0], sp.pose[1], np.deg2rad(sp.pose[2]))
+    robot: Any = make_robot("legged_arm", be, scene, sp.pose[0], sp.pose[1], np.deg2rad(sp.pose[2]))
     bp = BasePlanner(scene.occupancy(), robot.footprint, cfg)
     bp.lut()
     lut_ms = (time.perf_counter() - t0) * 1e3
@@ -64,10 +65,10 @@ def perf_plan(seed: int = 0, base_pairs: int = 20, arm_pairs: int = 15, steps: i
     body = robot.state
     arm_ms, arm_ok, arm_re = [], 0, []
     for k in range(arm_pairs):
-        a, b = random_arm_config(robot, body, rng), random_arm_config(robot, body, rng)
-        if a is None or b is None:
+        qa, qb = random_arm_config(robot, body, rng), random_arm_config(robot, body, rng)
+        if qa is None or qb is None:
             continue
-        r = ap.plan(body, a, b, seed=k)
+        r = ap.plan(body, qa, qb, seed=k)
         arm_ms.append(r.time_ms)
         arm_ok += int(r.ok)
         arm_re.append(r.info.get("recheck_ms", 0.0))

@@ -111,6 +111,8 @@ class LimeModel(nn.Module):
     """Backbone + flow head. ``training_loss(batch)`` for training, ``predict(...)`` for inference."""
 
     backbone: Any  # a Backbone (lime_sim.policy.backbones), an nn.Module
+    _mean: torch.Tensor  # ψ's normalisation statistics (buffers, see set_normalization)
+    _std: torch.Tensor
 
     def __init__(
         self,

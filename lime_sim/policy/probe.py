@@ -378,10 +378,8 @@ def benchmark_starts(path: str, n: int = 40, seed: int = 0, width: int | None = 
 
     try:
         body = load_benchmark(path)
-    except (FileNotFoundError, ValueError) as e:
-        raise ProbeError(str(e)) from None
-    except json.JSONDecodeError as e:
-        raise ProbeError(f"{path}: not a benchmark JSON file ({e})") from None
+    except (FileNotFoundError, ValueError) as err:  # load_benchmark's errors name the file and what is wrong
+        raise ProbeError(str(err)) from None
     if n < 1:
         raise ProbeError(f"starts must be ≥ 1, got {n}")
     seen: set[str] = set()

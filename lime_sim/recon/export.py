@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import os
+from pathlib import Path
 
 import numpy as np
 
@@ -53,7 +54,7 @@ def write_point_cloud(path: str, points: np.ndarray, colors: np.ndarray | None =
     if colors is not None and len(colors):
         pcd.colors = o3d.utility.Vector3dVector(np.asarray(colors, dtype=np.float64))
     os.makedirs(os.path.dirname(os.path.abspath(path)), exist_ok=True)
-    if not o3d.io.write_point_cloud(path, pcd, write_ascii=False):
+    if not o3d.io.write_point_cloud(Path(path), pcd, write_ascii=False):
         raise OSError(f"could not write {path}")
     return path
 
@@ -63,7 +64,7 @@ def read_point_cloud(path: str) -> tuple[np.ndarray, np.ndarray]:
 
     if not os.path.exists(path):
         raise FileNotFoundError(path)
-    pcd = o3d.io.read_point_cloud(path)
+    pcd = o3d.io.read_point_cloud(Path(path))
     pts = np.asarray(pcd.points)
     cols = np.asarray(pcd.colors) if pcd.has_colors() else np.zeros((0, 3))
     return pts, cols
@@ -81,7 +82,7 @@ def write_mesh(path: str, vertices: np.ndarray, faces: np.ndarray, colors: np.nd
         m.vertex_colors = o3d.utility.Vector3dVector(np.asarray(colors, dtype=np.float64))
     m.compute_vertex_normals()
     os.makedirs(os.path.dirname(os.path.abspath(path)), exist_ok=True)
-    if not o3d.io.write_triangle_mesh(path, m):
+    if not o3d.io.write_triangle_mesh(Path(path), m):
         raise OSError(f"could not write {path}")
     return path
 
@@ -89,5 +90,5 @@ def write_mesh(path: str, vertices: np.ndarray, faces: np.ndarray, colors: np.nd
 def read_mesh(path: str) -> tuple[np.ndarray, np.ndarray]:
     import open3d as o3d
 
-    m = o3d.io.read_triangle_mesh(path)
+    m = o3d.io.read_triangle_mesh(Path(path))
     return np.asarray(m.vertices), np.asarray(m.triangles)

@@ -94,7 +94,7 @@ def exterior_surface_points(meshes: list, n: int = 30000, seed: int = 0, min_z: 
     """
     import trimesh
 
-    comps = []
+    comps: list = []
     for m in meshes:
         parts = m.split(only_watertight=False) if len(m.faces) > 0 else []
         comps.extend(parts if len(parts) else [m])

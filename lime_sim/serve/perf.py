@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import time
+from typing import Any
 
 import numpy as np
 
@@ -43,7 +44,7 @@ def perf_serve(policy: str = "lime", repeats: int = 30, warmup: int = 3, threads
     H, W = obs.rgb.shape[:2]
     env = {"OMP_NUM_THREADS": str(threads), "MKL_NUM_THREADS": str(threads)}
     with spawn_server(policy, args=("--threads", str(threads)), env=env) as proc:
-        remote = make_policy(f"remote@{proc.address}")
+        remote: Any = make_policy(f"remote@{proc.address}")  # a RemotePolicy: its fields and client are read below
         req = {"type": "propose", "obs": encode_observation(obs, remote.fields), "intent": intent, "n": n_samples,
                "rng": wire.rng_state(rng), "id": 1}
         loc, rem, over, dec = [], [], [], []

@@ -360,7 +360,7 @@ def team_topdown(path: str, ctxs, cfgs, curve) -> str:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    from lime_sim.world.topdown import draw_frustum, draw_robot, draw_scene
+    from lime_sim.world.topdown import draw_frustum, draw_robot, draw_scene, pose3
 
     sc = ctxs[0].scene
     lo, hi = sc.bounds
@@ -371,7 +371,7 @@ def team_topdown(path: str, ctxs, cfgs, curve) -> str:
         col = ROBOT_COLOURS[k % len(ROBOT_COLOURS)]
         L, W = ctx.robot.footprint if body_of(ctx.robot).has("base") else (0.0, 0.0)
         if ctx.start_base is not None and L > 0:
-            draw_robot(ax, *ctx.start_base, L, W, color=col, alpha=0.25)
+            draw_robot(ax, *pose3(ctx.start_base), L, W, color=col, alpha=0.25)
         for st in ctx.steps:
             bp = np.asarray(st.base_path)
             if len(bp) > 1:
@@ -383,7 +383,7 @@ def team_topdown(path: str, ctxs, cfgs, curve) -> str:
                 draw_frustum(ax, s.T_world_cam, ctx.robot.intrinsics, color=col, depth=0.35, lw=0.8, alpha=0.3)
         b = ctx.steps[-1].base_xy_yaw if ctx.steps and ctx.steps[-1].base_xy_yaw is not None else ctx.start_base
         if b is not None and L > 0:
-            draw_robot(ax, *b, L, W, color=col, alpha=0.75)
+            draw_robot(ax, *pose3(b), L, W, color=col, alpha=0.75)
         ax.plot([], [], "-", color=col, lw=2.2, label=f"robot {k} ({cfgs[k].embodiment}, {cfgs[k].policy.name})")
     last = curve[-1] if curve else {}
     cov = f", team coverage@2cm {last['coverage@2cm']:.0%}" if "coverage@2cm" in last else ""
@@ -494,19 +494,23 @@ def team_nav_config(scene: str = "two_rooms", scene_seed: int = 0, target: str =
 
     sc = load_scene(scene, scene_seed)
     if starts is None:
-        starts = [tuple(r.pose) for r in sc.spec.robots][:n]
+        picked: list[tuple[float, float, float]] = [(float(r.pose[0]), float(r.pose[1]), float(r.pose[2]))
+                                                    for r in sc.spec.robots][:n]
         rng = np.random.default_rng([seed, 99])
-        taken = [oriented_rect(x, y, np.deg2rad(yw), -0.7, 1.0, -0.4, 0.4) for x, y, yw in starts]
-        while len(starts) < n:
-            x, y, yaw = spawn_pose(sc, rng, sc.rooms[len(starts) % len(sc.rooms)].name)
+        taken = [oriented_rect(x, y, np.deg2rad(yw), -0.7, 1.0, -0.4, 0.4) for x, y, yw in picked]
+        while len(picked) < n:
+            x, y, yaw = spawn_pose(sc, rng, sc.rooms[len(picked) % len(sc.rooms)].name)
             r = oriented_rect(x, y, yaw, -0.7, 1.0, -0.4, 0.4)
             if _free_of(r, taken):
                 taken.append(r)
-                starts.append((x, y, float(np.rad2deg(yaw))))
+                picked.append((x, y, float(np.rad2deg(yaw))))
+        starts = picked
     robots = []
     for k, s in enumerate(starts[:n]):
         emb = cycle_embodiments(embodiments, n)[k]
         d = draw_episode(sc, np.random.default_rng([seed, k]), start=s, target=target, embodiment=emb)
+        if d is None:
+            raise ValueError(f"robot {k}: no navigation episode to {target!r} from start {s} in {scene}")
         c = nav_episode_config(scene, scene_seed, d, policy, policy_params, steps=rounds, seed=seed, renderer=renderer,
                                camera=camera, gif=False, backend=backend)
         robots.append(c.model_copy(update={"task": "team-navigate"}))
@@ -575,16 +579,16 @@ def coverage_study(ns: tuple[int, ...] = (1, 2, 3), out_dir: str = "runs/team-co
                 "Rounds to a team coverage@2cm level (one step per robot per round; the start views are round 0), "
                 "mean over the seeds that reached it; `reached` counts them.\n\n"
                 "| robots | rounds to 80 % | reached | rounds to 90 % | reached | final coverage@2cm |\n|---|---|---|---|---|---|\n")
-        for n, sm in summary.items():
-            f.write(f"| {n} | {_fmt(sm['to_80'])} | {sm['n_80']}/{sm['n']} | {_fmt(sm['to_90'])} | {sm['n_90']}/{sm['n']} | "
+        for team_size, sm in summary.items():
+            f.write(f"| {team_size} | {_fmt(sm['to_80'])} | {sm['n_80']}/{sm['n']} | {_fmt(sm['to_90'])} | {sm['n_90']}/{sm['n']} | "
                     f"{sm['final']:.3f} |\n")
     for x, fname in (("round", "coverage_vs_rounds.png"), ("views", "coverage_vs_views.png")):
         fig, ax = plt.subplots(figsize=(5.5, 3.8), dpi=110)
-        for n, runs in rows.items():
+        for team_size, runs in rows.items():
             for r in runs:
                 c = [p for p in r["curve"] if "coverage@2cm" in p]
                 ax.plot([p[x] for p in c], [p["coverage@2cm"] for p in c], marker="o", ms=3,
-                        label=f"{n} robot{'s' if n != '1' else ''}" + (f" (seed {r['seed']})" if len(seeds) > 1 else ""))
+                        label=f"{team_size} robot{'s' if team_size != '1' else ''}" + (f" (seed {r['seed']})" if len(seeds) > 1 else ""))
         ax.set_xlabel("rounds (one step per robot)" if x == "round" else "views taken by the team")
         ax.set_ylabel("team coverage@2cm")
         ax.set_ylim(0, 1)

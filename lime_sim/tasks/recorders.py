@@ -93,7 +93,7 @@ def _resize(rgb: np.ndarray, width: int) -> np.ndarray:
     h, w = rgb.shape[:2]
     if w == width:
         return rgb
-    return np.asarray(Image.fromarray(rgb).resize((width, max(1, round(h * width / w))), Image.BILINEAR))
+    return np.asarray(Image.fromarray(rgb).resize((width, max(1, round(h * width / w))), Image.Resampling.BILINEAR))
 
 
 @RECORDERS.register("gif")
@@ -134,7 +134,7 @@ class TopdownRecorder:
     max_width_in: float = 12.0
 
     def reset(self, ctx) -> None:
-        self.steps = []
+        self.steps: list = []
 
     def on_step(self, ctx, step, obs, path_frames) -> None:
         self.steps.append(step)
@@ -145,7 +145,7 @@ class TopdownRecorder:
         matplotlib.use("Agg")
         import matplotlib.pyplot as plt
 
-        from lime_sim.world.topdown import draw_frustum, draw_robot, draw_scene
+        from lime_sim.world.topdown import draw_frustum, draw_robot, draw_scene, pose3
 
         sc = ctx.scene
         lo, hi = sc.bounds
@@ -157,7 +157,7 @@ class TopdownRecorder:
         cmap = plt.get_cmap("viridis")
         n = max(1, len(self.steps))
         if ctx.start_base is not None and L > 0:
-            draw_robot(ax, *ctx.start_base, L, W, color="#bbbbbb", alpha=0.6)
+            draw_robot(ax, *pose3(ctx.start_base), L, W, color="#bbbbbb", alpha=0.6)
         cams = [ctx.visited[0][:3, 3]] if ctx.visited else []
         for k, st in enumerate(self.steps):
             col = cmap(k / n)
@@ -170,7 +170,7 @@ class TopdownRecorder:
             if len(bp) > 1:
                 ax.plot(bp[:, 0], bp[:, 1], "-", color=col, lw=2.0, zorder=9)
             if st.base_xy_yaw is not None and L > 0 and st.moved:
-                draw_robot(ax, *st.base_xy_yaw, L, W, color=col, alpha=0.45)
+                draw_robot(ax, *pose3(st.base_xy_yaw), L, W, color=col, alpha=0.45)
             cams.append(st.T_world_cam[:3, 3])
         if cams:
             c = np.array(cams)

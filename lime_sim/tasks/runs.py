@@ -119,7 +119,8 @@ def append_line(path: str, record: dict) -> None:
 
 def read_episodes(path: str) -> list[dict]:
     """Finished episodes of a run; a torn (unparseable) last line is ignored, duplicates keep the first."""
-    out, seen = [], set()
+    out: list[dict] = []
+    seen: set = set()
     if not os.path.exists(path):
         return out
     with open(path) as f:

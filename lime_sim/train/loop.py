@@ -23,6 +23,7 @@ import math
 import time
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import torch
@@ -209,7 +210,7 @@ def train(cfg: TrainConfig, progress: bool = True, log=print) -> dict:
             # its target's true bearing (what a perfect pointer would give)
             from lime_sim.policy.checkpoint import read_config
 
-            init_pf = bool(cfg.init_from) and bool(read_config(cfg.init_from)["architecture"]["model"].get("pointer_frame"))
+            init_pf = bool(cfg.init_from and read_config(cfg.init_from)["architecture"]["model"].get("pointer_frame"))
             if not init_pf:
                 from lime_sim.policy.model import rotate_psi_yaw
 
@@ -238,19 +239,20 @@ def train(cfg: TrainConfig, progress: bool = True, log=print) -> dict:
     (out / "train_config.json").write_text(json.dumps(asdict(cfg), indent=1))
 
     vrng = np.random.default_rng(12345)
-    v_idx = s_idx = None
+    v_idx: np.ndarray | None = None
+    s_idx: np.ndarray | None = None
     if va is not None and len(va):
         v_idx = np.sort(vrng.choice(len(va), size=min(cfg.val_examples, len(va)), replace=False))
         s_idx = np.sort(vrng.choice(len(va), size=min(cfg.val_sample_examples, len(va)), replace=False))
     baseline = mean_motion(tr.psi)
 
     def full_eval(tag: str) -> dict:
-        if va is None or s_idx is None:
+        if va is None or s_idx is None or v_idx is None:
             return {}
         t = time.perf_counter()
         model.cpu()
         model._mean, model._std = model._mean.cpu(), model._std.cpu()
-        res = {"seen": sample_metrics(model, va, s_idx, seed=1, baseline=baseline),
+        res: dict[str, Any] = {"seen": sample_metrics(model, va, s_idx, seed=1, baseline=baseline),
                "heldout": sample_metrics(model, va, s_idx, seed=1, heldout=True),
                "teacher_forced": teacher_forced(model, va, v_idx)}
         model.to(device)
@@ -281,8 +283,8 @@ def train(cfg: TrainConfig, progress: bool = True, log=print) -> dict:
             total = cfg.steps
         elif cfg.epochs:
             total = math.ceil(cfg.epochs * N / cfg.batch_size)
-    train_budget_s = None
-    if time_mode:
+    train_budget_s = 0.0  # read only in time mode
+    if time_mode and budget_s is not None:
         train_budget_s = max(0.25 * budget_s, budget_s - (time.perf_counter() - t_start) - final_eval_s)
     bar = tqdm(total=total, initial=st["step"], unit="step", disable=not progress, mininterval=2.0)
     last_save = time.perf_counter()
@@ -331,7 +333,7 @@ def train(cfg: TrainConfig, progress: bool = True, log=print) -> dict:
                 rec[k] = loss[k].item()
         elapsed = elapsed0 + time.perf_counter() - t_run0
         st["total_steps"] = total if not time_mode else st["step"]
-        if st["step"] % cfg.eval_every == 0 and v_idx is not None:
+        if st["step"] % cfg.eval_every == 0 and va is not None and v_idx is not None:
             rec.update({f"val_{k}": v for k, v in teacher_forced(model, va, v_idx, device=device).items()})
         st["history"].append(rec)
         bar.update(1)
@@ -352,7 +354,7 @@ def train(cfg: TrainConfig, progress: bool = True, log=print) -> dict:
     st["train_seconds_this_run"] = train_s
     st["examples_per_s"] = ex_n / max(train_s, 1e-9)
     st["stopped_by_time"] = stopped_by_time
-    if v_idx is not None:
+    if va is not None and v_idx is not None:
         st["history"][-1].update({f"val_{k}": v for k, v in teacher_forced(model, va, v_idx, device=device).items()})
     _save(model, opt, st, out, cfg, len(tr))
     if cfg.final_eval:
@@ -406,7 +408,7 @@ def _save(model, opt, st: dict, out: Path, cfg: TrainConfig, n_train: int) -> No
             f.write(json.dumps(r) + "\n")
 
 
-def portable_path(p: str | None) -> str | None:
+def portable_path(p: str | Path | None) -> str | None:
     """A path as provenance may record it: relative to the working directory when inside it, else its last two
     parts (``lime-v3/train``), so no machine path ends up in a shipped checkpoint."""
     if p is None:

@@ -128,7 +128,7 @@ def write_report(ckpt: str, data: str, val_data: str | None = None, timings: str
     import numpy as np
 
     n_params = int(sum(np.prod(s) for s in cfg["tensors"].values()))
-    L = []
+    L: list[str] = []
     a = L.append
     use_gain = cfg["architecture"].get("model", {}).get("use_gain", True)
     from lime_sim.train.loop import portable_path as _pp
@@ -189,7 +189,7 @@ def write_report(ckpt: str, data: str, val_data: str | None = None, timings: str
     a("## Data\n")
     sd = dmeta["seeds"]
     a(f"* training scenes: `apartment` preset, split `train`, seeds {sd[0]}–{sd[1]} ({dstats['scenes']} scenes)")
-    if vmeta:
+    if vmeta and vstats is not None:
         a(f"* validation scenes: split `val`, seeds {vmeta['seeds'][0]}–{vmeta['seeds'][1]} ({vstats['scenes']} scenes); "
           "the `bench` split (9000–9999) was not touched")
     a(f"* frames {mc['trajectories']['width']}×{mc['trajectories']['height']} px (16:9 like the benchmark camera), "

@@ -19,11 +19,11 @@ def contact_sheet(paths: Sequence[str], labels: Sequence[str], out: str, cols: i
         raise ValueError("contact_sheet: no pictures")
     if cols < 1 or tile_w < 16:
         raise ValueError(f"contact_sheet: cols must be ≥ 1 and tile_w ≥ 16, got {cols}, {tile_w}")
-    tiles = []
+    tiles: list[Image.Image | None] = []
     for p in paths:
         try:
-            with Image.open(p) as im:
-                im = im.convert("RGB")
+            with Image.open(p) as src:
+                im = src.convert("RGB")
                 h = max(1, round(im.height * tile_w / im.width))
                 tiles.append(im.resize((tile_w, h)))
         except (OSError, ValueError):

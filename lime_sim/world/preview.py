@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import os
+from typing import Any
 
 import imageio.v2 as imageio
 import numpy as np
@@ -16,7 +17,7 @@ from lime_sim.world.topdown import topdown_png
 
 def scene_preview(name: str, seed: int, out: str, backend: str = "pybullet", renderer: str = "auto", gui: bool = False) -> dict[str, str]:
     """Build the scene, spawn its robots, render the first robot's hand camera and a top-down map."""
-    from lime_sim.embodiment import make_robot
+    from lime_sim.embodiment import body_of, make_robot
 
     spec = resolve_spec(name, seed)
     scene = build_scene(spec, source=name)
@@ -24,7 +25,7 @@ def scene_preview(name: str, seed: int, out: str, backend: str = "pybullet", ren
     be = make_backend(backend, **kw)
     be.load_scene(scene)
     os.makedirs(out, exist_ok=True)
-    robots = []
+    robots: list[Any] = []
     if not spec.robots:
         from lime_sim.world.generator import spawn_pose
 
@@ -46,8 +47,8 @@ def scene_preview(name: str, seed: int, out: str, backend: str = "pybullet", ren
     imageio.imwrite(paths["seg"], seg_to_rgb(obs.seg))
     feet = []
     for r in robots:
-        st = r.state
-        if hasattr(st, "x"):
+        if body_of(r).has("base"):  # a robot with a base stands on the map (the free camera has none)
+            st = r.state
             feet.append(((st.x, st.y, st.yaw), r.footprint))
     topdown_png(paths["topdown"], scene, robots=feet, cameras=[(r.camera_pose(), r.intrinsics) for r in robots],
                 title=f"{scene.name}: {len(scene.rooms)} rooms, {len(scene.objects)} objects")

@@ -105,7 +105,7 @@ class PyBulletBackend:
             import pkgutil
 
             egl = pkgutil.get_loader("eglRenderer")
-            path = egl.get_filename() if egl is not None else None  # type: ignore[union-attr]
+            path = egl.get_filename() if egl is not None else None  # type: ignore[union-attr,attr-defined]
             if path:
                 self._egl_plugin = self._client.loadPlugin(path, "_eglRendererPlugin")
             else:

@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import functools
 from dataclasses import dataclass, field
+from typing import cast
 
 import numpy as np
 import trimesh
@@ -100,7 +101,7 @@ class Instance:
             m = part_mesh(p)
             m.apply_transform(T)
             ms.append(m)
-        return trimesh.util.concatenate(ms)
+        return cast(trimesh.Trimesh, trimesh.util.concatenate(ms))
 
     def rgb(self) -> tuple[float, float, float]:
         return COLORS.get(self.color, COLORS["grey"])
@@ -224,7 +225,7 @@ class Scene:
         band = BODY_BAND if band is None else band
         key = ("shapes", tuple(band))
         if key not in self._cache:
-            self._cache[key] = floor_shapes(self, tuple(band))
+            self._cache[key] = floor_shapes(self, (float(band[0]), float(band[1])))
         return self._cache[key]
 
 
@@ -339,8 +340,8 @@ def _wall_segments(spec: SceneSpec, source: str):
         axis, c, along = found
         doors_on.setdefault((axis, c), []).append((along - d.width / 2, along + d.width / 2, d.height))
     segs = []
-    for (axis, c), ivs in merged.items():
-        for a, b, h in ivs:
+    for (axis, c), line_ivs in merged.items():
+        for a, b, h in line_ivs:
             cuts = sorted(x for x in doors_on.get((axis, c), []) if a < x[0] + x[1] and (x[0] + x[1]) / 2 < b)
             cur = a
             ext_lo = True
@@ -476,9 +477,10 @@ def build_scene(spec: SceneSpec, source: str | None = None) -> Scene:
         else:
             T, size = make_T(t=[c, mid, (z0 + z1) / 2]), (t, length, z1 - z0)
         p = Part("box", size, np.eye(4))
-        room = _room_containing(spec, (T[0, 3], T[1, 3]))
-        col = room.wall_color if room else "cream"
-        instances.append(Instance(next_id, f"wall {k}", "wall", col, room.name if room else None, T, size, [(p, T)], placement="structure"))
+        wall_room = _room_containing(spec, (T[0, 3], T[1, 3]))
+        col = wall_room.wall_color if wall_room else "cream"
+        instances.append(Instance(next_id, f"wall {k}", "wall", col, wall_room.name if wall_room else None, T, size, [(p, T)],
+                                  placement="structure"))
         next_id += 1
     if next_id >= ROBOT_ID_BASE:
         raise SceneError(f"{source}: too many instances ({next_id})")

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from collections.abc import Sequence
+from typing import Any
 
 import matplotlib
 
@@ -56,7 +57,13 @@ def draw_scene(ax, scene: Scene, labels: bool = True, label_small: bool = True) 
     ax.set_ylabel("y [m]")
 
 
-def draw_robot(ax, x: float, y: float, yaw: float, length: float, width: float, color: str = "#e0a800", alpha: float = 0.8, zorder: int = 7) -> None:
+def pose3(p) -> tuple[float, float, float]:
+    """``(x, y, yaw)`` of a 3-sequence (tuple, list or array) as floats, for ``draw_robot(ax, *pose3(p), ...)``."""
+    x, y, yaw = p
+    return float(x), float(y), float(yaw)
+
+
+def draw_robot(ax, x: float, y: float, yaw: float, length: float, width: float, color: Any = "#e0a800", alpha: float = 0.8, zorder: int = 7) -> None:
     c, s = np.cos(yaw), np.sin(yaw)
     loc = np.array([[-length / 2, -width / 2], [length / 2, -width / 2], [length / 2, width / 2], [-length / 2, width / 2]])
     w = loc @ np.array([[c, s], [-s, c]]) + [x, y]

@@ -150,6 +150,7 @@ class PrivilegedLabeller:
         if inst is None:
             return meta
         seg = ctx.seg_start
+        assert seg is not None, "the privileged labeller needs the start frame's segmentation"
         H, W = seg.shape
         c = transform_points(inv(ctx.T_world_start), inst.center[None])[0]
         px = int(counts[inst.id]) if inst.id < len(counts) else 0

@@ -167,6 +167,7 @@ class SmallBackbone(nn.Module):
     """Conv patch encoder + word embeddings + prefix-LM transformer (tied input/output embeddings)."""
 
     name = "small"
+    ptr_uv: torch.Tensor  # patch-centre (u, v) buffer of the pointer head
     SEG_IMAGE, SEG_INTENT, SEG_GAIN = 0, 1, 2
     pixel_mean: Tensor
     pixel_std: Tensor

@@ -14,6 +14,7 @@ from __future__ import annotations
 import json
 import os
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 
@@ -303,7 +304,7 @@ def evaluate_run_config(policies: list[str], runs: int = 3, subset: str | None =
     check_subset(subset)
     body = load_benchmark(path, subset)
     p10, p90 = body["size_percentiles"]["p10"], body["size_percentiles"]["p90"]
-    methods = [{"method": p, "policy": policy_component(p), "n_samples": n_samples, "strategy": strategy,
+    methods: list[dict[str, Any]] = [{"method": p, "policy": policy_component(p), "n_samples": n_samples, "strategy": strategy,
                 "group": "main", "setting": ""} for p in policies]
     methods += variants or []
     if device != "cpu":
@@ -412,22 +413,22 @@ def evaluate_report(run_dir: str, ckpt_note: str = "") -> dict:
 
     from lime_sim.tasks.runs import RunConfig, read_episodes
 
-    with open(os.path.join(run_dir, "config.yaml")) as f:
-        data = yaml.safe_load(f)
+    with open(os.path.join(run_dir, "config.yaml")) as fh:
+        data = yaml.safe_load(fh)
     data.pop("type", None)
     rc = RunConfig.model_validate(data)
     records = read_episodes(os.path.join(run_dir, "episodes.jsonl"))
-    recs = {r["episode_id"]: r for r in records}
-    with open(os.path.join(run_dir, "benchmark.json")) as f:
-        meta = json.load(f)
+    recs = {rec["episode_id"]: rec for rec in records}
+    with open(os.path.join(run_dir, "benchmark.json")) as fh:
+        meta = json.load(fh)
     minfo = _methods_of(rc)
     rows: dict[tuple[str, int], list[dict]] = {}
     for i, ov in enumerate(rc.overrides):
-        r = recs.get(i)
-        if r is None:
+        rec = recs.get(i)
+        if rec is None:
             continue
         ex = labels_of(ov)
-        rows.setdefault((ex["method"], ex["run"]), []).append({**r, "family": ex["family"], "example": ex["example"], "ep": i})
+        rows.setdefault((ex["method"], ex["run"]), []).append({**rec, "family": ex["family"], "example": ex["example"], "ep": i})
     methods = [m for m in minfo if any(mm == m for mm, _ in rows)]
     fams = [*FAMILIES, "all"]
     table = {}
@@ -437,14 +438,14 @@ def evaluate_report(run_dir: str, ckpt_note: str = "") -> dict:
         warnings.append(f"{missing} of {len(rc.overrides)} episodes have no result (interrupted? finish with --resume)")
     for m in methods:
         runs = sorted(r for mm, r in rows if mm == m)
-        per = {f: {"sr": [], "ca": []} for f in fams}
-        eff = {f: [] for f in fams}
+        per: dict[str, dict[str, list[float]]] = {f: {"sr": [], "ca": []} for f in fams}
+        eff: dict[str, list[int]] = {f: [] for f in fams}
         ms_inf: list[float] = []
         sweep = []
         errors = 0
         n_eps = 0
         first_error = None
-        vlm = {"sr": [], "agree": 0, "n": 0, "both": 0, "gt_only": 0, "vlm_only": 0, "neither": 0, "undecided": 0, "calls": 0}
+        vlm: dict[str, Any] = {"sr": [], "agree": 0, "n": 0, "both": 0, "gt_only": 0, "vlm_only": 0, "neither": 0, "undecided": 0, "calls": 0}
         have_vlm = False
         for r in runs:
             eps = rows[(m, r)]
@@ -457,8 +458,8 @@ def evaluate_report(run_dir: str, ckpt_note: str = "") -> dict:
                 sel = [e for e in eps if f == "all" or e["family"] == f]
                 if not sel:
                     continue
-                per[f]["sr"].append(np.mean([bool(e["success"]) for e in sel]))
-                per[f]["ca"].append(np.mean([bool(e["ca_success"]) for e in sel]))
+                per[f]["sr"].append(float(np.mean([bool(e["success"]) for e in sel])))
+                per[f]["ca"].append(float(np.mean([bool(e["ca_success"]) for e in sel])))
                 eff[f] += [e["success_step"] for e in sel if e["success"] and e["success_step"]]
             ms_inf += [e["timing"].get("mean_policy_ms", 0.0) for e in eps if e["status"] == "ok"]
             ta = [e for e in eps if e["family"] == "target_approaching" and e["status"] == "ok"]
@@ -547,8 +548,8 @@ def evaluate_report(run_dir: str, ckpt_note: str = "") -> dict:
     L.append("\n## Efficiency\n\n| method | " + " | ".join(f"steps to success ({f})" for f in fams) + " | ms / inference |\n|" + "---|" * (2 + len(fams)))
     for m in main + abl:
         t = table[m]
-        ms = f"{t['ms_per_inference']:.1f}" if t["ms_per_inference"] is not None else "–"
-        L.append(f"| {m} | " + " | ".join(t[f"steps_{f}"] for f in fams) + f" | {ms} |")
+        ms_txt = f"{t['ms_per_inference']:.1f}" if t["ms_per_inference"] is not None else "–"
+        L.append(f"| {m} | " + " | ".join(t[f"steps_{f}"] for f in fams) + f" | {ms_txt} |")
     if any("vlm" in t for t in table.values()):
         L.append("\n## VLM judge vs ground truth\n\nThe tables above use the ground-truth judges. The VLM judge saw "
                  "every eligible frame until its first positive verdict; a frame without a valid verdict after the "
@@ -576,12 +577,12 @@ def evaluate_report(run_dir: str, ckpt_note: str = "") -> dict:
     L.append("\nPer-episode listing: [episodes.md](episodes.md).")
     text = "\n".join(L) + "\n"
     _write_episode_listing(run_dir, rc, records)
-    with open(os.path.join(run_dir, "report.md"), "w") as f:
-        f.write(text)
+    with open(os.path.join(run_dir, "report.md"), "w") as fh:
+        fh.write(text)
     clean = {m: {k: v for k, v in t.items() if not k.startswith("_")} for m, t in table.items()}
-    with open(os.path.join(run_dir, "evaluate.json"), "w") as f:
+    with open(os.path.join(run_dir, "evaluate.json"), "w") as fh:
         json.dump({"methods": clean, "checkpoints": ckpts, "benchmark": {k: meta[k] for k in ("version", "sha256", "subset", "n_examples")},
-                   "warnings": warnings}, f, indent=1)
+                   "warnings": warnings}, fh, indent=1)
     return {"table": table, "markdown": text, "warnings": warnings, "checkpoints": ckpts}
 
 

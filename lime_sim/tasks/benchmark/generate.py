@@ -14,6 +14,7 @@ import json
 import os
 from collections.abc import Iterator
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
@@ -43,8 +44,8 @@ P10_P90_DEFAULT = (0.2, 2.0)
 
 @dataclass
 class _Ctx:
-    scene: object
-    backend: object
+    scene: Any
+    backend: Any
     rng: np.random.Generator
     seed: int
 
@@ -272,6 +273,7 @@ def generate_benchmark(n_scenes: int = 105, quotas: dict[str, int] | None = None
     examples: list[dict] = []
     # the judges read rendered depth and segmentation, so the renderer is part of the recipe: prefer
     # EGL (the shipped file was made with it) and say so when only TinyRenderer can be had
+    be: Any
     try:
         be = make_backend("pybullet", renderer="egl")
     except RuntimeError as e:
@@ -330,9 +332,9 @@ def generate_benchmark(n_scenes: int = 105, quotas: dict[str, int] | None = None
     # the adaptive approach threshold is defined over the benchmark's target-approaching targets
     sides = [e["target"]["max_side"] for e in examples if e["family"] == "target_approaching"]
     p10, p90 = (float(np.percentile(sides, 10)), float(np.percentile(sides, 90))) if sides else P10_P90_DEFAULT
-    for e in examples:
-        if e["family"] == "target_approaching":
-            e["predicate"]["threshold"] = round(adaptive_threshold(e["target"]["max_side"], p10, p90), 4)
+    for example in examples:
+        if example["family"] == "target_approaching":
+            example["predicate"]["threshold"] = round(adaptive_threshold(example["target"]["max_side"], p10, p90), 4)
     quick = _quick_subset(examples, 10)
     body = {"version": VERSION if split == "bench" else f"{VERSION}-{split}", "generator_seed": seed,
             "scene_split": split, **({"scene_offset": offset} if offset else {}), "scene_preset": "apartment",

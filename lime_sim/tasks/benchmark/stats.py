@@ -14,7 +14,7 @@ def benchmark_stats(body: dict) -> list[dict]:
         ex = [e for e in body["examples"] if fam == "all" or e["family"] == fam]
         if not ex:
             continue
-        pairs = {}
+        pairs: dict = {}
         for e in ex:
             pairs.setdefault(e["pair_id"], e)
         dt, dr = [], []
