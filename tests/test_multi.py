@@ -236,3 +236,19 @@ def test_rounds_to_coverage_counts_the_first_round_at_each_level():
     assert s["n"] == 2 and s["to_80"] == 1.5 and s["n_80"] == 2 and s["to_90"] == 2.0 and s["n_90"] == 1
     assert abs(s["final"] - 0.875) < 1e-12
     assert rounds_to_coverage([b])["to_90"] is None
+
+
+def test_escapable_drops_only_the_rectangles_a_robot_already_stands_in():
+    """A robot standing in another's reservation could never plan (invalid_start); those rectangles are not
+    obstacles for it, the others stay (hand-computed edge gaps against the 0.05 m robot gap)."""
+    from lime_sim.tasks.multi import escapable
+
+    here = np.array([0.0, 0.0, 0.0, 0.5, 0.25])  # 1 m × 0.5 m at the origin, facing +x
+    R = np.array([[0.70, 0.0, 0.0, 0.1, 0.1],   # edge gap 0.10 m > 0.05: kept
+                  [0.62, 0.0, 0.0, 0.1, 0.1],   # edge gap 0.02 m < 0.05: dropped
+                  [0.0, 0.0, 0.3, 0.1, 0.1],    # inside it: dropped
+                  [3.0, 3.0, 1.0, 0.4, 0.2]])   # far away: kept
+    kept = escapable(R, here, 0.05)
+    assert np.array_equal(kept, R[[0, 3]])
+    assert np.array_equal(escapable(R, here, 0.0), R[[0, 1, 3]])  # without the gap the 0.02 m one is clear
+    assert escapable(np.zeros((0, 5)), here, 0.05).shape == (0, 5)

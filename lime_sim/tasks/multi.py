@@ -100,6 +100,20 @@ def robot_rect(robot, state=None, reach: bool = True) -> np.ndarray | None:
     return oriented_rect(s.x, s.y, s.yaw, x_lo, x_hi, y_lo, y_hi)
 
 
+def escapable(rects: np.ndarray, here: np.ndarray, gap: float) -> np.ndarray:
+    """The rectangles (N, 5) of ``rects`` that do not overlap ``here`` (5,) once grown by ``gap``.
+
+    A robot whose footprint already lies in another robot's reserved path (or arm's reach) could not plan at all
+    (``invalid_start``) until that robot moved; those rectangles are dropped from its obstacles so that it can walk
+    out of them. Rectangles it does not touch stay."""
+    R = np.asarray(rects, dtype=np.float64).reshape(-1, 5)
+    if not len(R):
+        return R
+    grown = R.copy()
+    grown[:, 3:] += gap
+    return R[~rects_overlap(np.asarray(here, dtype=np.float64), grown)]
+
+
 class Team:
     """Current rectangles, reservations and the safety monitor of a team episode."""
 
@@ -118,16 +132,23 @@ class Team:
         self.reserved.append(np.zeros((0, 5)))
 
     def obstacles_for(self, k: int) -> RobotObstacles:
+        """The other robots as robot k's base planner sees them: each one's rectangle grown to its hand camera and
+        its reserved path, less what robot k already stands in (:func:`escapable`): a planner cannot start inside
+        an obstacle. The whole-body checks still see the other robots' bodies through the backend."""
+        here = robot_rect(self.ctxs[k].robot, reach=False)
+        gap = self.cfg.robot_gap_m
         rects = []
         for j, c in enumerate(self.ctxs):
             if j == k:
                 continue
             r = robot_rect(c.robot)
+            if r is not None and here is not None and not len(escapable(r[None], here, gap)):
+                r = robot_rect(c.robot, reach=False)  # k stands where j's arm could reach: j's body alone is the obstacle
             if r is not None:
                 rects.append(r[None])
             if self.cfg.reserve_paths and len(self.reserved[j]):
-                rects.append(self.reserved[j])
-        return RobotObstacles(np.concatenate(rects) if rects else np.zeros((0, 5)), margin=self.cfg.robot_gap_m)
+                rects.append(self.reserved[j] if here is None else escapable(self.reserved[j], here, gap))
+        return RobotObstacles(np.concatenate(rects) if rects else np.zeros((0, 5)), margin=gap)
 
     def release(self, k: int) -> None:
         self.reserved[k] = np.zeros((0, 5))
