@@ -15,9 +15,11 @@ def studio_scene():
 
 @pytest.fixture(scope="session")
 def studio_backend(studio_scene):
+    """A TinyRenderer backend: a session-long backend must not hold the process's one EGL renderer, or episodes that
+    ask for "auto" later in the session would silently render with TinyRenderer (and differ from a fresh process)."""
     from lime_sim.world.backend import make_backend
 
-    be = make_backend("pybullet")
+    be = make_backend("pybullet", renderer="tiny")
     be.load_scene(studio_scene)
     yield be
     be.close()
@@ -34,7 +36,7 @@ def box_scene():
 
     scene = build_scene(parse_scene({"name": "t", "rooms": [BOX_ROOM], "objects": [
         {"name": "box", "category": "box", "color": "brown", "position": [2.5, 2.0]}]}))
-    be = make_backend("pybullet")
+    be = make_backend("pybullet", renderer="tiny")  # not the process's EGL renderer (see studio_backend)
     be.load_scene(scene)
     yield scene, be
     be.close()

@@ -225,3 +225,29 @@ def test_depth_matches_ray_plane_intersection(renderer):
     err = np.abs(f.depth - z)[floor]
     assert np.median(err) < 0.005
     assert np.percentile(err, 90) < 0.03
+
+
+def test_auto_renderer_says_when_another_backend_holds_egl():
+    """One live backend per process renders with EGL; a second one asking for "auto" falls back to TinyRenderer
+    (other images, so other episodes) and must say so, not decide silently by what else is alive."""
+    import warnings
+
+    import pytest
+
+    from lime_sim.world.backend import make_backend
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", RuntimeWarning)
+        a = make_backend("pybullet")  # holds EGL, unless something else in this process already does
+    try:
+        if a.renderer != "egl" and not a.egl_busy:
+            pytest.skip("the PyBullet EGL plugin does not load on this machine")
+        with pytest.warns(RuntimeWarning, match="holds EGL"):
+            b = make_backend("pybullet")
+        assert (b.renderer, b.egl_busy) == ("tiny", True)
+        b.close()
+        c = make_backend("pybullet", renderer="tiny")  # asking for TinyRenderer is not a fallback
+        assert (c.renderer, c.egl_busy) == ("tiny", False)
+        c.close()
+    finally:
+        a.close()

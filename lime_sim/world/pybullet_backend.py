@@ -72,6 +72,7 @@ class PyBulletBackend:
         self._client.setGravity(0, 0, 0)
         self._egl_plugin = -1
         self.renderer = "tiny"
+        self.egl_busy = False  # True: "auto" fell back to TinyRenderer only because another live backend holds EGL
         if renderer in ("auto", "egl") and not gui:
             if _EGL_OWNER:
                 # a backend that was dropped without close() may still hold EGL until the cycle
@@ -83,6 +84,14 @@ class PyBulletBackend:
                 if renderer == "egl":
                     raise RuntimeError("another live PyBullet backend in this process already renders with EGL; "
                                        "close it first or use renderer='tiny'")
+                # TinyRenderer's images differ from EGL's, so the episodes rendered here would differ from the same
+                # episodes in a fresh process: say so instead of deciding silently by what else is alive
+                import warnings
+
+                self.egl_busy = True
+                warnings.warn("renderer 'auto': another live PyBullet backend in this process holds EGL, so this one "
+                              "renders with TinyRenderer (other images, so other episodes, than in a fresh process); "
+                              "close that backend first, or ask for renderer='tiny'", RuntimeWarning, stacklevel=3)
             elif self._load_egl():
                 self.renderer = "egl"
                 _EGL_OWNER.append(id(self))
