@@ -328,7 +328,7 @@ def test_cli_demo_navigate_validates_policy_and_robot():
 
 def test_demo_navigate_says_truthfully_whether_lime_reached_the_fridge(tmp_path):
     """The navigation demo runs a LIME checkpoint and says whether it arrived, as its record says. The v5 checkpoint
-    (frozen, lime-small-v5) reaches the fridge; the v6 default does not in this episode (see the README)."""
+    (frozen, lime-small-v5) reaches the fridge; the v6 and v7 defaults do not in this episode (see the README)."""
     import json
     import os
 
