@@ -79,22 +79,30 @@ BACKENDS: Registry[type] = Registry("backend")
 BACKEND_NAMES = ("pybullet", "sapien")
 
 
+def _unknown_backend(name: str, **hint) -> str | None:
+    """None when ``name`` is a backend lime_sim ships or one registered in ``BACKENDS``; else the error message, with
+    a "did you mean" (``hint``: its ``n`` / ``cutoff``)."""
+    if name in BACKEND_NAMES or name in BACKENDS:
+        return None
+    known = sorted(set(BACKEND_NAMES) | set(BACKENDS.names()))
+    return f"unknown backend {name!r}" + did_you_mean(name, known, **hint) + f" (known: {', '.join(known)})"
+
+
 def check_backend_name(name: str) -> str:
     """``name`` when it is a backend lime_sim ships or one registered in ``BACKENDS``; else ValueError with a
     "did you mean"."""
-    if name not in BACKEND_NAMES and name not in BACKENDS:
-        known = sorted(set(BACKEND_NAMES) | set(BACKENDS.names()))
-        raise ValueError(f"unknown backend {name!r}" + did_you_mean(name, known, n=1, cutoff=0.6)
-                         + f" (known: {', '.join(known)})")
+    msg = _unknown_backend(name, n=1, cutoff=0.6)
+    if msg is not None:
+        raise ValueError(msg)
     return name
 
 
 def make_backend(name: str = "pybullet", **kwargs) -> Backend:
     """Instantiate a registered backend by name; a shipped one registers itself when its module
     (``lime_sim.world.<name>_backend``) is first imported."""
-    if name not in BACKEND_NAMES and name not in BACKENDS:
-        known = sorted(set(BACKEND_NAMES) | set(BACKENDS.names()))
-        raise RegistryError(f"unknown backend {name!r}" + did_you_mean(name, known) + f" (known: {', '.join(known)})")
+    msg = _unknown_backend(name)
+    if msg is not None:
+        raise RegistryError(msg)
     if name in BACKEND_NAMES and name not in BACKENDS:
         import importlib
 
