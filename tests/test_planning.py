@@ -118,3 +118,45 @@ def test_whole_body_motion_is_collision_free(apartment):
     for s in mp.states[::3]:
         assert not robot_state_collides(robot, s)
     robot.set_state(start)
+
+
+def _walled_grid(gap_m: float):
+    """A 6 × 4 m room split by a wall at x = 3 m with one doorway ``gap_m`` wide (0: no doorway); 0.05 m cells."""
+    from lime_sim.world.occupancy import OccupancyGrid
+
+    res = 0.05
+    occ = np.zeros((80, 120), dtype=bool)
+    occ[0, :] = occ[-1, :] = True
+    occ[:, 0] = occ[:, -1] = True
+    occ[:, 59:61] = True  # the dividing wall, 0.1 m thick
+    if gap_m > 0:
+        n = int(round(gap_m / res))
+        occ[40 - n // 2: 40 - n // 2 + n, 59:61] = False
+    return OccupancyGrid(0.0, 0.0, res, occ)
+
+
+def test_a_goal_behind_a_closed_wall_is_proved_unreachable_without_a_search():
+    occ = _walled_grid(0.0)
+    bp = BasePlanner(occ, (0.6, 0.4), PlanningConfig(base_iterations=50_000))
+    r = bp.plan((1.5, 2.0, 0.0), (4.5, 2.0, 0.0))
+    assert r.status == "unreachable" and not r.ok
+    assert r.info["proof"] == "cspace_components" and "iterations" not in r.info  # no search ran
+    assert bp.lut().connected((1.5, 2.0, 0.0), (1.0, 1.0, 2.0))  # the same side: no proof
+    # a doorway wider than the robot: the same two poses are one component, and a search finds the way
+    occ2 = _walled_grid(1.0)
+    bp2 = BasePlanner(occ2, (0.6, 0.4), PlanningConfig(base_iterations=50_000))
+    assert bp2.lut().connected((1.5, 2.0, 0.0), (4.5, 2.0, 0.0))
+    assert bp2.plan((1.5, 2.0, 0.0), (4.5, 2.0, 0.0)).status == "exact"
+
+
+def test_the_component_proof_never_refuses_a_goal_a_search_reaches():
+    # a doorway only just wide enough (0.45 m for a 0.4 m wide robot): whatever the search finds, the proof
+    # must not have said "unreachable" first; yaw wraps round (poses at yaw ±π are one box column)
+    occ = _walled_grid(0.5)
+    bp = BasePlanner(occ, (0.6, 0.4), PlanningConfig(base_iterations=50_000, base_margin_m=0.0))
+    lut = bp.lut()
+    assert lut.connected((1.5, 2.0, np.pi - 1e-3), (1.5, 2.0, -np.pi + 1e-3))
+    r = bp.plan((1.5, 2.0, 0.0), (4.5, 2.0, np.pi), seed=1)
+    assert r.status != "unreachable"
+    if r.ok:
+        assert lut.connected((1.5, 2.0, 0.0), (4.5, 2.0, np.pi))

@@ -162,6 +162,10 @@ def register(app: typer.Typer) -> None:
         scene_seed: int = typer.Option(0, help="Preset seed for --scene."),
         start: str = typer.Option(None, help="Start base pose x,y,yaw° (default: the scene's spawn)."),
         preset: str = typer.Option("apartment", help="Generator preset of the held-out scenes (--episodes)."),
+        split: str = typer.Option("test", help="Scene split of a table (--episodes): test (reported tables) or val "
+                                               "(choosing strategies and checkpoints)."),
+        split_offset: int = typer.Option(0, min=0, help="Skip this many seeds of --split (e.g. 500 for val: val scenes "
+                                                        "0-399 are mined for training validation)."),
         robot: str = typer.Option("legged_arm", help=ROBOT_HELP),
         small: bool = typer.Option(False, "--small", help="320×180 camera (faster)."),
         renderer: str = typer.Option("auto", help="PyBullet renderer: auto, egl, tiny (SAPIEN: minimal, default)."),
@@ -201,10 +205,14 @@ def register(app: typer.Typer) -> None:
         policies = _check_policies(_split(policy))
         check_strategy(strategy)
         _check_robots([robot])
+        from lime_sim.tasks.navigation import NAV_SPLITS
+
+        if split not in NAV_SPLITS:
+            raise typer.BadParameter(f"{split!r}: navigation tables run on the test or val split", param_hint="--split")
         if episodes > 0:
             try:
                 d = navigate_table(episodes, policies, seed, ckpt, strategy, steps, samples, preset, out, workers, ray, quiet,
-                                   renderer, cam, backend, robot)
+                                   renderer, cam, backend, robot, split=split, split_offset=split_offset)
             except FileExistsError as e:
                 fail(str(e))
             typer.echo(open(os.path.join(d, "navigation.md")).read())  # noqa: SIM115

@@ -75,9 +75,14 @@ HELDOUT_TEMPLATES: dict[str, dict[str, tuple[str, ...]]] = {
 }
 
 
+# "go to <object>" on the way there, before it is in view (walk_to clips): the object phrasings of navigate
+TEMPLATES["navigate"]["route"] = TEMPLATES["navigate"]["object"]
+HELDOUT_TEMPLATES["navigate"]["route"] = HELDOUT_TEMPLATES["navigate"]["object"]
+
+
 def all_templates(heldout: bool = False) -> list[str]:
     src = HELDOUT_TEMPLATES if heldout else TEMPLATES
-    return [t for by in src.values() for ts in by.values() for t in ts]
+    return list(dict.fromkeys(t for by in src.values() for ts in by.values() for t in ts))
 
 
 def fill(template: str, obj: str = "", room: str = "", side: str = "") -> str:

@@ -79,6 +79,10 @@ def frame_valid(frame, min_valid: float = 0.6, min_median: float = 0.3) -> bool:
     return bool(ok.mean() >= min_valid and np.median(d[ok]) >= min_median) if ok.any() else False
 
 
+#: the most frames between a :func:`~lime_sim.data.trajectories.walk_to` pair's start and goal (6 × 0.35 m)
+WALK_TO_MAX_GAP = 6
+
+
 def select_pairs(traj: Trajectory, valid: np.ndarray, flt: DisplacementFilter, n: int,
                  rng: np.random.Generator) -> list[tuple[int, int]]:
     """Up to ``n`` temporally ordered pairs (i < j) of valid frames passing the displacement filter.
@@ -89,7 +93,13 @@ def select_pairs(traj: Trajectory, valid: np.ndarray, flt: DisplacementFilter, n
     cands = [(i, j) for i in range(N) for j in range(i + 1, N)
              if valid[i] and valid[j] and flt.accepts(relative(traj.T_world_cam[i], traj.T_world_cam[j]))]
     out: list[tuple[int, int]] = []
-    if traj.source == "interaction" and (0, N - 1) in cands:
+    if traj.activity == "walk_to":  # the next metre or two of a long walk; and every start near the end to the end
+        cands = [(i, j) for i, j in cands if j - i <= WALK_TO_MAX_GAP]
+        ends = [c for c in cands if c[1] == N - 1]
+        for e in [ends[int(i)] for i in rng.permutation(len(ends))[: max(1, n // 4)]]:
+            out.append(e)
+            cands.remove(e)
+    elif traj.source == "interaction" and (0, N - 1) in cands:
         out.append((0, N - 1))
         cands.remove((0, N - 1))
     if traj.activity == "approach":  # walking up to an object: every start ends where it is recognisable
@@ -110,12 +120,18 @@ def label_pairs(traj: Trajectory, pairs, labeller, scene, rng, heldout_n: int, k
 
     recs: list[dict] = []
     used: set[int] = set()
+    # a walk to an object: every pair is a step of the way to it (the labeller names it even when out of view)
+    route = None
+    if traj.activity == "walk_to" and scene is not None and traj.target is not None:
+        route = next((o for o in scene.objects if o.name == traj.target), None)
     for i, j in pairs:
         fi, fj = traj.frames[i], traj.frames[j]
         Ti, Tj = traj.T_world_cam[i], traj.T_world_cam[j]
         Tsg = relative(Ti, Tj)
         summ = pose_summary(Tsg)
         ctx = PairContext(fi.rgb, fj.rgb, Ti, Tj, traj.intrinsics, summ, fi.depth, fj.depth, fi.seg, fj.seg, scene)
+        if route is not None:
+            ctx.extras["route_target"] = route
         lab = labeller.label(ctx, rng)
         if lab is None:
             continue
@@ -156,6 +172,8 @@ def mine_scene(seed: int, backend, cfg: MineConfig, labeller=None) -> tuple[dict
         n_frames += len(traj)
         valid = np.array([frame_valid(f) and camera_ok(scene, T) for f, T in zip(traj.frames, traj.T_world_cam, strict=True)])
         n = cfg.pairs_per_tour if traj.source == "room_tour" else cfg.pairs_per_interaction
+        if traj.activity == "walk_to":  # a long walk holds more steps than a short clip
+            n = 2 * cfg.pairs_per_interaction
         pairs = select_pairs(traj, valid, cfg.filter, n, rng)
         prefix = f"s{seed}/{traj.name}"
         recs, used = label_pairs(traj, pairs, labeller, scene, rng, cfg.heldout_per_intent, prefix, cfg.split)

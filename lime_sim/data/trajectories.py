@@ -25,7 +25,7 @@ from lime_sim.world.scene import Instance, Scene
 
 SOURCES = ("room_tour", "interaction", "external")
 ACTIVITIES = ("tour", "approach", "look_under", "walk_around", "look_up", "turn_to", "step_back", "look_down",
-              "walk_behind", "look_around")
+              "walk_behind", "look_around", "walk_to")
 TABLE_CATEGORIES = ("dining table", "coffee table", "desk")
 TALL_CATEGORIES = ("shelf", "fridge", "floor lamp", "plant", "cabinet")
 
@@ -39,7 +39,7 @@ class Trajectory:
     T_world_cam: np.ndarray
     intrinsics: Intrinsics
     scene_seed: int | None = None
-    target: str | None = None  # the object an interaction is about (for the record, never for labels)
+    target: str | None = None  # the object an interaction is about (for the record; labels only a walk_to's destination)
     frames: list = field(default_factory=list)  # lime_sim.world.backend.Frame
     name: str = ""
 
@@ -522,6 +522,67 @@ def look_around(scene, nav, inst, rng, cfg, n) -> np.ndarray | None:
     return _poses(np.repeat(eye[None], n, 0), yaw, pitch)
 
 
+#: the spacing of :func:`walk_to`'s frames (metres along the walk) and the most frames a walk keeps
+WALK_TO_STEP = 0.35
+WALK_TO_MAX_FRAMES = 28
+#: the shortest walks (metres) :func:`walk_to` starts from: the mid distances of the navigation task
+WALK_TO_RANGE = (2.5, 9.5)
+
+
+def walk_to(scene, nav, inst, rng, cfg, n) -> np.ndarray | None:
+    """Walk to an object from afar — from another room when one is reachable — the way a person who knows the flat
+    does: along the clearance-weighted shortest walk (through doorways), looking where it goes, head swaying a
+    little, and turning to the object over the last metre or so.
+
+    The clip is the supervision of repeated "go to the <object>" steps whose object is not in view yet (the
+    labeller names the clip's object for every pair, :class:`~lime_sim.data.labellers.privileged.PrivilegedLabeller`):
+    what the next metre of the way to it looks like from here. Frames every :data:`WALK_TO_STEP` m (``n`` is not
+    used: the walk's length sets the count, at most :data:`WALK_TO_MAX_FRAMES`, the far end cut).
+    """
+    goal = _stand_near(nav, inst, rng, (0.5, 1.2), min_clear=0.35)
+    if goal is None:
+        return None
+    best = None
+    for _ in range(16):
+        p = nav.random_free(rng, min_clear=0.4)
+        if p is None:
+            return None
+        path = nav.path(p, goal)
+        if path is None:
+            continue
+        length = float(np.linalg.norm(np.diff(path, axis=0), axis=1).sum())
+        if not WALK_TO_RANGE[0] <= length <= WALK_TO_RANGE[1]:
+            continue
+        if not _same_room(nav, inst, p):
+            best = path
+            break
+        if best is None:
+            best = path
+    if best is None:
+        return None
+    path = _resample(_smooth(_resample(best, 0.1), 7), WALK_TO_STEP)
+    if len(path) < 4:
+        return None
+    path = path[-WALK_TO_MAX_FRAMES:]
+    m = len(path)
+    d = np.gradient(path, axis=0)
+    heading = np.unwrap(np.arctan2(d[:, 1], d[:, 0]))
+    heading = np.convolve(np.pad(heading, 2, mode="edge"), np.ones(5) / 5, "valid")
+    h = rng.uniform(*cfg.eye_height)
+    eyes = np.column_stack([path, np.full(m, h)])
+    yaw_t = np.array([_gaze(e, inst.center)[0] for e in eyes])
+    pitch_t = np.array([_gaze(e, inst.center)[1] for e in eyes])
+    # the last ~1.2 m turn the gaze from the walking direction to the object
+    dist_left = np.concatenate([np.cumsum(np.linalg.norm(np.diff(path, axis=0), axis=1)[::-1])[::-1], [0.0]])
+    s = np.clip(1.0 - dist_left / 1.2, 0.0, 1.0)
+    s = 0.5 - 0.5 * np.cos(np.pi * s)
+    yaw_t = heading + wrap_angle(yaw_t - heading)
+    yaw = (1 - s) * (heading + _smooth_noise(rng, m, np.deg2rad(rng.uniform(5, 15)))) + s * yaw_t
+    p0 = np.deg2rad(rng.uniform(-12, 0)) + _smooth_noise(rng, m, np.deg2rad(4))
+    pitch = (1 - s) * p0 + s * np.clip(pitch_t, np.deg2rad(-40), np.deg2rad(5))
+    return _poses(eyes, yaw, pitch)
+
+
 INTERACTIONS: dict[str, tuple[Callable, tuple[str, ...] | None]] = {
     "approach": (approach, None),
     "look_under": (look_under, TABLE_CATEGORIES),
@@ -532,6 +593,7 @@ INTERACTIONS: dict[str, tuple[Callable, tuple[str, ...] | None]] = {
     "look_down": (look_down, None),
     "walk_behind": (walk_behind, None),
     "look_around": (look_around, None),
+    "walk_to": (walk_to, None),
 }
 #: the default activity cycle (walking up to things is the common task); the v3 datasets were mined with it
 DEFAULT_CYCLE = ("approach", "look_under", "walk_around", "look_up", "turn_to", "step_back", "approach", "approach",
@@ -552,6 +614,8 @@ def interactions(scene: Scene, rng: np.random.Generator, cfg: TrajectoryConfig, 
             o for o in scene.objects if o.category in cats]
         if cats == ():
             pool = [None]
+        if act == "walk_to":  # the destinations of walks: furniture standing on the floor
+            pool = [o for o in scene.objects if o.parent is None]
         if act == "walk_behind":  # an object's back can only be seen when it does not stand against a wall
             pool = [o for o in objs if o.parent is None and not (o.category in ASSETS and ASSETS[o.category].wall)]
         if not pool:
@@ -597,6 +661,9 @@ __all__ = [
     "ACTIVITIES",
     "SEARCH_TURN_SIGN",
     "SOURCES",
+    "WALK_TO_MAX_FRAMES",
+    "WALK_TO_RANGE",
+    "WALK_TO_STEP",
     "Trajectory",
     "TrajectoryConfig",
     "camera_ok",
@@ -605,4 +672,5 @@ __all__ = [
     "render_trajectory",
     "room_tour",
     "scene_trajectories",
+    "walk_to",
 ]

@@ -53,6 +53,56 @@ class CSpaceLUT:
         self._x0, self._y0, self._res = float(occ.x0), float(occ.y0), float(res)
         self._nx, self._ny = nx, ny
         self._bin = n_yaw / (2 * math.pi)
+        self._labels: np.ndarray | None = None
+
+    def _cell(self, x: float, y: float, yaw: float) -> tuple[int, int, int] | None:
+        ix = math.floor((x - self._x0) / self._res)
+        iy = math.floor((y - self._y0) / self._res)
+        if ix < 0 or iy < 0 or ix >= self._nx or iy >= self._ny:
+            return None
+        return round(yaw * self._bin) % self.n_yaw, iy, ix
+
+    def components(self) -> np.ndarray:
+        """Connected components (labels ≥ 1; 0 = certainly blocked) of the (yaw bin, y, x) boxes that are not
+        certainly blocked, 26-connected, the yaw axis wrapping round (bin n_yaw − 1 touches bin 0). Built once.
+
+        A continuous collision-free motion of the footprint passes only through boxes that hold a free pose, and
+        consecutive boxes along it share a face, an edge or a corner; so two poses in different components have
+        no motion between them — a proof of unreachability, not a guess (:meth:`connected`).
+        """
+        if self._labels is None:
+            from scipy import ndimage
+            from scipy.sparse import coo_matrix
+            from scipy.sparse.csgraph import connected_components
+
+            lab, n = ndimage.label(~self.blocked, structure=np.ones((3, 3, 3), dtype=bool))
+            first, last = lab[0], lab[-1]
+            ny, nx = first.shape
+            pairs = []
+            for dy in (-1, 0, 1):
+                for dx in (-1, 0, 1):
+                    a = last[max(0, dy): ny + min(0, dy), max(0, dx): nx + min(0, dx)]
+                    b = first[max(0, -dy): ny + min(0, -dy), max(0, -dx): nx + min(0, -dx)]
+                    m = (a > 0) & (b > 0)
+                    pairs.append(np.stack([a[m], b[m]], axis=1))
+            P = np.unique(np.concatenate(pairs), axis=0) if pairs else np.zeros((0, 2), int)
+            if len(P):
+                g = coo_matrix((np.ones(len(P)), (P[:, 0], P[:, 1])), shape=(n + 1, n + 1))
+                _, comp = connected_components(g, directed=False)
+                lab = np.where(lab > 0, comp[lab] + 1, 0).astype(np.int32)
+            self._labels = lab
+        return self._labels
+
+    def connected(self, a: tuple[float, float, float], b: tuple[float, float, float]) -> bool:
+        """False only when no collision-free motion of the footprint joins poses a and b (:meth:`components`);
+        True when one may exist, or when either pose lies off the grid or in a box the table calls blocked
+        (no proof then: the planner searches)."""
+        ca, cb = self._cell(*a), self._cell(*b)
+        if ca is None or cb is None:
+            return True
+        lab = self.components()
+        la, lb = int(lab[ca]), int(lab[cb])
+        return la == 0 or lb == 0 or la == lb
 
     def query(self, x: float, y: float, yaw: float) -> int:
         """1 certainly free, 0 certainly blocked (or off the grid), -1 undecided."""

@@ -151,6 +151,11 @@ class BasePlanner:
             margin = 0.0  # standing closer to furniture than the margin (e.g. a scene's spawn): plan without it
         if not self.valid(*goal, margin):
             return PlanResult("invalid_goal", np.array([start]), (time.perf_counter() - t0) * 1e3, cfg.base_planner)
+        if not self.lut(margin).connected(start, goal):
+            # the goal lies in another component of the footprint's free space: no search can reach it (a search
+            # would spend its whole budget and end 'approximate')
+            return PlanResult("unreachable", np.array([start]), (time.perf_counter() - t0) * 1e3, cfg.base_planner,
+                              info={"margin": margin, "proof": "cspace_components"})
         status, path, info = self._search(start, goal, seed, margin)
         if status != "exact" or path is None:
             return PlanResult(status, np.array([start]), (time.perf_counter() - t0) * 1e3, cfg.base_planner, info=info)

@@ -65,7 +65,8 @@ class PlanResult:
     """One planner call. ``path``: (N, d) configurations (SE(2): x, y, yaw; arm: q; camera: 4×4 poses as (N, 4, 4)).
 
     ``status`` is ``'exact'`` on success, otherwise why not (``'invalid_start'``, ``'invalid_goal'``,
-    ``'timeout'``, ``'approximate'``, ``'recheck_failed'`` …). ``checked`` is True when the
+    ``'unreachable'`` (base: the goal is in another component of the footprint's free space, proved before any
+    search), ``'timeout'``, ``'approximate'``, ``'recheck_failed'`` …). ``checked`` is True when the
     independent dense re-check passed.
     """
 

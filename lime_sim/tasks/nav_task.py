@@ -70,7 +70,7 @@ def navigate_table(episodes: int = 0, policies: list[str] | None = None, seed: i
                    strategy: str = "mean", steps: int = 12, samples: int = 5, preset: str = "apartment", out: str | None = None,
                    workers: int = 1, ray: str | None = None, quiet: bool = False, renderer: str = "auto",
                    camera: dict | None = None, backend: str = "pybullet", robot: str = "legged_arm",
-                   resume: str | None = None) -> str:
+                   resume: str | None = None, split: str = "test", split_offset: int = 0) -> str:
     """``episodes`` held-out episodes per policy; writes ``navigation.md`` / ``navigation.json``; returns the folder.
 
     Layout: ``<root>/navigation_table.yaml`` (the table's parameters), one run folder per policy
@@ -96,6 +96,7 @@ def navigate_table(episodes: int = 0, policies: list[str] | None = None, seed: i
         episodes, policies, seed, ckpt = spec["episodes"], spec["policies"], spec["seed"], spec.get("ckpt")
         strategy, steps, samples, preset = spec["strategy"], spec["steps"], spec["samples"], spec["preset"]
         renderer, camera, backend, robot = spec["renderer"], spec.get("camera"), spec["backend"], spec.get("robot", "legged_arm")
+        split, split_offset = spec.get("split", "test"), spec.get("split_offset", 0)
     else:
         policies = list(policies or ["oracle"])
         if episodes < 1:
@@ -109,7 +110,7 @@ def navigate_table(episodes: int = 0, policies: list[str] | None = None, seed: i
         os.makedirs(root, exist_ok=True)
         spec = {"episodes": episodes, "policies": policies, "seed": seed, "ckpt": ckpt, "strategy": strategy, "steps": steps,
                 "samples": samples, "preset": preset, "renderer": renderer, "camera": camera, "backend": backend,
-                "robot": robot}
+                "robot": robot, "split": split, "split_offset": split_offset}
         with open(os.path.join(root, TABLE_FILE), "w") as f:
             yaml.safe_dump(spec, f, sort_keys=False)
     rows, sheets = {}, {}
@@ -120,12 +121,13 @@ def navigate_table(episodes: int = 0, policies: list[str] | None = None, seed: i
         else:
             rc = task.run_config(n=episodes, seed=seed, policy=p, policy_params=policy_params(p, ckpt), strategy=strategy,
                                  samples=samples, steps=steps, preset=preset, renderer=renderer, camera=camera,
-                                 backend=backend, embodiment=robot)
+                                 backend=backend, embodiment=robot, split=split, split_offset=split_offset)
             d = run(rc, out=sub, quiet=quiet, workers=workers, ray=ray)
         recs = read_episodes(os.path.join(d, "episodes.jsonl"))
         rows[p] = task.table(recs)
         sheets[p] = _topdown_sheet(recs, d, os.path.join(root, f"{p}_topdowns.jpg"))
-    md = (f"# Navigation on {episodes} held-out {preset!r} scenes (test split), seed {seed}, robot {robot}\n\n"
+    where = f"{split} split" + (f", after {split_offset} seeds" if split_offset else "")
+    md = (f"# Navigation on {episodes} held-out {preset!r} scenes ({where}), seed {seed}, robot {robot}\n\n"
           f"Judge: target-approaching (adaptive threshold, recognisable); SPL with the grid's shortest walk.\n\n"
           + nav_table_markdown(rows))
     for p, sheet in sheets.items():

@@ -48,6 +48,21 @@ SCAN_COST_UNBOUNDED = 1e6
 PATH_KINDS = ("camera", "base")
 
 
+def scan_planning():
+    """The planning configuration of scans: every planner stops after a fixed number of iterations, never after
+    wall-clock time, so a seed gives the same scan on an idle or a loaded machine (issue 15: on a shared machine
+    the 2 s base time limit let load change which views a scan took, and each unreachable candidate cost 2 s).
+
+    A scan's base moves are local (around one object): on the studio teddy-bear scan the successful RRT-Connect
+    base plans used 1–1 801 iterations, so 5 000 leave room, and a candidate whose goal no search reaches
+    (RRT-Connect ends ``approximate``) costs about 0.1–0.3 s instead of 2 s. Arm plans: 1 000 iterations (direct
+    connections usually take 1), free-camera plans 5 000 (the navigation settings).
+    """
+    from lime_sim.planning.result import PlanningConfig
+
+    return PlanningConfig(base_iterations=5_000, arm_iterations=1_000, camera_iterations=5_000)
+
+
 class UnknownTargetError(ValueError):
     """The scan target is not an object of the scene (the message lists names and a "did you mean")."""
 
@@ -450,7 +465,7 @@ def scan_episode_config(scene: str = "studio", scene_seed: int = 0, target: str 
         metrics=[Component(name="path"), Component(name="planning"), Component(name="clearance")],
         stop=StopConfig(name="scan", max_steps=max(1, views - 1), budget=SCAN_COST_UNBOUNDED, stop_on_success=False),
         strategy=StrategyConfig(name=strategy, feasibility=True, max_attempts=4),
-        recorders=recorders,
+        recorders=recorders, planning=scan_planning(),
     )
 
 

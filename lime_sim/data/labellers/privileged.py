@@ -130,6 +130,7 @@ class PrivilegedLabeller:
         ("find", "object"): "{a} comes into view", ("explore", "behind"): "what is behind {a}",
         ("inspect", "closer"): "a closer view of {a}", ("inspect", "side"): "{a} seen from another side",
         ("inspect", "full"): "{a} fully in view", ("navigate", "object"): "{a} up close",
+        ("navigate", "route"): "the way to {a}",
         ("navigate", "room"): "{r} comes into view", ("explore", "room"): "more of {r}",
         ("explore", "up"): "the upper part of {a}", ("explore", "overview"): "a wider view of {r}",
         ("explore", "side"): "what is on the {s} side",
@@ -236,7 +237,11 @@ class PrivilegedLabeller:
 
         metas: list[dict] = []
 
+        route = ctx.extras.get("route_target")  # a walk_to clip's destination: its only navigate intent
+
         def add(kind, situation, ref=None, room="", side="", anchor="", category=None, n=k, inst=None):
+            if route is not None and kind == "navigate" and inst is not route:
+                return
             for t in make_intents(kind, situation, rng, n, ref=ref, room=room, side=side):
                 intents.append(Intention(text=t, kind=kind, anchor=anchor))
             specs.append({"kind": kind, "situation": situation, "ref": ref, "room": room, "side": side,
@@ -355,6 +360,11 @@ class PrivilegedLabeller:
         elif len(new) >= 2 and not room_changed:
             add("explore", "room", room=goal_room, anchor=goal_room)
 
+        if route is not None and not any(sp["kind"] == "navigate" for sp in specs):
+            # a step of the way to an object, in view or not: "go to <it>" asks for this next view
+            ref = self._referent(scene, route, T_g, rng)
+            add("navigate", "route", ref=ref, anchor=ref.canonical, category=route.category, inst=route)
+            clauses.append(f"the way to {ref.canonical}")
         info = mt != "stay" and bool(intents)
         if not info:
             intents, clauses = [], []

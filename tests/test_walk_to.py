@@ -1,0 +1,116 @@
+"""The walk-to clip: walk to an object from afar along the shortest walk, looking where it goes and turning to the
+object at the end; every pair of it says "go to <that object>", in view or not (navigation's repeated intent)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from lime_sim.data.labellers.base import PairContext
+from lime_sim.data.labellers.privileged import PrivilegedLabeller
+from lime_sim.data.mining import WALK_TO_MAX_GAP, select_pairs
+from lime_sim.data.pose import DisplacementFilter, pose_summary
+from lime_sim.data.trajectories import (
+    INTERACTIONS,
+    WALK_TO_MAX_FRAMES,
+    WALK_TO_RANGE,
+    WALK_TO_STEP,
+    Trajectory,
+    TrajectoryConfig,
+    _Nav,
+    walk_to,
+)
+from lime_sim.geometry.camera import Intrinsics
+from lime_sim.geometry.se3 import relative, wrap_angle, yaw_pitch_of
+
+INTR = Intrinsics.from_focal(192, 108, 300 * 192 / 640)
+
+
+@pytest.fixture(scope="module")
+def flat():
+    from lime_sim.world.generator import generate_apartment
+    from lime_sim.world.scene import build_scene
+
+    return build_scene(generate_apartment(1801, "apartment"))
+
+
+def _walks(scene, n_objects: int = 6, seeds: int = 3):
+    nav = _Nav(scene)
+    objs = [o for o in scene.objects if o.parent is None][:n_objects]
+    for inst in objs:
+        for seed in range(seeds):
+            Ts = walk_to(scene, nav, inst, np.random.default_rng(seed), TrajectoryConfig(), 9)
+            if Ts is not None:
+                yield inst, Ts
+
+
+def test_walk_to_follows_the_way_and_ends_facing_the_object(flat):
+    made = other_room = 0
+    for inst, Ts in _walks(flat):
+        made += 1
+        xy = Ts[:, :2, 3]
+        steps = np.linalg.norm(np.diff(xy, axis=0), axis=1)
+        assert len(Ts) <= WALK_TO_MAX_FRAMES
+        assert np.all(np.abs(steps - WALK_TO_STEP) < 0.02)  # evenly spaced along the walk
+        assert steps.sum() <= WALK_TO_RANGE[1] + 0.1
+        # free standing at every frame and the end near the object
+        assert (flat.occupancy().clearance(xy) > 0.2).all()
+        lo, hi = inst.aabb
+        gap = np.linalg.norm(np.maximum(0, np.maximum(lo[:2] - xy[-1], xy[-1] - hi[:2])))
+        assert gap <= 1.2 + WALK_TO_STEP + 0.05  # the stand-off (0.5–1.2 m) or the last whole step before it
+        # ends looking at the object, walks looking where it goes (not at the object) early on
+        yaws = np.array([yaw_pitch_of(T)[0] for T in Ts])
+        d = inst.center[:2] - xy[-1]
+        assert abs(np.degrees(wrap_angle(yaws[-1] - np.arctan2(d[1], d[0])))) < 10
+        head = np.arctan2(*(xy[2] - xy[0])[::-1])
+        assert abs(np.degrees(wrap_angle(yaws[1] - head))) < 35
+        r0, r1 = flat.room_of(xy[0]), flat.room_of(inst.center[:2])
+        other_room += int(r0 is not None and r1 is not None and r0.name != r1.name)
+    assert made >= 10
+    assert other_room >= made // 2  # from another room when one is reachable
+    assert "walk_to" in INTERACTIONS
+
+
+def test_walk_to_pairs_are_short_steps_and_arrivals():
+    Ts = np.stack([np.eye(4) for _ in range(20)])
+    Ts[:, 2, 3] = np.arange(20) * WALK_TO_STEP  # walking forward (OpenCV +z)
+    traj = Trajectory("interaction", "walk_to", Ts, INTR, target="x")
+    pairs = select_pairs(traj, np.ones(20, bool), DisplacementFilter(), 16, np.random.default_rng(0))
+    assert len(pairs) == 16
+    assert all(0 < j - i <= WALK_TO_MAX_GAP for i, j in pairs)
+    assert any(j == 19 for _, j in pairs)  # arrivals are always in
+    assert (0, 19) not in pairs  # never the whole walk in one step
+
+
+def test_every_walk_to_pair_asks_to_go_to_its_object_even_out_of_view(flat):
+    from lime_sim.world.backend import make_backend
+
+    lab = PrivilegedLabeller()
+    be = make_backend("pybullet", renderer="tiny")
+    be.load_scene(flat)
+    try:
+        named = unseen = 0
+        for inst, Ts in list(_walks(flat, n_objects=4, seeds=2))[:5]:
+            for i in range(0, len(Ts) - 3, 4):
+                Ta, Tb = Ts[i], Ts[i + 3]
+                fa, fb = be.render(INTR, Ta), be.render(INTR, Tb)
+                ctx = PairContext(fa.rgb, fb.rgb, Ta, Tb, INTR, pose_summary(relative(Ta, Tb)), fa.depth, fb.depth,
+                                  fa.seg, fb.seg, flat, extras={"route_target": inst})
+                label = lab.label(ctx, np.random.default_rng(i))
+                nav = [m for m in ctx.extras["intent_meta"] if m["kind"] == "navigate"]
+                if not label.info_gain_present:
+                    continue
+                assert len(nav) == 1 and nav[0]["target"]["id"] == inst.id  # only the walk's own object
+                named += 1
+                unseen += int(not nav[0]["target"]["visible"])
+                texts = [it.text for it in label.intentions if it.kind == "navigate"]
+                assert texts and all(inst.category in t or any(s in t for s in _synonyms(inst.category)) for t in texts)
+        assert named >= 8 and unseen >= 1
+    finally:
+        be.close()
+
+
+def _synonyms(category: str) -> tuple[str, ...]:
+    from lime_sim.world.assets import ASSETS
+
+    return ASSETS[category].synonyms if category in ASSETS else ()
