@@ -130,7 +130,7 @@ def _walled_grid(gap_m: float):
     occ[:, 0] = occ[:, -1] = True
     occ[:, 59:61] = True  # the dividing wall, 0.1 m thick
     if gap_m > 0:
-        n = int(round(gap_m / res))
+        n = round(gap_m / res)
         occ[40 - n // 2: 40 - n // 2 + n, 59:61] = False
     return OccupancyGrid(0.0, 0.0, res, occ)
 

@@ -26,6 +26,12 @@ class FetchMotion:
         self.base = BasePlanner(planning_occupancy(robot.scene, config), robot.footprint, config, obstacles,
                                 shapes=planning_shapes(robot.scene, config))
 
+    def goal_clear_of_others(self, start, goal) -> bool:
+        """A goal the base drives to must leave its footprint clear of the other robots (a head or torso move
+        keeps the stance it already has)."""
+        moved = np.hypot(goal.x - start.x, goal.y - start.y) > 0.02 or abs(float(wrap_angle(goal.yaw - start.yaw))) > np.deg2rad(2)
+        return not moved or self.base.clear_of_others(goal.x, goal.y, goal.yaw)
+
     def _blend(self, start, goal, s: float, x: float, y: float, yaw: float):
         st = start.copy()
         st.x, st.y, st.yaw = float(x), float(y), float(yaw)

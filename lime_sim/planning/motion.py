@@ -79,6 +79,12 @@ class LeggedArmMotion:
                                 shapes=planning_shapes(robot.scene, config))
         self.arm = ArmPlanner(robot, config)
 
+    def goal_clear_of_others(self, start, goal) -> bool:
+        """A goal the base walks to must leave its footprint clear of the other robots (a goal the arm or body
+        reaches from where the robot stands keeps the stance it already has)."""
+        moved = np.hypot(goal.x - start.x, goal.y - start.y) > 0.02 or abs(float(wrap_angle(goal.yaw - start.yaw))) > np.deg2rad(2)
+        return not moved or self.base.clear_of_others(goal.x, goal.y, goal.yaw)
+
     def _arm_states(self, body, path: np.ndarray) -> list:
         out = []
         for q in checks.densify_joints(path, self.cfg.exec_arm_step_rad)[1:]:
@@ -193,6 +199,10 @@ class FreeCameraMotion:
         self.cfg = config
         self.planner = CameraPlanner(robot.scene, config.model_copy(update={"camera_clearance_m": min(config.camera_clearance_m, robot.clearance)}),
                                      obstacles=obstacles)
+
+    def goal_clear_of_others(self, start, goal) -> bool:
+        """The camera's goal lies outside the other robots' floor rectangles (or above their tops)."""
+        return self.planner._robots_free(np.asarray(goal)[:3, 3])
 
     def plan(self, start, goal, seed: int = 0) -> MotionPlan:
         mp = MotionPlan("ok", [])

@@ -101,6 +101,11 @@ class BasePlanner:
     def _robots_free(self, x: float, y: float, yaw: float, margin: float) -> bool:
         return self.obstacles is None or self.obstacles.free(x, y, yaw, self.L + margin, self.W + margin)
 
+    def clear_of_others(self, x: float, y: float, yaw: float) -> bool:
+        """The footprint at (x, y, yaw), inflated by the planner's margin, overlaps no other robot (body, reserved
+        path, arm's reach): the goal test :meth:`plan` makes besides the grid's (True when alone)."""
+        return self._robots_free(x, y, yaw, self.cfg.base_margin_m)
+
     def _search(self, start, goal, seed: int, margin: float) -> tuple[str, np.ndarray | None, dict]:
         """One seeded OMPL search with a fresh ``SimpleSetup``: (status, (N, 3) path or None, info)."""
         ob, og, _ = ompl_modules()

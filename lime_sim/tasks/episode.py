@@ -142,7 +142,11 @@ class RobotLoop:
         self.stop = C.build(C.STOP_RULES, st.name, {"max_steps": st.max_steps, "budget": st.budget,
                                                     "stop_on_success": st.stop_on_success, "honour_policy_stop": st.honour_policy_stop})
         sc = cfg.strategy
-        self.strategy = make_strategy(sc.name, feasibility=sc.feasibility, solve=lambda T: robot.solve(T, hint=robot.state),
+        from lime_sim.tasks.planning_bridge import clear_of_others
+
+        # in a multi-robot scene a goal stance inside another robot is no more feasible than one inside a wall
+        self.strategy = make_strategy(sc.name, feasibility=sc.feasibility,
+                                      solve=lambda T: clear_of_others(ctx, robot.solve(T, hint=robot.state), cfg.planning),
                                       fallback=sc.fallback, limit=sc.max_attempts, **sc.params)
         self.progress = progress
         self.done = False

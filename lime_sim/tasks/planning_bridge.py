@@ -7,6 +7,25 @@ import time
 from lime_sim.planning import motion_planner
 
 
+def clear_of_others(ctx, sol, planning):
+    """``sol`` as the feasibility filter should see it in a multi-robot scene: a goal whose stance overlaps another
+    robot (its body, reserved path or arm's reach) is not collision-free — the base planner would refuse it
+    (``invalid_goal``), so the filter passes over it to a sample the robot can walk to. Alone: ``sol`` unchanged."""
+    import dataclasses
+
+    obstacles = ctx.obstacles
+    if obstacles is None or not sol.collision_free:
+        return sol
+    obs = obstacles() if callable(obstacles) else obstacles
+    if obs is None or not len(obs):
+        return sol
+    robot = ctx.robot
+    if motion_planner(robot, planning, obstacles=obs).goal_clear_of_others(robot.state, sol.state):
+        return sol
+    return dataclasses.replace(sol, collision_free=False,
+                               reason=(sol.reason + "; " if sol.reason else "") + "the stance overlaps another robot")
+
+
 def plan_to(ctx, choice, cfg, seed: int):
     """Returns (attempt record, MotionPlan or None, Solution or None, solve ms)."""
     robot = ctx.robot
