@@ -5,6 +5,7 @@
 # chosen on val (NOISE_SCALE, 0.3)), then (v6) ~7 min of mining the supplementary views and a third stage
 # of STEPS3 (1500) steps, ~17 min: 19 + 7 + 69 + 20 + 17 = ~132 min measured; v7 (the default) adds ~9 min of mining the
 # search clips and its stage 3 reads the three datasets (18.6 min measured, beside other jobs): ~142 min.
+# RECIPE=v8 adds a fourth stage (walks to objects, below): ~20 + ~19 min more, ~181 min in all.
 # v3 (grounded LIME): 256×144 frames with per-intent captions and start-frame target metadata, the
 # space-to-depth stem with intent FiLM and a target pointer (training-time grounding losses, weight 0.5),
 # gain input noise 0.1, subword tokenizer fallback.
@@ -18,6 +19,12 @@
 # always to the left, until it is centred; 600 further train scenes and 40 val scenes, SEARCH_DATA), read by stage 3 beside
 # the other two. One turning direction is a convention a memoryless searcher can learn: left and right turns average to
 # standing still under the mean of the samples.
+# RECIPE=v8 (session 10): v7 plus a dataset of walks to objects (`mine --activities walk_to --tours 0 --interactions 4
+# --kinds navigate`: from another room along the shortest walk to an object, every pair asking "go to <it>" whether it
+# is in view or not, half the walks starting with the gaze down or to a side; 500 further train scenes, 40 val scenes,
+# WALK_DATA), and a fourth stage of STEPS4 (1500) steps at lr 3e-4 from stage 3 on the walks plus a replay of the
+# v7 mix (the first 150 scenes of each of the three datasets, mined again with their own commands into REPLAY_DATA:
+# a 150-scene mine balances its examples on its own, so it is not a slice of the 500/600-scene datasets).
 # RECIPE=v6 (lime-small-v6, the default of session 7): the v5 run (stages 1 and 2), then a supplementary dataset of views from above and from behind
 # (`mine --activities look_down,walk_behind,look_down,walk_behind,approach --tours 0 --kinds inspect,explore,navigate`:
 # the kinds those clips are about, not the incidental "find" pairs of walking round an object; on 600 further train scenes and
@@ -26,8 +33,8 @@
 # Environment: DATA (default /work/data/lime-v3), TRAIN_SCENES (500), VAL_SCENES (40),
 # WORKERS (2), STEPS (3600), MAX_MINUTES (110, a cap), THREADS (2), CKPT (runs/lime-small), SHIP (lime_sim/checkpoints/lime-small;
 # empty = do not ship),
-# RECIPE (v7 | v6 | v5 | v3 | v4), STEPS2 (v5, v6, v7: 1500), STEPS3 (v6, v7: 1500), EXTRA_DATA (v6, v7: /work/data/lime-v6),
-# SEARCH_DATA (v7: /work/data/lime-v7), NOISE_SCALE (v5: 0.3), MIRROR (v4: 0.5), SKIP_MINE (1 = use the mined folders as they are), TIMINGS (DATA/timings.json), EXTRA (more `train` flags).
+# RECIPE (v8 | v7 | v6 | v5 | v3 | v4), STEPS2 (v5-v8: 1500), STEPS3 (v6-v8: 1500), STEPS4 (v8: 1500), EXTRA_DATA (v6-v8:
+# /work/data/lime-v6), SEARCH_DATA (v7, v8: /work/data/lime-v7), WALK_DATA (v8: /work/data/lime-v8w), REPLAY_DATA (v8: /work/data/lime-v8r), NOISE_SCALE (v5: 0.3), MIRROR (v4: 0.5), SKIP_MINE (1 = use the mined folders as they are), TIMINGS (DATA/timings.json), EXTRA (more `train` flags).
 # The run deviates from the paper in one flag, --pose-grad: the pose loss also trains the small backbone,
 # which has no pretrained features (the paper detaches the hidden states from the pose loss; with this
 # from-scratch backbone that left the pose head weak, see TRAINING_REPORT.md).
@@ -64,7 +71,12 @@ case "$RECIPE" in
       CKPT2=${CKPT2:-runs/lime-v5}; CKPT=${CKPT1:-runs/lime-v3}; STEPS2=${STEPS2:-1500}
       CKPT3=${CKPT3:-runs/lime-v7}; STEPS3=${STEPS3:-1500}; EXTRA_DATA=${EXTRA_DATA:-/work/data/lime-v6}
       SEARCH_DATA=${SEARCH_DATA:-/work/data/lime-v7} ;;
-  *) echo "RECIPE must be v3, v4, v5, v6 or v7, got $RECIPE" >&2; exit 2 ;;
+  v8) RECIPE_FLAGS="--mirror 0 --no-global-pointer"; STEPS=${STEPS:-3600}
+      CKPT2=${CKPT2:-runs/lime-v5}; CKPT=${CKPT1:-runs/lime-v3}; STEPS2=${STEPS2:-1500}
+      CKPT3=${CKPT3:-runs/lime-v7}; STEPS3=${STEPS3:-1500}; EXTRA_DATA=${EXTRA_DATA:-/work/data/lime-v6}
+      SEARCH_DATA=${SEARCH_DATA:-/work/data/lime-v7}; CKPT4=${CKPT4:-runs/lime-v8}; STEPS4=${STEPS4:-1500}
+      WALK_DATA=${WALK_DATA:-/work/data/lime-v8w}; REPLAY_DATA=${REPLAY_DATA:-/work/data/lime-v8r} ;;
+  *) echo "RECIPE must be v3, v4, v5, v6, v7 or v8, got $RECIPE" >&2; exit 2 ;;
 esac
 STEPS=${STEPS:-3600}  # v3: 2.4 passes over the ~47k balanced examples (batch 32)
 MAX_MINUTES=${MAX_MINUTES:-110}
@@ -93,7 +105,7 @@ t=$(stamp)
 $PY -m lime_sim.cli.main mine --split val --scenes "$VAL_SCENES" --workers "$WORKERS" --out "$DATA/val"
 record mine_val $(( $(stamp) - t ))
 fi
-if { [ "$RECIPE" = v6 ] || [ "$RECIPE" = v7 ]; } && [ -z "${SKIP_MINE:-}" ]; then  # the supplementary views from above and from behind
+if { [ "$RECIPE" = v6 ] || [ "$RECIPE" = v7 ] || [ "$RECIPE" = v8 ]; } && [ -z "${SKIP_MINE:-}" ]; then  # the supplementary views from above and from behind
   ACTS=look_down,walk_behind,look_down,walk_behind,approach
   t=$(stamp)
   $PY -m lime_sim.cli.main mine --split train --offset 500 --scenes 600 --tours 0 --interactions 6 --activities $ACTS \
@@ -102,13 +114,31 @@ if { [ "$RECIPE" = v6 ] || [ "$RECIPE" = v7 ]; } && [ -z "${SKIP_MINE:-}" ]; the
       --seed 1 --kinds inspect,explore,navigate --workers "$WORKERS" --out "$EXTRA_DATA/val-extra"
   record mine_extra $(( $(stamp) - t ))
 fi
-if [ "$RECIPE" = v7 ] && [ -z "${SKIP_MINE:-}" ]; then  # the search clips: look round the room, always turning left
+if { [ "$RECIPE" = v7 ] || [ "$RECIPE" = v8 ]; } && [ -z "${SKIP_MINE:-}" ]; then  # the search clips: look round the room, always turning left
   t=$(stamp)
   $PY -m lime_sim.cli.main mine --split train --offset 1100 --scenes 600 --tours 0 --interactions 6 --activities look_around \
       --seed 2 --kinds find --workers "$WORKERS" --out "$SEARCH_DATA/train-search"
   $PY -m lime_sim.cli.main mine --split val --offset 200 --scenes 40 --tours 0 --interactions 6 --activities look_around \
       --seed 2 --kinds find --workers "$WORKERS" --out "$SEARCH_DATA/val-search"
   record mine_search $(( $(stamp) - t ))
+fi
+
+if [ "$RECIPE" = v8 ] && [ -z "${SKIP_MINE:-}" ]; then  # the walks to objects, and the replay of the v7 mix
+  t=$(stamp)
+  $PY -m lime_sim.cli.main mine --split train --offset 1800 --scenes 500 --tours 0 --interactions 4 --activities walk_to \
+      --seed 3 --kinds navigate --workers "$WORKERS" --out "$WALK_DATA/train-walk"
+  $PY -m lime_sim.cli.main mine --split val --offset 300 --scenes 40 --tours 0 --interactions 4 --activities walk_to \
+      --seed 3 --kinds navigate --workers "$WORKERS" --out "$WALK_DATA/val-walk"
+  record mine_walk $(( $(stamp) - t ))
+  t=$(stamp)
+  $PY -m lime_sim.cli.main mine --split train --scenes 150 --workers "$WORKERS" --out "$REPLAY_DATA/train-base"
+  $PY -m lime_sim.cli.main mine --split val --scenes 20 --workers "$WORKERS" --out "$REPLAY_DATA/val-base"
+  $PY -m lime_sim.cli.main mine --split train --offset 500 --scenes 150 --tours 0 --interactions 6 \
+      --activities look_down,walk_behind,look_down,walk_behind,approach --seed 1 --kinds inspect,explore,navigate \
+      --workers "$WORKERS" --out "$REPLAY_DATA/train-extra"
+  $PY -m lime_sim.cli.main mine --split train --offset 1100 --scenes 150 --tours 0 --interactions 6 --activities look_around \
+      --seed 2 --kinds find --workers "$WORKERS" --out "$REPLAY_DATA/train-search"
+  record mine_replay $(( $(stamp) - t ))
 fi
 
 if [ -n "${WAIT_FOR:-}" ]; then  # optional gate (a file whose presence starts training)
@@ -123,7 +153,7 @@ $PY -m lime_sim.cli.main train --data "$DATA/train" --val-data "$DATA/val" --out
     --gain-noise "${GAIN_NOISE:-0.1}" $RECIPE_FLAGS ${EXTRA:-} $RESUME
 record train $(( $(stamp) - t ))
 FINAL="$CKPT"
-if [ "$RECIPE" = v5 ] || [ "$RECIPE" = v6 ] || [ "$RECIPE" = v7 ]; then  # stage 2: the pointer frame, warm-started from stage 1
+if [ "$RECIPE" = v5 ] || [ "$RECIPE" = v6 ] || [ "$RECIPE" = v7 ] || [ "$RECIPE" = v8 ]; then  # stage 2: the pointer frame, warm-started from stage 1
   t=$(stamp)
   RESUME2=""
   [ -f "$CKPT2/train_state/state.json" ] && RESUME2="--resume"
@@ -137,10 +167,10 @@ if [ "$RECIPE" = v5 ] || [ "$RECIPE" = v6 ] || [ "$RECIPE" = v7 ]; then  # stage
   FINAL="$CKPT2"
 fi
 S3DATA="$DATA/train,$EXTRA_DATA/train-extra"; S3VAL="$DATA/val,$EXTRA_DATA/val-extra"
-if [ "$RECIPE" = v7 ]; then
+if [ "$RECIPE" = v7 ] || [ "$RECIPE" = v8 ]; then
   S3DATA="$S3DATA,$SEARCH_DATA/train-search"; S3VAL="$S3VAL,$SEARCH_DATA/val-search"
 fi
-if [ "$RECIPE" = v6 ] || [ "$RECIPE" = v7 ]; then  # stage 3: the standard and the supplementary data together, from stage 2
+if [ "$RECIPE" = v6 ] || [ "$RECIPE" = v7 ] || [ "$RECIPE" = v8 ]; then  # stage 3: the standard and the supplementary data together, from stage 2
   t=$(stamp)
   RESUME3=""
   [ -f "$CKPT3/train_state/state.json" ] && RESUME3="--resume"
@@ -151,6 +181,20 @@ if [ "$RECIPE" = v6 ] || [ "$RECIPE" = v7 ]; then  # stage 3: the standard and t
   $PY -m lime_sim.cli.main policy sampling "$CKPT3" --noise-scale "${NOISE_SCALE:-0.3}" \
       --why "${NOISE_WHY:-chosen on val (lime-bench-v2-val and the val probe) for v5, kept for v6 and v7; see TRAINING_REPORT.md}"
   FINAL="$CKPT3"
+fi
+if [ "$RECIPE" = v8 ]; then  # stage 4: the walks to objects with the replay of the v7 mix, from stage 3
+  S4DATA="$WALK_DATA/train-walk,$REPLAY_DATA/train-base,$REPLAY_DATA/train-extra,$REPLAY_DATA/train-search"
+  S4VAL="$WALK_DATA/val-walk,$REPLAY_DATA/val-base"
+  t=$(stamp)
+  RESUME4=""
+  [ -f "$CKPT4/train_state/state.json" ] && RESUME4="--resume"
+  $PY -m lime_sim.cli.main train --data "$S4DATA" --val-data "$S4VAL" \
+      --out "$CKPT4" --init-from "$CKPT3" --steps "$STEPS4" --max-minutes "$MAX_MINUTES" --lr 3e-4 --threads "$THREADS" \
+      --noise-draws "${NOISE_DRAWS:-4}" --pose-grad --gain-noise "${GAIN_NOISE:-0.1}" --pointer-frame ${EXTRA:-} $RESUME4
+  record train_stage4 $(( $(stamp) - t ))
+  $PY -m lime_sim.cli.main policy sampling "$CKPT4" --noise-scale "${NOISE_SCALE:-0.3}" \
+      --why "${NOISE_WHY:-chosen on val (lime-bench-v2-val and the val probe) for v5, kept for v6 to v8; see TRAINING_REPORT.md}"
+  FINAL="$CKPT4"
 fi
 [ -z "$SHIP" ] && { echo "trained: $CKPT (SHIP empty: not shipped)"; exit 0; }
 
@@ -164,8 +208,10 @@ cp "$FINAL/probe.json" "$SHIP/probe.json"
 PREV=""
 [ "$FINAL" != "$CKPT" ] && PREV="--previous $CKPT"
 { [ "$RECIPE" = v6 ] || [ "$RECIPE" = v7 ]; } && PREV="--previous $CKPT --previous $CKPT2"
+[ "$RECIPE" = v8 ] && PREV="--previous $CKPT --previous $CKPT2 --previous $CKPT3"
 RDATA="$DATA/train"; RVAL="$DATA/val"
 { [ "$RECIPE" = v6 ] || [ "$RECIPE" = v7 ]; } && RDATA="$S3DATA" && RVAL="$S3VAL"
+[ "$RECIPE" = v8 ] && RDATA="$S4DATA" && RVAL="$S4VAL"
 $PY -m lime_sim.cli.main train-report "$FINAL" --data "$RDATA" --val-data "$RVAL" \
     --timings "$TIMINGS" --out "$SHIP/TRAINING_REPORT.md" $PREV
 echo "shipped: $SHIP"

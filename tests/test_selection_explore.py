@@ -61,3 +61,28 @@ def test_look_then_mean_turns_to_the_heading_not_looked_in_yet():
 
     with pytest.raises(ValueError, match="away"):
         ExploreThenMean(away="sideways")
+
+
+def _pitched(x, y, pitch_deg):
+    return camera_pose([x, y, 1.5], yaw=0.0, pitch=np.deg2rad(pitch_deg))
+
+
+def test_level_then_mean_averages_only_the_level_gazes_while_the_target_is_out_of_view():
+    from lime_sim.selection.explore import _pitch
+
+    S = np.stack([_pitched(1.0, 0.0, -5), _pitched(1.2, 0.2, -10), _pitched(0.3, 0.0, -60), _pitched(0.2, 0.1, -70)])
+    out = make_strategy("level_then_mean").rank(S, _ctx([cam(0, 0)], {"pointer": {"not_in_view": 0.9}}))
+    want = make_strategy("mean").rank(S[:2], _ctx([cam(0, 0)]))[0].T_world_target
+    assert out[0].index is None and "2 of 4 samples within 25° of level" in out[0].reason
+    np.testing.assert_allclose(out[0].T_world_target, want)
+    assert abs(np.degrees(_pitch(out[0].T_world_target))) < 25
+    assert [c.index for c in out[-2:]] == [2, 3]  # the floor-gazing samples last, the least tilted first
+    # nothing level: the most level sample first
+    low = np.stack([_pitched(0.3, 0.0, -70), _pitched(0.5, 0.0, -40), _pitched(0.2, 0.1, -60)])
+    r = make_strategy("level_then_mean").rank(low, _ctx([cam(0, 0)], {"pointer": {"not_in_view": 0.9}}))
+    assert [c.index for c in r] == [1, 2, 0] and "no sample within 25°" in r[0].reason
+    # the target in view: the paper's mean of all samples
+    seen = make_strategy("level_then_mean").rank(S, _ctx([cam(0, 0)], {"pointer": {"not_in_view": 0.1}}))
+    np.testing.assert_allclose(seen[0].T_world_target, make_strategy("mean").rank(S, _ctx([cam(0, 0)]))[0].T_world_target)
+    with pytest.raises(ValueError, match="level_deg"):
+        make_strategy("level_then_mean", level_deg=0.0)

@@ -12,6 +12,7 @@ from lime_sim.data.mining import WALK_TO_MAX_GAP, select_pairs
 from lime_sim.data.pose import DisplacementFilter, pose_summary
 from lime_sim.data.trajectories import (
     INTERACTIONS,
+    WALK_TO_GAZE_BACK_FRAMES,
     WALK_TO_MAX_FRAMES,
     WALK_TO_RANGE,
     WALK_TO_STEP,
@@ -45,7 +46,7 @@ def _walks(scene, n_objects: int = 6, seeds: int = 3):
 
 
 def test_walk_to_follows_the_way_and_ends_facing_the_object(flat):
-    made = other_room = 0
+    made = other_room = down = 0
     for inst, Ts in _walks(flat):
         made += 1
         xy = Ts[:, :2, 3]
@@ -62,12 +63,18 @@ def test_walk_to_follows_the_way_and_ends_facing_the_object(flat):
         yaws = np.array([yaw_pitch_of(T)[0] for T in Ts])
         d = inst.center[:2] - xy[-1]
         assert abs(np.degrees(wrap_angle(yaws[-1] - np.arctan2(d[1], d[0])))) < 10
-        head = np.arctan2(*(xy[2] - xy[0])[::-1])
-        assert abs(np.degrees(wrap_angle(yaws[1] - head))) < 35
+        k = WALK_TO_GAZE_BACK_FRAMES
+        if len(Ts) > k + 3:  # once the gaze is back (k frames), it looks along the way
+            head = np.arctan2(*(xy[k + 2] - xy[k])[::-1])
+            assert abs(np.degrees(wrap_angle(yaws[k + 1] - head))) < 35
+            pitches = np.array([yaw_pitch_of(T)[1] for T in Ts])
+            assert np.degrees(pitches[k]) > -20  # about level again
+            down += int(np.degrees(pitches[0]) < -14)
         r0, r1 = flat.room_of(xy[0]), flat.room_of(inst.center[:2])
         other_room += int(r0 is not None and r1 is not None and r0.name != r1.name)
     assert made >= 10
     assert other_room >= made // 2  # from another room when one is reachable
+    assert made // 5 <= down <= made - made // 5  # some start with the gaze down (WALK_TO_GAZE_OFF_P), most not all
     assert "walk_to" in INTERACTIONS
 
 
@@ -79,6 +86,7 @@ def test_walk_to_pairs_are_short_steps_and_arrivals():
     assert len(pairs) == 16
     assert all(0 < j - i <= WALK_TO_MAX_GAP for i, j in pairs)
     assert any(j == 19 for _, j in pairs)  # arrivals are always in
+    assert any(i == 0 for i, _ in pairs)  # and the first steps (a gaze brought back to the way)
     assert (0, 19) not in pairs  # never the whole walk in one step
 
 

@@ -93,12 +93,15 @@ def select_pairs(traj: Trajectory, valid: np.ndarray, flt: DisplacementFilter, n
     cands = [(i, j) for i in range(N) for j in range(i + 1, N)
              if valid[i] and valid[j] and flt.accepts(relative(traj.T_world_cam[i], traj.T_world_cam[j]))]
     out: list[tuple[int, int]] = []
-    if traj.activity == "walk_to":  # the next metre or two of a long walk; and every start near the end to the end
+    if traj.activity == "walk_to":  # the next metre or two of a long walk: arrivals and the first steps always in
         cands = [(i, j) for i, j in cands if j - i <= WALK_TO_MAX_GAP]
         ends = [c for c in cands if c[1] == N - 1]
-        for e in [ends[int(i)] for i in rng.permutation(len(ends))[: max(1, n // 4)]]:
-            out.append(e)
-            cands.remove(e)
+        firsts = [c for c in cands if c[0] == 0 and c[1] != N - 1]
+        for pool in (ends, firsts):
+            for e in [pool[int(i)] for i in rng.permutation(len(pool))[: max(1, n // 4)]]:
+                if e in cands:
+                    out.append(e)
+                    cands.remove(e)
     elif traj.source == "interaction" and (0, N - 1) in cands:
         out.append((0, N - 1))
         cands.remove((0, N - 1))

@@ -527,6 +527,10 @@ WALK_TO_STEP = 0.35
 WALK_TO_MAX_FRAMES = 28
 #: the shortest walks (metres) :func:`walk_to` starts from: the mid distances of the navigation task
 WALK_TO_RANGE = (2.5, 9.5)
+#: the share of walks that start with the gaze off the way (down, or down and to a side) and the frames it
+#: takes to bring it back
+WALK_TO_GAZE_OFF_P = 0.5
+WALK_TO_GAZE_BACK_FRAMES = 3
 
 
 def walk_to(scene, nav, inst, rng, cfg, n) -> np.ndarray | None:
@@ -537,7 +541,8 @@ def walk_to(scene, nav, inst, rng, cfg, n) -> np.ndarray | None:
     The clip is the supervision of repeated "go to the <object>" steps whose object is not in view yet (the
     labeller names the clip's object for every pair, :class:`~lime_sim.data.labellers.privileged.PrivilegedLabeller`):
     what the next metre of the way to it looks like from here. Frames every :data:`WALK_TO_STEP` m (``n`` is not
-    used: the walk's length sets the count, at most :data:`WALK_TO_MAX_FRAMES`, the far end cut).
+    used: the walk's length sets the count, at most :data:`WALK_TO_MAX_FRAMES`, the far end cut). A share
+    (:data:`WALK_TO_GAZE_OFF_P`) starts with the gaze down or to a side and brings it back to the way.
     """
     goal = _stand_near(nav, inst, rng, (0.5, 1.2), min_clear=0.35)
     if goal is None:
@@ -580,6 +585,16 @@ def walk_to(scene, nav, inst, rng, cfg, n) -> np.ndarray | None:
     yaw = (1 - s) * (heading + _smooth_noise(rng, m, np.deg2rad(rng.uniform(5, 15)))) + s * yaw_t
     p0 = np.deg2rad(rng.uniform(-12, 0)) + _smooth_noise(rng, m, np.deg2rad(4))
     pitch = (1 - s) * p0 + s * np.clip(pitch_t, np.deg2rad(-40), np.deg2rad(5))
+    # half the walks start with the gaze elsewhere — down at the floor or a table, or off to a side — and raise
+    # or turn it back to the way over the first metre: where a robot that just looked at something stands when
+    # it is asked again to go to the object (without these starts, repeated steps let the gaze sink to the floor)
+    if rng.random() < WALK_TO_GAZE_OFF_P:
+        k = min(WALK_TO_GAZE_BACK_FRAMES, m - 1)
+        r = np.zeros(m)
+        r[: k + 1] = 0.5 + 0.5 * np.cos(np.pi * np.arange(k + 1) / k)  # 1 at the start, 0 after k frames
+        pitch = pitch + r * np.deg2rad(rng.uniform(-50, -15))
+        if rng.random() < 0.5:
+            yaw = yaw + r * np.deg2rad(rng.choice([-1, 1]) * rng.uniform(20, 60))
     return _poses(eyes, yaw, pitch)
 
 
@@ -661,6 +676,8 @@ __all__ = [
     "ACTIVITIES",
     "SEARCH_TURN_SIGN",
     "SOURCES",
+    "WALK_TO_GAZE_BACK_FRAMES",
+    "WALK_TO_GAZE_OFF_P",
     "WALK_TO_MAX_FRAMES",
     "WALK_TO_RANGE",
     "WALK_TO_STEP",

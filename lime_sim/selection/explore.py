@@ -10,6 +10,11 @@ the camera poses the robot has visited (``SelectionContext.visited``, its own tr
   sample farther from the current camera), then their mean;
 * **target in view**: the paper's mean (then the samples nearest it), as in :class:`~.strategies.Mean`.
 
+``level_then_mean`` keeps no memory: with the target out of view it takes the paper's mean of the samples whose
+gaze stays within ``level_deg`` (25°) of the horizon. A far object is found by looking ahead; without the rule,
+repeated steps each tilting the camera a little down left the robot staring at the floor (on 30 val episodes the
+camera looked a median 43° down from the fourth step on, and the samples then moved 0.4 m).
+
 ``look_then_mean`` is the same rule with a different memory for the "not in view" case: the sample whose
 *heading* (the horizontal direction the camera looks) is farthest from every heading the robot has already
 looked in (ties: the shorter move), i.e. look somewhere new before walking somewhere new — what a person does
@@ -43,12 +48,16 @@ class ExploreThenMean:
     agree_m: float = 0.35  # without a pointer: mean distance of the samples' camera centres to their mean
     s_t: float = 0.5
     s_theta: float = float(np.pi / 4)
-    #: memory of the "not in view" case: "place" (camera centres visited) or "heading" (directions looked in)
+    #: memory of the "not in view" case: "place" (camera centres visited), "heading" (directions looked in) or
+    #: "level" (no memory: the samples whose gaze stays within ``level_deg`` of the horizon)
     away: str = "place"
+    level_deg: float = 25.0
 
     def __post_init__(self) -> None:
-        if self.away not in ("place", "heading"):
-            raise ValueError(f"{self.name}: away must be 'place' or 'heading', got {self.away!r}")
+        if self.away not in ("place", "heading", "level"):
+            raise ValueError(f"{self.name}: away must be 'place', 'heading' or 'level', got {self.away!r}")
+        if not (np.isfinite(self.level_deg) and 0 < self.level_deg <= 90):
+            raise ValueError(f"{self.name}: level_deg must be in (0, 90], got {self.level_deg}")
         if not 0.0 <= self.in_view_below <= 1.0:
             raise ValueError(f"explore_then_mean: in_view_below must be in [0, 1], got {self.in_view_below}")
         if not (np.isfinite(self.agree_m) and self.agree_m >= 0):
@@ -73,6 +82,8 @@ class ExploreThenMean:
             return out
         P = np.asarray(T_world_samples)[:, :3, 3]
         ahead = np.linalg.norm(P[:, :2] - np.asarray(ctx.T_world_cam)[:2, 3], axis=1)
+        if self.away == "level":
+            return self._level(np.asarray(T_world_samples), why)
         if self.away == "heading":
             Vh = [np.asarray(v) for v in ctx.visited] or [np.asarray(ctx.T_world_cam)]
             hv = np.array([_heading(v) for v in Vh])
@@ -92,6 +103,32 @@ class ExploreThenMean:
         return out
 
 
+    def _level(self, T_world_samples: np.ndarray, why: str) -> list[Choice]:
+        """Target out of view: the mean of the samples whose gaze stays within ``level_deg`` of the horizon (a
+        far object is found by looking ahead, not at the floor; repeated steps otherwise let the gaze sink), then
+        those samples nearest it; none level: the samples, most level first."""
+        tilt = np.degrees(np.abs([_pitch(T) for T in T_world_samples]))
+        level = [i for i in range(len(tilt)) if tilt[i] <= self.level_deg]
+        if not level:
+            order = sorted(range(len(tilt)), key=lambda i: (round(float(tilt[i]), 6), i))
+            return [Choice(T_world_samples[i].copy(), i, f"exploring ({why}): no sample within {self.level_deg:.0f}° of "
+                           f"level; gaze {tilt[i]:.0f}° off" + ("" if k == 0 else f" (fallback #{k})"), -float(tilt[i]))
+                    for k, i in enumerate(order)]
+        out = Mean(s_t=self.s_t, s_theta=self.s_theta).rank(T_world_samples[level], SelectionContext(np.eye(4)))
+        for c in out:
+            c.index = None if c.index is None else level[c.index]
+            c.reason = f"exploring ({why}): {len(level)} of {len(tilt)} samples within {self.level_deg:.0f}° of level: {c.reason}"
+        rest = sorted((i for i in range(len(tilt)) if i not in level), key=lambda i: (round(float(tilt[i]), 6), i))
+        out += [Choice(T_world_samples[i].copy(), i, f"exploring ({why}): gaze {tilt[i]:.0f}° off level (fallback)",
+                       -float(tilt[i])) for i in rest]
+        return out
+
+
+def _pitch(T_world_cam: np.ndarray) -> float:
+    """Elevation of the camera's optical axis above the floor plane (z up; negative: looking down)."""
+    return float(np.arcsin(np.clip(np.asarray(T_world_cam)[2, 2], -1.0, 1.0)))
+
+
 def _heading(T_world_cam: np.ndarray) -> float:
     """World yaw of the camera's optical axis projected on the floor (z up)."""
     f = np.asarray(T_world_cam)[:3, 2]
@@ -107,4 +144,13 @@ class LookThenMean(ExploreThenMean):
     away: str = "heading"
 
 
-__all__ = ["ExploreThenMean", "LookThenMean"]
+@STRATEGIES.register("level_then_mean")
+@dataclass
+class LevelThenMean(ExploreThenMean):
+    """The mean of LIME's level-gazing samples until the target is in view, then the mean of all."""
+
+    name: str = "level_then_mean"
+    away: str = "level"
+
+
+__all__ = ["ExploreThenMean", "LevelThenMean", "LookThenMean"]
