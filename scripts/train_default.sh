@@ -19,7 +19,7 @@
 # always to the left, until it is centred; 600 further train scenes and 40 val scenes, SEARCH_DATA), read by stage 3 beside
 # the other two. One turning direction is a convention a memoryless searcher can learn: left and right turns average to
 # standing still under the mean of the samples.
-# RECIPE=v8 (session 10): v7 plus a dataset of walks to objects (`mine --activities walk_to --tours 0 --interactions 4
+# RECIPE=v8 (lime-small-v8, session 10; the navigation checkpoint, not the default): v7 plus a dataset of walks to objects (`mine --activities walk_to --tours 0 --interactions 4
 # --kinds navigate`: from another room along the shortest walk to an object, every pair asking "go to <it>" whether it
 # is in view or not, half the walks starting with the gaze down or to a side; 500 further train scenes, 40 val scenes,
 # WALK_DATA), and a fourth stage of STEPS4 (1500) steps at lr 3e-4 from stage 3 on the walks plus a replay of the
@@ -75,7 +75,8 @@ case "$RECIPE" in
       CKPT2=${CKPT2:-runs/lime-v5}; CKPT=${CKPT1:-runs/lime-v3}; STEPS2=${STEPS2:-1500}
       CKPT3=${CKPT3:-runs/lime-v7}; STEPS3=${STEPS3:-1500}; EXTRA_DATA=${EXTRA_DATA:-/work/data/lime-v6}
       SEARCH_DATA=${SEARCH_DATA:-/work/data/lime-v7}; CKPT4=${CKPT4:-runs/lime-v8}; STEPS4=${STEPS4:-1500}
-      WALK_DATA=${WALK_DATA:-/work/data/lime-v8w}; REPLAY_DATA=${REPLAY_DATA:-/work/data/lime-v8r} ;;
+      WALK_DATA=${WALK_DATA:-/work/data/lime-v8w}; REPLAY_DATA=${REPLAY_DATA:-/work/data/lime-v8r}
+      SHIP=${SHIP-lime_sim/checkpoints/lime-small-v8} ;;
   *) echo "RECIPE must be v3, v4, v5, v6, v7 or v8, got $RECIPE" >&2; exit 2 ;;
 esac
 STEPS=${STEPS:-3600}  # v3: 2.4 passes over the ~47k balanced examples (batch 32)
