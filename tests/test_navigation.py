@@ -303,6 +303,7 @@ def test_cli_navigation_table_resumes_per_policy(tmp_path, monkeypatch):
     (["--scene", "two_rooms", "--target", "silver fridge", "--robot", "fetsh"], "--robot", "did you mean 'fetch'?"),
     (["--scene", "tworooms", "--target", "silver fridge"], "--scene", "did you mean 'two_rooms'?"),
     (["--resume", "no/such/folder"], "--resume", "neither a navigation table"),
+    (["--episodes", "3", "--split", "bench"], "--split", "test or val split"),
 ])
 def test_cli_navigate_bad_input_is_a_usage_error(args, hint, msg, tmp_path):
     res = _cli(["navigate", *args, "--out", str(tmp_path / "never")])
@@ -344,3 +345,18 @@ def test_demo_navigate_says_truthfully_whether_lime_reached_the_fridge(tmp_path)
         assert said or "lime did not reach the silver fridge" in _flat(res.output)
         if name == "v5":
             assert rec["success"] is True, res.output
+
+
+def test_val_episodes_are_other_scenes_than_the_test_episodes():
+    """Strategies and checkpoints are chosen on val episodes (``--split val``): never the test episodes' scenes."""
+    from lime_sim.tasks.navigation import heldout_episodes, nav_run_config
+    from lime_sim.world.splits import split_of
+
+    val = heldout_episodes(2, seed=7, split="val", offset=600)
+    test = heldout_episodes(2, seed=7)
+    assert all(split_of(s) == "val" and s >= 5600 for s, _ in val)
+    assert all(split_of(s) == "test" for s, _ in test)
+    rc = nav_run_config(2, seed=7, split="val", split_offset=600, pictures=False)
+    assert [o["scene_seed"] for o in rc.overrides] == [s for s, _ in val]
+    with pytest.raises(ValueError, match="test or val"):
+        nav_run_config(2, split="train")
