@@ -265,30 +265,33 @@ def test_a_goal_stance_inside_another_robot_is_not_feasible(studio_scene, studio
 
     sp = studio_scene.spec.robots[0]
     robot = make_robot("legged_arm", studio_backend, studio_scene, sp.pose[0], sp.pose[1], np.deg2rad(sp.pose[2]))
-    st = robot.state
-    fwd = np.array([np.cos(st.yaw), np.sin(st.yaw)])
-    moved = False
-    for d in (1.0, 0.8, 0.6, -0.8):
-        goal = st.copy()
-        goal.x, goal.y = float(st.x + d * fwd[0]), float(st.y + d * fwd[1])
-        sol = robot.solve(robot.camera_pose(goal), hint=st)
-        if sol.collision_free and np.hypot(sol.state.x - st.x, sol.state.y - st.y) > 0.1:
-            moved = True
-            break
-    assert moved, "no walkable goal in front of the studio spawn"
-    g = sol.state
-    there = RobotObstacles(oriented_rect(g.x, g.y, g.yaw, -0.6, 0.6, -0.31, 0.31)[None], margin=0.05)
-    far = RobotObstacles(oriented_rect(g.x + 20.0, g.y, 0.0, -0.6, 0.6, -0.31, 0.31)[None], margin=0.05)
-    cfg = PlanningConfig()
-    blocked = clear_of_others(SimpleNamespace(robot=robot, obstacles=lambda: there), sol, cfg)
-    assert not blocked.collision_free and "another robot" in blocked.reason
-    assert clear_of_others(SimpleNamespace(robot=robot, obstacles=lambda: far), sol, cfg) is sol
-    assert clear_of_others(SimpleNamespace(robot=robot, obstacles=None), sol, cfg) is sol
-    # an arm-only goal keeps the stance the robot already has: never refused for the robot's own place
-    from lime_sim.planning import motion_planner
+    try:
+        st = robot.state
+        fwd = np.array([np.cos(st.yaw), np.sin(st.yaw)])
+        moved = False
+        for d in (1.0, 0.8, 0.6, -0.8):
+            goal = st.copy()
+            goal.x, goal.y = float(st.x + d * fwd[0]), float(st.y + d * fwd[1])
+            sol = robot.solve(robot.camera_pose(goal), hint=st)
+            if sol.collision_free and np.hypot(sol.state.x - st.x, sol.state.y - st.y) > 0.1:
+                moved = True
+                break
+        assert moved, "no walkable goal in front of the studio spawn"
+        g = sol.state
+        there = RobotObstacles(oriented_rect(g.x, g.y, g.yaw, -0.6, 0.6, -0.31, 0.31)[None], margin=0.05)
+        far = RobotObstacles(oriented_rect(g.x + 20.0, g.y, 0.0, -0.6, 0.6, -0.31, 0.31)[None], margin=0.05)
+        cfg = PlanningConfig()
+        blocked = clear_of_others(SimpleNamespace(robot=robot, obstacles=lambda: there), sol, cfg)
+        assert not blocked.collision_free and "another robot" in blocked.reason
+        assert clear_of_others(SimpleNamespace(robot=robot, obstacles=lambda: far), sol, cfg) is sol
+        assert clear_of_others(SimpleNamespace(robot=robot, obstacles=None), sol, cfg) is sol
+        # an arm-only goal keeps the stance the robot already has: never refused for the robot's own place
+        from lime_sim.planning import motion_planner
 
-    here = RobotObstacles(oriented_rect(st.x, st.y, st.yaw, -0.6, 0.6, -0.31, 0.31)[None], margin=0.05)
-    arm_only = st.copy()
-    arm_only.arm = np.asarray(st.arm) + 0.1
-    assert motion_planner(robot, cfg, obstacles=here).goal_clear_of_others(st, arm_only)
-    assert not motion_planner(robot, cfg, obstacles=there).goal_clear_of_others(st, g)
+        here = RobotObstacles(oriented_rect(st.x, st.y, st.yaw, -0.6, 0.6, -0.31, 0.31)[None], margin=0.05)
+        arm_only = st.copy()
+        arm_only.arm = np.asarray(st.arm) + 0.1
+        assert motion_planner(robot, cfg, obstacles=here).goal_clear_of_others(st, arm_only)
+        assert not motion_planner(robot, cfg, obstacles=there).goal_clear_of_others(st, g)
+    finally:
+        studio_backend.remove_robot(robot.handle)  # the backend is shared by the session's tests
