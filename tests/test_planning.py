@@ -149,14 +149,13 @@ def test_a_goal_behind_a_closed_wall_is_proved_unreachable_without_a_search():
     assert bp2.plan((1.5, 2.0, 0.0), (4.5, 2.0, 0.0)).status == "exact"
 
 
-def test_the_component_proof_never_refuses_a_goal_a_search_reaches():
-    # a doorway only just wide enough (0.45 m for a 0.4 m wide robot): whatever the search finds, the proof
-    # must not have said "unreachable" first; yaw wraps round (poses at yaw ±π are one box column)
+def test_the_component_proof_keeps_narrow_doorways_and_wraps_yaw():
+    # a doorway only just wide enough (0.5 m for a 0.4 m wide robot) stays one component: the proof refuses only
+    # what no motion reaches (the search through it is test_a_goal_behind_a_closed_wall_...'s 1 m doorway case);
+    # yaw wraps round (poses at yaw ±π are one box column)
     occ = _walled_grid(0.5)
-    bp = BasePlanner(occ, (0.6, 0.4), PlanningConfig(base_iterations=50_000, base_margin_m=0.0))
-    lut = bp.lut()
+    lut = BasePlanner(occ, (0.6, 0.4), PlanningConfig(base_margin_m=0.0)).lut()
     assert lut.connected((1.5, 2.0, np.pi - 1e-3), (1.5, 2.0, -np.pi + 1e-3))
-    r = bp.plan((1.5, 2.0, 0.0), (4.5, 2.0, np.pi), seed=1)
-    assert r.status != "unreachable"
-    if r.ok:
-        assert lut.connected((1.5, 2.0, 0.0), (4.5, 2.0, np.pi))
+    assert lut.connected((1.5, 2.0, 0.0), (4.5, 2.0, np.pi))
+    assert not BasePlanner(_walled_grid(0.0), (0.6, 0.4), PlanningConfig(base_margin_m=0.0)).lut().connected(
+        (1.5, 2.0, 0.0), (4.5, 2.0, np.pi))
