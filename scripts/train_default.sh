@@ -167,34 +167,29 @@ if [ "$RECIPE" = v5 ] || [ "$RECIPE" = v6 ] || [ "$RECIPE" = v7 ] || [ "$RECIPE"
       --why "${NOISE_WHY:-chosen on val (lime-bench-v2-val and the val probe), see TRAINING_REPORT.md}"
   FINAL="$CKPT2"
 fi
+later_stage() {  # TIMING_KEY OUT INIT STEPS DATA VAL WHY: a stage at lr 3e-4 warm-started from INIT, then the sampling temperature
+  local t resume=""
+  t=$(stamp)
+  [ -f "$2/train_state/state.json" ] && resume="--resume"
+  $PY -m lime_sim.cli.main train --data "$5" --val-data "$6" \
+      --out "$2" --init-from "$3" --steps "$4" --max-minutes "$MAX_MINUTES" --lr 3e-4 --threads "$THREADS" \
+      --noise-draws "${NOISE_DRAWS:-4}" --pose-grad --gain-noise "${GAIN_NOISE:-0.1}" --pointer-frame ${EXTRA:-} $resume
+  record "$1" $(( $(stamp) - t ))
+  $PY -m lime_sim.cli.main policy sampling "$2" --noise-scale "${NOISE_SCALE:-0.3}" \
+      --why "${NOISE_WHY:-chosen on val (lime-bench-v2-val and the val probe) for v5, $7; see TRAINING_REPORT.md}"
+}
 S3DATA="$DATA/train,$EXTRA_DATA/train-extra"; S3VAL="$DATA/val,$EXTRA_DATA/val-extra"
 if [ "$RECIPE" = v7 ] || [ "$RECIPE" = v8 ]; then
   S3DATA="$S3DATA,$SEARCH_DATA/train-search"; S3VAL="$S3VAL,$SEARCH_DATA/val-search"
 fi
 if [ "$RECIPE" = v6 ] || [ "$RECIPE" = v7 ] || [ "$RECIPE" = v8 ]; then  # stage 3: the standard and the supplementary data together, from stage 2
-  t=$(stamp)
-  RESUME3=""
-  [ -f "$CKPT3/train_state/state.json" ] && RESUME3="--resume"
-  $PY -m lime_sim.cli.main train --data "$S3DATA" --val-data "$S3VAL" \
-      --out "$CKPT3" --init-from "$CKPT2" --steps "$STEPS3" --max-minutes "$MAX_MINUTES" --lr 3e-4 --threads "$THREADS" \
-      --noise-draws "${NOISE_DRAWS:-4}" --pose-grad --gain-noise "${GAIN_NOISE:-0.1}" --pointer-frame ${EXTRA:-} $RESUME3
-  record train_stage3 $(( $(stamp) - t ))
-  $PY -m lime_sim.cli.main policy sampling "$CKPT3" --noise-scale "${NOISE_SCALE:-0.3}" \
-      --why "${NOISE_WHY:-chosen on val (lime-bench-v2-val and the val probe) for v5, kept for v6 and v7; see TRAINING_REPORT.md}"
+  later_stage train_stage3 "$CKPT3" "$CKPT2" "$STEPS3" "$S3DATA" "$S3VAL" "kept for v6 and v7"
   FINAL="$CKPT3"
 fi
 if [ "$RECIPE" = v8 ]; then  # stage 4: the walks to objects with the replay of the v7 mix, from stage 3
   S4DATA="$WALK_DATA/train-walk,$REPLAY_DATA/train-base,$REPLAY_DATA/train-extra,$REPLAY_DATA/train-search"
   S4VAL="$WALK_DATA/val-walk,$REPLAY_DATA/val-base"
-  t=$(stamp)
-  RESUME4=""
-  [ -f "$CKPT4/train_state/state.json" ] && RESUME4="--resume"
-  $PY -m lime_sim.cli.main train --data "$S4DATA" --val-data "$S4VAL" \
-      --out "$CKPT4" --init-from "$CKPT3" --steps "$STEPS4" --max-minutes "$MAX_MINUTES" --lr 3e-4 --threads "$THREADS" \
-      --noise-draws "${NOISE_DRAWS:-4}" --pose-grad --gain-noise "${GAIN_NOISE:-0.1}" --pointer-frame ${EXTRA:-} $RESUME4
-  record train_stage4 $(( $(stamp) - t ))
-  $PY -m lime_sim.cli.main policy sampling "$CKPT4" --noise-scale "${NOISE_SCALE:-0.3}" \
-      --why "${NOISE_WHY:-chosen on val (lime-bench-v2-val and the val probe) for v5, kept for v6 to v8; see TRAINING_REPORT.md}"
+  later_stage train_stage4 "$CKPT4" "$CKPT3" "$STEPS4" "$S4DATA" "$S4VAL" "kept for v6 to v8"
   FINAL="$CKPT4"
 fi
 [ -z "$SHIP" ] && { echo "trained: $CKPT (SHIP empty: not shipped)"; exit 0; }

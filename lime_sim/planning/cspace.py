@@ -106,11 +106,10 @@ class CSpaceLUT:
 
     def query(self, x: float, y: float, yaw: float) -> int:
         """1 certainly free, 0 certainly blocked (or off the grid), -1 undecided."""
-        ix = math.floor((x - self._x0) / self._res)
-        iy = math.floor((y - self._y0) / self._res)
-        if ix < 0 or iy < 0 or ix >= self._nx or iy >= self._ny:
+        c = self._cell(x, y, yaw)
+        if c is None:
             return 0
-        k = round(yaw * self._bin) % self.n_yaw
+        k, iy, ix = c
         if self.free[k, iy, ix]:
             return 1
         if self.blocked[k, iy, ix]:

@@ -10,10 +10,9 @@ from __future__ import annotations
 
 import numpy as np
 
-from lime_sim.geometry.se3 import wrap_angle
 from lime_sim.planning import checks
 from lime_sim.planning.grid import planning_occupancy, planning_shapes
-from lime_sim.planning.motion import MOTION_PLANNERS, MotionPlan
+from lime_sim.planning.motion import MOTION_PLANNERS, MotionPlan, base_moves
 from lime_sim.planning.planners import BasePlanner
 from lime_sim.planning.result import PlanningConfig
 
@@ -29,8 +28,7 @@ class FetchMotion:
     def goal_clear_of_others(self, start, goal) -> bool:
         """A goal the base drives to must leave its footprint clear of the other robots (a head or torso move
         keeps the stance it already has)."""
-        moved = np.hypot(goal.x - start.x, goal.y - start.y) > 0.02 or abs(float(wrap_angle(goal.yaw - start.yaw))) > np.deg2rad(2)
-        return not moved or self.base.clear_of_others(goal.x, goal.y, goal.yaw)
+        return not base_moves(start, goal) or self.base.clear_of_others(goal.x, goal.y, goal.yaw)
 
     def _blend(self, start, goal, s: float, x: float, y: float, yaw: float):
         st = start.copy()
@@ -43,8 +41,7 @@ class FetchMotion:
     def plan(self, start, goal, seed: int = 0) -> MotionPlan:
         cfg = self.cfg
         mp = MotionPlan("ok", [])
-        moved = np.hypot(goal.x - start.x, goal.y - start.y) > 0.02 or abs(float(wrap_angle(goal.yaw - start.yaw))) > np.deg2rad(2)
-        if not moved:
+        if not base_moves(start, goal):
             n = max(1, int(np.ceil(max(abs(goal.torso - start.torso) / 0.03, abs(goal.pan - start.pan) / 0.1,
                                        abs(goal.tilt - start.tilt) / 0.1))))
             mp.states = [self._blend(start, goal, s, goal.x, goal.y, goal.yaw) for s in np.linspace(0, 1, n + 1)[1:]]

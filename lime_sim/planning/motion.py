@@ -69,6 +69,12 @@ class MotionPlan:
 MOTION_PLANNERS: Registry[type] = Registry("motion planner")
 
 
+def base_moves(start, goal) -> bool:
+    """The goal state stands elsewhere than the start (more than 2 cm or 2°): the base has to walk or drive there."""
+    return bool(np.hypot(goal.x - start.x, goal.y - start.y) > 0.02
+                or abs(float(wrap_angle(goal.yaw - start.yaw))) > np.deg2rad(2))
+
+
 @MOTION_PLANNERS.register("legged_arm")
 class LeggedArmMotion:
     def __init__(self, robot, config: PlanningConfig, obstacles=None) -> None:
@@ -82,8 +88,7 @@ class LeggedArmMotion:
     def goal_clear_of_others(self, start, goal) -> bool:
         """A goal the base walks to must leave its footprint clear of the other robots (a goal the arm or body
         reaches from where the robot stands keeps the stance it already has)."""
-        moved = np.hypot(goal.x - start.x, goal.y - start.y) > 0.02 or abs(float(wrap_angle(goal.yaw - start.yaw))) > np.deg2rad(2)
-        return not moved or self.base.clear_of_others(goal.x, goal.y, goal.yaw)
+        return not base_moves(start, goal) or self.base.clear_of_others(goal.x, goal.y, goal.yaw)
 
     def _arm_states(self, body, path: np.ndarray) -> list:
         out = []
@@ -101,7 +106,7 @@ class LeggedArmMotion:
         start = start.copy()
         start.stride = 0.0
         goal = goal.copy()
-        moved = np.hypot(goal.x - start.x, goal.y - start.y) > 0.02 or abs(float(wrap_angle(goal.yaw - start.yaw))) > np.deg2rad(2)
+        moved = base_moves(start, goal)
         if not moved:
             # body height / pitch change with the arm held, then the arm
             body = start.copy()
