@@ -80,10 +80,10 @@ class ExploreThenMean:
             for c in out:
                 c.reason = f"target in view ({why}): {c.reason}"
             return out
-        P = np.asarray(T_world_samples)[:, :3, 3]
-        ahead = np.linalg.norm(P[:, :2] - np.asarray(ctx.T_world_cam)[:2, 3], axis=1)
         if self.away == "level":
             return self._level(np.asarray(T_world_samples), why)
+        P = np.asarray(T_world_samples)[:, :3, 3]
+        ahead = np.linalg.norm(P[:, :2] - np.asarray(ctx.T_world_cam)[:2, 3], axis=1)
         if self.away == "heading":
             Vh = [np.asarray(v) for v in ctx.visited] or [np.asarray(ctx.T_world_cam)]
             hv = np.array([_heading(v) for v in Vh])
