@@ -22,6 +22,10 @@ def mine_cmd(
     vlm_url: str = typer.Option(None, help="VLM labeller: OpenAI-compatible base URL."),
     vlm_model: str = typer.Option(None, help="VLM labeller: model name."),
     external: str = typer.Option(None, help="Mine an external egocentric folder (rgb/, poses, intrinsics.json) instead."),
+    rollouts: str = typer.Option(None, help="Mine navigation rollouts instead (DAgger): comma-separated `lime-sim navigate "
+                                            "--split train` outputs; every visited camera pose becomes the start of "
+                                            "pairs along the shortest way to the episode's target. Train split only."),
+    pairs_per_state: int = typer.Option(2, min=1, help="--rollouts: pairs per visited state."),
     tours: int = typer.Option(1, help="Room tours per scene."),
     interactions: int = typer.Option(6, help="Interaction clips per scene."),
     activities: str = typer.Option(None, help="Comma-separated interaction activities to cycle through (default: the "
@@ -73,6 +77,18 @@ def mine_cmd(
                                                  activities=acts),
         balance=BalanceConfig(keep_fraction=keep_fraction, kinds=kind_list), backend=backend,
     )
+    if rollouts:
+        from lime_sim.data.rollouts import mine_rollouts
+
+        if split != "train":
+            fail(f"--rollouts mines training data: --split must be train, got {split!r}")
+        try:
+            stats = mine_rollouts([p.strip() for p in rollouts.split(",") if p.strip()], out, cfg, pairs_per_state)
+        except (ValueError, FileNotFoundError) as e:
+            fail(str(e))
+        typer.echo(f"{stats['pairs']} pairs from {stats['mining']['episodes']} rollout episodes "
+                   f"({stats['examples_balanced']} balanced examples) in {out}")
+        return
     if external:  # an external recording is not rendered: the backend plays no part
         stats = mine_external(external, out, cfg)
         typer.echo(json.dumps({k: stats[k] for k in ("pairs", "examples_balanced")}))

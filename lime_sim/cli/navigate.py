@@ -162,8 +162,9 @@ def register(app: typer.Typer) -> None:
         scene_seed: int = typer.Option(0, help="Preset seed for --scene."),
         start: str = typer.Option(None, help="Start base pose x,y,yaw° (default: the scene's spawn)."),
         preset: str = typer.Option("apartment", help="Generator preset of the held-out scenes (--episodes)."),
-        split: str = typer.Option("test", help="Scene split of a table (--episodes): test (reported tables) or val "
-                                               "(choosing strategies and checkpoints)."),
+        split: str = typer.Option("test", help="Scene split of a table (--episodes): test (reported tables), val "
+                                               "(choosing strategies and checkpoints) or train (rollouts for "
+                                               "`lime-sim mine --rollouts`; train seeds 0-2399 hold the mined datasets)."),
         split_offset: int = typer.Option(0, min=0, help="Skip this many seeds of --split (e.g. 500 for val: val scenes "
                                                         "0-399 are mined for training validation)."),
         robot: str = typer.Option("legged_arm", help=ROBOT_HELP),
@@ -208,7 +209,7 @@ def register(app: typer.Typer) -> None:
         from lime_sim.tasks.navigation import NAV_SPLITS
 
         if split not in NAV_SPLITS:
-            raise typer.BadParameter(f"{split!r}: navigation tables run on the test or val split", param_hint="--split")
+            raise typer.BadParameter(f"{split!r}: navigation tables run on the test, val or train split", param_hint="--split")
         if episodes > 0:
             try:
                 d = navigate_table(episodes, policies, seed, ckpt, strategy, steps, samples, preset, out, workers, ray, quiet,

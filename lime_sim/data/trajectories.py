@@ -598,6 +598,94 @@ def walk_to(scene, nav, inst, rng, cfg, n) -> np.ndarray | None:
     return _poses(eyes, yaw, pitch)
 
 
+#: the frames over which :func:`walk_from` brings a visited gaze to the way (and its camera height to a walker's)
+WALK_FROM_BLEND_FRAMES = 2
+#: :func:`walk_from` turns on the spot first when the way lies more than ``TURN_DEG[0]`` from the gaze, in steps of
+#: ``TURN_DEG[1]``; a way more than ``TURN_DEG[2]`` off (behind) is always turned to by the left — one convention, so
+#: that left and right turns do not average to standing still under the mean of the samples
+WALK_FROM_TURN_DEG = (60.0, 45.0, 135.0)
+
+
+def walk_from(nav: _Nav, inst: Instance, rng: np.random.Generator, cfg: TrajectoryConfig, T_start: np.ndarray,
+              base_xy: np.ndarray | None = None) -> np.ndarray | None:
+    """The way to ``inst`` from a camera pose a policy visited (frame 0 is ``T_start`` exactly): what a person who
+    knows the flat would do next from there. When the way lies behind or beside the gaze (more than
+    :data:`WALK_FROM_TURN_DEG` ``[0]`` off), turn on the spot toward it (45° a frame; a way behind, by the left); else
+    bring the gaze to the way over :data:`WALK_FROM_BLEND_FRAMES` frames. Then walk the clearance-weighted shortest
+    walk like :func:`walk_to` (frames every :data:`WALK_TO_STEP` m, at most :data:`WALK_TO_MAX_FRAMES` in all, the
+    far end cut), turning to the object over the last metre. The supervision of navigation rollouts
+    (:mod:`lime_sim.data.rollouts`, DAgger): the states are the policy's own, the next steps the route's.
+
+    The walk starts at the camera's floor point or, when that lies too close to furniture for the walking grid,
+    at ``base_xy`` (the robot's base). None when neither reaches a standing point near the object.
+    """
+    T0 = np.asarray(T_start, dtype=np.float64)
+    goal = _stand_near(nav, inst, rng, (0.5, 1.2), min_clear=0.35)
+    if goal is None:
+        return None
+    start = T0[:2, 3].copy()
+    path = nav.path(start, goal)
+    if path is None and base_xy is not None:
+        path = nav.path(np.asarray(base_xy, float)[:2], goal)
+        if path is not None:
+            path = np.concatenate([start[None], path])
+    if path is None:
+        return None
+    length = float(np.linalg.norm(np.diff(path, axis=0), axis=1).sum())
+    if length < 2 * WALK_TO_STEP:  # already near: step to the standing point while turning to the object
+        path = _lerp(start, goal, 3)
+    else:
+        path = _resample(_smooth(_resample(path, 0.1), 7), WALK_TO_STEP)[:WALK_TO_MAX_FRAMES]
+        if len(path) < 3:
+            path = _lerp(start, path[-1], 3)
+    m = len(path)
+    d = np.gradient(path, axis=0)
+    heading = np.unwrap(np.arctan2(d[:, 1], d[:, 0]))
+    if m >= 5:
+        heading = np.convolve(np.pad(heading, 2, mode="edge"), np.ones(5) / 5, "valid")
+    h = rng.uniform(*cfg.eye_height)
+    eyes = np.column_stack([path, np.full(m, h)])
+    yaw_t = np.array([_gaze(e, inst.center)[0] for e in eyes])
+    pitch_t = np.array([_gaze(e, inst.center)[1] for e in eyes])
+    seg = np.linalg.norm(np.diff(path, axis=0), axis=1)
+    dist_left = np.concatenate([np.cumsum(seg[::-1])[::-1], [0.0]])
+    dist_left = dist_left + float(np.linalg.norm(goal - path[-1]))  # a cut walk: the standing point is farther on
+    s = np.clip(1.0 - dist_left / 1.2, 0.0, 1.0)
+    s = 0.5 - 0.5 * np.cos(np.pi * s)
+    yaw_t = heading + wrap_angle(yaw_t - heading)
+    yaw = (1 - s) * (heading + _smooth_noise(rng, m, np.deg2rad(rng.uniform(5, 10)))) + s * yaw_t
+    p0 = np.deg2rad(rng.uniform(-12, 0)) + _smooth_noise(rng, m, np.deg2rad(3))
+    pitch = (1 - s) * p0 + s * np.clip(pitch_t, np.deg2rad(-40), np.deg2rad(5))
+    f0 = T0[:3, 2]
+    yaw0, pitch0 = float(np.arctan2(f0[1], f0[0])), float(np.arcsin(np.clip(f0[2], -1.0, 1.0)))
+    off = float(wrap_angle(yaw[0] - yaw0))
+    on, step, behind = np.deg2rad(WALK_FROM_TURN_DEG)
+    if abs(off) > on:  # turn on the spot first, 45° a frame, to within one step of the way
+        turn = off if abs(off) <= behind else (off if off > 0 else off + 2 * np.pi)  # behind: by the left
+        n_turn = int(np.ceil(abs(turn) / step))
+        ty = yaw0 + np.sign(turn) * np.minimum(np.arange(1, n_turn) * step, abs(turn))  # the in-place frames
+        keep = max(0, WALK_TO_MAX_FRAMES - len(ty) - 1)
+        t_eyes = np.column_stack([np.repeat(path[:1], len(ty), 0), np.full(len(ty), h)])
+        eyes = np.concatenate([eyes[:1], t_eyes, eyes[1 : keep + 1]])
+        yaw = np.concatenate([[yaw0], ty, yaw0 + turn + wrap_angle(yaw[1 : keep + 1] - yaw[0])])
+        pitch = np.concatenate([[pitch0], np.full(len(ty), p0[0]), pitch[1 : keep + 1]])
+        m = len(eyes)
+        r = np.zeros(m)
+        k = min(WALK_FROM_BLEND_FRAMES, m - 1)
+        r[: k + 1] = 0.5 + 0.5 * np.cos(np.pi * np.arange(k + 1) / k)
+        pitch = pitch + r * (pitch0 - pitch[0])
+    else:  # from the visited gaze to the way's over the first frames
+        k = min(WALK_FROM_BLEND_FRAMES, m - 1)
+        r = np.zeros(m)
+        r[: k + 1] = 0.5 + 0.5 * np.cos(np.pi * np.arange(k + 1) / k)
+        yaw = yaw + r * wrap_angle(yaw0 - yaw[0])
+        pitch = pitch + r * (pitch0 - pitch[0])
+    eyes[:, 2] = eyes[:, 2] + r * (T0[2, 3] - h)
+    Ts = _poses(eyes, yaw, pitch)
+    Ts[0] = T0
+    return Ts
+
+
 INTERACTIONS: dict[str, tuple[Callable, tuple[str, ...] | None]] = {
     "approach": (approach, None),
     "look_under": (look_under, TABLE_CATEGORIES),
@@ -676,6 +764,8 @@ __all__ = [
     "ACTIVITIES",
     "SEARCH_TURN_SIGN",
     "SOURCES",
+    "WALK_FROM_BLEND_FRAMES",
+    "WALK_FROM_TURN_DEG",
     "WALK_TO_GAZE_BACK_FRAMES",
     "WALK_TO_GAZE_OFF_P",
     "WALK_TO_MAX_FRAMES",
@@ -689,5 +779,6 @@ __all__ = [
     "render_trajectory",
     "room_tour",
     "scene_trajectories",
+    "walk_from",
     "walk_to",
 ]

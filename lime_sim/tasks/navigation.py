@@ -55,7 +55,8 @@ if TYPE_CHECKING:
 
 NAV_BUDGET = 150.0  # 15 m or 1500°: mid-distance walks exceed the benchmark's local budget of 60
 NAV_STEPS = 12
-NAV_SPLITS = ("test", "val")  # test: the reported tables; val: choosing strategies and checkpoints
+NAV_SPLITS = ("test", "val", "train")  # test: the reported tables; val: choosing strategies and checkpoints;
+# train: the policy's own rollouts that `mine --rollouts` turns into training pairs (DAgger); never reported
 P10_P90 = (0.2, 2.0)  # target-size percentiles of the adaptive threshold (the benchmark generator's defaults)
 
 
@@ -578,12 +579,13 @@ def nav_run_config(n: int = 10, seed: int = 0, policy: str = "oracle", policy_pa
                    backend: str = "pybullet", embodiment: str = "legged_arm", split: str = "test", split_offset: int = 0):
     """A RunConfig of ``n`` navigation episodes on held-out generated apartments (one per scene).
 
-    ``split``: ``test`` (the reported tables) or ``val`` (where strategies and checkpoints are chosen); ``split_offset``
+    ``split``: ``test`` (the reported tables), ``val`` (where strategies and checkpoints are chosen) or ``train``
+    (rollouts mined into training pairs, :mod:`lime_sim.data.rollouts`); ``split_offset``
     skips that many seeds of the split (val scenes 0–399 are mined for training validation)."""
     from lime_sim.tasks.runs import RunConfig
 
     if split not in NAV_SPLITS:
-        raise ValueError(f"navigation episodes come from the test or val split, not {split!r}")
+        raise ValueError(f"navigation episodes come from the {', '.join(NAV_SPLITS)} split, not {split!r}")
     eps = heldout_episodes(n, seed, preset, embodiment=embodiment, split=split, offset=split_offset)
     cfgs = [nav_episode_config(preset, s, d, policy, policy_params, strategy, samples, steps, seed=seed, episode_id=i,
                                renderer=renderer, camera=camera, pictures=pictures, gif=gif, backend=backend)

@@ -1,0 +1,156 @@
+"""Navigation rollouts mined into training pairs (DAgger): walk_from continues the route from a state the policy
+visited (turning on the spot first, by the left when the way is behind), rollout pairs start at that state, and only
+train-split rollouts become data."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+import yaml
+
+from lime_sim.data.mining import MineConfig
+from lime_sim.data.rollouts import ROLLOUT_MAX_GAP, mine_rollouts, read_rollouts, rollout_pairs
+from lime_sim.data.trajectories import WALK_FROM_TURN_DEG, WALK_TO_STEP, Trajectory, TrajectoryConfig, _Nav, walk_from
+from lime_sim.geometry.camera import Intrinsics
+from lime_sim.geometry.se3 import camera_pose, wrap_angle
+
+SEED = 1801  # a train-split apartment
+
+
+@pytest.fixture(scope="module")
+def flat():
+    from lime_sim.world.catalog import load_scene
+
+    return load_scene("apartment", SEED)
+
+
+def _far_case(scene):
+    """(nav, object, start xy, the way's first heading) for an object at least 2 m of walking away."""
+    nav = _Nav(scene)
+    rng = np.random.default_rng(3)
+    for inst in [o for o in scene.objects if o.parent is None]:
+        p = nav.random_free(rng, min_clear=0.5)
+        T = camera_pose([p[0], p[1], 1.5], 0.0, 0.0)
+        Ts = walk_from(nav, inst, np.random.default_rng(0), TrajectoryConfig(), T)
+        if Ts is None or len(Ts) < 8:
+            continue
+        xy = Ts[:, :2, 3]
+        moved = np.flatnonzero(np.linalg.norm(xy - xy[0], axis=1) > 0.3)
+        if not len(moved):
+            continue
+        d = xy[moved[0] + 1] - xy[moved[0]] if moved[0] + 1 < len(xy) else xy[moved[0]] - xy[0]
+        return nav, inst, p, float(np.arctan2(d[1], d[0]))
+    pytest.skip("no far object in the scene")
+
+
+def _yaw(T) -> float:
+    f = np.asarray(T)[:3, 2]
+    return float(np.arctan2(f[1], f[0]))
+
+
+def test_walk_from_keeps_the_visited_pose_and_walks_when_the_way_is_ahead(flat):
+    nav, inst, p, way = _far_case(flat)
+    T0 = camera_pose([p[0], p[1], 1.3], way + 0.2, np.deg2rad(-35))  # gaze sunk, roughly along the way
+    Ts = walk_from(nav, inst, np.random.default_rng(1), TrajectoryConfig(), T0)
+    assert np.array_equal(Ts[0], T0)  # frame 0 is the policy's state exactly
+    step1 = np.linalg.norm(Ts[1, :2, 3] - Ts[0, :2, 3])
+    assert 0.2 < step1 < WALK_TO_STEP + 0.1  # no turn on the spot: it walks at once
+    pitch = [float(np.degrees(np.arcsin(T[2, 2]))) for T in Ts]
+    assert pitch[0] < -30 and pitch[3] > -15  # the sunk gaze is raised to the way within the blend frames
+    lo_h, hi_h = TrajectoryConfig().eye_height
+    assert lo_h <= Ts[3, 2, 3] <= hi_h  # and the camera from the visited 1.3 m to a walker's eye height
+    lo, hi = inst.aabb
+    end = Ts[-1, :2, 3]
+    gap = np.linalg.norm(np.maximum(0, np.maximum(lo[:2] - end, end - hi[:2])))
+    if len(Ts) < 28:  # an uncut walk ends at the object, looking at it
+        assert gap < 1.5
+        to_obj = np.arctan2(*(inst.center[:2] - end)[::-1])
+        assert abs(wrap_angle(_yaw(Ts[-1]) - to_obj)) < np.deg2rad(30)
+
+
+def test_walk_from_turns_on_the_spot_by_the_left_when_the_way_is_behind(flat):
+    nav, inst, p, way = _far_case(flat)
+    on, step, behind = WALK_FROM_TURN_DEG
+    for off_deg, left in ((170.0, True), (-170.0, True), (100.0, False), (-100.0, True)):
+        # the way lies off_deg from the gaze (positive: the way is to the gaze's right, so a right turn is shorter)
+        yaw0 = way + np.deg2rad(off_deg)
+        T0 = camera_pose([p[0], p[1], 1.5], yaw0, 0.0)
+        Ts = walk_from(nav, inst, np.random.default_rng(2), TrajectoryConfig(), T0)
+        xy = Ts[:, :2, 3]
+        assert np.linalg.norm(xy[1] - xy[0]) < 1e-6  # the first frame after the state turns on the spot
+        d1 = np.degrees(wrap_angle(_yaw(Ts[1]) - yaw0))
+        assert abs(abs(d1) - step) < 1.0
+        turned_left = d1 > 0
+        # 170° either way: behind, always by the left; 100° to the right (off +100): the shorter way, right; −100: left
+        assert turned_left == left, (off_deg, d1)
+        # once it walks, it walks along the way
+        k = int(np.flatnonzero(np.linalg.norm(xy - xy[0], axis=1) > 0.3)[0])
+        assert abs(np.degrees(wrap_angle(_yaw(Ts[k]) - way))) < 50
+
+
+def test_rollout_pairs_start_at_the_visited_state():
+    Ts = np.stack([camera_pose([0.35 * i, 0, 1.5], 0.0, 0.0) for i in range(10)])
+    traj = Trajectory("rollout", "walk_to", Ts, Intrinsics.from_focal(192, 108, 90.0))
+    valid = np.ones(10, bool)
+    pairs = rollout_pairs(traj, valid, 2, np.random.default_rng(0))
+    assert len(pairs) == 2 and all(i == 0 and 2 <= j <= ROLLOUT_MAX_GAP for i, j in pairs)
+    assert rollout_pairs(traj, np.r_[False, np.ones(9, bool)], 2, np.random.default_rng(0)) == []
+    valid[2:] = False  # only the first step is usable: (0, 1) rather than nothing
+    assert rollout_pairs(traj, valid, 2, np.random.default_rng(0)) == [(0, 1)]
+
+
+def _fake_rollout(tmp_path, scene, split_seed: int | None = None):
+    """A navigate run folder as `lime-sim navigate --split train` writes it, with two visited states."""
+    from lime_sim.tasks.navigation import draw_episode, nav_episode_config
+    from lime_sim.tasks.runs import RunConfig
+
+    d = draw_episode(scene, np.random.default_rng(0), 2.0, 12.0, verify_view=False)
+    assert d is not None
+    cfg = nav_episode_config("apartment", split_seed or SEED, d, policy="random", pictures=False)
+    run = tmp_path / "roll" / "lime"
+    (run / "episodes" / "ep_00000").mkdir(parents=True)
+    with open(run / "config.yaml", "w") as f:
+        yaml.safe_dump({"type": "lime_sim.tasks.runs.RunConfig",
+                        **RunConfig(task="navigate", episode=cfg).model_dump(mode="json")}, f, sort_keys=False)
+    (run / "episodes.jsonl").write_text(json.dumps({"episode_id": 0, "status": "ok", "success": False}) + "\n")
+    x, y, yaw = d["start"]
+    T1 = camera_pose([x + 0.3 * np.cos(np.radians(yaw)), y + 0.3 * np.sin(np.radians(yaw)), 1.5], np.radians(yaw), -0.3)
+    T2 = camera_pose([x, y, 1.4], np.radians(yaw) + 2.0, -0.6)
+    steps = [{"step": 0, "T_world_cam_before": T1.tolist(), "T_world_cam": T2.tolist(), "base_xy_yaw": [x, y, 0.0]}]
+    (run / "episodes" / "ep_00000" / "steps.jsonl").write_text("".join(json.dumps(s) + "\n" for s in steps))
+    return tmp_path / "roll", d
+
+
+def test_mine_rollouts_labels_the_visited_states_with_the_episodes_target(tmp_path, flat):
+    root, d = _fake_rollout(tmp_path, flat)
+    eps = read_rollouts([str(root)])
+    assert len(eps) == 1 and eps[0]["target"] == d["target"] and eps[0]["scene_seed"] == SEED
+    assert len(eps[0]["states"]) == 2  # the step's state, and where the failed episode's last step left it
+    out = tmp_path / "data"
+    stats = mine_rollouts([str(root)], out, MineConfig(split="train", workers=1), progress=False)
+    assert stats["pairs"] > 0
+    from lime_sim.data.dataset import LimeDataset
+
+    recs = list(LimeDataset(out).iter_records())
+    for r in recs:
+        assert r["source"] == "rollout" and r["start"].endswith("/000")  # every pair starts at the visited state
+        assert r["rollout"]["episode_id"] == 0
+        nav = [i for i in r["label"]["intentions"] if i["kind"] == "navigate"]
+        assert nav and all(i["anchor"] == f"the {d['target']}" for i in nav)  # "go to <the episode's target>"
+    # mining again resumes (nothing new), and other rollouts into the same folder are refused
+    again = mine_rollouts([str(root)], out, MineConfig(split="train", workers=1), progress=False)
+    assert again["pairs"] == stats["pairs"] and again["mining"]["shards_mined"] == 0
+    with pytest.raises(ValueError, match="other rollouts"):
+        mine_rollouts([str(root), str(root / "lime")], out, MineConfig(split="train", workers=1), progress=False)
+
+
+def test_rollouts_of_val_or_test_scenes_are_refused(tmp_path, flat):
+    root, _ = _fake_rollout(tmp_path, flat, split_seed=5700)  # a val seed: its scenes choose checkpoints
+    with pytest.raises(ValueError, match="'val' split"):
+        read_rollouts([str(root)])
+    with pytest.raises(ValueError, match="split must be 'train'"):
+        mine_rollouts([str(root)], tmp_path / "x", MineConfig(split="val", workers=1), progress=False)
+    with pytest.raises(FileNotFoundError, match="not a navigate run"):
+        read_rollouts([str(tmp_path)])
