@@ -12,7 +12,14 @@ import yaml
 
 from lime_sim.data.mining import MineConfig
 from lime_sim.data.rollouts import ROLLOUT_MAX_GAP, mine_rollouts, read_rollouts, rollout_pairs
-from lime_sim.data.trajectories import WALK_FROM_TURN_DEG, WALK_TO_STEP, Trajectory, TrajectoryConfig, _Nav, walk_from
+from lime_sim.data.trajectories import (
+    WALK_FROM_TURN_DEG,
+    WALK_TO_STEP,
+    Trajectory,
+    TrajectoryConfig,
+    _Nav,
+    walk_from,
+)
 from lime_sim.geometry.camera import Intrinsics
 from lime_sim.geometry.se3 import camera_pose, wrap_angle
 
@@ -72,7 +79,7 @@ def test_walk_from_keeps_the_visited_pose_and_walks_when_the_way_is_ahead(flat):
 
 def test_walk_from_turns_on_the_spot_by_the_left_when_the_way_is_behind(flat):
     nav, inst, p, way = _far_case(flat)
-    on, step, behind = WALK_FROM_TURN_DEG
+    step = WALK_FROM_TURN_DEG[1]
     for off_deg, left in ((170.0, True), (-170.0, True), (100.0, False), (-100.0, True)):
         # the way lies off_deg from the gaze (positive: the way is to the gaze's right, so a right turn is shorter)
         yaw0 = way + np.deg2rad(off_deg)
