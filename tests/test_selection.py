@@ -92,6 +92,31 @@ def test_feasibility_filter_and_fallbacks():
         Feasible(make_strategy("first"), lambda T: _sol(True), fallback="bogus")
 
 
+def test_feasibility_filter_solves_lazily_in_the_same_order():
+    S = np.stack([cam(x, 0, 0) for x in (1, 2, 3, 4, 5, 6)])
+    reach = {1.0: False, 2.0: True, 3.0: False, 4.0: True, 5.0: True, 6.0: True}
+    calls: list[float] = []
+
+    def solve(T):
+        calls.append(round(float(T[0, 3]), 1))
+        return _sol(reach[calls[-1]])
+
+    f = Feasible(make_strategy("first"), solve, limit=3)
+    eager = [c.index for c in f.rank(S, ctx())]
+    assert eager == [1, 3, 4] and calls == [1.0, 2.0, 3.0, 4.0, 5.0]
+    calls.clear()
+    it = f.iter_rank(S, ctx())
+    first = next(it)
+    assert first.index == 1 and calls == [1.0, 2.0]  # solved up to the first feasible candidate only
+    assert "[feasible]" in first.reason
+    assert [first.index] + [c.index for c in it] == eager  # the rest, asked for, in rank's order, up to the limit
+    assert calls == [1.0, 2.0, 3.0, 4.0, 5.0]
+    # no feasible sample: the same nearest-pose fallback as rank, after every sample was solved
+    none = Feasible(make_strategy("first"), lambda T: _sol(False))
+    assert [c.index for c in none.iter_rank(S, ctx())] == [c.index for c in none.rank(S, ctx())] == list(range(6))
+    assert list(Feasible(make_strategy("first"), lambda T: _sol(False), fallback="stay").iter_rank(S, ctx())) == []
+
+
 def test_every_registered_strategy_ranks_every_sample():
     S = np.stack([cam(k * 0.3, 0, k * 20) for k in range(5)])
     for name in STRATEGIES.names():

@@ -219,6 +219,34 @@ class Feasible:
         self.name = f"feasible({inner.name})"
         self.last_solve_ms = 0.0  # wall time of the solves of the last ``rank``
 
+    def iter_rank(self, T_world_samples: np.ndarray, ctx: SelectionContext):
+        """The candidates of :meth:`rank`, in its order, solved one at a time as they are asked for: a runner that
+        plans the first feasible candidate and stops pays for the solves up to it, not for ``limit`` feasible ones
+        (``last_solve_ms`` grows as the iteration goes on). The solver is deterministic, so the candidates are the
+        same as :meth:`rank`'s."""
+        import time
+
+        ranked = self.inner.rank(T_world_samples, ctx)
+        n_ok, clipped = 0, []
+        self.last_solve_ms = 0.0
+        for c in ranked:
+            t0 = time.perf_counter()
+            c.solution = self.solve(c.T_world_target)
+            self.last_solve_ms += (time.perf_counter() - t0) * 1e3
+            if c.solution.reachable and c.solution.collision_free:
+                c.reason += " [feasible]"
+                n_ok += 1
+                yield c
+                if self.limit is not None and n_ok >= self.limit:
+                    return
+            elif c.solution.collision_free:
+                clipped.append(c)
+        if n_ok or self.fallback == "stay":
+            return
+        for c in clipped:
+            c.reason += " [no feasible sample: nearest reachable pose]"
+            yield c
+
     def rank(self, T_world_samples: np.ndarray, ctx: SelectionContext) -> list[Choice]:
         import time
 

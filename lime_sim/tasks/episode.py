@@ -14,9 +14,11 @@ reloaded when it changes), so serial runs and worker processes render with the s
 
 from __future__ import annotations
 
+import itertools
 import os
 import time
 import traceback
+from collections.abc import Iterable
 
 import numpy as np
 
@@ -204,15 +206,20 @@ class RobotLoop:
         T_ws = T_wc[None] @ prop.T_cam_target
         rec = StepRecord(k, text, prop.gain_text, T_wc, T_wc, prop.T_cam_target, T_ws, policy_stop=bool(prop.stop))
         t0 = time.perf_counter()
-        choices = strategy.rank(T_ws, SelectionContext(T_wc, list(ctx.visited), ctx.rng, dict(ctx.obs_extras),
-                                                        dict(prop.info)))
-        solve_ms = float(getattr(strategy, "last_solve_ms", 0.0))  # the feasibility filter's solves
+        sel_ctx = SelectionContext(T_wc, list(ctx.visited), ctx.rng, dict(ctx.obs_extras), dict(prop.info))
+        lazy = cfg.motion != "teleport" and hasattr(strategy, "iter_rank")
+        if lazy:  # the feasibility filter solves each candidate when the loop below asks for it (same order)
+            choices_lazy = strategy.iter_rank(T_ws, sel_ctx)
+            choices = list(itertools.islice(choices_lazy, 1))  # the inner ranking and the first feasible one
+        else:
+            choices = strategy.rank(T_ws, sel_ctx)
+        solve_ms = first_solve_ms = float(getattr(strategy, "last_solve_ms", 0.0))  # the feasibility filter's solves
         tm["select_ms"] = (time.perf_counter() - t0) * 1e3 - solve_ms
         plan_ms = recheck_ms = 0.0
         done = None
         if cfg.motion == "teleport":
             # the paper's renderer-only protocol: the renderer applies the chosen motion as is
-            choices_iter: list = []
+            choices_iter: Iterable = []
             if choices:
                 ch = choices[0]
                 robot.set_state(ch.T_world_target)
@@ -221,6 +228,8 @@ class RobotLoop:
                 rec.T_world_reached = ch.T_world_target
                 rec.planner_status = "teleport"
                 rec.moved = True
+        elif lazy:
+            choices_iter = itertools.chain(choices, itertools.islice(choices_lazy, sc.max_attempts - 1))
         else:
             choices_iter = choices[: sc.max_attempts]
         for choice in choices_iter:
@@ -233,6 +242,8 @@ class RobotLoop:
             if mp is not None and mp.ok:
                 done = (choice, sol, mp)
                 break
+        if lazy:  # the filter's solves made while the loop asked for candidates
+            solve_ms += float(strategy.last_solve_ms) - first_solve_ms
         tm["solve_ms"] = solve_ms
         tm["plan_ms"] = plan_ms
         tm["recheck_ms"] = recheck_ms
