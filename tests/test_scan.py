@@ -129,3 +129,37 @@ def test_no_stance_is_a_recorded_failure_in_multi_episode_runs(tmp_path):
     d = run(RunConfig(task="scan", episodes=1, episode=cfg), out=str(tmp_path / "run"), quiet=True)
     rec = json.loads(open(os.path.join(d, "episodes.jsonl")).readline())  # noqa: SIM115
     assert rec["status"] == "error" and rec["error"].startswith("NoStanceError: no free stance")
+
+
+def test_region_mask_windowed_equals_the_whole_image_back_projection():
+    """The crop-box mask back-projects only the rectangle the box projects into; it must equal the mask of every
+    pixel back-projected (random boxes, views and depth maps, the box in view, partly or behind the camera)."""
+    from types import SimpleNamespace
+
+    from lime_sim.geometry.camera import backproject
+    from lime_sim.geometry.se3 import camera_pose, look_at
+    from lime_sim.tasks.scan import _region_mask
+
+    def every_pixel(obs, lo, hi):
+        pts = backproject(obs.depth, obs.K, obs.T_world_cam)
+        valid = np.isfinite(obs.depth) & (obs.depth > 0)
+        m = np.zeros(obs.depth.size, bool)
+        m[np.flatnonzero(valid.ravel())] = np.all((pts >= lo) & (pts <= hi), axis=1)
+        return m.reshape(obs.depth.shape)
+
+    rng = np.random.default_rng(0)
+    K = np.array([[300.0, 0, 319.5], [0, 300, 179.5], [0, 0, 1]])
+    inside = 0
+    for t in range(60):
+        lo = rng.uniform(-0.3, 0, 3)
+        hi = lo + rng.uniform(0.1, 0.6, 3)
+        eye = rng.uniform(-2, 2, 3)
+        T = look_at(eye, (lo + hi) / 2 + rng.normal(0, 0.3, 3)) if t % 2 == 0 else \
+            camera_pose(eye, rng.uniform(-np.pi, np.pi), rng.uniform(-1, 1))
+        depth = rng.uniform(0.1, 5, (90, 160))
+        depth[rng.random(depth.shape) < 0.1] = 0
+        obs = SimpleNamespace(depth=depth, K=K / np.array([[4], [4], [1]]), T_world_cam=T)
+        want = every_pixel(obs, lo, hi)
+        assert np.array_equal(_region_mask(obs, lo, hi), want)
+        inside += int(want.sum())
+    assert inside > 100  # the comparison saw boxes in view

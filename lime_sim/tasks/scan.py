@@ -72,16 +72,36 @@ class NoStanceError(ValueError):
 
 
 def _region_mask(obs: Observation, lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
-    """Pixels whose back-projected depth lies in the crop box (what is fused)."""
-    from lime_sim.geometry.camera import backproject
+    """Pixels whose back-projected depth lies in the crop box (what is fused).
+
+    Only the pixels inside the image rectangle the box projects into are back-projected (a point of the box
+    projects inside the hull of its corners' projections when every corner lies in front of the camera); the
+    whole image otherwise. The crop box of one object covers a small part of a 640×360 view."""
+    from lime_sim.geometry.camera import backproject, project
 
     H, W = obs.depth.shape
-    pts = backproject(obs.depth, obs.K, obs.T_world_cam)  # only depth > 0, row-major order
-    valid = np.isfinite(obs.depth) & (obs.depth > 0)
+    m = np.zeros((H, W), dtype=bool)
+    lo, hi = np.asarray(lo, dtype=np.float64), np.asarray(hi, dtype=np.float64)
+    corners = np.array([[x, y, z] for x in (lo[0], hi[0]) for y in (lo[1], hi[1]) for z in (lo[2], hi[2])])
+    uv, zc = project(corners, obs.K, obs.T_world_cam)
+    u0 = v0 = 0
+    u1, v1 = W, H
+    if np.all(zc > 1e-6) and np.all(np.isfinite(uv)):
+        u0, v0 = max(0, int(np.floor(uv[:, 0].min())) - 1), max(0, int(np.floor(uv[:, 1].min())) - 1)
+        u1, v1 = min(W, int(np.ceil(uv[:, 0].max())) + 2), min(H, int(np.ceil(uv[:, 1].max())) + 2)
+        if u0 >= u1 or v0 >= v1:
+            return m  # the box lies outside the view
+    d = np.asarray(obs.depth, dtype=np.float64)[v0:v1, u0:u1]
+    K = np.asarray(obs.K, dtype=np.float64).copy()
+    K[0, 2] -= u0  # the window's own principal point
+    K[1, 2] -= v0
+    pts = backproject(d, K, obs.T_world_cam)  # only depth > 0, row-major order
+    valid = np.isfinite(d) & (d > 0)
     inside = np.all((pts >= lo) & (pts <= hi), axis=1)
-    m = np.zeros(H * W, dtype=bool)
-    m[np.flatnonzero(valid.ravel())] = inside
-    return m.reshape(H, W)
+    sub = np.zeros(d.size, dtype=bool)
+    sub[np.flatnonzero(valid.ravel())] = inside
+    m[v0:v1, u0:u1] = sub.reshape(d.shape)
+    return m
 
 
 @dataclass
