@@ -127,7 +127,8 @@ def navigate_table(episodes: int = 0, policies: list[str] | None = None, seed: i
         rows[p] = task.table(recs)
         sheets[p] = _topdown_sheet(recs, d, os.path.join(root, f"{p}_topdowns.jpg"))
     where = f"{split} split" + (f", after {split_offset} seeds" if split_offset else "")
-    md = (f"# Navigation on {episodes} held-out {preset!r} scenes ({where}), seed {seed}, robot {robot}\n\n"
+    kind = "training-scene rollouts on" if split == "train" else "held-out"  # train: DAgger data, never a reported table
+    md = (f"# Navigation on {episodes} {kind} {preset!r} scenes ({where}), seed {seed}, robot {robot}\n\n"
           f"Judge: target-approaching (adaptive threshold, recognisable); SPL with the grid's shortest walk.\n\n"
           + nav_table_markdown(rows))
     for p, sheet in sheets.items():
