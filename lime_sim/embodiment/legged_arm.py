@@ -129,8 +129,22 @@ class LeggedArm:
 
     def joint_positions(self, s: LeggedArmState) -> dict[str, float]:
         j = dict(zip(ARM_JOINTS, (float(v) for v in s.arm), strict=True))
-        j.update(leg_joints(s.T_world_body(), s.phase, s.stride, s.walk_dir, self.params))
+        j.update(self._legs(s))
         return j
+
+    def _legs(self, s: LeggedArmState) -> dict[str, float]:
+        """The leg joints of a body pose and gait (:func:`leg_joints`, a pure function), remembered for the last few
+        body states: an arm plan checks hundreds of arm configurations at one body pose, each applying the state and
+        restoring the previous one."""
+        key = (float(s.x), float(s.y), float(s.yaw), float(s.height), float(s.pitch), float(s.roll), float(s.phase),
+               float(s.stride), float(s.walk_dir))
+        cache = self.__dict__.setdefault("_leg_cache", {})
+        legs = cache.get(key)
+        if legs is None:
+            if len(cache) >= 8:
+                cache.pop(next(iter(cache)))
+            legs = cache[key] = leg_joints(s.T_world_body(), s.phase, s.stride, s.walk_dir, self.params)
+        return legs
 
     def set_state(self, state: LeggedArmState) -> None:
         self.backend.set_robot_state(self.handle, state.T_world_body(), self.joint_positions(state))
@@ -165,7 +179,19 @@ class LeggedArm:
         return out
 
     def in_collision(self, state: LeggedArmState | None = None) -> bool:
-        return bool(self.contacts(state))
+        """Whether :meth:`contacts` finds any (stops at the first group of links that touches something)."""
+        m = self.solver.contact_margin
+        be = self.backend
+        prev = self._state
+        if state is not None:
+            be.set_robot_state(self.handle, state.T_world_body(), self.joint_positions(state))
+        try:
+            return bool(be.robot_contacts(self.handle, m, ARM_LINKS + BODY_LINKS)
+                        or be.robot_contacts(self.handle, m, LEG_LINKS, exclude_ids=self._floor_ids)
+                        or be.self_contacts(self.handle, SELF_PAIRS, 0.0))
+        finally:
+            if state is not None:
+                be.set_robot_state(self.handle, prev.T_world_body(), self.joint_positions(prev))
 
     def collides_exactly(self, state: LeggedArmState) -> bool:
         """Contacts of ``state`` straight from the backend, no margin (the planners' exact re-check): scene and other

@@ -188,7 +188,7 @@ class RobotLoop:
 
     def step(self, k: int) -> str | None:
         """Step ``k`` (1-based) of the loop; returns why the loop stops after it, or None."""
-        from lime_sim.selection import SelectionContext
+        from lime_sim.selection import Feasible, SelectionContext
         from lime_sim.tasks.planning_bridge import plan_to
 
         cfg, ctx, res = self.cfg, self.ctx, self.res
@@ -207,7 +207,7 @@ class RobotLoop:
         rec = StepRecord(k, text, prop.gain_text, T_wc, T_wc, prop.T_cam_target, T_ws, policy_stop=bool(prop.stop))
         t0 = time.perf_counter()
         sel_ctx = SelectionContext(T_wc, list(ctx.visited), ctx.rng, dict(ctx.obs_extras), dict(prop.info))
-        lazy = cfg.motion != "teleport" and hasattr(strategy, "iter_rank")
+        lazy = cfg.motion != "teleport" and isinstance(strategy, Feasible)
         if lazy:  # the feasibility filter solves each candidate when the loop below asks for it (same order)
             choices_lazy = strategy.iter_rank(T_ws, sel_ctx)
             choices = list(itertools.islice(choices_lazy, 1))  # the inner ranking and the first feasible one

@@ -65,11 +65,14 @@ class FramesRecorder:
         os.makedirs(os.path.join(ctx.out_dir, "frames"), exist_ok=True)
 
     def write(self, ctx, k: int, rgb: np.ndarray, depth: np.ndarray | None = None) -> None:
-        import imageio.v3 as iio
+        from PIL import Image
 
-        iio.imwrite(os.path.join(ctx.out_dir, "frames", f"step_{k:03d}.png"), rgb)
+        # zlib level 1: lossless like the default, ~3× faster to write at 640×360, files ~1.5× larger
+        Image.fromarray(np.ascontiguousarray(rgb)).save(os.path.join(ctx.out_dir, "frames", f"step_{k:03d}.png"),
+                                                        compress_level=1)
         if self.depth and depth is not None:
-            iio.imwrite(os.path.join(ctx.out_dir, "frames", f"depth_{k:03d}.png"), depth_mm(depth))
+            Image.fromarray(depth_mm(depth)).save(os.path.join(ctx.out_dir, "frames", f"depth_{k:03d}.png"),
+                                                  compress_level=1)
 
     def on_step(self, ctx, step, obs, path_frames) -> None:
         if step.step == 1 and ctx.start_rgb is not None:
