@@ -225,6 +225,11 @@ class ArmPlanner:
         info: dict = {}
         if np.abs(q_goal - q_start).max() < 1e-9:
             path = np.stack([q_start, q_goal])
+        elif cfg.arm_direct_first and _line_free(valid_q, q_start, q_goal, cfg.arm_step_rad):
+            # the straight line is what RRTConnect's shortcutting returns when it is free, without the tree, the
+            # OMPL set-up and the simplifier's checks (a stow or unstow is usually a free straight move)
+            path = np.stack([q_start, q_goal])
+            info["direct"] = True
         else:
             seed_ompl(seed)
             space = ob.RealVectorStateSpace(n)
@@ -326,6 +331,12 @@ class CameraPlanner:
             return ok, bad
 
         return _apply_recheck(res, cfg.recheck, recheck)
+
+
+def _line_free(valid, a: np.ndarray, b: np.ndarray, step: float) -> bool:
+    """Whether every configuration on the straight line a → b, at most ``step`` apart (L2), is ``valid``."""
+    n = max(1, int(np.ceil(float(np.linalg.norm(b - a)) / step)))
+    return all(valid(a + s * (b - a)) for s in np.linspace(0.0, 1.0, n + 1)[1:-1])
 
 
 def _apply_recheck(res: PlanResult, enabled: bool, check) -> PlanResult:

@@ -40,6 +40,8 @@ class PlanningConfig(BaseModel):
     base_step_m: float = Field(0.05, gt=0, description="Validity-check resolution along base edges (exact re-check is denser).")
     base_range_m: float = Field(1.5, ge=0, description="RRT extension range in metres (0 = OMPL default); short edges waste fewer checks at walls.")
     arm_step_rad: float = Field(0.12, gt=0, description="Validity-check resolution along arm edges (joint-space L2); the re-check is denser.")
+    arm_direct_first: bool = Field(True, description="Try the straight joint-space line first (checked every arm_step_rad); "
+                                                     "OMPL plans only when it collides. The dense re-check runs either way.")
     camera_clearance_m: float = Field(0.15, ge=0)
     camera_step_m: float = Field(0.03, gt=0)
     recheck: bool = True
