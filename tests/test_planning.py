@@ -1,3 +1,5 @@
+import dataclasses
+
 import numpy as np
 import pytest
 
@@ -83,6 +85,32 @@ def test_arm_paths_never_collide(apartment):
         assert r.ok, r.status
         ok, _ = check_arm_path(robot, body, r.path, step=0.04)
         assert ok
+
+
+def test_arm_planner_takes_the_free_straight_line_and_plans_round_a_blocked_one(apartment):
+    _, _, robot = apartment
+    from lime_sim.planning.planners import _line_free
+
+    body = robot.state
+    valid = lambda q: not robot.in_collision(dataclasses.replace(body, arm=np.asarray(q, float)))  # noqa: E731
+    rng = np.random.default_rng(7)
+    direct = planned = 0
+    for k in range(12):
+        a, b = random_arm_config(robot, body, rng), random_arm_config(robot, body, rng)
+        r = ArmPlanner(robot, PlanningConfig()).plan(body, a, b, seed=k)
+        assert r.ok, r.status
+        free = _line_free(valid, a, b, PlanningConfig().arm_step_rad)
+        assert r.info.get("direct", False) == free  # the line when it is free, OMPL only when it is not
+        if free:
+            direct += 1
+            assert len(r.path) == 2
+        else:
+            planned += 1
+        assert check_arm_path(robot, body, r.path, step=0.04)[0]
+        # with the shortcut off, OMPL plans every pair, and the free line's outcome is the same straight move
+        off = ArmPlanner(robot, PlanningConfig(arm_direct_first=False)).plan(body, a, b, seed=k)
+        assert off.ok and "direct" not in off.info
+    assert direct > 0
 
 
 def test_free_camera_path_keeps_clearance(apartment):
