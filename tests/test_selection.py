@@ -115,6 +115,15 @@ def test_feasibility_filter_solves_lazily_in_the_same_order():
     none = Feasible(make_strategy("first"), lambda T: _sol(False))
     assert [c.index for c in none.iter_rank(S, ctx())] == [c.index for c in none.rank(S, ctx())] == list(range(6))
     assert list(Feasible(make_strategy("first"), lambda T: _sol(False), fallback="stay").iter_rank(S, ctx())) == []
+    # then_nearest: the feasible ones, then the nearest reachable poses of the others (tried when the feasible fail)
+    tn = Feasible(make_strategy("first"), solve, fallback="then_nearest", limit=5)
+    calls.clear()
+    got = [(c.index, "failed: nearest" in c.reason) for c in tn.iter_rank(S, ctx())]
+    assert got == [(1, False), (3, False), (4, False), (5, False), (0, True), (2, True)]
+    assert [c.index for c in tn.rank(S, ctx())] == [g[0] for g in got]
+    # the limit met: nothing after the feasible ones (the rest were never solved)
+    assert [c.index for c in Feasible(make_strategy("first"), solve, fallback="then_nearest", limit=2).iter_rank(S, ctx())] \
+        == [1, 3]
 
 
 def test_every_registered_strategy_ranks_every_sample():

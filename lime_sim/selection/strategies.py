@@ -202,6 +202,9 @@ class Feasible:
     inner strategy's order and carry their solution. When none survives, the ``fallback`` decides:
     ``'nearest'`` (default) keeps the inner order with the solver's nearest reachable, collision-free
     poses (the runner records them as clipped); ``'stay'`` returns no candidate (the robot stays).
+    ``'then_nearest'``: the survivors, then those nearest reachable poses as further candidates — when every
+    feasible sample fails to plan (a base goal behind another robot), the robot still tries to move instead of
+    staying (scans use it).
 
     ``limit``: stop solving once this many candidates are feasible (the runner tries at most its
     ``max_attempts`` of them; the solver is deterministic, so the candidates tried are the same as with
@@ -210,8 +213,8 @@ class Feasible:
 
     def __init__(self, inner: SelectionStrategy, solve: Callable[[np.ndarray], Any], fallback: str = "nearest",
                  limit: int | None = None) -> None:
-        if fallback not in ("nearest", "stay"):
-            raise ValueError(f"unknown feasibility fallback {fallback!r} (known: 'nearest', 'stay')")
+        if fallback not in ("nearest", "stay", "then_nearest"):
+            raise ValueError(f"unknown feasibility fallback {fallback!r} (known: 'nearest', 'stay', 'then_nearest')")
         if limit is not None and limit < 1:
             raise ValueError(f"Feasible: limit must be ≥ 1 or None, got {limit}")
         self.limit = limit
@@ -241,10 +244,11 @@ class Feasible:
                     return
             elif c.solution.collision_free:
                 clipped.append(c)
-        if n_ok or self.fallback == "stay":
+        if self.fallback == "stay" or (n_ok and self.fallback == "nearest"):
             return
         for c in clipped:
-            c.reason += " [no feasible sample: nearest reachable pose]"
+            c.reason += " [feasible samples failed: nearest reachable pose]" if n_ok else \
+                " [no feasible sample: nearest reachable pose]"
             yield c
 
     def rank(self, T_world_samples: np.ndarray, ctx: SelectionContext) -> list[Choice]:
@@ -263,15 +267,16 @@ class Feasible:
                     break
             elif c.solution.collision_free:
                 clipped.append(c)
-        if ok:
-            for c in ok:
-                c.reason += " [feasible]"
+        for c in ok:
+            c.reason += " [feasible]"
+        if self.fallback == "stay" or (ok and self.fallback == "nearest"):
             return ok
-        if self.fallback == "stay" or not clipped:
-            return []
+        if self.limit is not None and len(ok) >= self.limit:
+            return ok  # the limit met: the solves stopped there, the nearest poses of the rest are not known
         for c in clipped:
-            c.reason += " [no feasible sample: nearest reachable pose]"
-        return clipped
+            c.reason += " [feasible samples failed: nearest reachable pose]" if ok else \
+                " [no feasible sample: nearest reachable pose]"
+        return ok + clipped
 
 
 def make_strategy(name: str, feasibility: bool = False, solve: Callable | None = None, fallback: str = "nearest",

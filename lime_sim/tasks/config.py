@@ -44,7 +44,9 @@ class StrategyConfig(BaseModel):
     name: str = "mean"
     params: dict[str, Any] = Field(default_factory=dict)
     feasibility: bool = True
-    fallback: str = "nearest"
+    fallback: str = Field("nearest", description="When no sample is feasible: 'nearest' (their nearest reachable poses), "
+                                                "'stay', or 'then_nearest' (the feasible ones, then those nearest poses when "
+                                                "the feasible ones fail to plan; scans use it).")
     max_attempts: int = Field(3, ge=1, description="Candidates tried (solve + plan) before the robot stays put.")
 
 

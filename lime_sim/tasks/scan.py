@@ -484,7 +484,7 @@ def scan_episode_config(scene: str = "studio", scene_seed: int = 0, target: str 
         judge=judge,
         metrics=[Component(name="path"), Component(name="planning"), Component(name="clearance")],
         stop=StopConfig(name="scan", max_steps=max(1, views - 1), budget=SCAN_COST_UNBOUNDED, stop_on_success=False),
-        strategy=StrategyConfig(name=strategy, feasibility=True, max_attempts=4),
+        strategy=StrategyConfig(name=strategy, feasibility=True, max_attempts=4, fallback="then_nearest"),
         recorders=recorders, planning=scan_planning(),
     )
 
