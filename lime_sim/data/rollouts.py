@@ -193,7 +193,9 @@ def mine_rollouts(paths: list[str], out: str | Path, cfg: MineConfig | None = No
         if old.get("rollouts") != sources or old.get("config", {}).get("seed") != cfg.seed:
             raise ValueError(f"{root} holds a dataset mined from other rollouts or with another seed; use a new --out")
     d = _cfg_dict(cfg)
+    seeds = sorted({e["scene_seed"] for e in eps})
     meta_path.write_text(json.dumps({"format": FORMAT, "config": d, "split": "train", "rollouts": sources,
+                                     "seeds": [seeds[0], seeds[-1]], "n_seeds": len(seeds),
                                      "episodes": len(eps), "states": sum(len(e["states"]) for e in eps),
                                      "pairs_per_state": pairs_per_state, "created": time.strftime("%Y-%m-%d %H:%M:%S")},
                                     indent=1))

@@ -162,17 +162,34 @@ def write_report(ckpt: str, data: str, val_data: str | None = None, timings: str
     mc, vc = dmeta["config"], (vmeta or {}).get("config", {})
     data, val_data = _pp(data), _pp(val_data)  # type: ignore[assignment]
     ckpt = _pp(ckpt)  # type: ignore[assignment]
-    a(f"lime-sim mine --split train --scenes {mc['scenes']} --workers {mc['workers']} --out {data}")
-    if vmeta:
-        a(f"lime-sim mine --split val --scenes {vc['scenes']} --workers {vc['workers']} --out {val_data}")
-    for f, m, _ in supp:  # supplementary datasets
+    shown: set[str] = set()  # a dataset read twice (a weighted mix) was mined once
+
+    def mine_cmd(m: dict, folder) -> None:
+        if str(folder) in shown:
+            return
+        shown.add(str(folder))
         c_ = m["config"]
-        acts = (c_["trajectories"].get("activities") or ())
         kinds = (c_.get("balance") or {}).get("kinds")
+        if m.get("rollouts"):  # navigation rollouts mined into pairs (DAgger)
+            a(f"lime-sim mine --rollouts {','.join(str(_pp(r)) for r in m['rollouts'])} --pairs-per-state "
+              f"{m.get('pairs_per_state', 2)} --seed {c_['seed']}" + (f" --kinds {','.join(kinds)}" if kinds else "")
+              + f" --workers {c_['workers']} --out {_pp(folder)}   # rollouts: lime-sim navigate --split train")
+            return
+        acts = (c_["trajectories"].get("activities") or ())
         a(f"lime-sim mine --split {c_['split']} --offset {c_['offset']} --scenes {c_['scenes']} --tours "
           f"{c_['trajectories']['tours']} --interactions {c_['trajectories']['interactions']}"
           + (f" --activities {','.join(acts)}" if acts else "") + f" --seed {c_['seed']}"
-          + (f" --kinds {','.join(kinds)}" if kinds else "") + f" --workers {c_['workers']} --out {_pp(f)}")
+          + (f" --kinds {','.join(kinds)}" if kinds else "") + f" --workers {c_['workers']} --out {_pp(folder)}")
+
+    if dmeta.get("rollouts"):
+        mine_cmd(dmeta, data)
+    else:
+        shown.add(str(data))
+        a(f"lime-sim mine --split train --scenes {mc['scenes']} --workers {mc['workers']} --out {data}")
+    if vmeta:
+        a(f"lime-sim mine --split val --scenes {vc['scenes']} --workers {vc['workers']} --out {val_data}")
+    for f, m, _ in supp:  # supplementary datasets
+        mine_cmd(m, f)
     for i, (_, _, ptc) in enumerate(prev):  # each stage warm-starts from the one before it
         a(_train_cmd(ptc, init_from=_pp(prev[i - 1][0]) if i else None))
     a(_train_cmd(tcfg, init_from=_pp(prev[-1][0]) if prev else None))
@@ -206,10 +223,16 @@ def write_report(ckpt: str, data: str, val_data: str | None = None, timings: str
       + (" / ".join(_f(vstats['translation_m'][k], 2) for k in ("mean", "p50", "p90", "max")) if vstats else "–") + " |")
     a(f"| rotation (°) mean / p50 / p90 / max | {' / '.join(_f(dstats['rotation_deg'][k], 1) for k in ('mean', 'p50', 'p90', 'max'))} | "
       + (" / ".join(_f(vstats['rotation_deg'][k], 1) for k in ("mean", "p50", "p90", "max")) if vstats else "–") + " |")
+    listed = [str(data)]
     for f, m, st_ in supp:
+        n_read = sum(1 for g, _, _ in supp if str(g) == str(f)) + (str(f) == str(data))
+        if str(f) in listed:
+            continue
+        listed.append(str(f))
         a(f"\nSupplementary dataset `{_pp(f)}` (split `{m['split']}`, seeds {m['seeds'][0]}–{m['seeds'][1]}): "
           f"{st_.get('pairs')} pairs, {st_.get('examples_balanced')} balanced examples; pairs by activity "
-          f"{st_['by_activity_pairs']}.")
+          f"{st_['by_activity_pairs']}" + (f"; read {n_read} times (its examples weigh {n_read}×)" if n_read > 1 else "")
+          + ".")
     a("\nBalanced training examples per factor (mined → kept):\n")
     for f_, d in dstats["balanced"].items():
         a(f"* **{f_}**: " + ", ".join(f"{k} {dstats['mined'][f_].get(k, 0)}→{v}" for k, v in d.items()))
