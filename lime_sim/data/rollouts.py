@@ -19,6 +19,7 @@ from __future__ import annotations
 
 import json
 import time
+from collections.abc import Iterator
 from pathlib import Path
 
 import numpy as np
@@ -208,6 +209,7 @@ def mine_rollouts(paths: list[str], out: str | Path, cfg: MineConfig | None = No
     t0 = time.perf_counter()
     n_pairs = 0
     pool = None
+    it: Iterator[dict]
     if cfg.workers == 1:
         it = map(_mine_rollout_shard, todo)
     else:

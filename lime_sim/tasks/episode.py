@@ -207,9 +207,10 @@ class RobotLoop:
         rec = StepRecord(k, text, prop.gain_text, T_wc, T_wc, prop.T_cam_target, T_ws, policy_stop=bool(prop.stop))
         t0 = time.perf_counter()
         sel_ctx = SelectionContext(T_wc, list(ctx.visited), ctx.rng, dict(ctx.obs_extras), dict(prop.info))
-        lazy = cfg.motion != "teleport" and isinstance(strategy, Feasible)
-        if lazy:  # the feasibility filter solves each candidate when the loop below asks for it (same order)
-            choices_lazy = strategy.iter_rank(T_ws, sel_ctx)
+        feas = strategy if cfg.motion != "teleport" and isinstance(strategy, Feasible) else None
+        lazy = feas is not None
+        if feas is not None:  # the feasibility filter solves each candidate when the loop below asks for it (same order)
+            choices_lazy = feas.iter_rank(T_ws, sel_ctx)
             choices = list(itertools.islice(choices_lazy, 1))  # the inner ranking and the first feasible one
         else:
             choices = strategy.rank(T_ws, sel_ctx)
@@ -242,8 +243,8 @@ class RobotLoop:
             if mp is not None and mp.ok:
                 done = (choice, sol, mp)
                 break
-        if lazy:  # the filter's solves made while the loop asked for candidates
-            solve_ms += float(strategy.last_solve_ms) - first_solve_ms
+        if feas is not None:  # the filter's solves made while the loop asked for candidates
+            solve_ms += float(feas.last_solve_ms) - first_solve_ms
         tm["solve_ms"] = solve_ms
         tm["plan_ms"] = plan_ms
         tm["recheck_ms"] = recheck_ms
