@@ -303,7 +303,7 @@ def test_cli_navigation_table_resumes_per_policy(tmp_path, monkeypatch):
     (["--scene", "two_rooms", "--target", "silver fridge", "--robot", "fetsh"], "--robot", "did you mean 'fetch'?"),
     (["--scene", "tworooms", "--target", "silver fridge"], "--scene", "did you mean 'two_rooms'?"),
     (["--resume", "no/such/folder"], "--resume", "neither a navigation table"),
-    (["--episodes", "3", "--split", "bench"], "--split", "test or val split"),
+    (["--episodes", "3", "--split", "bench"], "--split", "test, val or train split"),
 ])
 def test_cli_navigate_bad_input_is_a_usage_error(args, hint, msg, tmp_path):
     res = _cli(["navigate", *args, "--out", str(tmp_path / "never")])
@@ -358,5 +358,8 @@ def test_val_episodes_are_other_scenes_than_the_test_episodes():
     assert all(split_of(s) == "test" for s, _ in test)
     rc = nav_run_config(2, seed=7, split="val", split_offset=600, pictures=False)
     assert [o["scene_seed"] for o in rc.overrides] == [s for s, _ in val]
-    with pytest.raises(ValueError, match="test or val"):
-        nav_run_config(2, split="train")
+    with pytest.raises(ValueError, match="test, val, train split"):
+        nav_run_config(2, split="bench")  # the benchmark's scenes are never navigation episodes
+    # train: rollouts for DAgger (lime-sim mine --rollouts), on train scenes only
+    tr = nav_run_config(1, seed=7, split="train", split_offset=2400, pictures=False)
+    assert all(split_of(o["scene_seed"]) == "train" for o in tr.overrides)
