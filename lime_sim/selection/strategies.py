@@ -223,10 +223,9 @@ class Feasible:
         self.last_solve_ms = 0.0  # wall time of the solves of the last ``rank``
 
     def iter_rank(self, T_world_samples: np.ndarray, ctx: SelectionContext):
-        """The candidates of :meth:`rank`, in its order, solved one at a time as they are asked for: a runner that
-        plans the first feasible candidate and stops pays for the solves up to it, not for ``limit`` feasible ones
-        (``last_solve_ms`` grows as the iteration goes on). The solver is deterministic, so the candidates are the
-        same as :meth:`rank`'s."""
+        """The candidates in the inner order, solved one at a time as they are asked for: a runner that plans the
+        first feasible candidate and stops pays for the solves up to it, not for ``limit`` feasible ones
+        (``last_solve_ms`` grows as the iteration goes on). :meth:`rank` is this iteration run to its end."""
         import time
 
         ranked = self.inner.rank(T_world_samples, ctx)
@@ -252,31 +251,8 @@ class Feasible:
             yield c
 
     def rank(self, T_world_samples: np.ndarray, ctx: SelectionContext) -> list[Choice]:
-        import time
-
-        ranked = self.inner.rank(T_world_samples, ctx)
-        ok, clipped = [], []
-        self.last_solve_ms = 0.0
-        for c in ranked:
-            t0 = time.perf_counter()
-            c.solution = self.solve(c.T_world_target)
-            self.last_solve_ms += (time.perf_counter() - t0) * 1e3
-            if c.solution.reachable and c.solution.collision_free:
-                ok.append(c)
-                if self.limit is not None and len(ok) >= self.limit:
-                    break
-            elif c.solution.collision_free:
-                clipped.append(c)
-        for c in ok:
-            c.reason += " [feasible]"
-        if self.fallback == "stay" or (ok and self.fallback == "nearest"):
-            return ok
-        if self.limit is not None and len(ok) >= self.limit:
-            return ok  # the limit met: the solves stopped there, the nearest poses of the rest are not known
-        for c in clipped:
-            c.reason += " [feasible samples failed: nearest reachable pose]" if ok else \
-                " [no feasible sample: nearest reachable pose]"
-        return ok + clipped
+        """Every candidate :meth:`iter_rank` gives, solved up front."""
+        return list(self.iter_rank(T_world_samples, ctx))
 
 
 def make_strategy(name: str, feasibility: bool = False, solve: Callable | None = None, fallback: str = "nearest",
