@@ -533,6 +533,39 @@ WALK_TO_GAZE_OFF_P = 0.5
 WALK_TO_GAZE_BACK_FRAMES = 3
 
 
+def _gaze_along(path: np.ndarray, inst: Instance, rng: np.random.Generator, cfg: TrajectoryConfig,
+                yaw_sway_deg: tuple[float, float], pitch_sway_deg: float, beyond_m: float = 0.0,
+                smooth_heading: bool = True) -> tuple[np.ndarray, np.ndarray, np.ndarray, float, np.ndarray]:
+    """Eyes, yaw and pitch of a walk along ``path`` (M, 2) at one eye height, looking where it goes (head swaying)
+    and turning the gaze to ``inst`` over the last ~1.2 m (``beyond_m``: how much farther the walk's end is than the
+    last frame); also the eye height and the walking pitch."""
+    m = len(path)
+    d = np.gradient(path, axis=0)
+    heading = np.unwrap(np.arctan2(d[:, 1], d[:, 0]))
+    if smooth_heading:
+        heading = np.convolve(np.pad(heading, 2, mode="edge"), np.ones(5) / 5, "valid")
+    h = rng.uniform(*cfg.eye_height)
+    eyes = np.column_stack([path, np.full(m, h)])
+    yaw_t = np.array([_gaze(e, inst.center)[0] for e in eyes])
+    pitch_t = np.array([_gaze(e, inst.center)[1] for e in eyes])
+    dist_left = np.concatenate([np.cumsum(np.linalg.norm(np.diff(path, axis=0), axis=1)[::-1])[::-1], [0.0]]) + beyond_m
+    s = np.clip(1.0 - dist_left / 1.2, 0.0, 1.0)
+    s = 0.5 - 0.5 * np.cos(np.pi * s)
+    yaw_t = heading + wrap_angle(yaw_t - heading)
+    yaw = (1 - s) * (heading + _smooth_noise(rng, m, np.deg2rad(rng.uniform(*yaw_sway_deg)))) + s * yaw_t
+    p0 = np.deg2rad(rng.uniform(-12, 0)) + _smooth_noise(rng, m, np.deg2rad(pitch_sway_deg))
+    pitch = (1 - s) * p0 + s * np.clip(pitch_t, np.deg2rad(-40), np.deg2rad(5))
+    return eyes, yaw, pitch, h, p0
+
+
+def _fade(m: int, k: int) -> np.ndarray:
+    """(m,) weights easing from 1 at the first frame to 0 after ``k`` frames (fewer when the clip is shorter)."""
+    k = min(k, m - 1)
+    r = np.zeros(m)
+    r[: k + 1] = 0.5 + 0.5 * np.cos(np.pi * np.arange(k + 1) / k)
+    return r
+
+
 def walk_to(scene, nav, inst, rng, cfg, n) -> np.ndarray | None:
     """Walk to an object from afar — from another room when one is reachable — the way a person who knows the flat
     does: along the clearance-weighted shortest walk (through doorways), looking where it goes, head swaying a
@@ -570,28 +603,12 @@ def walk_to(scene, nav, inst, rng, cfg, n) -> np.ndarray | None:
         return None
     path = path[-WALK_TO_MAX_FRAMES:]
     m = len(path)
-    d = np.gradient(path, axis=0)
-    heading = np.unwrap(np.arctan2(d[:, 1], d[:, 0]))
-    heading = np.convolve(np.pad(heading, 2, mode="edge"), np.ones(5) / 5, "valid")
-    h = rng.uniform(*cfg.eye_height)
-    eyes = np.column_stack([path, np.full(m, h)])
-    yaw_t = np.array([_gaze(e, inst.center)[0] for e in eyes])
-    pitch_t = np.array([_gaze(e, inst.center)[1] for e in eyes])
-    # the last ~1.2 m turn the gaze from the walking direction to the object
-    dist_left = np.concatenate([np.cumsum(np.linalg.norm(np.diff(path, axis=0), axis=1)[::-1])[::-1], [0.0]])
-    s = np.clip(1.0 - dist_left / 1.2, 0.0, 1.0)
-    s = 0.5 - 0.5 * np.cos(np.pi * s)
-    yaw_t = heading + wrap_angle(yaw_t - heading)
-    yaw = (1 - s) * (heading + _smooth_noise(rng, m, np.deg2rad(rng.uniform(5, 15)))) + s * yaw_t
-    p0 = np.deg2rad(rng.uniform(-12, 0)) + _smooth_noise(rng, m, np.deg2rad(4))
-    pitch = (1 - s) * p0 + s * np.clip(pitch_t, np.deg2rad(-40), np.deg2rad(5))
+    eyes, yaw, pitch, _, _ = _gaze_along(path, inst, rng, cfg, (5, 15), 4.0)
     # half the walks start with the gaze elsewhere — down at the floor or a table, or off to a side — and raise
     # or turn it back to the way over the first metre: where a robot that just looked at something stands when
     # it is asked again to go to the object (without these starts, repeated steps let the gaze sink to the floor)
     if rng.random() < WALK_TO_GAZE_OFF_P:
-        k = min(WALK_TO_GAZE_BACK_FRAMES, m - 1)
-        r = np.zeros(m)
-        r[: k + 1] = 0.5 + 0.5 * np.cos(np.pi * np.arange(k + 1) / k)  # 1 at the start, 0 after k frames
+        r = _fade(m, WALK_TO_GAZE_BACK_FRAMES)
         pitch = pitch + r * np.deg2rad(rng.uniform(-50, -15))
         if rng.random() < 0.5:
             yaw = yaw + r * np.deg2rad(rng.choice([-1, 1]) * rng.uniform(20, 60))
@@ -639,23 +656,9 @@ def walk_from(nav: _Nav, inst: Instance, rng: np.random.Generator, cfg: Trajecto
         if len(path) < 3:
             path = _lerp(start, path[-1], 3)
     m = len(path)
-    d = np.gradient(path, axis=0)
-    heading = np.unwrap(np.arctan2(d[:, 1], d[:, 0]))
-    if m >= 5:
-        heading = np.convolve(np.pad(heading, 2, mode="edge"), np.ones(5) / 5, "valid")
-    h = rng.uniform(*cfg.eye_height)
-    eyes = np.column_stack([path, np.full(m, h)])
-    yaw_t = np.array([_gaze(e, inst.center)[0] for e in eyes])
-    pitch_t = np.array([_gaze(e, inst.center)[1] for e in eyes])
-    seg = np.linalg.norm(np.diff(path, axis=0), axis=1)
-    dist_left = np.concatenate([np.cumsum(seg[::-1])[::-1], [0.0]])
-    dist_left = dist_left + float(np.linalg.norm(goal - path[-1]))  # a cut walk: the standing point is farther on
-    s = np.clip(1.0 - dist_left / 1.2, 0.0, 1.0)
-    s = 0.5 - 0.5 * np.cos(np.pi * s)
-    yaw_t = heading + wrap_angle(yaw_t - heading)
-    yaw = (1 - s) * (heading + _smooth_noise(rng, m, np.deg2rad(rng.uniform(5, 10)))) + s * yaw_t
-    p0 = np.deg2rad(rng.uniform(-12, 0)) + _smooth_noise(rng, m, np.deg2rad(3))
-    pitch = (1 - s) * p0 + s * np.clip(pitch_t, np.deg2rad(-40), np.deg2rad(5))
+    # a cut walk: the standing point is farther on than the last frame
+    eyes, yaw, pitch, h, p0 = _gaze_along(path, inst, rng, cfg, (5, 10), 3.0, float(np.linalg.norm(goal - path[-1])),
+                                          smooth_heading=m >= 5)
     f0 = T0[:3, 2]
     yaw0, pitch0 = float(np.arctan2(f0[1], f0[0])), float(np.arcsin(np.clip(f0[2], -1.0, 1.0)))
     off = float(wrap_angle(yaw[0] - yaw0))
@@ -669,15 +672,10 @@ def walk_from(nav: _Nav, inst: Instance, rng: np.random.Generator, cfg: Trajecto
         eyes = np.concatenate([eyes[:1], t_eyes, eyes[1 : keep + 1]])
         yaw = np.concatenate([[yaw0], ty, yaw0 + turn + wrap_angle(yaw[1 : keep + 1] - yaw[0])])
         pitch = np.concatenate([[pitch0], np.full(len(ty), p0[0]), pitch[1 : keep + 1]])
-        m = len(eyes)
-        r = np.zeros(m)
-        k = min(WALK_FROM_BLEND_FRAMES, m - 1)
-        r[: k + 1] = 0.5 + 0.5 * np.cos(np.pi * np.arange(k + 1) / k)
+        r = _fade(len(eyes), WALK_FROM_BLEND_FRAMES)
         pitch = pitch + r * (pitch0 - pitch[0])
     else:  # from the visited gaze to the way's over the first frames
-        k = min(WALK_FROM_BLEND_FRAMES, m - 1)
-        r = np.zeros(m)
-        r[: k + 1] = 0.5 + 0.5 * np.cos(np.pi * np.arange(k + 1) / k)
+        r = _fade(m, WALK_FROM_BLEND_FRAMES)
         yaw = yaw + r * wrap_angle(yaw0 - yaw[0])
         pitch = pitch + r * (pitch0 - pitch[0])
     eyes[:, 2] = eyes[:, 2] + r * (T0[2, 3] - h)
