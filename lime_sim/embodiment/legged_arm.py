@@ -180,32 +180,27 @@ class LeggedArm:
 
     def in_collision(self, state: LeggedArmState | None = None) -> bool:
         """Whether :meth:`contacts` finds any (stops at the first group of links that touches something)."""
-        m = self.solver.contact_margin
+        return self._touches(state, self.solver.contact_margin, 0.0)
+
+    def collides_exactly(self, state: LeggedArmState) -> bool:
+        """Contacts of ``state`` straight from the backend, no margin (the planners' exact re-check): scene and other
+        robots for the arm and body, the scene but the floor for the legs, and self-contacts deeper than 0.1 mm."""
+        return self._touches(state, 0.0, -1e-4)
+
+    def _touches(self, state: LeggedArmState | None, margin: float, self_margin: float) -> bool:
+        """Any contact of ``state`` (applied temporarily; None: the current one) within ``margin``: arm and body with
+        the scene and other robots, legs with all but the floor, then self-contacts within ``self_margin``."""
         be = self.backend
         prev = self._state
         if state is not None:
             be.set_robot_state(self.handle, state.T_world_body(), self.joint_positions(state))
         try:
-            return bool(be.robot_contacts(self.handle, m, ARM_LINKS + BODY_LINKS)
-                        or be.robot_contacts(self.handle, m, LEG_LINKS, exclude_ids=self._floor_ids)
-                        or be.self_contacts(self.handle, SELF_PAIRS, 0.0))
+            return bool(be.robot_contacts(self.handle, margin, ARM_LINKS + BODY_LINKS)
+                        or be.robot_contacts(self.handle, margin, LEG_LINKS, exclude_ids=self._floor_ids)
+                        or be.self_contacts(self.handle, SELF_PAIRS, self_margin))
         finally:
             if state is not None:
                 be.set_robot_state(self.handle, prev.T_world_body(), self.joint_positions(prev))
-
-    def collides_exactly(self, state: LeggedArmState) -> bool:
-        """Contacts of ``state`` straight from the backend, no margin (the planners' exact re-check): scene and other
-        robots for the arm and body, the scene but the floor for the legs, and self-contacts deeper than 0.1 mm."""
-        be = self.backend
-        prev = self._state
-        be.set_robot_state(self.handle, state.T_world_body(), self.joint_positions(state))
-        try:
-            hits = be.robot_contacts(self.handle, 0.0, ARM_LINKS + BODY_LINKS)
-            hits = hits or be.robot_contacts(self.handle, 0.0, LEG_LINKS, exclude_ids=self._floor_ids)
-            hits = hits or be.self_contacts(self.handle, SELF_PAIRS, -1e-4)
-        finally:
-            be.set_robot_state(self.handle, prev.T_world_body(), self.joint_positions(prev))
-        return bool(hits)
 
     def base_free(self, x: float, y: float, yaw: float) -> bool:
         L, W = self.footprint

@@ -208,7 +208,6 @@ class RobotLoop:
         t0 = time.perf_counter()
         sel_ctx = SelectionContext(T_wc, list(ctx.visited), ctx.rng, dict(ctx.obs_extras), dict(prop.info))
         feas = strategy if cfg.motion != "teleport" and isinstance(strategy, Feasible) else None
-        lazy = feas is not None
         if feas is not None:  # the feasibility filter solves each candidate when the loop below asks for it (same order)
             choices_lazy = feas.iter_rank(T_ws, sel_ctx)
             choices = list(itertools.islice(choices_lazy, 1))  # the inner ranking and the first feasible one
@@ -229,7 +228,7 @@ class RobotLoop:
                 rec.T_world_reached = ch.T_world_target
                 rec.planner_status = "teleport"
                 rec.moved = True
-        elif lazy:
+        elif feas is not None:
             choices_iter = itertools.chain(choices, itertools.islice(choices_lazy, sc.max_attempts - 1))
         else:
             choices_iter = choices[: sc.max_attempts]
