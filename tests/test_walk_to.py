@@ -122,3 +122,41 @@ def _synonyms(category: str) -> tuple[str, ...]:
     from lime_sim.world.assets import ASSETS
 
     return ASSETS[category].synonyms if category in ASSETS else ()
+
+
+def test_walks_arrive_where_the_navigation_judge_calls_the_object_reached(flat):
+    """The arrival of a walk (walk_to, and walk_from from a visited pose) lies inside the task's approach threshold,
+    with the eye lowered toward low objects, and the rendered arrival shows the object the way the judge asks for
+    (before: 43 of 94 train-scene walks ended beyond the threshold — tv stands and coffee tables all of them)."""
+    from lime_sim.data.trajectories import ARRIVE_EYE_Z, ARRIVE_THRESHOLD_SHARE, walk_from
+    from lime_sim.geometry.se3 import camera_pose
+    from lime_sim.tasks.benchmark.judges import aabb_distance, visibility
+    from lime_sim.tasks.navigation import target_threshold
+    from lime_sim.world.backend import make_backend
+
+    intr = Intrinsics.from_focal(320, 180, 150)
+    be = make_backend("pybullet", renderer="tiny")
+    be.load_scene(flat)
+    nav = _Nav(flat)
+    ends, low_lowered, seen = [], 0, 0
+    try:
+        for k, (inst, Ts) in enumerate(_walks(flat, n_objects=8, seeds=2)):
+            ends.append((inst, Ts[-1]))
+            if k % 2 == 0:  # the same rule from a visited pose, when the walk is not cut
+                p = nav.random_free(np.random.default_rng(k), min_clear=0.5)
+                Tf = walk_from(nav, inst, np.random.default_rng(k), TrajectoryConfig(), camera_pose([p[0], p[1], 1.5], 0.0, 0.0))
+                if Tf is not None and len(Tf) < WALK_TO_MAX_FRAMES:
+                    ends.append((inst, Tf[-1]))
+        assert len(ends) >= 12
+        for inst, T in ends:
+            lo, hi = inst.aabb
+            eye = T[:3, 3]
+            assert aabb_distance(eye, (lo, hi)) <= ARRIVE_THRESHOLD_SHARE * target_threshold(inst) + 1e-9, inst.category
+            assert ARRIVE_EYE_Z[0] - 1e-9 <= eye[2] <= TrajectoryConfig().eye_height[1] + 1e-9
+            low_lowered += int(hi[2] < 0.8 and eye[2] < TrajectoryConfig().eye_height[0])
+            f = be.render(intr, T)
+            seen += int(visibility(inst, f.seg, f.depth, intr, T).recognisable)
+    finally:
+        be.close()
+    assert low_lowered >= 1  # some low object was walked up to with the eye lowered
+    assert seen >= 0.8 * len(ends), (seen, len(ends))

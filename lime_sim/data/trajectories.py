@@ -270,6 +270,63 @@ def _stand_near(nav: _Nav, inst: Instance, rng: np.random.Generator, dist: tuple
     return None
 
 
+#: where a walk to an object ends (:func:`arrival`): the camera centre within this share of the task's size-adaptive
+#: approach threshold of the object's box (and at least ``ARRIVE_MIN_M``), the whole box framed when it can be, the
+#: eye lowered toward low objects but never below ``ARRIVE_EYE_Z[0]`` (what the robots' cameras can hold)
+ARRIVE_THRESHOLD_SHARE = 0.85
+ARRIVE_MIN_M = 0.3
+ARRIVE_EYE_Z = (0.9, 1.8)
+#: half-angles (degrees) of the view cone a framed box must fit in: inside the narrowest mining camera (f ≤ 350 px at
+#: 640 × 360 gives 42° × 27°), less a margin
+ARRIVE_FRAME_DEG = (38.0, 23.0)
+
+
+def arrival(nav: _Nav, inst: Instance, rng: np.random.Generator, eye_z: float, tries: int = 48,
+            min_clear: float = 0.35) -> tuple[np.ndarray, float] | None:
+    """Where a walk to ``inst`` ends: a standing point (x, y) and the eye height there, from which the task's judge
+    would call the object reached — the camera centre within :data:`ARRIVE_THRESHOLD_SHARE` of the size-adaptive
+    approach threshold of its box (:func:`lime_sim.tasks.navigation.target_threshold`, the benchmark's rule) — and
+    from which, looking at its centre, as much of the box as possible fits the view (:data:`ARRIVE_FRAME_DEG`).
+
+    Walks used to end 0.5–1.2 m from the footprint at the walking eye height (1.4–1.8 m): for a tv stand or a coffee
+    table that is 1.3 m or more from the box, beyond the 0.8–1.2 m the judge asks for, so a policy trained on them
+    stopped short (on 94 walks in 12 train scenes, 43 ended within the threshold). The eye is lowered toward low
+    objects (to 0.3–0.9 m above the box's top, never below :data:`ARRIVE_EYE_Z` ``[0]`` nor above ``eye_z``).
+    Candidates are drawn at random (azimuth, distance, height); the best framed one is kept (ties: the first drawn).
+    None when no free standing point in the object's room passes."""
+    from lime_sim.tasks.benchmark.judges import aabb_distance
+    from lime_sim.tasks.navigation import target_threshold
+
+    lo, hi = inst.aabb
+    ctr = np.asarray(inst.center, float)
+    c2, half = (lo[:2] + hi[:2]) / 2, (hi[:2] - lo[:2]) / 2
+    thr = target_threshold(inst)
+    corners = np.array([[x, y, z] for x in (lo[0], hi[0]) for y in (lo[1], hi[1]) for z in (lo[2], hi[2])])
+    cone = np.deg2rad(ARRIVE_FRAME_DEG)
+    best: tuple[float, np.ndarray, float] | None = None
+    for _ in range(tries):
+        a = rng.uniform(-np.pi, np.pi)
+        u = np.array([np.cos(a), np.sin(a)])
+        edge = min(half[0] / max(abs(u[0]), 1e-6), half[1] / max(abs(u[1]), 1e-6))
+        p = c2 + u * (edge + rng.uniform(0.25, 0.8) * thr)
+        z = float(np.clip(min(eye_z, hi[2] + rng.uniform(0.3, 0.9)), ARRIVE_EYE_Z[0], max(eye_z, ARRIVE_EYE_Z[0])))
+        eye = np.array([p[0], p[1], z])
+        if not ARRIVE_MIN_M <= aabb_distance(eye, (lo, hi)) <= ARRIVE_THRESHOLD_SHARE * thr:
+            continue
+        if nav.clearance(p)[0] <= min_clear or not _same_room(nav, inst, p):
+            continue
+        R = look_at(eye, ctr)[:3, :3]
+        v = (corners - eye) @ R  # camera frame: x right, y down, z ahead
+        ok = (v[:, 2] > 0.05) & (np.abs(np.arctan2(v[:, 0], np.maximum(v[:, 2], 1e-9))) <= cone[0]) & (
+            np.abs(np.arctan2(v[:, 1], np.maximum(v[:, 2], 1e-9))) <= cone[1])
+        fit = float(ok.mean())
+        if best is None or fit > best[0]:
+            best = (fit, p, z)
+            if fit == 1.0:
+                break
+    return None if best is None else (best[1], best[2])
+
+
 def _same_room(nav: _Nav, inst: Instance, p: np.ndarray) -> bool:
     r = nav.scene.room_of(p)
     return r is not None and r.name == inst.room
@@ -535,26 +592,29 @@ WALK_TO_GAZE_BACK_FRAMES = 3
 
 def _gaze_along(path: np.ndarray, inst: Instance, rng: np.random.Generator, cfg: TrajectoryConfig,
                 yaw_sway_deg: tuple[float, float], pitch_sway_deg: float, beyond_m: float = 0.0,
-                smooth_heading: bool = True) -> tuple[np.ndarray, np.ndarray, np.ndarray, float, np.ndarray]:
-    """Eyes, yaw and pitch of a walk along ``path`` (M, 2) at one eye height, looking where it goes (head swaying)
-    and turning the gaze to ``inst`` over the last ~1.2 m (``beyond_m``: how much farther the walk's end is than the
-    last frame); also the eye height and the walking pitch."""
+                smooth_heading: bool = True, h: float | None = None,
+                end_z: float | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray, float, np.ndarray]:
+    """Eyes, yaw and pitch of a walk along ``path`` (M, 2) at one eye height ``h`` (drawn from the config when None),
+    looking where it goes (head swaying) and turning the gaze to ``inst`` over the last ~1.2 m (``beyond_m``: how much
+    farther the walk's end is than the last frame), the eye easing to ``end_z`` there when given (:func:`arrival`);
+    also the eye height and the walking pitch."""
     m = len(path)
     d = np.gradient(path, axis=0)
     heading = np.unwrap(np.arctan2(d[:, 1], d[:, 0]))
     if smooth_heading:
         heading = np.convolve(np.pad(heading, 2, mode="edge"), np.ones(5) / 5, "valid")
-    h = rng.uniform(*cfg.eye_height)
-    eyes = np.column_stack([path, np.full(m, h)])
-    yaw_t = np.array([_gaze(e, inst.center)[0] for e in eyes])
-    pitch_t = np.array([_gaze(e, inst.center)[1] for e in eyes])
+    if h is None:
+        h = float(rng.uniform(*cfg.eye_height))
     dist_left = np.concatenate([np.cumsum(np.linalg.norm(np.diff(path, axis=0), axis=1)[::-1])[::-1], [0.0]]) + beyond_m
     s = np.clip(1.0 - dist_left / 1.2, 0.0, 1.0)
     s = 0.5 - 0.5 * np.cos(np.pi * s)
+    eyes = np.column_stack([path, np.full(m, h) if end_z is None else (1 - s) * h + s * end_z])
+    yaw_t = np.array([_gaze(e, inst.center)[0] for e in eyes])
+    pitch_t = np.array([_gaze(e, inst.center)[1] for e in eyes])
     yaw_t = heading + wrap_angle(yaw_t - heading)
     yaw = (1 - s) * (heading + _smooth_noise(rng, m, np.deg2rad(rng.uniform(*yaw_sway_deg)))) + s * yaw_t
     p0 = np.deg2rad(rng.uniform(-12, 0)) + _smooth_noise(rng, m, np.deg2rad(pitch_sway_deg))
-    pitch = (1 - s) * p0 + s * np.clip(pitch_t, np.deg2rad(-40), np.deg2rad(5))
+    pitch = (1 - s) * p0 + s * np.clip(pitch_t, np.deg2rad(-55), np.deg2rad(5))
     return eyes, yaw, pitch, h, p0
 
 
@@ -577,9 +637,11 @@ def walk_to(scene, nav, inst, rng, cfg, n) -> np.ndarray | None:
     used: the walk's length sets the count, at most :data:`WALK_TO_MAX_FRAMES`, the far end cut). A share
     (:data:`WALK_TO_GAZE_OFF_P`) starts with the gaze down or to a side and brings it back to the way.
     """
-    goal = _stand_near(nav, inst, rng, (0.5, 1.2), min_clear=0.35)
-    if goal is None:
+    h = float(rng.uniform(*cfg.eye_height))
+    end = arrival(nav, inst, rng, h)
+    if end is None:
         return None
+    goal, end_z = end
     best = None
     for _ in range(16):
         p = nav.random_free(rng, min_clear=0.4)
@@ -598,12 +660,12 @@ def walk_to(scene, nav, inst, rng, cfg, n) -> np.ndarray | None:
             best = path
     if best is None:
         return None
-    path = _resample(_smooth(_resample(best, 0.1), 7), WALK_TO_STEP)
+    path = _resample(_smooth(_resample(best[::-1], 0.1), 7), WALK_TO_STEP)[::-1]  # spaced back from the arrival
     if len(path) < 4:
         return None
     path = path[-WALK_TO_MAX_FRAMES:]
     m = len(path)
-    eyes, yaw, pitch, _, _ = _gaze_along(path, inst, rng, cfg, (5, 15), 4.0)
+    eyes, yaw, pitch, _, _ = _gaze_along(path, inst, rng, cfg, (5, 15), 4.0, h=h, end_z=end_z)
     # half the walks start with the gaze elsewhere — down at the floor or a table, or off to a side — and raise
     # or turn it back to the way over the first metre: where a robot that just looked at something stands when
     # it is asked again to go to the object (without these starts, repeated steps let the gaze sink to the floor)
@@ -637,9 +699,11 @@ def walk_from(nav: _Nav, inst: Instance, rng: np.random.Generator, cfg: Trajecto
     at ``base_xy`` (the robot's base). None when neither reaches a standing point near the object.
     """
     T0 = np.asarray(T_start, dtype=np.float64)
-    goal = _stand_near(nav, inst, rng, (0.5, 1.2), min_clear=0.35)
-    if goal is None:
+    h = float(rng.uniform(*cfg.eye_height))
+    end = arrival(nav, inst, rng, h)
+    if end is None:
         return None
+    goal, end_z = end
     start = T0[:2, 3].copy()
     path = nav.path(start, goal)
     if path is None and base_xy is not None:
@@ -652,13 +716,16 @@ def walk_from(nav: _Nav, inst: Instance, rng: np.random.Generator, cfg: Trajecto
     if length < 2 * WALK_TO_STEP:  # already near: step to the standing point while turning to the object
         path = _lerp(start, goal, 3)
     else:
-        path = _resample(_smooth(_resample(path, 0.1), 7), WALK_TO_STEP)[:WALK_TO_MAX_FRAMES]
+        path = _resample(_smooth(_resample(path, 0.1), 7), WALK_TO_STEP)
+        if len(path) <= WALK_TO_MAX_FRAMES and np.linalg.norm(path[-1] - goal) > 0.02:
+            path = np.concatenate([path, goal[None]])  # an uncut walk ends at the arrival itself
+        path = path[:WALK_TO_MAX_FRAMES]
         if len(path) < 3:
             path = _lerp(start, path[-1], 3)
     m = len(path)
     # a cut walk: the standing point is farther on than the last frame
     eyes, yaw, pitch, h, p0 = _gaze_along(path, inst, rng, cfg, (5, 10), 3.0, float(np.linalg.norm(goal - path[-1])),
-                                          smooth_heading=m >= 5)
+                                          smooth_heading=m >= 5, h=h, end_z=end_z)
     f0 = T0[:3, 2]
     yaw0, pitch0 = float(np.arctan2(f0[1], f0[0])), float(np.arcsin(np.clip(f0[2], -1.0, 1.0)))
     off = float(wrap_angle(yaw[0] - yaw0))
@@ -668,7 +735,7 @@ def walk_from(nav: _Nav, inst: Instance, rng: np.random.Generator, cfg: Trajecto
         n_turn = int(np.ceil(abs(turn) / step))
         ty = yaw0 + np.sign(turn) * np.minimum(np.arange(1, n_turn) * step, abs(turn))  # the in-place frames
         keep = max(0, WALK_TO_MAX_FRAMES - len(ty) - 1)
-        t_eyes = np.column_stack([np.repeat(path[:1], len(ty), 0), np.full(len(ty), h)])
+        t_eyes = np.column_stack([np.repeat(path[:1], len(ty), 0), np.full(len(ty), eyes[0, 2])])
         eyes = np.concatenate([eyes[:1], t_eyes, eyes[1 : keep + 1]])
         yaw = np.concatenate([[yaw0], ty, yaw0 + turn + wrap_angle(yaw[1 : keep + 1] - yaw[0])])
         pitch = np.concatenate([[pitch0], np.full(len(ty), p0[0]), pitch[1 : keep + 1]])
@@ -678,7 +745,7 @@ def walk_from(nav: _Nav, inst: Instance, rng: np.random.Generator, cfg: Trajecto
         r = _fade(m, WALK_FROM_BLEND_FRAMES)
         yaw = yaw + r * wrap_angle(yaw0 - yaw[0])
         pitch = pitch + r * (pitch0 - pitch[0])
-    eyes[:, 2] = eyes[:, 2] + r * (T0[2, 3] - h)
+    eyes[:, 2] = eyes[:, 2] + r * (T0[2, 3] - eyes[0, 2])
     Ts = _poses(eyes, yaw, pitch)
     Ts[0] = T0
     return Ts
