@@ -116,6 +116,30 @@ def test_exact_recheck_rejects_a_path_the_grid_accepted():
     assert check_base_path_exact(sc.floor_shapes(BODY_BAND), r.path, *LEGGED)[0]
 
 
+
+def test_a_robot_standing_over_a_grazed_cell_can_walk_away():
+    """The conservative grid marks a cell a lamp's round base only grazes; a robot standing over it (free in the
+    exact shapes) used to see every path rejected at its first pose by the grid re-check (val scene 5658: all 36
+    attempts). The re-check frees the cells its start footprint covers, and only when the exact shapes agree."""
+    sc = _room_with([{"name": "lamp", "category": "floor lamp", "position": [2.5, 2.0]}])
+    occ, shapes = sc.occupancy(band=BODY_BAND, conservative=True), sc.floor_shapes(BODY_BAND)
+    bp = BasePlanner(occ, LEGGED, PlanningConfig(recheck_exact=True, base_iterations=5000), shapes=shapes)
+    start, rng = None, np.random.default_rng(0)
+    for _ in range(20_000):  # seeded poses around the lamp: the first one over a cell only its base grazes
+        x, y, yaw = rng.uniform(1.2, 3.8), rng.uniform(0.8, 3.2), rng.uniform(-np.pi, np.pi)
+        if footprint_collides(occ, x, y, yaw, *LEGGED) and not shapes.rect_hits(x, y, yaw, *LEGGED) \
+                and bp.valid(x, y, yaw, 0.0):
+            start = (x, y, yaw)
+            break
+    assert start is not None, "no pose over a grazed cell: the case this test is about did not arise"
+    r = bp.plan(start, (0.9, 1.2, 0.5), seed=0)
+    assert r.ok, (r.status, r.info)
+    assert r.info["recheck_start_cells_freed"] >= 1
+    assert check_base_path_exact(shapes, r.path, *LEGGED)[0]
+    # the grid is only freed for a start the exact shapes call free; one over the lamp itself keeps the grid
+    assert bp._start_freed(occ, (2.5, 2.0, 0.0), {}) is occ
+    assert bp._start_freed(occ, (0.9, 1.2, 0.0), {}) is occ  # nothing under it: unchanged
+
 @pytest.mark.parametrize("planner", ["RRTConnect", "BITstar"])
 def test_iteration_limited_plans_do_not_depend_on_load(planner):
     """Termination by iterations: the same seed gives the same path, even with another thread hogging the interpreter."""

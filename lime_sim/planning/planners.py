@@ -106,6 +106,31 @@ class BasePlanner:
         path, arm's reach): the goal test :meth:`plan` makes besides the grid's (True when alone)."""
         return self._robots_free(x, y, yaw, self.cfg.base_margin_m)
 
+    def _start_freed(self, occ, start, info: dict):
+        """The grid the re-check walks on, with the cells under the start footprint freed when the robot stands on
+        occupied cells there that the scene's exact shapes say are free.
+
+        The conservative grid marks every cell a part touches, so a robot can stand (spawned, or stopped by an
+        earlier walk) with its footprint over a cell that only a lamp's round base grazes. The planner's footprint
+        test accepted that start, but a grid re-check from it rejected every path at its first pose, and the robot
+        never moved (val scene 5658: all 36 attempts). The cells it already covers cannot stop it from leaving;
+        the exact-shapes re-check and the whole-body contact check still judge the whole path. Without exact shapes,
+        or when they confirm the contact, the grid is returned unchanged."""
+        x, y, yaw = (float(v) for v in start)
+        if self.shapes is None or not checks.footprint_collides(occ, x, y, yaw, self.L, self.W):
+            return occ
+        if not self.shapes.rect_inside_rooms(x, y, yaw, self.L, self.W) or self.shapes.rect_hits(x, y, yaw, self.L, self.W):
+            return occ
+        from lime_sim.world.occupancy import OccupancyGrid
+
+        cells = checks.footprint_cells(occ, x, y, yaw, self.L, self.W)
+        grid = occ.occ.copy()
+        ny, nx = grid.shape
+        ok = (cells[:, 0] >= 0) & (cells[:, 0] < nx) & (cells[:, 1] >= 0) & (cells[:, 1] < ny)
+        info["recheck_start_cells_freed"] = int(grid[cells[ok, 1], cells[ok, 0]].sum())
+        grid[cells[ok, 1], cells[ok, 0]] = False
+        return OccupancyGrid(occ.x0, occ.y0, occ.resolution, grid, occ.band)
+
     def _search(self, start, goal, seed: int, margin: float) -> tuple[str, np.ndarray | None, dict]:
         """One seeded OMPL search with a fresh ``SimpleSetup``: (status, (N, 3) path or None, info)."""
         ob, og, _ = ompl_modules()
@@ -180,6 +205,7 @@ class BasePlanner:
         def recheck():
             # other robots re-checked on the grid with their rectangles rasterised (not the planner's SAT test)
             occ = self.obstacles.rasterize(self.occ) if self.obstacles is not None else self.occ
+            occ = self._start_freed(occ, path[0], res.info)
             ok, bad = checks.check_base_path(occ, path, self.L, self.W, cfg.recheck_base_step_m, cfg.recheck_yaw_step_rad)
             if self.shapes is None:
                 return ok, bad
