@@ -183,6 +183,31 @@ def test_heldout_templates_disjoint_and_complete():
         assert set(HELDOUT_TEMPLATES[kind]) == set(by)
 
 
+
+def test_paraphrases_keep_the_object_and_never_say_a_heldout_phrasing():
+    from lime_sim.data.intents import PARAPHRASES, fill, rephrase
+
+    held = all_templates(heldout=True)
+    for kind, by in PARAPHRASES.items():
+        for situation, temps in by.items():
+            assert not set(temps) & set(held)
+            assert not set(temps) & set(TEMPLATES[kind][situation])
+            for t in temps:  # no paraphrase begins like a held-out phrasing ("take me …", "head over …")
+                assert all(t.split()[:2] != h.split()[:2] for h in held), t
+    rng = np.random.default_rng(0)
+    seen = set()
+    for _ in range(400):
+        out = rephrase("walk over to the black fridge", "navigate", "route", rng)
+        assert out.endswith("the black fridge") or out.endswith("the black fridge?")
+        assert out not in {fill(h, obj="the black fridge", room="the kitchen", side="left") for h in held}
+        seen.add(out)
+    assert len(seen) > 15  # both the mined phrasings and the paraphrases are drawn
+    assert "go to the black fridge" in seen and "navigate to the black fridge" in seen
+    # not an object phrasing of the kind, or a kind without paraphrases: unchanged
+    assert rephrase("go to the kitchen", "navigate", "room", rng) == "go to the kitchen"
+    assert rephrase("look under the table", "explore", "under", rng) == "look under the table"
+    assert rephrase("something else entirely", "navigate", "object", rng) == "something else entirely"
+
 def test_dataset_roundtrip_and_external(tmp_path, studio_scene, studio_backend):
     from lime_sim.data.dataset import LimeDataset
     from lime_sim.data.mining import MineConfig, load_external, mine_external
@@ -286,3 +311,24 @@ def test_sapien_mine_one_scene(tmp_path):
     assert ds.meta["config"]["backend"] == "sapien"
     _rec, a, _b = ds.record(0)
     assert a.shape == (108, 192, 3) and a.std() > 1.0  # a real picture, not a blank frame
+
+
+def test_training_examples_are_rephrased_only_when_asked():
+    from lime_sim.train.data import Examples
+
+    rec = {"label": {"intentions": [{"kind": "navigate", "text": "go to the red sofa", "anchor": "red sofa"}],
+                     "caption_short": "sofa"},
+           "heldout_intentions": [{"kind": "navigate", "text": "take me to the red sofa", "anchor": "red sofa"}],
+           "intent_meta": [{"kind": "navigate", "situation": "route", "anchor": "red sofa", "caption": "the way to the red sofa"}]}
+    ex = Examples(np.zeros((1, 2, 2, 3), np.uint8), np.zeros(1, int), np.zeros(1, int), ["navigate"], [rec], np.zeros((1, 9)))
+    rng = np.random.default_rng(0)
+    assert {ex.texts(0, rng)[0] for _ in range(50)} == {"go to the red sofa"}  # off by default
+    ex.paraphrase = 1.0
+    said = {ex.texts(0, rng) for _ in range(200)}
+    assert len({s[0] for s in said}) > 10 and all(s[0].rstrip("?").endswith("the red sofa") for s in said)
+    assert {s[1:] for s in said} == {("the way to the red sofa", "red sofa")}  # caption and anchor kept
+    assert ex.texts(0, rng, heldout=True)[0] == "take me to the red sofa"  # held-out evaluation is never rephrased
+    with pytest.raises(ValueError, match="paraphrase"):
+        from lime_sim.train.loop import TrainConfig
+
+        TrainConfig(data="d", out="o", steps=1, paraphrase=1.5)

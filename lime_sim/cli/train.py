@@ -37,6 +37,9 @@ def train_cmd(
     mirror: float = typer.Option(0.0, "--mirror", min=0.0, max=1.0, help="Probability of mirroring a training example "
                                  "left-right (image, motion, left/right words, grounding targets; not in the paper). The shipped "
                                  "recipe uses 0.5: the lateral motion then has to come from where the target is in the image."),
+    paraphrase: float = typer.Option(0.0, "--paraphrase", min=0.0, max=1.0, help="Probability that a training intent "
+                                     "about an object is said another way (more phrasings of 'go to <object>'; never a "
+                                     "held-out phrasing), so the intent's kind is read from its structure, not a few verbs."),
     global_pointer: bool = typer.Option(True, "--global-pointer/--no-global-pointer", help="Pointer backbones: the pose head "
                                         "also reads the target-pointer token as a global condition (not only by cross-attention)."),
     pointer_frame: bool = typer.Option(None, "--pointer-frame/--no-pointer-frame", help="Pointer backbones: the pose head "
@@ -109,7 +112,7 @@ def train_cmd(
         cfg = TrainConfig(data=data, out=out, val_data=val_data, steps=steps, epochs=epochs, max_minutes=max_minutes,
                       batch_size=batch_size, lr=lr, eval_every=eval_every, save_every_minutes=save_every_minutes,
                       threads=threads, device=device, seed=seed, backbone=bb, final_eval=not no_eval,
-                      init_from=init_from, mirror=mirror, backbone_type=backbone, model_path=model_path,
+                      init_from=init_from, mirror=mirror, paraphrase=paraphrase, backbone_type=backbone, model_path=model_path,
                       adapt_lora=lora_cfg if init_from else None,
                       head={} if (legacy or qwen or init_from) else {"global_last": bool(global_pointer)},
                       model={**({"noise_draws": noise_draws} if noise_draws else {}), **({"pose_grad": True} if pose_grad else {}),

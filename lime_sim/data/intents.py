@@ -80,6 +80,42 @@ TEMPLATES["navigate"]["route"] = TEMPLATES["navigate"]["object"]
 HELDOUT_TEMPLATES["navigate"]["route"] = HELDOUT_TEMPLATES["navigate"]["object"]
 
 
+#: Training-only paraphrases (``--paraphrase``): more ways to say "go to <object>", drawn at training time in place
+#: of a mined phrasing, so that the kind of an intent is read from its structure rather than from a handful of verbs.
+#: Without them the held-out "take me to …" (whose "take" and "me" the model only knew from other kinds' phrasings,
+#: "show me more of …") walked worse than the other held-out phrasings (val navigation SR 0.31 against 0.43–0.48).
+#: None of them is a held-out phrasing, nor starts with a held-out phrasing's first two words
+#: (tests/test_data.py checks both).
+PARAPHRASES: dict[str, dict[str, tuple[str, ...]]] = {
+    "navigate": {
+        "object": ("navigate to {obj}", "make your way to {obj}", "get over to {obj}", "please go to {obj}",
+                   "could you go to {obj}?", "would you walk to {obj}?", "i'd like to go to {obj}", "lead me to {obj}",
+                   "get me over to {obj}", "move the robot to {obj}", "drive over to {obj}", "travel to {obj}",
+                   "go over to {obj}", "walk towards {obj}", "find your way to {obj}", "let's go to {obj}",
+                   "get yourself to {obj}", "go up to {obj}", "i would like to be at {obj}", "move over to {obj}"),
+    },
+}
+PARAPHRASES["navigate"]["route"] = PARAPHRASES["navigate"]["object"]
+
+
+def rephrase(text: str, kind: str, situation: str, rng: np.random.Generator) -> str:
+    """``text`` said another way: when it is one of the training phrasings of (``kind``, ``situation``) about an
+    object, the same object in a phrasing drawn from those phrasings and :data:`PARAPHRASES`; otherwise unchanged."""
+    extra = PARAPHRASES.get(kind, {}).get(situation, ())
+    own = TEMPLATES.get(kind, {}).get(situation, ())
+    if not extra:
+        return text
+    for t in own:
+        if "{obj}" not in t:
+            continue
+        head, tail = t.split("{obj}", 1)
+        if text.startswith(head) and text.endswith(tail) and len(text) > len(head) + len(tail):
+            obj = text[len(head): len(text) - len(tail)] if tail else text[len(head):]
+            pool = (*own, *extra)
+            return fill(pool[int(rng.integers(len(pool)))], obj=obj)
+    return text
+
+
 def all_templates(heldout: bool = False) -> list[str]:
     src = HELDOUT_TEMPLATES if heldout else TEMPLATES
     return list(dict.fromkeys(t for by in src.values() for ts in by.values() for t in ts))

@@ -32,6 +32,9 @@ class Examples:
     kinds: list[str]
     records: list[dict]
     psi: np.ndarray  # (E, 9)
+    #: training only: the probability that an intent about an object is said another way
+    #: (:func:`lime_sim.data.intents.rephrase`, ``TrainConfig.paraphrase``); held-out phrasings are never drawn
+    paraphrase: float = 0.0
 
     def __len__(self) -> int:
         return len(self.kinds)
@@ -45,7 +48,12 @@ class Examples:
             raise KeyError("no intention of this kind")
         it = opts[int(rng.integers(len(opts)))] if rng is not None else opts[0]
         meta = self.meta(e, it["anchor"])
-        return it["text"], meta["caption"] if meta else r["label"]["caption_short"], it["anchor"]
+        text = it["text"]
+        if self.paraphrase > 0 and rng is not None and not heldout and meta and rng.random() < self.paraphrase:
+            from lime_sim.data.intents import rephrase
+
+            text = rephrase(text, self.kinds[e], meta.get("situation", ""), rng)
+        return text, meta["caption"] if meta else r["label"]["caption_short"], it["anchor"]
 
     def meta(self, e: int, anchor: str | None) -> dict | None:
         """The per-intent metadata of example ``e`` for the intention about ``anchor`` (None for old datasets)."""

@@ -77,6 +77,9 @@ class TrainConfig:
     #: probability that a training example is mirrored left-right (image, ψ, left/right words, grounding
     #: targets): the pose can then only get its lateral sign from the image. 0 = off (the paper's recipe).
     mirror: float = 0.0
+    #: probability that a training intent about an object is said another way (lime_sim.data.intents.PARAPHRASES,
+    #: never a held-out phrasing); 0 = the mined phrasings only
+    paraphrase: float = 0.0
 
     def __post_init__(self) -> None:
         if self.batch_size < 1 or self.lr <= 0 or not 0 <= self.warmup_ratio < 1 or self.grad_clip <= 0:
@@ -89,6 +92,8 @@ class TrainConfig:
             raise ValueError("TrainConfig.adapt_lora adds adapters to a trained LIME: give init_from")
         if not 0.0 <= self.mirror <= 1.0:
             raise ValueError(f"TrainConfig.mirror must be in [0, 1], got {self.mirror}")
+        if not 0.0 <= self.paraphrase <= 1.0:
+            raise ValueError(f"TrainConfig.paraphrase must be in [0, 1], got {self.paraphrase}")
         if self.steps is None and self.epochs is None and self.max_minutes is None:
             raise ValueError("TrainConfig: give steps, epochs or max_minutes")
 
@@ -160,6 +165,7 @@ def train(cfg: TrainConfig, progress: bool = True, log=print) -> dict:
     iw, ih = _input_size(cfg)
     t0 = time.perf_counter()
     tr = load_examples(cfg.data, iw, ih)
+    tr.paraphrase = cfg.paraphrase
     va = load_examples(cfg.val_data, iw, ih, balanced=False) if cfg.val_data else None
     t_load = time.perf_counter() - t0
     if len(tr) == 0:
