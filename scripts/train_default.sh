@@ -36,7 +36,8 @@
 # threshold for 51 of 94 walks). Every navigation source is mined again with the new arrivals into ARRIVE_DATA
 # (/work/data/lime-v10a): the v9 rounds' rollouts, a third round of v9's own rollouts (220 episodes, train offset 600)
 # and the walks; a stage of STEPS5 from v9 on them (runs/lime-v10a); then a fourth DAgger round from that checkpoint
-# (200 episodes, offset 1300) whose stage also says the intents about objects in more ways (--paraphrase 0.5).
+# (200 episodes, offset 1300) whose stage also says the intents about objects in more ways (--paraphrase 0.5), and a
+# fifth (150 episodes, offset 2000; a stage of STEPS6, 1200 steps, also with --paraphrase).
 # Note: with today's code, RECIPE=v8 and v9 mine their walks and rollouts with the new arrivals too (they were mined
 # before the change, commit f52d6ed).
 # RECIPE=v6 (lime-small-v6, the default of session 7): the v5 run (stages 1 and 2), then a supplementary dataset of views from above and from behind
@@ -278,7 +279,13 @@ if [ "$RECIPE" = v10 ]; then  # arrivals: every navigation source mined again, a
   FINAL="runs/lime-v10a"
   dagger_round "$R4" "$FINAL" 200 1300
   EXTRA="${EXTRA:-} --paraphrase $PARAPHRASE"
-  later_stage "train_dagger$R4" "runs/lime-v10" "$FINAL" "$STEPS5" "$ROLL$ARRIVE_DATA/train-roll$R4,$ARRIVE_DATA/train-roll$R4,$S4DATA" \
+  later_stage "train_dagger$R4" "runs/lime-v10b" "$FINAL" "$STEPS5" "$ROLL$ARRIVE_DATA/train-roll$R4,$ARRIVE_DATA/train-roll$R4,$S4DATA" \
+      "$S4VAL" "kept for v6 to v10"
+  FINAL="runs/lime-v10b"
+  ROLL="$ROLL$ARRIVE_DATA/train-roll$R4,"
+  R5=$((DAGGER_ROUNDS + 3))  # a fifth round: 150 episodes at offset 2000, a shorter stage (STEPS6, 1200)
+  dagger_round "$R5" "$FINAL" 150 2000
+  later_stage "train_dagger$R5" "runs/lime-v10" "$FINAL" "${STEPS6:-1200}" "$ROLL$ARRIVE_DATA/train-roll$R5,$ARRIVE_DATA/train-roll$R5,$S4DATA" \
       "$S4VAL" "kept for v6 to v10"
   FINAL="runs/lime-v10"
 fi
@@ -296,7 +303,7 @@ PREV=""
 { [ "$RECIPE" = v6 ] || [ "$RECIPE" = v7 ]; } && PREV="--previous $CKPT --previous $CKPT2"
 [ "$RECIPE" = v8 ] && PREV="--previous $CKPT --previous $CKPT2 --previous $CKPT3"
 [ "$RECIPE" = v9 ] && PREV="--previous $CKPT3 --previous $CKPT4"
-[ "$RECIPE" = v10 ] && PREV="--previous runs/lime-v9-r$DAGGER_ROUNDS --previous runs/lime-v10a"
+[ "$RECIPE" = v10 ] && PREV="--previous runs/lime-v10a --previous runs/lime-v10b"
 RDATA="$DATA/train"; RVAL="$DATA/val"
 { [ "$RECIPE" = v6 ] || [ "$RECIPE" = v7 ]; } && RDATA="$S3DATA" && RVAL="$S3VAL"
 { [ "$RECIPE" = v8 ] || [ "$RECIPE" = v9 ] || [ "$RECIPE" = v10 ]; } && RDATA="$S4DATA" && RVAL="$S4VAL"
