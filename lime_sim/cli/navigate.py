@@ -20,6 +20,11 @@ SMALL_CAMERA = {"width": 320, "height": 180, "f": 150.0, "preview_width": 160}
 ROBOT_HELP = "Embodiment: legged_arm (default), fetch (mani-skill's wheeled Fetch) or free_camera."
 
 
+
+#: the checkpoint `demo navigate` runs LIME with unless --ckpt says otherwise: the navigation checkpoint (chosen on
+#: val navigation episodes; the benchmark default lime-small stays v7)
+NAV_CHECKPOINT = "lime-small-v10"
+
 def _check_policies(names: list[str], hint: str = "--policy") -> list[str]:
     """Every name must be a registered policy (the registry's message has "did you mean")."""
     if not names:
@@ -319,7 +324,8 @@ def register(app: typer.Typer) -> None:
     @demo_app.command("navigate")
     def demo_navigate(
         policy: str = typer.Option("lime", help="Policy (the shipped LIME checkpoint by default)."),
-        ckpt: str = typer.Option(None, "--ckpt", help="LIME checkpoint directory (default: the shipped one)."),
+        ckpt: str = typer.Option(None, "--ckpt", help="LIME checkpoint directory (default: the navigation checkpoint "
+                                 "lime_sim/checkpoints/lime-small-v10, when it is there; else the shipped default)."),
         robot: str = typer.Option("legged_arm", help=ROBOT_HELP),
         backend: str = typer.Option("pybullet", help=BACKEND_HELP, callback=backend_option),
         out: str = typer.Option(None, help="Run folder."),
@@ -327,12 +333,17 @@ def register(app: typer.Typer) -> None:
     ) -> None:
         """Navigation demo: from the living room of two_rooms to the silver fridge in the kitchen."""
         import time
+        from pathlib import Path
 
+        import lime_sim
         from lime_sim.policy import MissingCheckpointError
 
         _check_policies([policy])
         _check_robots([robot])
         t0 = time.time()
+        nav_ckpt = Path(lime_sim.__file__).parent / "checkpoints" / NAV_CHECKPOINT
+        if policy == "lime" and ckpt is None and (nav_ckpt / "config.json").is_file():
+            ckpt = str(nav_ckpt)  # navigation is what the navigation checkpoint was trained and chosen for (on val)
         if policy == "lime":  # fail fast, before any episode, when the shipped checkpoint is not there yet
             try:
                 from lime_sim.policy import make_policy
