@@ -92,6 +92,8 @@ case "$RECIPE" in
       SEARCH_DATA=${SEARCH_DATA:-/work/data/lime-v7}; CKPT4=${CKPT4:-runs/lime-v8}; STEPS4=${STEPS4:-1500}
       WALK_DATA=${WALK_DATA:-/work/data/lime-v8w}; REPLAY_DATA=${REPLAY_DATA:-/work/data/lime-v8r}
       SHIP=${SHIP-lime_sim/checkpoints/lime-small-v8} ;;
+  v10) ARRIVE_DATA=${ARRIVE_DATA:-/work/data/lime-v10a}; PARAPHRASE=${PARAPHRASE:-0.5}
+      SHIP=${SHIP-lime_sim/checkpoints/lime-small-v10} ;&  # and then v9's settings
   v9) RECIPE_FLAGS="--mirror 0 --no-global-pointer"; STEPS=${STEPS:-3600}
       CKPT2=${CKPT2:-runs/lime-v5}; CKPT=${CKPT1:-runs/lime-v3}; STEPS2=${STEPS2:-1500}
       CKPT3=${CKPT3:-runs/lime-v7}; STEPS3=${STEPS3:-1500}; EXTRA_DATA=${EXTRA_DATA:-/work/data/lime-v6}
@@ -99,14 +101,6 @@ case "$RECIPE" in
       WALK_DATA=${WALK_DATA:-/work/data/lime-v8w}; REPLAY_DATA=${REPLAY_DATA:-/work/data/lime-v8r}
       DAGGER_DATA=${DAGGER_DATA:-/work/data/lime-v9d}; DAGGER_ROUNDS=${DAGGER_ROUNDS:-2}; STEPS5=${STEPS5:-1500}
       SHIP=${SHIP-lime_sim/checkpoints/lime-small-v9} ;;
-  v10) RECIPE_FLAGS="--mirror 0 --no-global-pointer"; STEPS=${STEPS:-3600}
-      CKPT2=${CKPT2:-runs/lime-v5}; CKPT=${CKPT1:-runs/lime-v3}; STEPS2=${STEPS2:-1500}
-      CKPT3=${CKPT3:-runs/lime-v7}; STEPS3=${STEPS3:-1500}; EXTRA_DATA=${EXTRA_DATA:-/work/data/lime-v6}
-      SEARCH_DATA=${SEARCH_DATA:-/work/data/lime-v7}; CKPT4=${CKPT4:-runs/lime-v8}; STEPS4=${STEPS4:-1500}
-      WALK_DATA=${WALK_DATA:-/work/data/lime-v8w}; REPLAY_DATA=${REPLAY_DATA:-/work/data/lime-v8r}
-      DAGGER_DATA=${DAGGER_DATA:-/work/data/lime-v9d}; DAGGER_ROUNDS=${DAGGER_ROUNDS:-2}; STEPS5=${STEPS5:-1500}
-      ARRIVE_DATA=${ARRIVE_DATA:-/work/data/lime-v10a}; PARAPHRASE=${PARAPHRASE:-0.5}
-      SHIP=${SHIP-lime_sim/checkpoints/lime-small-v10} ;;
   *) echo "RECIPE must be v3, v4, v5, v6, v7, v8, v9 or v10, got $RECIPE" >&2; exit 2 ;;
 esac
 STEPS=${STEPS:-3600}  # v3: 2.4 passes over the ~47k balanced examples (batch 32)

@@ -128,7 +128,7 @@ def test_walks_arrive_where_the_navigation_judge_calls_the_object_reached(flat):
     """The arrival of a walk (walk_to, and walk_from from a visited pose) lies inside the task's approach threshold,
     with the eye lowered toward low objects, and the rendered arrival shows the object the way the judge asks for
     (before: 43 of 94 train-scene walks ended beyond the threshold — tv stands and coffee tables all of them)."""
-    from lime_sim.data.trajectories import ARRIVE_EYE_Z, ARRIVE_THRESHOLD_SHARE, walk_from
+    from lime_sim.data.trajectories import ARRIVE_EYE_MIN_Z, ARRIVE_THRESHOLD_SHARE, walk_from
     from lime_sim.geometry.se3 import camera_pose
     from lime_sim.tasks.benchmark.judges import aabb_distance, visibility
     from lime_sim.tasks.navigation import target_threshold
@@ -152,7 +152,7 @@ def test_walks_arrive_where_the_navigation_judge_calls_the_object_reached(flat):
             lo, hi = inst.aabb
             eye = T[:3, 3]
             assert aabb_distance(eye, (lo, hi)) <= ARRIVE_THRESHOLD_SHARE * target_threshold(inst) + 1e-9, inst.category
-            assert ARRIVE_EYE_Z[0] - 1e-9 <= eye[2] <= TrajectoryConfig().eye_height[1] + 1e-9
+            assert ARRIVE_EYE_MIN_Z - 1e-9 <= eye[2] <= TrajectoryConfig().eye_height[1] + 1e-9
             low_lowered += int(hi[2] < 0.8 and eye[2] < TrajectoryConfig().eye_height[0])
             f = be.render(intr, T)
             seen += int(visibility(inst, f.seg, f.depth, intr, T).recognisable)

@@ -20,10 +20,10 @@ SMALL_CAMERA = {"width": 320, "height": 180, "f": 150.0, "preview_width": 160}
 ROBOT_HELP = "Embodiment: legged_arm (default), fetch (mani-skill's wheeled Fetch) or free_camera."
 
 
-
 #: the checkpoint `demo navigate` runs LIME with unless --ckpt says otherwise: the navigation checkpoint (chosen on
 #: val navigation episodes; the benchmark default lime-small stays v7)
 NAV_CHECKPOINT = "lime-small-v10"
+
 
 def _check_policies(names: list[str], hint: str = "--policy") -> list[str]:
     """Every name must be a registered policy (the registry's message has "did you mean")."""

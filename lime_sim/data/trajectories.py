@@ -272,10 +272,10 @@ def _stand_near(nav: _Nav, inst: Instance, rng: np.random.Generator, dist: tuple
 
 #: where a walk to an object ends (:func:`arrival`): the camera centre within this share of the task's size-adaptive
 #: approach threshold of the object's box (and at least ``ARRIVE_MIN_M``), the whole box framed when it can be, the
-#: eye lowered toward low objects but never below ``ARRIVE_EYE_Z[0]`` (what the robots' cameras can hold)
+#: eye lowered toward low objects but never below ``ARRIVE_EYE_MIN_Z`` (what the robots' cameras can hold)
 ARRIVE_THRESHOLD_SHARE = 0.85
 ARRIVE_MIN_M = 0.3
-ARRIVE_EYE_Z = (0.9, 1.8)
+ARRIVE_EYE_MIN_Z = 0.9
 #: half-angles (degrees) of the view cone a framed box must fit in: inside the narrowest mining camera (f ≤ 350 px at
 #: 640 × 360 gives 42° × 27°), less a margin
 ARRIVE_FRAME_DEG = (38.0, 23.0)
@@ -291,7 +291,7 @@ def arrival(nav: _Nav, inst: Instance, rng: np.random.Generator, eye_z: float, t
     Walks used to end 0.5–1.2 m from the footprint at the walking eye height (1.4–1.8 m): for a tv stand or a coffee
     table that is 1.3 m or more from the box, beyond the 0.8–1.2 m the judge asks for, so a policy trained on them
     stopped short (on 94 walks in 12 train scenes, 43 ended within the threshold). The eye is lowered toward low
-    objects (to 0.3–0.9 m above the box's top, never below :data:`ARRIVE_EYE_Z` ``[0]`` nor above ``eye_z``).
+    objects (to 0.3–0.9 m above the box's top, never below :data:`ARRIVE_EYE_MIN_Z` nor above ``eye_z``).
     Candidates are drawn at random (azimuth, distance, height); the best framed one is kept (ties: the first drawn).
     None when no free standing point in the object's room passes."""
     from lime_sim.tasks.benchmark.judges import aabb_distance
@@ -309,7 +309,7 @@ def arrival(nav: _Nav, inst: Instance, rng: np.random.Generator, eye_z: float, t
         u = np.array([np.cos(a), np.sin(a)])
         edge = min(half[0] / max(abs(u[0]), 1e-6), half[1] / max(abs(u[1]), 1e-6))
         p = c2 + u * (edge + rng.uniform(0.25, 0.8) * thr)
-        z = float(np.clip(min(eye_z, hi[2] + rng.uniform(0.3, 0.9)), ARRIVE_EYE_Z[0], max(eye_z, ARRIVE_EYE_Z[0])))
+        z = float(np.clip(min(eye_z, hi[2] + rng.uniform(0.3, 0.9)), ARRIVE_EYE_MIN_Z, max(eye_z, ARRIVE_EYE_MIN_Z)))
         eye = np.array([p[0], p[1], z])
         if not ARRIVE_MIN_M <= aabb_distance(eye, (lo, hi)) <= ARRIVE_THRESHOLD_SHARE * thr:
             continue

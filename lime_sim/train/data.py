@@ -19,6 +19,7 @@ import numpy as np
 
 from lime_sim.data.balance import examples_of
 from lime_sim.data.dataset import LimeDataset, decode_jpeg
+from lime_sim.data.intents import rephrase
 from lime_sim.geometry.se3 import psi
 
 
@@ -50,8 +51,6 @@ class Examples:
         meta = self.meta(e, it["anchor"])
         text = it["text"]
         if self.paraphrase > 0 and rng is not None and not heldout and meta and rng.random() < self.paraphrase:
-            from lime_sim.data.intents import rephrase
-
             text = rephrase(text, self.kinds[e], meta.get("situation", ""), rng)
         return text, meta["caption"] if meta else r["label"]["caption_short"], it["anchor"]
 
