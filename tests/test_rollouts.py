@@ -108,6 +108,20 @@ def test_rollout_pairs_start_at_the_visited_state():
     assert rollout_pairs(traj, valid, 2, np.random.default_rng(0)) == [(0, 1)]
 
 
+def test_rollout_pairs_reach_as_far_as_the_gap_asks():
+    Ts = np.stack([camera_pose([0.35 * i, 0, 1.5], 0.0, 0.0) for i in range(12)])
+    traj = Trajectory("rollout", "walk_to", Ts, Intrinsics.from_focal(192, 108, 90.0))
+    valid = np.ones(12, bool)
+    ends = {j for s in range(20) for _, j in rollout_pairs(traj, valid, 2, np.random.default_rng(s), gap=(4, 7))}
+    assert ends == {4, 5, 6, 7}
+    # a walk that arrives sooner ends at its arrival: frames 0-2 of a 3-frame walk
+    short = Trajectory("rollout", "walk_to", Ts[:3], Intrinsics.from_focal(192, 108, 90.0))
+    assert rollout_pairs(short, np.ones(3, bool), 2, np.random.default_rng(0), gap=(4, 7)) == [(0, 2)]
+    for bad in ((0, 3), (5, 4), (2, 21)):
+        with pytest.raises(ValueError, match="rollout gap"):
+            rollout_pairs(traj, valid, 2, np.random.default_rng(0), gap=bad)
+
+
 def _fake_rollout(tmp_path, scene, split_seed: int | None = None):
     """A navigate run folder as `lime-sim navigate --split train` writes it, with two visited states."""
     from lime_sim.tasks.navigation import draw_episode, nav_episode_config
@@ -151,6 +165,9 @@ def test_mine_rollouts_labels_the_visited_states_with_the_episodes_target(tmp_pa
     assert again["pairs"] == stats["pairs"] and again["mining"]["shards_mined"] == 0
     with pytest.raises(ValueError, match="other rollouts"):
         mine_rollouts([str(root), str(root / "lime")], out, MineConfig(split="train", workers=1), progress=False)
+    with pytest.raises(ValueError, match="rollout gap 2:5, not 2:7"):  # nor the same rollouts with longer pairs
+        mine_rollouts([str(root)], out, MineConfig(split="train", workers=1), progress=False, gap=(2, 7))
+    assert json.loads((out / "dataset.json").read_text())["gap"] == [2, 5]
 
 
 def test_rollouts_of_val_or_test_scenes_are_refused(tmp_path, flat):

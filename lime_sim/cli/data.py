@@ -26,6 +26,8 @@ def mine_cmd(
                                             "--split train` outputs; every visited camera pose becomes the start of "
                                             "pairs along the shortest way to the episode's target. Train split only."),
     pairs_per_state: int = typer.Option(2, min=1, help="--rollouts: pairs per visited state."),
+    rollout_gap: str = typer.Option("2:5", help="--rollouts: MIN:MAX, the frames along the way (0.35 m each) a pair "
+                                    "ends at (the arrival when nearer)."),
     tours: int = typer.Option(1, help="Room tours per scene."),
     interactions: int = typer.Option(6, help="Interaction clips per scene."),
     activities: str = typer.Option(None, help="Comma-separated interaction activities to cycle through (default: the "
@@ -78,12 +80,18 @@ def mine_cmd(
         balance=BalanceConfig(keep_fraction=keep_fraction, kinds=kind_list), backend=backend,
     )
     if rollouts:
-        from lime_sim.data.rollouts import mine_rollouts
+        from lime_sim.data.rollouts import check_gap, mine_rollouts
 
         if split != "train":
             fail(f"--rollouts mines training data: --split must be train, got {split!r}")
         try:
-            stats = mine_rollouts([p.strip() for p in rollouts.split(",") if p.strip()], out, cfg, pairs_per_state)
+            lo, _, hi = rollout_gap.partition(":")
+            gap = check_gap((int(lo), int(hi)))
+        except ValueError as e:
+            fail(f"--rollout-gap: expected MIN:MAX frames, e.g. 2:7, got {rollout_gap!r} ({e})")
+        try:
+            stats = mine_rollouts([p.strip() for p in rollouts.split(",") if p.strip()], out, cfg, pairs_per_state,
+                                  gap=gap)
         except (ValueError, FileNotFoundError) as e:
             fail(str(e))
         typer.echo(f"{stats['pairs']} pairs from {stats['mining']['episodes']} rollout episodes "

@@ -8,7 +8,8 @@ step of a ``lime-sim navigate --split train`` table, and the pose after its last
 trajectories.walk_from` draws the way a person who knows the flat would go on — turn the gaze to the way, walk the
 clearance-weighted shortest walk to the episode's target — and its frames are rendered again with the mining camera.
 Pairs start at the visited state (frame 0) and end 2 to :data:`ROLLOUT_MAX_GAP` frames (0.7–1.75 m) along the way or
-at the arrival; the privileged labeller asks "go to <the target>" for every pair (the episode's target is the walk's
+at the arrival (``gap``, ``mine --rollout-gap MIN:MAX``: longer pairs teach steps that cover more of the way — a
+navigation episode has 12 steps, and in the rollouts of v10 every failure ran out of steps, not of budget); the privileged labeller asks "go to <the target>" for every pair (the episode's target is the walk's
 ``route_target``), in view or not.
 
 Only rollouts on **train** scenes are mined (a val or test scene in training data would leak into the tables that
@@ -31,8 +32,10 @@ from lime_sim.data.pose import DisplacementFilter
 from lime_sim.data.trajectories import Trajectory, _Nav, camera_ok, render_trajectory, walk_from
 from lime_sim.geometry.se3 import relative
 
-#: the farthest frame along the way a rollout pair ends at (5 × 0.35 m)
+#: the farthest frame along the way a rollout pair ends at (5 × 0.35 m) by default
 ROLLOUT_MAX_GAP = 5
+#: the default (nearest, farthest) frame a rollout pair ends at (the arrival when the walk is shorter)
+ROLLOUT_GAP = (2, ROLLOUT_MAX_GAP)
 #: the motions a rollout pair may hold: the paper's local range (a way behind the gaze is turned to by the left in
 #: 45° steps, :data:`~lime_sim.data.trajectories.WALK_FROM_TURN_DEG`, so its pairs turn 90–135°, not an ambiguous 180°)
 ROLLOUT_FILTER = DisplacementFilter()
@@ -93,21 +96,32 @@ def read_rollouts(paths: list[str]) -> list[dict]:
     return eps
 
 
+def check_gap(gap: tuple[int, int]) -> tuple[int, int]:
+    """``gap`` as (nearest, farthest) frame indices; ValueError unless 1 ≤ nearest ≤ farthest ≤ 20."""
+    lo, hi = (int(g) for g in gap)
+    if not 1 <= lo <= hi <= 20:
+        raise ValueError(f"rollout gap must be 1 ≤ MIN ≤ MAX ≤ 20 frames (0.35 m each), got {lo}:{hi}")
+    return lo, hi
+
+
 def rollout_pairs(traj: Trajectory, valid: np.ndarray, n: int, rng: np.random.Generator,
-                  flt: DisplacementFilter = ROLLOUT_FILTER) -> list[tuple[int, int]]:
-    """Up to ``n`` pairs (0, j) from the visited state: j from 2 to :data:`ROLLOUT_MAX_GAP` frames along the way, or
-    the arrival (the last frame) when it is that near; (0, 1) only when nothing farther passes."""
+                  flt: DisplacementFilter = ROLLOUT_FILTER, gap: tuple[int, int] = ROLLOUT_GAP) -> list[tuple[int, int]]:
+    """Up to ``n`` pairs (0, j) from the visited state: j from ``gap[0]`` (2) to ``gap[1]`` (:data:`ROLLOUT_MAX_GAP`)
+    frames along the way, or the arrival (the last frame) when it is that near; nearer frames only when nothing that
+    far passes."""
+    lo, hi = check_gap(gap)
     N = len(traj)
     if N < 2 or not valid[0]:
         return []
-    cands = [j for j in range(1, min(ROLLOUT_MAX_GAP, N - 1) + 1)
+    cands = [j for j in range(1, min(hi, N - 1) + 1)
              if valid[j] and flt.accepts(relative(traj.T_world_cam[0], traj.T_world_cam[j]))]
-    far = [j for j in cands if j >= 2] or cands
+    far = [j for j in cands if j >= lo] or [j for j in cands if j >= min(2, lo)] or cands
     pick = sorted(int(far[i]) for i in rng.permutation(len(far))[:n])
     return [(0, j) for j in pick]
 
 
-def mine_rollout_episode(ep: dict, backend, cfg: MineConfig, labeller, pairs_per_state: int = 2) -> tuple[dict, list, dict]:
+def mine_rollout_episode(ep: dict, backend, cfg: MineConfig, labeller, pairs_per_state: int = 2,
+                         gap: tuple[int, int] = ROLLOUT_GAP) -> tuple[dict, list, dict]:
     """Frames and labelled pairs of one rollout episode (every visited state a :func:`walk_from` clip)."""
     from lime_sim.world.catalog import load_scene
 
@@ -125,14 +139,14 @@ def mine_rollout_episode(ep: dict, backend, cfg: MineConfig, labeller, pairs_per
         if Ts is None:
             skipped += 1
             continue
-        Ts = Ts[: ROLLOUT_MAX_GAP + 1]
+        Ts = Ts[: gap[1] + 1]
         traj = Trajectory("rollout", "walk_to", Ts, cfg.trajectories.intrinsics(rng), ep["scene_seed"], target=inst.name,
                           name=f"r{ep['run']}e{ep['episode_id']}k{st['step']:02d}")
         render_trajectory(backend, traj)
         n_frames += len(traj)
         valid = np.array([frame_valid(f, 0.3, 0.15) if i == 0 else frame_valid(f) and camera_ok(scene, T)
                           for i, (f, T) in enumerate(zip(traj.frames, traj.T_world_cam, strict=True))])
-        pairs = rollout_pairs(traj, valid, pairs_per_state, rng)
+        pairs = rollout_pairs(traj, valid, pairs_per_state, rng, gap=gap)
         prefix = f"s{ep['scene_seed']}/{traj.name}"
         recs, used = label_pairs(traj, pairs, labeller, scene, rng, cfg.heldout_per_intent, prefix, cfg.split)
         for r in recs:
@@ -146,7 +160,7 @@ def mine_rollout_episode(ep: dict, backend, cfg: MineConfig, labeller, pairs_per
 
 
 def _mine_rollout_shard(args) -> dict:
-    root, k, eps, cfg_dict, pairs_per_state = args
+    root, k, eps, cfg_dict, pairs_per_state, gap = args
     from lime_sim.tasks.worker import Worker
 
     cfg = MineConfig(**cfg_dict)
@@ -161,7 +175,7 @@ def _mine_rollout_shard(args) -> dict:
     for ep in eps:
         ep = {**ep, "states": [{**s, "T": np.asarray(s["T"]), "base": None if s["base"] is None else np.asarray(s["base"])}
                                for s in ep["states"]]}
-        fr, recs, info = mine_rollout_episode(ep, backend, cfg, labeller, pairs_per_state)
+        fr, recs, info = mine_rollout_episode(ep, backend, cfg, labeller, pairs_per_state, gap)
         frames.update(fr)
         records += recs
         per.append(info)
@@ -171,8 +185,9 @@ def _mine_rollout_shard(args) -> dict:
 
 
 def mine_rollouts(paths: list[str], out: str | Path, cfg: MineConfig | None = None, pairs_per_state: int = 2,
-                  progress: bool = True) -> dict:
-    """Mine the visited states of navigate rollouts (train split only) into a dataset at ``out`` (resumable)."""
+                  progress: bool = True, gap: tuple[int, int] = ROLLOUT_GAP) -> dict:
+    """Mine the visited states of navigate rollouts (train split only) into a dataset at ``out`` (resumable); pairs
+    end ``gap`` frames along the way (:func:`rollout_pairs`)."""
     from tqdm import tqdm
 
     from lime_sim.data.mining import _init_worker
@@ -182,6 +197,7 @@ def mine_rollouts(paths: list[str], out: str | Path, cfg: MineConfig | None = No
         raise ValueError(f"rollout datasets are training data: MineConfig.split must be 'train', got {cfg.split!r}")
     if pairs_per_state < 1:
         raise ValueError(f"pairs_per_state must be ≥ 1, got {pairs_per_state}")
+    gap = check_gap(gap)
     eps = read_rollouts(paths)
     if not eps:
         raise ValueError(f"no finished episodes in {', '.join(paths)}")
@@ -193,17 +209,20 @@ def mine_rollouts(paths: list[str], out: str | Path, cfg: MineConfig | None = No
         old = json.loads(meta_path.read_text())
         if old.get("rollouts") != sources or old.get("config", {}).get("seed") != cfg.seed:
             raise ValueError(f"{root} holds a dataset mined from other rollouts or with another seed; use a new --out")
+        if tuple(old.get("gap", ROLLOUT_GAP)) != gap:
+            raise ValueError(f"{root} holds a dataset mined with rollout gap {':'.join(map(str, old.get('gap', ROLLOUT_GAP)))}"
+                             f", not {gap[0]}:{gap[1]}; use a new --out")
     d = _cfg_dict(cfg)
     seeds = sorted({e["scene_seed"] for e in eps})
     meta_path.write_text(json.dumps({"format": FORMAT, "config": d, "split": "train", "rollouts": sources,
                                      "seeds": [seeds[0], seeds[-1]], "n_seeds": len(seeds),
                                      "episodes": len(eps), "states": sum(len(e["states"]) for e in eps),
-                                     "pairs_per_state": pairs_per_state, "created": time.strftime("%Y-%m-%d %H:%M:%S")},
+                                     "pairs_per_state": pairs_per_state, "gap": list(gap), "created": time.strftime("%Y-%m-%d %H:%M:%S")},
                                     indent=1))
     plain = [{**e, "states": [{**s, "T": s["T"].tolist(), "base": None if s["base"] is None else s["base"].tolist()}
                               for s in e["states"]]} for e in eps]
     B = EPISODES_PER_SHARD
-    jobs = [(str(root), k, plain[k * B : (k + 1) * B], d, pairs_per_state) for k in range((len(plain) + B - 1) // B)]
+    jobs = [(str(root), k, plain[k * B : (k + 1) * B], d, pairs_per_state, gap) for k in range((len(plain) + B - 1) // B)]
     todo = [j for j in jobs if not shard_done(root, j[1])]
     bar = tqdm(total=len(plain), initial=len(plain) - sum(len(j[2]) for j in todo), unit="episode", disable=not progress)
     t0 = time.perf_counter()
@@ -234,5 +253,5 @@ def mine_rollouts(paths: list[str], out: str | Path, cfg: MineConfig | None = No
     return stats
 
 
-__all__ = ["ROLLOUT_FILTER", "ROLLOUT_MAX_GAP", "mine_rollout_episode", "mine_rollouts", "read_rollouts",
+__all__ = ["ROLLOUT_FILTER", "ROLLOUT_GAP", "ROLLOUT_MAX_GAP", "check_gap", "mine_rollout_episode", "mine_rollouts", "read_rollouts",
            "rollout_pairs", "rollout_table_dirs"]
