@@ -140,6 +140,55 @@ def test_a_robot_standing_over_a_grazed_cell_can_walk_away():
     assert bp._start_freed(occ, (2.5, 2.0, 0.0), {}) is occ
     assert bp._start_freed(occ, (0.9, 1.2, 0.0), {}) is occ  # nothing under it: unchanged
 
+def test_a_robot_spawned_over_grid_cells_the_exact_shapes_call_free_can_plan():
+    """A start the conservative grid calls occupied even without the margin (a spawn 2 cm from a table's footprint)
+    but the exact shapes call free: the planner used to answer invalid_start every time (4 of 200 train rollouts never
+    moved); it now plans on the grid with the start footprint's cells freed, and the path passes the exact re-check."""
+    sc = _room_with([{"name": "lamp", "category": "floor lamp", "position": [2.5, 2.0]}])
+    occ, shapes = sc.occupancy(band=BODY_BAND, conservative=True), sc.floor_shapes(BODY_BAND)
+    bp = BasePlanner(occ, LEGGED, PlanningConfig(recheck_exact=True, base_iterations=5000), shapes=shapes)
+    start, rng = None, np.random.default_rng(1)
+    for _ in range(50_000):  # seeded poses around the lamp: one the grid refuses outright, the exact shapes accept
+        x, y, yaw = rng.uniform(1.2, 3.8), rng.uniform(0.8, 3.2), rng.uniform(-np.pi, np.pi)
+        if not bp.valid(x, y, yaw, 0.0) and shapes.rect_inside_rooms(x, y, yaw, *LEGGED) \
+                and not shapes.rect_hits(x, y, yaw, *LEGGED):
+            start = (x, y, yaw)
+            break
+    assert start is not None, "no start the grid refuses and the shapes accept: the case this test is about did not arise"
+    r = bp.plan(start, (0.9, 1.2, 0.5), seed=0)
+    assert r.ok, (r.status, r.info)
+    assert r.info["start_cells_freed"] >= 1
+    assert check_base_path_exact(shapes, r.path, *LEGGED)[0]
+    # a start inside the lamp itself stays refused
+    assert bp.plan((2.5, 2.0, 0.0), (0.9, 1.2, 0.5), seed=0).status == "invalid_start"
+
+
+def test_a_spawn_whose_arm_reaches_into_a_wall_draws_the_arm_back():
+    """The arm at the ready pose holds the camera 0.75 m ahead of the body: a spawn facing a wall 0.7 m away put the
+    hand inside it, the arm planner refused that start, and the robot never moved (2 of 90 val episodes). The episode
+    start draws the camera back along the body until the arm touches nothing."""
+    from lime_sim.embodiment import make_robot
+    from lime_sim.world.backend import make_backend
+
+    sc = _room_with([])
+    be = make_backend("pybullet", renderer="tiny")
+    try:
+        be.load_scene(sc)
+        robot = make_robot("legged_arm", be, sc, 4.3, 2.0, 0.0)  # facing the wall at x = 5, 0.7 m ahead
+        assert robot.in_collision(), "the ready arm does not reach the wall: the case this test is about did not arise"
+        cam_before = robot.camera_pose()[:3, 3]
+        note = robot.clear_start()
+        assert note is not None and "drawn back" in note
+        assert not robot.in_collision()
+        cam = robot.camera_pose()[:3, 3]
+        assert cam[0] < cam_before[0] - 0.1 and abs(cam[1] - 2.0) < 0.05  # drawn back, still straight ahead
+        assert robot.clear_start() is None  # nothing to do once clear
+        free = make_robot("legged_arm", be, sc, 2.5, 2.0, 0.0, index=1)  # room ahead: left as it is
+        assert free.clear_start() is None
+    finally:
+        be.close()
+
+
 @pytest.mark.parametrize("planner", ["RRTConnect", "BITstar"])
 def test_iteration_limited_plans_do_not_depend_on_load(planner):
     """Termination by iterations: the same seed gives the same path, even with another thread hogging the interpreter."""

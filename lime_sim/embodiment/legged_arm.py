@@ -357,3 +357,46 @@ class LeggedArm:
 
     def ready_pose(self, x: float, y: float, yaw: float) -> LeggedArmState:
         return LeggedArmState(x, y, yaw)
+
+    def clear_start(self) -> str | None:
+        """At an episode's start: when the arm at its ready pose reaches into the scene (a spawn facing a wall or a
+        plant, the camera 0.75 m ahead of the body), draw the camera back along the body's axis — 0.6, 0.45, 0.3,
+        0.15 m ahead at the same height and pitch — until the arm touches nothing; the stow pose as a last resort.
+
+        Every later state is planned collision-free, but a spawn is not: the arm planner refuses a start in contact,
+        so such a robot never moved (2 of 90 val navigation episodes, 3 of 200 train rollouts). Contacts of the body
+        or legs are left as they are (no arm pose removes them). Returns what was done, or None."""
+        if not self.in_collision():
+            return None
+        s = self.state
+        if self._touches_body(s):
+            return None
+        from lime_sim.geometry.se3 import camera_pose
+
+        for ahead in (0.6, 0.45, 0.3, 0.15):
+            T_body_cam = camera_pose([ahead, 0.0, 1.5 - self.params.stand_height], yaw=0.0, pitch=np.deg2rad(-10))
+            q, exact = arm_ik(T_body_cam, self.params, q_ref=np.asarray(s.arm))
+            c = s.copy()
+            c.arm = np.asarray(q, dtype=np.float64)
+            if exact and not self.in_collision(c):
+                self.set_state(c)
+                return f"arm drawn back: camera {ahead:.2f} m ahead"
+        from lime_sim.planning.motion import STOW_ARM
+
+        c = s.copy()
+        c.arm = STOW_ARM.copy()
+        if not self.in_collision(c):
+            self.set_state(c)
+            return "arm stowed"
+        return None
+
+    def _touches_body(self, state: LeggedArmState) -> bool:
+        """Contacts of the body or legs (not the arm) at ``state``, within the solver's margin."""
+        be, m = self.backend, self.solver.contact_margin
+        prev = self._state
+        be.set_robot_state(self.handle, state.T_world_body(), self.joint_positions(state))
+        try:
+            return bool(be.robot_contacts(self.handle, m, BODY_LINKS)
+                        or be.robot_contacts(self.handle, m, LEG_LINKS, exclude_ids=self._floor_ids))
+        finally:
+            be.set_robot_state(self.handle, prev.T_world_body(), self.joint_positions(prev))

@@ -86,6 +86,7 @@ class BasePlanner:
         self.shapes = shapes
         # multi-robot: other robots' footprints and reserved paths (RobotObstacles), or None when alone
         self.obstacles = obstacles if obstacles is not None and len(obstacles) else None
+        self._freed_start = False  # a planner on a grid whose start cells were freed (never frees twice)
 
     def lut(self, margin: float | None = None):
         from lime_sim.planning.cspace import cspace_lut
@@ -177,6 +178,17 @@ class BasePlanner:
         margin = cfg.base_margin_m
         if not self.valid(*start, margin):
             if not self.valid(*start, 0.0):
+                freed = self._start_freed(self.occ, start, {})
+                if freed is not self.occ and not self._freed_start:
+                    # the robot stands over cells the conservative grid marks but the exact shapes call free (a
+                    # spawn 2 cm from a table): plan on the grid with those cells freed, or it never moves (4 of
+                    # 200 train rollouts); the exact-shapes and whole-body re-checks still judge the whole path
+                    sub = BasePlanner(freed, (self.L, self.W), cfg, self.obstacles, self.shapes)
+                    sub._freed_start = True
+                    res = sub.plan(start, goal, seed)
+                    self.n_checks += sub.n_checks
+                    res.info["start_cells_freed"] = int(self.occ.occ.sum() - freed.occ.sum())
+                    return res
                 return PlanResult("invalid_start", np.array([start]), (time.perf_counter() - t0) * 1e3, cfg.base_planner)
             margin = 0.0  # standing closer to furniture than the margin (e.g. a scene's spawn): plan without it
         if not self.valid(*goal, margin):

@@ -61,6 +61,9 @@ def setup_episode(cfg: EpisodeConfig, worker: Worker | None = None) -> C.Episode
         kw["height"] = cfg.start_height
     robot = make_robot(cfg.embodiment, be, scene, float(x), float(y), float(np.deg2rad(yaw_deg)), **kw)
     _aim_start(robot, cfg)
+    clear = getattr(robot, "clear_start", None)
+    if clear is not None:  # a spawn whose arm reaches into the scene would never move: draw the arm back
+        clear()
     target = scene.by_name(cfg.target) if cfg.target else None
     return C.EpisodeContext(cfg, scene, be, robot, episode_rng(cfg.run_seed, cfg.episode_id), target=target,
                             out_dir=cfg.out_dir, start_base=(float(x), float(y), float(np.deg2rad(yaw_deg))))
