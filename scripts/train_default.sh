@@ -38,6 +38,12 @@
 # and the walks; a stage of STEPS5 from v9 on them (runs/lime-v10a); then a fourth DAgger round from that checkpoint
 # (200 episodes, offset 1300) whose stage also says the intents about objects in more ways (--paraphrase 0.5), and a
 # fifth (150 episodes, offset 2000; a stage of STEPS6, 1200 steps, also with --paraphrase).
+# RECIPE=v11 (lime-small-v11, session 13; the navigation checkpoint): v10, then two more DAgger rounds rolled out with
+# the deployed strategy (`navigate --strategy explore_then_mean`: 200 train episodes at offset 3200, then 150 at 2650)
+# and mined with longer pairs (`mine --rollouts --rollout-gap 3:7`: 1.05-2.45 m along the way, or the arrival; v10's
+# rollouts used 2:5), each with a stage at lr 3e-4 with --paraphrase 0.5 (STEPS5 1500 from v10 -> runs/lime-v15 on
+# round 6 twice + v10's walks and replay; STEPS6 1200 from it -> runs/lime-v16 = v11 on round 6 + round 7 twice + the
+# same). In session 13 the walks and the replay were mined again (same commands) into ROUND_DATA beside the rounds.
 # Note: with today's code, RECIPE=v8 and v9 mine their walks and rollouts with the new arrivals too (they were mined
 # before the change, commit f52d6ed).
 # RECIPE=v6 (lime-small-v6, the default of session 7): the v5 run (stages 1 and 2), then a supplementary dataset of views from above and from behind
@@ -48,7 +54,7 @@
 # Environment: DATA (default /work/data/lime-v3), TRAIN_SCENES (500), VAL_SCENES (40),
 # WORKERS (2), STEPS (3600), MAX_MINUTES (110, a cap), THREADS (2), CKPT (runs/lime-small), SHIP (lime_sim/checkpoints/lime-small;
 # empty = do not ship),
-# RECIPE (v10 | v9 | v8 | v7 | v6 | v5 | v3 | v4), STEPS2 (v5-v10: 1500), STEPS3 (v6-v10: 1500), STEPS4 (v8-v10: 1500), STEPS5 (v9, v10: 1500), DAGGER_ROUNDS (v9, v10: 2), DAGGER_DATA (v9, v10), ARRIVE_DATA (v10), PARAPHRASE (v10: 0.5), EXTRA_DATA (v6-v8:
+# RECIPE (v11 | v10 | v9 | v8 | v7 | v6 | v5 | v3 | v4), ROUND_DATA (v11: /work/data/lime-v11), STEPS2 (v5-v10: 1500), STEPS3 (v6-v10: 1500), STEPS4 (v8-v10: 1500), STEPS5 (v9, v10: 1500), DAGGER_ROUNDS (v9, v10: 2), DAGGER_DATA (v9, v10), ARRIVE_DATA (v10), PARAPHRASE (v10: 0.5), EXTRA_DATA (v6-v8:
 # /work/data/lime-v6), SEARCH_DATA (v7, v8: /work/data/lime-v7), WALK_DATA (v8: /work/data/lime-v8w), REPLAY_DATA (v8: /work/data/lime-v8r), NOISE_SCALE (v5: 0.3), MIRROR (v4: 0.5), SKIP_MINE (1 = use the mined folders as they are), TIMINGS (DATA/timings.json), EXTRA (more `train` flags).
 # The run deviates from the paper in one flag, --pose-grad: the pose loss also trains the small backbone,
 # which has no pretrained features (the paper detaches the hidden states from the pose loss; with this
@@ -92,6 +98,7 @@ case "$RECIPE" in
       SEARCH_DATA=${SEARCH_DATA:-/work/data/lime-v7}; CKPT4=${CKPT4:-runs/lime-v8}; STEPS4=${STEPS4:-1500}
       WALK_DATA=${WALK_DATA:-/work/data/lime-v8w}; REPLAY_DATA=${REPLAY_DATA:-/work/data/lime-v8r}
       SHIP=${SHIP-lime_sim/checkpoints/lime-small-v8} ;;
+  v11) ROUND_DATA=${ROUND_DATA:-/work/data/lime-v11}; SHIP=${SHIP-lime_sim/checkpoints/lime-small-v11} ;&  # and v10's
   v10) ARRIVE_DATA=${ARRIVE_DATA:-/work/data/lime-v10a}; PARAPHRASE=${PARAPHRASE:-0.5}
       SHIP=${SHIP-lime_sim/checkpoints/lime-small-v10} ;&  # and then v9's settings
   v9) RECIPE_FLAGS="--mirror 0 --no-global-pointer"; STEPS=${STEPS:-3600}
@@ -101,7 +108,7 @@ case "$RECIPE" in
       WALK_DATA=${WALK_DATA:-/work/data/lime-v8w}; REPLAY_DATA=${REPLAY_DATA:-/work/data/lime-v8r}
       DAGGER_DATA=${DAGGER_DATA:-/work/data/lime-v9d}; DAGGER_ROUNDS=${DAGGER_ROUNDS:-2}; STEPS5=${STEPS5:-1500}
       SHIP=${SHIP-lime_sim/checkpoints/lime-small-v9} ;;
-  *) echo "RECIPE must be v3, v4, v5, v6, v7, v8, v9 or v10, got $RECIPE" >&2; exit 2 ;;
+  *) echo "RECIPE must be v3, v4, v5, v6, v7, v8, v9, v10 or v11, got $RECIPE" >&2; exit 2 ;;
 esac
 STEPS=${STEPS:-3600}  # v3: 2.4 passes over the ~47k balanced examples (batch 32)
 MAX_MINUTES=${MAX_MINUTES:-110}
@@ -148,7 +155,7 @@ if { [ "$RECIPE" = v7 ] || [ "$RECIPE" = v8 ]; } && [ -z "${SKIP_MINE:-}" ]; the
   record mine_search $(( $(stamp) - t ))
 fi
 
-if { [ "$RECIPE" = v8 ] || [ "$RECIPE" = v9 ] || [ "$RECIPE" = v10 ]; } && [ -z "${SKIP_MINE:-}" ]; then  # the walks to objects, and the replay of the v7 mix
+if { [ "$RECIPE" = v8 ] || [ "$RECIPE" = v9 ] || [ "$RECIPE" = v10 ] || [ "$RECIPE" = v11 ]; } && [ -z "${SKIP_MINE:-}" ]; then  # the walks to objects, and the replay of the v7 mix
   t=$(stamp)
   $PY -m lime_sim.cli.main mine --split train --offset 1800 --scenes 500 --tours 0 --interactions 4 --activities walk_to \
       --seed 3 --kinds navigate --workers "$WORKERS" --out "$WALK_DATA/train-walk"
@@ -178,7 +185,7 @@ $PY -m lime_sim.cli.main train --data "$DATA/train" --val-data "$DATA/val" --out
     --gain-noise "${GAIN_NOISE:-0.1}" $RECIPE_FLAGS ${EXTRA:-} $RESUME
 record train $(( $(stamp) - t ))
 FINAL="$CKPT"
-if [ "$RECIPE" = v5 ] || [ "$RECIPE" = v6 ] || [ "$RECIPE" = v7 ] || [ "$RECIPE" = v8 ] || [ "$RECIPE" = v9 ] || [ "$RECIPE" = v10 ]; then  # stage 2: the pointer frame, warm-started from stage 1
+if [ "$RECIPE" = v5 ] || [ "$RECIPE" = v6 ] || [ "$RECIPE" = v7 ] || [ "$RECIPE" = v8 ] || [ "$RECIPE" = v9 ] || [ "$RECIPE" = v10 ] || [ "$RECIPE" = v11 ]; then  # stage 2: the pointer frame, warm-started from stage 1
   t=$(stamp)
   RESUME2=""
   [ -f "$CKPT2/train_state/state.json" ] && RESUME2="--resume"
@@ -203,20 +210,20 @@ later_stage() {  # TIMING_KEY OUT INIT STEPS DATA VAL WHY: a stage at lr 3e-4 wa
       --why "${NOISE_WHY:-chosen on val (lime-bench-v2-val and the val probe) for v5, $7; see TRAINING_REPORT.md}"
 }
 S3DATA="$DATA/train,$EXTRA_DATA/train-extra"; S3VAL="$DATA/val,$EXTRA_DATA/val-extra"
-if [ "$RECIPE" = v7 ] || [ "$RECIPE" = v8 ] || [ "$RECIPE" = v9 ] || [ "$RECIPE" = v10 ]; then
+if [ "$RECIPE" = v7 ] || [ "$RECIPE" = v8 ] || [ "$RECIPE" = v9 ] || [ "$RECIPE" = v10 ] || [ "$RECIPE" = v11 ]; then
   S3DATA="$S3DATA,$SEARCH_DATA/train-search"; S3VAL="$S3VAL,$SEARCH_DATA/val-search"
 fi
-if [ "$RECIPE" = v6 ] || [ "$RECIPE" = v7 ] || [ "$RECIPE" = v8 ] || [ "$RECIPE" = v9 ] || [ "$RECIPE" = v10 ]; then  # stage 3: the standard and the supplementary data together, from stage 2
+if [ "$RECIPE" = v6 ] || [ "$RECIPE" = v7 ] || [ "$RECIPE" = v8 ] || [ "$RECIPE" = v9 ] || [ "$RECIPE" = v10 ] || [ "$RECIPE" = v11 ]; then  # stage 3: the standard and the supplementary data together, from stage 2
   later_stage train_stage3 "$CKPT3" "$CKPT2" "$STEPS3" "$S3DATA" "$S3VAL" "kept for v6 and v7"
   FINAL="$CKPT3"
 fi
-if [ "$RECIPE" = v8 ] || [ "$RECIPE" = v9 ] || [ "$RECIPE" = v10 ]; then  # stage 4: the walks to objects with the replay of the v7 mix, from stage 3
+if [ "$RECIPE" = v8 ] || [ "$RECIPE" = v9 ] || [ "$RECIPE" = v10 ] || [ "$RECIPE" = v11 ]; then  # stage 4: the walks to objects with the replay of the v7 mix, from stage 3
   S4DATA="$WALK_DATA/train-walk,$REPLAY_DATA/train-base,$REPLAY_DATA/train-extra,$REPLAY_DATA/train-search"
   S4VAL="$WALK_DATA/val-walk,$REPLAY_DATA/val-base"
   later_stage train_stage4 "$CKPT4" "$CKPT3" "$STEPS4" "$S4DATA" "$S4VAL" "kept for v6 to v8"
   FINAL="$CKPT4"
 fi
-if [ "$RECIPE" = v9 ] || [ "$RECIPE" = v10 ]; then  # DAgger: the last checkpoint's navigation rollouts on train scenes, mined and trained on
+if [ "$RECIPE" = v9 ] || [ "$RECIPE" = v10 ] || [ "$RECIPE" = v11 ]; then  # DAgger: the last checkpoint's navigation rollouts on train scenes, mined and trained on
   OFFSETS=(2400 3100); EPISODES=(240 200)  # train seeds 3400-4027 and 4100-4600 (the mined datasets hold 1000-3300)
   ROLL=""
   for r in $(seq 1 "$DAGGER_ROUNDS"); do
@@ -238,7 +245,7 @@ if [ "$RECIPE" = v9 ] || [ "$RECIPE" = v10 ]; then  # DAgger: the last checkpoin
     FINAL="runs/lime-v9-r$r"
   done
 fi
-if [ "$RECIPE" = v10 ]; then  # arrivals: every navigation source mined again, a third round of v9's rollouts, a stage; round 4
+if [ "$RECIPE" = v10 ] || [ "$RECIPE" = v11 ]; then  # arrivals: every navigation source mined again, a third round of v9's rollouts, a stage; round 4
   ROLL=""
   for r in $(seq 1 "$DAGGER_ROUNDS"); do
     $PY -m lime_sim.cli.main mine --rollouts "$DAGGER_DATA/roll$r" --out "$ARRIVE_DATA/train-roll$r" \
@@ -283,6 +290,29 @@ if [ "$RECIPE" = v10 ]; then  # arrivals: every navigation source mined again, a
       "$S4VAL" "kept for v6 to v10"
   FINAL="runs/lime-v10"
 fi
+if [ "$RECIPE" = v11 ]; then  # two more rounds, rolled out with explore_then_mean, pairs reaching 3-7 frames along the way
+  v11_round() {  # N CKPT EPISODES OFFSET: rollouts of CKPT (explore_then_mean) mined with --rollout-gap 3:7
+    local t
+    t=$(stamp)
+    if [ -f "$ROUND_DATA/roll$1/lime/config.yaml" ]; then
+      $PY -m lime_sim.cli.main navigate --resume "$ROUND_DATA/roll$1" --workers "$WORKERS" --quiet
+    else
+      $PY -m lime_sim.cli.main navigate --episodes "$3" --policy lime --strategy explore_then_mean --seed $((10 + $1)) \
+          --small --workers "$WORKERS" --split train --split-offset "$4" --ckpt "$2" --out "$ROUND_DATA/roll$1" --quiet
+    fi
+    $PY -m lime_sim.cli.main mine --rollouts "$ROUND_DATA/roll$1" --out "$ROUND_DATA/train-roll$1" \
+        --workers "$WORKERS" --seed $((4 + $1)) --kinds navigate --rollout-gap 3:7
+    record "dagger_rollouts$1" $(( $(stamp) - t ))
+  }
+  v11_round 6 "$FINAL" 200 3200
+  later_stage train_dagger6 "runs/lime-v15" "$FINAL" "$STEPS5" "$ROUND_DATA/train-roll6,$ROUND_DATA/train-roll6,$S4DATA" \
+      "$S4VAL" "kept for v6 to v11"
+  FINAL="runs/lime-v15"
+  v11_round 7 "$FINAL" 150 2650
+  later_stage train_dagger7 "runs/lime-v16" "$FINAL" "${STEPS6:-1200}" \
+      "$ROUND_DATA/train-roll6,$ROUND_DATA/train-roll7,$ROUND_DATA/train-roll7,$S4DATA" "$S4VAL" "kept for v6 to v11"
+  FINAL="runs/lime-v16"
+fi
 [ -z "$SHIP" ] && { echo "trained: $CKPT (SHIP empty: not shipped)"; exit 0; }
 
 mkdir -p "$SHIP"
@@ -298,9 +328,10 @@ PREV=""
 [ "$RECIPE" = v8 ] && PREV="--previous $CKPT --previous $CKPT2 --previous $CKPT3"
 [ "$RECIPE" = v9 ] && PREV="--previous $CKPT3 --previous $CKPT4"
 [ "$RECIPE" = v10 ] && PREV="--previous runs/lime-v10a --previous runs/lime-v10b"
+[ "$RECIPE" = v11 ] && PREV="--previous runs/lime-v10 --previous runs/lime-v15"
 RDATA="$DATA/train"; RVAL="$DATA/val"
 { [ "$RECIPE" = v6 ] || [ "$RECIPE" = v7 ]; } && RDATA="$S3DATA" && RVAL="$S3VAL"
-{ [ "$RECIPE" = v8 ] || [ "$RECIPE" = v9 ] || [ "$RECIPE" = v10 ]; } && RDATA="$S4DATA" && RVAL="$S4VAL"
+{ [ "$RECIPE" = v8 ] || [ "$RECIPE" = v9 ] || [ "$RECIPE" = v10 ] || [ "$RECIPE" = v11 ]; } && RDATA="$S4DATA" && RVAL="$S4VAL"
 $PY -m lime_sim.cli.main train-report "$FINAL" --data "$RDATA" --val-data "$RVAL" \
     --timings "$TIMINGS" --out "$SHIP/TRAINING_REPORT.md" $PREV
 echo "shipped: $SHIP"

@@ -22,7 +22,7 @@ ROBOT_HELP = "Embodiment: legged_arm (default), fetch (mani-skill's wheeled Fetc
 
 #: the checkpoint `demo navigate` runs LIME with unless --ckpt says otherwise: the navigation checkpoint (chosen on
 #: val navigation episodes; the benchmark default lime-small stays v7)
-NAV_CHECKPOINT = "lime-small-v10"
+NAV_CHECKPOINT = "lime-small-v11"
 
 
 def _check_policies(names: list[str], hint: str = "--policy") -> list[str]:
@@ -325,7 +325,7 @@ def register(app: typer.Typer) -> None:
     def demo_navigate(
         policy: str = typer.Option("lime", help="Policy (the shipped LIME checkpoint by default)."),
         ckpt: str = typer.Option(None, "--ckpt", help="LIME checkpoint directory (default: the navigation checkpoint "
-                                 "lime_sim/checkpoints/lime-small-v10, when it is there; else the shipped default)."),
+                                 "lime_sim/checkpoints/lime-small-v11, when it is there; else the shipped default)."),
         robot: str = typer.Option("legged_arm", help=ROBOT_HELP),
         backend: str = typer.Option("pybullet", help=BACKEND_HELP, callback=backend_option),
         out: str = typer.Option(None, help="Run folder."),

@@ -175,6 +175,7 @@ def write_report(ckpt: str, data: str, val_data: str | None = None, timings: str
         if m.get("rollouts"):  # navigation rollouts mined into pairs (DAgger)
             a(f"lime-sim mine --rollouts {','.join(str(_pp(r)) for r in m['rollouts'])} --pairs-per-state "
               f"{m.get('pairs_per_state', 2)} --seed {c_['seed']}" + (f" --kinds {','.join(kinds)}" if kinds else "")
+              + (f" --rollout-gap {m['gap'][0]}:{m['gap'][1]}" if list(m.get("gap", [2, 5])) != [2, 5] else "")
               + f" --workers {c_['workers']} --out {_pp(folder)}   # rollouts: lime-sim navigate --split train")
             return
         acts = (c_["trajectories"].get("activities") or ())
