@@ -330,7 +330,7 @@ def test_cli_demo_navigate_validates_policy_and_robot():
 def test_demo_navigate_says_truthfully_whether_lime_reached_the_fridge(tmp_path):
     """The navigation demo runs a LIME checkpoint and says whether it arrived, as its record says. The v5 checkpoint
     (frozen, lime-small-v5) reaches the fridge, and so does the demo's default, the navigation checkpoint
-    lime-small-v10 (v6 to v9 did not in this episode; see the README)."""
+    lime-small-v11 (v6 to v9 did not in this episode; see the README)."""
     import json
     import os
 
@@ -344,7 +344,7 @@ def test_demo_navigate_says_truthfully_whether_lime_reached_the_fridge(tmp_path)
         said = "lime reached the silver fridge in" in _flat(res.output)
         assert said == bool(rec["success"]), res.output
         assert said or "lime did not reach the silver fridge" in _flat(res.output)
-        assert rec["success"] is True, res.output  # v5, and the default navigation checkpoint v10
+        assert rec["success"] is True, res.output  # v5, and the default navigation checkpoint v11
 
 
 def test_val_episodes_are_other_scenes_than_the_test_episodes():
