@@ -92,7 +92,7 @@ if ! lavapipe_ok; then
   fi
 fi
 
-stamp_src=$(cat pyproject.toml scripts/setup.sh | sha256sum | cut -d' ' -f1)
+stamp_src=$(cat pyproject.toml scripts/setup.sh scripts/constraints.txt | sha256sum | cut -d' ' -f1)
 if [ -f "$VENV/.setup-stamp" ] && [ "$(cat "$VENV/.setup-stamp")" = "$stamp_src" ]; then
   exit 0
 fi
@@ -103,15 +103,16 @@ fi
 echo "torch==2.13.0" > "$VENV/.torch-constraint.txt"
 # the package with its dev tools and the extras the test suite exercises: [qwen] (transformers, peft: the
 # full-size backbone's tests run on a tiny random Qwen3-VL), [viewer] (rerun-sdk) and [serve] (websockets)
-"$VENV/bin/python" -m pip install -q -c "$VENV/.torch-constraint.txt" -e ".[dev,qwen,viewer,serve]"
+# every other package at the version the reference records were made with (scripts/constraints.txt)
+"$VENV/bin/python" -m pip install -q -c "$VENV/.torch-constraint.txt" -c scripts/constraints.txt -e ".[dev,qwen,viewer,serve]"
 # The [sapien] extra (sapien, mani-skill) without their declared dependencies: sapien asks for the GUI
 # opencv-python, whose cv2 would overwrite opencv-python-headless's; mani-skill is used only for the
 # robot assets inside its wheel (its RL stack, mplib, pytorch_kinematics... are not needed here).
 # The few modules sapien imports at run time come next, with torch pinned so pip never replaces it.
 extra=$(sed -n '/^sapien = \[/,/\]/p' pyproject.toml | grep -o '"[^"]*"' | tr -d '"')
-"$VENV/bin/python" -m pip install -q --no-deps $extra
+"$VENV/bin/python" -m pip install -q --no-deps -c scripts/constraints.txt $extra
 # ... and the [ray] and [gym] extras (Ray scale-out, Gymnasium environments; their tests skip without them)
 rg=$(sed -n -e '/^ray = \[/p' -e '/^gym = \[/p' pyproject.toml | grep -o '"[^"]*"' | tr -d '"')
-"$VENV/bin/python" -m pip install -q -c "$VENV/.torch-constraint.txt" transforms3d lxml pyperclip importlib_resources networkx requests $rg
+"$VENV/bin/python" -m pip install -q -c "$VENV/.torch-constraint.txt" -c scripts/constraints.txt transforms3d lxml pyperclip importlib_resources networkx requests $rg
 echo "$stamp_src" > "$VENV/.setup-stamp"
 echo "[setup] environment ready in $VENV"
