@@ -113,13 +113,27 @@ def run_team_ref(tmp: str) -> dict:
 RUNS = {"benchmark": run_benchmark, "scan": run_scan, "navigation": run_navigation, "team": run_team_ref}
 
 
+def _one_thread(fn, tmp: str):
+    """Run a reference with one torch thread, then restore the count: a LIME proposal's floats depend on how many
+    threads sum them, and earlier tests of a suite set the count (test_serve sets 1; a fresh process has one per
+    core), so the benchmark record in the suite differed from the one --write made in a fresh process."""
+    import torch
+
+    before = torch.get_num_threads()
+    torch.set_num_threads(1)
+    try:
+        return fn(tmp)
+    finally:
+        torch.set_num_threads(before)
+
+
 @pytest.mark.parametrize("name", list(RUNS))
 def test_reference_run_records_are_unchanged(name, tmp_path):
     path = os.path.join(REF, f"{name}.json")
     assert os.path.isfile(path), f"{path} missing: python tests/test_reference_runs.py --write"
     with open(path) as f:
         want = json.load(f)
-    got = json.loads(json.dumps(RUNS[name](str(tmp_path))))
+    got = json.loads(json.dumps(_one_thread(RUNS[name], str(tmp_path))))
     assert got == want, f"the {name} reference run changed (see the module docstring)"
 
 
@@ -131,7 +145,7 @@ if __name__ == "__main__":  # python tests/test_reference_runs.py --write
     os.makedirs(REF, exist_ok=True)
     for name, fn in RUNS.items():
         with tempfile.TemporaryDirectory() as t:
-            rec = fn(t)
+            rec = _one_thread(fn, t)
         with open(os.path.join(REF, f"{name}.json"), "w") as f:
             json.dump(rec, f, indent=1, sort_keys=True)
             f.write("\n")
