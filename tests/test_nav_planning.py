@@ -117,6 +117,16 @@ def test_exact_recheck_rejects_a_path_the_grid_accepted():
 
 
 
+def _first_pose_around_the_lamp(seed: int, tries: int, ok):
+    """The first of ``tries`` seeded poses around the lamp of ``_room_with`` at (2.5, 2.0) for which ``ok(x, y, yaw)``."""
+    rng = np.random.default_rng(seed)
+    for _ in range(tries):
+        x, y, yaw = rng.uniform(1.2, 3.8), rng.uniform(0.8, 3.2), rng.uniform(-np.pi, np.pi)
+        if ok(x, y, yaw):
+            return (x, y, yaw)
+    return None
+
+
 def test_a_robot_standing_over_a_grazed_cell_can_walk_away():
     """The conservative grid marks a cell a lamp's round base only grazes; a robot standing over it (free in the
     exact shapes) used to see every path rejected at its first pose by the grid re-check (val scene 5658: all 36
@@ -124,13 +134,9 @@ def test_a_robot_standing_over_a_grazed_cell_can_walk_away():
     sc = _room_with([{"name": "lamp", "category": "floor lamp", "position": [2.5, 2.0]}])
     occ, shapes = sc.occupancy(band=BODY_BAND, conservative=True), sc.floor_shapes(BODY_BAND)
     bp = BasePlanner(occ, LEGGED, PlanningConfig(recheck_exact=True, base_iterations=5000), shapes=shapes)
-    start, rng = None, np.random.default_rng(0)
-    for _ in range(20_000):  # seeded poses around the lamp: the first one over a cell only its base grazes
-        x, y, yaw = rng.uniform(1.2, 3.8), rng.uniform(0.8, 3.2), rng.uniform(-np.pi, np.pi)
-        if footprint_collides(occ, x, y, yaw, *LEGGED) and not shapes.rect_hits(x, y, yaw, *LEGGED) \
-                and bp.valid(x, y, yaw, 0.0):
-            start = (x, y, yaw)
-            break
+    # seeded poses around the lamp: the first one over a cell only its base grazes
+    start = _first_pose_around_the_lamp(0, 20_000, lambda x, y, yaw: footprint_collides(occ, x, y, yaw, *LEGGED)
+                                        and not shapes.rect_hits(x, y, yaw, *LEGGED) and bp.valid(x, y, yaw, 0.0))
     assert start is not None, "no pose over a grazed cell: the case this test is about did not arise"
     r = bp.plan(start, (0.9, 1.2, 0.5), seed=0)
     assert r.ok, (r.status, r.info)
@@ -147,13 +153,10 @@ def test_a_robot_spawned_over_grid_cells_the_exact_shapes_call_free_can_plan():
     sc = _room_with([{"name": "lamp", "category": "floor lamp", "position": [2.5, 2.0]}])
     occ, shapes = sc.occupancy(band=BODY_BAND, conservative=True), sc.floor_shapes(BODY_BAND)
     bp = BasePlanner(occ, LEGGED, PlanningConfig(recheck_exact=True, base_iterations=5000), shapes=shapes)
-    start, rng = None, np.random.default_rng(1)
-    for _ in range(50_000):  # seeded poses around the lamp: one the grid refuses outright, the exact shapes accept
-        x, y, yaw = rng.uniform(1.2, 3.8), rng.uniform(0.8, 3.2), rng.uniform(-np.pi, np.pi)
-        if not bp.valid(x, y, yaw, 0.0) and shapes.rect_inside_rooms(x, y, yaw, *LEGGED) \
-                and not shapes.rect_hits(x, y, yaw, *LEGGED):
-            start = (x, y, yaw)
-            break
+    # seeded poses around the lamp: one the grid refuses outright, the exact shapes accept
+    start = _first_pose_around_the_lamp(1, 50_000, lambda x, y, yaw: not bp.valid(x, y, yaw, 0.0)
+                                        and shapes.rect_inside_rooms(x, y, yaw, *LEGGED)
+                                        and not shapes.rect_hits(x, y, yaw, *LEGGED))
     assert start is not None, "no start the grid refuses and the shapes accept: the case this test is about did not arise"
     r = bp.plan(start, (0.9, 1.2, 0.5), seed=0)
     assert r.ok, (r.status, r.info)

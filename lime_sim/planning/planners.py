@@ -178,8 +178,8 @@ class BasePlanner:
         margin = cfg.base_margin_m
         if not self.valid(*start, margin):
             if not self.valid(*start, 0.0):
-                freed = self._start_freed(self.occ, start, {})
-                if freed is not self.occ and not self._freed_start:
+                freed = self.occ if self._freed_start else self._start_freed(self.occ, start, {})
+                if freed is not self.occ:
                     # the robot stands over cells the conservative grid marks but the exact shapes call free (a
                     # spawn 2 cm from a table): plan on the grid with those cells freed, or it never moves (4 of
                     # 200 train rollouts); the exact-shapes and whole-body re-checks still judge the whole path
