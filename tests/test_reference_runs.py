@@ -20,7 +20,7 @@ import pytest
 HERE = os.path.dirname(os.path.abspath(__file__))
 REF = os.path.join(HERE, "reference")
 REPO = os.path.dirname(HERE)
-FROZEN_LIME = os.path.join(REPO, "lime_sim", "checkpoints", "lime-small-v3")
+sys.path.insert(0, HERE)
 SMALL = {"width": 160, "height": 90, "f": 75.0, "preview_width": 96}
 
 
@@ -57,12 +57,15 @@ def _episodes(d: str) -> list[dict]:
 
 
 def run_benchmark(tmp: str) -> list[dict]:
-    """Three quick-subset examples (one per family): random and a frozen LIME checkpoint (v3, which no new default
-    replaces) for 2 steps each."""
+    """Three quick-subset examples (one per family): random and a frozen tiny LIME checkpoint (built by the test,
+    seeded, so no new default replaces it) for 2 steps each."""
+    from tiny_checkpoints import make_tiny_checkpoint
+
     from lime_sim.tasks.benchmark.evaluate import evaluate_run_config
     from lime_sim.tasks.runs import RunConfig, run
 
-    rc, _ = evaluate_run_config(["random", f"lime@{FROZEN_LIME}"], runs=1, subset="quick")
+    frozen = str(make_tiny_checkpoint(os.path.join(tmp, "frozen-lime")))
+    rc, _ = evaluate_run_config(["random", f"lime@{frozen}"], runs=1, subset="quick")
     keep, fams = [], set()
     for ov in rc.overrides:
         fam = ov["labels"]["family"]
@@ -141,9 +144,11 @@ if __name__ == "__main__":  # python tests/test_reference_runs.py --write
     import tempfile
 
     if "--write" not in sys.argv:
-        sys.exit("usage: python tests/test_reference_runs.py --write   (rewrites tests/reference/*.json)")
+        sys.exit("usage: python tests/test_reference_runs.py --write [NAME ...]   (rewrites tests/reference/*.json, "
+                 "or only the named ones)")
     os.makedirs(REF, exist_ok=True)
-    for name, fn in RUNS.items():
+    names = [a for a in sys.argv[1:] if a != "--write"] or list(RUNS)
+    for name, fn in ((n, RUNS[n]) for n in names):
         with tempfile.TemporaryDirectory() as t:
             rec = _one_thread(fn, t)
         with open(os.path.join(REF, f"{name}.json"), "w") as f:

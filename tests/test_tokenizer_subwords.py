@@ -15,19 +15,19 @@ TEXTS = [
     "looking at the mugs, then turning left",
     "turned right and looked at the tables",
 ]
-ALL_CHECKPOINTS = sorted(
-    p.parent for p in (Path(__file__).parents[1] / "lime_sim" / "checkpoints").glob("*/config.json")
-)
+#: the checkpoints the package ships (every one is trained with the subword fallback)
+SHIPPED = sorted(p.parent for p in (Path(__file__).parents[1] / "lime_sim" / "checkpoints").glob("*/config.json"))
 
 
-def _has_subwords(ckpt: Path) -> bool:
-    return "subwords" in json.loads((ckpt / "config.json").read_text())["architecture"]["backbone"]["tokenizer"]
+@pytest.fixture(scope="module")
+def old_format_checkpoint(tmp_path_factory):
+    """A tiny checkpoint with the tokenizer format saved before the subword fallback (built here, seeded)."""
+    import sys
 
+    sys.path.insert(0, str(Path(__file__).parent))
+    from tiny_checkpoints import make_tiny_checkpoint
 
-#: checkpoints saved before the subword fallback (their tokenizers must behave exactly as before)
-CHECKPOINTS = [c for c in ALL_CHECKPOINTS if not _has_subwords(c)]
-#: checkpoints trained with it (the v3 default and its w/o-gain ablation)
-SUBWORD_CHECKPOINTS = [c for c in ALL_CHECKPOINTS if _has_subwords(c)]
+    return make_tiny_checkpoint(tmp_path_factory.mktemp("old") / "ck", steps=1, subwords=False)
 
 
 def test_hand_computed_split():
@@ -124,8 +124,8 @@ def test_old_dict_behaves_as_before():
     assert old.to_dict() == {"type": "word", "vocab": old.itos}
 
 
-@pytest.mark.parametrize("ckpt", CHECKPOINTS, ids=lambda p: p.name)
-def test_shipped_checkpoint_tokenizer_unchanged(ckpt):
+def test_old_format_checkpoint_tokenizer_unchanged(old_format_checkpoint):
+    ckpt = old_format_checkpoint
     stored = json.loads((ckpt / "config.json").read_text())["architecture"]["backbone"]["tokenizer"]
     assert "subwords" not in stored
     vocab = stored["vocab"]
@@ -138,8 +138,8 @@ def test_shipped_checkpoint_tokenizer_unchanged(ckpt):
     ]
 
 
-@pytest.mark.parametrize("ckpt", CHECKPOINTS[:1], ids=lambda p: p.name)
-def test_shipped_checkpoint_loads(ckpt):
+def test_old_format_checkpoint_loads(old_format_checkpoint):
+    ckpt = old_format_checkpoint
     pytest.importorskip("torch")
     pytest.importorskip("safetensors")
     from lime_sim.policy.checkpoint import load_checkpoint
@@ -151,7 +151,11 @@ def test_shipped_checkpoint_loads(ckpt):
     assert model.architecture()["backbone"]["tokenizer"] == stored
 
 
-@pytest.mark.parametrize("ckpt", SUBWORD_CHECKPOINTS, ids=lambda p: p.name)
+def test_the_package_ships_checkpoints():
+    assert SHIPPED, "no checkpoint under lime_sim/checkpoints"
+
+
+@pytest.mark.parametrize("ckpt", SHIPPED, ids=lambda p: p.name)
 def test_subword_checkpoint_has_no_unk_for_benchmark_words(ckpt):
     stored = json.loads((ckpt / "config.json").read_text())["architecture"]["backbone"]["tokenizer"]
     tok = WordTokenizer.from_dict(stored)

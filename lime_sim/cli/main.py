@@ -28,8 +28,46 @@ def _version(value: bool) -> None:
 @app.callback()
 def _root(
     version: bool = typer.Option(False, "--version", callback=_version, is_eager=True, help="Print the version and exit."),
+    verbose: bool = typer.Option(False, "--verbose", help="Let the simulators' native output (PyBullet's build line, "
+                                 "EGL and OpenGL device messages) through to stdout; it is hidden by default."),
 ) -> None:
     """lime_sim command line."""
+    import os
+
+    if verbose:
+        os.environ["LIME_SIM_VERBOSE"] = "1"  # read by the backends, inherited by worker processes
+    elif not os.environ.get("LIME_SIM_VERBOSE"):
+        _hide_native_stdout()
+
+
+def _hide_native_stdout() -> None:
+    """Send file descriptor 1 to /dev/null and keep Python's stdout on a duplicate of the real one.
+
+    PyBullet's C code prints its chatter (``ven = Mesa/X.org``, ``Destroy EGL OpenGL window.`` at exit, ...) to
+    descriptor 1 at moments no wrapper sees (first render, process exit); everything the command itself prints
+    goes through ``sys.stdout`` and still reaches the terminal or the pipe. Only for the real stdout of a process
+    (not under a test runner's captured stream)."""
+    import io
+    import os
+    import sys
+
+    out = sys.stdout
+    if out is not sys.__stdout__ or getattr(_hide_native_stdout, "done", False):
+        return
+    try:
+        fd = out.fileno()
+    except (AttributeError, OSError, ValueError):
+        return
+    if fd != 1:
+        return
+    out.flush()
+    real = os.dup(1)
+    null = os.open(os.devnull, os.O_WRONLY)
+    os.dup2(null, 1)
+    os.close(null)
+    sys.stdout = io.TextIOWrapper(os.fdopen(real, "wb", buffering=0), encoding=out.encoding, errors=out.errors,
+                                  line_buffering=True, write_through=True)
+    _hide_native_stdout.done = True  # type: ignore[attr-defined]
 
 
 #: Command modules: each ``lime_sim/cli/<module>.py`` exposes either ``app`` (a Typer group added

@@ -9,10 +9,16 @@ import typer
 
 from lime_sim.cli.options import fail
 
+app = typer.Typer(help="Train LIME (`lime-sim train --data DIR --out CKPT ...`), or run a whole recipe file "
+                       "(`lime-sim train recipe recipes/lime-small.yaml`).", invoke_without_command=True,
+                  no_args_is_help=False)
 
+
+@app.callback()
 def train_cmd(
-    data: str = typer.Option(..., "--data", help="Training dataset folder (lime-sim mine --split train); several folders, comma-separated, train on their examples together (e.g. the standard dataset plus a supplementary one)."),
-    out: str = typer.Option(..., "--out", help="Checkpoint folder (written periodically; loadable at any save)."),
+    ctx: typer.Context,
+    data: str = typer.Option(None, "--data", help="Training dataset folder (lime-sim mine --split train); several folders, comma-separated, train on their examples together (e.g. the standard dataset plus a supplementary one)."),
+    out: str = typer.Option(None, "--out", help="Checkpoint folder (written periodically; loadable at any save)."),
     val_data: str = typer.Option(None, "--val-data", help="Validation dataset from held-out scenes (--split val); comma-separated for several."),
     steps: int = typer.Option(None, min=1, help="Total optimizer steps."),
     epochs: float = typer.Option(None, min=0.001, help="Or: passes over the balanced examples."),
@@ -65,6 +71,12 @@ def train_cmd(
 ) -> None:
     """Train the small LIME model (gain CE + flow matching) and write a checkpoint with curves and metrics."""
     from pathlib import Path
+
+    if ctx.invoked_subcommand is not None:
+        return
+    if data is None or out is None:
+        fail("give --data DIR (a mined dataset) and --out CKPT (the checkpoint folder), or a subcommand: "
+             "`lime-sim train recipe FILE` runs a whole recipe; `lime-sim train --help` lists the options")
 
     from lime_sim.train.loop import TrainConfig, train
 
@@ -130,7 +142,8 @@ def report_cmd(
     ckpt: str = typer.Argument(..., help="Checkpoint folder written by lime-sim train."),
     data: str = typer.Option(..., "--data", help="Training dataset folder."),
     val_data: str = typer.Option(None, "--val-data", help="Validation dataset folder."),
-    timings: str = typer.Option(None, help="JSON file of stage timings (scripts/train_default.sh writes it)."),
+    timings: str = typer.Option(None, help="JSON file of stage timings (`lime-sim train recipe` writes WORKDIR/timings.json)."),
+    recipe: str = typer.Option(None, "--recipe", help="The recipe file that made the checkpoint (named in the report's commands)."),
     out: str = typer.Option(None, help="Report path (default CKPT/TRAINING_REPORT.md)."),
     previous: list[str] = typer.Option(None, "--previous", help="Folder of an earlier stage this checkpoint was warm-started from (repeatable, oldest first)."),
     probe: str = typer.Option(None, "--probe", help="probe.json written by `lime-sim policy probe CKPT --out DIR` (default: "
@@ -143,11 +156,40 @@ def report_cmd(
 
     try:
         typer.echo(write_report(ckpt, data, val_data, timings, out, previous=previous or None, compare=compare or None,
-                                probe=probe))
+                                probe=probe, recipe=recipe))
     except (ValueError, FileNotFoundError) as e:
         fail(str(e))
 
 
-def register(app: typer.Typer) -> None:
-    app.command("train")(train_cmd)
-    app.command("train-report")(report_cmd)
+@app.command("recipe")
+def recipe_cmd(
+    file: str = typer.Argument(..., help="Recipe YAML (e.g. recipes/lime-small.yaml, recipes/tiny.yaml)."),
+    workdir: str = typer.Option(None, "--workdir", help="Folder for the recipe's datasets, rollouts and checkpoints "
+                                "(default runs/recipe-<name>); a second run with the same folder skips the complete "
+                                "stages and resumes the interrupted one."),
+    dry_run: bool = typer.Option(False, "--dry-run", help="Print every stage's command, its expected minutes and "
+                                 "whether it is complete; run nothing."),
+    workers: int = typer.Option(2, min=1, max=256, help="Process-pool workers of the mining and rollout stages."),
+    threads: int = typer.Option(2, min=1, max=256, help="torch threads of the training stages."),
+    ship: str = typer.Option(None, "--ship", help="Copy the final checkpoint (weights, config, report, curves, probe) "
+                             "into this folder when every stage is complete (e.g. lime_sim/checkpoints/lime-small)."),
+) -> None:
+    """Run a training recipe: its stages in order, each skipped when its output is complete, times recorded."""
+    from lime_sim.train.recipe import RecipeError, format_plan, load_recipe, plan, run_recipe
+
+    try:
+        r = load_recipe(file)
+        wd = workdir or f"runs/recipe-{r.name}"
+        if dry_run:
+            typer.echo(format_plan(r, plan(r, file, wd, workers, threads)))
+            return
+        res = run_recipe(r, file, wd, workers, threads, ship=ship, log=typer.echo)
+    except RecipeError as e:
+        fail(str(e), code=1 if "failed with exit status" in str(e) or "did not write" in str(e) else 2)
+    typer.echo(json.dumps({"final": res["final"], "stages_run": sum(not s["skipped"] for s in res["stages"]),
+                           "minutes": round(sum(s["seconds"] for s in res["stages"]) / 60, 2)}))
+
+
+def register(root: typer.Typer) -> None:
+    root.add_typer(app, name="train")
+    root.command("train-report")(report_cmd)

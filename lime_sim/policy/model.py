@@ -327,12 +327,14 @@ def build_small_model(
     model: dict | None = None,
     normalization: Normalization | None = None,
     min_count: int = 1,
+    subwords: bool = True,
 ) -> LimeModel:
-    """A freshly initialised small LIME model with a vocabulary built from ``texts`` (intents and gains)."""
+    """A freshly initialised small LIME model with a vocabulary built from ``texts`` (intents and gains);
+    ``subwords=False``: the tokenizer without the subword fallback (the format of the earliest checkpoints)."""
     from lime_sim.policy.backbones.small import SmallBackbone, SmallBackboneConfig
     from lime_sim.policy.tokenizer import WordTokenizer
 
-    bb = SmallBackbone(SmallBackboneConfig(**(backbone or {})), WordTokenizer.build(texts, min_count=min_count, subwords=True))
+    bb = SmallBackbone(SmallBackboneConfig(**(backbone or {})), WordTokenizer.build(texts, min_count=min_count, subwords=subwords))
     hc = default_head_config(bb.hidden_size)
     # a pointer backbone ends H_{x,g} with its target-pointer token: the head reads it globally too
     hc = FlowHeadConfig(**{**hc.to_dict(), "global_last": bool(bb.config.pointer), **(head or {}), "cond_dim": bb.hidden_size})

@@ -48,6 +48,9 @@ class RunConfig(BaseModel):
     overrides: list[dict[str, Any]] = Field(
         default_factory=list, description="Per-episode field overrides of `episode` (heterogeneous runs: benchmark, "
                                           "comparisons); when given, `episodes` is its length.")
+    provenance: list[dict[str, Any]] = Field(
+        default_factory=list, description="What the run ran, written when it starts (policy, checkpoint name, version "
+                                          "and sha256, strategy, stop rule, judge); informational, never read back.")
 
     def episode_configs(self, run_dir: str | None) -> list[EpisodeConfig]:
         out = []
@@ -197,6 +200,33 @@ def _init_worker(parent_pid: int | None = None) -> None:
         pass
 
 
+def what_runs(config: RunConfig) -> list[dict[str, Any]]:
+    """The distinct (policy, checkpoint, strategy, stop rule, judge) combinations of a run's episodes."""
+    from lime_sim.policy.checkpoint_info import checkpoint_summary
+
+    seen: list[dict[str, Any]] = []
+    for c in config.episode_configs(None):
+        d: dict[str, Any] = {"policy": c.policy.name}
+        if "checkpoint" in c.policy.params or c.policy.name == "lime":
+            d["checkpoint"] = checkpoint_summary(c.policy.params.get("checkpoint"))
+        d.update(strategy=c.strategy.name, stop=c.stop.name, judge=c.judge.name)
+        if d not in seen:
+            seen.append(d)
+    return seen
+
+
+def format_what_runs(rows: list[dict[str, Any]]) -> list[str]:
+    out = []
+    for d in rows:
+        ck = d.get("checkpoint")
+        cks = ""
+        if ck:
+            cks = (f", checkpoint {ck['name']} ({ck['version']}, sha256 {ck['sha256'][:12]})" if ck.get("sha256")
+                   else f", checkpoint {ck['name']} ({ck.get('error', 'unreadable')})")
+        out.append(f"{d['policy']}{cks}, strategy {d['strategy']}, stop {d['stop']}, judge {d['judge']}")
+    return out
+
+
 def worker_pool(workers: int) -> ProcessPoolExecutor:
     """The local process pool of a run: spawned workers that exit when this process dies (even by kill -9)."""
     import multiprocessing as mp
@@ -221,8 +251,11 @@ def run(config: RunConfig | None = None, out: str | None = None, resume: str | N
         os.makedirs(run_dir, exist_ok=True)
         if os.path.exists(os.path.join(run_dir, "episodes.jsonl")) and read_episodes(os.path.join(run_dir, "episodes.jsonl")):
             raise FileExistsError(f"{run_dir} already holds finished episodes; use --resume {run_dir} to finish it")
+        config = config.model_copy(update={"provenance": what_runs(config)})
         with open(os.path.join(run_dir, "config.yaml"), "w") as f:
             yaml.safe_dump({"type": "lime_sim.tasks.runs.RunConfig", **config.model_dump(mode="json")}, f, sort_keys=False)
+    for line in format_what_runs(config.provenance or what_runs(config)):
+        print(f"[{config.task}] {line}", flush=True)
     ep_path = os.path.join(run_dir, "episodes.jsonl")
     done = read_episodes(ep_path)
     _repair(ep_path, done)

@@ -98,7 +98,8 @@ def _load_compare(spec: str, ev: dict, tcfg: dict) -> tuple[str, dict, str, bool
 
 
 def write_report(ckpt: str, data: str, val_data: str | None = None, timings: str | None = None, out: str | None = None,
-                 previous: list[str] | None = None, compare: list[str] | None = None, probe: str | None = None) -> str:
+                 previous: list[str] | None = None, compare: list[str] | None = None, probe: str | None = None,
+                 recipe: str | None = None) -> str:
     """``previous``: folders of the earlier stages when ``ckpt`` was warm-started (``--init-from``), oldest first.
 
     ``compare``: other training folders (``DIR`` or ``DIR=label``) whose final validation numbers get a row of the
@@ -155,12 +156,8 @@ def write_report(ckpt: str, data: str, val_data: str | None = None, timings: str
       f"(2 shared CPU cores, device `{ev['device']}`, {ev['threads']} torch threads) and written by "
       "`lime-sim train-report`.\n")
     a("## Commands\n")
-    a("```bash\n" + ("bash scripts/train_default.sh   # = the commands below, then this report\n" if use_gain else
-                     (f"SHIP= RECIPE={'v7' if any('search' in str(f) for f in extra) else 'v6'} CKPT1={_pp(prev[0][0])} CKPT2={_pp(prev[1][0])} CKPT3={_pp(tcfg['out'])} "
-                      "EXTRA=--no-gain bash scripts/train_default.sh   # the same recipe w/o gain\n" if len(prev) == 2 else
-                      f"SHIP= CKPT1={_pp(prev[-1][0])} CKPT2={_pp(tcfg['out'])} EXTRA=--no-gain "
-                      "bash scripts/train_default.sh   # the same recipe w/o gain\n" if prev else
-                      f"SHIP= CKPT={tcfg['out']} EXTRA=--no-gain bash scripts/train_default.sh   # the same recipe w/o gain\n")))
+    a("```bash\n" + (f"lime-sim train recipe {_pp(recipe)}   # = the commands below, then this report\n" if recipe else
+                     "# the commands that made this checkpoint (with its recipe file: lime-sim train recipe FILE)\n"))
     mc, vc = dmeta["config"], (vmeta or {}).get("config", {})
     data, val_data = _pp(data), _pp(val_data)  # type: ignore[assignment]
     ckpt = _pp(ckpt)  # type: ignore[assignment]

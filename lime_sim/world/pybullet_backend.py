@@ -11,8 +11,6 @@ from __future__ import annotations
 import os
 
 import numpy as np
-import pybullet as pb
-from pybullet_utils.bullet_client import BulletClient
 
 from lime_sim.geometry.camera import (
     PIXEL_OFFSET,
@@ -22,7 +20,12 @@ from lime_sim.geometry.camera import (
     linearize_gl_depth,
 )
 from lime_sim.world.backend import BACKENDS, Contact, Frame
+from lime_sim.world.native import native_quiet
 from lime_sim.world.scene import Instance, Scene
+
+with native_quiet():
+    import pybullet as pb
+    from pybullet_utils.bullet_client import BulletClient
 
 _LIGHT_DIR = [0.4, 0.3, 1.0]
 #: PyBullet's EGL plugin keeps one GL context per process: a second client that loads it while
@@ -67,7 +70,8 @@ class PyBulletBackend:
         if renderer not in ("auto", "tiny", "egl"):
             raise ValueError(f"renderer must be 'auto', 'tiny' or 'egl', got {renderer!r}")
         self.gui = gui
-        self._client = BulletClient(connection_mode=pb.GUI if gui else pb.DIRECT)
+        with native_quiet():
+            self._client = BulletClient(connection_mode=pb.GUI if gui else pb.DIRECT)
         self._client.configureDebugVisualizer(pb.COV_ENABLE_GUI, 0) if gui else None
         self._client.setGravity(0, 0, 0)
         self._egl_plugin = -1
@@ -92,7 +96,7 @@ class PyBulletBackend:
                 warnings.warn("renderer 'auto': another live PyBullet backend in this process holds EGL, so this one "
                               "renders with TinyRenderer (other images, so other episodes, than in a fresh process); "
                               "close that backend first, or ask for renderer='tiny'", RuntimeWarning, stacklevel=3)
-            elif self._load_egl():
+            elif self._load_egl_quietly():
                 self.renderer = "egl"
                 _EGL_OWNER.append(id(self))
             elif renderer == "egl":
@@ -107,6 +111,10 @@ class PyBulletBackend:
         self.scene: Scene | None = None
 
     # ------------------------------------------------------------------ renderer selection
+    def _load_egl_quietly(self) -> bool:
+        with native_quiet():
+            return self._load_egl()
+
     def _load_egl(self) -> bool:
         if os.environ.get("LIME_SIM_NO_EGL"):
             return False
@@ -340,15 +348,16 @@ class PyBulletBackend:
         cid = getattr(self._client, "_client", -1)
         if cid < 0:
             return
-        try:
-            if self._egl_plugin >= 0:
-                self._client.unloadPlugin(self._egl_plugin)
-        except Exception:
-            pass
-        try:
-            pb.disconnect(physicsClientId=cid)
-        except Exception:
-            pass
+        with native_quiet():
+            try:
+                if self._egl_plugin >= 0:
+                    self._client.unloadPlugin(self._egl_plugin)
+            except Exception:
+                pass
+            try:
+                pb.disconnect(physicsClientId=cid)
+            except Exception:
+                pass
         self._client._client = -1
         if id(self) in _EGL_OWNER:
             _EGL_OWNER.remove(id(self))
