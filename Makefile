@@ -2,7 +2,7 @@
 PY := .venv/bin/python
 export MPLBACKEND := Agg
 
-.PHONY: setup demo test lint typecheck bench clean help
+.PHONY: setup demo test lint typecheck docs bench clean help
 # the whole package is type-checked in `make test` (imports of third-party packages followed silently)
 TYPED := lime_sim
 
@@ -12,6 +12,7 @@ help:
 	@echo "make bench  - the perf benchmarks (JSON lines)"
 	@echo "make lint   - ruff"
 	@echo "make typecheck - mypy on the whole package (part of make test)"
+	@echo "make docs   - build the documentation site (mkdocs --strict: a broken link fails; part of make test)"
 
 setup:
 	@bash scripts/setup.sh
@@ -25,7 +26,10 @@ lint: setup
 typecheck: setup
 	.venv/bin/mypy --follow-imports=silent $(TYPED)
 
-test: setup lint typecheck
+docs: setup
+	NO_MKDOCS_2_WARNING=1 .venv/bin/mkdocs build --strict --quiet --site-dir .site
+
+test: setup lint typecheck docs
 	$(PY) -m pytest -p no:cacheprovider
 
 bench: setup
@@ -33,4 +37,4 @@ bench: setup
 	$(PY) -m lime_sim.cli.main perf policy
 
 clean:
-	rm -rf .venv .pytest_cache .ruff_cache
+	rm -rf .venv .pytest_cache .ruff_cache .site

@@ -11,14 +11,37 @@ def register(app: typer.Typer) -> None:
     @app.command("serve")
     def serve(
         policy: str = typer.Option("lime", help="Policy to serve: any registered name; lime@CKPT_DIR picks a checkpoint."),
-        host: str = typer.Option("127.0.0.1", help="Interface to listen on (0.0.0.0: every interface; there is no authentication)."),
+        host: str = typer.Option("127.0.0.1", help="Interface to listen on (0.0.0.0: every interface). Anything but a "
+                                 "loopback address (127.0.0.1, ::1, localhost) needs --token."),
         port: int = typer.Option(8765, min=0, max=65535, help="Port (0: any free port; the chosen one is printed)."),
         threads: int = typer.Option(None, min=1, help="torch threads of the served policy (default: leave torch's setting). "
                                     "Bit-equal results with a local run need the same thread count on both sides."),
         max_mb: float = typer.Option(16.0, "--max-mb", min=0.001, help="Largest request in MiB (larger ones get error 413)."),
         max_samples: int = typer.Option(1024, min=1, help="Largest n per request."),
         max_side: int = typer.Option(4096, min=1, help="Largest image height or width in pixels."),
-        verbose: bool = typer.Option(False, "--verbose", help="Log every rejected request."),
+        max_connections: int = typer.Option(32, "--max-connections", min=1, help="Connections served at once. A further "
+                                            "one is closed right after its handshake with code 1013 and the reason "
+                                            "'server full' (the remote policy reports it); a worst-case stalled request "
+                                            "holds up to 2 × --max-mb of memory per connection."),
+        frame_timeout: float = typer.Option(30.0, "--frame-timeout", min=0.01, help="Seconds a request may take to arrive "
+                                            "once its first bytes have: a client that starts sending and stalls is "
+                                            "closed (code 1008) after about this long, so it cannot hold memory or a "
+                                            "connection slot. Also bounds the handshake and each send to the client."),
+        idle_timeout: float = typer.Option(600.0, "--idle-timeout", min=0.01, help="Seconds a connection may stay "
+                                           "without a request before it is closed (code 1000); the remote policy "
+                                           "reconnects by itself on its next request."),
+        allow_origin: list[str] = typer.Option(None, "--allow-origin", help="A web origin allowed to connect, e.g. "
+                                               "http://localhost:3000 (repeat the option or separate with commas; * "
+                                               "allows any). Browsers send an Origin header with every websocket, "
+                                               "native clients (the remote policy) do not: by default a handshake "
+                                               "carrying one is refused (HTTP 403), so no web page you visit can drive "
+                                               "the server."),
+        token: str = typer.Option(None, "--token", envvar="LIME_SIM_SERVE_TOKEN", show_default=False,
+                                  help="Shared secret every client must send (header 'Authorization: Bearer TOKEN'; "
+                                  "the remote policy sends the LIME_SIM_SERVE_TOKEN variable of its environment, or its "
+                                  "token field); others get HTTP 401. Required unless --host is a loopback address. "
+                                  "Prefer the environment variable: a command line is visible to other users (ps)."),
+        verbose: bool = typer.Option(False, "--verbose", help="Log every rejected request and closed connection."),
     ) -> None:
         """Answer propose requests for POLICY on ws://HOST:PORT until interrupted (Ctrl-C).
 
@@ -37,6 +60,12 @@ def register(app: typer.Typer) -> None:
 
         logging.basicConfig(level=logging.INFO if verbose else logging.WARNING, format="%(asctime)s %(name)s: %(message)s")
         try:
+            cfg = ServeConfig(host=host, port=port, max_bytes=int(max_mb * 2**20), max_samples=max_samples,
+                              max_side=max_side, max_connections=max_connections, frame_timeout_s=frame_timeout,
+                              idle_timeout_s=idle_timeout, allow_origins=tuple(allow_origin or ()), token=token or None)
+        except ValueError as e:  # no token for a non-loopback host, a malformed token
+            fail(str(e))
+        try:
             name, params = parse_policy_spec(policy)
         except RegistryError as e:
             raise typer.BadParameter(str(e), param_hint="--policy") from None
@@ -47,7 +76,6 @@ def register(app: typer.Typer) -> None:
                 import torch
 
                 torch.set_num_threads(threads)
-        cfg = ServeConfig(host=host, port=port, max_bytes=int(max_mb * 2**20), max_samples=max_samples, max_side=max_side)
         try:
             server = PolicyServer.from_spec(name, cfg, **params)
         except (OSError, ValueError, TypeError) as e:  # an unloadable checkpoint, a bad config
@@ -59,9 +87,10 @@ def register(app: typer.Typer) -> None:
             fail(f"cannot listen on {host}:{port}: {e}")
         h = server.hello()["policy"]
         typer.echo(f"{READY}{server.address} ({policy}: name {h['name']}, reads {', '.join(h['fields'])}"
-                   f"{', privileged' if h['privileged'] else ''})")
+                   f"{', privileged' if h['privileged'] else ''}{', token required' if cfg.token else ''})")
         try:
             server.serve_forever()
         except KeyboardInterrupt:
             pass
-        typer.echo(f"lime-sim serve: stopped after {server.requests} requests ({server.errors} rejected or failed)", err=True)
+        typer.echo(f"lime-sim serve: stopped after {server.requests} requests ({server.errors} rejected or failed, "
+                   f"{server.refused} connections refused, {server.closed_stalled} closed stalled)", err=True)

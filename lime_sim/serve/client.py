@@ -7,7 +7,10 @@ state of the caller's generator, and sets the generator to the state the server 
 episode continues exactly as after a local call. It advertises what the served policy advertises
 (``name``, ``privileged``). Every failure (refused, timed out, dropped, rejected) raises
 :class:`RemotePolicyError` naming the address; nothing waits longer than the configured time-outs.
-One connection per process and address is kept and reused across episodes.
+One connection per process and address is kept and reused across episodes (and opened again when the
+server closed it, e.g. after its idle timeout). A server started with a token is sent it as
+``Authorization: Bearer TOKEN``: the ``token`` argument or config field, else the environment variable
+``LIME_SIM_SERVE_TOKEN``.
 """
 
 from __future__ import annotations
@@ -19,7 +22,7 @@ import os
 import threading
 import time
 import warnings
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Any, ClassVar
 
 import numpy as np
@@ -27,13 +30,15 @@ import numpy as np
 from lime_sim.observation import Observation
 from lime_sim.policy.base import POLICIES, PolicyConfig, Proposal, check_request
 from lime_sim.serve import wire
+from lime_sim.serve.wire import TOKEN_ENV
 
 
 class RemotePolicyError(RuntimeError):
     """A remote propose failed: the server is unreachable, too slow, gone, or rejected the request.
 
     ``address``: HOST:PORT; ``code``: the server's error code (400, 413, 422, 500, ...) when it
-    answered with one, else None.
+    answered with one, the HTTP status of a refused handshake (401: no or wrong token, 403: Origin
+    not allowed), 503 when the server was full, else None.
     """
 
     def __init__(self, address: str, what: str, code: int | None = None) -> None:
@@ -92,7 +97,8 @@ def _connect_kwargs() -> dict:
     from websockets.sync.client import connect
 
     params = inspect.signature(connect).parameters
-    return {**({"proxy": None} if "proxy" in params else {}), **({"legacy": True} if "legacy" in params else {})}
+    return {**({"proxy": None} if "proxy" in params else {}), **({"legacy": True} if "legacy" in params else {}),
+            "headers": "additional_headers" if "additional_headers" in params else "extra_headers"}
 
 
 def _tune(ws: Any, send_timeout_s: float) -> None:
@@ -120,14 +126,17 @@ class PolicyClient:
     """One websocket connection to a ``lime-sim serve`` server (thread-safe: requests take turns).
 
     connect_timeout_s bounds the TCP connect, the websocket handshake and the server's hello;
-    timeout_s bounds sending one request and receiving its reply.
+    timeout_s bounds sending one request and receiving its reply; token: the server's token (default:
+    the environment variable ``LIME_SIM_SERVE_TOKEN``, if set; none is sent otherwise).
     """
 
-    def __init__(self, address: str, connect_timeout_s: float = 10.0, timeout_s: float = 60.0) -> None:
+    def __init__(self, address: str, connect_timeout_s: float = 10.0, timeout_s: float = 60.0,
+                 token: str | None = None) -> None:
         for name, v in (("connect_timeout_s", connect_timeout_s), ("timeout_s", timeout_s)):
             if not (isinstance(v, int | float) and np.isfinite(v) and v > 0):
                 raise ValueError(f"PolicyClient.{name} must be a positive number of seconds, got {v!r}")
         self.uri, self.label = parse_address(address)
+        self._token = resolve_token(token)
         self.connect_timeout_s, self.timeout_s = float(connect_timeout_s), float(timeout_s)
         self.hello: dict = {}
         self._ws: Any = None
@@ -151,18 +160,23 @@ class PolicyClient:
                 pass
 
     def _connect(self) -> None:
-        from websockets.exceptions import ConnectionClosed, InvalidHandshake, InvalidURI
+        from websockets.exceptions import ConnectionClosed, InvalidHandshake, InvalidStatus, InvalidURI
         from websockets.sync.client import connect
 
         self._drop()
         t = self.connect_timeout_s
+        kwargs = dict(_connect_kwargs())
+        headers = {"Authorization": f"Bearer {self._token}"} if self._token else None
+        kwargs[kwargs.pop("headers")] = headers
         try:
             ws = connect(self.uri, open_timeout=t, close_timeout=min(t, 2.0), compression=None, max_size=None,
-                         ping_interval=None, **_connect_kwargs())
+                         ping_interval=None, **kwargs)
         except ConnectionRefusedError:
             raise self._fail("connection refused (is `lime-sim serve` running there?)") from None
         except TimeoutError:
             raise self._fail(f"no connection within the connect timeout of {t:g} s") from None
+        except InvalidStatus as e:
+            raise self._refused(e) from None
         except (InvalidHandshake, InvalidURI) as e:
             raise self._fail(f"not a lime-sim policy server ({type(e).__name__}: {e})") from None
         except OSError as e:
@@ -172,7 +186,14 @@ class PolicyClient:
         except TimeoutError:
             ws.close()
             raise self._fail(f"no hello from the server within the connect timeout of {t:g} s") from None
-        except (ConnectionClosed, OSError, wire.WireError) as e:
+        except ConnectionClosed as e:
+            ws.close()
+            rcvd = e.rcvd
+            if rcvd is not None and rcvd.code == 1013:
+                raise self._fail(f"the server refused the connection ({rcvd.reason or 'try again later'})", 503) from None
+            how = f"code {rcvd.code} {rcvd.reason}".strip() if rcvd is not None else "no close frame"
+            raise self._fail(f"the server closed the connection before its hello ({how})") from None
+        except (OSError, wire.WireError) as e:
             ws.close()
             raise self._fail(f"the server did not greet ({type(e).__name__}: {e})") from None
         if not isinstance(hello, dict) or hello.get("type") != "hello":
@@ -183,6 +204,20 @@ class PolicyClient:
             raise self._fail(f"protocol {hello.get('protocol')!r}, this client speaks {wire.PROTOCOL}")
         _tune(ws, self.timeout_s)
         self.hello, self._ws, self._used = hello, ws, False
+
+    def _refused(self, e: Any) -> RemotePolicyError:
+        """The error for a handshake the server answered with an HTTP status instead of a websocket."""
+        status = getattr(getattr(e, "response", None), "status_code", None)
+        body = getattr(getattr(e, "response", None), "body", b"") or b""
+        said = bytes(body).decode("utf-8", "replace").strip()[:300] if isinstance(body, bytes | bytearray) else ""
+        if status == 401:
+            hint = (f"give the server's token (the token field, or the environment variable {TOKEN_ENV})"
+                    if not self._token else "the token sent is not the server's")
+            return self._fail(f"the server wants a token: {hint} ({said or 'HTTP 401'})", 401)
+        if status == 403:
+            return self._fail(f"the server refused this client ({said or 'HTTP 403'})", 403)
+        return self._fail(f"not a lime-sim policy server (HTTP {status}{': ' + said if said else ''})",
+                          status if isinstance(status, int) else None)
 
     def close(self) -> None:
         with self._lock:
@@ -306,15 +341,24 @@ _CLIENTS: dict[tuple, PolicyClient] = {}
 _CLIENTS_LOCK = threading.Lock()
 
 
-def shared_client(address: str, connect_timeout_s: float = 10.0, timeout_s: float = 60.0) -> PolicyClient:
+def resolve_token(token: str | None) -> str | None:
+    """``token``, else the environment variable ``LIME_SIM_SERVE_TOKEN``; None when neither is set (or empty)."""
+    if not token:
+        token = os.environ.get(TOKEN_ENV) or None
+    return None if token is None else wire.check_token(token)
+
+
+def shared_client(address: str, connect_timeout_s: float = 10.0, timeout_s: float = 60.0,
+                  token: str | None = None) -> PolicyClient:
     """This process's connection to ``address`` (opened on first use; reopened when it was closed)."""
-    key = (os.getpid(), address, float(connect_timeout_s), float(timeout_s))
+    token = resolve_token(token)
+    key = (os.getpid(), address, float(connect_timeout_s), float(timeout_s), token)
     with _CLIENTS_LOCK:
         for k in [k for k in _CLIENTS if k[0] != key[0]]:  # inherited through fork: not ours to use or close
             del _CLIENTS[k]
         c = _CLIENTS.get(key)
         if c is None:
-            c = _CLIENTS[key] = PolicyClient(address, connect_timeout_s, timeout_s)
+            c = _CLIENTS[key] = PolicyClient(address, connect_timeout_s, timeout_s, token)
         return c
 
 
@@ -324,7 +368,9 @@ class RemotePolicyConfig(PolicyConfig):
     """A policy served by ``lime-sim serve`` (``--policy remote@HOST:PORT``).
 
     address: HOST:PORT (or ws://HOST:PORT); connect_timeout_s: connect + handshake + hello;
-    timeout_s: one request's send and reply (LIME on a CPU takes ~0.1–0.3 s).
+    timeout_s: one request's send and reply (LIME on a CPU takes ~0.1–0.3 s); token: the server's
+    token (default: the environment variable ``LIME_SIM_SERVE_TOKEN``). Prefer the variable: a token
+    given here is saved with the run's config like any other field.
     """
 
     spec_field: ClassVar[str | None] = "address"
@@ -334,9 +380,12 @@ class RemotePolicyConfig(PolicyConfig):
     address: str = "127.0.0.1:8765"
     connect_timeout_s: float = 10.0
     timeout_s: float = 60.0
+    token: str | None = field(default=None, repr=False)
 
     def __post_init__(self) -> None:
         parse_address(self.address)
+        if self.token is not None:
+            resolve_token(self.token)
         for name in ("connect_timeout_s", "timeout_s"):
             v = getattr(self, name)
             if not (isinstance(v, int | float) and np.isfinite(v) and v > 0):
@@ -351,7 +400,7 @@ class RemotePolicy:
 
     def __init__(self, config: RemotePolicyConfig, client: PolicyClient | None = None) -> None:
         self.config = config
-        self.client = client or shared_client(config.address, config.connect_timeout_s, config.timeout_s)
+        self.client = client or shared_client(config.address, config.connect_timeout_s, config.timeout_s, config.token)
         meta = self.client.hello.get("policy") or {}
         self.name: str = str(meta.get("name", "remote"))
         self.privileged: bool = bool(meta.get("privileged", False))

@@ -24,6 +24,18 @@ UNSUPPORTED_MEDIA = 415  # a text frame: the protocol is binary msgpack
 UNPROCESSABLE = 422  # well-formed, but the policy refused it (its own ValueError / TypeError)
 INTERNAL = 500  # the policy failed unexpectedly; the server stays up
 
+#: The environment variable the server (``lime-sim serve``) and the remote client read a token from.
+TOKEN_ENV = "LIME_SIM_SERVE_TOKEN"
+
+
+def check_token(token: object) -> str:
+    """A usable token: 1–1024 visible ASCII characters (it travels in an HTTP header); ValueError otherwise."""
+    if not isinstance(token, str) or not 0 < len(token) <= 1024 or not all(33 <= ord(c) <= 126 for c in token):
+        raise ValueError("a token is 1–1024 visible ASCII characters, no spaces (e.g. python -c "
+                         "'import secrets; print(secrets.token_urlsafe())')")
+    return token
+
+
 #: dtype kinds an array may have on the wire: bool, signed, unsigned, float.
 _KINDS = frozenset("biuf")
 _MAX_NDIM = 8
@@ -144,13 +156,46 @@ def rng_state(rng: np.random.Generator) -> dict:
     return state
 
 
+#: Bounds of the state's integers that index into its buffers (numpy does not check them: MT19937 with
+#: ``pos`` past 624 reads outside its key and can crash the process); any other integer is a 128-bit word.
+_STATE_INT_RANGES = {"pos": (0, 624), "buffer_pos": (0, 4), "has_uint32": (0, 1), "uinteger": (0, 2**32 - 1)}
+_WORD_RANGE = (0, 2**128 - 1)
+
+
+def _check_state(ref: Any, got: Any, path: str) -> None:
+    """``got`` has the layout of the reference state ``ref``: its keys, ints in range, arrays of its dtype and shape."""
+    if isinstance(ref, dict):
+        if not isinstance(got, dict) or set(got) != set(ref):
+            keys = sorted(map(str, got)) if isinstance(got, dict) else type(got).__name__
+            raise WireError(f"{path} must be a map with keys {sorted(ref)}, got {keys}")
+        for k, v in ref.items():
+            _check_state(v, got[k], f"{path}.{k}")
+    elif isinstance(ref, np.ndarray):
+        if not isinstance(got, np.ndarray) or got.dtype != ref.dtype or got.shape != ref.shape:
+            what = f"{got.shape} {got.dtype}" if isinstance(got, np.ndarray) else type(got).__name__
+            raise WireError(f"{path} must be a {ref.shape} {ref.dtype} array, got {what}")
+    elif isinstance(ref, str):
+        if got != ref:
+            raise WireError(f"{path} must be {ref!r}, got {got!r}")
+    else:
+        lo, hi = _STATE_INT_RANGES.get(path.rsplit(".", 1)[-1], _WORD_RANGE)
+        if isinstance(got, bool) or not isinstance(got, int | np.integer) or not lo <= int(got) <= hi:
+            raise WireError(f"{path} must be an integer in [{lo}, {hi}], got {got!r}")
+
+
 def generator_from_state(state: Any) -> np.random.Generator:
-    """A Generator whose bit generator has exactly ``state``; :class:`WireError` when it is not a valid state."""
-    if not isinstance(state, dict) or state.get("bit_generator") not in BIT_GENERATORS:
+    """A Generator whose bit generator has exactly ``state``; :class:`WireError` when it is not a valid state.
+
+    The state must have the layout numpy gives that bit generator (keys, integer ranges, array dtypes and
+    shapes), checked before numpy sees it.
+    """
+    name = state.get("bit_generator") if isinstance(state, dict) else None
+    if not isinstance(name, str) or name not in BIT_GENERATORS:
         raise WireError(f"rng must be a bit-generator state with bit_generator in {sorted(BIT_GENERATORS)}")
-    bg = BIT_GENERATORS[state["bit_generator"]](0)
+    bg = BIT_GENERATORS[name](0)
+    _check_state(bg.state, state, "rng")
     try:
         bg.state = state  # type: ignore[assignment]
-    except (TypeError, ValueError, KeyError, OverflowError) as e:
-        raise WireError(f"bad {state['bit_generator']} state: {type(e).__name__}: {e}") from None
+    except Exception as e:  # numpy raises several types (TypeError, ValueError, OverflowError, ...)
+        raise WireError(f"bad {name} state: {type(e).__name__}: {e}") from None
     return np.random.Generator(bg)
