@@ -101,7 +101,7 @@ def test_a_failing_stage_stops_the_recipe_and_names_itself(tmp_path):
         run_recipe(r, "r.yaml", wd, runner=fake, log=lambda s: None)
     assert [c[0] for c in fake.calls] == ["mine", "train"]
     assert is_done(r.stages[0], wd) and not is_done(r.stages[1], wd)
-    with pytest.raises(RecipeError, match="did not write a/stats.json"):
+    with pytest.raises(RecipeError, match=r"did not write a/stats\.json"):
         run_recipe(r, "r.yaml", tmp_path / "wd2", runner=FakeRunner(tmp_path / "wd2", write=False), log=lambda s: None)
 
 

@@ -52,7 +52,7 @@ def _hide_native_stdout() -> None:
     import sys
 
     out = sys.stdout
-    if out is not sys.__stdout__ or getattr(_hide_native_stdout, "done", False):
+    if out is None or out is not sys.__stdout__ or getattr(_hide_native_stdout, "done", False):
         return
     try:
         fd = out.fileno()

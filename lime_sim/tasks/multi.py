@@ -217,8 +217,13 @@ def run_team(cfg: TeamConfig | dict, worker=None) -> dict:
     ``worker``: the :class:`~lime_sim.tasks.worker.Worker` whose backend, scenes and policies the robots share
     (default: the process's)."""
     from lime_sim.tasks.episode import RobotLoop, _teardown, new_result, setup_episode
+    from lime_sim.tasks.runs import format_what_runs, what_episodes_run
     from lime_sim.tasks.worker import Worker
 
+    if isinstance(cfg, dict):
+        cfg = TeamConfig.model_validate(cfg)
+    for line in format_what_runs(what_episodes_run(list(cfg.robots))):
+        print(f"[team] {line}", flush=True)
     worker = worker or Worker.default()
     cfg = TeamConfig.model_validate(cfg)
     if cfg.out_dir:

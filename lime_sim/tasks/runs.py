@@ -202,10 +202,15 @@ def _init_worker(parent_pid: int | None = None) -> None:
 
 def what_runs(config: RunConfig) -> list[dict[str, Any]]:
     """The distinct (policy, checkpoint, strategy, stop rule, judge) combinations of a run's episodes."""
+    return what_episodes_run(config.episode_configs(None))
+
+
+def what_episodes_run(configs: list[EpisodeConfig]) -> list[dict[str, Any]]:
+    """:func:`what_runs` for a list of episode configs (a team's robots)."""
     from lime_sim.policy.checkpoint_info import checkpoint_summary
 
     seen: list[dict[str, Any]] = []
-    for c in config.episode_configs(None):
+    for c in configs:
         d: dict[str, Any] = {"policy": c.policy.name}
         if "checkpoint" in c.policy.params or c.policy.name == "lime":
             d["checkpoint"] = checkpoint_summary(c.policy.params.get("checkpoint"))
