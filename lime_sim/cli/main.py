@@ -6,6 +6,8 @@ inside each command so ``lime-sim --help`` stays fast and heavy dependencies loa
 
 from __future__ import annotations
 
+from typing import Any
+
 import typer
 
 from lime_sim import __version__
@@ -51,8 +53,8 @@ def _hide_native_stdout() -> None:
     import os
     import sys
 
-    out = sys.stdout
-    if out is None or out is not sys.__stdout__ or getattr(_hide_native_stdout, "done", False):
+    out: Any = sys.stdout
+    if out is None or id(out) != id(sys.__stdout__) or getattr(_hide_native_stdout, "done", False):
         return
     try:
         fd = out.fileno()
