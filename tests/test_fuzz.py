@@ -171,14 +171,15 @@ def cached_scenes():
 @given(mutated(RUN, max_edits=3))
 def test_fuzz_run_configs(cached_scenes, d):
     from lime_sim.cli.run import check_episode_inputs
-    from lime_sim.tasks.runs import RunConfig
+    from lime_sim.tasks.runs import RunConfig, RunConfigError, check_run_config
 
     try:
         rc = RunConfig.model_validate(d)
+        check_run_config(rc)  # every plug-in by registry and parameters (issue 33)
         check_episode_inputs(rc, source="cfg.yaml")
     except ValidationError:
         return _count("config", "invalid")
-    except (typer.BadParameter, typer.Exit):
+    except (typer.BadParameter, typer.Exit, RunConfigError):
         return _count("config", "usage error")
     _count("config", "ok")
 

@@ -307,7 +307,7 @@ def test_benchmark_directory_is_a_usage_error(tmp_path):
 
 # ------------------------------------------------------------------------------------ resume, checkpoints
 @pytest.mark.parametrize("content, needles", [
-    ("{{{ not yaml", ["--resume", "config.yaml", "cannot be read as YAML"]),
+    ("{{{ not yaml", ["--resume", "config.yaml", "not valid YAML", "the run folder's config is corrupt"]),
     ("- a\n- b\n", ["--resume", "expected a RunConfig mapping"]),
     ("episodes: many\n", ["--resume", "not a valid RunConfig", "episodes"]),
 ])

@@ -11,6 +11,28 @@ from lime_sim.cli.options import backend_option, fail
 app = typer.Typer(help="Mined datasets: statistics, one labelled pair side by side, re-balancing.", no_args_is_help=True)
 
 
+#: MineConfig fields → the ``mine`` options that set them (for its error messages)
+MINE_OPTIONS = {"scenes_per_shard": "--scenes-per-shard", "scenes": "--scenes", "workers": "--workers",
+                "offset": "--offset", "width": "--width", "height": "--height",
+                "tours and interactions": "--tours and --interactions", "max_translation": "--max-translation",
+                "max_rotation": "--max-rotation", "keep_fraction": "--keep-fraction"}
+
+
+def _as_options(message: str) -> str:
+    """A MineConfig problem with its field names given as the options that set them."""
+    import re
+
+    pattern = "|".join(re.escape(k) for k in sorted(MINE_OPTIONS, key=len, reverse=True))
+    return re.sub(rf"(?<![\w-])({pattern})(?= must)", lambda m: MINE_OPTIONS[m.group(1)], message)
+
+
+def _check_not_empty(stats: dict, out: str) -> None:
+    """A mining run that ends with no pair is an error (exit 1): there is nothing to train on."""
+    if not stats.get("pairs"):
+        fail(f"no pairs were mined into {out}: the dataset is empty (check the scenes, the frame size and the "
+             f"displacement filter)", code=1)
+
+
 def mine_cmd(
     out: str = typer.Option(..., "--out", help="Dataset folder (created; an existing one is resumed)."),
     scenes: int = typer.Option(200, "--scenes", help="Number of generated scenes (seeds from the split)."),
@@ -71,14 +93,23 @@ def mine_cmd(
             fail(f"{opt}: {e}")
     if split in ("bench", "test"):
         fail(f"split {split!r} is reserved for evaluation; mine from train or val")
-    cfg = MineConfig(
-        scenes=scenes, split=split, offset=offset, workers=workers, scenes_per_shard=scenes_per_shard,
-        labeller=labeller, labeller_options=opts, seed=seed,
-        filter=DisplacementFilter(max_translation=max_translation, max_rotation_deg=max_rotation),
-        trajectories=TrajectoryConfig.for_camera(camera, width=width, height=height, tours=tours, interactions=interactions,
-                                                 activities=acts),
-        balance=BalanceConfig(keep_fraction=keep_fraction, kinds=kind_list), backend=backend,
-    )
+    import math
+
+    for opt, v in (("--max-translation", max_translation), ("--max-rotation", max_rotation)):
+        if not (math.isfinite(v) and v > 0):
+            fail(f"{opt} must be a positive finite number, got {v}")
+    try:  # every value checked before the dataset folder exists (MineConfig.problems names the field)
+        cfg = MineConfig(
+            scenes=scenes, split=split, offset=offset, workers=workers, scenes_per_shard=scenes_per_shard,
+            labeller=labeller, labeller_options=opts, seed=seed,
+            filter=DisplacementFilter(max_translation=max_translation, max_rotation_deg=max_rotation),
+            trajectories=TrajectoryConfig.for_camera(camera, width=width, height=height, tours=tours,
+                                                     interactions=interactions, activities=acts),
+            balance=BalanceConfig(keep_fraction=keep_fraction, kinds=kind_list), backend=backend,
+        )
+        cfg.seeds()  # the split holds that many seeds after --offset
+    except (ValueError, KeyError) as e:
+        fail(_as_options(str(e).strip("'\"")))
     if rollouts:
         from lime_sim.data.rollouts import check_gap, mine_rollouts
 
@@ -94,11 +125,13 @@ def mine_cmd(
                                   gap=gap)
         except (ValueError, FileNotFoundError) as e:
             fail(str(e))
+        _check_not_empty(stats, out)
         typer.echo(f"{stats['pairs']} pairs from {stats['mining']['episodes']} rollout episodes "
                    f"({stats['examples_balanced']} balanced examples) in {out}")
         return
     if external:  # an external recording is not rendered: the backend plays no part
         stats = mine_external(external, out, cfg)
+        _check_not_empty(stats, out)
         typer.echo(json.dumps({k: stats[k] for k in ("pairs", "examples_balanced")}))
         return
     try:
@@ -115,6 +148,7 @@ def mine_cmd(
         if reason is not None:
             fail(f"the sapien backend cannot render here: {reason}")
     stats = mine(out, cfg)
+    _check_not_empty(stats, out)
     m = stats["this_run"]
     typer.echo(
         f"{stats['pairs']} pairs from {stats['scenes']} scenes ({stats['examples_balanced']} balanced examples) in {out}; "

@@ -37,24 +37,52 @@ def check_renderer(renderer: str, backend: str) -> str:
     return renderer
 
 
-def check_resume(resume: str | None) -> None:
-    """A run folder whose config.yaml reads back as a RunConfig (else a usage error naming the file and why)."""
+def check_resume(resume: str | None, command: str | None = None) -> None:
+    """A run folder whose config.yaml reads back as a valid RunConfig (else a usage error naming the file and why);
+    with ``command``, one that command wrote (a folder of another command is finished by that command's --resume,
+    which writes its own report)."""
     if resume and not os.path.exists(os.path.join(resume, "config.yaml")):
         raise typer.BadParameter(f"{resume!r} is not a run folder (it has no config.yaml)", param_hint="--resume")
     if resume:
-        from lime_sim.tasks.runs import RunConfigError, load_run_config
+        from lime_sim.tasks.runs import TASK_COMMANDS, RunConfigError, check_run_config, load_run_config
 
         try:
-            load_run_config(resume)
+            rc = load_run_config(resume)
+            check_run_config(rc)
         except RunConfigError as e:
             raise typer.BadParameter(str(e), param_hint="--resume") from None
+        owner = TASK_COMMANDS.get(rc.task, "run")
+        if command is not None and owner != command:
+            raise typer.BadParameter(f"{resume!r} is a {rc.task!r} run folder (its config.yaml says task: {rc.task}); "
+                                     f"finish it with `lime-sim {owner} --resume {resume}`", param_hint="--resume")
 
 
-def check_intent(text: object, hint: str = "--intent") -> None:
+def check_intent(text: object, hint: str = "--intent", target: str | None = None) -> None:
+    """A usable intent, also once ``{target}`` is filled in (a format spec such as ``{target:>1500000000}`` would
+    expand 29 characters to gigabytes: its width is bounded before anything is expanded)."""
+    import re
+    import string
+
+    from lime_sim.policy.base import MAX_INTENT_CHARS
     from lime_sim.tasks.components import check_intent_text
 
     try:
         check_intent_text(text)
+        assert isinstance(text, str)
+        name = (target or "object").replace("_", " ")
+        try:
+            fields = list(string.Formatter().parse(text))
+        except ValueError:  # unbalanced braces: fill_target then replaces {target} literally
+            fields = []
+        for _, field, spec, _ in fields:
+            widths = [int(w) for w in re.findall(r"\d+", spec or "")]
+            if field is not None and widths and max(widths) > MAX_INTENT_CHARS:
+                raise ValueError(f"the intent's field {{{field}:{spec}}} pads or cuts to {max(widths):,} characters; "
+                                 f"an intent has at most {MAX_INTENT_CHARS} once {{target}} is filled in")
+        filled = text.replace("{target}", name)
+        if len(filled) > MAX_INTENT_CHARS:
+            raise ValueError(f"the intent has {len(filled)} characters once {{target}} is {name!r}; "
+                             f"at most {MAX_INTENT_CHARS}")
     except ValueError as e:
         raise typer.BadParameter(str(e), param_hint=hint) from None
 
@@ -73,7 +101,7 @@ def check_episode_inputs(rc, source: str | None = None) -> None:
         texts = [ep.intent.params.get("text", "look around the room")] if ep.intent.name == "fixed" \
             else list(ep.intent.params.get("texts") or [])
         for t in texts:
-            check_intent(t, hint("--intent", "episode.intent.params"))
+            check_intent(t, hint("--intent", "episode.intent.params"), ep.target)
     if rc.overrides:  # heterogeneous runs (benchmark, comparisons): each episode's scene is checked when it runs
         return
     try:
@@ -130,11 +158,25 @@ def validation_error(e, fields: dict[str, str], source: str | None = None) -> No
     fail(f"invalid configuration{where}: " + "; ".join(problems))
 
 
+def check_config(rc, source: str | None = None) -> None:
+    """The whole RunConfig before any run folder exists (``check_run_config``: every episode's plug-ins by registry
+    and parameters, recorder files inside the episode folder, every checkpoint loaded): else exit 2 naming the key path."""
+    from lime_sim.tasks.runs import RunConfigError, check_run_config
+
+    try:
+        check_run_config(rc, checkpoints=True)
+    except RunConfigError as e:
+        fail(f"invalid configuration{f' in {source}' if source else ''}: {e}")
+
+
 def run_or_fail(fn, *args, **kwargs) -> str:
-    """``lime_sim.tasks.runs.run`` with its refusals (a folder that already holds episodes) as usage errors."""
+    """``lime_sim.tasks.runs.run`` with its refusals (a folder that already holds episodes, an invalid config) as
+    usage errors."""
+    from lime_sim.tasks.runs import RunConfigError
+
     try:
         return fn(*args, **kwargs)
-    except FileExistsError as e:
+    except (FileExistsError, RunConfigError) as e:
         fail(str(e))
 
 
@@ -202,11 +244,11 @@ def register(app: typer.Typer) -> None:
         """
         import json
 
-        import yaml
         from pydantic import ValidationError
 
         from lime_sim.tasks.config import Component, EpisodeConfig, StopConfig, StrategyConfig
-        from lime_sim.tasks.runs import RunConfig, run
+        from lime_sim.tasks.runs import MAX_CONFIG_BYTES, RunConfig, RunConfigError, run
+        from lime_sim.world.spec import read_yaml_file
 
         if resume or config:
             keep = {"workers", "quiet", "resume", "config"} | (set() if resume else {"out"})
@@ -216,17 +258,16 @@ def register(app: typer.Typer) -> None:
             if given:
                 typer.echo(f"warning: {'--resume' if resume else '--config'} given: ignoring {', '.join(given)}", err=True)
         if resume:
-            check_resume(resume)
+            check_resume(resume, command="run")
             run_dir = run_or_fail(run, resume=resume, workers=workers, quiet=quiet)
         else:
             if config:
-                if not os.path.isfile(config):
+                if not os.path.lexists(config):
                     raise typer.BadParameter(f"{config!r} does not exist", param_hint="--config")
-                try:
-                    with open(config) as f:
-                        data = yaml.safe_load(f)
-                except yaml.YAMLError as e:
-                    raise typer.BadParameter(f"{config!r} is not valid YAML: {e}", param_hint="--config") from None
+                try:  # the one safe loader: a regular file, UTF-8, alias expansion and nesting bounded
+                    data = read_yaml_file(config, "run config", MAX_CONFIG_BYTES, RunConfigError)
+                except RunConfigError as e:
+                    raise typer.BadParameter(str(e), param_hint="--config") from None
                 if not isinstance(data, dict):
                     raise typer.BadParameter(f"{config!r} does not hold a RunConfig mapping", param_hint="--config")
                 data.pop("type", None)
@@ -234,10 +275,7 @@ def register(app: typer.Typer) -> None:
                     rc = RunConfig.model_validate(data)
                 except ValidationError as e:
                     validation_error(e, RUN_FIELDS, source=config)
-                for hint, name, check in (("--config policy", rc.episode.policy.name, check_policy),
-                                          ("--config strategy", rc.episode.strategy.name, check_strategy),
-                                          ("--config judge", rc.episode.judge.name, check_judge)):
-                    check(name, hint)
+                check_config(rc, source=config)  # every plug-in by registry and parameters, every checkpoint
                 check_episode_inputs(rc, source=config)
             else:
                 check_policy(policy)
@@ -256,6 +294,7 @@ def register(app: typer.Typer) -> None:
                     rc = RunConfig(task="run", seed=seed, episodes=episodes, vary_scene_seed=vary_scene, episode=ep)
                 except ValidationError as e:
                     validation_error(e, RUN_FIELDS)
+                check_config(rc)
                 check_episode_inputs(rc)
             run_dir = run_or_fail(run, rc, out=out, workers=workers, quiet=quiet)
         with open(f"{run_dir}/summary.json") as f:

@@ -31,6 +31,11 @@ from lime_sim.geometry.camera import Intrinsics
 from lime_sim.geometry.se3 import relative
 from lime_sim.world.backend import check_backend_name
 
+#: frame sides a mined dataset may have (px): a 0-pixel frame mines nothing, a 100000-pixel one tens of gigabytes
+MIN_FRAME_SIDE = 16
+MAX_FRAME_SIDE = 4096
+MAX_WORKERS = 256
+
 
 @dataclass
 class MineConfig:
@@ -63,8 +68,34 @@ class MineConfig:
             self.trajectories = TrajectoryConfig(**self.trajectories)
         if isinstance(self.balance, dict):
             self.balance = BalanceConfig(**self.balance)
-        if self.scenes < 1 or self.workers < 1 or self.scenes_per_shard < 1:
-            raise ValueError(f"MineConfig: scenes, workers and scenes_per_shard must be ≥ 1 ({self})")
+        problems = self.problems()
+        if problems:
+            raise ValueError("; ".join(problems))
+
+    def problems(self) -> list[str]:
+        """``field: what was expected`` for every value that would mine nothing, hang or blow up memory."""
+        import math
+
+        t, flt = self.trajectories, self.filter
+        out = [f"{k} must be ≥ 1, got {v!r}" for k, v in (("scenes", self.scenes), ("workers", self.workers),
+                                                          ("scenes_per_shard", self.scenes_per_shard))
+               if not (isinstance(v, int) and v >= 1)]
+        if self.workers > MAX_WORKERS:
+            out.append(f"workers must be at most {MAX_WORKERS}, got {self.workers}")
+        if self.offset < 0:
+            out.append(f"offset must be ≥ 0, got {self.offset}")
+        for k, v in (("width", t.width), ("height", t.height)):
+            if not MIN_FRAME_SIDE <= v <= MAX_FRAME_SIDE:
+                out.append(f"{k} must be {MIN_FRAME_SIDE}–{MAX_FRAME_SIDE} px, got {v}")
+        if t.tours < 0 or t.interactions < 0 or t.tours + t.interactions < 1:
+            out.append(f"tours and interactions must be ≥ 0 and not both 0 (nothing to mine), got tours {t.tours}, "
+                       f"interactions {t.interactions}")
+        for name, x in (("max_translation", flt.max_translation), ("max_rotation", flt.max_rotation_deg)):
+            if not (isinstance(x, int | float) and math.isfinite(x) and x > 0):
+                out.append(f"{name} must be a positive finite number, got {x!r}")
+        if not (isinstance(self.balance.keep_fraction, int | float) and 0 < self.balance.keep_fraction <= 1):
+            out.append(f"keep_fraction must be in (0, 1], got {self.balance.keep_fraction!r}")
+        return out
 
     def seeds(self) -> list[int]:
         from lime_sim.world.splits import split_seeds

@@ -141,6 +141,25 @@ def load_checkpoint(directory: str | Path) -> Any:
     return model
 
 
+def verify_checkpoint(directory: str | Path) -> dict:
+    """Load a checkpoint exactly as the policy would and check that every weight is finite; its config.json.
+
+    The up-front check of the commands that name checkpoints (``run``, ``evaluate``, ``serve``): a truncated,
+    corrupted, wrongly shaped or badly configured checkpoint, or one whose weights hold NaN or infinity (every
+    sample it proposed would be refused), raises :class:`CheckpointError` before any work starts."""
+    import torch
+
+    try:
+        model = load_checkpoint(directory)
+    except OSError as e:
+        raise CheckpointError(f"checkpoint {directory} cannot be read: {e}") from e
+    bad = [k for k, v in model.checkpoint_state().items() if v.is_floating_point() and not bool(torch.isfinite(v).all())]
+    if bad:
+        shown = ", ".join(repr(k) for k in bad[:3]) + (f" and {len(bad) - 3} more" if len(bad) > 3 else "")
+        raise CheckpointError(f"checkpoint {directory}: weights {shown} hold NaN or infinite values")
+    return read_config(directory)
+
+
 def mismatch_report(expected: dict[str, tuple], got: dict[str, tuple], what: str) -> list[str]:
     """Lines naming every missing, unexpected and differently shaped tensor."""
     lines = []

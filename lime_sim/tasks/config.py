@@ -8,9 +8,10 @@ plus JSON-able parameters; tasks configure the loop by choosing them.
 
 from __future__ import annotations
 
+import math
 from typing import Any
 
-from pydantic import BaseModel, ConfigDict, Field, field_validator
+from pydantic import BaseModel, ConfigDict, Field, field_validator, model_validator
 
 from lime_sim.planning.result import PlanningConfig
 from lime_sim.registry import did_you_mean
@@ -18,6 +19,21 @@ from lime_sim.registry import did_you_mean
 #: bounds of an episode (a million samples per step or steps would run without end)
 MAX_SAMPLES = 1024
 MAX_STEPS = 1000
+#: largest camera side in pixels (a 100000² camera would allocate tens of gigabytes per frame)
+MAX_CAMERA_SIDE = 4096
+#: largest seed (numpy seeds are unsigned; a negative one fails inside the episode)
+MAX_SEED = 2**63 - 1
+#: planner settings that bound the work of one plan: (lower, upper) bounds; a step of 1e-9 m or a billion
+#: restarts would plan without end (the planner's own model, planning/result.py, only asks for > 0)
+PLANNING_BOUNDS: dict[str, tuple[float, float]] = {
+    "base_time_s": (1e-3, 600.0), "arm_time_s": (1e-3, 600.0), "camera_time_s": (1e-3, 600.0),
+    "base_iterations": (0, 10_000_000), "arm_iterations": (0, 10_000_000), "camera_iterations": (0, 10_000_000),
+    "base_restarts": (1, 64), "base_margin_m": (0.0, 1.0), "base_step_m": (1e-3, 1.0), "base_range_m": (0.0, 100.0),
+    "arm_step_rad": (1e-3, 1.0), "camera_clearance_m": (0.0, 2.0), "camera_step_m": (1e-3, 1.0),
+    "recheck_base_step_m": (1e-3, 1.0), "recheck_yaw_step_rad": (1e-3, 1.0), "recheck_arm_step_rad": (1e-3, 1.0),
+    "recheck_body_every_m": (1e-3, 10.0), "exec_base_step_m": (1e-3, 1.0), "exec_arm_step_rad": (1e-3, 1.0),
+    "stride_m": (1e-2, 5.0), "gait_cycle_m": (1e-2, 10.0),
+}
 
 
 class Component(BaseModel):
@@ -30,16 +46,16 @@ class Component(BaseModel):
 
 
 class CameraConfig(BaseModel):
-    model_config = ConfigDict(extra="forbid")
+    model_config = ConfigDict(extra="forbid", allow_inf_nan=False)
 
-    width: int = Field(640, gt=0)
-    height: int = Field(360, gt=0)
+    width: int = Field(640, gt=0, le=MAX_CAMERA_SIDE)
+    height: int = Field(360, gt=0, le=MAX_CAMERA_SIDE)
     f: float = Field(300.0, gt=0, description="Focal length in pixels at this width.")
-    preview_width: int = Field(192, gt=0, description="Width of the frames rendered along paths (GIF).")
+    preview_width: int = Field(192, gt=0, le=MAX_CAMERA_SIDE, description="Width of the frames rendered along paths (GIF).")
 
 
 class StrategyConfig(BaseModel):
-    model_config = ConfigDict(extra="forbid")
+    model_config = ConfigDict(extra="forbid", allow_inf_nan=False)
 
     name: str = "mean"
     params: dict[str, Any] = Field(default_factory=dict)
@@ -53,7 +69,7 @@ class StrategyConfig(BaseModel):
 class StopConfig(BaseModel):
     """The default stop rule: budget spent, step limit, success (optional) or the policy's stop signal."""
 
-    model_config = ConfigDict(extra="forbid")
+    model_config = ConfigDict(extra="forbid", allow_inf_nan=False)
 
     name: str = "default"
     max_steps: int = Field(8, ge=1, le=MAX_STEPS)
@@ -65,10 +81,11 @@ class StopConfig(BaseModel):
 class EpisodeConfig(BaseModel):
     """One episode of the loop (defaults run out of the box with the random policy)."""
 
-    model_config = ConfigDict(extra="forbid")
+    # NaN / infinite numbers are refused (a NaN start would otherwise fail inside the episode)
+    model_config = ConfigDict(extra="forbid", allow_inf_nan=False)
 
     task: str = "run"
-    run_seed: int = 0
+    run_seed: int = Field(0, ge=0, le=MAX_SEED)
     episode_id: int = Field(0, ge=0)
     scene: str = "apartment"
     scene_seed: int = 0
@@ -134,3 +151,84 @@ class EpisodeConfig(BaseModel):
         from lime_sim.world.backend import check_backend_name
 
         return check_backend_name(v)
+
+    @field_validator("start_T_world_cam")
+    @classmethod
+    def _pose(cls, v: list[list[float]] | None) -> list[list[float]] | None:
+        if v is not None and (len(v) != 4 or any(len(row) != 4 for row in v)):
+            raise ValueError(f"start_T_world_cam must be a 4×4 matrix (4 rows of 4 numbers), got rows of "
+                             f"{[len(row) for row in v]}")
+        return v
+
+    @field_validator("planning")
+    @classmethod
+    def _planning(cls, v: PlanningConfig) -> PlanningConfig:
+        for name, (lo, hi) in PLANNING_BOUNDS.items():
+            x = getattr(v, name)
+            if not (math.isfinite(x) and lo <= x <= hi):
+                raise ValueError(f"{name} must be a number in [{lo:g}, {hi:g}], got {x!r}")
+        return v
+
+    @model_validator(mode="after")
+    def _motion_fits_embodiment(self) -> EpisodeConfig:
+        if self.motion == "teleport" and self.embodiment != "free_camera":
+            raise ValueError(f"motion 'teleport' applies the chosen pose directly: only the free_camera embodiment can "
+                             f"do that, not {self.embodiment!r} (use motion: plan)")
+        return self
+
+
+def component_problems(cfg: EpisodeConfig) -> list[str]:
+    """Every plug-in of an episode built from its name and params as the episode would (registries, parameter names
+    and values), without running anything: ``"key path: problem"`` lines, empty when all are fine."""
+    import lime_sim.tasks  # noqa: F401  (registers every task's plug-ins)
+    from lime_sim.policy.base import POLICIES, parse_policy_spec
+    from lime_sim.selection import STRATEGIES
+    from lime_sim.tasks import components as C
+    from lime_sim.tasks.recorders import RECORDERS, recorder_path_problem
+
+    out: list[str] = []
+
+    def build(where: str, registry, name: str, params: dict) -> object | None:
+        if params.get("setup_error"):  # a setup failure recorded on purpose: the episode fails at once, by design
+            try:
+                registry.get(name)
+            except KeyError as e:
+                out.append(f"{where}.name: {e}")
+            return None
+        try:
+            return C.build(registry, name, params)
+        except KeyError as e:  # RegistryError: unknown name, with "did you mean"
+            out.append(f"{where}.name: {e}")
+        except (TypeError, ValueError) as e:
+            out.append(f"{where}.params: {e}")
+        return None
+
+    build("intent", C.INTENTS, cfg.intent.name, cfg.intent.params)
+    build("judge", C.JUDGES, cfg.judge.name, cfg.judge.params)
+    for i, m in enumerate(cfg.metrics):
+        build(f"metrics[{i}]", C.METRICS, m.name, m.params)
+    for i, r in enumerate(cfg.recorders):
+        rec = build(f"recorders[{i}]", RECORDERS, r.name, r.params)
+        problem = recorder_path_problem(rec) if rec is not None else None
+        if problem:
+            out.append(f"recorders[{i}].params: {problem}")
+    try:
+        C.STOP_RULES.get(cfg.stop.name)
+    except KeyError as e:
+        out.append(f"stop.name: {e}")
+    try:
+        STRATEGIES.get(cfg.strategy.name)(**cfg.strategy.params)
+    except KeyError as e:
+        out.append(f"strategy.name: {e}")
+    except (TypeError, ValueError) as e:
+        out.append(f"strategy.params: {e}")
+    if cfg.strategy.fallback not in ("nearest", "stay", "then_nearest"):
+        out.append(f"strategy.fallback: must be nearest, stay or then_nearest, got {cfg.strategy.fallback!r}")
+    try:
+        base, spec_params = parse_policy_spec(cfg.policy.name)
+        POLICIES.get(base)(**{**spec_params, **cfg.policy.params})
+    except KeyError as e:
+        out.append(f"policy.name: {e}")
+    except (TypeError, ValueError) as e:
+        out.append(f"policy.params: {e}")
+    return out

@@ -31,6 +31,43 @@ def dumps(obj) -> str:
     return json.dumps(obj, sort_keys=True, default=_json_default, allow_nan=False)
 
 
+#: recorder fields that name a file inside the episode folder
+PATH_FIELDS = ("filename", "file")
+
+
+def path_problem(name: object) -> str | None:
+    """Why ``name`` is not a plain relative path inside the episode folder (None when it is one)."""
+    if not isinstance(name, str) or not name.strip():
+        return f"a file name inside the episode folder, got {name!r}"
+    if "\0" in name or os.path.isabs(name) or name.startswith("~"):
+        return f"{name!r} must be a relative file name inside the episode folder (no absolute path)"
+    if os.path.normpath(name) == "." or ".." in name.replace("\\", "/").split("/"):
+        return f"{name!r} must stay inside the episode folder (no '..')"
+    return None
+
+
+def recorder_path_problem(recorder: object) -> str | None:
+    """The first file-name field of a built recorder that would leave the episode folder, as ``field: why``."""
+    for f in PATH_FIELDS:
+        if hasattr(recorder, f):
+            problem = path_problem(getattr(recorder, f))
+            if problem:
+                return f"{f}: {problem}"
+    return None
+
+
+def episode_file(out_dir: str, name: str) -> str:
+    """``out_dir/name``, refusing a name that would leave the episode folder (absolute, ``..`` or a link out)."""
+    problem = path_problem(name)
+    if problem:
+        raise ValueError(f"recorder file: {problem}")
+    path = os.path.join(out_dir, name)
+    root = os.path.realpath(out_dir)
+    if os.path.commonpath([root, os.path.realpath(path)]) != root:
+        raise ValueError(f"recorder file: {name!r} leads outside the episode folder {out_dir}")
+    return path
+
+
 @RECORDERS.register("steps")
 @dataclass
 class StepsRecorder:
@@ -39,8 +76,8 @@ class StepsRecorder:
     filename: str = "steps.jsonl"
 
     def reset(self, ctx) -> None:
-        self.path = os.path.join(ctx.out_dir, self.filename)
-        open(self.path, "w").close()
+        self.path = episode_file(ctx.out_dir, self.filename)
+        open(self.path, "w").close()  # truncates: only ever a file inside the episode folder
 
     def on_step(self, ctx, step, obs, path_frames) -> None:
         with open(self.path, "a") as f:
@@ -109,6 +146,7 @@ class GifRecorder:
     frames: list = field(default_factory=list)
 
     def reset(self, ctx) -> None:
+        episode_file(ctx.out_dir, self.filename)  # refused before the episode, not after it
         self.frames = []
         self.width = ctx.config.camera.preview_width
         if ctx.start_rgb is not None:
@@ -123,7 +161,7 @@ class GifRecorder:
 
         if not self.frames:
             return {}
-        imageio.mimsave(os.path.join(ctx.out_dir, self.filename), self.frames, duration=1.0 / self.fps, loop=0)
+        imageio.mimsave(episode_file(ctx.out_dir, self.filename), self.frames, duration=1.0 / self.fps, loop=0)
         return {"gif": self.filename}
 
 
@@ -137,6 +175,7 @@ class TopdownRecorder:
     max_width_in: float = 12.0
 
     def reset(self, ctx) -> None:
+        episode_file(ctx.out_dir, self.filename)  # refused before the episode, not after it
         self.steps: list = []
 
     def on_step(self, ctx, step, obs, path_frames) -> None:
@@ -183,7 +222,7 @@ class TopdownRecorder:
         ax.set_title(f"{ctx.config.task} · episode {ctx.config.episode_id} · {ctx.config.policy.name}/"
                      f"{ctx.config.strategy.name} · {'success' if result.success else 'no success'}", fontsize=9)
         fig.tight_layout()
-        fig.savefig(os.path.join(ctx.out_dir, self.filename))
+        fig.savefig(episode_file(ctx.out_dir, self.filename))
         plt.close(fig)
         return {"topdown": self.filename}
 
@@ -213,7 +252,7 @@ class RerunRecorder:
         if self.spawn:
             self._rec.spawn()
         else:
-            self._rec.save(os.path.join(ctx.out_dir, self.file))
+            self._rec.save(episode_file(ctx.out_dir, self.file))
         self._rec.log("world", rr.ViewCoordinates.RIGHT_HAND_Z_UP, static=True)
         self._pinhole_logged = False
 

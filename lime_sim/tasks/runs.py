@@ -11,7 +11,10 @@ Layout of ``runs/<task>-<UTC time>-<short id>/`` (or ``--out DIR``)::
 An episode is written to ``episodes.jsonl`` only once it has finished, with a single ``write`` of
 one line on an ``O_APPEND`` descriptor followed by ``fsync``; a torn last line (a kill mid-write)
 is dropped on resume. ``--resume`` re-runs every episode that has no line (its folder is cleared
-first) and never duplicates one.
+first) and never duplicates one; a line that is not a finished episode of this run (an id outside it, a
+record without its keys) is moved to ``episodes.stale.jsonl`` with a warning and never counted.
+
+Every config is checked whole (:func:`check_run_config`) before its run folder exists.
 """
 
 from __future__ import annotations
@@ -41,12 +44,12 @@ class RunConfig(BaseModel):
     model_config = ConfigDict(extra="forbid")
 
     task: str = "run"
-    seed: int = 0
+    seed: int = Field(0, ge=0, le=2**63 - 1)
     episodes: int = Field(1, ge=1, le=100_000)
     vary_scene_seed: bool = Field(False, description="Episode i uses scene seed episode.scene_seed + i.")
     episode: EpisodeConfig = Field(default_factory=EpisodeConfig)
     overrides: list[dict[str, Any]] = Field(
-        default_factory=list, description="Per-episode field overrides of `episode` (heterogeneous runs: benchmark, "
+        default_factory=list, max_length=100_000, description="Per-episode field overrides of `episode` (heterogeneous runs: benchmark, "
                                           "comparisons); when given, `episodes` is its length.")
     provenance: list[dict[str, Any]] = Field(
         default_factory=list, description="What the run ran, written when it starts (policy, checkpoint name, version "
@@ -73,25 +76,29 @@ class RunConfig(BaseModel):
 
 
 class RunConfigError(ValueError):
-    """A run folder's config.yaml cannot be read back (missing, not YAML, not a RunConfig); names file and why."""
+    """A run config (a --config file or a run folder's config.yaml) that cannot be read or is invalid; names file and why."""
 
 
-def load_run_config(run_dir: str) -> RunConfig:
-    """The RunConfig recorded in ``run_dir/config.yaml``; :class:`RunConfigError` when it is unreadable or invalid."""
+#: the largest config.yaml / --config file read (bytes)
+MAX_CONFIG_BYTES = 64 * 1024 * 1024
+
+#: run-folder tasks written by a command other than ``lime-sim run`` → that command (its --resume finishes them
+#: with the right report; ``run --resume`` would overwrite it with a generic one)
+TASK_COMMANDS = {"evaluate": "evaluate", "navigate": "navigate", "scan": "scan", "compare-scan": "compare",
+                 "throughput": "perf throughput"}
+
+
+def read_run_config(path: str, what: str = "run config") -> RunConfig:
+    """A RunConfig YAML file read with the one safe loader (regular file, size, UTF-8, alias and depth budget) and
+    validated; :class:`RunConfigError` naming the file, the key path and the expectation."""
     from pydantic import ValidationError
 
-    path = os.path.join(run_dir, "config.yaml")
-    if not os.path.isfile(path):
-        raise RunConfigError(f"{run_dir} is not a run folder (it has no config.yaml)")
-    try:
-        with open(path, "rb") as f:
-            data = yaml.safe_load(f.read().decode("utf-8"))
-    except (OSError, UnicodeDecodeError, yaml.YAMLError, RecursionError) as e:
-        raise RunConfigError(f"{path}: cannot be read as YAML ({type(e).__name__}: {str(e).splitlines()[0] if str(e) else ''}); "
-                             f"the run folder's config is corrupt") from None
+    from lime_sim.world.spec import read_yaml_file
+
+    data = read_yaml_file(path, what, MAX_CONFIG_BYTES, RunConfigError)
     if not isinstance(data, dict):
         raise RunConfigError(f"{path}: expected a RunConfig mapping (task, seed, episodes, episode, ...), "
-                             f"got {type(data).__name__}; the run folder's config is corrupt")
+                             f"got {type(data).__name__}")
     data.pop("type", None)
     try:
         return RunConfig.model_validate(data)
@@ -101,7 +108,86 @@ def load_run_config(run_dir: str) -> RunConfig:
         raise RunConfigError(f"{path}: not a valid RunConfig ({e.error_count()} problem"
                              f"{'s' if e.error_count() > 1 else ''}: {probs})") from None
     except RecursionError:
-        raise RunConfigError(f"{path}: nested too deeply; the run folder's config is corrupt") from None
+        raise RunConfigError(f"{path}: nested too deeply") from None
+
+
+def load_run_config(run_dir: str) -> RunConfig:
+    """The RunConfig recorded in ``run_dir/config.yaml``; :class:`RunConfigError` when it is unreadable or invalid."""
+    path = os.path.join(run_dir, "config.yaml")
+    if not os.path.isfile(path):
+        raise RunConfigError(f"{run_dir} is not a run folder (it has no config.yaml)")
+    try:
+        return read_run_config(path, "run folder config")
+    except RunConfigError as e:
+        raise RunConfigError(f"{e}; the run folder's config is corrupt") from None
+
+
+def check_run_config(config: RunConfig, checkpoints: bool = False) -> None:
+    """Everything about a run that can be checked without running it, before any run folder exists: every episode's
+    config (overrides included) and every plug-in it names (registries, parameter names and values, recorder files
+    inside the episode folder); with ``checkpoints`` also every checkpoint a policy names, loaded as the policy
+    would. Raises :class:`RunConfigError` whose lines are ``key path: problem``."""
+    from pydantic import ValidationError
+
+    from lime_sim.tasks.config import component_problems
+
+    n = len(config.overrides) if config.overrides else config.episodes
+    base = config.episode.model_dump(mode="json")
+    problems: list[str] = []
+    seen: set[str] = set()
+    for i in range(n):
+        where = f"overrides[{i}]" if config.overrides else "episode"
+        if config.overrides:
+            try:
+                c = EpisodeConfig.model_validate({**base, **config.overrides[i], "episode_id": i})
+            except ValidationError as e:
+                problems += [f"{where}.{'.'.join(str(p) for p in err.get('loc', ()))}: "
+                             f"{str(err.get('msg', '')).removeprefix('Value error, ')}" for err in e.errors()[:3]]
+                continue
+        else:
+            c = config.episode
+        key = json.dumps([c.policy.model_dump(), c.intent.model_dump(), c.judge.model_dump(), c.strategy.model_dump(),
+                          [m.model_dump() for m in c.metrics], [r.model_dump() for r in c.recorders], c.stop.name],
+                         sort_keys=True, default=str)
+        if key in seen:
+            continue
+        seen.add(key)
+        problems += [f"{where}.{p}" for p in component_problems(c)]
+        if len(problems) >= 10:
+            break
+    if not problems and checkpoints:
+        problems += checkpoint_problems(config)
+    if problems:
+        more = f" (and more; the first {len(problems)} shown)" if len(problems) >= 10 else ""
+        raise RunConfigError("; ".join(problems[:10]) + more)
+
+
+def checkpoint_problems(config: RunConfig) -> list[str]:
+    """``key path: why`` for every checkpoint of the run's policies that does not load as the policy would load it."""
+    from lime_sim.policy.base import parse_policy_spec
+    from lime_sim.policy.checkpoint import CheckpointError, verify_checkpoint
+    from lime_sim.policy.lime import DEFAULT_CHECKPOINT
+
+    out: list[str] = []
+    checked: set[str] = set()
+    for c in config.episode_configs(None):
+        name, spec = parse_policy_spec(c.policy.name)
+        params = {**spec, **c.policy.params}
+        if name != "lime":
+            continue
+        ck = params.get("checkpoint")
+        if ck is None and (params.get("allow_random_init") or not (DEFAULT_CHECKPOINT / "config.json").is_file()):
+            continue  # a random model, or the policy's own "no default checkpoint" error
+        d = str(ck or DEFAULT_CHECKPOINT)
+        if d in checked:
+            continue
+        checked.add(d)
+        try:
+            verify_checkpoint(d)
+        except CheckpointError as e:
+            where = "overrides" if config.overrides else "episode"
+            out.append(f"{where}.policy.params.checkpoint: {d} is not a loadable LIME checkpoint: {e}")
+    return out
 
 
 def new_run_dir(task: str, root: str = RUNS_DIR) -> str:
@@ -120,26 +206,42 @@ def append_line(path: str, record: dict) -> None:
         os.close(fd)
 
 
+#: keys every finished episode's record has (what the summary and the report read)
+RECORD_KEYS = ("episode_id", "status", "success", "steps", "cost", "stopped_by")
+
+
 def read_episodes(path: str) -> list[dict]:
-    """Finished episodes of a run; a torn (unparseable) last line is ignored, duplicates keep the first."""
+    """Finished episodes of a run; a torn (unparseable) line, a line that is not UTF-8 and one that is not an episode
+    record (no integer ``episode_id``) are ignored, duplicates keep the first."""
     out: list[dict] = []
     seen: set = set()
-    if not os.path.exists(path):
+    if not os.path.isfile(path):
         return out
-    with open(path) as f:
-        for line in f:
-            line = line.strip()
-            if not line:
-                continue
+    with open(path, "rb") as f:
+        for raw in f:
             try:
-                rec = json.loads(line)
-            except json.JSONDecodeError:
+                line = raw.decode("utf-8").strip()
+                rec = json.loads(line) if line else None
+            except (UnicodeDecodeError, json.JSONDecodeError, RecursionError):
                 continue
-            if rec.get("episode_id") in seen:
+            eid = rec.get("episode_id") if isinstance(rec, dict) else None
+            if not isinstance(rec, dict) or not isinstance(eid, int) or isinstance(eid, bool) or eid in seen:
                 continue
-            seen.add(rec.get("episode_id"))
+            seen.add(eid)
             out.append(rec)
     return out
+
+
+def split_stale(records: list[dict], n: int) -> tuple[list[dict], list[dict]]:
+    """(records of this run's episodes 0 … n−1, the others): an id outside the run, or a record without the keys
+    of a finished episode (``RECORD_KEYS``, a ``metrics`` and a ``timing`` mapping)."""
+    ok: list[dict] = []
+    stale: list[dict] = []
+    for r in records:
+        good = (0 <= r["episode_id"] < n and all(k in r for k in RECORD_KEYS)
+                and isinstance(r.get("metrics", {}), dict) and isinstance(r.get("timing", {}), dict))
+        (ok if good else stale).append(r)
+    return ok, stale
 
 
 def _repair(path: str, records: list[dict]) -> None:
@@ -151,6 +253,22 @@ def _repair(path: str, records: list[dict]) -> None:
         f.flush()
         os.fsync(f.fileno())
     os.replace(tmp, path)
+
+
+def _drop_stale(run_dir: str, records: list[dict], n: int) -> list[dict]:
+    """This run's records; the others are moved to ``episodes.stale.jsonl`` (kept, never counted) with a warning."""
+    import sys
+
+    ok, stale = split_stale(records, n)
+    if stale:
+        with open(os.path.join(run_dir, "episodes.stale.jsonl"), "a") as f:
+            for r in stale:
+                f.write(json.dumps(r, sort_keys=True, default=str) + "\n")
+        ids = ", ".join(repr(r["episode_id"]) for r in stale[:5]) + (" ..." if len(stale) > 5 else "")
+        print(f"warning: {len(stale)} record(s) of episodes.jsonl are not finished episodes of this run's {n} "
+              f"(ids {ids}); moved to episodes.stale.jsonl, not counted (their episodes run again)",
+              file=sys.stderr, flush=True)
+    return ok
 
 
 def _run_one(cfg_dict: dict) -> dict:
@@ -250,8 +368,10 @@ def run(config: RunConfig | None = None, out: str | None = None, resume: str | N
     if resume:
         run_dir = resume
         config = load_run_config(run_dir)
+        check_run_config(config)
     else:
         config = config or RunConfig()
+        check_run_config(config)  # before the folder exists
         run_dir = out or new_run_dir(config.task, root)
         os.makedirs(run_dir, exist_ok=True)
         if os.path.exists(os.path.join(run_dir, "episodes.jsonl")) and read_episodes(os.path.join(run_dir, "episodes.jsonl")):
@@ -262,7 +382,7 @@ def run(config: RunConfig | None = None, out: str | None = None, resume: str | N
     for line in format_what_runs(config.provenance or what_runs(config)):
         print(f"[{config.task}] {line}", flush=True)
     ep_path = os.path.join(run_dir, "episodes.jsonl")
-    done = read_episodes(ep_path)
+    done = _drop_stale(run_dir, read_episodes(ep_path), len(config.overrides) or config.episodes)
     _repair(ep_path, done)
     done_ids = {r["episode_id"] for r in done}
     todo = [c for c in config.episode_configs(run_dir) if c.episode_id not in done_ids]
@@ -294,7 +414,7 @@ def run(config: RunConfig | None = None, out: str | None = None, resume: str | N
                 append_line(ep_path, fut.result())
                 bar.update(1)
     bar.close()
-    records = read_episodes(ep_path)
+    records = split_stale(read_episodes(ep_path), len(config.overrides) or config.episodes)[0]
     _repair(ep_path, records)
     write_summary(run_dir, config, records)
     return run_dir

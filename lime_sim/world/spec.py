@@ -20,6 +20,7 @@ Example (``scenes/studio.yaml``)::
 from __future__ import annotations
 
 import os
+import stat
 from typing import Literal
 
 import yaml
@@ -43,6 +44,10 @@ MAX_ROBOTS = 64
 #: longest room side and the largest extent of all rooms together (metres; the occupancy grid is 5 cm)
 MAX_ROOM_SIDE_M = 50.0
 MAX_SCENE_EXTENT_M = 100.0
+
+
+class YamlFileError(ValueError):
+    """A YAML input file (run config, run folder config, table) refused by :func:`read_yaml_file`: names file and why."""
 
 
 class SceneError(ValueError):
@@ -225,7 +230,8 @@ def _yaml_children(node: yaml.Node) -> list[yaml.Node]:
     return []
 
 
-def _check_yaml_budget(root: yaml.Node, source: str) -> None:
+def _check_yaml_budget(root: yaml.Node, source: str, kind: str = "scene file",
+                       error: type[ValueError] = SceneError, max_nodes: int = MAX_YAML_NODES) -> None:
     """Refuse a document whose alias-expanded size or depth passes the limits (iterative: no recursion)."""
     size: dict[int, int] = {}
     height: dict[int, int] = {}
@@ -239,67 +245,95 @@ def _check_yaml_budget(root: yaml.Node, source: str) -> None:
             kids = _yaml_children(node)
             size[k] = 1 + sum(size[id(c)] for c in kids)
             height[k] = 1 + max((height[id(c)] for c in kids), default=0)
-            if size[k] > MAX_YAML_NODES:
-                raise SceneError(f"{source}: the YAML expands to more than {MAX_YAML_NODES:,} nodes (aliases "
-                                 f"included); a scene file is limited to that")
+            if size[k] > max_nodes:
+                raise error(f"{source}: the YAML expands to more than {max_nodes:,} nodes (aliases "
+                            f"included); a {kind} is limited to that")
             if height[k] > MAX_YAML_DEPTH:
-                raise SceneError(f"{source}: the YAML is nested more than {MAX_YAML_DEPTH} levels deep")
+                raise error(f"{source}: the YAML is nested more than {MAX_YAML_DEPTH} levels deep")
             continue
         if k in size:
             continue
         if k in on_path:
-            raise SceneError(f"{source}: the YAML holds a recursive alias (an anchor used inside itself)")
+            raise error(f"{source}: the YAML holds a recursive alias (an anchor used inside itself)")
         on_path.add(k)
         stack.append((node, True))
         stack.extend((c, False) for c in _yaml_children(node) if id(c) not in size)
 
 
-def safe_load_yaml(text: str, source: str) -> object:
-    """``yaml.safe_load`` with the scene limits: alias expansion and depth bounded, errors as SceneError."""
+def safe_load_yaml(text: str, source: str, kind: str = "scene file", error: type[ValueError] = SceneError,
+                   max_nodes: int = MAX_YAML_NODES) -> object:
+    """``yaml.safe_load`` with limits: nodes after alias expansion (``max_nodes``) and depth (:data:`MAX_YAML_DEPTH`)
+    bounded before anything is constructed; every problem is an ``error`` (default :class:`SceneError`) naming
+    ``source``. The one YAML loader of lime_sim: every YAML input goes through it."""
     try:
         loader = yaml.SafeLoader(text)  # the reader refuses unprintable characters already here
     except yaml.YAMLError as e:
-        raise SceneError(f"{source}: not valid YAML: {e}") from None
+        raise error(f"{source}: not valid YAML: {e}") from None
     try:
         node = loader.get_single_node()
         if node is None:
             return None
-        _check_yaml_budget(node, source)
+        _check_yaml_budget(node, source, kind, error, max_nodes)
         return loader.construct_document(node)
     except yaml.YAMLError as e:
-        raise SceneError(f"{source}: not valid YAML: {e}") from None
+        raise error(f"{source}: not valid YAML: {e}") from None
     except RecursionError:
-        raise SceneError(f"{source}: the YAML is nested more than {MAX_YAML_DEPTH} levels deep") from None
+        raise error(f"{source}: the YAML is nested more than {MAX_YAML_DEPTH} levels deep") from None
     finally:
         loader.dispose()
+
+
+def read_text_file(path: str | os.PathLike, kind: str, max_bytes: int, error: type[ValueError] = YamlFileError) -> str:
+    """The UTF-8 text of a regular file of at most ``max_bytes``; else an ``error`` naming the file and why.
+
+    A FIFO, device or socket is refused before it is opened (reading one would block for ever), a directory and a
+    missing file are named as such, and bytes that are not UTF-8 are named with their offset."""
+    path = os.fspath(path)
+    try:
+        st = os.stat(path)
+    except FileNotFoundError:
+        raise error(f"{path}: no such {kind}") from None
+    except OSError as e:
+        raise error(f"{path}: cannot read the {kind}: {e.strerror or e}") from None
+    if stat.S_ISDIR(st.st_mode):
+        raise error(f"{path}: is a directory, not a {kind} (give a .yaml file)")
+    if not stat.S_ISREG(st.st_mode):
+        raise error(f"{path}: not a regular file (a pipe, device or socket); a {kind} is a file on disk")
+    if st.st_size > max_bytes:
+        raise error(f"{path}: {st.st_size:,} bytes; a {kind} may hold at most {max_bytes:,}")
+    try:
+        with open(path, "rb") as f:
+            raw = f.read(max_bytes + 1)
+    except OSError as e:
+        raise error(f"{path}: cannot read the {kind}: {e.strerror or e}") from None
+    if len(raw) > max_bytes:
+        raise error(f"{path}: more than {max_bytes:,} bytes; a {kind} may hold at most that")
+    try:
+        return raw.decode("utf-8")
+    except UnicodeDecodeError as e:
+        raise error(f"{path}: not UTF-8 text (byte 0x{raw[e.start]:02x} at offset {e.start}); "
+                    f"a {kind} is YAML saved as UTF-8") from None
+
+
+def read_yaml_file(path: str | os.PathLike, kind: str = "YAML file", max_bytes: int = MAX_SCENE_BYTES,
+                   error: type[ValueError] = YamlFileError) -> object:
+    """A YAML file read with :func:`read_text_file`'s checks and loaded by :func:`safe_load_yaml`.
+
+    The node budget grows with the file: a plain document never has more nodes than characters, so aliases may
+    expand it to at most the size of a plain one as long as the file (a full evaluation's config.yaml holds about
+    a million nodes in 9 MB), never to gigabytes."""
+    text = read_text_file(path, kind, max_bytes, error)
+    return safe_load_yaml(text, os.fspath(path), kind, error, max(MAX_YAML_NODES, len(text)))
 
 
 def load_scene_file(path: str | os.PathLike) -> SceneSpec:
     """Read and validate a YAML scene file; geometry is checked when the scene is built.
 
-    Refused with a :class:`SceneError`: a missing file or a directory, more than
+    Refused with a :class:`SceneError`: a missing file, a directory or a FIFO, more than
     :data:`MAX_SCENE_BYTES`, text that is not UTF-8, invalid YAML, alias expansion past
     :data:`MAX_YAML_NODES` or nesting past :data:`MAX_YAML_DEPTH`, and every invalid value.
     """
     path = os.fspath(path)
-    if not os.path.exists(path):
-        raise SceneError(f"{path}: no such scene file")
-    if os.path.isdir(path):
-        raise SceneError(f"{path}: is a directory, not a scene file (give a .yaml file)")
-    try:
-        n = os.path.getsize(path)
-        if n > MAX_SCENE_BYTES:
-            raise SceneError(f"{path}: {n:,} bytes; a scene file may hold at most {MAX_SCENE_BYTES:,}")
-        with open(path, "rb") as f:
-            raw = f.read(MAX_SCENE_BYTES + 1)
-    except OSError as e:
-        raise SceneError(f"{path}: cannot read the scene file: {e.strerror or e}") from None
-    if len(raw) > MAX_SCENE_BYTES:
-        raise SceneError(f"{path}: more than {MAX_SCENE_BYTES:,} bytes; a scene file may hold at most that")
-    try:
-        text = raw.decode("utf-8")
-    except UnicodeDecodeError as e:
-        raise SceneError(f"{path}: not UTF-8 text (byte 0x{raw[e.start]:02x} at offset {e.start}); "
-                         f"a scene file is YAML saved as UTF-8") from None
+    text = read_text_file(path, "scene file", MAX_SCENE_BYTES, SceneError)
     data = safe_load_yaml(text, path)
     return parse_scene(data, source=path)
