@@ -215,3 +215,18 @@ def test_the_tiny_recipe_runs_end_to_end(tmp_path):
     assert (tmp_path / "ship" / "model.safetensors").is_file() and (tmp_path / "ship" / "TRAINING_REPORT.md").is_file()
     res2 = run_recipe(r, REPO / "recipes" / "tiny.yaml", wd, workers=1, threads=1, log=logs.append)
     assert [s["name"] for s in res2["stages"] if not s["skipped"]] == ["sampling"]
+
+
+@pytest.mark.parametrize("args, message", [
+    (["--width", "0"], "--width"),
+    (["--width", "40"], "multiple of 32"),
+    (["--depth", "0"], "--depth"),
+])
+def test_train_refuses_bad_sizes_before_loading_data(tmp_path, args, message):
+    from typer.testing import CliRunner
+
+    from lime_sim.cli.main import app
+
+    res = CliRunner().invoke(app, ["train", "--data", str(tmp_path), "--out", str(tmp_path / "ck"), "--steps", "1", *args])
+    assert res.exit_code == 2 and message in " ".join(res.output.split()), res.output
+    assert not (tmp_path / "ck").exists()

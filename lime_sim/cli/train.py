@@ -31,8 +31,9 @@ def train_cmd(
     device: str = typer.Option("auto", help="auto (CUDA with bf16 when present), cpu or cuda."),
     resume: bool = typer.Option(False, "--resume", help="Continue from OUT/train_state."),
     seed: int = typer.Option(0, help="Seed."),
-    width: int = typer.Option(None, help="Backbone width override (default: the small backbone's)."),
-    depth: int = typer.Option(None, help="Backbone depth override."),
+    width: int = typer.Option(None, min=32, max=4096, help="Backbone width override (default: the small backbone's; "
+                              "a multiple of 32)."),
+    depth: int = typer.Option(None, min=1, max=64, help="Backbone depth override."),
     no_eval: bool = typer.Option(False, "--no-eval", help="Skip the sampling metrics before and after training."),
     noise_draws: int = typer.Option(None, help="(t, ε) draws per example and step for the pose loss (the head is cheap)."),
     pose_grad: bool = typer.Option(False, "--pose-grad", help="Let the pose loss train the backbone too (the paper detaches it)."),
@@ -80,6 +81,8 @@ def train_cmd(
 
     from lime_sim.train.loop import TrainConfig, train
 
+    if width is not None and width % 32:
+        fail(f"--width must be a multiple of 32 (its attention heads are 32 wide), got {width}")
     if not resume and (Path(out) / "train_state" / "state.json").is_file():
         fail(f"{out} already holds a training run; pass --resume to continue it or choose another --out")
     if init_from is not None:
@@ -134,7 +137,12 @@ def train_cmd(
                              **({"pointer_frame": bool(pointer_frame)} if pointer_frame is not None else {})})
     except ValueError as e:
         fail(str(e))
-    s = train(cfg)
+    try:
+        s = train(cfg)
+    except ValueError as e:
+        if "has no training examples" in str(e):
+            fail(f"{e}: mine more scenes or check the dataset (`lime-sim data stats DIR`)")
+        raise
     typer.echo(json.dumps({k: s[k] for k in ("steps", "epochs", "examples_per_s", "train_seconds", "stopped_by_time")}))
 
 
