@@ -34,7 +34,7 @@ def _print_paths(run_dir: str) -> None:
 
 def _scan(scene, seed, target, policy, ckpt, strategy, views, samples, intent, out, resume, quiet, backend_renderer,
           backend: str = "pybullet", embodiment: str = "legged_arm", scene_seed: int = 0, max_path_m: float | None = None,
-          path_of: str = "camera") -> str:
+          path_of: str = "camera", region: str | None = None) -> str:
     """One scan into a run folder. Bad input (unknown names, an unknown target, no free stance near it)
     is a usage error (exit 2) raised before anything runs."""
     from pydantic import ValidationError
@@ -60,7 +60,7 @@ def _scan(scene, seed, target, policy, ckpt, strategy, views, samples, intent, o
     try:
         cfg = scan_episode_config(scene, scene_seed, target, policy, params, strategy, views, samples, intent, seed=seed,
                                   renderer=backend_renderer, backend=backend, embodiment=embodiment, replay=True,
-                                  max_path_m=max_path_m, path_of=path_of)
+                                  max_path_m=max_path_m, path_of=path_of, region=region)
     except SceneError as e:
         raise typer.BadParameter(str(e), param_hint="--scene") from None
     except UnknownTargetError as e:
@@ -88,6 +88,9 @@ def register(app: typer.Typer) -> None:
         views: int = typer.Option(12, min=2, help="Views to capture, the start view included (the scan's budget)."),
         max_path: float = typer.Option(None, "--max-path", min=0.01, help="Also stop after the move whose path reaches this many metres."),
         path_of: str = typer.Option("camera", "--path-of", help="Which path --max-path bounds: camera or base."),
+        region: str = typer.Option(None, "--region", help="Scan region: own (the robot's own, seeded from its start "
+                                   "view and grown from what it fused) or given (the target's true box); default own, "
+                                   "given for the privileged orbit / nbv."),
         samples: int = typer.Option(8, min=1, help="Samples drawn from the policy per step."),
         intent: str = typer.Option("look at the object from a different angle", help="The repeated intent."),
         renderer: str = typer.Option("auto", help=RENDERER_HELP),
@@ -109,8 +112,10 @@ def register(app: typer.Typer) -> None:
 
         if path_of not in ("camera", "base"):
             raise typer.BadParameter(f"--path-of must be camera or base, not {path_of!r}", param_hint="--path-of")
+        if region is not None and region not in ("own", "given"):
+            raise typer.BadParameter(f"--region must be own or given, not {region!r}", param_hint="--region")
         d = _scan(scene, seed, target, policy, ckpt, strategy, views, samples, intent, out, resume, quiet, renderer, backend, robot,
-                  scene_seed=scene_seed, max_path_m=max_path, path_of=path_of)
+                  scene_seed=scene_seed, max_path_m=max_path, path_of=path_of, region=region)
         _print_paths(d)
         report_failures(d, "scan")
 
@@ -130,6 +135,9 @@ def register(app: typer.Typer) -> None:
                                                       "the robot's own volume only; empty for none)."),
         max_path: float = typer.Option(None, "--max-path", min=0.01, help="Also bound every scan's path (metres)."),
         path_of: str = typer.Option("camera", "--path-of", help="Which path --max-path bounds: camera or base."),
+        region: str = typer.Option("own", "--region", help="Scan region of the non-privileged methods: own, given, or "
+                                   "both (a row for each; '<method> (given)' beside '<method>'). The privileged orbit "
+                                   "and nbv keep the given one."),
         workers: int = typer.Option(1, min=1, help="Process-pool workers."),
         backend: str = typer.Option("pybullet", help=BACKEND_HELP, callback=backend_option),
         robot: str = typer.Option("legged_arm", help="Embodiment (legged_arm or fetch): compare per embodiment."),
@@ -179,13 +187,16 @@ def register(app: typer.Typer) -> None:
                 raise typer.BadParameter(f"seeds must be comma-separated integers, got {seeds!r}", param_hint="--seeds") from None
             if path_of not in ("camera", "base"):
                 raise typer.BadParameter(f"--path-of must be camera or base, not {path_of!r}", param_hint="--path-of")
+            if region not in ("own", "given", "both"):
+                raise typer.BadParameter(f"--region must be own, given or both, not {region!r}", param_hint="--region")
             if not (strats or anchor_list) or not objs or not seed_list:
                 fail("compare needs at least one method (--strategies or --anchors), one object (--objects) and one seed (--seeds)")
             try:
                 scene_list = [x.strip() for x in scene.split(",") if x.strip()] or ["studio"]
                 rc = compare_run_config(strats, objs, seed_list, scene_list if len(scene_list) > 1 else scene_list[0], 0,
                                         policy, views, samples, anchor_list,
-                                        backend=backend, embodiment=robot, max_path_m=max_path, path_of=path_of)
+                                        backend=backend, embodiment=robot, max_path_m=max_path, path_of=path_of,
+                                        region=region)
             except SceneError as e:
                 raise typer.BadParameter(str(e), param_hint="--scene") from None
             except UnknownTargetError as e:

@@ -26,6 +26,14 @@ class VisibilityVolume:
         #: a strategy predicts with
         self.camera: tuple[np.ndarray, tuple[int, int]] | None = None
 
+    def rebound(self, lo: np.ndarray, hi: np.ndarray) -> None:
+        """Cover a new box with the same voxel size, every voxel unknown again (in place, so that whoever holds the
+        volume sees the new one; the caller integrates its frames again)."""
+        self.lo = np.asarray(lo, dtype=np.float64)
+        self.shape = tuple(np.maximum(1, np.ceil((np.asarray(hi) - self.lo) / self.voxel).astype(int)))
+        self.hi = self.lo + np.array(self.shape) * self.voxel
+        self.state = np.zeros(self.shape, dtype=np.uint8)
+
     def _index(self, p: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         idx = np.floor((p - self.lo) / self.voxel).astype(np.int64)
         ok = np.all((idx >= 0) & (idx < np.array(self.shape)), axis=-1)

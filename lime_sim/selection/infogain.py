@@ -15,8 +15,12 @@ With ``path_weight`` λ > 0 the score is discounted by the distance to go, gain 
 Δt the straight-line camera displacement (the utility of Bircher et al. 2016); ``infogain_near``
 is this strategy with λ = 0.5 per metre. Ties (and the case of no volume, e.g. outside the scanning task) fall back to the paper's novelty
 order. It reads nothing the robot has not observed itself: no target centre, size, mesh or
-segmentation — only the sample poses, the visited views and the volume fused from its own frames
-(whose bounds are the scan region the task gives every method, the box it fuses and evaluates).
+segmentation — only the sample poses, the visited views and the volume fused from its own frames.
+The volume's bounds are the scan region: with the scan task's ``region="own"`` (the default for every
+non-privileged method) the robot's own region (:mod:`lime_sim.recon.region`: seeded from its start
+view's depth, grown from the surface it fused); with ``region="given"`` the target's ground-truth box
+grown by a margin, which tells the strategy where the object is and how big it is (kept for comparison
+and for the privileged anchors).
 """
 
 from __future__ import annotations

@@ -18,36 +18,53 @@ from lime_sim.tasks.benchmark.evaluate import labels_of
 from lime_sim.tasks.scan import coverage_png, scan_episode_config
 
 #: Classical anchors: (row name, policy, strategy). ``orbit`` and ``nbv`` are privileged (they read the target's
-#: true centre and size); ``nbv_own`` runs the same volumetric gain on the robot's own volume alone.
+#: true centre and size, and keep the given scan region); ``nbv_own`` runs the same volumetric gain on the robot's own
+#: volume alone (over the region the comparison's ``region`` says).
 ANCHORS = {"orbit": ("orbit", "first"), "nbv": ("nbv", "first"), "nbv_own": ("nbv_own", "first")}
 #: views at which the headline table reads coverage (besides the scan's last view)
 AT_VIEWS = (6,)
+#: ``region`` of a comparison: the non-privileged methods' scan region, ``own`` (the robot's), ``given`` (the
+#: target's box) or ``both`` (a row for each: ``<method>`` with its own region, ``<method> (given)`` beside it)
+COMPARE_REGIONS = ("own", "given", "both")
 
 
 def compare_run_config(strategies: list[str], objects: list[str], seeds: list[int], scene: str | list[str] = "studio",
                        scene_seed: int = 0, policy: str = "lime", views: int = 12, samples: int = 8,
                        anchors: tuple[str, ...] = ("orbit", "nbv"), gif: bool = False, backend: str = "pybullet",
-                       embodiment: str = "legged_arm", max_path_m: float | None = None, path_of: str = "camera"):
+                       embodiment: str = "legged_arm", max_path_m: float | None = None, path_of: str = "camera",
+                       region: str = "own"):
     """One RunConfig whose episodes are every (method, scene, object, seed) scan (each with the scan's own budget:
     ``views`` and, when given, ``max_path_m`` of ``path_of`` path). ``scene``: one scene, or several (each must hold
-    every object; the paired test then pairs the same scene × object × seed starts)."""
+    every object; the paired test then pairs the same scene × object × seed starts). ``region``
+    (:data:`COMPARE_REGIONS`): the scan region of the non-privileged methods; privileged ones keep the given box."""
     from lime_sim.tasks.runs import RunConfig
+    from lime_sim.tasks.scan import policy_privileged
 
+    if region not in COMPARE_REGIONS:
+        raise ValueError(f"region must be one of {', '.join(COMPARE_REGIONS)}, got {region!r}")
     scenes = [scene] if isinstance(scene, str) else list(scene)
-    methods = [(s, policy, s) for s in strategies] + [(a, *ANCHORS[a]) for a in anchors]
+    rows = [(s, policy, s) for s in strategies] + [(a, *ANCHORS[a]) for a in anchors]
+    methods = []
+    for name, pol, strat in rows:
+        if policy_privileged(pol):
+            methods.append((name, pol, strat, "given"))
+        elif region == "both":
+            methods += [(name, pol, strat, "own"), (f"{name} (given)", pol, strat, "given")]
+        else:
+            methods.append((name, pol, strat, region))
     base = None
     overrides = []
     keys = ["start", "start_look_at", "policy", "strategy", "target", "target_standoff_m", "judge", "run_seed", "labels"]
     if len(scenes) > 1:
         keys.append("scene")
-    for name, pol, strat in methods:
+    for name, pol, strat, reg in methods:
         for sc in scenes:
             for obj in objects:
                 for sd in seeds:
                     # an object without a free stance is a recorded failure of its episodes, not an abort
                     cfg = scan_episode_config(sc, scene_seed, obj, pol, None, strat, views, samples, seed=sd, gif=gif,
                                               backend=backend, embodiment=embodiment, no_stance="record",
-                                              max_path_m=max_path_m, path_of=path_of)
+                                              max_path_m=max_path_m, path_of=path_of, region=reg)
                     d = cfg.model_dump(mode="json")
                     d["labels"] = {"method": name, **({"scene": sc} if len(scenes) > 1 else {})}
                     if base is None:
@@ -83,14 +100,9 @@ def coverage_at_path(curve: list[dict], length: float, path: str = "camera_path_
 
 
 def _privileged(policy: str) -> bool:
-    from lime_sim.policy.base import POLICIES, policy_names
-    from lime_sim.registry import RegistryError
+    from lime_sim.tasks.scan import policy_privileged
 
-    policy_names()
-    try:
-        return bool(getattr(POLICIES.get(policy), "privileged", False))
-    except RegistryError:
-        return False
+    return policy_privileged(policy)
 
 
 def paired_test(a: dict, b: dict) -> tuple[float | None, int, float | None]:
@@ -215,6 +227,8 @@ def compare_report(run_dir: str) -> dict:
         groups.setdefault(method, []).append((r, recon))
         keyed.setdefault(method, []).append(((ov.get("scene"), ov.get("target"), ov.get("run_seed")), r, recon))
         policy_of[method] = (ov.get("policy") or {}).get("name", "")
+    region_of = {labels_of(ov)["method"]: ((ov.get("judge") or {}).get("params") or {}).get("region", "given")
+                 for ov in rc.overrides}
     rows = []
     for method in methods:
         rs = groups.get(method, [])
@@ -225,7 +239,8 @@ def compare_report(run_dir: str) -> dict:
 
         chamfer = [x.get("chamfer_l1_m") for x in m]
         rows.append({
-            "method": method, "episodes": len(rs), "errors": len(errors.get(method, [])),
+            "method": method, "region": region_of.get(method, "given"), "episodes": len(rs),
+            "errors": len(errors.get(method, [])),
             "coverage@2cm": _ms([x.get("coverage@2cm") for x in m]), "coverage@1cm": _ms([x.get("coverage@1cm") for x in m]),
             "fscore@2cm": _ms([x.get("fscore@2cm") for x in m]),
             "chamfer_mm": _ms([None if c is None else c * 1000 for c in chamfer]),
@@ -257,8 +272,11 @@ def compare_report(run_dir: str) -> dict:
         "mean ± std over objects × seeds, after the given number of views and within the given camera / base path " \
         "(equal path = the shortest mean whole-scan path of any method, and half of it; the coverage of the last " \
         "view reached within it). In-place moves: views reached with the stance held (arm or body " \
-        "only). Privileged: reads the target's true centre and size (`orbit`, `nbv`); every method fuses and is " \
-        "measured inside the same scan region (the target's box grown by a margin). The paired test is a " \
+        "only). Privileged: reads the target's true centre and size (`orbit`, `nbv`). Scan region (what a method " \
+        "fuses, is measured inside, and whose unknown voxels `infogain` / `nbv_own` count): " + \
+        ", ".join(f"`{m}` {region_of.get(m, 'given')}" for m in methods) + \
+        " (own: the robot's own, seeded from its start view and grown from what it fused; given: the target's box " \
+        "grown by a margin). The paired test is a " \
         "Wilcoxon signed-rank test over the same object × seed starts.\n\n## Details\n\n" + "\n".join(md) + \
         "\n\nmean ± std over objects × seeds of the episodes " \
         "that finished (`errors`: episodes that failed, not counted); `views_to_80` counts views (the start view is view 1) " \

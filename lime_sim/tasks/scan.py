@@ -6,9 +6,17 @@ budget of its own (stop rule ``scan``): ``N`` views (default 12, the start view 
 optionally, a path length (camera or base, metres). The benchmark's motion budget (cost ≤ 60) does not
 bound a scan: the cost is still recorded per view, never used to stop or to judge. Plug-ins defined here:
 
-* judge ``scan_coverage`` fuses every hand-camera RGB-D frame (cropped to the target's region) into
+* judge ``scan_coverage`` fuses every hand-camera RGB-D frame (cropped to the scan region) into
   an Open3D TSDF and reports coverage / accuracy / F-score at τ and Chamfer-L1 against the target's
-  ground-truth surface after each view; success = coverage at 2 cm ≥ ``success_coverage``. It keeps,
+  ground-truth surface after each view; success = coverage at 2 cm ≥ ``success_coverage``. The scan region
+  (what is fused, what the extracted reconstruction is cropped to, and the bounds of the visibility volume that
+  ``infogain`` / ``infogain_near`` / ``nbv_own`` read) is ``region="own"``: the robot's own
+  (:mod:`lime_sim.recon.region`: seeded from the start view's depth around the image centre, where the start view
+  is aimed, and grown after every view from the surface fused next to it), or ``region="given"``: the target's
+  ground-truth box grown by a margin (the privileged anchors ``orbit`` / ``nbv``, and earlier scans). Either
+  way the ground-truth mesh is read by the metric alone. :func:`scan_episode_config` picks ``own`` for
+  non-privileged policies. A view at which the robot did not move records why (``stay_reason``, see
+  :func:`stay_reason`). It keeps,
   per view, the camera and base path of that view's move and what moved (``arm``/``body`` with the
   base's stance held, ``walk``, or ``stay``), and with ``short_moves`` asks the robot to reach a target
   without walking when it can (the legged robot's ``SolverConfig.short_moves``);
@@ -36,6 +44,7 @@ from lime_sim.tasks.recorders import RECORDERS
 
 if TYPE_CHECKING:
     from lime_sim.recon.fusion import TSDFFusion
+    from lime_sim.recon.region import OwnRegion
     from lime_sim.recon.volume import VisibilityVolume
 
 DEFAULT_SCAN_INTENT = "look at the object from a different angle"
@@ -46,6 +55,29 @@ SCAN_VIEWS = 12
 #: the scan's StopConfig.budget: motion cost is recorded per view but never bounds a scan (views and path do)
 SCAN_COST_UNBOUNDED = 1e6
 PATH_KINDS = ("camera", "base")
+#: where the scan region comes from: the robot's own perception, or the target's ground-truth box (privileged)
+REGIONS = ("own", "given")
+#: a step whose camera moved less than this (metres, degrees) did not move
+STILL_M, STILL_DEG = 0.01, 1.0
+#: the volume's margin around the scan region (metres)
+VOLUME_MARGIN = 0.05
+
+
+def policy_privileged(policy: str) -> bool:
+    """Whether the registered policy ``policy`` reads privileged ground truth (unknown names: False)."""
+    from lime_sim.policy.base import POLICIES, policy_names
+    from lime_sim.registry import RegistryError
+
+    policy_names()
+    try:
+        return bool(getattr(POLICIES.get(policy), "privileged", False))
+    except RegistryError:
+        return False
+
+
+def default_region(policy: str) -> str:
+    """``given`` for a privileged policy (it reads the target anyway), ``own`` for every other."""
+    return "given" if policy_privileged(policy) else "own"
 
 
 def scan_planning():
@@ -113,6 +145,10 @@ class ScanState:
     gt: np.ndarray
     crop: tuple[np.ndarray, np.ndarray]
     curve: list[dict] = field(default_factory=list)
+    #: the robot's own region (``region="own"``; None: the given box) and the frames its volume was built from
+    #: (depth, K, T_world_cam: integrated again when the region grows)
+    region: OwnRegion | None = None
+    frames: list[tuple[np.ndarray, np.ndarray, np.ndarray]] = field(default_factory=list)
     integrate_ms: list[float] = field(default_factory=list)
     #: each robot's body height and pitch at its last view (what ``move_kind`` compares; a team shares the state)
     bodies: dict = field(default_factory=dict)
@@ -124,10 +160,50 @@ def base_path_length(base_path) -> float:
     return float(np.linalg.norm(np.diff(bp[:, :2], axis=0), axis=1).sum()) if len(bp) > 1 else 0.0
 
 
+def camera_still(step) -> bool:
+    """Whether the step's camera ended where it started (within :data:`STILL_M` and :data:`STILL_DEG`)."""
+    A, B = np.asarray(step.T_world_cam_before, dtype=np.float64), np.asarray(step.T_world_cam, dtype=np.float64)
+    dt = float(np.linalg.norm(A[:3, 3] - B[:3, 3]))
+    c = float(np.clip((np.trace(A[:3, :3].T @ B[:3, :3]) - 1) / 2, -1.0, 1.0))
+    return dt < STILL_M and np.rad2deg(np.arccos(c)) < STILL_DEG
+
+
+def stay_reason(step) -> str | None:
+    """Why a step left the camera where it was (None when it moved):
+
+    * ``no_feasible_sample``: the feasibility filter kept no candidate (every sample's stance collides);
+    * ``all_unreachable: …``: every candidate tried had its goal stance in collision;
+    * ``all_rejected: …``: every plan tried failed or was rejected by the re-check (the statuses counted, e.g.
+      ``walk:recheck_failed×3``);
+    * ``reached_current_view``: a plan ran but ended where the camera was (the solver's nearest reachable pose of a
+      target out of reach is the current one: a clipped target, or a zero-length motion), with the failed attempts
+      before it (``… after walk:recheck_failed×3``: the privileged ``orbit`` in a crowded bedroom, whose ring views lie
+      out of reach, had every walk rejected and then "reached" its current view, a step that recorded no failure);
+    * ``teleport_to_same_view`` / ``no_attempt``: the remaining cases.
+    """
+    if step.moved and not camera_still(step):
+        return None
+    statuses = [str((a.get("plan") or {}).get("status", "not_planned")) for a in step.attempts]
+    counts: dict[str, int] = {}
+    for st in statuses:
+        counts[st] = counts.get(st, 0) + 1
+    if step.moved:
+        if step.planner_status == "teleport":
+            return "teleport_to_same_view"
+        failed = ", ".join(f"{k}×{v}" for k, v in counts.items() if k != "ok")
+        return "reached_current_view" + (" (clipped target)" if step.clipped else "") + (f" after {failed}" if failed else "")
+    if not step.attempts:
+        return "no_feasible_sample" if step.planner_status == "no_candidate" else "no_attempt"
+    what = ", ".join(f"{k}×{v}" for k, v in counts.items())
+    if set(statuses) == {"goal_in_collision"}:
+        return f"all_unreachable: {what}"
+    return f"all_rejected: {what}"
+
+
 def move_kind(step, body_changed: bool = False) -> str:
     """What a step moved: ``walk`` (the base travelled), ``arm`` / ``body`` (the stance held: the arm alone, or
-    the body's height / pitch too), ``stay`` (nothing could be planned)."""
-    if not step.moved:
+    the body's height / pitch too), ``stay`` (nothing could be planned, or the camera ended where it was)."""
+    if not step.moved or camera_still(step):
         return "stay"
     if len(np.asarray(step.base_path)) > 1:
         return "walk"
@@ -161,6 +237,9 @@ class ScanCoverage:
     path_of: str = "camera"
     #: ask the robot for arm-only / body-only moves when they reach the target (robots that offer it)
     short_moves: bool = True
+    #: where the scan region comes from (:data:`REGIONS`; module docstring). The judge's own default is ``given``
+    #: (configs written before the robot had its own region); :func:`scan_episode_config` picks by the policy
+    region: str = "given"
     #: set by :func:`scan_episode_config` (``no_stance="record"``) when the scan cannot start: the episode
     #: then fails at once with this message (a recorded failure of a multi-episode run, not a crash)
     setup_error: str | None = None
@@ -168,18 +247,33 @@ class ScanCoverage:
     def __post_init__(self) -> None:
         if self.setup_error:
             raise NoStanceError(self.setup_error)
+        if self.region not in REGIONS:
+            raise ValueError(f"scan_coverage: region must be one of {', '.join(REGIONS)}, got {self.region!r}")
         if self.path_of not in PATH_KINDS:
             raise ValueError(f"scan_coverage: path_of must be one of {', '.join(PATH_KINDS)}, got {self.path_of!r}")
         if self.max_path_m is not None and not self.max_path_m > 0:
             raise ValueError(f"scan_coverage: max_path_m must be > 0 (or None), got {self.max_path_m}")
 
-    def _integrate(self, ctx: EpisodeContext, obs: Observation) -> None:
+    def _integrate(self, ctx: EpisodeContext, obs: Observation, view: int = 1) -> None:
         st = _scan_state(ctx)
         t0 = time.perf_counter()
-        mask = _region_mask(obs, *st.crop)
+        reg = st.region
+        mask = _region_mask(obs, *(reg.fusion_box() if reg is not None else st.crop))
         st.fusion.integrate(obs.rgb, obs.depth, obs.K, obs.T_world_cam, mask=mask)
         st.integrate_ms.append((time.perf_counter() - t0) * 1e3)
-        st.volume.integrate(obs.depth, obs.K, obs.T_world_cam)
+        if reg is None:
+            st.volume.integrate(obs.depth, obs.K, obs.T_world_cam)
+            return
+        st.frames.append((np.asarray(obs.depth, dtype=np.float32).copy(), np.asarray(obs.K, dtype=np.float64).copy(),
+                          np.asarray(obs.T_world_cam, dtype=np.float64).copy()))
+        pts, _ = st.fusion.point_cloud(reg.fusion_box())
+        if reg.grow(pts, view=view):
+            st.crop = reg.box()
+            st.volume.rebound(st.crop[0] - VOLUME_MARGIN, st.crop[1] + VOLUME_MARGIN)
+            for d, K, T in st.frames:
+                st.volume.integrate(d, K, T)
+        else:
+            st.volume.integrate(obs.depth, obs.K, obs.T_world_cam)
 
     def _eval(self, ctx: EpisodeContext, view: int, step=None, move: str = "start") -> dict:
         from lime_sim.recon.metrics import recon_metrics
@@ -211,12 +305,21 @@ class ScanCoverage:
 
         if ctx.target is None:
             raise ValueError("the scan_coverage judge needs a target object (config.target)")
-        inst = ctx.target
-        side = float((inst.aabb[1] - inst.aabb[0]).max())
-        cfg = FusionConfig.for_object(side) if self.voxel_size is None else FusionConfig(voxel_size=self.voxel_size)
-        crop = crop_box(inst.aabb, margin=max(0.02, 2 * cfg.voxel_size))
-        vol = VisibilityVolume(crop[0] - 0.05, crop[1] + 0.05, voxel=max(0.01, side / 25))
-        ctx.scan = ScanState(TSDFFusion(cfg), vol, instance_gt_points(inst, self.gt_points), crop)
+        inst = ctx.target  # the metric's ground truth; with region="own" nothing else reads it
+        region = None
+        if self.region == "own":
+            from lime_sim.recon.region import seed_region
+
+            region = seed_region(obs.depth, obs.K, obs.T_world_cam)
+            side = region.seed_side
+            cfg = FusionConfig.for_object(side) if self.voxel_size is None else FusionConfig(voxel_size=self.voxel_size)
+            crop = region.box()
+        else:
+            side = float((inst.aabb[1] - inst.aabb[0]).max())
+            cfg = FusionConfig.for_object(side) if self.voxel_size is None else FusionConfig(voxel_size=self.voxel_size)
+            crop = crop_box(inst.aabb, margin=max(0.02, 2 * cfg.voxel_size))
+        vol = VisibilityVolume(crop[0] - VOLUME_MARGIN, crop[1] + VOLUME_MARGIN, voxel=max(0.01, side / 25))
+        ctx.scan = ScanState(TSDFFusion(cfg), vol, instance_gt_points(inst, self.gt_points), crop, region=region)
         ctx.obs_extras["scan_volume"] = vol
         if self.short_moves:
             _prefer_short_moves(ctx.robot)
@@ -231,8 +334,11 @@ class ScanCoverage:
         changed = prev is not None and None not in body and None not in prev and not np.allclose(prev, body)
         st.bodies[id(ctx.robot)] = body
         move = move_kind(step, changed)
-        self._integrate(ctx, obs)
+        self._integrate(ctx, obs, len(ctx.steps) + 2)
         d = self._eval(ctx, len(ctx.steps) + 2, step, move)
+        why = stay_reason(step)
+        if why is not None:  # a view without motion says why (the curve keeps it too)
+            d["stay_reason"] = why
         return {**d, "success": d["coverage@2cm"] >= self.success_coverage}
 
 
@@ -324,6 +430,11 @@ class ReconRecorder:
             # what each view's move took: arm / body (stance held), walk, stay
             "moves": {k: sum(1 for p in st.curve[1:] if p.get("move") == k) for k in ("arm", "body", "walk", "stay")},
         }
+        stays = [p["stay_reason"] for p in st.curve if p.get("stay_reason")]
+        if stays:
+            summary["stay_reasons"] = {r: stays.count(r) for r in dict.fromkeys(stays)}
+        if st.region is not None:  # the robot's own region: its seed, growth and final box
+            summary["region"] = {"kind": "own", **st.region.to_dict()}
         with open(os.path.join(self.dir, "metrics.json"), "w") as fh:
             json.dump(summary, fh, indent=1)
         out["metrics"] = os.path.join(self.dir, "metrics.json")
@@ -432,8 +543,12 @@ def scan_episode_config(scene: str = "studio", scene_seed: int = 0, target: str 
                         intent: str = DEFAULT_SCAN_INTENT, seed: int = 0, embodiment: str = "legged_arm",
                         renderer: str = "auto", gif: bool = True, backend: str = "pybullet", no_stance: str = "raise",
                         replay: bool = False, max_path_m: float | None = None, path_of: str = "camera",
-                        short_moves: bool = True):
+                        short_moves: bool = True, region: str | None = None):
     """The EpisodeConfig of one scan (the scanning task is this configuration of the loop).
+
+    ``region``: where the scan region comes from, ``own`` (the robot's own perception) or ``given`` (the target's
+    ground-truth box); None: ``given`` for privileged policies (``orbit``, ``nbv``, the oracles), ``own`` for every
+    other (:func:`default_region`).
 
     The scan's budget: ``views`` (the start view included) and, when given, ``max_path_m`` metres of
     ``path_of`` (``camera`` or ``base``) path; the benchmark's motion cost is recorded, never a limit.
@@ -453,9 +568,14 @@ def scan_episode_config(scene: str = "studio", scene_seed: int = 0, target: str 
 
     if no_stance not in ("raise", "record"):
         raise ValueError(f"no_stance must be 'raise' or 'record', got {no_stance!r}")
+    region = default_region(policy) if region is None else region
+    if region not in REGIONS:
+        raise ValueError(f"region must be one of {', '.join(REGIONS)}, got {region!r}")
     sc = load_scene(scene, scene_seed)
     inst = scan_target(sc, target)
     jp: dict = {} if short_moves else {"short_moves": False}
+    if region != "given":  # the judge's own default is the given box
+        jp["region"] = region
     if max_path_m is not None:
         jp.update(max_path_m=float(max_path_m), path_of=path_of)
     judge = Component(name="scan_coverage", params=jp)

@@ -1,0 +1,291 @@
+"""Issue 30: the scan region is the robot's own (seeded from its start view, grown from what it fused); no
+non-privileged method reads the target's box, pose or segmentation; a view without motion says why."""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+import pytest
+
+from lime_sim.geometry import Intrinsics, look_at
+from lime_sim.recon.region import NoSeedError, OwnRegion, seed_region
+
+INTR = Intrinsics.from_focal(320, 180, 160.0)
+
+
+# ------------------------------------------------------------------------------------- synthetic depth
+def _depth(T_world_cam: np.ndarray, boxes: list[tuple], floor_z: float = 0.0, intr: Intrinsics = INTR) -> np.ndarray:
+    """Depth (along the optical axis) of a floor plane at ``floor_z`` and axis-aligned boxes ``(lo, hi)``."""
+    W, H = intr.width, intr.height
+    K = intr.K
+    v, u = np.mgrid[0:H, 0:W].astype(np.float64)
+    rc = np.stack([(u - K[0, 2]) / K[0, 0], (v - K[1, 2]) / K[1, 1], np.ones_like(u)], -1).reshape(-1, 3)
+    R, o = T_world_cam[:3, :3], T_world_cam[:3, 3]
+    d = rc @ R.T  # point = o + d · z (z the depth)
+    best = np.full(len(d), np.inf)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        tf = (floor_z - o[2]) / d[:, 2]
+        best = np.where(tf > 0, tf, best)
+        for lo, hi in boxes:
+            t1 = (np.asarray(lo) - o) / d
+            t2 = (np.asarray(hi) - o) / d
+            tmin = np.nanmax(np.minimum(t1, t2), axis=1)
+            tmax = np.nanmin(np.maximum(t1, t2), axis=1)
+            hit = (tmax >= tmin) & (tmin > 0)
+            best = np.where(hit & (tmin < best), tmin, best)
+    best[~np.isfinite(best)] = 0.0
+    return best.reshape(H, W).astype(np.float32)
+
+
+def _surface(lo, hi, step: float = 0.01) -> np.ndarray:
+    """Points on the surface of the box (lo, hi) every ``step`` metres."""
+    lo, hi = np.asarray(lo, float), np.asarray(hi, float)
+    axes = [np.arange(lo[i], hi[i] + 1e-9, step) for i in range(3)]
+    g = np.stack(np.meshgrid(*axes, indexing="ij"), -1).reshape(-1, 3)
+    on = np.any(np.isclose(g, lo, atol=step / 2) | np.isclose(g, hi, atol=step / 2), axis=1)
+    return g[on]
+
+
+def _contains(reg: OwnRegion, lo, hi, tol: float = 0.005) -> bool:
+    return bool(np.all(reg.lo <= np.asarray(lo) + tol) and np.all(reg.hi >= np.asarray(hi) - tol))
+
+
+BOX = (np.array([0.9, -0.1, 0.0]), np.array([1.1, 0.1, 0.3]))  # 20 × 20 × 30 cm on the floor
+
+
+def test_seed_box_of_an_object_on_the_floor():
+    T = look_at([0.0, 0.0, 1.0], (BOX[0] + BOX[1]) / 2)
+    reg = seed_region(_depth(T, [BOX]), INTR.K, T)
+    assert reg.support_z == pytest.approx(0.0, abs=0.005)
+    assert _contains(reg, [BOX[0][0], BOX[0][1], 0.004], BOX[1])  # the far side too: as deep as it is wide
+    assert np.all(reg.hi - reg.lo <= (BOX[1] - BOX[0]) * 2 + 0.1)  # and not the room
+    assert reg.lo[2] == pytest.approx(0.004, abs=0.006)  # stands on the floor, the floor itself left out
+    assert 0.2 <= reg.seed_side <= 0.45
+    assert np.all(reg.cap_lo <= reg.lo) and np.all(reg.cap_hi >= reg.hi)
+
+
+def test_seed_box_on_a_table_ignores_the_table_and_the_floor():
+    table = (np.array([0.5, -0.6, 0.0]), np.array([1.5, 0.6, 0.75]))
+    obj = (np.array([0.9, -0.08, 0.75]), np.array([1.06, 0.08, 0.95]))
+    T = look_at([0.0, 0.0, 1.5], (obj[0] + obj[1]) / 2)
+    reg = seed_region(_depth(T, [table, obj]), INTR.K, T)
+    assert reg.support_z == pytest.approx(0.75, abs=0.005)
+    assert _contains(reg, [obj[0][0], obj[0][1], 0.754], obj[1])
+    assert reg.hi[0] - reg.lo[0] < 0.5 and reg.hi[1] - reg.lo[1] < 0.4  # not the table top
+
+
+def test_seed_at_the_pointer_pixel_picks_the_pointed_object():
+    a = (np.array([0.9, -0.5, 0.0]), np.array([1.1, -0.3, 0.3]))
+    b = (np.array([0.9, 0.3, 0.0]), np.array([1.1, 0.5, 0.3]))
+    T = look_at([0.0, 0.0, 1.0], [1.0, 0.0, 0.15])
+    depth = _depth(T, [a, b])
+    from lime_sim.geometry.camera import project
+
+    uv, _ = project((b[0] + b[1]) / 2, INTR.K, T)
+    ptr = (2 * uv[0, 0] / (INTR.width - 1) - 1, 2 * uv[0, 1] / (INTR.height - 1) - 1)
+    reg = seed_region(depth, INTR.K, T, pixel=ptr)
+    assert _contains(reg, [b[0][0], b[0][1], 0.004], b[1]) and reg.lo[1] > a[1][1]  # b, and nothing of a
+    with pytest.raises(NoSeedError):  # the centre sees only the floor between them
+        seed_region(depth, INTR.K, T, pixel=(0.0, 0.0))
+
+
+def test_region_grows_with_the_fused_surface_of_the_object_only():
+    # a long bench seen end-on: the start view sees its near end, the rest lies behind
+    bench = (np.array([0.9, -0.1, 0.0]), np.array([1.35, 0.1, 0.25]))
+    T = look_at([0.0, 0.0, 0.18], [0.95, 0.0, 0.12])  # lower than its top: only its front face shows
+    reg = seed_region(_depth(T, [bench]), INTR.K, T)
+    assert reg.hi[0] < bench[1][0] - 0.1  # it cannot know how long the bench is yet
+    other = (np.array([reg.hi[0] + 0.02, 0.6, 0.0]), np.array([reg.hi[0] + 0.2, 0.8, 0.3]))  # a separate object
+    floor = np.stack(np.meshgrid(np.arange(0.0, 3.0, 0.02), np.arange(-1.5, 1.5, 0.02), [0.0], indexing="ij"), -1).reshape(-1, 3)
+    pts = np.concatenate([_surface(*bench), _surface(*other), floor])
+    grown = 0
+    for view in range(2, 30):
+        if not reg.grow(pts, view=view):
+            break
+        grown += 1
+    assert grown >= 2  # it grows view after view, at most a margin each time
+    assert _contains(reg, [bench[0][0], bench[0][1], 0.004], bench[1], tol=0.01)  # the whole bench
+    assert reg.hi[1] < other[0][1] and reg.lo[2] == pytest.approx(0.004, abs=0.006)  # not the other object, not the floor
+    assert not reg.grow(pts)  # nothing new: it stays
+    assert [g["view"] for g in reg.log[1:]] == list(range(2, 2 + grown))
+
+
+def test_region_growth_stops_at_its_cap():
+    wall = (np.array([0.9, -3.0, 0.0]), np.array([1.0, 3.0, 2.5]))  # the object runs into a wall
+    obj = (np.array([0.7, -0.1, 0.0]), np.array([0.9, 0.1, 0.3]))
+    T = look_at([-0.3, 0.0, 1.0], (obj[0] + obj[1]) / 2)
+    reg = seed_region(_depth(T, [obj]), INTR.K, T)
+    pts = np.concatenate([_surface(*obj), _surface(*wall, step=0.02)])
+    for _ in range(40):
+        if not reg.grow(pts):
+            break
+    assert np.all(reg.lo >= reg.cap_lo - 1e-9) and np.all(reg.hi <= reg.cap_hi + 1e-9)
+    assert float((reg.cap_hi - reg.cap_lo)[:2].max()) <= 3.0 + 1e-9
+
+
+def test_volume_rebound_keeps_the_voxel_and_forgets():
+    from lime_sim.recon.volume import UNKNOWN, VisibilityVolume
+
+    vol = VisibilityVolume(np.zeros(3), np.ones(3), voxel=0.05)
+    vol.state[:] = 1
+    ref = vol
+    vol.rebound(np.full(3, -0.5), np.full(3, 1.5))
+    assert vol is ref and vol.voxel == 0.05 and vol.shape == (40, 40, 40) and np.all(vol.state == UNKNOWN)
+
+
+# ------------------------------------------------------------------------------------- stand-still reasons
+def _step(**kw):
+    from lime_sim.tasks.records import StepRecord
+
+    eye = np.eye(4)
+    s = StepRecord(1, "x", "", eye, eye.copy(), eye[None], eye[None])
+    for k, v in kw.items():
+        setattr(s, k, v)
+    return s
+
+
+def test_stay_reason_names_why_the_robot_did_not_move():
+    from lime_sim.tasks.scan import move_kind, stay_reason
+
+    assert stay_reason(_step(planner_status="no_candidate")) == "no_feasible_sample"
+    gic = {"plan": {"status": "goal_in_collision"}}
+    assert stay_reason(_step(attempts=[gic, gic])) == "all_unreachable: goal_in_collision×2"
+    rej = [{"plan": {"status": "walk:recheck_failed"}}] * 3 + [{"plan": {"status": "base:approximate"}}]
+    assert stay_reason(_step(attempts=rej)) == "all_rejected: walk:recheck_failed×3, base:approximate×1"
+    # a plan that ran and ended where the camera was is no motion either (it used to count as an arm move)
+    still = _step(moved=True, planner_status="ok", clipped=True, attempts=[{"plan": {"status": "ok"}}])
+    assert stay_reason(still) == "reached_current_view (clipped target)" and move_kind(still) == "stay"
+    still.attempts = [{"plan": {"status": "walk:recheck_failed"}}] * 3 + [{"plan": {"status": "ok"}}]
+    assert stay_reason(still) == "reached_current_view (clipped target) after walk:recheck_failed×3"
+    T = np.eye(4)
+    T[:3, 3] = [0.2, 0.0, 0.0]
+    moved = _step(moved=True, planner_status="ok", T_world_cam=T)
+    assert stay_reason(moved) is None and move_kind(moved) == "arm"
+
+
+@pytest.mark.parametrize("how", ["unreachable", "rejected"])
+def test_a_scan_that_cannot_move_records_why_at_every_view(tmp_path, monkeypatch, how):
+    from conftest import run_scan_episode
+
+    import lime_sim.tasks.planning_bridge as bridge
+    from lime_sim.embodiment.legged_arm import LeggedArm
+    from lime_sim.planning.motion import MotionPlan
+    from lime_sim.tasks.scan import scan_episode_config
+
+    if how == "unreachable":  # every stance collides: the filter keeps no sample
+        solve = LeggedArm.solve
+        monkeypatch.setattr(LeggedArm, "solve", lambda self, *a, **k: dataclasses.replace(solve(self, *a, **k), collision_free=False))
+        want = "no_feasible_sample"
+    else:  # every plan is rejected by the re-check
+
+        class Rejecting:
+            def plan(self, start, goal, seed):
+                return MotionPlan("walk:recheck_failed")
+
+        monkeypatch.setattr(bridge, "motion_planner", lambda *a, **k: Rejecting())
+        want = "all_rejected: walk:recheck_failed×4"
+    cfg = scan_episode_config("studio", 0, "teddy bear", "nbv", None, "first", views=3, samples=4, gif=False,
+                              renderer="tiny")
+    cfg = cfg.model_copy(update={"camera": cfg.camera.model_copy(update={"width": 160, "height": 90, "f": 80.0})})
+    _, rec, m = run_scan_episode(cfg, str(tmp_path / "scan"))
+    assert [p.get("stay_reason") for p in m["curve"][1:]] == [want, want]
+    assert [p["move"] for p in m["curve"][1:]] == ["stay", "stay"] and m["stay_reasons"] == {want: 2}
+    assert rec["judge"]["final"]["stay_reason"] == want  # the step record's judge entry says it too
+
+
+# ------------------------------------------------------------------------------------- nothing privileged is read
+def _poisoned(inst, shift=(0.6, -0.4, 0.2), scale=1.8):
+    """A copy of a scene instance whose box, pose and size lie (its geometry, the parts, is unchanged)."""
+    fake = dataclasses.replace(inst)
+    lo, hi = inst.aabb
+    c, h = (lo + hi) / 2 + np.asarray(shift), (hi - lo) / 2 * scale
+    fake.__dict__["aabb"] = (c - h, c + h)
+    T = np.asarray(inst.T_world_obj, dtype=np.float64).copy()
+    T[:3, 3] += shift
+    fake.T_world_obj = T
+    fake.size = tuple(float(s) * scale for s in inst.size)
+    return fake
+
+
+def _scan_poses(tmp, cfg, poison: bool, monkeypatch) -> tuple[list, list, float]:
+    from conftest import run_scan_episode
+
+    from lime_sim.tasks.worker import Worker
+
+    with Worker() as w, monkeypatch.context() as mp:
+        scene, be = w.load(cfg)
+        if poison:
+            real = scene.by_name
+            mp.setattr(scene, "by_name", lambda name: _poisoned(real(name)) if name == cfg.target else real(name))
+            render = be.render
+
+            def render_wrong_seg(*a, **k):  # the segmentation says every pixel is the target
+                o = render(*a, **k)
+                o.seg = np.full_like(o.seg, real(cfg.target).id)
+                return o
+
+            mp.setattr(be, "render", render_wrong_seg)
+        mp.setattr(Worker, "_default", w)
+        _, _, m = run_scan_episode(cfg, tmp)
+    import json
+    import os
+
+    with open(os.path.join(tmp, "episodes", "ep_00000", "steps.jsonl")) as f:
+        steps = [json.loads(x) for x in f if x.strip()]
+    return [s["T_world_cam"] for s in steps], [s["chosen_index"] for s in steps], m["final"]["coverage@2cm"]
+
+
+def test_no_non_privileged_method_reads_the_target_box_pose_or_segmentation(tmp_path, monkeypatch):
+    from tiny_checkpoints import make_tiny_checkpoint
+
+    from lime_sim.tasks.scan import scan_episode_config
+
+    ck = str(make_tiny_checkpoint(tmp_path / "tiny"))
+    cfg = scan_episode_config("studio", 0, "teddy bear", "lime", {"checkpoint": ck}, "infogain_near", views=3, samples=3,
+                              gif=False, renderer="tiny")
+    assert cfg.judge.params.get("region") == "own"  # the default for a non-privileged policy
+    cfg = cfg.model_copy(update={"camera": cfg.camera.model_copy(update={"width": 160, "height": 90, "f": 80.0})})
+    poses, chosen, cov = _scan_poses(str(tmp_path / "a"), cfg, False, monkeypatch)
+    poses_p, chosen_p, cov_p = _scan_poses(str(tmp_path / "b"), cfg, True, monkeypatch)
+    assert len(poses) == 2 and chosen == chosen_p and poses == poses_p
+    assert cov_p != cov  # the poison did reach what reads the box: the metric (against the lying instance)
+    # the poison reaches what a privileged method reads: nbv (the target's centre and size) goes elsewhere
+    nbv = cfg.model_copy(update={"policy": cfg.policy.model_copy(update={"name": "nbv", "params": {}}),
+                                 "strategy": cfg.strategy.model_copy(update={"name": "first"}),
+                                 "judge": cfg.judge.model_copy(update={"params": {}}),
+                                 "stop": cfg.stop.model_copy(update={"max_steps": 1})})
+    poses_n, _, _ = _scan_poses(str(tmp_path / "c"), nbv, False, monkeypatch)
+    poses_np, _, _ = _scan_poses(str(tmp_path / "d"), nbv, True, monkeypatch)
+    assert poses_n != poses_np
+
+
+def test_scan_config_picks_the_region_by_privilege():
+    from lime_sim.tasks.compare import compare_run_config
+    from lime_sim.tasks.scan import ScanCoverage, scan_episode_config
+
+    assert scan_episode_config("studio", 0, "teddy bear", "nbv", None, "first", views=3, gif=False).judge.params == {}
+    assert scan_episode_config("studio", 0, "teddy bear", "orbit", None, "first", views=3, gif=False).judge.params == {}
+    own = scan_episode_config("studio", 0, "teddy bear", "nbv_own", None, "first", views=3, gif=False)
+    assert own.judge.params == {"region": "own"}
+    given = scan_episode_config("studio", 0, "teddy bear", "lime", None, "infogain", views=3, gif=False, region="given")
+    assert given.judge.params == {}
+    with pytest.raises(ValueError, match="region"):
+        scan_episode_config("studio", 0, "teddy bear", "lime", None, "infogain", views=3, gif=False, region="mine")
+    with pytest.raises(ValueError, match="region"):
+        ScanCoverage(region="mine")
+    rc = compare_run_config(["infogain_near"], ["teddy bear"], [0], views=3, anchors=("nbv", "nbv_own"), region="both")
+    rows = [(o["labels"]["method"], o["judge"]["params"].get("region", "given")) for o in rc.overrides]
+    assert rows == [("infogain_near", "own"), ("infogain_near (given)", "given"), ("nbv", "given"), ("nbv_own", "own"),
+                    ("nbv_own (given)", "given")]
+
+
+def test_cli_refuses_an_unknown_region():
+    from typer.testing import CliRunner
+
+    from lime_sim.cli.main import app
+
+    r = CliRunner().invoke(app, ["scan", "--region", "mine"])
+    assert r.exit_code == 2 and "--region must be own or given" in r.output
+    r = CliRunner().invoke(app, ["compare", "--region", "mine"])
+    assert r.exit_code == 2 and "--region must be own, given or both" in r.output
