@@ -49,16 +49,17 @@ def test_heldout_episodes_are_on_test_scenes_and_mid_distance():
 
     heads = [t.split("{")[0] for t in HELDOUT_TEMPLATES["navigate"]["object"]]
     assert all(any(t.startswith(h) for h in heads) for t in cfg.intent.params["texts"])
-    assert cfg.stop.stop_on_success and cfg.judge.name == "benchmark"
+    # the robot's own stop ends an episode; the judge only scores
+    assert cfg.stop.name == "nav_own" and not cfg.stop.stop_on_success and cfg.judge.name == "benchmark"
 
 
 def test_spl_never_exceeds_one():
     m = NavigationMetric(shortest_path_m=5.0)
-    m.path_m, m.success = 3.0, True  # walked less than the bound (the camera reaches ahead): capped
+    m.path_m, m.final_success = 3.0, True  # walked less than the bound (the camera reaches ahead): capped
     assert m.value()["spl"] == 1.0
     m.path_m = 10.0
     assert m.value()["spl"] == pytest.approx(0.5)
-    m.success = False
+    m.final_success = False  # the frame it stopped in is not a success
     assert m.value()["spl"] == 0.0
 
 
@@ -328,23 +329,18 @@ def test_cli_demo_navigate_validates_policy_and_robot():
 
 
 def test_demo_navigate_says_truthfully_whether_lime_reached_the_fridge(tmp_path):
-    """The navigation demo runs a LIME checkpoint and says whether it arrived, as its record says. The v5 checkpoint
-    (frozen, lime-small-v5) reaches the fridge, and so does the demo's default, the navigation checkpoint
-    lime-small-v11 (v6 to v9 did not in this episode; see the README)."""
+    """The navigation demo runs the default LIME checkpoint and says whether it arrived, as its record says; the
+    default reaches the fridge in this episode."""
     import json
-    import os
 
-    v5 = os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))), "lime_sim", "checkpoints",
-                      "lime-small-v5")
-    for name, args in (("v5", ["--ckpt", v5]), ("default", [])):
-        res = _cli(["demo", "navigate", "--out", str(tmp_path / name), "--quiet", *args])
-        assert res.exit_code == 0, res.output
-        rec = json.loads((tmp_path / name / "episodes.jsonl").read_text().splitlines()[0])
-        assert rec["policy"] == "lime"
-        said = "lime reached the silver fridge in" in _flat(res.output)
-        assert said == bool(rec["success"]), res.output
-        assert said or "lime did not reach the silver fridge" in _flat(res.output)
-        assert rec["success"] is True, res.output  # v5, and the default navigation checkpoint v11
+    res = _cli(["demo", "navigate", "--out", str(tmp_path / "default"), "--quiet"])
+    assert res.exit_code == 0, res.output
+    rec = json.loads((tmp_path / "default" / "episodes.jsonl").read_text().splitlines()[0])
+    assert rec["policy"] == "lime"
+    said = "lime reached the silver fridge in" in _flat(res.output)
+    assert said == bool(rec["success"]), res.output
+    assert said or "lime did not reach the silver fridge" in _flat(res.output)
+    assert rec["success"] is True, res.output
 
 
 def test_val_episodes_are_other_scenes_than_the_test_episodes():

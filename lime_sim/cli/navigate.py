@@ -18,11 +18,19 @@ SMALL_CAMERA = {"width": 320, "height": 180, "f": 150.0, "preview_width": 160}
 
 
 ROBOT_HELP = "Embodiment: legged_arm (default), fetch (mani-skill's wheeled Fetch) or free_camera."
+STRATEGY_HELP = "Sample selection strategy (navigation's default: explore_then_mean, measured best for navigation on val)."
+STOP_HELP = ("How an episode ends: own (the robot's own stop: LIME's pointer and its own depth say it has arrived; "
+             "the oracle's privileged stop at its goal) or judge (the judge's first success ends it: the old rule, for "
+             "comparison).")
 
 
-#: the checkpoint `demo navigate` runs LIME with unless --ckpt says otherwise: the navigation checkpoint (chosen on
-#: val navigation episodes; the benchmark default lime-small stays v7)
-NAV_CHECKPOINT = "lime-small-v11"
+def _check_stop(stop: str) -> str:
+    from lime_sim.tasks.navigation import NAV_STOPS
+
+    if stop not in NAV_STOPS:
+        raise typer.BadParameter(f"{stop!r}: " + " or ".join(NAV_STOPS) + did_you_mean(stop, list(NAV_STOPS)),
+                                 param_hint="--stop")
+    return stop
 
 
 def _check_policies(names: list[str], hint: str = "--policy") -> list[str]:
@@ -118,9 +126,9 @@ def _echo_paths(run_dir: str) -> None:
 
 
 def navigate_one(scene: str, target: str, seed: int = 0, scene_seed: int = 0, policy: str = "oracle", ckpt: str | None = None,
-                 strategy: str = "mean", steps: int = 12, samples: int = 5, start: str | None = None, out: str | None = None,
+                 strategy: str | None = None, steps: int = 12, samples: int = 5, start: str | None = None, out: str | None = None,
                  quiet: bool = False, renderer: str = "auto", camera: dict | None = None, backend: str = "pybullet",
-                 robot: str = "legged_arm") -> str:
+                 robot: str = "legged_arm", stop: str = "own") -> str:
     """One navigation episode with pictures (GIF, top-down map, frames); returns the run folder.
 
     Bad input (unknown scene or target, a malformed ``start``) raises :class:`typer.BadParameter`.
@@ -128,9 +136,10 @@ def navigate_one(scene: str, target: str, seed: int = 0, scene_seed: int = 0, po
     import numpy as np
 
     from lime_sim.tasks.config import Component
-    from lime_sim.tasks.navigation import draw_episode, nav_episode_config
+    from lime_sim.tasks.navigation import NAV_STRATEGY, draw_episode, nav_episode_config
     from lime_sim.tasks.runs import RunConfig, run
 
+    strategy = strategy or NAV_STRATEGY
     st = _parse_start(start)
     sc = _load_scene(scene, scene_seed)
     _check_start(sc, st)
@@ -144,12 +153,22 @@ def navigate_one(scene: str, target: str, seed: int = 0, scene_seed: int = 0, po
     if d is None:
         raise typer.BadParameter(f"scene {scene!r} has no robot spawn; give --start x,y,yaw", param_hint="--start")
     cfg = nav_episode_config(scene, scene_seed, d, policy, _policy_params(policy, ckpt), strategy, samples, steps, seed=seed,
-                             renderer=renderer, camera=camera, backend=backend, embodiment=robot)
+                             renderer=renderer, camera=camera, backend=backend, embodiment=robot, stop=stop)
     cfg = cfg.model_copy(update={"recorders": [*cfg.recorders, Component(name="frames", params={"depth": True})]})
     if not quiet:
         typer.echo(f"navigate ({robot}) to {d['target']!r}: shortest walk {d['shortest_path_m']:.2f} m"
-                   f"{' (another room)' if d['other_room'] else ''}, approach threshold {d['threshold']:.2f} m")
+                   f"{' (another room)' if d['other_room'] else ''}, approach threshold {d['threshold']:.2f} m; "
+                   f"{policy}{_ckpt_note(policy, ckpt)}, strategy {strategy}, stop {stop}")
     return run(RunConfig(task="navigate", seed=seed, episodes=1, episode=cfg), out=out, quiet=quiet)
+
+
+def _ckpt_note(policy: str, ckpt: str | None) -> str:
+    """" (checkpoint …)" for LIME: the given one or the shipped default."""
+    if policy != "lime":
+        return ""
+    from lime_sim.policy.lime import DEFAULT_CHECKPOINT
+
+    return f" (checkpoint {ckpt or DEFAULT_CHECKPOINT})"
 
 
 def register(app: typer.Typer) -> None:
@@ -159,8 +178,9 @@ def register(app: typer.Typer) -> None:
         target: str = typer.Option(None, help="Object to go to (one episode)."),
         episodes: int = typer.Option(0, min=0, help="N episodes on generated held-out scenes (a table) instead of one."),
         policy: str = typer.Option("oracle", help="Policy, or comma-separated policies for a table: lime,random,explorer,oracle."),
-        ckpt: str = typer.Option(None, help="LIME checkpoint directory (default: the shipped one)."),
-        strategy: str = typer.Option("mean", help="Sample selection strategy."),
+        ckpt: str = typer.Option(None, help="LIME checkpoint directory (default: the shipped one, lime_sim/checkpoints/lime-small)."),
+        strategy: str = typer.Option("explore_then_mean", help=STRATEGY_HELP),
+        stop: str = typer.Option("own", help=STOP_HELP),
         steps: int = typer.Option(12, min=1, help="Step limit."),
         samples: int = typer.Option(5, min=1, help="Policy samples per step."),
         seed: int = typer.Option(0, help="Run seed."),
@@ -183,7 +203,8 @@ def register(app: typer.Typer) -> None:
                                               "table's own options are used, only --workers, --ray and --quiet apply."),
         quiet: bool = typer.Option(False, "--quiet", help="No progress bars."),
     ) -> None:
-        """Mid-distance navigation: repeat "go to the <target>" until the target-approaching judge succeeds."""
+        """Mid-distance navigation: repeat "go to the <target>" until the robot stops itself (a success when the
+        target-approaching judge accepts the frame it stopped in)."""
         from lime_sim.tasks.runs import run
 
         cam = SMALL_CAMERA if small else None
@@ -210,15 +231,19 @@ def register(app: typer.Typer) -> None:
         # validate everything up front: a usage error, not a traceback or an episode error minutes later
         policies = _check_policies(_split(policy))
         check_strategy(strategy)
+        _check_stop(stop)
         _check_robots([robot])
         from lime_sim.tasks.navigation import NAV_SPLITS
 
         if split not in NAV_SPLITS:
             raise typer.BadParameter(f"{split!r}: navigation tables run on the test, val or train split", param_hint="--split")
         if episodes > 0:
+            if not quiet:
+                typer.echo(f"navigation table: {', '.join(p + _ckpt_note(p, ckpt) for p in policies)}; strategy {strategy}, "
+                           f"stop {stop}")
             try:
                 d = navigate_table(episodes, policies, seed, ckpt, strategy, steps, samples, preset, out, workers, ray, quiet,
-                                   renderer, cam, backend, robot, split=split, split_offset=split_offset)
+                                   renderer, cam, backend, robot, split=split, split_offset=split_offset, stop=stop)
             except FileExistsError as e:
                 fail(str(e))
             typer.echo(open(os.path.join(d, "navigation.md")).read())  # noqa: SIM115
@@ -231,7 +256,7 @@ def register(app: typer.Typer) -> None:
                                      param_hint="--policy")
         try:
             d = navigate_one(scene, target, seed, scene_seed, policies[0], ckpt, strategy, steps, samples, start, out, quiet,
-                             renderer, cam, backend, robot)
+                             renderer, cam, backend, robot, stop)
         except FileExistsError as e:
             fail(str(e))
         _echo_paths(d)
@@ -257,6 +282,7 @@ def register(app: typer.Typer) -> None:
         backend: str = typer.Option("pybullet", help=BACKEND_HELP, callback=backend_option),
         out: str = typer.Option(None, help="Output folder (default a fresh runs/team-<task>-<time>-<id>); a finished one is "
                                            "not overwritten."),
+        quiet: bool = typer.Option(False, "--quiet", help="Print only where the results are (no summary, no coverage lines)."),
     ) -> None:
         """Several robots in one scene, each with its own loop; planners avoid the others and their reserved paths.
 
@@ -292,6 +318,8 @@ def register(app: typer.Typer) -> None:
                     rows = coverage_study(tuple(ns), d, scene, scene_seed, target, policy, pp, rounds, (seed,), renderer=renderer,
                                           camera=cam, backend=backend, embodiments=embodiments)
                     for n, runs in rows.items():
+                        if quiet:
+                            break
                         c = runs[0]["curve"]
                         typer.echo(f"{n} robot(s): " + ", ".join(f"r{p['round']}/{p['views']}v {p.get('coverage@2cm', 0):.3f}"
                                                                  for p in c))
@@ -315,8 +343,12 @@ def register(app: typer.Typer) -> None:
             fail(str(e))
         except ValueError as e:  # no free stance for a robot, a target the robots cannot approach, ...
             fail(str(e))
+        if not quiet:
+            typer.echo(f"team {task}: {ns[0]} × {policy}{_ckpt_note(policy, ckpt)}"
+                       + (", strategy explore_then_mean, stop own" if task == "navigate" else ""))
         res = run_team(tc.model_copy(update={"out_dir": d}))
-        typer.echo(json.dumps(res["team"], indent=1))
+        if not quiet:
+            typer.echo(json.dumps(res["team"], indent=1))
         typer.echo(f"   folder: {d} (report.md, config.yaml, team.json, team_topdown.png)")
         if res["team"]["status"] != "ok":
             raise typer.Exit(1)
@@ -324,8 +356,9 @@ def register(app: typer.Typer) -> None:
     @demo_app.command("navigate")
     def demo_navigate(
         policy: str = typer.Option("lime", help="Policy (the shipped LIME checkpoint by default)."),
-        ckpt: str = typer.Option(None, "--ckpt", help="LIME checkpoint directory (default: the navigation checkpoint "
-                                 "lime_sim/checkpoints/lime-small-v11, when it is there; else the shipped default)."),
+        ckpt: str = typer.Option(None, "--ckpt", help="LIME checkpoint directory (default: the shipped one, "
+                                 "lime_sim/checkpoints/lime-small)."),
+        stop: str = typer.Option("own", help=STOP_HELP),
         robot: str = typer.Option("legged_arm", help=ROBOT_HELP),
         backend: str = typer.Option("pybullet", help=BACKEND_HELP, callback=backend_option),
         out: str = typer.Option(None, help="Run folder."),
@@ -333,17 +366,14 @@ def register(app: typer.Typer) -> None:
     ) -> None:
         """Navigation demo: from the living room of two_rooms to the silver fridge in the kitchen."""
         import time
-        from pathlib import Path
 
-        import lime_sim
         from lime_sim.policy import MissingCheckpointError
+        from lime_sim.tasks.navigation import nav_success
 
         _check_policies([policy])
         _check_robots([robot])
+        _check_stop(stop)
         t0 = time.time()
-        nav_ckpt = Path(lime_sim.__file__).parent / "checkpoints" / NAV_CHECKPOINT
-        if policy == "lime" and ckpt is None and (nav_ckpt / "config.json").is_file():
-            ckpt = str(nav_ckpt)  # navigation is what the navigation checkpoint was trained and chosen for (on val)
         if policy == "lime":  # fail fast, before any episode, when the shipped checkpoint is not there yet
             try:
                 from lime_sim.policy import make_policy
@@ -355,7 +385,7 @@ def register(app: typer.Typer) -> None:
                 fail(f"--ckpt {ckpt}: {e}")
         try:
             d = navigate_one("two_rooms", "silver fridge", policy=policy, ckpt=ckpt, steps=10, out=out, quiet=quiet,
-                             camera=SMALL_CAMERA, backend=backend, robot=robot)
+                             camera=SMALL_CAMERA, backend=backend, robot=robot, stop=stop)
         except FileExistsError as e:
             fail(str(e))
         _echo_paths(d)
@@ -366,11 +396,14 @@ def register(app: typer.Typer) -> None:
 
         rec = read_episodes(os.path.join(d, "episodes.jsonl"))[0]
         walked = (rec.get("metrics") or {}).get("base_path_m")
-        if rec.get("success"):
-            typer.echo(f"{policy} reached the silver fridge in {rec['success_step']} steps"
+        how = "stopped itself" if stop == "own" else "the judge stopped it"
+        if nav_success(rec):
+            typer.echo(f"{policy} reached the silver fridge in {rec['steps']} steps and {how} there"
                        + (f", walking {walked:.1f} m" if walked is not None else ""))
         else:
-            typer.echo(f"{policy} did not reach the silver fridge in {rec['steps']} steps (stopped by {rec.get('stopped_by')})")
+            near = f"; it was within reach at step {rec['success_step']}" if rec.get("success") else ""
+            typer.echo(f"{policy} did not reach the silver fridge in {rec['steps']} steps (ended by {rec.get('stopped_by')}"
+                       f"{near})")
         typer.echo(f"demo finished in {time.time() - t0:.0f} s")
 
 

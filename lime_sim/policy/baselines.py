@@ -213,6 +213,11 @@ class OraclePolicy:
       standoff distance (not farther than it is now), at its current height, and looks at the point.
 
     Sample 0 is exact; the others are jittered by the config's noise (and azimuth spread).
+
+    Its privileged stop: with ``"stop_at_goal": {"m": metres, "deg": degrees}`` in the target (navigation's
+    own-stop episodes put it there) and a ``"T_world_goal"``, ``Proposal.stop`` is True when the camera is within
+    that distance and rotation of the goal. Navigation's goal is the verified stand-off from which the judge's
+    own test (with margins) finds the target, so "at the goal" means "within the threshold and recognisable".
     """
 
     name = "oracle"
@@ -262,7 +267,19 @@ class OraclePolicy:
             if i > 0:
                 G = _jitter(G, rng, c.translation_noise_m, np.deg2rad(c.rotation_noise_deg))
             goals.append(inv(T_wc) @ G)
-        return _timed(t0, np.stack(goals))
+        return _timed(t0, np.stack(goals), stop=self.at_goal(T_wc, tgt))
+
+    @staticmethod
+    def at_goal(T_world_cam: np.ndarray, tgt: dict) -> bool:
+        """The privileged stop: ``tgt["stop_at_goal"]`` asked for and the camera within its tolerance of the goal."""
+        tol = tgt.get("stop_at_goal")
+        if not isinstance(tol, dict) or "T_world_goal" not in tgt:
+            return False
+        G = np.asarray(tgt["T_world_goal"], dtype=np.float64)
+        d = float(np.linalg.norm(G[:3, 3] - T_world_cam[:3, 3]))
+        c = (np.trace(G[:3, :3].T @ T_world_cam[:3, :3]) - 1.0) / 2.0
+        ang = float(np.degrees(np.arccos(np.clip(c, -1.0, 1.0))))
+        return d <= float(tol.get("m", 0.15)) and ang <= float(tol.get("deg", 10.0))
 
 
 def _jitter(T: np.ndarray, rng: np.random.Generator, sigma_t: float, sigma_r: float) -> np.ndarray:

@@ -9,14 +9,20 @@ Randomizations
     among the scene's objects whose shortest walk from the spawn is ``min_m``–``max_m`` (other rooms
     preferred); the phrasing order; the camera focal length.
 Success Conditions
-    The benchmark's target-approaching criterion (judge ``benchmark``, :mod:`.benchmark.judges`):
-    stage 1, camera centre to target AABB below the size-adaptive threshold; stage 2, the target is
-    recognisable. The episode stops at the first success (or the budget / step limit).
+    The robot stops itself (stop rule ``nav_own``, :mod:`.nav_stop`: from its own view and its policy's
+    outputs, never from ground truth) and the frame it stopped in passes the benchmark's target-approaching
+    criterion (judge ``benchmark``, :mod:`.benchmark.judges`): stage 1, camera centre to target AABB below
+    the size-adaptive threshold; stage 2, the target is recognisable. The judge only scores; an episode
+    ends at the robot's own stop, the budget or the step limit (an episode that never stops fails).
+    ``stop="judge"`` (``--stop judge``) keeps the old rule for comparison: the judge ends the episode at
+    its first success.
 Metrics
-    SR, SPL (Anderson et al. 2018: S · l / max(p, l), with l the shortest walk on the occupancy grid
-    from the start to the nearest base position from which the camera can be within the threshold,
-    for the robot's clearance, and p the base path walked), path length, steps, planning time,
-    collisions (must be 0) and minimum clearance (camera to the scene; base footprint to the grid).
+    SR (own stop, :func:`nav_success`), "SR ever within" (the judge succeeded at some step before the
+    episode ended: the old SR, the record's ``success``), SPL on the own-stop SR (Anderson et al. 2018:
+    S · l / max(p, l), with l the shortest walk on the occupancy grid from the start to the nearest base
+    position from which the camera can be within the threshold, for the robot's clearance, and p the
+    base path walked until the stop), path length, steps, planning time, collisions (must be 0) and
+    minimum clearance (camera to the scene; base footprint to the grid).
 
 Planning (:func:`nav_planning`): the base plans on the conservative occupancy grid (every cell a
 part between the floor and 1.2 m touches), its paths are re-checked against the scene's exact floor
@@ -47,7 +53,9 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from lime_sim.embodiment.base import BodySpec, body_of
+from lime_sim.tasks import nav_stop  # noqa: F401  (registers the "nav_own" stop rule wherever navigation is known)
 from lime_sim.tasks.components import METRICS, EpisodeContext
+from lime_sim.tasks.nav_stop import OWN_STOP_REASONS
 from lime_sim.tasks.records import StepRecord
 
 if TYPE_CHECKING:
@@ -58,6 +66,16 @@ NAV_STEPS = 12
 NAV_SPLITS = ("test", "val", "train")  # test: the reported tables; val: choosing strategies and checkpoints;
 # train: the policy's own rollouts that `mine --rollouts` turns into training pairs (DAgger); never reported
 P10_P90 = (0.2, 2.0)  # target-size percentiles of the adaptive threshold (the benchmark generator's defaults)
+#: navigation's default selection strategy (measured best for navigation on val: LIME's samples leading away from
+#: visited places until its pointer sees the target, then their mean; :mod:`lime_sim.selection.explore`)
+NAV_STRATEGY = "explore_then_mean"
+#: how an episode ends: "own" (the robot's own stop, :mod:`.nav_stop`; the reported rule) or "judge" (the judge's
+#: first success ends it: the old rule, for comparison)
+NAV_STOPS = ("own", "judge")
+#: stop reasons that count as a stop for the SR: the robot's own, and the judge's under ``stop="judge"``
+STOP_REASONS = (*OWN_STOP_REASONS, "success")
+#: the oracle's privileged stop (``extras["target"]["stop_at_goal"]``): within this of its verified stand-off
+ORACLE_STOP = {"m": 0.15, "deg": 10.0}
 
 
 def nav_planning():
@@ -210,22 +228,27 @@ def _grid_of(ctx: EpisodeContext):
 @METRICS.register("navigation")
 @dataclass
 class NavigationMetric:
-    """SPL, path walked until success, planning time, minimum base-footprint clearance.
+    """SPL, path walked until the episode ended, the judge's verdict on its last frame, planning time, minimum
+    base-footprint clearance.
 
-    ``shortest_path_m`` comes from the episode's config (computed once, when the episode is drawn).
+    ``final_success``: the judge's verdict (budget-eligible) on the last frame, the one the robot stopped in;
+    ``spl`` is S · l / max(p, l) with S that verdict and p the whole base path walked. The SR and SPL of a table
+    count them only for episodes that ended by a stop (:func:`nav_success`, :func:`nav_spl`): an episode that ran
+    out of steps on a good frame never said it had arrived. ``shortest_path_m`` comes from the episode's config
+    (computed once, when the episode is drawn).
     """
 
     shortest_path_m: float = 0.0
     footprint: tuple[float, float] = (1.2, 0.62)  # the legged robot's (navigation passes the episode robot's)
     camera_path: bool = False  # p is the camera's path (a free camera has no base)
     path_m: float = 0.0
-    success: bool = False
+    final_success: bool = False
     plan_time: float = 0.0
     min_base: float = float("inf")
 
     def reset(self, ctx: EpisodeContext) -> None:
         self.path_m = 0.0
-        self.success = False
+        self.final_success = False
         self.plan_time = 0.0
         self.min_base = float("inf")
         if ctx.start_base is not None and body_of(ctx.robot).has("base"):
@@ -236,26 +259,38 @@ class NavigationMetric:
 
         for a in step.attempts:
             self.plan_time += float(a.get("plan", {}).get("plan_ms", 0.0))
+        self.final_success = bool(step.success)  # the verdict on the newest frame (the last one: where it stopped)
         if self.camera_path or not body_of(ctx.robot).has("base"):  # a free camera: its own path, no base clearance
-            if not self.success:
-                self.path_m += float(step.camera_path_m)
-            self.success = self.success or step.success
+            self.path_m += float(step.camera_path_m)
             return
         bp = np.asarray(step.base_path)
         if len(bp) > 1:
-            if not self.success:
-                self.path_m += float(np.linalg.norm(np.diff(bp[:, :2], axis=0), axis=1).sum())
+            self.path_m += float(np.linalg.norm(np.diff(bp[:, :2], axis=0), axis=1).sum())
             occ = _grid_of(ctx)
             L, W = ctx.robot.footprint
             for x, y, yaw in densify_se2(bp, 0.1, 0.2):
                 self.min_base = min(self.min_base, footprint_clearance(occ, x, y, yaw, L, W))
-        self.success = self.success or step.success
 
     def value(self) -> dict:
-        p, ell = self.path_m, self.shortest_path_m
-        spl = float(ell / max(p, ell)) if self.success and ell > 0 else (1.0 if self.success else 0.0)
-        return {"spl": spl, "shortest_path_m": ell, "nav_path_m": p, "planning_total_ms": self.plan_time,
+        p, ell, ok = self.path_m, self.shortest_path_m, self.final_success
+        spl = float(ell / max(p, ell)) if ok and ell > 0 else (1.0 if ok else 0.0)
+        return {"spl": spl, "final_success": ok, "shortest_path_m": ell, "nav_path_m": p, "planning_total_ms": self.plan_time,
                 "min_base_clearance_m": self.min_base if np.isfinite(self.min_base) else None}
+
+
+def nav_success(record: dict) -> bool:
+    """The navigation SR of one episode record: it ended by a stop (:data:`STOP_REASONS`: the robot's own; the
+    judge's only under ``stop="judge"``) and the judge accepts the frame it stopped in. Records written before the
+    own stop (no ``final_success``) count their judge stop."""
+    if record.get("status") != "ok" or record.get("stopped_by") not in STOP_REASONS:
+        return False
+    m = record.get("metrics") or {}
+    return bool(m["final_success"]) if "final_success" in m else bool(record.get("success"))
+
+
+def nav_spl(record: dict) -> float:
+    """SPL on the own-stop success (0 for an episode that did not stop where the judge accepts)."""
+    return float((record.get("metrics") or {}).get("spl") or 0.0) if nav_success(record) else 0.0
 
 
 # ------------------------------------------------------------------------------------ episodes
@@ -498,13 +533,15 @@ def draw_episode(scene, rng: np.random.Generator, min_m: float = 3.0, max_m: flo
 
 
 def nav_episode_config(scene: str, scene_seed: int, drawn: dict, policy: str = "oracle", policy_params: dict | None = None,
-                       strategy: str = "mean", samples: int = 5, steps: int = NAV_STEPS, budget: float = NAV_BUDGET,
+                       strategy: str = NAV_STRATEGY, samples: int = 5, steps: int = NAV_STEPS, budget: float = NAV_BUDGET,
                        seed: int = 0, episode_id: int = 0, phrasings: list[str] | None = None, renderer: str = "auto",
                        camera: dict | None = None, pictures: bool = True, gif: bool = True, backend: str = "pybullet",
-                       embodiment: str | None = None):
+                       embodiment: str | None = None, stop: str = "own"):
     """The EpisodeConfig of one navigation episode (the loop configured for navigation).
 
     ``embodiment``: default the one ``drawn`` was drawn for (its shortest walk and oracle goal are that body's).
+    ``stop``: ``own`` (the robot's own stop, ``nav_own``; the oracle's privileged stop at its verified stand-off,
+    ``extras["target"]["stop_at_goal"]``) or ``judge`` (the judge's first success ends the episode: the old rule).
     """
     from lime_sim.tasks.config import Component, EpisodeConfig, StopConfig, StrategyConfig
 
@@ -514,6 +551,9 @@ def nav_episode_config(scene: str, scene_seed: int, drawn: dict, policy: str = "
         raise ValueError(f"the episode was drawn for {drawn_for!r} (its shortest walk and oracle goal), not {embodiment!r}: "
                          f"draw it with draw_episode(..., embodiment={embodiment!r})")
     body = nav_body(embodiment)
+    if stop not in NAV_STOPS:
+        raise ValueError(f"navigation stops by {' or '.join(map(repr, NAV_STOPS))}, not {stop!r}")
+    own = stop == "own"
 
     rng = np.random.default_rng([seed, episode_id, scene_seed, 404])
     texts = phrasings or nav_phrasings(drawn["target"], rng)
@@ -527,13 +567,14 @@ def nav_episode_config(scene: str, scene_seed: int, drawn: dict, policy: str = "
         task="navigate", run_seed=seed, episode_id=episode_id, scene=scene, scene_seed=scene_seed, embodiment=embodiment,
         start=drawn["start"], renderer=renderer, backend=backend, policy=Component(name=policy, params=policy_params or {}), n_samples=samples,
         intent=Component(name="cycle", params={"texts": texts}), target=drawn["target"], target_standoff_m=0.8,
-        extras={"target": {"T_world_goal": drawn["T_world_goal"]}},
+        extras={"target": {"T_world_goal": drawn["T_world_goal"], **({"stop_at_goal": dict(ORACLE_STOP)} if own else {})}},
         judge=Component(name="benchmark", params={"family": "target_approaching", "threshold": drawn["threshold"],
                                                   "max_side": drawn["max_side"], "p10": P10_P90[0], "p90": P10_P90[1]}),
         metrics=[Component(name="path"), Component(name="planning"), Component(name="clearance"),
                  Component(name="navigation", params={"shortest_path_m": drawn["shortest_path_m"], "footprint": list(body.footprint),
                                                       "camera_path": body.camera_path})],
-        stop=StopConfig(max_steps=steps, budget=budget, stop_on_success=True, honour_policy_stop=True),
+        stop=(StopConfig(name="nav_own", max_steps=steps, budget=budget, stop_on_success=False, honour_policy_stop=True) if own
+              else StopConfig(max_steps=steps, budget=budget, stop_on_success=True, honour_policy_stop=True)),
         strategy=StrategyConfig(name=strategy, feasibility=True, max_attempts=3),
         # iteration-limited planning on the conservative grid, exact re-check (nav_planning's docstring)
         planning=nav_planning(),
@@ -574,9 +615,10 @@ _DRAWN: dict[tuple, list[tuple[int, dict]]] = {}
 
 
 def nav_run_config(n: int = 10, seed: int = 0, policy: str = "oracle", policy_params: dict | None = None,
-                   strategy: str = "mean", samples: int = 5, steps: int = NAV_STEPS, preset: str = "apartment",
+                   strategy: str = NAV_STRATEGY, samples: int = 5, steps: int = NAV_STEPS, preset: str = "apartment",
                    renderer: str = "auto", camera: dict | None = None, pictures: bool = True, gif: bool = False,
-                   backend: str = "pybullet", embodiment: str = "legged_arm", split: str = "test", split_offset: int = 0):
+                   backend: str = "pybullet", embodiment: str = "legged_arm", split: str = "test", split_offset: int = 0,
+                   stop: str = "own"):
     """A RunConfig of ``n`` navigation episodes on held-out generated apartments (one per scene).
 
     ``split``: ``test`` (the reported tables), ``val`` (where strategies and checkpoints are chosen) or ``train``
@@ -588,7 +630,7 @@ def nav_run_config(n: int = 10, seed: int = 0, policy: str = "oracle", policy_pa
         raise ValueError(f"navigation episodes come from the {', '.join(NAV_SPLITS)} split, not {split!r}")
     eps = heldout_episodes(n, seed, preset, embodiment=embodiment, split=split, offset=split_offset)
     cfgs = [nav_episode_config(preset, s, d, policy, policy_params, strategy, samples, steps, seed=seed, episode_id=i,
-                               renderer=renderer, camera=camera, pictures=pictures, gif=gif, backend=backend)
+                               renderer=renderer, camera=camera, pictures=pictures, gif=gif, backend=backend, stop=stop)
             for i, (s, d) in enumerate(eps)]
     base = cfgs[0]
     overrides = [c.model_dump(mode="json", include={"scene_seed", "start", "intent", "target", "extras", "judge", "metrics"})
@@ -597,14 +639,18 @@ def nav_run_config(n: int = 10, seed: int = 0, policy: str = "oracle", policy_pa
 
 
 def nav_table(records: list[dict]) -> dict:
-    """SR, SPL, path length, steps, planning time, collisions and minimum clearances over finished episodes."""
+    """SR (own stop, :func:`nav_success`), SR ever within (the judge succeeded at some step: the record's
+    ``success``), SPL on the own-stop SR, how often the robot stopped itself, path length, steps, planning time,
+    collisions and minimum clearances over finished episodes."""
     ok = [r for r in records if r["status"] == "ok"]
     if not ok:
         return {"episodes": len(records), "errors": len(records)}
     m = lambda k: [r["metrics"].get(k) for r in ok]  # noqa: E731
     return {
         "episodes": len(records), "errors": len(records) - len(ok),
-        "SR": float(np.mean([r["success"] for r in ok])), "SPL": float(np.mean(m("spl"))),
+        "SR": float(np.mean([nav_success(r) for r in ok])), "SR_ever_within": float(np.mean([bool(r["success"]) for r in ok])),
+        "SPL": float(np.mean([nav_spl(r) for r in ok])),
+        "stopped": float(np.mean([r.get("stopped_by") in STOP_REASONS for r in ok])),
         "mean_path_m": float(np.mean(m("base_path_m"))), "mean_shortest_m": float(np.mean(m("shortest_path_m"))),
         "mean_steps": float(np.mean([r["steps"] for r in ok])),
         "mean_planning_s": float(np.mean(m("planning_total_ms")) / 1e3),
@@ -615,17 +661,21 @@ def nav_table(records: list[dict]) -> dict:
 
 
 def nav_table_markdown(rows: dict[str, dict]) -> str:
-    """One row per policy."""
-    head = ("| policy | episodes | SR | SPL | path (m) | shortest (m) | steps | planning (s/ep) | collisions | "
-            "min camera clearance (m) | min base clearance (m) |\n|---|---|---|---|---|---|---|---|---|---|---|\n")
+    """One row per policy: SR (own stop), SR ever within, SPL (on the own-stop SR), stopped (how often the robot
+    stopped itself), path, shortest walk, steps, planning, collisions, clearances."""
+    head = ("| policy | episodes | SR | SR ever within | SPL | stopped | path (m) | shortest (m) | steps | planning (s/ep) | "
+            "collisions | min camera clearance (m) | min base clearance (m) |\n"
+            "|---|---|---|---|---|---|---|---|---|---|---|---|---|\n")
     f = lambda v: "–" if v is None else f"{v:.2f}"  # noqa: E731
-    body = "".join(f"| {p} | {t['episodes']} | {f(t.get('SR'))} | {f(t.get('SPL'))} | {f(t.get('mean_path_m'))} | "
+    body = "".join(f"| {p} | {t['episodes']} | {f(t.get('SR'))} | {f(t.get('SR_ever_within'))} | {f(t.get('SPL'))} | "
+                   f"{f(t.get('stopped'))} | {f(t.get('mean_path_m'))} | "
                    f"{f(t.get('mean_shortest_m'))} | {f(t.get('mean_steps'))} | {f(t.get('mean_planning_s'))} | "
                    f"{t.get('collisions', '–')} | {f(t.get('min_camera_clearance_m'))} | {f(t.get('min_base_clearance_m'))} |\n"
                    for p, t in rows.items())
     return head + body
 
 
-__all__ = ["GeodesicField", "NavigationMetric", "ViewCheck", "draw_episode", "footprint_clearance", "geodesic_from",
-           "heldout_episodes", "nav_body", "nav_episode_config", "nav_occupancy", "nav_planning", "nav_run_config", "nav_table",
-           "nav_table_markdown", "oracle_standoff", "shortest_path_to_target"]
+__all__ = ["NAV_STOPS", "NAV_STRATEGY", "ORACLE_STOP", "STOP_REASONS", "GeodesicField", "NavigationMetric", "ViewCheck",
+           "draw_episode", "footprint_clearance", "geodesic_from", "heldout_episodes", "nav_body", "nav_episode_config",
+           "nav_occupancy", "nav_planning", "nav_run_config", "nav_spl", "nav_success", "nav_table", "nav_table_markdown",
+           "oracle_standoff", "shortest_path_to_target"]

@@ -1,0 +1,176 @@
+"""The robot's own stop in navigation: it decides from its own view and its policy's outputs that it has arrived.
+
+Object-navigation benchmarks count a success only when the agent itself stops within the success distance. Here
+the stop rule ``nav_own`` (registered in :data:`~lime_sim.tasks.components.STOP_RULES`) looks, after every
+step, at the view the step ended in, as the robot would before its next step: it renders the robot's own camera,
+asks the episode's policy about that view with the next step's phrasing (with its own generator, so the
+trajectory up to a stop is the one the episode would have taken without the rule), and stops when
+
+* the policy says it has arrived (``Proposal.stop``: only the privileged oracle sets it, from its goal), or
+* :class:`ArrivalRule` holds on the proposal and the robot's own depth image: the policy's target pointer
+  (``Proposal.info["pointer"]``: ``not_in_view`` and where the target is, ``(u, v)`` in [−1, 1] over the
+  image, x right, y down) says the named object is in view, and the median depth of a small window at the
+  pointed pixel, the robot's own estimate of how far the object is, is below ``max_depth_m``.
+
+What it reads: the rendered RGB and depth of the robot's own camera (the policy gets the observation the loop
+would give it, whatever that policy reads), the proposal (samples, pointer, stop flag) and the intent text.
+Never a target box, pose or segmentation, and never the judge: the judge only scores the frame the robot
+stopped in. A policy without a pointer and without a stop flag (``random``, ``explorer``) therefore never stops
+itself; its episodes end at the step limit or the budget.
+
+The thresholds (:data:`OWN_STOP`, with their val numbers) were chosen on val navigation episodes only
+(``--split val --split-offset 600 --seed 7``), never on the test episodes. Because the rule draws from its own
+generator, an own-stop episode is exactly the prefix, up to the first step the rule fires, of the same episode run
+without it: one val run to the step limit, with the rule's signals logged per step, scores every threshold.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from lime_sim.tasks.components import INTENTS, STOP_RULES, EpisodeContext, build, common_stop
+from lime_sim.tasks.records import StepRecord
+
+#: stop reasons that are the robot's own decision (the rule's, or the policy's ``Proposal.stop`` on a step)
+OWN_STOP_REASONS = ("own_stop", "policy_stop")
+
+
+@dataclass(frozen=True)
+class ArrivalRule:
+    """"Arrived" from a proposal and the robot's own depth image (no ground truth).
+
+    ``max_not_in_view``: the pointer's not-in-view probability must be below this; ``max_depth_m``: the median
+    depth of the window at the pointed pixel must be at most this; ``window``: the window's half-size as a
+    fraction of the image width (at least one pixel); ``edge``: the pointer must lie within ``|u|, |v| ≤ edge``
+    (an object at the image border is cut off, and a pointer sliding to the bottom border reads the floor in front
+    of the robot); ``max_move_m``: when set, the median translation of the proposed samples must also be at most
+    this (the policy wants to go no further). A depth pixel without a return (0, non-finite) does not count; a
+    window without any return counts as far.
+    """
+
+    max_not_in_view: float = 0.5
+    max_depth_m: float = 1.1
+    window: float = 0.03
+    edge: float = 0.8
+    max_move_m: float | None = None
+
+    def __post_init__(self) -> None:
+        if not 0.0 <= self.max_not_in_view <= 1.0:
+            raise ValueError(f"ArrivalRule.max_not_in_view must be in [0, 1], got {self.max_not_in_view}")
+        if not (np.isfinite(self.max_depth_m) and self.max_depth_m > 0):
+            raise ValueError(f"ArrivalRule.max_depth_m must be > 0, got {self.max_depth_m}")
+        if not 0.0 <= self.window <= 0.5:
+            raise ValueError(f"ArrivalRule.window must be in [0, 0.5], got {self.window}")
+        if not 0.0 < self.edge <= 1.0:
+            raise ValueError(f"ArrivalRule.edge must be in (0, 1], got {self.edge}")
+        if self.max_move_m is not None and not self.max_move_m >= 0:
+            raise ValueError(f"ArrivalRule.max_move_m must be ≥ 0, got {self.max_move_m}")
+
+    def signals(self, depth: np.ndarray, proposal: Any) -> dict:
+        """What the rule reads: the pointer, the pointed depth (m; inf without a return) and the samples' median
+        translation (m). Empty pointer fields when the proposal has no pointer."""
+        T = np.asarray(proposal.T_cam_target, dtype=np.float64)
+        out: dict[str, Any] = {"move_m": float(np.median(np.linalg.norm(T[:, :3, 3], axis=1)))}
+        info = getattr(proposal, "info", None) or {}
+        ptr = info.get("pointer") if isinstance(info, dict) else None
+        if not (isinstance(ptr, dict) and {"not_in_view", "u", "v"} <= set(ptr)):
+            return out
+        p, u, v = (float(ptr[k]) for k in ("not_in_view", "u", "v"))
+        out.update(not_in_view=p, u=u, v=v, depth_m=pointed_depth(depth, u, v, self.window))
+        return out
+
+    def arrived(self, sig: dict) -> bool:
+        """Whether ``signals`` say the robot has arrived."""
+        if "not_in_view" not in sig or not np.isfinite(sig["not_in_view"]):
+            return False
+        if sig["not_in_view"] >= self.max_not_in_view or not sig["depth_m"] <= self.max_depth_m:
+            return False
+        if not (abs(sig["u"]) <= self.edge and abs(sig["v"]) <= self.edge):
+            return False
+        return self.max_move_m is None or sig["move_m"] <= self.max_move_m
+
+    def decide(self, depth: np.ndarray, proposal: Any) -> tuple[bool, dict]:
+        """(arrived, signals) for a proposal and the depth image of the view it was made for."""
+        sig = self.signals(depth, proposal)
+        return self.arrived(sig), sig
+
+
+def pointed_depth(depth: np.ndarray, u: float, v: float, window: float = 0.03) -> float:
+    """Median depth (m) of the window at the pointer's pixel: ``(u, v)`` in [−1, 1] spans the image from the
+    left / top pixel to the right / bottom one (clipped); pixels without a return are left out; inf if none."""
+    d = np.asarray(depth, dtype=np.float64)
+    if d.ndim != 2 or not d.size or not (np.isfinite(u) and np.isfinite(v)):
+        return float("inf")
+    H, W = d.shape
+    x = round((float(np.clip(u, -1, 1)) + 1) / 2 * (W - 1))
+    y = round((float(np.clip(v, -1, 1)) + 1) / 2 * (H - 1))
+    h = max(1, round(window * W))
+    win = d[max(0, y - h): y + h + 1, max(0, x - h): x + h + 1]
+    ok = win[np.isfinite(win) & (win > 0)]
+    return float(np.median(ok)) if ok.size else float("inf")
+
+
+#: the rule navigation runs with, chosen on 90 val navigation episodes (``--split val --split-offset 600 --seed 7``,
+#: lime-small-v11, ``explore_then_mean``; never the test episodes). Own-stop SR / SR ever within / SPL there:
+#: this rule 0.47 / 0.57 / 0.27; depth 1.0 m 0.44 / 0.60 / 0.25, 1.2 m 0.44 / 0.52 / 0.26, 1.3 m 0.46 / 0.50 / 0.27,
+#: 1.5 m 0.43 / 0.44 / 0.27; without the edge test (1.1 m) 0.46 / 0.54 / 0.27; not-in-view below 0.1 instead of 0.5
+#: 0.46 / 0.57 / 0.26; adding "the samples' median move ≤ 0.6 m" 0.44 / 0.59 / 0.26. The old rule (the judge's
+#: first success ends the episode) gave 0.61 SR, 0.37 SPL on the same trajectories.
+OWN_STOP = ArrivalRule(max_not_in_view=0.5, max_depth_m=1.1, window=0.03, edge=0.8)
+
+
+def stop_rng(ctx: EpisodeContext, step: int) -> np.random.Generator:
+    """The rule's own generator for its look at step ``step``'s view: the episode's trajectory never depends on it."""
+    c = ctx.config
+    return np.random.default_rng(np.random.SeedSequence([int(c.run_seed), int(c.episode_id), int(step), 0x5709]))
+
+
+@STOP_RULES.register("nav_own")
+@dataclass
+class OwnStop:
+    """Navigation's stop: budget spent, the policy's stop flag, the robot's own arrival (:class:`ArrivalRule` on
+    its view after the step; reason ``own_stop``) or the step limit. ``stop_on_success`` stays False: a judge
+    never ends the episode (the fields are the ones every stop rule is built with)."""
+
+    max_steps: int = 12
+    budget: float = 150.0
+    stop_on_success: bool = False
+    honour_policy_stop: bool = True
+    rule: ArrivalRule = field(default_factory=lambda: OWN_STOP)
+    last: dict = field(default_factory=dict, init=False, repr=False)  # the signals of the last look (tests, debugging)
+
+    def reset(self, ctx: EpisodeContext) -> None:
+        from lime_sim.tasks.worker import Worker
+
+        cfg = ctx.config
+        self.intents = build(INTENTS, cfg.intent.name, cfg.intent.params)
+        self.intents.reset(ctx)
+        self.policy = Worker.default().policy(cfg.policy)  # the loop's policy (the process's cache)
+        self.last = {}
+
+    def look(self, ctx: EpisodeContext, step: int) -> tuple[bool, dict]:
+        """Render the robot's own view now, ask the policy about it with step ``step + 1``'s phrasing; (arrived, signals)."""
+        obs = ctx.robot.observe(ctx.extras())  # what the loop gives the policy at the next step
+        text = self.intents.intent(ctx, step + 1)
+        prop = self.policy.propose(obs, text, ctx.config.n_samples, stop_rng(ctx, step))
+        arrived, sig = self.rule.decide(obs.depth, prop)
+        sig["policy_stop"] = bool(prop.stop)
+        return bool(prop.stop) or arrived, sig
+
+    def should_stop(self, ctx: EpisodeContext, step: StepRecord, success_so_far: bool) -> str | None:
+        if step.cum_cost >= self.budget - 1e-9:
+            return "budget"
+        if self.stop_on_success and success_so_far:
+            return "success"
+        if self.honour_policy_stop and step.policy_stop:
+            return "policy_stop"
+        arrived, self.last = self.look(ctx, step.step)
+        if arrived:
+            return "own_stop"
+        return common_stop(self, step, success_so_far)
+
+
+__all__ = ["OWN_STOP", "OWN_STOP_REASONS", "ArrivalRule", "OwnStop", "pointed_depth", "stop_rng"]

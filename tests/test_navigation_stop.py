@@ -1,0 +1,242 @@
+"""Navigation's own stop: the arrival rule on hand-made proposals and depth, episodes that end by it, the table's two SR
+columns, the oracle's privileged stop, and a check that the rule reads no ground truth."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import pytest
+
+from lime_sim.policy.base import POLICIES, PolicyConfig, Proposal
+from lime_sim.tasks.nav_stop import ArrivalRule, pointed_depth
+
+SMALL = {"width": 160, "height": 90, "f": 75.0, "preview_width": 96}
+
+
+def _prop(p: float | None, u: float = 0.0, v: float = 0.0, move: float = 0.3, n: int = 5) -> Proposal:
+    T = np.repeat(np.eye(4)[None], n, axis=0)
+    T[:, 2, 3] = move  # forward along the optical axis
+    info = {} if p is None else {"pointer": {"not_in_view": p, "u": u, "v": v}}
+    return Proposal(T_cam_target=T, info=info)
+
+
+def _depth(near: float = 0.9, far: float = 4.0) -> np.ndarray:
+    d = np.full((90, 160), far, dtype=np.float32)
+    d[:, 120:] = near  # the right quarter of the image is near
+    return d
+
+
+# ------------------------------------------------------------------------------------------- the rule
+def test_rule_stops_when_the_pointed_object_is_near_and_in_view():
+    rule = ArrivalRule(max_not_in_view=0.5, max_depth_m=1.2)
+    ok, sig = rule.decide(_depth(), _prop(0.1, u=0.8, v=0.0))
+    assert ArrivalRule(edge=1.0).decide(_depth(), _prop(0.1, u=0.95))[0]  # the border is only excluded by ``edge``
+    assert ok and sig["depth_m"] == pytest.approx(0.9, abs=1e-6)
+    assert sig["move_m"] == pytest.approx(0.3)
+
+
+@pytest.mark.parametrize("prop,why", [
+    (_prop(0.1, u=-0.8), "pointed at the far part"),
+    (_prop(0.9, u=0.8), "the pointer says the target is not in view"),
+    (_prop(None), "no pointer at all (random, explorer)"),
+    (_prop(float("nan"), u=0.8), "a non-finite pointer"),
+    (_prop(0.1, u=0.95), "near, but at the image border (cut off, or the floor)"),
+])
+def test_rule_does_not_stop(prop, why):
+    ok, _ = ArrivalRule().decide(_depth(), prop)
+    assert not ok, why
+
+
+def test_rule_move_limit_and_missing_depth():
+    near = _prop(0.1, u=0.8, move=0.8)
+    assert ArrivalRule().decide(_depth(), near)[0]
+    assert not ArrivalRule(max_move_m=0.5).decide(_depth(), near)[0]  # the policy still wants to walk on
+    d = _depth()
+    d[:, 120:] = 0.0  # no depth return where it points: far, never "arrived"
+    ok, sig = ArrivalRule().decide(d, near)
+    assert not ok and sig["depth_m"] == float("inf")
+
+
+def test_pointed_depth_maps_the_pointer_over_the_image_and_ignores_holes():
+    d = np.arange(90 * 160, dtype=np.float64).reshape(90, 160) + 1.0
+    assert pointed_depth(d, -1, -1, window=0.0) == pytest.approx(np.median(d[:2, :2]))  # top-left corner, clipped window
+    assert pointed_depth(d, 1, 1, window=0.0) == pytest.approx(np.median(d[-2:, -2:]))
+    assert pointed_depth(d, 5.0, -7.0, window=0.0) == pointed_depth(d, 1.0, -1.0, window=0.0)  # clipped to the image
+    d[40:50, 75:85] = 0.0
+    d[45, 80] = 2.5
+    assert pointed_depth(d, 0.0, 0.0, window=0.01) == 2.5  # the only return in the window
+
+
+def test_rule_rejects_bad_thresholds():
+    for kw in ({"max_not_in_view": 1.5}, {"max_depth_m": 0.0}, {"window": 0.9}, {"max_move_m": -1.0}, {"edge": 0.0}):
+        with pytest.raises(ValueError):
+            ArrivalRule(**kw)
+
+
+# ------------------------------------------------------------------------------------------- the oracle
+def test_oracle_stops_only_at_its_goal_when_asked():
+    from lime_sim.geometry.camera import Intrinsics
+    from lime_sim.geometry.se3 import look_at
+    from lime_sim.observation import Observation
+    from lime_sim.policy import make_policy
+
+    G = look_at(np.array([1.0, 2.0, 1.5]), np.array([3.0, 2.0, 1.0]))
+    far = look_at(np.array([-2.0, 2.0, 1.5]), np.array([3.0, 2.0, 1.0]))
+    pol = make_policy("oracle")
+    intr = Intrinsics.from_focal(160, 90, 75.0)
+
+    def stop(T, tgt):
+        obs = Observation(np.zeros((90, 160, 3), np.uint8), np.ones((90, 160), np.float32), np.zeros((90, 160), np.int32),
+                          intr, T, {"target": tgt})
+        return pol.propose(obs, "go to the sofa", 3, np.random.default_rng(0)).stop
+
+    asked = {"T_world_goal": G, "stop_at_goal": {"m": 0.15, "deg": 10.0}}
+    assert stop(G, asked) and not stop(far, asked)
+    near = G.copy()
+    near[:3, 3] += [0.1, 0.0, 0.0]
+    assert stop(near, asked)
+    assert not stop(G, {"T_world_goal": G})  # the benchmark and scans never ask: no stop there
+
+
+# ------------------------------------------------------------------------------------------- the table
+def _rec(ever: bool, final: bool, stopped_by: str, spl: float = 0.5, status: str = "ok") -> dict:
+    return {"status": status, "success": ever, "stopped_by": stopped_by, "steps": 3,
+            "metrics": {"spl": spl if final else 0.0, "final_success": final, "base_path_m": 4.0, "shortest_path_m": 3.0,
+                        "planning_total_ms": 10.0, "collisions": 0, "min_clearance_m": 0.3, "min_base_clearance_m": 0.1}}
+
+
+def test_table_has_the_own_stop_sr_and_the_ever_within_sr():
+    from lime_sim.tasks.nav_task import NavigateTask
+    from lime_sim.tasks.navigation import nav_success, nav_table, nav_table_markdown
+
+    recs = [
+        _rec(True, True, "own_stop", 0.8),    # stopped itself where the judge accepts: a success
+        _rec(True, False, "own_stop"),        # was within, stopped elsewhere
+        _rec(True, True, "max_steps", 0.7),   # on a good frame when the steps ran out, but never stopped: a failure
+        _rec(False, False, "max_steps"),
+        _rec(True, True, "policy_stop", 0.6),  # the policy's own stop flag (the oracle)
+        _rec(False, False, "own_stop", status="error"),
+    ]
+    t = nav_table(recs)
+    assert t["episodes"] == 6 and t["errors"] == 1
+    assert t["SR"] == pytest.approx(2 / 5)
+    assert t["SR_ever_within"] == pytest.approx(4 / 5)
+    assert t["SPL"] == pytest.approx((0.8 + 0.6) / 5)
+    assert t["stopped"] == pytest.approx(3 / 5)
+    md = nav_table_markdown({"lime": t})
+    assert "| SR | SR ever within | SPL |" in md and "| lime | 6 | 0.40 | 0.80 | 0.28 | 0.60 |" in md
+    assert [nav_success(r) for r in recs] == [True, False, False, False, True, False]
+    # the judge's stop (--stop judge, and records from before the own stop) counts as that run's stop
+    assert nav_success(_rec(True, True, "success")) and nav_success({"status": "ok", "success": True, "stopped_by": "success",
+                                                                     "metrics": {"spl": 0.5}})
+    out = NavigateTask().outcome(recs[2])
+    assert not out.success and out.metrics["spl"] == 0.0 and out.metrics["ever_within"] == 1.0
+
+
+def test_episode_configs_stop_by_the_robot_or_by_the_judge():
+    from lime_sim.tasks.navigation import NAV_STRATEGY, draw_episode, nav_episode_config
+    from lime_sim.world.catalog import load_scene
+
+    d = draw_episode(load_scene("two_rooms"), np.random.default_rng(0), target="silver fridge", verify_view=False)
+    own = nav_episode_config("two_rooms", 0, d)
+    assert own.stop.name == "nav_own" and not own.stop.stop_on_success and own.strategy.name == NAV_STRATEGY
+    assert own.extras["target"]["stop_at_goal"]
+    old = nav_episode_config("two_rooms", 0, d, stop="judge")
+    assert old.stop.name == "default" and old.stop.stop_on_success and "stop_at_goal" not in old.extras["target"]
+    with pytest.raises(ValueError, match="own"):
+        nav_episode_config("two_rooms", 0, d, stop="never")
+
+
+# ------------------------------------------------------------------------------------------- episodes
+@POLICIES.register("_nav_stop_test_pointer")
+@dataclass
+class _PointerConfig(PolicyConfig):
+    """Test policy: a small step forward, and a pointer read from the image only (like LIME)."""
+
+    def build(self):
+        return _Pointer()
+
+
+class _Pointer:
+    name = "_nav_stop_test_pointer"
+
+    def propose(self, observation, intent, n_samples, rng):
+        g = observation.rgb.astype(np.float64).mean(axis=2)
+        iy, ix = np.unravel_index(int(np.argmax(g)), g.shape)  # "the target": the brightest pixel
+        H, W = g.shape
+        T = np.repeat(np.eye(4)[None], n_samples, axis=0)
+        T[:, 2, 3] = 0.3 + 0.05 * rng.uniform(size=n_samples)
+        return Proposal(T_cam_target=T, info={"pointer": {"not_in_view": float(1.0 - g.max() / 255.0),
+                                                          "u": 2 * ix / (W - 1) - 1, "v": 2 * iy / (H - 1) - 1}})
+
+
+_LOOK = __import__("lime_sim.tasks.nav_stop", fromlist=["OwnStop"]).OwnStop.look
+
+
+def _episode(monkeypatch, rule: ArrivalRule, poison: bool = False, steps: int = 2):
+    import lime_sim.tasks.nav_stop as S
+    from lime_sim.tasks.config import Component
+    from lime_sim.tasks.episode import run_episode
+    from lime_sim.tasks.navigation import draw_episode, nav_episode_config
+    from lime_sim.world.catalog import load_scene
+
+    monkeypatch.setattr(S, "OWN_STOP", rule)
+    looks: list[dict] = []
+    orig = _LOOK  # the rule's own look (not one a previous call wrapped)
+
+    def look(self, ctx, step):
+        out = orig(self, ctx, step)
+        looks.append(dict(out[1]))
+        return out
+
+    monkeypatch.setattr(S.OwnStop, "look", look)
+    d = draw_episode(load_scene("two_rooms"), np.random.default_rng(0), target="silver fridge", verify_view=False)
+    cfg = nav_episode_config("two_rooms", 0, d, "_nav_stop_test_pointer", strategy="mean", renderer="tiny", camera=SMALL,
+                             steps=steps, pictures=False)
+    if poison:  # another target, a goal far away, a judge that never succeeds: what the rule must not read
+        bad = np.eye(4)
+        bad[:3, 3] = [99.0, 99.0, 99.0]
+        cfg = cfg.model_copy(update={"target": "blue sofa", "extras": {"target": {"T_world_goal": bad.tolist()}},
+                                     "judge": Component(name="none")})
+    r = run_episode(cfg)
+    assert r.status == "ok", r.error
+    return r, looks
+
+
+def test_an_episode_ends_by_the_robots_own_stop(monkeypatch):
+    r, looks = _episode(monkeypatch, ArrivalRule(max_not_in_view=1.0, max_depth_m=100.0, edge=1.0))
+    assert r.stopped_by == "own_stop" and r.steps == 1 and len(looks) == 1
+    assert r.metrics["final_success"] is False  # the judge only scored the frame it stopped in
+    r, looks = _episode(monkeypatch, ArrivalRule(max_not_in_view=0.0, edge=1.0))  # never in view: the step limit ends it
+    assert r.stopped_by == "max_steps" and r.steps == 2 and len(looks) == 2
+
+
+def test_the_own_stop_reads_no_ground_truth(monkeypatch):
+    """Another target, a garbage goal and no judge: the rule sees the same inputs and decides the same."""
+    rule = ArrivalRule(max_not_in_view=1.0, max_depth_m=4.0, edge=1.0)  # the pointed depth falls below 4 m at the third step
+    a, la = _episode(monkeypatch, rule, steps=4)
+    b, lb = _episode(monkeypatch, rule, poison=True, steps=4)
+    assert a.stopped_by == "own_stop" and 1 < a.steps < 4  # a real decision: not at once, not never
+    assert la == lb and a.stopped_by == b.stopped_by and a.steps == b.steps
+    assert all("depth_m" in s for s in la)
+
+
+# ------------------------------------------------------------------------------------------- the CLI
+def _cli(args):
+    from typer.testing import CliRunner
+
+    from lime_sim.cli.main import app
+
+    return CliRunner().invoke(app, args)
+
+
+def test_cli_stop_option_and_team_quiet(tmp_path):
+    bad = _cli(["navigate", "--scene", "two_rooms", "--target", "silver fridge", "--stop", "jduge", "--out",
+                str(tmp_path / "never")])
+    assert bad.exit_code == 2 and "--stop" in bad.output and "did you mean 'judge'" in " ".join(bad.output.split())
+    assert not (tmp_path / "never").exists()
+    nav = " ".join(_cli(["navigate", "--help"]).output.split())
+    assert "explore_then_mean" in nav and "--stop" in nav
+    assert "--quiet" in _cli(["team", "--help"]).output
+    assert "--stop" in _cli(["demo", "navigate", "--help"]).output
