@@ -32,13 +32,17 @@ nav:
   - Adding a plug-in: plugins.md
   - Results:
       - results/index.md
+      - One LIME (v11), chosen on val: results/one-lime-v11.md
+      - Benchmark v11: results/lime-bench-v2-full-v11.md
       - Benchmark v7: results/lime-bench-v2-full-v7.md
       - Benchmark v7 w/o gain: results/lime-bench-v2-full-v7-nogain.md
       - Quick ablations v7: results/lime-bench-v2-quick-ablations-v7.md
       - Benchmark baselines: results/lime-bench-v2-full-baselines.md
       - Benchmark visible_oracle and random: results/lime-bench-v2-full-vo-random.md
+      - Scanning study v11: results/scan-study-v11.md
       - Scanning study v7: results/scan-study-v7.md
       - Team scan v7: results/team-lime-v7.md
+      - Navigation v11, own stop: results/navigation-v11-own-stop.md
       - Navigation v11: results/navigation-v11.md
       - Archive:
           - results/archive/index.md
