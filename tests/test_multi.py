@@ -215,7 +215,8 @@ def test_team_writes_a_run_folder_and_refuses_to_overwrite_it(doorway_team):
     with open(os.path.join(out, "report.md")) as f:
         md = f.read()
     assert "# team-navigate: 2 robots on two_rooms" in md and "| SPL |" in md
-    assert "| 0 | legged_arm | oracle / mean |" in md and "| 1 | legged_arm | oracle / mean |" in md
+    # navigation teams use navigation's strategy
+    assert "| 0 | legged_arm | oracle / explore_then_mean |" in md and "| 1 | legged_arm | oracle / explore_then_mean |" in md
     assert "](team_topdown.png)" in md
     before = os.path.getmtime(os.path.join(out, "team.json"))
     with pytest.raises(FileExistsError, match="already holds a finished team run"):

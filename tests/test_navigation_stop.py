@@ -8,7 +8,7 @@ from dataclasses import dataclass
 import numpy as np
 import pytest
 
-from lime_sim.policy.base import POLICIES, PolicyConfig, Proposal
+from lime_sim.policy.base import POLICIES, PolicyConfig, Proposal, check_request
 from lime_sim.tasks.nav_stop import ArrivalRule, pointed_depth
 
 SMALL = {"width": 160, "height": 90, "f": 75.0, "preview_width": 96}
@@ -162,6 +162,7 @@ class _Pointer:
     name = "_nav_stop_test_pointer"
 
     def propose(self, observation, intent, n_samples, rng):
+        check_request(observation, intent, n_samples, rng)
         g = observation.rgb.astype(np.float64).mean(axis=2)
         iy, ix = np.unravel_index(int(np.argmax(g)), g.shape)  # "the target": the brightest pixel
         H, W = g.shape

@@ -132,8 +132,9 @@ def test_navigation_table_goes_through_the_task():
 
     m = {"spl": 0.5, "base_path_m": 4.0, "shortest_path_m": 3.0, "planning_total_ms": 1200.0, "collisions": 0,
          "min_clearance_m": 0.2, "min_base_clearance_m": 0.1}
-    recs = [{"status": "ok", "success": True, "steps": 4, "metrics": m},
-            {"status": "ok", "success": False, "steps": 12, "metrics": {**m, "spl": 0.0}}]
+    recs = [{"status": "ok", "success": True, "steps": 4, "stopped_by": "own_stop", "metrics": {**m, "final_success": True}},
+            {"status": "ok", "success": True, "steps": 12, "stopped_by": "max_steps",  # within reach once, never stopped
+             "metrics": {**m, "spl": 0.0, "final_success": False}}]
     assert task_of("navigate").table(recs) == nav_table(recs)
     assert task_of("navigate").table(recs)["SR"] == 0.5
 

@@ -26,7 +26,7 @@ MAX_SEED = 2**63 - 1
 #: planner settings that bound the work of one plan: (lower, upper) bounds; a step of 1e-9 m or a billion
 #: restarts would plan without end (the planner's own model, planning/result.py, only asks for > 0)
 PLANNING_BOUNDS: dict[str, tuple[float, float]] = {
-    "base_time_s": (1e-3, 600.0), "arm_time_s": (1e-3, 600.0), "camera_time_s": (1e-3, 600.0),
+    "base_time_s": (1e-6, 600.0), "arm_time_s": (1e-6, 600.0), "camera_time_s": (1e-6, 600.0),
     "base_iterations": (0, 10_000_000), "arm_iterations": (0, 10_000_000), "camera_iterations": (0, 10_000_000),
     "base_restarts": (1, 64), "base_margin_m": (0.0, 1.0), "base_step_m": (1e-3, 1.0), "base_range_m": (0.0, 100.0),
     "arm_step_rad": (1e-3, 1.0), "camera_clearance_m": (0.0, 2.0), "camera_step_m": (1e-3, 1.0),

@@ -49,8 +49,9 @@ def path_problem(name: object) -> str | None:
 def recorder_path_problem(recorder: object) -> str | None:
     """The first file-name field of a built recorder that would leave the episode folder, as ``field: why``."""
     for f in PATH_FIELDS:
-        if hasattr(recorder, f):
-            problem = path_problem(getattr(recorder, f))
+        value = getattr(recorder, f, None)
+        if value is not None:
+            problem = path_problem(value)
             if problem:
                 return f"{f}: {problem}"
     return None
