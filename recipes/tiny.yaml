@@ -8,11 +8,11 @@ final: ckpt/tiny
 stages:
   - name: mine-train
     minutes: 0.3
-    run: mine --split train --scenes 1 --tours 0 --interactions 2 --width 96 --height 54 --workers 1 --out {workdir}/data/train
+    run: mine --split train --scenes 1 --tours 0 --interactions 2 --width 96 --height 54 --workers 1 --quiet --out {workdir}/data/train
     done: data/train/stats.json
   - name: mine-val
     minutes: 0.3
-    run: mine --split val --scenes 1 --tours 0 --interactions 2 --width 96 --height 54 --workers 1 --out {workdir}/data/val
+    run: mine --split val --scenes 1 --tours 0 --interactions 2 --width 96 --height 54 --workers 1 --quiet --out {workdir}/data/val
     done: data/val/stats.json
   - name: train
     minutes: 0.3

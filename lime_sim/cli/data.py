@@ -68,6 +68,7 @@ def mine_cmd(
     kinds: str = typer.Option(None, help="Balancing: comma-separated intent kinds to keep (find, inspect, navigate, "
                               "explore; default all). Re-running mine on a finished dataset re-balances it."),
     backend: str = typer.Option("pybullet", help="Simulator backend: pybullet or sapien.", callback=backend_option),
+    quiet: bool = typer.Option(False, "--quiet", help="No progress bars."),
 ) -> None:
     """Mine labelled start–goal pairs from egocentric trajectories in generated scenes into OUT."""
     from lime_sim.data.mining import MineConfig, check_resume, mine, mine_external
@@ -122,7 +123,7 @@ def mine_cmd(
             fail(f"--rollout-gap: expected MIN:MAX frames, e.g. 2:7, got {rollout_gap!r} ({e})")
         try:
             stats = mine_rollouts([p.strip() for p in rollouts.split(",") if p.strip()], out, cfg, pairs_per_state,
-                                  gap=gap)
+                                  progress=not quiet, gap=gap)
         except (ValueError, FileNotFoundError) as e:
             fail(str(e))
         _check_not_empty(stats, out)
@@ -147,7 +148,7 @@ def mine_cmd(
             reason = f"sapien is not installed ({e}); scripts/setup.sh installs the [sapien] extra"
         if reason is not None:
             fail(f"the sapien backend cannot render here: {reason}")
-    stats = mine(out, cfg)
+    stats = mine(out, cfg, progress=not quiet)
     _check_not_empty(stats, out)
     m = stats["this_run"]
     typer.echo(
