@@ -34,6 +34,7 @@ nav:
       - results/index.md
       - One LIME (v11), chosen on val: results/one-lime-v11.md
       - Benchmark v11: results/lime-bench-v2-full-v11.md
+      - Error budget on val (v11, v7): results/error-budget-val.md
       - Benchmark v7: results/lime-bench-v2-full-v7.md
       - Benchmark v7 w/o gain: results/lime-bench-v2-full-v7-nogain.md
       - Quick ablations v7: results/lime-bench-v2-quick-ablations-v7.md

@@ -156,3 +156,56 @@ def stats(
     except (FileNotFoundError, ValueError) as e:
         fail(str(e))
     typer.echo(stats_markdown(body))
+
+
+@app.command("errors")
+def errors(
+    run_dirs: list[str] = typer.Argument(..., metavar="RUN_DIR [RUN_DIR2]", help="An evaluate run folder; a second one "
+                                         "is put side by side (as --against)."),
+    against: str = typer.Option(None, "--against", help="A second evaluate run folder to put side by side."),
+    benchmark: str = typer.Option(None, help="The benchmark JSON the runs were made on (default the shipped lime-bench-v2)."),
+    method: str = typer.Option(None, help="Method of the run to classify (default its first main LIME method)."),
+    out: str = typer.Option(None, help="Also write the markdown here (FILE.md)."),
+    json_out: str = typer.Option(None, "--json", help="Also write every episode's stage and the counts as JSON here."),
+    checkpoint: list[str] = typer.Option(None, "--checkpoint", help="Where a LIME run's checkpoint is now, once per run "
+                                         "folder in order (default: found by the weights hash the run recorded)."),
+    quiet: bool = typer.Option(False, "--quiet", help="No progress bar."),
+) -> None:
+    """Error budget: which stage failed (pointer, direction, extent, recognition, budget) per family, from ground truth."""
+    import json
+    import os
+    import shlex
+
+    from lime_sim.tasks.benchmark.errors import ErrorBudgetError, budgets_markdown
+
+    dirs = list(run_dirs) + ([against] if against else [])
+    if len(dirs) > 2:
+        fail(f"give one or two run folders (got {len(dirs)}: {', '.join(dirs)})")
+    if len(dirs) == 2 and os.path.realpath(dirs[0]) == os.path.realpath(dirs[1]):
+        fail(f"{dirs[0]} is given twice; put two different run folders side by side")
+    for path, what in ((out, "--out"), (json_out, "--json")):
+        if path and os.path.isdir(path):
+            fail(f"{what} {path}: is a folder; give a file name")
+    args = [*run_dirs] + [x for k, v in (("--against", against), ("--benchmark", benchmark), ("--method", method),
+                                         ("--out", out), ("--json", json_out)) if v for x in (k, v)]
+    args += [x for c in checkpoint or [] for x in ("--checkpoint", c)]
+    command = "lime-sim evaluate errors " + " ".join(shlex.quote(a) for a in args)
+    try:
+        text, budgets = budgets_markdown(dirs, benchmark, method, command=command, progress_bar=not quiet,
+                                         checkpoints=list(checkpoint or []))
+    except ErrorBudgetError as e:
+        fail(str(e))
+    typer.echo(text)
+    if out:
+        os.makedirs(os.path.dirname(os.path.abspath(out)), exist_ok=True)
+        with open(out, "w") as f:
+            f.write(text)
+        typer.echo(f"error budget: {out}")
+    if json_out:
+        os.makedirs(os.path.dirname(os.path.abspath(json_out)), exist_ok=True)
+        with open(json_out, "w") as f:
+            json.dump([b.to_dict() for b in budgets], f, indent=1)
+        typer.echo(f"error budget (per episode): {json_out}")
+    for b in budgets:
+        for w in b.warnings:
+            typer.echo(f"warning: {b.label}: {w}", err=True)
