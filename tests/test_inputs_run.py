@@ -13,32 +13,14 @@ import shutil
 import pytest
 import typer
 import yaml
-from typer.testing import CliRunner
+from test_hostile_input import assert_usage_error, invoke  # the suite's CLI helpers
 
-from lime_sim.cli.main import app
-
-runner = CliRunner()
 REPO = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 CKPT = os.path.join(REPO, "lime_sim", "checkpoints", "lime-small")
 
 #: nine levels of nine aliases: a few hundred bytes that plain ``yaml.safe_load`` expands to 9⁹ nodes
 ALIAS_BOMB = "".join(f"    {c}: &{c} [{', '.join([f'*{p}'] * 9) if p else ', '.join(['lol'] * 9)}]\n"
                      for p, c in zip(["", *"abcdefgh"], "abcdefghi", strict=True))
-
-
-def invoke(*args: str):
-    r = runner.invoke(app, list(args))
-    text = re.sub(r"\s+", " ", re.sub("[│╭╮╰╯─]", " ", r.output))
-    return r, text
-
-
-def assert_usage_error(r, text: str, *needles: str) -> None:
-    assert r.exit_code == 2, (r.exit_code, r.output, r.exception)
-    assert r.exception is None or isinstance(r.exception, SystemExit), repr(r.exception)
-    assert "Traceback" not in r.output
-    flat = text.replace(" ", "")  # typer wraps long lines (paths) inside its box, even mid-word
-    for n in needles:
-        assert n.replace(" ", "") in flat, (n, text)
 
 
 def run_config(tmp_path, content, *extra: str):
