@@ -56,7 +56,7 @@ def test_mine_config_problems_name_every_field():
 def test_an_empty_dataset_exits_1(tmp_path, monkeypatch):
     import lime_sim.data.mining as M
 
-    monkeypatch.setattr(M, "mine", lambda out, cfg: {"pairs": 0, "scenes": 1, "examples_balanced": 0,
+    monkeypatch.setattr(M, "mine", lambda out, cfg, progress=True: {"pairs": 0, "scenes": 1, "examples_balanced": 0,
                                                       "this_run": {"new_pairs": 0, "seconds": 1.0, "pairs_per_s": 0.0}})
     r, text = invoke("mine", "--out", str(tmp_path / "ds"), "--scenes", "1")
     assert r.exit_code == 1, r.output
