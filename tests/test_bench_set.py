@@ -64,6 +64,7 @@ def _first_difference(a: dict, b: dict) -> str:
     return "examples equal (hash of something else?)"
 
 
+@pytest.mark.slow  # about 11 s: the whole benchmark generated again
 def test_generation_is_deterministic():
     q = {"target_approaching": 3, "exploration": 3, "perspective_shift": 3}
     a = generate_benchmark(n_scenes=3, quotas=q, progress=False)

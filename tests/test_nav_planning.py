@@ -192,7 +192,8 @@ def test_a_spawn_whose_arm_reaches_into_a_wall_draws_the_arm_back():
         be.close()
 
 
-@pytest.mark.parametrize("planner", ["RRTConnect", "BITstar"])
+# BITstar spends its whole iteration budget (about 130 s here): the default planner runs in the default suite
+@pytest.mark.parametrize("planner", ["RRTConnect", pytest.param("BITstar", marks=pytest.mark.slow)])
 def test_iteration_limited_plans_do_not_depend_on_load(planner):
     """Termination by iterations: the same seed gives the same path, even with another thread hogging the interpreter."""
     import threading

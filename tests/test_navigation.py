@@ -141,6 +141,7 @@ def test_cli_unknown_backend_is_a_usage_error(cmd):
     assert res.exception is None or isinstance(res.exception, SystemExit)  # no traceback
 
 
+@pytest.mark.slow  # about 17 s; the SAPIEN backend keeps its other tests in the default suite
 def test_sapien_oracle_navigation_episode(tmp_path):
     from sapien_guard import REASON
 

@@ -234,6 +234,7 @@ def test_benchmark_episode_recording(bench_run):
     assert view(bench_run, "--episode", "-1").exit_code == 2
 
 
+@pytest.mark.slow  # its navigation run takes about 20 s; the scan and benchmark recordings stay in the default suite
 def test_navigation_episode_recording(nav_run):
     r = view(nav_run, "--out", os.path.join(nav_run, "nav.rrd"))
     assert r.exit_code == 0, r.output
