@@ -17,7 +17,9 @@ import lime_sim.gym  # noqa: F401  (registers the environments)
 KW = {"width": 64, "height": 36, "n_samples": 3, "max_steps": 3, "plan_time_s": 0.3}
 
 
-@pytest.mark.parametrize("env_id,action_type", [("LimeSim/CameraMotion-v0", "pose"), ("LimeSim/Scan-v0", "index"),
+# the Scan environment's check takes about 10 s (a fused scan per step): -m slow
+@pytest.mark.parametrize("env_id,action_type", [("LimeSim/CameraMotion-v0", "pose"),
+                                                pytest.param("LimeSim/Scan-v0", "index", marks=pytest.mark.slow),
                                                 ("LimeSim/Navigate-v0", "index")])
 def test_env_checker_passes(env_id, action_type):
     from gymnasium.utils.env_checker import check_env

@@ -63,6 +63,7 @@ def test_spl_never_exceeds_one():
     assert m.value()["spl"] == 0.0
 
 
+@pytest.mark.slow  # about 16 s; the pinned navigation reference run walks the oracle to other rooms in the default suite
 def test_oracle_reaches_a_target_in_another_room(tmp_path):
     from lime_sim.planning.checks import check_base_path
     from lime_sim.tasks.episode import run_episode
