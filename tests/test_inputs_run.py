@@ -13,7 +13,7 @@ import shutil
 import pytest
 import typer
 import yaml
-from test_hostile_input import assert_usage_error, invoke  # the suite's CLI helpers
+from test_hostile_input import assert_usage_error, invoke, write  # the suite's CLI helpers
 
 REPO = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 CKPT = os.path.join(REPO, "lime_sim", "checkpoints", "lime-small")
@@ -25,15 +25,9 @@ ALIAS_BOMB = "".join(f"    {c}: &{c} [{', '.join([f'*{p}'] * 9) if p else ', '.j
 
 def run_config(tmp_path, content, *extra: str):
     """``lime-sim run --config F --out D``: (result, flat text, D); D must not exist after bad input."""
-    p = tmp_path / "cfg.yaml"
-    if isinstance(content, bytes):
-        p.write_bytes(content)
-    elif isinstance(content, dict):
-        p.write_text(yaml.safe_dump(content))
-    else:
-        p.write_text(content)
+    p = write(tmp_path, "cfg.yaml", content)
     out = tmp_path / "run"
-    r, text = invoke("run", "--config", str(p), "--out", str(out), "--quiet", *extra)
+    r, text = invoke("run", "--config", p, "--out", str(out), "--quiet", *extra)
     return r, text, out
 
 

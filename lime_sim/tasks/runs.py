@@ -328,10 +328,14 @@ def what_episodes_run(configs: list[EpisodeConfig]) -> list[dict[str, Any]]:
     from lime_sim.policy.checkpoint_info import checkpoint_summary
 
     seen: list[dict[str, Any]] = []
+    summaries: dict[str | None, dict[str, Any]] = {}  # each checkpoint's config.json read once, not per episode
     for c in configs:
         d: dict[str, Any] = {"policy": c.policy.name}
         if "checkpoint" in c.policy.params or c.policy.name == "lime":
-            d["checkpoint"] = checkpoint_summary(c.policy.params.get("checkpoint"))
+            path = c.policy.params.get("checkpoint")
+            if path not in summaries:
+                summaries[path] = checkpoint_summary(path)
+            d["checkpoint"] = summaries[path]
         d.update(strategy=c.strategy.name, stop=c.stop.name, judge=c.judge.name)
         if d not in seen:
             seen.append(d)
