@@ -1,4 +1,4 @@
-"""Ray scale-out: the same episodes on a local 2-CPU Ray instance equal the serial run."""
+"""Ray scale-out: the same episodes on a local 2-CPU Ray instance equal the serial run and the process pool's."""
 
 import os
 import warnings
@@ -27,19 +27,30 @@ def local_ray():
     shutdown()
 
 
-def test_ray_run_equals_serial_run(local_ray, tmp_path):
+def test_serial_workers_and_ray_give_the_same_records(local_ray, tmp_path):
+    """The same seed gives the same episodes whichever way they run: serially (this process, whose torch would use
+    every core), in 2 worker processes and as Ray tasks. LIME drives them, so float reductions are in play: a serial
+    run with another torch thread count than the workers' ends with other poses (costs 15.320 against 15.300)."""
+    import torch
+
     assert local_ray.get("CPU") == 2
     ep = EpisodeConfig(renderer="tiny", camera=SMALL, stop=StopConfig(max_steps=2), n_samples=3,
-                       recorders=[Component(name="steps")])
-    rc = RunConfig(task="ray-test", seed=11, episodes=3, episode=ep)
-    serial = run(rc, out=str(tmp_path / "serial"), quiet=True)
+                       policy=Component(name="lime"), recorders=[Component(name="steps")])
+    rc = RunConfig(task="ray-test", seed=3, episodes=2, episode=ep)
+    threads = torch.get_num_threads()
+    torch.set_num_threads(2)  # what a 2-core machine's torch starts with; the run must not depend on it
+    try:
+        serial = run(rc, out=str(tmp_path / "serial"), quiet=True)
+        assert torch.get_num_threads() == 2  # the caller's setting back after the run
+    finally:
+        torch.set_num_threads(threads)
+    pool = run(rc, out=str(tmp_path / "pool"), quiet=True, workers=2)
     on_ray = run(rc, out=str(tmp_path / "ray"), quiet=True, ray="auto")
-    a = read_episodes(os.path.join(serial, "episodes.jsonl"))
-    b = read_episodes(os.path.join(on_ray, "episodes.jsonl"))
-    assert [r["episode_id"] for r in b] == [0, 1, 2]
-    assert all(r["status"] == "ok" for r in b), [r["error"] for r in b]
-    assert comparable(a) == comparable(b)
-    assert os.path.exists(os.path.join(on_ray, "episodes", "ep_00002", "steps.jsonl"))  # workers wrote the folders
+    a, p, b = (read_episodes(os.path.join(d, "episodes.jsonl")) for d in (serial, pool, on_ray))
+    assert [r["episode_id"] for r in b] == [0, 1]
+    assert all(r["status"] == "ok" for r in a + p + b), [r["error"] for r in a + p + b]
+    assert comparable(a) == comparable(p) == comparable(b)
+    assert os.path.exists(os.path.join(on_ray, "episodes", "ep_00001", "steps.jsonl"))  # workers wrote the folders
 
 
 def test_kill_9_of_a_ray_parent_leaves_no_ray_process_behind(tmp_path):

@@ -66,9 +66,14 @@ def evaluate(
         from lime_sim.tasks.runs import RunConfigError, load_run_config
 
         try:
-            load_run_config(resume)
+            prior = load_run_config(resume)
         except RunConfigError as e:
             fail(f"--resume {resume}: {e}")
+        if prior.task != "evaluate":
+            from lime_sim.tasks.runs import TASK_COMMANDS
+
+            fail(f"--resume {resume}: a {prior.task!r} run folder (its config.yaml says task: {prior.task}), not an "
+                 f"evaluation; finish it with `lime-sim {TASK_COMMANDS.get(prior.task, 'run')} --resume {resume}`")
         d = resume
     else:
         pols = [p.strip() for p in policies.split(",") if p.strip()]
@@ -118,6 +123,9 @@ def evaluate(
     for w in rep["warnings"]:
         typer.echo(f"warning: {w}", err=True)
     typer.echo(f"evaluation: {os.path.join(d, 'report.md')} ({time.time() - t0:.0f} s)")
+    from lime_sim.cli.run import report_failures
+
+    report_failures(d)  # exit 1 when every episode failed (the report above still lists them)
 
 
 @app.command("generate")

@@ -212,7 +212,12 @@ def register(app: typer.Typer) -> None:
             if os.path.exists(os.path.join(resume, TABLE_FILE)):
                 if not quiet:
                     typer.echo(f"resuming the navigation table in {resume} (its options: {TABLE_FILE})")
-                d = navigate_table(workers=workers, ray=ray, quiet=quiet, resume=resume)
+                from lime_sim.tasks.runs import RunConfigError
+
+                try:
+                    d = navigate_table(workers=workers, ray=ray, quiet=quiet, resume=resume)
+                except RunConfigError as e:  # the table's parameters file: unreadable, a bomb, not a table's
+                    raise typer.BadParameter(str(e), param_hint="--resume") from None
                 typer.echo(open(os.path.join(d, "navigation.md")).read())  # noqa: SIM115
                 typer.echo(f"table: {os.path.join(d, 'navigation.md')}")
                 return
@@ -221,7 +226,7 @@ def register(app: typer.Typer) -> None:
                                          param_hint="--resume")
             from lime_sim.cli.run import check_resume
 
-            check_resume(resume)  # a corrupt config.yaml: a usage error naming the file
+            check_resume(resume, command="navigate")  # a corrupt config.yaml, another command's folder: usage errors
             d = run(resume=resume, quiet=quiet, workers=workers, ray=ray)
             _echo_paths(d)
             for err in _episode_errors(d):

@@ -60,25 +60,13 @@ def check_resume(resume: str | None, command: str | None = None) -> None:
 def check_intent(text: object, hint: str = "--intent", target: str | None = None) -> None:
     """A usable intent, also once ``{target}`` is filled in (a format spec such as ``{target:>1500000000}`` would
     expand 29 characters to gigabytes: its width is bounded before anything is expanded)."""
-    import re
-    import string
-
     from lime_sim.policy.base import MAX_INTENT_CHARS
-    from lime_sim.tasks.components import check_intent_text
+    from lime_sim.tasks.components import check_intent_template
 
     try:
-        check_intent_text(text)
+        check_intent_template(text)
         assert isinstance(text, str)
         name = (target or "object").replace("_", " ")
-        try:
-            fields = list(string.Formatter().parse(text))
-        except ValueError:  # unbalanced braces: fill_target then replaces {target} literally
-            fields = []
-        for _, field, spec, _ in fields:
-            widths = [int(w) for w in re.findall(r"\d+", spec or "")]
-            if field is not None and widths and max(widths) > MAX_INTENT_CHARS:
-                raise ValueError(f"the intent's field {{{field}:{spec}}} pads or cuts to {max(widths):,} characters; "
-                                 f"an intent has at most {MAX_INTENT_CHARS} once {{target}} is filled in")
         filled = text.replace("{target}", name)
         if len(filled) > MAX_INTENT_CHARS:
             raise ValueError(f"the intent has {len(filled)} characters once {{target}} is {name!r}; "
@@ -282,6 +270,7 @@ def register(app: typer.Typer) -> None:
                 check_strategy(strategy)
                 check_judge(judge)
                 check_renderer(renderer, backend)
+                check_intent(intent, "--intent", target)
                 try:
                     ep = EpisodeConfig(
                         scene=scene, scene_seed=scene_seed, embodiment=robot, renderer=renderer, backend=backend,

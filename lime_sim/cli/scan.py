@@ -51,7 +51,7 @@ def _scan(scene, seed, target, policy, ckpt, strategy, views, samples, intent, o
     from lime_sim.world.spec import SceneError
 
     if resume:
-        check_resume(resume)
+        check_resume(resume, command="scan")
         return run_or_fail(run, resume=resume, quiet=quiet)
     check_policy(policy)
     check_strategy(strategy)
@@ -167,7 +167,7 @@ def register(app: typer.Typer) -> None:
             raise typer.BadParameter(f"only --task scan is supported, not {task!r}", param_hint="--task")
         rc = None
         if resume:
-            check_resume(resume)
+            check_resume(resume, command="compare")
         else:
             strats = [x.strip() for x in strategies.split(",") if x.strip()]
             anchor_list = tuple(a.strip() for a in anchors.split(",") if a.strip())

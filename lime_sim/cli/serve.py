@@ -76,6 +76,16 @@ def register(app: typer.Typer) -> None:
                 import torch
 
                 torch.set_num_threads(threads)
+        if name == "lime":  # the checkpoint verified up front, as every command that loads one does
+            from lime_sim.policy.checkpoint import CheckpointError, verify_checkpoint
+            from lime_sim.policy.lime import DEFAULT_CHECKPOINT
+
+            ck = params.get("checkpoint")
+            if ck is not None or (DEFAULT_CHECKPOINT / "config.json").is_file():
+                try:
+                    verify_checkpoint(ck or DEFAULT_CHECKPOINT)
+                except CheckpointError as e:
+                    fail(f"--policy {policy}: {e}")
         try:
             server = PolicyServer.from_spec(name, cfg, **params)
         except (OSError, ValueError, TypeError) as e:  # an unloadable checkpoint, a bad config

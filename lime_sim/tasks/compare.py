@@ -193,14 +193,9 @@ def compare_report(run_dir: str) -> dict:
     ``episodes`` counts the finished episodes of a method that ran to the end, ``errors`` those that
     failed (their first error is listed under the table); the numbers are over the former only.
     """
-    import yaml
+    from lime_sim.tasks.runs import load_run_config, read_episodes
 
-    from lime_sim.tasks.runs import RunConfig, read_episodes
-
-    with open(os.path.join(run_dir, "config.yaml")) as f:
-        data = yaml.safe_load(f)
-    data.pop("type", None)
-    rc = RunConfig.model_validate(data)
+    rc = load_run_config(run_dir)
     recs = {r["episode_id"]: r for r in read_episodes(os.path.join(run_dir, "episodes.jsonl"))}
     methods: list[str] = []
     groups: dict[str, list[tuple[dict, dict]]] = {}

@@ -97,13 +97,41 @@ def check_intent_text(text: object) -> str:
     return text
 
 
+def check_intent_template(text: object) -> str:
+    """:func:`check_intent_text`, and a ``{target}`` field whose format spec cannot blow it up: a spec such as
+    ``{target:>1500000000}`` would expand 29 characters to gigabytes, so every width in a field's spec is bounded by
+    :data:`MAX_INTENT_CHARS` before anything is expanded. Raises ValueError naming the field."""
+    import re
+    import string
+
+    check_intent_text(text)
+    assert isinstance(text, str)
+    try:
+        fields = list(string.Formatter().parse(text))
+    except ValueError:  # unbalanced braces: fill_target then replaces {target} literally
+        fields = []
+    for _, name, spec, _ in fields:
+        widths = [int(w) for w in re.findall(r"\d+", spec or "")]
+        if name is not None and widths and max(widths) > MAX_INTENT_CHARS:
+            raise ValueError(f"the intent's field {{{name}:{spec}}} pads or cuts to {max(widths):,} characters; "
+                             f"an intent has at most {MAX_INTENT_CHARS} once {{target}} is filled in")
+    return text
+
+
 def fill_target(text: str, ctx: EpisodeContext) -> str:
-    """``text`` with ``{target}`` replaced by the target's name; other braces (``{bogus}``) are kept as they are."""
+    """``text`` with ``{target}`` replaced by the target's name; other braces (``{bogus}``) are kept as they are.
+
+    The template is checked first (:func:`check_intent_template`) and the filled text may not pass
+    :data:`MAX_INTENT_CHARS`: ValueError otherwise, never an expansion without bound."""
+    check_intent_template(text)
     name = ctx.target.name.replace("_", " ") if ctx.target is not None else "object"
     try:
-        return text.format(target=name)
+        out = text.format(target=name)
     except (KeyError, IndexError, ValueError, AttributeError, TypeError):
-        return text.replace("{target}", name)
+        out = text.replace("{target}", name)
+    if len(out) > MAX_INTENT_CHARS:
+        raise ValueError(f"the intent has {len(out)} characters once {{target}} is {name!r}; at most {MAX_INTENT_CHARS}")
+    return out
 
 
 class IntentSource(Protocol):
@@ -118,10 +146,13 @@ class FixedIntent:
 
     text: str = "look around the room"
 
-    def reset(self, ctx: EpisodeContext) -> None:
+    def __post_init__(self) -> None:  # checked when the run's config is checked, before any folder exists
         if not isinstance(self.text, str) or not self.text.strip():
             raise ValueError("the fixed intent source needs a non-empty text")
-        check_intent_text(self.text)
+        check_intent_template(self.text)
+
+    def reset(self, ctx: EpisodeContext) -> None:
+        self.__post_init__()
 
     def intent(self, ctx: EpisodeContext, step: int) -> str:
         return fill_target(self.text, ctx)
@@ -134,11 +165,14 @@ class CycleIntent:
 
     texts: list[str] = field(default_factory=lambda: ["go to the {target}"])
 
-    def reset(self, ctx: EpisodeContext) -> None:
-        if not self.texts:
-            raise ValueError("the cycle intent source needs at least one text")
+    def __post_init__(self) -> None:
+        if not isinstance(self.texts, list) or not self.texts:
+            raise ValueError("the cycle intent source needs a list of at least one text")
         for t in self.texts:
-            check_intent_text(t)
+            check_intent_template(t)
+
+    def reset(self, ctx: EpisodeContext) -> None:
+        self.__post_init__()
 
     def intent(self, ctx: EpisodeContext, step: int) -> str:
         t = self.texts[(step - 1) % len(self.texts)]

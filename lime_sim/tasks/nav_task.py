@@ -89,7 +89,8 @@ def navigate_table(episodes: int = 0, policies: list[str] | None = None, seed: i
     import yaml
 
     from lime_sim.tasks.navigation import NAV_STOPS, NAV_STRATEGY, nav_table_markdown
-    from lime_sim.tasks.runs import new_run_dir, read_episodes, run
+    from lime_sim.tasks.runs import MAX_CONFIG_BYTES, RunConfigError, new_run_dir, read_episodes, run
+    from lime_sim.world.spec import read_yaml_file
 
     task = NavigateTask()
 
@@ -98,8 +99,12 @@ def navigate_table(episodes: int = 0, policies: list[str] | None = None, seed: i
         path = os.path.join(root, TABLE_FILE)
         if not os.path.exists(path):
             raise FileNotFoundError(f"{root} is not a navigation table (no {TABLE_FILE})")
-        with open(path) as f:
-            spec = yaml.safe_load(f)
+        spec = read_yaml_file(path, "navigation table", MAX_CONFIG_BYTES, RunConfigError)
+        need = ("episodes", "policies", "seed", "strategy", "steps", "samples", "preset", "renderer", "backend")
+        if not isinstance(spec, dict) or any(k not in spec for k in need):
+            got = sorted(spec) if isinstance(spec, dict) else type(spec).__name__
+            raise RunConfigError(f"{path}: not a navigation table's parameters (expected the keys {', '.join(need)}; "
+                                 f"got {got})")
         episodes, policies, seed, ckpt = spec["episodes"], spec["policies"], spec["seed"], spec.get("ckpt")
         strategy, steps, samples, preset = spec["strategy"], spec["steps"], spec["samples"], spec["preset"]
         renderer, camera, backend, robot = spec["renderer"], spec.get("camera"), spec["backend"], spec.get("robot", "legged_arm")

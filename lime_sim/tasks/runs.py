@@ -25,6 +25,7 @@ import os
 import shutil
 import uuid
 from concurrent.futures import ProcessPoolExecutor, as_completed
+from contextlib import contextmanager
 from typing import Any
 
 import numpy as np
@@ -303,6 +304,28 @@ def _exit_with_parent(parent_pid: int, interval_s: float = 0.5) -> None:
     threading.Thread(target=watch, name="lime-sim-parent-watch", daemon=True).start()
 
 
+#: torch threads of every episode, whichever way it runs (serially, in a worker process, as a Ray task): a float
+#: reduction split over another number of threads adds in another order, so the same seed would give other poses
+EPISODE_TORCH_THREADS = 1
+
+
+@contextmanager
+def episode_threads():
+    """This process runs episodes with :data:`EPISODE_TORCH_THREADS` torch threads (as the workers do) and gets its
+    own setting back afterwards: serial, ``--workers N`` and ``--ray`` runs give the same records."""
+    try:
+        import torch
+    except ImportError:  # pragma: no cover
+        yield
+        return
+    before = torch.get_num_threads()
+    torch.set_num_threads(EPISODE_TORCH_THREADS)
+    try:
+        yield
+    finally:
+        torch.set_num_threads(before)
+
+
 def _init_worker(parent_pid: int | None = None) -> None:
     # the parent's pid comes from the parent: a worker that starts after its parent died must not take init's
     parent_pid = parent_pid or os.getppid()
@@ -313,7 +336,7 @@ def _init_worker(parent_pid: int | None = None) -> None:
     try:
         import torch
 
-        torch.set_num_threads(1)
+        torch.set_num_threads(EPISODE_TORCH_THREADS)
     except ImportError:  # pragma: no cover
         pass
 
@@ -405,12 +428,13 @@ def run(config: RunConfig | None = None, out: str | None = None, resume: str | N
         from lime_sim.tasks.worker import Worker
 
         worker = Worker.default()  # this process's backend, scenes and policies, kept between the run's episodes
-        for c in todo:
-            if c.out_dir and os.path.isdir(c.out_dir):
-                shutil.rmtree(c.out_dir)
-            rec = run_episode(c, progress=not quiet, worker=worker).to_dict()
-            append_line(ep_path, rec)
-            bar.update(1)
+        with episode_threads():
+            for c in todo:
+                if c.out_dir and os.path.isdir(c.out_dir):
+                    shutil.rmtree(c.out_dir)
+                rec = run_episode(c, progress=not quiet, worker=worker).to_dict()
+                append_line(ep_path, rec)
+                bar.update(1)
     elif todo:
         with worker_pool(workers) as ex:
             futs = [ex.submit(_run_one, c.model_dump(mode="json")) for c in todo]

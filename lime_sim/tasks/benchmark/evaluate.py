@@ -181,16 +181,16 @@ def policy_component(name: str, ckpt: str | None = None) -> dict:
 
 
 def check_checkpoint(path: str | None, what: str = "lime") -> dict:
-    """Load the checkpoint (``None``: the shipped one) as the policy would; its config.json, or :class:`EvaluateError`."""
-    from lime_sim.policy.checkpoint import CheckpointError, load_checkpoint, read_config
+    """Load the checkpoint (``None``: the shipped one) as the policy would and check its weights are finite; its
+    config.json, or :class:`EvaluateError`."""
+    from lime_sim.policy.checkpoint import CheckpointError, verify_checkpoint
     from lime_sim.policy.lime import DEFAULT_CHECKPOINT
 
     d = path or str(DEFAULT_CHECKPOINT)
     if path is None and not (DEFAULT_CHECKPOINT / "config.json").is_file():
         raise EvaluateError(f"{what}: no shipped checkpoint at {d}; train one (`lime-sim train`) and pass lime@DIR")
     try:
-        load_checkpoint(d)
-        return read_config(d)
+        return verify_checkpoint(d)  # loads as the policy would, and every weight finite
     except (CheckpointError, OSError) as e:
         raise EvaluateError(f"{what}: {d} is not a loadable LIME checkpoint folder: {e}") from None
 
@@ -409,14 +409,9 @@ def evaluate_report(run_dir: str, ckpt_note: str = "") -> dict:
     Also ``evaluate.json`` (the numbers) and ``episodes.md`` (the generic per-episode listing).
     Returns ``{"table", "markdown", "warnings", "checkpoints"}``.
     """
-    import yaml
+    from lime_sim.tasks.runs import load_run_config, read_episodes
 
-    from lime_sim.tasks.runs import RunConfig, read_episodes
-
-    with open(os.path.join(run_dir, "config.yaml")) as fh:
-        data = yaml.safe_load(fh)
-    data.pop("type", None)
-    rc = RunConfig.model_validate(data)
+    rc = load_run_config(run_dir)
     records = read_episodes(os.path.join(run_dir, "episodes.jsonl"))
     recs = {rec["episode_id"]: rec for rec in records}
     with open(os.path.join(run_dir, "benchmark.json")) as fh:
