@@ -138,7 +138,8 @@ def test_overlap_check_of_many_objects_does_not_hang():
     from lime_sim.world.spec import parse_scene
 
     objs = [{"name": f"m{i}", "category": "mug", "position": [1 + (i % 30) * 1.5, 1 + (i // 30) * 1.4]} for i in range(1000)]
-    spec = parse_scene(good_scene(rooms=[{"name": "r", "footprint": [0, 0, 50, 50]}], objects=objs), "k.yaml")
+    spec = parse_scene(good_scene(rooms=[{"name": "r", "footprint": [0, 0, 50, 50]}], objects=objs,
+                                  robots=[{"name": "spot", "pose": [48, 48, 0]}]), "k.yaml")  # a spawn clear of the mugs
     t0 = time.process_time()
     sc = build_scene(spec)
     assert len(sc.objects) == 1000

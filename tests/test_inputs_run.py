@@ -189,6 +189,12 @@ def test_whole_config_is_checked_before_the_run_folder(tmp_path, over, needles):
     assert not out.exists()
 
 
+def test_robot_index_past_the_scenes_spawns(tmp_path):
+    r, text, out = run_config(tmp_path, ep(robot_index=99))
+    assert_usage_error(r, text, "--config", "episode.robot_index", "robot_index 99", "has 1 robot spawn")
+    assert not out.exists()
+
+
 def test_negative_seed(tmp_path):
     r, text, out = run_config(tmp_path, {"seed": -1, **ep()})
     assert_usage_error(r, text, "cfg.yaml", "seed", "greater than or equal to 0")

@@ -108,6 +108,13 @@ def check_episode_inputs(rc, source: str | None = None) -> None:
     elif not sc.spec.robots and ep.start_T_world_cam is None:
         raise typer.BadParameter(f"scene {sc.name!r} has no robot spawn (a `robots:` entry) to start from",
                                  param_hint=hint("--scene", "episode.scene"))
+    if ep.start is None and sc.spec.robots:
+        from lime_sim.world.spec import SceneError
+
+        try:
+            sc.spawn(ep.robot_index)
+        except SceneError as e:
+            raise typer.BadParameter(str(e), param_hint=hint("episode.robot_index", "episode.robot_index")) from None
     if ep.target is not None:
         try:
             _check_target(sc, ep.target)

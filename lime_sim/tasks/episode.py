@@ -45,10 +45,7 @@ def setup_episode(cfg: EpisodeConfig, worker: Worker | None = None) -> C.Episode
     if cfg.start is not None:
         x, y, yaw_deg = cfg.start
     else:
-        if not scene.spec.robots:
-            raise ValueError(f"scene {scene.name!r} has no robot spawn; give config.start")
-        sp = scene.spec.robots[min(cfg.robot_index, len(scene.spec.robots) - 1)]
-        x, y, yaw_deg = sp.pose
+        x, y, yaw_deg = scene.spawn(cfg.robot_index).pose  # out of range: a SceneError, never the last spawn
     intr = Intrinsics.from_focal(cfg.camera.width, cfg.camera.height, cfg.camera.f)
     kw: dict[str, object] = {"intrinsics": intr}
     if cfg.embodiment != "free_camera":

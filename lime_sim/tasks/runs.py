@@ -86,7 +86,7 @@ MAX_CONFIG_BYTES = 64 * 1024 * 1024
 #: run-folder tasks written by a command other than ``lime-sim run`` → that command (its --resume finishes them
 #: with the right report; ``run --resume`` would overwrite it with a generic one)
 TASK_COMMANDS = {"evaluate": "evaluate", "navigate": "navigate", "scan": "scan", "compare-scan": "compare",
-                 "throughput": "perf throughput"}
+                 "throughput": "perf throughput", "mission": "mission"}
 
 
 def read_run_config(path: str, what: str = "run config") -> RunConfig:

@@ -253,8 +253,8 @@ def _start_base(ep: EpisodeRecords, scene) -> tuple[float, float, float] | None:
         return None
     if cfg.start is not None:
         x, y, yaw_deg = cfg.start
-    elif scene is not None and scene.spec.robots:
-        x, y, yaw_deg = scene.spec.robots[min(cfg.robot_index, len(scene.spec.robots) - 1)].pose
+    elif scene is not None and 0 <= cfg.robot_index < len(scene.spec.robots):  # else the episode never started
+        x, y, yaw_deg = scene.spawn(cfg.robot_index).pose
     else:
         return None
     return float(x), float(y), float(np.deg2rad(yaw_deg))

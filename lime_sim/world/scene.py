@@ -20,11 +20,13 @@ from lime_sim.geometry.se3 import make_T, rot_z
 from lime_sim.registry import did_you_mean
 from lime_sim.world.assets import COLORS, Part, asset, build_parts, color_rgb
 from lime_sim.world.occupancy import OccupancyGrid
-from lime_sim.world.spec import WALL_THICKNESS, ObjectSpec, RoomSpec, SceneError, SceneSpec
+from lime_sim.world.spec import WALL_THICKNESS, ObjectSpec, RobotSpawn, RoomSpec, SceneError, SceneSpec
 
 STRUCTURE_CATEGORIES = ("floor", "wall", "ceiling")
 #: Instance ids of robots start here (scene objects and structure use 1 … ROBOT_ID_BASE-1).
 ROBOT_ID_BASE = 10_000
+#: what :func:`footprint_blockers` names for cells outside every room
+OUTSIDE_ROOMS = "the outside of every room"
 
 
 @functools.lru_cache(maxsize=16)
@@ -147,6 +149,17 @@ class Scene:
         """Non-structural instances (furniture and small objects)."""
         return [i for i in self.instances if not i.is_structure]
 
+    def spawn(self, index: int) -> RobotSpawn:
+        """The robot spawn ``robots[index]`` (a run config's ``robot_index``); out of range: a :class:`SceneError`
+        naming the scene, the index and the spawns there are (never the nearest one silently)."""
+        n = len(self.spec.robots)
+        if isinstance(index, bool) or not isinstance(index, int | np.integer) or not 0 <= index < n:
+            have = (f"has {n} robot spawn{'s' if n != 1 else ''} (robots[0]" + (f" … robots[{n - 1}]" if n > 1 else "")
+                    + f": {', '.join(repr(r.name) for r in self.spec.robots[:5])}{', …' if n > 5 else ''}); give 0"
+                    + (f" … {n - 1}" if n > 1 else "")) if n else "has no robot spawn (a `robots:` entry); give a start pose"
+            raise SceneError(f"robot_index {index!r}: scene {self.name!r} {have}")
+        return self.spec.robots[int(index)]
+
     def room_of(self, xy: np.ndarray) -> RoomSpec | None:
         x, y = float(xy[0]), float(xy[1])
         for r in self.rooms:
@@ -241,10 +254,21 @@ def grid_frame(scene: Scene, res: float) -> tuple[float, float, np.ndarray, np.n
 
 
 def _rasterize(scene: Scene, res: float, band: tuple[float, float]) -> OccupancyGrid:
-    x0, y0, occ, X, Y = grid_frame(scene, res)
+    x0, y0, _, X, Y = grid_frame(scene, res)
+    return OccupancyGrid(x0, y0, res, _blocked(scene, X, Y, band), band)
+
+
+def _blocked(scene: Scene, X: np.ndarray, Y: np.ndarray, band: tuple[float, float],
+             who: list[str] | None = None) -> np.ndarray:
+    """The default grid's verdict at cell centres (X, Y): outside every room, or inside the footprint of a part that
+    meets ``band`` (walls included). ``who`` collects the names of the instances that block some cell."""
+    occ = np.ones(X.shape, dtype=bool)
+    if X.size == 0:
+        return occ
     for r in scene.rooms:  # room interiors are free …
         a, b, c, d = r.footprint
         occ[(a <= X) & (c >= X) & (b <= Y) & (d >= Y)] = False
+    xlo, xhi, ylo, yhi = X.min(), X.max(), Y.min(), Y.max()
     for inst in scene.instances:  # … except where something stands in the band (walls included)
         if inst.category in ("floor", "ceiling"):
             continue
@@ -254,8 +278,12 @@ def _rasterize(scene: Scene, res: float, band: tuple[float, float]) -> Occupancy
                 continue
             if p.kind in ("cylinder", "sphere"):
                 r_ = p.size[0] / 2
-                occ |= (X - T[0, 3]) ** 2 + (Y - T[1, 3]) ** 2 <= r_**2
+                if T[0, 3] + r_ < xlo or T[0, 3] - r_ > xhi or T[1, 3] + r_ < ylo or T[1, 3] - r_ > yhi:
+                    continue  # the disc it marks misses these cells
+                hit = (X - T[0, 3]) ** 2 + (Y - T[1, 3]) ** 2 <= r_**2
             else:  # oriented box footprint (meshes: their bounding box)
+                if corners[:, 0].max() < xlo or corners[:, 0].min() > xhi or corners[:, 1].max() < ylo or corners[:, 1].min() > yhi:
+                    continue  # the box it marks lies inside its corners' bounds, which miss these cells
                 loc = part_local_bounds(p)
                 plo, phi = loc.min(axis=0), loc.max(axis=0)
                 R = T[:3, :3]
@@ -264,10 +292,45 @@ def _rasterize(scene: Scene, res: float, band: tuple[float, float]) -> Occupancy
                 if abs(R[2, 2]) > 0.999:
                     u = R[0, 0] * dx + R[1, 0] * dy
                     v = R[0, 1] * dx + R[1, 1] * dy
-                    occ |= (u >= plo[0]) & (u <= phi[0]) & (v >= plo[1]) & (v <= phi[1])
+                    hit = (u >= plo[0]) & (u <= phi[0]) & (v >= plo[1]) & (v <= phi[1])
                 else:
-                    occ |= (corners[:, 0].min() <= X) & (corners[:, 0].max() >= X) & (corners[:, 1].min() <= Y) & (corners[:, 1].max() >= Y)
-    return OccupancyGrid(x0, y0, res, occ, band)
+                    hit = (corners[:, 0].min() <= X) & (corners[:, 0].max() >= X) & (corners[:, 1].min() <= Y) & (corners[:, 1].max() >= Y)
+            occ |= hit
+            if who is not None and hit.any() and inst.name not in who:
+                who.append(inst.name)
+    return occ
+
+
+def footprint_blockers(scene: Scene, x: float, y: float, yaw: float, length: float, width: float,
+                       resolution: float = 0.05, band: tuple[float, float] = (0.05, 1.0)) -> list[str]:
+    """What blocks a robot's rotated ``length`` × ``width`` footprint at (x, y, yaw) on the scene's default occupancy
+    grid (:meth:`Scene.occupancy`, the grid the generator places spawns on): the names of the walls and objects
+    under it, and :data:`OUTSIDE_ROOMS`; empty when ``scene.occupancy().footprint_free(...)`` holds.
+
+    Only the cells under the footprint are rasterised (the same cells and the same test as the whole grid), so a
+    scene is checked without building its grid."""
+    lo, hi = scene.bounds
+    x0, y0 = lo[0] - 0.2, lo[1] - 0.2  # grid_frame's origin
+    nx = int(np.ceil((hi[0] + 0.2 - x0) / resolution))
+    ny = int(np.ceil((hi[1] + 0.2 - y0) / resolution))
+    probe = OccupancyGrid(x0, y0, resolution, np.zeros((0, 0), dtype=bool), band)
+    cells = np.unique(probe.world_to_cell(probe.footprint_points(x, y, yaw, length, width)), axis=0)
+    on = (cells[:, 0] >= 0) & (cells[:, 0] < nx) & (cells[:, 1] >= 0) & (cells[:, 1] < ny)
+    ix, iy = cells[on, 0].astype(np.float64), cells[on, 1].astype(np.float64)
+    X, Y = x0 + (ix + 0.5) * resolution, y0 + (iy + 0.5) * resolution
+    who: list[str] = []
+    _blocked(scene, X, Y, band, who)
+    if not on.all() or _outside_rooms(scene, X, Y).any():
+        who.append(OUTSIDE_ROOMS)
+    return who
+
+
+def _outside_rooms(scene: Scene, X: np.ndarray, Y: np.ndarray) -> np.ndarray:
+    out = np.ones(X.shape, dtype=bool)
+    for r in scene.rooms:
+        a, b, c, d = r.footprint
+        out &= ~((a <= X) & (c >= X) & (b <= Y) & (d >= Y))
+    return out
 
 
 # ----------------------------------------------------------------------------------------------
@@ -484,7 +547,30 @@ def build_scene(spec: SceneSpec, source: str | None = None) -> Scene:
         next_id += 1
     if next_id >= ROBOT_ID_BASE:
         raise SceneError(f"{source}: too many instances ({next_id})")
-    return Scene(spec, instances, wall_h)
+    scene = Scene(spec, instances, wall_h)
+    for i, sp in enumerate(spec.robots):
+        _check_spawn(scene, i, sp, source)
+    return scene
+
+
+def _check_spawn(scene: Scene, i: int, sp: RobotSpawn, source: str) -> None:
+    """A spawn's robot stands clear: its footprint at the spawn free on the scene's occupancy grid (the grid the
+    generator places spawns on: no wall, no furniture, not outside the rooms)."""
+    from lime_sim.embodiment.base import body_of
+    from lime_sim.registry import RegistryError
+
+    try:
+        body = body_of(sp.robot)
+    except RegistryError as e:
+        raise SceneError(f"{source}: robots[{i}].robot: {e}") from None
+    x, y, yaw = sp.pose
+    length, width = body.footprint
+    hits = footprint_blockers(scene, x, y, np.deg2rad(yaw), length, width)
+    if hits:
+        more = f" and {len(hits) - 3} more" if len(hits) > 3 else ""
+        raise SceneError(f"{source}: robots[{i}].pose: the {sp.robot} robot's footprint {length:g} × {width:g} m at "
+                         f"({x:g}, {y:g}, {yaw:g}°) overlaps {', '.join(h if h == OUTSIDE_ROOMS else repr(h) for h in hits[:3])}{more}; a spawn "
+                         f"stands clear of walls and furniture")
 
 
 def _xy_yaw_in(T_world_parent: np.ndarray, T_world_child: np.ndarray) -> tuple[float, float, float]:

@@ -1,7 +1,8 @@
 """Scene files: YAML validated into typed objects.
 
-A scene is rooms (axis-aligned rectangles with a height), door openings in the walls they share,
-objects placed on the floor, against a wall, or on top of another object, and robot spawns.
+A scene is rooms (axis-aligned rectangles with a height that may share walls but not floor), door openings in
+the walls two rooms share, objects placed on the floor, against a wall, or on top of another object, and robot
+spawns (a registered robot whose footprint stands clear of walls and furniture, checked when the scene is built).
 Errors name the file, the key path and what was expected (:class:`SceneError`).
 
 Example (``scenes/studio.yaml``)::
@@ -20,6 +21,7 @@ Example (``scenes/studio.yaml``)::
 from __future__ import annotations
 
 import os
+import re
 import stat
 from typing import Literal
 
@@ -44,6 +46,8 @@ MAX_ROBOTS = 64
 #: longest room side and the largest extent of all rooms together (metres; the occupancy grid is 5 cm)
 MAX_ROOM_SIDE_M = 50.0
 MAX_SCENE_EXTENT_M = 100.0
+#: two rooms overlapping by more than this (metres, on both axes) share floor, not a wall
+ROOM_OVERLAP_TOL_M = 1e-6
 
 
 class YamlFileError(ValueError):
@@ -149,10 +153,21 @@ class SceneSpec(_Model):
         dup = sorted({n for n in obj_names if obj_names.count(n) > 1})
         if dup:
             raise ValueError(f"object names must be unique; repeated: {dup}")
+        for j, b in enumerate(self.rooms):  # rooms may share a wall, never floor (walls would cut through both)
+            bx0, by0, bx1, by1 = b.footprint
+            for a in self.rooms[:j]:
+                ax0, ay0, ax1, ay1 = a.footprint
+                ox, oy = min(ax1, bx1) - max(ax0, bx0), min(ay1, by1) - max(ay0, by0)
+                if ox > ROOM_OVERLAP_TOL_M and oy > ROOM_OVERLAP_TOL_M:
+                    raise ValueError(f"rooms[{j}].footprint: room {b.name!r} {list(b.footprint)} overlaps room {a.name!r} "
+                                     f"{list(a.footprint)} by {ox:.3g} × {oy:.3g} m; rooms may share a wall but not floor")
         for i, d in enumerate(self.doors):
             for r in d.rooms:
                 if r not in names:
                     raise ValueError(f"doors[{i}].rooms: unknown room {r!r} (rooms: {names})")
+            if d.rooms[0] == d.rooms[1]:
+                raise ValueError(f"doors[{i}].rooms: a door joins two different rooms, got {list(d.rooms)} (a door to "
+                                 f"the outside is not part of a scene)")
         seen: set[str] = set()
         for i, o in enumerate(self.objects):
             if o.room is not None and o.room not in names:
@@ -165,6 +180,15 @@ class SceneSpec(_Model):
         rnames = [r.name for r in self.robots]
         if len(set(rnames)) != len(rnames):
             raise ValueError(f"robot names must be unique, got {rnames}")
+        if self.robots:
+            from lime_sim.embodiment.base import robot_class
+            from lime_sim.registry import RegistryError
+
+            for i, rb in enumerate(self.robots):
+                try:
+                    robot_class(rb.robot)
+                except RegistryError as e:
+                    raise ValueError(f"robots[{i}].robot: {e}") from None
         fps = [r.footprint for r in self.rooms]
         ext = (max(f[2] for f in fps) - min(f[0] for f in fps), max(f[3] for f in fps) - min(f[1] for f in fps))
         if max(ext) > MAX_SCENE_EXTENT_M:
@@ -184,6 +208,9 @@ class SceneSpec(_Model):
 
     def to_yaml(self) -> str:
         return yaml.safe_dump(self.model_dump(mode="json", exclude_none=True), sort_keys=False)
+
+
+_KEY_PATH = re.compile(r"[A-Za-z_]\w*(\[\d+\])*(\.\w+(\[\d+\])*)*: ")
 
 
 def _fmt_loc(loc: tuple) -> str:
@@ -206,6 +233,9 @@ def format_validation_error(source: str, err: ValidationError) -> str:
         if len(got_r) > 80:  # a list of 10,000 objects is not printed whole
             got_r = got_r[:60] + f"… ({type(got).__name__}" + (f" of {len(got)})" if hasattr(got, "__len__") else ")")
         got_s = "" if e["type"] == "missing" or isinstance(got, dict) else f" (got {got_r})"
+        if not e["loc"] and _KEY_PATH.match(msg):  # a whole-scene check names its own key path
+            lines.append(f"  {msg}{got_s}")
+            continue
         lines.append(f"  {loc}: {msg}{got_s}")
     return "\n".join(lines)
 
@@ -230,9 +260,76 @@ def _yaml_children(node: yaml.Node) -> list[yaml.Node]:
     return []
 
 
+_MERGE_TAG = "tag:yaml.org,2002:merge"
+
+
+class _TooDeep(yaml.YAMLError):
+    """Flow collections nested past :data:`MAX_YAML_DEPTH` (found while scanning)."""
+
+
+class _Loader(yaml.SafeLoader):
+    """``yaml.SafeLoader`` that stops at the first flow collection nested past :data:`MAX_YAML_DEPTH` (PyYAML's scanner
+    spends quadratic time on nested ``[``: 2,000 of them take seconds, a 2 MB file of them would never finish), and
+    whose scalars that do not read as their type (``2001-13-45``, ``!!int x``, ``!!bool x``) are YAML errors with
+    their line, not the ValueError, KeyError or AttributeError of PyYAML's constructors."""
+
+    def fetch_flow_collection_start(self, TokenClass) -> None:
+        if self.flow_level >= MAX_YAML_DEPTH:
+            raise _TooDeep()
+        super().fetch_flow_collection_start(TokenClass)  # type: ignore[misc]
+
+    def construct_object(self, node, deep=False):
+        try:
+            return super().construct_object(node, deep)
+        except (ValueError, TypeError, KeyError, AttributeError, OverflowError) as e:
+            what = f"{node.value!r:.60}" if isinstance(node, yaml.ScalarNode) else f"a {node.id}"
+            raise yaml.constructor.ConstructorError(
+                None, None, f"{what} cannot be read as {node.tag.rsplit(':', 1)[-1]} ({e})", node.start_mark) from None
+
+
+def _node_path(root: yaml.Node, target: yaml.Node) -> tuple:
+    """The key path (``("rooms", 1)``) of ``target`` below ``root`` (breadth first, each node once)."""
+    seen = {id(root)}
+    queue: list[tuple[yaml.Node, tuple]] = [(root, ())]
+    for node, path in queue:  # the list grows while it is walked: a breadth-first queue
+        if node is target:
+            return path
+        if isinstance(node, yaml.SequenceNode):
+            kids = [(c, (*path, i)) for i, c in enumerate(node.value)]
+        elif isinstance(node, yaml.MappingNode):
+            kids = [(v, (*path, k.value if isinstance(k, yaml.ScalarNode) else "?")) for k, v in node.value]
+        else:
+            kids = []
+        for c, p in kids:
+            if id(c) not in seen:
+                seen.add(id(c))
+                queue.append((c, p))
+    return ()
+
+
+def _duplicate_key(node: yaml.MappingNode, loader: yaml.SafeLoader) -> tuple[object, yaml.Node, yaml.Node] | None:
+    """The first key ``node`` holds twice (as Python compares the loaded keys: ``1``, ``1.0`` and ``true`` are one
+    key), with the nodes of its first and second occurrence; None when every key is unique. Merge keys (``<<``) and
+    the keys they bring in are not counted: overriding a merged key is what merging is for."""
+    first: dict[object, yaml.Node] = {}
+    for k, _ in node.value:
+        if not isinstance(k, yaml.ScalarNode) or k.tag == _MERGE_TAG:
+            continue  # a complex key is refused by the constructor ("unhashable key")
+        key = k.value if k.tag == "tag:yaml.org,2002:str" else loader.construct_object(k)
+        try:
+            if key in first:
+                return key, first[key], k
+            first[key] = k
+        except TypeError:  # unhashable: refused by the constructor
+            continue
+    return None
+
+
 def _check_yaml_budget(root: yaml.Node, source: str, kind: str = "scene file",
-                       error: type[ValueError] = SceneError, max_nodes: int = MAX_YAML_NODES) -> None:
-    """Refuse a document whose alias-expanded size or depth passes the limits (iterative: no recursion)."""
+                       error: type[ValueError] = SceneError, max_nodes: int = MAX_YAML_NODES,
+                       loader: yaml.SafeLoader | None = None) -> None:
+    """Refuse a document whose alias-expanded size or depth passes the limits (iterative: no recursion); with
+    ``loader``, also one whose mapping holds a key twice (YAML would keep the last one silently)."""
     size: dict[int, int] = {}
     height: dict[int, int] = {}
     on_path: set[int] = set()
@@ -256,6 +353,13 @@ def _check_yaml_budget(root: yaml.Node, source: str, kind: str = "scene file",
         if k in on_path:
             raise error(f"{source}: the YAML holds a recursive alias (an anchor used inside itself)")
         on_path.add(k)
+        if loader is not None and isinstance(node, yaml.MappingNode):
+            dup = _duplicate_key(node, loader)
+            if dup is not None:
+                _, a, b = dup
+                raise error(f"{source}: {_fmt_loc((*_node_path(root, node), b.value))}: the key is given twice (lines "
+                            f"{a.start_mark.line + 1} and {b.start_mark.line + 1}); a key may appear once in a mapping "
+                            f"(YAML would keep the last value silently)")
         stack.append((node, True))
         stack.extend((c, False) for c in _yaml_children(node) if id(c) not in size)
 
@@ -264,17 +368,20 @@ def safe_load_yaml(text: str, source: str, kind: str = "scene file", error: type
                    max_nodes: int = MAX_YAML_NODES) -> object:
     """``yaml.safe_load`` with limits: nodes after alias expansion (``max_nodes``) and depth (:data:`MAX_YAML_DEPTH`)
     bounded before anything is constructed; every problem is an ``error`` (default :class:`SceneError`) naming
-    ``source``. The one YAML loader of lime_sim: every YAML input goes through it."""
+    ``source``. A mapping that holds a key twice is refused too, naming the key path and both lines (plain YAML
+    would keep the last value silently). The one YAML loader of lime_sim: every YAML input goes through it."""
     try:
-        loader = yaml.SafeLoader(text)  # the reader refuses unprintable characters already here
+        loader = _Loader(text)  # the reader refuses unprintable characters already here
     except yaml.YAMLError as e:
         raise error(f"{source}: not valid YAML: {e}") from None
     try:
         node = loader.get_single_node()
         if node is None:
             return None
-        _check_yaml_budget(node, source, kind, error, max_nodes)
+        _check_yaml_budget(node, source, kind, error, max_nodes, loader)
         return loader.construct_document(node)
+    except _TooDeep:
+        raise error(f"{source}: the YAML is nested more than {MAX_YAML_DEPTH} levels deep") from None
     except yaml.YAMLError as e:
         raise error(f"{source}: not valid YAML: {e}") from None
     except RecursionError:

@@ -10,7 +10,9 @@ from the ``bench`` seed split, disjoint from training and validation.
 from __future__ import annotations
 
 import hashlib
+import itertools
 import json
+import math
 import os
 from collections.abc import Iterator
 from dataclasses import dataclass
@@ -21,6 +23,8 @@ import numpy as np
 from lime_sim.data.intents import Referent, make_intents
 from lime_sim.geometry.camera import Intrinsics
 from lime_sim.geometry.se3 import camera_pose, look_at
+from lime_sim.policy.base import MAX_INTENT_CHARS
+from lime_sim.registry import did_you_mean
 from lime_sim.tasks.benchmark.judges import (
     aabb_distance,
     adaptive_threshold,
@@ -28,6 +32,9 @@ from lime_sim.tasks.benchmark.judges import (
     perspective_ok,
     visibility,
 )
+from lime_sim.tasks.components import check_intent_template
+from lime_sim.tasks.config import MAX_CAMERA_SIDE
+from lime_sim.world.generator import PRESETS
 from lime_sim.world.splits import SPLITS
 
 VERSION = "lime-bench-v2"
@@ -386,6 +393,217 @@ def check_derived_fields(body: dict, path: str) -> None:
         raise ValueError(f"{path}: counts {body['counts']!r} do not match the examples (file edited or corrupted)")
 
 
+#: the scene preset of every benchmark example: the evaluator builds each example's scene as this preset and its seed
+BENCH_PRESETS = ("apartment",)
+PERSPECTIVE_KINDS = ("under", "above", "behind", "other_side", "closer")
+#: each family's example kinds, and each kind's predicate type
+FAMILY_KINDS = {"target_approaching": ("approach",), "exploration": ("evidence",), "perspective_shift": PERSPECTIVE_KINDS}
+PREDICATE_TYPES = {"approach": "approach", "evidence": "evidence_visible", **{k: k for k in PERSPECTIVE_KINDS}}
+INTENT_KINDS = ("find", "explore", "inspect", "navigate")
+EXAMPLE_KEYS = ("id", "pair_id", "family", "intent", "intent_kind", "scene", "start", "reference", "target", "predicate",
+                "template_heldout", "kind")
+#: largest benchmark file read (bytes; the shipped one has 0.6 MB)
+MAX_BENCHMARK_BYTES = 64 * 1024 * 1024
+#: a rotation block counts as rigid when RᵀR is within this of I (poses are stored to 6 decimals)
+RIGID_TOL = 1e-4
+
+
+class _Bad(ValueError):
+    """One field of one example: ``key`` is its path inside the example."""
+
+    def __init__(self, key: str, problem: str) -> None:
+        super().__init__(f"{key}: {problem}")
+        self.key, self.problem = key, problem
+
+
+def _finite(v: object, key: str, lo: float | None = None, hi: float | None = None, strict_lo: bool = True) -> float:
+    """``v`` as a finite number in (lo, hi] (``strict_lo=False``: [lo, hi]); else :class:`_Bad` naming ``key``."""
+    if (type(v) is float or type(v) is int) and math.isfinite(v) and \
+            (lo is None or (v > lo if strict_lo else v >= lo)) and (hi is None or v <= hi):  # not bool: type is
+        return float(v)
+    want = "a finite number" + (f" {'>' if strict_lo else '≥'} {lo:g}" if lo is not None else "") + \
+        (f" and ≤ {hi:g}" if hi is not None else "")
+    raise _Bad(key, f"expected {want}, got {v!r:.60}")
+
+
+def _text(v: object, key: str) -> str:
+    if not isinstance(v, str) or not v.strip():
+        raise _Bad(key, f"expected a non-empty string, got {v!r:.60}")
+    return v
+
+
+def _mapping(v: object, key: str, needs: tuple[str, ...]) -> dict:
+    if not isinstance(v, dict):
+        raise _Bad(key, f"expected an object with {', '.join(needs)}, got {type(v).__name__}")
+    missing = [k for k in needs if k not in v]
+    if missing:
+        raise _Bad(key, f"missing {', '.join(missing)}")
+    return v
+
+
+def _matrix(v: object, key: str) -> list[list[float]]:
+    """A 4×4 matrix of numbers (their values are checked with every other example's by :func:`_rigid_mask`)."""
+    if not (type(v) is list and len(v) == 4 and all(type(r) is list and len(r) == 4 for r in v)):
+        raise _Bad(key, "expected a 4×4 matrix (4 rows of 4 numbers)")
+    for i, row in enumerate(v):  # type: ignore[arg-type]
+        for j, x in enumerate(row):
+            if not (type(x) is float or type(x) is int):
+                raise _Bad(f"{key}[{i}][{j}]", f"expected a finite number, got {x!r:.60}")
+    return v  # type: ignore[return-value]
+
+
+def _rigid_mask(mats: list[list[list[float]]]) -> np.ndarray:
+    """Per 4×4 matrix: finite, last row 0 0 0 1, rotation block orthonormal (within :data:`RIGID_TOL`) with
+    determinant +1 (vectorised: a benchmark holds hundreds of poses and loads in milliseconds)."""
+    flat = itertools.chain.from_iterable(itertools.chain.from_iterable(mats))
+    A = np.fromiter(flat, np.float64, count=16 * len(mats)).reshape(-1, 4, 4)
+    with np.errstate(all="ignore"):
+        R = A[:, :3, :3]
+        err = np.abs(np.einsum("nki,nkj->nij", R, R) - np.eye(3)).max(axis=(1, 2), initial=0.0)
+        det = np.linalg.det(R) if len(A) else np.zeros(0)
+        last = np.abs(A[:, 3, :] - np.array([0.0, 0.0, 0.0, 1.0])).max(axis=1, initial=0.0)
+        return np.isfinite(A).all(axis=(1, 2)) & (last <= 1e-6) & (err <= RIGID_TOL) & (det > 0)
+
+
+def _pose_problem(v: list[list[float]], key: str) -> _Bad:
+    """Why :func:`_rigid_mask` refused the matrix ``v`` (read element by element)."""
+    for i, row in enumerate(v):
+        for j, x in enumerate(row):
+            if not math.isfinite(x):
+                return _Bad(f"{key}[{i}][{j}]", f"expected a finite number, got {x!r}")
+    if any(abs(v[3][j] - (1.0 if j == 3 else 0.0)) > 1e-6 for j in range(4)):
+        return _Bad(key, f"the last row must be [0, 0, 0, 1], got {v[3]}")
+    R = np.asarray(v, dtype=np.float64)[:3, :3]
+    return _Bad(key, f"the rotation block is not a rotation (RᵀR differs from I by {np.abs(R.T @ R - np.eye(3)).max():.2g}, "
+                     f"determinant {np.linalg.det(R):.3g}); a camera pose is rigid")
+
+
+def _check_example(e: dict, known_ids: set[str], poses: list[tuple[list[list[float]], str]]) -> None:
+    """Every field of one benchmark example as the evaluator and the judges read it (raises :class:`_Bad`); its
+    two camera poses are appended to ``poses`` (matrix, key) for :func:`_rigid_mask`."""
+    extra = sorted(set(e) - set(EXAMPLE_KEYS), key=str)
+    if extra:
+        raise _Bad(str(extra[0]), f"unknown field{did_you_mean(extra[0], EXAMPLE_KEYS)} (an example has "
+                                  f"{', '.join(EXAMPLE_KEYS)})")
+    missing = [k for k in EXAMPLE_KEYS if k not in e]
+    if missing:
+        raise _Bad(missing[0], f"missing (an example has {', '.join(EXAMPLE_KEYS)})")
+    if e["id"] in known_ids:
+        raise _Bad("id", f"{e['id']!r} is the id of an earlier example; ids are unique")
+    _text(e["pair_id"], "pair_id")
+    fam = e["family"]
+    if fam not in FAMILIES:
+        raise _Bad("family", f"unknown family {fam!r}{did_you_mean(fam, FAMILIES)} (known: {', '.join(FAMILIES)})")
+    if e["kind"] not in FAMILY_KINDS[fam]:
+        raise _Bad("kind", f"{e['kind']!r} is not a kind of {fam} (known: {', '.join(FAMILY_KINDS[fam])})")
+    text = e["intent"]
+    # printable text without a format field passes check_intent_template (which reads it character by character)
+    if not (isinstance(text, str) and text.isprintable() and text.strip() and len(text) <= MAX_INTENT_CHARS
+            and "{" not in text):
+        try:
+            check_intent_template(text)
+        except ValueError as err:
+            raise _Bad("intent", str(err)) from None
+    if e["intent_kind"] not in INTENT_KINDS:
+        raise _Bad("intent_kind", f"expected one of {', '.join(INTENT_KINDS)}, got {e['intent_kind']!r:.60}")
+    if not isinstance(e["template_heldout"], bool):
+        raise _Bad("template_heldout", f"expected true or false, got {e['template_heldout']!r:.60}")
+    sc = _mapping(e["scene"], "scene", ("preset", "seed"))
+    if sc["preset"] not in BENCH_PRESETS:
+        why = (f"benchmark scenes are built from the preset {BENCH_PRESETS[0]!r} (the evaluator builds no other)"
+               if sc["preset"] in PRESETS else
+               f"unknown scene preset{did_you_mean(sc['preset'], [*BENCH_PRESETS, *PRESETS], n=1, cutoff=0.6)} "
+               f"(benchmark scenes are the procedural preset {BENCH_PRESETS[0]!r})")
+        raise _Bad("scene.preset", f"{sc['preset']!r:.60}: {why}")
+    seed = sc["seed"]
+    if not (isinstance(seed, int) and not isinstance(seed, bool) and 0 <= seed < 2**63):
+        raise _Bad("scene.seed", f"expected an integer from 0 to 2^63 - 1, got {seed!r:.60}")
+    start = _mapping(e["start"], "start", ("T_world_cam", "intrinsics"))
+    poses.append((_matrix(start["T_world_cam"], "start.T_world_cam"), "start.T_world_cam"))
+    ref = _mapping(e["reference"], "reference", ("T_world_cam",))
+    poses.append((_matrix(ref["T_world_cam"], "reference.T_world_cam"), "reference.T_world_cam"))
+    K = _mapping(start["intrinsics"], "start.intrinsics", ("width", "height", "fx", "fy", "cx", "cy"))
+    for k in ("width", "height"):
+        v = K[k]
+        if not (isinstance(v, int) and not isinstance(v, bool) and 0 < v <= MAX_CAMERA_SIDE):
+            raise _Bad(f"start.intrinsics.{k}", f"expected an integer from 1 to {MAX_CAMERA_SIDE} (pixels), got {v!r:.60}")
+    side = max(K["width"], K["height"])
+    fx = _finite(K["fx"], "start.intrinsics.fx", 0.0, 100.0 * side)
+    fy = _finite(K["fy"], "start.intrinsics.fy", 0.0, 100.0 * side)
+    cx = _finite(K["cx"], "start.intrinsics.cx")
+    cy = _finite(K["cy"], "start.intrinsics.cy")
+    # the evaluator renders with width, height and fx alone (square pixels, centred principal point)
+    if abs(fx - fy) > 1e-6 * fx:
+        raise _Bad("start.intrinsics.fy", f"{fy!r} differs from fx {fx!r}; benchmark pixels are square")
+    for k, v, want in (("cx", cx, (K["width"] - 1) / 2), ("cy", cy, (K["height"] - 1) / 2)):
+        if abs(v - want) > 1e-6:
+            raise _Bad(f"start.intrinsics.{k}", f"{v!r} is not the image centre {want:g}; the principal point is centred")
+    t = _mapping(e["target"], "target", ("instance_id", "name", "category", "aabb", "max_side"))
+    iid = t["instance_id"]
+    if not (isinstance(iid, int) and not isinstance(iid, bool) and iid > 0):
+        raise _Bad("target.instance_id", f"expected a positive integer, got {iid!r:.60}")
+    _text(t["name"], "target.name")
+    _text(t["category"], "target.category")
+    box = t["aabb"]
+    if not (isinstance(box, list) and len(box) == 2 and all(isinstance(c, list) and len(c) == 3 for c in box)):
+        raise _Bad("target.aabb", "expected [[x, y, z] low corner, [x, y, z] high corner]")
+    lo = [_finite(v, f"target.aabb[0][{j}]") for j, v in enumerate(box[0])]
+    hi = [_finite(v, f"target.aabb[1][{j}]") for j, v in enumerate(box[1])]
+    if any(a > b for a, b in zip(lo, hi, strict=True)):
+        raise _Bad("target.aabb", f"the low corner {box[0]} lies above the high corner {box[1]}")
+    side_m = _finite(t["max_side"], "target.max_side", 0.0)
+    if abs(side_m - max(b - a for a, b in zip(lo, hi, strict=True))) > 1e-4:
+        raise _Bad("target.max_side", f"{side_m!r} is not the box's longest side "
+                                      f"{max(b - a for a, b in zip(lo, hi, strict=True)):.5f}")
+    pred = e["predicate"]
+    if not isinstance(pred, dict) or pred.get("type") != PREDICATE_TYPES[e["kind"]]:
+        raise _Bad("predicate.type", f"a {e['kind']} example's predicate has type {PREDICATE_TYPES[e['kind']]!r}, "
+                                     f"got {pred.get('type') if isinstance(pred, dict) else pred!r:.60}")
+    allowed = {"type", "threshold", "start_distance"} if fam == "target_approaching" else {"type"}
+    extra = sorted(set(pred) - allowed, key=str)
+    if extra:
+        raise _Bad(f"predicate.{extra[0]}", f"unknown field (a {fam} predicate has {', '.join(sorted(allowed))})")
+    if fam == "target_approaching":
+        for k in ("threshold", "start_distance"):
+            if k not in pred:
+                raise _Bad(f"predicate.{k}", "missing (a target-approaching example's success distance and start "
+                                             "distance, metres)")
+        _finite(pred["threshold"], "predicate.threshold", 0.0, 100.0)
+        _finite(pred["start_distance"], "predicate.start_distance", 0.0, strict_lo=False)
+
+
+def check_examples(body: dict, path: str) -> None:
+    """Every example field by field (ids unique, family and kind known, the scene preset the evaluator builds, rigid
+    finite poses, bounded intrinsics, a target, finite positive thresholds): a recomputed hash does not make a bad
+    example good. Raises ValueError naming the file, the example (index and id) and the key path."""
+    if "scene_preset" in body and body["scene_preset"] not in BENCH_PRESETS:
+        raise ValueError(f"{path}: scene_preset: {body['scene_preset']!r:.60} is not the preset the evaluator builds "
+                         f"({', '.join(BENCH_PRESETS)})")
+    ids: set[str] = set()
+    poses: list[tuple[list[list[float]], str]] = []
+    owner: list[int] = []  # the example of each pose
+    first_bad: tuple[int, _Bad] | None = None
+    for i, e in enumerate(body["examples"]):
+        try:
+            _text(e.get("id"), "id")
+            _check_example(e, ids, poses)
+        except _Bad as err:
+            first_bad = (i, err)
+            break
+        ids.add(e["id"])
+        owner += [i] * (len(poses) - len(owner))
+    n_ok = len(owner)
+    good = _rigid_mask([m for m, _ in poses[:n_ok]])
+    if not good.all():  # a pose of an example before any other problem
+        k = int(np.argmin(good))
+        first_bad = (owner[k], _pose_problem(*poses[k]))
+    if first_bad is not None:
+        i, bad = first_bad
+        eid = body["examples"][i].get("id")
+        raise ValueError(f"{path}: examples[{i}].{bad.key}" + (f" (example {eid!r:.60})" if isinstance(eid, str) else "")
+                         + f": {bad.problem}")
+
+
 DEFAULT_PATH = os.path.join(os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__)))),
                             "assets", "scenes", "benchmarks", f"{VERSION}.json")
 
@@ -394,13 +612,19 @@ def load_benchmark(path: str | None = None, subset: str | None = None) -> dict:
     """Load the benchmark file, checking its hash; ``subset='quick'`` keeps the quick examples.
 
     Every problem with the file (missing, a directory, not JSON, not a benchmark object, an edited
-    example or derived field, an empty subset) raises FileNotFoundError or ValueError naming the file.
+    example or derived field, an invalid example field (:func:`check_examples`), an empty subset) raises
+    FileNotFoundError or ValueError naming the file.
     """
     path = path or DEFAULT_PATH
     if not os.path.exists(path):
         raise FileNotFoundError(f"{path}: benchmark file not found (generate it with `lime-sim evaluate generate`)")
     if os.path.isdir(path):
         raise ValueError(f"{path}: is a directory, not a benchmark JSON file")
+    if not os.path.isfile(path):
+        raise ValueError(f"{path}: not a regular file (a pipe, device or socket); a benchmark is a JSON file on disk")
+    if os.path.getsize(path) > MAX_BENCHMARK_BYTES:
+        raise ValueError(f"{path}: {os.path.getsize(path):,} bytes; a benchmark file may hold at most "
+                         f"{MAX_BENCHMARK_BYTES:,}")
     try:
         with open(path, encoding="utf-8") as f:
             body = json.load(f)
@@ -418,6 +642,7 @@ def load_benchmark(path: str | None = None, subset: str | None = None) -> dict:
         raise ValueError(f"{path}: examples must be a list of objects")
     if benchmark_hash(body) != body.get("sha256"):
         raise ValueError(f"{path}: examples do not match the stored sha256 (file edited or corrupted)")
+    check_examples(body, path)
     try:
         check_derived_fields(body, path)
     except (KeyError, TypeError, AttributeError) as e:
