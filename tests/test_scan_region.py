@@ -183,6 +183,9 @@ def test_a_scan_that_cannot_move_records_why_at_every_view(tmp_path, monkeypatch
             def plan(self, start, goal, seed):
                 return MotionPlan("walk:recheck_failed")
 
+            def goal_walkable(self, start, goal):  # the walking lattice joins every stance: the plans are what fail
+                return True
+
         monkeypatch.setattr(bridge, "motion_planner", lambda *a, **k: Rejecting())
         want = "all_rejected: walk:recheck_failed×4"
     cfg = scan_episode_config("studio", 0, "teddy bear", "nbv", None, "first", views=3, samples=4, gif=False,

@@ -6,6 +6,13 @@ for every position inside the cell and every yaw in bin k (the kernel is the rec
 bin's rotation sweep and the cell size), ``blocked[k, iy, ix]`` when it certainly covers an occupied
 cell. Poses in neither table fall back to the exact sample-point test. This turns most of the
 planner's validity calls into two array reads.
+
+A third table, built only when asked (:meth:`CSpaceLUT.lattice`), is the walking lattice: the footprint at each
+cell's centre and each bin's central yaw, free or not (exactly: every cell its rectangle touches), joined to its
+face neighbours (one cell or one yaw bin apart) into components. Two poses whose lattice states lie in different
+components have no walk between them on the lattice; :meth:`CSpaceLUT.walk_connected` is the test a scan's
+feasibility filter makes before it sends the planner to a goal stance (a search would spend its whole budget and end
+``approximate``).
 """
 
 from __future__ import annotations
@@ -54,6 +61,7 @@ class CSpaceLUT:
         self._nx, self._ny = nx, ny
         self._bin = n_yaw / (2 * math.pi)
         self._labels: np.ndarray | None = None
+        self._lattice: np.ndarray | None = None
 
     def _cell(self, x: float, y: float, yaw: float) -> tuple[int, int, int] | None:
         ix = math.floor((x - self._x0) / self._res)
@@ -103,6 +111,67 @@ class CSpaceLUT:
         lab = self.components()
         la, lb = int(lab[ca]), int(lab[cb])
         return la == 0 or lb == 0 or la == lb
+
+    def lattice(self) -> np.ndarray:
+        """Components (labels ≥ 1; 0 = the footprint collides there) of the walking lattice (module docstring), the
+        yaw axis wrapping round. Built once, on first use."""
+        if self._lattice is None:
+            from scipy import ndimage
+
+            occ, res = self.occ, self._res
+            hl, hw = self.L / 2, self.W / 2
+            R = math.ceil(math.hypot(hl, hw) / res) + 1
+            off = np.arange(-R, R + 1) * res
+            ox, oy = np.meshgrid(off, off)
+            occ_p = np.pad(occ.occ.astype(np.float32), R, constant_values=1.0)
+            h = res / 2
+            free = np.zeros((self.n_yaw, self._ny, self._nx), dtype=bool)
+            for k in range(self.n_yaw):
+                yaw = k * 2 * math.pi / self.n_yaw
+                c, s = math.cos(yaw), math.sin(yaw)
+                # the cell at offset (ox, oy) meets the rectangle: separating axes of both (as checks.footprint_cells)
+                pu = np.abs(ox * c + oy * s) - h * (abs(c) + abs(s))
+                pv = np.abs(-ox * s + oy * c) - h * (abs(s) + abs(c))
+                ex, ey = hl * abs(c) + hw * abs(s), hl * abs(s) + hw * abs(c)
+                kern = (pu < hl) & (pv < hw) & (np.abs(ox) - h < ex) & (np.abs(oy) - h < ey)
+                free[k] = ~(fftconvolve(occ_p, kern.astype(np.float32), mode="same")[R:-R, R:-R] > 0.5)
+            cross = ndimage.generate_binary_structure(3, 1)
+            lab, n = ndimage.label(free, structure=cross)
+            a, b = lab[0], lab[-1]
+            m = (a > 0) & (b > 0)
+            if n and m.any():
+                from scipy.sparse import coo_matrix
+                from scipy.sparse.csgraph import connected_components
+
+                P = np.unique(np.stack([a[m], b[m]], axis=1), axis=0)
+                g = coo_matrix((np.ones(len(P)), (P[:, 0], P[:, 1])), shape=(n + 1, n + 1))
+                _, comp = connected_components(g, directed=False)
+                lab = np.where(lab > 0, comp[lab] + 1, 0).astype(np.int32)
+            self._lattice = lab
+        return self._lattice
+
+    def lattice_labels(self, x: float, y: float, yaw: float) -> set[int]:
+        """The lattice components of the free lattice states next to a pose: its cell and yaw bin and their
+        neighbours (one cell, one bin); empty when none is free or the pose is off the grid."""
+        c = self._cell(x, y, yaw)
+        if c is None:
+            return set()
+        lab = self.lattice()
+        k, iy, ix = c
+        ks = [(k + d) % self.n_yaw for d in (-1, 0, 1)]
+        win = lab[np.ix_(ks, range(max(0, iy - 1), min(self._ny, iy + 2)), range(max(0, ix - 1), min(self._nx, ix + 2)))]
+        return {int(v) for v in np.unique(win) if v > 0}
+
+    def walk_connected(self, a: tuple[float, float, float], b: tuple[float, float, float]) -> bool | None:
+        """Whether the walking lattice joins poses a and b (:meth:`lattice`): True or False, or None when either pose
+        has no free lattice state next to it (standing closer to furniture than the lattice resolves: no verdict).
+
+        Unlike :meth:`connected` this is no proof: the lattice's states are 5 cm and one yaw bin apart, so a passage
+        narrower than that can be missed (and a pose between free states be blocked)."""
+        la, lb = self.lattice_labels(*a), self.lattice_labels(*b)
+        if not la or not lb:
+            return None
+        return bool(la & lb)
 
     def query(self, x: float, y: float, yaw: float) -> int:
         """1 certainly free, 0 certainly blocked (or off the grid), -1 undecided."""

@@ -30,6 +30,11 @@ class FetchMotion:
         keeps the stance it already has)."""
         return not base_moves(start, goal) or self.base.clear_of_others(goal.x, goal.y, goal.yaw)
 
+    def goal_walkable(self, start, goal) -> bool:
+        """A goal the base drives to must lie where a drive from the start can reach on the lattice
+        (:meth:`~lime_sim.planning.planners.BasePlanner.walkable`; no verdict counts as reachable)."""
+        return not base_moves(start, goal) or self.base.walkable((start.x, start.y, start.yaw), (goal.x, goal.y, goal.yaw)) is not False
+
     def _blend(self, start, goal, s: float, x: float, y: float, yaw: float):
         st = start.copy()
         st.x, st.y, st.yaw = float(x), float(y), float(yaw)

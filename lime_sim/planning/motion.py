@@ -90,6 +90,12 @@ class LeggedArmMotion:
         reaches from where the robot stands keeps the stance it already has)."""
         return not base_moves(start, goal) or self.base.clear_of_others(goal.x, goal.y, goal.yaw)
 
+    def goal_walkable(self, start, goal) -> bool:
+        """A goal the base walks to must lie where a walk from the start can reach on the walking lattice
+        (:meth:`~lime_sim.planning.planners.BasePlanner.walkable`; no verdict counts as reachable); a goal the arm or
+        body reaches in place always can."""
+        return not base_moves(start, goal) or self.base.walkable((start.x, start.y, start.yaw), (goal.x, goal.y, goal.yaw)) is not False
+
     def _arm_states(self, body, path: np.ndarray) -> list:
         out = []
         for q in checks.densify_joints(path, self.cfg.exec_arm_step_rad)[1:]:
@@ -208,6 +214,10 @@ class FreeCameraMotion:
     def goal_clear_of_others(self, start, goal) -> bool:
         """The camera's goal lies outside the other robots' floor rectangles (or above their tops)."""
         return self.planner._robots_free(np.asarray(goal)[:3, 3])
+
+    def goal_walkable(self, start, goal) -> bool:
+        """A free camera flies: no walk to check (its planner judges the flight)."""
+        return True
 
     def plan(self, start, goal, seed: int = 0) -> MotionPlan:
         mp = MotionPlan("ok", [])

@@ -107,6 +107,27 @@ class BasePlanner:
         path, arm's reach): the goal test :meth:`plan` makes besides the grid's (True when alone)."""
         return self._robots_free(x, y, yaw, self.cfg.base_margin_m)
 
+    def walkable(self, start, goal) -> bool | None:
+        """Whether a walk from ``start`` can reach ``goal`` on the walking lattice of the footprint the planner would
+        plan with (inflated by the margin when the start allows it, as :meth:`plan` does;
+        :meth:`~lime_sim.planning.cspace.CSpaceLUT.walk_connected`): False when the lattice joins them nowhere, None
+        when it has no verdict (either pose stands closer to furniture than the lattice resolves)."""
+        margin = self.cfg.base_margin_m if self.valid(*start) else 0.0
+        ok = self.lut(margin).walk_connected(tuple(start), tuple(goal))
+        if ok is False and margin > 0 and self.cfg.base_margin_fallback:
+            return self.lut(0.0).walk_connected(tuple(start), tuple(goal))
+        return ok
+
+    def _margin_for(self, start, goal, margin: float) -> float:
+        """``margin``, or 0 when ``base_margin_fallback`` is on and only the true footprint's lattice joins start and
+        goal (a crowded bedroom: with 6 cm all round the legged robot's body was shut in between the bed, a lamp and
+        a chair, 2 742 lattice states, against 8 608 without)."""
+        if not (margin > 0 and self.cfg.base_margin_fallback) or self.lut(margin).walk_connected(start, goal) is not False:
+            return margin
+        if self.valid(*goal, 0.0) and self.lut(0.0).walk_connected(start, goal) is not False:
+            return 0.0
+        return margin
+
     def _start_freed(self, occ, start, info: dict):
         """The grid the re-check walks on, with the cells under the start footprint freed when the robot stands on
         occupied cells there that the scene's exact shapes say are free.
@@ -191,6 +212,7 @@ class BasePlanner:
                     return res
                 return PlanResult("invalid_start", np.array([start]), (time.perf_counter() - t0) * 1e3, cfg.base_planner)
             margin = 0.0  # standing closer to furniture than the margin (e.g. a scene's spawn): plan without it
+        margin = self._margin_for(tuple(start), tuple(goal), margin)
         if not self.valid(*goal, margin):
             return PlanResult("invalid_goal", np.array([start]), (time.perf_counter() - t0) * 1e3, cfg.base_planner)
         if not self.lut(margin).connected(start, goal):

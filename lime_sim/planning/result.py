@@ -33,10 +33,22 @@ class PlanningConfig(BaseModel):
     grid_band_m: tuple[float, float] = Field((0.0, 1.2), description="Heights the walking body, legs and feet sweep: the "
                                                                      "conservative grid's band and the exact re-check's.")
     recheck_exact: bool = Field(False, description="Also re-check base paths against the scene's exact shapes (no grid).")
+    base_goal_walkable: bool = Field(False, description="The feasibility filter passes over a goal stance the base would walk "
+                                                        "to when the walking lattice joins it nowhere to the start (as if "
+                                                        "it collided), instead of sending the planner on a search that "
+                                                        "cannot end.")
+    goal_must_move: bool = Field(False, description="The feasibility filter passes over a solution that would leave the "
+                                                    "camera where it is (a target no stance reaches, for which the solver "
+                                                    "returns the current pose): it would plan, 'succeed' and stand still, "
+                                                    "ending the step's attempts.")
     simplify: bool = True
     base_simplify_max: bool = Field(False, description="Simplify base paths with OMPL's simplifyMax (shortcuts until no gain) "
                                                        "instead of two shortcut passes: near-optimal paths from a fast planner.")
     base_margin_m: float = Field(0.06, ge=0, description="Footprint inflation used by the base planner.")
+    base_margin_fallback: bool = Field(False, description="A goal the footprint inflated by base_margin_m cannot walk to "
+                                                          "on the walking lattice, but the true footprint can, is planned "
+                                                          "without the margin (the re-checks judge the true footprint "
+                                                          "either way).")
     base_step_m: float = Field(0.05, gt=0, description="Validity-check resolution along base edges (exact re-check is denser).")
     base_range_m: float = Field(1.5, ge=0, description="RRT extension range in metres (0 = OMPL default); short edges waste fewer checks at walls.")
     arm_step_rad: float = Field(0.12, gt=0, description="Validity-check resolution along arm edges (joint-space L2); the re-check is denser.")

@@ -8,22 +8,50 @@ from lime_sim.planning import motion_planner
 
 
 def clear_of_others(ctx, sol, planning):
-    """``sol`` as the feasibility filter should see it in a multi-robot scene: a goal whose stance overlaps another
+    """``sol`` as the feasibility filter should see it: in a multi-robot scene a goal whose stance overlaps another
     robot (its body, reserved path or arm's reach) is not collision-free — the base planner would refuse it
-    (``invalid_goal``), so the filter passes over it to a sample the robot can walk to. Alone: ``sol`` unchanged."""
+    (``invalid_goal``), so the filter passes over it to a sample the robot can walk to. With
+    ``planning.base_goal_walkable`` (scans) a goal stance the base would walk to that the walking lattice joins nowhere
+    to where the robot stands is passed over the same way: in a crowded bedroom 10–15 of 24 stances around a chair
+    were collision-free but walled in by lamps and chairs, and each cost a search that ended ``approximate``.
+    With ``planning.goal_must_move`` (scans) a solution that leaves the camera where it is (the solver's "staying put"
+    for a target no stance reaches) is passed over too: planned, it "succeeded" at once and ended the step's
+    attempts, so the privileged ``nbv`` in the crowded bedroom, whose best views lie behind the furniture, never moved
+    in 11 steps although farther candidates had stances. Otherwise ``sol`` unchanged."""
     import dataclasses
 
-    obstacles = ctx.obstacles
-    if obstacles is None or not sol.collision_free:
-        return sol
-    obs = obstacles() if callable(obstacles) else obstacles
-    if obs is None or not len(obs):
+    if not sol.collision_free:
         return sol
     robot = ctx.robot
-    if motion_planner(robot, planning, obstacles=obs).goal_clear_of_others(robot.state, sol.state):
+    obstacles = ctx.obstacles
+    obs = obstacles() if callable(obstacles) else obstacles
+    if obs is not None and not len(obs):
+        obs = None
+    if planning.goal_must_move and not sol.reachable and _same_view(sol.T_world_cam, robot.camera_pose()):
+        return dataclasses.replace(sol, collision_free=False,
+                                   reason=(sol.reason + "; " if sol.reason else "") + "the nearest pose is the current view")
+    if obs is None and not planning.base_goal_walkable:
         return sol
-    return dataclasses.replace(sol, collision_free=False,
-                               reason=(sol.reason + "; " if sol.reason else "") + "the stance overlaps another robot")
+    mp = motion_planner(robot, planning, obstacles=obs)
+    why = None
+    if obs is not None and not mp.goal_clear_of_others(robot.state, sol.state):
+        why = "the stance overlaps another robot"
+    elif planning.base_goal_walkable and not mp.goal_walkable(robot.state, sol.state):
+        why = "no walk reaches the stance"
+    if why is None:
+        return sol
+    return dataclasses.replace(sol, collision_free=False, reason=(sol.reason + "; " if sol.reason else "") + why)
+
+
+def _same_view(A, B) -> bool:
+    """Two camera poses the scan would call one view (:data:`lime_sim.tasks.scan.STILL_M`, ``STILL_DEG``)."""
+    import numpy as np
+
+    from lime_sim.tasks.scan import STILL_DEG, STILL_M
+
+    A, B = np.asarray(A, dtype=np.float64), np.asarray(B, dtype=np.float64)
+    c = float(np.clip((np.trace(A[:3, :3].T @ B[:3, :3]) - 1) / 2, -1.0, 1.0))
+    return float(np.linalg.norm(A[:3, 3] - B[:3, 3])) < STILL_M and float(np.rad2deg(np.arccos(c))) < STILL_DEG
 
 
 def plan_to(ctx, choice, cfg, seed: int):

@@ -86,13 +86,30 @@ def scan_planning():
     the 2 s base time limit let load change which views a scan took, and each unreachable candidate cost 2 s).
 
     A scan's base moves are local (around one object): on the studio teddy-bear scan the successful RRT-Connect
-    base plans used 1–1 801 iterations, so 5 000 leave room, and a candidate whose goal no search reaches
-    (RRT-Connect ends ``approximate``) costs about 0.1–0.3 s instead of 2 s. Arm plans: 1 000 iterations (direct
-    connections usually take 1), free-camera plans 5 000 (the navigation settings).
+    base plans used 1–1 801 iterations. Arm plans: 1 000 iterations (direct connections usually take 1),
+    free-camera plans 5 000 (the navigation settings).
+
+    The base plans on navigation's grid: the conservative one (every cell a part between the floor and 1.2 m
+    touches), its paths re-checked against the scene's exact floor shapes too. On the centre-sampled grid a floor
+    lamp's 3 cm pole and its 3 cm-high base (below that grid's 0.05 m band) were not there: in a bedroom with three
+    floor lamps the planner walked the body through them and the whole-body contact check rejected the walk
+    (``walk:recheck_failed``, 14–19 of 24 ring views around a chair), so the scan kept its start view. The exact
+    shapes also let the base planner free the cells under a start footprint that only the grid calls occupied.
+
+    On that grid a crowded room leaves stances that are free but walled in (10–15 of 24 ring views around the
+    bedroom's chair: every search ended ``approximate``); ``base_goal_walkable`` has the feasibility filter pass over
+    a stance the walking lattice joins nowhere to where the robot stands, so the step's attempts go to samples it can
+    walk to (:func:`lime_sim.tasks.planning_bridge.clear_of_others`). With the walled-in stances filtered out, the
+    base gets navigation's 20 000 iterations: in the crowded bedroom a walk threading between the lamps took up to
+    2 990, and walks to stances the lattice joins still ran out at 5 000. ``goal_must_move``: a candidate that would
+    leave the camera where it is is no candidate (the same function). ``base_margin_fallback``: a stance only the true
+    footprint can walk to is planned without the planner's 6 cm margin (the exact and whole-body re-checks take
+    none): in the bedroom the margin shut the body in a third of the floor the true footprint walks.
     """
     from lime_sim.planning.result import PlanningConfig
 
-    return PlanningConfig(base_iterations=5_000, arm_iterations=1_000, camera_iterations=5_000)
+    return PlanningConfig(base_iterations=20_000, arm_iterations=1_000, camera_iterations=5_000, grid="conservative",
+                          recheck_exact=True, base_goal_walkable=True, base_margin_fallback=True, goal_must_move=True)
 
 
 class UnknownTargetError(ValueError):
@@ -512,13 +529,16 @@ def scan_start(scene, target_name: str, seed: int = 0, distances: tuple[float, .
     """A free base pose (x, y, yaw°) facing the target from a comfortable arm's distance.
 
     The stance keeps ``embodiment``'s footprint (its ``BODY``; the legged robot's by default, the largest, so the
-    same stance serves Fetch) clear with a 0.06 m margin.
+    same stance serves Fetch) clear with a 0.06 m margin on the grid the scan's base planner plans on
+    (:func:`scan_planning`'s conservative grid), so the planner starts from a pose it accepts with its margin.
 
     Raises :class:`NoStanceError` when none of the 16 directions at any of ``distances`` is free.
     """
     inst = scan_target(scene, target_name)
+    from lime_sim.planning.grid import planning_occupancy
+
     c = inst.center
-    occ = scene.occupancy()
+    occ = planning_occupancy(scene, scan_planning())
     rng = np.random.default_rng(seed)
     fp = body_of(embodiment).footprint
     L, W = fp[0] + 0.06, fp[1] + 0.06

@@ -1,0 +1,152 @@
+"""Scans in crowded, narrow and L-shaped rooms: the scan's base planning grid, the walking lattice that keeps walled-in
+stances out of the feasibility filter, and a scan in the crowded bedroom that moves."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from lime_sim.planning.cspace import CSpaceLUT
+from lime_sim.world.occupancy import OccupancyGrid
+
+ROOM_SCENES = {"scan_crowded": "red chair", "scan_narrow": "blue armchair", "scan_lshape": "green armchair"}
+
+
+def _two_halves(gap_rows: range) -> OccupancyGrid:
+    """A 4 × 2 m grid (5 cm cells) walled round, split by a wall at x = 1.95–2.05 m with an opening at ``gap_rows``."""
+    occ = np.zeros((40, 80), dtype=bool)
+    occ[0, :] = occ[-1, :] = occ[:, 0] = occ[:, -1] = True
+    occ[:, 39:41] = True
+    occ[list(gap_rows), 39:41] = False
+    return OccupancyGrid(0.0, 0.0, 0.05, occ)
+
+
+def test_walking_lattice_joins_halves_through_a_wide_opening_only():
+    # a 0.4 × 0.2 m footprint at yaw 0 centred in the opening's middle row spans 0.2 m across it: an opening of 8
+    # cells (0.40 m) lets it through, one of 3 cells (0.15 m) does not; each half is one component either way
+    left, right, left2 = (1.0, 1.0, 0.0), (3.0, 1.0, 0.0), (0.5, 0.5, np.pi / 2)
+    wide = CSpaceLUT(_two_halves(range(16, 24)), 0.4, 0.2)
+    narrow = CSpaceLUT(_two_halves(range(19, 22)), 0.4, 0.2)
+    assert wide.walk_connected(left, right) is True
+    assert narrow.walk_connected(left, right) is False
+    assert narrow.walk_connected(left, left2) is True
+    # inside the wall, or off the grid: no verdict
+    assert narrow.walk_connected((2.0, 0.3, 0.0), left) is None
+    assert narrow.walk_connected((5.0, 1.0, 0.0), left) is None
+    # the component proof of the look-up table cannot tell the two apart (it only says "maybe")
+    assert narrow.connected(left, right) is True
+
+
+def test_walking_lattice_state_is_the_exact_footprint_at_the_cell_centre():
+    # one occupied cell at (2.0–2.05, 1.0–1.05); the footprint 0.4 × 0.2 centred at a cell centre, yaw 0, touches it
+    # exactly when the centre lies within 0.2 + 0.025 m in x and 0.1 + 0.025 m in y of the cell's centre
+    occ = np.zeros((40, 80), dtype=bool)
+    occ[0, :] = occ[-1, :] = occ[:, 0] = occ[:, -1] = True
+    occ[20, 40] = True
+    lut = CSpaceLUT(OccupancyGrid(0.0, 0.0, 0.05, occ), 0.4, 0.2)
+    lab = lut.lattice()
+    free = lab[0] > 0
+    assert not free[20, 40 - 4] and not free[20, 40 + 4]  # 0.2 m in x: the rectangle's end still overlaps the cell
+    assert free[20, 40 - 5] and free[20, 40 + 5]  # 0.25 m: clear
+    assert not free[22, 40] and free[23, 40]  # 0.10 m in y overlaps, 0.15 m is clear
+
+
+def test_scan_plans_on_the_grid_that_holds_the_lamps():
+    from lime_sim.planning.grid import planning_occupancy
+    from lime_sim.tasks.scan import scan_planning
+    from lime_sim.world.catalog import load_scene
+
+    cfg = scan_planning()
+    assert cfg.grid == "conservative" and cfg.recheck_exact and cfg.base_goal_walkable
+    sc = load_scene("scan_crowded")
+    lamps = [i for i in sc.instances if i.category == "floor lamp"]
+    assert len(lamps) == 3
+    for lamp in lamps:
+        xy = np.asarray(lamp.center[:2])[None]
+        # the centre-sampled grid misses a lamp's 3 cm pole and its base below 5 cm; the scan's grid has it
+        assert not sc.occupancy().occupied(xy)[0]
+        assert planning_occupancy(sc, cfg).occupied(xy)[0]
+
+
+@pytest.mark.parametrize("scene", list(ROOM_SCENES))
+def test_room_scenes_have_a_start_stance_for_every_seed(scene):
+    from lime_sim.tasks.scan import scan_start
+    from lime_sim.world.catalog import load_scene
+
+    sc = load_scene(scene)
+    starts = {tuple(round(v, 3) for v in scan_start(sc, ROOM_SCENES[scene], seed)) for seed in (0, 1, 2)}
+    assert len(starts) >= 2
+
+
+def _small(cfg):
+    return cfg.model_copy(update={"camera": cfg.camera.model_copy(update={"width": 160, "height": 90, "f": 80.0})})
+
+
+def test_feasibility_filter_passes_over_a_walled_in_stance():
+    """In the crowded bedroom a stance in another component of the walking lattice is dropped as if it collided;
+    a stance the robot can walk to, or any stance without ``base_goal_walkable``, is left as it was."""
+    from lime_sim.embodiment.base import Solution
+    from lime_sim.planning.grid import planning_occupancy, planning_shapes
+    from lime_sim.planning.planners import BasePlanner
+    from lime_sim.tasks.episode import setup_episode
+    from lime_sim.tasks.planning_bridge import clear_of_others
+    from lime_sim.tasks.scan import scan_episode_config
+
+    cfg = _small(scan_episode_config("scan_crowded", 0, "red chair", "random", None, "first", views=2, gif=False))
+    ctx = setup_episode(cfg)
+    robot = ctx.robot
+    bp = BasePlanner(planning_occupancy(ctx.scene, cfg.planning), robot.footprint, cfg.planning,
+                     shapes=planning_shapes(ctx.scene, cfg.planning))
+    s = robot.state
+    margin = cfg.planning.base_margin_m if bp.valid(s.x, s.y, s.yaw) else 0.0
+    lut = bp.lut(margin)
+    lab = lut.lattice()
+    mine = lut.lattice_labels(s.x, s.y, s.yaw)
+    assert mine
+    res, n_yaw = lut.occ.resolution, lut.n_yaw
+
+    def pose_in(pick) -> tuple[float, float, float]:
+        k, iy, ix = (int(v[0]) for v in np.nonzero(pick))
+        return lut.occ.x0 + (ix + 0.5) * res, lut.occ.y0 + (iy + 0.5) * res, k * 2 * np.pi / n_yaw
+
+    elsewhere = pose_in((lab > 0) & ~np.isin(lab, list(mine)))
+    # a reachable stance well away from the robot (so the base would walk)
+    far = (lab > 0) & np.isin(lab, list(mine))
+    iy, ix = np.mgrid[0:lab.shape[1], 0:lab.shape[2]]
+    far &= (np.hypot(lut.occ.x0 + (ix + 0.5) * res - s.x, lut.occ.y0 + (iy + 0.5) * res - s.y) > 0.5)[None]
+    reachable = pose_in(far)
+
+    def sol_at(p):
+        st = s.copy()
+        st.x, st.y, st.yaw = p
+        return Solution(st, robot.camera_pose(st), 0.0, 0.0, True, True, reason="ok")
+
+    out = clear_of_others(ctx, sol_at(elsewhere), cfg.planning)
+    assert not out.collision_free and "no walk reaches the stance" in out.reason
+    assert clear_of_others(ctx, sol_at(reachable), cfg.planning).collision_free
+    off = cfg.planning.model_copy(update={"base_goal_walkable": False})
+    assert clear_of_others(ctx, sol_at(elsewhere), off).collision_free
+
+
+@pytest.mark.slow
+def test_a_scan_in_the_crowded_bedroom_moves(tmp_path):
+    """Two moves of the shipped LIME around the chair among three floor lamps: the camera travels (> 1 m) and both
+    views move (what the old scan planning could not promise there: on the centre-sampled grid the lamps were not
+    there, and at the study's camera 30 of 36 walks failed the whole-body re-check; the fast tests above pin the
+    grid and the filter themselves)."""
+    import json
+    import os
+
+    from lime_sim.tasks.runs import RunConfig, run
+    from lime_sim.tasks.scan import scan_episode_config
+
+    cfg = _small(scan_episode_config("scan_crowded", 0, "red chair", "lime", None, "infogain_near", views=3, samples=4,
+                                     gif=False))
+    d = run(RunConfig(task="scan", seed=0, episodes=1, episode=cfg), out=str(tmp_path), quiet=True)
+    with open(os.path.join(d, "episodes", "ep_00000", "recon", "metrics.json")) as f:
+        m = json.load(f)
+    stays = [p.get("stay_reason") for p in m["curve"][1:]]
+    assert m["final"]["camera_path_m"] > 1.0 and stays == [None, None], (m["final"]["camera_path_m"], stays)
+    with open(os.path.join(d, "episodes", "ep_00000", "steps.jsonl")) as f:
+        statuses = [(a.get("plan") or {}).get("status") for line in f for a in json.loads(line)["attempts"]]
+    assert "walk:recheck_failed" not in statuses, statuses
