@@ -24,6 +24,7 @@ nav:
   - Benchmark: benchmark.md
   - Scanning: scanning.md
   - Navigation and teams: navigation.md
+  - Missions: mission.md
   - Backends and robots: backends.md
   - Runs and scale-out: runs.md
   - Serving and viewing: serving.md
@@ -41,6 +42,7 @@ nav:
       - Benchmark baselines: results/lime-bench-v2-full-baselines.md
       - Benchmark visible_oracle and random: results/lime-bench-v2-full-vo-random.md
       - Scanning study v11: results/scan-study-v11.md
+      - Scanning study, rooms (v11): results/scan-study-rooms-v11.md
       - Scanning study v7: results/scan-study-v7.md
       - Team scan v7: results/team-lime-v7.md
       - Navigation v11, own stop: results/navigation-v11-own-stop.md

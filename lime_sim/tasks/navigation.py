@@ -56,6 +56,7 @@ from lime_sim.embodiment.base import BodySpec, body_of
 from lime_sim.tasks import nav_stop  # noqa: F401  (registers the "nav_own" stop rule wherever navigation is known)
 from lime_sim.tasks.components import METRICS, EpisodeContext
 from lime_sim.tasks.nav_stop import OWN_STOP_REASONS
+from lime_sim.tasks.recorders import RECORDERS
 from lime_sim.tasks.records import StepRecord
 
 if TYPE_CHECKING:
@@ -292,6 +293,74 @@ def nav_spl(record: dict) -> float:
     """SPL on the own-stop success (0 for an episode that did not stop where the judge accepts)."""
     return float((record.get("metrics") or {}).get("spl") or 0.0) if nav_success(record) else 0.0
 
+
+
+# ------------------------------------------------------------------------------------ arrival
+#: what the ``arrival`` recorder writes into the episode folder
+ARRIVAL_FILE = "arrival.json"
+
+
+def pointed_point(depth_m: float, u: float, v: float, K: np.ndarray, T_world_cam: np.ndarray,
+                  size: tuple[int, int]) -> np.ndarray | None:
+    """The world point at the pointer's pixel (``(u, v)`` in [−1, 1], as :func:`~lime_sim.tasks.nav_stop.pointed_depth`
+    reads it) ``depth_m`` ahead of the camera (z-depth); None when the depth is not a finite positive number."""
+    from lime_sim.geometry.camera import backproject
+
+    if not (np.isfinite(depth_m) and depth_m > 0 and np.isfinite(u) and np.isfinite(v)):
+        return None
+    H, W = size
+    px, py = round((float(np.clip(u, -1, 1)) + 1) / 2 * (W - 1)), round((float(np.clip(v, -1, 1)) + 1) / 2 * (H - 1))
+    Kp = np.asarray(K, dtype=np.float64).copy()
+    Kp[0, 2] -= px  # a one-pixel image whose pixel is (px, py)
+    Kp[1, 2] -= py
+    return backproject(np.array([[float(depth_m)]]), Kp, T_world_cam)[0]
+
+
+@RECORDERS.register("arrival")
+@dataclass
+class ArrivalRecorder:
+    """``arrival.json``: where the robot ended and what it perceived of its target there, from its own view.
+
+    At the end of the episode the robot takes the look its own stop rule takes after every step
+    (:meth:`~lime_sim.tasks.nav_stop.OwnStop.look`: the policy asked about the final view with the next phrasing,
+    from the rule's own generator, so after an own stop these are the numbers that stopped it) and writes its base
+    pose, camera pose and intrinsics, the look's signals (pointer, pointed depth) and ``target_point``: the world
+    point at the pointed pixel and depth, when the pointer says the target is in view (else None). Nothing here
+    reads the target's box or pose: a task that starts from where navigation ended (a mission's scan) reads it.
+    """
+
+    def reset(self, ctx: EpisodeContext) -> None:
+        pass
+
+    def on_step(self, ctx: EpisodeContext, step: StepRecord, obs, path_frames) -> None:
+        pass
+
+    def finish(self, ctx: EpisodeContext, result) -> dict:
+        import json
+        import os
+
+        from lime_sim.tasks.nav_stop import OwnStop
+
+        if ctx.out_dir is None:
+            return {}
+        k = ctx.steps[-1].step if ctx.steps else 0
+        look = OwnStop()
+        look.reset(ctx)
+        arrived, sig = look.look(ctx, k)
+        intr = ctx.robot.intrinsics  # what the look rendered with, at the pose it rendered from
+        K, T = np.asarray(intr.K, dtype=np.float64), np.asarray(ctx.robot.camera_pose(), dtype=np.float64)
+        in_view = "not_in_view" in sig and sig["not_in_view"] < look.rule.max_not_in_view
+        point = pointed_point(sig.get("depth_m", float("inf")), sig.get("u", np.nan), sig.get("v", np.nan), K, T,
+                              (intr.height, intr.width)) if in_view else None
+        base = ctx.steps[-1].base_xy_yaw if ctx.steps else ctx.start_base
+        out = {"step": k, "stopped_by": result.stopped_by, "arrived": bool(arrived), "in_view": bool(in_view),
+               "base_xy_yaw": None if base is None else [float(v) for v in base], "T_world_cam": T.round(9).tolist(),
+               "K": K.tolist(),
+               "look": {key: (float(v) if isinstance(v, float | int) and not isinstance(v, bool) else v) for key, v in sig.items()},
+               "target_point": None if point is None else [float(v) for v in point]}
+        with open(os.path.join(ctx.out_dir, ARRIVAL_FILE), "w") as f:
+            json.dump(out, f, indent=1)
+        return {"arrival": ARRIVAL_FILE}
 
 # ------------------------------------------------------------------------------------ episodes
 def nav_phrasings(target_name: str, rng: np.random.Generator, heldout: bool = True) -> list[str]:
@@ -675,7 +744,7 @@ def nav_table_markdown(rows: dict[str, dict]) -> str:
     return head + body
 
 
-__all__ = ["NAV_STOPS", "NAV_STRATEGY", "ORACLE_STOP", "STOP_REASONS", "GeodesicField", "NavigationMetric", "ViewCheck",
-           "draw_episode", "footprint_clearance", "geodesic_from", "heldout_episodes", "nav_body", "nav_episode_config",
-           "nav_occupancy", "nav_planning", "nav_run_config", "nav_spl", "nav_success", "nav_table", "nav_table_markdown",
-           "oracle_standoff", "shortest_path_to_target"]
+__all__ = ["ARRIVAL_FILE", "NAV_STOPS", "NAV_STRATEGY", "ORACLE_STOP", "STOP_REASONS", "ArrivalRecorder", "GeodesicField",
+           "NavigationMetric", "ViewCheck", "draw_episode", "footprint_clearance", "geodesic_from", "heldout_episodes",
+           "nav_body", "nav_episode_config", "nav_occupancy", "nav_planning", "nav_run_config", "nav_spl", "nav_success",
+           "nav_table", "nav_table_markdown", "oracle_standoff", "pointed_point", "shortest_path_to_target"]

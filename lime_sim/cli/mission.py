@@ -1,0 +1,173 @@
+"""``lime-sim mission`` and ``lime-sim demo mission``: walk to a named object, scan it, export its cloud."""
+
+from __future__ import annotations
+
+import os
+
+import typer
+
+from lime_sim.cli.navigate import (
+    SMALL_CAMERA,
+    _check_policies,
+    _check_robots,
+    _check_start,
+    _check_target,
+    _ckpt_note,
+    _load_scene,
+    _parse_start,
+)
+from lime_sim.cli.options import BACKEND_HELP, backend_option, check_strategy, fail
+from lime_sim.cli.scan import demo_app
+
+#: the demo's mission: from the living room of two_rooms (the spawn, 6.8 m walk through the door) to the red bowl on
+#: the kitchen's counter. The walk takes the ``mean`` of LIME's samples: with navigation's default
+#: ``explore_then_mean`` this episode walks 11 m and ends 4.6 m from the bowl without stopping; with ``mean`` the
+#: robot stops itself 1.1 m from it with its pointer on it (4 cm from the bowl's centre). The bunny on the
+#: dining table does worse: LIME's pointer takes the red bowl for it and the robot stops at the counter.
+DEMO = {"scene": "two_rooms", "target": "red bowl", "nav_strategy": "mean"}
+
+
+def _mission(m, out: str | None, quiet: bool) -> str:
+    """Run the mission ``m`` (a :class:`~lime_sim.tasks.mission.MissionConfig`) and print where its results are."""
+    import time
+
+    from lime_sim.tasks.mission import MissionError, run_mission
+
+    t0 = time.time()
+    try:
+        d = run_mission(m, out=out, quiet=quiet, echo=typer.echo)
+    except FileExistsError as e:
+        fail(str(e))
+    except MissionError as e:
+        fail(str(e))
+    _echo_results(d, time.time() - t0)
+    return d
+
+
+def _echo_results(d: str, seconds: float) -> None:
+    import json
+
+    with open(os.path.join(d, "mission.json")) as f:
+        s = json.load(f)
+    nav, scan, exp = s.get("navigation") or {}, s.get("scan") or {}, s.get("export")
+    if nav.get("status") == "ok":
+        dist = nav.get("distance_to_target_m")
+        typer.echo(f"navigation: {'stopped itself' if nav['own_stop'] else 'ended by ' + str(nav['stopped_by'])} after "
+                   f"{nav['steps']} steps and {nav['path_m']:.1f} m"
+                   + (f", {dist:.2f} m from the {s['target']}" if dist is not None else "")
+                   + f" (judge: {'accepted' if nav['judge_success'] else 'not accepted'})")
+    else:
+        typer.echo(f"navigation failed: {nav.get('error')}", err=True)
+    if scan.get("status") == "ok":
+        typer.echo(f"scan: coverage@2cm {scan['coverage@2cm']:.2f} after {scan['views']} views")
+    else:
+        typer.echo(f"scan {scan.get('status', 'not run')}: {scan.get('error')}", err=True)
+    for label, p in (("report", os.path.join(d, "report.md")), ("cloud", exp["path"] if exp else None),
+                     ("recording", s.get("recording"))):
+        if p and os.path.exists(p):
+            typer.echo(f"{label:>9}: {p}" + (f" ({exp['points']} points)" if label == "cloud" and exp else ""))
+    typer.echo(f"mission finished in {seconds:.0f} s")
+    if nav.get("status") != "ok" or scan.get("status") != "ok":
+        raise typer.Exit(1)
+
+
+def _check_lime(policy: str, ckpt: str | None) -> None:
+    """Fail fast, before any episode, when LIME's checkpoint is not there or not a LIME checkpoint."""
+    if policy != "lime":
+        return
+    from lime_sim.policy import MissingCheckpointError, make_policy
+
+    try:
+        make_policy("lime", **({"checkpoint": ckpt} if ckpt else {}))
+    except MissingCheckpointError as e:
+        fail(str(e))
+    except Exception as e:  # a --ckpt that is not a LIME checkpoint
+        fail(f"--ckpt {ckpt}: {e}")
+
+
+def register(app: typer.Typer) -> None:
+    @app.command("mission")
+    def mission(
+        scene: str = typer.Option(None, help="Scene file or preset (e.g. two_rooms)."),
+        target: str = typer.Option(None, help="The object to walk to and scan (an object of the scene)."),
+        start: str = typer.Option(None, help="Start base pose x,y,yaw° (default: the scene's spawn)."),
+        policy: str = typer.Option("lime", help="Policy of both phases (the shipped LIME checkpoint by default)."),
+        ckpt: str = typer.Option(None, help="LIME checkpoint directory (default: the shipped one, lime_sim/checkpoints/lime-small)."),
+        nav_strategy: str = typer.Option("explore_then_mean", help="Selection strategy of the walk (navigation's default)."),
+        nav_steps: int = typer.Option(10, min=1, help="Step limit of the walk (it ends earlier at the robot's own stop)."),
+        scan_strategy: str = typer.Option("infogain_near", help="Selection strategy of the scan (the scanning demo's)."),
+        views: int = typer.Option(12, min=2, help="Views of the scan, its start view included."),
+        samples: int = typer.Option(8, min=1, help="Policy samples per scan step (the walk draws 5)."),
+        seed: int = typer.Option(0, help="Run seed."),
+        scene_seed: int = typer.Option(0, help="Preset seed for --scene."),
+        robot: str = typer.Option("legged_arm", help="Embodiment: legged_arm (default) or fetch."),
+        small: bool = typer.Option(False, "--small", help="320×180 camera for both phases (faster; a coarser scan)."),
+        export: str = typer.Option("ply", "--export", help="Format of the exported cloud: ply or pcd."),
+        renderer: str = typer.Option("auto", help="PyBullet renderer: auto, egl, tiny."),
+        backend: str = typer.Option("pybullet", help=BACKEND_HELP, callback=backend_option),
+        out: str = typer.Option(None, help="Run folder (default runs/mission-<time>-<id>)."),
+        resume: str = typer.Option(None, help="Finish an interrupted mission (its folder); its own options are used."),
+        quiet: bool = typer.Option(False, "--quiet", help="No progress bars."),
+    ) -> None:
+        """Walk to the --target with the robot's own stop, scan it with the robot's own region, export its cloud.
+
+        Both phases are the one loop with the policy in charge: the walk repeats "go to the <target>" until the robot's own stop rule says it has arrived (or the step limit); the scan starts where the walk ended, its camera aimed where the robot's own pointer and depth put the target, and fuses its views into a cloud. The judges only score.
+
+        One run folder: report.md, cloud.ply, recording.rrd (the whole mission) and the two episodes (`lime-sim view RUN --episode 0|1`).
+
+        Exits 2 on bad input (unknown scene, target, policy or strategy; a start outside the rooms) and 1 when a phase failed.
+        """
+        import time
+
+        from lime_sim.tasks.mission import EXPORT_FORMATS, MissionConfig
+
+        if resume:
+            from lime_sim.tasks.mission import MissionError, run_mission
+
+            t0 = time.time()
+            try:
+                d = run_mission(resume=resume, quiet=quiet, echo=typer.echo)
+            except MissionError as e:
+                raise typer.BadParameter(str(e), param_hint="--resume") from None
+            _echo_results(d, time.time() - t0)
+            return
+        if not scene or not target:
+            raise typer.BadParameter("give --scene and --target (or --resume a mission folder)")
+        _check_policies([policy])
+        check_strategy(nav_strategy, "--nav-strategy")
+        check_strategy(scan_strategy, "--scan-strategy")
+        _check_robots([robot])
+        if export not in EXPORT_FORMATS:
+            raise typer.BadParameter(f"{export!r}: the cloud is exported as {' or '.join(EXPORT_FORMATS)}", param_hint="--export")
+        st = _parse_start(start)
+        sc = _load_scene(scene, scene_seed)
+        _check_start(sc, st)
+        _check_target(sc, target)
+        _check_lime(policy, ckpt)
+        m = MissionConfig(scene=scene, scene_seed=scene_seed, target=target, start=st, policy=policy, checkpoint=ckpt,
+                          seed=seed, embodiment=robot, nav_strategy=nav_strategy, nav_steps=nav_steps,
+                          scan_strategy=scan_strategy, scan_views=views, scan_samples=samples, renderer=renderer,
+                          backend=backend, export=export, **({"camera": SMALL_CAMERA} if small else {}))
+        if not quiet:
+            typer.echo(f"mission ({robot}): the {target!r} in {scene}; {policy}{_ckpt_note(policy, ckpt)}, walk "
+                       f"{nav_strategy} with its own stop, scan {scan_strategy} with its own region")
+        _mission(m, out, quiet)
+
+    @demo_app.command("mission")
+    def demo_mission(
+        policy: str = typer.Option("lime", help="Policy (the shipped LIME checkpoint by default)."),
+        ckpt: str = typer.Option(None, "--ckpt", help="LIME checkpoint directory (default: the shipped one)."),
+        out: str = typer.Option(None, help="Run folder (default runs/mission-<time>-<id>)."),
+        quiet: bool = typer.Option(False, "--quiet"),
+    ) -> None:
+        """Mission demo: from the living room of two_rooms, walk to the red bowl on the kitchen's counter until the robot stops itself, scan it (12 views, own region), export its cloud."""
+        from lime_sim.tasks.mission import MissionConfig
+
+        _check_policies([policy])
+        _check_lime(policy, ckpt)
+        m = MissionConfig(**DEMO, policy=policy, checkpoint=ckpt)
+        if not quiet:
+            typer.echo(f"mission demo: the {DEMO['target']} in {DEMO['scene']}'s kitchen from the living room; "
+                       f"{policy}{_ckpt_note(policy, ckpt)}, walk {DEMO['nav_strategy']} with its own stop, scan "
+                       f"{m.scan_strategy} with its own region")
+        _mission(m, out, quiet)
