@@ -150,3 +150,62 @@ def test_evaluate_exits_1_when_every_episode_failed(tmp_path, monkeypatch):
     assert (out / "report.md").is_file()
     with open(out / "config.yaml") as f:
         assert yaml.safe_load(f)["task"] == "evaluate"
+
+
+# ------------------------------------------------------------------------------------ exports
+def _recon(tmp_path, n_points=5000):
+    import numpy as np
+
+    from lime_sim.recon.export import write_mesh, write_point_cloud
+
+    rdir = tmp_path / "scan" / "episodes" / "ep_00000" / "recon"
+    rdir.mkdir(parents=True)
+    rng = np.random.default_rng(0)
+    write_point_cloud(str(rdir / "cloud.ply"), rng.uniform(-1, 1, (n_points, 3)), rng.uniform(0, 1, (n_points, 3)))
+    v = np.array([[0, 0, 0], [1, 0, 0], [0, 1, 0], [0, 0, 1]], float)
+    write_mesh(str(rdir / "mesh.ply"), v, np.array([[0, 1, 2], [0, 1, 3], [0, 2, 3], [1, 2, 3]]))
+    return tmp_path / "scan", rdir
+
+
+def test_export_of_a_good_reconstruction_round_trips(tmp_path):
+    run, rdir = _recon(tmp_path)
+    r, text = invoke("export", str(run), "--out", str(tmp_path / "out.pcd"), "--format", "pcd")
+    assert r.exit_code == 0, r.output
+    assert "5000 points" in text
+    r, text = invoke("export", str(run), "--format", "mesh", "--out", str(tmp_path / "m.obj"))
+    assert r.exit_code == 0 and "4 vertices, 4 triangles" in text, r.output
+
+
+@pytest.mark.parametrize("what, cut, needles", [
+    ("cloud.ply", 0.5, ["cloud.ply", "truncated", "5000 vertex elements"]),
+    ("cloud.ply", "garbage", ["cloud.ply", "not a PLY file"]),
+    ("cloud.ply", "count", ["cloud.ply", "count"]),
+    ("mesh.ply", 0.6, ["mesh.ply"]),
+])
+def test_export_refuses_a_corrupt_reconstruction_and_writes_nothing(tmp_path, what, cut, needles):
+    run, rdir = _recon(tmp_path)
+    src = rdir / what
+    b = src.read_bytes()
+    if cut == "garbage":
+        src.write_bytes(b"\x00" * 64 + b[64:])
+    elif cut == "count":
+        src.write_bytes(b.replace(b"element vertex 5000", b"element vertex lots"))
+    else:
+        src.write_bytes(b[: int(len(b) * cut)])
+    out = tmp_path / ("o.ply" if what == "cloud.ply" else "o.obj")
+    r, text = invoke("export", str(run), "--out", str(out), *(["--format", "mesh"] if what == "mesh.ply" else []))
+    assert_usage_error(r, text, "RUN_DIR", *needles)
+    assert not out.exists()
+
+
+def test_export_of_an_empty_cloud_is_an_error(tmp_path):
+    import numpy as np
+
+    from lime_sim.recon.export import write_point_cloud
+
+    run, rdir = _recon(tmp_path)
+    write_point_cloud(str(rdir / "cloud.ply"), np.zeros((0, 3)))
+    out = tmp_path / "o.ply"
+    r, text = invoke("export", str(run), "--out", str(out))
+    assert r.exit_code == 1 and "has no points" in text, r.output
+    assert not out.exists()

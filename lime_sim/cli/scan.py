@@ -222,6 +222,7 @@ def register(app: typer.Typer) -> None:
         from lime_sim.recon.export import (
             EXPORT_FORMATS,
             ExportPathError,
+            ReconFileError,
             export_path,
             read_mesh,
             read_point_cloud,
@@ -244,14 +245,24 @@ def register(app: typer.Typer) -> None:
             src = os.path.join(rdir, "cloud.ply")
             if not os.path.exists(src):
                 raise typer.BadParameter(f"{src} not found: this scan has no point cloud", param_hint="RUN_DIR")
-            pts, cols = read_point_cloud(src)
+            try:
+                pts, cols = read_point_cloud(src)
+            except ReconFileError as e:
+                raise typer.BadParameter(str(e), param_hint="RUN_DIR") from None
+            if not len(pts):
+                fail(f"{src}: the scan's cloud has no points; nothing to export", code=1)
             write_point_cloud(path, pts, cols if len(cols) else None)
             typer.echo(f"{path}: {len(pts)} points")
         else:
             src = os.path.join(rdir, "mesh.ply")
             if not os.path.exists(src):
                 raise typer.BadParameter(f"{src} not found: this scan has no mesh", param_hint="RUN_DIR")
-            v, f = read_mesh(src)
+            try:
+                v, f = read_mesh(src)
+            except ReconFileError as e:
+                raise typer.BadParameter(str(e), param_hint="RUN_DIR") from None
+            if not len(v) or not len(f):
+                fail(f"{src}: the scan's mesh has no {'vertices' if not len(v) else 'triangles'}; nothing to export", code=1)
             write_mesh(path, v, f)
             typer.echo(f"{path}: {len(v)} vertices, {len(f)} triangles")
 
