@@ -86,6 +86,22 @@ def test_serve_refuses_a_checkpoint_with_nan_weights_before_listening(tmp_path):
     assert "listening" not in text.lower()
 
 
+@pytest.mark.parametrize("how, needle", [("nan", "NaN or infinite"), ("truncated", "corrupted"),
+                                          ("shapes", "does not match")])
+@pytest.mark.parametrize("command", [
+    ("scan", "--policy", "lime"),
+    ("navigate", "--scene", "two_rooms", "--target", "silver fridge", "--policy", "lime"),
+    ("navigate", "--episodes", "2", "--small", "--policy", "lime,oracle"),
+    ("team", "--policy", "lime"),
+])
+def test_scan_navigate_and_team_verify_the_checkpoint_before_the_folder(tmp_path, command, how, needle):
+    ck = _broken_checkpoint(tmp_path, how)
+    out = tmp_path / "out"
+    r, text = invoke(*command, "--ckpt", ck, "--out", str(out), "--quiet")
+    assert_usage_error(r, text, f"--ckpt {ck}", "not a usable LIME checkpoint", needle)
+    assert not out.exists()
+
+
 # ------------------------------------------------------------------------------------ intents
 class _Ctx:
     def __init__(self, name):

@@ -8,7 +8,7 @@ import os
 
 import typer
 
-from lime_sim.cli.options import BACKEND_HELP, backend_option, check_policy, check_strategy, fail
+from lime_sim.cli.options import BACKEND_HELP, backend_option, check_lime_checkpoint, check_policy, check_strategy, fail
 from lime_sim.cli.scan import demo_app
 from lime_sim.registry import did_you_mean
 from lime_sim.tasks.nav_task import TABLE_FILE, navigate_table
@@ -238,6 +238,8 @@ def register(app: typer.Typer) -> None:
         check_strategy(strategy)
         _check_stop(stop)
         _check_robots([robot])
+        if "lime" in policies:
+            check_lime_checkpoint(ckpt)  # before any folder exists
         from lime_sim.tasks.navigation import NAV_SPLITS
 
         if split not in NAV_SPLITS:
@@ -313,6 +315,8 @@ def register(app: typer.Typer) -> None:
             raise typer.BadParameter(f"unknown task {task!r}: scan or navigate", param_hint="--task")
         _check_policies([policy])
         embodiments = _check_robots(_split(robot))
+        if policy == "lime":
+            check_lime_checkpoint(ckpt)
         cam = SMALL_CAMERA if small else None
         pp = _policy_params(policy, ckpt)
         try:
@@ -388,6 +392,7 @@ def register(app: typer.Typer) -> None:
                 fail(f"{e}\n(run with --policy oracle for the privileged ceiling)")
             except Exception as e:  # a --ckpt that is not a LIME checkpoint
                 fail(f"--ckpt {ckpt}: {e}")
+            check_lime_checkpoint(ckpt)  # and its weights finite
         try:
             d = navigate_one("two_rooms", "silver fridge", policy=policy, ckpt=ckpt, steps=10, out=out, quiet=quiet,
                              camera=SMALL_CAMERA, backend=backend, robot=robot, stop=stop)

@@ -56,3 +56,18 @@ def check_judge(name: str, hint: str = "--judge") -> str:
     from lime_sim.tasks.components import JUDGES
 
     return _registered(JUDGES, name, hint)
+
+
+def check_lime_checkpoint(ckpt: str | None, hint: str = "--ckpt") -> None:
+    """The LIME checkpoint a command will load (``None``: the shipped one), loaded as the policy would and its
+    weights checked finite, before any run folder exists: a usage error naming the folder and what is wrong
+    (missing, truncated, corrupted, wrong shapes, a bad config.json, NaN weights)."""
+    from lime_sim.policy.checkpoint import CheckpointError, verify_checkpoint
+    from lime_sim.policy.lime import DEFAULT_CHECKPOINT
+
+    if ckpt is None and not (DEFAULT_CHECKPOINT / "config.json").is_file():
+        fail(f"no shipped LIME checkpoint at {DEFAULT_CHECKPOINT}; train one (`lime-sim train`) and pass {hint} DIR")
+    try:
+        verify_checkpoint(ckpt or DEFAULT_CHECKPOINT)
+    except (CheckpointError, OSError, ValueError) as e:
+        fail(f"{hint} {ckpt or DEFAULT_CHECKPOINT}: not a usable LIME checkpoint: {e}")

@@ -7,7 +7,7 @@ import os
 
 import typer
 
-from lime_sim.cli.options import BACKEND_HELP, backend_option, check_policy, check_strategy, fail
+from lime_sim.cli.options import BACKEND_HELP, backend_option, check_lime_checkpoint, check_policy, check_strategy, fail
 from lime_sim.cli.run import RENDERER_HELP
 from lime_sim.registry import did_you_mean
 
@@ -56,6 +56,8 @@ def _scan(scene, seed, target, policy, ckpt, strategy, views, samples, intent, o
     check_policy(policy)
     check_strategy(strategy)
     check_renderer(backend_renderer, backend)
+    if policy == "lime":
+        check_lime_checkpoint(ckpt)  # before any folder exists
     params = {"checkpoint": ckpt} if (ckpt and policy == "lime") else None
     try:
         cfg = scan_episode_config(scene, scene_seed, target, policy, params, strategy, views, samples, intent, seed=seed,
