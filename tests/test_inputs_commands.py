@@ -184,7 +184,7 @@ def _recon(tmp_path, n_points=5000):
 
 
 def test_export_of_a_good_reconstruction_round_trips(tmp_path):
-    run, rdir = _recon(tmp_path)
+    run, _ = _recon(tmp_path)
     r, text = invoke("export", str(run), "--out", str(tmp_path / "out.pcd"), "--format", "pcd")
     assert r.exit_code == 0, r.output
     assert "5000 points" in text

@@ -8,7 +8,14 @@ import os
 
 import typer
 
-from lime_sim.cli.options import BACKEND_HELP, backend_option, check_lime_checkpoint, check_policy, check_strategy, fail
+from lime_sim.cli.options import (
+    BACKEND_HELP,
+    backend_option,
+    check_lime_checkpoint,
+    check_policy,
+    check_strategy,
+    fail,
+)
 from lime_sim.cli.scan import demo_app
 from lime_sim.registry import did_you_mean
 from lime_sim.tasks.nav_task import TABLE_FILE, navigate_table

@@ -7,7 +7,14 @@ import os
 
 import typer
 
-from lime_sim.cli.options import BACKEND_HELP, backend_option, check_lime_checkpoint, check_policy, check_strategy, fail
+from lime_sim.cli.options import (
+    BACKEND_HELP,
+    backend_option,
+    check_lime_checkpoint,
+    check_policy,
+    check_strategy,
+    fail,
+)
 from lime_sim.cli.run import RENDERER_HELP
 from lime_sim.registry import did_you_mean
 
