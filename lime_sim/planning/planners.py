@@ -124,7 +124,7 @@ class BasePlanner:
         a chair, 2 742 lattice states, against 8 608 without)."""
         if not (margin > 0 and self.cfg.base_margin_fallback) or self.lut(margin).walk_connected(start, goal) is not False:
             return margin
-        if self.valid(*goal, 0.0) and self.lut(0.0).walk_connected(start, goal) is not False:
+        if self.valid(goal[0], goal[1], goal[2], 0.0) and self.lut(0.0).walk_connected(start, goal) is not False:
             return 0.0
         return margin
 

@@ -83,7 +83,8 @@ def ply_header(path: str) -> dict:
         raise ReconFileError(f"{path}: the PLY header has no end_header in its first {_MAX_PLY_HEADER // 1024} KiB")
     nl = head.find(b"\n", end)
     body_offset = len(head) if nl < 0 else nl + 1
-    fmt, elements = None, []
+    fmt: str | None = None
+    elements: list[tuple[str, int, list[int | None]]] = []  # name, count, [bytes per element; None: a list]
     try:
         lines = head[:end].decode("ascii").splitlines()
     except UnicodeDecodeError:
@@ -101,18 +102,19 @@ def ply_header(path: str) -> dict:
                 raise ReconFileError(f"{path}: PLY element {w[1]!r} has the count {w[2]!r}, not a number") from None
             if n < 0:
                 raise ReconFileError(f"{path}: PLY element {w[1]!r} has a negative count {n}")
-            elements.append([w[1], n, 0])
+            elements.append((w[1], n, [0]))
         elif w[0] == "property" and elements:
-            if w[1] == "list" or elements[-1][2] is None:
-                elements[-1][2] = None
+            stride = elements[-1][2]
+            if w[1] == "list" or stride[0] is None:
+                stride[0] = None
             elif w[1] in _PLY_SIZES:
-                elements[-1][2] += _PLY_SIZES[w[1]]
+                stride[0] += _PLY_SIZES[w[1]]
             else:
                 raise ReconFileError(f"{path}: PLY property type {w[1]!r} is unknown")
     if fmt not in ("ascii", "binary_little_endian", "binary_big_endian"):
         raise ReconFileError(f"{path}: the PLY header names no known format (got {fmt!r})")
     return {"format": fmt, "body_offset": body_offset,
-            "elements": [(n, c, (st if fmt != "ascii" else None)) for n, c, st in elements]}
+            "elements": [(n, c, (st[0] if fmt != "ascii" else None)) for n, c, st in elements]}
 
 
 def _check_ply_body(path: str, header: dict) -> None:
