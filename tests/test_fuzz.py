@@ -216,8 +216,8 @@ def test_fuzz_scene_semantics(data):
     d = data.draw(mutated(SCENE, max_edits=2)) if data.draw(st.booleans()) else copy.deepcopy(SCENE)
     try:  # after the junk edits, so that none of them undoes it
         must_fail = _semantic_edit(data.draw, d)
-    except (KeyError, IndexError, TypeError, AttributeError):
-        must_fail = False  # the junk took away what the edit changes
+    except (KeyError, IndexError, TypeError, AttributeError, ValueError):
+        must_fail = False  # the junk took away or reshaped what the edit changes (a position of one number)
     text = _dump(d)
     if text is None:
         return

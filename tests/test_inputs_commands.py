@@ -93,8 +93,9 @@ def test_serve_refuses_a_checkpoint_with_nan_weights_before_listening(tmp_path):
     ("navigate", "--scene", "two_rooms", "--target", "silver fridge", "--policy", "lime"),
     ("navigate", "--episodes", "2", "--small", "--policy", "lime,oracle"),
     ("team", "--policy", "lime"),
+    ("mission", "--scene", "two_rooms", "--target", "red bowl"),
 ])
-def test_scan_navigate_and_team_verify_the_checkpoint_before_the_folder(tmp_path, command, how, needle):
+def test_scan_navigate_team_and_mission_verify_the_checkpoint_before_the_folder(tmp_path, command, how, needle):
     ck = _broken_checkpoint(tmp_path, how)
     out = tmp_path / "out"
     r, text = invoke(*command, "--ckpt", ck, "--out", str(out), "--quiet")

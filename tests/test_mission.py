@@ -48,13 +48,19 @@ def _cli(args):
     return CliRunner().invoke(app, args)
 
 
-def test_a_short_mission_walks_scans_exports_and_resumes(tiny_ckpt, tmp_path):
+def _headers(capsys) -> list[str]:
+    return [x for x in capsys.readouterr().out.splitlines() if x.startswith("[mission] ")]
+
+
+def test_a_short_mission_walks_scans_exports_and_resumes(tiny_ckpt, tmp_path, capsys):
     from lime_sim.recon.export import read_point_cloud
     from lime_sim.tasks.mission import MISSION_FILE, read_mission_file, run_mission
     from lime_sim.tasks.runs import load_run_config
 
     m = _mission(tiny_ckpt)
     d = run_mission(m, out=str(tmp_path / "m"), quiet=True, echo=lambda *a: None)
+    heads = _headers(capsys)  # each phase's line once: the scan's run (a resume of both) does not repeat the walk's
+    assert len(heads) == 2 and "stop nav_own" in heads[0] and "stop scan" in heads[1], heads
     for rel in (MISSION_FILE, "config.yaml", "episodes.jsonl", "report.md", "mission.json", "cloud.ply",
                 "episodes/ep_00000/steps.jsonl", "episodes/ep_00000/arrival.json", "episodes/ep_00000/frames/depth_000.png",
                 "episodes/ep_00001/steps.jsonl", "episodes/ep_00001/recon/cloud.ply"):
@@ -99,12 +105,28 @@ def test_a_short_mission_walks_scans_exports_and_resumes(tiny_ckpt, tmp_path):
     with open(os.path.join(d, "episodes.jsonl"), "w") as f:
         f.write(json.dumps(recs[0]) + "\n" + '{"episode_id": 1, "sta')  # the scan's line torn by a kill
     os.remove(os.path.join(d, "cloud.ply"))
+    capsys.readouterr()
     run_mission(resume=d, quiet=True, echo=lambda *a: None)
+    assert [h.split(", stop ")[1].split(",")[0] for h in _headers(capsys)] == ["scan"]  # only the scan ran
     again = _lines(os.path.join(d, "episodes.jsonl"))
     assert [r["episode_id"] for r in again] == [0, 1] and again[1]["status"] == "ok"
     assert _text(os.path.join(d, "episodes", "ep_00000", "steps.jsonl")) == before
     assert again[1]["metrics"]["coverage@2cm"] == recs[1]["metrics"]["coverage@2cm"]  # the same scan, from the same start
     assert os.path.isfile(os.path.join(d, "cloud.ply"))
+
+
+def test_the_scans_header_filter_drops_only_whole_lines_it_was_given():
+    import io
+
+    from lime_sim.tasks.mission import _DropLines
+
+    out = io.StringIO()
+    f = _DropLines(out, {"[mission] walk"})
+    for chunk in ("[mission] wa", "lk", "\n", "[mission] scan\n", "50%\r", "[mission] walk too\n", "[mission] w"):
+        f.write(chunk)
+    assert out.getvalue() == "[mission] scan\n50%\r[mission] walk too\n"  # a partial line that may be dropped waits
+    f.finish()
+    assert out.getvalue().endswith("too\n[mission] w")  # and goes on at the end when it never became one
 
 
 def _check_recording(d: str) -> None:

@@ -75,6 +75,51 @@ def test_seed_box_on_a_table_ignores_the_table_and_the_floor():
     assert reg.hi[0] - reg.lo[0] < 0.5 and reg.hi[1] - reg.lo[1] < 0.4  # not the table top
 
 
+def test_seed_on_a_table_top_beside_a_small_object_takes_the_object_not_the_table():
+    # the pointer lands on the table top 5 cm in front of the object's foot (the mission's bowl on the counter)
+    table = (np.array([0.5, -0.6, 0.0]), np.array([1.5, 0.6, 0.75]))
+    obj = (np.array([0.9, -0.08, 0.75]), np.array([1.06, 0.08, 0.95]))
+    T = look_at([0.0, 0.0, 1.5], [0.85, 0.0, 0.75])
+    depth = _depth(T, [table, obj])
+    reg = seed_region(depth, INTR.K, T)
+    assert reg.support_z == pytest.approx(0.75, abs=0.005)  # the table top is the support, not the floor
+    # seen: the front face and the top (x 0.90–1.06, y ±0.08, z up to 0.95); the unseen depth adds the width
+    # across the view (0.16 m) along +x: x 0.90–1.22; then the 2 cm margin; the floor of the box 4 mm above the top
+    want_lo, want_hi = np.array([0.88, -0.10, 0.754]), np.array([1.24, 0.10, 0.97])
+    assert reg.lo == pytest.approx(want_lo, abs=0.015) and reg.hi == pytest.approx(want_hi, abs=0.015)
+    assert 0.3 <= reg.seed_side <= 0.4  # the voxels are chosen for the object, not for a 1.2 m table
+
+
+def test_seed_on_a_chair_seat_keeps_the_whole_chair_on_the_floor():
+    # a seat is the object's own top: the back standing on it is no small object next to the chair
+    seat = (np.array([0.8, -0.225, 0.0]), np.array([1.25, 0.225, 0.45]))
+    back = (np.array([1.2, -0.225, 0.45]), np.array([1.25, 0.225, 0.9]))
+    T = look_at([0.0, 0.0, 1.5], [1.1, 0.0, 0.45])  # the centre on the seat, 10 cm in front of the back
+    reg = seed_region(_depth(T, [seat, back]), INTR.K, T)
+    assert reg.support_z == pytest.approx(0.0, abs=0.005)
+    assert _contains(reg, [0.8, -0.225, 0.004], [1.25, 0.225, 0.9])
+
+
+def test_seed_on_a_toy_bricks_top_beside_a_stud_keeps_the_brick():
+    # the brick's top is its own, not a support: a 16 cm brick is no table, so its stud is no object on it
+    brick = (np.array([0.92, -0.04, 0.0]), np.array([1.08, 0.04, 0.087]))
+    stud = (np.array([0.995, -0.015, 0.087]), np.array([1.025, 0.015, 0.107]))
+    T = look_at([0.0, 0.0, 1.0], [0.975, 0.0, 0.087])  # the centre on the top, 2 cm in front of the stud
+    reg = seed_region(_depth(T, [brick, stud]), INTR.K, T)
+    assert reg.support_z == pytest.approx(0.0, abs=0.005)
+    # seen: the front face and the top (x 0.92–1.08, y ±0.04, z up to the stud's 0.107); unseen depth 0.08 m
+    # along +x: x 0.92–1.16; 2 cm margin
+    assert reg.lo == pytest.approx([0.90, -0.06, 0.004], abs=0.015) and reg.hi == pytest.approx([1.18, 0.06, 0.127], abs=0.015)
+
+def test_seed_on_the_floor_beside_an_object_takes_the_object():
+    # the centre lands on the floor 8 cm in front of the box: the floor is its support
+    T = look_at([0.0, 0.0, 1.0], [0.82, 0.0, 0.0])
+    reg = seed_region(_depth(T, [BOX]), INTR.K, T)
+    assert reg.support_z == pytest.approx(0.0, abs=0.005)
+    assert _contains(reg, [BOX[0][0], BOX[0][1], 0.004], BOX[1])
+    assert np.all(reg.hi - reg.lo <= (BOX[1] - BOX[0]) * 2 + 0.1)
+
+
 def test_seed_at_the_pointer_pixel_picks_the_pointed_object():
     a = (np.array([0.9, -0.5, 0.0]), np.array([1.1, -0.3, 0.3]))
     b = (np.array([0.9, 0.3, 0.0]), np.array([1.1, 0.5, 0.3]))

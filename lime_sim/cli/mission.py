@@ -72,17 +72,13 @@ def _echo_results(d: str, seconds: float) -> None:
 
 
 def _check_lime(policy: str, ckpt: str | None) -> None:
-    """Fail fast, before any episode, when LIME's checkpoint is not there or not a LIME checkpoint."""
+    """Fail fast, before any folder exists, when LIME's checkpoint is missing or not usable (truncated, corrupted,
+    wrong shapes, a bad config.json, NaN weights)."""
     if policy != "lime":
         return
-    from lime_sim.policy import MissingCheckpointError, make_policy
+    from lime_sim.cli.options import check_lime_checkpoint
 
-    try:
-        make_policy("lime", **({"checkpoint": ckpt} if ckpt else {}))
-    except MissingCheckpointError as e:
-        fail(str(e))
-    except Exception as e:  # a --ckpt that is not a LIME checkpoint
-        fail(f"--ckpt {ckpt}: {e}")
+    check_lime_checkpoint(ckpt)
 
 
 def register(app: typer.Typer) -> None:

@@ -8,10 +8,15 @@ The scanning task gives a non-privileged method no target box: the region it fus
   target pointer). The support under the object is the most common height of the upward-facing surfaces within
   ``support_radius_m`` around the seed pixel's point and below it (a table top, the floor). The object's segment
   is the connected region of pixels above that support, split at depth discontinuities, that holds the seed pixel
-  (or the nearest such pixel). Its back-projected points give a box standing on the support; the side the camera
-  cannot see is assumed as deep as the visible part is wide (the box is extended away from the camera by that
-  width). The region may never grow past a cap box: ``max_factor`` × the seed's largest side (clipped to
-  ``[min_cap_m, max_cap_m]``) around the seed's centre.
+  (or the nearest such pixel). When the seed pixel lies on an upward-facing surface itself (the pointer, or the
+  image centre, landed on the table top, counter or shelf at the object's foot), that reading takes the table or
+  counter for the object and the floor for its support; the surface at the seed is the support instead when a
+  compact segment stands on it within ``near_m`` of the seed point, small next to both that surface and the
+  first reading's segment, which must be furniture-sized (:func:`seed_on_support`; a chair's seat under its back
+  and a toy brick's top under its studs are no supports). The segment's back-projected points give a box
+  standing on the support; the side the camera cannot see is assumed as deep as the visible part is wide (the
+  box is extended away from the camera by that width). The region may never grow past a cap box:
+  ``max_factor`` × the seed's largest side (clipped to ``[min_cap_m, max_cap_m]``) around the seed's centre.
 * **Growth** (:meth:`OwnRegion.grow`): after every view, the fused surface points inside the fusion box (the region
   grown by ``margin()``), above the support, are voxelised; the 26-connected clusters that reach into the region
   are the object's surface, and the region grows to hold them (never past the cap; it never shrinks). A separate
@@ -90,6 +95,24 @@ def object_segment(P: np.ndarray, valid: np.ndarray, depth: np.ndarray, support_
     """Mask (H, W) of the connected region of pixels above ``support_z + above_m`` holding ``seed`` (or the nearest
     such pixel within ``search`` pixels), split where the depth of neighbours jumps by more than
     ``jump + jump_rel · depth`` metres. Empty when there is none."""
+    lab, n = _segments(P, valid, depth, support_z, above_m, jump, jump_rel)
+    if n == 0:
+        return np.zeros_like(valid)
+    r, c = seed
+    H, W = lab.shape
+    r0, r1, c0, c1 = max(0, r - search), min(H, r + search + 1), max(0, c - search), min(W, c + search + 1)
+    win = lab[r0:r1, c0:c1]
+    if not (win > 0).any():
+        return np.zeros_like(valid)
+    rr, cc = np.nonzero(win > 0)
+    k = int(np.argmin((rr + r0 - r) ** 2 + (cc + c0 - c) ** 2))
+    return lab == win[rr[k], cc[k]]
+
+
+def _segments(P: np.ndarray, valid: np.ndarray, depth: np.ndarray, support_z: float, above_m: float, jump: float,
+              jump_rel: float) -> tuple[np.ndarray, int]:
+    """Labels (H, W) of the connected regions of pixels above ``support_z + above_m``, split at depth jumps
+    (:func:`object_segment`), and their number."""
     from scipy import ndimage
 
     d = np.where(valid, np.asarray(depth, dtype=np.float64), np.nan)
@@ -106,19 +129,63 @@ def object_segment(P: np.ndarray, valid: np.ndarray, depth: np.ndarray, support_
     far_y = jy & (np.nan_to_num(d[1:], nan=np.inf) > np.nan_to_num(d[:-1], nan=np.inf))
     edge[1:] |= far_y
     edge[:-1] |= jy & ~far_y
-    mask = above & ~edge
-    lab, n = ndimage.label(mask)
-    if n == 0:
-        return np.zeros_like(mask)
+    lab, n = ndimage.label(above & ~edge)
+    return lab, int(n)
+
+
+def seed_on_support(P: np.ndarray, valid: np.ndarray, depth: np.ndarray, seed: tuple[int, int], p0: np.ndarray,
+                    first: np.ndarray, radius: float = 0.5, near_m: float = 0.15, win: int = 6, min_frac: float = 0.25,
+                    min_nz: float = 0.95, plane_tol: float = 0.01, touch_m: float = 0.03, compact: float = 3.0,
+                    support_min_m: float = 0.5, above_m: float = 0.01, jump: float = 0.03,
+                    jump_rel: float = 0.04) -> tuple[float, np.ndarray] | None:
+    """The seed pixel on a support: (support height, object mask), or None when the seed is not on one.
+
+    The seed pixel (``seed``, its point ``p0``) is on an upward-facing surface when at least ``min_frac`` of the
+    valid pixels within ``win`` pixels of it face up (|n_z| ≥ ``min_nz``) within 2 cm of ``p0``'s height. That
+    surface is the support (its height: the median of the upward-facing pixels within ``plane_tol`` of it and
+    ``radius`` of ``p0``) when a segment above it (:func:`object_segment`'s split) comes within ``near_m``
+    horizontally of ``p0``, reaches down to within ``touch_m`` of it, and the nearest such segment is compact:
+    ``compact`` × its largest side at most the largest side of ``first`` (the segment the support below the seed
+    gives: the table or counter itself, which must be at least ``support_min_m`` across) and half the surface's
+    extent around ``p0`` at most its largest side. The object's own top is no support: a chair's seat is not
+    wide next to the back standing on it, and a toy brick (its studs on its top) is smaller than a table."""
+    from scipy import ndimage
+
+    nz = _normals_z(P)
+    z = P[..., 2]
     r, c = seed
-    H, W = mask.shape
-    r0, r1, c0, c1 = max(0, r - search), min(H, r + search + 1), max(0, c - search), min(W, c + search + 1)
-    win = lab[r0:r1, c0:c1]
-    if not (win > 0).any():
-        return np.zeros_like(mask)
-    rr, cc = np.nonzero(win > 0)
-    k = int(np.argmin((rr + r0 - r) ** 2 + (cc + c0 - c) ** 2))
-    return lab == win[rr[k], cc[k]]
+    H, W = valid.shape
+    r0, r1, c0, c1 = max(0, r - win), min(H, r + win + 1), max(0, c - win), min(W, c + win + 1)
+    with np.errstate(invalid="ignore"):
+        up = valid & (nz >= min_nz)
+        at = up[r0:r1, c0:c1] & (np.abs(z[r0:r1, c0:c1] - p0[2]) <= 0.02)
+    n_valid = int(valid[r0:r1, c0:c1].sum())
+    if at.sum() < max(5, min_frac * n_valid):
+        return None
+    z_plane = float(np.median(z[r0:r1, c0:c1][at]))
+    with np.errstate(invalid="ignore"):
+        dh = np.linalg.norm(P[..., :2] - p0[:2], axis=-1)
+        plane = up & (np.abs(z - z_plane) <= plane_tol) & (dh <= radius)
+    if not plane.any():
+        return None
+    z_plane = float(np.median(z[plane]))
+    lab, n = _segments(P, valid, depth, z_plane, above_m, jump, jump_rel)
+    if n == 0:
+        return None
+    idx = np.arange(1, n + 1)
+    dist = np.asarray(ndimage.minimum(np.nan_to_num(dh, nan=np.inf), lab, idx))
+    low = np.asarray(ndimage.minimum(np.nan_to_num(z, nan=np.inf), lab, idx))
+    ok = (dist <= near_m) & (low <= z_plane + touch_m)
+    if not ok.any():
+        return None
+    k = int(idx[ok][np.argmin(dist[ok])])
+    seg = lab == k
+    side = float(np.ptp(P[seg], axis=0).max())
+    first_side = float(np.ptp(P[first], axis=0).max()) if first.any() else np.inf
+    extent = float(np.ptp(P[plane][:, :2], axis=0).max())
+    if first_side < support_min_m or compact * side > first_side or 2.0 * side > extent:
+        return None
+    return z_plane, seg
 
 
 @dataclass
@@ -211,7 +278,7 @@ class OwnRegion:
 
 def seed_region(depth: np.ndarray, K: np.ndarray, T_world_cam: np.ndarray, pixel: tuple[float, float] | None = None,
                 support_radius_m: float = 0.5, margin_m: float = 0.02, max_factor: float = 3.0, min_cap_m: float = 0.6,
-                max_cap_m: float = 3.0, floor_cut: float = 0.004) -> OwnRegion:
+                max_cap_m: float = 3.0, floor_cut: float = 0.004, near_m: float = 0.15) -> OwnRegion:
     """The region seeded from one depth frame (module docstring). ``pixel``: where the object is, (u, v) in [−1, 1]
     (x right, y down); None: the image centre. Raises :class:`NoSeedError` when the frame shows nothing there."""
     P, valid = _points_image(depth, K, T_world_cam)
@@ -229,6 +296,9 @@ def seed_region(depth: np.ndarray, K: np.ndarray, T_world_cam: np.ndarray, pixel
             near = valid & (np.linalg.norm(P[..., :2] - p0[:2], axis=-1) <= support_radius_m)
         zs = float(np.nanmin(P[..., 2][near])) if near.any() else float(p0[2]) - 0.05
     seg = object_segment(P, valid, depth, zs, (r, c))
+    on = seed_on_support(P, valid, depth, (r, c), p0, seg, support_radius_m, near_m)
+    if on is not None:  # the seed is on the table top, counter or shelf beside the object: that is its support
+        zs, seg = on
     if not seg.any():
         raise NoSeedError("the start view shows nothing above the support at the object's pixel")
     pts = P[seg]
