@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import os
 import time
+from collections.abc import Callable
 from dataclasses import dataclass, field, replace
 
 import numpy as np
@@ -91,6 +92,36 @@ class SolverConfig:
     #: try the target from where the robot stands first: the arm alone, then the body's height / pitch with
     #: the base's SE(2) pose held; walk only when neither reaches it (the scanning task turns this on)
     short_moves: bool = False
+
+
+class _StanceTest:
+    """The solver's ``accept`` test of a stance, asked once per base pose (x, y, yaw to the millimetre): heights,
+    pitches and arm solutions at one base pose share the verdict. After ``tries`` base poses refused every further
+    stance counts as refused unasked. Without a test every stance passes."""
+
+    def __init__(self, accept: Callable[[LeggedArmState], bool] | None, tries: int) -> None:
+        self.accept, self.tries = accept, tries
+        self.verdicts: dict[tuple[float, float, float], bool] = {}
+        self.refused = 0  # base poses refused
+        self.refused_exact = False  # a stance with an exact arm solution was refused
+
+    @property
+    def spent(self) -> bool:
+        return self.refused >= self.tries
+
+    def __call__(self, st: LeggedArmState, exact: bool = False) -> bool:
+        if self.accept is None:
+            return True
+        key = (round(st.x, 3), round(st.y, 3), round(st.yaw, 3))
+        ok = self.verdicts.get(key)
+        if ok is None:
+            if self.spent:
+                return False
+            ok = self.verdicts[key] = bool(self.accept(st))
+            self.refused += not ok
+        if not ok and exact:
+            self.refused_exact = True
+        return ok
 
 
 @ROBOTS.register("legged_arm")
@@ -219,7 +250,8 @@ class LeggedArm:
             hs = [st, 0.45, hi, lo]
         return hs
 
-    def solve(self, T_world_cam: np.ndarray, hint: LeggedArmState | None = None) -> Solution:
+    def solve(self, T_world_cam: np.ndarray, hint: LeggedArmState | None = None,
+              accept: Callable[[LeggedArmState], bool] | None = None, tries: int = 8) -> Solution:
         """Base stance, body pose and arm joints putting the hand camera at ``T_world_cam``.
 
         Candidates place the shoulder behind the wrist along the view direction at a few reach
@@ -229,13 +261,30 @@ class LeggedArm:
         footprint on the occupancy grid, no contact with the scene or itself. The first that
         passes is returned. If none is exact, the collision-free configuration with the smallest
         residual is returned with ``reachable=False``.
+
+        ``accept`` (None: every stance) is a further test of a stance, asked once per base pose before its contact
+        check: a stance it refuses is passed over like one in contact, so the most preferred stance it accepts wins
+        (a scan asks for stances a walk reaches, :func:`lime_sim.tasks.planning_bridge.clear_of_others`). The farther
+        stances of the second pass are then searched too when the first pass had exact stances it refused; after
+        ``tries`` refused base poses every further stance counts as refused (``info["stances_refused"]``: how many
+        were). ``info["T_target"]`` is the requested pose (what a second solve with ``accept`` needs).
         """
         t0 = time.perf_counter()
-        p, cfg = self.params, self.solver
-        hint = hint or self._state
         T = np.asarray(T_world_cam, dtype=np.float64)
         if not np.all(np.isfinite(T)):
             raise ValueError("solve: target pose contains non-finite values")
+        if tries < 1:
+            raise ValueError(f"solve: tries must be >= 1, got {tries}")
+        test = _StanceTest(accept, tries)
+        sol = self._solve(T, hint or self._state, test)
+        sol.time_ms = (time.perf_counter() - t0) * 1e3
+        sol.info["T_target"] = T.copy()
+        if accept is not None:
+            sol.info["stances_refused"] = test.refused
+        return sol
+
+    def _solve(self, T: np.ndarray, hint: LeggedArmState, accept: _StanceTest) -> Solution:
+        p, cfg = self.params, self.solver
         R_hand = T[:3, :3] @ np.array([[0.0, 0.0, 1.0], [-1.0, 0.0, 0.0], [0.0, -1.0, 0.0]]).T
         w = T[:3, 3] - p.hand * R_hand[:, 0]
         fwd = T[:3, 2]
@@ -245,9 +294,8 @@ class LeggedArm:
             psi0 = float(np.arctan2(w[1] - hint.y, w[0] - hint.x))
         heights = self._height_order(float(w[2]))
         if cfg.short_moves:
-            sol = self._solve_in_place(T, hint, heights)
+            sol = self._solve_in_place(T, hint, heights, accept)
             if sol is not None:
-                sol.time_ms = (time.perf_counter() - t0) * 1e3
                 return sol
         best_inexact: tuple[float, LeggedArmState, np.ndarray] | None = None
         n_tried = n_coll = 0
@@ -256,26 +304,24 @@ class LeggedArm:
         passes = ((cfg.reach_distances, cfg.yaw_offsets, cfg.arm_dir_offsets), ((0.55, 0.8, 1.0, 1.3, 1.7, 2.2), (0.0, 0.6, -0.6), around))
         for reach, yaw_offs, dir_offs in passes:
             cands = self._candidates(w, psi0, hint, reach, yaw_offs, dir_offs)
-            sol, best_inexact, n_tried, n_coll = self._search(cands, T, heights, hint, best_inexact, n_tried, n_coll)
+            sol, best_inexact, n_tried, n_coll = self._search(cands, T, heights, hint, best_inexact, n_tried, n_coll, accept)
             if sol is not None:
-                sol.time_ms = (time.perf_counter() - t0) * 1e3
                 return sol
-            if best_inexact is not None:
+            if best_inexact is not None and not (accept.refused_exact and not accept.spent):
                 break
-        ms = (time.perf_counter() - t0) * 1e3
+        info = {"collision_checks": n_coll}
         if best_inexact is not None:
             _, st, Tc = best_inexact
             rt = float(np.linalg.norm(Tc[:3, 3] - T[:3, 3]))
             rr = geodesic_angle(Tc[:3, :3], T[:3, :3])
-            return Solution(st, Tc, rt, rr, False, True, n_tried, ms, "unreachable: nearest reachable pose returned",
-                            {"collision_checks": n_coll})
+            return Solution(st, Tc, rt, rr, False, True, n_tried, 0.0, "unreachable: nearest reachable pose returned", info)
         st = self._state.copy()
         Tc = self.camera_pose(st)
         return Solution(st, Tc, float(np.linalg.norm(Tc[:3, 3] - T[:3, 3])), geodesic_angle(Tc[:3, :3], T[:3, :3]),
-                        False, not self.in_collision(st), n_tried, ms, "no collision-free stance found; staying put",
-                        {"collision_checks": n_coll})
+                        False, not self.in_collision(st), n_tried, 0.0, "no collision-free stance found; staying put", info)
 
-    def _solve_in_place(self, T: np.ndarray, hint: LeggedArmState, heights: list[float]) -> Solution | None:
+    def _solve_in_place(self, T: np.ndarray, hint: LeggedArmState, heights: list[float],
+                        accept: _StanceTest | None = None) -> Solution | None:
         """An exact, collision-free solve with the base's x, y and yaw held at ``hint``'s: the arm alone at the
         current body height and pitch first (``info["move"] == "arm"``), then other heights and pitches
         (``"body"``). None when the target needs a step."""
@@ -294,6 +340,8 @@ class LeggedArm:
             if rt > TOL_T or rr > TOL_ROT:
                 continue
             st = LeggedArmState(hint.x, hint.y, hint.yaw, h, pitch, 0.0, q)
+            if accept is not None and not accept(st):
+                continue
             n_coll += 1
             if self.in_collision(st):
                 continue
@@ -319,7 +367,7 @@ class LeggedArm:
         cands.sort(key=lambda c: c[0])
         return cands
 
-    def _search(self, cands, T, heights, hint, best_inexact, n_tried, n_coll):
+    def _search(self, cands, T, heights, hint, best_inexact, n_tried, n_coll, accept: _StanceTest):
         p, cfg = self.params, self.solver
         free_cache: dict = {}
         for _, bx, by, yaw in cands:
@@ -337,13 +385,16 @@ class LeggedArm:
                     if not exact:
                         Tc = Twb @ body_T_cam(q, p)
                         res = float(np.linalg.norm(Tc[:3, 3] - T[:3, 3])) + 0.2 * geodesic_angle(Tc[:3, :3], T[:3, :3])
-                        if (best_inexact is None or res < best_inexact[0]) and n_coll < cfg.max_collision_checks * 2:
+                        if (best_inexact is None or res < best_inexact[0]) and n_coll < cfg.max_collision_checks * 2 \
+                                and accept(st):
                             if not self.in_collision(st):
                                 best_inexact = (res, st, Tc)
                             n_coll += 1
                         continue
                     if n_coll >= cfg.max_collision_checks:
                         break
+                    if not accept(st, exact=True):
+                        continue
                     n_coll += 1
                     if self.in_collision(st):
                         continue

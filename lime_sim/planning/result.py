@@ -37,6 +37,11 @@ class PlanningConfig(BaseModel):
                                                         "to when the walking lattice joins it nowhere to the start (as if "
                                                         "it collided), instead of sending the planner on a search that "
                                                         "cannot end.")
+    goal_stance_tries: int = Field(1, ge=1, description="> 1: when the feasibility filter passes over the stance of an "
+                                                        "exact solution (walled in under base_goal_walkable, or on another "
+                                                        "robot), the solver is asked again for an exact stance the filter "
+                                                        "accepts, offering up to this many base poses; 1: the solver's "
+                                                        "first stance only.")
     goal_must_move: bool = Field(False, description="The feasibility filter passes over a solution that would leave the "
                                                     "camera where it is (a target no stance reaches, for which the solver "
                                                     "returns the current pose): it would plan, 'succeed' and stand still, "

@@ -5,7 +5,10 @@
 * ``nbv``: volumetric information gain (Isler et al. 2016 style): among candidate views on a view
   sphere around the target, propose those that would observe the most unknown voxels of the current
   visibility volume (``observation.extras["scan_volume"]``, a :class:`~lime_sim.recon.volume.VisibilityVolume`
-  kept by the scanning task; without one, everything around the target counts as unknown), best first.
+  kept by the scanning task; without one, everything around the target counts as unknown), best first. The
+  sphere's radius is ``radius_factor`` × the target's size, at least ``min_radius_m`` and at most ``max_radius_m``:
+  for furniture (a 0.9 m chair) 2.2 × the size put the views 2 m out, outside a 2 m hallway and behind a
+  bedroom's furniture, where no stance reaches them; objects up to 0.55 m keep 2.2 × their size.
 
 * ``nbv_own``: the same volumetric gain on the same volume, but **not privileged**: it never reads
   ``observation.extras["target"]``. Its candidate sphere is centred on the occupied voxels of the robot's
@@ -83,15 +86,24 @@ class OrbitPolicy:
 @POLICIES.register("nbv")
 @dataclass
 class NBVPolicyConfig(PolicyConfig):
-    """Candidates: ``azimuths`` × ``elevations`` views at ``radius_factor`` × size; ranked by unknown voxels seen."""
+    """Candidates: ``azimuths`` × ``elevations`` views at ``radius_factor`` × size (clipped to ``min_radius_m`` …
+    ``max_radius_m``); ranked by unknown voxels seen."""
 
     azimuths: int = 12
     elevations_deg: tuple[float, ...] = (15.0, 40.0, 65.0)
     radius_factor: float = 2.2
     min_radius_m: float = 0.6
+    #: binds for targets larger than max_radius_m / radius_factor (0.55 m): furniture, not the study's small objects
+    max_radius_m: float = 1.2
     privileged: ClassVar[bool] = True  # reads the target's true centre and size
 
+    def radius(self, size: float) -> float:
+        """The view sphere's radius for a target whose largest side is ``size`` metres."""
+        return min(self.max_radius_m, max(self.min_radius_m, self.radius_factor * size))
+
     def build(self) -> NBVPolicy:
+        if not 0 < self.min_radius_m <= self.max_radius_m:
+            raise ValueError(f"nbv needs 0 < min_radius_m <= max_radius_m, got {self.min_radius_m} and {self.max_radius_m}")
         return NBVPolicy(self)
 
 
@@ -113,7 +125,7 @@ class NBVPolicy:
             half = np.full(3, max(size, 0.1) / 2 + 0.05)
             vol = VisibilityVolume(c - half, c + half, voxel=max(0.01, size / 25))
         cfg = self.config
-        r = max(cfg.min_radius_m, cfg.radius_factor * size)
+        r = cfg.radius(size)
         return _best_views(observation, vol, c, r, cfg.azimuths, cfg.elevations_deg, n_samples, rng, t0)
 
 

@@ -17,7 +17,13 @@ def clear_of_others(ctx, sol, planning):
     With ``planning.goal_must_move`` (scans) a solution that leaves the camera where it is (the solver's "staying put"
     for a target no stance reaches) is passed over too: planned, it "succeeded" at once and ended the step's
     attempts, so the privileged ``nbv`` in the crowded bedroom, whose best views lie behind the furniture, never moved
-    in 11 steps although farther candidates had stances. Otherwise ``sol`` unchanged."""
+    in 11 steps although farther candidates had stances. With ``planning.goal_stance_tries`` > 1 (scans) a passed-over
+    stance of a reachable solution is not the end of the sample: the legged robot's solver picks one stance per
+    camera pose, the most comfortable, so the pose is solved once more with the filter's own tests as its ``accept``
+    (up to that many base poses offered), and an exact solution from a stance the robot can walk to replaces ``sol``.
+    A nearest reachable pose is never taken in its place, nor is one offered for a sample no stance reaches: moving
+    to such a pose from a walkable stance (0.3–1.2 m from the view asked for) turned the hallway's stays into moves,
+    but sent the privileged ``nbv`` to poorer places (0.729 → 0.664). Otherwise ``sol`` unchanged."""
     import dataclasses
 
     if not sol.collision_free:
@@ -40,6 +46,17 @@ def clear_of_others(ctx, sol, planning):
         why = "no walk reaches the stance"
     if why is None:
         return sol
+    if planning.goal_stance_tries > 1 and sol.reachable and "T_target" in sol.info:
+        here = robot.state
+
+        def accept(st) -> bool:
+            return ((obs is None or mp.goal_clear_of_others(here, st))
+                    and (not planning.base_goal_walkable or mp.goal_walkable(here, st)))
+
+        alt = robot.solve(sol.info["T_target"], hint=here, accept=accept, tries=planning.goal_stance_tries)
+        if alt.reachable and alt.collision_free:
+            return dataclasses.replace(alt, reason=(alt.reason + "; " if alt.reason else "") + f"another stance ({why} "
+                                       f"at the first, {alt.info.get('stances_refused', 0)} refused)")
     return dataclasses.replace(sol, collision_free=False, reason=(sol.reason + "; " if sol.reason else "") + why)
 
 

@@ -105,11 +105,15 @@ def scan_planning():
     leave the camera where it is is no candidate (the same function). ``base_margin_fallback``: a stance only the true
     footprint can walk to is planned without the planner's 6 cm margin (the exact and whole-body re-checks take
     none): in the bedroom the margin shut the body in a third of the floor the true footprint walks.
+    ``goal_stance_tries``: a sample the solver reaches exactly from a walled-in stance is solved once more for an
+    exact stance a walk reaches (up to 8 base poses offered; the solver's first choice is the most comfortable
+    stance, not a reachable one).
     """
     from lime_sim.planning.result import PlanningConfig
 
     return PlanningConfig(base_iterations=20_000, arm_iterations=1_000, camera_iterations=5_000, grid="conservative",
-                          recheck_exact=True, base_goal_walkable=True, base_margin_fallback=True, goal_must_move=True)
+                          recheck_exact=True, base_goal_walkable=True, base_margin_fallback=True, goal_must_move=True,
+                          goal_stance_tries=8)
 
 
 class UnknownTargetError(ValueError):
