@@ -76,10 +76,47 @@ def test_every_task_is_registered_builds_from_defaults_and_checks_its_options():
         assert isinstance(t, Task) and t.name == name
         for m in ("run_config", "gym_episode", "start_outcome", "step_outcome", "outcome", "table", "report"):
             assert callable(getattr(t, m))
+        _sweep_task(t)
         with pytest.raises(TypeError, match="no_such_option"):
             task_of(name, no_such_option=1)
     with pytest.raises(RegistryError, match="navigate"):
         task_of("navgate")
+
+
+#: options of a task's run config beyond its defaults (the benchmark needs its methods; two navigation episodes do)
+RUN_OPTIONS = {"evaluate": {"policies": ["random"], "subset": "quick", "runs": 1}, "navigate": {"n": 2}}
+
+
+def _sweep_task(t) -> None:
+    """What a task supports runs on its defaults and gives a valid config of that task; what it does not support
+    says so (NotImplementedError), never a silent default: its Gym episode and its run config."""
+    import numpy as np
+
+    from lime_sim.tasks.config import EpisodeConfig
+    from lime_sim.tasks.config import component_problems as problems
+    from lime_sim.tasks.runs import RunConfig, check_run_config
+    from lime_sim.tasks.task import Task
+
+    supported = 0
+    if type(t).gym_episode is Task.gym_episode:
+        with pytest.raises(NotImplementedError, match=t.name):
+            t.gym_episode(0, np.random.default_rng(0))
+    else:
+        ep = t.gym_episode(0, np.random.default_rng(0))
+        assert isinstance(ep, EpisodeConfig) and ep.task == t.name
+        assert problems(ep) == [], (t.name, problems(ep))
+        assert t.gym_episode(0, np.random.default_rng(0)) == ep  # same seed, same episode
+        supported += 1
+    if type(t).run_config is Task.run_config:
+        with pytest.raises(NotImplementedError, match=t.name):
+            t.run_config()
+    else:
+        rc = t.run_config(**RUN_OPTIONS.get(t.name, {}))
+        rc = rc[0] if isinstance(rc, tuple) else rc
+        assert isinstance(rc, RunConfig) and rc.task == t.name
+        check_run_config(rc)  # every episode's plug-ins build: raises RunConfigError otherwise
+        supported += 1
+    assert supported, f"task {t.name!r} makes neither a run config nor a Gym episode"
 
 
 class _Step:
