@@ -46,3 +46,27 @@ def test_seeded_reset_and_step_are_deterministic_and_nan_raises():
         assert env.observation_space.contains(s1[0])
     finally:
         env.close()
+
+
+def test_environments_are_registered_from_the_tasks_with_a_gym_episode(monkeypatch):
+    """The Gym ids come from the task registry: every registered task whose class makes a Gym episode has one, a
+    task without one has none, and a newly registered task is picked up without editing the Gym package."""
+    from dataclasses import dataclass
+
+    import lime_sim.gym as G
+    from lime_sim.tasks.task import TASKS, Task, gym_env_id, gym_tasks
+
+    assert set(gym_tasks()) == {"camera_motion", "navigate", "scan"}  # evaluate has no Gym episode
+    assert tuple(gym_env_id(t) for t in gym_tasks()) == G.ENV_IDS
+    assert gym_env_id("camera_motion") == "LimeSim/CameraMotion-v0" and gym_env_id("scan") == "LimeSim/Scan-v0"
+    assert all(e in gym.registry for e in G.ENV_IDS)
+
+    @dataclass
+    class ReachTask(Task):
+        name: str = "reach_object"
+
+        def gym_episode(self, seed, rng):
+            return TASKS.get("camera_motion")().gym_episode(seed, rng)
+
+    monkeypatch.setitem(TASKS._items, "reach_object", ReachTask)
+    assert "reach_object" in gym_tasks() and gym_env_id("reach_object") == "LimeSim/ReachObject-v0"

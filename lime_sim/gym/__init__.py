@@ -1,6 +1,7 @@
 """Gymnasium environments over the loop (the optional ``[gym]`` extra).
 
-Importing this package registers:
+Importing this package registers one environment per registered task with a Gym episode
+(:func:`lime_sim.tasks.task.gym_tasks`):
 
 * ``LimeSim/CameraMotion-v0`` – "take a closer look at the <object>" in the studio (target-approaching judge);
 * ``LimeSim/Scan-v0`` – scan the teddy bear (reward: gain in team-free coverage@2cm per view);
@@ -19,13 +20,15 @@ except ImportError as e:  # pragma: no cover - depends on the extra
     raise ImportError("lime_sim.gym needs the optional dependency: pip install 'lime_sim[gym]'") from e
 
 from lime_sim.gym.envs import LimeSimEnv
+from lime_sim.tasks.task import gym_env_id, gym_tasks
 
-ENV_IDS = ("LimeSim/CameraMotion-v0", "LimeSim/Scan-v0", "LimeSim/Navigate-v0")
-_TASKS = {"LimeSim/CameraMotion-v0": "camera_motion", "LimeSim/Scan-v0": "scan", "LimeSim/Navigate-v0": "navigate"}
+#: one environment per registered task with a Gym episode (``camera_motion`` → ``LimeSim/CameraMotion-v0``)
+_TASKS = {gym_env_id(t): t for t in gym_tasks()}
+ENV_IDS = tuple(_TASKS)
 
 
 def register_envs() -> None:
-    """Register the environments (idempotent)."""
+    """Register the environments of every registered task with a Gym episode (idempotent)."""
     for env_id, task in _TASKS.items():
         if env_id not in gymnasium.registry:
             gymnasium.register(id=env_id, entry_point="lime_sim.gym.envs:LimeSimEnv", kwargs={"task": task})

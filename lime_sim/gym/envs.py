@@ -37,8 +37,6 @@ from lime_sim.policy.base import Proposal
 from lime_sim.tasks.config import Component
 
 CHARSET = frozenset(string.printable) - frozenset("\t\n\r\x0b\x0c")
-#: the tasks a Gym environment can run (each a registered :class:`~lime_sim.tasks.task.Task` with a Gym episode)
-GYM_TASKS = ("camera_motion", "scan", "navigate")
 
 
 class _Action:
@@ -64,10 +62,10 @@ class LimeSimEnv(gym.Env):
                  max_steps: int | None = None, renderer: str = "tiny", plan_time_s: float = 0.5,
                  render_mode: str | None = None, scan_gt_points: int = 4000) -> None:
         from lime_sim.registry import RegistryError
-        from lime_sim.tasks.task import task_of
+        from lime_sim.tasks.task import gym_tasks, task_of
 
-        if task not in GYM_TASKS:
-            raise ValueError(f"unknown task {task!r} ({', '.join(GYM_TASKS)})")
+        if task not in gym_tasks():  # the registered tasks with a Gym episode
+            raise ValueError(f"unknown task {task!r} ({', '.join(gym_tasks())})")
         try:
             self._task = task_of(task, **({"gt_points": scan_gt_points} if task == "scan" else {}))
         except RegistryError as e:

@@ -112,6 +112,18 @@ def load_builtin_tasks() -> None:
     import lime_sim.tasks.scan  # noqa: F401
 
 
+def gym_tasks() -> tuple[str, ...]:
+    """The registered tasks that make a Gym episode (their class overrides :meth:`Task.gym_episode`): the Gym
+    environments are registered from this list, so a new task with a Gym episode gets its environment id."""
+    load_builtin_tasks()
+    return tuple(n for n in TASKS.names() if TASKS.get(n).gym_episode is not Task.gym_episode)
+
+
+def gym_env_id(task: str) -> str:
+    """The Gymnasium id of a task's environment: ``camera_motion`` → ``LimeSim/CameraMotion-v0``."""
+    return "LimeSim/" + "".join(w.capitalize() for w in task.split("_")) + "-v0"
+
+
 # ------------------------------------------------------------------------------------ camera motion (Gym only)
 @TASKS.register("camera_motion")
 @dataclass
