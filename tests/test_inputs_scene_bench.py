@@ -253,16 +253,22 @@ BAD_EXAMPLES = {
 }
 
 
-@pytest.mark.parametrize("case", sorted(BAD_EXAMPLES))
-def test_bad_example_with_a_recomputed_hash_is_refused(tmp_path, case):
-    from lime_sim.tasks.benchmark.generate import load_benchmark
-
+def _bad_benchmark(tmp_path, case: str):
+    """The shipped benchmark with one bad edit and its hash recomputed, written to ``b.json``: (path, key, why)."""
     edit, key, why = BAD_EXAMPLES[case]
     body = _bench()
     edit(body)
     _rehash(body)
     p = tmp_path / "b.json"
     p.write_text(json.dumps(body))
+    return p, key, why
+
+
+@pytest.mark.parametrize("case", sorted(BAD_EXAMPLES))
+def test_bad_example_with_a_recomputed_hash_is_refused(tmp_path, case):
+    from lime_sim.tasks.benchmark.generate import load_benchmark
+
+    p, key, why = _bad_benchmark(tmp_path, case)
     with pytest.raises(ValueError) as e:
         load_benchmark(str(p), "quick")
     for n in (str(p), key, why):
@@ -271,12 +277,7 @@ def test_bad_example_with_a_recomputed_hash_is_refused(tmp_path, case):
 
 @pytest.mark.parametrize("case", sorted(BAD_EXAMPLES))
 def test_evaluate_with_a_bad_example_exits_2_without_a_run_folder(tmp_path, case):
-    edit, key, why = BAD_EXAMPLES[case]
-    body = _bench()
-    edit(body)
-    _rehash(body)
-    p = tmp_path / "b.json"
-    p.write_text(json.dumps(body))
+    p, key, why = _bad_benchmark(tmp_path, case)
     out = tmp_path / "ev"
     r, text = invoke("evaluate", "--benchmark", str(p), "--policies", "random", "--runs", "1", "--out", str(out))
     assert_usage_error(r, text, "--benchmark", "b.json", key, why)

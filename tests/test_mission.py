@@ -1,11 +1,11 @@
 """The mission: walk to a named object with the robot's own stop, scan it from there with its own region, export."""
 
-import dataclasses
 import json
 import os
 
 import numpy as np
 import pytest
+from test_scan_region import _poisoned  # a scene instance whose box, pose and size lie
 
 TINY_CAMERA = {"width": 160, "height": 90, "f": 75.0, "preview_width": 96}
 
@@ -173,19 +173,6 @@ def test_cli_help_and_demo_are_registered():
     assert "mission" in _cli(["demo", "--help"]).output
     res = _cli(["demo", "mission", "--policy", "lmie"])
     assert res.exit_code == 2 and "did you mean 'lime'" in " ".join(res.output.split())
-
-
-def _poisoned(inst, shift=(0.6, -0.4, 0.2), scale=1.8):
-    """A copy of a scene instance whose box, pose and size lie (its parts are unchanged)."""
-    fake = dataclasses.replace(inst)
-    lo, hi = inst.aabb
-    c, h = (lo + hi) / 2 + np.asarray(shift), (hi - lo) / 2 * scale
-    fake.__dict__["aabb"] = (c - h, c + h)
-    T = np.asarray(inst.T_world_obj, dtype=np.float64).copy()
-    T[:3, 3] += shift
-    fake.T_world_obj = T
-    fake.size = tuple(float(s) * scale for s in inst.size)
-    return fake
 
 
 def _choices(d: str) -> dict:

@@ -133,6 +133,18 @@ def _check_ply_body(path: str, header: dict) -> None:
                                  f"({need:,} bytes of data), the file holds {max(have, 0):,}")
 
 
+def _checked_header(path: str) -> dict | None:
+    """The header of an existing reconstruction file, checked against the file's size when it is a PLY (None for
+    other formats); FileNotFoundError or :class:`ReconFileError` otherwise."""
+    if not os.path.exists(path):
+        raise FileNotFoundError(path)
+    if not path.lower().endswith(".ply"):
+        return None
+    header = ply_header(path)
+    _check_ply_body(path, header)
+    return header
+
+
 def _count(header: dict, name: str) -> int | None:
     return next((c for n, c, _ in header["elements"] if n == name), None)
 
@@ -142,12 +154,7 @@ def read_point_cloud(path: str) -> tuple[np.ndarray, np.ndarray]:
     (truncated, fewer points than declared) and every point must be finite: :class:`ReconFileError` otherwise."""
     import open3d as o3d
 
-    if not os.path.exists(path):
-        raise FileNotFoundError(path)
-    header = None
-    if path.lower().endswith(".ply"):
-        header = ply_header(path)
-        _check_ply_body(path, header)
+    header = _checked_header(path)
     pcd = o3d.io.read_point_cloud(Path(path))
     pts = np.asarray(pcd.points)
     cols = np.asarray(pcd.colors) if pcd.has_colors() else np.zeros((0, 3))
@@ -182,12 +189,7 @@ def read_mesh(path: str) -> tuple[np.ndarray, np.ndarray]:
     :class:`ReconFileError` otherwise."""
     import open3d as o3d
 
-    if not os.path.exists(path):
-        raise FileNotFoundError(path)
-    header = None
-    if path.lower().endswith(".ply"):
-        header = ply_header(path)
-        _check_ply_body(path, header)
+    header = _checked_header(path)
     m = o3d.io.read_triangle_mesh(Path(path))
     v, f = np.asarray(m.vertices), np.asarray(m.triangles)
     if header is not None:
