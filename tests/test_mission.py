@@ -115,20 +115,6 @@ def test_a_short_mission_walks_scans_exports_and_resumes(tiny_ckpt, tmp_path, ca
     assert os.path.isfile(os.path.join(d, "cloud.ply"))
 
 
-def test_the_scans_header_filter_drops_only_whole_lines_it_was_given():
-    import io
-
-    from lime_sim.tasks.mission import _DropLines
-
-    out = io.StringIO()
-    f = _DropLines(out, {"[mission] walk"})
-    for chunk in ("[mission] wa", "lk", "\n", "[mission] scan\n", "50%\r", "[mission] walk too\n", "[mission] w"):
-        f.write(chunk)
-    assert out.getvalue() == "[mission] scan\n50%\r[mission] walk too\n"  # a partial line that may be dropped waits
-    f.finish()
-    assert out.getvalue().endswith("too\n[mission] w")  # and goes on at the end when it never became one
-
-
 def _check_recording(d: str) -> None:
     """recording.rrd: the walk's camera poses at steps 0 … n, then the scan's at n + 1 …, as the step records say."""
     rr = pytest.importorskip("rerun")

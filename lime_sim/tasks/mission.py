@@ -28,11 +28,8 @@ Run folder (``runs/mission-<time>-<id>/``)
 
 from __future__ import annotations
 
-import contextlib
-import io
 import json
 import os
-import sys
 from typing import Any
 
 import numpy as np
@@ -187,49 +184,6 @@ def _write_yaml(path: str, data: dict) -> None:
     os.replace(tmp, path)  # a kill leaves the old file or the new one, never half of one
 
 
-class _DropLines(io.TextIOBase):
-    """A text stream that passes what is written on to ``out``, except the whole lines in ``drop``."""
-
-    def __init__(self, out, drop: set[str]) -> None:
-        self._out, self._drop, self._buf = out, drop, ""
-
-    def writable(self) -> bool:
-        return True
-
-    def write(self, text: str) -> int:
-        self._buf += text
-        while "\n" in self._buf:
-            line, self._buf = self._buf.split("\n", 1)
-            if line not in self._drop:
-                self._out.write(line + "\n")
-        # pass a partial line on at once unless it may still become a dropped one (progress output stays live)
-        if self._buf and not any(d.startswith(self._buf) for d in self._drop):
-            self._out.write(self._buf)
-            self._buf = ""
-        return len(text)
-
-    def flush(self) -> None:
-        self._out.flush()
-
-    def finish(self) -> None:
-        """Pass on what was held back (a partial line that never became a dropped one)."""
-        if self._buf:
-            self._out.write(self._buf)
-            self._buf = ""
-        self._out.flush()
-
-
-@contextlib.contextmanager
-def _stdout_without(lines: set[str]):
-    """``sys.stdout`` without the whole lines ``lines`` inside the ``with`` block."""
-    f = _DropLines(sys.stdout, lines)
-    try:
-        with contextlib.redirect_stdout(f):
-            yield
-    finally:
-        f.finish()
-
-
 def run_mission(m: MissionConfig | None = None, out: str | None = None, resume: str | None = None, quiet: bool = False,
                 echo=print) -> str:
     """Run (or, with ``resume``, finish) a mission into one run folder; returns the folder.
@@ -277,10 +231,10 @@ def run_mission(m: MissionConfig | None = None, out: str | None = None, resume: 
             aim = "the target point it perceived" if arrival.get("target_point") is not None else "its last view, as it was"
             echo(f"mission 2/2: scan the {m.target!r} from where the robot stopped ({m.scan_views} views, own region; "
                  f"camera aimed at {aim})")
-            # the run's header names every phase of config.yaml: the walk's line was printed when the walk ran
-            walk, own = ({f"[{both.task}] {line}" for line in format_what_runs(what_episodes_run([c]))} for c in (nav, scan))
-            with _stdout_without(walk - own):
-                run(resume=run_dir, quiet=quiet)
+            # the run's own header would name both phases of config.yaml; the walk's line was printed when it ran
+            for line in format_what_runs(what_episodes_run([scan])):
+                print(f"[{both.task}] {line}", flush=True)
+            run(resume=run_dir, quiet=quiet, header=False)
     finish_mission(run_dir, m)
     return run_dir
 

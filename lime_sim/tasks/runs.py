@@ -386,11 +386,12 @@ def worker_pool(workers: int) -> ProcessPoolExecutor:
 
 
 def run(config: RunConfig | None = None, out: str | None = None, resume: str | None = None, workers: int = 1,
-        quiet: bool = False, root: str = RUNS_DIR, ray: str | None = None) -> str:
+        quiet: bool = False, root: str = RUNS_DIR, ray: str | None = None, header: bool = True) -> str:
     """Run (or finish, with ``resume``) a run folder; returns its path.
 
     ``ray``: None for this machine (serial or ``workers`` processes), ``"auto"`` or a cluster address
-    to run the same episode function as Ray tasks (:mod:`lime_sim.tasks.ray_runner`).
+    to run the same episode function as Ray tasks (:mod:`lime_sim.tasks.ray_runner`). ``header``: print what the run
+    runs (policy, checkpoint, strategy, stop rule, judge) first; a caller that already said it passes False.
     """
     if resume:
         run_dir = resume
@@ -406,7 +407,7 @@ def run(config: RunConfig | None = None, out: str | None = None, resume: str | N
         config = config.model_copy(update={"provenance": what_runs(config)})
         with open(os.path.join(run_dir, "config.yaml"), "w") as f:
             yaml.safe_dump({"type": "lime_sim.tasks.runs.RunConfig", **config.model_dump(mode="json")}, f, sort_keys=False)
-    for line in format_what_runs(config.provenance or what_runs(config)):
+    for line in format_what_runs(config.provenance or what_runs(config)) if header else ():
         print(f"[{config.task}] {line}", flush=True)
     ep_path = os.path.join(run_dir, "episodes.jsonl")
     done = _drop_stale(run_dir, read_episodes(ep_path), len(config.overrides) or config.episodes)
