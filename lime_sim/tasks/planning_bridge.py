@@ -26,6 +26,8 @@ def clear_of_others(ctx, sol, planning):
     but sent the privileged ``nbv`` to poorer places (0.729 → 0.664). Otherwise ``sol`` unchanged."""
     import dataclasses
 
+    from lime_sim.tasks.scan import same_view
+
     if not sol.collision_free:
         return sol
     robot = ctx.robot
@@ -33,7 +35,7 @@ def clear_of_others(ctx, sol, planning):
     obs = obstacles() if callable(obstacles) else obstacles
     if obs is not None and not len(obs):
         obs = None
-    if planning.goal_must_move and not sol.reachable and _same_view(sol.T_world_cam, robot.camera_pose()):
+    if planning.goal_must_move and not sol.reachable and same_view(sol.T_world_cam, robot.camera_pose()):
         return dataclasses.replace(sol, collision_free=False,
                                    reason=(sol.reason + "; " if sol.reason else "") + "the nearest pose is the current view")
     if obs is None and not planning.base_goal_walkable:
@@ -58,17 +60,6 @@ def clear_of_others(ctx, sol, planning):
             return dataclasses.replace(alt, reason=(alt.reason + "; " if alt.reason else "") + f"another stance ({why} "
                                        f"at the first, {alt.info.get('stances_refused', 0)} refused)")
     return dataclasses.replace(sol, collision_free=False, reason=(sol.reason + "; " if sol.reason else "") + why)
-
-
-def _same_view(A, B) -> bool:
-    """Two camera poses the scan would call one view (:data:`lime_sim.tasks.scan.STILL_M`, ``STILL_DEG``)."""
-    import numpy as np
-
-    from lime_sim.tasks.scan import STILL_DEG, STILL_M
-
-    A, B = np.asarray(A, dtype=np.float64), np.asarray(B, dtype=np.float64)
-    c = float(np.clip((np.trace(A[:3, :3].T @ B[:3, :3]) - 1) / 2, -1.0, 1.0))
-    return float(np.linalg.norm(A[:3, 3] - B[:3, 3])) < STILL_M and float(np.rad2deg(np.arccos(c))) < STILL_DEG
 
 
 def plan_to(ctx, choice, cfg, seed: int):

@@ -181,12 +181,18 @@ def base_path_length(base_path) -> float:
     return float(np.linalg.norm(np.diff(bp[:, :2], axis=0), axis=1).sum()) if len(bp) > 1 else 0.0
 
 
-def camera_still(step) -> bool:
-    """Whether the step's camera ended where it started (within :data:`STILL_M` and :data:`STILL_DEG`)."""
-    A, B = np.asarray(step.T_world_cam_before, dtype=np.float64), np.asarray(step.T_world_cam, dtype=np.float64)
+def same_view(A, B) -> bool:
+    """Two camera poses the scan calls one view: within :data:`STILL_M` and :data:`STILL_DEG` of each other."""
+    from lime_sim.geometry.se3 import geodesic_angle
+
+    A, B = np.asarray(A, dtype=np.float64), np.asarray(B, dtype=np.float64)
     dt = float(np.linalg.norm(A[:3, 3] - B[:3, 3]))
-    c = float(np.clip((np.trace(A[:3, :3].T @ B[:3, :3]) - 1) / 2, -1.0, 1.0))
-    return dt < STILL_M and np.rad2deg(np.arccos(c)) < STILL_DEG
+    return dt < STILL_M and np.rad2deg(geodesic_angle(A[:3, :3], B[:3, :3])) < STILL_DEG
+
+
+def camera_still(step) -> bool:
+    """Whether the step's camera ended where it started (:func:`same_view`)."""
+    return same_view(step.T_world_cam_before, step.T_world_cam)
 
 
 def stay_reason(step) -> str | None:
