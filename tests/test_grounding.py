@@ -57,6 +57,33 @@ def test_grounding_targets_visible_absent_and_none():
     assert g2["ptr_target"].shape == (1, 13) and abs(g2["ptr_target"][0].sum() - 1) < 1e-5 and g2["ptr_target"][0, 0] > 0.5
 
 
+def test_pointer_min_frac_teaches_small_targets_the_labeller_calls_not_visible():
+    small = {"kind": "navigate", "anchor": "the red mug", "caption": "the red mug up close",
+             "target": {"id": 5, "c_start": [1.0, 0.0, 2.0], "px_frac": 0.001, "visible": False, "grid": [[40, 0.3]]}}
+    tiny = {"kind": "navigate", "anchor": "the cup", "caption": "the cup up close",
+            "target": {"id": 7, "c_start": [0.0, 0.0, 2.0], "px_frac": 0.0001, "visible": False, "grid": [[41, 0.03]]}}
+    ex = _examples([[small], [tiny]])
+    for r, m in zip(ex.records, (small, tiny), strict=True):  # the first phrasing names the target
+        r["label"]["intentions"] = [{"kind": "navigate", "anchor": m["anchor"], "text": f"go to {m['anchor']}"}]
+    items = [(0, "the red mug"), (1, "the cup")]
+    P = 144
+    g = ex.grounding(items, (9, 16))  # the labeller's rule: both "not in view"
+    assert list(g["ptr_target"][:, P]) == [1.0, 1.0]
+    assert list(ex.target_bearings()) == [0.0, 0.0]
+    ex.pointer_min_frac = 0.0004
+    g = ex.grounding(items, (9, 16))  # 0.1 % ≥ 0.04 %: pointed at, all its mass on its one cell; 0.01 % stays absent
+    assert g["ptr_target"][0, 40] == 1.0 and g["ptr_target"][0, P] == 0.0 and g["ptr_target"][1, P] == 1.0
+    np.testing.assert_allclose(ex.target_bearings(), [np.arctan2(1.0, 2.0), 0.0])
+
+
+def test_pointer_min_frac_is_checked():
+    from lime_sim.train.loop import TrainConfig
+
+    for bad in (0.0, 1.0, -0.1):
+        with pytest.raises(ValueError, match="pointer_min_frac"):
+            TrainConfig(data="d", out="o", steps=1, pointer_min_frac=bad)
+
+
 def test_grounding_losses_prefer_the_right_patch_and_skip_masked_rows():
     tgt = torch.zeros(2, 5)
     tgt[0, 1] = 1.0

@@ -47,6 +47,10 @@ def train_cmd(
     paraphrase: float = typer.Option(0.0, "--paraphrase", min=0.0, max=1.0, help="Probability that a training intent "
                                      "about an object is said another way (more phrasings of 'go to <object>'; never a "
                                      "held-out phrasing), so the intent's kind is read from its structure, not a few verbs."),
+    pointer_min_frac: float = typer.Option(None, "--pointer-min-frac", min=1e-6, max=0.5, help="Pointer backbones: teach "
+                                           "the pointer to point at a named target covering at least this share of the "
+                                           "start frame (default: the labeller's 'visible', 0.3 %%; the shipped recipe's "
+                                           "last stage uses 0.0004, the labeller's 'absent' line)."),
     global_pointer: bool = typer.Option(True, "--global-pointer/--no-global-pointer", help="Pointer backbones: the pose head "
                                         "also reads the target-pointer token as a global condition (not only by cross-attention)."),
     pointer_frame: bool = typer.Option(None, "--pointer-frame/--no-pointer-frame", help="Pointer backbones: the pose head "
@@ -127,7 +131,8 @@ def train_cmd(
         cfg = TrainConfig(data=data, out=out, val_data=val_data, steps=steps, epochs=epochs, max_minutes=max_minutes,
                       batch_size=batch_size, lr=lr, eval_every=eval_every, save_every_minutes=save_every_minutes,
                       threads=threads, device=device, seed=seed, backbone=bb, final_eval=not no_eval,
-                      init_from=init_from, mirror=mirror, paraphrase=paraphrase, backbone_type=backbone, model_path=model_path,
+                      init_from=init_from, mirror=mirror, paraphrase=paraphrase,
+                      pointer_min_frac=pointer_min_frac, backbone_type=backbone, model_path=model_path,
                       adapt_lora=lora_cfg if init_from else None,
                       head={} if (legacy or qwen or init_from) else {"global_last": bool(global_pointer)},
                       model={**({"noise_draws": noise_draws} if noise_draws else {}), **({"pose_grad": True} if pose_grad else {}),

@@ -36,6 +36,9 @@ class Examples:
     #: training only: the probability that an intent about an object is said another way
     #: (:func:`lime_sim.data.intents.rephrase`, ``TrainConfig.paraphrase``); held-out phrasings are never drawn
     paraphrase: float = 0.0
+    #: the pointer's "in view" rule: None = the labeller's ``visible`` flag (≥ 0.3 % of the start frame); a
+    #: fraction = a target covering at least that share of the start frame is pointed at (``TrainConfig.pointer_min_frac``)
+    pointer_min_frac: float | None = None
 
     def __len__(self) -> int:
         return len(self.kinds)
@@ -86,7 +89,7 @@ class Examples:
             g = grid_dense(t["grid"])
             if (gh, gw) != (GRID_H, GRID_W):
                 g = _resample_grid(g, gh, gw)
-            if t["visible"] and g.sum() > 0:
+            if self.in_view(t) and g.sum() > 0:
                 ptr[b, :P] = g.ravel() / g.sum()
             else:
                 ptr[b, P] = 1.0
@@ -97,6 +100,12 @@ class Examples:
             dt[b] = [np.sin(bearing), np.cos(bearing), np.arctan2(-y, np.hypot(x, z)), np.log(dist)]
         return {"ptr_target": ptr, "ptr_mask": pm, "dir_target": dt, "dir_mask": pm.copy()}
 
+    def in_view(self, t: dict) -> bool:
+        """Whether the pointer is taught to point at target ``t`` (an intent_meta ``target``) in the start frame."""
+        if self.pointer_min_frac is None:
+            return bool(t["visible"])
+        return float(t.get("px_frac", 0.0)) >= self.pointer_min_frac
+
     def target_bearings(self) -> np.ndarray:
         """(E,) the start-camera bearing (rad, + = right) of each example's named target where its first
         phrasing names one that the start frame shows, else 0: the ideal pointer-frame yaw."""
@@ -106,7 +115,7 @@ class Examples:
             opts = [i for i in r["label"]["intentions"] if i["kind"] == self.kinds[e]]
             m = self.meta(e, opts[0]["anchor"]) if opts else None
             t = m.get("target") if m else None
-            if t and t.get("visible"):
+            if t and self.in_view(t):
                 x, _, z = t["c_start"]
                 out[e] = np.arctan2(x, z)
         return out

@@ -80,6 +80,10 @@ class TrainConfig:
     #: probability that a training intent about an object is said another way (lime_sim.data.intents.PARAPHRASES,
     #: never a held-out phrasing); 0 = the mined phrasings only
     paraphrase: float = 0.0
+    #: the smallest share of the start frame a named target must cover for the pointer to be taught to point at it
+    #: (training and validation); None = the labeller's ``visible`` flag (0.3 %). The benchmark's targets start as
+    #: small as 0.07 % of the image, and the pointer said "absent" for most of those under 1 patch (error budget, v11)
+    pointer_min_frac: float | None = None
 
     def __post_init__(self) -> None:
         if self.batch_size < 1 or self.lr <= 0 or not 0 <= self.warmup_ratio < 1 or self.grad_clip <= 0:
@@ -94,6 +98,8 @@ class TrainConfig:
             raise ValueError(f"TrainConfig.mirror must be in [0, 1], got {self.mirror}")
         if not 0.0 <= self.paraphrase <= 1.0:
             raise ValueError(f"TrainConfig.paraphrase must be in [0, 1], got {self.paraphrase}")
+        if self.pointer_min_frac is not None and not 0.0 < self.pointer_min_frac < 1.0:
+            raise ValueError(f"TrainConfig.pointer_min_frac must be in (0, 1), got {self.pointer_min_frac}")
         if self.steps is None and self.epochs is None and self.max_minutes is None:
             raise ValueError("TrainConfig: give steps, epochs or max_minutes")
 
@@ -167,6 +173,9 @@ def train(cfg: TrainConfig, progress: bool = True, log=print) -> dict:
     tr = load_examples(cfg.data, iw, ih)
     tr.paraphrase = cfg.paraphrase
     va = load_examples(cfg.val_data, iw, ih, balanced=False) if cfg.val_data else None
+    tr.pointer_min_frac = cfg.pointer_min_frac
+    if va is not None:
+        va.pointer_min_frac = cfg.pointer_min_frac
     t_load = time.perf_counter() - t0
     if len(tr) == 0:
         raise ValueError(f"{cfg.data} has no training examples")

@@ -52,6 +52,8 @@ def _train_cmd(tcfg: dict, init_from: str | None = None) -> str:
         cmd += f" --mirror {tcfg['mirror']:g}"
     if tcfg.get("paraphrase"):
         cmd += f" --paraphrase {tcfg['paraphrase']:g}"
+    if tcfg.get("pointer_min_frac") is not None:
+        cmd += f" --pointer-min-frac {tcfg['pointer_min_frac']:g}"
     if tcfg.get("head", {}).get("global_last") is False and tcfg.get("backbone", {}).get("pointer", True):
         cmd += " --no-global-pointer"
     if tcfg.get("backbone_type", "small") != "small":
