@@ -10,7 +10,7 @@ help:
 	@echo "make demo   - set up, then run the demo (writes a run folder and prints where)"
 	@echo "make test   - set up, then ruff + the fast test suite"
 	@echo "make bench  - the perf benchmarks (JSON lines)"
-	@echo "make lint   - ruff"
+	@echo "make lint   - ruff and lint-imports (the layer contracts)"
 	@echo "make typecheck - mypy on the whole package (part of make test)"
 	@echo "make docs   - build the documentation site (mkdocs --strict: a broken link fails; part of make test)"
 
@@ -21,7 +21,8 @@ demo: setup
 	$(PY) -m lime_sim.cli.main demo
 
 lint: setup
-	.venv/bin/ruff check lime_sim tests scripts
+	.venv/bin/ruff check lime_sim tests scripts examples
+	.venv/bin/lint-imports
 
 typecheck: setup
 	.venv/bin/mypy --follow-imports=silent $(TYPED)

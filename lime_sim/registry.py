@@ -11,13 +11,22 @@ Plug-ins of other packages register where they live too: a package names the mod
 
 The first lookup of a name no registry knows imports them (once per process), so
 ``--policies my_policy`` works without lime_sim importing anything by name.
+
+lime_sim's own packages are layered (``[tool.importlinter]`` in ``pyproject.toml``): a lower package never
+imports an upper one. Two ways let a lower package name a plug-in that lives above it:
+
+* :meth:`Registry.register_lazy` names a plug-in by the module that registers it, imported on the first
+  lookup of the name (the ``remote`` policy lives in ``lime_sim.serve``, above ``lime_sim.policy``);
+* :func:`lookup` resolves a name in a registry of another package by kind, through :data:`LOOKUPS` (the
+  scene checks a spawn's ``robot`` by name and footprint below ``lime_sim.embodiment``, which defines robots).
 """
 
 from __future__ import annotations
 
 import difflib
+import importlib
 from collections.abc import Callable, Iterator
-from typing import Generic, TypeVar
+from typing import Any, Generic, TypeVar
 
 T = TypeVar("T")
 
@@ -44,6 +53,22 @@ def load_plugins() -> list[str]:
     return list(_plugin_errors)
 
 
+#: ``kind: "module:function"``: the lookups a lower package makes by kind (:func:`lookup`); the function takes a name
+#: and returns the plug-in, raising :class:`RegistryError` (with a "did you mean") for an unknown one.
+LOOKUPS: dict[str, str] = {
+    "robot": "lime_sim.embodiment.base:robot_class",  # the registered robot class
+    "robot body": "lime_sim.embodiment.base:body_of",  # its BodySpec (footprint, reach, capabilities)
+}
+
+
+def lookup(kind: str, name: str) -> Any:
+    """The plug-in ``name`` of ``kind`` (one of :data:`LOOKUPS`), its module imported on first use."""
+    if kind not in LOOKUPS:
+        raise RegistryError(f"no lookup for {kind!r} (known: {', '.join(sorted(LOOKUPS))})")
+    module, _, function = LOOKUPS[kind].partition(":")
+    return getattr(importlib.import_module(module), function)(name)
+
+
 def did_you_mean(name: str, known, n: int = 3, cutoff: float = 0.5) -> str:
     """``"; did you mean 'a', 'b'?"`` for the known names closest to ``name`` (empty when none is close): the one
     suggestion helper of every unknown-name error."""
@@ -64,6 +89,7 @@ class Registry(Generic[T]):
     def __init__(self, kind: str) -> None:
         self.kind = kind
         self._items: dict[str, T] = {}
+        self._lazy: dict[str, str] = {}  # name -> module that registers it on import
 
     def register(self, name: str) -> Callable[[T], T]:
         """Decorator registering ``obj`` under ``name``; a duplicate name raises."""
@@ -76,26 +102,42 @@ class Registry(Generic[T]):
 
         return deco
 
+    def register_lazy(self, name: str, module: str) -> None:
+        """Name ``name`` as registered by ``module`` (a dotted path), imported on the first :meth:`get` of
+        ``name``: it is listed by :meth:`names` before that. Naming it again with the same module is a no-op; a
+        name already registered (or named lazily) elsewhere raises."""
+        if self._lazy.get(name) == module or (name in self._items and name not in self._lazy
+                                              and getattr(self._items[name], "__module__", None) == module):
+            return
+        if name in self._items or name in self._lazy:
+            raise RegistryError(f"{self.kind} {name!r} is already registered "
+                                f"(by {self._items.get(name, self._lazy.get(name))!r})")
+        self._lazy[name] = module
+
     def get(self, name: str) -> T:
         """The plug-in registered as ``name``; unknown names raise with suggestions."""
+        if name not in self._items and name in self._lazy:
+            importlib.import_module(self._lazy[name])  # registers ``name``
+            if name not in self._items:
+                raise RegistryError(f"{self.kind} {name!r}: module {self._lazy[name]} did not register it")
         if name not in self._items:
             errors = load_plugins()  # third-party plug-ins register on import
         if name not in self._items:
-            hint = did_you_mean(name, self._items)
+            hint = did_you_mean(name, self.names())
             broken = f"; plug-ins that failed to import: {'; '.join(errors)}" if errors else ""
             raise RegistryError(
-                f"unknown {self.kind} {name!r}{hint} (known: {', '.join(sorted(self._items)) or 'none'}){broken}"
+                f"unknown {self.kind} {name!r}{hint} (known: {', '.join(self.names()) or 'none'}){broken}"
             )
         return self._items[name]
 
     def names(self) -> list[str]:
-        return sorted(self._items)
+        return sorted(set(self._items) | set(self._lazy))
 
     def __contains__(self, name: object) -> bool:
-        return name in self._items
+        return name in self._items or name in self._lazy
 
     def __iter__(self) -> Iterator[str]:
         return iter(self.names())
 
     def __len__(self) -> int:
-        return len(self._items)
+        return len(self.names())

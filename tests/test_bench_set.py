@@ -32,7 +32,7 @@ def _regex(t):
 
 
 def test_intents_come_from_heldout_phrasings():
-    from lime_sim.data.intents import all_templates
+    from lime_sim.language.intents import all_templates
     from lime_sim.tasks.benchmark.generate import ABOVE_TEMPLATES
 
     body = load_benchmark()

@@ -9,7 +9,6 @@ import pytest
 from fake_openai import FakeChat, serve_fake_chat
 
 from lime_sim.data.balance import BalanceConfig, balance
-from lime_sim.data.intents import HELDOUT_TEMPLATES, TEMPLATES, all_templates
 from lime_sim.data.labellers.base import PairContext
 from lime_sim.data.labellers.privileged import PrivilegedLabeller
 from lime_sim.data.labellers.vlm import VLMLabeller
@@ -19,6 +18,7 @@ from lime_sim.data.schema import LabelError, validate_label
 from lime_sim.data.trajectories import Trajectory, TrajectoryConfig, render_trajectory, scene_trajectories
 from lime_sim.geometry.camera import Intrinsics
 from lime_sim.geometry.se3 import camera_pose, inv, look_at, make_T, relative, rot_y
+from lime_sim.language.intents import HELDOUT_TEMPLATES, TEMPLATES, all_templates
 
 INTR = Intrinsics.from_focal(192, 108, 300 * 192 / 640)
 
@@ -185,7 +185,7 @@ def test_heldout_templates_disjoint_and_complete():
 
 
 def test_paraphrases_keep_the_object_and_never_say_a_heldout_phrasing():
-    from lime_sim.data.intents import PARAPHRASES, fill, rephrase
+    from lime_sim.language.intents import PARAPHRASES, fill, rephrase
 
     held = all_templates(heldout=True)
     for kind, by in PARAPHRASES.items():

@@ -13,7 +13,7 @@ from lime_sim.embodiment.legged_arm_model import (
     write_urdf,
 )
 from lime_sim.geometry import camera_pose, geodesic_angle, look_at
-from lime_sim.world.perf import sample_reachable_targets
+from lime_sim.perf.world import sample_reachable_targets
 
 
 @pytest.fixture(scope="module")

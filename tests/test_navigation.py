@@ -45,7 +45,7 @@ def test_heldout_episodes_are_on_test_scenes_and_mid_distance():
         assert 3.0 <= d["shortest_path_m"] <= 10.0
         assert d["threshold"] >= 0.8 - 1e-9 and d["threshold"] <= 1.2 + 1e-9
     cfg = nav_episode_config("apartment", *eps[0])
-    from lime_sim.data.intents import HELDOUT_TEMPLATES
+    from lime_sim.language.intents import HELDOUT_TEMPLATES
 
     heads = [t.split("{")[0] for t in HELDOUT_TEMPLATES["navigate"]["object"]]
     assert all(any(t.startswith(h) for h in heads) for t in cfg.intent.params["texts"])

@@ -3,9 +3,9 @@ import dataclasses
 import numpy as np
 import pytest
 
+from lime_sim.perf.planning import random_arm_config, random_base_pose
 from lime_sim.planning import ArmPlanner, BasePlanner, CameraPlanner, PlanningConfig, plan_motion
 from lime_sim.planning.checks import check_arm_path, densify_se2, footprint_cells, robot_state_collides
-from lime_sim.planning.perf import random_arm_config, random_base_pose
 
 
 @pytest.fixture(scope="module")

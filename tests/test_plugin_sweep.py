@@ -9,11 +9,13 @@ from __future__ import annotations
 import dataclasses
 import inspect
 
+import numpy as np
 import pytest
 
 import lime_sim.tasks  # noqa: F401  (registers every built-in task plug-in)
 from lime_sim.tasks.components import INTENTS, JUDGES, METRICS, STOP_RULES, build
 from lime_sim.tasks.recorders import RECORDERS
+from lime_sim.tasks.task import gym_tasks
 from lime_sim.world.backend import BACKENDS
 
 PROTOCOLS = {
@@ -74,9 +76,8 @@ def test_every_task_is_registered_builds_from_defaults_and_checks_its_options():
     for name in TASKS.names():
         t = task_of(name)
         assert isinstance(t, Task) and t.name == name
-        for m in ("run_config", "gym_episode", "start_outcome", "step_outcome", "outcome", "table", "report"):
-            assert callable(getattr(t, m))
         _sweep_task(t)
+        _sweep_verdicts(t)
         with pytest.raises(TypeError, match="no_such_option"):
             task_of(name, no_such_option=1)
     with pytest.raises(RegistryError, match="navigate"):
@@ -107,16 +108,58 @@ def _sweep_task(t) -> None:
         assert problems(ep) == [], (t.name, problems(ep))
         assert t.gym_episode(0, np.random.default_rng(0)) == ep  # same seed, same episode
         supported += 1
-    if type(t).run_config is Task.run_config:
+    if type(t).run_config is Task.run_config and type(t).episodes is Task.episodes:
         with pytest.raises(NotImplementedError, match=t.name):
             t.run_config()
+        with pytest.raises(NotImplementedError, match=t.name):
+            list(t.episodes(t.make_config()))
     else:
         rc = t.run_config(**RUN_OPTIONS.get(t.name, {}))
         rc = rc[0] if isinstance(rc, tuple) else rc
         assert isinstance(rc, RunConfig) and rc.task == t.name
         check_run_config(rc)  # every episode's plug-ins build: raises RunConfigError otherwise
+        eps = list(t.episodes(t.make_config(RUN_OPTIONS.get(t.name, {}))))  # the same episodes, one by one
+        assert [e.model_dump(exclude={"out_dir"}) for e in eps] == \
+            [e.model_dump(exclude={"out_dir"}) for e in rc.episode_configs(None)]
         supported += 1
     assert supported, f"task {t.name!r} makes neither a run config nor a Gym episode"
+
+
+def _sweep_verdicts(t) -> None:
+    """Every task's verdicts on tiny inputs: a step's success is the judge's on an eligible frame only, the start
+    outcome never succeeds, a finished record's outcome and the table agree (errors never succeed), the task builds
+    the judge its episodes name and a state for them."""
+    from types import SimpleNamespace
+
+    from lime_sim.tasks.components import TaskState
+    from lime_sim.tasks.records import StepRecord
+    from lime_sim.tasks.task import Outcome
+
+    eye = np.eye(4)
+    step = StepRecord(1, "x", None, eye, eye, eye[None], eye[None], judge={"success": True})
+    step.eligible, step.success, step.cost, step.cum_cost = True, True, 6.0, 6.0
+    assert t.step_success(None, step) is True
+    step.eligible = False
+    assert t.step_success(None, step) is False  # past the budget: never a success
+    step.eligible, step.judge = True, {"success": False}
+    assert t.step_success(None, step) is False
+    step.judge, step.success = {"success": True}, True
+    ctx = _Ctx([step], scan=SimpleNamespace(curve=[{"coverage@2cm": 0.3}]))
+    start = t.start_outcome(ctx, SimpleNamespace(first_success=None))
+    assert isinstance(start, Outcome) and not start.success
+    out = t.step_outcome(ctx, SimpleNamespace(first_success=1), 1, start)
+    assert isinstance(out, Outcome) and out.success and np.isfinite(out.reward)
+    ok = {"status": "ok", "success": True, "ca_success": True, "success_step": 1, "steps": 1, "stopped_by": "success",
+          "metrics": {"final_success": True, "spl": 1.0, "coverage@2cm": 0.9, "base_path_m": 2.0, "shortest_path_m": 2.0,
+                      "camera_path_m": 2.0, "planning_total_ms": 1.0, "collisions": 0, "min_clearance_m": 0.2,
+                      "min_base_clearance_m": 0.1}, "judge": {"final": {"success": True}}}
+    bad = {"status": "error", "success": True, "steps": 0, "metrics": {}, "judge": {}}
+    assert t.outcome(ok).success and not t.outcome(bad).success
+    row = t.aggregate([ok, bad])
+    assert row == t.table([ok, bad]) and row["episodes"] == 2 and row["errors"] == 1 and row["SR"] == 1.0
+    ep = t.gym_episode(0, np.random.default_rng(0)) if t.name in gym_tasks() else \
+        next(iter(t.episodes(t.make_config(RUN_OPTIONS.get(t.name, {})))))
+    assert callable(t.judge(ep).update) and isinstance(t.new_state(ep), TaskState)
 
 
 class _Step:

@@ -9,7 +9,7 @@ import pytest
 from typer.testing import CliRunner
 
 from lime_sim.geometry.se3 import camera_pose, make_T, psi, rot_y
-from lime_sim.policy.probe import (
+from lime_sim.tasks.benchmark.probe import (
     ConstantPolicy,
     ProbeError,
     bearing,
@@ -176,8 +176,8 @@ def test_cli_prints_the_table(tmp_path):
 
 
 def test_benchmark_starts_keep_the_template():
-    from lime_sim.policy.probe import benchmark_starts
     from lime_sim.tasks.benchmark.generate import DEFAULT_PATH
+    from lime_sim.tasks.benchmark.probe import benchmark_starts
 
     bs = benchmark_starts(DEFAULT_PATH, n=2, width=W, height=H)
     assert len(bs) == 2

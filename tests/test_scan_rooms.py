@@ -88,7 +88,7 @@ def test_feasibility_filter_passes_over_a_walled_in_stance():
     from lime_sim.embodiment.base import Solution
     from lime_sim.planning.grid import planning_occupancy, planning_shapes
     from lime_sim.planning.planners import BasePlanner
-    from lime_sim.tasks.episode import _teardown, setup_episode
+    from lime_sim.tasks.episode import setup_episode, teardown
     from lime_sim.tasks.planning_bridge import clear_of_others
     from lime_sim.tasks.scan import scan_episode_config
 
@@ -128,7 +128,7 @@ def test_feasibility_filter_passes_over_a_walled_in_stance():
         off = cfg.planning.model_copy(update={"base_goal_walkable": False})
         assert clear_of_others(ctx, sol_at(elsewhere), off).collision_free
     finally:
-        _teardown(ctx)  # the worker's backend is shared: leave no robot standing in the bedroom
+        teardown(ctx)  # the worker's backend is shared: leave no robot standing in the bedroom
 
 
 @pytest.mark.slow
@@ -242,7 +242,7 @@ def test_feasibility_filter_asks_the_solver_for_a_walkable_stance():
     from lime_sim.embodiment.base import Solution
     from lime_sim.planning import motion_planner
     from lime_sim.planning.result import PlanningConfig
-    from lime_sim.tasks.episode import _teardown, setup_episode
+    from lime_sim.tasks.episode import setup_episode, teardown
     from lime_sim.tasks.navigation import nav_planning
     from lime_sim.tasks.planning_bridge import clear_of_others
     from lime_sim.tasks.scan import scan_episode_config, scan_planning
@@ -285,4 +285,4 @@ def test_feasibility_filter_asks_the_solver_for_a_walkable_stance():
         kept = clear_of_others(ctx, exact, cfg.planning)
         assert not kept.collision_free and kept.reason == "ok; no walk reaches the stance"
     finally:
-        _teardown(ctx)
+        teardown(ctx)

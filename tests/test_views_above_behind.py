@@ -8,7 +8,6 @@ import re
 import numpy as np
 import pytest
 
-from lime_sim.data.intents import TEMPLATES, all_templates
 from lime_sim.data.labellers.base import PairContext
 from lime_sim.data.labellers.privileged import PrivilegedLabeller
 from lime_sim.data.pose import pose_summary
@@ -22,6 +21,7 @@ from lime_sim.data.trajectories import (
 )
 from lime_sim.geometry.camera import Intrinsics
 from lime_sim.geometry.se3 import look_at, relative
+from lime_sim.language.intents import TEMPLATES, all_templates
 
 INTR = Intrinsics.from_focal(192, 108, 300 * 192 / 640)
 

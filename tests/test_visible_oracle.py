@@ -3,9 +3,9 @@
 import numpy as np
 import pytest
 
-from lime_sim.data.intents import HELDOUT_TEMPLATES
 from lime_sim.geometry.camera import Intrinsics
 from lime_sim.geometry.se3 import camera_pose, yaw_pitch_of
+from lime_sim.language.intents import HELDOUT_TEMPLATES
 from lime_sim.observation import Observation
 from lime_sim.policy import POLICIES, make_policy
 from lime_sim.policy.baselines import visible_intent_kind

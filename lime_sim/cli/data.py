@@ -71,7 +71,42 @@ def mine_cmd(
     quiet: bool = typer.Option(False, "--quiet", help="No progress bars."),
 ) -> None:
     """Mine labelled start–goal pairs from egocentric trajectories in generated scenes into OUT."""
-    from lime_sim.data.mining import MineConfig, check_resume, mine, mine_external
+    from lime_sim.data.mining import check_resume, mine, mine_external
+
+    cfg = _mine_config(scenes, split, offset, workers, scenes_per_shard, labeller, vlm_url, vlm_model, tours, interactions,
+                       activities, max_translation, max_rotation, width, height, seed, camera, keep_fraction, kinds, backend)
+    if rollouts:
+        _mine_rollouts(rollouts, out, cfg, split, pairs_per_state, rollout_gap, quiet)
+        return
+    if external:  # an external recording is not rendered: the backend plays no part
+        stats = mine_external(external, out, cfg)
+        _check_not_empty(stats, out)
+        typer.echo(json.dumps({k: stats[k] for k in ("pairs", "examples_balanced")}))
+        return
+    try:
+        check_resume(out, cfg)
+    except ValueError as e:
+        fail(str(e))
+    if backend == "sapien":  # say why SAPIEN cannot render here before any worker starts
+        _check_sapien()
+    stats = mine(out, cfg, progress=not quiet)
+    _check_not_empty(stats, out)
+    m = stats["this_run"]
+    typer.echo(
+        f"{stats['pairs']} pairs from {stats['scenes']} scenes ({stats['examples_balanced']} balanced examples) in {out}; "
+        f"this run: {m['new_pairs']} pairs in {m['seconds']:.0f} s = {m['pairs_per_s']:.1f} pairs/s"
+    )
+
+
+def _mine_config(scenes: int, split: str, offset: int, workers: int, scenes_per_shard: int, labeller: str,
+                 vlm_url: str | None, vlm_model: str | None, tours: int, interactions: int, activities: str | None,
+                 max_translation: float, max_rotation: float, width: int, height: int, seed: int, camera: str,
+                 keep_fraction: float, kinds: str | None, backend: str):
+    """``mine``'s options checked (exit 2 on bad ones) and turned into a MineConfig, before the dataset folder exists."""
+    import math
+
+    from lime_sim.data.balance import BalanceConfig
+    from lime_sim.data.mining import MineConfig
     from lime_sim.data.pose import DisplacementFilter
     from lime_sim.data.trajectories import TrajectoryConfig
 
@@ -82,8 +117,6 @@ def mine_cmd(
         opts["model"] = vlm_model
     if camera not in ("egocentric", "hand"):
         fail(f"--camera must be egocentric or hand, got {camera!r}")
-    from lime_sim.data.balance import BalanceConfig
-
     acts = tuple(a.strip() for a in activities.split(",") if a.strip()) if activities is not None else None
     kind_list = tuple(k.strip() for k in kinds.split(",") if k.strip()) if kinds is not None else None
     for opt, check in (("--activities", lambda: TrajectoryConfig(activities=acts)),
@@ -94,8 +127,6 @@ def mine_cmd(
             fail(f"{opt}: {e}")
     if split in ("bench", "test"):
         fail(f"split {split!r} is reserved for evaluation; mine from train or val")
-    import math
-
     for opt, v in (("--max-translation", max_translation), ("--max-rotation", max_rotation)):
         if not (math.isfinite(v) and v > 0):
             fail(f"{opt} must be a positive finite number, got {v}")
@@ -111,50 +142,39 @@ def mine_cmd(
         cfg.seeds()  # the split holds that many seeds after --offset
     except (ValueError, KeyError) as e:
         fail(_as_options(str(e).strip("'\"")))
-    if rollouts:
-        from lime_sim.data.rollouts import check_gap, mine_rollouts
+    return cfg
 
-        if split != "train":
-            fail(f"--rollouts mines training data: --split must be train, got {split!r}")
-        try:
-            lo, _, hi = rollout_gap.partition(":")
-            gap = check_gap((int(lo), int(hi)))
-        except ValueError as e:
-            fail(f"--rollout-gap: expected MIN:MAX frames, e.g. 2:7, got {rollout_gap!r} ({e})")
-        try:
-            stats = mine_rollouts([p.strip() for p in rollouts.split(",") if p.strip()], out, cfg, pairs_per_state,
-                                  progress=not quiet, gap=gap)
-        except (ValueError, FileNotFoundError) as e:
-            fail(str(e))
-        _check_not_empty(stats, out)
-        typer.echo(f"{stats['pairs']} pairs from {stats['mining']['episodes']} rollout episodes "
-                   f"({stats['examples_balanced']} balanced examples) in {out}")
-        return
-    if external:  # an external recording is not rendered: the backend plays no part
-        stats = mine_external(external, out, cfg)
-        _check_not_empty(stats, out)
-        typer.echo(json.dumps({k: stats[k] for k in ("pairs", "examples_balanced")}))
-        return
+
+def _mine_rollouts(rollouts: str, out: str, cfg, split: str, pairs_per_state: int, rollout_gap: str, quiet: bool) -> None:
+    """``mine --rollouts``: pairs from the visited states of navigation rollouts (train split only)."""
+    from lime_sim.data.rollouts import check_gap, mine_rollouts
+
+    if split != "train":
+        fail(f"--rollouts mines training data: --split must be train, got {split!r}")
     try:
-        check_resume(out, cfg)
+        lo, _, hi = rollout_gap.partition(":")
+        gap = check_gap((int(lo), int(hi)))
     except ValueError as e:
+        fail(f"--rollout-gap: expected MIN:MAX frames, e.g. 2:7, got {rollout_gap!r} ({e})")
+    try:
+        stats = mine_rollouts([p.strip() for p in rollouts.split(",") if p.strip()], out, cfg, pairs_per_state,
+                              progress=not quiet, gap=gap)
+    except (ValueError, FileNotFoundError) as e:
         fail(str(e))
-    if backend == "sapien":  # say why SAPIEN cannot render here before any worker starts
-        try:
-            from lime_sim.world.sapien_backend import vulkan_status
-
-            reason = vulkan_status()
-        except ImportError as e:
-            reason = f"sapien is not installed ({e}); scripts/setup.sh installs the [sapien] extra"
-        if reason is not None:
-            fail(f"the sapien backend cannot render here: {reason}")
-    stats = mine(out, cfg, progress=not quiet)
     _check_not_empty(stats, out)
-    m = stats["this_run"]
-    typer.echo(
-        f"{stats['pairs']} pairs from {stats['scenes']} scenes ({stats['examples_balanced']} balanced examples) in {out}; "
-        f"this run: {m['new_pairs']} pairs in {m['seconds']:.0f} s = {m['pairs_per_s']:.1f} pairs/s"
-    )
+    typer.echo(f"{stats['pairs']} pairs from {stats['mining']['episodes']} rollout episodes "
+               f"({stats['examples_balanced']} balanced examples) in {out}")
+
+
+def _check_sapien() -> None:
+    try:
+        from lime_sim.world.sapien_backend import vulkan_status
+
+        reason = vulkan_status()
+    except ImportError as e:
+        reason = f"sapien is not installed ({e}); scripts/setup.sh installs the [sapien] extra"
+    if reason is not None:
+        fail(f"the sapien backend cannot render here: {reason}")
 
 
 @app.command("stats")

@@ -46,13 +46,12 @@ def evaluate(
     """
     if ctx.invoked_subcommand is not None:
         return
-    import json
     import os
     import time
 
     from lime_sim.policy.lime import _torch_device
     from lime_sim.tasks.benchmark import evaluate as E
-    from lime_sim.tasks.runs import new_run_dir, read_episodes, run
+    from lime_sim.tasks.runs import run
 
     try:
         _torch_device(device)
@@ -61,62 +60,12 @@ def evaluate(
     t0 = time.time()
     rc = None
     if resume:
-        if not os.path.isfile(os.path.join(resume, "config.yaml")) or not os.path.isfile(os.path.join(resume, "benchmark.json")):
-            fail(f"--resume {resume}: not an evaluation run folder (needs config.yaml and benchmark.json)")
-        from lime_sim.tasks.runs import RunConfigError, load_run_config
-
-        try:
-            prior = load_run_config(resume)
-        except RunConfigError as e:
-            fail(f"--resume {resume}: {e}")
-        if prior.task != "evaluate":
-            from lime_sim.tasks.runs import TASK_COMMANDS
-
-            fail(f"--resume {resume}: a {prior.task!r} run folder (its config.yaml says task: {prior.task}), not an "
-                 f"evaluation; finish it with `lime-sim {TASK_COMMANDS.get(prior.task, 'run')} --resume {resume}`")
+        _check_resume(resume)
         d = resume
     else:
-        pols = [p.strip() for p in policies.split(",") if p.strip()]
-        import math
-
-        if not (math.isfinite(judge_timeout) and 0 < judge_timeout <= 3600):
-            fail(f"--judge-timeout {judge_timeout:g}: give the seconds per VLM request, more than 0 and at most 3600")
-        try:
-            E.check_subset(subset)
-            E.check_strategy(strategy)
-            if judge not in ("gt", "vlm"):
-                raise E.EvaluateError(f"unknown --judge {judge!r} (gt, vlm)")
-            if judge == "vlm" and not judge_url:
-                raise E.EvaluateError("--judge vlm needs --judge-url (an OpenAI-compatible base URL)")
-            E.validate_policies(pols)
-            nogain = nogain_ckpt
-            if nogain is None and ablations and os.path.isdir(E.default_nogain_checkpoint()):
-                nogain = E.default_nogain_checkpoint()
-            if nogain is not None:
-                meta = E.check_checkpoint(nogain, "--nogain-ckpt")
-                if (meta.get("architecture") or {}).get("model", {}).get("use_gain", True):
-                    raise E.EvaluateError(f"--nogain-ckpt {nogain}: its config.json says use_gain true "
-                                          "(train it with `lime-sim train --no-gain`)")
-            has_lime = any(p.partition("@")[0] == "lime" for p in pols)
-            if ablations and not has_lime:
-                typer.echo("warning: --ablations needs a lime entry in --policies; only the w/o-gain row (if any) is added", err=True)
-            variants = E.ablation_variants(pols, samples, strategy, nogain, nogain_only=not (ablations and has_lime))
-            jcfg = ({"base_url": judge_url, "model": judge_model, "retries": judge_retries, "timeout_s": judge_timeout}
-                    if judge == "vlm" else None)
-            rc, body = E.evaluate_run_config(pols, runs, subset, benchmark, samples, strategy, max_steps, variants=variants,
-                                             backend=backend, judge=jcfg, device=device)
-        except E.EvaluateError as e:
-            fail(str(e))
-        except (FileNotFoundError, ValueError) as e:  # the benchmark file: missing, corrupted, hash mismatch
-            fail(f"--benchmark {benchmark or '(default)'}: {e}")
-        except KeyError as e:
-            fail(f"--benchmark {benchmark or '(default)'}: malformed benchmark file (missing {e})")
-        d = out or new_run_dir("evaluate")
-        if read_episodes(os.path.join(d, "episodes.jsonl")):
-            fail(f"{d} already holds finished episodes; use --resume {d} to finish it")
-        os.makedirs(d, exist_ok=True)
-        with open(os.path.join(d, "benchmark.json"), "w") as f:  # before the run, so --resume finds it
-            json.dump(E.benchmark_meta(body, subset, rc), f, indent=1)
+        rc, body = _evaluate_config(policies, runs, subset, benchmark, samples, strategy, max_steps, ablations, nogain_ckpt,
+                                    judge, judge_url, judge_model, judge_retries, judge_timeout, backend, device)
+        d = _new_run_folder(out, rc, body, subset)
     d = run(rc, out=d if rc is not None else None, resume=resume, workers=workers, quiet=quiet)
     rep = E.evaluate_report(d)
     typer.echo(rep["markdown"])
@@ -126,6 +75,95 @@ def evaluate(
     from lime_sim.cli.run import report_failures
 
     report_failures(d)  # exit 1 when every episode failed (the report above still lists them)
+
+
+def _check_resume(resume: str) -> None:
+    """``--resume``: an evaluation run folder (config.yaml and benchmark.json, task evaluate)."""
+    import os
+
+    if not os.path.isfile(os.path.join(resume, "config.yaml")) or not os.path.isfile(os.path.join(resume, "benchmark.json")):
+        fail(f"--resume {resume}: not an evaluation run folder (needs config.yaml and benchmark.json)")
+    from lime_sim.tasks.runs import RunConfigError, load_run_config
+
+    try:
+        prior = load_run_config(resume)
+    except RunConfigError as e:
+        fail(f"--resume {resume}: {e}")
+    if prior.task != "evaluate":
+        from lime_sim.tasks.runs import TASK_COMMANDS
+
+        fail(f"--resume {resume}: a {prior.task!r} run folder (its config.yaml says task: {prior.task}), not an "
+             f"evaluation; finish it with `lime-sim {TASK_COMMANDS.get(prior.task, 'run')} --resume {resume}`")
+
+
+def _evaluate_config(policies: str, runs: int, subset: str, benchmark: str | None, samples: int, strategy: str,
+                     max_steps: int, ablations: bool, nogain_ckpt: str | None, judge: str, judge_url: str | None,
+                     judge_model: str, judge_retries: int, judge_timeout: float, backend: str, device: str):
+    """The evaluation's RunConfig and benchmark body from the options; bad ones exit 2 before any folder exists."""
+    import math
+
+    from lime_sim.tasks.benchmark import evaluate as E
+
+    pols = [p.strip() for p in policies.split(",") if p.strip()]
+    if not (math.isfinite(judge_timeout) and 0 < judge_timeout <= 3600):
+        fail(f"--judge-timeout {judge_timeout:g}: give the seconds per VLM request, more than 0 and at most 3600")
+    try:
+        E.check_subset(subset)
+        E.check_strategy(strategy)
+        if judge not in ("gt", "vlm"):
+            raise E.EvaluateError(f"unknown --judge {judge!r} (gt, vlm)")
+        if judge == "vlm" and not judge_url:
+            raise E.EvaluateError("--judge vlm needs --judge-url (an OpenAI-compatible base URL)")
+        E.validate_policies(pols)
+        nogain = _nogain_checkpoint(nogain_ckpt, ablations)
+        has_lime = any(p.partition("@")[0] == "lime" for p in pols)
+        if ablations and not has_lime:
+            typer.echo("warning: --ablations needs a lime entry in --policies; only the w/o-gain row (if any) is added", err=True)
+        variants = E.ablation_variants(pols, samples, strategy, nogain, nogain_only=not (ablations and has_lime))
+        jcfg = ({"base_url": judge_url, "model": judge_model, "retries": judge_retries, "timeout_s": judge_timeout}
+                if judge == "vlm" else None)
+        return E.evaluate_run_config(pols, runs, subset, benchmark, samples, strategy, max_steps, variants=variants,
+                                     backend=backend, judge=jcfg, device=device)
+    except E.EvaluateError as e:
+        fail(str(e))
+    except (FileNotFoundError, ValueError) as e:  # the benchmark file: missing, corrupted, hash mismatch
+        fail(f"--benchmark {benchmark or '(default)'}: {e}")
+    except KeyError as e:
+        fail(f"--benchmark {benchmark or '(default)'}: malformed benchmark file (missing {e})")
+
+
+def _nogain_checkpoint(nogain_ckpt: str | None, ablations: bool) -> str | None:
+    """--nogain-ckpt, or the shipped w/o-gain folder for --ablations when it exists; it must say use_gain false."""
+    import os
+
+    from lime_sim.tasks.benchmark import evaluate as E
+
+    nogain = nogain_ckpt
+    if nogain is None and ablations and os.path.isdir(E.default_nogain_checkpoint()):
+        nogain = E.default_nogain_checkpoint()
+    if nogain is not None:
+        meta = E.check_checkpoint(nogain, "--nogain-ckpt")
+        if (meta.get("architecture") or {}).get("model", {}).get("use_gain", True):
+            raise E.EvaluateError(f"--nogain-ckpt {nogain}: its config.json says use_gain true "
+                                  "(train it with `lime-sim train --no-gain`)")
+    return nogain
+
+
+def _new_run_folder(out: str | None, rc, body, subset: str) -> str:
+    """A fresh run folder holding benchmark.json (written before the run, so --resume finds it)."""
+    import json
+    import os
+
+    from lime_sim.tasks.benchmark import evaluate as E
+    from lime_sim.tasks.runs import new_run_dir, read_episodes
+
+    d = out or new_run_dir("evaluate")
+    if read_episodes(os.path.join(d, "episodes.jsonl")):
+        fail(f"{d} already holds finished episodes; use --resume {d} to finish it")
+    os.makedirs(d, exist_ok=True)
+    with open(os.path.join(d, "benchmark.json"), "w") as f:  # before the run, so --resume finds it
+        json.dump(E.benchmark_meta(body, subset, rc), f, indent=1)
+    return d
 
 
 @app.command("generate")

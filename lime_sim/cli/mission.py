@@ -81,89 +81,104 @@ def _check_lime(policy: str, ckpt: str | None) -> None:
     check_lime_checkpoint(ckpt)
 
 
+def _resume_mission(resume: str, quiet: bool) -> None:
+    import time
+
+    from lime_sim.tasks.mission import MissionError, run_mission
+
+    t0 = time.time()
+    try:
+        d = run_mission(resume=resume, quiet=quiet, echo=typer.echo)
+    except MissionError as e:
+        raise typer.BadParameter(str(e), param_hint="--resume") from None
+    _echo_results(d, time.time() - t0)
+
+
+def _mission_config(scene: str | None, target: str | None, start: str | None, policy: str, ckpt: str | None,
+                    nav_strategy: str, nav_steps: int, scan_strategy: str, views: int, samples: int, seed: int,
+                    scene_seed: int, robot: str, small: bool, export: str, renderer: str, backend: str):
+    """``mission``'s options checked against the registries and the scene (exit 2) and turned into a MissionConfig."""
+    from lime_sim.tasks.mission import EXPORT_FORMATS, MissionConfig
+
+    if not scene or not target:
+        raise typer.BadParameter("give --scene and --target (or --resume a mission folder)")
+    _check_policies([policy])
+    check_strategy(nav_strategy, "--nav-strategy")
+    check_strategy(scan_strategy, "--scan-strategy")
+    _check_robots([robot])
+    if export not in EXPORT_FORMATS:
+        raise typer.BadParameter(f"{export!r}: the cloud is exported as {' or '.join(EXPORT_FORMATS)}", param_hint="--export")
+    st = _parse_start(start)
+    sc = _load_scene(scene, scene_seed)
+    _check_start(sc, st)
+    _check_target(sc, target)
+    _check_lime(policy, ckpt)
+    return MissionConfig(scene=scene, scene_seed=scene_seed, target=target, start=st, policy=policy, checkpoint=ckpt,
+                         seed=seed, embodiment=robot, nav_strategy=nav_strategy, nav_steps=nav_steps,
+                         scan_strategy=scan_strategy, scan_views=views, scan_samples=samples, renderer=renderer,
+                         backend=backend, export=export, **({"camera": SMALL_CAMERA} if small else {}))
+
+
+def mission(
+    scene: str = typer.Option(None, help="Scene file or preset (e.g. two_rooms)."),
+    target: str = typer.Option(None, help="The object to walk to and scan (an object of the scene)."),
+    start: str = typer.Option(None, help="Start base pose x,y,yaw° (default: the scene's spawn)."),
+    policy: str = typer.Option("lime", help="Policy of both phases (the shipped LIME checkpoint by default)."),
+    ckpt: str = typer.Option(None, help="LIME checkpoint directory (default: the shipped one, lime_sim/checkpoints/lime-small)."),
+    nav_strategy: str = typer.Option("explore_then_mean", help="Selection strategy of the walk (navigation's default)."),
+    nav_steps: int = typer.Option(10, min=1, help="Step limit of the walk (it ends earlier at the robot's own stop)."),
+    scan_strategy: str = typer.Option("infogain_near", help="Selection strategy of the scan (the scanning demo's)."),
+    views: int = typer.Option(12, min=2, help="Views of the scan, its start view included."),
+    samples: int = typer.Option(8, min=1, help="Policy samples per scan step (the walk draws 5)."),
+    seed: int = typer.Option(0, help="Run seed."),
+    scene_seed: int = typer.Option(0, help="Preset seed for --scene."),
+    robot: str = typer.Option("legged_arm", help="Embodiment: legged_arm (default) or fetch."),
+    small: bool = typer.Option(False, "--small", help="320×180 camera for both phases (faster; a coarser scan)."),
+    export: str = typer.Option("ply", "--export", help="Format of the exported cloud: ply or pcd."),
+    renderer: str = typer.Option("auto", help="PyBullet renderer: auto, egl, tiny."),
+    backend: str = typer.Option("pybullet", help=BACKEND_HELP, callback=backend_option),
+    out: str = typer.Option(None, help="Run folder (default runs/mission-<time>-<id>)."),
+    resume: str = typer.Option(None, help="Finish an interrupted mission (its folder); its own options are used."),
+    quiet: bool = typer.Option(False, "--quiet", help="No progress bars."),
+) -> None:
+    """Walk to the --target with the robot's own stop, scan it with the robot's own region, export its cloud.
+
+    Both phases are the one loop with the policy in charge: the walk repeats "go to the <target>" until the robot's own stop rule says it has arrived (or the step limit); the scan starts where the walk ended, its camera aimed where the robot's own pointer and depth put the target, and fuses its views into a cloud. The judges only score.
+
+    One run folder: report.md, cloud.ply, recording.rrd (the whole mission) and the two episodes (`lime-sim view RUN --episode 0|1`).
+
+    Exits 2 on bad input (unknown scene, target, policy or strategy; a start outside the rooms) and 1 when a phase failed.
+    """
+    if resume:
+        _resume_mission(resume, quiet)
+        return
+    m = _mission_config(scene, target, start, policy, ckpt, nav_strategy, nav_steps, scan_strategy, views, samples, seed,
+                        scene_seed, robot, small, export, renderer, backend)
+    if not quiet:
+        typer.echo(f"mission ({robot}): the {target!r} in {scene}; {policy}{_ckpt_note(policy, ckpt)}, walk "
+                   f"{nav_strategy} with its own stop, scan {scan_strategy} with its own region")
+    _mission(m, out, quiet)
+
+
+def demo_mission(
+    policy: str = typer.Option("lime", help="Policy (the shipped LIME checkpoint by default)."),
+    ckpt: str = typer.Option(None, "--ckpt", help="LIME checkpoint directory (default: the shipped one)."),
+    out: str = typer.Option(None, help="Run folder (default runs/mission-<time>-<id>)."),
+    quiet: bool = typer.Option(False, "--quiet"),
+) -> None:
+    """Mission demo: from the living room of two_rooms, walk to the red bowl on the kitchen's counter until the robot stops itself, scan it (12 views, own region), export its cloud."""
+    from lime_sim.tasks.mission import MissionConfig
+
+    _check_policies([policy])
+    _check_lime(policy, ckpt)
+    m = MissionConfig(**DEMO, policy=policy, checkpoint=ckpt)
+    if not quiet:
+        typer.echo(f"mission demo: the {DEMO['target']} in {DEMO['scene']}'s kitchen from the living room; "
+                   f"{policy}{_ckpt_note(policy, ckpt)}, walk {DEMO['nav_strategy']} with its own stop, scan "
+                   f"{m.scan_strategy} with its own region")
+    _mission(m, out, quiet)
+
+
 def register(app: typer.Typer) -> None:
-    @app.command("mission")
-    def mission(
-        scene: str = typer.Option(None, help="Scene file or preset (e.g. two_rooms)."),
-        target: str = typer.Option(None, help="The object to walk to and scan (an object of the scene)."),
-        start: str = typer.Option(None, help="Start base pose x,y,yaw° (default: the scene's spawn)."),
-        policy: str = typer.Option("lime", help="Policy of both phases (the shipped LIME checkpoint by default)."),
-        ckpt: str = typer.Option(None, help="LIME checkpoint directory (default: the shipped one, lime_sim/checkpoints/lime-small)."),
-        nav_strategy: str = typer.Option("explore_then_mean", help="Selection strategy of the walk (navigation's default)."),
-        nav_steps: int = typer.Option(10, min=1, help="Step limit of the walk (it ends earlier at the robot's own stop)."),
-        scan_strategy: str = typer.Option("infogain_near", help="Selection strategy of the scan (the scanning demo's)."),
-        views: int = typer.Option(12, min=2, help="Views of the scan, its start view included."),
-        samples: int = typer.Option(8, min=1, help="Policy samples per scan step (the walk draws 5)."),
-        seed: int = typer.Option(0, help="Run seed."),
-        scene_seed: int = typer.Option(0, help="Preset seed for --scene."),
-        robot: str = typer.Option("legged_arm", help="Embodiment: legged_arm (default) or fetch."),
-        small: bool = typer.Option(False, "--small", help="320×180 camera for both phases (faster; a coarser scan)."),
-        export: str = typer.Option("ply", "--export", help="Format of the exported cloud: ply or pcd."),
-        renderer: str = typer.Option("auto", help="PyBullet renderer: auto, egl, tiny."),
-        backend: str = typer.Option("pybullet", help=BACKEND_HELP, callback=backend_option),
-        out: str = typer.Option(None, help="Run folder (default runs/mission-<time>-<id>)."),
-        resume: str = typer.Option(None, help="Finish an interrupted mission (its folder); its own options are used."),
-        quiet: bool = typer.Option(False, "--quiet", help="No progress bars."),
-    ) -> None:
-        """Walk to the --target with the robot's own stop, scan it with the robot's own region, export its cloud.
-
-        Both phases are the one loop with the policy in charge: the walk repeats "go to the <target>" until the robot's own stop rule says it has arrived (or the step limit); the scan starts where the walk ended, its camera aimed where the robot's own pointer and depth put the target, and fuses its views into a cloud. The judges only score.
-
-        One run folder: report.md, cloud.ply, recording.rrd (the whole mission) and the two episodes (`lime-sim view RUN --episode 0|1`).
-
-        Exits 2 on bad input (unknown scene, target, policy or strategy; a start outside the rooms) and 1 when a phase failed.
-        """
-        import time
-
-        from lime_sim.tasks.mission import EXPORT_FORMATS, MissionConfig
-
-        if resume:
-            from lime_sim.tasks.mission import MissionError, run_mission
-
-            t0 = time.time()
-            try:
-                d = run_mission(resume=resume, quiet=quiet, echo=typer.echo)
-            except MissionError as e:
-                raise typer.BadParameter(str(e), param_hint="--resume") from None
-            _echo_results(d, time.time() - t0)
-            return
-        if not scene or not target:
-            raise typer.BadParameter("give --scene and --target (or --resume a mission folder)")
-        _check_policies([policy])
-        check_strategy(nav_strategy, "--nav-strategy")
-        check_strategy(scan_strategy, "--scan-strategy")
-        _check_robots([robot])
-        if export not in EXPORT_FORMATS:
-            raise typer.BadParameter(f"{export!r}: the cloud is exported as {' or '.join(EXPORT_FORMATS)}", param_hint="--export")
-        st = _parse_start(start)
-        sc = _load_scene(scene, scene_seed)
-        _check_start(sc, st)
-        _check_target(sc, target)
-        _check_lime(policy, ckpt)
-        m = MissionConfig(scene=scene, scene_seed=scene_seed, target=target, start=st, policy=policy, checkpoint=ckpt,
-                          seed=seed, embodiment=robot, nav_strategy=nav_strategy, nav_steps=nav_steps,
-                          scan_strategy=scan_strategy, scan_views=views, scan_samples=samples, renderer=renderer,
-                          backend=backend, export=export, **({"camera": SMALL_CAMERA} if small else {}))
-        if not quiet:
-            typer.echo(f"mission ({robot}): the {target!r} in {scene}; {policy}{_ckpt_note(policy, ckpt)}, walk "
-                       f"{nav_strategy} with its own stop, scan {scan_strategy} with its own region")
-        _mission(m, out, quiet)
-
-    @demo_app.command("mission")
-    def demo_mission(
-        policy: str = typer.Option("lime", help="Policy (the shipped LIME checkpoint by default)."),
-        ckpt: str = typer.Option(None, "--ckpt", help="LIME checkpoint directory (default: the shipped one)."),
-        out: str = typer.Option(None, help="Run folder (default runs/mission-<time>-<id>)."),
-        quiet: bool = typer.Option(False, "--quiet"),
-    ) -> None:
-        """Mission demo: from the living room of two_rooms, walk to the red bowl on the kitchen's counter until the robot stops itself, scan it (12 views, own region), export its cloud."""
-        from lime_sim.tasks.mission import MissionConfig
-
-        _check_policies([policy])
-        _check_lime(policy, ckpt)
-        m = MissionConfig(**DEMO, policy=policy, checkpoint=ckpt)
-        if not quiet:
-            typer.echo(f"mission demo: the {DEMO['target']} in {DEMO['scene']}'s kitchen from the living room; "
-                       f"{policy}{_ckpt_note(policy, ckpt)}, walk {DEMO['nav_strategy']} with its own stop, scan "
-                       f"{m.scan_strategy} with its own region")
-        _mission(m, out, quiet)
+    app.command("mission")(mission)
+    demo_app.command("mission")(demo_mission)

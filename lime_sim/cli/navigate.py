@@ -178,250 +178,292 @@ def _ckpt_note(policy: str, ckpt: str | None) -> str:
     return f" (checkpoint {ckpt or DEFAULT_CHECKPOINT})"
 
 
+def _echo_run(d: str) -> None:
+    """The run's pictures and report; exit 1 on the first failed episode."""
+    _echo_paths(d)
+    for err in _episode_errors(d):
+        typer.echo(f"episode error: {err.splitlines()[0]}", err=True)
+        raise typer.Exit(1)
+
+
+def _echo_table(d: str) -> None:
+    typer.echo(open(os.path.join(d, "navigation.md")).read())  # noqa: SIM115
+    typer.echo(f"table: {os.path.join(d, 'navigation.md')}")
+
+
+def _resume_navigate(resume: str, workers: int, ray: str | None, quiet: bool) -> None:
+    """Finish an interrupted navigation table or one-episode run folder."""
+    from lime_sim.tasks.runs import run
+
+    if os.path.exists(os.path.join(resume, TABLE_FILE)):
+        if not quiet:
+            typer.echo(f"resuming the navigation table in {resume} (its options: {TABLE_FILE})")
+        from lime_sim.tasks.runs import RunConfigError
+
+        try:
+            d = navigate_table(workers=workers, ray=ray, quiet=quiet, resume=resume)
+        except RunConfigError as e:  # the table's parameters file: unreadable, a bomb, not a table's
+            raise typer.BadParameter(str(e), param_hint="--resume") from None
+        _echo_table(d)
+        return
+    if not os.path.exists(os.path.join(resume, "config.yaml")):
+        raise typer.BadParameter(f"{resume} is neither a navigation table ({TABLE_FILE}) nor a run folder (config.yaml)",
+                                 param_hint="--resume")
+    from lime_sim.cli.run import check_resume
+
+    check_resume(resume, command="navigate")  # a corrupt config.yaml, another command's folder: usage errors
+    _echo_run(run(resume=resume, quiet=quiet, workers=workers, ray=ray))
+
+
+def _check_navigate_options(policy: str, strategy: str, stop: str, robot: str, ckpt: str | None, split: str) -> list[str]:
+    """Everything checked up front: a usage error, not a traceback or an episode error minutes later."""
+    policies = _check_policies(_split(policy))
+    check_strategy(strategy)
+    _check_stop(stop)
+    _check_robots([robot])
+    if "lime" in policies:
+        check_lime_checkpoint(ckpt)  # before any folder exists
+    from lime_sim.tasks.navigation import NAV_SPLITS
+
+    if split not in NAV_SPLITS:
+        raise typer.BadParameter(f"{split!r}: navigation tables run on the test, val or train split", param_hint="--split")
+    return policies
+
+
+def navigate(
+    scene: str = typer.Option(None, help="Scene file or preset for one episode (with --target)."),
+    target: str = typer.Option(None, help="Object to go to (one episode)."),
+    episodes: int = typer.Option(0, min=0, help="N episodes on generated held-out scenes (a table) instead of one."),
+    policy: str = typer.Option("oracle", help="Policy, or comma-separated policies for a table: lime,random,explorer,oracle."),
+    ckpt: str = typer.Option(None, help="LIME checkpoint directory (default: the shipped one, lime_sim/checkpoints/lime-small)."),
+    strategy: str = typer.Option("explore_then_mean", help=STRATEGY_HELP),
+    stop: str = typer.Option("own", help=STOP_HELP),
+    steps: int = typer.Option(12, min=1, help="Step limit."),
+    samples: int = typer.Option(5, min=1, help="Policy samples per step."),
+    seed: int = typer.Option(0, help="Run seed."),
+    scene_seed: int = typer.Option(0, help="Preset seed for --scene."),
+    start: str = typer.Option(None, help="Start base pose x,y,yaw° (default: the scene's spawn)."),
+    preset: str = typer.Option("apartment", help="Generator preset of the held-out scenes (--episodes)."),
+    split: str = typer.Option("test", help="Scene split of a table (--episodes): test (reported tables), val "
+                                           "(choosing strategies and checkpoints) or train (rollouts for "
+                                           "`lime-sim mine --rollouts`; train seeds 0-2399 hold the mined datasets)."),
+    split_offset: int = typer.Option(0, min=0, help="Skip this many seeds of --split (e.g. 500 for val: val scenes "
+                                                    "0-399 are mined for training validation)."),
+    robot: str = typer.Option("legged_arm", help=ROBOT_HELP),
+    small: bool = typer.Option(False, "--small", help="320×180 camera (faster)."),
+    renderer: str = typer.Option("auto", help="PyBullet renderer: auto, egl, tiny (SAPIEN: minimal, default)."),
+    backend: str = typer.Option("pybullet", help=BACKEND_HELP, callback=backend_option),
+    workers: int = typer.Option(1, min=1, help="Local process-pool workers."),
+    ray: str = typer.Option(None, help="Run the episodes on Ray: 'auto' (start or join a local instance) or a cluster address."),
+    out: str = typer.Option(None, help="Run folder (default runs/navigate-<time>-<id>)."),
+    resume: str = typer.Option(None, help="Finish an interrupted navigate run or --episodes table (its folder); the "
+                                          "table's own options are used, only --workers, --ray and --quiet apply."),
+    quiet: bool = typer.Option(False, "--quiet", help="No progress bars."),
+) -> None:
+    """Mid-distance navigation: repeat "go to the <target>" until the robot stops itself (a success when the
+    target-approaching judge accepts the frame it stopped in)."""
+    cam = SMALL_CAMERA if small else None
+    if resume:
+        _resume_navigate(resume, workers, ray, quiet)
+        return
+    policies = _check_navigate_options(policy, strategy, stop, robot, ckpt, split)
+    if episodes > 0:
+        if not quiet:
+            typer.echo(f"navigation table: {', '.join(p + _ckpt_note(p, ckpt) for p in policies)}; strategy {strategy}, "
+                       f"stop {stop}")
+        try:
+            d = navigate_table(episodes, policies, seed, ckpt, strategy, steps, samples, preset, out, workers, ray, quiet,
+                               renderer, cam, backend, robot, split=split, split_offset=split_offset, stop=stop)
+        except FileExistsError as e:
+            fail(str(e))
+        _echo_table(d)
+        return
+    if not scene or not target:
+        raise typer.BadParameter("give --scene and --target for one episode, or --episodes N for a table")
+    if len(policies) > 1:
+        raise typer.BadParameter("one policy for one episode (a comma-separated list needs --episodes N)",
+                                 param_hint="--policy")
+    try:
+        d = navigate_one(scene, target, seed, scene_seed, policies[0], ckpt, strategy, steps, samples, start, out, quiet,
+                         renderer, cam, backend, robot, stop)
+    except FileExistsError as e:
+        fail(str(e))
+    _echo_run(d)
+
+
+def _team_sizes(robots: str) -> list[int]:
+    try:
+        ns = [int(n) for n in robots.split(",") if n.strip()]
+    except ValueError:
+        ns = []
+    if not ns or min(ns) < 1 or max(ns) > 6:
+        raise typer.BadParameter(f"{robots!r}: 1 to 6 robots (for scan a comma list such as 1,2,3)", param_hint="--robots")
+    return ns
+
+
+def _team_coverage(ns: list[int], out: str | None, scene: str, scene_seed: int, target: str, policy: str, pp: dict | None,
+                   rounds: int, seed: int, renderer: str, cam: dict | None, backend: str, embodiments: list[str],
+                   quiet: bool) -> None:
+    """The coverage study of ``lime-sim team --robots 1,2,3``: one cooperative scan per team size."""
+    from lime_sim.tasks.multi import coverage_study
+    from lime_sim.tasks.runs import new_run_dir
+
+    d = out or new_run_dir(f"team-coverage-{policy}")
+    rows = coverage_study(tuple(ns), d, scene, scene_seed, target, policy, pp, rounds, (seed,), renderer=renderer,
+                          camera=cam, backend=backend, embodiments=embodiments)
+    for n, runs in rows.items():
+        if quiet:
+            break
+        c = runs[0]["curve"]
+        typer.echo(f"{n} robot(s): " + ", ".join(f"r{p['round']}/{p['views']}v {p.get('coverage@2cm', 0):.3f}"
+                                                 for p in c))
+    typer.echo(f"   folder: {d} (coverage.json, coverage_vs_rounds.png, coverage_vs_views.png)")
+
+
+def _team_config(task: str, n: int, out: str | None, scene: str, scene_seed: int, target: str, policy: str,
+                 pp: dict | None, rounds: int, seed: int, renderer: str, cam: dict | None, backend: str,
+                 embodiments: list[str]):
+    """The team's folder (checked before the scene is built) and its TeamConfig."""
+    from lime_sim.tasks.multi import check_team_out, cycle_embodiments, team_nav_config, team_scan_config
+    from lime_sim.tasks.runs import new_run_dir
+
+    d = out or new_run_dir(f"team-{task}")
+    check_team_out(d)  # before the scene is built
+    sc = _load_scene(scene, scene_seed)
+    _check_target(sc, target)
+    if task == "scan":
+        tc = team_scan_config(scene, scene_seed, target, n, policy, pp, rounds, seed, renderer=renderer, camera=cam,
+                              backend=backend, embodiments=cycle_embodiments(embodiments, n))
+    else:
+        tc = team_nav_config(scene, scene_seed, target, n, policy, pp, rounds, seed, renderer=renderer, camera=cam,
+                             backend=backend, embodiments=embodiments)
+    return d, tc
+
+
+def team(
+    task: str = typer.Option("scan", help="scan (cooperative scanning with a shared visited-view memory) or navigate."),
+    robots: str = typer.Option("2", help="Robots in the scene; for scan a list (1,2,3) runs the coverage study."),
+    robot: str = typer.Option("legged_arm", help="Embodiment of each robot: one name, or a comma list cycled over the "
+                                                 "robots (legged_arm,fetch → robot 0 legged, robot 1 Fetch, robot 2 legged, …)."),
+    scene: str = typer.Option(None, help="Scene file or preset (default: studio for scan, two_rooms for navigate)."),
+    scene_seed: int = typer.Option(0, help="Preset seed."),
+    target: str = typer.Option(None, help="Object to scan / go to (default: teddy bear / silver fridge)."),
+    policy: str = typer.Option("nbv", help="Policy of every robot (lime, nbv, orbit, oracle, random, explorer)."),
+    ckpt: str = typer.Option(None, help="LIME checkpoint directory."),
+    rounds: int = typer.Option(8, min=1, help="Rounds: each robot takes one step per round."),
+    seed: int = typer.Option(0, help="Run seed."),
+    small: bool = typer.Option(False, "--small", help="320×180 camera (faster)."),
+    renderer: str = typer.Option("auto", help="PyBullet renderer: auto, egl, tiny (SAPIEN: minimal, default)."),
+    backend: str = typer.Option("pybullet", help=BACKEND_HELP, callback=backend_option),
+    out: str = typer.Option(None, help="Output folder (default a fresh runs/team-<task>-<time>-<id>); a finished one is "
+                                       "not overwritten."),
+    quiet: bool = typer.Option(False, "--quiet", help="Print only where the results are (no summary, no coverage lines)."),
+) -> None:
+    """Several robots in one scene, each with its own loop; planners avoid the others and their reserved paths.
+
+    Writes config.yaml (the TeamConfig), team.json, team_topdown.png and report.md.
+    """
+    from lime_sim.tasks.multi import run_team
+
+    ns = _team_sizes(robots)
+    if task not in ("scan", "navigate"):
+        raise typer.BadParameter(f"unknown task {task!r}: scan or navigate", param_hint="--task")
+    _check_policies([policy])
+    embodiments = _check_robots(_split(robot))
+    if policy == "lime":
+        check_lime_checkpoint(ckpt)
+    cam = SMALL_CAMERA if small else None
+    pp = _policy_params(policy, ckpt)
+    if task == "scan":
+        scene, target = scene or "studio", target or "teddy bear"
+    else:
+        scene, target = scene or "two_rooms", target or "silver fridge"
+    try:
+        if task == "scan" and len(ns) > 1:
+            _team_coverage(ns, out, scene, scene_seed, target, policy, pp, rounds, seed, renderer, cam, backend, embodiments,
+                           quiet)
+            return
+        d, tc = _team_config(task, ns[0], out, scene, scene_seed, target, policy, pp, rounds, seed, renderer, cam, backend,
+                             embodiments)
+    except FileExistsError as e:
+        fail(str(e))
+    except ValueError as e:  # no free stance for a robot, a target the robots cannot approach, ...
+        fail(str(e))
+    if not quiet:
+        typer.echo(f"team {task}: {ns[0]} × {policy}{_ckpt_note(policy, ckpt)}"
+                   + (", strategy explore_then_mean, stop own" if task == "navigate" else ""))
+    res = run_team(tc.model_copy(update={"out_dir": d}))
+    if not quiet:
+        typer.echo(json.dumps(res["team"], indent=1))
+    typer.echo(f"   folder: {d} (report.md, config.yaml, team.json, team_topdown.png)")
+    if res["team"]["status"] != "ok":
+        raise typer.Exit(1)
+
+
+def _check_demo_lime(ckpt: str | None) -> None:
+    """Fail fast, before any episode, when the shipped checkpoint is not there yet (or --ckpt is not LIME's)."""
+    from lime_sim.policy import MissingCheckpointError
+
+    try:
+        from lime_sim.policy import make_policy
+
+        make_policy("lime", **({"checkpoint": ckpt} if ckpt else {}))
+    except MissingCheckpointError as e:
+        fail(f"{e}\n(run with --policy oracle for the privileged ceiling)")
+    except Exception as e:  # a --ckpt that is not a LIME checkpoint
+        fail(f"--ckpt {ckpt}: {e}")
+    check_lime_checkpoint(ckpt)  # and its weights finite
+
+
+def _echo_demo_outcome(d: str, policy: str, stop: str) -> None:
+    from lime_sim.tasks.navigation import nav_success
+    from lime_sim.tasks.runs import read_episodes
+
+    rec = read_episodes(os.path.join(d, "episodes.jsonl"))[0]
+    walked = (rec.get("metrics") or {}).get("base_path_m")
+    how = "stopped itself" if stop == "own" else "the judge stopped it"
+    if nav_success(rec):
+        typer.echo(f"{policy} reached the silver fridge in {rec['steps']} steps and {how} there"
+                   + (f", walking {walked:.1f} m" if walked is not None else ""))
+    else:
+        near = f"; it was within reach at step {rec['success_step']}" if rec.get("success") else ""
+        typer.echo(f"{policy} did not reach the silver fridge in {rec['steps']} steps (ended by {rec.get('stopped_by')}"
+                   f"{near})")
+
+
+def demo_navigate(
+    policy: str = typer.Option("lime", help="Policy (the shipped LIME checkpoint by default)."),
+    ckpt: str = typer.Option(None, "--ckpt", help="LIME checkpoint directory (default: the shipped one, "
+                             "lime_sim/checkpoints/lime-small)."),
+    stop: str = typer.Option("own", help=STOP_HELP),
+    robot: str = typer.Option("legged_arm", help=ROBOT_HELP),
+    backend: str = typer.Option("pybullet", help=BACKEND_HELP, callback=backend_option),
+    out: str = typer.Option(None, help="Run folder."),
+    quiet: bool = typer.Option(False, "--quiet"),
+) -> None:
+    """Navigation demo: from the living room of two_rooms to the silver fridge in the kitchen."""
+    import time
+
+    _check_policies([policy])
+    _check_robots([robot])
+    _check_stop(stop)
+    t0 = time.time()
+    if policy == "lime":
+        _check_demo_lime(ckpt)
+    try:
+        d = navigate_one("two_rooms", "silver fridge", policy=policy, ckpt=ckpt, steps=10, out=out, quiet=quiet,
+                         camera=SMALL_CAMERA, backend=backend, robot=robot, stop=stop)
+    except FileExistsError as e:
+        fail(str(e))
+    _echo_run(d)
+    _echo_demo_outcome(d, policy, stop)
+    typer.echo(f"demo finished in {time.time() - t0:.0f} s")
+
+
 def register(app: typer.Typer) -> None:
-    @app.command("navigate")
-    def navigate(
-        scene: str = typer.Option(None, help="Scene file or preset for one episode (with --target)."),
-        target: str = typer.Option(None, help="Object to go to (one episode)."),
-        episodes: int = typer.Option(0, min=0, help="N episodes on generated held-out scenes (a table) instead of one."),
-        policy: str = typer.Option("oracle", help="Policy, or comma-separated policies for a table: lime,random,explorer,oracle."),
-        ckpt: str = typer.Option(None, help="LIME checkpoint directory (default: the shipped one, lime_sim/checkpoints/lime-small)."),
-        strategy: str = typer.Option("explore_then_mean", help=STRATEGY_HELP),
-        stop: str = typer.Option("own", help=STOP_HELP),
-        steps: int = typer.Option(12, min=1, help="Step limit."),
-        samples: int = typer.Option(5, min=1, help="Policy samples per step."),
-        seed: int = typer.Option(0, help="Run seed."),
-        scene_seed: int = typer.Option(0, help="Preset seed for --scene."),
-        start: str = typer.Option(None, help="Start base pose x,y,yaw° (default: the scene's spawn)."),
-        preset: str = typer.Option("apartment", help="Generator preset of the held-out scenes (--episodes)."),
-        split: str = typer.Option("test", help="Scene split of a table (--episodes): test (reported tables), val "
-                                               "(choosing strategies and checkpoints) or train (rollouts for "
-                                               "`lime-sim mine --rollouts`; train seeds 0-2399 hold the mined datasets)."),
-        split_offset: int = typer.Option(0, min=0, help="Skip this many seeds of --split (e.g. 500 for val: val scenes "
-                                                        "0-399 are mined for training validation)."),
-        robot: str = typer.Option("legged_arm", help=ROBOT_HELP),
-        small: bool = typer.Option(False, "--small", help="320×180 camera (faster)."),
-        renderer: str = typer.Option("auto", help="PyBullet renderer: auto, egl, tiny (SAPIEN: minimal, default)."),
-        backend: str = typer.Option("pybullet", help=BACKEND_HELP, callback=backend_option),
-        workers: int = typer.Option(1, min=1, help="Local process-pool workers."),
-        ray: str = typer.Option(None, help="Run the episodes on Ray: 'auto' (start or join a local instance) or a cluster address."),
-        out: str = typer.Option(None, help="Run folder (default runs/navigate-<time>-<id>)."),
-        resume: str = typer.Option(None, help="Finish an interrupted navigate run or --episodes table (its folder); the "
-                                              "table's own options are used, only --workers, --ray and --quiet apply."),
-        quiet: bool = typer.Option(False, "--quiet", help="No progress bars."),
-    ) -> None:
-        """Mid-distance navigation: repeat "go to the <target>" until the robot stops itself (a success when the
-        target-approaching judge accepts the frame it stopped in)."""
-        from lime_sim.tasks.runs import run
-
-        cam = SMALL_CAMERA if small else None
-        if resume:
-            if os.path.exists(os.path.join(resume, TABLE_FILE)):
-                if not quiet:
-                    typer.echo(f"resuming the navigation table in {resume} (its options: {TABLE_FILE})")
-                from lime_sim.tasks.runs import RunConfigError
-
-                try:
-                    d = navigate_table(workers=workers, ray=ray, quiet=quiet, resume=resume)
-                except RunConfigError as e:  # the table's parameters file: unreadable, a bomb, not a table's
-                    raise typer.BadParameter(str(e), param_hint="--resume") from None
-                typer.echo(open(os.path.join(d, "navigation.md")).read())  # noqa: SIM115
-                typer.echo(f"table: {os.path.join(d, 'navigation.md')}")
-                return
-            if not os.path.exists(os.path.join(resume, "config.yaml")):
-                raise typer.BadParameter(f"{resume} is neither a navigation table ({TABLE_FILE}) nor a run folder (config.yaml)",
-                                         param_hint="--resume")
-            from lime_sim.cli.run import check_resume
-
-            check_resume(resume, command="navigate")  # a corrupt config.yaml, another command's folder: usage errors
-            d = run(resume=resume, quiet=quiet, workers=workers, ray=ray)
-            _echo_paths(d)
-            for err in _episode_errors(d):
-                typer.echo(f"episode error: {err.splitlines()[0]}", err=True)
-                raise typer.Exit(1)
-            return
-        # validate everything up front: a usage error, not a traceback or an episode error minutes later
-        policies = _check_policies(_split(policy))
-        check_strategy(strategy)
-        _check_stop(stop)
-        _check_robots([robot])
-        if "lime" in policies:
-            check_lime_checkpoint(ckpt)  # before any folder exists
-        from lime_sim.tasks.navigation import NAV_SPLITS
-
-        if split not in NAV_SPLITS:
-            raise typer.BadParameter(f"{split!r}: navigation tables run on the test, val or train split", param_hint="--split")
-        if episodes > 0:
-            if not quiet:
-                typer.echo(f"navigation table: {', '.join(p + _ckpt_note(p, ckpt) for p in policies)}; strategy {strategy}, "
-                           f"stop {stop}")
-            try:
-                d = navigate_table(episodes, policies, seed, ckpt, strategy, steps, samples, preset, out, workers, ray, quiet,
-                                   renderer, cam, backend, robot, split=split, split_offset=split_offset, stop=stop)
-            except FileExistsError as e:
-                fail(str(e))
-            typer.echo(open(os.path.join(d, "navigation.md")).read())  # noqa: SIM115
-            typer.echo(f"table: {os.path.join(d, 'navigation.md')}")
-            return
-        if not scene or not target:
-            raise typer.BadParameter("give --scene and --target for one episode, or --episodes N for a table")
-        if len(policies) > 1:
-            raise typer.BadParameter("one policy for one episode (a comma-separated list needs --episodes N)",
-                                     param_hint="--policy")
-        try:
-            d = navigate_one(scene, target, seed, scene_seed, policies[0], ckpt, strategy, steps, samples, start, out, quiet,
-                             renderer, cam, backend, robot, stop)
-        except FileExistsError as e:
-            fail(str(e))
-        _echo_paths(d)
-        for err in _episode_errors(d):
-            typer.echo(f"episode error: {err.splitlines()[0]}", err=True)
-            raise typer.Exit(1)
-
-    @app.command("team")
-    def team(
-        task: str = typer.Option("scan", help="scan (cooperative scanning with a shared visited-view memory) or navigate."),
-        robots: str = typer.Option("2", help="Robots in the scene; for scan a list (1,2,3) runs the coverage study."),
-        robot: str = typer.Option("legged_arm", help="Embodiment of each robot: one name, or a comma list cycled over the "
-                                                     "robots (legged_arm,fetch → robot 0 legged, robot 1 Fetch, robot 2 legged, …)."),
-        scene: str = typer.Option(None, help="Scene file or preset (default: studio for scan, two_rooms for navigate)."),
-        scene_seed: int = typer.Option(0, help="Preset seed."),
-        target: str = typer.Option(None, help="Object to scan / go to (default: teddy bear / silver fridge)."),
-        policy: str = typer.Option("nbv", help="Policy of every robot (lime, nbv, orbit, oracle, random, explorer)."),
-        ckpt: str = typer.Option(None, help="LIME checkpoint directory."),
-        rounds: int = typer.Option(8, min=1, help="Rounds: each robot takes one step per round."),
-        seed: int = typer.Option(0, help="Run seed."),
-        small: bool = typer.Option(False, "--small", help="320×180 camera (faster)."),
-        renderer: str = typer.Option("auto", help="PyBullet renderer: auto, egl, tiny (SAPIEN: minimal, default)."),
-        backend: str = typer.Option("pybullet", help=BACKEND_HELP, callback=backend_option),
-        out: str = typer.Option(None, help="Output folder (default a fresh runs/team-<task>-<time>-<id>); a finished one is "
-                                           "not overwritten."),
-        quiet: bool = typer.Option(False, "--quiet", help="Print only where the results are (no summary, no coverage lines)."),
-    ) -> None:
-        """Several robots in one scene, each with its own loop; planners avoid the others and their reserved paths.
-
-        Writes config.yaml (the TeamConfig), team.json, team_topdown.png and report.md.
-        """
-        from lime_sim.tasks.multi import (
-            check_team_out,
-            coverage_study,
-            cycle_embodiments,
-            run_team,
-            team_nav_config,
-            team_scan_config,
-        )
-        from lime_sim.tasks.runs import new_run_dir
-
-        try:
-            ns = [int(n) for n in robots.split(",") if n.strip()]
-        except ValueError:
-            ns = []
-        if not ns or min(ns) < 1 or max(ns) > 6:
-            raise typer.BadParameter(f"{robots!r}: 1 to 6 robots (for scan a comma list such as 1,2,3)", param_hint="--robots")
-        if task not in ("scan", "navigate"):
-            raise typer.BadParameter(f"unknown task {task!r}: scan or navigate", param_hint="--task")
-        _check_policies([policy])
-        embodiments = _check_robots(_split(robot))
-        if policy == "lime":
-            check_lime_checkpoint(ckpt)
-        cam = SMALL_CAMERA if small else None
-        pp = _policy_params(policy, ckpt)
-        try:
-            if task == "scan":
-                scene, target = scene or "studio", target or "teddy bear"
-                if len(ns) > 1:
-                    d = out or new_run_dir(f"team-coverage-{policy}")
-                    rows = coverage_study(tuple(ns), d, scene, scene_seed, target, policy, pp, rounds, (seed,), renderer=renderer,
-                                          camera=cam, backend=backend, embodiments=embodiments)
-                    for n, runs in rows.items():
-                        if quiet:
-                            break
-                        c = runs[0]["curve"]
-                        typer.echo(f"{n} robot(s): " + ", ".join(f"r{p['round']}/{p['views']}v {p.get('coverage@2cm', 0):.3f}"
-                                                                 for p in c))
-                    typer.echo(f"   folder: {d} (coverage.json, coverage_vs_rounds.png, coverage_vs_views.png)")
-                    return
-                d = out or new_run_dir(f"team-{task}")
-                check_team_out(d)  # before the scene is built
-                sc = _load_scene(scene, scene_seed)
-                _check_target(sc, target)
-                tc = team_scan_config(scene, scene_seed, target, ns[0], policy, pp, rounds, seed, renderer=renderer, camera=cam,
-                                      backend=backend, embodiments=cycle_embodiments(embodiments, ns[0]))
-            else:
-                scene, target = scene or "two_rooms", target or "silver fridge"
-                d = out or new_run_dir(f"team-{task}")
-                check_team_out(d)
-                sc = _load_scene(scene, scene_seed)
-                _check_target(sc, target)
-                tc = team_nav_config(scene, scene_seed, target, ns[0], policy, pp, rounds, seed, renderer=renderer, camera=cam,
-                                     backend=backend, embodiments=embodiments)
-        except FileExistsError as e:
-            fail(str(e))
-        except ValueError as e:  # no free stance for a robot, a target the robots cannot approach, ...
-            fail(str(e))
-        if not quiet:
-            typer.echo(f"team {task}: {ns[0]} × {policy}{_ckpt_note(policy, ckpt)}"
-                       + (", strategy explore_then_mean, stop own" if task == "navigate" else ""))
-        res = run_team(tc.model_copy(update={"out_dir": d}))
-        if not quiet:
-            typer.echo(json.dumps(res["team"], indent=1))
-        typer.echo(f"   folder: {d} (report.md, config.yaml, team.json, team_topdown.png)")
-        if res["team"]["status"] != "ok":
-            raise typer.Exit(1)
-
-    @demo_app.command("navigate")
-    def demo_navigate(
-        policy: str = typer.Option("lime", help="Policy (the shipped LIME checkpoint by default)."),
-        ckpt: str = typer.Option(None, "--ckpt", help="LIME checkpoint directory (default: the shipped one, "
-                                 "lime_sim/checkpoints/lime-small)."),
-        stop: str = typer.Option("own", help=STOP_HELP),
-        robot: str = typer.Option("legged_arm", help=ROBOT_HELP),
-        backend: str = typer.Option("pybullet", help=BACKEND_HELP, callback=backend_option),
-        out: str = typer.Option(None, help="Run folder."),
-        quiet: bool = typer.Option(False, "--quiet"),
-    ) -> None:
-        """Navigation demo: from the living room of two_rooms to the silver fridge in the kitchen."""
-        import time
-
-        from lime_sim.policy import MissingCheckpointError
-        from lime_sim.tasks.navigation import nav_success
-
-        _check_policies([policy])
-        _check_robots([robot])
-        _check_stop(stop)
-        t0 = time.time()
-        if policy == "lime":  # fail fast, before any episode, when the shipped checkpoint is not there yet
-            try:
-                from lime_sim.policy import make_policy
-
-                make_policy("lime", **({"checkpoint": ckpt} if ckpt else {}))
-            except MissingCheckpointError as e:
-                fail(f"{e}\n(run with --policy oracle for the privileged ceiling)")
-            except Exception as e:  # a --ckpt that is not a LIME checkpoint
-                fail(f"--ckpt {ckpt}: {e}")
-            check_lime_checkpoint(ckpt)  # and its weights finite
-        try:
-            d = navigate_one("two_rooms", "silver fridge", policy=policy, ckpt=ckpt, steps=10, out=out, quiet=quiet,
-                             camera=SMALL_CAMERA, backend=backend, robot=robot, stop=stop)
-        except FileExistsError as e:
-            fail(str(e))
-        _echo_paths(d)
-        for err in _episode_errors(d):
-            typer.echo(f"episode error: {err.splitlines()[0]}", err=True)
-            raise typer.Exit(1)
-        from lime_sim.tasks.runs import read_episodes
-
-        rec = read_episodes(os.path.join(d, "episodes.jsonl"))[0]
-        walked = (rec.get("metrics") or {}).get("base_path_m")
-        how = "stopped itself" if stop == "own" else "the judge stopped it"
-        if nav_success(rec):
-            typer.echo(f"{policy} reached the silver fridge in {rec['steps']} steps and {how} there"
-                       + (f", walking {walked:.1f} m" if walked is not None else ""))
-        else:
-            near = f"; it was within reach at step {rec['success_step']}" if rec.get("success") else ""
-            typer.echo(f"{policy} did not reach the silver fridge in {rec['steps']} steps (ended by {rec.get('stopped_by')}"
-                       f"{near})")
-        typer.echo(f"demo finished in {time.time() - t0:.0f} s")
+    app.command("navigate")(navigate)
+    app.command("team")(team)
+    demo_app.command("navigate")(demo_navigate)
 
 
 def _register_perf() -> None:

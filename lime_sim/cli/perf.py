@@ -23,7 +23,7 @@ def render(
                                 "(pybullet:tiny, sapien:default)."),
 ) -> None:
     """Median ms per RGB+depth+seg frame (640×360 and 224×128) and per whole-body solve."""
-    from lime_sim.world.perf import perf_render
+    from lime_sim.perf.world import perf_render
 
     names = tuple(b.strip() for b in backend.split(",") if b.strip())
     emit(perf_render(repeats=repeats, seed=seed, solves=solves, backends=names))
@@ -36,7 +36,7 @@ def policy(
     threads: int = typer.Option(2, min=1, help="torch threads."),
 ) -> None:
     """Median / p90 ms per LIME propose and the head's sampling alone."""
-    from lime_sim.policy.perf import perf_policy
+    from lime_sim.perf.policy import perf_policy
 
     emit(perf_policy(ckpt=ckpt, repeats=repeats, threads=threads))
 
@@ -49,7 +49,7 @@ def plan(
     steps: int = typer.Option(6, min=1, max=1000, help="Runner steps timed for the overhead (1 to 1000)."),
 ) -> None:
     """Median base- and arm-planning ms and the runner's own overhead per step."""
-    from lime_sim.planning.perf import perf_plan
+    from lime_sim.perf.planning import perf_plan
 
     emit(perf_plan(seed=seed, base_pairs=base_pairs, arm_pairs=arm_pairs, steps=steps))
 
@@ -62,6 +62,6 @@ def serve(
     threads: int = typer.Option(1, min=1, help="torch threads on both sides."),
 ) -> None:
     """Overhead of a remote propose (`lime-sim serve` in a child process, loopback websocket) over a local one at 640×360."""
-    from lime_sim.serve.perf import perf_serve
+    from lime_sim.perf.serve import perf_serve
 
     emit(perf_serve(policy=policy, repeats=repeats, threads=threads))

@@ -85,10 +85,10 @@ def probe(
     """Does the policy look where it is told? Grounding probes of CKPT against the oracle and the mean motion.
 
     Starts come from val-split scenes (never the benchmark's), the named target in view; see
-    ``lime_sim.policy.probe`` for every metric.
+    ``lime_sim.tasks.benchmark.probe`` for every metric.
     """
     from lime_sim.policy.checkpoint import CheckpointError
-    from lime_sim.policy.probe import ProbeError, check_checkpoint, run_probe
+    from lime_sim.tasks.benchmark.probe import ProbeError, check_checkpoint, run_probe
 
     try:
         check_checkpoint(ckpt)

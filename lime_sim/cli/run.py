@@ -8,11 +8,15 @@ run whose every episode failed exits 1 with the first error.
 from __future__ import annotations
 
 import os
-from typing import NoReturn
+from typing import TYPE_CHECKING, Any, NoReturn
 
 import typer
 
 from lime_sim.cli.options import BACKEND_HELP, backend_option, check_judge, check_policy, check_strategy, fail
+
+if TYPE_CHECKING:
+    from lime_sim.tasks.runs import RunConfig
+    from lime_sim.tasks.task import Task
 
 #: ``--renderer`` values per backend (SAPIEN: its camera shaders; the PyBullet names mean its default, minimal)
 PYBULLET_RENDERERS = ("auto", "tiny", "egl")
@@ -200,10 +204,61 @@ def report_failures(run_dir: str, what: str = "episode") -> None:
     typer.echo(f"warning: {len(bad)} of {n} {what}s failed; {first} {where}", err=True)
 
 
+def task_run_config(name: str, config: str | None) -> tuple[Task[Any], RunConfig]:
+    """The registered task ``name`` and the run of its episodes for the options in ``config`` (a YAML mapping of the
+    task's config fields; the task's defaults without one): usage errors naming the task or the file."""
+    from lime_sim.registry import RegistryError
+    from lime_sim.tasks.runs import MAX_CONFIG_BYTES, RunConfigError
+    from lime_sim.tasks.task import task_of
+    from lime_sim.world.spec import read_yaml_file
+
+    try:
+        t = task_of(name)
+    except RegistryError as e:
+        raise typer.BadParameter(str(e), param_hint="TASK") from None
+    options: dict[str, Any] = {}
+    if config:
+        if not os.path.lexists(config):
+            raise typer.BadParameter(f"{config!r} does not exist", param_hint="--config")
+        try:
+            raw = read_yaml_file(config, f"{name} task config", MAX_CONFIG_BYTES, RunConfigError) or {}
+        except RunConfigError as e:
+            raise typer.BadParameter(str(e), param_hint="--config") from None
+        if not isinstance(raw, dict):
+            raise typer.BadParameter(f"{config!r} does not hold a mapping of the {name!r} task's options",
+                                     param_hint="--config")
+        options = raw
+    try:
+        rc = t.run_config(**options)
+    except NotImplementedError:
+        raise typer.BadParameter(f"task {name!r} makes no episodes to run (a Gym task: lime_sim.gym)",
+                                 param_hint="TASK") from None
+    except (TypeError, ValueError) as e:  # an unknown option, a bad value (pydantic's ValidationError included)
+        raise typer.BadParameter(f"the {name!r} task's options{f' in {config}' if config else ''}: {e}",
+                                 param_hint="--config") from None
+    return t, rc[0] if isinstance(rc, tuple) else rc
+
+
+def write_task_table(task: Task[Any], run_dir: str) -> dict:
+    """The task's table (:meth:`~lime_sim.tasks.task.Task.aggregate`) of a run folder's finished episodes, written to
+    ``table.json``."""
+    import json
+
+    from lime_sim.tasks.runs import read_episodes
+
+    row = task.aggregate(read_episodes(os.path.join(run_dir, "episodes.jsonl")))
+    with open(os.path.join(run_dir, "table.json"), "w") as f:
+        json.dump(row, f, indent=2, sort_keys=True, default=str)
+    return row
+
+
 def register(app: typer.Typer) -> None:
     @app.command("run")
     def run_cmd(
         ctx: typer.Context,
+        task: str = typer.Argument(None, help="A registered task (evaluate, navigate, scan, a plug-in's): its episodes "
+                                              "from --config, a YAML file of that task's options (its defaults "
+                                              "without one); then --out, --workers and --quiet apply."),
         policy: str = typer.Option("random", help="Policy name (random, explorer, oracle, lime, orbit, nbv)."),
         scene: str = typer.Option("apartment", help="Scene preset or scene file."),
         scene_seed: int = typer.Option(0, help="Scene seed (procedural presets)."),
@@ -245,14 +300,24 @@ def register(app: typer.Typer) -> None:
         from lime_sim.tasks.runs import MAX_CONFIG_BYTES, RunConfig, RunConfigError, run
         from lime_sim.world.spec import read_yaml_file
 
-        if resume or config:
-            keep = {"workers", "quiet", "resume", "config"} | (set() if resume else {"out"})
+        if resume or config or task:
+            keep = {"workers", "quiet", "resume", "config", "task"} | (set() if resume else {"out"})
             # (by the source's name: typer vendors its own click, whose ParameterSource is private)
             given = [p.opts[0] for p in ctx.command.params if p.name and p.name not in keep
                      and getattr(ctx.get_parameter_source(p.name), "name", "") in ("COMMANDLINE", "ENVIRONMENT")]
             if given:
-                typer.echo(f"warning: {'--resume' if resume else '--config'} given: ignoring {', '.join(given)}", err=True)
-        if resume:
+                why = "--resume" if resume else (f"task {task!r}" if task else "--config")
+                typer.echo(f"warning: {why} given: ignoring {', '.join(given)}", err=True)
+        the_task = None
+        if task and resume:
+            raise typer.BadParameter("a task's run folder is finished with `lime-sim run --resume DIR` alone",
+                                     param_hint="TASK")
+        if task:
+            the_task, rc = task_run_config(task, config)
+            check_config(rc, source=config or f"task {task!r}")
+            check_episode_inputs(rc, source=config or f"task {task!r}")
+            run_dir = run_or_fail(run, rc, out=out, workers=workers, quiet=quiet)
+        elif resume:
             check_resume(resume, command="run")
             run_dir = run_or_fail(run, resume=resume, workers=workers, quiet=quiet)
         else:
@@ -295,6 +360,9 @@ def register(app: typer.Typer) -> None:
             run_dir = run_or_fail(run, rc, out=out, workers=workers, quiet=quiet)
         with open(f"{run_dir}/summary.json") as f:
             s = json.load(f)
-        typer.echo(f"run folder: {run_dir}  (report: {run_dir}/report.md)")
+        report = the_task.report(run_dir) if the_task is not None else f"{run_dir}/report.md"
+        typer.echo(f"run folder: {run_dir}  (report: {report})")
         typer.echo(json.dumps({k: s[k] for k in ("episodes", "errors", "SR", "CA_SR", "mean_steps", "plan_failures")}))
+        if the_task is not None:
+            typer.echo(f"{the_task.name}: " + json.dumps(write_task_table(the_task, run_dir), default=str))
         report_failures(run_dir)

@@ -32,7 +32,7 @@ def show(
     gui: bool = typer.Option(False, "--gui", help="Open a PyBullet window."),
 ) -> None:
     """Render the spawned robot's hand camera (rgb, depth, seg) and a top-down map into OUT."""
-    from lime_sim.world.preview import scene_preview
+    from lime_sim.viz.preview import scene_preview
     from lime_sim.world.spec import SceneError
 
     out = out or os.path.join("runs", f"scenes-{name.replace(os.sep, '_').removesuffix('.yaml')}-{seed}")

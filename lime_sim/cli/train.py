@@ -75,15 +75,23 @@ def train_cmd(
                                  "With the small from-scratch backbone add --pose-grad, else only the head trains."),
 ) -> None:
     """Train the small LIME model (gain CE + flow matching) and write a checkpoint with curves and metrics."""
-    from pathlib import Path
-
     if ctx.invoked_subcommand is not None:
         return
-    if data is None or out is None:
-        fail("give --data DIR (a mined dataset) and --out CKPT (the checkpoint folder), or a subcommand: "
-             "`lime-sim train recipe FILE` runs a whole recipe; `lime-sim train --help` lists the options")
+    cfg = _train_config(
+        data=data, out=out, val_data=val_data, steps=steps, epochs=epochs, max_minutes=max_minutes, batch_size=batch_size,
+        lr=lr, eval_every=eval_every, save_every_minutes=save_every_minutes, threads=threads, device=device, resume=resume,
+        seed=seed, width=width, depth=depth, no_eval=no_eval, noise_draws=noise_draws, pose_grad=pose_grad,
+        gain_noise=gain_noise, lambda_aux=lambda_aux, mirror=mirror, paraphrase=paraphrase,
+        pointer_min_frac=pointer_min_frac, global_pointer=global_pointer, pointer_frame=pointer_frame, backbone=backbone,
+        model_path=model_path, lora=lora, lora_alpha=lora_alpha, lora_dropout=lora_dropout, legacy=legacy,
+        init_from=init_from, no_gain=no_gain)
+    _run_train(cfg)
 
-    from lime_sim.train.loop import TrainConfig, train
+
+def _check_train_options(out: str, resume: bool, width: int | None, depth: int | None, init_from: str | None,
+                         backbone: str, model_path: str | None, lora: int | None, legacy: bool) -> None:
+    """The architecture and warm-start options agree with each other (exit 2 otherwise)."""
+    from pathlib import Path
 
     if width is not None and width % 32:
         fail(f"--width must be a multiple of 32 (its attention heads are 32 wide), got {width}")
@@ -110,14 +118,24 @@ def train_cmd(
         fail("--lora and --model-path belong to --backbone qwen3-vl")
     if qwen and (legacy or width is not None or depth is not None):
         fail("--legacy-backbone, --width and --depth belong to the small backbone")
-    lora_cfg = None if lora is None else {"rank": lora, "alpha": lora_alpha or 2 * lora, "dropout": lora_dropout}
-    bb = {k: v for k, v in (("width", width), ("depth", depth)) if v is not None}
+
+
+def _backbone_overrides(width: int | None, depth: int | None, qwen: bool, lora_cfg: dict | None,
+                        init_from: str | None, legacy: bool) -> dict:
+    """TrainConfig.backbone: the size overrides, the qwen3-vl LoRA settings or the pre-v3 backbone."""
+    bb: dict = {k: v for k, v in (("width", width), ("depth", depth)) if v is not None}
     if qwen and lora_cfg and not init_from:
         bb = {"lora_rank": lora_cfg["rank"], "lora_alpha": lora_cfg["alpha"], "lora_dropout": lora_cfg["dropout"]}
     if legacy:
         bb.update(image_width=160, image_height=96, stem="conv", stem_channels=[32, 64, 128], film=False, pointer=False)
     if width is not None:
         bb["heads"] = max(1, width // 32)
+    return bb
+
+
+def _check_datasets(data: str, val_data: str | None) -> None:
+    from pathlib import Path
+
     from lime_sim.train.data import data_folders
 
     for opt, folder in [*(("--data", f) for f in data_folders(data)),
@@ -125,10 +143,28 @@ def train_cmd(
         if folder is not None and not (Path(folder) / "dataset.json").is_file():
             fail(f"{opt} {folder}: not a lime_sim dataset (no dataset.json there); mine one with "
                        "`lime-sim mine --out DIR`")
+
+
+def _train_config(*, data, out, val_data, steps, epochs, max_minutes, batch_size, lr, eval_every, save_every_minutes,
+                  threads, device, resume, seed, width, depth, no_eval, noise_draws, pose_grad, gain_noise, lambda_aux,
+                  mirror, paraphrase, pointer_min_frac, global_pointer, pointer_frame, backbone, model_path, lora,
+                  lora_alpha, lora_dropout, legacy, init_from, no_gain):
+    """``lime-sim train``'s options checked (exit 2 on bad ones) and turned into a TrainConfig."""
+    if data is None or out is None:
+        fail("give --data DIR (a mined dataset) and --out CKPT (the checkpoint folder), or a subcommand: "
+             "`lime-sim train recipe FILE` runs a whole recipe; `lime-sim train --help` lists the options")
+
+    from lime_sim.train.loop import TrainConfig
+
+    _check_train_options(out, resume, width, depth, init_from, backbone, model_path, lora, legacy)
+    qwen = backbone == "qwen3-vl"
+    lora_cfg = None if lora is None else {"rank": lora, "alpha": lora_alpha or 2 * lora, "dropout": lora_dropout}
+    bb = _backbone_overrides(width, depth, qwen, lora_cfg, init_from, legacy)
+    _check_datasets(data, val_data)
     if steps is None and epochs is None and max_minutes is None:
         fail("give --steps, --epochs or --max-minutes (how long to train)")
     try:
-        cfg = TrainConfig(data=data, out=out, val_data=val_data, steps=steps, epochs=epochs, max_minutes=max_minutes,
+        return TrainConfig(data=data, out=out, val_data=val_data, steps=steps, epochs=epochs, max_minutes=max_minutes,
                       batch_size=batch_size, lr=lr, eval_every=eval_every, save_every_minutes=save_every_minutes,
                       threads=threads, device=device, seed=seed, backbone=bb, final_eval=not no_eval,
                       init_from=init_from, mirror=mirror, paraphrase=paraphrase,
@@ -142,6 +178,11 @@ def train_cmd(
                              **({"pointer_frame": bool(pointer_frame)} if pointer_frame is not None else {})})
     except ValueError as e:
         fail(str(e))
+
+
+def _run_train(cfg) -> None:
+    from lime_sim.train.loop import train
+
     try:
         s = train(cfg)
     except ValueError as e:

@@ -22,7 +22,7 @@ def register(app: typer.Typer) -> None:
 
         Exits 2 on a missing or non-run folder or an episode it does not have, 1 when rerun-sdk or (with --spawn) a viewer is not available.
         """
-        from lime_sim.viz.rerun_view import ViewError, ViewerUnavailable, write_recording
+        from lime_sim.tasks.replay import ViewError, ViewerUnavailable, write_recording
 
         try:
             s = write_recording(run_dir, episode, out, spawn)

@@ -7,7 +7,6 @@ Public surface::
 
 from lime_sim.data.balance import BalanceConfig, balance, examples_of
 from lime_sim.data.dataset import LimeDataset, decode_jpeg, encode_jpeg
-from lime_sim.data.intents import HELDOUT_TEMPLATES, TEMPLATES, Referent
 from lime_sim.data.mining import (
     MineConfig,
     finalize,
@@ -20,6 +19,7 @@ from lime_sim.data.mining import (
 from lime_sim.data.pose import DisplacementFilter, RelativeMotion, motion_type, pose_summary
 from lime_sim.data.schema import INTENT_KINDS, MOTION_TYPES, LabelError, PairLabel, validate_label
 from lime_sim.data.trajectories import Trajectory, TrajectoryConfig
+from lime_sim.language.intents import HELDOUT_TEMPLATES, TEMPLATES, Referent
 
 __all__ = [
     "HELDOUT_TEMPLATES",

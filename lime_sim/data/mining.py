@@ -220,7 +220,7 @@ def mine_scene(seed: int, backend, cfg: MineConfig, labeller=None) -> tuple[dict
 
 
 # --------------------------------------------------------------------------------------- workers
-def _init_worker(renderer: str, threads: int = 1, backend: str = "pybullet") -> None:
+def init_worker(renderer: str, threads: int = 1, backend: str = "pybullet") -> None:
     """The process's worker builds one rendering backend, reused across its shards (``renderer`` is PyBullet's
     auto/egl/tiny; SAPIEN takes it too and maps anything but a shader name to its minimal shader)."""
     import os
@@ -312,7 +312,7 @@ def mine(out: str | Path, cfg: MineConfig, progress: bool = True) -> dict:
     else:
         import multiprocessing as mp
 
-        pool = mp.get_context("spawn").Pool(cfg.workers, initializer=_init_worker, initargs=(cfg.renderer, 1, cfg.backend))
+        pool = mp.get_context("spawn").Pool(cfg.workers, initializer=init_worker, initargs=(cfg.renderer, 1, cfg.backend))
         it = pool.imap_unordered(_mine_shard, todo)
     try:
         for s in it:

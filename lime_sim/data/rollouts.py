@@ -190,7 +190,7 @@ def mine_rollouts(paths: list[str], out: str | Path, cfg: MineConfig | None = No
     end ``gap`` frames along the way (:func:`rollout_pairs`)."""
     from tqdm import tqdm
 
-    from lime_sim.data.mining import _init_worker
+    from lime_sim.data.mining import init_worker
 
     cfg = cfg or MineConfig(split="train")
     if cfg.split != "train":
@@ -234,7 +234,7 @@ def mine_rollouts(paths: list[str], out: str | Path, cfg: MineConfig | None = No
     else:
         import multiprocessing as mp
 
-        pool = mp.get_context("spawn").Pool(cfg.workers, initializer=_init_worker, initargs=(cfg.renderer, 1, cfg.backend))
+        pool = mp.get_context("spawn").Pool(cfg.workers, initializer=init_worker, initargs=(cfg.renderer, 1, cfg.backend))
         it = pool.imap_unordered(_mine_rollout_shard, todo)
     try:
         for s in it:

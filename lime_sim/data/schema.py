@@ -7,10 +7,11 @@ gate every label passes, so a malformed VLM reply is rejected with the reason.
 from __future__ import annotations
 
 import json
-import re
 from typing import Literal
 
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
+
+from lime_sim.language.vlm import unfence
 
 #: Closed set of motion types (from the relative pose, OpenCV start-camera frame).
 MOTION_TYPES: tuple[str, ...] = (
@@ -89,12 +90,6 @@ class PairLabel(_M):
         if self.info_gain_present and not self.caption_short:
             raise ValueError("a pair with info_gain_present needs a caption_short")
         return self
-
-
-def unfence(text: str) -> str:
-    """A model reply's JSON: the body of a ```json fenced block when there is one, else the text."""
-    m = re.search(r"```(?:json)?\s*(.*?)```", text, re.S)
-    return (m.group(1) if m else text).strip()
 
 
 def validate_label(data: object) -> PairLabel:

@@ -24,14 +24,17 @@ import os
 import time
 import xml.etree.ElementTree as ET
 from dataclasses import dataclass, field, replace
+from typing import Any, ClassVar
 
 import numpy as np
+from numpy.typing import NDArray
 
-from lime_sim.embodiment.base import ROBOTS, TOL_ROT, TOL_T, BodySpec, Solution, default_camera
+from lime_sim.embodiment.base import ROBOTS, TOL_ROT, TOL_T, BodySpec, Embodiment, Solution, default_camera
 from lime_sim.geometry.camera import Intrinsics
 from lime_sim.geometry.se3 import geodesic_angle, make_T, rot_x, rot_y, rot_z, se2_to_T, wrap_angle
 from lime_sim.observation import Observation
 from lime_sim.world.backend import Backend, Contact
+from lime_sim.world.occupancy import OccupancyGrid
 from lime_sim.world.scene import ROBOT_ID_BASE, Scene
 
 CAMERA_LINK = "head_camera_rgb_optical_frame"
@@ -63,7 +66,7 @@ def fetch_urdf_path() -> str:
 # kinematics straight from the URDF (no simulator): a serial chain root → camera
 # ------------------------------------------------------------------------------------------------
 
-def _origin(el) -> np.ndarray:
+def _origin(el: ET.Element) -> NDArray[np.float64]:
     o = el.find("origin")
     xyz = [float(v) for v in (o.get("xyz", "0 0 0") if o is not None else "0 0 0").split()]
     r, p, y = [float(v) for v in (o.get("rpy", "0 0 0") if o is not None else "0 0 0").split()]
@@ -74,8 +77,8 @@ def _origin(el) -> np.ndarray:
 class _Joint:
     name: str
     kind: str
-    T_parent_joint: np.ndarray
-    axis: np.ndarray
+    T_parent_joint: NDArray[np.float64]
+    axis: NDArray[np.float64]
     lower: float
     upper: float
 
@@ -104,7 +107,7 @@ def _chain(urdf_path: str, tip: str) -> tuple[_Joint, ...]:
     return tuple(reversed(out))
 
 
-def chain_fk(chain: tuple[_Joint, ...], q: dict[str, float]) -> np.ndarray:
+def chain_fk(chain: tuple[_Joint, ...], q: dict[str, float]) -> NDArray[np.float64]:
     """Pose of the chain's tip in its root frame for joint values ``q`` (missing joints: 0)."""
     from lime_sim.geometry.se3 import axis_angle_to_R
 
@@ -133,15 +136,15 @@ class FetchState:
     torso: float = 0.2
     pan: float = 0.0
     tilt: float = 0.0
-    arm: np.ndarray = field(default_factory=lambda: np.array(TUCK_ARM))
+    arm: NDArray[np.float64] = field(default_factory=lambda: np.array(TUCK_ARM))
 
-    def T_world_base(self) -> np.ndarray:
+    def T_world_base(self) -> NDArray[np.float64]:
         return se2_to_T(self.x, self.y, self.yaw)
 
     def copy(self) -> FetchState:
         return replace(self, arm=np.array(self.arm, dtype=np.float64))
 
-    def to_dict(self) -> dict:
+    def to_dict(self) -> dict[str, Any]:
         return {"x": self.x, "y": self.y, "yaw": self.yaw, "torso": self.torso, "pan": self.pan, "tilt": self.tilt,
                 "arm": [float(v) for v in self.arm]}
 
@@ -155,7 +158,7 @@ class FetchSolverConfig:
 
 
 @ROBOTS.register("fetch")
-class Fetch:
+class Fetch(Embodiment):
     """mani-skill's Fetch: differential-drive base, torso lift, pan/tilt head camera, tucked 7-DoF arm."""
 
     name = "fetch"
@@ -163,10 +166,12 @@ class Fetch:
     #: ahead of the base centre at pan 0 (mani-skill's URDF, tested); camera heights 1.05–1.42 m (the torso lift).
     #: The arm stays tucked (it does not carry the camera), so no "arm".
     BODY = BodySpec((0.62, 0.62), 0.16, 0.4, (1.05, 1.42), frozenset({"base", "contact"}))
+    #: the arm is tucked at all times: its stow pose is the tuck
+    STOW: ClassVar[NDArray[np.float64]] = np.array(TUCK_ARM)
 
     def __init__(self, backend: Backend, scene: Scene, x: float = 0.0, y: float = 0.0, yaw: float = 0.0,
                  robot_name: str = "fetch", index: int = 0, intrinsics: Intrinsics | None = None,
-                 solver: FetchSolverConfig | None = None, occupancy=None, **_: object) -> None:
+                 solver: FetchSolverConfig | None = None, occupancy: OccupancyGrid | None = None, **_: object) -> None:
         self.backend = backend
         self.scene = scene
         self.robot_name = robot_name
@@ -179,7 +184,7 @@ class Fetch:
         self.torso_range = lim["torso_lift_joint"]
         self.pan_range = lim["head_pan_joint"]
         self.tilt_range = lim["head_tilt_joint"]
-        self.handle = backend.add_robot(self.urdf_path, self.instance_id)
+        self.handle: int = backend.add_robot(self.urdf_path, self.instance_id)
         self._links = backend.robot_link_names(self.handle) if hasattr(backend, "robot_link_names") else []
         self._floor_ids = {i.id for i in scene.instances if i.category == "floor"}
         # the grid the solver checks stances on: the base planner's (a navigation episode's conservative grid)
@@ -205,11 +210,11 @@ class Fetch:
         self.backend.set_robot_state(self.handle, state.T_world_base(), self.joint_positions(state))
         self._state = state.copy()
 
-    def camera_pose(self, state: FetchState | None = None) -> np.ndarray:
+    def camera_pose(self, state: FetchState | None = None) -> NDArray[np.float64]:
         s = state or self._state
         return s.T_world_base() @ chain_fk(self.chain, self.joint_positions(s))
 
-    def observe(self, extras: dict | None = None) -> Observation:
+    def observe(self, extras: dict[str, Any] | None = None) -> Observation:
         T = self.camera_pose()
         f = self.backend.render(self.intrinsics, T)
         return Observation(f.rgb, f.depth, f.seg, self.intrinsics, T, dict(extras or {}))
@@ -241,7 +246,7 @@ class Fetch:
         return self._occ.footprint_free(x, y, yaw, L + mg, W + mg)
 
     # ------------------------------------------------------------------ whole-body solve
-    def _head_for(self, T: np.ndarray, pan: float) -> tuple[FetchState, bool]:
+    def _head_for(self, T: NDArray[np.float64], pan: float) -> tuple[FetchState, bool]:
         """Base, torso and tilt putting the camera at ``T`` with head pan ``pan`` (exact unless clipped)."""
         f = T[:3, 2]
         psi = float(np.arctan2(f[1], f[0]))
@@ -256,7 +261,7 @@ class Fetch:
         off = rot_z(yaw)[:2, :2] @ T0[:2, 3]
         return FetchState(float(T[0, 3] - off[0]), float(T[1, 3] - off[1]), yaw, torso, pan, tilt), exact
 
-    def solve(self, T_world_cam: np.ndarray, hint: FetchState | None = None) -> Solution:
+    def solve(self, T_world_cam: NDArray[np.float64], hint: FetchState | None = None) -> Solution:
         """Base pose, torso and head putting the head camera at ``T_world_cam`` (closed form per pan).
 
         Pans are tried in order of a preference cost (small pan, little base motion from ``hint``);
@@ -276,7 +281,7 @@ class Fetch:
             cost = 0.5 * abs(pan) + 0.15 * np.hypot(st.x - hint.x, st.y - hint.y)
             cands.append((cost, st, exact))
         cands.sort(key=lambda c: c[0])
-        best: tuple[float, FetchState, np.ndarray] | None = None
+        best: tuple[float, FetchState, NDArray[np.float64]] | None = None
         n = 0
         for _, st, exact in cands:
             n += 1

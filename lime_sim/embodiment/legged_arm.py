@@ -10,10 +10,12 @@ import os
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field, replace
+from typing import Any, ClassVar
 
 import numpy as np
+from numpy.typing import NDArray
 
-from lime_sim.embodiment.base import ROBOTS, TOL_ROT, TOL_T, BodySpec, Solution, default_camera
+from lime_sim.embodiment.base import ROBOTS, TOL_ROT, TOL_T, BodySpec, Embodiment, Solution, default_camera
 from lime_sim.embodiment.legged_arm_model import (
     ARM_JOINTS,
     LEGS,
@@ -52,6 +54,9 @@ def _ready_arm() -> np.ndarray:
 
 
 READY_ARM = _ready_arm()
+#: Arm folded over the body for walking (inside the footprint, top ≈ 0.4 m above the body centre):
+#: :meth:`LeggedArm.stow`, where the motion planner folds the arm before a walk.
+STOW_ARM = np.array([0.0, -3.0, 2.8, 0.0, 0.0, 0.0])
 
 
 @dataclass
@@ -64,18 +69,18 @@ class LeggedArmState:
     height: float = P.stand_height
     pitch: float = 0.0
     roll: float = 0.0
-    arm: np.ndarray = field(default_factory=lambda: READY_ARM.copy())
+    arm: NDArray[np.float64] = field(default_factory=lambda: READY_ARM.copy())
     phase: float = 0.0
     stride: float = 0.0
     walk_dir: float = 0.0
 
-    def T_world_body(self) -> np.ndarray:
+    def T_world_body(self) -> NDArray[np.float64]:
         return T_world_body(self.x, self.y, self.yaw, self.height, self.pitch, self.roll)
 
     def copy(self) -> LeggedArmState:
         return replace(self, arm=np.array(self.arm, dtype=np.float64))
 
-    def to_dict(self) -> dict:
+    def to_dict(self) -> dict[str, Any]:
         return {"x": self.x, "y": self.y, "yaw": self.yaw, "height": self.height, "pitch": self.pitch,
                 "roll": self.roll, "arm": [float(v) for v in self.arm]}
 
@@ -92,6 +97,12 @@ class SolverConfig:
     #: try the target from where the robot stands first: the arm alone, then the body's height / pitch with
     #: the base's SE(2) pose held; walk only when neither reaches it (the scanning task turns this on)
     short_moves: bool = False
+
+
+#: a candidate stance of the whole-body search: (preference cost, base x, base y, base yaw)
+_Candidate = tuple[float, float, float, float]
+#: the best inexact solution so far: (residual, state, camera pose)
+_Inexact = tuple[float, LeggedArmState, NDArray[np.float64]]
 
 
 class _StanceTest:
@@ -125,7 +136,7 @@ class _StanceTest:
 
 
 @ROBOTS.register("legged_arm")
-class LeggedArm:
+class LeggedArm(Embodiment):
     """A Spot-like quadruped (body 1.1 × 0.5 m) with a 6-DoF arm (reach 1 m) and an RGB-D hand camera."""
 
     name = "legged_arm"
@@ -133,6 +144,7 @@ class LeggedArm:
     #: 0.75 m ahead of the base on the arm at the ready pose; the navigation oracle stands with 0.5 m of clearance
     #: (room to turn the 1.2 m body)
     BODY = BodySpec((1.2, 0.62), 0.75, 0.5, (0.9, 1.6), frozenset({"base", "arm", "gait", "contact"}))
+    STOW: ClassVar[NDArray[np.float64]] = STOW_ARM
 
     def __init__(
         self, backend: Backend, scene: Scene, x: float = 0.0, y: float = 0.0, yaw: float = 0.0,
@@ -146,7 +158,7 @@ class LeggedArm:
         self.instance_id = ROBOT_ID_BASE + index
         self.intrinsics = intrinsics or default_camera()
         self.solver = solver or SolverConfig()
-        self.handle = backend.add_robot(URDF_PATH, self.instance_id)
+        self.handle: int = backend.add_robot(URDF_PATH, self.instance_id)
         self._floor_ids = {i.id for i in scene.instances if i.category == "floor"}
         # the grid the solver checks stances on: the base planner's (a navigation episode's conservative grid)
         self._occ = occupancy if occupancy is not None else scene.occupancy()
@@ -181,11 +193,11 @@ class LeggedArm:
         self.backend.set_robot_state(self.handle, state.T_world_body(), self.joint_positions(state))
         self._state = state.copy()
 
-    def camera_pose(self, state: LeggedArmState | None = None) -> np.ndarray:
+    def camera_pose(self, state: LeggedArmState | None = None) -> NDArray[np.float64]:
         s = state or self._state
         return s.T_world_body() @ body_T_cam(np.asarray(s.arm), self.params)
 
-    def observe(self, extras: dict | None = None) -> Observation:
+    def observe(self, extras: dict[str, Any] | None = None) -> Observation:
         T = self.camera_pose()
         f = self.backend.render(self.intrinsics, T)
         return Observation(f.rgb, f.depth, f.seg, self.intrinsics, T, dict(extras or {}))
@@ -250,7 +262,7 @@ class LeggedArm:
             hs = [st, 0.45, hi, lo]
         return hs
 
-    def solve(self, T_world_cam: np.ndarray, hint: LeggedArmState | None = None,
+    def solve(self, T_world_cam: NDArray[np.float64], hint: LeggedArmState | None = None,
               accept: Callable[[LeggedArmState], bool] | None = None, tries: int = 8) -> Solution:
         """Base stance, body pose and arm joints putting the hand camera at ``T_world_cam``.
 
@@ -283,7 +295,7 @@ class LeggedArm:
             sol.info["stances_refused"] = test.refused
         return sol
 
-    def _solve(self, T: np.ndarray, hint: LeggedArmState, accept: _StanceTest) -> Solution:
+    def _solve(self, T: NDArray[np.float64], hint: LeggedArmState, accept: _StanceTest) -> Solution:
         p, cfg = self.params, self.solver
         R_hand = T[:3, :3] @ np.array([[0.0, 0.0, 1.0], [-1.0, 0.0, 0.0], [0.0, -1.0, 0.0]]).T
         w = T[:3, 3] - p.hand * R_hand[:, 0]
@@ -297,7 +309,7 @@ class LeggedArm:
             sol = self._solve_in_place(T, hint, heights, accept)
             if sol is not None:
                 return sol
-        best_inexact: tuple[float, LeggedArmState, np.ndarray] | None = None
+        best_inexact: _Inexact | None = None
         n_tried = n_coll = 0
         # pass 1: comfortable stances; pass 2 (only if nothing exact): farther stances, inexact allowed
         around = tuple(np.deg2rad(a) for a in range(0, 360, 45))
@@ -309,7 +321,7 @@ class LeggedArm:
                 return sol
             if best_inexact is not None and not (accept.refused_exact and not accept.spent):
                 break
-        info = {"collision_checks": n_coll}
+        info: dict[str, Any] = {"collision_checks": n_coll}
         if best_inexact is not None:
             _, st, Tc = best_inexact
             rt = float(np.linalg.norm(Tc[:3, 3] - T[:3, 3]))
@@ -320,7 +332,7 @@ class LeggedArm:
         return Solution(st, Tc, float(np.linalg.norm(Tc[:3, 3] - T[:3, 3])), geodesic_angle(Tc[:3, :3], T[:3, :3]),
                         False, not self.in_collision(st), n_tried, 0.0, "no collision-free stance found; staying put", info)
 
-    def _solve_in_place(self, T: np.ndarray, hint: LeggedArmState, heights: list[float],
+    def _solve_in_place(self, T: NDArray[np.float64], hint: LeggedArmState, heights: list[float],
                         accept: _StanceTest | None = None) -> Solution | None:
         """An exact, collision-free solve with the base's x, y and yaw held at ``hint``'s: the arm alone at the
         current body height and pitch first (``info["move"] == "arm"``), then other heights and pitches
@@ -349,10 +361,11 @@ class LeggedArm:
             return Solution(st, Tc, rt, rr, True, True, k + 1, 0.0, "ok", {"collision_checks": n_coll, "move": move})
         return None
 
-    def _candidates(self, w, psi0, hint, reach, yaw_offs, dir_offs):
+    def _candidates(self, w: NDArray[np.float64], psi0: float, hint: LeggedArmState, reach: tuple[float, ...],
+                    yaw_offs: tuple[float, ...], dir_offs: tuple[float, ...]) -> list[_Candidate]:
         p = self.params
         mx, my = p.arm_mount[0], p.arm_mount[1]
-        cands = []
+        cands: list[_Candidate] = []
         for da in dir_offs:
             psia = psi0 + da
             for d in reach:
@@ -367,9 +380,11 @@ class LeggedArm:
         cands.sort(key=lambda c: c[0])
         return cands
 
-    def _search(self, cands, T, heights, hint, best_inexact, n_tried, n_coll, accept: _StanceTest):
+    def _search(self, cands: list[_Candidate], T: NDArray[np.float64], heights: list[float], hint: LeggedArmState,
+                best_inexact: _Inexact | None, n_tried: int, n_coll: int,
+                accept: _StanceTest) -> tuple[Solution | None, _Inexact | None, int, int]:
         p, cfg = self.params, self.solver
-        free_cache: dict = {}
+        free_cache: dict[tuple[float, float, float], bool] = {}
         for _, bx, by, yaw in cands:
             key = (round(bx, 3), round(by, 3), round(yaw, 3))
             if key not in free_cache:
@@ -432,14 +447,25 @@ class LeggedArm:
             if exact and not self.in_collision(c):
                 self.set_state(c)
                 return f"arm drawn back: camera {ahead:.2f} m ahead"
-        from lime_sim.planning.motion import STOW_ARM
-
         c = s.copy()
-        c.arm = STOW_ARM.copy()
+        c.arm = self.stow()
         if not self.in_collision(c):
             self.set_state(c)
             return "arm stowed"
         return None
+
+    def stow(self) -> NDArray[np.float64]:
+        """The arm folded over the body for walking (a copy of :attr:`STOW`, :data:`STOW_ARM` by default)."""
+        return self.STOW.copy()
+
+    def body_posture(self) -> tuple[float, float]:
+        """The body's height and pitch now (a scan's arm move holds them, a body move changes them)."""
+        return (self._state.height, self._state.pitch)
+
+    def prefer_short_moves(self) -> None:
+        """Turn on the solver's short moves (:attr:`SolverConfig.short_moves`): the arm alone, then the body's height
+        and pitch, from where the robot stands before a walk."""
+        self.solver = replace(self.solver, short_moves=True)
 
     def _touches_body(self, state: LeggedArmState) -> bool:
         """Contacts of the body or legs (not the arm) at ``state``, within the solver's margin."""

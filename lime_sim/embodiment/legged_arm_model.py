@@ -12,6 +12,7 @@ looks along the hand's x axis; its frame is OpenCV (x right, y down, z forward).
 
 from __future__ import annotations
 
+from collections.abc import Iterable
 from dataclasses import dataclass
 
 import numpy as np
@@ -220,7 +221,7 @@ def _rpy(R: np.ndarray) -> tuple[float, float, float]:
     return float(np.arctan2(R[2, 1], R[2, 2])), pitch, float(np.arctan2(R[1, 0], R[0, 0]))
 
 
-def _f(v) -> str:
+def _f(v: Iterable[float]) -> str:
     return " ".join(f"{x:.6g}" for x in v)
 
 
@@ -230,7 +231,8 @@ def write_urdf(path: str, p: LeggedArmParams = P) -> str:
     L: list[str] = ['<?xml version="1.0"?>', '<robot name="legged_arm">']
     L += [f'  <material name="{k}"><color rgba="{v}"/></material>' for k, v in mats.items()]
 
-    def link(name, geom=None, xyz=(0, 0, 0), rpy=(0, 0, 0), mat="black", mass=1.0):
+    def link(name: str, geom: str | None = None, xyz: Iterable[float] = (0, 0, 0), rpy: Iterable[float] = (0, 0, 0),
+             mat: str = "black", mass: float = 1.0) -> None:
         s = [f'  <link name="{name}">', f'    <inertial><mass value="{mass}"/><inertia ixx="0.01" ixy="0" ixz="0" iyy="0.01" iyz="0" izz="0.01"/></inertial>']
         if geom:
             for tag in ("visual", "collision"):
@@ -239,7 +241,8 @@ def write_urdf(path: str, p: LeggedArmParams = P) -> str:
         s.append("  </link>")
         L.extend(s)
 
-    def joint(name, parent, child, xyz=(0, 0, 0), rpy=(0, 0, 0), axis=None, lim=None, jtype="revolute"):
+    def joint(name: str, parent: str, child: str, xyz: Iterable[float] = (0, 0, 0), rpy: Iterable[float] = (0, 0, 0),
+              axis: Iterable[float] | None = None, lim: tuple[float, float] | None = None, jtype: str = "revolute") -> None:
         s = f'  <joint name="{name}" type="{jtype}"><parent link="{parent}"/><child link="{child}"/><origin xyz="{_f(xyz)}" rpy="{_f(rpy)}"/>'
         if axis is not None:
             s += f'<axis xyz="{_f(axis)}"/>'

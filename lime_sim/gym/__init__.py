@@ -22,16 +22,20 @@ except ImportError as e:  # pragma: no cover - depends on the extra
 from lime_sim.gym.envs import LimeSimEnv
 from lime_sim.tasks.task import gym_env_id, gym_tasks
 
-#: one environment per registered task with a Gym episode (``camera_motion`` → ``LimeSim/CameraMotion-v0``)
-_TASKS = {gym_env_id(t): t for t in gym_tasks()}
-ENV_IDS = tuple(_TASKS)
+#: one environment per task with a Gym episode registered at import (``camera_motion`` → ``LimeSim/CameraMotion-v0``)
+ENV_IDS = tuple(gym_env_id(t) for t in gym_tasks())
 
 
-def register_envs() -> None:
-    """Register the environments of every registered task with a Gym episode (idempotent)."""
-    for env_id, task in _TASKS.items():
+def register_envs() -> tuple[str, ...]:
+    """Register the environments of every registered task with a Gym episode, those registered since this package was
+    imported included (idempotent); returns their ids."""
+    ids = []
+    for task in gym_tasks():
+        env_id = gym_env_id(task)
         if env_id not in gymnasium.registry:
             gymnasium.register(id=env_id, entry_point="lime_sim.gym.envs:LimeSimEnv", kwargs={"task": task})
+        ids.append(env_id)
+    return tuple(ids)
 
 
 register_envs()

@@ -1,9 +1,10 @@
 """One Gymnasium environment class over :class:`~lime_sim.tasks.episode.RobotLoop`, configured per task.
 
 Task Description
-    ``camera_motion``: the studio, "take a closer look at the <object>" (target drawn per reset);
-    ``scan``: the scanning task on the studio's teddy bear; ``navigate``: held-out apartments, an
-    object 3–10 m away. Every ``step`` is one step of the loop: the action becomes the only proposal
+    Any registered task with episodes (:func:`~lime_sim.tasks.task.gym_tasks`), built with ``task_options``:
+    its :meth:`~lime_sim.tasks.task.Task.gym_episode` per reset (e.g. ``camera_motion``: the studio, "take a
+    closer look at the <object>"; ``scan``: the studio's teddy bear; ``navigate``: held-out apartments, an
+    object 3–10 m away). Every ``step`` is one step of the loop: the action becomes the only proposal
     the strategy sees, then whole-body solve → OMPL → execute → render → judge, exactly as in
     ``run_episode``.
 Observation
@@ -60,14 +61,17 @@ class LimeSimEnv(gym.Env):
     def __init__(self, task: str = "camera_motion", action_type: str = "pose", width: int = 160, height: int = 90,
                  f: float | None = None, n_samples: int = 5, policy: str = "random", policy_params: dict | None = None,
                  max_steps: int | None = None, renderer: str = "tiny", plan_time_s: float = 0.5,
-                 render_mode: str | None = None, scan_gt_points: int = 4000) -> None:
+                 render_mode: str | None = None, scan_gt_points: int = 4000, task_options: dict | None = None) -> None:
         from lime_sim.registry import RegistryError
-        from lime_sim.tasks.task import gym_tasks, task_of
+        from lime_sim.tasks.task import TASKS, gym_tasks, task_of
 
         if task not in gym_tasks():  # the registered tasks with a Gym episode
             raise ValueError(f"unknown task {task!r} ({', '.join(gym_tasks())})")
+        options = dict(task_options or {})
+        if "gt_points" in getattr(TASKS.get(task), "__dataclass_fields__", {}):  # a coverage task's ground-truth sample
+            options.setdefault("gt_points", scan_gt_points)
         try:
-            self._task = task_of(task, **({"gt_points": scan_gt_points} if task == "scan" else {}))
+            self._task = task_of(task, **options)
         except RegistryError as e:
             raise ValueError(str(e)) from None
         if action_type not in ("pose", "index"):
@@ -188,8 +192,8 @@ class LimeSimEnv(gym.Env):
         return {"step": self._k, "target": self._cfg.target, "T_world_cam": self._loop.obs.T_world_cam.copy()}
 
     def _close_episode(self) -> None:
-        from lime_sim.tasks.episode import _teardown
+        from lime_sim.tasks.episode import teardown
 
         if self._ctx is not None:
-            _teardown(self._ctx)
+            teardown(self._ctx)
         self._ctx = self._loop = None

@@ -5,13 +5,12 @@ returned as executable. OMPL is imported lazily on the first plan.
 """
 
 from lime_sim.planning import fetch_motion  # noqa: F401  (registers MOTION_PLANNERS["fetch"])
-from lime_sim.planning.motion import MOTION_PLANNERS, STOW_ARM, MotionPlan, motion_planner, plan_motion
+from lime_sim.planning.motion import MOTION_PLANNERS, MotionPlan, motion_planner, plan_motion
 from lime_sim.planning.planners import ArmPlanner, BasePlanner, CameraPlanner
 from lime_sim.planning.result import PlanningConfig, PlanResult
 
 __all__ = [
     "MOTION_PLANNERS",
-    "STOW_ARM",
     "ArmPlanner",
     "BasePlanner",
     "CameraPlanner",

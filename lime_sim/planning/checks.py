@@ -12,14 +12,21 @@ exact distance from each straight path segment to the scene point cloud.
 from __future__ import annotations
 
 import itertools
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from lime_sim.geometry.se3 import wrap_angle
 
+if TYPE_CHECKING:
+    from lime_sim.embodiment.legged_arm import LeggedArm, LeggedArmState
+    from lime_sim.world.footprints import FloorShapes
+    from lime_sim.world.occupancy import OccupancyGrid
+    from lime_sim.world.scene import Scene
+
 
 # ------------------------------------------------------------------------------ base, on the grid
-def footprint_cells(occ, x: float, y: float, yaw: float, length: float, width: float) -> np.ndarray:
+def footprint_cells(occ: OccupancyGrid, x: float, y: float, yaw: float, length: float, width: float) -> np.ndarray:
     """(K, 2) grid cells (ix, iy) whose square intersects the rotated rectangle (exact, SAT)."""
     c, s = np.cos(yaw), np.sin(yaw)
     u, v = np.array([c, s]), np.array([-s, c])
@@ -43,7 +50,7 @@ def footprint_cells(occ, x: float, y: float, yaw: float, length: float, width: f
     return np.stack([ix[hit], iy[hit]], axis=1)
 
 
-def footprint_collides(occ, x: float, y: float, yaw: float, length: float, width: float) -> bool:
+def footprint_collides(occ: OccupancyGrid, x: float, y: float, yaw: float, length: float, width: float) -> bool:
     """True when any cell under the footprint is occupied or off the grid."""
     cells = footprint_cells(occ, x, y, yaw, length, width)
     ny, nx = occ.occ.shape
@@ -66,7 +73,7 @@ def densify_se2(path: np.ndarray, step_m: float, step_yaw: float) -> np.ndarray:
     return np.array(out)
 
 
-def check_base_path(occ, path: np.ndarray, length: float, width: float, step_m: float = 0.02,
+def check_base_path(occ: OccupancyGrid, path: np.ndarray, length: float, width: float, step_m: float = 0.02,
                     step_yaw: float = 0.05) -> tuple[bool, int]:
     """Dense exact footprint check of an SE(2) path; returns (free, index of the first bad pose or -1)."""
     for i, (x, y, yaw) in enumerate(densify_se2(path, step_m, step_yaw)):
@@ -76,7 +83,7 @@ def check_base_path(occ, path: np.ndarray, length: float, width: float, step_m: 
 
 
 # ------------------------------------------------------------------------------ base, on the scene's shapes
-def check_base_path_exact(shapes, path: np.ndarray, length: float, width: float, step_m: float = 0.02,
+def check_base_path_exact(shapes: FloorShapes, path: np.ndarray, length: float, width: float, step_m: float = 0.02,
                           step_yaw: float = 0.05) -> tuple[bool, int, str]:
     """Dense footprint check of an SE(2) path against the scene's exact floor shapes (no grid).
 
@@ -103,13 +110,13 @@ def densify_joints(path: np.ndarray, step: float) -> np.ndarray:
     return np.array(out)
 
 
-def robot_state_collides(robot, state) -> bool:
+def robot_state_collides(robot: LeggedArm, state: LeggedArmState) -> bool:
     """Contacts of a state straight from the backend (no margin): scene, other robots and self
     (the embodiment's own exact check, :meth:`~lime_sim.embodiment.legged_arm.LeggedArm.collides_exactly`)."""
     return bool(robot.collides_exactly(state))
 
 
-def check_arm_path(robot, body_state, path: np.ndarray, step: float = 0.05) -> tuple[bool, int]:
+def check_arm_path(robot: LeggedArm, body_state: LeggedArmState, path: np.ndarray, step: float = 0.05) -> tuple[bool, int]:
     """Dense contact check of an arm path at a fixed body; (free, first bad index or -1)."""
     st = body_state.copy()
     for i, q in enumerate(densify_joints(path, step)):
@@ -120,7 +127,7 @@ def check_arm_path(robot, body_state, path: np.ndarray, step: float = 0.05) -> t
 
 
 # ------------------------------------------------------------------------------ free camera
-def segment_clearance(scene, a: np.ndarray, b: np.ndarray) -> float:
+def segment_clearance(scene: Scene, a: np.ndarray, b: np.ndarray) -> float:
     """Exact distance from the segment [a, b] to the scene point cloud."""
     a, b = np.asarray(a, float), np.asarray(b, float)
     mid, half = (a + b) / 2, np.linalg.norm(b - a) / 2
@@ -135,7 +142,7 @@ def segment_clearance(scene, a: np.ndarray, b: np.ndarray) -> float:
     return float(np.linalg.norm(pts - (a + t[:, None] * ab), axis=1).min())
 
 
-def check_camera_path(scene, positions: np.ndarray, clearance: float) -> tuple[bool, int]:
+def check_camera_path(scene: Scene, positions: np.ndarray, clearance: float) -> tuple[bool, int]:
     """Every straight segment of a camera path keeps ``clearance`` from the point cloud and stays in a room."""
     P = np.asarray(positions, dtype=np.float64).reshape(-1, 3)
     for i in range(len(P)):

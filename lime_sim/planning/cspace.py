@@ -18,9 +18,14 @@ feasibility filter makes before it sends the planner to a goal stance (a search 
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
+from typing import TYPE_CHECKING
 
 import numpy as np
 from scipy.signal import fftconvolve
+
+if TYPE_CHECKING:
+    from lime_sim.world.occupancy import OccupancyGrid
 
 _CACHE: dict[tuple, tuple[object, CSpaceLUT]] = {}
 
@@ -36,7 +41,7 @@ def _rect_distance(px: np.ndarray, py: np.ndarray, yaw: float, hl: float, hw: fl
 
 
 class CSpaceLUT:
-    def __init__(self, occ, length: float, width: float, n_yaw: int = 64) -> None:
+    def __init__(self, occ: OccupancyGrid, length: float, width: float, n_yaw: int = 64) -> None:
         self.occ = occ
         self.L, self.W, self.n_yaw = length, width, n_yaw
         res = occ.resolution
@@ -101,7 +106,7 @@ class CSpaceLUT:
             self._labels = lab
         return self._labels
 
-    def connected(self, a: tuple[float, float, float], b: tuple[float, float, float]) -> bool:
+    def connected(self, a: Sequence[float], b: Sequence[float]) -> bool:
         """False only when no collision-free motion of the footprint joins poses a and b (:meth:`components`);
         True when one may exist, or when either pose lies off the grid or in a box the table calls blocked
         (no proof then: the planner searches)."""
@@ -162,7 +167,7 @@ class CSpaceLUT:
         win = lab[np.ix_(ks, range(max(0, iy - 1), min(self._ny, iy + 2)), range(max(0, ix - 1), min(self._nx, ix + 2)))]
         return {int(v) for v in np.unique(win) if v > 0}
 
-    def walk_connected(self, a: tuple[float, float, float], b: tuple[float, float, float]) -> bool | None:
+    def walk_connected(self, a: Sequence[float], b: Sequence[float]) -> bool | None:
         """Whether the walking lattice joins poses a and b (:meth:`lattice`): True or False, or None when either pose
         has no free lattice state next to it (standing closer to furniture than the lattice resolves: no verdict).
 
@@ -192,7 +197,7 @@ class CSpaceLUT:
         return self.occ.footprint_free(x, y, yaw, self.L, self.W)
 
 
-def cspace_lut(occ, length: float, width: float, n_yaw: int = 64) -> CSpaceLUT:
+def cspace_lut(occ: OccupancyGrid, length: float, width: float, n_yaw: int = 64) -> CSpaceLUT:
     """The table for this grid and footprint, built once per process."""
     key = (id(occ), round(length, 4), round(width, 4), n_yaw)
     hit = _CACHE.get(key)

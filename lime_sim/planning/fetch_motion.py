@@ -8,6 +8,8 @@ whole body is re-checked for contacts in the backend every ``recheck_body_every_
 
 from __future__ import annotations
 
+from typing import TYPE_CHECKING
+
 import numpy as np
 
 from lime_sim.planning import checks
@@ -16,26 +18,30 @@ from lime_sim.planning.motion import MOTION_PLANNERS, MotionPlan, base_moves
 from lime_sim.planning.planners import BasePlanner
 from lime_sim.planning.result import PlanningConfig
 
+if TYPE_CHECKING:
+    from lime_sim.embodiment.fetch import Fetch, FetchState
+    from lime_sim.planning.obstacles import RobotObstacles
+
 
 @MOTION_PLANNERS.register("fetch")
 class FetchMotion:
-    def __init__(self, robot, config: PlanningConfig, obstacles=None) -> None:
+    def __init__(self, robot: Fetch, config: PlanningConfig, obstacles: RobotObstacles | None = None) -> None:
         self.robot = robot
         self.cfg = config
         self.base = BasePlanner(planning_occupancy(robot.scene, config), robot.footprint, config, obstacles,
                                 shapes=planning_shapes(robot.scene, config))
 
-    def goal_clear_of_others(self, start, goal) -> bool:
+    def goal_clear_of_others(self, start: FetchState, goal: FetchState) -> bool:
         """A goal the base drives to must leave its footprint clear of the other robots (a head or torso move
         keeps the stance it already has)."""
         return not base_moves(start, goal) or self.base.clear_of_others(goal.x, goal.y, goal.yaw)
 
-    def goal_walkable(self, start, goal) -> bool:
+    def goal_walkable(self, start: FetchState, goal: FetchState) -> bool:
         """A goal the base drives to must lie where a drive from the start can reach on the lattice
         (:meth:`~lime_sim.planning.planners.BasePlanner.walkable`; no verdict counts as reachable)."""
         return not base_moves(start, goal) or self.base.walkable((start.x, start.y, start.yaw), (goal.x, goal.y, goal.yaw)) is not False
 
-    def _blend(self, start, goal, s: float, x: float, y: float, yaw: float):
+    def _blend(self, start: FetchState, goal: FetchState, s: float, x: float, y: float, yaw: float) -> FetchState:
         st = start.copy()
         st.x, st.y, st.yaw = float(x), float(y), float(yaw)
         st.torso = start.torso + s * (goal.torso - start.torso)
@@ -43,7 +49,7 @@ class FetchMotion:
         st.tilt = start.tilt + s * (goal.tilt - start.tilt)
         return st
 
-    def plan(self, start, goal, seed: int = 0) -> MotionPlan:
+    def plan(self, start: FetchState, goal: FetchState, seed: int = 0) -> MotionPlan:
         cfg = self.cfg
         mp = MotionPlan("ok", [])
         if not base_moves(start, goal):

@@ -21,10 +21,14 @@ re-check rasterises them into a copy of the occupancy grid and runs the exact ce
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from lime_sim.planning import checks
+
+if TYPE_CHECKING:
+    from lime_sim.world.occupancy import OccupancyGrid
 
 
 def oriented_rect(x: float, y: float, yaw: float, x_lo: float, x_hi: float, y_lo: float, y_hi: float) -> np.ndarray:
@@ -76,7 +80,7 @@ class RobotObstacles:
 
     rects: np.ndarray = field(default_factory=lambda: np.zeros((0, 5)))
     margin: float = 0.05  # added to every rectangle: a gap kept between robots
-    _grid: tuple | None = field(default=None, repr=False)
+    _grid: tuple[OccupancyGrid, OccupancyGrid] | None = field(default=None, repr=False)  # (grid, rasterised copy)
 
     def __post_init__(self) -> None:
         self.rects = np.asarray(self.rects, dtype=np.float64).reshape(-1, 5).copy()
@@ -100,7 +104,7 @@ class RobotObstacles:
         c, s = np.cos(R[:, 2]), np.sin(R[:, 2])
         return not bool(((np.abs(c * dx + s * dy) <= R[:, 3]) & (np.abs(-s * dx + c * dy) <= R[:, 4])).any())
 
-    def rasterize(self, occ):
+    def rasterize(self, occ: OccupancyGrid) -> OccupancyGrid:
         """A copy of ``occ`` with every cell a rectangle touches marked occupied (exact cell intersection)."""
         from lime_sim.world.occupancy import OccupancyGrid
 

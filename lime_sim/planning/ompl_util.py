@@ -10,12 +10,14 @@ reproducible. OMPL logs an error when re-seeded after first use; logging is sile
 from __future__ import annotations
 
 import functools
+from types import ModuleType
+from typing import Any
 
 from lime_sim.registry import did_you_mean
 
 
 @functools.lru_cache(maxsize=1)
-def ompl_modules():
+def ompl_modules() -> tuple[ModuleType, ModuleType, ModuleType]:
     """Import OMPL lazily (``ob``, ``og``, ``ou``) with its console output silenced."""
     from ompl import base as ob
     from ompl import geometric as og
@@ -37,7 +39,8 @@ PLANNERS = ("RRTConnect", "RRTstar", "InformedRRTstar", "BITstar", "AORRTC", "PR
 OPTIMAL = {"RRTstar", "InformedRRTstar", "BITstar", "AORRTC", "PRMstar"}
 
 
-def make_planner(name: str, si):
+def make_planner(name: str, si: Any) -> Any:
+    """The OMPL planner ``name`` (one of :data:`PLANNERS`) for the space information ``si`` (OMPL objects, untyped)."""
     _, og, _ = ompl_modules()
     if name not in PLANNERS:
 
@@ -46,7 +49,7 @@ def make_planner(name: str, si):
     return getattr(og, name)(si)
 
 
-def status_name(status) -> str:
+def status_name(status: object) -> str:
     """``'exact'``, ``'approximate'``, ``'timeout'`` … from an OMPL ``PlannerStatus``."""
     s = str(status).lower()
     for key in ("exact", "approximate", "timeout", "invalid start", "invalid goal", "unrecognized goal", "crash", "abort"):

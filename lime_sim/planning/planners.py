@@ -11,17 +11,28 @@ from __future__ import annotations
 
 import itertools
 import time
+from collections.abc import Callable, Iterable, Sequence
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
+import numpy.typing as npt
 
 from lime_sim.geometry.se3 import make_T
 from lime_sim.planning import checks
 from lime_sim.planning.ompl_util import OPTIMAL, make_planner, ompl_modules, seed_ompl, status_name
 from lime_sim.planning.result import PlanningConfig, PlanResult
 
+if TYPE_CHECKING:
+    from lime_sim.embodiment.legged_arm import LeggedArm, LeggedArmState
+    from lime_sim.planning.cspace import CSpaceLUT
+    from lime_sim.planning.obstacles import RobotObstacles
+    from lime_sim.world.footprints import FloorShapes
+    from lime_sim.world.occupancy import OccupancyGrid
+    from lime_sim.world.scene import Scene
 
-def _solve(ss, planner_name: str, time_s: float, simplify: bool, planner_range: float = 0.0,
-           iterations: int = 0, info: dict | None = None, simplify_max: bool = False) -> tuple[str, float]:
+
+def _solve(ss: Any, planner_name: str, time_s: float, simplify: bool, planner_range: float = 0.0,
+           iterations: int = 0, info: dict[str, Any] | None = None, simplify_max: bool = False) -> tuple[str, float]:
     """Solve with a time limit, or (``iterations`` > 0) for a fixed number of planner iterations.
 
     An iteration is one evaluation of the termination condition, which OMPL's planners make once per
@@ -75,8 +86,8 @@ class BasePlanner:
     scene's exact floor shapes, which share nothing with the grid.
     """
 
-    def __init__(self, occ, footprint: tuple[float, float], config: PlanningConfig | None = None, obstacles=None,
-                 shapes=None) -> None:
+    def __init__(self, occ: OccupancyGrid, footprint: tuple[float, float], config: PlanningConfig | None = None,
+                 obstacles: RobotObstacles | None = None, shapes: FloorShapes | None = None) -> None:
         self.occ = occ
         self.L, self.W = footprint
         self.cfg = config or PlanningConfig()
@@ -88,7 +99,7 @@ class BasePlanner:
         self.obstacles = obstacles if obstacles is not None and len(obstacles) else None
         self._freed_start = False  # a planner on a grid whose start cells were freed (never frees twice)
 
-    def lut(self, margin: float | None = None):
+    def lut(self, margin: float | None = None) -> CSpaceLUT:
         from lime_sim.planning.cspace import cspace_lut
 
         m = self.cfg.base_margin_m if margin is None else margin
@@ -107,7 +118,7 @@ class BasePlanner:
         path, arm's reach): the goal test :meth:`plan` makes besides the grid's (True when alone)."""
         return self._robots_free(x, y, yaw, self.cfg.base_margin_m)
 
-    def walkable(self, start, goal) -> bool | None:
+    def walkable(self, start: Sequence[float], goal: Sequence[float]) -> bool | None:
         """Whether a walk from ``start`` can reach ``goal`` on the walking lattice of the footprint the planner would
         plan with (inflated by the margin when the start allows it, as :meth:`plan` does;
         :meth:`~lime_sim.planning.cspace.CSpaceLUT.walk_connected`): False when the lattice joins them nowhere, None
@@ -118,7 +129,7 @@ class BasePlanner:
             return self.lut(0.0).walk_connected(tuple(start), tuple(goal))
         return ok
 
-    def _margin_for(self, start, goal, margin: float) -> float:
+    def _margin_for(self, start: Sequence[float], goal: Sequence[float], margin: float) -> float:
         """``margin``, or 0 when ``base_margin_fallback`` is on and only the true footprint's lattice joins start and
         goal (a crowded bedroom: with 6 cm all round the legged robot's body was shut in between the bed, a lamp and
         a chair, 2 742 lattice states, against 8 608 without)."""
@@ -128,7 +139,7 @@ class BasePlanner:
             return 0.0
         return margin
 
-    def _start_freed(self, occ, start, info: dict):
+    def _start_freed(self, occ: OccupancyGrid, start: Iterable[float], info: dict[str, Any]) -> OccupancyGrid:
         """The grid the re-check walks on, with the cells under the start footprint freed when the robot stands on
         occupied cells there that the scene's exact shapes say are free.
 
@@ -153,7 +164,8 @@ class BasePlanner:
         grid[cells[ok, 1], cells[ok, 0]] = False
         return OccupancyGrid(occ.x0, occ.y0, occ.resolution, grid, occ.band)
 
-    def _search(self, start, goal, seed: int, margin: float) -> tuple[str, np.ndarray | None, dict]:
+    def _search(self, start: tuple[float, float, float], goal: tuple[float, float, float], seed: int,
+                margin: float) -> tuple[str, np.ndarray | None, dict[str, Any]]:
         """One seeded OMPL search with a fresh ``SimpleSetup``: (status, (N, 3) path or None, info)."""
         ob, og, _ = ompl_modules()
         cfg = self.cfg
@@ -169,7 +181,7 @@ class BasePlanner:
         ss = og.SimpleSetup(space)
         lut = self.lut(margin)
 
-        def valid_state(s) -> bool:
+        def valid_state(s: Any) -> bool:  # an OMPL SE2 state
             self.n_checks += 1
             x, y, yaw = s.getX(), s.getY(), s.getYaw()
             return lut.valid(x, y, yaw) and self._robots_free(x, y, yaw, margin)
@@ -236,7 +248,7 @@ class BasePlanner:
             info.update(restarts=cfg.base_restarts, chosen_restart=chosen)
         ms = (time.perf_counter() - t0) * 1e3
         res = PlanResult("exact", path, ms, cfg.base_planner, length=_xy_length(path), info={"margin": margin, **info})
-        def recheck():
+        def recheck() -> tuple[bool, int]:
             # other robots re-checked on the grid with their rectangles rasterised (not the planner's SAT test)
             occ = self.obstacles.rasterize(self.occ) if self.obstacles is not None else self.occ
             occ = self._start_freed(occ, path[0], res.info)
@@ -259,12 +271,12 @@ class BasePlanner:
 class ArmPlanner:
     """Joint-space RRTConnect for the legged robot's arm at a fixed body pose, PyBullet collision checks."""
 
-    def __init__(self, robot, config: PlanningConfig | None = None) -> None:
+    def __init__(self, robot: LeggedArm, config: PlanningConfig | None = None) -> None:
         self.robot = robot
         self.cfg = config or PlanningConfig()
         self.limits = np.array(robot.params.arm_limits, dtype=np.float64)
 
-    def plan(self, body_state, q_start: np.ndarray, q_goal: np.ndarray, seed: int = 0) -> PlanResult:
+    def plan(self, body_state: LeggedArmState, q_start: np.ndarray, q_goal: np.ndarray, seed: int = 0) -> PlanResult:
         ob, og, _ = ompl_modules()
         cfg = self.cfg
         t0 = time.perf_counter()
@@ -273,7 +285,7 @@ class ArmPlanner:
         q_start = np.clip(np.asarray(q_start, float), lo, hi)
         q_goal = np.clip(np.asarray(q_goal, float), lo, hi)
 
-        def valid_q(q) -> bool:
+        def valid_q(q: npt.ArrayLike) -> bool:
             st.arm = np.asarray(q, dtype=np.float64)
             return not self.robot.in_collision(st)
 
@@ -322,7 +334,7 @@ class ArmPlanner:
 class CameraPlanner:
     """SE(3) planning of a free camera keeping ``camera_clearance_m`` from the scene point cloud."""
 
-    def __init__(self, scene, config: PlanningConfig | None = None, obstacles=None) -> None:
+    def __init__(self, scene: Scene, config: PlanningConfig | None = None, obstacles: RobotObstacles | None = None) -> None:
         self.scene = scene
         self.cfg = config or PlanningConfig()
         # multi-robot: the robots' floor rectangles (RobotObstacles); the camera keeps out of them below their tops
@@ -382,7 +394,7 @@ class CameraPlanner:
         ms = (time.perf_counter() - t0) * 1e3
         res = PlanResult("exact", path, ms, cfg.camera_planner,
                          length=float(np.linalg.norm(np.diff(path[:, :3, 3], axis=0), axis=1).sum()), info=info)
-        def recheck():
+        def recheck() -> tuple[bool, int]:
             ok, bad = checks.check_camera_path(self.scene, _subdivide(path[:, :3, 3], 0.25), cfg.camera_clearance_m)
             if ok and self.obstacles is not None:  # other robots: every 2 cm along the path
                 dense = _subdivide(path[:, :3, 3], 0.02)
@@ -393,13 +405,13 @@ class CameraPlanner:
         return _apply_recheck(res, cfg.recheck, recheck)
 
 
-def _line_free(valid, a: np.ndarray, b: np.ndarray, step: float) -> bool:
+def _line_free(valid: Callable[[np.ndarray], bool], a: np.ndarray, b: np.ndarray, step: float) -> bool:
     """Whether every configuration on the straight line a → b, at most ``step`` apart (L2), is ``valid``."""
     n = max(1, int(np.ceil(float(np.linalg.norm(b - a)) / step)))
     return all(valid(a + s * (b - a)) for s in np.linspace(0.0, 1.0, n + 1)[1:-1])
 
 
-def _apply_recheck(res: PlanResult, enabled: bool, check) -> PlanResult:
+def _apply_recheck(res: PlanResult, enabled: bool, check: Callable[[], tuple[bool, int]]) -> PlanResult:
     """Run the independent dense re-check ``check() -> (ok, bad_index)`` on a found path and record it."""
     if not enabled:
         res.checked = True

@@ -180,4 +180,4 @@ def policy_names(include_remote: bool = False) -> list[str]:
 def _load_builtin() -> None:
     # registration happens on import of these light modules (no torch, websockets or msgpack at import time)
     from lime_sim.policy import baselines, lime  # noqa: F401
-    from lime_sim.serve import client  # noqa: F401  (the ``remote`` policy)
+    POLICIES.register_lazy("remote", "lime_sim.serve.client")  # serve sits above policy: imported on first lookup

@@ -10,12 +10,15 @@ from __future__ import annotations
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, ClassVar
+from typing import TYPE_CHECKING, Any, ClassVar
 
 import numpy as np
 
 from lime_sim.observation import Observation
 from lime_sim.policy.base import POLICIES, PolicyConfig, Proposal, check_request
+
+if TYPE_CHECKING:
+    import torch
 
 DEFAULT_CHECKPOINT = Path(__file__).resolve().parent.parent / "checkpoints" / "lime-small"
 
@@ -74,7 +77,7 @@ _RANDOM_INIT_TEXTS = [
 ]
 
 
-def _torch_device(name: str):
+def _torch_device(name: str) -> torch.device:
     """The torch device of ``LimePolicyConfig.device`` ("auto": CUDA when present, else the CPU)."""
     import torch
 

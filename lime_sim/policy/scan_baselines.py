@@ -23,7 +23,7 @@ from __future__ import annotations
 
 import time
 from dataclasses import dataclass
-from typing import ClassVar
+from typing import ClassVar, Protocol
 
 import numpy as np
 
@@ -129,7 +129,7 @@ class NBVPolicy:
         return _best_views(observation, vol, c, r, cfg.azimuths, cfg.elevations_deg, n_samples, rng, t0)
 
 
-def _best_views(observation: Observation, vol, c: np.ndarray, r: float, azimuths: int, elevations_deg: tuple[float, ...],
+def _best_views(observation: Observation, vol: _ViewGains, c: np.ndarray, r: float, azimuths: int, elevations_deg: tuple[float, ...],
                 n_samples: int, rng: np.random.Generator, t0: float) -> Proposal:
     """Candidates on a view sphere (radius ``r`` around ``c``), best volumetric gain first (nearest breaks ties)."""
     T = np.asarray(observation.T_world_cam)
@@ -148,6 +148,12 @@ def _best_views(observation: Observation, vol, c: np.ndarray, r: float, azimuths
         goals.append(goals[-1])
     return Proposal(np.stack([inv(T) @ G for G in goals]), ms_total=(time.perf_counter() - t0) * 1e3,
                     info={"gains": [int(g) for g, _, _ in cands[:n_samples]]})
+
+
+class _ViewGains(Protocol):
+    """What :func:`_best_views` asks of a volume: the unknown voxels a camera at a pose would see."""
+
+    def view_gain(self, T_world_cam: np.ndarray, K: np.ndarray, width: int, height: int, /) -> int: ...
 
 
 class _NoVolume:

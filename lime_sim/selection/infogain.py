@@ -26,11 +26,14 @@ and for the privileged anchors).
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import ClassVar
+from typing import TYPE_CHECKING, ClassVar
 
 import numpy as np
 
 from lime_sim.selection.strategies import STRATEGIES, Choice, SelectionContext, novelty_scores
+
+if TYPE_CHECKING:
+    from lime_sim.recon.volume import VisibilityVolume
 
 GAINS = ("frontier", "unknown")
 
@@ -61,8 +64,10 @@ class InfoGain:
         if not (np.isfinite(self.path_weight) and self.path_weight >= 0):
             raise ValueError(f"infogain: path_weight must be ≥ 0, got {self.path_weight}")
 
-    def gains(self, T_world_samples: np.ndarray, vol) -> np.ndarray:
+    def gains(self, T_world_samples: np.ndarray, vol: VisibilityVolume) -> np.ndarray:
         """Predicted new-surface score of each sample (voxels)."""
+        if vol.camera is None:
+            raise ValueError("infogain: the volume has fused no frame yet (no camera to cast the rays of)")
         K, (W, H) = vol.camera
         fn = vol.frontier_gain if self.gain == "frontier" else vol.view_gain
         return np.array([fn(T, K, W, H, rays=self.rays, max_range=self.max_range_m) for T in T_world_samples], dtype=np.float64)

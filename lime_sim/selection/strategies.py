@@ -14,14 +14,17 @@ executes the sample with the largest novelty.
 
 from __future__ import annotations
 
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
 from dataclasses import dataclass, field
-from typing import Any, Protocol
+from typing import TYPE_CHECKING, Any, Protocol
 
 import numpy as np
 
 from lime_sim.geometry.se3 import mean_pose
 from lime_sim.registry import Registry
+
+if TYPE_CHECKING:
+    from lime_sim.embodiment.base import Solution
 
 
 @dataclass
@@ -54,6 +57,9 @@ class SelectionContext:
 
 
 class SelectionStrategy(Protocol):
+    """Ranks a policy's samples (world poses) into the candidates the runner tries in order; a registered strategy is
+    a class whose keyword fields are its parameters (``make_strategy(name, **params)``)."""
+
     name: str
 
     def rank(self, T_world_samples: np.ndarray, ctx: SelectionContext) -> list[Choice]:
@@ -61,7 +67,8 @@ class SelectionStrategy(Protocol):
         ...
 
 
-STRATEGIES: Registry[type] = Registry("selection strategy")
+#: name → strategy class (:class:`SelectionStrategy`).
+STRATEGIES: Registry[type[SelectionStrategy]] = Registry("selection strategy")
 
 
 def view_distance(A: np.ndarray, B: np.ndarray, s_t: float = 0.5, s_theta: float = np.pi / 4) -> np.ndarray:
@@ -211,7 +218,7 @@ class Feasible:
     every sample solved, at a fraction of the solves).
     """
 
-    def __init__(self, inner: SelectionStrategy, solve: Callable[[np.ndarray], Any], fallback: str = "nearest",
+    def __init__(self, inner: SelectionStrategy, solve: Callable[[np.ndarray], Solution], fallback: str = "nearest",
                  limit: int | None = None) -> None:
         if fallback not in ("nearest", "stay", "then_nearest"):
             raise ValueError(f"unknown feasibility fallback {fallback!r} (known: 'nearest', 'stay', 'then_nearest')")
@@ -222,7 +229,7 @@ class Feasible:
         self.name = f"feasible({inner.name})"
         self.last_solve_ms = 0.0  # wall time of the solves of the last ``rank``
 
-    def iter_rank(self, T_world_samples: np.ndarray, ctx: SelectionContext):
+    def iter_rank(self, T_world_samples: np.ndarray, ctx: SelectionContext) -> Iterator[Choice]:
         """The candidates in the inner order, solved one at a time as they are asked for: a runner that plans the
         first feasible candidate and stops pays for the solves up to it, not for ``limit`` feasible ones
         (``last_solve_ms`` grows as the iteration goes on). :meth:`rank` is this iteration run to its end."""
@@ -255,7 +262,7 @@ class Feasible:
         return list(self.iter_rank(T_world_samples, ctx))
 
 
-def make_strategy(name: str, feasibility: bool = False, solve: Callable | None = None, fallback: str = "nearest",
+def make_strategy(name: str, feasibility: bool = False, solve: Callable[[np.ndarray], Solution] | None = None, fallback: str = "nearest",
                   limit: int | None = None, **params: Any) -> SelectionStrategy:
     """Build a registered strategy; with ``feasibility`` wrap it in :class:`Feasible` (needs ``solve``; ``limit``: the
     feasible candidates wanted, see :class:`Feasible`)."""

@@ -187,16 +187,9 @@ COLUMNS = ["method", "episodes", "errors", "coverage@2cm", "coverage@1cm", "fsco
            "views_to_90", "path_to_80_m", "path_to_90_m", "cost_to_80", "cost_to_90", "plan_failures"]
 
 
-def compare_report(run_dir: str) -> dict:
-    """Table and plots of a finished comparison run folder; returns the rows.
-
-    ``episodes`` counts the finished episodes of a method that ran to the end, ``errors`` those that
-    failed (their first error is listed under the table); the numbers are over the former only.
-    """
-    from lime_sim.tasks.runs import load_run_config, read_episodes
-
-    rc = load_run_config(run_dir)
-    recs = {r["episode_id"]: r for r in read_episodes(os.path.join(run_dir, "episodes.jsonl"))}
+def _collect_episodes(rc, recs: dict, run_dir: str):
+    """Per method (in run order): the finished (record, recon metrics) pairs, the errors, the coverage curves, the
+    pairs keyed by start (scene, target, seed) and the policy name."""
     methods: list[str] = []
     groups: dict[str, list[tuple[dict, dict]]] = {}
     errors: dict[str, list[tuple[int, str]]] = {}
@@ -222,46 +215,37 @@ def compare_report(run_dir: str) -> dict:
         groups.setdefault(method, []).append((r, recon))
         keyed.setdefault(method, []).append(((ov.get("scene"), ov.get("target"), ov.get("run_seed")), r, recon))
         policy_of[method] = (ov.get("policy") or {}).get("name", "")
-    region_of = {labels_of(ov)["method"]: ((ov.get("judge") or {}).get("params") or {}).get("region", "given")
-                 for ov in rc.overrides}
-    rows = []
-    for method in methods:
-        rs = groups.get(method, [])
-        m = [r["metrics"] for r, _ in rs]
+    return methods, groups, errors, curves, keyed, policy_of
 
-        def cost(level: int, rs=rs) -> list:  # the metric (newer runs) or the recon summary's cumulative cost
-            return [r["metrics"].get(f"cost_to_{level}", (rec.get(f"to_{level}") or {}).get("cum_cost")) for r, rec in rs]
 
-        chamfer = [x.get("chamfer_l1_m") for x in m]
-        rows.append({
-            "method": method, "region": region_of.get(method, "given"), "episodes": len(rs),
-            "errors": len(errors.get(method, [])),
-            "coverage@2cm": _ms([x.get("coverage@2cm") for x in m]), "coverage@1cm": _ms([x.get("coverage@1cm") for x in m]),
-            "fscore@2cm": _ms([x.get("fscore@2cm") for x in m]),
-            "chamfer_mm": _ms([None if c is None else c * 1000 for c in chamfer]),
-            "views_to_80": _ms([x.get("views_to_80") for x in m]), "views_to_90": _ms([x.get("views_to_90") for x in m]),
-            "path_to_80_m": _ms([x.get("path_to_80_m") for x in m]), "path_to_90_m": _ms([x.get("path_to_90_m") for x in m]),
-            "cost_to_80": _ms(cost(80)), "cost_to_90": _ms(cost(90)),
-            "camera_path_m": _ms([x.get("camera_path_m") for x in m]),
-            "plan_failures": int(sum(x.get("plan_failures", 0) for x in m)),
-            "first_error": errors[method][0][1] if method in errors else None,
-        })
-    pics = {}
-    if curves:
-        pics["coverage_vs_views"] = coverage_png(os.path.join(run_dir, "coverage_vs_views.png"), curves, "view")
-        pics["coverage_vs_path"] = coverage_png(os.path.join(run_dir, "coverage_vs_path.png"), curves, "camera_path_m")
-        pics["coverage_vs_base_path"] = coverage_png(os.path.join(run_dir, "coverage_vs_base_path.png"), curves, "base_path_m")
-    for ov in rc.overrides:
-        policy_of.setdefault(labels_of(ov)["method"], (ov.get("policy") or {}).get("name", ""))
-    views = int(rc.episode.stop.max_steps) + 1
-    ref = next((m for m in ("novelty", *methods) if m in keyed), None)
-    head = headline(methods, keyed, {m: _privileged(p) for m, p in policy_of.items()}, views, ref)
-    for r, h in zip(rows, head["rows"], strict=True):
-        r["privileged"] = h["privileged"]
-        r["headline"] = {k: v for k, v in h.items() if not k.startswith("_")}
+def _details_row(method: str, rs: list[tuple[dict, dict]], region: str, errors: dict[str, list[tuple[int, str]]]) -> dict:
+    """One method's row of the details table (mean ± std over its finished episodes)."""
+    m = [r["metrics"] for r, _ in rs]
+
+    def cost(level: int, rs=rs) -> list:  # the metric (newer runs) or the recon summary's cumulative cost
+        return [r["metrics"].get(f"cost_to_{level}", (rec.get(f"to_{level}") or {}).get("cum_cost")) for r, rec in rs]
+
+    chamfer = [x.get("chamfer_l1_m") for x in m]
+    return {
+        "method": method, "region": region, "episodes": len(rs),
+        "errors": len(errors.get(method, [])),
+        "coverage@2cm": _ms([x.get("coverage@2cm") for x in m]), "coverage@1cm": _ms([x.get("coverage@1cm") for x in m]),
+        "fscore@2cm": _ms([x.get("fscore@2cm") for x in m]),
+        "chamfer_mm": _ms([None if c is None else c * 1000 for c in chamfer]),
+        "views_to_80": _ms([x.get("views_to_80") for x in m]), "views_to_90": _ms([x.get("views_to_90") for x in m]),
+        "path_to_80_m": _ms([x.get("path_to_80_m") for x in m]), "path_to_90_m": _ms([x.get("path_to_90_m") for x in m]),
+        "cost_to_80": _ms(cost(80)), "cost_to_90": _ms(cost(90)),
+        "camera_path_m": _ms([x.get("camera_path_m") for x in m]),
+        "plan_failures": int(sum(x.get("plan_failures", 0) for x in m)),
+        "first_error": errors[method][0][1] if method in errors else None,
+    }
+
+
+def _compare_markdown(head: dict, by: str, views: int, methods: list[str], region_of: dict, rows: list[dict],
+                      errors: dict[str, list[tuple[int, str]]], pics: dict) -> str:
+    """compare.md: the headline, the breakdown, what the numbers mean, the details table, errors and plots."""
     md = ["| " + " | ".join(COLUMNS) + " |", "|" + "---|" * len(COLUMNS)]
     md += ["| " + " | ".join(str(r[c]) for c in COLUMNS) + " |" for r in rows]
-    by = breakdown(methods, keyed, views)
     text = "# Strategy comparison (scanning)\n\n" + head["markdown"] + "\n\n" + (by + "\n\n" if by else "") + \
         f"The scan's own budget: {views} views (the start view is view 1), no motion-cost limit. Coverage at 2 cm, " \
         "mean ± std over objects × seeds, after the given number of views and within the given camera / base path " \
@@ -282,6 +266,38 @@ def compare_report(run_dir: str) -> dict:
         text += "Errors (first per method):\n\n" + "".join(
             f"- {m}: {len(errors[m])} failed; episode {errors[m][0][0]}: {errors[m][0][1]}\n" for m in methods if m in errors) + "\n"
     text += "".join(f"![{k}]({os.path.basename(v)})\n\n" for k, v in pics.items())
+    return text
+
+
+def compare_report(run_dir: str) -> dict:
+    """Table and plots of a finished comparison run folder; returns the rows.
+
+    ``episodes`` counts the finished episodes of a method that ran to the end, ``errors`` those that
+    failed (their first error is listed under the table); the numbers are over the former only.
+    """
+    from lime_sim.tasks.runs import load_run_config, read_episodes
+
+    rc = load_run_config(run_dir)
+    recs = {r["episode_id"]: r for r in read_episodes(os.path.join(run_dir, "episodes.jsonl"))}
+    methods, groups, errors, curves, keyed, policy_of = _collect_episodes(rc, recs, run_dir)
+    region_of = {labels_of(ov)["method"]: ((ov.get("judge") or {}).get("params") or {}).get("region", "given")
+                 for ov in rc.overrides}
+    rows = [_details_row(method, groups.get(method, []), region_of.get(method, "given"), errors) for method in methods]
+    pics = {}
+    if curves:
+        pics["coverage_vs_views"] = coverage_png(os.path.join(run_dir, "coverage_vs_views.png"), curves, "view")
+        pics["coverage_vs_path"] = coverage_png(os.path.join(run_dir, "coverage_vs_path.png"), curves, "camera_path_m")
+        pics["coverage_vs_base_path"] = coverage_png(os.path.join(run_dir, "coverage_vs_base_path.png"), curves, "base_path_m")
+    for ov in rc.overrides:
+        policy_of.setdefault(labels_of(ov)["method"], (ov.get("policy") or {}).get("name", ""))
+    views = int(rc.episode.stop.max_steps) + 1
+    ref = next((m for m in ("novelty", *methods) if m in keyed), None)
+    head = headline(methods, keyed, {m: _privileged(p) for m, p in policy_of.items()}, views, ref)
+    for r, h in zip(rows, head["rows"], strict=True):
+        r["privileged"] = h["privileged"]
+        r["headline"] = {k: v for k, v in h.items() if not k.startswith("_")}
+    by = breakdown(methods, keyed, views)
+    text = _compare_markdown(head, by, views, methods, region_of, rows, errors, pics)
     with open(os.path.join(run_dir, "compare.md"), "w") as f:
         f.write(text)
     with open(os.path.join(run_dir, "compare.json"), "w") as f:

@@ -11,14 +11,19 @@ from __future__ import annotations
 
 from collections.abc import Callable
 from dataclasses import dataclass, field
-from typing import TYPE_CHECKING, Any, Protocol
+from typing import TYPE_CHECKING, Any, Protocol, TypeVar
 
 import numpy as np
 
-from lime_sim.embodiment.base import body_of
+from lime_sim.embodiment.base import Embodiment, body_of
 
 if TYPE_CHECKING:
+    from lime_sim.planning.obstacles import RobotObstacles
+    from lime_sim.tasks.config import EpisodeConfig
     from lime_sim.tasks.scan import ScanState
+    from lime_sim.tasks.task import Task
+    from lime_sim.world.backend import Backend
+    from lime_sim.world.scene import Scene
 from lime_sim.observation import Observation
 from lime_sim.registry import Registry
 from lime_sim.tasks.records import StepRecord
@@ -28,36 +33,127 @@ JUDGES: Registry[type] = Registry("judge")
 METRICS: Registry[type] = Registry("metric")
 STOP_RULES: Registry[type] = Registry("stop rule")
 
+S = TypeVar("S", bound="TaskState")
+
+
+class LoopRobot(Embodiment, Protocol):
+    """The robot as the loop's plug-ins use it: the :class:`~lime_sim.embodiment.base.Embodiment` protocol and what
+    its capabilities add (``base``: ``footprint``; ``contact``: ``in_collision``), read after ``body_of(robot).has``."""
+
+    @property
+    def footprint(self) -> tuple[float, float]: ...
+
+    def in_collision(self) -> bool: ...
+
+
+@dataclass
+class TaskState:
+    """A task's per-episode state on the context (``ctx.task_state``, made by :meth:`Task.new_state`): what the
+    episode's plug-ins publish into the observation extras and the coverage judges' fused scan; a task keeps its own
+    fields in a subclass (read back with ``ctx.state(MyState)``)."""
+
+    extras: dict[str, Any] = field(default_factory=dict)  # published observation extras (e.g. the scan volume)
+    scan: ScanState | None = None  # the scan judge's fused volume and curve (tasks/scan.py; a team shares one)
+
+
+@dataclass
+class TeamLink:
+    """What a team of robots sharing one scene gives each member's context (tasks/multi.py); None alone."""
+
+    shared: dict[str, Any] = field(default_factory=dict)  # the team's shared state (e.g. its one scan state)
+    obstacles: Callable[[], RobotObstacles] | None = None  # the other robots now, for this robot's planner
+    on_waypoint: Callable[[EpisodeContext, Any], None] | None = None  # called at every executed waypoint
+
+
+def _loop_task() -> Task[Any]:
+    from lime_sim.tasks.task import LoopTask
+
+    return LoopTask()
+
 
 @dataclass
 class EpisodeContext:
-    """Everything plug-ins may read during an episode (built by the runner)."""
+    """Everything plug-ins may read during an episode (built by the runner).
 
-    config: Any  # EpisodeConfig
-    scene: Any
-    backend: Any
-    robot: Any
+    Task-specific state lives in ``task_state`` (the task's :class:`TaskState`) and ``team_link`` (a team's
+    :class:`TeamLink`); ``obs_extras``, ``scan``, ``team``, ``obstacles`` and ``on_waypoint`` read and write them."""
+
+    config: EpisodeConfig
+    scene: Scene
+    backend: Backend
+    robot: LoopRobot
     rng: np.random.Generator
-    target: Any = None  # scene Instance of config.target, if any
+    target: Any = None  # the scene Instance of config.target, if any
     steps: list[StepRecord] = field(default_factory=list)
     visited: list[np.ndarray] = field(default_factory=list)  # world camera poses observed (start first)
     out_dir: str | None = None
     start_rgb: np.ndarray | None = None
     start_depth: np.ndarray | None = None  # (H, W) float32 metres of the start view
     start_base: tuple[float, float, float] | None = None
+    task: Task[Any] = field(default_factory=_loop_task)  # the episode's task: its judge and its verdict on each step
+    task_state: TaskState = field(default_factory=TaskState)
+    team_link: TeamLink | None = None
 
-    obs_extras: dict = field(default_factory=dict)  # set by plug-ins during the episode (e.g. the scan volume)
+    def state(self, kind: type[S]) -> S:
+        """``task_state`` as the task's own state class (TypeError when the episode's task keeps another)."""
+        if not isinstance(self.task_state, kind):
+            raise TypeError(f"the episode's task state is a {type(self.task_state).__name__}, not a {kind.__name__}")
+        return self.task_state
 
-    # shared state and hooks that tasks declare here (None where a task does not use them)
-    scan: ScanState | None = None  # the scan judge's fused volume and curve (tasks/scan.py; a team shares one)
-    team: dict | None = None  # a team's shared state (tasks/multi.py; e.g. its one scan state)
-    obstacles: Callable[[], Any] | None = None  # the other robots now, as obstacles for this robot's planner
-    on_waypoint: Callable[[EpisodeContext, Any], None] | None = None  # called at every executed waypoint (teams)
+    @property
+    def obs_extras(self) -> dict[str, Any]:
+        """What plug-ins publish into the observation extras during the episode (``task_state.extras``)."""
+        return self.task_state.extras
 
-    def extras(self) -> dict:
+    @obs_extras.setter
+    def obs_extras(self, value: dict[str, Any]) -> None:
+        self.task_state.extras = value
+
+    @property
+    def scan(self) -> ScanState | None:
+        """The scan judge's fused volume and curve (``task_state.scan``)."""
+        return self.task_state.scan
+
+    @scan.setter
+    def scan(self, value: ScanState | None) -> None:
+        self.task_state.scan = value
+
+    def _link(self) -> TeamLink:
+        if self.team_link is None:
+            self.team_link = TeamLink()
+        return self.team_link
+
+    @property
+    def team(self) -> dict[str, Any] | None:
+        """A team's shared state (``team_link.shared``); None alone."""
+        return self.team_link.shared if self.team_link is not None else None
+
+    @team.setter
+    def team(self, value: dict[str, Any] | None) -> None:
+        self._link().shared = value if value is not None else {}
+
+    @property
+    def obstacles(self) -> Callable[[], RobotObstacles] | None:
+        """The other robots now, as obstacles for this robot's planner (teams); None alone."""
+        return self.team_link.obstacles if self.team_link is not None else None
+
+    @obstacles.setter
+    def obstacles(self, value: Callable[[], RobotObstacles] | None) -> None:
+        self._link().obstacles = value
+
+    @property
+    def on_waypoint(self) -> Callable[[EpisodeContext, Any], None] | None:
+        """Called at every executed waypoint (a team's overlap monitor); None alone."""
+        return self.team_link.on_waypoint if self.team_link is not None else None
+
+    @on_waypoint.setter
+    def on_waypoint(self, value: Callable[[EpisodeContext, Any], None] | None) -> None:
+        self._link().on_waypoint = value
+
+    def extras(self) -> dict[str, Any]:
         """Privileged observation extras: the target (oracles, scanning baselines), the config's static
         extras (e.g. a benchmark example's reference pose) and what plug-ins publish in ``obs_extras``."""
-        out: dict = {}
+        out: dict[str, Any] = {}
         if self.target is not None:
             lo, hi = self.target.aabb
             out["target"] = {"center": np.asarray(self.target.center, float), "standoff_m": self.config.target_standoff_m,
@@ -333,7 +429,15 @@ class DefaultStop:
         return common_stop(self, step, success_so_far)
 
 
-def common_stop(rule, step: StepRecord, success_so_far: bool) -> str | None:
+class StopLimits(Protocol):
+    """What :func:`common_stop` reads of a stop rule."""
+
+    stop_on_success: bool
+    honour_policy_stop: bool
+    max_steps: int
+
+
+def common_stop(rule: StopLimits, step: StepRecord, success_so_far: bool) -> str | None:
     """The checks every stop rule shares, in order: success (``stop_on_success``), the policy's own stop
     (``honour_policy_stop``), the step limit (``max_steps``)."""
     if rule.stop_on_success and success_so_far:

@@ -171,9 +171,11 @@ class EpisodeConfig(BaseModel):
 
     @model_validator(mode="after")
     def _motion_fits_embodiment(self) -> EpisodeConfig:
-        if self.motion == "teleport" and self.embodiment != "free_camera":
-            raise ValueError(f"motion 'teleport' applies the chosen pose directly: only the free_camera embodiment can "
-                             f"do that, not {self.embodiment!r} (use motion: plan)")
+        from lime_sim.embodiment.base import body_of
+
+        if self.motion == "teleport" and not body_of(self.embodiment).camera_path:
+            raise ValueError(f"motion 'teleport' applies the chosen pose directly: only an embodiment that is its camera "
+                             f"(no base, e.g. free_camera) can do that, not {self.embodiment!r} (use motion: plan)")
         return self
 
 
@@ -204,7 +206,17 @@ def component_problems(cfg: EpisodeConfig) -> list[str]:
         return None
 
     build("intent", C.INTENTS, cfg.intent.name, cfg.intent.params)
-    build("judge", C.JUDGES, cfg.judge.name, cfg.judge.params)
+    if cfg.judge.params.get("setup_error"):
+        build("judge", C.JUDGES, cfg.judge.name, cfg.judge.params)
+    else:  # the episode's task builds its judge (the registered one cfg.judge names, unless the task has its own)
+        from lime_sim.tasks.task import task_for
+
+        try:
+            task_for(cfg).judge(cfg)
+        except KeyError as e:
+            out.append(f"judge.name: {e}")
+        except (TypeError, ValueError) as e:
+            out.append(f"judge.params: {e}")
     for i, m in enumerate(cfg.metrics):
         build(f"metrics[{i}]", C.METRICS, m.name, m.params)
     for i, r in enumerate(cfg.recorders):

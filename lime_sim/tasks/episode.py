@@ -18,7 +18,8 @@ import itertools
 import os
 import time
 import traceback
-from collections.abc import Iterable
+from collections.abc import Iterable, Sequence
+from typing import TYPE_CHECKING, Any, cast
 
 import numpy as np
 
@@ -28,7 +29,12 @@ from lime_sim.tasks.budget import BudgetMeter
 from lime_sim.tasks.config import EpisodeConfig
 from lime_sim.tasks.recorders import RECORDERS
 from lime_sim.tasks.records import EpisodeResult, StepRecord
+from lime_sim.tasks.task import task_for
 from lime_sim.tasks.worker import Worker
+
+if TYPE_CHECKING:
+    from lime_sim.embodiment.base import Embodiment
+    from lime_sim.geometry.camera import Intrinsics
 
 
 def episode_rng(run_seed: int, episode_id: int) -> np.random.Generator:
@@ -48,7 +54,7 @@ def setup_episode(cfg: EpisodeConfig, worker: Worker | None = None) -> C.Episode
         x, y, yaw_deg = scene.spawn(cfg.robot_index).pose  # out of range: a SceneError, never the last spawn
     intr = Intrinsics.from_focal(cfg.camera.width, cfg.camera.height, cfg.camera.f)
     kw: dict[str, object] = {"intrinsics": intr}
-    if cfg.embodiment != "free_camera":
+    if body_of(cfg.embodiment).has("base"):  # a body on the floor: its instance index, the grid its stances are on
         kw["index"] = cfg.robot_index
         if cfg.planning.grid != "centre":  # the solver checks stances on the base planner's grid
             from lime_sim.planning.grid import planning_occupancy
@@ -58,15 +64,15 @@ def setup_episode(cfg: EpisodeConfig, worker: Worker | None = None) -> C.Episode
         kw["height"] = cfg.start_height
     robot = make_robot(cfg.embodiment, be, scene, float(x), float(y), float(np.deg2rad(yaw_deg)), **kw)
     _aim_start(robot, cfg)
-    clear = getattr(robot, "clear_start", None)
-    if clear is not None:  # a spawn whose arm reaches into the scene would never move: draw the arm back
-        clear()
+    robot.clear_start()  # a spawn whose arm reaches into the scene would never move: the legged robot draws it back
     target = scene.by_name(cfg.target) if cfg.target else None
-    return C.EpisodeContext(cfg, scene, be, robot, episode_rng(cfg.run_seed, cfg.episode_id), target=target,
-                            out_dir=cfg.out_dir, start_base=(float(x), float(y), float(np.deg2rad(yaw_deg))))
+    task = task_for(cfg)  # the episode's task: its judge, its state, its verdict on every step
+    return C.EpisodeContext(cfg, scene, be, cast(C.LoopRobot, robot), episode_rng(cfg.run_seed, cfg.episode_id),
+                            target=target, out_dir=cfg.out_dir, start_base=(float(x), float(y), float(np.deg2rad(yaw_deg))),
+                            task=task, task_state=task.new_state(cfg))
 
 
-def _aim_start(robot, cfg: EpisodeConfig) -> None:
+def _aim_start(robot: Embodiment, cfg: EpisodeConfig) -> None:
     """Apply ``start_T_world_cam`` / ``start_look_at``: set directly (free camera) or solved for (robots)."""
     from lime_sim.geometry.se3 import look_at
 
@@ -79,21 +85,17 @@ def _aim_start(robot, cfg: EpisodeConfig) -> None:
         T = look_at(robot.camera_pose()[:3, 3], np.asarray(cfg.start_look_at, dtype=np.float64))
     if T is None:
         return
-    if cfg.embodiment == "free_camera":
-        robot.set_state(T)
-        return
-    sol = robot.solve(T, hint=robot.state)
-    if sol.collision_free:
-        robot.set_state(sol.state)
+    robot.place_camera(T)
 
 
-def _teardown(ctx: C.EpisodeContext) -> None:
-    h = getattr(ctx.robot, "handle", None)
+def teardown(ctx: C.EpisodeContext) -> None:
+    """Remove the episode's robot from the backend (nothing when it loaded no body)."""
+    h = ctx.robot.handle
     if h is not None:
         ctx.backend.remove_robot(h)
 
 
-def _base_pose(robot) -> tuple[float, float, float] | None:
+def _base_pose(robot: Embodiment) -> tuple[float, float, float] | None:
     """(x, y, yaw) of a robot's base; None for an embodiment without one."""
     if body_of(robot).has("base"):
         state = robot.state
@@ -101,7 +103,7 @@ def _base_pose(robot) -> tuple[float, float, float] | None:
     return None
 
 
-def _preview_intr(cfg: EpisodeConfig):
+def _preview_intr(cfg: EpisodeConfig) -> Intrinsics:
     from lime_sim.geometry.camera import Intrinsics
 
     w = cfg.camera.preview_width
@@ -109,7 +111,7 @@ def _preview_intr(cfg: EpisodeConfig):
     return Intrinsics.from_focal(w, h, cfg.camera.f * w / cfg.camera.width)
 
 
-def _camera_path(robot, states, T0: np.ndarray) -> tuple[np.ndarray, float]:
+def _camera_path(robot: Embodiment, states: Sequence[Any], T0: np.ndarray) -> tuple[np.ndarray, float]:
     """Camera centres along the path, the start first, ((k + 1, 3)), and the path's length."""
     prev, total = T0[:3, 3], 0.0
     pts = [prev]
@@ -138,7 +140,7 @@ class RobotLoop:
         robot = ctx.robot
         self.policy = (worker or Worker.default()).policy(cfg.policy)  # built once per process
         self.intents = C.build(C.INTENTS, cfg.intent.name, cfg.intent.params)
-        self.judge = C.build(C.JUDGES, cfg.judge.name, cfg.judge.params)
+        self.judge = ctx.task.judge(cfg)  # the task owns its judge
         self.metrics = {m.name: C.build(C.METRICS, m.name, m.params) for m in cfg.metrics}
         st = cfg.stop
         self.stop = C.build(C.STOP_RULES, st.name, {"max_steps": st.max_steps, "budget": st.budget,
@@ -296,7 +298,7 @@ class RobotLoop:
         rec.clearance_m = float(ctx.scene.clearance(rec.T_world_cam[:3, 3][None])[0])
         ctx.visited.append(rec.T_world_cam.copy())
         rec.judge = self.judge.update(ctx, obs, rec)
-        rec.success = bool(rec.judge.get("success", False)) and rec.eligible
+        rec.success = ctx.task.step_success(ctx, rec)  # the task decides, from its judge's verdict
         if self.first_success is None:
             self.ca_ok_prefix = self.ca_ok_prefix and rec.clearance_m >= cfg.ca_clearance_m
             if rec.success:
@@ -370,7 +372,7 @@ def run_episode(cfg: EpisodeConfig | dict, progress: bool = False, worker: Worke
         res.error = f"{type(e).__name__}: {e}\n{traceback.format_exc(limit=8)}"
     finally:
         if ctx is not None:
-            _teardown(ctx)
+            teardown(ctx)
     res.timing["episode_ms"] = (time.perf_counter() - t_ep) * 1e3
     return res
 

@@ -389,7 +389,8 @@ def write_mission_recording(run_dir: str, out: str | None = None) -> str | None:
         import rerun as rr
     except ImportError:
         return None
-    from lime_sim.viz.rerun_view import APP_ID, ViewError, load_episode, log_episode
+    from lime_sim.tasks.replay import load_episode
+    from lime_sim.viz.rerun_view import APP_ID, ViewError, log_episode
 
     eps = []
     for i in (NAV_EPISODE, SCAN_EPISODE):

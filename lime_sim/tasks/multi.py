@@ -34,7 +34,7 @@ from typing import Any
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field, model_validator
 
-from lime_sim.embodiment.base import body_of
+from lime_sim.embodiment.base import BodySpec, body_of
 from lime_sim.planning.obstacles import RobotObstacles, oriented_rect, rects_overlap, swept_rects
 from lime_sim.tasks.components import JUDGES
 from lime_sim.tasks.config import Component, EpisodeConfig
@@ -186,7 +186,7 @@ class Team:
 
     def robot_contacts(self, k: int) -> int:
         ctx = self.ctxs[k]
-        h = getattr(ctx.robot, "handle", None)
+        h = ctx.robot.handle
         if h is None or len(self.ctxs) < 2:
             return 0
         hits = ctx.backend.robot_contacts(h, 0.0, None, exclude_ids=self._ids(k))
@@ -216,7 +216,7 @@ def run_team(cfg: TeamConfig | dict, worker=None) -> dict:
 
     ``worker``: the :class:`~lime_sim.tasks.worker.Worker` whose backend, scenes and policies the robots share
     (default: the process's)."""
-    from lime_sim.tasks.episode import RobotLoop, _teardown, new_result, setup_episode
+    from lime_sim.tasks.episode import RobotLoop, new_result, setup_episode, teardown
     from lime_sim.tasks.runs import format_what_runs, what_episodes_run
     from lime_sim.tasks.worker import Worker
 
@@ -285,7 +285,7 @@ def run_team(cfg: TeamConfig | dict, worker=None) -> dict:
             os.makedirs(cfg.out_dir, exist_ok=True)
             art = team_topdown(os.path.join(cfg.out_dir, "team_topdown.png"), team.ctxs, cfgs, curve)
         for ctx in team.ctxs:
-            _teardown(ctx)
+            teardown(ctx)
     summary = {
         "robots": len(cfgs), "status": status, "error": error, "overlaps": team.overlaps, "robot_contacts": team.contacts,
         "waypoints_checked": team.waypoints, "steps_without_motion": team.waits,
@@ -445,18 +445,34 @@ def _clear_of_points(scene, x: float, y: float, yaw: float, L: float, W: float, 
     return bool(scene.clearance(pts).min() >= clearance)
 
 
-def team_scan_starts(scene, target: str, n: int, seed: int = 0, distances: tuple[float, ...] = (1.05, 1.25, 1.5, 1.8, 2.1, 2.4)):
-    """``n`` free base poses (x, y, yaw°) spread around the target, footprints (arm reach included) apart."""
+def largest_body() -> BodySpec:
+    """A body as large as any registered robot's: each of its footprint's sides and its reach the largest that any
+    robot declares (the legged robot's, of the robots lime_sim ships)."""
+    from lime_sim.embodiment.base import ROBOTS, load_builtin_robots
+
+    load_builtin_robots()
+    bodies = [body_of(ROBOTS.get(name)) for name in ROBOTS.names()]
+    return BodySpec((max(b.footprint[0] for b in bodies), max(b.footprint[1] for b in bodies)),
+                    max(b.reach_m for b in bodies), max(b.stance_clearance_m for b in bodies),
+                    (min(b.camera_z[0] for b in bodies), max(b.camera_z[1] for b in bodies)))
+
+
+def team_scan_starts(scene, target: str, n: int, seed: int = 0, distances: tuple[float, ...] = (1.05, 1.25, 1.5, 1.8, 2.1, 2.4),
+                     body: BodySpec | None = None):
+    """``n`` free base poses (x, y, yaw°) spread around the target, footprints (arm reach included) apart.
+
+    ``body``: the footprint and reach every stance is spaced for; None: :func:`largest_body`, so that any robot
+    fits at any stance, whatever the team."""
     inst = scene.by_name(target)
     c = inst.center
     occ = scene.occupancy()
     rng = np.random.default_rng([seed, 2024])
-    legged = body_of("legged_arm")  # spaced for the legged robot, the largest body, whatever the team
-    L, W = legged.footprint[0] + 0.06, legged.footprint[1] + 0.06
+    spaced = largest_body() if body is None else body
+    L, W = spaced.footprint[0] + 0.06, spaced.footprint[1] + 0.06
     a0 = float(rng.uniform(-np.pi, np.pi))
     taken: list[np.ndarray] = []
     out = []
-    reach = legged.reach_m + 0.12  # the ready arm's camera ahead of the body centre, plus the grow
+    reach = spaced.reach_m + 0.12  # the camera ahead of the body centre at the ready pose, plus the grow
     for k in range(n):
         found = None
         for d in distances:
@@ -484,8 +500,9 @@ def team_scan_config(scene: str = "studio", scene_seed: int = 0, target: str = "
                      embodiments: list[str] | None = None, backend: str = "pybullet") -> TeamConfig:
     """Cooperative scanning: ``n`` robots around one object, shared visited views and one TSDF.
 
-    ``embodiments``: one per robot (cycled when shorter; default all ``legged_arm``); a ``free_camera`` member starts at
-    its stance's position, 1.4 m up, looking at the target.
+    ``embodiments``: one per robot (cycled when shorter; default all ``legged_arm``); a member with no body to set its
+    camera's height (``free_camera``) starts at its stance's position, its ``BODY.start_height`` (1.4 m) up, looking
+    at the target.
     """
     from lime_sim.tasks.scan import scan_episode_config
     from lime_sim.world.catalog import load_scene
@@ -497,12 +514,12 @@ def team_scan_config(scene: str = "studio", scene_seed: int = 0, target: str = "
     for k, s in enumerate(starts):
         rec = [Component(name="steps")] + ([Component(name="recon")] if (k == 0 and recon) else [])
         upd: dict[str, Any] = {"start": s, "judge": Component(name="team_scan_coverage"), "recorders": rec, "task": "team-scan"}
-        emb = cycle_embodiments(embodiments, n)[k]
-        if emb != "legged_arm":
-            upd.update(embodiment=emb, start_height=1.4 if emb == "free_camera" else None)
+        upd["embodiment"] = cycle_embodiments(embodiments, n)[k]
         if camera is not None:
             upd["camera"] = base.camera.model_validate(camera)
-        robots.append(EpisodeConfig.model_validate({**base.model_dump(), **upd}))  # validated: a bad embodiment raises
+        rc = EpisodeConfig.model_validate({**base.model_dump(), **upd})  # validated: a bad embodiment raises
+        # a body sets its own camera height; a camera with none starts at its declared height above the stance
+        robots.append(rc.model_copy(update={"start_height": body_of(rc.embodiment).start_height}))
     return TeamConfig(task="team-scan", robots=robots, rounds=rounds)
 
 

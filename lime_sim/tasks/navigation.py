@@ -365,7 +365,7 @@ class ArrivalRecorder:
 # ------------------------------------------------------------------------------------ episodes
 def nav_phrasings(target_name: str, rng: np.random.Generator, heldout: bool = True) -> list[str]:
     """The episode's navigation phrasings (held-out templates by default), in a drawn order."""
-    from lime_sim.data.intents import HELDOUT_TEMPLATES, TEMPLATES, fill
+    from lime_sim.language.intents import HELDOUT_TEMPLATES, TEMPLATES, fill
 
     src = HELDOUT_TEMPLATES if heldout else TEMPLATES
     ts = list(src["navigate"]["object"])

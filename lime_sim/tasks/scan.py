@@ -171,8 +171,9 @@ class ScanState:
     region: OwnRegion | None = None
     frames: list[tuple[np.ndarray, np.ndarray, np.ndarray]] = field(default_factory=list)
     integrate_ms: list[float] = field(default_factory=list)
-    #: each robot's body height and pitch at its last view (what ``move_kind`` compares; a team shares the state)
-    bodies: dict = field(default_factory=dict)
+    #: each robot's body height and pitch at its last view (``body_posture()``, what ``move_kind`` compares; None
+    #: for a robot whose body does not change them; a team shares the state)
+    bodies: dict[int, tuple[float, float] | None] = field(default_factory=dict)
 
 
 def base_path_length(base_path) -> float:
@@ -235,11 +236,6 @@ def move_kind(step, body_changed: bool = False) -> str:
     if len(np.asarray(step.base_path)) > 1:
         return "walk"
     return "body" if body_changed else "arm"
-
-
-def _body(robot) -> tuple:
-    state = getattr(robot, "state", None)
-    return (getattr(state, "height", None), getattr(state, "pitch", None))
 
 
 def _scan_state(ctx: EpisodeContext) -> ScanState:
@@ -348,17 +344,17 @@ class ScanCoverage:
         vol = VisibilityVolume(crop[0] - VOLUME_MARGIN, crop[1] + VOLUME_MARGIN, voxel=max(0.01, side / 25))
         ctx.scan = ScanState(TSDFFusion(cfg), vol, instance_gt_points(inst, self.gt_points), crop, region=region)
         ctx.obs_extras["scan_volume"] = vol
-        if self.short_moves:
-            _prefer_short_moves(ctx.robot)
-        ctx.scan.bodies[id(ctx.robot)] = _body(ctx.robot)
+        if self.short_moves:  # a robot whose solver has no short moves ignores it
+            ctx.robot.prefer_short_moves()
+        ctx.scan.bodies[id(ctx.robot)] = ctx.robot.body_posture()
         self._integrate(ctx, obs)
         d = self._eval(ctx, 1)
         return {**d, "success": d["coverage@2cm"] >= self.success_coverage}
 
     def update(self, ctx: EpisodeContext, obs: Observation, step) -> dict:
         st = _scan_state(ctx)
-        body, prev = _body(ctx.robot), st.bodies.get(id(ctx.robot))
-        changed = prev is not None and None not in body and None not in prev and not np.allclose(prev, body)
+        body, prev = ctx.robot.body_posture(), st.bodies.get(id(ctx.robot))
+        changed = prev is not None and body is not None and not np.allclose(prev, body)
         st.bodies[id(ctx.robot)] = body
         move = move_kind(step, changed)
         self._integrate(ctx, obs, len(ctx.steps) + 2)
@@ -367,16 +363,6 @@ class ScanCoverage:
         if why is not None:  # a view without motion says why (the curve keeps it too)
             d["stay_reason"] = why
         return {**d, "success": d["coverage@2cm"] >= self.success_coverage}
-
-
-def _prefer_short_moves(robot) -> None:
-    """Turn on the robot's short-move preference when its solver offers one (the legged robot's does)."""
-    import dataclasses
-
-    solver = getattr(robot, "solver", None)
-    if dataclasses.is_dataclass(solver) and not isinstance(solver, type) \
-            and "short_moves" in {f.name for f in dataclasses.fields(solver)}:
-        robot.solver = dataclasses.replace(solver, short_moves=True)
 
 
 @STOP_RULES.register("scan")

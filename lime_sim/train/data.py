@@ -19,8 +19,8 @@ import numpy as np
 
 from lime_sim.data.balance import examples_of
 from lime_sim.data.dataset import LimeDataset, decode_jpeg
-from lime_sim.data.intents import rephrase
 from lime_sim.geometry.se3 import psi
+from lime_sim.language.intents import rephrase
 
 
 @dataclass

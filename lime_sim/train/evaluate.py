@@ -15,8 +15,8 @@ from __future__ import annotations
 import numpy as np
 import torch
 
-from lime_sim.data.intents import target_words
 from lime_sim.geometry.se3 import geodesic_angle, mean_pose, psi_inverse
+from lime_sim.language.intents import target_words
 from lime_sim.train.data import Examples
 
 

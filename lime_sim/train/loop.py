@@ -156,8 +156,6 @@ def _device(name: str) -> str:
 
 def train(cfg: TrainConfig, progress: bool = True, log=print) -> dict:
     """Run (or resume) training; returns the final summary (also written to ``OUT/eval.json``)."""
-    from tqdm import tqdm
-
     t_start = time.perf_counter()
     out = Path(cfg.out)
     state_dir = out / "train_state"
@@ -167,7 +165,60 @@ def train(cfg: TrainConfig, progress: bool = True, log=print) -> dict:
     device = _device(cfg.device)
     torch.manual_seed(cfg.seed)
     rng = np.random.default_rng(cfg.seed)
+    tr, va, t_load = _load_data(cfg, log)
+    if resume:
+        model, st = _resume_model(cfg, out, state_dir, log)
+    else:
+        model = _new_model(cfg, tr, log)
+        st = {"step": 0, "total_steps": None, "history": [], "elapsed_s": 0.0, "examples_seen": 0, "epoch": 0,
+              "perm_pos": 0, "evals": {}}
+    if not model.config.use_gain:
+        log("w/o gain (use_gain=false): no gain tokens, no gain loss"
+            + ("" if model.config.pose_grad else "; the pose loss is detached (pose_grad=false), so only the head "
+               "trains and the backbone keeps its initial weights (pass --pose-grad to train it)"))
+    opt = _optimizer(model, cfg, device)
+    if resume:
+        load_optimizer(opt, state_dir / "optimizer.safetensors")
+        rng = np.random.default_rng([cfg.seed, st["step"]])
+        torch.manual_seed(cfg.seed + st["step"])
+    out.mkdir(parents=True, exist_ok=True)
+    (out / "train_config.json").write_text(json.dumps(asdict(cfg), indent=1))
+    v_idx, s_idx = _val_subsets(va, cfg)
+    baseline = mean_motion(tr.psi)
 
+    def full_eval(tag: str) -> dict:
+        return _full_eval(model, va, v_idx, s_idx, baseline, device, tag, log)
+
+    if not resume and cfg.final_eval:
+        st["evals"]["initial" if cfg.init_from else "untrained"] = full_eval("initial" if cfg.init_from else "untrained")
+    run = _run_steps(model, opt, tr, va, v_idx, st, rng, cfg, out, device, t_start, progress, log)
+    train_s = time.perf_counter() - run["t_run0"]
+    st["elapsed_s"] = run["elapsed0"] + train_s
+    st["train_seconds_this_run"] = train_s
+    st["examples_per_s"] = run["ex_n"] / max(train_s, 1e-9)
+    st["stopped_by_time"] = run["stopped_by_time"]
+    if va is not None and v_idx is not None:
+        st["history"][-1].update({f"val_{k}": v for k, v in teacher_forced(model, va, v_idx, device=device).items()})
+    _save(model, opt, st, out, cfg, len(tr))
+    if cfg.final_eval:
+        st["evals"]["trained"] = full_eval("trained")
+    N, total, time_mode = len(tr), run["total"], run["time_mode"]
+    summary = {"steps": st["step"], "total_steps": total if not time_mode else st["step"],
+               "schedule": "time-budgeted cosine" if time_mode else "step cosine", "epochs": st["examples_seen"] / N, "examples_seen": st["examples_seen"],
+               "train_examples": N, "train_frames": len(tr.images), "val_examples": len(va) if va is not None else 0,
+               "train_seconds": st["elapsed_s"], "examples_per_s": st["examples_per_s"], "load_seconds": t_load,
+               "stopped_by_time": run["stopped_by_time"], "device": device, "threads": torch.get_num_threads(),
+               "evals": st["evals"], "baseline_mean_motion_psi": [float(v) for v in baseline.ravel()],
+               "wall_seconds": time.perf_counter() - t_start}
+    _save(model, opt, st, out, cfg, len(tr))
+    (out / "eval.json").write_text(json.dumps(summary, indent=1))
+    plot_curves(st["history"], out / "curves.png")
+    log(f"done: {st['step']} steps, {st['examples_per_s']:.1f} examples/s, {st['elapsed_s'] / 60:.1f} min of training")
+    return summary
+
+
+def _load_data(cfg: TrainConfig, log):
+    """The training examples (balanced) and the validation examples (all), at the model's input size."""
     iw, ih = _input_size(cfg)
     t0 = time.perf_counter()
     tr = load_examples(cfg.data, iw, ih)
@@ -181,112 +232,119 @@ def train(cfg: TrainConfig, progress: bool = True, log=print) -> dict:
         raise ValueError(f"{cfg.data} has no training examples")
     log(f"data: {len(tr)} training examples ({len(tr.images)} start frames)"
         + (f", {len(va)} validation examples" if va is not None else "") + f", loaded in {t_load:.1f} s")
+    return tr, va, t_load
 
-    if resume:
-        model = load_checkpoint(out)
-        if "use_gain" in cfg.model and bool(cfg.model["use_gain"]) != model.config.use_gain:
-            raise ValueError(f"{out} was trained with use_gain={model.config.use_gain}; resuming with "
-                             f"use_gain={cfg.model['use_gain']} (--no-gain) would mix two models")
-        for k, v in cfg.model.items():  # training-only switches (e.g. noise_draws) may change on resume
-            if k in ("noise_draws", "hidden_noise", "lambda_pose", "pose_grad", "lambda_aux", "gain_input_noise"):
-                setattr(model.config, k, v)
-        st = json.loads((state_dir / "state.json").read_text())
-        log(f"resuming from step {st['step']} of {st['total_steps']}")
+
+def _resume_model(cfg: TrainConfig, out: Path, state_dir: Path, log):
+    """The model and training state of an interrupted run in ``out``."""
+    model = load_checkpoint(out)
+    if "use_gain" in cfg.model and bool(cfg.model["use_gain"]) != model.config.use_gain:
+        raise ValueError(f"{out} was trained with use_gain={model.config.use_gain}; resuming with "
+                         f"use_gain={cfg.model['use_gain']} (--no-gain) would mix two models")
+    for k, v in cfg.model.items():  # training-only switches (e.g. noise_draws) may change on resume
+        if k in ("noise_draws", "hidden_noise", "lambda_pose", "pose_grad", "lambda_aux", "gain_input_noise"):
+            setattr(model.config, k, v)
+    st = json.loads((state_dir / "state.json").read_text())
+    log(f"resuming from step {st['step']} of {st['total_steps']}")
+    return model, st
+
+
+def _warm_start(cfg: TrainConfig, log):
+    """A second stage: the architecture, vocabulary and ψ normalisation come from ``cfg.init_from``; the
+    optimizer, schedule and step count start afresh."""
+    assert cfg.init_from is not None
+    model = load_checkpoint(cfg.init_from)
+    for k, v in cfg.model.items():
+        setattr(model.config, k, v)
+    log(f"warm start from {cfg.init_from}")
+    if model.config.pointer_frame and not getattr(getattr(model.backbone, "config", None), "pointer", False):
+        raise ValueError(f"pointer_frame needs a backbone with a target pointer; {cfg.init_from} has none")
+    if cfg.adapt_lora is not None:
+        if not hasattr(model.backbone, "add_lora"):
+            raise ValueError(f"adapt_lora: the {model.backbone.name} backbone of {cfg.init_from} has no LoRA path "
+                             "(only qwen3-vl does)")
+        lo = cfg.adapt_lora
+        model.backbone.add_lora(int(lo.get("rank", 64)), int(lo.get("alpha", 128)), float(lo.get("dropout", 0.0)))
+        log(f"LoRA adapters on the backbone (rank {model.backbone.config.lora_rank}, alpha "
+            f"{model.backbone.config.lora_alpha}, dropout {model.backbone.config.lora_dropout}); the head trains fully")
+    return model
+
+
+def _new_model(cfg: TrainConfig, tr, log):
+    """A model for a fresh run: warm-started, a Qwen3-VL or a small one, its ψ normalisation fitted on ``tr``."""
+    if cfg.init_from:
+        model = _warm_start(cfg, log)
+    elif cfg.backbone_type == "qwen3-vl":
+        from lime_sim.policy.model import build_qwen_model
+
+        model = build_qwen_model(str(cfg.model_path), backbone=cfg.backbone, head=cfg.head, model=cfg.model)
+        model.set_normalization(Normalization.fit(np.concatenate([tr.psi, tr.psi * MIRROR_PSI_SIGN]) if cfg.mirror > 0 else tr.psi))
     else:
-        if cfg.init_from:
-            # warm start (a second stage): the architecture, vocabulary and ψ normalisation come from the
-            # checkpoint; the optimizer, schedule and step count start afresh
-            model = load_checkpoint(cfg.init_from)
-            for k, v in cfg.model.items():
-                setattr(model.config, k, v)
-            log(f"warm start from {cfg.init_from}")
-            if model.config.pointer_frame and not getattr(getattr(model.backbone, "config", None), "pointer", False):
-                raise ValueError(f"pointer_frame needs a backbone with a target pointer; {cfg.init_from} has none")
-            if cfg.adapt_lora is not None:
-                if not hasattr(model.backbone, "add_lora"):
-                    raise ValueError(f"adapt_lora: the {model.backbone.name} backbone of {cfg.init_from} has no LoRA path "
-                                     "(only qwen3-vl does)")
-                lo = cfg.adapt_lora
-                model.backbone.add_lora(int(lo.get("rank", 64)), int(lo.get("alpha", 128)), float(lo.get("dropout", 0.0)))
-                log(f"LoRA adapters on the backbone (rank {model.backbone.config.lora_rank}, alpha "
-                    f"{model.backbone.config.lora_alpha}, dropout {model.backbone.config.lora_dropout}); the head trains fully")
-        elif cfg.backbone_type == "qwen3-vl":
-            from lime_sim.policy.model import build_qwen_model
+        model = build_small_model(vocabulary_texts(tr), backbone=cfg.backbone, head=cfg.head, model=cfg.model,
+                                  min_count=cfg.vocab_min_count)
+        # mirrored examples are part of the training distribution: fit ψ's normalisation on both
+        model.set_normalization(Normalization.fit(np.concatenate([tr.psi, tr.psi * MIRROR_PSI_SIGN]) if cfg.mirror > 0 else tr.psi))
+    if model.config.pointer_frame:
+        # the head's targets live in the pointer frame: fit ψ's normalisation there, turning each label by
+        # its target's true bearing (what a perfect pointer would give)
+        from lime_sim.policy.checkpoint import read_config
 
-            model = build_qwen_model(str(cfg.model_path), backbone=cfg.backbone, head=cfg.head, model=cfg.model)
-            model.set_normalization(Normalization.fit(np.concatenate([tr.psi, tr.psi * MIRROR_PSI_SIGN]) if cfg.mirror > 0 else tr.psi))
-        else:
-            model = build_small_model(vocabulary_texts(tr), backbone=cfg.backbone, head=cfg.head, model=cfg.model,
-                                      min_count=cfg.vocab_min_count)
-            # mirrored examples are part of the training distribution: fit ψ's normalisation on both
-            model.set_normalization(Normalization.fit(np.concatenate([tr.psi, tr.psi * MIRROR_PSI_SIGN]) if cfg.mirror > 0 else tr.psi))
-        if model.config.pointer_frame:
-            # the head's targets live in the pointer frame: fit ψ's normalisation there, turning each label by
-            # its target's true bearing (what a perfect pointer would give)
-            from lime_sim.policy.checkpoint import read_config
+        init_pf = bool(cfg.init_from and read_config(cfg.init_from)["architecture"]["model"].get("pointer_frame"))
+        if not init_pf:
+            from lime_sim.policy.model import rotate_psi_yaw
 
-            init_pf = bool(cfg.init_from and read_config(cfg.init_from)["architecture"]["model"].get("pointer_frame"))
-            if not init_pf:
-                from lime_sim.policy.model import rotate_psi_yaw
+            canon = rotate_psi_yaw(torch.from_numpy(tr.psi).double(), -torch.from_numpy(tr.target_bearings())).numpy()
+            model.set_normalization(Normalization.fit(np.concatenate([canon, canon * MIRROR_PSI_SIGN]) if cfg.mirror > 0 else canon))
+            log("pointer frame: the head predicts ψ turned toward the pointer's bearing; ψ normalisation refitted there")
+    return model
 
-                canon = rotate_psi_yaw(torch.from_numpy(tr.psi).double(), -torch.from_numpy(tr.target_bearings())).numpy()
-                model.set_normalization(Normalization.fit(np.concatenate([canon, canon * MIRROR_PSI_SIGN]) if cfg.mirror > 0 else canon))
-                log("pointer frame: the head predicts ψ turned toward the pointer's bearing; ψ normalisation refitted there")
-        st = {"step": 0, "total_steps": None, "history": [], "elapsed_s": 0.0, "examples_seen": 0, "epoch": 0,
-              "perm_pos": 0, "evals": {}}
-    if not model.config.use_gain:
-        log("w/o gain (use_gain=false): no gain tokens, no gain loss"
-            + ("" if model.config.pose_grad else "; the pose loss is detached (pose_grad=false), so only the head "
-               "trains and the backbone keeps its initial weights (pass --pose-grad to train it)"))
+
+def _optimizer(model, cfg: TrainConfig, device: str) -> torch.optim.Optimizer:
+    """The model in training mode on ``device`` and its AdamW (no weight decay on vectors and position tables)."""
     model.train()
     model.to(device)
     model._mean, model._std = model._mean.to(device), model._std.to(device)
     params = [(n, p) for n, p in model.named_parameters() if p.requires_grad]  # frozen vision / LoRA base stay out
     decay = [p for n, p in params if p.ndim >= 2 and "pos_" not in n]
     no_decay = [p for n, p in params if not (p.ndim >= 2 and "pos_" not in n)]
-    opt = torch.optim.AdamW([{"params": decay, "weight_decay": cfg.weight_decay}, {"params": no_decay, "weight_decay": 0.0}],
-                            lr=cfg.lr, betas=(0.9, 0.98))
-    if resume:
-        load_optimizer(opt, state_dir / "optimizer.safetensors")
-        rng = np.random.default_rng([cfg.seed, st["step"]])
-        torch.manual_seed(cfg.seed + st["step"])
-    out.mkdir(parents=True, exist_ok=True)
-    (out / "train_config.json").write_text(json.dumps(asdict(cfg), indent=1))
+    return torch.optim.AdamW([{"params": decay, "weight_decay": cfg.weight_decay}, {"params": no_decay, "weight_decay": 0.0}],
+                             lr=cfg.lr, betas=(0.9, 0.98))
 
+
+def _val_subsets(va, cfg: TrainConfig) -> tuple[np.ndarray | None, np.ndarray | None]:
+    """The fixed validation subsets: teacher-forced (``val_examples``) and sampling metrics (``val_sample_examples``)."""
     vrng = np.random.default_rng(12345)
     v_idx: np.ndarray | None = None
     s_idx: np.ndarray | None = None
     if va is not None and len(va):
         v_idx = np.sort(vrng.choice(len(va), size=min(cfg.val_examples, len(va)), replace=False))
         s_idx = np.sort(vrng.choice(len(va), size=min(cfg.val_sample_examples, len(va)), replace=False))
-    baseline = mean_motion(tr.psi)
+    return v_idx, s_idx
 
-    def full_eval(tag: str) -> dict:
-        if va is None or s_idx is None or v_idx is None:
-            return {}
-        t = time.perf_counter()
-        model.cpu()
-        model._mean, model._std = model._mean.cpu(), model._std.cpu()
-        res: dict[str, Any] = {"seen": sample_metrics(model, va, s_idx, seed=1, baseline=baseline),
-               "heldout": sample_metrics(model, va, s_idx, seed=1, heldout=True),
-               "teacher_forced": teacher_forced(model, va, v_idx)}
-        model.to(device)
-        model._mean, model._std = model._mean.to(device), model._std.to(device)
-        model.train()
-        res["seconds"] = time.perf_counter() - t
-        a = res["seen"]["all"]
-        log(f"[{tag}] val mean-of-5 t {a['mean_t']:.3f} m r {a['mean_r']:.1f}°, best-of-5 t {a['best_t']:.3f} m "
-            f"r {a['best_r']:.1f}°, mean-motion baseline t {a['base_t']:.3f} m r {a['base_r']:.1f}°, gain CE "
-            f"{res['teacher_forced']['gain']:.3f}, target named {a['target_named_rate']} ({res['seconds']:.0f} s)")
-        return res
 
-    if not resume and cfg.final_eval:
-        st["evals"]["initial" if cfg.init_from else "untrained"] = full_eval("initial" if cfg.init_from else "untrained")
+def _full_eval(model, va, v_idx, s_idx, baseline, device: str, tag: str, log) -> dict:
+    """The sampling metrics (seen and held-out phrasings) and the teacher-forced losses on the CPU."""
+    if va is None or s_idx is None or v_idx is None:
+        return {}
+    t = time.perf_counter()
+    model.cpu()
+    model._mean, model._std = model._mean.cpu(), model._std.cpu()
+    res: dict[str, Any] = {"seen": sample_metrics(model, va, s_idx, seed=1, baseline=baseline),
+           "heldout": sample_metrics(model, va, s_idx, seed=1, heldout=True),
+           "teacher_forced": teacher_forced(model, va, v_idx)}
+    model.to(device)
+    model._mean, model._std = model._mean.to(device), model._std.to(device)
+    model.train()
+    res["seconds"] = time.perf_counter() - t
+    a = res["seen"]["all"]
+    log(f"[{tag}] val mean-of-5 t {a['mean_t']:.3f} m r {a['mean_r']:.1f}°, best-of-5 t {a['best_t']:.3f} m "
+        f"r {a['best_r']:.1f}°, mean-motion baseline t {a['base_t']:.3f} m r {a['base_r']:.1f}°, gain CE "
+        f"{res['teacher_forced']['gain']:.3f}, target named {a['target_named_rate']} ({res['seconds']:.0f} s)")
+    return res
 
-    N = len(tr)
-    perm = np.random.default_rng([cfg.seed, st["epoch"]]).permutation(N)
-    t_run0 = time.perf_counter()
-    elapsed0 = st["elapsed_s"]
+
+def _schedule(cfg: TrainConfig, st: dict, N: int, t_start: float) -> dict:
+    """Total steps (None: the schedule follows the clock), the time budget and what of it the steps may use."""
     budget_s = cfg.max_minutes * 60 if cfg.max_minutes else None
     final_eval_s = 0.8 * st["evals"].get("untrained", {}).get("seconds", 0.0) + 30
     total = cfg.steps or st["total_steps"]  # a resumed run may be given a new (longer) step count
@@ -301,6 +359,61 @@ def train(cfg: TrainConfig, progress: bool = True, log=print) -> dict:
     train_budget_s = 0.0  # read only in time mode
     if time_mode and budget_s is not None:
         train_budget_s = max(0.25 * budget_s, budget_s - (time.perf_counter() - t_start) - final_eval_s)
+    return {"total": total, "time_mode": time_mode, "budget_s": budget_s, "final_eval_s": final_eval_s,
+            "train_budget_s": train_budget_s}
+
+
+def _next_batch(model, tr, cfg: TrainConfig, st: dict, perm: np.ndarray, rng: np.random.Generator, device: str):
+    """The next batch of the epoch's permutation (a new epoch, and permutation, when it runs out)."""
+    N = len(tr)
+    if st["perm_pos"] + cfg.batch_size > N:
+        st["epoch"] += 1
+        st["perm_pos"] = 0
+        perm = np.random.default_rng([cfg.seed, st["epoch"]]).permutation(N)
+    b = perm[st["perm_pos"] : st["perm_pos"] + cfg.batch_size]
+    st["perm_pos"] += cfg.batch_size
+    texts = [tr.texts(int(e), rng) for e in b]
+    imgs, psi_b, flip = tr.images[tr.frame_of[b]], tr.psi[b], None
+    if cfg.mirror > 0:
+        flip = rng.random(len(b)) < cfg.mirror
+        imgs, psi_b, texts = mirror_examples(imgs, psi_b, texts, flip)
+    batch = model.make_batch(imgs, [t[0] for t in texts], [t[1] for t in texts], psi=psi_b)
+    batch = {k: v.to(device) for k, v in add_grounding(model, batch, tr, b, texts, flip).items()}
+    return b, batch, perm
+
+
+def _optimizer_step(model, opt, batch: dict, lr: float, cfg: TrainConfig, autocast) -> dict:
+    """One AdamW step at ``lr`` (gradient-norm clipped); the step's record (losses, lr, gradient norm)."""
+    for gr in opt.param_groups:
+        gr["lr"] = lr
+    if autocast is not None:
+        with autocast:
+            loss = model.training_loss(batch)
+    else:
+        loss = model.training_loss(batch)
+    opt.zero_grad(set_to_none=True)
+    loss["total"].backward()
+    gn = float(torch.nn.utils.clip_grad_norm_(model.parameters(), cfg.grad_clip))
+    opt.step()
+    rec = {"lr": lr, "gain": loss["gain"].item(), "pose": loss["pose"].item(), "total": loss["total"].item(),
+           "grad_norm": gn}
+    for k in ("pointer", "direction"):
+        if k in loss:
+            rec[k] = loss[k].item()
+    return rec
+
+
+def _run_steps(model, opt, tr, va, v_idx, st: dict, rng: np.random.Generator, cfg: TrainConfig, out: Path, device: str,
+               t_start: float, progress: bool, log) -> dict:
+    """The optimizer steps until the step count or the time budget is reached, saving periodically."""
+    from tqdm import tqdm
+
+    N = len(tr)
+    perm = np.random.default_rng([cfg.seed, st["epoch"]]).permutation(N)
+    t_run0 = time.perf_counter()
+    elapsed0 = st["elapsed_s"]
+    sch = _schedule(cfg, st, N, t_start)
+    total, time_mode, budget_s, final_eval_s = sch["total"], sch["time_mode"], sch["budget_s"], sch["final_eval_s"]
     bar = tqdm(total=total, initial=st["step"], unit="step", disable=not progress, mininterval=2.0)
     last_save = time.perf_counter()
     ex_t0, ex_n = time.perf_counter(), 0
@@ -308,44 +421,18 @@ def train(cfg: TrainConfig, progress: bool = True, log=print) -> dict:
     autocast = torch.autocast("cuda", dtype=torch.bfloat16) if device == "cuda" else None
     while time_mode or st["step"] < total:
         step = st["step"]
-        if st["perm_pos"] + cfg.batch_size > N:
-            st["epoch"] += 1
-            st["perm_pos"] = 0
-            perm = np.random.default_rng([cfg.seed, st["epoch"]]).permutation(N)
-        b = perm[st["perm_pos"] : st["perm_pos"] + cfg.batch_size]
-        st["perm_pos"] += cfg.batch_size
-        texts = [tr.texts(int(e), rng) for e in b]
-        imgs, psi_b, flip = tr.images[tr.frame_of[b]], tr.psi[b], None
-        if cfg.mirror > 0:
-            flip = rng.random(len(b)) < cfg.mirror
-            imgs, psi_b, texts = mirror_examples(imgs, psi_b, texts, flip)
-        batch = model.make_batch(imgs, [t[0] for t in texts], [t[1] for t in texts], psi=psi_b)
-        batch = {k: v.to(device) for k, v in add_grounding(model, batch, tr, b, texts, flip).items()}
-        frac = (time.perf_counter() - t_run0) / train_budget_s if time_mode else 0.0
+        b, batch, perm = _next_batch(model, tr, cfg, st, perm, rng, device)
+        frac = (time.perf_counter() - t_run0) / sch["train_budget_s"] if time_mode else 0.0
         if time_mode and frac >= 1.0:
             stopped_by_time = True
             log(f"time budget used: stopping at step {st['step']}")
             break
         lr = lr_at_fraction(frac, cfg) if time_mode else lr_at(step, total, cfg)
-        for gr in opt.param_groups:
-            gr["lr"] = lr
-        if autocast is not None:
-            with autocast:
-                loss = model.training_loss(batch)
-        else:
-            loss = model.training_loss(batch)
-        opt.zero_grad(set_to_none=True)
-        loss["total"].backward()
-        gn = float(torch.nn.utils.clip_grad_norm_(model.parameters(), cfg.grad_clip))
-        opt.step()
+        rec = _optimizer_step(model, opt, batch, lr, cfg, autocast)
         st["step"] += 1
         st["examples_seen"] += len(b)
         ex_n += len(b)
-        rec = {"step": st["step"], "lr": lr, "gain": loss["gain"].item(), "pose": loss["pose"].item(),
-               "total": loss["total"].item(), "grad_norm": gn}
-        for k in ("pointer", "direction"):
-            if k in loss:
-                rec[k] = loss[k].item()
+        rec = {"step": st["step"], **rec}
         elapsed = elapsed0 + time.perf_counter() - t_run0
         st["total_steps"] = total if not time_mode else st["step"]
         if st["step"] % cfg.eval_every == 0 and va is not None and v_idx is not None:
@@ -364,28 +451,8 @@ def train(cfg: TrainConfig, progress: bool = True, log=print) -> dict:
             log(f"time budget reached at step {st['step']} of {total}")
             break
     bar.close()
-    train_s = time.perf_counter() - t_run0
-    st["elapsed_s"] = elapsed0 + train_s
-    st["train_seconds_this_run"] = train_s
-    st["examples_per_s"] = ex_n / max(train_s, 1e-9)
-    st["stopped_by_time"] = stopped_by_time
-    if va is not None and v_idx is not None:
-        st["history"][-1].update({f"val_{k}": v for k, v in teacher_forced(model, va, v_idx, device=device).items()})
-    _save(model, opt, st, out, cfg, len(tr))
-    if cfg.final_eval:
-        st["evals"]["trained"] = full_eval("trained")
-    summary = {"steps": st["step"], "total_steps": total if not time_mode else st["step"],
-               "schedule": "time-budgeted cosine" if time_mode else "step cosine", "epochs": st["examples_seen"] / N, "examples_seen": st["examples_seen"],
-               "train_examples": N, "train_frames": len(tr.images), "val_examples": len(va) if va is not None else 0,
-               "train_seconds": st["elapsed_s"], "examples_per_s": st["examples_per_s"], "load_seconds": t_load,
-               "stopped_by_time": stopped_by_time, "device": device, "threads": torch.get_num_threads(),
-               "evals": st["evals"], "baseline_mean_motion_psi": [float(v) for v in baseline.ravel()],
-               "wall_seconds": time.perf_counter() - t_start}
-    _save(model, opt, st, out, cfg, len(tr))
-    (out / "eval.json").write_text(json.dumps(summary, indent=1))
-    plot_curves(st["history"], out / "curves.png")
-    log(f"done: {st['step']} steps, {st['examples_per_s']:.1f} examples/s, {st['elapsed_s'] / 60:.1f} min of training")
-    return summary
+    return {"total": total, "time_mode": time_mode, "t_run0": t_run0, "elapsed0": elapsed0, "ex_n": ex_n,
+            "stopped_by_time": stopped_by_time}
 
 
 def _input_size(cfg: TrainConfig) -> tuple[int, int]:

@@ -133,79 +133,114 @@ def write_report(ckpt: str, data: str, val_data: str | None = None, timings: str
     import numpy as np
 
     n_params = int(sum(np.prod(s) for s in cfg["tensors"].values()))
-    L: list[str] = []
-    a = L.append
     use_gain = cfg["architecture"].get("model", {}).get("use_gain", True)
+    from lime_sim.train.loop import portable_path as _pp
+
+    L = _intro_md(use_gain, out_p, out is None, ev)
+    data_pp, val_pp, ckpt_pp = _pp(data), _pp(val_data), _pp(ckpt)
+    L += _commands_md(recipe, dmeta, vmeta, supp, prev, tcfg, cfg, data_pp, val_pp, ckpt_pp, extra, val_extra)
+    L.append(f"Training config: batch {tcfg['batch_size']}, AdamW lr {tcfg['lr']:g} (β = 0.9, 0.98), weight decay "
+             f"{tcfg['weight_decay']}, warm-up ratio {tcfg['warmup_ratio']}, cosine to {tcfg['min_lr_ratio']}×lr, grad clip "
+             f"{tcfg['grad_clip']}, λ_pose = 1, hidden-state noise 0.01, one intent per intent kind per pair and epoch, "
+             f"seed {tcfg['seed']}. Model: {n_params / 1e6:.2f} M parameters, `model.safetensors` {size_mb:.1f} MB.\n")
+    L += _data_md(dmeta, dstats, vmeta, vstats, supp, data_pp)
+    L += _training_md(prev, tcfg, ev, ck, out_p)
+    L += _validation_md(ev, prev, others, use_gain)
+    L += _times_md(tim, prev, ev, dstats)
+    L += _notes_md(prev, probe, ck)
+    out_p.write_text("\n".join(L) + "\n")
+    return str(out_p)
+
+
+def _intro_md(use_gain: bool, out_p: Path, default_out: bool, ev: dict) -> list[str]:
+    """The title and the paragraph saying what the checkpoint is and where it was measured."""
     from lime_sim.train.loop import portable_path as _pp
 
     shipped_default = out_p.resolve().parent == (Path(__file__).resolve().parents[1] / "checkpoints" / "lime-small")
     where = _pp(str(out_p.parent))
+    L: list[str] = []
     if use_gain:
-        a("# LIME-small: training report\n")
+        L.append("# LIME-small: training report\n")
         intro = ("The default checkpoint of the `lime` policy (`lime_sim/checkpoints/lime-small/`), trained by this project's "
-                 if shipped_default or out is None else
+                 if shipped_default or default_out else
                  f"A LIME-small checkpoint (`{where}/`, use it with `--policies lime@{where}`), "
                  "trained by this project's ")
     else:
-        a("# LIME-small w/o gain: training report\n")
+        L.append("# LIME-small w/o gain: training report\n")
         intro = ("The paper's 'w/o gain' ablation (no observation-gain tokens, no gain loss: the pose head is conditioned "
                  "on the image and intent alone; `lime-sim evaluate --ablations` uses it from "
                  "`lime_sim/checkpoints/lime-small-nogain/`), trained by this project's ")
-    def G(v):  # gain figures mean nothing for a model without gain tokens
-        return v if use_gain else None
+    L.append(intro + "data engine on pairs mined in generated apartments. All numbers below were measured on this machine "
+             f"(2 shared CPU cores, device `{ev['device']}`, {ev['threads']} torch threads) and written by "
+             "`lime-sim train-report`.\n")
+    return L
 
-    a(intro + "data engine on pairs mined in generated apartments. All numbers below were measured on this machine "
-      f"(2 shared CPU cores, device `{ev['device']}`, {ev['threads']} torch threads) and written by "
-      "`lime-sim train-report`.\n")
-    a("## Commands\n")
-    a("```bash\n" + (f"lime-sim train recipe {_pp(recipe)}   # = the commands below, then this report\n" if recipe else
-                     "# the commands that made this checkpoint (with its recipe file: lime-sim train recipe FILE)\n"))
+
+def _mine_line(m: dict, folder, shown: set[str]) -> str | None:
+    """The ``lime-sim mine`` command of a dataset (None when ``folder`` was shown already: a weighted mix)."""
+    from lime_sim.train.loop import portable_path as _pp
+
+    if str(folder) in shown:
+        return None
+    shown.add(str(folder))
+    c_ = m["config"]
+    kinds = (c_.get("balance") or {}).get("kinds")
+    if m.get("rollouts"):  # navigation rollouts mined into pairs (DAgger)
+        return (f"lime-sim mine --rollouts {','.join(str(_pp(r)) for r in m['rollouts'])} --pairs-per-state "
+                f"{m.get('pairs_per_state', 2)} --seed {c_['seed']}" + (f" --kinds {','.join(kinds)}" if kinds else "")
+                + (f" --rollout-gap {m['gap'][0]}:{m['gap'][1]}" if list(m.get("gap", [2, 5])) != [2, 5] else "")
+                + f" --workers {c_['workers']} --out {_pp(folder)}   # rollouts: lime-sim navigate --split train")
+    acts = (c_["trajectories"].get("activities") or ())
+    return (f"lime-sim mine --split {c_['split']} --offset {c_['offset']} --scenes {c_['scenes']} --tours "
+            f"{c_['trajectories']['tours']} --interactions {c_['trajectories']['interactions']}"
+            + (f" --activities {','.join(acts)}" if acts else "") + f" --seed {c_['seed']}"
+            + (f" --kinds {','.join(kinds)}" if kinds else "") + f" --workers {c_['workers']} --out {_pp(folder)}")
+
+
+def _commands_md(recipe: str | None, dmeta: dict, vmeta: dict | None, supp: list, prev: list, tcfg: dict, cfg: dict,
+                 data, val_data, ckpt, extra: list[str], val_extra: list[str]) -> list[str]:
+    """The commands that made the checkpoint (``data``, ``val_data``, ``ckpt``: as provenance records them)."""
+    from lime_sim.train.loop import portable_path as _pp
+
+    L = ["## Commands\n"]
+    L.append("```bash\n" + (f"lime-sim train recipe {_pp(recipe)}   # = the commands below, then this report\n" if recipe else
+                            "# the commands that made this checkpoint (with its recipe file: lime-sim train recipe FILE)\n"))
     mc, vc = dmeta["config"], (vmeta or {}).get("config", {})
-    data, val_data = _pp(data), _pp(val_data)  # type: ignore[assignment]
-    ckpt = _pp(ckpt)  # type: ignore[assignment]
     shown: set[str] = set()  # a dataset read twice (a weighted mix) was mined once
 
-    def mine_cmd(m: dict, folder) -> None:
-        if str(folder) in shown:
-            return
-        shown.add(str(folder))
-        c_ = m["config"]
-        kinds = (c_.get("balance") or {}).get("kinds")
-        if m.get("rollouts"):  # navigation rollouts mined into pairs (DAgger)
-            a(f"lime-sim mine --rollouts {','.join(str(_pp(r)) for r in m['rollouts'])} --pairs-per-state "
-              f"{m.get('pairs_per_state', 2)} --seed {c_['seed']}" + (f" --kinds {','.join(kinds)}" if kinds else "")
-              + (f" --rollout-gap {m['gap'][0]}:{m['gap'][1]}" if list(m.get("gap", [2, 5])) != [2, 5] else "")
-              + f" --workers {c_['workers']} --out {_pp(folder)}   # rollouts: lime-sim navigate --split train")
-            return
-        acts = (c_["trajectories"].get("activities") or ())
-        a(f"lime-sim mine --split {c_['split']} --offset {c_['offset']} --scenes {c_['scenes']} --tours "
-          f"{c_['trajectories']['tours']} --interactions {c_['trajectories']['interactions']}"
-          + (f" --activities {','.join(acts)}" if acts else "") + f" --seed {c_['seed']}"
-          + (f" --kinds {','.join(kinds)}" if kinds else "") + f" --workers {c_['workers']} --out {_pp(folder)}")
+    def mine(m: dict, folder) -> None:
+        line = _mine_line(m, folder, shown)
+        if line is not None:
+            L.append(line)
 
     if dmeta.get("rollouts"):
-        mine_cmd(dmeta, data)
+        mine(dmeta, data)
     else:
         shown.add(str(data))
-        a(f"lime-sim mine --split train --scenes {mc['scenes']} --workers {mc['workers']} --out {data}")
+        L.append(f"lime-sim mine --split train --scenes {mc['scenes']} --workers {mc['workers']} --out {data}")
     if vmeta:
-        a(f"lime-sim mine --split val --scenes {vc['scenes']} --workers {vc['workers']} --out {val_data}")
+        L.append(f"lime-sim mine --split val --scenes {vc['scenes']} --workers {vc['workers']} --out {val_data}")
     for f, m, _ in supp:  # supplementary datasets
-        mine_cmd(m, f)
+        mine(m, f)
     for i, (_, _, ptc) in enumerate(prev):  # each stage warm-starts from the one before it
-        a(_train_cmd(ptc, init_from=_pp(prev[i - 1][0]) if i else None))
-    a(_train_cmd(tcfg, init_from=_pp(prev[-1][0]) if prev else None))
+        L.append(_train_cmd(ptc, init_from=_pp(prev[i - 1][0]) if i else None))
+    L.append(_train_cmd(tcfg, init_from=_pp(prev[-1][0]) if prev else None))
     for ch in (cfg.get("provenance") or {}).get("sampling_changes") or ():
-        a(f"lime-sim policy sampling {ckpt} --noise-scale {ch['noise_scale'][1]:g} --why '…'   # {ch['why']}")
+        L.append(f"lime-sim policy sampling {ckpt} --noise-scale {ch['noise_scale'][1]:g} --why '…'   # {ch['why']}")
     all_data = ",".join(str(_pp(f)) for f in [data, *extra])
     all_val = ",".join(str(_pp(f)) for f in [val_data, *val_extra]) if val_data else None
-    a(f"lime-sim train-report {ckpt} --data {all_data} --val-data {all_val}"
-      + "".join(f" --previous {d}" for d, _, _ in prev) + "\n```\n")
-    a(f"Training config: batch {tcfg['batch_size']}, AdamW lr {tcfg['lr']:g} (β = 0.9, 0.98), weight decay "
-      f"{tcfg['weight_decay']}, warm-up ratio {tcfg['warmup_ratio']}, cosine to {tcfg['min_lr_ratio']}×lr, grad clip "
-      f"{tcfg['grad_clip']}, λ_pose = 1, hidden-state noise 0.01, one intent per intent kind per pair and epoch, "
-      f"seed {tcfg['seed']}. Model: {n_params / 1e6:.2f} M parameters, `model.safetensors` {size_mb:.1f} MB.\n")
-    a("## Data\n")
+    L.append(f"lime-sim train-report {ckpt} --data {all_data} --val-data {all_val}"
+             + "".join(f" --previous {d}" for d, _, _ in prev) + "\n```\n")
+    return L
+
+
+def _data_md(dmeta: dict, dstats: dict, vmeta: dict | None, vstats: dict | None, supp: list, data) -> list[str]:
+    """The Data section: scenes, frames, filter, the train / val statistics, supplementary datasets, balance."""
+    from lime_sim.train.loop import portable_path as _pp
+
+    mc = dmeta["config"]
+    L = ["## Data\n"]
+    a = L.append
     sd = dmeta["seeds"]
     a(f"* training scenes: `apartment` preset, split `train`, seeds {sd[0]}–{sd[1]} ({dstats['scenes']} scenes)")
     if vmeta and vstats is not None:
@@ -239,7 +274,13 @@ def write_report(ckpt: str, data: str, val_data: str | None = None, timings: str
     for f_, d in dstats["balanced"].items():
         a(f"* **{f_}**: " + ", ".join(f"{k} {dstats['mined'][f_].get(k, 0)}→{v}" for k, v in d.items()))
     a("\n![dataset balance](dataset_balance.png)\n")
-    a("## Training\n")
+    return L
+
+
+def _training_md(prev: list, tcfg: dict, ev: dict, ck: Path, out_p: Path) -> list[str]:
+    """The Training section: each stage's schedule and curves (copied next to the report), sampled losses."""
+    L = ["## Training\n"]
+    a = L.append
     if prev:
         for i, (d, pev, ptc) in enumerate(prev, 1):
             a(f"Stage {i} (`{ptc['out']}`): {_stage_line(pev)}\n")
@@ -261,64 +302,93 @@ def write_report(ckpt: str, data: str, val_data: str | None = None, timings: str
         for h in rows + ([vals[-1]] if rows[-1] is not vals[-1] else []):
             a(f"| {h['step']} | {h['gain']:.3f} | {h['pose']:.3f} | {h['val_gain']:.3f} | {h['val_pose']:.3f} |")
         a("")
-    a("## Validation on held-out scenes\n")
+    return L
+
+
+def _validation_md(ev: dict, prev: list, others: list, use_gain: bool) -> list[str]:
+    """The validation section: the model table (baselines, stages, compared folders) and the per-kind tables."""
+    L = ["## Validation on held-out scenes\n"]
+    a = L.append
     evs = ev["evals"]
     tr, un = evs.get("trained", {}), evs.get("untrained", {})
     if prev:  # the untrained model is the first stage's; each earlier stage's final numbers get a row
         un = prev[0][1]["evals"].get("untrained", {})
-    if tr:
-        s_all, h_all = tr["seen"]["all"], tr["heldout"]["all"]
-        u_all = un.get("seen", {}).get("all", {})
-        a(f"{s_all['n']} validation examples (pair × intent kind, seen phrasing; {h_all.get('n', 0)} of them also with a "
-          "held-out phrasing). Errors are translation (m) / rotation (°) against the mined goal pose; mean-of-5 = chordal "
-          "mean of 5 samples; best-of-5 = the sample with the smallest motion-cost error.\n")
-        a("| model | mean-of-5 t (m) | mean-of-5 r (°) | best-of-5 t (m) | best-of-5 r (°) | gain CE |\n|---|---|---|---|---|---|")
-        a(f"| dataset mean motion | {_f(s_all['base_t'])} | {_f(s_all['base_r'], 1)} | – | – | – |")
-        if u_all:
-            a(f"| untrained model | {_f(u_all['mean_t'])} | {_f(u_all['mean_r'], 1)} | {_f(u_all['best_t'])} | "
-              f"{_f(u_all['best_r'], 1)} | {_f(G(un['teacher_forced']['gain']))} |")
-        for i, (_, pev, _) in enumerate(prev, 1):
-            pt = pev["evals"].get("trained", {})
-            if pt:
-                p_all = pt["seen"]["all"]
-                a(f"| after stage {i} (seen phrasings) | {_f(p_all['mean_t'])} | {_f(p_all['mean_r'], 1)} | {_f(p_all['best_t'])} | "
-                  f"{_f(p_all['best_r'], 1)} | {_f(pt['teacher_forced']['gain'])} |")
-        a(f"| **LIME-small, trained (seen phrasings)** | **{_f(s_all['mean_t'])}** | **{_f(s_all['mean_r'], 1)}** | {_f(s_all['best_t'])} | "
-          f"{_f(s_all['best_r'], 1)} | {_f(G(tr['teacher_forced']['gain']))} |")
-        for label, oev, minutes, o_gain in others:
-            o_all, ot = oev["evals"]["trained"]["seen"]["all"], oev["evals"]["trained"]
-            a(f"| {label} ({minutes}; seen phrasings) | {_f(o_all['mean_t'])} | {_f(o_all['mean_r'], 1)} | "
-              f"{_f(o_all['best_t'])} | {_f(o_all['best_r'], 1)} | "
-              f"{_f(ot['teacher_forced'].get('gain') if o_gain else None)} |")
-        if h_all:
-            a(f"| LIME-small (held-out phrasings) | {_f(h_all['mean_t'])} | {_f(h_all['mean_r'], 1)} | {_f(h_all['best_t'])} | "
-              f"{_f(h_all['best_r'], 1)} | – |")
-        a("\nPer intent kind (seen phrasings): errors, sample spread (mean distance of the 5 sample positions to their "
-          "mean; mean angle of the 5 rotations to their chordal mean) and the rate at which the generated gain names "
-          "the intent's target object (category or synonym; the ground-truth caption's rate for reference).\n")
-        a("| kind | n | mean-of-5 t / r | baseline t / r | spread t (m) | spread r (°) | gain names target | GT caption names target |")
-        a("|---|---|---|---|---|---|---|---|")
-        for k, d in tr["seen"]["by_kind"].items():
-            a(f"| {k} | {d['n']} | {_f(d['mean_t'])} / {_f(d['mean_r'], 1)} | {_f(d['base_t'])} / {_f(d['base_r'], 1)} | "
-              f"{_f(d['spread_t'])} | {_f(d['spread_r'], 1)} | {_pct(G(d['target_named_rate']))} | {_pct(d['gt_caption_target_rate'])} |")
-        a(f"| all | {s_all['n']} | {_f(s_all['mean_t'])} / {_f(s_all['mean_r'], 1)} | {_f(s_all['base_t'])} / {_f(s_all['base_r'], 1)} | "
-          f"{_f(s_all['spread_t'])} | {_f(s_all['spread_r'], 1)} | {_pct(G(s_all['target_named_rate']))} | {_pct(s_all['gt_caption_target_rate'])} |")
-        if h_all:
-            a("\nSeen vs held-out phrasings (same pairs and kinds; held-out templates: "
-              "`lime_sim.data.intents.HELDOUT_TEMPLATES`, never trained on; words they add are `<unk>` to the model):\n")
-            a("| phrasing | n | mean-of-5 t | mean-of-5 r | best-of-5 t | best-of-5 r | gain names target |\n|---|---|---|---|---|---|---|")
-            for name, d in (("seen", s_all), ("held-out", h_all)):
-                a(f"| {name} | {d['n']} | {_f(d['mean_t'])} | {_f(d['mean_r'], 1)} | {_f(d['best_t'])} | {_f(d['best_r'], 1)} | "
-                  f"{_pct(G(d['target_named_rate']))} |")
-            a("\nBy kind, held-out phrasings: " + "; ".join(
-                f"{k} t {_f(d['mean_t'])} m / r {_f(d['mean_r'], 1)}° / names target {_pct(G(d['target_named_rate']))}"
-                for k, d in tr["heldout"]["by_kind"].items()))
-        if use_gain:
-            a("\nSample generations (validation, seen phrasings):\n")
-        for e in (tr["seen"]["examples"][:8] if use_gain else []):
-            a(f"* [{e['kind']}] *{e['intent']}* → “{e['gain']}” (mean-of-5 error {e['mean_t']:.2f} m, {e['mean_r']:.0f}°)")
-    a("\n## Time per stage (this machine)\n")
-    a("| stage | minutes |\n|---|---|")
+    if not tr:
+        return L
+
+    def G(v):  # gain figures mean nothing for a model without gain tokens
+        return v if use_gain else None
+
+    s_all, h_all = tr["seen"]["all"], tr["heldout"]["all"]
+    u_all = un.get("seen", {}).get("all", {})
+    a(f"{s_all['n']} validation examples (pair × intent kind, seen phrasing; {h_all.get('n', 0)} of them also with a "
+      "held-out phrasing). Errors are translation (m) / rotation (°) against the mined goal pose; mean-of-5 = chordal "
+      "mean of 5 samples; best-of-5 = the sample with the smallest motion-cost error.\n")
+    a("| model | mean-of-5 t (m) | mean-of-5 r (°) | best-of-5 t (m) | best-of-5 r (°) | gain CE |\n|---|---|---|---|---|---|")
+    a(f"| dataset mean motion | {_f(s_all['base_t'])} | {_f(s_all['base_r'], 1)} | – | – | – |")
+    if u_all:
+        a(f"| untrained model | {_f(u_all['mean_t'])} | {_f(u_all['mean_r'], 1)} | {_f(u_all['best_t'])} | "
+          f"{_f(u_all['best_r'], 1)} | {_f(G(un['teacher_forced']['gain']))} |")
+    for i, (_, pev, _) in enumerate(prev, 1):
+        pt = pev["evals"].get("trained", {})
+        if pt:
+            p_all = pt["seen"]["all"]
+            a(f"| after stage {i} (seen phrasings) | {_f(p_all['mean_t'])} | {_f(p_all['mean_r'], 1)} | {_f(p_all['best_t'])} | "
+              f"{_f(p_all['best_r'], 1)} | {_f(pt['teacher_forced']['gain'])} |")
+    a(f"| **LIME-small, trained (seen phrasings)** | **{_f(s_all['mean_t'])}** | **{_f(s_all['mean_r'], 1)}** | {_f(s_all['best_t'])} | "
+      f"{_f(s_all['best_r'], 1)} | {_f(G(tr['teacher_forced']['gain']))} |")
+    for label, oev, minutes, o_gain in others:
+        o_all, ot = oev["evals"]["trained"]["seen"]["all"], oev["evals"]["trained"]
+        a(f"| {label} ({minutes}; seen phrasings) | {_f(o_all['mean_t'])} | {_f(o_all['mean_r'], 1)} | "
+          f"{_f(o_all['best_t'])} | {_f(o_all['best_r'], 1)} | "
+          f"{_f(ot['teacher_forced'].get('gain') if o_gain else None)} |")
+    if h_all:
+        a(f"| LIME-small (held-out phrasings) | {_f(h_all['mean_t'])} | {_f(h_all['mean_r'], 1)} | {_f(h_all['best_t'])} | "
+          f"{_f(h_all['best_r'], 1)} | – |")
+    return L + _by_kind_md(tr, use_gain)
+
+
+def _by_kind_md(tr: dict, use_gain: bool) -> list[str]:
+    """Per intent kind (seen phrasings), seen vs held-out phrasings, sample generations."""
+    L: list[str] = []
+    a = L.append
+
+    def G(v):  # gain figures mean nothing for a model without gain tokens
+        return v if use_gain else None
+
+    s_all, h_all = tr["seen"]["all"], tr["heldout"]["all"]
+    a("\nPer intent kind (seen phrasings): errors, sample spread (mean distance of the 5 sample positions to their "
+      "mean; mean angle of the 5 rotations to their chordal mean) and the rate at which the generated gain names "
+      "the intent's target object (category or synonym; the ground-truth caption's rate for reference).\n")
+    a("| kind | n | mean-of-5 t / r | baseline t / r | spread t (m) | spread r (°) | gain names target | GT caption names target |")
+    a("|---|---|---|---|---|---|---|---|")
+    for k, d in tr["seen"]["by_kind"].items():
+        a(f"| {k} | {d['n']} | {_f(d['mean_t'])} / {_f(d['mean_r'], 1)} | {_f(d['base_t'])} / {_f(d['base_r'], 1)} | "
+          f"{_f(d['spread_t'])} | {_f(d['spread_r'], 1)} | {_pct(G(d['target_named_rate']))} | {_pct(d['gt_caption_target_rate'])} |")
+    a(f"| all | {s_all['n']} | {_f(s_all['mean_t'])} / {_f(s_all['mean_r'], 1)} | {_f(s_all['base_t'])} / {_f(s_all['base_r'], 1)} | "
+      f"{_f(s_all['spread_t'])} | {_f(s_all['spread_r'], 1)} | {_pct(G(s_all['target_named_rate']))} | {_pct(s_all['gt_caption_target_rate'])} |")
+    if h_all:
+        a("\nSeen vs held-out phrasings (same pairs and kinds; held-out templates: "
+          "`lime_sim.data.intents.HELDOUT_TEMPLATES`, never trained on; words they add are `<unk>` to the model):\n")
+        a("| phrasing | n | mean-of-5 t | mean-of-5 r | best-of-5 t | best-of-5 r | gain names target |\n|---|---|---|---|---|---|---|")
+        for name, d in (("seen", s_all), ("held-out", h_all)):
+            a(f"| {name} | {d['n']} | {_f(d['mean_t'])} | {_f(d['mean_r'], 1)} | {_f(d['best_t'])} | {_f(d['best_r'], 1)} | "
+              f"{_pct(G(d['target_named_rate']))} |")
+        a("\nBy kind, held-out phrasings: " + "; ".join(
+            f"{k} t {_f(d['mean_t'])} m / r {_f(d['mean_r'], 1)}° / names target {_pct(G(d['target_named_rate']))}"
+            for k, d in tr["heldout"]["by_kind"].items()))
+    if use_gain:
+        a("\nSample generations (validation, seen phrasings):\n")
+    for e in (tr["seen"]["examples"][:8] if use_gain else []):
+        a(f"* [{e['kind']}] *{e['intent']}* → “{e['gain']}” (mean-of-5 error {e['mean_t']:.2f} m, {e['mean_r']:.0f}°)")
+    return L
+
+
+def _times_md(tim: dict, prev: list, ev: dict, dstats: dict) -> list[str]:
+    """Time per stage on this machine and the mining throughput."""
+    evs = ev["evals"]
+    L = ["\n## Time per stage (this machine)\n", "| stage | minutes |\n|---|---|"]
+    a = L.append
     for k, v in tim.items():
         a(f"| {k} | {v / 60:.1f} |")
     for i, (_, pev, _) in enumerate(prev, 1):
@@ -329,6 +399,13 @@ def write_report(ckpt: str, data: str, val_data: str | None = None, timings: str
             a(f"| validation sampling ({tag}) | {evs[tag]['seconds'] / 60:.1f} |")
     a(f"\nMining throughput (train): {_f(dstats.get('mining', {}).get('pairs_per_s'), 1)} pairs/s "
       f"({dstats.get('mining', {}).get('new_pairs')} pairs in {_f(dstats.get('mining', {}).get('seconds', 0) / 60, 1)} min).\n")
+    return L
+
+
+def _notes_md(prev: list, probe: str | None, ck: Path) -> list[str]:
+    """Each earlier stage's REPORT_NOTES.md, the grounding-probe table, and the checkpoint's own notes."""
+    L: list[str] = []
+    a = L.append
     for i, (d, _, _) in enumerate(prev, 1):
         if (d / "REPORT_NOTES.md").is_file():
             a(f"\n## Notes on stage {i}\n\n" + (d / "REPORT_NOTES.md").read_text())
@@ -345,5 +422,4 @@ def write_report(ckpt: str, data: str, val_data: str | None = None, timings: str
     notes = ck / "REPORT_NOTES.md"
     if notes.is_file():
         a("\n" + notes.read_text())
-    out_p.write_text("\n".join(L) + "\n")
-    return str(out_p)
+    return L

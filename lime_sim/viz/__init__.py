@@ -1,7 +1,10 @@
-"""Looking at runs: 3-D replays of run folders as Rerun recordings (``lime-sim view``).
+"""Pictures and 3-D replays: the Rerun logging of an episode's records (``lime-sim view``; the run folder is read
+by :mod:`lime_sim.tasks.replay`), contact sheets (:mod:`lime_sim.viz.sheet`) and the scene preview of
+``lime-sim scenes show`` (:mod:`lime_sim.viz.preview`, the one part that builds a backend and renders).
 
-Reads run folders only; never builds a backend, renders or simulates. ``rerun-sdk`` (the
-``[viewer]`` extra) is imported lazily, inside the functions that need it.
+It sits above the world, the robots and the reconstruction it draws, and below :mod:`lime_sim.tasks` (which
+writes its sheets and recordings with it). ``rerun-sdk`` (the ``[viewer]`` extra) is imported lazily, inside
+the functions that need it.
 """
 
 from lime_sim.viz.rerun_view import (
@@ -10,9 +13,7 @@ from lime_sim.viz.rerun_view import (
     ViewError,
     ViewerUnavailable,
     default_out,
-    load_episode,
-    write_recording,
+    log_episode,
 )
 
-__all__ = ["ENTITIES", "EpisodeRecords", "ViewError", "ViewerUnavailable", "default_out", "load_episode",
-           "write_recording"]
+__all__ = ["ENTITIES", "EpisodeRecords", "ViewError", "ViewerUnavailable", "default_out", "log_episode"]

@@ -72,7 +72,7 @@ class Backend(Protocol):
     def close(self) -> None: ...
 
 
-BACKENDS: Registry[type] = Registry("backend")
+BACKENDS: Registry[type[Backend]] = Registry("backend")
 
 
 #: The backends lime_sim ships (registered lazily, so the registry alone cannot list them before import).

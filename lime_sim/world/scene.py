@@ -556,11 +556,10 @@ def build_scene(spec: SceneSpec, source: str | None = None) -> Scene:
 def _check_spawn(scene: Scene, i: int, sp: RobotSpawn, source: str) -> None:
     """A spawn's robot stands clear: its footprint at the spawn free on the scene's occupancy grid (the grid the
     generator places spawns on: no wall, no furniture, not outside the rooms)."""
-    from lime_sim.embodiment.base import body_of
-    from lime_sim.registry import RegistryError
+    from lime_sim.registry import RegistryError, lookup
 
     try:
-        body = body_of(sp.robot)
+        body = lookup("robot body", sp.robot)  # robots live above the world (lime_sim.embodiment)
     except RegistryError as e:
         raise SceneError(f"{source}: robots[{i}].robot: {e}") from None
     x, y, yaw = sp.pose

@@ -181,12 +181,11 @@ class SceneSpec(_Model):
         if len(set(rnames)) != len(rnames):
             raise ValueError(f"robot names must be unique, got {rnames}")
         if self.robots:
-            from lime_sim.embodiment.base import robot_class
-            from lime_sim.registry import RegistryError
+            from lime_sim.registry import RegistryError, lookup
 
             for i, rb in enumerate(self.robots):
                 try:
-                    robot_class(rb.robot)
+                    lookup("robot", rb.robot)  # robots live above the world (lime_sim.embodiment)
                 except RegistryError as e:
                     raise ValueError(f"robots[{i}].robot: {e}") from None
         fps = [r.footprint for r in self.rooms]

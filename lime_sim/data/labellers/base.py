@@ -42,7 +42,7 @@ class Labeller(Protocol):
         """A :class:`PairLabel`, or None to drop the pair."""
 
 
-LABELLERS: Registry[type] = Registry("labeller")
+LABELLERS: Registry[type[Labeller]] = Registry("labeller")
 
 
 def make_labeller(name: str, **kwargs) -> Labeller:

@@ -19,14 +19,15 @@ What it reads and how it decides (all thresholds in :class:`PrivilegedConfig`):
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
-from lime_sim.data.intents import Referent, display_category, make_intents, room_phrase
 from lime_sim.data.labellers.base import LABELLERS, PairContext
 from lime_sim.data.pose import RelativeMotion, motion_type
 from lime_sim.data.schema import EnhancedView, Intention, NewlyVisible, PairLabel
 from lime_sim.geometry.se3 import inv, transform_points
+from lime_sim.language.intents import Referent, display_category, make_intents, room_phrase
 from lime_sim.world.assets import ASSETS
 
 _MOTION_WORDS = {
@@ -172,161 +173,158 @@ class PrivilegedLabeller:
         scene = ctx.scene
         if scene is None or ctx.seg_start is None or ctx.seg_goal is None:
             raise ValueError("the privileged labeller needs the scene and both segmentations")
-        H, W = ctx.seg_start.shape
-        npx = H * W
-        vis, absent = max(12, c.visible_frac * npx), max(2, c.absent_frac * npx)
-        objs = {o.id: o for o in scene.objects}
-        n = max(max(objs, default=0), int(ctx.seg_start.max()), int(ctx.seg_goal.max())) + 2
-        cs = np.bincount((ctx.seg_start.ravel() + 1), minlength=n)[1:]
-        cg = np.bincount((ctx.seg_goal.ravel() + 1), minlength=n)[1:]
-        T_s, T_g = ctx.T_world_start, ctx.T_world_goal
-        T_sg = ctx.T_start_goal
-        m = RelativeMotion.of(T_sg)
-        mt = motion_type(T_sg)
-        intr = ctx.intrinsics
-        cam_s, cam_g = T_s[:3, 3], T_g[:3, 3]
-
-        def border(seg, iid) -> bool:
-            ys, xs = np.nonzero(seg == iid)
-            return bool(len(xs)) and (xs.min() == 0 or ys.min() == 0 or xs.max() == W - 1 or ys.max() == H - 1)
-
-        new, enh = [], []  # (score, inst, extra)
-        for iid, o in objs.items():
-            ps, pg = int(cs[iid]) if iid < len(cs) else 0, int(cg[iid]) if iid < len(cg) else 0
-            if pg >= vis and ps < absent:
-                new.append((pg, o))
-            elif pg >= vis and ps >= vis:
-                change = None
-                lo, hi = o.aabb
-                b0 = np.arctan2(cam_s[1] - o.center[1], cam_s[0] - o.center[0])
-                b1 = np.arctan2(cam_g[1] - o.center[1], cam_g[0] - o.center[0])
-                dside = abs(np.degrees((b1 - b0 + np.pi) % (2 * np.pi) - np.pi))
-                if cam_g[2] < o.top_z - 0.05 <= cam_s[2] and ASSETS.get(o.category) and ASSETS[o.category].surface:
-                    change = ("below", "seen from below, revealing the space under it")
-                elif pg >= c.grow * ps:
-                    change = ("closer", "appears larger and closer")
-                elif dside >= c.side_deg and np.linalg.norm(cam_g[:2] - o.center[:2]) < 4.0:
-                    change = ("side", "seen from a different side")
-                elif border(ctx.seg_start, iid) and not border(ctx.seg_goal, iid):
-                    change = ("full", "no longer cut off by the image border")
-                if change:
-                    enh.append((pg / max(ps, 1), o, change))
-        new.sort(key=lambda x: -x[0])
-        enh.sort(key=lambda x: -x[0])
-        new, enh = new[: c.max_items], enh[: c.max_items]
-
-        room_s, room_g = scene.room_of(cam_s[:2]), scene.room_of(cam_g[:2])
+        p = _Pair.of(ctx, c)
+        new, enh = self._changes(p)
+        room_s, room_g = scene.room_of(p.cam_s[:2]), scene.room_of(p.cam_g[:2])
         room_changed = room_s is not None and room_g is not None and room_s.name != room_g.name
         goal_room = room_phrase(room_g.type) if room_g is not None else "the room"
 
-        newly = [NewlyVisible(item=self._referent(scene, o, T_g, rng).canonical, kind=self._kind(o),
-                              where_relative_to_current=_where(transform_points(inv(T_s), o.center[None])[0],
-                                                               intr.hfov, intr.vfov)) for _, o in new]
+        newly = [NewlyVisible(item=self._referent(scene, o, p.T_g, rng).canonical, kind=self._kind(o),
+                              where_relative_to_current=_where(transform_points(inv(p.T_s), o.center[None])[0],
+                                                               p.intr.hfov, p.intr.vfov)) for _, o in new]
         enhanced = [EnhancedView(item=f"the {o.color} {display_category(o.category)}", change=ch[1]) for _, o, ch in enh]
         if room_changed:
             newly.append(NewlyVisible(item=goal_room, kind="region", where_relative_to_current="through the doorway"))
 
         # ---------------------------------------------------------------- situations → intents
-        intents: list[Intention] = []
-        targets: dict[str, str] = {}
-        clauses: list[str] = []
-        anchor_sentence = ""
-        k = c.phrasings
+        acc = _Intents(self, ctx, p, rng, ctx.extras.get("route_target"))  # route: a walk_to clip's destination
+        under, enh = self._object_intents(acc, new, enh, goal_room)
+        self._motion_intents(acc, new, room_changed, goal_room)
+        info = p.mt != "stay" and bool(acc.intents)
+        if not info:
+            acc.intents, acc.clauses = [], []
+        cap_short, reason, cap_long = _captions(acc.clauses, p, info, newly, enhanced)
+        q = 5
+        if info:
+            gpx = max([px for px, _ in new] + [p.cg[o.id] for _, o, _ in enh] + [0])
+            q -= int(gpx < 3 * p.vis)
+            if ctx.depth_goal is not None:
+                q -= int(np.mean(ctx.depth_goal > 0) < 0.8)
+            q -= int(not new and not under)
+        else:
+            q = 1
+        ctx.extras["targets"] = dict(acc.targets) if info else {}
+        ctx.extras["intent_specs"] = acc.specs if info else []
+        ctx.extras["intent_meta"] = acc.metas if info else []
+        return PairLabel(
+            motion_type=p.mt, info_gain_present=info, reason=reason, newly_visible=newly, enhanced_views=enhanced,
+            spatial_anchor=(acc.anchor_sentence + ".") if acc.anchor_sentence else f"The camera is in {goal_room}.",
+            caption_long=cap_long, caption_short=cap_short, intentions=acc.intents, quality_self_score=max(1, q),
+        )
 
-        specs: list[dict] = []
+    def _changes(self, p: _Pair) -> tuple[list, list]:
+        """The objects newly visible in the goal frame (pixels, inst) and those seen better (ratio, inst, change),
+        each list best first and at most ``max_items`` long."""
+        c, ctx = self.config, p.ctx
+        new, enh = [], []  # (score, inst, extra)
+        for iid, o in p.objs.items():
+            ps, pg = int(p.cs[iid]) if iid < len(p.cs) else 0, int(p.cg[iid]) if iid < len(p.cg) else 0
+            if pg >= p.vis and ps < p.absent:
+                new.append((pg, o))
+            elif pg >= p.vis and ps >= p.vis:
+                change = None
+                b0 = np.arctan2(p.cam_s[1] - o.center[1], p.cam_s[0] - o.center[0])
+                b1 = np.arctan2(p.cam_g[1] - o.center[1], p.cam_g[0] - o.center[0])
+                dside = abs(np.degrees((b1 - b0 + np.pi) % (2 * np.pi) - np.pi))
+                if p.cam_g[2] < o.top_z - 0.05 <= p.cam_s[2] and ASSETS.get(o.category) and ASSETS[o.category].surface:
+                    change = ("below", "seen from below, revealing the space under it")
+                elif pg >= c.grow * ps:
+                    change = ("closer", "appears larger and closer")
+                elif dside >= c.side_deg and np.linalg.norm(p.cam_g[:2] - o.center[:2]) < 4.0:
+                    change = ("side", "seen from a different side")
+                elif _on_border(ctx.seg_start, iid, p.H, p.W) and not _on_border(ctx.seg_goal, iid, p.H, p.W):
+                    change = ("full", "no longer cut off by the image border")
+                if change:
+                    enh.append((pg / max(ps, 1), o, change))
+        new.sort(key=lambda x: -x[0])
+        enh.sort(key=lambda x: -x[0])
+        return new[: c.max_items], enh[: c.max_items]
 
-        metas: list[dict] = []
+    def _above_and_back(self, p: _Pair) -> tuple:
+        """The object the goal camera newly looks down on from above, and the one it newly sees from behind
+        (of several candidates, the one the goal camera looks at)."""
+        c = self.config
+        above = [(int(p.cg[iid]), o) for iid, o in p.objs.items() if iid < len(p.cg) and p.cg[iid] >= 3 * p.vis
+                 and _over(c, p.T_g, o) and not _over(c, p.T_s, o)]
+        above_obj = min(above, key=lambda x: _off_axis(p.T_g, x[1]))[1] if above else None
+        backs = [(int(p.cg[iid]), o) for iid, o in p.objs.items() if iid < len(p.cg) and p.cg[iid] >= 3 * p.vis
+                 and o.parent is None and _at_back(p.T_g, o) and not _at_back(p.T_s, o)]
+        back_obj = min(backs, key=lambda x: _off_axis(p.T_g, x[1]))[1] if backs else None
+        return above_obj, back_obj
 
-        route = ctx.extras.get("route_target")  # a walk_to clip's destination: its only navigate intent
-
-        def add(kind, situation, ref=None, room="", side="", anchor="", category=None, n=k, inst=None):
-            if route is not None and kind == "navigate" and inst is not route:
-                return
-            for t in make_intents(kind, situation, rng, n, ref=ref, room=room, side=side):
-                intents.append(Intention(text=t, kind=kind, anchor=anchor))
-            specs.append({"kind": kind, "situation": situation, "ref": ref, "room": room, "side": side,
-                          "anchor": anchor, "category": category})
-            if category:
-                targets[anchor] = category
-            metas.append(self._intent_meta(ctx, kind, situation, anchor, inst, room, side, vis, cs))
-
-        def over(T, o) -> bool:  # the camera of T looks down on o from above
-            p, f = T[:3, 3], T[:3, 2]
-            lo, hi = o.aabb
-            dxy = float(np.linalg.norm(np.maximum(0, np.maximum(lo[:2] - p[:2], p[:2] - hi[:2]))))
-            return bool(p[2] > o.top_z + c.above_m and dxy <= c.above_reach_m
-                        and f[2] < -np.sin(np.radians(c.above_pitch_deg)))
-
-        def at_back(T, o) -> bool:  # the camera of T is behind o (objects face their local +x)
-            back = -o.T_world_obj[:3, 0]
-            return bool((T[:3, 3] - o.T_world_obj[:3, 3]) @ back > (o.aabb[1] - o.aabb[0])[:2].max() / 2 + 0.1)
-
-        above = [(int(cg[iid]), o) for iid, o in objs.items() if iid < len(cg) and cg[iid] >= 3 * vis
-                 and over(T_g, o) and not over(T_s, o)]
-        def off_axis(o) -> float:  # the angle between the goal camera's axis and the object's centre
-            d = o.center - cam_g
-            return float(np.arccos(np.clip(T_g[:3, 2] @ d / max(np.linalg.norm(d), 1e-6), -1.0, 1.0)))
-
-        # of several candidates, the one the goal camera looks at
-        above_obj = min(above, key=lambda x: off_axis(x[1]))[1] if above else None
+    def _object_intents(self, acc: _Intents, new: list, enh: list, goal_room: str) -> tuple[list, list]:
+        """Intents about one object: seen from above, from behind, under it, newly found (and what hid it),
+        seen better. Returns the "seen from below" changes and the others left (the one seen from above dropped)."""
+        p, rng, scene = acc.p, acc.rng, acc.ctx.scene
+        above_obj, back_obj = self._above_and_back(p)
         if above_obj is not None:
             enh = [e for e in enh if e[1].id != above_obj.id]
-        backs = [(int(cg[iid]), o) for iid, o in objs.items() if iid < len(cg) and cg[iid] >= 3 * vis
-                 and o.parent is None and at_back(T_g, o) and not at_back(T_s, o)]
-        back_obj = min(backs, key=lambda x: off_axis(x[1]))[1] if backs else None
-
         under = [(s, o, ch) for s, o, ch in enh if ch[0] == "below"]
         if above_obj is not None:
-            ref = self._referent(scene, above_obj, T_g, rng)
-            add("inspect", "above", ref=ref, anchor=ref.canonical, category=above_obj.category, inst=above_obj)
-            clauses.append(f"{ref.canonical} seen from above")
+            ref = self._referent(scene, above_obj, p.T_g, rng)
+            acc.add("inspect", "above", ref=ref, anchor=ref.canonical, category=above_obj.category, inst=above_obj)
+            acc.clauses.append(f"{ref.canonical} seen from above")
         if back_obj is not None:
-            ref = self._referent(scene, back_obj, T_g, rng)
-            add("explore", "back", ref=ref, anchor=ref.canonical, category=back_obj.category, inst=back_obj)
-            clauses.append(f"the back of {ref.canonical}")
+            ref = self._referent(scene, back_obj, p.T_g, rng)
+            acc.add("explore", "back", ref=ref, anchor=ref.canonical, category=back_obj.category, inst=back_obj)
+            acc.clauses.append(f"the back of {ref.canonical}")
         if under:
             _, o, _ = under[0]
-            ref = self._referent(scene, o, T_g, rng)
-            add("explore", "under", ref=ref, anchor=ref.canonical, category=o.category, inst=o)
-            add("inspect", "below", ref=ref, anchor=ref.canonical, category=o.category, inst=o)
-            clauses.append(f"the space under {ref.canonical} comes into view")
+            ref = self._referent(scene, o, p.T_g, rng)
+            acc.add("explore", "under", ref=ref, anchor=ref.canonical, category=o.category, inst=o)
+            acc.add("inspect", "below", ref=ref, anchor=ref.canonical, category=o.category, inst=o)
+            acc.clauses.append(f"the space under {ref.canonical} comes into view")
         if new:
-            _, o = new[0]
-            ref = self._referent(scene, o, T_g, rng)
-            c_s = transform_points(inv(T_s), o.center[None])[0]
-            add("find", "object", ref=ref, anchor=ref.canonical, category=o.category, inst=o)
-            clauses.append(f"{ref.canonical} {ref.relation + ' ' if ref.relation else ''}comes into view {_short_where(c_s)}")
-            anchor_sentence = f"{ref.canonical} is {ref.relation or 'in ' + goal_room}"
-            if len(new) > 1 and rng.random() < 0.6:
-                _, o2 = new[1]
-                ref2 = self._referent(scene, o2, T_g, rng)
-                add("find", "object", ref=ref2, anchor=ref2.canonical, category=o2.category, n=1, inst=o2)
-            # what hid it: the start frame's pixel at its projected centre
-            p = transform_points(inv(T_s), o.center[None])[0]
-            if p[2] > 0.2:
-                u = intr.fx * p[0] / p[2] + intr.cx
-                v = intr.fy * p[1] / p[2] + intr.cy
-                if 0 <= u < W and 0 <= v < H:
-                    hid = int(ctx.seg_start[int(v), int(u)])
-                    if (hid in objs and hid != o.id and ctx.depth_start is not None
-                            and ctx.depth_start[int(v), int(u)] < p[2] - 0.3
-                            and (back_obj is None or hid != back_obj.id)):
-                        h = objs[hid]
-                        href = self._referent(scene, h, T_s, rng)
-                        add("explore", "behind", ref=href, anchor=href.canonical, category=h.category, inst=h)
+            self._find_intents(acc, new, goal_room, back_obj)
         if enh and not under and above_obj is None:
             _, o, ch = enh[0]
-            ref = self._referent(scene, o, T_g, rng)
-            add("inspect", ch[0], ref=ref, anchor=ref.canonical, category=o.category, inst=o)
+            ref = self._referent(scene, o, p.T_g, rng)
+            acc.add("inspect", ch[0], ref=ref, anchor=ref.canonical, category=o.category, inst=o)
             short = {"closer": f"a closer view of {ref.canonical}", "side": f"{ref.canonical} seen from another side",
                      "full": f"{ref.canonical} fully in view"}[ch[0]]
-            clauses.append(short)
-            if not anchor_sentence:
-                anchor_sentence = f"{ref.canonical} is {ref.relation or 'in ' + goal_room}"
+            acc.clauses.append(short)
+            if not acc.anchor_sentence:
+                acc.anchor_sentence = f"{ref.canonical} is {ref.relation or 'in ' + goal_room}"
+        return under, enh
+
+    def _find_intents(self, acc: _Intents, new: list, goal_room: str, back_obj) -> None:
+        """"Find" the best newly visible object (and maybe the second), and "explore behind" what hid it."""
+        p, rng, scene, ctx = acc.p, acc.rng, acc.ctx.scene, acc.ctx
+        seg_start = ctx.seg_start
+        assert seg_start is not None  # checked by label()
+        _, o = new[0]
+        ref = self._referent(scene, o, p.T_g, rng)
+        c_s = transform_points(inv(p.T_s), o.center[None])[0]
+        acc.add("find", "object", ref=ref, anchor=ref.canonical, category=o.category, inst=o)
+        acc.clauses.append(f"{ref.canonical} {ref.relation + ' ' if ref.relation else ''}comes into view {_short_where(c_s)}")
+        acc.anchor_sentence = f"{ref.canonical} is {ref.relation or 'in ' + goal_room}"
+        if len(new) > 1 and rng.random() < 0.6:
+            _, o2 = new[1]
+            ref2 = self._referent(scene, o2, p.T_g, rng)
+            acc.add("find", "object", ref=ref2, anchor=ref2.canonical, category=o2.category, n=1, inst=o2)
+        # what hid it: the start frame's pixel at its projected centre
+        pc = transform_points(inv(p.T_s), o.center[None])[0]
+        if pc[2] > 0.2:
+            u = p.intr.fx * pc[0] / pc[2] + p.intr.cx
+            v = p.intr.fy * pc[1] / pc[2] + p.intr.cy
+            if 0 <= u < p.W and 0 <= v < p.H:
+                hid = int(seg_start[int(v), int(u)])
+                if (hid in p.objs and hid != o.id and ctx.depth_start is not None
+                        and ctx.depth_start[int(v), int(u)] < pc[2] - 0.3
+                        and (back_obj is None or hid != back_obj.id)):
+                    h = p.objs[hid]
+                    href = self._referent(scene, h, p.T_s, rng)
+                    acc.add("explore", "behind", ref=href, anchor=href.canonical, category=h.category, inst=h)
+
+    def _motion_intents(self, acc: _Intents, new: list, room_changed: bool, goal_room: str) -> None:
+        """Intents of the move itself: walked up to an object, another room, looking up at a tall object, an
+        overview, a turn to one side, more of the room, a step of the way to the clip's destination."""
+        c, p, rng, scene = self.config, acc.p, acc.rng, acc.ctx.scene
+        cg, cam_s, cam_g, m = p.cg, p.cam_s, p.cam_g, p.m
         # walked up to an object
         best_near = None
-        for iid, o in objs.items():
-            if cg[iid] < vis or o.parent is not None:
+        for iid, o in p.objs.items():
+            if cg[iid] < p.vis or o.parent is not None:
                 continue
             lo, hi = o.aabb
             dg = np.linalg.norm(np.maximum(0, np.maximum(lo[:2] - cam_g[:2], cam_g[:2] - hi[:2])))
@@ -335,74 +333,151 @@ class PrivilegedLabeller:
                 best_near = (int(cg[iid]), o)
         if best_near is not None:
             o = best_near[1]
-            ref = self._referent(scene, o, T_g, rng)
-            add("navigate", "object", ref=ref, anchor=ref.canonical, category=o.category, inst=o)
-            if not clauses:
-                clauses.append(f"{ref.canonical} up close")
+            ref = self._referent(scene, o, p.T_g, rng)
+            acc.add("navigate", "object", ref=ref, anchor=ref.canonical, category=o.category, inst=o)
+            if not acc.clauses:
+                acc.clauses.append(f"{ref.canonical} up close")
         if room_changed:
-            add("navigate", "room", room=goal_room, anchor=goal_room)
-            add("explore", "room", room=goal_room, anchor=goal_room)
-            clauses.insert(0, f"{goal_room} comes into view through the door")
+            acc.add("navigate", "room", room=goal_room, anchor=goal_room)
+            acc.add("explore", "room", room=goal_room, anchor=goal_room)
+            acc.clauses.insert(0, f"{goal_room} comes into view through the door")
         # looking up at a tall object
-        if np.degrees(m.pitch) >= 12 and T_g[2, 2] > np.sin(np.radians(5)):  # tilted up, and looking above horizontal
-            tall = [(cg[o.id], o) for o in objs.values() if cg[o.id] >= vis and o.top_z > cam_g[2] - 0.4]
+        if np.degrees(m.pitch) >= 12 and p.T_g[2, 2] > np.sin(np.radians(5)):  # tilted up, and looking above horizontal
+            tall = [(cg[o.id], o) for o in p.objs.values() if cg[o.id] >= p.vis and o.top_z > cam_g[2] - 0.4]
             if tall:
                 o = max(tall, key=lambda x: x[0])[1]
-                ref = self._referent(scene, o, T_g, rng)
-                add("explore", "up", ref=ref, anchor=ref.canonical, category=o.category, inst=o)
-                clauses.append(f"the upper part of {ref.canonical}")
+                ref = self._referent(scene, o, p.T_g, rng)
+                acc.add("explore", "up", ref=ref, anchor=ref.canonical, category=o.category, inst=o)
+                acc.clauses.append(f"the upper part of {ref.canonical}")
         if len(new) >= 3 and m.t[2] < -0.5:
-            add("explore", "overview", room=goal_room, anchor=goal_room)
-            clauses.append(f"a wider view of {goal_room}")
+            acc.add("explore", "overview", room=goal_room, anchor=goal_room)
+            acc.clauses.append(f"a wider view of {goal_room}")
         elif abs(np.degrees(m.yaw)) >= 40 and new:
             side = "right" if m.yaw > 0 else "left"
-            add("explore", "side", side=side, anchor=f"the {side} side")
+            acc.add("explore", "side", side=side, anchor=f"the {side} side")
         elif len(new) >= 2 and not room_changed:
-            add("explore", "room", room=goal_room, anchor=goal_room)
+            acc.add("explore", "room", room=goal_room, anchor=goal_room)
 
-        if route is not None and not any(sp["kind"] == "navigate" for sp in specs):
+        route = acc.route
+        if route is not None and not any(sp["kind"] == "navigate" for sp in acc.specs):
             # a step of the way to an object, in view or not: "go to <it>" asks for this next view
-            ref = self._referent(scene, route, T_g, rng)
-            add("navigate", "route", ref=ref, anchor=ref.canonical, category=route.category, inst=route)
-            clauses.append(f"the way to {ref.canonical}")
-        info = mt != "stay" and bool(intents)
-        if not info:
-            intents, clauses = [], []
-        cap_short = ", and ".join(clauses[:2]) if clauses else "nothing new comes into view"
-        words = cap_short.split()
-        if len(words) > 20:
-            cap_short = clauses[0] if len(clauses[0].split()) <= 20 else " ".join(clauses[0].split()[:20])
-        mw = _MOTION_WORDS[mt]
-        if info:
-            reason = f"The camera {mw} ({m.distance:.1f} m, {np.degrees(m.angle):.0f}°), so that " + (
-                ("; ".join(clauses)) + "."
-            )
-            detail = []
-            if newly:
-                detail.append("newly visible: " + ", ".join(f"{v.item} ({v.where_relative_to_current})" for v in newly))
-            if enhanced:
-                detail.append("seen better: " + ", ".join(f"{e.item} ({e.change})" for e in enhanced))
-            cap_long = f"After the camera {mw}, the next view reveals {'; '.join(clauses)}. " + ". ".join(detail).capitalize() + "."
-        else:
-            reason = f"The camera {mw}; no object enters the view or is seen clearly better."
-            cap_long = "The next view shows nothing that was not already visible."
-        q = 5
-        if info:
-            gpx = max([p for p, _ in new] + [cg[o.id] for _, o, _ in enh] + [0])
-            q -= int(gpx < 3 * vis)
-            if ctx.depth_goal is not None:
-                q -= int(np.mean(ctx.depth_goal > 0) < 0.8)
-            q -= int(not new and not under)
-        else:
-            q = 1
-        ctx.extras["targets"] = dict(targets) if info else {}
-        ctx.extras["intent_specs"] = specs if info else []
-        ctx.extras["intent_meta"] = metas if info else []
-        return PairLabel(
-            motion_type=mt, info_gain_present=info, reason=reason, newly_visible=newly, enhanced_views=enhanced,
-            spatial_anchor=(anchor_sentence + ".") if anchor_sentence else f"The camera is in {goal_room}.",
-            caption_long=cap_long, caption_short=cap_short, intentions=intents, quality_self_score=max(1, q),
+            ref = self._referent(scene, route, p.T_g, rng)
+            acc.add("navigate", "route", ref=ref, anchor=ref.canonical, category=route.category, inst=route)
+            acc.clauses.append(f"the way to {ref.canonical}")
+
+
+@dataclass
+class _Pair:
+    """What every stage of :meth:`PrivilegedLabeller.label` reads about one start–goal pair."""
+
+    ctx: PairContext
+    objs: dict
+    cs: np.ndarray  # pixels per instance id, start frame
+    cg: np.ndarray  # … and goal frame
+    vis: float  # visible: at least this many pixels
+    absent: float  # absent: fewer
+    H: int
+    W: int
+    T_s: np.ndarray
+    T_g: np.ndarray
+    m: RelativeMotion
+    mt: str
+    intr: Any
+    cam_s: np.ndarray
+    cam_g: np.ndarray
+
+    @classmethod
+    def of(cls, ctx: PairContext, c: PrivilegedConfig) -> _Pair:
+        assert ctx.scene is not None and ctx.seg_start is not None and ctx.seg_goal is not None
+        H, W = ctx.seg_start.shape
+        npx = H * W
+        vis, absent = max(12, c.visible_frac * npx), max(2, c.absent_frac * npx)
+        objs = {o.id: o for o in ctx.scene.objects}
+        n = max(max(objs, default=0), int(ctx.seg_start.max()), int(ctx.seg_goal.max())) + 2
+        cs = np.bincount((ctx.seg_start.ravel() + 1), minlength=n)[1:]
+        cg = np.bincount((ctx.seg_goal.ravel() + 1), minlength=n)[1:]
+        T_s, T_g = ctx.T_world_start, ctx.T_world_goal
+        T_sg = ctx.T_start_goal
+        return cls(ctx, objs, cs, cg, vis, absent, H, W, T_s, T_g, RelativeMotion.of(T_sg), motion_type(T_sg),
+                   ctx.intrinsics, T_s[:3, 3], T_g[:3, 3])
+
+
+class _Intents:
+    """The intentions of one pair as the situations add them, with their specs, targets, metadata and the
+    clauses of the captions."""
+
+    def __init__(self, labeller: PrivilegedLabeller, ctx: PairContext, p: _Pair, rng: np.random.Generator,
+                 route) -> None:
+        self.labeller, self.ctx, self.p, self.rng, self.route = labeller, ctx, p, rng, route
+        self.intents: list[Intention] = []
+        self.targets: dict[str, str] = {}
+        self.clauses: list[str] = []
+        self.anchor_sentence = ""
+        self.specs: list[dict] = []
+        self.metas: list[dict] = []
+
+    def add(self, kind, situation, ref=None, room="", side="", anchor="", category=None, n=None, inst=None) -> None:
+        if self.route is not None and kind == "navigate" and inst is not self.route:
+            return
+        n = self.labeller.config.phrasings if n is None else n
+        for t in make_intents(kind, situation, self.rng, n, ref=ref, room=room, side=side):
+            self.intents.append(Intention(text=t, kind=kind, anchor=anchor))
+        self.specs.append({"kind": kind, "situation": situation, "ref": ref, "room": room, "side": side,
+                           "anchor": anchor, "category": category})
+        if category:
+            self.targets[anchor] = category
+        self.metas.append(self.labeller._intent_meta(self.ctx, kind, situation, anchor, inst, room, side, self.p.vis,
+                                                     self.p.cs))
+
+
+def _on_border(seg, iid, H: int, W: int) -> bool:
+    ys, xs = np.nonzero(seg == iid)
+    return bool(len(xs)) and (xs.min() == 0 or ys.min() == 0 or xs.max() == W - 1 or ys.max() == H - 1)
+
+
+def _over(c: PrivilegedConfig, T, o) -> bool:
+    """The camera of T looks down on o from above."""
+    p, f = T[:3, 3], T[:3, 2]
+    lo, hi = o.aabb
+    dxy = float(np.linalg.norm(np.maximum(0, np.maximum(lo[:2] - p[:2], p[:2] - hi[:2]))))
+    return bool(p[2] > o.top_z + c.above_m and dxy <= c.above_reach_m
+                and f[2] < -np.sin(np.radians(c.above_pitch_deg)))
+
+
+def _at_back(T, o) -> bool:
+    """The camera of T is behind o (objects face their local +x)."""
+    back = -o.T_world_obj[:3, 0]
+    return bool((T[:3, 3] - o.T_world_obj[:3, 3]) @ back > (o.aabb[1] - o.aabb[0])[:2].max() / 2 + 0.1)
+
+
+def _off_axis(T_g, o) -> float:
+    """The angle between the goal camera's axis and the object's centre."""
+    d = o.center - T_g[:3, 3]
+    return float(np.arccos(np.clip(T_g[:3, 2] @ d / max(np.linalg.norm(d), 1e-6), -1.0, 1.0)))
+
+
+def _captions(clauses: list[str], p: _Pair, info: bool, newly: list, enhanced: list) -> tuple[str, str, str]:
+    """(caption_short, reason, caption_long) of a pair from its clauses."""
+    cap_short = ", and ".join(clauses[:2]) if clauses else "nothing new comes into view"
+    words = cap_short.split()
+    if len(words) > 20:
+        cap_short = clauses[0] if len(clauses[0].split()) <= 20 else " ".join(clauses[0].split()[:20])
+    mw = _MOTION_WORDS[p.mt]
+    m = p.m
+    if info:
+        reason = f"The camera {mw} ({m.distance:.1f} m, {np.degrees(m.angle):.0f}°), so that " + (
+            ("; ".join(clauses)) + "."
         )
+        detail = []
+        if newly:
+            detail.append("newly visible: " + ", ".join(f"{v.item} ({v.where_relative_to_current})" for v in newly))
+        if enhanced:
+            detail.append("seen better: " + ", ".join(f"{e.item} ({e.change})" for e in enhanced))
+        cap_long = f"After the camera {mw}, the next view reveals {'; '.join(clauses)}. " + ". ".join(detail).capitalize() + "."
+    else:
+        reason = f"The camera {mw}; no object enters the view or is seen clearly better."
+        cap_long = "The next view shows nothing that was not already visible."
+    return cap_short, reason, cap_long
 
 
 def heldout_intentions(specs: list[dict], rng: np.random.Generator, n: int = 1) -> list[dict]:

@@ -5,19 +5,15 @@ retried when invalid, and the pair dropped (``None``) after ``retries`` failures
 
 from __future__ import annotations
 
-import base64
-import io
 import json
-import os
 import time
 import urllib.error
-import urllib.request
-from dataclasses import dataclass
 
 import numpy as np
 
 from lime_sim.data.labellers.base import LABELLERS, PairContext
 from lime_sim.data.schema import INTENT_KINDS, MOTION_TYPES, LabelError, PairLabel, validate_label
+from lime_sim.language.vlm import VLMConfig, png_data_url, post_chat
 
 SYSTEM_PROMPT = f"""You label pairs of egocentric frames for learning intent-aware camera motion.
 You see the FIRST image (current view), the SECOND image (a later view of the same walk) and a summary
@@ -39,27 +35,6 @@ Answer with ONE JSON object and nothing else, with exactly these fields:
 USER_PROMPT = "Camera motion from the first to the second image: {pose_summary}\nReturn the JSON label."
 
 
-def _png_data_url(rgb: np.ndarray) -> str:
-    from PIL import Image
-
-    buf = io.BytesIO()
-    Image.fromarray(np.asarray(rgb, dtype=np.uint8)).save(buf, format="JPEG", quality=90)
-    return "data:image/jpeg;base64," + base64.b64encode(buf.getvalue()).decode()
-
-
-@dataclass
-class VLMConfig:
-    """Endpoint and behaviour; ``api_key`` defaults to the ``OPENAI_API_KEY`` environment variable."""
-
-    base_url: str = "http://localhost:8000/v1"
-    model: str = "qwen3-vl"
-    api_key: str | None = None
-    timeout_s: float = 60.0
-    retries: int = 2  # extra attempts after an invalid or failed reply
-    temperature: float = 0.2
-    backoff_s: float = 0.5
-
-
 @LABELLERS.register("vlm")
 class VLMLabeller:
     """Labels any pair (simulated or external) through a chat endpoint; counts what it drops."""
@@ -75,22 +50,15 @@ class VLMLabeller:
             {"role": "system", "content": SYSTEM_PROMPT},
             {"role": "user", "content": [
                 {"type": "text", "text": "FIRST image:"},
-                {"type": "image_url", "image_url": {"url": _png_data_url(ctx.rgb_start)}},
+                {"type": "image_url", "image_url": {"url": png_data_url(ctx.rgb_start)}},
                 {"type": "text", "text": "SECOND image:"},
-                {"type": "image_url", "image_url": {"url": _png_data_url(ctx.rgb_goal)}},
+                {"type": "image_url", "image_url": {"url": png_data_url(ctx.rgb_goal)}},
                 {"type": "text", "text": USER_PROMPT.format(pose_summary=ctx.pose_summary)},
             ]},
         ]
 
     def _post(self, body: dict) -> dict:
-        c = self.config
-        key = c.api_key or os.environ.get("OPENAI_API_KEY", "")
-        req = urllib.request.Request(
-            c.base_url.rstrip("/") + "/chat/completions", data=json.dumps(body).encode(), method="POST",
-            headers={"Content-Type": "application/json", **({"Authorization": f"Bearer {key}"} if key else {})},
-        )
-        with urllib.request.urlopen(req, timeout=c.timeout_s) as r:
-            return json.loads(r.read().decode())
+        return post_chat(self.config, body)
 
     def label(self, ctx: PairContext, rng: np.random.Generator) -> PairLabel | None:
         c = self.config

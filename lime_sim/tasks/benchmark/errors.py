@@ -576,13 +576,60 @@ def resolve_checkpoint(policy: dict, recorded: dict | None, explicit: str | None
                            "runs the model)")
 
 
+def _example_of(run_dir: str, i: int, lab: dict, cfg, examples: dict) -> dict:
+    """The benchmark example episode ``i`` ran; it must match the episode's scene seed, target and family."""
+    ex = examples.get(lab["example"])
+    if ex is None:
+        raise ErrorBudgetError(f"{run_dir}: episode {i} names example {lab['example']!r}, which the benchmark file lacks")
+    if ex["scene"]["seed"] != cfg.scene_seed or ex["target"]["name"] != cfg.target or ex["family"] != lab["family"]:
+        raise ErrorBudgetError(f"{run_dir}: episode {i} does not match benchmark example {ex['id']} "
+                               "(scene seed, target or family differ)")
+    return ex
+
+
+def _load_pointer(run_dir: str, worker, cfg, policy_spec: dict, out: ErrorBudget, checkpoint: str | None) -> _Pointer:
+    """The run's LIME checkpoint (where its weights are now) for the pointer check."""
+    path, note = resolve_checkpoint(policy_spec, out.checkpoint, checkpoint)
+    if note:
+        out.warnings.append(note)
+    try:
+        pointer = _Pointer(worker.policy(cfg.policy.model_copy(update={"params": {**cfg.policy.params, "checkpoint": path}})))
+    except (OSError, ValueError) as e:  # a moved or damaged checkpoint (CheckpointError is a ValueError)
+        raise ErrorBudgetError(f"{run_dir}: cannot load the run's LIME checkpoint "
+                               f"{path} for the pointer "
+                               f"check: {e}") from None
+    out.has_pointer = pointer.model is not None
+    return pointer
+
+
+def _episode_verdict(run_dir: str, i: int, cfg, rec: dict, ex: dict, worker, out: ErrorBudget, pointer) -> EpisodeVerdict:
+    """One finished episode's verdict: an error, a success without a pointer to check, or its facts classified."""
+    from lime_sim.tasks.episode import setup_episode, teardown
+
+    ok = rec.get("status") == "ok"
+    success = bool(ok and rec.get("success"))
+    if not ok or (success and not out.has_pointer):  # nothing to set up: only the report column needs the scene
+        scene = worker.scene(cfg.scene, cfg.scene_seed)
+        return EpisodeVerdict(i, ex["id"], ex["family"], _column(ex, scene, scene.by_name(cfg.target)),
+                              ex.get("kind", ""), success, None if ok else "error", {})
+    steps = _read_steps(run_dir, i)
+    if not steps:
+        raise ErrorBudgetError(f"{run_dir}: episode {i} finished without step records")
+    ctx = setup_episode(cfg, worker)
+    try:
+        facts, ptr, column = episode_facts(cfg, rec, steps, ex, ctx, pointer)
+        stage, detail = (None, {}) if success else classify(facts)
+    finally:
+        teardown(ctx)
+    return EpisodeVerdict(i, ex["id"], ex["family"], column, facts.kind, success, stage, detail, ptr)
+
+
 def error_budget(run_dir: str, benchmark: str | None = None, method: str | None = None, progress_bar: bool = False,
                  checkpoint: str | None = None) -> ErrorBudget:
     """Classify every failed episode of ``method`` in an evaluate run folder (module docstring).
 
     ``checkpoint``: where the weights of the run's LIME checkpoint are now (default: found by their recorded hash,
     :func:`resolve_checkpoint`)."""
-    from lime_sim.tasks.episode import _teardown, setup_episode
     from lime_sim.tasks.worker import Worker
 
     rc, meta, recs = load_run(run_dir)
@@ -608,47 +655,13 @@ def error_budget(run_dir: str, benchmark: str | None = None, method: str | None 
         pointer = None
         not_reproduced = 0
         for i in done:
-            ov, cfg, rec = rc.overrides[i], cfgs[i], recs[i]
-            lab = _labels(ov)
-            ex = examples.get(lab["example"])
-            if ex is None:
-                raise ErrorBudgetError(f"{run_dir}: episode {i} names example {lab['example']!r}, which the benchmark file lacks")
-            if ex["scene"]["seed"] != cfg.scene_seed or ex["target"]["name"] != cfg.target or ex["family"] != lab["family"]:
-                raise ErrorBudgetError(f"{run_dir}: episode {i} does not match benchmark example {ex['id']} "
-                                       "(scene seed, target or family differ)")
-            ok = rec.get("status") == "ok"
-            success = bool(ok and rec.get("success"))
+            cfg, rec = cfgs[i], recs[i]
+            ex = _example_of(run_dir, i, _labels(rc.overrides[i]), cfg, examples)
             if pointer is None and policy_spec.get("name") == "lime":
-                path, note = resolve_checkpoint(policy_spec, out.checkpoint, checkpoint)
-                if note:
-                    out.warnings.append(note)
-                try:
-                    pointer = _Pointer(worker.policy(cfg.policy.model_copy(update={"params": {**cfg.policy.params, "checkpoint": path}})))
-                except (OSError, ValueError) as e:  # a moved or damaged checkpoint (CheckpointError is a ValueError)
-                    raise ErrorBudgetError(f"{run_dir}: cannot load the run's LIME checkpoint "
-                                           f"{path} for the pointer "
-                                           f"check: {e}") from None
-                out.has_pointer = pointer.model is not None
-            if not ok:  # nothing to set up: only the report column needs the scene
-                scene = worker.scene(cfg.scene, cfg.scene_seed)
-                out.verdicts.append(EpisodeVerdict(i, ex["id"], ex["family"], _column(ex, scene, scene.by_name(cfg.target)),
-                                                   ex.get("kind", ""), False, "error", {}))
-            elif success and not out.has_pointer:
-                scene = worker.scene(cfg.scene, cfg.scene_seed)
-                out.verdicts.append(EpisodeVerdict(i, ex["id"], ex["family"], _column(ex, scene, scene.by_name(cfg.target)),
-                                                   ex.get("kind", ""), True, None, {}))
-            else:
-                steps = _read_steps(run_dir, i)
-                if not steps:
-                    raise ErrorBudgetError(f"{run_dir}: episode {i} finished without step records")
-                ctx = setup_episode(cfg, worker)
-                try:
-                    facts, ptr, column = episode_facts(cfg, rec, steps, ex, ctx, pointer)
-                    stage, detail = (None, {}) if success else classify(facts)
-                finally:
-                    _teardown(ctx)
-                not_reproduced += stage == "arrived_not_reproduced"
-                out.verdicts.append(EpisodeVerdict(i, ex["id"], ex["family"], column, facts.kind, success, stage, detail, ptr))
+                pointer = _load_pointer(run_dir, worker, cfg, policy_spec, out, checkpoint)
+            v = _episode_verdict(run_dir, i, cfg, rec, ex, worker, out, pointer)
+            not_reproduced += v.stage == "arrived_not_reproduced"
+            out.verdicts.append(v)
             if bar is not None:
                 bar.update(1)
     finally:

@@ -97,7 +97,7 @@ class BenchmarkVLMJudge(BenchmarkJudge):
     _vlm: dict = field(default_factory=dict)
 
     def reset(self, ctx: EpisodeContext, obs: Observation) -> dict:
-        from lime_sim.data.labellers.vlm import VLMConfig
+        from lime_sim.language.vlm import VLMConfig
         from lime_sim.tasks.benchmark.vlm_judge import VLMJudge
 
         self._client = VLMJudge(VLMConfig(base_url=self.base_url, model=self.model, retries=self.retries,
@@ -403,6 +403,172 @@ def _write_episode_listing(run_dir: str, rc, records: list[dict]) -> str:
     return dst
 
 
+def _rows_by_method_run(rc, recs: dict) -> dict[tuple[str, int], list[dict]]:
+    """The finished episodes of each (method, run), labelled with their family, example and episode index."""
+    rows: dict[tuple[str, int], list[dict]] = {}
+    for i, ov in enumerate(rc.overrides):
+        rec = recs.get(i)
+        if rec is None:
+            continue
+        ex = labels_of(ov)
+        rows.setdefault((ex["method"], ex["run"]), []).append({**rec, "family": ex["family"], "example": ex["example"], "ep": i})
+    return rows
+
+
+def _count_vlm(vlm: dict, eps: list[dict]) -> None:
+    """Add one run's VLM-judge verdicts (against the ground truth) to ``vlm``."""
+    ok = [e for e in eps if e["status"] == "ok"]
+    vs = []
+    for e in ok:
+        v = (e.get("judge", {}).get("final") or {}).get("vlm") or {}
+        g, s = bool(e["success"]), bool(v.get("success", False))
+        vs.append(s)
+        vlm["n"] += 1
+        vlm["agree"] += g == s
+        vlm["both" if g and s else "gt_only" if g else "vlm_only" if s else "neither"] += 1
+        vlm["undecided"] += int(v.get("undecided", 0))
+        vlm["calls"] += int(v.get("calls", 0))
+    if ok:
+        vlm["sr"].append(float(np.mean(vs)))
+
+
+def _method_row(m: str, rows: dict[tuple[str, int], list[dict]], rc, minfo: dict, fams: list[str],
+                warnings: list[str]) -> dict:
+    """One method's row of the table: SR / CA-SR per family over its runs, efficiency, sweep, VLM agreement."""
+    runs = sorted(r for mm, r in rows if mm == m)
+    per: dict[str, dict[str, list[float]]] = {f: {"sr": [], "ca": []} for f in fams}
+    eff: dict[str, list[int]] = {f: [] for f in fams}
+    ms_inf: list[float] = []
+    sweep = []
+    errors = 0
+    n_eps = 0
+    first_error = None
+    vlm: dict[str, Any] = {"sr": [], "agree": 0, "n": 0, "both": 0, "gt_only": 0, "vlm_only": 0, "neither": 0, "undecided": 0, "calls": 0}
+    have_vlm = False
+    for r in runs:
+        eps = rows[(m, r)]
+        n_eps += len(eps)
+        bad = [e for e in eps if e["status"] != "ok"]
+        errors += len(bad)
+        if bad and first_error is None:
+            first_error = _last_line(bad[0].get("error"))
+        for f in fams:
+            sel = [e for e in eps if f == "all" or e["family"] == f]
+            if not sel:
+                continue
+            per[f]["sr"].append(float(np.mean([bool(e["success"]) for e in sel])))
+            per[f]["ca"].append(float(np.mean([bool(e["ca_success"]) for e in sel])))
+            eff[f] += [e["success_step"] for e in sel if e["success"] and e["success_step"]]
+        ms_inf += [e["timing"].get("mean_policy_ms", 0.0) for e in eps if e["status"] == "ok"]
+        ta = [e for e in eps if e["family"] == "target_approaching" and e["status"] == "ok"]
+        if ta:
+            sw = np.array([e["judge"]["final"].get("sweep_stage1", [False] * len(THRESHOLD_SWEEP)) for e in ta], dtype=float)
+            sweep.append(sw.mean(axis=0))
+        if rc.overrides[eps[0]["ep"]]["judge"]["name"] == "benchmark_vlm":
+            have_vlm = True
+            _count_vlm(vlm, eps)
+    if errors:
+        warnings.append(f"{m}: {errors} of {n_eps} episodes errored (counted as failures); first: {first_error}")
+    return {"runs": len(runs), "episodes": n_eps, "errors": errors, "first_error": first_error,
+            "privileged": is_privileged(minfo[m]["policy"]),
+            "group": minfo[m]["group"], "setting": minfo[m]["setting"], "n_samples": minfo[m]["n_samples"],
+            "strategy": minfo[m]["strategy"],
+            **{f"SR_{f}": _mean_std(per[f]["sr"]) for f in fams}, **{f"CASR_{f}": _mean_std(per[f]["ca"]) for f in fams},
+            **{f"steps_{f}": (f"{np.mean(eff[f]):.2f}" if eff[f] else "–") for f in fams},
+            "ms_per_inference": float(np.median(ms_inf)) if ms_inf else None,
+            "sweep": (np.mean(sweep, axis=0).tolist() if sweep else None),
+            **({"vlm": {**{k: v for k, v in vlm.items() if k != "sr"}, "SR_all": _mean_std(vlm["sr"]),
+                        "agreement": (vlm["agree"] / vlm["n"]) if vlm["n"] else None}} if have_vlm else {}),
+            "_sr": {f: per[f]["sr"] for f in fams}, "_ca": {f: per[f]["ca"] for f in fams}}
+
+
+def _checkpoints_md(ckpts: dict) -> list[str]:
+    """The report's "Checkpoints evaluated" section: one row per checkpoint, naming every method row that used it."""
+    if not ckpts:
+        return []
+    L = ["## Checkpoints evaluated\n\n| methods | checkpoint | weights sha256 | use_gain | training steps | commit |\n"
+         "|---|---|---|---|---|---|"]
+    groups: dict[str, list[str]] = {}
+    for m, c in ckpts.items():
+        groups.setdefault(json.dumps(c, sort_keys=True), []).append(m)
+    for key, ms in groups.items():
+        c = json.loads(key)
+        if c.get("error"):
+            L.append(f"| {', '.join(ms)} | `{c['path']}` | unreadable: {c['error']} | – | – | – |")
+            continue
+        L.append(f"| {', '.join(ms)} | `{c['path']}`{' (shipped default)' if c.get('default') else ''} | "
+                 f"`{c.get('weights_sha256') or 'not recorded'}` | {c.get('use_gain')} | {c.get('steps') or '–'} | "
+                 f"{(c.get('commit') or '–')[:12]} |")
+    L.append("")
+    return L
+
+
+def _sr_table(table: dict, fams: list[str], ms: list[str], extra_cols: list[str], extra) -> list[str]:
+    """A markdown table of SR and CA-SR per family, ``extra_cols`` (filled by ``extra(method)``) after the name."""
+    out = ["| method | " + "".join(f"{c} | " for c in extra_cols) + "runs | errored episodes | " +
+           " | ".join(f"SR {f}" for f in fams) + " | " + " | ".join(f"CA-SR {f}" for f in fams) +
+           " |\n|" + "---|" * (3 + len(extra_cols) + 2 * len(fams))]
+    for m in ms:
+        t = table[m]
+        out.append(f"| {m} | " + "".join(f"{x} | " for x in extra(m)) + f"{t['runs']} | {t['errors']} / {t['episodes']} | " +
+                   " | ".join(t[f"SR_{f}"] for f in fams) + " | " + " | ".join(t[f"CASR_{f}"] for f in fams) + " |")
+    return out
+
+
+def _main_and_ablations_md(table: dict, fams: list[str], minfo: dict, main: list[str], abl: list[str]) -> list[str]:
+    L = ["## Main table\n"]
+    L += _sr_table(table, fams, main, [], lambda m: [])
+    priv = [m for m in main if table[m]["privileged"]]
+    if priv:  # ceilings, not competitors (the rows keep their plain names: scripts match on them)
+        L.append(f"\nPrivileged (a ceiling, not a competitor: reads episode data a deployed policy does not have): "
+                 f"{', '.join(f'**{m}**' for m in priv)}. `oracle` reads the reference pose; `visible_oracle` only the "
+                 "target's pixels and their depth in the current frame.")
+    if abl:
+        ref = next((m for m in main if minfo[m]["policy"].get("name") == "lime"), None)
+        L.append("\n## Ablations\n\nThe reference row is the main table's LIME entry; each other row changes one thing.\n")
+        L += _sr_table(table, fams, ([ref] if ref else []) + abl, ["setting", "samples", "selection"],
+                       lambda m: [table[m]["setting"] or "reference", table[m]["n_samples"], table[m]["strategy"]])
+    elif any(minfo[m]["policy"].get("name") == "lime" for m in main):
+        L.append("\n## Ablations\n\nNot run (pass `--ablations`: flow samples 1 / 5 / 10, the other selection "
+                 "strategies, and the w/o-gain checkpoint when present).")
+    return L
+
+
+def _efficiency_and_vlm_md(table: dict, fams: list[str], ms: list[str]) -> list[str]:
+    L = ["\n## Efficiency\n\n| method | " + " | ".join(f"steps to success ({f})" for f in fams) + " | ms / inference |\n|"
+         + "---|" * (2 + len(fams))]
+    for m in ms:
+        t = table[m]
+        ms_txt = f"{t['ms_per_inference']:.1f}" if t["ms_per_inference"] is not None else "–"
+        L.append(f"| {m} | " + " | ".join(t[f"steps_{f}"] for f in fams) + f" | {ms_txt} |")
+    if any("vlm" in t for t in table.values()):
+        L.append("\n## VLM judge vs ground truth\n\nThe tables above use the ground-truth judges. The VLM judge saw "
+                 "every eligible frame until its first positive verdict; a frame without a valid verdict after the "
+                 "retries is *undecided* and never a success. Agreement: same per-episode verdict as the ground truth.\n")
+        L.append("| method | episodes | GT SR all | VLM SR all | agreement | both succeed | GT only | VLM only | neither | "
+                 "VLM calls | undecided frames |\n|" + "---|" * 11)
+        for m in ms:
+            v = table[m].get("vlm")
+            if not v:
+                continue
+            ag = f"{100 * v['agreement']:.1f} %" if v["agreement"] is not None else "–"
+            L.append(f"| {m} | {v['n']} | {table[m]['SR_all']} | {v['SR_all']} | {ag} | {v['both']} | {v['gt_only']} | "
+                     f"{v['vlm_only']} | {v['neither']} | {v['calls']} | {v['undecided']} |")
+    return L
+
+
+def _figures_md(run_dir: str, table: dict, rc, recs: dict, main: list[str]) -> list[str]:
+    """The threshold sweep and the qualitative figure (each written next to the report when there is data for it)."""
+    pics = {}
+    sweep_png = _sweep_png(os.path.join(run_dir, "threshold_sweep.png"), {m: table[m] for m in main})
+    if sweep_png:
+        pics["threshold sweep (stage-1 SR, target-approaching)"] = sweep_png
+    qual = _qualitative_png(os.path.join(run_dir, "qualitative.png"), rc, recs, run_dir, methods=main)
+    if qual:
+        pics["qualitative: start view and each method's first successful (or final) frame"] = qual
+    return [f"\n## {k}\n\n![{k}]({os.path.basename(v)})\n" for k, v in pics.items()]
+
+
 def evaluate_report(run_dir: str, ckpt_note: str = "") -> dict:
     """The benchmark's ``report.md``: checkpoints, main table, ablations, efficiency, (VLM judge), figures.
 
@@ -417,78 +583,14 @@ def evaluate_report(run_dir: str, ckpt_note: str = "") -> dict:
     with open(os.path.join(run_dir, "benchmark.json")) as fh:
         meta = json.load(fh)
     minfo = _methods_of(rc)
-    rows: dict[tuple[str, int], list[dict]] = {}
-    for i, ov in enumerate(rc.overrides):
-        rec = recs.get(i)
-        if rec is None:
-            continue
-        ex = labels_of(ov)
-        rows.setdefault((ex["method"], ex["run"]), []).append({**rec, "family": ex["family"], "example": ex["example"], "ep": i})
+    rows = _rows_by_method_run(rc, recs)
     methods = [m for m in minfo if any(mm == m for mm, _ in rows)]
     fams = [*FAMILIES, "all"]
-    table = {}
     warnings = []
     missing = len(rc.overrides) - len(recs)
     if missing:
         warnings.append(f"{missing} of {len(rc.overrides)} episodes have no result (interrupted? finish with --resume)")
-    for m in methods:
-        runs = sorted(r for mm, r in rows if mm == m)
-        per: dict[str, dict[str, list[float]]] = {f: {"sr": [], "ca": []} for f in fams}
-        eff: dict[str, list[int]] = {f: [] for f in fams}
-        ms_inf: list[float] = []
-        sweep = []
-        errors = 0
-        n_eps = 0
-        first_error = None
-        vlm: dict[str, Any] = {"sr": [], "agree": 0, "n": 0, "both": 0, "gt_only": 0, "vlm_only": 0, "neither": 0, "undecided": 0, "calls": 0}
-        have_vlm = False
-        for r in runs:
-            eps = rows[(m, r)]
-            n_eps += len(eps)
-            bad = [e for e in eps if e["status"] != "ok"]
-            errors += len(bad)
-            if bad and first_error is None:
-                first_error = _last_line(bad[0].get("error"))
-            for f in fams:
-                sel = [e for e in eps if f == "all" or e["family"] == f]
-                if not sel:
-                    continue
-                per[f]["sr"].append(float(np.mean([bool(e["success"]) for e in sel])))
-                per[f]["ca"].append(float(np.mean([bool(e["ca_success"]) for e in sel])))
-                eff[f] += [e["success_step"] for e in sel if e["success"] and e["success_step"]]
-            ms_inf += [e["timing"].get("mean_policy_ms", 0.0) for e in eps if e["status"] == "ok"]
-            ta = [e for e in eps if e["family"] == "target_approaching" and e["status"] == "ok"]
-            if ta:
-                sw = np.array([e["judge"]["final"].get("sweep_stage1", [False] * len(THRESHOLD_SWEEP)) for e in ta], dtype=float)
-                sweep.append(sw.mean(axis=0))
-            if rc.overrides[eps[0]["ep"]]["judge"]["name"] == "benchmark_vlm":
-                have_vlm = True
-                ok = [e for e in eps if e["status"] == "ok"]
-                vs = []
-                for e in ok:
-                    v = (e.get("judge", {}).get("final") or {}).get("vlm") or {}
-                    g, s = bool(e["success"]), bool(v.get("success", False))
-                    vs.append(s)
-                    vlm["n"] += 1
-                    vlm["agree"] += g == s
-                    vlm["both" if g and s else "gt_only" if g else "vlm_only" if s else "neither"] += 1
-                    vlm["undecided"] += int(v.get("undecided", 0))
-                    vlm["calls"] += int(v.get("calls", 0))
-                if ok:
-                    vlm["sr"].append(float(np.mean(vs)))
-        if errors:
-            warnings.append(f"{m}: {errors} of {n_eps} episodes errored (counted as failures); first: {first_error}")
-        table[m] = {"runs": len(runs), "episodes": n_eps, "errors": errors, "first_error": first_error,
-                    "privileged": is_privileged(minfo[m]["policy"]),
-                    "group": minfo[m]["group"], "setting": minfo[m]["setting"], "n_samples": minfo[m]["n_samples"],
-                    "strategy": minfo[m]["strategy"],
-                    **{f"SR_{f}": _mean_std(per[f]["sr"]) for f in fams}, **{f"CASR_{f}": _mean_std(per[f]["ca"]) for f in fams},
-                    **{f"steps_{f}": (f"{np.mean(eff[f]):.2f}" if eff[f] else "–") for f in fams},
-                    "ms_per_inference": float(np.median(ms_inf)) if ms_inf else None,
-                    "sweep": (np.mean(sweep, axis=0).tolist() if sweep else None),
-                    **({"vlm": {**{k: v for k, v in vlm.items() if k != "sr"}, "SR_all": _mean_std(vlm["sr"]),
-                                "agreement": (vlm["agree"] / vlm["n"]) if vlm["n"] else None}} if have_vlm else {}),
-                    "_sr": {f: per[f]["sr"] for f in fams}, "_ca": {f: per[f]["ca"] for f in fams}}
+    table = {m: _method_row(m, rows, rc, minfo, fams, warnings) for m in methods}
     # ---- checkpoints actually used (per LIME method row); nothing when no LIME method ran
     stored = meta.get("checkpoints") or {}
     ckpts = {m: (stored.get(m) or checkpoint_info(minfo[m]["policy"])) for m in methods if minfo[m]["policy"].get("name") == "lime"}
@@ -499,76 +601,12 @@ def evaluate_report(run_dir: str, ckpt_note: str = "") -> dict:
          f"sha256 `{meta['sha256']}`." + (f" {ckpt_note}" if ckpt_note else "") +
          "\n\nSR / CA-SR in %, mean ± std over runs. CA-SR: every camera centre up to the first success keeps "
          "0.15 m from the scene point cloud. Errored episodes count as failures.\n"]
-    if ckpts:
-        L.append("## Checkpoints evaluated\n\n| methods | checkpoint | weights sha256 | use_gain | training steps | commit |\n"
-                 "|---|---|---|---|---|---|")
-        groups: dict[str, list[str]] = {}
-        for m, c in ckpts.items():  # one row per checkpoint, naming every method row that used it
-            groups.setdefault(json.dumps(c, sort_keys=True), []).append(m)
-        for key, ms in groups.items():
-            c = json.loads(key)
-            if c.get("error"):
-                L.append(f"| {', '.join(ms)} | `{c['path']}` | unreadable: {c['error']} | – | – | – |")
-                continue
-            L.append(f"| {', '.join(ms)} | `{c['path']}`{' (shipped default)' if c.get('default') else ''} | "
-                     f"`{c.get('weights_sha256') or 'not recorded'}` | {c.get('use_gain')} | {c.get('steps') or '–'} | "
-                     f"{(c.get('commit') or '–')[:12]} |")
-        L.append("")
-
-    def _table(ms: list[str], extra_cols: list[str], extra) -> list[str]:
-        out = ["| method | " + "".join(f"{c} | " for c in extra_cols) + "runs | errored episodes | " +
-               " | ".join(f"SR {f}" for f in fams) + " | " + " | ".join(f"CA-SR {f}" for f in fams) +
-               " |\n|" + "---|" * (3 + len(extra_cols) + 2 * len(fams))]
-        for m in ms:
-            t = table[m]
-            out.append(f"| {m} | " + "".join(f"{x} | " for x in extra(m)) + f"{t['runs']} | {t['errors']} / {t['episodes']} | " +
-                       " | ".join(t[f"SR_{f}"] for f in fams) + " | " + " | ".join(t[f"CASR_{f}"] for f in fams) + " |")
-        return out
-
-    L.append("## Main table\n")
-    L += _table(main, [], lambda m: [])
-    priv = [m for m in main if table[m]["privileged"]]
-    if priv:  # ceilings, not competitors (the rows keep their plain names: scripts match on them)
-        L.append(f"\nPrivileged (a ceiling, not a competitor: reads episode data a deployed policy does not have): "
-                 f"{', '.join(f'**{m}**' for m in priv)}. `oracle` reads the reference pose; `visible_oracle` only the "
-                 "target's pixels and their depth in the current frame.")
-    if abl:
-        ref = next((m for m in main if minfo[m]["policy"].get("name") == "lime"), None)
-        L.append("\n## Ablations\n\nThe reference row is the main table's LIME entry; each other row changes one thing.\n")
-        L += _table(([ref] if ref else []) + abl, ["setting", "samples", "selection"],
-                    lambda m: [table[m]["setting"] or "reference", table[m]["n_samples"], table[m]["strategy"]])
-    elif any(minfo[m]["policy"].get("name") == "lime" for m in main):
-        L.append("\n## Ablations\n\nNot run (pass `--ablations`: flow samples 1 / 5 / 10, the other selection "
-                 "strategies, and the w/o-gain checkpoint when present).")
-    L.append("\n## Efficiency\n\n| method | " + " | ".join(f"steps to success ({f})" for f in fams) + " | ms / inference |\n|" + "---|" * (2 + len(fams)))
-    for m in main + abl:
-        t = table[m]
-        ms_txt = f"{t['ms_per_inference']:.1f}" if t["ms_per_inference"] is not None else "–"
-        L.append(f"| {m} | " + " | ".join(t[f"steps_{f}"] for f in fams) + f" | {ms_txt} |")
-    if any("vlm" in t for t in table.values()):
-        L.append("\n## VLM judge vs ground truth\n\nThe tables above use the ground-truth judges. The VLM judge saw "
-                 "every eligible frame until its first positive verdict; a frame without a valid verdict after the "
-                 "retries is *undecided* and never a success. Agreement: same per-episode verdict as the ground truth.\n")
-        L.append("| method | episodes | GT SR all | VLM SR all | agreement | both succeed | GT only | VLM only | neither | "
-                 "VLM calls | undecided frames |\n|" + "---|" * 11)
-        for m in main + abl:
-            v = table[m].get("vlm")
-            if not v:
-                continue
-            ag = f"{100 * v['agreement']:.1f} %" if v["agreement"] is not None else "–"
-            L.append(f"| {m} | {v['n']} | {table[m]['SR_all']} | {v['SR_all']} | {ag} | {v['both']} | {v['gt_only']} | "
-                     f"{v['vlm_only']} | {v['neither']} | {v['calls']} | {v['undecided']} |")
+    L += _checkpoints_md(ckpts)
+    L += _main_and_ablations_md(table, fams, minfo, main, abl)
+    L += _efficiency_and_vlm_md(table, fams, main + abl)
     if warnings:
         L.append("\n## Warnings\n\n" + "\n".join(f"- {w}" for w in warnings))
-    pics = {}
-    sweep_png = _sweep_png(os.path.join(run_dir, "threshold_sweep.png"), {m: table[m] for m in main})
-    if sweep_png:
-        pics["threshold sweep (stage-1 SR, target-approaching)"] = sweep_png
-    qual = _qualitative_png(os.path.join(run_dir, "qualitative.png"), rc, recs, run_dir, methods=main)
-    if qual:
-        pics["qualitative: start view and each method's first successful (or final) frame"] = qual
-    for k, v in pics.items():
-        L.append(f"\n## {k}\n\n![{k}]({os.path.basename(v)})\n")
+    L += _figures_md(run_dir, table, rc, recs, main)
     L.append("\nPer-episode listing: [episodes.md](episodes.md).")
     text = "\n".join(L) + "\n"
     _write_episode_listing(run_dir, rc, records)

@@ -2,7 +2,7 @@
 
 Three families with the paper's proportions (152 target-approaching, 142 exploration, 131
 perspective-shift). Each start–reference pair carries one or two intents phrased from the templates
-the data engine keeps out of training (``lime_sim.data.intents.HELDOUT_TEMPLATES``), so the
+the data engine keeps out of training (``lime_sim.language.intents.HELDOUT_TEMPLATES``), so the
 benchmark tests understanding of the intent rather than recall of training phrasings. Scenes come
 from the ``bench`` seed split, disjoint from training and validation.
 """
@@ -20,9 +20,9 @@ from typing import Any
 
 import numpy as np
 
-from lime_sim.data.intents import Referent, make_intents
 from lime_sim.geometry.camera import Intrinsics
 from lime_sim.geometry.se3 import camera_pose, look_at
+from lime_sim.language.intents import Referent, make_intents
 from lime_sim.policy.base import MAX_INTENT_CHARS
 from lime_sim.registry import did_you_mean
 from lime_sim.tasks.benchmark.judges import (
@@ -50,18 +50,22 @@ P10_P90_DEFAULT = (0.2, 2.0)
 
 
 @dataclass
-class _Ctx:
+class GenContext:
+    """What generating one scene's benchmark items works with: the scene, its backend, the generator and its seed
+    (the grounding probes build one too, to draw their start positions the benchmark's way)."""
+
     scene: Any
     backend: Any
     rng: np.random.Generator
     seed: int
 
 
-def _render(ctx: _Ctx, intr: Intrinsics, T: np.ndarray):
+def _render(ctx: GenContext, intr: Intrinsics, T: np.ndarray):
     return ctx.backend.render(intr, T)
 
 
-def _start_positions(ctx: _Ctx, n: int) -> list[np.ndarray]:
+def start_positions(ctx: GenContext, n: int) -> list[np.ndarray]:
+    """``n`` camera start positions drawn from the scene's free cells (the benchmark's starts)."""
     occ = ctx.scene.occupancy()
     cells = occ.free_cells()
     d = occ.distance[cells[:, 1], cells[:, 0]]
@@ -83,9 +87,9 @@ def _pose_json(T: np.ndarray) -> list[list[float]]:
     return [[round(float(v), 6) for v in row] for row in T]
 
 
-def _unambiguous(ctx: _Ctx, ref: Referent, text: str) -> bool:
+def _unambiguous(ctx: GenContext, ref: Referent, text: str) -> bool:
     """A phrase names its object unambiguously: with colour or relation when the category repeats."""
-    from lime_sim.data.intents import target_words
+    from lime_sim.language.intents import target_words
 
     words = target_words(ref.category)
     same = [o for o in ctx.scene.objects if o.category == ref.category or o.category in words]
@@ -97,7 +101,7 @@ def _unambiguous(ctx: _Ctx, ref: Referent, text: str) -> bool:
     return bool(ref.relation and ref.relation in text and ref.color in text)
 
 
-def _intents(ctx: _Ctx, kind: str, situation: str, ref: Referent | None, n: int, templates: tuple[str, ...] | None = None) -> list[str]:
+def _intents(ctx: GenContext, kind: str, situation: str, ref: Referent | None, n: int, templates: tuple[str, ...] | None = None) -> list[str]:
     out: list[str] = []
     for _ in range(12):
         if templates is not None:
@@ -113,7 +117,7 @@ def _intents(ctx: _Ctx, kind: str, situation: str, ref: Referent | None, n: int,
     return out[:n]
 
 
-def _standoff_pose(ctx: _Ctx, inst, from_xy: np.ndarray, dist: float, height: float | None = None) -> np.ndarray:
+def _standoff_pose(ctx: GenContext, inst, from_xy: np.ndarray, dist: float, height: float | None = None) -> np.ndarray:
     lo, hi = inst.aabb
     c = (lo + hi) / 2
     d = from_xy - c[:2]
@@ -125,11 +129,11 @@ def _standoff_pose(ctx: _Ctx, inst, from_xy: np.ndarray, dist: float, height: fl
     return look_at([p[0], p[1], z], c)
 
 
-def _valid_camera(ctx: _Ctx, T: np.ndarray) -> bool:
+def _valid_camera(ctx: GenContext, T: np.ndarray) -> bool:
     return ctx.scene.room_of(T[:3, 3]) is not None and clearance_ok(ctx.scene, T) and 0.2 < T[2, 3] < ctx.scene.wall_height - 0.2
 
 
-def _views(ctx: _Ctx, pos: np.ndarray, intr: Intrinsics) -> Iterator[tuple[np.ndarray, object]]:
+def _views(ctx: GenContext, pos: np.ndarray, intr: Intrinsics) -> Iterator[tuple[np.ndarray, object]]:
     for yaw in ctx.rng.permutation(np.linspace(-np.pi, np.pi, 8, endpoint=False)):
         T = camera_pose(pos, yaw=float(yaw + ctx.rng.uniform(-0.2, 0.2)), pitch=float(ctx.rng.uniform(-0.35, -0.05)))
         yield T, _render(ctx, intr, T)
@@ -303,10 +307,10 @@ def generate_benchmark(n_scenes: int = 105, quotas: dict[str, int] | None = None
             break
         scene = load_scene("apartment", sseed)
         be.load_scene(scene)
-        ctx = _Ctx(scene, be, np.random.default_rng([seed, sseed]), sseed)
+        ctx = GenContext(scene, be, np.random.default_rng([seed, sseed]), sseed)
         budget = int(np.ceil(per_scene * (si + 1))) - len(examples)
         made = 0
-        for pos in _start_positions(ctx, 6):
+        for pos in start_positions(ctx, 6):
             if made >= budget:
                 break
             intr = Intrinsics.from_focal(W, H, float(ctx.rng.uniform(260, 350)))

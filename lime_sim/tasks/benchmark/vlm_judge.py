@@ -1,8 +1,8 @@
 """The optional VLM judge: asks an OpenAI-compatible ``/chat/completions`` endpoint whether a frame
 satisfies the intent, and validates the reply.
 
-The HTTP client and the image encoding are the VLM labeller's (:mod:`lime_sim.data.labellers.vlm`,
-same :class:`~lime_sim.data.labellers.vlm.VLMConfig`: ``base_url``, ``model``, ``api_key`` (default
+The HTTP client and the image encoding are the VLM labeller's (:mod:`lime_sim.language.vlm`,
+same :class:`~lime_sim.language.vlm.VLMConfig`: ``base_url``, ``model``, ``api_key`` (default
 the ``OPENAI_API_KEY`` environment variable), ``timeout_s``, ``retries``, ``temperature``,
 ``backoff_s``). The model must answer with one JSON object ``{"success": bool, "reason": str}``; a
 reply that is not that (no JSON, ``success`` not a boolean, an empty reason, an HTTP or network
@@ -28,8 +28,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from lime_sim.data.labellers.vlm import VLMConfig, VLMLabeller, _png_data_url
-from lime_sim.data.schema import unfence
+from lime_sim.language.vlm import VLMConfig, png_data_url, post_chat, unfence
 
 SYSTEM_PROMPT = """You are the judge of an embodied camera-motion benchmark.
 A person gave a request (the intent) to a camera that can move freely in a room. The camera moved and
@@ -109,7 +108,6 @@ class VLMJudge:
 
     def __init__(self, config: VLMConfig | None = None, **kw) -> None:
         self.config = config or VLMConfig(**kw)
-        self._http = VLMLabeller(self.config)  # the labeller's client (same endpoint handling)
         self.stats = {"requests": 0, "invalid": 0, "errors": 0, "undecided": 0, "ok": 0}
 
     def messages(self, rgb: np.ndarray, intent: str, family: str, start_rgb: np.ndarray | None = None) -> list[dict]:
@@ -118,9 +116,9 @@ class VLMJudge:
         content: list[dict] = []
         if start_rgb is not None:
             content += [{"type": "text", "text": "START view:"},
-                        {"type": "image_url", "image_url": {"url": _png_data_url(start_rgb)}}]
+                        {"type": "image_url", "image_url": {"url": png_data_url(start_rgb)}}]
         content += [{"type": "text", "text": "CURRENT view:"},
-                    {"type": "image_url", "image_url": {"url": _png_data_url(rgb)}},
+                    {"type": "image_url", "image_url": {"url": png_data_url(rgb)}},
                     {"type": "text", "text": USER_PROMPT.format(intent=intent, family=family.replace("_", "-"),
                                                                 criterion=FAMILY_CRITERIA[family])}]
         return [{"role": "system", "content": SYSTEM_PROMPT}, {"role": "user", "content": content}]
@@ -134,7 +132,7 @@ class VLMJudge:
         for attempt in range(c.retries + 1):
             self.stats["requests"] += 1
             try:
-                reply = self._http._post(body)
+                reply = post_chat(self.config, body)
                 ok, reason = parse_verdict(reply["choices"][0]["message"]["content"])
                 self.stats["ok"] += 1
                 return Verdict("success" if ok else "fail", reason, attempt + 1, errors)

@@ -149,7 +149,7 @@ def names_category(text: str | None, category: str) -> bool:
     """The text names an object of ``category`` (category, display name or a synonym, whole words)."""
     if not text:
         return False
-    from lime_sim.data.intents import target_words
+    from lime_sim.language.intents import target_words
 
     t = text.lower()
     return any(re.search(r"\b" + re.escape(w.lower()) + r"\b", t) for w in target_words(category))
@@ -227,14 +227,14 @@ class ProbeStart:
 
 
 def _phrase(obj: ProbeObject | Any) -> str:
-    from lime_sim.data.intents import display_category
+    from lime_sim.language.intents import display_category
 
     return f"the {obj.color} {display_category(obj.category)}"
 
 
 def _unambiguous(scene: Any, inst: Any) -> bool:
     """Colour + category names exactly one object of the scene."""
-    from lime_sim.data.intents import display_category
+    from lime_sim.language.intents import display_category
 
     key = (inst.color, display_category(inst.category))
     return sum((o.color, display_category(o.category)) == key for o in scene.objects) == 1
@@ -242,7 +242,7 @@ def _unambiguous(scene: Any, inst: Any) -> bool:
 
 def _pick_swap(scene: Any, target: Any, seg: np.ndarray, min_px: int, rng: np.random.Generator) -> Any | None:
     """Another nameable object of a different category; one visible in the frame when there is one."""
-    from lime_sim.data.intents import display_category
+    from lime_sim.language.intents import display_category
 
     cands = [o for o in scene.objects if o.id != target.id and o.category not in SKIP_CATEGORIES
              and display_category(o.category) != display_category(target.category) and _unambiguous(scene, o)]
@@ -272,8 +272,8 @@ def _backend() -> Any:
 def val_starts(n: int = 40, seed: int = 0, width: int = REF_W, height: int = REF_H, split: str = "val",
                per_scene: int = 2, max_scenes: int = 500, progress: bool = False, backend: Any = None) -> list[ProbeStart]:
     """``n`` target-visible approach starts on ``split`` scenes (deterministic for ``seed`` and renderer)."""
-    from lime_sim.data.intents import fill
-    from lime_sim.tasks.benchmark.generate import _Ctx, _start_positions
+    from lime_sim.language.intents import fill
+    from lime_sim.tasks.benchmark.generate import GenContext, start_positions
     from lime_sim.world.catalog import load_scene
     from lime_sim.world.splits import SPLITS
 
@@ -299,10 +299,10 @@ def val_starts(n: int = 40, seed: int = 0, width: int = REF_W, height: int = REF
             scene = load_scene("apartment", sseed)
             be.load_scene(scene)
             rng = np.random.default_rng([seed, sseed, 13])
-            ctx = _Ctx(scene, be, rng, sseed)
+            ctx = GenContext(scene, be, rng, sseed)
             objs = [o for o in scene.objects if o.category not in SKIP_CATEGORIES and _unambiguous(scene, o)]
             got = 0
-            for pos in _start_positions(ctx, 6):
+            for pos in start_positions(ctx, 6):
                 if got >= per_scene or len(out) >= n:
                     break
                 intr = _ref_intrinsics(float(rng.uniform(260, 350)), width, height)
@@ -359,7 +359,7 @@ def _start_at(ctx: Any, pos: np.ndarray, intr: Intrinsics, objs: list, thr: int)
 
 def _swap_intent(intent: str, swap_phrase: str) -> str:
     """The benchmark intent with its object phrase replaced by ``swap_phrase`` (template-aware)."""
-    from lime_sim.data.intents import HELDOUT_TEMPLATES, TEMPLATES
+    from lime_sim.language.intents import HELDOUT_TEMPLATES, TEMPLATES
 
     temps = list(HELDOUT_TEMPLATES["navigate"]["object"]) + list(TEMPLATES["navigate"]["object"])
     for t in sorted(temps, key=len, reverse=True):

@@ -23,8 +23,8 @@ def perf_serve(policy: str = "lime", repeats: int = 30, warmup: int = 3, threads
     """
     import os
 
+    from lime_sim.perf.policy import bench_observation
     from lime_sim.policy.base import make_policy, parse_policy_spec
-    from lime_sim.policy.perf import bench_observation
     from lime_sim.serve import wire
     from lime_sim.serve.client import encode_observation
     from lime_sim.serve.server import spawn_server
