@@ -252,117 +252,152 @@ def write_task_table(task: Task[Any], run_dir: str) -> dict:
     return row
 
 
-def register(app: typer.Typer) -> None:
-    @app.command("run")
-    def run_cmd(
-        ctx: typer.Context,
-        task: str = typer.Argument(None, help="A registered task (evaluate, navigate, scan, a plug-in's): its episodes "
-                                              "from --config, a YAML file of that task's options (its defaults "
-                                              "without one); then --out, --workers and --quiet apply."),
-        policy: str = typer.Option("random", help="Policy name (random, explorer, oracle, lime, orbit, nbv)."),
-        scene: str = typer.Option("apartment", help="Scene preset or scene file."),
-        scene_seed: int = typer.Option(0, help="Scene seed (procedural presets)."),
-        seed: int = typer.Option(0, help="Run seed: every episode's generator derives from it and the episode id."),
-        intent: str = typer.Option("look around the room", help="Intent text ({target} is replaced by the target)."),
-        target: str = typer.Option(None, help="Target object name (privileged: oracle and judge)."),
-        judge: str = typer.Option("none", help="Judge name (none, near_target, ...)."),
-        strategy: str = typer.Option("mean", help="Selection strategy (mean, first, random, novelty, medoid)."),
-        no_feasibility: bool = typer.Option(False, "--no-feasibility", help="Do not filter samples by reachability."),
-        robot: str = typer.Option("legged_arm", help="Embodiment (legged_arm, free_camera, fetch)."),
-        backend: str = typer.Option("pybullet", help=BACKEND_HELP, callback=backend_option),
-        samples: int = typer.Option(5, min=1, help="Samples per step (at most 1024)."),
-        steps: int = typer.Option(6, min=1, help="Maximum steps per episode (at most 1000)."),
-        episodes: int = typer.Option(1, min=1, help="Episodes."),
-        vary_scene: bool = typer.Option(False, help="Episode i uses scene seed + i."),
-        workers: int = typer.Option(1, min=1, help="Process-pool workers."),
-        renderer: str = typer.Option("auto", help=RENDERER_HELP),
-        config: str = typer.Option(None, help="RunConfig YAML (e.g. a run folder's config.yaml), used as it is: every "
-                                              "option that describes the episodes (--policy, --scene, --steps, --seed, "
-                                              "...) is ignored, given or not (a warning names those given); only --out, "
-                                              "--workers and --quiet apply."),
-        out: str = typer.Option(None, help="Run folder (default runs/<task>-<UTC>-<id>)."),
-        resume: str = typer.Option(None, help="Finish an interrupted run folder with its own config.yaml (all options "
-                                              "but --workers and --quiet are ignored)."),
-        quiet: bool = typer.Option(False, "--quiet", help="No progress bars."),
-        rerun: bool = typer.Option(False, "--rerun", help="Record each episode live into EPISODE/live.rrd (Rerun; the "
-                                   "[viewer] extra), step by step as it runs. `lime-sim view RUN_DIR` writes the fuller "
-                                   "recording afterwards."),
-    ) -> None:
-        """Run episodes and write config.yaml, episodes.jsonl, pictures, summary.json and report.md.
+def run_cmd(
+    ctx: typer.Context,
+    task: str = typer.Argument(None, help="A registered task (evaluate, navigate, scan, a plug-in's): its episodes "
+                                          "from --config, a YAML file of that task's options (its defaults "
+                                          "without one); then --out, --workers and --quiet apply."),
+    policy: str = typer.Option("random", help="Policy name (random, explorer, oracle, lime, orbit, nbv)."),
+    scene: str = typer.Option("apartment", help="Scene preset or scene file."),
+    scene_seed: int = typer.Option(0, help="Scene seed (procedural presets)."),
+    seed: int = typer.Option(0, help="Run seed: every episode's generator derives from it and the episode id."),
+    intent: str = typer.Option("look around the room", help="Intent text ({target} is replaced by the target)."),
+    target: str = typer.Option(None, help="Target object name (privileged: oracle and judge)."),
+    judge: str = typer.Option("none", help="Judge name (none, near_target, ...)."),
+    strategy: str = typer.Option("mean", help="Selection strategy (mean, first, random, novelty, medoid)."),
+    no_feasibility: bool = typer.Option(False, "--no-feasibility", help="Do not filter samples by reachability."),
+    robot: str = typer.Option("legged_arm", help="Embodiment (legged_arm, free_camera, fetch)."),
+    backend: str = typer.Option("pybullet", help=BACKEND_HELP, callback=backend_option),
+    samples: int = typer.Option(5, min=1, help="Samples per step (at most 1024)."),
+    steps: int = typer.Option(6, min=1, help="Maximum steps per episode (at most 1000)."),
+    episodes: int = typer.Option(1, min=1, help="Episodes."),
+    vary_scene: bool = typer.Option(False, help="Episode i uses scene seed + i."),
+    workers: int = typer.Option(1, min=1, help="Process-pool workers."),
+    renderer: str = typer.Option("auto", help=RENDERER_HELP),
+    config: str = typer.Option(None, help="RunConfig YAML (e.g. a run folder's config.yaml), used as it is: every "
+                                          "option that describes the episodes (--policy, --scene, --steps, --seed, "
+                                          "...) is ignored, given or not (a warning names those given); only --out, "
+                                          "--workers and --quiet apply."),
+    out: str = typer.Option(None, help="Run folder (default runs/<task>-<UTC>-<id>)."),
+    resume: str = typer.Option(None, help="Finish an interrupted run folder with its own config.yaml (all options "
+                                          "but --workers and --quiet are ignored)."),
+    quiet: bool = typer.Option(False, "--quiet", help="No progress bars."),
+    rerun: bool = typer.Option(False, "--rerun", help="Record each episode live into EPISODE/live.rrd (Rerun; the "
+                               "[viewer] extra), step by step as it runs. `lime-sim view RUN_DIR` writes the fuller "
+                               "recording afterwards."),
+) -> None:
+    """Run episodes and write config.yaml, episodes.jsonl, pictures, summary.json and report.md.
 
-        Exits 2 on bad input (before anything runs) and 1 when every episode failed.
-        """
-        import json
+    Exits 2 on bad input (before anything runs) and 1 when every episode failed.
+    """
+    from lime_sim.tasks.runs import run
 
-        from pydantic import ValidationError
-
-        from lime_sim.tasks.config import Component, EpisodeConfig, StopConfig, StrategyConfig
-        from lime_sim.tasks.runs import MAX_CONFIG_BYTES, RunConfig, RunConfigError, run
-        from lime_sim.world.spec import read_yaml_file
-
-        if resume or config or task:
-            keep = {"workers", "quiet", "resume", "config", "task"} | (set() if resume else {"out"})
-            # (by the source's name: typer vendors its own click, whose ParameterSource is private)
-            given = [p.opts[0] for p in ctx.command.params if p.name and p.name not in keep
-                     and getattr(ctx.get_parameter_source(p.name), "name", "") in ("COMMANDLINE", "ENVIRONMENT")]
-            if given:
-                why = "--resume" if resume else (f"task {task!r}" if task else "--config")
-                typer.echo(f"warning: {why} given: ignoring {', '.join(given)}", err=True)
-        the_task = None
-        if task and resume:
-            raise typer.BadParameter("a task's run folder is finished with `lime-sim run --resume DIR` alone",
-                                     param_hint="TASK")
-        if task:
-            the_task, rc = task_run_config(task, config)
-            check_config(rc, source=config or f"task {task!r}")
-            check_episode_inputs(rc, source=config or f"task {task!r}")
-            run_dir = run_or_fail(run, rc, out=out, workers=workers, quiet=quiet)
-        elif resume:
-            check_resume(resume, command="run")
-            run_dir = run_or_fail(run, resume=resume, workers=workers, quiet=quiet)
+    if resume or config or task:
+        _warn_ignored(ctx, task, config, resume)
+    the_task = None
+    if task and resume:
+        raise typer.BadParameter("a task's run folder is finished with `lime-sim run --resume DIR` alone",
+                                 param_hint="TASK")
+    if task:
+        the_task, rc = task_run_config(task, config)
+        check_config(rc, source=config or f"task {task!r}")
+        check_episode_inputs(rc, source=config or f"task {task!r}")
+        run_dir = run_or_fail(run, rc, out=out, workers=workers, quiet=quiet)
+    elif resume:
+        check_resume(resume, command="run")
+        run_dir = run_or_fail(run, resume=resume, workers=workers, quiet=quiet)
+    else:
+        if config:
+            rc = _config_file_run(config)
         else:
-            if config:
-                if not os.path.lexists(config):
-                    raise typer.BadParameter(f"{config!r} does not exist", param_hint="--config")
-                try:  # the one safe loader: a regular file, UTF-8, alias expansion and nesting bounded
-                    data = read_yaml_file(config, "run config", MAX_CONFIG_BYTES, RunConfigError)
-                except RunConfigError as e:
-                    raise typer.BadParameter(str(e), param_hint="--config") from None
-                if not isinstance(data, dict):
-                    raise typer.BadParameter(f"{config!r} does not hold a RunConfig mapping", param_hint="--config")
-                data.pop("type", None)
-                try:
-                    rc = RunConfig.model_validate(data)
-                except ValidationError as e:
-                    validation_error(e, RUN_FIELDS, source=config)
-                check_config(rc, source=config)  # every plug-in by registry and parameters, every checkpoint
-                check_episode_inputs(rc, source=config)
-            else:
-                check_policy(policy)
-                check_strategy(strategy)
-                check_judge(judge)
-                check_renderer(renderer, backend)
-                check_intent(intent, "--intent", target)
-                try:
-                    ep = EpisodeConfig(
-                        scene=scene, scene_seed=scene_seed, embodiment=robot, renderer=renderer, backend=backend,
-                        policy=Component(name=policy), n_samples=samples, target=target,
-                        intent=Component(name="fixed", params={"text": intent}), judge=Component(name=judge),
-                        stop=StopConfig(max_steps=steps), strategy=StrategyConfig(name=strategy, feasibility=not no_feasibility),
-                    )
-                    if rerun:
-                        ep.recorders = [*ep.recorders, Component(name="rerun")]
-                    rc = RunConfig(task="run", seed=seed, episodes=episodes, vary_scene_seed=vary_scene, episode=ep)
-                except ValidationError as e:
-                    validation_error(e, RUN_FIELDS)
-                check_config(rc)
-                check_episode_inputs(rc)
-            run_dir = run_or_fail(run, rc, out=out, workers=workers, quiet=quiet)
-        with open(f"{run_dir}/summary.json") as f:
-            s = json.load(f)
-        report = the_task.report(run_dir) if the_task is not None else f"{run_dir}/report.md"
-        typer.echo(f"run folder: {run_dir}  (report: {report})")
-        typer.echo(json.dumps({k: s[k] for k in ("episodes", "errors", "SR", "CA_SR", "mean_steps", "plan_failures")}))
-        if the_task is not None:
-            typer.echo(f"{the_task.name}: " + json.dumps(write_task_table(the_task, run_dir), default=str))
-        report_failures(run_dir)
+            rc = _options_run(policy=policy, scene=scene, scene_seed=scene_seed, seed=seed, intent=intent,
+                              target=target, judge=judge, strategy=strategy, no_feasibility=no_feasibility,
+                              robot=robot, backend=backend, samples=samples, steps=steps, episodes=episodes,
+                              vary_scene=vary_scene, renderer=renderer, rerun=rerun)
+        run_dir = run_or_fail(run, rc, out=out, workers=workers, quiet=quiet)
+    _print_run(run_dir, the_task)
+
+
+def _warn_ignored(ctx: typer.Context, task: str | None, config: str | None, resume: str | None) -> None:
+    """Warn about the options given on the command line that a task, --config or --resume makes ``run`` ignore."""
+    keep = {"workers", "quiet", "resume", "config", "task"} | (set() if resume else {"out"})
+    # (by the source's name: typer vendors its own click, whose ParameterSource is private)
+    given = [p.opts[0] for p in ctx.command.params if p.name and p.name not in keep
+             and getattr(ctx.get_parameter_source(p.name), "name", "") in ("COMMANDLINE", "ENVIRONMENT")]
+    if given:
+        why = "--resume" if resume else (f"task {task!r}" if task else "--config")
+        typer.echo(f"warning: {why} given: ignoring {', '.join(given)}", err=True)
+
+
+def _config_file_run(config: str) -> RunConfig:
+    """The RunConfig of a ``--config`` file, checked whole (plug-ins, checkpoints, the episodes' inputs)."""
+    from pydantic import ValidationError
+
+    from lime_sim.tasks.runs import MAX_CONFIG_BYTES, RunConfig, RunConfigError
+    from lime_sim.world.spec import read_yaml_file
+
+    if not os.path.lexists(config):
+        raise typer.BadParameter(f"{config!r} does not exist", param_hint="--config")
+    try:  # the one safe loader: a regular file, UTF-8, alias expansion and nesting bounded
+        data = read_yaml_file(config, "run config", MAX_CONFIG_BYTES, RunConfigError)
+    except RunConfigError as e:
+        raise typer.BadParameter(str(e), param_hint="--config") from None
+    if not isinstance(data, dict):
+        raise typer.BadParameter(f"{config!r} does not hold a RunConfig mapping", param_hint="--config")
+    data.pop("type", None)
+    try:
+        rc = RunConfig.model_validate(data)
+    except ValidationError as e:
+        validation_error(e, RUN_FIELDS, source=config)
+    check_config(rc, source=config)  # every plug-in by registry and parameters, every checkpoint
+    check_episode_inputs(rc, source=config)
+    return rc
+
+
+def _options_run(*, policy: str, scene: str, scene_seed: int, seed: int, intent: str, target: str | None, judge: str,
+                 strategy: str, no_feasibility: bool, robot: str, backend: str, samples: int, steps: int,
+                 episodes: int, vary_scene: bool, renderer: str, rerun: bool) -> RunConfig:
+    """The RunConfig that ``run``'s options describe, checked (names first, then the whole config and its inputs)."""
+    from pydantic import ValidationError
+
+    from lime_sim.tasks.config import Component, EpisodeConfig, StopConfig, StrategyConfig
+    from lime_sim.tasks.runs import RunConfig
+
+    check_policy(policy)
+    check_strategy(strategy)
+    check_judge(judge)
+    check_renderer(renderer, backend)
+    check_intent(intent, "--intent", target)
+    try:
+        ep = EpisodeConfig(
+            scene=scene, scene_seed=scene_seed, embodiment=robot, renderer=renderer, backend=backend,
+            policy=Component(name=policy), n_samples=samples, target=target,
+            intent=Component(name="fixed", params={"text": intent}), judge=Component(name=judge),
+            stop=StopConfig(max_steps=steps), strategy=StrategyConfig(name=strategy, feasibility=not no_feasibility),
+        )
+        if rerun:
+            ep.recorders = [*ep.recorders, Component(name="rerun")]
+        rc = RunConfig(task="run", seed=seed, episodes=episodes, vary_scene_seed=vary_scene, episode=ep)
+    except ValidationError as e:
+        validation_error(e, RUN_FIELDS)
+    check_config(rc)
+    check_episode_inputs(rc)
+    return rc
+
+
+def _print_run(run_dir: str, the_task: Task[Any] | None) -> None:
+    """The run folder, its summary's headline numbers, the task's table; exit 1 when every episode failed."""
+    import json
+
+    with open(f"{run_dir}/summary.json") as f:
+        s = json.load(f)
+    report = the_task.report(run_dir) if the_task is not None else f"{run_dir}/report.md"
+    typer.echo(f"run folder: {run_dir}  (report: {report})")
+    typer.echo(json.dumps({k: s[k] for k in ("episodes", "errors", "SR", "CA_SR", "mean_steps", "plan_failures")}))
+    if the_task is not None:
+        typer.echo(f"{the_task.name}: " + json.dumps(write_task_table(the_task, run_dir), default=str))
+    report_failures(run_dir)
+
+
+def register(app: typer.Typer) -> None:
+    app.command("run")(run_cmd)

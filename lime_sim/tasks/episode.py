@@ -189,53 +189,77 @@ class RobotLoop:
         res.stopped_by = "max_steps"
 
     def step(self, k: int) -> str | None:
-        """Step ``k`` (1-based) of the loop; returns why the loop stops after it, or None."""
-        from lime_sim.selection import Feasible, SelectionContext
-        from lime_sim.tasks.planning_bridge import plan_to
+        """Step ``k`` (1-based) of the loop; returns why the loop stops after it, or None.
 
-        cfg, ctx, res = self.cfg, self.ctx, self.res
-        robot, policy, strategy, sc = ctx.robot, self.policy, self.strategy, cfg.strategy
-        obs = self.obs
+        The stages in order: propose (intent, policy), choose (the strategy ranks), plan (solve and
+        plan the candidates in turn), move (teleport, stay, or follow the path), judge (observe,
+        budget, task verdict, metrics), record (recorders, timings, stop rule)."""
         t_step = time.perf_counter()
         tm: dict[str, float] = {}
+        rec, T_ws, prop_info = self._propose(k, tm)
+        choices, choices_iter, first_solve_ms = self._choose(rec, T_ws, prop_info, tm)
+        done = self._plan(rec, choices_iter, first_solve_ms, tm)
+        path_frames, render_ms = self._move(rec, choices, done, tm)
+        obs = self._judge(k, rec, render_ms, tm)
+        return self._record(rec, obs, path_frames, t_step, tm)
+
+    def _feasible(self) -> Any:
+        """The strategy when it filters candidates by solving them (never under teleport), else None."""
+        from lime_sim.selection import Feasible
+
+        return self.strategy if self.cfg.motion != "teleport" and isinstance(self.strategy, Feasible) else None
+
+    def _propose(self, k: int, tm: dict[str, float]) -> tuple[StepRecord, np.ndarray, dict]:
+        """The step's intent and the policy's proposal: the step record so far, the world targets, the proposal's info."""
+        ctx, res, obs = self.ctx, self.res, self.obs
         text = self.intents.intent(ctx, k)
         if not res.intent:
             res.intent = text
         t0 = time.perf_counter()
-        prop = policy.propose(obs, text, cfg.n_samples, ctx.rng)
+        prop = self.policy.propose(obs, text, self.cfg.n_samples, ctx.rng)
         tm["policy_ms"] = (time.perf_counter() - t0) * 1e3
         T_wc = obs.T_world_cam.copy()
         T_ws = T_wc[None] @ prop.T_cam_target
         rec = StepRecord(k, text, prop.gain_text, T_wc, T_wc, prop.T_cam_target, T_ws, policy_stop=bool(prop.stop))
+        return rec, T_ws, prop.info
+
+    def _choose(self, rec: StepRecord, T_ws: np.ndarray, prop_info: dict,
+                tm: dict[str, float]) -> tuple[list, Iterable, float]:
+        """Rank the targets: the ranking's head, the candidates the planner may try (in order; a feasibility
+        filter solves each when asked for it) and the ms the filter spent solving so far."""
+        from lime_sim.selection import SelectionContext
+
+        ctx, strategy = self.ctx, self.strategy
         t0 = time.perf_counter()
-        sel_ctx = SelectionContext(T_wc, list(ctx.visited), ctx.rng, dict(ctx.obs_extras), dict(prop.info))
-        feas = strategy if cfg.motion != "teleport" and isinstance(strategy, Feasible) else None
+        sel_ctx = SelectionContext(rec.T_world_cam_before, list(ctx.visited), ctx.rng, dict(ctx.obs_extras), dict(prop_info))
+        feas = self._feasible()
         if feas is not None:  # the feasibility filter solves each candidate when the loop below asks for it (same order)
             choices_lazy = feas.iter_rank(T_ws, sel_ctx)
             choices = list(itertools.islice(choices_lazy, 1))  # the inner ranking and the first feasible one
         else:
             choices = strategy.rank(T_ws, sel_ctx)
-        solve_ms = first_solve_ms = float(getattr(strategy, "last_solve_ms", 0.0))  # the feasibility filter's solves
-        tm["select_ms"] = (time.perf_counter() - t0) * 1e3 - solve_ms
+        first_solve_ms = float(getattr(strategy, "last_solve_ms", 0.0))  # the feasibility filter's solves
+        tm["select_ms"] = (time.perf_counter() - t0) * 1e3 - first_solve_ms
+        choices_iter: Iterable
+        if self.cfg.motion == "teleport":  # the renderer applies the chosen motion as is: nothing to plan
+            choices_iter = []
+        elif feas is not None:
+            choices_iter = itertools.chain(choices, itertools.islice(choices_lazy, self.cfg.strategy.max_attempts - 1))
+        else:
+            choices_iter = choices[: self.cfg.strategy.max_attempts]
+        return choices, choices_iter, first_solve_ms
+
+    def _plan(self, rec: StepRecord, choices_iter: Iterable, first_solve_ms: float,
+              tm: dict[str, float]) -> tuple[Any, Any, Any] | None:
+        """Solve and plan the candidates in turn; the first that plans: (choice, solution, motion plan), else None."""
+        from lime_sim.tasks.planning_bridge import plan_to
+
+        ctx = self.ctx
+        solve_ms = first_solve_ms
         plan_ms = recheck_ms = 0.0
         done = None
-        if cfg.motion == "teleport":
-            # the paper's renderer-only protocol: the renderer applies the chosen motion as is
-            choices_iter: Iterable = []
-            if choices:
-                ch = choices[0]
-                robot.set_state(ch.T_world_target)
-                rec.chosen_index, rec.chosen_reason = ch.index, ch.reason
-                rec.T_world_target = ch.T_world_target
-                rec.T_world_reached = ch.T_world_target
-                rec.planner_status = "teleport"
-                rec.moved = True
-        elif feas is not None:
-            choices_iter = itertools.chain(choices, itertools.islice(choices_lazy, sc.max_attempts - 1))
-        else:
-            choices_iter = choices[: sc.max_attempts]
         for choice in choices_iter:
-            attempt, mp, sol, dt_solve = plan_to(ctx, choice, cfg, int(ctx.rng.integers(2**31 - 1)))
+            attempt, mp, sol, dt_solve = plan_to(ctx, choice, self.cfg, int(ctx.rng.integers(2**31 - 1)))
             solve_ms += dt_solve
             rec.attempts.append(attempt)
             if mp is not None:
@@ -244,49 +268,77 @@ class RobotLoop:
             if mp is not None and mp.ok:
                 done = (choice, sol, mp)
                 break
+        feas = self._feasible()
         if feas is not None:  # the filter's solves made while the loop asked for candidates
             solve_ms += float(feas.last_solve_ms) - first_solve_ms
         tm["solve_ms"] = solve_ms
         tm["plan_ms"] = plan_ms
         tm["recheck_ms"] = recheck_ms
-        render_ms = 0.0
-        path_frames: list[np.ndarray] = []
-        if cfg.motion == "teleport":
-            pass
-        elif done is None:
+        return done
+
+    def _move(self, rec: StepRecord, choices: list, done: tuple[Any, Any, Any] | None,
+              tm: dict[str, float]) -> tuple[list[np.ndarray], float]:
+        """Teleport to the first choice, stay put, or follow the planned path; the preview frames and their render ms."""
+        if self.cfg.motion == "teleport":
+            # the paper's renderer-only protocol: the renderer applies the chosen motion as is
+            if choices:
+                ch = choices[0]
+                self.ctx.robot.set_state(ch.T_world_target)
+                rec.chosen_index, rec.chosen_reason = ch.index, ch.reason
+                rec.T_world_target = ch.T_world_target
+                rec.T_world_reached = ch.T_world_target
+                rec.planner_status = "teleport"
+                rec.moved = True
+            return [], 0.0
+        if done is None:
             rec.planner_status = "no_candidate" if not choices else rec.attempts[-1]["plan"].get("status", "failed")
             rec.chosen_reason = "no candidate could be planned: stayed" if choices else "no feasible candidate: stayed"
-        else:
-            choice, sol, mp = done
-            rec.chosen_index, rec.chosen_reason = choice.index, choice.reason
-            rec.T_world_target = choice.T_world_target
-            rec.T_world_reached = sol.T_world_cam
-            rec.clipped = not sol.reachable
-            rec.planner_status = "ok"
-            rec.base_path = mp.base_path
-            t0 = time.perf_counter()
-            rec.camera_path, rec.camera_path_m = _camera_path(robot, mp.states, T_wc)
-            on_waypoint = ctx.on_waypoint  # multi-robot: the team's overlap monitor
-            gif = "gif" in {r.name for r in cfg.recorders} and bool(cfg.out_dir)
-            stride = cfg.render_stride
-            if stride and cfg.preview_frames_per_step:  # a long path gets at most that many preview frames
-                stride = max(stride, -(-len(mp.states) // cfg.preview_frames_per_step))
-            for i, s in enumerate(mp.states):
-                robot.set_state(s)
-                if on_waypoint is not None:
-                    on_waypoint(ctx, s)
-                if stride and i % stride == stride - 1 and gif:
-                    t1 = time.perf_counter()
-                    path_frames.append(ctx.backend.render(self.prev_intr, robot.camera_pose()).rgb)
-                    render_ms += (time.perf_counter() - t1) * 1e3
-            final = sol.state
-            if body_of(robot).has("gait"):  # the gait comes to rest at the goal
-                final = final.copy()
-                final.phase = mp.states[-1].phase if mp.states else final.phase
-                final.stride = 0.0
-            robot.set_state(final)
-            rec.moved = True
-            tm["execute_ms"] = (time.perf_counter() - t0) * 1e3 - render_ms
+            return [], 0.0
+        return self._follow(rec, *done, tm)
+
+    def _follow(self, rec: StepRecord, choice: Any, sol: Any, mp: Any,
+                tm: dict[str, float]) -> tuple[list[np.ndarray], float]:
+        """Follow the planned path (preview frames at the render stride) and come to rest at the solution."""
+        cfg, ctx = self.cfg, self.ctx
+        robot = ctx.robot
+        render_ms = 0.0
+        path_frames: list[np.ndarray] = []
+        rec.chosen_index, rec.chosen_reason = choice.index, choice.reason
+        rec.T_world_target = choice.T_world_target
+        rec.T_world_reached = sol.T_world_cam
+        rec.clipped = not sol.reachable
+        rec.planner_status = "ok"
+        rec.base_path = mp.base_path
+        t0 = time.perf_counter()
+        rec.camera_path, rec.camera_path_m = _camera_path(robot, mp.states, rec.T_world_cam_before)
+        on_waypoint = ctx.on_waypoint  # multi-robot: the team's overlap monitor
+        gif = "gif" in {r.name for r in cfg.recorders} and bool(cfg.out_dir)
+        stride = cfg.render_stride
+        if stride and cfg.preview_frames_per_step:  # a long path gets at most that many preview frames
+            stride = max(stride, -(-len(mp.states) // cfg.preview_frames_per_step))
+        for i, s in enumerate(mp.states):
+            robot.set_state(s)
+            if on_waypoint is not None:
+                on_waypoint(ctx, s)
+            if stride and i % stride == stride - 1 and gif:
+                t1 = time.perf_counter()
+                path_frames.append(ctx.backend.render(self.prev_intr, robot.camera_pose()).rgb)
+                render_ms += (time.perf_counter() - t1) * 1e3
+        final = sol.state
+        if body_of(robot).has("gait"):  # the gait comes to rest at the goal
+            final = final.copy()
+            final.phase = mp.states[-1].phase if mp.states else final.phase
+            final.stride = 0.0
+        robot.set_state(final)
+        rec.moved = True
+        tm["execute_ms"] = (time.perf_counter() - t0) * 1e3 - render_ms
+        return path_frames, render_ms
+
+    def _judge(self, k: int, rec: StepRecord, render_ms: float, tm: dict[str, float]) -> Any:
+        """Observe after the move, charge the budget, let the judge and the task decide, update the metrics."""
+        cfg, ctx = self.cfg, self.ctx
+        robot = ctx.robot
+        T_wc = rec.T_world_cam_before  # the pose the step started from
         t0 = time.perf_counter()
         obs = robot.observe(ctx.extras())
         self.obs = obs
@@ -307,6 +359,12 @@ class RobotLoop:
         for m in self.metrics.values():
             m.update(ctx, rec)
         ctx.steps.append(rec)
+        return obs
+
+    def _record(self, rec: StepRecord, obs: Any, path_frames: list[np.ndarray], t_step: float,
+                tm: dict[str, float]) -> str | None:
+        """The recorders, the step's timings, the progress bar and the stop rule."""
+        ctx, res = self.ctx, self.res
         t0 = time.perf_counter()
         for r in self.recorders:
             r.on_step(ctx, rec, obs, path_frames)

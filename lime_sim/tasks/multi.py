@@ -216,7 +216,7 @@ def run_team(cfg: TeamConfig | dict, worker=None) -> dict:
 
     ``worker``: the :class:`~lime_sim.tasks.worker.Worker` whose backend, scenes and policies the robots share
     (default: the process's)."""
-    from lime_sim.tasks.episode import RobotLoop, new_result, setup_episode, teardown
+    from lime_sim.tasks.episode import new_result, teardown
     from lime_sim.tasks.runs import format_what_runs, what_episodes_run
     from lime_sim.tasks.worker import Worker
 
@@ -230,49 +230,15 @@ def run_team(cfg: TeamConfig | dict, worker=None) -> dict:
         check_team_out(cfg.out_dir)
         write_team_config(cfg.out_dir, cfg)
     t0 = time.perf_counter()
-    cfgs = []
-    for k, c in enumerate(cfg.robots):
-        upd: dict[str, Any] = {"robot_index": k}
-        if cfg.out_dir:
-            upd["out_dir"] = os.path.join(cfg.out_dir, f"robot{k}")
-        cfgs.append(c.model_copy(update=upd))
+    cfgs = _robot_configs(cfg)
     team = Team(cfg)
-    loops: list = []
     results = [new_result(c) for c in cfgs]
     shared_visited: list = []
     curve: list[dict] = []
     status, error = "ok", None
     try:
-        for k, c in enumerate(cfgs):
-            ctx = setup_episode(c, worker)
-            ctx.rng = team_rng(c.run_seed, c.episode_id, k)
-            if cfg.shared_visited:
-                ctx.visited = shared_visited
-            ctx.team = team.shared
-            ctx.obstacles = lambda k=k: team.obstacles_for(k)
-            ctx.on_waypoint = team.monitor
-            team.add(ctx)
-        for k, c in enumerate(cfgs):
-            loop = RobotLoop(c, team.ctxs[k], results[k], worker=worker)
-            loop.start()
-            loops.append(loop)
-        curve.append(_curve_point(0, loops))
-        rounds = cfg.rounds or max(c.stop.max_steps for c in cfgs)
-        for r in range(1, rounds + 1):
-            active = [k for k, lp in enumerate(loops) if not lp.done and r <= cfgs[k].stop.max_steps]
-            if not active:
-                break
-            for k in active:
-                team.release(k)
-                loops[k].step(r)
-                step = team.ctxs[k].steps[-1]
-                team.waits[k] += int(not step.moved)
-                if loops[k].done:
-                    team.release(k)  # stopped for good: only its current footprint remains an obstacle
-                else:
-                    team.reserve(k, step)
-                team.contacts += team.robot_contacts(k)
-            curve.append(_curve_point(r, loops))
+        loops = _start_team(cfg, cfgs, team, results, shared_visited, worker)
+        _team_rounds(cfg, cfgs, team, loops, curve)
         for lp in loops:
             lp.finish()
     except Exception as e:  # like an episode: a team run records its error (in every robot's result too)
@@ -297,16 +263,77 @@ def run_team(cfg: TeamConfig | dict, worker=None) -> dict:
         summary["topdown"] = art
     out = {"robots": [r.to_dict() for r in results], "team": summary, "curve": curve}
     if cfg.out_dir:
-        from lime_sim.tasks.recorders import dumps
-
-        os.makedirs(cfg.out_dir, exist_ok=True)
-        with open(os.path.join(cfg.out_dir, "report.md"), "w") as f:
-            f.write(team_report_markdown(cfg, out))
-        tmp = os.path.join(cfg.out_dir, "team.json.tmp")  # written last: its presence marks a finished team run
-        with open(tmp, "w") as f:
-            f.write(dumps(out))
-        os.replace(tmp, os.path.join(cfg.out_dir, "team.json"))
+        _write_team_run(cfg, out)
     return out
+
+
+def _robot_configs(cfg: TeamConfig) -> list:
+    """Each robot's episode config: its instance index and, with a run folder, its own ``robotK`` folder."""
+    cfgs = []
+    for k, c in enumerate(cfg.robots):
+        upd: dict[str, Any] = {"robot_index": k}
+        if cfg.out_dir:
+            upd["out_dir"] = os.path.join(cfg.out_dir, f"robot{k}")
+        cfgs.append(c.model_copy(update=upd))
+    return cfgs
+
+
+def _start_team(cfg: TeamConfig, cfgs: list, team: Team, results: list, shared_visited: list, worker) -> list:
+    """Set every robot's episode up in the one scene (its own generator, the team's obstacles, overlap monitor and
+    shared state, the shared views when asked), then start each robot's loop; returns the loops."""
+    from lime_sim.tasks.episode import RobotLoop, setup_episode
+
+    for k, c in enumerate(cfgs):
+        ctx = setup_episode(c, worker)
+        ctx.rng = team_rng(c.run_seed, c.episode_id, k)
+        if cfg.shared_visited:
+            ctx.visited = shared_visited
+        ctx.team = team.shared
+        ctx.obstacles = lambda k=k: team.obstacles_for(k)
+        ctx.on_waypoint = team.monitor
+        team.add(ctx)
+    loops: list = []
+    for k, c in enumerate(cfgs):
+        loop = RobotLoop(c, team.ctxs[k], results[k], worker=worker)
+        loop.start()
+        loops.append(loop)
+    return loops
+
+
+def _team_rounds(cfg: TeamConfig, cfgs: list, team: Team, loops: list, curve: list[dict]) -> None:
+    """The rounds: each still-active robot takes one step in turn, walking around the others' reserved paths;
+    ``curve`` grows by a point per round (the start's first)."""
+    curve.append(_curve_point(0, loops))
+    rounds = cfg.rounds or max(c.stop.max_steps for c in cfgs)
+    for r in range(1, rounds + 1):
+        active = [k for k, lp in enumerate(loops) if not lp.done and r <= cfgs[k].stop.max_steps]
+        if not active:
+            break
+        for k in active:
+            team.release(k)
+            loops[k].step(r)
+            step = team.ctxs[k].steps[-1]
+            team.waits[k] += int(not step.moved)
+            if loops[k].done:
+                team.release(k)  # stopped for good: only its current footprint remains an obstacle
+            else:
+                team.reserve(k, step)
+            team.contacts += team.robot_contacts(k)
+        curve.append(_curve_point(r, loops))
+
+
+def _write_team_run(cfg: TeamConfig, out: dict) -> None:
+    """``report.md``, then ``team.json`` (written last: its presence marks a finished team run)."""
+    from lime_sim.tasks.recorders import dumps
+
+    assert cfg.out_dir
+    os.makedirs(cfg.out_dir, exist_ok=True)
+    with open(os.path.join(cfg.out_dir, "report.md"), "w") as f:
+        f.write(team_report_markdown(cfg, out))
+    tmp = os.path.join(cfg.out_dir, "team.json.tmp")  # written last: its presence marks a finished team run
+    with open(tmp, "w") as f:
+        f.write(dumps(out))
+    os.replace(tmp, os.path.join(cfg.out_dir, "team.json"))
 
 
 # ------------------------------------------------------------------------------------ run folder

@@ -86,66 +86,96 @@ def navigate_table(episodes: int = 0, policies: list[str] | None = None, seed: i
     FileExistsError (use ``resume``). ``strategy``: default navigation's (:data:`~.navigation.NAV_STRATEGY`);
     ``stop``: ``own`` (the robot's own stop) or ``judge`` (the old rule: the judge's first success ends an episode).
     """
-    import yaml
+    task = NavigateTask()
+    if resume:
+        root, spec = resume, _read_table_spec(resume)
+    else:
+        root, spec = _new_table(out, {"episodes": episodes, "policies": policies, "seed": seed, "ckpt": ckpt,
+                                      "strategy": strategy, "steps": steps, "samples": samples, "preset": preset,
+                                      "renderer": renderer, "camera": camera, "backend": backend, "robot": robot,
+                                      "split": split, "split_offset": split_offset, "stop": stop})
+    rows, sheets = _run_policies(task, root, spec, resume, quiet=quiet, workers=workers, ray=ray)
+    _write_table(root, spec, rows, sheets)
+    return root
 
-    from lime_sim.tasks.navigation import NAV_STOPS, NAV_STRATEGY, nav_table_markdown
-    from lime_sim.tasks.runs import MAX_CONFIG_BYTES, RunConfigError, new_run_dir, read_episodes, run
+
+def _read_table_spec(root: str) -> dict:
+    """The parameters an interrupted table was started with (``root``'s table file), older tables' defaults filled in."""
+    from lime_sim.tasks.runs import MAX_CONFIG_BYTES, RunConfigError
     from lime_sim.world.spec import read_yaml_file
 
-    task = NavigateTask()
+    path = os.path.join(root, TABLE_FILE)
+    if not os.path.exists(path):
+        raise FileNotFoundError(f"{root} is not a navigation table (no {TABLE_FILE})")
+    spec = read_yaml_file(path, "navigation table", MAX_CONFIG_BYTES, RunConfigError)
+    need = ("episodes", "policies", "seed", "strategy", "steps", "samples", "preset", "renderer", "backend")
+    if not isinstance(spec, dict) or any(k not in spec for k in need):
+        got = sorted(spec) if isinstance(spec, dict) else type(spec).__name__
+        raise RunConfigError(f"{path}: not a navigation table's parameters (expected the keys {', '.join(need)}; "
+                             f"got {got})")
+    # tables from before the own stop ended at the judge's first success
+    return {"ckpt": None, "camera": None, "robot": "legged_arm", "split": "test", "split_offset": 0, "stop": "judge",
+            **spec}
 
-    if resume:
-        root = resume
-        path = os.path.join(root, TABLE_FILE)
-        if not os.path.exists(path):
-            raise FileNotFoundError(f"{root} is not a navigation table (no {TABLE_FILE})")
-        spec = read_yaml_file(path, "navigation table", MAX_CONFIG_BYTES, RunConfigError)
-        need = ("episodes", "policies", "seed", "strategy", "steps", "samples", "preset", "renderer", "backend")
-        if not isinstance(spec, dict) or any(k not in spec for k in need):
-            got = sorted(spec) if isinstance(spec, dict) else type(spec).__name__
-            raise RunConfigError(f"{path}: not a navigation table's parameters (expected the keys {', '.join(need)}; "
-                                 f"got {got})")
-        episodes, policies, seed, ckpt = spec["episodes"], spec["policies"], spec["seed"], spec.get("ckpt")
-        strategy, steps, samples, preset = spec["strategy"], spec["steps"], spec["samples"], spec["preset"]
-        renderer, camera, backend, robot = spec["renderer"], spec.get("camera"), spec["backend"], spec.get("robot", "legged_arm")
-        split, split_offset = spec.get("split", "test"), spec.get("split_offset", 0)
-        stop = spec.get("stop", "judge")  # tables from before the own stop ended at the judge's first success
-    else:
-        strategy = strategy or NAV_STRATEGY
-        if stop not in NAV_STOPS:
-            raise ValueError(f"navigate_table: stop must be {' or '.join(NAV_STOPS)}, not {stop!r}")
-        policies = list(policies or ["oracle"])
-        if episodes < 1:
-            raise ValueError("navigate_table needs episodes >= 1")
-        root = out or new_run_dir("navigate")
-        for marker in (TABLE_FILE, "navigation.md", "config.yaml"):
-            if os.path.exists(os.path.join(root, marker)):
-                what = "a navigation table" if marker != "config.yaml" else "a run"
-                raise FileExistsError(f"{root} already holds {what} ({marker}); use --resume {root} to finish it, "
-                                      f"or give another --out")
-        os.makedirs(root, exist_ok=True)
-        spec = {"episodes": episodes, "policies": policies, "seed": seed, "ckpt": ckpt, "strategy": strategy, "steps": steps,
-                "samples": samples, "preset": preset, "renderer": renderer, "camera": camera, "backend": backend,
-                "robot": robot, "split": split, "split_offset": split_offset, "stop": stop}
-        with open(os.path.join(root, TABLE_FILE), "w") as f:
-            yaml.safe_dump(spec, f, sort_keys=False)
+
+def _new_table(out: str | None, spec: dict) -> tuple[str, dict]:
+    """A fresh table's folder and parameters (defaults filled in, checked, written to its table file)."""
+    import yaml
+
+    from lime_sim.tasks.navigation import NAV_STOPS, NAV_STRATEGY
+    from lime_sim.tasks.runs import new_run_dir
+
+    spec = {**spec, "strategy": spec["strategy"] or NAV_STRATEGY}
+    if spec["stop"] not in NAV_STOPS:
+        raise ValueError(f"navigate_table: stop must be {' or '.join(NAV_STOPS)}, not {spec['stop']!r}")
+    spec["policies"] = list(spec["policies"] or ["oracle"])
+    if spec["episodes"] < 1:
+        raise ValueError("navigate_table needs episodes >= 1")
+    root = out or new_run_dir("navigate")
+    for marker in (TABLE_FILE, "navigation.md", "config.yaml"):
+        if os.path.exists(os.path.join(root, marker)):
+            what = "a navigation table" if marker != "config.yaml" else "a run"
+            raise FileExistsError(f"{root} already holds {what} ({marker}); use --resume {root} to finish it, "
+                                  f"or give another --out")
+    os.makedirs(root, exist_ok=True)
+    with open(os.path.join(root, TABLE_FILE), "w") as f:
+        yaml.safe_dump(spec, f, sort_keys=False)
+    return root, spec
+
+
+def _run_policies(task: NavigateTask, root: str, spec: dict, resume: str | None, *, quiet: bool, workers: int,
+                  ray: str | None) -> tuple[dict, dict]:
+    """Each policy's run folder (continued on ``resume`` where it stopped): its table row and top-down sheet."""
+    from lime_sim.tasks.runs import read_episodes, run
+
     rows, sheets = {}, {}
-    for p in policies:
+    for p in spec["policies"]:
         sub = os.path.join(root, p)
         if resume and os.path.exists(os.path.join(sub, "config.yaml")):
             d = run(resume=sub, quiet=quiet, workers=workers, ray=ray)  # continues where this policy stopped
         else:
-            rc = task.run_config(n=episodes, seed=seed, policy=p, policy_params=policy_params(p, ckpt), strategy=strategy,
-                                 samples=samples, steps=steps, preset=preset, renderer=renderer, camera=camera,
-                                 backend=backend, embodiment=robot, split=split, split_offset=split_offset, stop=stop)
+            rc = task.run_config(n=spec["episodes"], seed=spec["seed"], policy=p, policy_params=policy_params(p, spec["ckpt"]),
+                                 strategy=spec["strategy"], samples=spec["samples"], steps=spec["steps"],
+                                 preset=spec["preset"], renderer=spec["renderer"], camera=spec["camera"],
+                                 backend=spec["backend"], embodiment=spec["robot"], split=spec["split"],
+                                 split_offset=spec["split_offset"], stop=spec["stop"])
             d = run(rc, out=sub, quiet=quiet, workers=workers, ray=ray)
         recs = read_episodes(os.path.join(d, "episodes.jsonl"))
         rows[p] = task.table(recs)
         sheets[p] = _topdown_sheet(recs, d, os.path.join(root, f"{p}_topdowns.jpg"))
+    return rows, sheets
+
+
+def _write_table(root: str, spec: dict, rows: dict, sheets: dict) -> None:
+    """``navigation.md`` (the table, the stop rule, each policy's top-down sheet) and ``navigation.json``."""
+    from lime_sim.tasks.navigation import nav_table_markdown
+
+    split, split_offset = spec["split"], spec["split_offset"]
     where = f"{split} split" + (f", after {split_offset} seeds" if split_offset else "")
     kind = "training-scene rollouts on" if split == "train" else "held-out"  # train: DAgger data, never a reported table
-    md = (f"# Navigation on {episodes} {kind} {preset!r} scenes ({where}), seed {seed}, robot {robot}\n\n"
-          f"Strategy {strategy}. " + _stop_note(stop) + "\n\n"
+    md = (f"# Navigation on {spec['episodes']} {kind} {spec['preset']!r} scenes ({where}), seed {spec['seed']}, "
+          f"robot {spec['robot']}\n\n"
+          f"Strategy {spec['strategy']}. " + _stop_note(spec["stop"]) + "\n\n"
           "Judge: target-approaching (adaptive threshold, recognisable); SPL with the grid's shortest walk, on the SR.\n\n"
           + nav_table_markdown(rows))
     for p, sheet in sheets.items():
@@ -156,7 +186,6 @@ def navigate_table(episodes: int = 0, policies: list[str] | None = None, seed: i
         f.write(md)
     with open(os.path.join(root, "navigation.json"), "w") as f:
         json.dump(rows, f, indent=1)
-    return root
 
 
 def _stop_note(stop: str) -> str:

@@ -34,7 +34,7 @@ class Examples:
     records: list[dict]
     psi: np.ndarray  # (E, 9)
     #: training only: the probability that an intent about an object is said another way
-    #: (:func:`lime_sim.data.intents.rephrase`, ``TrainConfig.paraphrase``); held-out phrasings are never drawn
+    #: (:func:`lime_sim.language.intents.rephrase`, ``TrainConfig.paraphrase``); held-out phrasings are never drawn
     paraphrase: float = 0.0
     #: the pointer's "in view" rule: None = the labeller's ``visible`` flag (≥ 0.3 % of the start frame); a
     #: fraction = a target covering at least that share of the start frame is pointed at (``TrainConfig.pointer_min_frac``)

@@ -77,7 +77,7 @@ class TrainConfig:
     #: probability that a training example is mirrored left-right (image, ψ, left/right words, grounding
     #: targets): the pose can then only get its lateral sign from the image. 0 = off (the paper's recipe).
     mirror: float = 0.0
-    #: probability that a training intent about an object is said another way (lime_sim.data.intents.PARAPHRASES,
+    #: probability that a training intent about an object is said another way (lime_sim.language.intents.PARAPHRASES,
     #: never a held-out phrasing); 0 = the mined phrasings only
     paraphrase: float = 0.0
     #: the smallest share of the start frame a named target must cover for the pointer to be taught to point at it

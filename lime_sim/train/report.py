@@ -369,7 +369,7 @@ def _by_kind_md(tr: dict, use_gain: bool) -> list[str]:
       f"{_f(s_all['spread_t'])} | {_f(s_all['spread_r'], 1)} | {_pct(G(s_all['target_named_rate']))} | {_pct(s_all['gt_caption_target_rate'])} |")
     if h_all:
         a("\nSeen vs held-out phrasings (same pairs and kinds; held-out templates: "
-          "`lime_sim.data.intents.HELDOUT_TEMPLATES`, never trained on; words they add are `<unk>` to the model):\n")
+          "`lime_sim.language.intents.HELDOUT_TEMPLATES`, never trained on; words they add are `<unk>` to the model):\n")
         a("| phrasing | n | mean-of-5 t | mean-of-5 r | best-of-5 t | best-of-5 r | gain names target |\n|---|---|---|---|---|---|---|")
         for name, d in (("seen", s_all), ("held-out", h_all)):
             a(f"| {name} | {d['n']} | {_f(d['mean_t'])} | {_f(d['mean_r'], 1)} | {_f(d['best_t'])} | {_f(d['best_r'], 1)} | "

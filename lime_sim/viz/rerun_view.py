@@ -397,8 +397,56 @@ def log_episode(rec, ep: EpisodeRecords) -> None:
 
     cfg = ep.config
     cam = cfg.camera
-    intr = Intrinsics.from_focal(cam.width, cam.height, cam.f)
-    K = intr.K
+    K = Intrinsics.from_focal(cam.width, cam.height, cam.f).K
+    scene, focus = _log_static(rec, rr, ep, K)
+    rgb_files, depth_files = _frame_files(ep)
+    stride = _image_stride(next(iter(rgb_files.values())), cam.width) if rgb_files else 1.0
+    rec.log(ENTITIES["camera"], rr.Pinhole(image_from_camera=rerun_K(K, stride), resolution=[cam.width / stride, cam.height / stride],
+                                           image_plane_distance=CAMERA_PLANE_M, color=[30, 110, 230]), static=True)
+    footprint = _footprint(cfg.embodiment)
+    base = _start_base(ep, scene)
+    views = os.path.join(ep.ep_dir, "recon", "views")
+    final_cloud = os.path.join(ep.ep_dir, "recon", "cloud.ply")
+    has_views = os.path.isdir(views) and any(f.startswith("cloud_") for f in os.listdir(views))
+    T0 = _pose(ep.steps[0]["T_world_cam_before"]) if ep.steps else None
+    rec.send_blueprint(_blueprint(_eye(T0, focus)))
+    if not ep.steps:
+        ep.warnings.append(f"episode {ep.episode_id} recorded no steps: the recording holds the scene only")
+        return
+    trail = [T0[:3, 3]] if T0 is not None else []
+    base_trail = [np.array([base[0], base[1], 0.02])] if base is not None else []
+    show = _Shown(rec, rr)
+    for k in range(len(ep.steps) + 1):
+        rec.set_time(TIMELINE, sequence=k)
+        st = ep.steps[k - 1] if k else None
+        T = T0 if st is None else _pose(st.get("T_world_cam"))
+        _log_view(show, rr, k, T, rgb_files, depth_files, stride, K)
+        if st is None:
+            _log_texts(rec, rr, 0, None, ep.steps[0].get("intent", ""))
+            if base is not None and footprint is not None:
+                _log_base(rec, rr, base, footprint, cfg.embodiment)
+            continue
+        _log_texts(rec, rr, k, st, "")
+        _log_targets(show, rr, st, K, cam.width, cam.height)
+        _log_camera_path(show, rr, st, T, trail)
+        _log_base_path(show, rr, st, footprint, cfg.embodiment, base_trail)
+        cloud = os.path.join(views, f"cloud_{k:03d}.ply")
+        if not os.path.isfile(cloud):
+            cloud = final_cloud if (k == len(ep.steps) and not has_views and os.path.isfile(final_cloud)) else ""
+        if cloud:
+            from lime_sim.recon.export import read_point_cloud
+
+            pts, cols = read_point_cloud(cloud)
+            rec.log(ENTITIES["recon"], rr.Points3D(pts, colors=cols if len(cols) == len(pts) else [200, 200, 200],
+                                                   radii=0.003))
+        _log_scalars(rec, rr, st)
+
+
+def _log_static(rec, rr, ep: EpisodeRecords, K: np.ndarray) -> tuple[Any, np.ndarray | None]:
+    """The static part: the world frame, the episode's card, the scene, the target's surface, the goal's camera;
+    returns the scene (None when it cannot be rebuilt) and the target's centre (None without one)."""
+    cfg = ep.config
+    cam = cfg.camera
     rec.log("world", rr.ViewCoordinates.RIGHT_HAND_Z_UP, static=True)
     rec.log(ENTITIES["episode"], rr.TextDocument(_episode_markdown(ep), media_type=rr.MediaType.MARKDOWN), static=True)
     scene = _log_scene(rec, rr, ep)
@@ -419,106 +467,95 @@ def log_episode(rec, ep: EpisodeRecords) -> None:
         rec.log(ENTITIES["goal"], rr.Transform3D(translation=T_goal[:3, 3], mat3x3=T_goal[:3, :3]), static=True)
         rec.log(ENTITIES["goal"], rr.Pinhole(image_from_camera=rerun_K(K), resolution=[cam.width, cam.height],
                                              image_plane_distance=CAMERA_PLANE_M, color=[40, 180, 60]), static=True)
-    rgb_files, depth_files = _frame_files(ep)
-    stride = _image_stride(next(iter(rgb_files.values())), cam.width) if rgb_files else 1.0
-    rec.log(ENTITIES["camera"], rr.Pinhole(image_from_camera=rerun_K(K, stride), resolution=[cam.width / stride, cam.height / stride],
-                                           image_plane_distance=CAMERA_PLANE_M, color=[30, 110, 230]), static=True)
-    footprint = _footprint(cfg.embodiment)
-    base = _start_base(ep, scene)
-    views = os.path.join(ep.ep_dir, "recon", "views")
-    final_cloud = os.path.join(ep.ep_dir, "recon", "cloud.ply")
-    has_views = os.path.isdir(views) and any(f.startswith("cloud_") for f in os.listdir(views))
-    T0 = _pose(ep.steps[0]["T_world_cam_before"]) if ep.steps else None
-    rec.send_blueprint(_blueprint(_eye(T0, focus)))
-    if not ep.steps:
-        ep.warnings.append(f"episode {ep.episode_id} recorded no steps: the recording holds the scene only")
-        return
-    trail = [T0[:3, 3]] if T0 is not None else []
-    base_trail = [np.array([base[0], base[1], 0.02])] if base is not None else []
-    intent0 = ep.steps[0].get("intent", "")
-    show = _Shown(rec, rr)
-    for k in range(len(ep.steps) + 1):
-        rec.set_time(TIMELINE, sequence=k)
-        st = ep.steps[k - 1] if k else None
-        T = T0 if st is None else _pose(st.get("T_world_cam"))
-        if T is not None:
-            rec.log(ENTITIES["camera"], rr.Transform3D(translation=T[:3, 3], mat3x3=T[:3, :3]))
-        if k in rgb_files:
-            show.log("image", rr.EncodedImage(path=rgb_files[k], media_type="image/png"))
-        else:  # no frame of this view: do not leave an older one on the moved camera
-            show.clear("image")
-        if k in depth_files and stride == 1.0:
-            with open(depth_files[k], "rb") as f:
-                show.log("depth", rr.EncodedDepthImage(blob=f.read(), media_type="image/png", meter=1000.0))
-            pts, cols = _view_points(depth_files[k], rgb_files.get(k), K, T)
-            if len(pts):
-                show.log("view_points", rr.Points3D(pts, colors=cols, radii=0.006))
-            else:
-                show.clear("view_points")
-        else:
-            show.clear("depth")
-            show.clear("view_points")
-        if st is None:
-            rec.log(ENTITIES["gain"], rr.TextDocument(f"### Start view\n\n**Intent:** {intent0}\n",
-                                                      media_type=rr.MediaType.MARKDOWN))
-            rec.log(ENTITIES["step"], rr.TextDocument("### Start view\n", media_type=rr.MediaType.MARKDOWN))
-            if base is not None and footprint is not None:
-                _log_base(rec, rr, base, footprint, cfg.embodiment)
-            continue
-        gain = st.get("gain_text")
-        rec.log(ENTITIES["gain"], rr.TextDocument(
-            f"### Step {k}\n\n**Intent:** {st.get('intent', '')}\n\n**Observation gain:** "
-            + (gain if gain else "_(none: this policy describes no gain)_") + "\n", media_type=rr.MediaType.MARKDOWN))
-        rec.log(ENTITIES["step"], rr.TextDocument(_step_markdown(st), media_type=rr.MediaType.MARKDOWN))
-        samples = [P for P in (_pose(S) for S in (st.get("T_world_samples") or [])) if P is not None]
-        strips = [s for P in samples for s in frustum_strips(P, K, cam.width, cam.height, SAMPLE_DEPTH_M)]
-        if strips:
-            show.log("samples", rr.LineStrips3D(strips, colors=[120, 180, 230], radii=0.003))
-        else:
-            show.clear("samples")
-        Tt = _pose(st.get("T_world_target"))
-        if Tt is not None:
-            show.log("chosen", rr.Transform3D(translation=Tt[:3, 3], mat3x3=Tt[:3, :3]),
-                     rr.Pinhole(image_from_camera=rerun_K(K), resolution=[cam.width, cam.height],
-                                image_plane_distance=CAMERA_PLANE_M * 0.7, color=[220, 40, 40]))
-        else:
-            show.clear("chosen")
-        path = np.asarray(st.get("camera_path") or [], dtype=np.float64).reshape(-1, 3)
-        if len(path) < 2 and T is not None and trail:  # older records (no path) or a teleport: the straight move
-            path = np.stack([trail[-1], T[:3, 3]]) if st.get("moved") else np.zeros((0, 3))
-        if len(path) >= 2:
-            show.log("camera_path", rr.LineStrips3D([path], colors=[220, 40, 40], radii=0.006))
-            trail.extend(path[1:])
-        else:
-            show.clear("camera_path")
-        if T is not None and (not trail or np.linalg.norm(trail[-1] - T[:3, 3]) > 1e-6):
-            trail.append(T[:3, 3])
-        if len(trail) >= 2:
-            rec.log(ENTITIES["trail"], rr.LineStrips3D([np.array(trail)], colors=[20, 20, 20], radii=0.004))
-        bp = np.asarray(st.get("base_path") or [], dtype=np.float64).reshape(-1, 3)
-        if len(bp) >= 2:
-            xyz = np.column_stack([bp[:, 0], bp[:, 1], np.full(len(bp), 0.02)])
-            show.log("base_path", rr.LineStrips3D([xyz], colors=[240, 120, 0], radii=0.02))
-            base_trail.extend(xyz[1:])
-        else:
-            show.clear("base_path")
-        bxy = st.get("base_xy_yaw")
-        if bxy is not None and footprint is not None:
-            _log_base(rec, rr, tuple(bxy), footprint, cfg.embodiment)
-            if base_trail and np.linalg.norm(base_trail[-1][:2] - np.asarray(bxy[:2])) > 1e-6:
-                base_trail.append(np.array([bxy[0], bxy[1], 0.02]))
-        if len(base_trail) >= 2:
-            rec.log(ENTITIES["base_trail"], rr.LineStrips3D([np.array(base_trail)], colors=[224, 168, 0], radii=0.015))
-        cloud = os.path.join(views, f"cloud_{k:03d}.ply")
-        if not os.path.isfile(cloud):
-            cloud = final_cloud if (k == len(ep.steps) and not has_views and os.path.isfile(final_cloud)) else ""
-        if cloud:
-            from lime_sim.recon.export import read_point_cloud
+    return scene, focus
 
-            pts, cols = read_point_cloud(cloud)
-            rec.log(ENTITIES["recon"], rr.Points3D(pts, colors=cols if len(cols) == len(pts) else [200, 200, 200],
-                                                   radii=0.003))
-        _log_scalars(rec, rr, st)
+
+def _log_view(show: _Shown, rr, k: int, T: np.ndarray | None, rgb_files: dict, depth_files: dict,
+              stride: float, K: np.ndarray) -> None:
+    """View ``k``: the camera's pose, its frame, its depth and the depth's coloured points in the world."""
+    if T is not None:
+        show.rec.log(ENTITIES["camera"], rr.Transform3D(translation=T[:3, 3], mat3x3=T[:3, :3]))
+    if k in rgb_files:
+        show.log("image", rr.EncodedImage(path=rgb_files[k], media_type="image/png"))
+    else:  # no frame of this view: do not leave an older one on the moved camera
+        show.clear("image")
+    if k in depth_files and stride == 1.0:
+        with open(depth_files[k], "rb") as f:
+            show.log("depth", rr.EncodedDepthImage(blob=f.read(), media_type="image/png", meter=1000.0))
+        pts, cols = _view_points(depth_files[k], rgb_files.get(k), K, T)
+        if len(pts):
+            show.log("view_points", rr.Points3D(pts, colors=cols, radii=0.006))
+        else:
+            show.clear("view_points")
+    else:
+        show.clear("depth")
+        show.clear("view_points")
+
+
+def _log_texts(rec, rr, k: int, st: dict | None, intent0: str) -> None:
+    """The observation-gain and step panels: the start view's (``st`` None, with the first intent) or step ``k``'s."""
+    if st is None:
+        rec.log(ENTITIES["gain"], rr.TextDocument(f"### Start view\n\n**Intent:** {intent0}\n",
+                                                  media_type=rr.MediaType.MARKDOWN))
+        rec.log(ENTITIES["step"], rr.TextDocument("### Start view\n", media_type=rr.MediaType.MARKDOWN))
+        return
+    gain = st.get("gain_text")
+    rec.log(ENTITIES["gain"], rr.TextDocument(
+        f"### Step {k}\n\n**Intent:** {st.get('intent', '')}\n\n**Observation gain:** "
+        + (gain if gain else "_(none: this policy describes no gain)_") + "\n", media_type=rr.MediaType.MARKDOWN))
+    rec.log(ENTITIES["step"], rr.TextDocument(_step_markdown(st), media_type=rr.MediaType.MARKDOWN))
+
+
+def _log_targets(show: _Shown, rr, st: dict, K: np.ndarray, width: int, height: int) -> None:
+    """The step's sampled targets (frustums) and the chosen one (a camera)."""
+    samples = [P for P in (_pose(S) for S in (st.get("T_world_samples") or [])) if P is not None]
+    strips = [s for P in samples for s in frustum_strips(P, K, width, height, SAMPLE_DEPTH_M)]
+    if strips:
+        show.log("samples", rr.LineStrips3D(strips, colors=[120, 180, 230], radii=0.003))
+    else:
+        show.clear("samples")
+    Tt = _pose(st.get("T_world_target"))
+    if Tt is not None:
+        show.log("chosen", rr.Transform3D(translation=Tt[:3, 3], mat3x3=Tt[:3, :3]),
+                 rr.Pinhole(image_from_camera=rerun_K(K), resolution=[width, height],
+                            image_plane_distance=CAMERA_PLANE_M * 0.7, color=[220, 40, 40]))
+    else:
+        show.clear("chosen")
+
+
+def _log_camera_path(show: _Shown, rr, st: dict, T: np.ndarray | None, trail: list) -> None:
+    """The step's executed camera path and the camera's trail so far (``trail`` grows in place)."""
+    path = np.asarray(st.get("camera_path") or [], dtype=np.float64).reshape(-1, 3)
+    if len(path) < 2 and T is not None and trail:  # older records (no path) or a teleport: the straight move
+        path = np.stack([trail[-1], T[:3, 3]]) if st.get("moved") else np.zeros((0, 3))
+    if len(path) >= 2:
+        show.log("camera_path", rr.LineStrips3D([path], colors=[220, 40, 40], radii=0.006))
+        trail.extend(path[1:])
+    else:
+        show.clear("camera_path")
+    if T is not None and (not trail or np.linalg.norm(trail[-1] - T[:3, 3]) > 1e-6):
+        trail.append(T[:3, 3])
+    if len(trail) >= 2:
+        show.rec.log(ENTITIES["trail"], rr.LineStrips3D([np.array(trail)], colors=[20, 20, 20], radii=0.004))
+
+
+def _log_base_path(show: _Shown, rr, st: dict, footprint, embodiment, base_trail: list) -> None:
+    """The step's planned base path, the base's footprint where it ended and its trail so far (grows in place)."""
+    rec = show.rec
+    bp = np.asarray(st.get("base_path") or [], dtype=np.float64).reshape(-1, 3)
+    if len(bp) >= 2:
+        xyz = np.column_stack([bp[:, 0], bp[:, 1], np.full(len(bp), 0.02)])
+        show.log("base_path", rr.LineStrips3D([xyz], colors=[240, 120, 0], radii=0.02))
+        base_trail.extend(xyz[1:])
+    else:
+        show.clear("base_path")
+    bxy = st.get("base_xy_yaw")
+    if bxy is not None and footprint is not None:
+        _log_base(rec, rr, tuple(bxy), footprint, embodiment)
+        if base_trail and np.linalg.norm(base_trail[-1][:2] - np.asarray(bxy[:2])) > 1e-6:
+            base_trail.append(np.array([bxy[0], bxy[1], 0.02]))
+    if len(base_trail) >= 2:
+        rec.log(ENTITIES["base_trail"], rr.LineStrips3D([np.array(base_trail)], colors=[224, 168, 0], radii=0.015))
 
 
 # ------------------------------------------------------------------------------------------- the command

@@ -434,101 +434,142 @@ def build_scene(spec: SceneSpec, source: str | None = None) -> Scene:
     floor_rects: list[tuple[str, np.ndarray, tuple[float, float, float, float]]] = []
     next_id = 1
     for i, o in enumerate(spec.objects):
-        where = f"{source}: objects[{i}] ({o.name!r})"
-        try:
-            a = asset(o.category)
-            color_rgb(o.color)
-        except KeyError as e:
-            raise SceneError(f"{where}: {e}") from None
-        size = _actual_size(o)
-        parts = build_parts(o.category, size)
-        if parts[0].kind == "mesh":  # uniform scale: the footprint follows the mesh's shape
-            lo, hi = load_mesh_asset(parts[0].mesh_path).bounds * size[2]
-            size = (float(hi[0] - lo[0]), float(hi[1] - lo[1]), float(size[2]))
-        parent = None
-        if o.placement == "top":
-            parent = by_name[o.support]  # type: ignore[index]
-            if not asset(parent.category).surface:
-                raise SceneError(f"{where}: cannot stand on {parent.name!r}: a {parent.category} has no usable top surface")
-            dx, dy = o.position or (0.0, 0.0)
-            yaw_rel = np.deg2rad(o.yaw)
-            psx, psy, psz = parent.size
-            fp = _footprint(size, dx, dy, yaw_rel)
-            if (np.abs(fp[:, 0]) > psx / 2 + 1e-6).any() or (np.abs(fp[:, 1]) > psy / 2 + 1e-6).any():
-                raise SceneError(
-                    f"{where}: does not fit on {parent.name!r}: its footprint {size[0]:.2f}×{size[1]:.2f} m at offset "
-                    f"({dx:.2f}, {dy:.2f}) leaves the parent's top ({psx:.2f}×{psy:.2f} m)"
-                )
-            T = parent.T_world_obj @ make_T(rot_z(yaw_rel), [dx, dy, psz])
-            for sib in by_name.values():
-                if sib.parent == parent.name:
-                    sfp = _footprint(sib.size, *_xy_yaw_in(parent.T_world_obj, sib.T_world_obj))
-                    if _rects_overlap(fp, sfp, tol=0.0):
-                        raise SceneError(f"{where}: overlaps {sib.name!r} on {parent.name!r}")
-            room = parent.room
-        else:
-            if o.placement == "wall":
-                r = spec.room(o.room)  # type: ignore[arg-type]
-                x0, y0, x1, y1 = r.inner
-                d = size[0] / 2 + 0.005
-                al = float(o.along)  # type: ignore[arg-type]
-                x, y, yaw = {
-                    "north": (r.footprint[0] + al, y1 - d, -np.pi / 2),
-                    "south": (r.footprint[0] + al, y0 + d, np.pi / 2),
-                    "east": (x1 - d, r.footprint[1] + al, np.pi),
-                    "west": (x0 + d, r.footprint[1] + al, 0.0),
-                }[o.wall]  # type: ignore[index]
-            else:
-                x, y = o.position  # type: ignore[misc]
-                yaw = np.deg2rad(o.yaw)
-            fp = _footprint(size, x, y, yaw)
-            room_spec = spec.room(o.room) if o.room else _room_containing(spec, (x, y))
-            if room_spec is None:
-                raise SceneError(f"{where}: position ({x:.2f}, {y:.2f}) lies outside every room")
-            ix0, iy0, ix1, iy1 = room_spec.inner
-            if (fp[:, 0] < ix0 - 1e-6).any() or (fp[:, 0] > ix1 + 1e-6).any() or (fp[:, 1] < iy0 - 1e-6).any() or (fp[:, 1] > iy1 + 1e-6).any():
-                raise SceneError(
-                    f"{where}: does not fit in room {room_spec.name!r}: its footprint {size[0]:.2f}×{size[1]:.2f} m at "
-                    f"({x:.2f}, {y:.2f}) leaves the room's interior {[round(v, 2) for v in room_spec.inner]}"
-                )
-            if size[2] > room_spec.height - 0.05:
-                raise SceneError(f"{where}: is {size[2]:.2f} m tall, taller than room {room_spec.name!r} ({room_spec.height} m)")
-            # bounding boxes strictly apart cannot overlap: skip the exact test (same verdicts, no quadratic
-            # numpy work for a scene with many objects)
-            bx0, by0 = fp.min(axis=0)
-            bx1, by1 = fp.max(axis=0)
-            for other_name, ofp, (ox0, oy0, ox1, oy1) in floor_rects:
-                if bx1 < ox0 or ox1 < bx0 or by1 < oy0 or oy1 < by0:
-                    continue
-                if _rects_overlap(fp, ofp):
-                    raise SceneError(f"{where}: overlaps {other_name!r} on the floor")
-            floor_rects.append((o.name, fp, (float(bx0), float(by0), float(bx1), float(by1))))
-            T = make_T(rot_z(yaw), [x, y, 0.0])
-            room = room_spec.name
-        inst = Instance(
-            id=next_id, name=o.name, category=o.category, color=o.color, room=room, T_world_obj=T, size=size,
-            parts=[(p, T @ p.T) for p in parts], parent=parent.name if parent else None, placement=o.placement,
-        )
-        if o.placement == "top":
-            z_top = inst.top_z
-            room_h = spec.room(room).height if room else 3.0
-            if z_top > room_h - 0.02:
-                raise SceneError(f"{where}: reaches {z_top:.2f} m, above the ceiling of room {room!r}")
+        inst = _place_object(spec, o, f"{source}: objects[{i}] ({o.name!r})", next_id, by_name, floor_rects)
         next_id += 1
         instances.append(inst)
         by_name[o.name] = inst
-        _ = a
     # structure: floors, ceilings, walls
-    t = WALL_THICKNESS
     wall_h = max(r.height for r in spec.rooms)
+    instances.extend(_room_shells(spec, next_id))
+    next_id += 2 * len(spec.rooms)
+    walls = _walls(spec, source, next_id)
+    instances.extend(walls)
+    next_id += len(walls)
+    if next_id >= ROBOT_ID_BASE:
+        raise SceneError(f"{source}: too many instances ({next_id})")
+    scene = Scene(spec, instances, wall_h)
+    for i, sp in enumerate(spec.robots):
+        _check_spawn(scene, i, sp, source)
+    return scene
+
+
+def _place_object(spec: SceneSpec, o: ObjectSpec, where: str, inst_id: int, by_name: dict[str, Instance],
+                  floor_rects: list[tuple[str, np.ndarray, tuple[float, float, float, float]]]) -> Instance:
+    """One object of the spec as instance ``inst_id``: its asset and colour checked, its size resolved, placed on
+    its parent's top (``by_name``: the objects placed so far) or on the floor (``floor_rects`` grows by it)."""
+    try:
+        asset(o.category)
+        color_rgb(o.color)
+    except KeyError as e:
+        raise SceneError(f"{where}: {e}") from None
+    size = _actual_size(o)
+    parts = build_parts(o.category, size)
+    if parts[0].kind == "mesh":  # uniform scale: the footprint follows the mesh's shape
+        lo, hi = load_mesh_asset(parts[0].mesh_path).bounds * size[2]
+        size = (float(hi[0] - lo[0]), float(hi[1] - lo[1]), float(size[2]))
+    parent = None
+    if o.placement == "top":
+        parent = by_name[o.support]  # type: ignore[index]
+        T = _place_on_top(o, where, size, parent, by_name)
+        room = parent.room
+    else:
+        T, room = _place_on_floor(spec, o, where, size, floor_rects)
+    inst = Instance(
+        id=inst_id, name=o.name, category=o.category, color=o.color, room=room, T_world_obj=T, size=size,
+        parts=[(p, T @ p.T) for p in parts], parent=parent.name if parent else None, placement=o.placement,
+    )
+    if o.placement == "top":
+        z_top = inst.top_z
+        room_h = spec.room(room).height if room else 3.0
+        if z_top > room_h - 0.02:
+            raise SceneError(f"{where}: reaches {z_top:.2f} m, above the ceiling of room {room!r}")
+    return inst
+
+
+def _place_on_top(o: ObjectSpec, where: str, size: tuple[float, float, float], parent: Instance,
+                  by_name: dict[str, Instance]) -> np.ndarray:
+    """The pose of an object standing on ``parent``'s top: it fits there and overlaps none of its siblings."""
+    if not asset(parent.category).surface:
+        raise SceneError(f"{where}: cannot stand on {parent.name!r}: a {parent.category} has no usable top surface")
+    dx, dy = o.position or (0.0, 0.0)
+    yaw_rel = np.deg2rad(o.yaw)
+    psx, psy, psz = parent.size
+    fp = _footprint(size, dx, dy, yaw_rel)
+    if (np.abs(fp[:, 0]) > psx / 2 + 1e-6).any() or (np.abs(fp[:, 1]) > psy / 2 + 1e-6).any():
+        raise SceneError(
+            f"{where}: does not fit on {parent.name!r}: its footprint {size[0]:.2f}×{size[1]:.2f} m at offset "
+            f"({dx:.2f}, {dy:.2f}) leaves the parent's top ({psx:.2f}×{psy:.2f} m)"
+        )
+    T = parent.T_world_obj @ make_T(rot_z(yaw_rel), [dx, dy, psz])
+    for sib in by_name.values():
+        if sib.parent == parent.name:
+            sfp = _footprint(sib.size, *_xy_yaw_in(parent.T_world_obj, sib.T_world_obj))
+            if _rects_overlap(fp, sfp, tol=0.0):
+                raise SceneError(f"{where}: overlaps {sib.name!r} on {parent.name!r}")
+    return T
+
+
+def _place_on_floor(spec: SceneSpec, o: ObjectSpec, where: str, size: tuple[float, float, float],
+                    floor_rects: list[tuple[str, np.ndarray, tuple[float, float, float, float]]]) -> tuple[np.ndarray, str]:
+    """The pose and room of an object on the floor (against a wall or at a position): it fits in its room, under
+    the ceiling, and overlaps no object already on the floor; ``floor_rects`` grows by its footprint."""
+    if o.placement == "wall":
+        r = spec.room(o.room)  # type: ignore[arg-type]
+        x0, y0, x1, y1 = r.inner
+        d = size[0] / 2 + 0.005
+        al = float(o.along)  # type: ignore[arg-type]
+        x, y, yaw = {
+            "north": (r.footprint[0] + al, y1 - d, -np.pi / 2),
+            "south": (r.footprint[0] + al, y0 + d, np.pi / 2),
+            "east": (x1 - d, r.footprint[1] + al, np.pi),
+            "west": (x0 + d, r.footprint[1] + al, 0.0),
+        }[o.wall]  # type: ignore[index]
+    else:
+        x, y = o.position  # type: ignore[misc]
+        yaw = np.deg2rad(o.yaw)
+    fp = _footprint(size, x, y, yaw)
+    room_spec = spec.room(o.room) if o.room else _room_containing(spec, (x, y))
+    if room_spec is None:
+        raise SceneError(f"{where}: position ({x:.2f}, {y:.2f}) lies outside every room")
+    ix0, iy0, ix1, iy1 = room_spec.inner
+    if (fp[:, 0] < ix0 - 1e-6).any() or (fp[:, 0] > ix1 + 1e-6).any() or (fp[:, 1] < iy0 - 1e-6).any() or (fp[:, 1] > iy1 + 1e-6).any():
+        raise SceneError(
+            f"{where}: does not fit in room {room_spec.name!r}: its footprint {size[0]:.2f}×{size[1]:.2f} m at "
+            f"({x:.2f}, {y:.2f}) leaves the room's interior {[round(v, 2) for v in room_spec.inner]}"
+        )
+    if size[2] > room_spec.height - 0.05:
+        raise SceneError(f"{where}: is {size[2]:.2f} m tall, taller than room {room_spec.name!r} ({room_spec.height} m)")
+    # bounding boxes strictly apart cannot overlap: skip the exact test (same verdicts, no quadratic
+    # numpy work for a scene with many objects)
+    bx0, by0 = fp.min(axis=0)
+    bx1, by1 = fp.max(axis=0)
+    for other_name, ofp, (ox0, oy0, ox1, oy1) in floor_rects:
+        if bx1 < ox0 or ox1 < bx0 or by1 < oy0 or oy1 < by0:
+            continue
+        if _rects_overlap(fp, ofp):
+            raise SceneError(f"{where}: overlaps {other_name!r} on the floor")
+    floor_rects.append((o.name, fp, (float(bx0), float(by0), float(bx1), float(by1))))
+    return make_T(rot_z(yaw), [x, y, 0.0]), room_spec.name
+
+
+def _room_shells(spec: SceneSpec, next_id: int) -> list[Instance]:
+    """Each room's floor and ceiling slabs, ids from ``next_id`` on (two a room, in the spec's order)."""
+    out: list[Instance] = []
     for r in spec.rooms:
         x0, y0, x1, y1 = r.footprint
         cx, cy, sx, sy = (x0 + x1) / 2, (y0 + y1) / 2, x1 - x0, y1 - y0
         for cat, z, col in (("floor", -0.025, r.floor_color), ("ceiling", r.height + 0.025, "white")):
             T = make_T(t=[cx, cy, z])
             p = Part("box", (sx, sy, 0.05), np.eye(4))
-            instances.append(Instance(next_id, f"{r.name} {cat}", cat, col, r.name, T, (sx, sy, 0.05), [(p, T)], placement="structure"))
+            out.append(Instance(next_id, f"{r.name} {cat}", cat, col, r.name, T, (sx, sy, 0.05), [(p, T)], placement="structure"))
             next_id += 1
+    return out
+
+
+def _walls(spec: SceneSpec, source: str, next_id: int) -> list[Instance]:
+    """The wall boxes (cut at the doors, a lintel over each), ids from ``next_id`` on."""
+    t = WALL_THICKNESS
+    out: list[Instance] = []
     for k, (axis, c, a, b, z0, z1, ext_lo, ext_hi) in enumerate(_wall_segments(spec, source)):
         lo = a - (t / 2 if ext_lo else 0.0)
         hi = b + (t / 2 if ext_hi else 0.0)
@@ -542,15 +583,10 @@ def build_scene(spec: SceneSpec, source: str | None = None) -> Scene:
         p = Part("box", size, np.eye(4))
         wall_room = _room_containing(spec, (T[0, 3], T[1, 3]))
         col = wall_room.wall_color if wall_room else "cream"
-        instances.append(Instance(next_id, f"wall {k}", "wall", col, wall_room.name if wall_room else None, T, size, [(p, T)],
-                                  placement="structure"))
+        out.append(Instance(next_id, f"wall {k}", "wall", col, wall_room.name if wall_room else None, T, size, [(p, T)],
+                            placement="structure"))
         next_id += 1
-    if next_id >= ROBOT_ID_BASE:
-        raise SceneError(f"{source}: too many instances ({next_id})")
-    scene = Scene(spec, instances, wall_h)
-    for i, sp in enumerate(spec.robots):
-        _check_spawn(scene, i, sp, source)
-    return scene
+    return out
 
 
 def _check_spawn(scene: Scene, i: int, sp: RobotSpawn, source: str) -> None:

@@ -481,7 +481,7 @@ def _captions(clauses: list[str], p: _Pair, info: bool, newly: list, enhanced: l
 
 
 def heldout_intentions(specs: list[dict], rng: np.random.Generator, n: int = 1) -> list[dict]:
-    """Held-out phrasings (:data:`~lime_sim.data.intents.HELDOUT_TEMPLATES`) of the same intents."""
+    """Held-out phrasings (:data:`~lime_sim.language.intents.HELDOUT_TEMPLATES`) of the same intents."""
     out = []
     for s in specs:
         for t in make_intents(s["kind"], s["situation"], rng, n, ref=s["ref"], room=s["room"], side=s["side"], heldout=True):

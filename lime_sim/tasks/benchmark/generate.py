@@ -275,24 +275,13 @@ def generate_benchmark(n_scenes: int = 105, quotas: dict[str, int] | None = None
         raise ValueError(f"unknown split {split!r} (known: {', '.join(SPLITS)})")
     if not 0 <= offset < len(SPLITS[split]):
         raise ValueError(f"offset {offset} is outside the {split} split ({len(SPLITS[split])} seeds)")
-    from lime_sim.world.backend import make_backend
     from lime_sim.world.catalog import load_scene
 
     quotas = dict(quotas or QUOTAS)
     total = sum(quotas.values())
     counts = dict.fromkeys(FAMILIES, 0)
     examples: list[dict] = []
-    # the judges read rendered depth and segmentation, so the renderer is part of the recipe: prefer
-    # EGL (the shipped file was made with it) and say so when only TinyRenderer can be had
-    be: Any
-    try:
-        be = make_backend("pybullet", renderer="egl")
-    except RuntimeError as e:
-        import warnings
-
-        warnings.warn(f"benchmark generation falls back to TinyRenderer ({e}); examples may differ from the "
-                      "shipped file, which was generated with EGL", stacklevel=2)
-        be = make_backend("pybullet", renderer="tiny")
+    be = _bench_backend()
     renderer = be.renderer
     seeds = list(SPLITS[split])[offset:]
     per_scene = total / n_scenes
@@ -309,33 +298,7 @@ def generate_benchmark(n_scenes: int = 105, quotas: dict[str, int] | None = None
         be.load_scene(scene)
         ctx = GenContext(scene, be, np.random.default_rng([seed, sseed]), sseed)
         budget = int(np.ceil(per_scene * (si + 1))) - len(examples)
-        made = 0
-        for pos in start_positions(ctx, 6):
-            if made >= budget:
-                break
-            intr = Intrinsics.from_focal(W, H, float(ctx.rng.uniform(260, 350)))
-            for T0, f0 in _views(ctx, pos, intr):
-                if made >= budget:
-                    break
-                need = [f for f in FAMILIES if counts[f] < quotas[f]]
-                if not need:
-                    break
-                fam = need[int(np.argmin([counts[f] / quotas[f] for f in need]))]
-                objs = [o for o in scene.objects if o.category not in ("tv",)]
-                ctx.rng.shuffle(objs)
-                for inst in objs[:12]:
-                    n_int = 1 + int(ctx.rng.random() < 0.64)
-                    n_int = min(n_int, quotas[fam] - counts[fam])
-                    pair_id = f"s{sseed}-p{len({e['pair_id'] for e in examples})}"
-                    fn = {"target_approaching": _approach, "exploration": _explore, "perspective_shift": _perspective}[fam]
-                    ex = fn(ctx, T0, f0, intr, inst, pair_id, n_int)
-                    if ex:
-                        examples += ex
-                        counts[fam] += len(ex)
-                        made += len(ex)
-                        if bar is not None:
-                            bar.update(len(ex))
-                        break
+        _scene_examples(ctx, budget, quotas, counts, examples, bar)
         used_scenes += 1
     if bar is not None:
         bar.close()
@@ -355,6 +318,63 @@ def generate_benchmark(n_scenes: int = 105, quotas: dict[str, int] | None = None
             "examples": examples}
     body["sha256"] = benchmark_hash(body)
     return body
+
+
+def _bench_backend() -> Any:
+    """The generator's PyBullet backend. The judges read rendered depth and segmentation, so the renderer is part
+    of the recipe: EGL (the shipped file was made with it), with a warning when only TinyRenderer can be had."""
+    from lime_sim.world.backend import make_backend
+
+    try:
+        return make_backend("pybullet", renderer="egl")
+    except RuntimeError as e:
+        import warnings
+
+        warnings.warn(f"benchmark generation falls back to TinyRenderer ({e}); examples may differ from the "
+                      "shipped file, which was generated with EGL", stacklevel=3)
+        return make_backend("pybullet", renderer="tiny")
+
+
+def _scene_examples(ctx: GenContext, budget: int, quotas: dict[str, int], counts: dict[str, int],
+                    examples: list[dict], bar: Any) -> None:
+    """Up to ``budget`` examples from one scene (``examples`` and ``counts`` grow by them): from each start
+    position and view in turn, one example of the family furthest behind its quota."""
+    made = 0
+    for pos in start_positions(ctx, 6):
+        if made >= budget:
+            break
+        intr = Intrinsics.from_focal(W, H, float(ctx.rng.uniform(260, 350)))
+        for T0, f0 in _views(ctx, pos, intr):
+            if made >= budget:
+                break
+            need = [f for f in FAMILIES if counts[f] < quotas[f]]
+            if not need:
+                break
+            fam = need[int(np.argmin([counts[f] / quotas[f] for f in need]))]
+            ex = _view_example(ctx, fam, T0, f0, intr, quotas[fam] - counts[fam], examples)
+            if ex:
+                examples += ex
+                counts[fam] += len(ex)
+                made += len(ex)
+                if bar is not None:
+                    bar.update(len(ex))
+
+
+def _view_example(ctx: GenContext, fam: str, T0: np.ndarray, f0: object, intr: Intrinsics, left: int,
+                  examples: list[dict]) -> list[dict]:
+    """The first example of family ``fam`` from view ``T0`` on one of up to 12 shuffled objects (at most ``left``
+    intents), else none."""
+    objs = [o for o in ctx.scene.objects if o.category not in ("tv",)]
+    ctx.rng.shuffle(objs)
+    for inst in objs[:12]:
+        n_int = 1 + int(ctx.rng.random() < 0.64)
+        n_int = min(n_int, left)
+        pair_id = f"s{ctx.seed}-p{len({e['pair_id'] for e in examples})}"
+        fn = {"target_approaching": _approach, "exploration": _explore, "perspective_shift": _perspective}[fam]
+        ex = fn(ctx, T0, f0, intr, inst, pair_id, n_int)
+        if ex:
+            return ex
+    return []
 
 
 def _quick_subset(examples: list[dict], per_family: int) -> list[str]:
@@ -512,7 +532,15 @@ def _check_example(e: dict, known_ids: set[str], poses: list[tuple[list[list[flo
         raise _Bad("intent_kind", f"expected one of {', '.join(INTENT_KINDS)}, got {e['intent_kind']!r:.60}")
     if not isinstance(e["template_heldout"], bool):
         raise _Bad("template_heldout", f"expected true or false, got {e['template_heldout']!r:.60}")
-    sc = _mapping(e["scene"], "scene", ("preset", "seed"))
+    _check_scene_field(e["scene"])
+    _check_start_field(e, poses)
+    _check_target_field(e["target"])
+    _check_predicate_field(e["predicate"], fam, e["kind"])
+
+
+def _check_scene_field(scene: object) -> None:
+    """An example's ``scene``: the benchmark's preset and a seed it can be built from."""
+    sc = _mapping(scene, "scene", ("preset", "seed"))
     if sc["preset"] not in BENCH_PRESETS:
         why = (f"benchmark scenes are built from the preset {BENCH_PRESETS[0]!r} (the evaluator builds no other)"
                if sc["preset"] in PRESETS else
@@ -522,6 +550,11 @@ def _check_example(e: dict, known_ids: set[str], poses: list[tuple[list[list[flo
     seed = sc["seed"]
     if not (isinstance(seed, int) and not isinstance(seed, bool) and 0 <= seed < 2**63):
         raise _Bad("scene.seed", f"expected an integer from 0 to 2^63 - 1, got {seed!r:.60}")
+
+
+def _check_start_field(e: dict, poses: list[tuple[list[list[float]], str]]) -> None:
+    """An example's start and reference camera poses (appended to ``poses``) and its start intrinsics (square
+    pixels, centred principal point: the evaluator renders with width, height and fx alone)."""
     start = _mapping(e["start"], "start", ("T_world_cam", "intrinsics"))
     poses.append((_matrix(start["T_world_cam"], "start.T_world_cam"), "start.T_world_cam"))
     ref = _mapping(e["reference"], "reference", ("T_world_cam",))
@@ -542,7 +575,11 @@ def _check_example(e: dict, known_ids: set[str], poses: list[tuple[list[list[flo
     for k, v, want in (("cx", cx, (K["width"] - 1) / 2), ("cy", cy, (K["height"] - 1) / 2)):
         if abs(v - want) > 1e-6:
             raise _Bad(f"start.intrinsics.{k}", f"{v!r} is not the image centre {want:g}; the principal point is centred")
-    t = _mapping(e["target"], "target", ("instance_id", "name", "category", "aabb", "max_side"))
+
+
+def _check_target_field(target: object) -> None:
+    """An example's ``target``: instance id, name, category, a well-formed box and its longest side."""
+    t = _mapping(target, "target", ("instance_id", "name", "category", "aabb", "max_side"))
     iid = t["instance_id"]
     if not (isinstance(iid, int) and not isinstance(iid, bool) and iid > 0):
         raise _Bad("target.instance_id", f"expected a positive integer, got {iid!r:.60}")
@@ -559,9 +596,12 @@ def _check_example(e: dict, known_ids: set[str], poses: list[tuple[list[list[flo
     if abs(side_m - max(b - a for a, b in zip(lo, hi, strict=True))) > 1e-4:
         raise _Bad("target.max_side", f"{side_m!r} is not the box's longest side "
                                       f"{max(b - a for a, b in zip(lo, hi, strict=True)):.5f}")
-    pred = e["predicate"]
-    if not isinstance(pred, dict) or pred.get("type") != PREDICATE_TYPES[e["kind"]]:
-        raise _Bad("predicate.type", f"a {e['kind']} example's predicate has type {PREDICATE_TYPES[e['kind']]!r}, "
+
+
+def _check_predicate_field(pred: object, fam: str, kind: str) -> None:
+    """An example's ``predicate``: the type its kind has, and a target-approaching one's two distances."""
+    if not isinstance(pred, dict) or pred.get("type") != PREDICATE_TYPES[kind]:
+        raise _Bad("predicate.type", f"a {kind} example's predicate has type {PREDICATE_TYPES[kind]!r}, "
                                      f"got {pred.get('type') if isinstance(pred, dict) else pred!r:.60}")
     allowed = {"type", "threshold", "start_distance"} if fam == "target_approaching" else {"type"}
     extra = sorted(set(pred) - allowed, key=str)
