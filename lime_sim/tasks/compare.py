@@ -11,11 +11,15 @@ from __future__ import annotations
 
 import json
 import os
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from lime_sim.tasks.benchmark.evaluate import labels_of
 from lime_sim.tasks.scan import coverage_png, scan_episode_config
+
+if TYPE_CHECKING:
+    from lime_sim.tasks.runs import RunConfig
 
 #: Classical anchors: (row name, policy, strategy). ``orbit`` and ``nbv`` are privileged (they read the target's
 #: true centre and size, and keep the given scan region); ``nbv_own`` runs the same volumetric gain on the robot's own
@@ -32,7 +36,7 @@ def compare_run_config(strategies: list[str], objects: list[str], seeds: list[in
                        scene_seed: int = 0, policy: str = "lime", views: int = 12, samples: int = 8,
                        anchors: tuple[str, ...] = ("orbit", "nbv"), gif: bool = False, backend: str = "pybullet",
                        embodiment: str = "legged_arm", max_path_m: float | None = None, path_of: str = "camera",
-                       region: str = "own"):
+                       region: str = "own") -> RunConfig:
     """One RunConfig whose episodes are every (method, scene, object, seed) scan (each with the scan's own budget:
     ``views`` and, when given, ``max_path_m`` of ``path_of`` path). ``scene``: one scene, or several (each must hold
     every object; the paired test then pairs the same scene × object × seed starts). ``region``
@@ -187,7 +191,9 @@ COLUMNS = ["method", "episodes", "errors", "coverage@2cm", "coverage@1cm", "fsco
            "views_to_90", "path_to_80_m", "path_to_90_m", "cost_to_80", "cost_to_90", "plan_failures"]
 
 
-def _collect_episodes(rc, recs: dict, run_dir: str):
+def _collect_episodes(rc: RunConfig, recs: dict, run_dir: str) -> tuple[
+        list[str], dict[str, list[tuple[dict, dict]]], dict[str, list[tuple[int, str]]], dict[str, list[list[dict]]],
+        dict[str, list], dict[str, str]]:
     """Per method (in run order): the finished (record, recon metrics) pairs, the errors, the coverage curves, the
     pairs keyed by start (scene, target, seed) and the policy name."""
     methods: list[str] = []
@@ -222,7 +228,7 @@ def _details_row(method: str, rs: list[tuple[dict, dict]], region: str, errors: 
     """One method's row of the details table (mean ± std over its finished episodes)."""
     m = [r["metrics"] for r, _ in rs]
 
-    def cost(level: int, rs=rs) -> list:  # the metric (newer runs) or the recon summary's cumulative cost
+    def cost(level: int, rs: list[tuple[dict, dict]] = rs) -> list:  # the metric (newer runs) or the recon summary's cumulative cost
         return [r["metrics"].get(f"cost_to_{level}", (rec.get(f"to_{level}") or {}).get("cum_cost")) for r, rec in rs]
 
     chamfer = [x.get("chamfer_l1_m") for x in m]

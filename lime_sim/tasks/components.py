@@ -23,15 +23,15 @@ if TYPE_CHECKING:
     from lime_sim.tasks.scan import ScanState
     from lime_sim.tasks.task import Task
     from lime_sim.world.backend import Backend
-    from lime_sim.world.scene import Scene
+    from lime_sim.world.scene import Instance, Scene
 from lime_sim.observation import Observation
 from lime_sim.registry import Registry
 from lime_sim.tasks.records import StepRecord
 
-INTENTS: Registry[type] = Registry("intent source")
-JUDGES: Registry[type] = Registry("judge")
-METRICS: Registry[type] = Registry("metric")
-STOP_RULES: Registry[type] = Registry("stop rule")
+INTENTS: Registry[type[IntentSource]] = Registry("intent source")
+JUDGES: Registry[type[Judge]] = Registry("judge")
+METRICS: Registry[type[Metric]] = Registry("metric")
+STOP_RULES: Registry[type[StopRule]] = Registry("stop rule")
 
 S = TypeVar("S", bound="TaskState")
 
@@ -83,7 +83,7 @@ class EpisodeContext:
     backend: Backend
     robot: LoopRobot
     rng: np.random.Generator
-    target: Any = None  # the scene Instance of config.target, if any
+    target: Instance | None = None  # the scene Instance of config.target, if any
     steps: list[StepRecord] = field(default_factory=list)
     visited: list[np.ndarray] = field(default_factory=list)  # world camera poses observed (start first)
     out_dir: str | None = None
@@ -316,6 +316,8 @@ class NearTarget:
         return self._eval(ctx, obs)
 
     def _eval(self, ctx: EpisodeContext, obs: Observation) -> dict:
+        if ctx.target is None:
+            raise ValueError("the near_target judge needs config.target (an object name)")
         lo, hi = ctx.target.aabb
         d = aabb_surface_distance(obs.T_world_cam[:3, 3], lo, hi)
         px = int((obs.seg == ctx.target.id).sum())

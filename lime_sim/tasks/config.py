@@ -14,7 +14,7 @@ from typing import Any
 from pydantic import BaseModel, ConfigDict, Field, field_validator, model_validator
 
 from lime_sim.planning.result import PlanningConfig
-from lime_sim.registry import did_you_mean
+from lime_sim.registry import Registry, did_you_mean
 
 #: bounds of an episode (a million samples per step or steps would run without end)
 MAX_SAMPLES = 1024
@@ -190,7 +190,7 @@ def component_problems(cfg: EpisodeConfig) -> list[str]:
 
     out: list[str] = []
 
-    def build(where: str, registry, name: str, params: dict) -> object | None:
+    def build(where: str, registry: Registry[Any], name: str, params: dict) -> object | None:
         if params.get("setup_error"):  # a setup failure recorded on purpose: the episode fails at once, by design
             try:
                 registry.get(name)

@@ -30,6 +30,7 @@ from __future__ import annotations
 
 import json
 import os
+from collections.abc import Callable
 from typing import Any
 
 import numpy as np
@@ -185,7 +186,7 @@ def _write_yaml(path: str, data: dict) -> None:
 
 
 def run_mission(m: MissionConfig | None = None, out: str | None = None, resume: str | None = None, quiet: bool = False,
-                echo=print) -> str:
+                echo: Callable[[str], object] = print) -> str:
     """Run (or, with ``resume``, finish) a mission into one run folder; returns the folder.
 
     Bad input raises :class:`MissionError` before any folder exists. ``echo`` prints the progress lines."""
@@ -305,7 +306,7 @@ def finish_mission(run_dir: str, m: MissionConfig) -> dict[str, Any]:
     return s
 
 
-def _f(v, fmt: str = "{:.2f}") -> str:
+def _f(v: object, fmt: str = "{:.2f}") -> str:
     return "–" if v is None else fmt.format(v) if isinstance(v, int | float) and not isinstance(v, bool) else str(v)
 
 
@@ -372,13 +373,13 @@ def write_mission_report(run_dir: str, m: MissionConfig, s: dict[str, Any]) -> s
 class _After:
     """A recording stream whose ``step`` times are shifted by ``offset`` (the scan's views follow the navigation's)."""
 
-    def __init__(self, rec, offset: int) -> None:
+    def __init__(self, rec: Any, offset: int) -> None:
         self._rec, self._offset = rec, offset
 
-    def set_time(self, timeline: str, *, sequence: int | None = None, **kw):
+    def set_time(self, timeline: str, *, sequence: int | None = None, **kw: Any) -> Any:
         return self._rec.set_time(timeline, sequence=None if sequence is None else sequence + self._offset, **kw)
 
-    def __getattr__(self, name: str):
+    def __getattr__(self, name: str) -> Any:
         return getattr(self._rec, name)
 
 

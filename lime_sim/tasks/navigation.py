@@ -48,7 +48,7 @@ so for it ``l`` is not a strict lower bound (SPL stays capped at 1).
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -60,7 +60,13 @@ from lime_sim.tasks.recorders import RECORDERS
 from lime_sim.tasks.records import StepRecord
 
 if TYPE_CHECKING:
+    from lime_sim.observation import Observation
+    from lime_sim.planning.result import PlanningConfig
+    from lime_sim.tasks.config import EpisodeConfig
+    from lime_sim.tasks.records import EpisodeResult
+    from lime_sim.tasks.runs import RunConfig
     from lime_sim.world.occupancy import OccupancyGrid
+    from lime_sim.world.scene import Instance, Scene
 
 NAV_BUDGET = 150.0  # 15 m or 1500°: mid-distance walks exceed the benchmark's local budget of 60
 NAV_STEPS = 12
@@ -79,7 +85,7 @@ STOP_REASONS = (*OWN_STOP_REASONS, "success")
 ORACLE_STOP = {"m": 0.15, "deg": 10.0}
 
 
-def nav_planning():
+def nav_planning() -> PlanningConfig:
     """The planning configuration of navigation episodes (also the grid their shortest walks are measured on).
 
     * the conservative grid (every cell a part between the floor and 1.2 m touches: thin poles, lamp
@@ -98,7 +104,7 @@ def nav_planning():
                           arm_iterations=1_000, camera_iterations=5_000, grid="conservative", recheck_exact=True)
 
 
-def nav_occupancy(scene):
+def nav_occupancy(scene: Scene) -> OccupancyGrid:
     """The grid navigation plans on and measures shortest walks on (:func:`nav_planning`'s)."""
     from lime_sim.planning.grid import planning_occupancy
 
@@ -122,7 +128,7 @@ def _legged() -> BodySpec:
 
 
 # ------------------------------------------------------------------------------------ shortest paths
-def _free_graph(occ, radius: float):
+def _free_graph(occ: OccupancyGrid, radius: float) -> tuple[Any, np.ndarray, np.ndarray]:
     from scipy.sparse import coo_matrix
 
     free = occ.distance > radius
@@ -162,7 +168,7 @@ class GeodesicField:
         return float(d.flat[k]), (int(ix), int(iy))
 
 
-def geodesic_from(occ, xy: tuple[float, float], radius: float) -> GeodesicField:
+def geodesic_from(occ: OccupancyGrid, xy: tuple[float, float], radius: float) -> GeodesicField:
     """Dijkstra on the 8-connected grid of cells with clearance > ``radius`` from the cell nearest ``xy``."""
     from scipy.sparse.csgraph import dijkstra
 
@@ -180,7 +186,7 @@ def geodesic_from(occ, xy: tuple[float, float], radius: float) -> GeodesicField:
     return GeodesicField(occ, out)
 
 
-def region_near(occ, aabb: tuple[np.ndarray, np.ndarray], within: float) -> np.ndarray:
+def region_near(occ: OccupancyGrid, aabb: tuple[np.ndarray, np.ndarray], within: float) -> np.ndarray:
     """Cells whose centre is within ``within`` of the box's footprint in the plane."""
     ny, nx = occ.occ.shape
     xs = occ.x0 + (np.arange(nx) + 0.5) * occ.resolution
@@ -191,14 +197,14 @@ def region_near(occ, aabb: tuple[np.ndarray, np.ndarray], within: float) -> np.n
     return np.hypot(dx[None, :], dy[:, None]) <= within
 
 
-def target_threshold(inst) -> float:
+def target_threshold(inst: Instance) -> float:
     from lime_sim.tasks.benchmark.judges import adaptive_threshold
 
     lo, hi = inst.aabb
     return adaptive_threshold(float((hi - lo).max()), *P10_P90)
 
 
-def shortest_path_to_target(scene, start_xy: tuple[float, float], inst, radius: float | None = None,
+def shortest_path_to_target(scene: Scene, start_xy: tuple[float, float], inst: Instance, radius: float | None = None,
                             reach: float | None = None, field: GeodesicField | None = None) -> tuple[float, tuple | None]:
     """(l, goal cell) of the SPL denominator; ``l`` is inf when the target cannot be approached. ``radius`` and
     ``reach`` default to the legged robot's."""
@@ -209,7 +215,7 @@ def shortest_path_to_target(scene, start_xy: tuple[float, float], inst, radius: 
     return field.to_region(region_near(occ, inst.aabb, target_threshold(inst) + reach))
 
 
-def footprint_clearance(occ, x: float, y: float, yaw: float, length: float, width: float) -> float:
+def footprint_clearance(occ: OccupancyGrid, x: float, y: float, yaw: float, length: float, width: float) -> float:
     """Distance from the footprint's outline to the nearest occupied cell (0 when touching)."""
     pts = occ.footprint_points(x, y, yaw, length, width, step=occ.resolution)
     c, s = np.cos(yaw), np.sin(yaw)
@@ -219,7 +225,7 @@ def footprint_clearance(occ, x: float, y: float, yaw: float, length: float, widt
 
 
 # ------------------------------------------------------------------------------------ metric
-def _grid_of(ctx: EpisodeContext):
+def _grid_of(ctx: EpisodeContext) -> OccupancyGrid:
     """The grid the episode's base planner plans on (the base clearance is measured on it)."""
     from lime_sim.planning.grid import planning_occupancy
 
@@ -332,10 +338,10 @@ class ArrivalRecorder:
     def reset(self, ctx: EpisodeContext) -> None:
         pass
 
-    def on_step(self, ctx: EpisodeContext, step: StepRecord, obs, path_frames) -> None:
+    def on_step(self, ctx: EpisodeContext, step: StepRecord, obs: Observation, path_frames: list[np.ndarray]) -> None:
         pass
 
-    def finish(self, ctx: EpisodeContext, result) -> dict:
+    def finish(self, ctx: EpisodeContext, result: EpisodeResult) -> dict[str, str]:
         import json
         import os
 
@@ -372,7 +378,7 @@ def nav_phrasings(target_name: str, rng: np.random.Generator, heldout: bool = Tr
     return [fill(ts[i], obj=f"the {target_name}") for i in rng.permutation(len(ts))]
 
 
-def oracle_goal(scene, inst, cell: tuple[int, int], body: BodySpec | None = None) -> np.ndarray:
+def oracle_goal(scene: Scene, inst: Instance, cell: tuple[int, int], body: BodySpec | None = None) -> np.ndarray:
     """A camera pose from the end of the shortest walk, reaching toward the target and looking at it (unverified).
 
     :func:`oracle_standoff` is the oracle's goal; this geometric guess is its fallback.
@@ -419,7 +425,7 @@ class ViewCheck:
     Without the robot's assets (Fetch without mani-skill) the candidate pose itself is judged.
     """
 
-    def __init__(self, scene, embodiment: str = "legged_arm", start: tuple[float, float, float] | None = None) -> None:
+    def __init__(self, scene: Scene, embodiment: str = "legged_arm", start: tuple[float, float, float] | None = None) -> None:
         from lime_sim.geometry.camera import Intrinsics
         from lime_sim.world.backend import make_backend
 
@@ -439,7 +445,7 @@ class ViewCheck:
                 self.robot = None
             self.start_state = self.robot.state if self.robot is not None else None
 
-    def __call__(self, inst, T_world_cam: np.ndarray, threshold: float, margin: bool = True) -> bool:
+    def __call__(self, inst: Instance, T_world_cam: np.ndarray, threshold: float, margin: bool = True) -> bool:
         from lime_sim.tasks.benchmark.judges import (
             MIN_IN_IMAGE,
             MIN_UNOCCLUDED,
@@ -469,7 +475,7 @@ class ViewCheck:
         self.backend.close()
 
 
-def oracle_standoff(scene, inst, fields: list[GeodesicField], body: BodySpec, check: ViewCheck,
+def oracle_standoff(scene: Scene, inst: Instance, fields: list[GeodesicField], body: BodySpec, check: ViewCheck,
                     max_renders: int = 120) -> np.ndarray | None:
     """The oracle's goal: the camera pose nearest by walk from which the judge would call the target found.
 
@@ -490,7 +496,7 @@ def oracle_standoff(scene, inst, fields: list[GeodesicField], body: BodySpec, ch
     return None
 
 
-def _standoff_candidates(scene, inst, stances: GeodesicField, body: BodySpec) -> list[np.ndarray]:
+def _standoff_candidates(scene: Scene, inst: Instance, stances: GeodesicField, body: BodySpec) -> list[np.ndarray]:
     from lime_sim.geometry.se3 import look_at
     from lime_sim.tasks.benchmark.judges import aabb_distance
 
@@ -531,7 +537,7 @@ def _standoff_candidates(scene, inst, stances: GeodesicField, body: BodySpec) ->
     return [c[4] for c in cands]
 
 
-def draw_episode(scene, rng: np.random.Generator, min_m: float = 3.0, max_m: float = 10.0,
+def draw_episode(scene: Scene, rng: np.random.Generator, min_m: float = 3.0, max_m: float = 10.0,
                  start: tuple[float, float, float] | None = None, target: str | None = None,
                  embodiment: str = "legged_arm", verify_view: bool = True) -> dict | None:
     """A (start, target, shortest path, oracle goal) for ``scene``, or None when no object fits the range.
@@ -545,7 +551,7 @@ def draw_episode(scene, rng: np.random.Generator, min_m: float = 3.0, max_m: flo
     occ = nav_occupancy(scene)
     given = start is not None
     if start is None:
-        start = tuple(scene.spec.robots[0].pose) if scene.spec.robots else None
+        start = scene.spec.robots[0].pose if scene.spec.robots else None
     if start is None:
         return None
     # a spawn the generator placed on its centre-sampled grid can stand in a thin part (a lamp's pole)
@@ -605,7 +611,7 @@ def nav_episode_config(scene: str, scene_seed: int, drawn: dict, policy: str = "
                        strategy: str = NAV_STRATEGY, samples: int = 5, steps: int = NAV_STEPS, budget: float = NAV_BUDGET,
                        seed: int = 0, episode_id: int = 0, phrasings: list[str] | None = None, renderer: str = "auto",
                        camera: dict | None = None, pictures: bool = True, gif: bool = True, backend: str = "pybullet",
-                       embodiment: str | None = None, stop: str = "own"):
+                       embodiment: str | None = None, stop: str = "own") -> EpisodeConfig:
     """The EpisodeConfig of one navigation episode (the loop configured for navigation).
 
     ``embodiment``: default the one ``drawn`` was drawn for (its shortest walk and oracle goal are that body's).
@@ -687,7 +693,7 @@ def nav_run_config(n: int = 10, seed: int = 0, policy: str = "oracle", policy_pa
                    strategy: str = NAV_STRATEGY, samples: int = 5, steps: int = NAV_STEPS, preset: str = "apartment",
                    renderer: str = "auto", camera: dict | None = None, pictures: bool = True, gif: bool = False,
                    backend: str = "pybullet", embodiment: str = "legged_arm", split: str = "test", split_offset: int = 0,
-                   stop: str = "own"):
+                   stop: str = "own") -> RunConfig:
     """A RunConfig of ``n`` navigation episodes on held-out generated apartments (one per scene).
 
     ``split``: ``test`` (the reported tables), ``val`` (where strategies and checkpoints are chosen) or ``train``

@@ -3,11 +3,30 @@
 from __future__ import annotations
 
 import time
+from collections.abc import Callable
+from typing import TYPE_CHECKING, Any, Protocol, cast
+
+import numpy as np
 
 from lime_sim.planning import motion_planner
 
+if TYPE_CHECKING:
+    from lime_sim.embodiment.base import Solution
+    from lime_sim.planning.motion import MotionPlan
+    from lime_sim.planning.result import PlanningConfig
+    from lime_sim.selection.strategies import Choice
+    from lime_sim.tasks.components import EpisodeContext
+    from lime_sim.tasks.config import EpisodeConfig
 
-def clear_of_others(ctx, sol, planning):
+
+class StanceSolver(Protocol):
+    """A robot whose solver also takes a test of the stance and how many stances to offer (the legged robot's)."""
+
+    def solve(self, T_world_cam: np.ndarray, hint: Any | None = None, accept: Callable[[Any], bool] | None = None,
+              tries: int = 8) -> Solution: ...
+
+
+def clear_of_others(ctx: EpisodeContext, sol: Solution, planning: PlanningConfig) -> Solution:
     """``sol`` as the feasibility filter should see it: in a multi-robot scene a goal whose stance overlaps another
     robot (its body, reserved path or arm's reach) is not collision-free — the base planner would refuse it
     (``invalid_goal``), so the filter passes over it to a sample the robot can walk to. With
@@ -51,18 +70,20 @@ def clear_of_others(ctx, sol, planning):
     if planning.goal_stance_tries > 1 and sol.reachable and "T_target" in sol.info:
         here = robot.state
 
-        def accept(st) -> bool:
+        def accept(st: Any) -> bool:
             return ((obs is None or mp.goal_clear_of_others(here, st))
                     and (not planning.base_goal_walkable or mp.goal_walkable(here, st)))
 
-        alt = robot.solve(sol.info["T_target"], hint=here, accept=accept, tries=planning.goal_stance_tries)
+        alt = cast("StanceSolver", robot).solve(sol.info["T_target"], hint=here, accept=accept,
+                                                tries=planning.goal_stance_tries)
         if alt.reachable and alt.collision_free:
             return dataclasses.replace(alt, reason=(alt.reason + "; " if alt.reason else "") + f"another stance ({why} "
                                        f"at the first, {alt.info.get('stances_refused', 0)} refused)")
     return dataclasses.replace(sol, collision_free=False, reason=(sol.reason + "; " if sol.reason else "") + why)
 
 
-def plan_to(ctx, choice, cfg, seed: int):
+def plan_to(ctx: EpisodeContext, choice: Choice, cfg: EpisodeConfig,
+            seed: int) -> tuple[dict[str, Any], MotionPlan | None, Solution, float]:
     """Returns (attempt record, MotionPlan or None, Solution or None, solve ms)."""
     robot = ctx.robot
     t0 = time.perf_counter()
@@ -71,7 +92,7 @@ def plan_to(ctx, choice, cfg, seed: int):
     if sol is None:
         sol = robot.solve(choice.T_world_target, hint=robot.state)
         dt_solve = (time.perf_counter() - t0) * 1e3
-    attempt = {"index": choice.index, "reason": choice.reason,
+    attempt: dict[str, Any] = {"index": choice.index, "reason": choice.reason,
                "solve": {"reachable": bool(sol.reachable), "collision_free": bool(sol.collision_free),
                          "residual_t": float(sol.residual_t), "residual_rot": float(sol.residual_rot), "reason": sol.reason}}
     if not sol.collision_free:

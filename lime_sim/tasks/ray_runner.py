@@ -17,9 +17,10 @@ from __future__ import annotations
 
 import os
 from collections.abc import Iterator
+from types import ModuleType
 
 
-def _import_ray():
+def _import_ray() -> ModuleType:
     try:
         import ray
     except ImportError as e:  # pragma: no cover - depends on the extra
@@ -53,7 +54,7 @@ def init_ray(address: str = "auto", num_cpus: int | None = None, quiet: bool = T
 _REAPER = None
 
 
-def _start_local(ray, num_cpus: int | None, kw: dict) -> None:
+def _start_local(ray: ModuleType, num_cpus: int | None, kw: dict) -> None:
     """Start a Ray instance owned by this process, with a watchdog that kills it if this process is killed
     (``kill -9`` leaves Ray's agents running otherwise; see :mod:`lime_sim.tasks.reaper`)."""
     global _REAPER

@@ -10,16 +10,38 @@ from __future__ import annotations
 import json
 import os
 from dataclasses import dataclass, field
+from typing import TYPE_CHECKING, Any, Protocol
 
 import numpy as np
 
 from lime_sim.embodiment.base import body_of
 from lime_sim.registry import Registry
 
-RECORDERS: Registry[type] = Registry("recorder")
+if TYPE_CHECKING:
+    from lime_sim.observation import Observation
+    from lime_sim.tasks.components import EpisodeContext
+    from lime_sim.tasks.records import EpisodeResult, StepRecord
 
 
-def _json_default(o):
+class Recorder(Protocol):
+    """What the episode loop calls on a recorder (built only when the episode has an ``out_dir``)."""
+
+    def reset(self, ctx: EpisodeContext) -> None: ...
+    def on_step(self, ctx: EpisodeContext, step: StepRecord, obs: Observation, path_frames: list[np.ndarray]) -> None: ...
+    def finish(self, ctx: EpisodeContext, result: EpisodeResult) -> dict[str, str]: ...
+
+
+RECORDERS: Registry[type[Recorder]] = Registry("recorder")
+
+
+def out_dir_of(ctx: EpisodeContext) -> str:
+    """The episode folder a recorder writes into (ValueError when the episode has none)."""
+    if ctx.out_dir is None:
+        raise ValueError("a recorder needs the episode's out_dir")
+    return ctx.out_dir
+
+
+def _json_default(o: object) -> Any:
     if isinstance(o, np.generic):
         return o.item()
     if isinstance(o, np.ndarray):
@@ -27,7 +49,7 @@ def _json_default(o):
     raise TypeError(f"not JSON serialisable: {type(o).__name__}")
 
 
-def dumps(obj) -> str:
+def dumps(obj: object) -> str:
     return json.dumps(obj, sort_keys=True, default=_json_default, allow_nan=False)
 
 
@@ -76,15 +98,15 @@ class StepsRecorder:
 
     filename: str = "steps.jsonl"
 
-    def reset(self, ctx) -> None:
-        self.path = episode_file(ctx.out_dir, self.filename)
+    def reset(self, ctx: EpisodeContext) -> None:
+        self.path = episode_file(out_dir_of(ctx), self.filename)
         open(self.path, "w").close()  # truncates: only ever a file inside the episode folder
 
-    def on_step(self, ctx, step, obs, path_frames) -> None:
+    def on_step(self, ctx: EpisodeContext, step: StepRecord, obs: Observation, path_frames: list[np.ndarray]) -> None:
         with open(self.path, "a") as f:
             f.write(dumps(step.to_dict()) + "\n")
 
-    def finish(self, ctx, result) -> dict:
+    def finish(self, ctx: EpisodeContext, result: EpisodeResult) -> dict[str, str]:
         return {"steps": self.filename}
 
 
@@ -99,25 +121,25 @@ class FramesRecorder:
 
     depth: bool = False
 
-    def reset(self, ctx) -> None:
-        os.makedirs(os.path.join(ctx.out_dir, "frames"), exist_ok=True)
+    def reset(self, ctx: EpisodeContext) -> None:
+        os.makedirs(os.path.join(out_dir_of(ctx), "frames"), exist_ok=True)
 
-    def write(self, ctx, k: int, rgb: np.ndarray, depth: np.ndarray | None = None) -> None:
+    def write(self, ctx: EpisodeContext, k: int, rgb: np.ndarray, depth: np.ndarray | None = None) -> None:
         from PIL import Image
 
         # zlib level 1: lossless like the default, ~3× faster to write at 640×360, files ~1.5× larger
-        Image.fromarray(np.ascontiguousarray(rgb)).save(os.path.join(ctx.out_dir, "frames", f"step_{k:03d}.png"),
+        Image.fromarray(np.ascontiguousarray(rgb)).save(os.path.join(out_dir_of(ctx), "frames", f"step_{k:03d}.png"),
                                                         compress_level=1)
         if self.depth and depth is not None:
-            Image.fromarray(depth_mm(depth)).save(os.path.join(ctx.out_dir, "frames", f"depth_{k:03d}.png"),
+            Image.fromarray(depth_mm(depth)).save(os.path.join(out_dir_of(ctx), "frames", f"depth_{k:03d}.png"),
                                                   compress_level=1)
 
-    def on_step(self, ctx, step, obs, path_frames) -> None:
+    def on_step(self, ctx: EpisodeContext, step: StepRecord, obs: Observation, path_frames: list[np.ndarray]) -> None:
         if step.step == 1 and ctx.start_rgb is not None:
             self.write(ctx, 0, ctx.start_rgb, ctx.start_depth)
         self.write(ctx, step.step, obs.rgb, obs.depth)
 
-    def finish(self, ctx, result) -> dict:
+    def finish(self, ctx: EpisodeContext, result: EpisodeResult) -> dict[str, str]:
         return {"frames": "frames"}
 
 
@@ -146,23 +168,23 @@ class GifRecorder:
     fps: float = 8.0
     frames: list = field(default_factory=list)
 
-    def reset(self, ctx) -> None:
-        episode_file(ctx.out_dir, self.filename)  # refused before the episode, not after it
+    def reset(self, ctx: EpisodeContext) -> None:
+        episode_file(out_dir_of(ctx), self.filename)  # refused before the episode, not after it
         self.frames = []
         self.width = ctx.config.camera.preview_width
         if ctx.start_rgb is not None:
             self.frames.append(_resize(ctx.start_rgb, self.width))
 
-    def on_step(self, ctx, step, obs, path_frames) -> None:
+    def on_step(self, ctx: EpisodeContext, step: StepRecord, obs: Observation, path_frames: list[np.ndarray]) -> None:
         self.frames += [_resize(f, self.width) for f in path_frames]
         self.frames += [_resize(obs.rgb, self.width)] * 3  # linger on each step's view
 
-    def finish(self, ctx, result) -> dict:
+    def finish(self, ctx: EpisodeContext, result: EpisodeResult) -> dict[str, str]:
         import imageio.v2 as imageio
 
         if not self.frames:
             return {}
-        imageio.mimsave(episode_file(ctx.out_dir, self.filename), self.frames, duration=1.0 / self.fps, loop=0)
+        imageio.mimsave(episode_file(out_dir_of(ctx), self.filename), self.frames, duration=1.0 / self.fps, loop=0)
         return {"gif": self.filename}
 
 
@@ -175,14 +197,14 @@ class TopdownRecorder:
     filename: str = "topdown.png"
     max_width_in: float = 12.0
 
-    def reset(self, ctx) -> None:
-        episode_file(ctx.out_dir, self.filename)  # refused before the episode, not after it
+    def reset(self, ctx: EpisodeContext) -> None:
+        episode_file(out_dir_of(ctx), self.filename)  # refused before the episode, not after it
         self.steps: list = []
 
-    def on_step(self, ctx, step, obs, path_frames) -> None:
+    def on_step(self, ctx: EpisodeContext, step: StepRecord, obs: Observation, path_frames: list[np.ndarray]) -> None:
         self.steps.append(step)
 
-    def finish(self, ctx, result) -> dict:
+    def finish(self, ctx: EpisodeContext, result: EpisodeResult) -> dict[str, str]:
         import matplotlib
 
         matplotlib.use("Agg")
@@ -223,7 +245,7 @@ class TopdownRecorder:
         ax.set_title(f"{ctx.config.task} · episode {ctx.config.episode_id} · {ctx.config.policy.name}/"
                      f"{ctx.config.strategy.name} · {'success' if result.success else 'no success'}", fontsize=9)
         fig.tight_layout()
-        fig.savefig(episode_file(ctx.out_dir, self.filename))
+        fig.savefig(episode_file(out_dir_of(ctx), self.filename))
         plt.close(fig)
         return {"topdown": self.filename}
 
@@ -242,7 +264,7 @@ class RerunRecorder:
     spawn: bool = False
     file: str = "live.rrd"
 
-    def reset(self, ctx) -> None:
+    def reset(self, ctx: EpisodeContext) -> None:
         try:
             import rerun as rr
         except ImportError as e:  # pragma: no cover - depends on the environment
@@ -253,11 +275,11 @@ class RerunRecorder:
         if self.spawn:
             self._rec.spawn()
         else:
-            self._rec.save(episode_file(ctx.out_dir, self.file))
+            self._rec.save(episode_file(out_dir_of(ctx), self.file))
         self._rec.log("world", rr.ViewCoordinates.RIGHT_HAND_Z_UP, static=True)
         self._pinhole_logged = False
 
-    def _camera(self, rr, obs) -> None:
+    def _camera(self, rr: Any, obs: Observation) -> None:
         if not self._pinhole_logged:
             intr = obs.intrinsics
             self._rec.log("world/camera", rr.Pinhole(image_from_camera=intr.K, resolution=[intr.width, intr.height],
@@ -265,7 +287,7 @@ class RerunRecorder:
                           static=True)
             self._pinhole_logged = True
 
-    def on_step(self, ctx, step, obs, path_frames) -> None:
+    def on_step(self, ctx: EpisodeContext, step: StepRecord, obs: Observation, path_frames: list[np.ndarray]) -> None:
         rr, rec = self._rr, self._rec
         self._camera(rr, obs)
         if step.step == 1:
@@ -290,7 +312,7 @@ class RerunRecorder:
         rec.log("gain", rr.TextDocument(f"**Intent:** {step.intent}\n\n**Observation gain:** {step.gain_text or '—'}",
                                         media_type=rr.MediaType.MARKDOWN))
 
-    def finish(self, ctx, result) -> dict:
+    def finish(self, ctx: EpisodeContext, result: EpisodeResult) -> dict[str, str]:
         self._rec.flush()
         self._rec.disconnect()
         return {} if self.spawn else {"rerun": self.file}

@@ -24,6 +24,7 @@ import json
 import os
 import shutil
 import uuid
+from collections.abc import Iterator
 from concurrent.futures import ProcessPoolExecutor, as_completed
 from contextlib import contextmanager
 from typing import Any
@@ -310,7 +311,7 @@ EPISODE_TORCH_THREADS = 1
 
 
 @contextmanager
-def episode_threads():
+def episode_threads() -> Iterator[None]:
     """This process runs episodes with :data:`EPISODE_TORCH_THREADS` torch threads (as the workers do) and gets its
     own setting back afterwards: serial, ``--workers N`` and ``--ray`` runs give the same records."""
     try:
@@ -512,7 +513,7 @@ def write_summary(run_dir: str, config: RunConfig, records: list[dict]) -> dict:
     return s
 
 
-def _fmt(v) -> str:
+def _fmt(v: object) -> str:
     return "–" if v is None else f"{v:.3g}" if isinstance(v, float) else str(v)
 
 

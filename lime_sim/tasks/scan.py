@@ -32,7 +32,7 @@ import json
 import os
 import time
 from dataclasses import dataclass, field
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -40,12 +40,18 @@ from lime_sim.embodiment.base import body_of
 from lime_sim.observation import Observation
 from lime_sim.registry import did_you_mean
 from lime_sim.tasks.components import JUDGES, STOP_RULES, EpisodeContext, common_stop
-from lime_sim.tasks.recorders import RECORDERS
+from lime_sim.tasks.recorders import RECORDERS, out_dir_of
 
 if TYPE_CHECKING:
+    from lime_sim.planning.result import PlanningConfig
     from lime_sim.recon.fusion import TSDFFusion
     from lime_sim.recon.region import OwnRegion
     from lime_sim.recon.volume import VisibilityVolume
+    from lime_sim.tasks.config import EpisodeConfig
+    from lime_sim.tasks.episode import RobotLoop
+    from lime_sim.tasks.records import EpisodeResult, StepRecord
+    from lime_sim.tasks.runs import RunConfig
+    from lime_sim.world.scene import Instance, Scene
 
 DEFAULT_SCAN_INTENT = "look at the object from a different angle"
 COVERAGE_TAUS = (0.01, 0.02)
@@ -80,7 +86,7 @@ def default_region(policy: str) -> str:
     return "given" if policy_privileged(policy) else "own"
 
 
-def scan_planning():
+def scan_planning() -> PlanningConfig:
     """The planning configuration of scans: every planner stops after a fixed number of iterations, never after
     wall-clock time, so a seed gives the same scan on an idle or a loaded machine (issue 15: on a shared machine
     the 2 s base time limit let load change which views a scan took, and each unreachable candidate cost 2 s).
@@ -176,13 +182,13 @@ class ScanState:
     bodies: dict[int, tuple[float, float] | None] = field(default_factory=dict)
 
 
-def base_path_length(base_path) -> float:
+def base_path_length(base_path: Any) -> float:
     """Length (metres) of a step's SE(2) base path, translation only (as the ``path`` metric counts it)."""
     bp = np.asarray(base_path)
     return float(np.linalg.norm(np.diff(bp[:, :2], axis=0), axis=1).sum()) if len(bp) > 1 else 0.0
 
 
-def same_view(A, B) -> bool:
+def same_view(A: np.ndarray, B: np.ndarray) -> bool:
     """Two camera poses the scan calls one view: within :data:`STILL_M` and :data:`STILL_DEG` of each other."""
     from lime_sim.geometry.se3 import geodesic_angle
 
@@ -191,12 +197,12 @@ def same_view(A, B) -> bool:
     return dt < STILL_M and np.rad2deg(geodesic_angle(A[:3, :3], B[:3, :3])) < STILL_DEG
 
 
-def camera_still(step) -> bool:
+def camera_still(step: StepRecord) -> bool:
     """Whether the step's camera ended where it started (:func:`same_view`)."""
     return same_view(step.T_world_cam_before, step.T_world_cam)
 
 
-def stay_reason(step) -> str | None:
+def stay_reason(step: StepRecord) -> str | None:
     """Why a step left the camera where it was (None when it moved):
 
     * ``no_feasible_sample``: the feasibility filter kept no candidate (every sample's stance collides);
@@ -228,7 +234,7 @@ def stay_reason(step) -> str | None:
     return f"all_rejected: {what}"
 
 
-def move_kind(step, body_changed: bool = False) -> str:
+def move_kind(step: StepRecord, body_changed: bool = False) -> str:
     """What a step moved: ``walk`` (the base travelled), ``arm`` / ``body`` (the stance held: the arm alone, or
     the body's height / pitch too), ``stay`` (nothing could be planned, or the camera ended where it was)."""
     if not step.moved or camera_still(step):
@@ -298,7 +304,7 @@ class ScanCoverage:
         else:
             st.volume.integrate(obs.depth, obs.K, obs.T_world_cam)
 
-    def _eval(self, ctx: EpisodeContext, view: int, step=None, move: str = "start") -> dict:
+    def _eval(self, ctx: EpisodeContext, view: int, step: StepRecord | None = None, move: str = "start") -> dict:
         from lime_sim.recon.metrics import recon_metrics
 
         st = _scan_state(ctx)
@@ -351,7 +357,7 @@ class ScanCoverage:
         d = self._eval(ctx, 1)
         return {**d, "success": d["coverage@2cm"] >= self.success_coverage}
 
-    def update(self, ctx: EpisodeContext, obs: Observation, step) -> dict:
+    def update(self, ctx: EpisodeContext, obs: Observation, step: StepRecord) -> dict:
         st = _scan_state(ctx)
         body, prev = ctx.robot.body_posture(), st.bodies.get(id(ctx.robot))
         changed = prev is not None and body is not None and not np.allclose(prev, body)
@@ -379,7 +385,7 @@ class ScanStop:
     def reset(self, ctx: EpisodeContext) -> None:
         pass
 
-    def should_stop(self, ctx: EpisodeContext, step, success_so_far: bool) -> str | None:
+    def should_stop(self, ctx: EpisodeContext, step: StepRecord, success_so_far: bool) -> str | None:
         if step.judge.get("path_spent"):
             return "path_budget"
         return common_stop(self, step, success_so_far)
@@ -405,11 +411,11 @@ class ReconRecorder:
     picture: bool = True
     views: bool = False
 
-    def reset(self, ctx) -> None:
-        self.dir = os.path.join(ctx.out_dir, "recon")
+    def reset(self, ctx: EpisodeContext) -> None:
+        self.dir = os.path.join(out_dir_of(ctx), "recon")
         os.makedirs(self.dir, exist_ok=True)
 
-    def on_step(self, ctx, step, obs, path_frames) -> None:
+    def on_step(self, ctx: EpisodeContext, step: StepRecord, obs: Observation, path_frames: list[np.ndarray]) -> None:
         from lime_sim.recon.export import write_point_cloud
 
         st: ScanState | None = ctx.scan
@@ -418,13 +424,16 @@ class ReconRecorder:
         pts, cols = st.fusion.point_cloud(st.crop)
         write_point_cloud(os.path.join(self.dir, "views", f"cloud_{step.step:03d}.ply"), pts, cols)
 
-    def finish(self, ctx, result) -> dict:
+    def finish(self, ctx: EpisodeContext, result: EpisodeResult) -> dict[str, str]:
         from lime_sim.recon.export import write_mesh, write_point_cloud
         from lime_sim.recon.render import point_cloud_png
 
         st: ScanState | None = ctx.scan
         if st is None:
             return {}
+        if ctx.target is None:
+            raise ValueError("the scan recorder needs the scanned object (config.target)")
+        target = ctx.target
         pts, cols = st.fusion.point_cloud(st.crop)
         out = {"cloud": write_point_cloud(os.path.join(self.dir, "cloud.ply"), pts, cols)}
         v, f, c = st.fusion.mesh(st.crop)
@@ -432,8 +441,8 @@ class ReconRecorder:
             out["mesh"] = write_mesh(os.path.join(self.dir, "mesh.ply"), v, f, c)
         write_point_cloud(os.path.join(self.dir, "gt.ply"), st.gt)
         final = st.curve[-1] if st.curve else {}
-        summary = {
-            "target": ctx.target.name, "final": final, "curve": st.curve,
+        summary: dict[str, Any] = {
+            "target": target.name, "final": final, "curve": st.curve,
             "to_80": views_to(st.curve, 0.8), "to_90": views_to(st.curve, 0.9),
             "integrate_ms_median": float(np.median(st.integrate_ms)) if st.integrate_ms else None,
             "voxel_size": st.fusion.config.voxel_size,
@@ -452,7 +461,7 @@ class ReconRecorder:
             json.dump(summary, fh, indent=1)
         out["metrics"] = os.path.join(self.dir, "metrics.json")
         if self.picture:
-            title = f"{ctx.target.name}: {len(pts)} points, coverage@2cm {final.get('coverage@2cm', 0):.0%}"
+            title = f"{target.name}: {len(pts)} points, coverage@2cm {final.get('coverage@2cm', 0):.0%}"
             out["cloud_png"] = point_cloud_png(os.path.join(self.dir, "cloud.png"), pts, cols, title, gt_points=st.gt)
             out["coverage_png"] = coverage_png(os.path.join(self.dir, "coverage.png"), {"scan": [st.curve]})
         result.metrics.update({
@@ -508,7 +517,7 @@ def coverage_png(path: str, curves: dict[str, list[list[dict]]], x: str = "view"
     return path
 
 
-def scan_target(scene, target_name: str):
+def scan_target(scene: Scene, target_name: str) -> Instance:
     """The scene instance named ``target_name``; unknown names raise :class:`UnknownTargetError`."""
 
     for inst in scene.instances:
@@ -520,7 +529,7 @@ def scan_target(scene, target_name: str):
     raise UnknownTargetError(f"no object named {target_name!r} in scene {scene.name!r}{hint} (objects: {shown or 'none'})")
 
 
-def scan_start(scene, target_name: str, seed: int = 0, distances: tuple[float, ...] = STANCE_DISTANCES,
+def scan_start(scene: Scene, target_name: str, seed: int = 0, distances: tuple[float, ...] = STANCE_DISTANCES,
                embodiment: str = "legged_arm") -> tuple[float, float, float]:
     """A free base pose (x, y, yaw°) facing the target from a comfortable arm's distance.
 
@@ -559,7 +568,7 @@ def scan_episode_config(scene: str = "studio", scene_seed: int = 0, target: str 
                         intent: str = DEFAULT_SCAN_INTENT, seed: int = 0, embodiment: str = "legged_arm",
                         renderer: str = "auto", gif: bool = True, backend: str = "pybullet", no_stance: str = "raise",
                         replay: bool = False, max_path_m: float | None = None, path_of: str = "camera",
-                        short_moves: bool = True, region: str | None = None):
+                        short_moves: bool = True, region: str | None = None) -> EpisodeConfig:
     """The EpisodeConfig of one scan (the scanning task is this configuration of the loop).
 
     ``region``: where the scan region comes from, ``own`` (the robot's own perception) or ``given`` (the target's
@@ -642,13 +651,13 @@ class ScanTask(Task):
 
     name = "scan"
 
-    def run_config(self, **options):
+    def run_config(self, **options: Any) -> RunConfig:
         from lime_sim.tasks.runs import RunConfig
 
         cfg = scan_episode_config(**options)
         return RunConfig(task="scan", seed=cfg.run_seed, episodes=1, episode=cfg)
 
-    def gym_episode(self, seed: int, rng: np.random.Generator):
+    def gym_episode(self, seed: int, rng: np.random.Generator) -> EpisodeConfig:
         from lime_sim.tasks.config import Component
 
         cfg = scan_episode_config("studio", 0, "teddy bear", "random", None, "first", SCAN_VIEWS, seed=seed, gif=False)
@@ -659,10 +668,10 @@ class ScanTask(Task):
         st = ctx.scan
         return float(st.curve[-1]["coverage@2cm"]) if st is not None and st.curve else 0.0
 
-    def start_outcome(self, ctx, loop) -> Outcome:
+    def start_outcome(self, ctx: EpisodeContext, loop: RobotLoop) -> Outcome:
         return Outcome(False, 0.0, {"coverage@2cm": self._coverage(ctx)})
 
-    def step_outcome(self, ctx, loop, k, previous) -> Outcome:
+    def step_outcome(self, ctx: EpisodeContext, loop: RobotLoop, k: int, previous: Outcome) -> Outcome:
         cov = self._coverage(ctx)
         return Outcome(bool(loop.first_success is not None), cov - previous.metrics.get("coverage@2cm", 0.0),
                        {"coverage@2cm": cov})

@@ -14,7 +14,13 @@ from __future__ import annotations
 
 import json
 from collections import OrderedDict
-from typing import Any, ClassVar
+from types import TracebackType
+from typing import TYPE_CHECKING, Any, ClassVar
+
+if TYPE_CHECKING:
+    from lime_sim.tasks.config import Component, EpisodeConfig
+    from lime_sim.world.backend import Backend
+    from lime_sim.world.scene import Scene
 
 
 class Worker:
@@ -25,10 +31,10 @@ class Worker:
     def __init__(self, max_scenes: int = 5, max_policies: int = 4) -> None:
         self.max_scenes = max_scenes
         self.max_policies = max_policies
-        self._backend: Any = None
+        self._backend: Backend | None = None
         self._backend_key: tuple[str, str] | None = None
         self._loaded: tuple | None = None  # the key of the scene inside the backend
-        self._scenes: OrderedDict[tuple, Any] = OrderedDict()
+        self._scenes: OrderedDict[tuple, Scene] = OrderedDict()
         self._policies: OrderedDict[tuple, Any] = OrderedDict()
 
     @classmethod
@@ -39,7 +45,7 @@ class Worker:
         return cls._default
 
     # ------------------------------------------------------------------------------------ backend
-    def backend(self, renderer: str = "auto", backend: str = "pybullet"):
+    def backend(self, renderer: str = "auto", backend: str = "pybullet") -> Backend:
         """The backend ``backend`` with ``renderer``; another pair closes the old one first."""
         from lime_sim.world.backend import make_backend
 
@@ -57,7 +63,7 @@ class Worker:
         return None if self._backend is None else self._backend.name
 
     # ------------------------------------------------------------------------------------- scenes
-    def scene(self, name: str, seed: int | None = None):
+    def scene(self, name: str, seed: int | None = None) -> Scene:
         """The built scene ``name`` (generated from ``seed`` for presets), from the cache when it is there."""
         from lime_sim.world.catalog import load_scene
 
@@ -68,9 +74,11 @@ class Worker:
             self._scenes[key] = load_scene(name, 0 if seed is None else seed)
         return self._scenes[key]
 
-    def show(self, scene, key: tuple) -> None:
+    def show(self, scene: Scene, key: tuple) -> None:
         """Make ``scene`` (identified by ``key``) the one inside the backend, loading it only when it is not."""
         if self._loaded != key:
+            if self._backend is None:
+                raise RuntimeError("the worker has no backend yet: build it with Worker.backend first")
             self._backend.load_scene(scene)
             self._loaded = key
 
@@ -78,7 +86,7 @@ class Worker:
         """Someone loaded a scene into the backend directly (the data miner does): load the next one again."""
         self._loaded = None
 
-    def load(self, cfg) -> tuple[Any, Any]:
+    def load(self, cfg: EpisodeConfig) -> tuple[Scene, Backend]:
         """(scene, backend) of an episode config, the scene loaded in the backend."""
         scene = self.scene(cfg.scene, cfg.scene_seed)
         be = self.backend(cfg.renderer, cfg.backend)
@@ -86,7 +94,7 @@ class Worker:
         return scene, be
 
     # ----------------------------------------------------------------------------------- policies
-    def policy(self, spec) -> Any:
+    def policy(self, spec: Component) -> Any:
         """The policy of a :class:`~lime_sim.tasks.config.Component` spec (name + params), built once per process."""
         from lime_sim.policy import make_policy
 
@@ -113,7 +121,8 @@ class Worker:
     def __enter__(self) -> Worker:
         return self
 
-    def __exit__(self, *exc) -> None:
+    def __exit__(self, exc_type: type[BaseException] | None, exc: BaseException | None,
+                 tb: TracebackType | None) -> None:
         self.close()
 
 

@@ -80,11 +80,20 @@ import json
 import os
 from collections.abc import Callable, Iterable
 from dataclasses import asdict, dataclass, field
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 from lime_sim.tasks.benchmark.generate import load_benchmark
+
+if TYPE_CHECKING:
+    from lime_sim.geometry.camera import Intrinsics
+    from lime_sim.observation import Observation
+    from lime_sim.tasks.components import EpisodeContext
+    from lime_sim.tasks.config import EpisodeConfig
+    from lime_sim.tasks.runs import RunConfig
+    from lime_sim.tasks.worker import Worker
+    from lime_sim.world.scene import Instance, Scene
 from lime_sim.tasks.benchmark.judges import (
     MIN_IN_IMAGE,
     MIN_UNOCCLUDED,
@@ -222,7 +231,7 @@ def classify(ep: EpisodeFacts) -> tuple[str, dict]:
 
 
 # ------------------------------------------------------------------------------------------------ ground truth
-def goal_pose(family: str, kind: str, inst, scene, intr, threshold: float, T_start: np.ndarray) -> Callable[[np.ndarray], bool]:
+def goal_pose(family: str, kind: str, inst: Instance, scene: Scene, intr: Intrinsics, threshold: float, T_start: np.ndarray) -> Callable[[np.ndarray], bool]:
     """The family's *goal* test of a camera pose (the judge without its view conditions; module docstring)."""
     if family == "target_approaching":
         return lambda T: aabb_distance(T[:3, 3], inst.aabb) < threshold
@@ -246,7 +255,7 @@ def crossed_goal(T_before: np.ndarray, T_after: np.ndarray, goal: Callable[[np.n
     return False
 
 
-def arrival_reason(family: str, kind: str, inst, obs) -> str:
+def arrival_reason(family: str, kind: str, inst: Instance, obs: Observation) -> str:
     """Why an arrived frame is not recognisable: the first failing view condition (module docstring, stage 3)."""
     if family == "perspective_shift" and kind == "under":
         return "arrived_occluded"  # position and aim held: only the line of sight to the region can have failed
@@ -361,7 +370,7 @@ def _read_json(path: str, what: str) -> Any:
         raise ErrorBudgetError(f"{path}: cannot read the {what} ({type(e).__name__}: {str(e)[:200]})") from None
 
 
-def load_run(run_dir: str):
+def load_run(run_dir: str) -> tuple[RunConfig, dict, dict[int, dict]]:
     """(RunConfig, benchmark meta, records by episode id) of an evaluate run folder, or :class:`ErrorBudgetError`."""
     from lime_sim.tasks.runs import RunConfigError, load_run_config, read_episodes
 
@@ -399,11 +408,11 @@ def _labels(ov: dict) -> dict:
     return lab
 
 
-def methods_of(rc) -> list[str]:
+def methods_of(rc: RunConfig) -> list[str]:
     return list(dict.fromkeys(_labels(ov)["method"] for ov in rc.overrides))
 
 
-def pick_method(rc, method: str | None, run_dir: str) -> str:
+def pick_method(rc: RunConfig, method: str | None, run_dir: str) -> str:
     """``method``, or the first main LIME method of the run (else its first method)."""
     names = methods_of(rc)
     if method is not None:
@@ -434,7 +443,7 @@ def check_benchmark(meta: dict, path: str | None, run_dir: str) -> dict:
 class _Pointer:
     """The start-view target pointer of a LIME method (None when its model has none)."""
 
-    def __init__(self, policy) -> None:
+    def __init__(self, policy: Any) -> None:
         model = getattr(policy, "model", None)
         cfg = getattr(getattr(model, "backbone", None), "config", None)
         self.model = model if getattr(cfg, "pointer", False) else None
@@ -450,11 +459,12 @@ class _Pointer:
         return pred.pointer
 
 
-def _pose(x) -> np.ndarray:
+def _pose(x: Any) -> np.ndarray:
     return np.asarray(x, dtype=np.float64).reshape(4, 4)
 
 
-def episode_facts(cfg, rec: dict, steps: list[dict], example: dict, ctx, pointer: _Pointer | None) -> tuple[EpisodeFacts, dict | None, str]:
+def episode_facts(cfg: EpisodeConfig, rec: dict, steps: list[dict], example: dict, ctx: EpisodeContext,
+                  pointer: _Pointer | None) -> tuple[EpisodeFacts, dict | None, str]:
     """Facts of one finished episode (its scene set up in ``ctx``); also its pointer check and report column."""
     from lime_sim.geometry.camera import Intrinsics
     from lime_sim.geometry.se3 import motion_cost
@@ -463,6 +473,8 @@ def episode_facts(cfg, rec: dict, steps: list[dict], example: dict, ctx, pointer
     family, kind = example["family"], example.get("kind", jp.get("kind", ""))
     threshold = float(jp.get("threshold", example["predicate"].get("threshold", 1.0)))
     inst, scene = ctx.target, ctx.scene
+    if inst is None:
+        raise ErrorBudgetError(f"episode {rec.get('episode_id')}: its config names no target (not a benchmark episode)")
     intr = Intrinsics.from_focal(cfg.camera.width, cfg.camera.height, cfg.camera.f)
     T0 = _pose(cfg.start_T_world_cam if cfg.start_T_world_cam is not None else example["start"]["T_world_cam"])
     T_ref = _pose(example["reference"]["T_world_cam"])
@@ -495,7 +507,7 @@ def episode_facts(cfg, rec: dict, steps: list[dict], example: dict, ctx, pointer
         frames.append(frame_of(T, s.get("judge") or {}, bool(s.get("eligible", True))))
         crossed.append(crossed_goal(_pose(s["T_world_cam_before"]), T, goal))
 
-    def render(T: np.ndarray):
+    def render(T: np.ndarray) -> Observation:
         ctx.robot.set_state(T)
         return ctx.robot.observe({})
 
@@ -515,7 +527,7 @@ def episode_facts(cfg, rec: dict, steps: list[dict], example: dict, ctx, pointer
     return facts, ptr_out, column
 
 
-def _column(example: dict, scene, inst) -> str:
+def _column(example: dict, scene: Scene, inst: Instance) -> str:
     """The report column of an example: its family, exploration split by the target's room vs the start's."""
     if example["family"] != "exploration":
         return str(example["family"])
@@ -576,7 +588,7 @@ def resolve_checkpoint(policy: dict, recorded: dict | None, explicit: str | None
                            "runs the model)")
 
 
-def _example_of(run_dir: str, i: int, lab: dict, cfg, examples: dict) -> dict:
+def _example_of(run_dir: str, i: int, lab: dict, cfg: EpisodeConfig, examples: dict) -> dict:
     """The benchmark example episode ``i`` ran; it must match the episode's scene seed, target and family."""
     ex = examples.get(lab["example"])
     if ex is None:
@@ -587,7 +599,7 @@ def _example_of(run_dir: str, i: int, lab: dict, cfg, examples: dict) -> dict:
     return ex
 
 
-def _load_pointer(run_dir: str, worker, cfg, policy_spec: dict, out: ErrorBudget, checkpoint: str | None) -> _Pointer:
+def _load_pointer(run_dir: str, worker: Worker, cfg: EpisodeConfig, policy_spec: dict, out: ErrorBudget, checkpoint: str | None) -> _Pointer:
     """The run's LIME checkpoint (where its weights are now) for the pointer check."""
     path, note = resolve_checkpoint(policy_spec, out.checkpoint, checkpoint)
     if note:
@@ -602,13 +614,16 @@ def _load_pointer(run_dir: str, worker, cfg, policy_spec: dict, out: ErrorBudget
     return pointer
 
 
-def _episode_verdict(run_dir: str, i: int, cfg, rec: dict, ex: dict, worker, out: ErrorBudget, pointer) -> EpisodeVerdict:
+def _episode_verdict(run_dir: str, i: int, cfg: EpisodeConfig, rec: dict, ex: dict, worker: Worker, out: ErrorBudget,
+                     pointer: _Pointer | None) -> EpisodeVerdict:
     """One finished episode's verdict: an error, a success without a pointer to check, or its facts classified."""
     from lime_sim.tasks.episode import setup_episode, teardown
 
     ok = rec.get("status") == "ok"
     success = bool(ok and rec.get("success"))
     if not ok or (success and not out.has_pointer):  # nothing to set up: only the report column needs the scene
+        if cfg.target is None:
+            raise ErrorBudgetError(f"{run_dir}: episode {i} names no target (not a benchmark episode)")
         scene = worker.scene(cfg.scene, cfg.scene_seed)
         return EpisodeVerdict(i, ex["id"], ex["family"], _column(ex, scene, scene.by_name(cfg.target)),
                               ex.get("kind", ""), success, None if ok else "error", {})

@@ -14,7 +14,7 @@ from __future__ import annotations
 import json
 import os
 from dataclasses import dataclass, field
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -28,7 +28,13 @@ from lime_sim.tasks.benchmark.judges import (
     visibility,
 )
 from lime_sim.tasks.components import JUDGES, EpisodeContext
-from lime_sim.tasks.recorders import RECORDERS
+from lime_sim.tasks.recorders import RECORDERS, out_dir_of
+
+if TYPE_CHECKING:
+    from collections.abc import Callable
+
+    from lime_sim.tasks.records import EpisodeResult, StepRecord
+    from lime_sim.tasks.runs import RunConfig
 
 
 @JUDGES.register("benchmark")
@@ -46,6 +52,8 @@ class BenchmarkJudge:
 
     def _verdict(self, ctx: EpisodeContext, obs: Observation) -> dict:
         inst = ctx.target
+        if inst is None:
+            raise ValueError("the benchmark judge needs the example's target (config.target)")
         vis = visibility(inst, obs.seg, obs.depth, obs.intrinsics, obs.T_world_cam)
         d = aabb_distance(obs.T_world_cam[:3, 3], inst.aabb)
         out = {"visible_px": vis.visible_px, "recognisable": vis.recognisable, "distance_m": d}
@@ -65,7 +73,7 @@ class BenchmarkJudge:
         self._sweep = [False] * len(THRESHOLD_SWEEP)
         return self._verdict(ctx, obs)
 
-    def update(self, ctx: EpisodeContext, obs: Observation, step) -> dict:
+    def update(self, ctx: EpisodeContext, obs: Observation, step: StepRecord) -> dict:
         out = self._verdict(ctx, obs)
         if self.family == "target_approaching" and step.eligible:
             for i, (lo, hi) in enumerate(THRESHOLD_SWEEP):
@@ -106,7 +114,7 @@ class BenchmarkVLMJudge(BenchmarkJudge):
         self._vlm = {"success": False, "first_step": None, "calls": 0, "undecided": 0, "verdict": None, "reason": ""}
         return super().reset(ctx, obs)
 
-    def update(self, ctx: EpisodeContext, obs: Observation, step) -> dict:
+    def update(self, ctx: EpisodeContext, obs: Observation, step: StepRecord) -> dict:
         out = super().update(ctx, obs, step)
         v = self._vlm
         if step.eligible and not v["success"]:
@@ -128,23 +136,26 @@ class BenchFrames:
 
     width: int = 320
 
-    def reset(self, ctx) -> None:
+    def reset(self, ctx: EpisodeContext) -> None:
         import imageio.v2 as imageio
 
-        os.makedirs(ctx.out_dir, exist_ok=True)
+        out_dir = out_dir_of(ctx)
+        os.makedirs(out_dir, exist_ok=True)
         self._saved = False
-        imageio.imwrite(os.path.join(ctx.out_dir, "start.png"), _small(ctx.start_rgb, self.width))
+        assert ctx.start_rgb is not None, "the start view is observed before the recorders are reset"
+        imageio.imwrite(os.path.join(out_dir, "start.png"), _small(ctx.start_rgb, self.width))
 
-    def on_step(self, ctx, step, obs, path_frames) -> None:
+    def on_step(self, ctx: EpisodeContext, step: StepRecord, obs: Observation, path_frames: list[np.ndarray]) -> None:
         import imageio.v2 as imageio
 
         if not self._saved:
-            imageio.imwrite(os.path.join(ctx.out_dir, "final.png"), _small(obs.rgb, self.width))
+            imageio.imwrite(os.path.join(out_dir_of(ctx), "final.png"), _small(obs.rgb, self.width))
             if step.success:
                 self._saved = True
 
-    def finish(self, ctx, result) -> dict:
-        return {"start_png": os.path.join(ctx.out_dir, "start.png"), "final_png": os.path.join(ctx.out_dir, "final.png")}
+    def finish(self, ctx: EpisodeContext, result: EpisodeResult) -> dict[str, str]:
+        out_dir = out_dir_of(ctx)
+        return {"start_png": os.path.join(out_dir, "start.png"), "final_png": os.path.join(out_dir, "final.png")}
 
 
 def _small(rgb: np.ndarray, width: int) -> np.ndarray:
@@ -290,7 +301,7 @@ def checkpoint_info(policy: dict) -> dict | None:
 def evaluate_run_config(policies: list[str], runs: int = 3, subset: str | None = "quick", path: str | None = None,
                         n_samples: int = 5, strategy: str = "mean", max_steps: int = 24, frames: bool = True,
                         variants: list[dict] | None = None, backend: str = "pybullet", judge: dict | None = None,
-                        device: str = "cpu"):
+                        device: str = "cpu") -> tuple[RunConfig, dict]:
     """The RunConfig of a benchmark evaluation: one episode per (method, run, example).
 
     ``device``: where every ``lime`` method's model runs (cpu, cuda, cuda:N, auto; recorded only when not cpu).
@@ -347,7 +358,7 @@ def evaluate_run_config(policies: list[str], runs: int = 3, subset: str | None =
     return RunConfig(task="evaluate", seed=0, episode=base, overrides=overrides), body
 
 
-def benchmark_meta(body: dict, subset: str | None, rc=None) -> dict:
+def benchmark_meta(body: dict, subset: str | None, rc: RunConfig | None = None) -> dict:
     """What ``benchmark.json`` in the run folder holds: the benchmark's version and hash and, from the run config
     ``rc``, every LIME method's checkpoint as it was when the evaluation started."""
     meta = {"version": body["version"], "sha256": body["sha256"], "subset": subset or "full",
@@ -375,7 +386,7 @@ def labels_of(ov: dict) -> dict:
     return ov.get("labels") or ov.get("extras") or {}
 
 
-def _methods_of(rc) -> dict[str, dict]:
+def _methods_of(rc: RunConfig) -> dict[str, dict]:
     """Per method (in run order): group, setting, samples, strategy and policy spec, from the overrides."""
     out: dict[str, dict] = {}
     for ov in rc.overrides:
@@ -387,7 +398,7 @@ def _methods_of(rc) -> dict[str, dict]:
     return out
 
 
-def _write_episode_listing(run_dir: str, rc, records: list[dict]) -> str:
+def _write_episode_listing(run_dir: str, rc: RunConfig, records: list[dict]) -> str:
     """The generic run report (per-episode listing) as ``episodes.md``; ``report.md`` becomes the benchmark's."""
     from lime_sim.tasks.runs import write_summary
 
@@ -403,7 +414,7 @@ def _write_episode_listing(run_dir: str, rc, records: list[dict]) -> str:
     return dst
 
 
-def _rows_by_method_run(rc, recs: dict) -> dict[tuple[str, int], list[dict]]:
+def _rows_by_method_run(rc: RunConfig, recs: dict) -> dict[tuple[str, int], list[dict]]:
     """The finished episodes of each (method, run), labelled with their family, example and episode index."""
     rows: dict[tuple[str, int], list[dict]] = {}
     for i, ov in enumerate(rc.overrides):
@@ -432,7 +443,7 @@ def _count_vlm(vlm: dict, eps: list[dict]) -> None:
         vlm["sr"].append(float(np.mean(vs)))
 
 
-def _method_row(m: str, rows: dict[tuple[str, int], list[dict]], rc, minfo: dict, fams: list[str],
+def _method_row(m: str, rows: dict[tuple[str, int], list[dict]], rc: RunConfig, minfo: dict, fams: list[str],
                 warnings: list[str]) -> dict:
     """One method's row of the table: SR / CA-SR per family over its runs, efficiency, sweep, VLM agreement."""
     runs = sorted(r for mm, r in rows if mm == m)
@@ -503,7 +514,8 @@ def _checkpoints_md(ckpts: dict) -> list[str]:
     return L
 
 
-def _sr_table(table: dict, fams: list[str], ms: list[str], extra_cols: list[str], extra) -> list[str]:
+def _sr_table(table: dict, fams: list[str], ms: list[str], extra_cols: list[str],
+              extra: Callable[[str], list[Any]]) -> list[str]:
     """A markdown table of SR and CA-SR per family, ``extra_cols`` (filled by ``extra(method)``) after the name."""
     out = ["| method | " + "".join(f"{c} | " for c in extra_cols) + "runs | errored episodes | " +
            " | ".join(f"SR {f}" for f in fams) + " | " + " | ".join(f"CA-SR {f}" for f in fams) +
@@ -557,7 +569,7 @@ def _efficiency_and_vlm_md(table: dict, fams: list[str], ms: list[str]) -> list[
     return L
 
 
-def _figures_md(run_dir: str, table: dict, rc, recs: dict, main: list[str]) -> list[str]:
+def _figures_md(run_dir: str, table: dict, rc: RunConfig, recs: dict, main: list[str]) -> list[str]:
     """The threshold sweep and the qualitative figure (each written next to the report when there is data for it)."""
     pics = {}
     sweep_png = _sweep_png(os.path.join(run_dir, "threshold_sweep.png"), {m: table[m] for m in main})
@@ -643,7 +655,7 @@ def _sweep_png(path: str, table: dict) -> str | None:
     return path
 
 
-def _qualitative_png(path: str, rc, recs: dict, run_dir: str, methods: list[str] | None = None) -> str | None:
+def _qualitative_png(path: str, rc: RunConfig, recs: dict, run_dir: str, methods: list[str] | None = None) -> str | None:
     import imageio.v2 as imageio
     import matplotlib
 
@@ -698,7 +710,7 @@ class BenchmarkTask(Task):
 
     name = "evaluate"
 
-    def run_config(self, **options):
+    def run_config(self, **options: Any) -> RunConfig:
         return evaluate_run_config(**options)[0]
 
     def outcome(self, record: dict) -> Outcome:

@@ -17,11 +17,15 @@ verdict is reproducible and needs no network. Thresholds are module constants, d
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from lime_sim.geometry.camera import Intrinsics, project
 from lime_sim.geometry.se3 import inv
+
+if TYPE_CHECKING:
+    from lime_sim.world.scene import Instance, Scene
 
 MIN_VISIBLE_FRAC = 0.002
 MIN_IN_IMAGE = 0.6
@@ -31,7 +35,7 @@ THRESHOLD_SWEEP = ((0.8, 1.2), (1.0, 1.5), (1.2, 1.8), (1.4, 2.1), (1.6, 2.4))
 
 
 
-def surface_samples(instance, n: int = 1500) -> tuple[np.ndarray, np.ndarray]:
+def surface_samples(instance: Instance, n: int = 1500) -> tuple[np.ndarray, np.ndarray]:
     """Seeded surface points and outward normals of an instance, cached on the instance itself.
 
     (A process-wide cache keyed by ``id(instance)`` handed a new scene's instance the samples of a
@@ -59,7 +63,7 @@ class Visibility:
         return self.visible_frac >= MIN_VISIBLE_FRAC and self.in_image >= MIN_IN_IMAGE and self.unoccluded >= MIN_UNOCCLUDED
 
 
-def visibility(instance, seg: np.ndarray, depth: np.ndarray, intr: Intrinsics, T_world_cam: np.ndarray) -> Visibility:
+def visibility(instance: Instance, seg: np.ndarray, depth: np.ndarray, intr: Intrinsics, T_world_cam: np.ndarray) -> Visibility:
     """How well ``instance`` is seen in a frame (see the module docstring)."""
     H, W = seg.shape
     vis_px = int((seg == instance.id).sum())
@@ -97,7 +101,7 @@ def adaptive_threshold(max_side: float, p10: float, p90: float, lo: float = 0.8,
     return float(lo + s * (hi - lo))
 
 
-def object_frame(instance) -> np.ndarray:
+def object_frame(instance: Instance) -> np.ndarray:
     return instance.T_world_obj
 
 
@@ -109,7 +113,7 @@ def in_view(point: np.ndarray, intr: Intrinsics, T_world_cam: np.ndarray, margin
     return bool(mu <= uv[0, 0] <= intr.width - mu and mv <= uv[0, 1] <= intr.height - mv)
 
 
-def perspective_ok(kind: str, instance, T_world_cam: np.ndarray, T_start: np.ndarray, vis: Visibility,
+def perspective_ok(kind: str, instance: Instance, T_world_cam: np.ndarray, T_start: np.ndarray, vis: Visibility,
                    intr: Intrinsics, seg: np.ndarray | None = None, depth: np.ndarray | None = None) -> bool:
     """Machine-checkable perspective-shift predicates."""
     c = T_world_cam[:3, 3]
@@ -151,7 +155,7 @@ def perspective_ok(kind: str, instance, T_world_cam: np.ndarray, T_start: np.nda
     raise ValueError(f"unknown perspective predicate {kind!r} (under, behind, above, other_side, closer)")
 
 
-def clearance_ok(scene, T_world_cam: np.ndarray, margin: float = 0.15) -> bool:
+def clearance_ok(scene: Scene, T_world_cam: np.ndarray, margin: float = 0.15) -> bool:
     """The paper's collision-aware criterion for one camera centre."""
     return bool(scene.clearance(T_world_cam[None, :3, 3])[0] >= margin)
 

@@ -40,7 +40,7 @@ import time
 from collections.abc import Iterable
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -48,6 +48,10 @@ from lime_sim.geometry.camera import Intrinsics, project
 from lime_sim.geometry.se3 import camera_pose, inv, mean_pose, psi_inverse, transform_points
 from lime_sim.observation import Observation
 from lime_sim.policy.base import CameraMotionPolicy, Proposal, check_request
+
+if TYPE_CHECKING:
+    from lime_sim.world.backend import Frame
+    from lime_sim.world.scene import Instance
 
 #: Width/height of the benchmark camera; the visibility threshold is defined there.
 REF_W, REF_H = 640, 360
@@ -333,7 +337,8 @@ def val_starts(n: int = 40, seed: int = 0, width: int = REF_W, height: int = REF
     return out
 
 
-def _start_at(ctx: Any, pos: np.ndarray, intr: Intrinsics, objs: list, thr: int):
+def _start_at(ctx: Any, pos: np.ndarray, intr: Intrinsics, objs: list[Instance],
+              thr: int) -> tuple[np.ndarray, Frame, Instance] | None:
     """First of eight jittered headings (the benchmark's) that sees a nameable object 1.8–6 m away."""
     rng = ctx.rng
     for yaw in rng.permutation(np.linspace(-np.pi, np.pi, 8, endpoint=False)):

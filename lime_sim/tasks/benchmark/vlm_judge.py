@@ -25,6 +25,7 @@ import json
 import time
 import urllib.error
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 
@@ -106,7 +107,7 @@ def parse_verdict(content: object) -> tuple[bool, str]:
 class VLMJudge:
     """Judges one frame against an intent through a chat endpoint; counts requests, invalid replies and errors."""
 
-    def __init__(self, config: VLMConfig | None = None, **kw) -> None:
+    def __init__(self, config: VLMConfig | None = None, **kw: Any) -> None:
         self.config = config or VLMConfig(**kw)
         self.stats = {"requests": 0, "invalid": 0, "errors": 0, "undecided": 0, "ok": 0}
 
