@@ -29,7 +29,7 @@ from __future__ import annotations
 import os
 import time
 import traceback
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field, model_validator
@@ -39,6 +39,14 @@ from lime_sim.planning.obstacles import RobotObstacles, oriented_rect, rects_ove
 from lime_sim.tasks.components import JUDGES
 from lime_sim.tasks.config import Component, EpisodeConfig
 from lime_sim.tasks.scan import ScanCoverage
+
+if TYPE_CHECKING:
+    from lime_sim.observation import Observation
+    from lime_sim.tasks.components import EpisodeContext, LoopRobot
+    from lime_sim.tasks.episode import RobotLoop
+    from lime_sim.tasks.records import EpisodeResult, StepRecord
+    from lime_sim.tasks.worker import Worker
+    from lime_sim.world.scene import Scene
 
 ROBOT_COLOURS = ("#d62728", "#1f77b4", "#2ca02c", "#9467bd", "#ff7f0e", "#8c564b")
 
@@ -77,7 +85,7 @@ def team_rng(run_seed: int, episode_id: int, k: int) -> np.random.Generator:
     return np.random.default_rng(np.random.SeedSequence([int(run_seed), int(episode_id), 0x11AE, int(k)]))
 
 
-def robot_rect(robot, state=None, reach: bool = True) -> np.ndarray | None:
+def robot_rect(robot: LoopRobot, state: Any = None, reach: bool = True) -> np.ndarray | None:
     """The robot's floor rectangle (cx, cy, yaw, hl, hw); with ``reach`` grown to cover the hand camera."""
     if not body_of(robot).has("base"):
         # a free camera: a 0.3 m "drone" box around it while it is low enough to meet the robots
@@ -119,15 +127,15 @@ class Team:
 
     def __init__(self, cfg: TeamConfig) -> None:
         self.cfg = cfg
-        self.ctxs: list = []
+        self.ctxs: list[EpisodeContext] = []
         self.reserved: list[np.ndarray] = []
         self.overlaps = 0
         self.contacts = 0
         self.waypoints = 0
-        self.shared: dict = {}
+        self.shared: dict[str, Any] = {}
         self.waits = [0] * len(cfg.robots)
 
-    def add(self, ctx) -> None:
+    def add(self, ctx: EpisodeContext) -> None:
         self.ctxs.append(ctx)
         self.reserved.append(np.zeros((0, 5)))
 
@@ -153,7 +161,7 @@ class Team:
     def release(self, k: int) -> None:
         self.reserved[k] = np.zeros((0, 5))
 
-    def reserve(self, k: int, step) -> None:
+    def reserve(self, k: int, step: StepRecord) -> None:
         """Robot k commits to the path it just walked (swept footprint plus its goal stance with the arm out)."""
         robot = self.ctxs[k].robot
         if not body_of(robot).has("base"):
@@ -171,7 +179,7 @@ class Team:
         ctx = self.ctxs[k]
         return {i.id for i in ctx.scene.instances}
 
-    def monitor(self, ctx, state) -> None:
+    def monitor(self, ctx: EpisodeContext, state: Any) -> None:
         """Called at every executed waypoint of the moving robot: footprint overlaps and robot–robot contacts."""
         k = next(i for i, c in enumerate(self.ctxs) if c is ctx)
         self.waypoints += 1
@@ -197,7 +205,7 @@ class Team:
 class TeamScanCoverage(ScanCoverage):
     """``scan_coverage`` with one TSDF for the whole team (ctx.team['scan']); alone it is ``scan_coverage``."""
 
-    def reset(self, ctx, obs) -> dict:
+    def reset(self, ctx: EpisodeContext, obs: Observation) -> dict:
         team = ctx.team
         if team is None or "scan" not in team:
             out = super().reset(ctx, obs)
@@ -211,7 +219,7 @@ class TeamScanCoverage(ScanCoverage):
         return {**d, "success": d["coverage@2cm"] >= self.success_coverage}
 
 
-def run_team(cfg: TeamConfig | dict, worker=None) -> dict:
+def run_team(cfg: TeamConfig | dict, worker: Worker | None = None) -> dict:
     """Run a team episode; returns ``{"robots": [EpisodeResult dicts], "team": {...}, "curve": [...]}``.
 
     ``worker``: the :class:`~lime_sim.tasks.worker.Worker` whose backend, scenes and policies the robots share
@@ -233,7 +241,7 @@ def run_team(cfg: TeamConfig | dict, worker=None) -> dict:
     cfgs = _robot_configs(cfg)
     team = Team(cfg)
     results = [new_result(c) for c in cfgs]
-    shared_visited: list = []
+    shared_visited: list[np.ndarray] = []
     curve: list[dict] = []
     status, error = "ok", None
     try:
@@ -267,7 +275,7 @@ def run_team(cfg: TeamConfig | dict, worker=None) -> dict:
     return out
 
 
-def _robot_configs(cfg: TeamConfig) -> list:
+def _robot_configs(cfg: TeamConfig) -> list[EpisodeConfig]:
     """Each robot's episode config: its instance index and, with a run folder, its own ``robotK`` folder."""
     cfgs = []
     for k, c in enumerate(cfg.robots):
@@ -278,7 +286,8 @@ def _robot_configs(cfg: TeamConfig) -> list:
     return cfgs
 
 
-def _start_team(cfg: TeamConfig, cfgs: list, team: Team, results: list, shared_visited: list, worker) -> list:
+def _start_team(cfg: TeamConfig, cfgs: list[EpisodeConfig], team: Team, results: list[EpisodeResult],
+                shared_visited: list[np.ndarray], worker: Worker) -> list[RobotLoop]:
     """Set every robot's episode up in the one scene (its own generator, the team's obstacles, overlap monitor and
     shared state, the shared views when asked), then start each robot's loop; returns the loops."""
     from lime_sim.tasks.episode import RobotLoop, setup_episode
@@ -292,7 +301,7 @@ def _start_team(cfg: TeamConfig, cfgs: list, team: Team, results: list, shared_v
         ctx.obstacles = lambda k=k: team.obstacles_for(k)
         ctx.on_waypoint = team.monitor
         team.add(ctx)
-    loops: list = []
+    loops: list[RobotLoop] = []
     for k, c in enumerate(cfgs):
         loop = RobotLoop(c, team.ctxs[k], results[k], worker=worker)
         loop.start()
@@ -300,7 +309,7 @@ def _start_team(cfg: TeamConfig, cfgs: list, team: Team, results: list, shared_v
     return loops
 
 
-def _team_rounds(cfg: TeamConfig, cfgs: list, team: Team, loops: list, curve: list[dict]) -> None:
+def _team_rounds(cfg: TeamConfig, cfgs: list[EpisodeConfig], team: Team, loops: list[RobotLoop], curve: list[dict]) -> None:
     """The rounds: each still-active robot takes one step in turn, walking around the others' reserved paths;
     ``curve`` grows by a point per round (the start's first)."""
     curve.append(_curve_point(0, loops))
@@ -355,7 +364,7 @@ def write_team_config(out_dir: str, cfg: TeamConfig) -> str:
     return path
 
 
-def _f(v, fmt: str = ".2f") -> str:
+def _f(v: object, fmt: str = ".2f") -> str:
     return "–" if v is None else format(v, fmt) if isinstance(v, float) else str(v)
 
 
@@ -395,7 +404,7 @@ def team_report_markdown(cfg: TeamConfig, out: dict) -> str:
     return "\n".join(L)
 
 
-def _curve_point(r: int, loops) -> dict:
+def _curve_point(r: int, loops: list[RobotLoop]) -> dict:
     """Team state after round r: views taken, and the shared scan's coverage when there is one."""
     views = sum(1 + len(lp.ctx.steps) for lp in loops)
     p: dict[str, Any] = {"round": r, "views": views, "success": [lp.first_success is not None for lp in loops]}
@@ -406,7 +415,7 @@ def _curve_point(r: int, loops) -> dict:
     return p
 
 
-def team_topdown(path: str, ctxs, cfgs, curve) -> str:
+def team_topdown(path: str, ctxs: list[EpisodeContext], cfgs: list[EpisodeConfig], curve: list[dict]) -> str:
     """Top-down map with every robot's base path, stances and camera path in its own colour."""
     import matplotlib
 
@@ -463,7 +472,7 @@ def _free_of(rect: np.ndarray, taken: list[np.ndarray], gap: float = 0.1) -> boo
     return not bool(rects_overlap(rect, R).any())
 
 
-def _clear_of_points(scene, x: float, y: float, yaw: float, L: float, W: float, clearance: float = 0.03) -> bool:
+def _clear_of_points(scene: Scene, x: float, y: float, yaw: float, L: float, W: float, clearance: float = 0.03) -> bool:
     """The footprint's volume (0.1–0.9 m) is clear of the scene's surface points: thin parts (a lamp's pole)
     can fall between the occupancy grid's cell centres."""
     occ = scene.occupancy()
@@ -484,8 +493,8 @@ def largest_body() -> BodySpec:
                     (min(b.camera_z[0] for b in bodies), max(b.camera_z[1] for b in bodies)))
 
 
-def team_scan_starts(scene, target: str, n: int, seed: int = 0, distances: tuple[float, ...] = (1.05, 1.25, 1.5, 1.8, 2.1, 2.4),
-                     body: BodySpec | None = None):
+def team_scan_starts(scene: Scene, target: str, n: int, seed: int = 0, distances: tuple[float, ...] = (1.05, 1.25, 1.5, 1.8, 2.1, 2.4),
+                     body: BodySpec | None = None) -> list[tuple[float, float, float]]:
     """``n`` free base poses (x, y, yaw°) spread around the target, footprints (arm reach included) apart.
 
     ``body``: the footprint and reach every stance is spaced for; None: :func:`largest_body`, so that any robot
@@ -498,7 +507,7 @@ def team_scan_starts(scene, target: str, n: int, seed: int = 0, distances: tuple
     L, W = spaced.footprint[0] + 0.06, spaced.footprint[1] + 0.06
     a0 = float(rng.uniform(-np.pi, np.pi))
     taken: list[np.ndarray] = []
-    out = []
+    out: list[tuple[float, float, float]] = []
     reach = spaced.reach_m + 0.12  # the camera ahead of the body centre at the ready pose, plus the grow
     for k in range(n):
         found = None
@@ -596,7 +605,7 @@ __all__ = ["Team", "TeamConfig", "TeamScanCoverage", "check_team_out", "cycle_em
 def rounds_to_coverage(curves: list[list[dict]]) -> dict:
     """Per team: the first round whose coverage@2cm reaches 0.8 / 0.9 (mean over the curves that reach it, how many
     do) and the mean final coverage."""
-    def first(c, level):
+    def first(c: list[dict], level: float) -> int | None:
         return next((p["round"] for p in c if p.get("coverage@2cm", 0.0) >= level), None)
 
     out: dict = {"n": len(curves)}
@@ -609,7 +618,7 @@ def rounds_to_coverage(curves: list[list[dict]]) -> dict:
     return out
 
 
-def _fmt(v) -> str:
+def _fmt(v: float | None) -> str:
     return "–" if v is None else f"{v:.1f}"
 
 

@@ -10,11 +10,15 @@ from __future__ import annotations
 import json
 import os
 from dataclasses import dataclass, field
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 from lime_sim.tasks.task import TASKS, Outcome, Task
+
+if TYPE_CHECKING:
+    from lime_sim.tasks.config import EpisodeConfig
+    from lime_sim.tasks.runs import RunConfig
 
 #: the parameters of a navigation table, read back by ``resume``
 TABLE_FILE = "navigation_table.yaml"
@@ -34,16 +38,16 @@ class NavigateTask(Task):
     ``gym_pool``: how many held-out episodes (from seed 0) a Gym environment draws its resets from."""
 
     gym_pool: int = 3
-    _pool: list = field(default_factory=list, init=False, repr=False)
+    _pool: list[tuple[int, dict]] = field(default_factory=list, init=False, repr=False)
 
     name = "navigate"
 
-    def run_config(self, **options: Any):
+    def run_config(self, **options: Any) -> RunConfig:
         from lime_sim.tasks.navigation import nav_run_config
 
         return nav_run_config(**options)
 
-    def gym_episode(self, seed: int, rng: np.random.Generator):
+    def gym_episode(self, seed: int, rng: np.random.Generator) -> EpisodeConfig:
         from lime_sim.tasks.navigation import heldout_episodes, nav_episode_config
 
         if not self._pool:

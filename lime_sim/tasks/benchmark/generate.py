@@ -16,7 +16,7 @@ import math
 import os
 from collections.abc import Iterator
 from dataclasses import dataclass
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -36,6 +36,10 @@ from lime_sim.tasks.components import check_intent_template
 from lime_sim.tasks.config import MAX_CAMERA_SIDE
 from lime_sim.world.generator import PRESETS
 from lime_sim.world.splits import SPLITS
+
+if TYPE_CHECKING:
+    from lime_sim.world.backend import Frame
+    from lime_sim.world.scene import Instance, Scene
 
 VERSION = "lime-bench-v2"
 FAMILIES = ("target_approaching", "exploration", "perspective_shift")
@@ -60,7 +64,7 @@ class GenContext:
     seed: int
 
 
-def _render(ctx: GenContext, intr: Intrinsics, T: np.ndarray):
+def _render(ctx: GenContext, intr: Intrinsics, T: np.ndarray) -> Frame:
     return ctx.backend.render(intr, T)
 
 
@@ -76,7 +80,7 @@ def start_positions(ctx: GenContext, n: int) -> list[np.ndarray]:
     return [np.array([x, y, float(ctx.rng.uniform(1.4, 1.8))]) for x, y in xy]
 
 
-def _ref_name(scene, inst) -> Referent:
+def _ref_name(scene: Scene, inst: Instance) -> Referent:
     rel = None
     if inst.parent is not None:
         rel = f"on the {scene.by_name(inst.parent).category}"
@@ -117,7 +121,7 @@ def _intents(ctx: GenContext, kind: str, situation: str, ref: Referent | None, n
     return out[:n]
 
 
-def _standoff_pose(ctx: GenContext, inst, from_xy: np.ndarray, dist: float, height: float | None = None) -> np.ndarray:
+def _standoff_pose(ctx: GenContext, inst: Instance, from_xy: np.ndarray, dist: float, height: float | None = None) -> np.ndarray:
     lo, hi = inst.aabb
     c = (lo + hi) / 2
     d = from_xy - c[:2]
@@ -133,13 +137,14 @@ def _valid_camera(ctx: GenContext, T: np.ndarray) -> bool:
     return ctx.scene.room_of(T[:3, 3]) is not None and clearance_ok(ctx.scene, T) and 0.2 < T[2, 3] < ctx.scene.wall_height - 0.2
 
 
-def _views(ctx: GenContext, pos: np.ndarray, intr: Intrinsics) -> Iterator[tuple[np.ndarray, object]]:
+def _views(ctx: GenContext, pos: np.ndarray, intr: Intrinsics) -> Iterator[tuple[np.ndarray, Frame]]:
     for yaw in ctx.rng.permutation(np.linspace(-np.pi, np.pi, 8, endpoint=False)):
         T = camera_pose(pos, yaw=float(yaw + ctx.rng.uniform(-0.2, 0.2)), pitch=float(ctx.rng.uniform(-0.35, -0.05)))
         yield T, _render(ctx, intr, T)
 
 
-def _example(ctx, family, kind, pair_id, T0, intr, intents, intent_kind, Tref, inst, predicate) -> list[dict]:
+def _example(ctx: GenContext, family: str, kind: str, pair_id: str, T0: np.ndarray, intr: Intrinsics, intents: list[str],
+             intent_kind: str, Tref: np.ndarray, inst: Instance, predicate: dict[str, Any]) -> list[dict]:
     out: list[dict] = []
     for k, text in enumerate(intents):
         out.append({
@@ -155,7 +160,8 @@ def _example(ctx, family, kind, pair_id, T0, intr, intents, intent_kind, Tref, i
     return out
 
 
-def _approach(ctx, T0, f0, intr, inst, pair_id, n_int) -> list[dict]:
+def _approach(ctx: GenContext, T0: np.ndarray, f0: Frame, intr: Intrinsics, inst: Instance, pair_id: str,
+              n_int: int) -> list[dict]:
     vis0 = visibility(inst, f0.seg, f0.depth, intr, T0)
     d0 = aabb_distance(T0[:3, 3], inst.aabb)
     if vis0.visible_px < 150 or not (1.8 <= d0 <= 6.0):
@@ -173,7 +179,8 @@ def _approach(ctx, T0, f0, intr, inst, pair_id, n_int) -> list[dict]:
     return []
 
 
-def _explore(ctx, T0, f0, intr, inst, pair_id, n_int) -> list[dict]:
+def _explore(ctx: GenContext, T0: np.ndarray, f0: Frame, intr: Intrinsics, inst: Instance, pair_id: str,
+             n_int: int) -> list[dict]:
     if (f0.seg == inst.id).any():
         return []
     c = inst.center
@@ -198,7 +205,8 @@ def _explore(ctx, T0, f0, intr, inst, pair_id, n_int) -> list[dict]:
                     {"type": "evidence_visible"})
 
 
-def _perspective(ctx, T0, f0, intr, inst, pair_id, n_int) -> list[dict]:
+def _perspective(ctx: GenContext, T0: np.ndarray, f0: Frame, intr: Intrinsics, inst: Instance, pair_id: str,
+                 n_int: int) -> list[dict]:
     vis0 = visibility(inst, f0.seg, f0.depth, intr, T0)
     if vis0.visible_px < 300:
         return []
@@ -360,7 +368,7 @@ def _scene_examples(ctx: GenContext, budget: int, quotas: dict[str, int], counts
                     bar.update(len(ex))
 
 
-def _view_example(ctx: GenContext, fam: str, T0: np.ndarray, f0: object, intr: Intrinsics, left: int,
+def _view_example(ctx: GenContext, fam: str, T0: np.ndarray, f0: Frame, intr: Intrinsics, left: int,
                   examples: list[dict]) -> list[dict]:
     """The first example of family ``fam`` from view ``T0`` on one of up to 12 shuffled objects (at most ``left``
     intents), else none."""
