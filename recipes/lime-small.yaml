@@ -1,4 +1,4 @@
-# The recipe of the shipped checkpoint lime_sim/checkpoints/lime-small (LIME-small v11), stage by stage.
+# The recipe of the shipped checkpoint lime_sim/checkpoints/lime-small (LIME-small v12), stage by stage.
 #
 #   lime-sim train recipe recipes/lime-small.yaml --dry-run            # every command with its expected minutes
 #   lime-sim train recipe recipes/lime-small.yaml --workdir W          # run it (resumable: run again to continue)
@@ -6,15 +6,16 @@
 #
 # Lineage: v3 (stage 1, grounded), v5 (pointer frame), v7 (views from above/behind, search clips), v8 (walks to
 # objects), v9 (two DAgger rounds on its own navigation), v10 (arrivals, rounds 3-5, paraphrases), v11 (rounds 6-7
-# rolled out with explore_then_mean, pairs 3-7 frames along the way). Expected minutes are those measured for each
-# stage on the 2-core reference machine (the checkpoints' training reports); about 7.5 hours in all. Mining, rollouts
+# rolled out with explore_then_mean, pairs 3-7 frames along the way), v12 (round 8: the pointer taught down to 0.04 % of
+# the frame, a fresh replay and 40 more rollouts). Expected minutes are those measured for each
+# stage on the 2-core reference machine (the checkpoints' training reports); about 8.5 hours in all. Mining, rollouts
 # and training are deterministic for a seed, but the shipped weights were made stage by stage over several versions
 # of the code: a run of this recipe with today's code makes a checkpoint of the same recipe, not the same bytes.
 # Every dataset, rollout and checkpoint lives under the workdir; nothing is read from elsewhere.
 format: lime_sim.recipe/1
 name: lime-small
-description: LIME-small v11, the default checkpoint of every command
-final: ckpt/round7
+description: LIME-small v12, the default checkpoint of every command
+final: ckpt/round8
 stages:
 - name: mine-train
   minutes: 15
@@ -266,12 +267,53 @@ stages:
 - name: round7-sampling
   minutes: 0.1
   run: policy sampling {workdir}/ckpt/round7 --noise-scale 0.3 --why "the sampler's temperature, chosen on val (lime-bench-v2-val and the val probe) for v5 and kept since"
+- name: mine-round8-base
+  minutes: 6
+  run: mine --split train --offset 3500 --scenes 150 --workers {workers} --out {workdir}/data/round8-base
+  done: data/round8-base/stats.json
+  note: 'v12: a fresh replay of the first stages'' mix (scenes no earlier stage used)'
+- name: mine-round8-extra
+  minutes: 3
+  run: mine --split train --offset 3650 --scenes 150 --tours 0 --interactions 6 --activities look_down,walk_behind,look_down,walk_behind,approach --seed 1 --kinds inspect,explore,navigate --workers {workers}
+    --out {workdir}/data/round8-extra
+  done: data/round8-extra/stats.json
+- name: mine-round8-search
+  minutes: 3
+  run: mine --split train --offset 3800 --scenes 150 --tours 0 --interactions 6 --activities look_around --seed 2 --kinds find --workers {workers} --out {workdir}/data/round8-search
+  done: data/round8-search/stats.json
+- name: mine-round8-walk
+  minutes: 12
+  run: mine --split train --offset 1800 --scenes 250 --tours 0 --interactions 4 --activities walk_to --seed 3 --kinds navigate --workers {workers} --out {workdir}/data/round8-walk
+  done: data/round8-walk/stats.json
+- name: round8-rollouts
+  minutes: 25
+  run: navigate --episodes 40 --policy lime --ckpt {workdir}/ckpt/round7 --strategy explore_then_mean --stop judge --seed 18 --small --split train --split-offset 3400 --workers {workers} --quiet --out
+    {workdir}/rollouts/roll8
+  done: rollouts/roll8/navigation_table.yaml
+  resume_if: rollouts/roll8/lime/config.yaml
+  resume: navigate --resume {workdir}/rollouts/roll8 --workers {workers} --quiet
+- name: round8-mine
+  minutes: 2
+  run: mine --rollouts {workdir}/rollouts/roll8 --seed 12 --kinds navigate --rollout-gap 3:7 --workers {workers} --out {workdir}/data/train-roll8
+  done: data/train-roll8/stats.json
+- name: round8-train
+  minutes: 25
+  run: train --data {workdir}/data/train-roll8,{workdir}/data/train-roll8,{workdir}/data/round8-walk,{workdir}/data/round8-base,{workdir}/data/round8-extra,{workdir}/data/round8-search
+    --val-data {workdir}/data/val-walk,{workdir}/data/replay-val --out {workdir}/ckpt/round8 --init-from {workdir}/ckpt/round7 --steps 1300 --max-minutes 40 --lr 3e-4 --threads {threads} --noise-draws
+    4 --pose-grad --gain-noise 0.1 --pointer-frame --paraphrase 0.5 --pointer-min-frac 0.0004
+  done: ckpt/round8/eval.json
+  resume_if: ckpt/round8/train_state/state.json
+  resume_args: --resume
+  note: 'v12: the pointer taught down to 0.04 % of the frame (the labeller''s absent line), DAgger round 8'
+- name: round8-sampling
+  minutes: 0.1
+  run: policy sampling {workdir}/ckpt/round8 --noise-scale 0.3 --why "the sampler's temperature, chosen on val (lime-bench-v2-val and the val probe) for v5 and kept since"
 - name: probe
   minutes: 3
-  run: policy probe {workdir}/ckpt/round7 --out {workdir}/ckpt/round7 --no-progress
-  done: ckpt/round7/probe.json
+  run: policy probe {workdir}/ckpt/round8 --out {workdir}/ckpt/round8 --no-progress
+  done: ckpt/round8/probe.json
 - name: report
   minutes: 1
-  run: train-report {workdir}/ckpt/round7 --data {workdir}/data/train-roll6,{workdir}/data/train-roll7,{workdir}/data/train-roll7,{workdir}/data/train-walk,{workdir}/data/replay-base,{workdir}/data/replay-extra,{workdir}/data/replay-search
-    --val-data {workdir}/data/val-walk,{workdir}/data/replay-val --timings {workdir}/timings.json --recipe {recipe} --previous {workdir}/ckpt/round5 --previous {workdir}/ckpt/round6
-  done: ckpt/round7/TRAINING_REPORT.md
+  run: train-report {workdir}/ckpt/round8 --data {workdir}/data/train-roll8,{workdir}/data/train-roll8,{workdir}/data/round8-walk,{workdir}/data/round8-base,{workdir}/data/round8-extra,{workdir}/data/round8-search
+    --val-data {workdir}/data/val-walk,{workdir}/data/replay-val --timings {workdir}/timings.json --recipe {recipe} --previous {workdir}/ckpt/round6 --previous {workdir}/ckpt/round7
+  done: ckpt/round8/TRAINING_REPORT.md
