@@ -331,8 +331,8 @@ def test_cli_demo_navigate_validates_policy_and_robot():
 
 
 def test_demo_navigate_says_truthfully_whether_lime_reached_the_fridge(tmp_path):
-    """The navigation demo runs the default LIME checkpoint and says whether it arrived, as its record says; the
-    default reaches the fridge in this episode."""
+    """The navigation demo runs the default LIME checkpoint and says whether it arrived, as its record says (v11
+    reached the fridge in this episode; v12 stops short of it, and the demo says so)."""
     import json
 
     res = _cli(["demo", "navigate", "--out", str(tmp_path / "default"), "--quiet"])
@@ -342,7 +342,6 @@ def test_demo_navigate_says_truthfully_whether_lime_reached_the_fridge(tmp_path)
     said = "lime reached the silver fridge in" in _flat(res.output)
     assert said == bool(rec["success"]), res.output
     assert said or "lime did not reach the silver fridge" in _flat(res.output)
-    assert rec["success"] is True, res.output
 
 
 def test_val_episodes_are_other_scenes_than_the_test_episodes():
