@@ -33,6 +33,9 @@ nav:
   - Adding a plug-in: plugins.md
   - Results:
       - results/index.md
+      - One LIME (v12), chosen on val: results/one-lime-v12.md
+      - Benchmark v12: results/lime-bench-v2-full-v12.md
+      - Error budget on val (v12, v11): results/error-budget-val-v12.md
       - One LIME (v11), chosen on val: results/one-lime-v11.md
       - Benchmark v11: results/lime-bench-v2-full-v11.md
       - Error budget on val (v11, v7): results/error-budget-val.md
@@ -41,10 +44,12 @@ nav:
       - Quick ablations v7: results/lime-bench-v2-quick-ablations-v7.md
       - Benchmark baselines: results/lime-bench-v2-full-baselines.md
       - Benchmark visible_oracle and random: results/lime-bench-v2-full-vo-random.md
+      - Scanning study v12: results/scan-study-v12.md
       - Scanning study v11: results/scan-study-v11.md
       - Scanning study, rooms (v11): results/scan-study-rooms-v11.md
       - Scanning study v7: results/scan-study-v7.md
       - Team scan v7: results/team-lime-v7.md
+      - Navigation v12, own stop: results/navigation-v12-own-stop.md
       - Navigation v11, own stop: results/navigation-v11-own-stop.md
       - Navigation v11: results/navigation-v11.md
       - Archive:
