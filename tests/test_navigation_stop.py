@@ -235,7 +235,7 @@ def _cli(args):
 def test_cli_stop_option_and_team_quiet(tmp_path):
     bad = _cli(["navigate", "--scene", "two_rooms", "--target", "silver fridge", "--stop", "jduge", "--out",
                 str(tmp_path / "never")])
-    assert bad.exit_code == 2 and "--stop" in bad.output and "did you mean 'judge'" in " ".join(bad.output.split())
+    assert bad.exit_code == 2 and "--stop" in bad.output and "did you mean 'judge'" in " ".join(bad.output.replace("│", " ").split())
     assert not (tmp_path / "never").exists()
     nav = " ".join(_cli(["navigate", "--help"]).output.split())
     assert "explore_then_mean" in nav and "--stop" in nav

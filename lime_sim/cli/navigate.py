@@ -27,8 +27,9 @@ SMALL_CAMERA = {"width": 320, "height": 180, "f": 150.0, "preview_width": 160}
 ROBOT_HELP = "Embodiment: legged_arm (default), fetch (mani-skill's wheeled Fetch) or free_camera."
 STRATEGY_HELP = "Sample selection strategy (navigation's default: explore_then_mean, measured best for navigation on val)."
 STOP_HELP = ("How an episode ends: own (the robot's own stop: LIME's pointer and its own depth say it has arrived; "
-             "the oracle's privileged stop at its goal) or judge (the judge's first success ends it: the old rule, for "
-             "comparison).")
+             "the oracle's privileged stop at its goal), judge (the judge's first success ends it: the old rule, for "
+             "comparison) or look (the own stop's look recorded in every step's stop_look, never stopping on it: for "
+             "choosing the rule's thresholds on val).")
 
 
 def _check_stop(stop: str) -> str:

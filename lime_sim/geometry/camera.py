@@ -110,6 +110,51 @@ def backproject(depth: ArrayLike, K: ArrayLike, T_world_cam: ArrayLike | None = 
     return pts
 
 
+
+def pointer_pixel(shape: tuple[int, ...], u: float, v: float) -> tuple[int, int]:
+    """The pixel ``(x, y)`` of a pointer ``(u, v)`` in [−1, 1] (x right, y down) that spans an image of ``shape``
+    (H, W, ...) from the left / top pixel to the right / bottom one; clipped to the image."""
+    H, W = int(shape[0]), int(shape[1])
+    x = round((float(np.clip(u, -1, 1)) + 1) / 2 * (W - 1))
+    y = round((float(np.clip(v, -1, 1)) + 1) / 2 * (H - 1))
+    return x, y
+
+
+def pointed_depth(depth: ArrayLike, u: float, v: float, window: float = 0.03) -> float:
+    """Median depth (m) of the window at the pointer's pixel (:func:`pointer_pixel`); ``window``: the window's
+    half-size as a fraction of the image width (at least one pixel); pixels without a return are left out; inf if
+    none."""
+    d = np.asarray(depth, dtype=np.float64)
+    if d.ndim != 2 or not d.size or not (np.isfinite(u) and np.isfinite(v)):
+        return float("inf")
+    x, y = pointer_pixel(d.shape, u, v)
+    h = max(1, round(window * d.shape[1]))
+    win = d[max(0, y - h): y + h + 1, max(0, x - h): x + h + 1]
+    ok = win[np.isfinite(win) & (win > 0)]
+    return float(np.median(ok)) if ok.size else float("inf")
+
+
+def pointer_point(depth_m: float, u: float, v: float, K: ArrayLike, T_world_cam: ArrayLike,
+                  shape: tuple[int, ...]) -> np.ndarray | None:
+    """The world point at the pointer's pixel (:func:`pointer_pixel` over an image of ``shape``) ``depth_m`` ahead
+    of the camera (depth along the optical axis); None when the depth is not a finite positive number."""
+    if not (np.isfinite(depth_m) and depth_m > 0 and np.isfinite(u) and np.isfinite(v)):
+        return None
+    x, y = pointer_pixel(shape, u, v)
+    Kt = np.asarray(K, dtype=np.float64)
+    pc = np.array([(x - Kt[0, 2]) / Kt[0, 0] * depth_m, (y - Kt[1, 2]) / Kt[1, 1] * depth_m, depth_m])
+    T = np.asarray(T_world_cam, dtype=np.float64)
+    return T[:3, :3] @ pc + T[:3, 3]
+
+
+def pointed_point(depth: ArrayLike, K: ArrayLike, T_world_cam: ArrayLike, u: float, v: float,
+                  window: float = 0.03) -> np.ndarray | None:
+    """The world point the pointer ``(u, v)`` shows in a depth image: :func:`pointer_point` at
+    :func:`pointed_depth`; None without a return there."""
+    d = np.asarray(depth)
+    return pointer_point(pointed_depth(d, u, v, window), u, v, K, T_world_cam, d.shape)
+
+
 def cv_to_gl_pose(T_world_cv: ArrayLike) -> np.ndarray:
     """Camera pose in the OpenGL camera convention."""
     return np.asarray(T_world_cv, dtype=np.float64) @ CV_TO_GL

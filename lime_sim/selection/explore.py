@@ -10,6 +10,15 @@ the camera poses the robot has visited (``SelectionContext.visited``, its own tr
   sample farther from the current camera), then their mean;
 * **target in view**: the paper's mean (then the samples nearest it), as in :class:`~.strategies.Mean`.
 
+``explore_then_approach`` explores the same way and, with the target in view, walks to what LIME's pointer points
+at: the pointer's pixel back-projected at the robot's own depth there (``SelectionContext.depth``, the median of a
+small window) is the object's surface point; the candidate is the camera ``standoff_m`` (0.6 m) short of that point
+on the floor, ``above_m`` (0.45 m) above it (never higher than the camera is now), looking at it; then the paper's
+mean and the samples. Near
+enough already (within ``standoff_m + 0.2`` m on the floor), without a return at the pointer, or when the pointed
+point is the floor (below ``floor_m``), it is the paper's mean. The flow head's samples are short, careful moves (their median translation was 0.4–0.6 m on val): the mean
+needed several steps to cross a room towards an object the pointer had already found.
+
 ``level_then_mean`` keeps no memory: with the target out of view it takes the paper's mean of the samples whose
 gaze stays within ``level_deg`` (25°) of the horizon. A far object is found by looking ahead; without the rule,
 repeated steps each tilting the camera a little down left the robot staring at the floor (on 30 val episodes the
@@ -34,7 +43,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from lime_sim.geometry.se3 import mean_pose
+from lime_sim.geometry.camera import pointed_point
+from lime_sim.geometry.se3 import look_at, mean_pose
 from lime_sim.selection.strategies import STRATEGIES, Choice, Mean, SelectionContext
 
 
@@ -52,8 +62,18 @@ class ExploreThenMean:
     #: "level" (no memory: the samples whose gaze stays within ``level_deg`` of the horizon)
     away: str = "place"
     level_deg: float = 25.0
+    #: the "in view" case: "mean" (the paper's mean of the samples) or "pointer" (walk to the pointed point, then the
+    #: mean); ``standoff_m``: how far short of the pointed surface point (on the floor) the approach stops
+    approach: str = "mean"
+    standoff_m: float = 0.6
+    above_m: float = 0.45  # the approach's camera height above the pointed point (never above the current height)
+    floor_m: float = 0.05  # a pointed point lower than this is the floor (z up, the floor at 0): no approach
 
     def __post_init__(self) -> None:
+        if self.approach not in ("mean", "pointer"):
+            raise ValueError(f"{self.name}: approach must be 'mean' or 'pointer', got {self.approach!r}")
+        if not (np.isfinite(self.standoff_m) and self.standoff_m > 0):
+            raise ValueError(f"{self.name}: standoff_m must be > 0, got {self.standoff_m}")
         if self.away not in ("place", "heading", "level"):
             raise ValueError(f"{self.name}: away must be 'place', 'heading' or 'level', got {self.away!r}")
         if not (np.isfinite(self.level_deg) and 0 < self.level_deg <= 90):
@@ -79,7 +99,8 @@ class ExploreThenMean:
             out = Mean(s_t=self.s_t, s_theta=self.s_theta).rank(T_world_samples, ctx)
             for c in out:
                 c.reason = f"target in view ({why}): {c.reason}"
-            return out
+            goal = self.approach_pose(ctx) if self.approach == "pointer" else None
+            return ([goal] if goal is not None else []) + out
         if self.away == "level":
             return self._level(np.asarray(T_world_samples), why)
         P = np.asarray(T_world_samples)[:, :3, 3]
@@ -102,6 +123,25 @@ class ExploreThenMean:
         out.append(Choice(mean_pose(T_world_samples), None, f"exploring ({why}): fallback mean of {len(P)} samples", 0.0))
         return out
 
+
+    def approach_pose(self, ctx: SelectionContext) -> Choice | None:
+        """The camera ``standoff_m`` short of the pointed surface point on the floor, at the current height, looking
+        at it; None without a pointer, without the robot's depth, without a return at the pointer, or when the robot
+        is near enough already."""
+        ptr = ctx.policy_info.get("pointer") if isinstance(ctx.policy_info, dict) else None
+        if not (isinstance(ptr, dict) and {"u", "v"} <= set(ptr)) or ctx.depth is None or ctx.intrinsics is None:
+            return None
+        T = np.asarray(ctx.T_world_cam, dtype=np.float64)
+        p = pointed_point(ctx.depth, ctx.intrinsics.K, T, float(ptr["u"]), float(ptr["v"]))
+        if p is None or p[2] < self.floor_m:  # the floor in front of the robot: a pointer slid off the object
+            return None
+        h = p[:2] - T[:2, 3]
+        dist = float(np.linalg.norm(h))
+        if dist <= self.standoff_m + 0.2:
+            return None
+        eye = np.array([*(p[:2] - h / dist * self.standoff_m), min(T[2, 3], p[2] + self.above_m)])
+        return Choice(look_at(eye, p), None, f"approaching the pointed object ({dist:.2f} m away on the floor, point "
+                      f"{np.round(p, 2).tolist()}): {self.standoff_m:.2f} m short of it", dist)
 
     def _level(self, T_world_samples: np.ndarray, why: str) -> list[Choice]:
         """Target out of view: the mean of the samples whose gaze stays within ``level_deg`` of the horizon (a
@@ -153,4 +193,13 @@ class LevelThenMean(ExploreThenMean):
     away: str = "level"
 
 
-__all__ = ["ExploreThenMean", "LevelThenMean", "LookThenMean"]
+@STRATEGIES.register("explore_then_approach")
+@dataclass
+class ExploreThenApproach(ExploreThenMean):
+    """LIME's samples leading away from visited places until the target is in view, then to what its pointer points at."""
+
+    name: str = "explore_then_approach"
+    approach: str = "pointer"
+
+
+__all__ = ["ExploreThenApproach", "ExploreThenMean", "LevelThenMean", "LookThenMean"]

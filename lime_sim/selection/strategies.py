@@ -54,6 +54,10 @@ class SelectionContext:
     #: what the policy said about its own proposal (``Proposal.info``, e.g. LIME's target ``pointer``: where it
     #: believes the named target is in the current image, with its ``not_in_view`` probability)
     policy_info: dict = field(default_factory=dict)
+    #: the robot's own depth image of the current view (metres along the optical axis, 0 = no return) and its
+    #: camera intrinsics: what a strategy may turn into 3D (e.g. where LIME's pointer points); never segmentation
+    depth: np.ndarray | None = None
+    intrinsics: Any = None
 
 
 class SelectionStrategy(Protocol):

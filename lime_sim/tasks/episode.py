@@ -231,7 +231,8 @@ class RobotLoop:
 
         ctx, strategy = self.ctx, self.strategy
         t0 = time.perf_counter()
-        sel_ctx = SelectionContext(rec.T_world_cam_before, list(ctx.visited), ctx.rng, dict(ctx.obs_extras), dict(prop_info))
+        sel_ctx = SelectionContext(rec.T_world_cam_before, list(ctx.visited), ctx.rng, dict(ctx.obs_extras), dict(prop_info),
+                                   depth=self.obs.depth, intrinsics=self.obs.intrinsics)
         feas = self._feasible()
         if feas is not None:  # the feasibility filter solves each candidate when the loop below asks for it (same order)
             choices_lazy = feas.iter_rank(T_ws, sel_ctx)
@@ -366,18 +367,21 @@ class RobotLoop:
         """The recorders, the step's timings, the progress bar and the stop rule."""
         ctx, res = self.ctx, self.res
         t0 = time.perf_counter()
+        # the stop rule first, so that what it looked at (``rec.stop_look``) is in the step's record
+        why = self.stop.should_stop(ctx, rec, self.first_success is not None)
+        tm["stop_ms"] = (time.perf_counter() - t0) * 1e3
+        t0 = time.perf_counter()
         for r in self.recorders:
             r.on_step(ctx, rec, obs, path_frames)
         tm["record_ms"] = (time.perf_counter() - t0) * 1e3
         tm["step_ms"] = (time.perf_counter() - t_step) * 1e3
         # the runner's own cost: selection, bookkeeping, budget, clearance, judge, metrics (execution
-        # in the backend, rendering, policy, solving, planning and recorders are timed separately)
+        # in the backend, rendering, policy, solving, planning, the stop rule and recorders are timed separately)
         tm["overhead_ms"] = tm["step_ms"] - tm["policy_ms"] - tm["render_ms"] - tm["solve_ms"] - tm["plan_ms"] \
-            - tm["recheck_ms"] - tm["record_ms"] - tm.get("execute_ms", 0.0)
+            - tm["recheck_ms"] - tm["stop_ms"] - tm["record_ms"] - tm.get("execute_ms", 0.0)
         rec.timing = tm
         if self.bar is not None:
             self.bar.update(1)
-        why = self.stop.should_stop(ctx, rec, self.first_success is not None)
         if why is not None:
             res.stopped_by = why
             self.done = True

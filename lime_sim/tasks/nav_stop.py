@@ -31,6 +31,7 @@ from typing import Any
 
 import numpy as np
 
+from lime_sim.geometry.camera import pointed_depth
 from lime_sim.tasks.components import INTENTS, STOP_RULES, EpisodeContext, build, common_stop
 from lime_sim.tasks.records import StepRecord
 
@@ -98,21 +99,6 @@ class ArrivalRule:
         return self.arrived(sig), sig
 
 
-def pointed_depth(depth: np.ndarray, u: float, v: float, window: float = 0.03) -> float:
-    """Median depth (m) of the window at the pointer's pixel: ``(u, v)`` in [−1, 1] spans the image from the
-    left / top pixel to the right / bottom one (clipped); pixels without a return are left out; inf if none."""
-    d = np.asarray(depth, dtype=np.float64)
-    if d.ndim != 2 or not d.size or not (np.isfinite(u) and np.isfinite(v)):
-        return float("inf")
-    H, W = d.shape
-    x = round((float(np.clip(u, -1, 1)) + 1) / 2 * (W - 1))
-    y = round((float(np.clip(v, -1, 1)) + 1) / 2 * (H - 1))
-    h = max(1, round(window * W))
-    win = d[max(0, y - h): y + h + 1, max(0, x - h): x + h + 1]
-    ok = win[np.isfinite(win) & (win > 0)]
-    return float(np.median(ok)) if ok.size else float("inf")
-
-
 #: the rule navigation runs with, chosen on 90 val navigation episodes (``--split val --split-offset 600 --seed 7``,
 #: lime-small-v11, ``explore_then_mean``; never the test episodes). Own-stop SR / SR ever within / SPL there:
 #: this rule 0.47 / 0.57 / 0.27; depth 1.0 m 0.44 / 0.60 / 0.25, 1.2 m 0.44 / 0.52 / 0.26, 1.3 m 0.46 / 0.50 / 0.27,
@@ -140,6 +126,7 @@ class OwnStop:
     stop_on_success: bool = False
     honour_policy_stop: bool = True
     rule: ArrivalRule = field(default_factory=lambda: OWN_STOP)
+    fire: bool = True  # False: look and record, never stop on the look (:class:`LookOnly`)
     last: dict = field(default_factory=dict, init=False, repr=False)  # the signals of the last look (tests, debugging)
 
     def reset(self, ctx: EpisodeContext) -> None:
@@ -168,9 +155,21 @@ class OwnStop:
         if self.honour_policy_stop and step.policy_stop:
             return "policy_stop"
         arrived, self.last = self.look(ctx, step.step)
-        if arrived:
+        step.stop_look = {k: (bool(v) if isinstance(v, bool | np.bool_) else float(v)) for k, v in self.last.items()}
+        step.stop_look["arrived"] = bool(arrived)
+        if arrived and self.fire:
             return "own_stop"
         return common_stop(self, step, success_so_far)
 
 
-__all__ = ["OWN_STOP", "OWN_STOP_REASONS", "ArrivalRule", "OwnStop", "pointed_depth", "stop_rng"]
+@STOP_RULES.register("nav_look")
+@dataclass
+class LookOnly(OwnStop):
+    """The own stop's look after every step, recorded in the step (``stop_look``), without ever stopping on it: one
+    run to the step limit scores every threshold of :class:`ArrivalRule` (``lime-sim navigate --stop look``), since
+    an own-stop episode is the prefix of this one up to the first step its rule fires."""
+
+    fire: bool = False
+
+
+__all__ = ["OWN_STOP", "OWN_STOP_REASONS", "ArrivalRule", "LookOnly", "OwnStop", "pointed_depth", "stop_rng"]

@@ -76,9 +76,10 @@ P10_P90 = (0.2, 2.0)  # target-size percentiles of the adaptive threshold (the b
 #: navigation's default selection strategy (measured best for navigation on val: LIME's samples leading away from
 #: visited places until its pointer sees the target, then their mean; :mod:`lime_sim.selection.explore`)
 NAV_STRATEGY = "explore_then_mean"
-#: how an episode ends: "own" (the robot's own stop, :mod:`.nav_stop`; the reported rule) or "judge" (the judge's
-#: first success ends it: the old rule, for comparison)
-NAV_STOPS = ("own", "judge")
+#: how an episode ends: "own" (the robot's own stop, :mod:`.nav_stop`; the reported rule), "judge" (the judge's
+#: first success ends it: the old rule, for comparison) or "look" (the own stop's look recorded in every step, never
+#: stopping on it: one val run to the step limit scores every threshold of the rule)
+NAV_STOPS = ("own", "judge", "look")
 #: stop reasons that count as a stop for the SR: the robot's own, and the judge's under ``stop="judge"``
 STOP_REASONS = (*OWN_STOP_REASONS, "success")
 #: the oracle's privileged stop (``extras["target"]["stop_at_goal"]``): within this of its verified stand-off
@@ -308,18 +309,11 @@ ARRIVAL_FILE = "arrival.json"
 
 def pointed_point(depth_m: float, u: float, v: float, K: np.ndarray, T_world_cam: np.ndarray,
                   size: tuple[int, int]) -> np.ndarray | None:
-    """The world point at the pointer's pixel (``(u, v)`` in [−1, 1], as :func:`~lime_sim.tasks.nav_stop.pointed_depth`
-    reads it) ``depth_m`` ahead of the camera (z-depth); None when the depth is not a finite positive number."""
-    from lime_sim.geometry.camera import backproject
+    """The world point at the pointer's pixel (``(u, v)`` in [−1, 1], :func:`~lime_sim.geometry.camera.pointer_pixel`)
+    ``depth_m`` ahead of the camera (z-depth); None when the depth is not a finite positive number."""
+    from lime_sim.geometry.camera import pointer_point
 
-    if not (np.isfinite(depth_m) and depth_m > 0 and np.isfinite(u) and np.isfinite(v)):
-        return None
-    H, W = size
-    px, py = round((float(np.clip(u, -1, 1)) + 1) / 2 * (W - 1)), round((float(np.clip(v, -1, 1)) + 1) / 2 * (H - 1))
-    Kp = np.asarray(K, dtype=np.float64).copy()
-    Kp[0, 2] -= px  # a one-pixel image whose pixel is (px, py)
-    Kp[1, 2] -= py
-    return backproject(np.array([[float(depth_m)]]), Kp, T_world_cam)[0]
+    return pointer_point(depth_m, u, v, K, T_world_cam, size)
 
 
 @RECORDERS.register("arrival")
@@ -628,7 +622,7 @@ def nav_episode_config(scene: str, scene_seed: int, drawn: dict, policy: str = "
     body = nav_body(embodiment)
     if stop not in NAV_STOPS:
         raise ValueError(f"navigation stops by {' or '.join(map(repr, NAV_STOPS))}, not {stop!r}")
-    own = stop == "own"
+    own = stop in ("own", "look")
 
     rng = np.random.default_rng([seed, episode_id, scene_seed, 404])
     texts = phrasings or nav_phrasings(drawn["target"], rng)
@@ -648,7 +642,7 @@ def nav_episode_config(scene: str, scene_seed: int, drawn: dict, policy: str = "
         metrics=[Component(name="path"), Component(name="planning"), Component(name="clearance"),
                  Component(name="navigation", params={"shortest_path_m": drawn["shortest_path_m"], "footprint": list(body.footprint),
                                                       "camera_path": body.camera_path})],
-        stop=(StopConfig(name="nav_own", max_steps=steps, budget=budget, stop_on_success=False, honour_policy_stop=True) if own
+        stop=(StopConfig(name="nav_own" if stop == "own" else "nav_look", max_steps=steps, budget=budget, stop_on_success=False, honour_policy_stop=True) if own
               else StopConfig(max_steps=steps, budget=budget, stop_on_success=True, honour_policy_stop=True)),
         strategy=StrategyConfig(name=strategy, feasibility=True, max_attempts=3),
         # iteration-limited planning on the conservative grid, exact re-check (nav_planning's docstring)

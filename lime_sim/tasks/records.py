@@ -48,6 +48,8 @@ class StepRecord:
     judge: dict = field(default_factory=dict)
     policy_stop: bool = False
     timing: dict[str, float] = field(default_factory=dict)
+    #: what a stop rule that looks at the view after the step read there (the own stop's pointer, pointed depth, ...)
+    stop_look: dict = field(default_factory=dict)
 
     @property
     def T_cam_rel(self) -> np.ndarray:
@@ -72,6 +74,8 @@ class StepRecord:
             "base_xy_yaw": None if self.base_xy_yaw is None else [float(v) for v in self.base_xy_yaw],
             "success": self.success, "judge": self.judge, "policy_stop": self.policy_stop, "timing": self.timing,
         }
+        if self.stop_look:
+            d["stop_look"] = self.stop_look
         return d
 
 
