@@ -175,7 +175,7 @@ class _Pointer:
 _LOOK = __import__("lime_sim.tasks.nav_stop", fromlist=["OwnStop"]).OwnStop.look
 
 
-def _episode(monkeypatch, rule: ArrivalRule, poison: bool = False, steps: int = 2):
+def _episode(monkeypatch, rule: ArrivalRule, poison: bool = False, steps: int = 2, stop: str = "own"):
     import lime_sim.tasks.nav_stop as S
     from lime_sim.tasks.config import Component
     from lime_sim.tasks.episode import run_episode
@@ -194,7 +194,7 @@ def _episode(monkeypatch, rule: ArrivalRule, poison: bool = False, steps: int = 
     monkeypatch.setattr(S.OwnStop, "look", look)
     d = draw_episode(load_scene("two_rooms"), np.random.default_rng(0), target="silver fridge", verify_view=False)
     cfg = nav_episode_config("two_rooms", 0, d, "_nav_stop_test_pointer", strategy="mean", renderer="tiny", camera=SMALL,
-                             steps=steps, pictures=False)
+                             steps=steps, pictures=False, stop=stop)
     if poison:  # another target, a goal far away, a judge that never succeeds: what the rule must not read
         bad = np.eye(4)
         bad[:3, 3] = [99.0, 99.0, 99.0]
@@ -211,6 +211,30 @@ def test_an_episode_ends_by_the_robots_own_stop(monkeypatch):
     assert r.metrics["final_success"] is False  # the judge only scored the frame it stopped in
     r, looks = _episode(monkeypatch, ArrivalRule(max_not_in_view=0.0, edge=1.0))  # never in view: the step limit ends it
     assert r.stopped_by == "max_steps" and r.steps == 2 and len(looks) == 2
+
+
+def test_look_only_records_the_look_in_every_step_and_never_stops_on_it(monkeypatch):
+    import lime_sim.tasks.nav_stop as S
+
+    seen: list[tuple] = []
+    orig = S.OwnStop.should_stop
+
+    def should_stop(self, ctx, step, success_so_far):
+        why = orig(self, ctx, step, success_so_far)
+        seen.append((type(self).__name__, step.step, dict(step.stop_look), step.T_world_cam.round(9).tolist(), why))
+        return why
+
+    monkeypatch.setattr(S.OwnStop, "should_stop", should_stop)
+    rule = ArrivalRule(max_not_in_view=1.0, max_depth_m=100.0, edge=1.0)  # fires at once under the own stop
+    own, _ = _episode(monkeypatch, rule, steps=3)
+    n_own = len(seen)
+    look, _ = _episode(monkeypatch, rule, steps=3, stop="look")
+    assert own.stopped_by == "own_stop" and own.steps == 1 and n_own == 1
+    assert look.stopped_by == "max_steps" and look.steps == 3
+    lk = seen[n_own:]
+    assert [x[0] for x in lk] == ["LookOnly"] * 3 and [x[4] for x in lk] == [None, None, "max_steps"]
+    assert all(x[2]["arrived"] is True and "depth_m" in x[2] and "not_in_view" in x[2] for x in lk)
+    assert seen[0][1:4] == lk[0][1:4]  # the own-stop episode is the look-only one's prefix: same look, same pose
 
 
 def test_the_own_stop_reads_no_ground_truth(monkeypatch):

@@ -86,3 +86,72 @@ def test_level_then_mean_averages_only_the_level_gazes_while_the_target_is_out_o
     np.testing.assert_allclose(seen[0].T_world_target, make_strategy("mean").rank(S, _ctx([cam(0, 0)]))[0].T_world_target)
     with pytest.raises(ValueError, match="level_deg"):
         make_strategy("level_then_mean", level_deg=0.0)
+
+
+# ------------------------------------------------------------------------ explore_then_approach
+def _intr():
+    from lime_sim.geometry.camera import Intrinsics
+
+    return Intrinsics(161, 91, 75.0, 75.0, 80.0, 45.0)  # the pointer (0, 0) is the principal point (80, 45)
+
+
+def _depth_at(d, u=0.0, v=0.0):
+    from lime_sim.geometry.camera import pointer_pixel
+
+    img = np.zeros((91, 161), np.float32)  # no return anywhere ...
+    x, y = pointer_pixel(img.shape, u, v)
+    img[max(0, y - 2): y + 3, max(0, x - 2): x + 3] = d  # ... but at the pointer
+    return img
+
+
+def _actx(depth, ptr, at=None):
+    at = cam(0, 0) if at is None else at  # at (0, 0, 1.5), looking along +x
+    return SelectionContext(at, [at], np.random.default_rng(0), {}, {"pointer": ptr}, depth=depth, intrinsics=_intr())
+
+
+SAMPLES = np.stack([cam(0.4, 0.1), cam(0.5, -0.1), cam(0.45, 0.0)])
+
+
+def test_approach_walks_to_the_pointed_point_short_of_it():
+    s = make_strategy("explore_then_approach")
+    r = s.rank(SAMPLES, _actx(_depth_at(4.0), {"not_in_view": 0.1, "u": 0.0, "v": 0.0}))
+    # the point: 4 m ahead on the optical axis = (4, 0, 1.5); the goal 0.6 m short of it on the floor, at
+    # min(1.5, 1.5 + 0.45) = 1.5 m, looking along +x at it
+    assert r[0].index is None and "approaching the pointed object (4.00 m" in r[0].reason
+    np.testing.assert_allclose(r[0].T_world_target[:3, 3], [3.4, 0.0, 1.5], atol=1e-9)
+    np.testing.assert_allclose(r[0].T_world_target[:3, 2], [1.0, 0.0, 0.0], atol=1e-9)
+    m = make_strategy("explore_then_mean").rank(SAMPLES, _actx(_depth_at(4.0), {"not_in_view": 0.1, "u": 0.0, "v": 0.0}))
+    assert [c.index for c in r[1:]] == [c.index for c in m]  # then the paper's mean and the samples, as before
+
+
+def test_approach_lowers_the_eye_toward_a_low_object_and_skips_the_floor():
+    s = make_strategy("explore_then_approach")
+    # v = 1 is the bottom row (y = 90): 45 px below the centre; at depth 1.5 m that is 1.5 * 45 / 75 = 0.9 m below
+    # the camera: the point (1.5, 0, 0.6); the goal (0.9, 0, 0.6 + 0.45)
+    r = s.rank(SAMPLES, _actx(_depth_at(1.5, v=1.0), {"not_in_view": 0.1, "u": 0.0, "v": 1.0}))
+    np.testing.assert_allclose(r[0].T_world_target[:3, 3], [0.9, 0.0, 1.05], atol=1e-9)
+    f = r[0].T_world_target[:3, 2]
+    np.testing.assert_allclose(f, np.array([0.6, 0.0, -0.45]) / 0.75, atol=1e-9)  # looking at the point
+    # at 3 m the same pixel is 1.8 m below the camera: under the floor, no approach (the paper's mean leads)
+    r = s.rank(SAMPLES, _actx(_depth_at(3.0, v=1.0), {"not_in_view": 0.1, "u": 0.0, "v": 1.0}))
+    assert "mean of 3 samples" in r[0].reason and "approaching" not in r[0].reason
+
+
+@pytest.mark.parametrize("depth, ptr", [
+    (_depth_at(0.7), {"not_in_view": 0.1, "u": 0.0, "v": 0.0}),  # near enough already (0.7 ≤ 0.6 + 0.2)
+    (np.zeros((91, 161), np.float32), {"not_in_view": 0.1, "u": 0.0, "v": 0.0}),  # no return at the pointer
+    (None, {"not_in_view": 0.1, "u": 0.0, "v": 0.0}),  # no depth image
+    (_depth_at(4.0), {"not_in_view": 0.1}),  # a pointer without a position
+])
+def test_approach_falls_back_to_the_mean(depth, ptr):
+    r = make_strategy("explore_then_approach").rank(SAMPLES, _actx(depth, ptr))
+    assert r[0].index is None and "mean of 3 samples" in r[0].reason
+
+
+def test_approach_explores_while_the_target_is_out_of_view_and_checks_its_options():
+    r = make_strategy("explore_then_approach").rank(SAMPLES, _actx(_depth_at(4.0), {"not_in_view": 0.9, "u": 0.0, "v": 0.0}))
+    assert "exploring" in r[0].reason
+    with pytest.raises(ValueError, match="approach"):
+        make_strategy("explore_then_mean", approach="teleport")
+    with pytest.raises(ValueError, match="standoff_m"):
+        make_strategy("explore_then_approach", standoff_m=0.0)
