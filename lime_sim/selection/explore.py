@@ -39,12 +39,13 @@ has been.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
 from lime_sim.geometry.camera import pointed_point
-from lime_sim.geometry.se3 import look_at, mean_pose
+from lime_sim.geometry.se3 import camera_pose, look_at, mean_pose
+from lime_sim.selection.frontier import FloorMap
 from lime_sim.selection.strategies import STRATEGIES, Choice, Mean, SelectionContext
 
 
@@ -69,13 +70,21 @@ class ExploreThenMean:
     above_m: float = 0.45  # the approach's camera height above the pointed point (never above the current height)
     floor_m: float = 0.05  # a pointed point lower than this is the floor (z up, the floor at 0): no approach
 
+    #: ``away="frontier"``: frontiers nearer than ``frontier_min_m`` are ignored (the floor the camera cannot see at
+    #: the robot's feet), and the goal cell keeps ``frontier_margin_m`` from every obstacle seen
+    frontier_min_m: float = 1.5
+    frontier_margin_m: float = 0.3
+    floor_map: FloorMap | None = field(default=None, repr=False, compare=False)
+
     def __post_init__(self) -> None:
+        if self.away == "frontier" and self.floor_map is None:
+            self.floor_map = FloorMap()
         if self.approach not in ("mean", "pointer"):
             raise ValueError(f"{self.name}: approach must be 'mean' or 'pointer', got {self.approach!r}")
         if not (np.isfinite(self.standoff_m) and self.standoff_m > 0):
             raise ValueError(f"{self.name}: standoff_m must be > 0, got {self.standoff_m}")
-        if self.away not in ("place", "heading", "level"):
-            raise ValueError(f"{self.name}: away must be 'place', 'heading' or 'level', got {self.away!r}")
+        if self.away not in ("place", "heading", "level", "frontier"):
+            raise ValueError(f"{self.name}: away must be 'place', 'heading', 'level' or 'frontier', got {self.away!r}")
         if not (np.isfinite(self.level_deg) and 0 < self.level_deg <= 90):
             raise ValueError(f"{self.name}: level_deg must be in (0, 90], got {self.level_deg}")
         if not 0.0 <= self.in_view_below <= 1.0:
@@ -94,6 +103,8 @@ class ExploreThenMean:
         return spread <= self.agree_m, f"sample spread {spread:.2f} m"
 
     def rank(self, T_world_samples: np.ndarray, ctx: SelectionContext) -> list[Choice]:
+        if self.floor_map is not None and ctx.depth is not None and ctx.intrinsics is not None:
+            self.floor_map.integrate(ctx.depth, ctx.intrinsics.K, ctx.T_world_cam)
         seen, why = self.target_in_view(T_world_samples, ctx)
         if seen:
             out = Mean(s_t=self.s_t, s_theta=self.s_theta).rank(T_world_samples, ctx)
@@ -103,6 +114,7 @@ class ExploreThenMean:
             return ([goal] if goal is not None else []) + out
         if self.away == "level":
             return self._level(np.asarray(T_world_samples), why)
+        goal = self.frontier_pose(ctx, why) if self.away == "frontier" else None
         P = np.asarray(T_world_samples)[:, :3, 3]
         ahead = np.linalg.norm(P[:, :2] - np.asarray(ctx.T_world_cam)[:2, 3], axis=1)
         if self.away == "heading":
@@ -121,7 +133,41 @@ class ExploreThenMean:
         out = [Choice(T_world_samples[i].copy(), i, f"exploring ({why}): {what[i]}"
                       + ("" if k == 0 else f" (fallback #{k})"), float(away[i])) for k, i in enumerate(order)]
         out.append(Choice(mean_pose(T_world_samples), None, f"exploring ({why}): fallback mean of {len(P)} samples", 0.0))
-        return out
+        return ([goal] if goal is not None else []) + out
+
+    def frontier_pose(self, ctx: SelectionContext, why: str) -> Choice | None:
+        """The camera at the frontier of the robot's floor map with the most cells per metre of walk (cells / (1 + d),
+        d the distance to its nearest cell at least ``frontier_min_m`` from every place the camera has been and clear of seen obstacles by
+        ``frontier_margin_m`` where such a cell exists; the goal is that cell), at the current height, looking onward
+        (the direction from the robot to it), its gaze tilted as now but within 20° below the horizon; None
+        without a map or a frontier."""
+        fm = self.floor_map
+        if fm is None or fm.origin is None:
+            return None
+        T = np.asarray(ctx.T_world_cam, dtype=np.float64)
+        c = T[:2, 3]
+        best: tuple[float, np.ndarray, int] | None = None
+        V = np.array([np.asarray(v)[:2, 3] for v in ctx.visited] + [c])  # where the camera has been
+        for cells in fm.frontiers():
+            xy = fm.centre(cells[:, 0], cells[:, 1])
+            dist = np.linalg.norm(xy - c, axis=1)
+            # the floor the camera could not see at the robot's feet, here or where it has stood, is not a frontier
+            far = np.linalg.norm(xy[:, None, :] - V[None, :, :], axis=-1).min(axis=1) >= self.frontier_min_m
+            if not far.any():
+                continue
+            clear = fm.clearance_ok(cells, self.frontier_margin_m) & far
+            pick = clear if clear.any() else far
+            k = int(np.flatnonzero(pick)[np.argmin(dist[pick])])
+            utility = len(cells) / (1.0 + float(dist[k]))  # much unseen floor edge, not far
+            if best is None or utility > best[0]:
+                best = (utility, xy[k], len(cells), float(dist[k]))
+        if best is None:
+            return None
+        _, xy, size, dist = best
+        yaw = float(np.arctan2(xy[1] - c[1], xy[0] - c[0]))
+        pitch = float(np.clip(_pitch(T), -np.radians(20.0), 0.0))
+        return Choice(camera_pose([xy[0], xy[1], T[2, 3]], yaw, pitch), None, f"exploring ({why}): a frontier of the "
+                      f"robot's floor map ({size} cells), {dist:.2f} m away", dist)
 
 
     def approach_pose(self, ctx: SelectionContext) -> Choice | None:
@@ -193,6 +239,25 @@ class LevelThenMean(ExploreThenMean):
     away: str = "level"
 
 
+@STRATEGIES.register("frontier_then_mean")
+@dataclass
+class FrontierThenMean(ExploreThenMean):
+    """To the nearest frontier of the robot's own floor map until the target is in view, then LIME's mean."""
+
+    name: str = "frontier_then_mean"
+    away: str = "frontier"
+
+
+@STRATEGIES.register("frontier_then_approach")
+@dataclass
+class FrontierThenApproach(ExploreThenMean):
+    """To the nearest frontier of the robot's own floor map until the target is in view, then to the pointed object."""
+
+    name: str = "frontier_then_approach"
+    away: str = "frontier"
+    approach: str = "pointer"
+
+
 @STRATEGIES.register("explore_then_approach")
 @dataclass
 class ExploreThenApproach(ExploreThenMean):
@@ -202,4 +267,4 @@ class ExploreThenApproach(ExploreThenMean):
     approach: str = "pointer"
 
 
-__all__ = ["ExploreThenApproach", "ExploreThenMean", "LevelThenMean", "LookThenMean"]
+__all__ = ["ExploreThenApproach", "ExploreThenMean", "FrontierThenApproach", "FrontierThenMean", "LevelThenMean", "LookThenMean"]
