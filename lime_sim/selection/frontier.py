@@ -7,9 +7,9 @@ modular object-navigation systems), fed only with what the robot perceived:
 
 * every step, the depth image of the current view (``SelectionContext.depth``, metres along the optical axis, 0 =
   no return) is back-projected with the robot's own camera pose and intrinsics;
-* returns on the floor (below ``floor_m``) mark their cell free, returns between ``floor_m`` and ``top_m`` mark it
-  occupied, and the floor cells along the ray up to a return (at most ``range_m`` away) are marked free; returns
-  above ``top_m`` (the ceiling) mark nothing;
+* the view becomes a laser scan: in each image column the floor is free from the camera up to the nearest return
+  between ``floor_m`` and ``top_m`` (an obstacle, whose cell is occupied) or, without one, up to the farthest floor
+  return (at most ``range_m`` away); returns above ``top_m`` (the ceiling) mark nothing;
 * a frontier is a free cell with an unknown 4-neighbour; 8-connected frontier cells form a frontier, and frontiers
   of fewer than ``min_cells`` cells are noise.
 
@@ -36,7 +36,7 @@ class FloorMap:
     floor_m: float = 0.12
     top_m: float = 1.9
     range_m: float = 6.0
-    stride: int = 3
+    stride: int = 2  # rows: every ``stride``-th image row is read (every column is)
     origin: np.ndarray | None = None
     grid: np.ndarray = field(default_factory=lambda: np.zeros((0, 0), np.int8))
 
@@ -53,39 +53,49 @@ class FloorMap:
         return self.origin + (np.stack([i, j], axis=-1) + 0.5) * self.res
 
     def integrate(self, depth: np.ndarray, K: np.ndarray, T_world_cam: np.ndarray) -> None:
-        """Add one view: its floor returns and the floor under its rays free, its obstacle returns occupied."""
-        from lime_sim.geometry.camera import backproject
-
+        """Add one view, as a laser scan made of it: in every image column, the floor is free from the camera up to
+        the nearest obstacle return (or, without one, the farthest floor return; at most ``range_m``); obstacle
+        returns are occupied; columns without a return add nothing."""
         T = np.asarray(T_world_cam, dtype=np.float64)
         if self.origin is None:
             n = round(self.size_m / self.res)
             self.origin = T[:2, 3] - self.size_m / 2
             self.grid = np.zeros((n, n), np.int8)
-        d = np.asarray(depth, dtype=np.float64)
-        P = backproject(d, K, T, stride=self.stride)
-        if not len(P):
-            return
+        d = np.asarray(depth, dtype=np.float64)[:: self.stride]
+        H, W = d.shape
+        Kt = np.asarray(K, dtype=np.float64)
+        u = np.arange(W, dtype=np.float64)[None, :]
+        v = (np.arange(H, dtype=np.float64) * self.stride)[:, None]
+        pc = np.stack([(u - Kt[0, 2]) / Kt[0, 0] * d, (v - Kt[1, 2]) / Kt[1, 1] * d, d], axis=-1)
+        P = pc @ T[:3, :3].T + T[:3, 3]  # (H, W, 3) world points
         c = T[:3, 3]
-        P = P[np.linalg.norm(P[:, :2] - c[:2], axis=1) <= self.range_m]
-        P = P[P[:, 2] <= self.top_m]
-        if not len(P):
+        rng = np.linalg.norm(P[..., :2] - c[:2], axis=-1)
+        ok = np.isfinite(d) & (d > 0) & (P[..., 2] <= self.top_m) & (rng <= self.range_m)
+        if not ok.any():
             return
-        # the floor under every ray, up to half a cell short of its return, is free
-        v = P[:, :2] - c[:2]
-        L = np.linalg.norm(v, axis=1)
-        steps = np.arange(0.0, self.range_m, self.res / 2)
-        s = steps[None, :] / np.maximum(L[:, None], 1e-9)
-        keep = steps[None, :] < (L[:, None] - self.res / 2)
-        pts = (c[None, None, :2] + s[..., None] * v[:, None, :])[keep]
-        i, j, ok = self._cells(pts)
-        g = self.grid
-        free = (i[ok], j[ok])
-        g[free] = np.where(g[free] == OCCUPIED, OCCUPIED, FREE)
-        floor = P[:, 2] < self.floor_m
-        i, j, ok = self._cells(P[floor, :2])
-        g[i[ok], j[ok]] = np.where(g[i[ok], j[ok]] == OCCUPIED, OCCUPIED, FREE)
-        i, j, ok = self._cells(P[~floor, :2])
-        g[i[ok], j[ok]] = OCCUPIED
+        obst = ok & (P[..., 2] >= self.floor_m)
+        floor = ok & ~obst
+        inf = np.inf
+        r_obs = np.where(obst, rng, inf).min(axis=0)
+        r_floor = np.where(floor, rng, -inf).max(axis=0)
+        r_free = np.where(np.isfinite(r_obs), r_obs, np.where(np.isfinite(r_floor), r_floor, 0.0))
+        # the column's bearing: the direction of its returns (the same for every row of a camera without roll)
+        vx = np.where(ok, P[..., 0] - c[0], 0.0).sum(axis=0)
+        vy = np.where(ok, P[..., 1] - c[1], 0.0).sum(axis=0)
+        norm = np.hypot(vx, vy)
+        cols = (r_free > 0) & (norm > 1e-9)
+        if cols.any():
+            dirs = np.stack([vx[cols], vy[cols]], axis=1) / norm[cols, None]
+            steps = np.arange(0.0, self.range_m, self.res / 2)
+            keep = steps[None, :] < (r_free[cols, None] - self.res / 2)
+            pts = (c[None, None, :2] + steps[None, :, None] * dirs[:, None, :])[keep]
+            i, j, inside = self._cells(pts)
+            g = self.grid
+            g[i[inside], j[inside]] = np.where(g[i[inside], j[inside]] == OCCUPIED, OCCUPIED, FREE)
+        i, j, inside = self._cells(P[floor][:, :2])
+        self.grid[i[inside], j[inside]] = np.where(self.grid[i[inside], j[inside]] == OCCUPIED, OCCUPIED, FREE)
+        i, j, inside = self._cells(P[obst][:, :2])
+        self.grid[i[inside], j[inside]] = OCCUPIED
 
     def frontiers(self, min_cells: int = 6) -> list[np.ndarray]:
         """The frontiers (each an (k, 2) array of cell indices), largest first."""
