@@ -201,7 +201,7 @@ def test_iteration_limited_plans_do_not_depend_on_load(planner):
     from lime_sim.world.catalog import load_scene
 
     sc = load_scene("two_rooms")
-    cfg = PlanningConfig(base_planner=planner, base_iterations=1500, base_simplify_max=True, grid="conservative")
+    cfg = PlanningConfig(base_planner=planner, base_iterations=300, base_simplify_max=True, grid="conservative")
     occ = sc.occupancy(band=BODY_BAND, conservative=True)
     start, goal = (1.2, 2.2, 0.0), (3.9, 1.9, 1.57)  # around the coffee table
 

@@ -265,3 +265,59 @@ def test_cli_stop_option_and_team_quiet(tmp_path):
     assert "explore_then_mean" in nav and "--stop" in nav
     assert "--quiet" in _cli(["team", "--help"]).output
     assert "--stop" in _cli(["demo", "navigate", "--help"]).output
+
+
+# ------------------------------------------------------------------------------------------- the stop sweep
+def _look_steps(looks, success, base_step=1.0):
+    """Look-only step records: each step walks ``base_step`` m along x and costs 10."""
+    out = []
+    for k, (look, ok) in enumerate(zip(looks, success, strict=True)):
+        out.append({"step": k + 1, "stop_look": look, "success": ok, "cum_cost": 10.0 * (k + 1), "chosen_reason": "",
+                    "clipped": False, "base_path": [[k * base_step, 0.0, 0.0], [(k + 1) * base_step, 0.0, 0.0]]})
+    return out
+
+
+def test_replay_stops_where_the_rule_first_holds_and_scores_the_path_up_to_there():
+    from lime_sim.tasks.nav_stop import StopVariant, replay_stop
+
+    far = {"not_in_view": 0.1, "depth_m": 3.0, "u": 0.0, "v": 0.0, "move_m": 0.5}
+    near = dict(far, depth_m=0.9)
+    unseen = dict(far, not_in_view=0.9, depth_m=0.5)
+    st = _look_steps([unseen, far, near, near], [False, False, True, True])
+    rec = {"metrics": {"shortest_path_m": 2.0}}
+    r = replay_stop(rec, st, StopVariant(ArrivalRule(max_depth_m=1.1)))
+    assert r == {"stop_step": 3, "own_stop": True, "success": True, "ever": True, "spl": pytest.approx(2.0 / 3.0),
+                 "path_m": pytest.approx(3.0)}
+    r = replay_stop(rec, st, StopVariant(ArrivalRule(max_depth_m=1.1), persist=True))  # twice running: one step later
+    assert r["stop_step"] == 4 and r["spl"] == pytest.approx(0.5)
+    r = replay_stop(rec, st, StopVariant(ArrivalRule(max_depth_m=5.0)))  # stops at the far sighting: not accepted
+    assert r["stop_step"] == 2 and r["own_stop"] and not r["success"] and r["spl"] == 0.0
+    r = replay_stop(rec, st, StopVariant(ArrivalRule(max_depth_m=0.5)))  # never: the step limit, ever within only
+    assert r["stop_step"] == 4 and not r["own_stop"] and not r["success"] and r["ever"]
+    st[1]["chosen_reason"] = "approaching the pointed object (2.00 m away ...)"  # an approach reached, still in view
+    r = replay_stop(rec, st, StopVariant(ArrivalRule(max_depth_m=0.5), after_approach=True))
+    assert r["stop_step"] == 2
+    assert replay_stop(rec, st, StopVariant(ArrivalRule(max_depth_m=0.5)), budget=20.0)["stop_step"] == 2  # budget
+
+
+def test_stop_sweep_command_reads_a_look_only_folder_and_refuses_others(tmp_path):
+    import json
+
+    d = tmp_path / "run" / "lime"
+    (d / "episodes" / "ep_00000").mkdir(parents=True)
+    rec = {"episode_id": 0, "status": "ok", "metrics": {"shortest_path_m": 2.0}}
+    (d / "episodes.jsonl").write_text(json.dumps(rec) + "\n")
+    near = {"not_in_view": 0.1, "depth_m": 0.9, "u": 0.0, "v": 0.0, "move_m": 0.5}
+    steps = _look_steps([near, near], [True, True])
+    (d / "episodes" / "ep_00000" / "steps.jsonl").write_text("".join(json.dumps(s) + "\n" for s in steps))
+    r = _cli(["stop-sweep", str(tmp_path / "run"), "--top", "3"])
+    assert r.exit_code == 0, r.output
+    assert "shipped rule: SR 1.000" in r.output and (d / "stop_sweep.md").is_file()
+    rows = json.loads((d / "stop_sweep.json").read_text())
+    assert len(rows) == 144 and {"rule", "sr", "ever", "spl", "stopped"} <= set(rows[0])
+    for s in steps:
+        del s["stop_look"]
+    (d / "episodes" / "ep_00000" / "steps.jsonl").write_text("".join(json.dumps(s) + "\n" for s in steps))
+    bad = _cli(["stop-sweep", str(tmp_path / "run")])
+    assert bad.exit_code != 0 and "--stop look" in bad.output
+    assert _cli(["stop-sweep", str(tmp_path / "nowhere")]).exit_code != 0

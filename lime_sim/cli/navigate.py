@@ -461,8 +461,47 @@ def demo_navigate(
     typer.echo(f"demo finished in {time.time() - t0:.0f} s")
 
 
+def stop_sweep(
+    folder: str = typer.Argument(..., help="A navigation table run with --stop look (or its policy folder)."),
+    policy: str = typer.Option("lime", help="The policy whose episodes are replayed."),
+    top: int = typer.Option(10, min=1, help="Rows printed."),
+) -> None:
+    """Score the own stop's thresholds on a look-only run: every rule of the grid replayed over the recorded looks
+    (SR, SR ever within, SPL, episodes it stopped itself); writes stop_sweep.md and stop_sweep.json into FOLDER.
+    Choose on val runs only."""
+    import json
+
+    from lime_sim.tasks.nav_stop import OWN_STOP, StopVariant, default_variants, sweep_stops
+
+    d = folder if os.path.isfile(os.path.join(folder, "episodes.jsonl")) else os.path.join(folder, policy)
+    if not os.path.isfile(os.path.join(d, "episodes.jsonl")):
+        fail(f"{folder}: no episodes.jsonl here or under {policy}/ (a navigation run folder?)")
+    try:
+        rows = sweep_stops(d, default_variants())
+    except ValueError as e:
+        fail(str(e))
+    shipped = StopVariant(OWN_STOP)
+    rows.sort(key=lambda r: (-r["sr"], -r["spl"], r["rule"]))
+    lines = ["| rule | SR | SR ever within | SPL | stopped itself |", "|---|---|---|---|---|"]
+    for r in rows:
+        mark = " (shipped)" if r["variant"] == shipped else ""
+        lines.append(f"| {r['rule']}{mark} | {r['sr']:.3f} | {r['ever']:.3f} | {r['spl']:.3f} | {r['stopped']:.2f} |")
+    with open(os.path.join(d, "stop_sweep.md"), "w") as f:
+        f.write(f"# Own-stop rules replayed over {rows[0]['episodes'] if rows else 0} look-only episodes ({d})\n\n")
+        f.write("\n".join(lines) + "\n")
+    with open(os.path.join(d, "stop_sweep.json"), "w") as f:
+        json.dump([{k: v for k, v in r.items() if k != "variant"} for r in rows], f, indent=1)
+    for line in lines[: top + 2]:
+        typer.echo(line)
+    cur = next((r for r in rows if r["variant"] == shipped), None)
+    if cur is not None:
+        typer.echo(f"shipped rule: SR {cur['sr']:.3f}, ever within {cur['ever']:.3f}, SPL {cur['spl']:.3f}")
+    typer.echo(f"   table: {os.path.join(d, 'stop_sweep.md')}")
+
+
 def register(app: typer.Typer) -> None:
     app.command("navigate")(navigate)
+    app.command("stop-sweep")(stop_sweep)
     app.command("team")(team)
     demo_app.command("navigate")(demo_navigate)
 

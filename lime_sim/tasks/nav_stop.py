@@ -172,4 +172,98 @@ class LookOnly(OwnStop):
     fire: bool = False
 
 
-__all__ = ["OWN_STOP", "OWN_STOP_REASONS", "ArrivalRule", "LookOnly", "OwnStop", "pointed_depth", "stop_rng"]
+
+
+# ------------------------------------------------------------------------------------ choosing the rule on val
+@dataclass(frozen=True)
+class StopVariant:
+    """A stop rule replayed over the recorded looks of a look-only run (``--stop look``).
+
+    ``rule``: the :class:`ArrivalRule`; ``persist``: it must also have held at the previous look (the pointer saw the
+    object near twice running; guards against a single false sighting); ``after_approach``: the robot has also
+    arrived when the step walked to the pointed object (a chosen reason starting "approaching", see
+    :mod:`lime_sim.selection.explore`), reached that pose (the step did not clip it), and the look after it still has
+    the object in view (pointer below ``rule.max_not_in_view``, at any depth)."""
+
+    rule: ArrivalRule = OWN_STOP
+    persist: bool = False
+    after_approach: bool = False
+
+    def label(self) -> str:
+        r = self.rule
+        s = f"not-in-view < {r.max_not_in_view:g}, depth ≤ {r.max_depth_m:g} m, pointer within ±{r.edge:g}"
+        return s + (", twice running" if self.persist else "") + (", or an approach reached" if self.after_approach else "")
+
+    def fires(self, steps: list[dict], k: int) -> bool:
+        """Whether the rule stops after step index ``k`` (0-based) of a look-only episode's records."""
+        look = steps[k].get("stop_look") or {}
+        if look.get("policy_stop"):
+            return True
+        ok = self.rule.arrived(look)
+        if ok and self.persist:
+            ok = k > 0 and self.rule.arrived(steps[k - 1].get("stop_look") or {})
+        if not ok and self.after_approach:
+            reached = str(steps[k].get("chosen_reason", "")).startswith("approaching") and not steps[k].get("clipped")
+            ok = reached and look.get("not_in_view", 1.0) < self.rule.max_not_in_view
+        return ok
+
+
+def replay_stop(record: dict, steps: list[dict], variant: StopVariant, budget: float = 150.0) -> dict:
+    """One look-only episode as ``variant`` would have ended it: the stop step, own stop or not, SR, ever within, SPL
+    (on the base path walked up to the stop, as :class:`~lime_sim.tasks.navigation.NavigationMetric` measures it)."""
+    path = 0.0
+    ever = False
+    shortest = float((record.get("metrics") or {}).get("shortest_path_m") or 0.0)
+    for k, s in enumerate(steps):
+        bp = np.asarray(s.get("base_path") or np.zeros((0, 3)), dtype=np.float64)
+        if len(bp) > 1:
+            path += float(np.linalg.norm(np.diff(bp[:, :2], axis=0), axis=1).sum())
+        ever = ever or bool(s.get("success"))
+        spent = float(s.get("cum_cost", 0.0)) >= budget - 1e-9  # checked first, as :meth:`OwnStop.should_stop` does
+        own = not spent and variant.fires(steps, k)
+        if own or spent or k == len(steps) - 1:
+            ok = own and bool(s.get("success"))
+            spl = (shortest / max(path, shortest) if shortest > 0 else 1.0) if ok else 0.0
+            return {"stop_step": k + 1, "own_stop": own, "success": ok, "ever": ever, "spl": spl, "path_m": path}
+    return {"stop_step": 0, "own_stop": False, "success": False, "ever": False, "spl": 0.0, "path_m": 0.0}
+
+
+def default_variants() -> list[StopVariant]:
+    """The grid ``lime-sim stop-sweep`` scores: not-in-view below 0.5 / 0.2 / 0.05, pointed depth at most 0.9 to
+    1.5 m, the border test on or off (0.8 / 1.0), with and without persistence and the approach rule."""
+    import itertools
+
+    return [StopVariant(ArrivalRule(max_not_in_view=p, max_depth_m=d, edge=e), per, ap)
+            for p, d, e, per, ap in itertools.product((0.5, 0.2, 0.05), (0.9, 1.0, 1.1, 1.2, 1.3, 1.5), (0.8, 1.0),
+                                                      (False, True), (False, True))]
+
+
+def sweep_stops(folder: str, variants: list[StopVariant]) -> list[dict]:
+    """Score every variant on a look-only run's policy folder (``<run>/<policy>``, written with ``--stop look``): one
+    row each, with its SR, SR ever within, SPL and how many episodes it stopped itself."""
+    import json
+    import os
+
+    with open(os.path.join(folder, "episodes.jsonl")) as f:
+        recs = sorted((json.loads(x) for x in f if x.strip()), key=lambda r: r["episode_id"])
+    eps = []
+    for r in recs:
+        if r.get("status") != "ok":
+            continue
+        with open(os.path.join(folder, "episodes", f"ep_{r['episode_id']:05d}", "steps.jsonl")) as f:
+            st = [json.loads(x) for x in f if x.strip()]
+        if st and "stop_look" not in st[0]:
+            raise ValueError(f"{folder}: episode {r['episode_id']} has no stop_look (run it with --stop look)")
+        eps.append((r, st))
+    rows = []
+    for v in variants:
+        out = [replay_stop(r, st, v) for r, st in eps]
+        n = max(len(out), 1)
+        rows.append({"rule": v.label(), "episodes": len(out), "sr": sum(o["success"] for o in out) / n,
+                     "ever": sum(o["ever"] for o in out) / n, "spl": sum(o["spl"] for o in out) / n,
+                     "stopped": sum(o["own_stop"] for o in out) / n, "variant": v})
+    return rows
+
+
+__all__ = ["OWN_STOP", "OWN_STOP_REASONS", "ArrivalRule", "LookOnly", "OwnStop", "StopVariant", "default_variants",
+           "pointed_depth", "replay_stop", "stop_rng", "sweep_stops"]
