@@ -73,6 +73,7 @@ class ExploreThenMean:
     #: ``away="frontier"``: frontiers nearer than ``frontier_min_m`` are ignored (the floor the camera cannot see at
     #: the robot's feet), and the goal cell keeps ``frontier_margin_m`` from every obstacle seen
     frontier_min_m: float = 1.5
+    frontier_goal: bool = True  # False: the frontier only orders LIME's samples (nearest it first), no pose of its own
     frontier_margin_m: float = 0.3
     floor_map: FloorMap | None = field(default=None, repr=False, compare=False)
 
@@ -130,6 +131,11 @@ class ExploreThenMean:
             away = np.linalg.norm(P[:, None, :2] - V[None, :, :2], axis=-1).min(axis=1)
             order = sorted(range(len(P)), key=lambda i: (-round(float(away[i]), 6), -float(ahead[i]), i))
             what = [f"{a:.2f} m from visited places" for a in away]
+        if goal is not None and not self.frontier_goal:  # LIME's samples, nearest the frontier first
+            near = np.linalg.norm(P[:, :2] - goal.T_world_target[:2, 3], axis=1)
+            order = sorted(range(len(P)), key=lambda i: (round(float(near[i]), 6), i))
+            what = [f"{near[i]:.2f} m from {goal.reason.split(': ', 1)[1]}" for i in range(len(P))]
+            goal = None
         out = [Choice(T_world_samples[i].copy(), i, f"exploring ({why}): {what[i]}"
                       + ("" if k == 0 else f" (fallback #{k})"), float(away[i])) for k, i in enumerate(order)]
         out.append(Choice(mean_pose(T_world_samples), None, f"exploring ({why}): fallback mean of {len(P)} samples", 0.0))
@@ -246,6 +252,16 @@ class FrontierThenMean(ExploreThenMean):
 
     name: str = "frontier_then_mean"
     away: str = "frontier"
+
+
+@STRATEGIES.register("frontier_steer_then_mean")
+@dataclass
+class FrontierSteerThenMean(ExploreThenMean):
+    """LIME's samples nearest the frontier of the robot's own floor map until the target is in view, then their mean."""
+
+    name: str = "frontier_steer_then_mean"
+    away: str = "frontier"
+    frontier_goal: bool = False
 
 
 @STRATEGIES.register("frontier_then_approach")
