@@ -152,7 +152,7 @@ class ExploreThenMean:
             return None
         T = np.asarray(ctx.T_world_cam, dtype=np.float64)
         c = T[:2, 3]
-        best: tuple[float, np.ndarray, int] | None = None
+        best: tuple[float, np.ndarray, int, float] | None = None
         V = np.array([np.asarray(v)[:2, 3] for v in ctx.visited] + [c])  # where the camera has been
         for cells in fm.frontiers():
             xy = fm.centre(cells[:, 0], cells[:, 1])
