@@ -18,13 +18,14 @@ from lime_sim.cli.navigate import (
 )
 from lime_sim.cli.options import BACKEND_HELP, backend_option, check_strategy, fail
 from lime_sim.cli.scan import demo_app
+from lime_sim.tasks.navigation import NAV_STRATEGY
 
 #: the demo's mission: from the living room of two_rooms (the spawn, 6.8 m walk through the door) to the red bowl on
-#: the kitchen's counter. The walk takes the ``mean`` of LIME's samples: with navigation's default
-#: ``explore_then_mean`` this episode walks 11 m and ends 4.6 m from the bowl without stopping; with ``mean`` the
-#: robot stops itself 1.1 m from it with its pointer on it (4 cm from the bowl's centre). The bunny on the
-#: dining table does worse: LIME's pointer takes the red bowl for it and the robot stops at the counter.
-DEMO = {"scene": "two_rooms", "target": "red bowl", "nav_strategy": "mean"}
+#: the kitchen's counter, with every default (navigation's strategy and own stop, the scan's strategy and own region).
+#: The walk used ``mean`` while v11 shipped (it stopped itself 1.1 m from the bowl); with v12 ``mean`` ran its 10 steps
+#: and ended 2.17 m away with the scan seeded on something else (coverage 0.00), so the demo now takes navigation's
+#: default like every other walk.
+DEMO = {"scene": "two_rooms", "target": "red bowl", "nav_strategy": NAV_STRATEGY}
 
 
 def _mission(m, out: str | None, quiet: bool) -> str:
@@ -125,7 +126,7 @@ def mission(
     start: str = typer.Option(None, help="Start base pose x,y,yaw° (default: the scene's spawn)."),
     policy: str = typer.Option("lime", help="Policy of both phases (the shipped LIME checkpoint by default)."),
     ckpt: str = typer.Option(None, help="LIME checkpoint directory (default: the shipped one, lime_sim/checkpoints/lime-small)."),
-    nav_strategy: str = typer.Option("explore_then_mean", help="Selection strategy of the walk (navigation's default)."),
+    nav_strategy: str = typer.Option(NAV_STRATEGY, help="Selection strategy of the walk (navigation's default)."),
     nav_steps: int = typer.Option(10, min=1, help="Step limit of the walk (it ends earlier at the robot's own stop)."),
     scan_strategy: str = typer.Option("infogain_near", help="Selection strategy of the scan (the scanning demo's)."),
     views: int = typer.Option(12, min=2, help="Views of the scan, its start view included."),

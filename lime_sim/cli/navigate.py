@@ -20,12 +20,14 @@ from lime_sim.cli.scan import demo_app
 from lime_sim.registry import did_you_mean
 from lime_sim.tasks.nav_task import TABLE_FILE, navigate_table
 from lime_sim.tasks.nav_task import policy_params as _policy_params
+from lime_sim.tasks.navigation import NAV_STRATEGY
 
 SMALL_CAMERA = {"width": 320, "height": 180, "f": 150.0, "preview_width": 160}
 
 
 ROBOT_HELP = "Embodiment: legged_arm (default), fetch (mani-skill's wheeled Fetch) or free_camera."
-STRATEGY_HELP = "Sample selection strategy (navigation's default: explore_then_mean, measured best for navigation on val)."
+STRATEGY_HELP = (f"Sample selection strategy (navigation's default: {NAV_STRATEGY}, measured best for navigation on val; "
+                 "also frontier_then_mean, frontier_steer_then_mean, explore_then_approach, look_then_mean, mean, ...).")
 STOP_HELP = ("How an episode ends: own (the robot's own stop: LIME's pointer and its own depth say it has arrived; "
              "the oracle's privileged stop at its goal), judge (the judge's first success ends it: the old rule, for "
              "comparison) or look (the own stop's look recorded in every step's stop_look, never stopping on it: for "
@@ -237,7 +239,7 @@ def navigate(
     episodes: int = typer.Option(0, min=0, help="N episodes on generated held-out scenes (a table) instead of one."),
     policy: str = typer.Option("oracle", help="Policy, or comma-separated policies for a table: lime,random,explorer,oracle."),
     ckpt: str = typer.Option(None, help="LIME checkpoint directory (default: the shipped one, lime_sim/checkpoints/lime-small)."),
-    strategy: str = typer.Option("explore_then_mean", help=STRATEGY_HELP),
+    strategy: str = typer.Option(NAV_STRATEGY, help=STRATEGY_HELP),
     stop: str = typer.Option("own", help=STOP_HELP),
     steps: int = typer.Option(12, min=1, help="Step limit."),
     samples: int = typer.Option(5, min=1, help="Policy samples per step."),
