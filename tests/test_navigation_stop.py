@@ -314,7 +314,7 @@ def test_stop_sweep_command_reads_a_look_only_folder_and_refuses_others(tmp_path
     assert r.exit_code == 0, r.output
     assert "shipped rule: SR 1.000" in r.output and (d / "stop_sweep.md").is_file()
     rows = json.loads((d / "stop_sweep.json").read_text())
-    assert len(rows) == 144 and {"rule", "sr", "ever", "spl", "stopped"} <= set(rows[0])
+    assert len(rows) == 72 and {"rule", "sr", "ever", "spl", "stopped"} <= set(rows[0])  # no approach step: 144 / 2
     for s in steps:
         del s["stop_look"]
     (d / "episodes" / "ep_00000" / "steps.jsonl").write_text("".join(json.dumps(s) + "\n" for s in steps))

@@ -99,13 +99,14 @@ class ArrivalRule:
         return self.arrived(sig), sig
 
 
-#: the rule navigation runs with, chosen on 90 val navigation episodes (``--split val --split-offset 600 --seed 7``,
-#: lime-small-v11, ``explore_then_mean``; never the test episodes). Own-stop SR / SR ever within / SPL there:
-#: this rule 0.47 / 0.57 / 0.27; depth 1.0 m 0.44 / 0.60 / 0.25, 1.2 m 0.44 / 0.52 / 0.26, 1.3 m 0.46 / 0.50 / 0.27,
-#: 1.5 m 0.43 / 0.44 / 0.27; without the edge test (1.1 m) 0.46 / 0.54 / 0.27; not-in-view below 0.1 instead of 0.5
-#: 0.46 / 0.57 / 0.26; adding "the samples' median move ≤ 0.6 m" 0.44 / 0.59 / 0.26. The old rule (the judge's
-#: first success ends the episode) gave 0.61 SR, 0.37 SPL on the same trajectories.
-OWN_STOP = ArrivalRule(max_not_in_view=0.5, max_depth_m=1.1, window=0.03, edge=0.8)
+#: the rule navigation runs with, chosen for the shipped checkpoint (v12, ``explore_then_mean``) on 90 val navigation
+#: episodes (``--split val --split-offset 600 --seed 7``; never the test episodes) by ``lime-sim stop-sweep`` over one
+#: look-only run (``--stop look``). Own-stop SR / SR ever within / SPL there: this rule 0.444 / 0.478 / 0.268; the
+#: rule it replaced (not-in-view below 0.5, depth ≤ 1.1 m, chosen with v11) 0.389 / 0.511 / 0.224; not-in-view below
+#: 0.5 at 1.3 m 0.433 / 0.456 / 0.263; 0.2 at 1.2 m 0.411 / 0.478 / 0.240; 0.05 at 1.3 m 0.411 / 0.489 / 0.249; without
+#: the border test 0.433 / 0.467 / 0.265; "twice running" at best 0.422 / 0.556 / 0.235 (0.5, 1.5 m). The judge's first
+#: success ending the episode (the old rule) would give SR 0.511 on the same trajectories.
+OWN_STOP = ArrivalRule(max_not_in_view=0.2, max_depth_m=1.3, window=0.03, edge=0.8)
 
 
 def stop_rng(ctx: EpisodeContext, step: int) -> np.random.Generator:
@@ -240,7 +241,8 @@ def default_variants() -> list[StopVariant]:
 
 def sweep_stops(folder: str, variants: list[StopVariant]) -> list[dict]:
     """Score every variant on a look-only run's policy folder (``<run>/<policy>``, written with ``--stop look``): one
-    row each, with its SR, SR ever within, SPL and how many episodes it stopped itself."""
+    row each, with its SR, SR ever within, SPL and how many episodes it stopped itself. Variants with
+    ``after_approach`` are left out when no step of the run walked to the pointed object (they equal those without)."""
     import json
     import os
 
@@ -255,8 +257,11 @@ def sweep_stops(folder: str, variants: list[StopVariant]) -> list[dict]:
         if st and "stop_look" not in st[0]:
             raise ValueError(f"{folder}: episode {r['episode_id']} has no stop_look (run it with --stop look)")
         eps.append((r, st))
+    approached = any(str(s.get("chosen_reason", "")).startswith("approaching") for _, st in eps for s in st)
     rows = []
     for v in variants:
+        if v.after_approach and not approached:  # the same as without it: no step of this run walked to the pointer
+            continue
         out = [replay_stop(r, st, v) for r, st in eps]
         n = max(len(out), 1)
         rows.append({"rule": v.label(), "episodes": len(out), "sr": sum(o["success"] for o in out) / n,
