@@ -1,5 +1,6 @@
 """Issue 15: the scan's own budget, "LIME proposes, the volume chooses", the non-privileged NBV, short moves."""
 
+import itertools
 import json
 
 import numpy as np
@@ -86,6 +87,35 @@ def test_infogain_ranks_by_the_robots_own_volume(seen_box):
         make_strategy("infogain", gain="bogus")
     with pytest.raises(ValueError, match="path_weight"):
         make_strategy("infogain", path_weight=-1.0)
+
+
+def test_infogain_sphere_adds_view_sphere_poses_round_the_seen_surface(seen_box):
+    from lime_sim.recon.volume import OCCUPIED
+
+    _, vol, T = seen_box
+    same = T.copy()
+    same[:3, 3] += [0.0, 0.05, 0.0]  # LIME proposes only the view already taken ...
+    ctx = SelectionContext(T, [T], np.random.default_rng(0), {"scan_volume": vol})
+    s = make_strategy("infogain_sphere")
+    r = s.rank(np.stack([same]), ctx)
+    assert len(r) == 1 + 12 * 3 and sum(c.index is None for c in r) == 36
+    assert r[0].index is None and r[0].reason.startswith("view-sphere pose")  # ... so a sphere view that sees more wins
+    # the sphere: centred on the seen surface's voxels, radius 1.6 × the region's largest side within [0.6, 1.2] m
+    occ = np.argwhere(vol.state == OCCUPIED)
+    c = vol.lo + (occ.mean(axis=0) + 0.5) * vol.voxel
+    r_m = float(np.clip(1.6 * float((vol.hi - vol.lo).max()), 0.6, 1.2))
+    for ch in r:
+        if ch.index is None:
+            assert np.linalg.norm(ch.T_world_target[:3, 3] - c) == pytest.approx(r_m, abs=1e-9)
+            to_c = (c - ch.T_world_target[:3, 3]) / r_m
+            np.testing.assert_allclose(ch.T_world_target[:3, 2], to_c, atol=1e-9)  # looking at the centre
+    # a sample as good as the best sphere view keeps its place before it (LIME wins ties); scores never rise
+    best = r[0].T_world_target
+    r2 = s.rank(np.stack([best.copy()]), ctx)
+    assert r2[0].index == 0 and all(a.score >= b.score for a, b in itertools.pairwise(r2))
+    # no volume: as infogain (novelty order over the samples only)
+    bare = s.rank(np.stack([same]), SelectionContext(T, [T], np.random.default_rng(0)))
+    assert len(bare) == 1 and bare[0].reason.startswith("no volume")
 
 
 def _obs(T, extras):

@@ -95,3 +95,61 @@ class InfoGainNear(InfoGain):
 
     name: str = "infogain_near"
     path_weight: float = 0.5
+
+
+@STRATEGIES.register("infogain_sphere")
+@dataclass
+class InfoGainSphere(InfoGainNear):
+    """``infogain_near`` over LIME's samples **and** a view sphere round the surface the robot has seen.
+
+    The sphere is ``nbv_own``'s: centred on the occupied voxels of the robot's own volume (the middle of the scan
+    region before any), radius ``radius_factor`` × the region's largest side within [``min_radius_m``,
+    ``max_radius_m``], ``azimuths`` × ``elevations_deg`` views looking at the centre. Every candidate, sample or
+    sphere view, gets the same utility (gain · exp(−λ · distance)), so the volume chooses between what LIME proposes
+    and what a classical next-best-view planner would try; LIME's samples win ties. In a crowded room LIME's few
+    samples may all be out of reach, and the sphere gives the feasibility filter more to try. Reads what
+    ``infogain`` reads: the sample poses, the visited views and the robot's own volume."""
+
+    name: str = "infogain_sphere"
+    azimuths: int = 12
+    elevations_deg: tuple[float, ...] = (15.0, 40.0, 65.0)
+    radius_factor: float = 1.6
+    min_radius_m: float = 0.6
+    max_radius_m: float = 1.2
+
+    def sphere(self, vol: VisibilityVolume) -> np.ndarray:
+        """(azimuths · elevations, 4, 4) camera poses round the seen surface, looking at its centre."""
+        from lime_sim.geometry.se3 import look_at
+        from lime_sim.recon.volume import OCCUPIED
+
+        occ = np.argwhere(vol.state == OCCUPIED)
+        lo, hi = np.asarray(vol.lo, dtype=np.float64), np.asarray(vol.hi, dtype=np.float64)
+        c = lo + (occ.mean(axis=0) + 0.5) * vol.voxel if len(occ) else (lo + hi) / 2
+        r = float(np.clip(self.radius_factor * float((hi - lo).max()), self.min_radius_m, self.max_radius_m))
+        out = []
+        for el in np.deg2rad(self.elevations_deg):
+            for k in range(self.azimuths):
+                a = 2 * np.pi * k / self.azimuths
+                eye = c + np.array([r * np.cos(el) * np.cos(a), r * np.cos(el) * np.sin(a), r * np.sin(el)])
+                out.append(look_at(eye, c))
+        return np.stack(out)
+
+    def rank(self, T_world_samples: np.ndarray, ctx: SelectionContext) -> list[Choice]:
+        vol = ctx.extras.get(self.volume_key)
+        if vol is None or getattr(vol, "camera", None) is None:
+            return super().rank(T_world_samples, ctx)
+        S = np.asarray(T_world_samples, dtype=np.float64)
+        V = self.sphere(vol)
+        allT = np.concatenate([S, V])
+        g = self.gains(allT, vol)
+        d = np.linalg.norm(allT[:, :3, 3] - np.asarray(ctx.T_world_cam)[:3, 3], axis=1)
+        u = g * np.exp(-self.path_weight * d)
+        nov = np.concatenate([novelty_scores(S, ctx.visited, self.s_t, self.s_theta), np.zeros(len(V))])
+        n = len(S)
+        order = sorted(range(len(allT)), key=lambda i: (-u[i], i >= n, -nov[i], i))
+        out = []
+        for k, i in enumerate(order):
+            what = f"sample {i}" if i < n else f"view-sphere pose {i - n}"
+            out.append(Choice(allT[i].copy(), i if i < n else None, f"{what}: {self.gain} gain {int(g[i])} voxels at "
+                              f"{d[i]:.2f} m" + ("" if k == 0 else f" (fallback #{k})"), float(u[i])))
+        return out
