@@ -14,10 +14,21 @@ the camera poses the robot has visited (``SelectionContext.visited``, its own tr
 at: the pointer's pixel back-projected at the robot's own depth there (``SelectionContext.depth``, the median of a
 small window) is the object's surface point; the candidate is the camera ``standoff_m`` (0.6 m) short of that point
 on the floor, ``above_m`` (0.45 m) above it (never higher than the camera is now), looking at it; then the paper's
-mean and the samples. Near
-enough already (within ``standoff_m + 0.2`` m on the floor), without a return at the pointer, or when the pointed
-point is the floor (below ``floor_m``), it is the paper's mean. The flow head's samples are short, careful moves (their median translation was 0.4–0.6 m on val): the mean
-needed several steps to cross a room towards an object the pointer had already found.
+mean and the samples. Near enough already (within ``standoff_m + 0.2`` m on the floor), without a return at the
+pointer, or when the pointed point is the floor (below ``floor_m``), it is the paper's mean.
+
+``frontier_then_mean`` (and ``frontier_then_approach``) explore toward a frontier of a floor map the robot builds from
+its own depth frames (:mod:`lime_sim.selection.frontier`): the frontier with the most unseen edge per metre of walk,
+at least ``frontier_min_m`` from every place the camera has been, as a pose of its own (at the current height,
+looking onward); ``frontier_steer_then_mean`` only orders LIME's samples by how near they end to that frontier.
+
+Measured on the first 30 val navigation episodes (``--split val --split-offset 600 --seed 7``, v12, every episode run
+to the step limit with ``--stop look``; own-stop SR / SR ever within / SPL with the v11-era stop rule, "ever within
+12 steps" last): ``explore_then_mean`` 0.467 / 0.567 / 0.261, 0.600; ``frontier_then_mean`` 0.433 / 0.533 / 0.243,
+0.567 (17 of 30 episodes ended by the budget, against 1: walking to frontiers costs); ``frontier_steer_then_mean``
+0.500 / 0.600 / 0.292, 0.600; ``frontier_then_approach`` 0.333 / 0.433 / 0.240, 0.533 (25 budget stops); and
+``explore_then_approach`` on the first 22 episodes ever within 12 steps 0.35 against 0.50 (it walks after the pointer's
+false sightings: another object of the named colour, mostly). None of them became the default.
 
 ``level_then_mean`` keeps no memory: with the target out of view it takes the paper's mean of the samples whose
 gaze stays within ``level_deg`` (25°) of the horizon. A far object is found by looking ahead; without the rule,
