@@ -27,8 +27,9 @@ to the step limit with ``--stop look``; own-stop SR / SR ever within / SPL with 
 12 steps" last): ``explore_then_mean`` 0.467 / 0.567 / 0.261, 0.600; ``frontier_then_mean`` 0.433 / 0.533 / 0.243,
 0.567 (17 of 30 episodes ended by the budget, against 1: walking to frontiers costs); ``frontier_steer_then_mean``
 0.500 / 0.600 / 0.292, 0.600; ``frontier_then_approach`` 0.333 / 0.433 / 0.240, 0.533 (25 budget stops); and
-``explore_then_approach`` on the first 22 episodes ever within 12 steps 0.35 against 0.50 (it walks after the pointer's
-false sightings: another object of the named colour, mostly). None of them became the default.
+``explore_then_approach`` on the first 26 episodes (the run was stopped there) ever within 12 steps 0.423 against
+0.538 for ``explore_then_mean`` on the same 26 (it walks after the pointer's false sightings: another object of the
+named colour, mostly). None of them became the default.
 
 ``level_then_mean`` keeps no memory: with the target out of view it takes the paper's mean of the samples whose
 gaze stays within ``level_deg`` (25°) of the horizon. A far object is found by looking ahead; without the rule,
