@@ -175,7 +175,8 @@ class _Pointer:
 _LOOK = __import__("lime_sim.tasks.nav_stop", fromlist=["OwnStop"]).OwnStop.look
 
 
-def _episode(monkeypatch, rule: ArrivalRule, poison: bool = False, steps: int = 2, stop: str = "own"):
+def _episode(monkeypatch, rule: ArrivalRule, poison: bool = False, steps: int = 2, stop: str = "own",
+             strategy: str = "mean"):
     import lime_sim.tasks.nav_stop as S
     from lime_sim.tasks.config import Component
     from lime_sim.tasks.episode import run_episode
@@ -193,7 +194,7 @@ def _episode(monkeypatch, rule: ArrivalRule, poison: bool = False, steps: int = 
 
     monkeypatch.setattr(S.OwnStop, "look", look)
     d = draw_episode(load_scene("two_rooms"), np.random.default_rng(0), target="silver fridge", verify_view=False)
-    cfg = nav_episode_config("two_rooms", 0, d, "_nav_stop_test_pointer", strategy="mean", renderer="tiny", camera=SMALL,
+    cfg = nav_episode_config("two_rooms", 0, d, "_nav_stop_test_pointer", strategy=strategy, renderer="tiny", camera=SMALL,
                              steps=steps, pictures=False, stop=stop)
     if poison:  # another target, a goal far away, a judge that never succeeds: what the rule must not read
         bad = np.eye(4)
@@ -245,6 +246,32 @@ def test_the_own_stop_reads_no_ground_truth(monkeypatch):
     assert a.stopped_by == "own_stop" and 1 < a.steps < 4  # a real decision: not at once, not never
     assert la == lb and a.stopped_by == b.stopped_by and a.steps == b.steps
     assert all("depth_m" in s for s in la)
+
+
+@pytest.mark.parametrize("strategy", ["frontier_then_mean", "explore_then_approach"])
+def test_the_depth_reading_strategies_read_no_ground_truth(monkeypatch, strategy):
+    """Another target, a garbage goal and no judge: the strategies that read the robot's depth choose the same."""
+    import lime_sim.tasks.nav_stop as S
+
+    seen: list[tuple] = []
+    orig = S.OwnStop.should_stop
+
+    def should_stop(self, ctx, step, success_so_far):
+        seen.append((step.chosen_reason, step.T_world_cam.round(9).tolist()))
+        return orig(self, ctx, step, success_so_far)
+
+    monkeypatch.setattr(S.OwnStop, "should_stop", should_stop)
+    from lime_sim.selection.explore import ExploreThenMean
+
+    explore = strategy.startswith("frontier")  # the test policy's pointer decides nothing here: each branch is forced
+    monkeypatch.setattr(ExploreThenMean, "target_in_view", lambda self, T, ctx: (not explore, "forced"))
+    rule = ArrivalRule(max_not_in_view=0.0)  # never fires: every step is taken
+    _episode(monkeypatch, rule, steps=2, stop="look", strategy=strategy)
+    n = len(seen)
+    _episode(monkeypatch, rule, poison=True, steps=2, stop="look", strategy=strategy)
+    assert n == 2 and seen[:n] == seen[n:], [r for r, _ in seen]
+    used = "frontier of the robot's floor map" if explore else "approaching the pointed object"
+    assert any(used in r for r, _ in seen[:n]), [r for r, _ in seen[:n]]  # the depth-reading candidate was taken
 
 
 # ------------------------------------------------------------------------------------------- the CLI
