@@ -19,6 +19,7 @@ from lime_sim.cli.navigate import (
 from lime_sim.cli.options import BACKEND_HELP, backend_option, check_strategy, fail
 from lime_sim.cli.scan import demo_app
 from lime_sim.tasks.navigation import NAV_STRATEGY
+from lime_sim.tasks.scan import SCAN_STRATEGY
 
 #: the demo's mission: from the living room of two_rooms (the spawn, 6.8 m walk through the door) to the red bowl on
 #: the kitchen's counter, with every default (navigation's strategy and own stop, the scan's strategy and own region).
@@ -128,7 +129,7 @@ def mission(
     ckpt: str = typer.Option(None, help="LIME checkpoint directory (default: the shipped one, lime_sim/checkpoints/lime-small)."),
     nav_strategy: str = typer.Option(NAV_STRATEGY, help="Selection strategy of the walk (navigation's default)."),
     nav_steps: int = typer.Option(10, min=1, help="Step limit of the walk (it ends earlier at the robot's own stop)."),
-    scan_strategy: str = typer.Option("infogain_near", help="Selection strategy of the scan (the scanning demo's)."),
+    scan_strategy: str = typer.Option(SCAN_STRATEGY, help="Selection strategy of the scan (scanning's default)."),
     views: int = typer.Option(12, min=2, help="Views of the scan, its start view included."),
     samples: int = typer.Option(8, min=1, help="Policy samples per scan step (the walk draws 5)."),
     seed: int = typer.Option(0, help="Run seed."),

@@ -17,13 +17,14 @@ from lime_sim.cli.options import (
 )
 from lime_sim.cli.run import RENDERER_HELP
 from lime_sim.registry import did_you_mean
+from lime_sim.tasks.scan import SCAN_STRATEGY
 
 #: scan_episode_config's fields → ``scan`` options (for validation errors)
 SCAN_FIELDS = {"embodiment": "--robot", "n_samples": "--samples", "renderer": "--renderer", "backend": "--backend",
                "scene_seed": "--scene-seed"}
 
-#: the scanning demo's selection strategy: the best LIME strategy of the issue-15 comparison (README, Scanning)
-DEMO_STRATEGY = "infogain_near"
+#: the scanning demo's selection strategy: scanning's default (``lime_sim.tasks.scan.SCAN_STRATEGY``)
+DEMO_STRATEGY = SCAN_STRATEGY
 
 demo_app = typer.Typer(help="Demos: the scanning demo (default) and, where available, navigation.", invoke_without_command=True)
 
@@ -89,9 +90,10 @@ def scan(
     target: str = typer.Option("teddy bear", help="Name of the object to scan (an object of the scene)."),
     policy: str = typer.Option("lime", help="Policy: lime, orbit, nbv (privileged), nbv_own, random, oracle, ..."),
     ckpt: str = typer.Option(None, help="LIME checkpoint directory (default: the shipped one)."),
-    strategy: str = typer.Option("novelty", help="Sample selection: novelty (the paper's), infogain (the robot's own "
-                                                 "volume ranks the samples), infogain_near (the same, discounted by the distance to go; "
-                                                 "the demo's), mean, random, first, medoid."),
+    strategy: str = typer.Option(SCAN_STRATEGY, help="Sample selection: infogain_sphere (the default: the robot's own "
+                                                 "volume chooses among LIME's samples and a view sphere round what it has seen), "
+                                                 "infogain (the volume ranks the samples), infogain_near (the same, discounted by "
+                                                 "the distance to go), novelty (the paper's), mean, random, first, medoid."),
     views: int = typer.Option(12, min=2, help="Views to capture, the start view included (the scan's budget)."),
     max_path: float = typer.Option(None, "--max-path", min=0.01, help="Also stop after the move whose path reaches this many metres."),
     path_of: str = typer.Option("camera", "--path-of", help="Which path --max-path bounds: camera or base."),

@@ -39,14 +39,14 @@ from pydantic import BaseModel, ConfigDict, Field
 
 from lime_sim.tasks.config import CameraConfig, Component, EpisodeConfig
 from lime_sim.tasks.navigation import ARRIVAL_FILE, NAV_STRATEGY
+from lime_sim.tasks.scan import SCAN_STRATEGY
 
 #: the mission's own options, read back by ``resume``
 MISSION_FILE = "mission.yaml"
 #: the episodes of a mission's run folder
 NAV_EPISODE, SCAN_EPISODE = 0, 1
-#: the scan's selection strategy: the scanning demo's (``infogain_near``: the robot's own volume ranks LIME's samples,
-#: discounted by the distance to go; the best LIME strategy of the scanning comparison)
-MISSION_SCAN_STRATEGY = "infogain_near"
+#: the scan's selection strategy: scanning's default (:data:`~lime_sim.tasks.scan.SCAN_STRATEGY`)
+MISSION_SCAN_STRATEGY = SCAN_STRATEGY
 #: the scan's intent (``{target}`` is the mission's target name)
 MISSION_SCAN_INTENT = "look at the {target} from a different angle"
 EXPORT_FORMATS = ("ply", "pcd")

@@ -58,6 +58,11 @@ COVERAGE_TAUS = (0.01, 0.02)
 STANCE_DISTANCES = (1.05, 1.25, 1.5, 1.8)
 #: views of a scan by default (the start view included)
 SCAN_VIEWS = 12
+#: scanning's default selection strategy (``lime-sim scan``, ``demo``, ``compare --task scan``'s first choice, the
+#: mission's scan): ``infogain_sphere``, the robot's own volume choosing among LIME's samples and a view sphere round
+#: the surface it has seen. Chosen on the studio val scans (own region, 4 objects × 2 seeds, 12 views: 0.826 against
+#: 0.777 for ``infogain_near``); ``novelty`` is the paper's rule.
+SCAN_STRATEGY = "infogain_sphere"
 #: the scan's StopConfig.budget: motion cost is recorded per view but never bounds a scan (views and path do)
 SCAN_COST_UNBOUNDED = 1e6
 PATH_KINDS = ("camera", "base")
