@@ -46,10 +46,12 @@ nav:
       - Benchmark visible_oracle and random: results/lime-bench-v2-full-vo-random.md
       - Scanning study v12: results/scan-study-v12.md
       - Scanning study v11: results/scan-study-v11.md
+      - Scanning study, rooms (v12): results/scan-study-rooms-v12.md
       - Scanning study, rooms (v11): results/scan-study-rooms-v11.md
       - Scanning study v7: results/scan-study-v7.md
       - Team scan v7: results/team-lime-v7.md
       - Navigation v12, own stop: results/navigation-v12-own-stop.md
+      - Navigation v12, stop rule and search: results/navigation-v12-stop-and-search.md
       - Navigation v11, own stop: results/navigation-v11-own-stop.md
       - Navigation v11: results/navigation-v11.md
       - Archive:
