@@ -176,7 +176,7 @@ def _compare_config(strategies: str, objects: str, seeds: str, scene: str, polic
 
 def compare(
     task: str = typer.Option("scan", help="Task to compare strategies on (scan)."),
-    strategies: str = typer.Option("novelty,infogain,random,mean,first,medoid", help="Comma-separated strategies."),
+    strategies: str = typer.Option(f"{SCAN_STRATEGY},infogain_near,novelty,infogain,random,mean,first,medoid", help="Comma-separated strategies (scanning's default first)."),
     objects: str = typer.Option("teddy bear", help="Comma-separated object names in the scene."),
     seeds: str = typer.Option("0,1,2", help="Comma-separated seeds."),
     scene: str = typer.Option("studio", help="Scene file or preset, or a comma-separated list (each holding every "
