@@ -59,10 +59,11 @@ STANCE_DISTANCES = (1.05, 1.25, 1.5, 1.8)
 #: views of a scan by default (the start view included)
 SCAN_VIEWS = 12
 #: scanning's default selection strategy (``lime-sim scan``, ``demo``, ``compare --task scan``'s first choice, the
-#: mission's scan): ``infogain_sphere``, the robot's own volume choosing among LIME's samples and a view sphere round
-#: the surface it has seen. Chosen on the studio val scans (own region, 4 objects × 2 seeds, 12 views: 0.826 against
-#: 0.777 for ``infogain_near``); ``novelty`` is the paper's rule.
-SCAN_STRATEGY = "infogain_sphere"
+#: mission's scan): ``infogain_near``, the robot's own volume ranking LIME's samples, discounted by the distance to
+#: go. ``infogain_sphere`` (the same over LIME's samples and a view sphere) did not beat it on the studio val scans
+#: beyond noise (own region, 4 objects × 5 seeds, 12 views: mean 0.822 against 0.782, 7 scans better, 8 worse, paired
+#: Wilcoxon p = 0.95: the mean is the blue book's), so the default stays; ``novelty`` is the paper's rule.
+SCAN_STRATEGY = "infogain_near"
 #: the scan's StopConfig.budget: motion cost is recorded per view but never bounds a scan (views and path do)
 SCAN_COST_UNBOUNDED = 1e6
 PATH_KINDS = ("camera", "base")
