@@ -211,6 +211,10 @@ def test_iteration_limited_plans_do_not_depend_on_load(planner):
 
     a = plan()
     stop = threading.Event()
+    import sys
+
+    switch = sys.getswitchinterval()
+    sys.setswitchinterval(1e-4)  # the hog still takes the interpreter between the planner's callbacks, in less time
 
     def hog():
         x = 0
@@ -224,6 +228,7 @@ def test_iteration_limited_plans_do_not_depend_on_load(planner):
     finally:
         stop.set()
         t.join()
+        sys.setswitchinterval(switch)
     assert a[0] == b[0] == "exact" and a[2] == b[2]
     np.testing.assert_array_equal(a[1], b[1])
 

@@ -197,6 +197,7 @@ def test_the_shipped_recipe_dry_run_lists_every_stage(tmp_path):
     assert f"about {r.minutes:.0f} min" in res.output and not (tmp_path / "timings.json").exists()
 
 
+@pytest.mark.slow  # about 27 s of real subprocesses; .ci/run runs it after `make test`
 def test_the_tiny_recipe_runs_end_to_end(tmp_path):
     """Real `lime-sim` subprocesses: two mines, a short training run, the sampling temperature, the report."""
     from lime_sim.policy.checkpoint import load_checkpoint
