@@ -248,7 +248,8 @@ def test_the_own_stop_reads_no_ground_truth(monkeypatch):
     assert all("depth_m" in s for s in la)
 
 
-@pytest.mark.parametrize("strategy", ["frontier_then_mean", "explore_then_approach"])
+# the approach walks across the room (about 16 s): in the slow set; its goal is checked by hand in test_selection_explore
+@pytest.mark.parametrize("strategy", ["frontier_then_mean", pytest.param("explore_then_approach", marks=pytest.mark.slow)])
 def test_the_depth_reading_strategies_read_no_ground_truth(monkeypatch, strategy):
     """Another target, a garbage goal and no judge: the strategies that read the robot's depth choose the same."""
     import lime_sim.tasks.nav_stop as S
