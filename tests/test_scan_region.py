@@ -308,6 +308,22 @@ def test_no_non_privileged_method_reads_the_target_box_pose_or_segmentation(tmp_
     assert poses_n != poses_np
 
 
+def test_infogain_sphere_reads_no_target_box_pose_or_segmentation(tmp_path, monkeypatch):
+    """The view sphere is built on the robot's own volume: the poisoned scene gives the same poses."""
+    from tiny_checkpoints import make_tiny_checkpoint
+
+    from lime_sim.tasks.scan import scan_episode_config
+
+    ck = str(make_tiny_checkpoint(tmp_path / "tiny"))
+    cfg = scan_episode_config("studio", 0, "teddy bear", "lime", {"checkpoint": ck}, "infogain_sphere", views=3,
+                              samples=3, gif=False, renderer="tiny")
+    cfg = cfg.model_copy(update={"camera": cfg.camera.model_copy(update={"width": 160, "height": 90, "f": 80.0})})
+    poses, chosen, _ = _scan_poses(str(tmp_path / "a"), cfg, False, monkeypatch)
+    poses_p, chosen_p, _ = _scan_poses(str(tmp_path / "b"), cfg, True, monkeypatch)
+    assert len(poses) == 2 and chosen == chosen_p and poses == poses_p
+    assert None in chosen  # a view-sphere pose was taken (a sample has its index)
+
+
 def test_scan_config_picks_the_region_by_privilege():
     from lime_sim.tasks.compare import compare_run_config
     from lime_sim.tasks.scan import ScanCoverage, scan_episode_config
