@@ -60,6 +60,9 @@ from lime_sim.geometry.se3 import camera_pose, look_at, mean_pose
 from lime_sim.selection.frontier import FloorMap
 from lime_sim.selection.strategies import STRATEGIES, Choice, Mean, SelectionContext
 
+#: how an approach step's chosen reason begins (what ``lime-sim stop-sweep`` recognises an approach by)
+APPROACH_REASON = "approaching the pointed object"
+
 
 @STRATEGIES.register("explore_then_mean")
 @dataclass
@@ -166,6 +169,7 @@ class ExploreThenMean:
         c = T[:2, 3]
         best: tuple[float, np.ndarray, int, float] | None = None
         V = np.array([np.asarray(v)[:2, 3] for v in ctx.visited] + [c])  # where the camera has been
+        clear_grid = fm.clear(self.frontier_margin_m)
         for cells in fm.frontiers():
             xy = fm.centre(cells[:, 0], cells[:, 1])
             dist = np.linalg.norm(xy - c, axis=1)
@@ -173,7 +177,7 @@ class ExploreThenMean:
             far = np.linalg.norm(xy[:, None, :] - V[None, :, :], axis=-1).min(axis=1) >= self.frontier_min_m
             if not far.any():
                 continue
-            clear = fm.clearance_ok(cells, self.frontier_margin_m) & far
+            clear = clear_grid[cells[:, 0], cells[:, 1]] & far
             pick = clear if clear.any() else far
             k = int(np.flatnonzero(pick)[np.argmin(dist[pick])])
             utility = len(cells) / (1.0 + float(dist[k]))  # much unseen floor edge, not far
@@ -204,7 +208,7 @@ class ExploreThenMean:
         if dist <= self.standoff_m + 0.2:
             return None
         eye = np.array([*(p[:2] - h / dist * self.standoff_m), min(T[2, 3], p[2] + self.above_m)])
-        return Choice(look_at(eye, p), None, f"approaching the pointed object ({dist:.2f} m away on the floor, point "
+        return Choice(look_at(eye, p), None, f"{APPROACH_REASON} ({dist:.2f} m away on the floor, point "
                       f"{np.round(p, 2).tolist()}): {self.standoff_m:.2f} m short of it", dist)
 
     def _level(self, T_world_samples: np.ndarray, why: str) -> list[Choice]:
@@ -295,4 +299,4 @@ class ExploreThenApproach(ExploreThenMean):
     approach: str = "pointer"
 
 
-__all__ = ["ExploreThenApproach", "ExploreThenMean", "FrontierThenApproach", "FrontierThenMean", "LevelThenMean", "LookThenMean"]
+__all__ = ["APPROACH_REASON", "ExploreThenApproach", "ExploreThenMean", "FrontierThenApproach", "FrontierThenMean", "LevelThenMean", "LookThenMean"]

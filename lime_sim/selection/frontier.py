@@ -118,15 +118,17 @@ class FloorMap:
         out = [np.argwhere(lab == k + 1) for k in np.argsort(-sizes, kind="stable") if sizes[k] >= min_cells]
         return out
 
-    def clearance_ok(self, ij: np.ndarray, margin_m: float) -> np.ndarray:
-        """For cells ``ij`` (k, 2): no occupied cell within ``margin_m``."""
+    def clear(self, margin_m: float) -> np.ndarray:
+        """The grid's cells with no occupied cell within ``margin_m`` (a bool grid)."""
         from scipy import ndimage
 
-        occ = self.grid == OCCUPIED
         r = max(1, int(np.ceil(margin_m / self.res)))
         yy, xx = np.mgrid[-r: r + 1, -r: r + 1]
-        near = ndimage.binary_dilation(occ, structure=(xx ** 2 + yy ** 2) <= r * r)
-        return ~near[ij[:, 0], ij[:, 1]]
+        return ~ndimage.binary_dilation(self.grid == OCCUPIED, structure=(xx ** 2 + yy ** 2) <= r * r)
+
+    def clearance_ok(self, ij: np.ndarray, margin_m: float) -> np.ndarray:
+        """For cells ``ij`` (k, 2): no occupied cell within ``margin_m``."""
+        return self.clear(margin_m)[ij[:, 0], ij[:, 1]]
 
 
 __all__ = ["FREE", "OCCUPIED", "UNKNOWN", "FloorMap"]

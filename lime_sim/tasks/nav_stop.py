@@ -32,6 +32,7 @@ from typing import Any
 import numpy as np
 
 from lime_sim.geometry.camera import pointed_depth
+from lime_sim.selection.explore import APPROACH_REASON
 from lime_sim.tasks.components import INTENTS, STOP_RULES, EpisodeContext, build, common_stop
 from lime_sim.tasks.records import StepRecord
 
@@ -204,7 +205,7 @@ class StopVariant:
         if ok and self.persist:
             ok = k > 0 and self.rule.arrived(steps[k - 1].get("stop_look") or {})
         if not ok and self.after_approach:
-            reached = str(steps[k].get("chosen_reason", "")).startswith("approaching") and not steps[k].get("clipped")
+            reached = str(steps[k].get("chosen_reason", "")).startswith(APPROACH_REASON) and not steps[k].get("clipped")
             ok = reached and look.get("not_in_view", 1.0) < self.rule.max_not_in_view
         return ok
 
@@ -212,13 +213,13 @@ class StopVariant:
 def replay_stop(record: dict, steps: list[dict], variant: StopVariant, budget: float = 150.0) -> dict:
     """One look-only episode as ``variant`` would have ended it: the stop step, own stop or not, SR, ever within, SPL
     (on the base path walked up to the stop, as :class:`~lime_sim.tasks.navigation.NavigationMetric` measures it)."""
+    from lime_sim.tasks.scan import base_path_length
+
     path = 0.0
     ever = False
     shortest = float((record.get("metrics") or {}).get("shortest_path_m") or 0.0)
     for k, s in enumerate(steps):
-        bp = np.asarray(s.get("base_path") or np.zeros((0, 3)), dtype=np.float64)
-        if len(bp) > 1:
-            path += float(np.linalg.norm(np.diff(bp[:, :2], axis=0), axis=1).sum())
+        path += base_path_length(s.get("base_path") or np.zeros((0, 3)))
         ever = ever or bool(s.get("success"))
         spent = float(s.get("cum_cost", 0.0)) >= budget - 1e-9  # checked first, as :meth:`OwnStop.should_stop` does
         own = not spent and variant.fires(steps, k)
@@ -257,7 +258,7 @@ def sweep_stops(folder: str, variants: list[StopVariant]) -> list[dict]:
         if st and "stop_look" not in st[0]:
             raise ValueError(f"{folder}: episode {r['episode_id']} has no stop_look (run it with --stop look)")
         eps.append((r, st))
-    approached = any(str(s.get("chosen_reason", "")).startswith("approaching") for _, st in eps for s in st)
+    approached = any(str(s.get("chosen_reason", "")).startswith(APPROACH_REASON) for _, st in eps for s in st)
     rows = []
     for v in variants:
         if v.after_approach and not approached:  # the same as without it: no step of this run walked to the pointer

@@ -307,15 +307,6 @@ def nav_spl(record: dict) -> float:
 ARRIVAL_FILE = "arrival.json"
 
 
-def pointed_point(depth_m: float, u: float, v: float, K: np.ndarray, T_world_cam: np.ndarray,
-                  size: tuple[int, int]) -> np.ndarray | None:
-    """The world point at the pointer's pixel (``(u, v)`` in [−1, 1], :func:`~lime_sim.geometry.camera.pointer_pixel`)
-    ``depth_m`` ahead of the camera (z-depth); None when the depth is not a finite positive number."""
-    from lime_sim.geometry.camera import pointer_point
-
-    return pointer_point(depth_m, u, v, K, T_world_cam, size)
-
-
 @RECORDERS.register("arrival")
 @dataclass
 class ArrivalRecorder:
@@ -339,6 +330,7 @@ class ArrivalRecorder:
         import json
         import os
 
+        from lime_sim.geometry.camera import pointer_point
         from lime_sim.tasks.nav_stop import OwnStop
 
         if ctx.out_dir is None:
@@ -350,7 +342,7 @@ class ArrivalRecorder:
         intr = ctx.robot.intrinsics  # what the look rendered with, at the pose it rendered from
         K, T = np.asarray(intr.K, dtype=np.float64), np.asarray(ctx.robot.camera_pose(), dtype=np.float64)
         in_view = "not_in_view" in sig and sig["not_in_view"] < look.rule.max_not_in_view
-        point = pointed_point(sig.get("depth_m", float("inf")), sig.get("u", np.nan), sig.get("v", np.nan), K, T,
+        point = pointer_point(sig.get("depth_m", float("inf")), sig.get("u", np.nan), sig.get("v", np.nan), K, T,
                               (intr.height, intr.width)) if in_view else None
         base = ctx.steps[-1].base_xy_yaw if ctx.steps else ctx.start_base
         out = {"step": k, "stopped_by": result.stopped_by, "arrived": bool(arrived), "in_view": bool(in_view),
@@ -747,4 +739,4 @@ def nav_table_markdown(rows: dict[str, dict]) -> str:
 __all__ = ["ARRIVAL_FILE", "NAV_STOPS", "NAV_STRATEGY", "ORACLE_STOP", "STOP_REASONS", "ArrivalRecorder", "GeodesicField",
            "NavigationMetric", "ViewCheck", "draw_episode", "footprint_clearance", "geodesic_from", "heldout_episodes",
            "nav_body", "nav_episode_config", "nav_occupancy", "nav_planning", "nav_run_config", "nav_spl", "nav_success",
-           "nav_table", "nav_table_markdown", "oracle_standoff", "pointed_point", "shortest_path_to_target"]
+           "nav_table", "nav_table_markdown", "oracle_standoff", "shortest_path_to_target"]
