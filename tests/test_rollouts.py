@@ -11,7 +11,7 @@ import pytest
 import yaml
 
 from lime_sim.data.mining import MineConfig
-from lime_sim.data.rollouts import ROLLOUT_MAX_GAP, mine_rollouts, read_rollouts, rollout_pairs
+from lime_sim.data.rollouts import EXPERTS, ROLLOUT_MAX_GAP, mine_rollouts, read_rollouts, rollout_pairs
 from lime_sim.data.trajectories import (
     WALK_FROM_TURN_DEG,
     WALK_TO_STEP,
@@ -178,3 +178,76 @@ def test_rollouts_of_val_or_test_scenes_are_refused(tmp_path, flat):
         mine_rollouts([str(root)], tmp_path / "x", MineConfig(split="val", workers=1), progress=False)
     with pytest.raises(FileNotFoundError, match="not a navigate run"):
         read_rollouts([str(tmp_path)])
+
+
+def _fake_bench_rollout(tmp_path, scene):
+    """A benchmark run folder as `lime-sim evaluate --benchmark B` writes it (B from `evaluate generate --split
+    train`): a target-approaching, an exploration and a perspective-shift episode of 3 steps each, the first passed
+    by the judge after step 1."""
+    from lime_sim.tasks.config import EpisodeConfig, StopConfig
+    from lime_sim.tasks.runs import RunConfig
+
+    nav = _Nav(scene)
+    rng = np.random.default_rng(5)
+    objs = [o for o in scene.objects if o.parent is None]
+    inst = objs[0]
+    poses = []
+    for _ in range(3):
+        p = nav.random_free(rng, min_clear=0.5)
+        poses.append(camera_pose([p[0], p[1], 1.5], float(rng.uniform(-np.pi, np.pi)), -0.2))
+    c = inst.center
+    goal = camera_pose([c[0] - 1.5, c[1], 1.6], 0.0, -0.4)  # a view of the object from 1.5 m, looking down at it
+    base = EpisodeConfig(task="evaluate", embodiment="free_camera", motion="teleport", scene="apartment",
+                         stop=StopConfig(max_steps=24, budget=60.0, stop_on_success=False))
+    overrides = [{"scene_seed": SEED, "start_T_world_cam": poses[0].tolist(), "target": inst.name,
+                  "extras": {"target": {"T_world_goal": goal.tolist()}},
+                  "labels": {"example": f"x{k}", "family": fam, "method": "lime", "run": 0}}
+                 for k, fam in enumerate(("target_approaching", "exploration", "perspective_shift"))]
+    run = tmp_path / "bench"
+    for k in range(3):
+        (run / "episodes" / f"ep_{k:05d}").mkdir(parents=True)
+        steps = [{"step": i + 1, "T_world_cam_before": poses[i].tolist(), "T_world_cam": poses[(i + 1) % 3].tolist()}
+                 for i in range(3)]
+        (run / "episodes" / f"ep_{k:05d}" / "steps.jsonl").write_text("".join(json.dumps(s) + "\n" for s in steps))
+    with open(run / "config.yaml", "w") as f:
+        yaml.safe_dump({"type": "lime_sim.tasks.runs.RunConfig",
+                        **RunConfig(task="evaluate", episode=base, overrides=overrides).model_dump(mode="json")}, f,
+                       sort_keys=False)
+    recs = [{"episode_id": 0, "status": "ok", "success": True, "success_step": 1},
+            {"episode_id": 1, "status": "ok", "success": False}, {"episode_id": 2, "status": "ok", "success": False}]
+    (run / "episodes.jsonl").write_text("".join(json.dumps(r) + "\n" for r in recs))
+    return run, inst, poses, goal
+
+
+def test_benchmark_rollouts_are_relabelled_by_each_familys_expert(tmp_path, flat):
+    """DAgger on the benchmark's families: target-approaching states ask "go to <the target>" along the way,
+    exploration states "find <it>" along the same way, perspective-shift states move to the example's goal view;
+    a passed episode gives its states up to the step the judge passed."""
+    run, inst, poses, goal = _fake_bench_rollout(tmp_path, flat)
+    eps = read_rollouts([str(run)])
+    assert [e["family"] for e in eps] == ["target_approaching", "exploration", "perspective_shift"]
+    assert len(eps[0]["states"]) == 1  # passed after step 1: only the state before it
+    assert len(eps[1]["states"]) == 4  # failed: every step's state and where the last step left it
+    assert np.allclose(eps[2]["goal"], goal) and eps[0]["target"] == inst.name
+    assert set(EXPERTS) == {"navigate", "target_approaching", "exploration", "perspective_shift"}
+    out = tmp_path / "data"
+    stats = mine_rollouts([str(run)], out, MineConfig(split="train", workers=1), progress=False)
+    assert stats["pairs"] > 0
+    from lime_sim.data.dataset import LimeDataset
+
+    by = {}
+    for r in LimeDataset(out).iter_records():
+        by.setdefault(r["rollout"]["family"], []).append(r)
+        assert r["start"].endswith("/000")
+    assert set(by) <= {"target_approaching", "exploration", "perspective_shift"} and "exploration" in by
+    for r in by.get("target_approaching", []):
+        assert r["activity"] == "walk_to" and r["rollout"]["episode_id"] == 0
+        assert [i for i in r["label"]["intentions"] if i["kind"] == "navigate"]
+        assert all(m["target"]["id"] == inst.id for m in r["intent_meta"] if m["kind"] == "navigate")
+    for r in by["exploration"]:
+        assert r["activity"] == "search_to"
+        assert all(m["target"]["id"] == inst.id for m in r["intent_meta"] if m["kind"] == "navigate")
+        assert any(m["kind"] == "find" and m["target"]["id"] == inst.id for m in r["intent_meta"])
+    for r in by.get("perspective_shift", []):
+        assert r["activity"] == "goal_view" and r["goal"].endswith("/001")
+        assert np.allclose(r["T_world_goal"], goal, atol=1e-5)  # one move to the example's goal view

@@ -118,6 +118,42 @@ def test_every_walk_to_pair_asks_to_go_to_its_object_even_out_of_view(flat):
         be.close()
 
 
+def test_every_search_to_pair_asks_to_find_its_object_and_nothing_else_of_the_way(flat):
+    """A search that knows where the object is (route kind "find"): every informative pair asks "find <it>" — "the
+    way to it" while it is out of view, "it comes into view" once it is — and "go to" nothing but it (its arrival)."""
+    from lime_sim.language.intents import TEMPLATES
+    from lime_sim.world.backend import make_backend
+
+    lab = PrivilegedLabeller()
+    be = make_backend("pybullet", renderer="tiny")
+    be.load_scene(flat)
+    try:
+        named = unseen = 0
+        for inst, Ts in list(_walks(flat, n_objects=4, seeds=2))[:5]:
+            for i in range(0, len(Ts) - 3, 4):
+                Ta, Tb = Ts[i], Ts[i + 3]
+                fa, fb = be.render(INTR, Ta), be.render(INTR, Tb)
+                ctx = PairContext(fa.rgb, fb.rgb, Ta, Tb, INTR, pose_summary(relative(Ta, Tb)), fa.depth, fb.depth,
+                                  fa.seg, fb.seg, flat, extras={"route_target": inst, "route_kind": "find"})
+                label = lab.label(ctx, np.random.default_rng(i))
+                if not label.info_gain_present:
+                    continue
+                metas = ctx.extras["intent_meta"]
+                assert all(m["target"]["id"] == inst.id for m in metas if m["kind"] == "navigate")  # its arrival only
+                mine = [m for m in metas if m["kind"] == "find" and m["target"]["id"] == inst.id]
+                assert len(mine) == 1
+                named += 1
+                if mine[0]["situation"] == "route":
+                    unseen += 1
+                    assert mine[0]["caption"].startswith("the way to ")
+                heads = {t.split("{obj}")[0] for t in TEMPLATES["find"]["object"]}
+                texts = [it.text for it in label.intentions if it.kind == "find" and it.anchor == mine[0]["anchor"]]
+                assert texts and all(any(t.startswith(h) for h in heads) for t in texts)
+        assert named >= 8 and unseen >= 1
+    finally:
+        be.close()
+
+
 def _synonyms(category: str) -> tuple[str, ...]:
     from lime_sim.world.assets import ASSETS
 

@@ -21,6 +21,7 @@ from lime_sim.data.dataset import FORMAT, LimeDataset, encode_jpeg, shard_done, 
 from lime_sim.data.labellers.base import PairContext, make_labeller
 from lime_sim.data.pose import DisplacementFilter, RelativeMotion, pose_summary
 from lime_sim.data.trajectories import (
+    ROUTE_KINDS,
     Trajectory,
     TrajectoryConfig,
     camera_ok,
@@ -124,7 +125,7 @@ def select_pairs(traj: Trajectory, valid: np.ndarray, flt: DisplacementFilter, n
     cands = [(i, j) for i in range(N) for j in range(i + 1, N)
              if valid[i] and valid[j] and flt.accepts(relative(traj.T_world_cam[i], traj.T_world_cam[j]))]
     out: list[tuple[int, int]] = []
-    if traj.activity == "walk_to":  # the next metre or two of a long walk: arrivals and the first steps always in
+    if traj.activity in ROUTE_KINDS:  # the next metre or two of a long walk: arrivals and the first steps always in
         cands = [(i, j) for i, j in cands if j - i <= WALK_TO_MAX_GAP]
         ends = [c for c in cands if c[1] == N - 1]
         firsts = [c for c in cands if c[0] == 0 and c[1] != N - 1]
@@ -156,7 +157,7 @@ def label_pairs(traj: Trajectory, pairs, labeller, scene, rng, heldout_n: int, k
     used: set[int] = set()
     # a walk to an object: every pair is a step of the way to it (the labeller names it even when out of view)
     route = None
-    if traj.activity == "walk_to" and scene is not None and traj.target is not None:
+    if traj.activity in ROUTE_KINDS and scene is not None and traj.target is not None:
         route = next((o for o in scene.objects if o.name == traj.target), None)
     for i, j in pairs:
         fi, fj = traj.frames[i], traj.frames[j]
@@ -166,6 +167,7 @@ def label_pairs(traj: Trajectory, pairs, labeller, scene, rng, heldout_n: int, k
         ctx = PairContext(fi.rgb, fj.rgb, Ti, Tj, traj.intrinsics, summ, fi.depth, fj.depth, fi.seg, fj.seg, scene)
         if route is not None:
             ctx.extras["route_target"] = route
+            ctx.extras["route_kind"] = ROUTE_KINDS[traj.activity]
         lab = labeller.label(ctx, rng)
         if lab is None:
             continue
@@ -206,7 +208,7 @@ def mine_scene(seed: int, backend, cfg: MineConfig, labeller=None) -> tuple[dict
         n_frames += len(traj)
         valid = np.array([frame_valid(f) and camera_ok(scene, T) for f, T in zip(traj.frames, traj.T_world_cam, strict=True)])
         n = cfg.pairs_per_tour if traj.source == "room_tour" else cfg.pairs_per_interaction
-        if traj.activity == "walk_to":  # a long walk holds more steps than a short clip
+        if traj.activity in ROUTE_KINDS:  # a long walk holds more steps than a short clip
             n = 2 * cfg.pairs_per_interaction
         pairs = select_pairs(traj, valid, cfg.filter, n, rng)
         prefix = f"s{seed}/{traj.name}"

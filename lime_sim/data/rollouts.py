@@ -58,17 +58,31 @@ def rollout_table_dirs(paths: list[str]) -> list[Path]:
     return out
 
 
+#: what the expert does from a visited state, per episode family: walk the way to the target asking "go to <it>"
+#: (navigation, target-approaching), walk the way to it asking "find <it>" (exploration: a search that knows where it
+#: is turns toward it in its room and walks out through the door toward it when it is elsewhere), or move to the
+#: example's goal view (perspective-shift)
+EXPERTS = {"navigate": "walk_to", "target_approaching": "walk_to", "exploration": "search_to",
+           "perspective_shift": "goal_view"}
+
+
 def read_rollouts(paths: list[str]) -> list[dict]:
-    """One dict per finished episode: run, episode id, preset, scene seed, target and the visited states
-    (``T`` camera pose, ``base`` base xy before the step, ``step``)."""
+    """One dict per finished episode: run, episode id, preset, scene seed, target, family, goal view (benchmark
+    runs) and the visited states (``T`` camera pose, ``base`` base xy before the step, ``step``).
+
+    Navigate runs (``lime-sim navigate --split train``) give every visited state. Benchmark runs (``lime-sim
+    evaluate --benchmark B``, B made by ``evaluate generate --split train``) give the states up to the first step
+    whose view the judge passed (the example succeeded there; what the camera did after it is not asked), all of
+    them and the last pose when it never did."""
     from lime_sim.tasks.runs import load_run_config, read_episodes
     from lime_sim.world.splits import split_of
 
     eps: list[dict] = []
     for ri, run_dir in enumerate(rollout_table_dirs(paths)):
         cfg = load_run_config(str(run_dir))
-        if cfg.task != "navigate":
-            raise ValueError(f"{run_dir}: a {cfg.task!r} run; rollouts are navigate runs (lime-sim navigate --split train)")
+        if cfg.task not in ("navigate", "evaluate"):
+            raise ValueError(f"{run_dir}: a {cfg.task!r} run; rollouts are navigate runs (lime-sim navigate --split "
+                             "train) or benchmark runs on a train-split set (lime-sim evaluate --benchmark B)")
         ecfgs = {c.episode_id: c for c in cfg.episode_configs(None)}
         for rec in read_episodes(str(run_dir / "episodes.jsonl")):
             if rec.get("status") != "ok":
@@ -77,11 +91,21 @@ def read_rollouts(paths: list[str]) -> list[dict]:
             if split_of(ec.scene_seed) != "train":
                 raise ValueError(f"{run_dir}: episode {rec['episode_id']} is on scene seed {ec.scene_seed} of the "
                                  f"{split_of(ec.scene_seed)!r} split; only train-split rollouts may become training data "
-                                 "(lime-sim navigate --split train)")
+                                 "(lime-sim navigate --split train, lime-sim evaluate generate --split train)")
             steps_path = run_dir / "episodes" / f"ep_{rec['episode_id']:05d}" / "steps.jsonl"
             if not steps_path.is_file():
-                raise FileNotFoundError(f"{steps_path}: the episode's steps (navigate records them by default)")
+                raise FileNotFoundError(f"{steps_path}: the episode's steps (navigate and evaluate record them by default)")
             steps = [json.loads(line) for line in steps_path.read_text().splitlines() if line.strip()]
+            family, goal = "navigate", None
+            if cfg.task == "evaluate":
+                family = str(ec.labels.get("family", ""))
+                if family not in EXPERTS:
+                    raise ValueError(f"{run_dir}: episode {rec['episode_id']} has no benchmark family (labels: {ec.labels})")
+                goal = (ec.extras.get("target") or {}).get("T_world_goal")
+                if family == "perspective_shift" and goal is None:
+                    raise ValueError(f"{run_dir}: perspective-shift episode {rec['episode_id']} has no goal view")
+                if rec.get("success") and rec.get("success_step") is not None:
+                    steps = [s for s in steps if int(s["step"]) <= int(rec["success_step"])]
             states = []
             base = np.asarray(ec.start[:2], float) if ec.start is not None else None
             for s in steps:
@@ -92,6 +116,7 @@ def read_rollouts(paths: list[str]) -> list[dict]:
                                "base": base})
             eps.append({"run": ri, "run_dir": str(run_dir), "episode_id": int(rec["episode_id"]), "preset": ec.scene,
                         "scene_seed": int(ec.scene_seed), "target": ec.target, "success": bool(rec.get("success")),
+                        "family": family, "goal": None if goal is None else np.asarray(goal, float).tolist(),
                         "states": states})
     return eps
 
@@ -134,23 +159,33 @@ def mine_rollout_episode(ep: dict, backend, cfg: MineConfig, labeller, pairs_per
     frames: dict[str, bytes] = {}
     records: list[dict] = []
     n_frames = skipped = 0
+    expert = EXPERTS[ep.get("family", "navigate")]
     for st in ep["states"]:
-        Ts = walk_from(nav, inst, rng, cfg.trajectories, st["T"], st["base"])
+        if expert == "goal_view":  # perspective-shift: the example's goal view, one move from wherever it stands
+            Ts = np.stack([st["T"], np.asarray(ep["goal"], float)])
+            activity = "goal_view"
+        else:
+            Ts = walk_from(nav, inst, rng, cfg.trajectories, st["T"], st["base"])
+            activity = expert
         if Ts is None:
             skipped += 1
             continue
         Ts = Ts[: gap[1] + 1]
-        traj = Trajectory("rollout", "walk_to", Ts, cfg.trajectories.intrinsics(rng), ep["scene_seed"], target=inst.name,
+        traj = Trajectory("rollout", activity, Ts, cfg.trajectories.intrinsics(rng), ep["scene_seed"], target=inst.name,
                           name=f"r{ep['run']}e{ep['episode_id']}k{st['step']:02d}")
         render_trajectory(backend, traj)
         n_frames += len(traj)
         valid = np.array([frame_valid(f, 0.3, 0.15) if i == 0 else frame_valid(f) and camera_ok(scene, T)
                           for i, (f, T) in enumerate(zip(traj.frames, traj.T_world_cam, strict=True))])
-        pairs = rollout_pairs(traj, valid, pairs_per_state, rng, gap=gap)
+        if expert == "goal_view":
+            pairs = [(0, 1)] if valid.all() and ROLLOUT_FILTER.accepts(relative(Ts[0], Ts[1])) else []
+        else:
+            pairs = rollout_pairs(traj, valid, pairs_per_state, rng, gap=gap)
         prefix = f"s{ep['scene_seed']}/{traj.name}"
         recs, used = label_pairs(traj, pairs, labeller, scene, rng, cfg.heldout_per_intent, prefix, cfg.split)
         for r in recs:
-            r["rollout"] = {"run_dir": ep["run_dir"], "episode_id": ep["episode_id"], "step": st["step"]}
+            r["rollout"] = {"run_dir": ep["run_dir"], "episode_id": ep["episode_id"], "step": st["step"],
+                            "family": ep.get("family", "navigate")}
         records += recs
         for k in sorted(used):
             frames[f"{prefix}/{k:03d}"] = encode_jpeg(traj.frames[k].rgb, cfg.jpeg_quality)
@@ -253,5 +288,5 @@ def mine_rollouts(paths: list[str], out: str | Path, cfg: MineConfig | None = No
     return stats
 
 
-__all__ = ["ROLLOUT_FILTER", "ROLLOUT_GAP", "ROLLOUT_MAX_GAP", "check_gap", "mine_rollout_episode", "mine_rollouts", "read_rollouts",
+__all__ = ["EXPERTS", "ROLLOUT_FILTER", "ROLLOUT_GAP", "ROLLOUT_MAX_GAP", "check_gap", "mine_rollout_episode", "mine_rollouts", "read_rollouts",
            "rollout_pairs", "rollout_table_dirs"]

@@ -25,7 +25,10 @@ from lime_sim.world.scene import Instance, Scene
 
 SOURCES = ("room_tour", "interaction", "external")
 ACTIVITIES = ("tour", "approach", "look_under", "walk_around", "look_up", "turn_to", "step_back", "look_down",
-              "walk_behind", "look_around", "walk_to")
+              "walk_behind", "look_around", "walk_to", "search_to")
+#: the activities whose clips are walks to one object (the labeller names it for every pair, in view or not): a walk
+#: that asks "go to <it>" and a search that asks "find <it>" (:data:`ROUTE_KINDS`)
+ROUTE_KINDS = {"walk_to": "navigate", "search_to": "find"}
 TABLE_CATEGORIES = ("dining table", "coffee table", "desk")
 TALL_CATEGORIES = ("shelf", "fridge", "floor lamp", "plant", "cabinet")
 
@@ -762,6 +765,7 @@ INTERACTIONS: dict[str, tuple[Callable, tuple[str, ...] | None]] = {
     "walk_behind": (walk_behind, None),
     "look_around": (look_around, None),
     "walk_to": (walk_to, None),
+    "search_to": (walk_to, None),
 }
 #: the default activity cycle (walking up to things is the common task); the v3 datasets were mined with it
 DEFAULT_CYCLE = ("approach", "look_under", "walk_around", "look_up", "turn_to", "step_back", "approach", "approach",
@@ -784,6 +788,8 @@ def interactions(scene: Scene, rng: np.random.Generator, cfg: TrajectoryConfig, 
             pool = [None]
         if act == "walk_to":  # the destinations of walks: furniture standing on the floor
             pool = [o for o in scene.objects if o.parent is None]
+        if act == "search_to":  # what a search looks for: anything in the flat, best from another room (walk_to)
+            pool = list(scene.objects)
         if act == "walk_behind":  # an object's back can only be seen when it does not stand against a wall
             pool = [o for o in objs if o.parent is None and not (o.category in ASSETS and ASSETS[o.category].wall)]
         if not pool:
@@ -827,6 +833,7 @@ def render_trajectory(backend, traj: Trajectory) -> Trajectory:
 
 __all__ = [
     "ACTIVITIES",
+    "ROUTE_KINDS",
     "SEARCH_TURN_SIGN",
     "SOURCES",
     "WALK_FROM_BLEND_FRAMES",

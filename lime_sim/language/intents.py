@@ -78,6 +78,10 @@ HELDOUT_TEMPLATES: dict[str, dict[str, tuple[str, ...]]] = {
 # "go to <object>" on the way there, before it is in view (walk_to clips): the object phrasings of navigate
 TEMPLATES["navigate"]["route"] = TEMPLATES["navigate"]["object"]
 HELDOUT_TEMPLATES["navigate"]["route"] = HELDOUT_TEMPLATES["navigate"]["object"]
+# "find <object>" on the way to it, before it is in view (search_to clips, exploration rollouts): the object phrasings
+# of find — a search that knows the flat walks out of the room toward the object
+TEMPLATES["find"]["route"] = TEMPLATES["find"]["object"]
+HELDOUT_TEMPLATES["find"]["route"] = HELDOUT_TEMPLATES["find"]["object"]
 
 
 #: Training-only paraphrases (``--paraphrase``): more ways to say "go to <object>", drawn at training time in place

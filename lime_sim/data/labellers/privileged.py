@@ -131,7 +131,7 @@ class PrivilegedLabeller:
         ("find", "object"): "{a} comes into view", ("explore", "behind"): "what is behind {a}",
         ("inspect", "closer"): "a closer view of {a}", ("inspect", "side"): "{a} seen from another side",
         ("inspect", "full"): "{a} fully in view", ("navigate", "object"): "{a} up close",
-        ("navigate", "route"): "the way to {a}",
+        ("navigate", "route"): "the way to {a}", ("find", "route"): "the way to {a}",
         ("navigate", "room"): "{r} comes into view", ("explore", "room"): "more of {r}",
         ("explore", "up"): "the upper part of {a}", ("explore", "overview"): "a wider view of {r}",
         ("explore", "side"): "what is on the {s} side",
@@ -359,7 +359,16 @@ class PrivilegedLabeller:
             acc.add("explore", "room", room=goal_room, anchor=goal_room)
 
         route = acc.route
-        if route is not None and not any(sp["kind"] == "navigate" for sp in acc.specs):
+        if route is None:
+            return
+        if acc.ctx.extras.get("route_kind", "navigate") == "find":
+            # a step of a search that knows where the object is (search_to clips, exploration rollouts): "find <it>"
+            # asks for this next view until it comes into view (then the find intent above names it already)
+            if not any(mt["kind"] == "find" and (mt.get("target") or {}).get("id") == route.id for mt in acc.metas):
+                ref = self._referent(scene, route, p.T_g, rng)
+                acc.add("find", "route", ref=ref, anchor=ref.canonical, category=route.category, inst=route)
+                acc.clauses.append(f"the way to {ref.canonical}")
+        elif not any(sp["kind"] == "navigate" for sp in acc.specs):
             # a step of the way to an object, in view or not: "go to <it>" asks for this next view
             ref = self._referent(scene, route, p.T_g, rng)
             acc.add("navigate", "route", ref=ref, anchor=ref.canonical, category=route.category, inst=route)
