@@ -251,3 +251,15 @@ def test_benchmark_rollouts_are_relabelled_by_each_familys_expert(tmp_path, flat
     for r in by.get("perspective_shift", []):
         assert r["activity"] == "goal_view" and r["goal"].endswith("/001")
         assert np.allclose(r["T_world_goal"], goal, atol=1e-5)  # one move to the example's goal view
+
+
+def test_thin_states_keeps_the_start_and_spreads_the_rest():
+    from lime_sim.data.rollouts import thin_states
+
+    states = [{"step": i} for i in range(10)]
+    assert [s["step"] for s in thin_states(states, 4)] == [0, 1, 5, 9]
+    assert [s["step"] for s in thin_states(states, 1)] == [0]
+    assert thin_states(states, None) == states and thin_states(states, 10) == states
+    assert [s["step"] for s in thin_states(states[:3], 2)] == [0, 1]
+    with pytest.raises(ValueError, match="≥ 1"):
+        thin_states(states, 0)

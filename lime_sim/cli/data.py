@@ -44,10 +44,15 @@ def mine_cmd(
     vlm_url: str = typer.Option(None, help="VLM labeller: OpenAI-compatible base URL."),
     vlm_model: str = typer.Option(None, help="VLM labeller: model name."),
     external: str = typer.Option(None, help="Mine an external egocentric folder (rgb/, poses, intrinsics.json) instead."),
-    rollouts: str = typer.Option(None, help="Mine navigation rollouts instead (DAgger): comma-separated `lime-sim navigate "
-                                            "--split train` outputs; every visited camera pose becomes the start of "
-                                            "pairs along the shortest way to the episode's target. Train split only."),
+    rollouts: str = typer.Option(None, help="Mine rollouts instead (DAgger): comma-separated `lime-sim navigate "
+                                            "--split train` outputs or `lime-sim evaluate` runs on a train-split "
+                                            "benchmark (`evaluate generate --split train`); every visited camera pose "
+                                            "starts pairs of its family's expert: the shortest way to the target "
+                                            "(navigation, target-approaching: \"go to\"; exploration: \"find\"), the "
+                                            "example's goal view (perspective-shift). Train split only."),
     pairs_per_state: int = typer.Option(2, min=1, help="--rollouts: pairs per visited state."),
+    states_per_episode: int = typer.Option(0, min=0, help="--rollouts: at most this many visited states per episode "
+                                           "(its start and others drawn evenly from the rest; 0: all)."),
     rollout_gap: str = typer.Option("2:5", help="--rollouts: MIN:MAX, the frames along the way (0.35 m each) a pair "
                                     "ends at (the arrival when nearer)."),
     tours: int = typer.Option(1, help="Room tours per scene."),
@@ -55,7 +60,7 @@ def mine_cmd(
     activities: str = typer.Option(None, help="Comma-separated interaction activities to cycle through (default: the "
                                    "standard cycle; e.g. look_down,walk_behind,approach for a supplementary dataset). "
                                    "Known: approach, look_under, walk_around, look_up, turn_to, step_back, look_down, "
-                                   "walk_behind, look_around, walk_to."),
+                                   "walk_behind, look_around, walk_to, search_to (walk_to asking \"find <it>\")."),
     max_translation: float = typer.Option(5.0, help="Displacement filter: max translation (m)."),
     max_rotation: float = typer.Option(150.0, help="Displacement filter: max rotation (degrees)."),
     width: int = typer.Option(192, help="Frame width (px); height follows 16:9 unless --height."),
@@ -76,7 +81,7 @@ def mine_cmd(
     cfg = _mine_config(scenes, split, offset, workers, scenes_per_shard, labeller, vlm_url, vlm_model, tours, interactions,
                        activities, max_translation, max_rotation, width, height, seed, camera, keep_fraction, kinds, backend)
     if rollouts:
-        _mine_rollouts(rollouts, out, cfg, split, pairs_per_state, rollout_gap, quiet)
+        _mine_rollouts(rollouts, out, cfg, split, pairs_per_state, rollout_gap, quiet, states_per_episode)
         return
     if external:  # an external recording is not rendered: the backend plays no part
         stats = mine_external(external, out, cfg)
@@ -145,7 +150,8 @@ def _mine_config(scenes: int, split: str, offset: int, workers: int, scenes_per_
     return cfg
 
 
-def _mine_rollouts(rollouts: str, out: str, cfg, split: str, pairs_per_state: int, rollout_gap: str, quiet: bool) -> None:
+def _mine_rollouts(rollouts: str, out: str, cfg, split: str, pairs_per_state: int, rollout_gap: str, quiet: bool,
+                   states_per_episode: int = 0) -> None:
     """``mine --rollouts``: pairs from the visited states of navigation rollouts (train split only)."""
     from lime_sim.data.rollouts import check_gap, mine_rollouts
 
@@ -158,7 +164,7 @@ def _mine_rollouts(rollouts: str, out: str, cfg, split: str, pairs_per_state: in
         fail(f"--rollout-gap: expected MIN:MAX frames, e.g. 2:7, got {rollout_gap!r} ({e})")
     try:
         stats = mine_rollouts([p.strip() for p in rollouts.split(",") if p.strip()], out, cfg, pairs_per_state,
-                              progress=not quiet, gap=gap)
+                              progress=not quiet, gap=gap, max_states=states_per_episode or None)
     except (ValueError, FileNotFoundError) as e:
         fail(str(e))
     _check_not_empty(stats, out)

@@ -219,10 +219,22 @@ def _mine_rollout_shard(args) -> dict:
     return summary
 
 
+def thin_states(states: list[dict], k: int | None) -> list[dict]:
+    """At most ``k`` of an episode's visited states: the first (the episode's start) and ``k - 1`` spread evenly over
+    the rest, in order; all of them when ``k`` is None or not smaller."""
+    if k is None or len(states) <= k:
+        return list(states)
+    if k < 1:
+        raise ValueError(f"states per episode must be ≥ 1, got {k}")
+    rest = np.linspace(1, len(states) - 1, k - 1).round().astype(int) if k > 1 else np.array([], int)
+    return [states[0]] + [states[int(i)] for i in rest]
+
+
 def mine_rollouts(paths: list[str], out: str | Path, cfg: MineConfig | None = None, pairs_per_state: int = 2,
-                  progress: bool = True, gap: tuple[int, int] = ROLLOUT_GAP) -> dict:
-    """Mine the visited states of navigate rollouts (train split only) into a dataset at ``out`` (resumable); pairs
-    end ``gap`` frames along the way (:func:`rollout_pairs`)."""
+                  progress: bool = True, gap: tuple[int, int] = ROLLOUT_GAP, max_states: int | None = None) -> dict:
+    """Mine the visited states of rollouts (train split only) into a dataset at ``out`` (resumable); pairs
+    end ``gap`` frames along the way (:func:`rollout_pairs`); at most ``max_states`` states per episode
+    (:func:`thin_states`)."""
     from tqdm import tqdm
 
     from lime_sim.data.mining import init_worker
@@ -233,7 +245,7 @@ def mine_rollouts(paths: list[str], out: str | Path, cfg: MineConfig | None = No
     if pairs_per_state < 1:
         raise ValueError(f"pairs_per_state must be ≥ 1, got {pairs_per_state}")
     gap = check_gap(gap)
-    eps = read_rollouts(paths)
+    eps = [{**e, "states": thin_states(e["states"], max_states)} for e in read_rollouts(paths)]
     if not eps:
         raise ValueError(f"no finished episodes in {', '.join(paths)}")
     root = Path(out)
@@ -244,6 +256,9 @@ def mine_rollouts(paths: list[str], out: str | Path, cfg: MineConfig | None = No
         old = json.loads(meta_path.read_text())
         if old.get("rollouts") != sources or old.get("config", {}).get("seed") != cfg.seed:
             raise ValueError(f"{root} holds a dataset mined from other rollouts or with another seed; use a new --out")
+        if old.get("max_states") != max_states:
+            raise ValueError(f"{root} holds a dataset mined with {old.get('max_states') or 'all'} states per episode, "
+                             f"not {max_states or 'all'}; use a new --out")
         if tuple(old.get("gap", ROLLOUT_GAP)) != gap:
             raise ValueError(f"{root} holds a dataset mined with rollout gap {':'.join(map(str, old.get('gap', ROLLOUT_GAP)))}"
                              f", not {gap[0]}:{gap[1]}; use a new --out")
@@ -252,7 +267,7 @@ def mine_rollouts(paths: list[str], out: str | Path, cfg: MineConfig | None = No
     meta_path.write_text(json.dumps({"format": FORMAT, "config": d, "split": "train", "rollouts": sources,
                                      "seeds": [seeds[0], seeds[-1]], "n_seeds": len(seeds),
                                      "episodes": len(eps), "states": sum(len(e["states"]) for e in eps),
-                                     "pairs_per_state": pairs_per_state, "gap": list(gap), "created": time.strftime("%Y-%m-%d %H:%M:%S")},
+                                     "pairs_per_state": pairs_per_state, "gap": list(gap), "max_states": max_states, "created": time.strftime("%Y-%m-%d %H:%M:%S")},
                                     indent=1))
     plain = [{**e, "states": [{**s, "T": s["T"].tolist(), "base": None if s["base"] is None else s["base"].tolist()}
                               for s in e["states"]]} for e in eps]
@@ -289,4 +304,4 @@ def mine_rollouts(paths: list[str], out: str | Path, cfg: MineConfig | None = No
 
 
 __all__ = ["EXPERTS", "ROLLOUT_FILTER", "ROLLOUT_GAP", "ROLLOUT_MAX_GAP", "check_gap", "mine_rollout_episode", "mine_rollouts", "read_rollouts",
-           "rollout_pairs", "rollout_table_dirs"]
+           "rollout_pairs", "rollout_table_dirs", "thin_states"]
