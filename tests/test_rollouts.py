@@ -223,7 +223,7 @@ def test_benchmark_rollouts_are_relabelled_by_each_familys_expert(tmp_path, flat
     """DAgger on the benchmark's families: target-approaching states ask "go to <the target>" along the way,
     exploration states "find <it>" along the same way, perspective-shift states move to the example's goal view;
     a passed episode gives its states up to the step the judge passed."""
-    run, inst, poses, goal = _fake_bench_rollout(tmp_path, flat)
+    run, inst, _poses, goal = _fake_bench_rollout(tmp_path, flat)
     eps = read_rollouts([str(run)])
     assert [e["family"] for e in eps] == ["target_approaching", "exploration", "perspective_shift"]
     assert len(eps[0]["states"]) == 1  # passed after step 1: only the state before it
