@@ -73,13 +73,16 @@ def mine_cmd(
     kinds: str = typer.Option(None, help="Balancing: comma-separated intent kinds to keep (find, inspect, navigate, "
                               "explore; default all). Re-running mine on a finished dataset re-balances it."),
     backend: str = typer.Option("pybullet", help="Simulator backend: pybullet or sapien.", callback=backend_option),
+    preset: str = typer.Option("apartment", help="Generator preset of the scenes (lime-sim scenes list); "
+                               "apartment-varied: hallways, L-shaped lounges, crowded rooms."),
     quiet: bool = typer.Option(False, "--quiet", help="No progress bars."),
 ) -> None:
     """Mine labelled start–goal pairs from egocentric trajectories in generated scenes into OUT."""
     from lime_sim.data.mining import check_resume, mine, mine_external
 
     cfg = _mine_config(scenes, split, offset, workers, scenes_per_shard, labeller, vlm_url, vlm_model, tours, interactions,
-                       activities, max_translation, max_rotation, width, height, seed, camera, keep_fraction, kinds, backend)
+                       activities, max_translation, max_rotation, width, height, seed, camera, keep_fraction, kinds, backend,
+                       preset)
     if rollouts:
         _mine_rollouts(rollouts, out, cfg, split, pairs_per_state, rollout_gap, quiet, states_per_episode)
         return
@@ -106,7 +109,7 @@ def mine_cmd(
 def _mine_config(scenes: int, split: str, offset: int, workers: int, scenes_per_shard: int, labeller: str,
                  vlm_url: str | None, vlm_model: str | None, tours: int, interactions: int, activities: str | None,
                  max_translation: float, max_rotation: float, width: int, height: int, seed: int, camera: str,
-                 keep_fraction: float, kinds: str | None, backend: str):
+                 keep_fraction: float, kinds: str | None, backend: str, preset: str = "apartment"):
     """``mine``'s options checked (exit 2 on bad ones) and turned into a MineConfig, before the dataset folder exists."""
     import math
 
@@ -132,6 +135,10 @@ def _mine_config(scenes: int, split: str, offset: int, workers: int, scenes_per_
             fail(f"{opt}: {e}")
     if split in ("bench", "test"):
         fail(f"split {split!r} is reserved for evaluation; mine from train or val")
+    from lime_sim.world.generator import PRESETS
+
+    if preset not in PRESETS:
+        fail(f"--preset: unknown generator preset {preset!r} (known: {', '.join(PRESETS)})")
     for opt, v in (("--max-translation", max_translation), ("--max-rotation", max_rotation)):
         if not (math.isfinite(v) and v > 0):
             fail(f"{opt} must be a positive finite number, got {v}")
@@ -142,7 +149,7 @@ def _mine_config(scenes: int, split: str, offset: int, workers: int, scenes_per_
             filter=DisplacementFilter(max_translation=max_translation, max_rotation_deg=max_rotation),
             trajectories=TrajectoryConfig.for_camera(camera, width=width, height=height, tours=tours,
                                                      interactions=interactions, activities=acts),
-            balance=BalanceConfig(keep_fraction=keep_fraction, kinds=kind_list), backend=backend,
+            balance=BalanceConfig(keep_fraction=keep_fraction, kinds=kind_list), backend=backend, preset=preset,
         )
         cfg.seeds()  # the split holds that many seeds after --offset
     except (ValueError, KeyError) as e:

@@ -282,6 +282,10 @@ def check_resume(out: str | Path, cfg: MineConfig) -> None:
     if prev != cfg.backend and any((root / "shards").glob("shard-*.json")):  # one renderer per dataset
         raise ValueError(f"{root} holds a dataset mined with the {prev!r} backend; resume it with --backend {prev} "
                          "or use a new --out")
+    pre = oc.get("preset", "apartment")
+    if pre != cfg.preset and any((root / "shards").glob("shard-*.json")):  # one scene generator per dataset
+        raise ValueError(f"{root} holds a dataset mined from {pre!r} scenes; resume it with --preset {pre} "
+                         "or use a new --out")
     cam = (oc.get("trajectories") or {}).get("camera", "egocentric")  # older datasets: egocentric
     if cam != cfg.trajectories.camera and any((root / "shards").glob("shard-*.json")):
         raise ValueError(f"{root} holds a dataset mined with the {cam!r} camera; resume it with --camera {cam} "

@@ -1,4 +1,5 @@
-"""Seeded procedural apartments: 1–4 rooms joined by doors, furnished by room type.
+"""Seeded procedural apartments: 1–4 rooms joined by doors, furnished by room type (``apartment-varied``: hallways
+with rooms off them, L-shaped lounges joined by wide openings, crowded rooms).
 
 ``generate_apartment(seed, preset)`` returns a :class:`SceneSpec` (the same type a scene file gives),
 so generated scenes can be saved as YAML, edited, and loaded like hand-written ones. Same seed,
@@ -34,14 +35,19 @@ PRESETS: dict[str, Preset] = {
         Preset("apartment-3", (3,), "three rooms (a row or an L)"),
         Preset("apartment-4", (4,), "four rooms on a 2×2 grid"),
         Preset("apartment", (1, 2, 3, 4), "1 to 4 rooms, drawn from the seed (the default)"),
+        Preset("apartment-varied", (1, 2, 3, 4, 5), "layouts beyond the grid, drawn from the seed: a long hallway with "
+               "rooms off it, an L-shaped lounge whose arms a wide opening joins, or rooms crowded with floor lamps "
+               "and chairs"),
     ]
 }
+#: the layouts of the ``apartment-varied`` preset (:func:`_varied_layout`)
+VARIED_LAYOUTS = ("hallway", "lshape", "crowded")
 DEFAULT_PRESET = "apartment"
 ROBOT_CLEARANCE = 0.38  # half the robot's width plus margin: walkways must be at least twice this
 
 FLOOR_COLORS = {"living_room": ("wood", "beige", "light grey"), "kitchen": ("light grey", "white", "beige"),
                 "bedroom": ("beige", "wood", "cream"), "office": ("light grey", "wood", "beige"),
-                "studio": ("wood", "beige")}
+                "studio": ("wood", "beige"), "hallway": ("wood", "light grey", "beige")}
 WALL_COLORS = ("cream", "white", "beige", "light grey")
 SMALL = [c for c, a in ASSETS.items() if a.small and a.generated and c not in ("tv",)]
 SCANNED = ["teddy bear", "rubber duck", "bunny", "scanned mug"]
@@ -187,6 +193,88 @@ def _layout(rng: np.random.Generator, n: int) -> tuple[list[tuple[float, float, 
     return rects, [(0, 1), (0, 2), (1, 3), (2, 3)]
 
 
+def _varied_layout(rng: np.random.Generator, kind: str) -> tuple[list, list, list[str], set[int]]:
+    """Room rectangles, the pairs that share a wall, the room types and the pairs (indices into the second list)
+    joined by a wide opening rather than a door, of one ``apartment-varied`` layout.
+
+    * ``hallway``: a hallway 1.8–2.4 m wide and 7–10 m long with two or three rooms along one side and up to two
+      along the other, each reached from the hallway only;
+    * ``lshape``: a lounge in two arms (a living room and a kitchen-diner round its corner) that a 2–3 m opening
+      joins, and a bedroom off the living arm by a door in three layouts of five;
+    * ``crowded``: a row of one to three rooms (furnished, then crowded by :func:`_crowd`).
+    """
+    if kind == "hallway":
+        hw, length = rng.uniform(1.8, 2.4), rng.uniform(7.0, 10.0)
+        rects, types = [(0.0, 0.0, length, hw)], ["hallway"]
+        pool = list(rng.permutation(["living_room", "kitchen", "bedroom", "office"]))
+        n_south = int(rng.integers(2, 4))
+        n_north = int(rng.integers(0, min(2, 4 - n_south) + 1))
+        for side, k in (("south", n_south), ("north", n_north)):
+            if k == 0:
+                continue
+            cuts = np.sort(rng.uniform(0.15, 0.85, size=k - 1)) * length if k > 1 else np.array([])
+            xs = np.concatenate([[0.0], cuts, [length]])
+            if np.diff(xs).min() < 3.0:  # rooms at least 3 m wide: equal shares instead
+                xs = np.linspace(0.0, length, k + 1)
+            d = rng.uniform(3.8, 5.0)
+            for i in range(k):
+                y0, y1 = (-d, 0.0) if side == "south" else (hw, hw + d)
+                rects.append((float(xs[i]), float(y0), float(xs[i + 1]), float(y1)))
+                types.append(str(pool.pop()))
+        adj = [(0, i) for i in range(1, len(rects))]
+        return rects, adj, types, set()
+    if kind == "lshape":
+        wa, da = rng.uniform(4.8, 6.5), rng.uniform(3.6, 4.8)
+        wb, db = rng.uniform(3.4, min(4.4, wa - 1.2)), rng.uniform(3.5, 5.0)
+        rects = [(0.0, 0.0, wa, da), (0.0, da, wb, da + db)]
+        types, adj = ["living_room", "kitchen"], [(0, 1)]
+        if rng.random() < 0.6:
+            rects.append((wa, 0.0, wa + rng.uniform(3.6, 4.8), da))
+            types.append("bedroom")
+            adj.append((0, 2))
+        return rects, adj, types, {0}
+    if kind == "crowded":
+        n = int(rng.integers(1, 4))
+        rects, adj = _layout(rng, n)
+        types = ["living_room"] if n == 1 else ["living_room", *rng.permutation(["bedroom", "office", "kitchen"])[: n - 1]]
+        return rects, adj, [str(t) for t in types], set()
+    raise ValueError(f"unknown varied layout {kind!r} (known: {', '.join(VARIED_LAYOUTS)})")
+
+
+def _wide_opening(rng, a, b) -> tuple[tuple[float, float], float] | None:
+    """The centre and width (2–3 m, leaving 0.3 m of wall at each end) of a wide opening in the wall that rooms
+    ``a`` and ``b`` share; None when the shared wall is shorter than 2.6 m."""
+    ax0, ay0, ax1, ay1 = a
+    bx0, by0, bx1, by1 = b
+    if abs(ax1 - bx0) < 1e-6 or abs(bx1 - ax0) < 1e-6:
+        x = ax1 if abs(ax1 - bx0) < 1e-6 else ax0
+        lo, hi = max(ay0, by0), min(ay1, by1)
+        w = min(3.0, hi - lo - 0.6, float(rng.uniform(2.0, 3.0)))
+        return (((x, (lo + hi) / 2), w) if w >= 2.0 else None)
+    y = ay1 if abs(ay1 - by0) < 1e-6 else ay0
+    lo, hi = max(ax0, bx0), min(ax1, bx1)
+    w = min(3.0, hi - lo - 0.6, float(rng.uniform(2.0, 3.0)))
+    return (((lo + hi) / 2, y), w) if w >= 2.0 else None
+
+
+def _crowd(b: _Builder, room: RoomSpec) -> None:
+    """Crowd a furnished room: two to three floor lamps, one or two chairs and maybe an armchair scattered over its
+    floor (0.35 m apart; the walkway check re-draws layouts they block)."""
+    rng = b.rng
+    cats = ["floor lamp"] * int(rng.integers(2, 4)) + ["chair"] * int(rng.integers(1, 3))
+    if rng.random() < 0.5:
+        cats.append("armchair")
+    for cat in cats:
+        x0, y0, x1, y1 = room.inner
+        sx, sy, _ = asset(cat).size
+        r = np.hypot(sx, sy) / 2
+        for _ in range(15):
+            x = float(rng.uniform(x0 + r, x1 - r)) if x1 - x0 > 2 * r else (x0 + x1) / 2
+            y = float(rng.uniform(y0 + r, y1 - r)) if y1 - y0 > 2 * r else (y0 + y1) / 2
+            if b.add_floor(room, cat, x, y, float(rng.uniform(-np.pi, np.pi)), gap=0.35) is not None:
+                break
+
+
 def _door_between(rng, a, b) -> tuple[float, float] | None:
     ax0, ay0, ax1, ay1 = a
     bx0, by0, bx1, by1 = b
@@ -246,6 +334,11 @@ def _furnish(b: _Builder, room: RoomSpec, scanned_p: float) -> None:
             _chair_at(b, room, desk)
         if rng.random() < 0.6:
             _scatter(b, room, "plant")
+    elif t == "hallway":  # a narrow room: things against its walls only
+        keep(b.add_wall(room, str(rng.choice(["cabinet", "shelf"]))))
+        for cat in ("plant", "floor lamp"):
+            if rng.random() < 0.6:
+                b.add_wall(room, cat)
     elif t == "office":
         desk = keep(b.add_wall(room, "desk"))
         _chair_at(b, room, desk)
@@ -355,10 +448,16 @@ def generate_apartment(seed: int, preset: str = DEFAULT_PRESET, n_robots: int = 
         raise SceneError(f"unknown preset {preset!r}" + (hint or f" (known: {', '.join(PRESETS)})"))
     root = np.random.default_rng([seed, 7919])
     n = int(root.choice(PRESETS[preset].n_rooms))
+    varied = str(root.choice(VARIED_LAYOUTS)) if preset == "apartment-varied" else None
     for attempt in range(30):
         rng = np.random.default_rng([seed, attempt, n])
-        rects, adj = _layout(rng, n)
-        types = ["studio"] if n == 1 else ["living_room", *rng.permutation(["kitchen", "bedroom", "office"])[: n - 1]]
+        wide: set[int] = set()
+        if varied is not None:
+            rects, adj, types, wide = _varied_layout(rng, varied)
+            n = len(rects)
+        else:
+            rects, adj = _layout(rng, n)
+            types = ["studio"] if n == 1 else ["living_room", *rng.permutation(["kitchen", "bedroom", "office"])[: n - 1]]
         rooms = []
         for i, (rect, t) in enumerate(zip(rects, types, strict=True)):
             name = t.replace("_", " ")
@@ -379,16 +478,25 @@ def generate_apartment(seed: int, preset: str = DEFAULT_PRESET, n_robots: int = 
             a, bb = adj[k]
             joined = find(a) != find(bb)
             if joined or rng.random() < 0.3:
-                at = _door_between(rng, rects[a], rects[bb])
-                if at is None:
-                    continue
+                if int(k) in wide:
+                    op = _wide_opening(rng, rects[a], rects[bb])
+                    if op is None:
+                        continue
+                    at, width = op
+                else:
+                    at = _door_between(rng, rects[a], rects[bb])
+                    if at is None:
+                        continue
+                    width = float(rng.uniform(0.9, 1.2))  # drawn after the door's place, as it always was
                 parent[find(a)] = find(bb)
-                doors.append(DoorSpec(rooms=(rooms[a].name, rooms[bb].name), at=at, width=float(rng.uniform(0.9, 1.2))))
+                doors.append(DoorSpec(rooms=(rooms[a].name, rooms[bb].name), at=at, width=width))
         if len({find(i) for i in range(n)}) != 1:
             continue
         b = _Builder(rng, rooms, doors)
         for room in rooms:
             _furnish(b, room, scanned_p)
+            if varied == "crowded" and room.type != "kitchen":
+                _crowd(b, room)
         spec = SceneSpec(name=f"{preset}-seed{seed}", seed=seed, rooms=rooms, doors=doors, objects=b.objects)
         try:
             scene = build_scene(spec)
