@@ -161,6 +161,7 @@ def mine_rollout_episode(ep: dict, backend, cfg: MineConfig, labeller, pairs_per
     n_frames = skipped = 0
     expert = EXPERTS[ep.get("family", "navigate")]
     for st in ep["states"]:
+        Ts: np.ndarray | None
         if expert == "goal_view":  # perspective-shift: the example's goal view, one move from wherever it stands
             Ts = np.stack([st["T"], np.asarray(ep["goal"], float)])
             activity = "goal_view"

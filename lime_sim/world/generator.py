@@ -484,10 +484,10 @@ def generate_apartment(seed: int, preset: str = DEFAULT_PRESET, n_robots: int = 
                         continue
                     at, width = op
                 else:
-                    at = _door_between(rng, rects[a], rects[bb])
-                    if at is None:
+                    door = _door_between(rng, rects[a], rects[bb])
+                    if door is None:
                         continue
-                    width = float(rng.uniform(0.9, 1.2))  # drawn after the door's place, as it always was
+                    at, width = door, float(rng.uniform(0.9, 1.2))  # drawn after the door's place, as it always was
                 parent[find(a)] = find(bb)
                 doors.append(DoorSpec(rooms=(rooms[a].name, rooms[bb].name), at=at, width=width))
         if len({find(i) for i in range(n)}) != 1:
