@@ -196,3 +196,54 @@ def test_walks_arrive_where_the_navigation_judge_calls_the_object_reached(flat):
         be.close()
     assert low_lowered >= 1  # some low object was walked up to with the eye lowered
     assert seen >= 0.8 * len(ends), (seen, len(ends))
+
+
+def test_look_alikes_share_the_colour_or_the_category_and_never_are_the_object(flat):
+    from lime_sim.data.trajectories import look_alikes
+
+    n = 0
+    for inst in [o for o in flat.objects if not o.is_structure]:
+        la = look_alikes(flat, inst)
+        for o in la:
+            assert o.id != inst.id and not o.is_structure
+            assert o.color == inst.color or o.category == inst.category
+        # and every object left out matches neither
+        names = {o.name for o in la}
+        for o in flat.objects:
+            if o.id != inst.id and not o.is_structure and o.name not in names:
+                assert o.color != inst.color and o.category != inst.category
+        n += len(la)
+    assert n > 0
+
+
+def test_walk_past_starts_looking_at_a_look_alike_and_walks_on_to_the_object(flat):
+    """The hard negatives of "go to": the first frame faces an object of the target's colour or category (at least
+    WALK_PAST_APART_M from it, 0.6–2.2 m off), the last faces the target at arrival; every pair names the target,
+    so the look-alike frames teach "not in view, walk on"."""
+    from lime_sim.data.trajectories import WALK_PAST_APART_M, WALK_PAST_START_M, look_alikes, walk_past
+    from lime_sim.geometry.se3 import yaw_pitch_of
+
+    nav = _Nav(flat)
+    made = 0
+    for inst in [o for o in flat.objects if o.parent is None and look_alikes(flat, o)][:6]:
+        for seed in range(2):
+            Ts = walk_past(flat, nav, inst, np.random.default_rng(seed), TrajectoryConfig(), 9)
+            if Ts is None:
+                continue
+            made += 1
+            xy = Ts[:, :2, 3]
+            assert (flat.occupancy().clearance(xy) > 0.2).all()
+            yaw0 = yaw_pitch_of(Ts[0])[0]
+            faced = []
+            for o in look_alikes(flat, inst):
+                d = o.center[:2] - xy[0]
+                lo, hi = o.aabb
+                gap = np.linalg.norm(np.maximum(0, np.maximum(lo[:2] - xy[0], xy[0] - hi[:2])))
+                if abs(np.degrees(wrap_angle(yaw0 - np.arctan2(d[1], d[0])))) < 1.0 and gap <= WALK_PAST_START_M[1] + 0.05:
+                    faced.append(o)
+            assert faced, "the first frame faces no look-alike"
+            assert any(np.linalg.norm(o.center[:2] - inst.center[:2]) >= WALK_PAST_APART_M for o in faced)
+            d = inst.center[:2] - xy[-1]
+            assert abs(np.degrees(wrap_angle(yaw_pitch_of(Ts[-1])[0] - np.arctan2(d[1], d[0])))) < 10
+    assert made >= 4
+    assert INTERACTIONS["walk_past"][0] is walk_past

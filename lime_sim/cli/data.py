@@ -60,7 +60,8 @@ def mine_cmd(
     activities: str = typer.Option(None, help="Comma-separated interaction activities to cycle through (default: the "
                                    "standard cycle; e.g. look_down,walk_behind,approach for a supplementary dataset). "
                                    "Known: approach, look_under, walk_around, look_up, turn_to, step_back, look_down, "
-                                   "walk_behind, look_around, walk_to, search_to (walk_to asking \"find <it>\")."),
+                                   "walk_behind, look_around, walk_to, search_to (walk_to asking \"find <it>\"), walk_past (walk_to "
+                                   "from in front of a look-alike: the pointer's hard negatives)."),
     max_translation: float = typer.Option(5.0, help="Displacement filter: max translation (m)."),
     max_rotation: float = typer.Option(150.0, help="Displacement filter: max rotation (degrees)."),
     width: int = typer.Option(192, help="Frame width (px); height follows 16:9 unless --height."),

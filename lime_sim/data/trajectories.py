@@ -25,10 +25,11 @@ from lime_sim.world.scene import Instance, Scene
 
 SOURCES = ("room_tour", "interaction", "external")
 ACTIVITIES = ("tour", "approach", "look_under", "walk_around", "look_up", "turn_to", "step_back", "look_down",
-              "walk_behind", "look_around", "walk_to", "search_to")
+              "walk_behind", "look_around", "walk_to", "search_to", "walk_past")
 #: the activities whose clips are walks to one object (the labeller names it for every pair, in view or not): a walk
-#: that asks "go to <it>" and a search that asks "find <it>" (:data:`ROUTE_KINDS`)
-ROUTE_KINDS = {"walk_to": "navigate", "search_to": "find"}
+#: that asks "go to <it>" and a search that asks "find <it>" (:data:`ROUTE_KINDS`); ``walk_past`` is a walk to it that
+#: starts in front of a look-alike (:func:`walk_past`)
+ROUTE_KINDS = {"walk_to": "navigate", "search_to": "find", "walk_past": "navigate"}
 TABLE_CATEGORIES = ("dining table", "coffee table", "desk")
 TALL_CATEGORIES = ("shelf", "fridge", "floor lamp", "plant", "cabinet")
 
@@ -680,6 +681,64 @@ def walk_to(scene, nav, inst, rng, cfg, n) -> np.ndarray | None:
     return _poses(eyes, yaw, pitch)
 
 
+#: how far from a look-alike's footprint (metres) a :func:`walk_past` starts, and how far the look-alike must stand
+#: from the object walked to
+WALK_PAST_START_M = (0.6, 2.2)
+WALK_PAST_APART_M = 1.5
+
+
+def look_alikes(scene: Scene, inst: Instance) -> list[Instance]:
+    """The objects a pointer may take for ``inst``: of its colour, or of its category in another colour
+    (never ``inst`` itself, nor the walls, floors and ceilings)."""
+    return [o for o in scene.objects if o.id != inst.id and not o.is_structure
+            and (o.color == inst.color or o.category == inst.category)]
+
+
+def walk_past(scene, nav, inst, rng, cfg, n) -> np.ndarray | None:
+    """:func:`walk_to` that starts in front of a look-alike (:func:`look_alikes`: "the black cabinet" when the walk
+    goes to "the black oven"), the gaze on it for the first frames and then turned to the way: the hard negatives of
+    "go to <object>". The labeller names the walk's object for every pair, so in the frames that show only the
+    look-alike the pointer is taught "not in view" and the motion "walk on", not "stop here". ``n`` is not used;
+    None when the object has no look-alike far enough from it or no start in front of one reaches it at a mid
+    distance."""
+    lures = [o for o in look_alikes(scene, inst) if np.linalg.norm(o.center[:2] - inst.center[:2]) >= WALK_PAST_APART_M]
+    if not lures:
+        return None
+    h = float(rng.uniform(*cfg.eye_height))
+    end = arrival(nav, inst, rng, h)
+    if end is None:
+        return None
+    goal, end_z = end
+    path = lure = None
+    for _ in range(12):
+        lure = lures[int(rng.integers(len(lures)))]
+        p = _stand_near(nav, lure, rng, WALK_PAST_START_M, min_clear=0.4, tries=20)
+        if p is None:
+            continue
+        cand = nav.path(p, goal)
+        if cand is None:
+            continue
+        length = float(np.linalg.norm(np.diff(cand, axis=0), axis=1).sum())
+        if 1.5 <= length <= WALK_TO_RANGE[1]:
+            path = cand
+            break
+    if path is None or lure is None:
+        return None
+    path = _resample(_smooth(_resample(path[::-1], 0.1), 7), WALK_TO_STEP)[::-1]
+    if len(path) < 4:
+        return None
+    path = path[-WALK_TO_MAX_FRAMES:]
+    m = len(path)
+    eyes, yaw, pitch, _, _ = _gaze_along(path, inst, rng, cfg, (5, 15), 4.0, h=h, end_z=end_z)
+    # the first frames look at the look-alike (its centre), then the gaze eases back to the way
+    r = _fade(m, WALK_TO_GAZE_BACK_FRAMES + 1)
+    ly, lp = _gaze(eyes[0], lure.center)
+    ly = yaw[0] + wrap_angle(ly - yaw[0])
+    yaw = (1 - r) * yaw + r * ly
+    pitch = (1 - r) * pitch + r * np.clip(lp, np.deg2rad(-55), np.deg2rad(5))
+    return _poses(eyes, yaw, pitch)
+
+
 #: the frames over which :func:`walk_from` brings a visited gaze to the way (and its camera height to a walker's)
 WALK_FROM_BLEND_FRAMES = 2
 #: :func:`walk_from` turns on the spot first when the way lies more than ``TURN_DEG[0]`` from the gaze, in steps of
@@ -766,6 +825,7 @@ INTERACTIONS: dict[str, tuple[Callable, tuple[str, ...] | None]] = {
     "look_around": (look_around, None),
     "walk_to": (walk_to, None),
     "search_to": (walk_to, None),
+    "walk_past": (walk_past, None),
 }
 #: the default activity cycle (walking up to things is the common task); the v3 datasets were mined with it
 DEFAULT_CYCLE = ("approach", "look_under", "walk_around", "look_up", "turn_to", "step_back", "approach", "approach",
@@ -788,6 +848,8 @@ def interactions(scene: Scene, rng: np.random.Generator, cfg: TrajectoryConfig, 
             pool = [None]
         if act == "walk_to":  # the destinations of walks: furniture standing on the floor
             pool = [o for o in scene.objects if o.parent is None]
+        if act == "walk_past":  # walks to floor furniture that has a look-alike elsewhere in the flat
+            pool = [o for o in scene.objects if o.parent is None and look_alikes(scene, o)]
         if act == "search_to":  # what a search looks for: anything in the flat, best from another room (walk_to)
             pool = list(scene.objects)
         if act == "walk_behind":  # an object's back can only be seen when it does not stand against a wall
@@ -853,4 +915,6 @@ __all__ = [
     "scene_trajectories",
     "walk_from",
     "walk_to",
+    "walk_past",
+    "look_alikes",
 ]
