@@ -235,3 +235,24 @@ def test_shipped_checkpoints_record_no_machine_paths():
     bad = re.compile(r"(?<![\w.])/(work|root|tmp|home|Users)/")
     hits = [(p.relative_to(root), m.group(0)) for p in files for m in [bad.search(p.read_text())] if m]
     assert not hits, hits
+
+
+def test_the_report_writes_each_dataset_s_mine_command_with_every_option():
+    """The report's commands re-make the datasets: the train and val datasets' lines carry their offset, activities,
+    kinds, seed and preset like the supplementary ones (a val set of walks at offset 300 was once printed as a plain
+    `mine --split val --scenes 40`, which mines another dataset)."""
+    from lime_sim.train.report import _commands_md
+
+    def meta(split, offset, acts, kinds, seed, preset="apartment"):
+        return {"config": {"split": split, "offset": offset, "scenes": 40, "workers": 2, "seed": seed, "preset": preset,
+                           "trajectories": {"tours": 0, "interactions": 4, "activities": acts},
+                           "balance": {"kinds": kinds}}}
+
+    tcfg = {"data": "data/t", "val_data": "data/v", "out": "ckpt/x", "steps": 10, "lr": 3e-4, "threads": 1}
+    L = _commands_md(None, meta("train", 1800, ["walk_past"], ["navigate"], 8, "apartment-varied"),
+                     meta("val", 300, ["walk_to"], ["navigate"], 3), [], [], tcfg, {}, "data/t", "data/v", "ckpt/x", [], [])
+    text = "\n".join(L)
+    assert ("lime-sim mine --split train --offset 1800 --scenes 40 --tours 0 --interactions 4 --activities walk_past "
+            "--seed 8 --kinds navigate --preset apartment-varied --workers 2 --out data/t") in text
+    assert ("lime-sim mine --split val --offset 300 --scenes 40 --tours 0 --interactions 4 --activities walk_to --seed 3 "
+            "--kinds navigate --workers 2 --out data/v") in text

@@ -194,7 +194,9 @@ def _mine_line(m: dict, folder, shown: set[str]) -> str | None:
     return (f"lime-sim mine --split {c_['split']} --offset {c_['offset']} --scenes {c_['scenes']} --tours "
             f"{c_['trajectories']['tours']} --interactions {c_['trajectories']['interactions']}"
             + (f" --activities {','.join(acts)}" if acts else "") + f" --seed {c_['seed']}"
-            + (f" --kinds {','.join(kinds)}" if kinds else "") + f" --workers {c_['workers']} --out {_pp(folder)}")
+            + (f" --kinds {','.join(kinds)}" if kinds else "")
+            + (f" --preset {c_['preset']}" if c_.get("preset", "apartment") != "apartment" else "")
+            + f" --workers {c_['workers']} --out {_pp(folder)}")
 
 
 def _commands_md(recipe: str | None, dmeta: dict, vmeta: dict | None, supp: list, prev: list, tcfg: dict, cfg: dict,
@@ -205,7 +207,6 @@ def _commands_md(recipe: str | None, dmeta: dict, vmeta: dict | None, supp: list
     L = ["## Commands\n"]
     L.append("```bash\n" + (f"lime-sim train recipe {_pp(recipe)}   # = the commands below, then this report\n" if recipe else
                             "# the commands that made this checkpoint (with its recipe file: lime-sim train recipe FILE)\n"))
-    mc, vc = dmeta["config"], (vmeta or {}).get("config", {})
     shown: set[str] = set()  # a dataset read twice (a weighted mix) was mined once
 
     def mine(m: dict, folder) -> None:
@@ -213,13 +214,9 @@ def _commands_md(recipe: str | None, dmeta: dict, vmeta: dict | None, supp: list
         if line is not None:
             L.append(line)
 
-    if dmeta.get("rollouts"):
-        mine(dmeta, data)
-    else:
-        shown.add(str(data))
-        L.append(f"lime-sim mine --split train --scenes {mc['scenes']} --workers {mc['workers']} --out {data}")
+    mine(dmeta, data)  # every option the dataset was mined with (offset, activities, kinds, seed, preset)
     if vmeta:
-        L.append(f"lime-sim mine --split val --scenes {vc['scenes']} --workers {vc['workers']} --out {val_data}")
+        mine(vmeta, val_data)
     for f, m, _ in supp:  # supplementary datasets
         mine(m, f)
     for i, (_, _, ptc) in enumerate(prev):  # each stage warm-starts from the one before it
