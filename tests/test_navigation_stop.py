@@ -3,6 +3,7 @@ columns, the oracle's privileged stop, and a check that the rule reads no ground
 
 from __future__ import annotations
 
+import json
 from dataclasses import dataclass
 
 import numpy as np
@@ -56,6 +57,24 @@ def test_rule_move_limit_and_missing_depth():
     d[:, 120:] = 0.0  # no depth return where it points: far, never "arrived"
     ok, sig = ArrivalRule().decide(d, near)
     assert not ok and sig["depth_m"] == float("inf")
+
+
+def test_a_look_without_depth_return_is_recorded_as_none_and_replays_as_far():
+    """A pointed window with no depth return reads inf; a step record holds None there (JSON has no inf: an episode
+    of the v12 val run once failed to write its step), and the rule and its replay read None as far."""
+    from lime_sim.tasks.nav_stop import look_value
+    from lime_sim.tasks.recorders import dumps
+
+    d = _depth()
+    d[:, 120:] = 0.0
+    _, sig = ArrivalRule(max_depth_m=100.0).decide(d, _prop(0.1, u=0.8, move=0.8))
+    rec = {k: look_value(v) for k, v in sig.items()}
+    assert rec["depth_m"] is None and rec["not_in_view"] == pytest.approx(0.1)
+    assert json.loads(dumps(rec)) == rec  # writes (allow_nan=False) and reads back
+    assert not ArrivalRule(max_depth_m=100.0).arrived(rec)
+    assert ArrivalRule(max_depth_m=100.0).arrived({**rec, "depth_m": 0.9})
+    assert look_value(True) is True and look_value(np.bool_(False)) is False and look_value(np.float32(0.5)) == 0.5
+    assert look_value(float("nan")) is None and look_value(-np.inf) is None
 
 
 def test_pointed_depth_maps_the_pointer_over_the_image_and_ignores_holes():
@@ -343,6 +362,14 @@ def test_stop_sweep_command_reads_a_look_only_folder_and_refuses_others(tmp_path
     assert "shipped rule: SR 1.000" in r.output and (d / "stop_sweep.md").is_file()
     rows = json.loads((d / "stop_sweep.json").read_text())
     assert len(rows) == 72 and {"rule", "sr", "ever", "spl", "stopped"} <= set(rows[0])  # no approach step: 144 / 2
+    # an episode that ended in an error counts as a failure under every rule, and the table says so
+    err = {"episode_id": 1, "status": "error", "error": "ValueError: ...", "metrics": {}}
+    (d / "episodes.jsonl").write_text(json.dumps(rec) + "\n" + json.dumps(err) + "\n")
+    r = _cli(["stop-sweep", str(tmp_path / "run")])
+    assert r.exit_code == 0 and "shipped rule: SR 0.500" in r.output, r.output
+    assert "1 episode(s) ended in an error" in (d / "stop_sweep.md").read_text()
+    assert json.loads((d / "stop_sweep.json").read_text())[0]["episodes"] == 2
+    (d / "episodes.jsonl").write_text(json.dumps(rec) + "\n")
     for s in steps:
         del s["stop_look"]
     (d / "episodes" / "ep_00000" / "steps.jsonl").write_text("".join(json.dumps(s) + "\n" for s in steps))

@@ -88,7 +88,8 @@ class ArrivalRule:
         """Whether ``signals`` say the robot has arrived."""
         if "not_in_view" not in sig or not np.isfinite(sig["not_in_view"]):
             return False
-        if sig["not_in_view"] >= self.max_not_in_view or not sig["depth_m"] <= self.max_depth_m:
+        depth = sig.get("depth_m")  # None in a record: no depth return in the window (far)
+        if sig["not_in_view"] >= self.max_not_in_view or depth is None or not depth <= self.max_depth_m:
             return False
         if not (abs(sig["u"]) <= self.edge and abs(sig["v"]) <= self.edge):
             return False
@@ -114,6 +115,15 @@ def stop_rng(ctx: EpisodeContext, step: int) -> np.random.Generator:
     """The rule's own generator for its look at step ``step``'s view: the episode's trajectory never depends on it."""
     c = ctx.config
     return np.random.default_rng(np.random.SeedSequence([int(c.run_seed), int(c.episode_id), int(step), 0x5709]))
+
+
+def look_value(v: Any) -> bool | float | None:
+    """A look's signal as a step record holds it: a bool, a finite float, or None for a non-finite one (the pointed
+    depth without any return is inf; JSON has no inf)."""
+    if isinstance(v, bool | np.bool_):
+        return bool(v)
+    f = float(v)
+    return f if np.isfinite(f) else None
 
 
 @STOP_RULES.register("nav_own")
@@ -157,7 +167,7 @@ class OwnStop:
         if self.honour_policy_stop and step.policy_stop:
             return "policy_stop"
         arrived, self.last = self.look(ctx, step.step)
-        step.stop_look = {k: (bool(v) if isinstance(v, bool | np.bool_) else float(v)) for k, v in self.last.items()}
+        step.stop_look = {k: look_value(v) for k, v in self.last.items()}
         step.stop_look["arrived"] = bool(arrived)
         if arrived and self.fire:
             return "own_stop"
@@ -250,8 +260,10 @@ def sweep_stops(folder: str, variants: list[StopVariant]) -> list[dict]:
     with open(os.path.join(folder, "episodes.jsonl")) as f:
         recs = sorted((json.loads(x) for x in f if x.strip()), key=lambda r: r["episode_id"])
     eps = []
+    errored = 0  # an episode that ended in an error is a failure under every rule (as in the navigation table)
     for r in recs:
         if r.get("status") != "ok":
+            errored += 1
             continue
         with open(os.path.join(folder, "episodes", f"ep_{r['episode_id']:05d}", "steps.jsonl")) as f:
             st = [json.loads(x) for x in f if x.strip()]
@@ -264,12 +276,12 @@ def sweep_stops(folder: str, variants: list[StopVariant]) -> list[dict]:
         if v.after_approach and not approached:  # the same as without it: no step of this run walked to the pointer
             continue
         out = [replay_stop(r, st, v) for r, st in eps]
-        n = max(len(out), 1)
-        rows.append({"rule": v.label(), "episodes": len(out), "sr": sum(o["success"] for o in out) / n,
+        n = max(len(out) + errored, 1)
+        rows.append({"rule": v.label(), "episodes": len(out) + errored, "errored": errored, "sr": sum(o["success"] for o in out) / n,
                      "ever": sum(o["ever"] for o in out) / n, "spl": sum(o["spl"] for o in out) / n,
                      "stopped": sum(o["own_stop"] for o in out) / n, "variant": v})
     return rows
 
 
-__all__ = ["OWN_STOP", "OWN_STOP_REASONS", "ArrivalRule", "LookOnly", "OwnStop", "StopVariant", "default_variants",
+__all__ = ["OWN_STOP", "OWN_STOP_REASONS", "ArrivalRule", "LookOnly", "OwnStop", "StopVariant", "default_variants", "look_value",
            "pointed_depth", "replay_stop", "stop_rng", "sweep_stops"]

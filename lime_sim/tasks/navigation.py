@@ -331,7 +331,7 @@ class ArrivalRecorder:
         import os
 
         from lime_sim.geometry.camera import pointer_point
-        from lime_sim.tasks.nav_stop import OwnStop
+        from lime_sim.tasks.nav_stop import OwnStop, look_value
 
         if ctx.out_dir is None:
             return {}
@@ -348,7 +348,7 @@ class ArrivalRecorder:
         out = {"step": k, "stopped_by": result.stopped_by, "arrived": bool(arrived), "in_view": bool(in_view),
                "base_xy_yaw": None if base is None else [float(v) for v in base], "T_world_cam": T.round(9).tolist(),
                "K": K.tolist(),
-               "look": {key: (float(v) if isinstance(v, float | int) and not isinstance(v, bool) else v) for key, v in sig.items()},
+               "look": {key: look_value(v) for key, v in sig.items()},  # JSON: no inf (a depth without return: None)
                "target_point": None if point is None else [float(v) for v in point]}
         with open(os.path.join(ctx.out_dir, ARRIVAL_FILE), "w") as f:
             json.dump(out, f, indent=1)
