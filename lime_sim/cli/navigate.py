@@ -489,7 +489,9 @@ def stop_sweep(
         mark = " (shipped)" if r["variant"] == shipped else ""
         lines.append(f"| {r['rule']}{mark} | {r['sr']:.3f} | {r['ever']:.3f} | {r['spl']:.3f} | {r['stopped']:.2f} |")
     with open(os.path.join(d, "stop_sweep.md"), "w") as f:
-        f.write(f"# Own-stop rules replayed over {rows[0]['episodes'] if rows else 0} look-only episodes ({d})\n\n")
+        n_err = rows[0]["errored"] if rows else 0
+        f.write(f"# Own-stop rules replayed over {rows[0]['episodes'] if rows else 0} look-only episodes ({d})\n\n"
+                + (f"{n_err} episode(s) ended in an error: failures under every rule.\n\n" if n_err else ""))
         f.write("\n".join(lines) + "\n")
     with open(os.path.join(d, "stop_sweep.json"), "w") as f:
         json.dump([{k: v for k, v in r.items() if k != "variant"} for r in rows], f, indent=1)

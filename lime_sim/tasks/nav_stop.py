@@ -253,7 +253,9 @@ def default_variants() -> list[StopVariant]:
 def sweep_stops(folder: str, variants: list[StopVariant]) -> list[dict]:
     """Score every variant on a look-only run's policy folder (``<run>/<policy>``, written with ``--stop look``): one
     row each, with its SR, SR ever within, SPL and how many episodes it stopped itself. Variants with
-    ``after_approach`` are left out when no step of the run walked to the pointed object (they equal those without)."""
+    ``after_approach`` are left out when no step of the run walked to the pointed object (they equal those without).
+    An episode that ended in an error is a failure under every rule (``episodes`` counts it, ``errored`` says how
+    many)."""
     import json
     import os
 
