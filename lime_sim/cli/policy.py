@@ -115,6 +115,30 @@ def probe(
         typer.echo(f"wrote {out}/probe.json and {out}/probe.md")
 
 
+@app.command("interpolate")
+def interpolate(
+    a: str = typer.Argument(..., help="The base checkpoint (alpha 0)."),
+    b: str = typer.Argument(..., help="A checkpoint fine-tuned from A (alpha 1)."),
+    alpha: float = typer.Option(..., "--alpha", help="Weight of B in [0, 1]: (1 − alpha)·A + alpha·B."),
+    out: str = typer.Option(..., "--out", help="Write the interpolated checkpoint here (a new folder)."),
+) -> None:
+    """Interpolate two checkpoints in weight space (WiSE-FT): a fine-tuned checkpoint B pulled back toward the
+    one it was fine-tuned from, A. Both must share architecture, sampler and normalisation; the provenance records
+    both parents and alpha. Choose alpha on val tasks."""
+    from pathlib import Path
+
+    from lime_sim.policy.checkpoint import CONFIG_NAME, CheckpointError, interpolate_checkpoints
+
+    if Path(out).exists() and any(Path(out).iterdir()):
+        fail(f"--out {out} exists and is not empty: choose a new folder")
+    try:
+        d = interpolate_checkpoints(a, b, alpha, out)
+    except CheckpointError as e:
+        fail(str(e))
+    sha = json.loads((d / CONFIG_NAME).read_text())["weights_sha256"]
+    typer.echo(f"{d}: (1 − {alpha:g})·{a} + {alpha:g}·{b}, weights sha256 {sha[:12]}")
+
+
 @app.command("sampling")
 def sampling(
     ckpt: str = typer.Argument(..., help="LIME checkpoint directory (config.json + model.safetensors)."),

@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import hashlib
 import json
+import math
 import subprocess
 from pathlib import Path
 from typing import Any
@@ -139,6 +140,35 @@ def load_checkpoint(directory: str | Path) -> Any:
     model.eval()
     model.provenance = meta.get("provenance", {})
     return model
+
+
+def interpolate_checkpoints(a: str | Path, b: str | Path, alpha: float, out: str | Path) -> Path:
+    """Weight-space interpolation of two checkpoints of one architecture: ``(1 − alpha)·A + alpha·B``, tensor by
+    tensor, written to ``out`` (the robust fine-tuning of Wortsman et al., "WiSE-FT", CVPR 2022: B fine-tuned from A
+    keeps more of A's skills at an intermediate ``alpha``). A and B must share architecture (tokenizer included),
+    sampling settings and pose normalisation; the provenance records both parents with their weights' sha256,
+    ``alpha`` and B's own provenance. Raises :class:`CheckpointError` otherwise."""
+    import torch
+
+    if not 0.0 <= alpha <= 1.0 or not math.isfinite(alpha):
+        raise CheckpointError(f"alpha must be in [0, 1], got {alpha}")
+    ca, cb = read_config(a), read_config(b)
+    for key in ("architecture", "normalization", "tensors"):
+        if ca[key] != cb[key]:
+            raise CheckpointError(f"{a} and {b} differ in {key!r}: only checkpoints of one architecture, sampler and "
+                                  "normalisation (one fine-tuned from the other) interpolate")
+    ma, mb = load_checkpoint(a), load_checkpoint(b)
+    sa, sb = ma.checkpoint_state(), mb.checkpoint_state()
+    mixed = {k: (sa[k].double() * (1.0 - alpha) + sb[k].double() * alpha).to(sa[k].dtype)
+             if sa[k].is_floating_point() else sa[k] for k in sa}
+    with torch.no_grad():
+        result = ma.load_state_dict(mixed, strict=False)
+    assert not result.unexpected_keys
+    prov = dict(cb.get("provenance") or {})
+    prov.pop("commit", None)
+    prov["interpolation"] = {"a": str(a), "a_sha256": ca.get("weights_sha256"), "b": str(b),
+                             "b_sha256": cb.get("weights_sha256"), "alpha": float(alpha)}
+    return save_checkpoint(ma, out, provenance=prov)
 
 
 def verify_checkpoint(directory: str | Path) -> dict:
