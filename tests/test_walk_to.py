@@ -90,68 +90,61 @@ def test_walk_to_pairs_are_short_steps_and_arrivals():
     assert (0, 19) not in pairs  # never the whole walk in one step
 
 
-def test_every_walk_to_pair_asks_to_go_to_its_object_even_out_of_view(flat):
+def _labelled_walk_pairs(flat, extras: dict):
+    """(object, pair context, label) of pairs 3 frames apart along the first walks of ``_walks``, labelled with the
+    walk's object as the route target (``extras`` adds e.g. its route kind)."""
     from lime_sim.world.backend import make_backend
 
     lab = PrivilegedLabeller()
     be = make_backend("pybullet", renderer="tiny")
     be.load_scene(flat)
     try:
-        named = unseen = 0
         for inst, Ts in list(_walks(flat, n_objects=4, seeds=2))[:5]:
             for i in range(0, len(Ts) - 3, 4):
                 Ta, Tb = Ts[i], Ts[i + 3]
                 fa, fb = be.render(INTR, Ta), be.render(INTR, Tb)
                 ctx = PairContext(fa.rgb, fb.rgb, Ta, Tb, INTR, pose_summary(relative(Ta, Tb)), fa.depth, fb.depth,
-                                  fa.seg, fb.seg, flat, extras={"route_target": inst})
-                label = lab.label(ctx, np.random.default_rng(i))
-                nav = [m for m in ctx.extras["intent_meta"] if m["kind"] == "navigate"]
-                if not label.info_gain_present:
-                    continue
-                assert len(nav) == 1 and nav[0]["target"]["id"] == inst.id  # only the walk's own object
-                named += 1
-                unseen += int(not nav[0]["target"]["visible"])
-                texts = [it.text for it in label.intentions if it.kind == "navigate"]
-                assert texts and all(inst.category in t or any(s in t for s in _synonyms(inst.category)) for t in texts)
-        assert named >= 8 and unseen >= 1
+                                  fa.seg, fb.seg, flat, extras={"route_target": inst, **extras})
+                yield inst, ctx, lab.label(ctx, np.random.default_rng(i))
     finally:
         be.close()
+
+
+def test_every_walk_to_pair_asks_to_go_to_its_object_even_out_of_view(flat):
+    named = unseen = 0
+    for inst, ctx, label in _labelled_walk_pairs(flat, {}):
+        nav = [m for m in ctx.extras["intent_meta"] if m["kind"] == "navigate"]
+        if not label.info_gain_present:
+            continue
+        assert len(nav) == 1 and nav[0]["target"]["id"] == inst.id  # only the walk's own object
+        named += 1
+        unseen += int(not nav[0]["target"]["visible"])
+        texts = [it.text for it in label.intentions if it.kind == "navigate"]
+        assert texts and all(inst.category in t or any(s in t for s in _synonyms(inst.category)) for t in texts)
+    assert named >= 8 and unseen >= 1
 
 
 def test_every_search_to_pair_asks_to_find_its_object_and_nothing_else_of_the_way(flat):
     """A search that knows where the object is (route kind "find"): every informative pair asks "find <it>" — "the
     way to it" while it is out of view, "it comes into view" once it is — and "go to" nothing but it (its arrival)."""
     from lime_sim.language.intents import TEMPLATES
-    from lime_sim.world.backend import make_backend
 
-    lab = PrivilegedLabeller()
-    be = make_backend("pybullet", renderer="tiny")
-    be.load_scene(flat)
-    try:
-        named = unseen = 0
-        for inst, Ts in list(_walks(flat, n_objects=4, seeds=2))[:5]:
-            for i in range(0, len(Ts) - 3, 4):
-                Ta, Tb = Ts[i], Ts[i + 3]
-                fa, fb = be.render(INTR, Ta), be.render(INTR, Tb)
-                ctx = PairContext(fa.rgb, fb.rgb, Ta, Tb, INTR, pose_summary(relative(Ta, Tb)), fa.depth, fb.depth,
-                                  fa.seg, fb.seg, flat, extras={"route_target": inst, "route_kind": "find"})
-                label = lab.label(ctx, np.random.default_rng(i))
-                if not label.info_gain_present:
-                    continue
-                metas = ctx.extras["intent_meta"]
-                assert all(m["target"]["id"] == inst.id for m in metas if m["kind"] == "navigate")  # its arrival only
-                mine = [m for m in metas if m["kind"] == "find" and m["target"]["id"] == inst.id]
-                assert len(mine) == 1
-                named += 1
-                if mine[0]["situation"] == "route":
-                    unseen += 1
-                    assert mine[0]["caption"].startswith("the way to ")
-                heads = {t.split("{obj}")[0] for t in TEMPLATES["find"]["object"]}
-                texts = [it.text for it in label.intentions if it.kind == "find" and it.anchor == mine[0]["anchor"]]
-                assert texts and all(any(t.startswith(h) for h in heads) for t in texts)
-        assert named >= 8 and unseen >= 1
-    finally:
-        be.close()
+    named = unseen = 0
+    for inst, ctx, label in _labelled_walk_pairs(flat, {"route_kind": "find"}):
+        if not label.info_gain_present:
+            continue
+        metas = ctx.extras["intent_meta"]
+        assert all(m["target"]["id"] == inst.id for m in metas if m["kind"] == "navigate")  # its arrival only
+        mine = [m for m in metas if m["kind"] == "find" and m["target"]["id"] == inst.id]
+        assert len(mine) == 1
+        named += 1
+        if mine[0]["situation"] == "route":
+            unseen += 1
+            assert mine[0]["caption"].startswith("the way to ")
+        heads = {t.split("{obj}")[0] for t in TEMPLATES["find"]["object"]}
+        texts = [it.text for it in label.intentions if it.kind == "find" and it.anchor == mine[0]["anchor"]]
+        assert texts and all(any(t.startswith(h) for h in heads) for t in texts)
+    assert named >= 8 and unseen >= 1
 
 
 def _synonyms(category: str) -> tuple[str, ...]:
