@@ -35,6 +35,7 @@ nav:
       - results/index.md
       - One LIME (v12), chosen on val: results/one-lime-v12.md
       - Round 9 candidates (val, not shipped): results/round9-candidates.md
+      - Round 10 candidates (val, not shipped): results/round10-candidates.md
       - Benchmark v12: results/lime-bench-v2-full-v12.md
       - Error budget on val (v12, v11): results/error-budget-val-v12.md
       - One LIME (v11), chosen on val: results/one-lime-v11.md
