@@ -630,6 +630,18 @@ def _fade(m: int, k: int) -> np.ndarray:
     return r
 
 
+def _walk_gaze(path: np.ndarray, inst: Instance, rng: np.random.Generator, cfg: TrajectoryConfig, h: float,
+               end_z: float) -> tuple[np.ndarray, np.ndarray, np.ndarray] | None:
+    """Eyes, yaw and pitch of a walk along a planned ``path`` to ``inst`` (:func:`walk_to`, :func:`walk_past`):
+    smoothed, frames every :data:`WALK_TO_STEP` m spaced back from the arrival, at most :data:`WALK_TO_MAX_FRAMES`
+    (the far end cut), looking where it goes and turning to the object at the end; None when under 4 frames."""
+    path = _resample(_smooth(_resample(path[::-1], 0.1), 7), WALK_TO_STEP)[::-1]  # spaced back from the arrival
+    if len(path) < 4:
+        return None
+    eyes, yaw, pitch, _, _ = _gaze_along(path[-WALK_TO_MAX_FRAMES:], inst, rng, cfg, (5, 15), 4.0, h=h, end_z=end_z)
+    return eyes, yaw, pitch
+
+
 def walk_to(scene, nav, inst, rng, cfg, n) -> np.ndarray | None:
     """Walk to an object from afar — from another room when one is reachable — the way a person who knows the flat
     does: along the clearance-weighted shortest walk (through doorways), looking where it goes, head swaying a
@@ -664,12 +676,11 @@ def walk_to(scene, nav, inst, rng, cfg, n) -> np.ndarray | None:
             best = path
     if best is None:
         return None
-    path = _resample(_smooth(_resample(best[::-1], 0.1), 7), WALK_TO_STEP)[::-1]  # spaced back from the arrival
-    if len(path) < 4:
+    walk = _walk_gaze(best, inst, rng, cfg, h, end_z)
+    if walk is None:
         return None
-    path = path[-WALK_TO_MAX_FRAMES:]
-    m = len(path)
-    eyes, yaw, pitch, _, _ = _gaze_along(path, inst, rng, cfg, (5, 15), 4.0, h=h, end_z=end_z)
+    eyes, yaw, pitch = walk
+    m = len(eyes)
     # half the walks start with the gaze elsewhere — down at the floor or a table, or off to a side — and raise
     # or turn it back to the way over the first metre: where a robot that just looked at something stands when
     # it is asked again to go to the object (without these starts, repeated steps let the gaze sink to the floor)
@@ -722,14 +733,11 @@ def walk_past(scene, nav, inst, rng, cfg, n) -> np.ndarray | None:
         if 1.5 <= length <= WALK_TO_RANGE[1]:
             path = cand
             break
-    if path is None or lure is None:
+    walk = None if path is None or lure is None else _walk_gaze(path, inst, rng, cfg, h, end_z)
+    if walk is None or lure is None:
         return None
-    path = _resample(_smooth(_resample(path[::-1], 0.1), 7), WALK_TO_STEP)[::-1]
-    if len(path) < 4:
-        return None
-    path = path[-WALK_TO_MAX_FRAMES:]
-    m = len(path)
-    eyes, yaw, pitch, _, _ = _gaze_along(path, inst, rng, cfg, (5, 15), 4.0, h=h, end_z=end_z)
+    eyes, yaw, pitch = walk
+    m = len(eyes)
     # the first frames look at the look-alike (its centre), then the gaze eases back to the way
     r = _fade(m, WALK_TO_GAZE_BACK_FRAMES + 1)
     ly, lp = _gaze(eyes[0], lure.center)
