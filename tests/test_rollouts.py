@@ -263,3 +263,50 @@ def test_thin_states_keeps_the_start_and_spreads_the_rest():
     assert [s["step"] for s in thin_states(states[:3], 2)] == [0, 1]
     with pytest.raises(ValueError, match="≥ 1"):
         thin_states(states, 0)
+
+
+def test_false_sightings_are_the_states_whose_view_the_pointer_called_in_view_while_the_target_was_not(tmp_path, flat):
+    """Each step's look (the own stop's pointer reading) describes the view the step ended in: the *next* state.
+    Only a state whose look said "in view" (not-in-view below the shipped 0.2) while the judge saw no target pixel
+    is a false sighting; a true sighting, a correct "absent" and a state without a look are not."""
+    from lime_sim.data.rollouts import select_states, step_look
+
+    root, d = _fake_rollout(tmp_path, flat)
+    run = root / "lime"
+    x, y, yaw = d["start"]
+    looks = [(0.05, 0), (0.1, 900), (0.9, 0), (0.19, 0)]  # (not-in-view, visible px) after steps 0..3
+    steps = []
+    for k, (p, px) in enumerate(looks):
+        T = camera_pose([x + 0.2 * k, y, 1.5], np.radians(yaw) + 0.3 * k, -0.3)
+        steps.append({"step": k, "T_world_cam_before": T.tolist(), "T_world_cam": T.tolist(), "base_xy_yaw": [x, y, 0.0],
+                      "stop_look": {"not_in_view": p, "u": 0.0, "v": 0.0, "depth_m": 1.0},
+                      "judge": {"visible_px": px, "success": False}})
+    (run / "episodes" / "ep_00000" / "steps.jsonl").write_text("".join(json.dumps(s) + "\n" for s in steps))
+    states = read_rollouts([str(root)])[0]["states"]
+    assert [s["step"] for s in states] == [0, 1, 2, 3, 4]
+    assert states[0]["look"] is None  # the start: no look before it
+    assert states[1]["look"] == {"said_in_view": True, "visible": False}
+    assert [s["step"] for s in select_states(states, "false_sightings")] == [1, 4]  # 0.05 and 0.19 with 0 px
+    assert select_states(states, "all") == states
+    assert step_look({"stop_look": {"not_in_view": 0.2}, "judge": {"visible_px": 0}}) == {"said_in_view": False,
+                                                                                         "visible": False}
+    assert step_look({"judge": {"visible_px": 3}}) is None  # a --stop judge run records no look
+    with pytest.raises(ValueError, match="unknown state selection 'wrong'"):
+        select_states(states, "wrong")
+    out = tmp_path / "data"
+    stats = mine_rollouts([str(root)], out, MineConfig(split="train", workers=1), progress=False,
+                          states="false_sightings")
+    from lime_sim.data.dataset import LimeDataset
+
+    steps_mined = {r["rollout"]["step"] for r in LimeDataset(out).iter_records()}
+    assert stats["pairs"] > 0 and steps_mined <= {1, 4}
+    assert json.loads((out / "dataset.json").read_text())["state_selection"] == "false_sightings"
+    with pytest.raises(ValueError, match="'false_sightings' states, not 'all'"):
+        mine_rollouts([str(root)], out, MineConfig(split="train", workers=1), progress=False)
+
+
+def test_false_sightings_of_rollouts_that_recorded_no_look_are_a_clear_error(tmp_path, flat):
+    root, _ = _fake_rollout(tmp_path, flat)  # its step has no stop_look
+    with pytest.raises(ValueError, match="navigate --stop look"):
+        mine_rollouts([str(root)], tmp_path / "x", MineConfig(split="train", workers=1), progress=False,
+                      states="false_sightings")

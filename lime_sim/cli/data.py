@@ -53,6 +53,11 @@ def mine_cmd(
     pairs_per_state: int = typer.Option(2, min=1, help="--rollouts: pairs per visited state."),
     states_per_episode: int = typer.Option(0, min=0, help="--rollouts: at most this many visited states per episode "
                                            "(its start and others drawn evenly from the rest; 0: all)."),
+    rollout_states: str = typer.Option("all", help="--rollouts: which visited states start pairs: all, or "
+                                       "false_sightings (those whose view the pointer called \"in view\" — not-in-view "
+                                       "below the own stop's 0.2 — while the judge saw none of the target: the "
+                                       "pointer's hard negatives; needs rollouts that recorded looks, `navigate --stop "
+                                       "look` or own)."),
     rollout_gap: str = typer.Option("2:5", help="--rollouts: MIN:MAX, the frames along the way (0.35 m each) a pair "
                                     "ends at (the arrival when nearer)."),
     tours: int = typer.Option(1, help="Room tours per scene."),
@@ -85,7 +90,7 @@ def mine_cmd(
                        activities, max_translation, max_rotation, width, height, seed, camera, keep_fraction, kinds, backend,
                        preset)
     if rollouts:
-        _mine_rollouts(rollouts, out, cfg, split, pairs_per_state, rollout_gap, quiet, states_per_episode)
+        _mine_rollouts(rollouts, out, cfg, split, pairs_per_state, rollout_gap, quiet, states_per_episode, rollout_states)
         return
     if external:  # an external recording is not rendered: the backend plays no part
         stats = mine_external(external, out, cfg)
@@ -159,7 +164,7 @@ def _mine_config(scenes: int, split: str, offset: int, workers: int, scenes_per_
 
 
 def _mine_rollouts(rollouts: str, out: str, cfg, split: str, pairs_per_state: int, rollout_gap: str, quiet: bool,
-                   states_per_episode: int = 0) -> None:
+                   states_per_episode: int = 0, rollout_states: str = "all") -> None:
     """``mine --rollouts``: pairs from the visited states of navigation rollouts (train split only)."""
     from lime_sim.data.rollouts import check_gap, mine_rollouts
 
@@ -172,7 +177,8 @@ def _mine_rollouts(rollouts: str, out: str, cfg, split: str, pairs_per_state: in
         fail(f"--rollout-gap: expected MIN:MAX frames, e.g. 2:7, got {rollout_gap!r} ({e})")
     try:
         stats = mine_rollouts([p.strip() for p in rollouts.split(",") if p.strip()], out, cfg, pairs_per_state,
-                              progress=not quiet, gap=gap, max_states=states_per_episode or None)
+                              progress=not quiet, gap=gap, max_states=states_per_episode or None,
+                              states=rollout_states)
     except (ValueError, FileNotFoundError) as e:
         fail(str(e))
     _check_not_empty(stats, out)

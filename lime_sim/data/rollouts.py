@@ -108,17 +108,48 @@ def read_rollouts(paths: list[str]) -> list[dict]:
                     steps = [s for s in steps if int(s["step"]) <= int(rec["success_step"])]
             states = []
             base = np.asarray(ec.start[:2], float) if ec.start is not None else None
+            look = None  # what the own stop's look read in the state a step left the robot in (the next state)
             for s in steps:
-                states.append({"step": int(s["step"]), "T": np.asarray(s["T_world_cam_before"], float), "base": base})
+                states.append({"step": int(s["step"]), "T": np.asarray(s["T_world_cam_before"], float), "base": base,
+                               "look": look})
                 base = np.asarray(s["base_xy_yaw"][:2], float) if s.get("base_xy_yaw") is not None else base
+                look = step_look(s)
             if steps and not rec.get("success"):  # where the last step left it: the state it would have faced next
                 states.append({"step": int(steps[-1]["step"]) + 1, "T": np.asarray(steps[-1]["T_world_cam"], float),
-                               "base": base})
+                               "base": base, "look": look})
             eps.append({"run": ri, "run_dir": str(run_dir), "episode_id": int(rec["episode_id"]), "preset": ec.scene,
                         "scene_seed": int(ec.scene_seed), "target": ec.target, "success": bool(rec.get("success")),
                         "family": family, "goal": None if goal is None else np.asarray(goal, float).tolist(),
                         "states": states})
     return eps
+
+
+def step_look(step: dict) -> dict | None:
+    """What a navigate step's record says of the view it ended in: ``said_in_view`` (the own stop's look:
+    the pointer's not-in-view probability below the shipped rule's
+    :data:`~lime_sim.tasks.nav_stop.OWN_STOP` threshold) and ``visible`` (the judge saw target pixels); None
+    when the step recorded no look (``--stop judge`` runs, benchmark runs)."""
+    from lime_sim.tasks.nav_stop import OWN_STOP
+
+    sl, judge = step.get("stop_look"), step.get("judge")
+    if not isinstance(sl, dict) or not isinstance(judge, dict) or sl.get("not_in_view") is None:
+        return None
+    return {"said_in_view": float(sl["not_in_view"]) < OWN_STOP.max_not_in_view,
+            "visible": int(judge.get("visible_px") or 0) > 0}
+
+
+#: which visited states :func:`select_states` keeps: ``all`` of them, or ``false_sightings``: those whose view the
+#: pointer called "in view" while the judge saw none of the target (the pointer's hard negatives, found in closed loop)
+STATE_SELECTIONS = ("all", "false_sightings")
+
+
+def select_states(states: list[dict], which: str = "all") -> list[dict]:
+    """The visited states :data:`STATE_SELECTIONS` ``which`` names, in order; ValueError for another name."""
+    if which not in STATE_SELECTIONS:
+        raise ValueError(f"unknown state selection {which!r}; known: {', '.join(STATE_SELECTIONS)}")
+    if which == "all":
+        return list(states)
+    return [s for s in states if s.get("look") and s["look"]["said_in_view"] and not s["look"]["visible"]]
 
 
 def check_gap(gap: tuple[int, int]) -> tuple[int, int]:
@@ -232,10 +263,11 @@ def thin_states(states: list[dict], k: int | None) -> list[dict]:
 
 
 def mine_rollouts(paths: list[str], out: str | Path, cfg: MineConfig | None = None, pairs_per_state: int = 2,
-                  progress: bool = True, gap: tuple[int, int] = ROLLOUT_GAP, max_states: int | None = None) -> dict:
+                  progress: bool = True, gap: tuple[int, int] = ROLLOUT_GAP, max_states: int | None = None,
+                  states: str = "all") -> dict:
     """Mine the visited states of rollouts (train split only) into a dataset at ``out`` (resumable); pairs
-    end ``gap`` frames along the way (:func:`rollout_pairs`); at most ``max_states`` states per episode
-    (:func:`thin_states`)."""
+    end ``gap`` frames along the way (:func:`rollout_pairs`); the states :func:`select_states` ``states`` keeps,
+    at most ``max_states`` of them per episode (:func:`thin_states`)."""
     from tqdm import tqdm
 
     from lime_sim.data.mining import init_worker
@@ -246,9 +278,14 @@ def mine_rollouts(paths: list[str], out: str | Path, cfg: MineConfig | None = No
     if pairs_per_state < 1:
         raise ValueError(f"pairs_per_state must be ≥ 1, got {pairs_per_state}")
     gap = check_gap(gap)
-    eps = [{**e, "states": thin_states(e["states"], max_states)} for e in read_rollouts(paths)]
+    eps = [{**e, "states": thin_states(select_states(e["states"], states), max_states)} for e in read_rollouts(paths)]
     if not eps:
         raise ValueError(f"no finished episodes in {', '.join(paths)}")
+    if states != "all":  # episodes without such a state give nothing to mine
+        eps = [e for e in eps if e["states"]]
+    if not eps:
+        raise ValueError(f"no visited state of {', '.join(paths)} is one of the {states!r} states (false sightings "
+                         "are read from the steps' stop_look: rollouts of `lime-sim navigate --stop look` or --stop own)")
     root = Path(out)
     root.mkdir(parents=True, exist_ok=True)
     meta_path = root / "dataset.json"
@@ -260,6 +297,9 @@ def mine_rollouts(paths: list[str], out: str | Path, cfg: MineConfig | None = No
         if old.get("max_states") != max_states:
             raise ValueError(f"{root} holds a dataset mined with {old.get('max_states') or 'all'} states per episode, "
                              f"not {max_states or 'all'}; use a new --out")
+        if old.get("state_selection", "all") != states:
+            raise ValueError(f"{root} holds a dataset mined from {old.get('state_selection', 'all')!r} states, not {states!r}; "
+                             "use a new --out")
         if tuple(old.get("gap", ROLLOUT_GAP)) != gap:
             raise ValueError(f"{root} holds a dataset mined with rollout gap {':'.join(map(str, old.get('gap', ROLLOUT_GAP)))}"
                              f", not {gap[0]}:{gap[1]}; use a new --out")
@@ -268,7 +308,7 @@ def mine_rollouts(paths: list[str], out: str | Path, cfg: MineConfig | None = No
     meta_path.write_text(json.dumps({"format": FORMAT, "config": d, "split": "train", "rollouts": sources,
                                      "seeds": [seeds[0], seeds[-1]], "n_seeds": len(seeds),
                                      "episodes": len(eps), "states": sum(len(e["states"]) for e in eps),
-                                     "pairs_per_state": pairs_per_state, "gap": list(gap), "max_states": max_states, "created": time.strftime("%Y-%m-%d %H:%M:%S")},
+                                     "pairs_per_state": pairs_per_state, "gap": list(gap), "max_states": max_states, "state_selection": states, "created": time.strftime("%Y-%m-%d %H:%M:%S")},
                                     indent=1))
     plain = [{**e, "states": [{**s, "T": s["T"].tolist(), "base": None if s["base"] is None else s["base"].tolist()}
                               for s in e["states"]]} for e in eps]
@@ -304,5 +344,5 @@ def mine_rollouts(paths: list[str], out: str | Path, cfg: MineConfig | None = No
     return stats
 
 
-__all__ = ["EXPERTS", "ROLLOUT_FILTER", "ROLLOUT_GAP", "ROLLOUT_MAX_GAP", "check_gap", "mine_rollout_episode", "mine_rollouts", "read_rollouts",
-           "rollout_pairs", "rollout_table_dirs", "thin_states"]
+__all__ = ["EXPERTS", "ROLLOUT_FILTER", "ROLLOUT_GAP", "ROLLOUT_MAX_GAP", "STATE_SELECTIONS", "check_gap", "mine_rollout_episode", "mine_rollouts", "read_rollouts",
+           "rollout_pairs", "rollout_table_dirs", "select_states", "step_look", "thin_states"]
