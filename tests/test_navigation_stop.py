@@ -376,3 +376,69 @@ def test_stop_sweep_command_reads_a_look_only_folder_and_refuses_others(tmp_path
     bad = _cli(["stop-sweep", str(tmp_path / "run")])
     assert bad.exit_code != 0 and "--stop look" in bad.output
     assert _cli(["stop-sweep", str(tmp_path / "nowhere")]).exit_code != 0
+
+
+def _framing_back(monkeypatch, calls: list):
+    """framing_pose stand-in: the camera 0.3 m back along its gaze (a pose the test knows), recording its inputs."""
+    import lime_sim.tasks.nav_stop as S
+
+    def fake(depth, intrinsics, T, u, v, f):
+        calls.append((float(u), float(v), np.asarray(T).round(9).tolist(), float(np.asarray(depth).mean())))
+        goal = np.asarray(T, dtype=np.float64).copy()
+        goal[:3, 3] -= 0.3 * goal[:3, 2] * np.array([1.0, 1.0, 0.0])
+        return goal, {"stand_m": 0.8, "near3d_m": 1.1, "size_m": 0.5, "border": False}
+
+    monkeypatch.setattr(S, "framing_pose", fake)
+
+
+def test_the_framed_stop_takes_one_framing_step_then_stops(monkeypatch):
+    from lime_sim.selection.framing import FRAMING_REASON
+
+    calls: list = []
+    _framing_back(monkeypatch, calls)
+    import lime_sim.tasks.nav_stop as S
+
+    seen: list[tuple] = []
+    orig = S.OwnStop.should_stop
+
+    def should_stop(self, ctx, step, success_so_far):
+        why = orig(self, ctx, step, success_so_far)
+        seen.append((step.step, step.chosen_reason, dict(step.stop_look or {}), why))
+        return why
+
+    monkeypatch.setattr(S.OwnStop, "should_stop", should_stop)
+    rule = ArrivalRule(max_not_in_view=1.0, max_depth_m=100.0, edge=1.0)  # the rule holds at once
+    r, looks = _episode(monkeypatch, rule, steps=4, stop="framed", strategy="explore_then_mean")
+    assert len(calls) == 1 and calls[0][:2] == (looks[0]["u"], looks[0]["v"])  # framed from the first look's pointer
+    assert seen[0][3] is None and seen[0][2]["framing"]["stand_m"] == 0.8  # arrived, but one framing step first
+    assert seen[1][1].startswith(FRAMING_REASON) and seen[1][2]["framed"] is True
+    assert r.stopped_by == "own_stop" and r.steps == 2
+    # the same episode under the plain own stop ends where the rule first holds
+    plain, _ = _episode(monkeypatch, rule, steps=4, stop="own", strategy="explore_then_mean")
+    assert plain.stopped_by == "own_stop" and plain.steps == 1
+    # at the step limit there is no step left to frame: it stops there
+    calls.clear()
+    last, _ = _episode(monkeypatch, rule, steps=1, stop="framed", strategy="explore_then_mean")
+    assert last.stopped_by == "own_stop" and last.steps == 1 and calls == []
+
+
+def test_the_framed_stop_reads_no_ground_truth(monkeypatch):
+    """The real framing (the robot's depth and the pointer) with another target, a garbage goal and no judge:
+    the same framing inputs, the same steps, the same stop."""
+    import lime_sim.tasks.nav_stop as S
+
+    calls: list = []
+    real = S.framing_pose
+
+    def spy(depth, intrinsics, T, u, v, f):
+        out = real(depth, intrinsics, T, u, v, f)
+        calls.append((round(float(u), 9), round(float(v), 9), None if out is None else out[0].round(9).tolist()))
+        return out
+
+    monkeypatch.setattr(S, "framing_pose", spy)
+    rule = ArrivalRule(max_not_in_view=1.0, max_depth_m=4.0, edge=1.0)
+    a, la = _episode(monkeypatch, rule, steps=4, stop="framed", strategy="explore_then_mean")
+    n = len(calls)
+    b, lb = _episode(monkeypatch, rule, poison=True, steps=4, stop="framed", strategy="explore_then_mean")
+    assert n == 1 and calls[:n] == calls[n:] and la == lb
+    assert a.stopped_by == b.stopped_by == "own_stop" and a.steps == b.steps

@@ -29,7 +29,9 @@ ROBOT_HELP = "Embodiment: legged_arm (default), fetch (mani-skill's wheeled Fetc
 STRATEGY_HELP = (f"Sample selection strategy (navigation's default: {NAV_STRATEGY}, measured best for navigation on val; "
                  "also frontier_then_mean, frontier_steer_then_mean, explore_then_approach, look_then_mean, mean, ...).")
 STOP_HELP = ("How an episode ends: own (the robot's own stop: LIME's pointer and its own depth say it has arrived; "
-             "the oracle's privileged stop at its goal), judge (the judge's first success ends it: the old rule, for "
+             "the oracle's privileged stop at its goal), framed (the own stop with arrival framing: where the rule "
+             "first holds, one more step to where the robot's own depth says the pointed object is seen whole and "
+             "near, then the stop), judge (the judge's first success ends it: the old rule, for "
              "comparison) or look (the own stop's look recorded in every step's stop_look, never stopping on it: for "
              "choosing the rule's thresholds on val).")
 

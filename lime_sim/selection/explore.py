@@ -57,6 +57,7 @@ import numpy as np
 
 from lime_sim.geometry.camera import pointed_point
 from lime_sim.geometry.se3 import camera_pose, look_at, mean_pose
+from lime_sim.selection.framing import FRAMING_KEY, FRAMING_REASON
 from lime_sim.selection.frontier import FloorMap
 from lime_sim.selection.strategies import STRATEGIES, Choice, Mean, SelectionContext
 
@@ -119,6 +120,16 @@ class ExploreThenMean:
         return spread <= self.agree_m, f"sample spread {spread:.2f} m"
 
     def rank(self, T_world_samples: np.ndarray, ctx: SelectionContext) -> list[Choice]:
+        fr = ctx.extras.get(FRAMING_KEY) if isinstance(ctx.extras, dict) else None
+        out = self._rank(T_world_samples, ctx)
+        if isinstance(fr, dict) and "T_world_goal" in fr:  # the own stop asks for one framing step (its arrival)
+            goal = Choice(np.asarray(fr["T_world_goal"], dtype=np.float64), None,
+                          f"{FRAMING_REASON}: {fr.get('stand_m', 0):.2f} m short of it on the floor (seen "
+                          f"{fr.get('near_m', 0):.2f} m away, {fr.get('size_m', 0):.2f} m across)", 0.0)
+            return [goal, *out]
+        return out
+
+    def _rank(self, T_world_samples: np.ndarray, ctx: SelectionContext) -> list[Choice]:
         if self.floor_map is not None and ctx.depth is not None and ctx.intrinsics is not None:
             self.floor_map.integrate(ctx.depth, ctx.intrinsics.K, ctx.T_world_cam)
         seen, why = self.target_in_view(T_world_samples, ctx)

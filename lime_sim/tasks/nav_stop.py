@@ -33,6 +33,7 @@ import numpy as np
 
 from lime_sim.geometry.camera import pointed_depth
 from lime_sim.selection.explore import APPROACH_REASON
+from lime_sim.selection.framing import FRAMING_KEY, FRAMING_REASON, Framing, framing_pose
 from lime_sim.tasks.components import INTENTS, STOP_RULES, EpisodeContext, build, common_stop
 from lime_sim.tasks.records import StepRecord
 
@@ -139,6 +140,13 @@ class OwnStop:
     honour_policy_stop: bool = True
     rule: ArrivalRule = field(default_factory=lambda: OWN_STOP)
     fire: bool = True  # False: look and record, never stop on the look (:class:`LookOnly`)
+    #: arrival framing (:mod:`lime_sim.selection.framing`): the first time the rule holds, the robot takes one more
+    #: step, to where its own depth says the pointed object is seen whole and near, and stops after it when the
+    #: pointer still sees the object; None: stop where the rule holds
+    framing: Framing | None = None
+    #: framing is offered only with at least this much budget left (a framing step that spent the rest would end
+    #: the episode by the budget, not by the robot's stop)
+    framing_budget: float = 15.0
     last: dict = field(default_factory=dict, init=False, repr=False)  # the signals of the last look (tests, debugging)
 
     def reset(self, ctx: EpisodeContext) -> None:
@@ -149,10 +157,13 @@ class OwnStop:
         self.intents.reset(ctx)
         self.policy = Worker.default().policy(cfg.policy)  # the loop's policy (the process's cache)
         self.last = {}
+        self.framed = False
+        self.last_obs: Any = None
 
     def look(self, ctx: EpisodeContext, step: int) -> tuple[bool, dict]:
         """Render the robot's own view now, ask the policy about it with step ``step + 1``'s phrasing; (arrived, signals)."""
         obs = ctx.robot.observe(ctx.extras())  # what the loop gives the policy at the next step
+        self.last_obs = obs
         text = self.intents.intent(ctx, step + 1)
         prop = self.policy.propose(obs, text, ctx.config.n_samples, stop_rng(ctx, step))
         arrived, sig = self.rule.decide(obs.depth, prop)
@@ -160,6 +171,7 @@ class OwnStop:
         return bool(prop.stop) or arrived, sig
 
     def should_stop(self, ctx: EpisodeContext, step: StepRecord, success_so_far: bool) -> str | None:
+        ctx.obs_extras.pop(FRAMING_KEY, None)  # a framing step is offered to the one selection after the look
         if step.cum_cost >= self.budget - 1e-9:
             return "budget"
         if self.stop_on_success and success_so_far:
@@ -169,9 +181,37 @@ class OwnStop:
         arrived, self.last = self.look(ctx, step.step)
         step.stop_look = {k: look_value(v) for k, v in self.last.items()}
         step.stop_look["arrived"] = bool(arrived)
-        if arrived and self.fire:
+        if not self.fire:
+            return common_stop(self, step, success_so_far)
+        if self.framing is not None and str(step.chosen_reason).startswith(FRAMING_REASON):
+            seen = self.last.get("not_in_view", 1.0) < self.rule.max_not_in_view
+            step.stop_look["framed"] = bool(seen)
+            if seen or arrived:  # framed: the object is still in view from where the framing step left it
+                return "own_stop"
+        elif arrived:
+            if self.framing is not None and not self.framed and not self.last.get("policy_stop"):
+                framing = self.frame(ctx, step)
+                if framing is not None:
+                    step.stop_look["framing"] = framing
+                    return None
             return "own_stop"
         return common_stop(self, step, success_so_far)
+
+    def frame(self, ctx: EpisodeContext, step: StepRecord) -> dict | None:
+        """Offer the next selection the framing step (``ctx.obs_extras[FRAMING_KEY]``) and return what it was computed
+        from; None (stop now) on the last step, without enough budget, or when the robot already frames the object."""
+        self.framed = True  # once per episode: a framing step that did not end in a stop is not offered again
+        if (self.framing is None or step.step >= self.max_steps or self.budget - step.cum_cost < self.framing_budget
+                or self.last_obs is None):
+            return None
+        obs = self.last_obs
+        fr = framing_pose(obs.depth, obs.intrinsics, obs.T_world_cam, float(self.last["u"]), float(self.last["v"]),
+                          self.framing)
+        if fr is None:
+            return None
+        T_goal, info = fr
+        ctx.obs_extras[FRAMING_KEY] = {"T_world_goal": T_goal.tolist(), **info}
+        return {k: (look_value(v) if isinstance(v, bool | float | int) else v) for k, v in info.items()}
 
 
 @STOP_RULES.register("nav_look")
@@ -182,6 +222,15 @@ class LookOnly(OwnStop):
     an own-stop episode is the prefix of this one up to the first step its rule fires."""
 
     fire: bool = False
+
+
+@STOP_RULES.register("nav_own_framed")
+@dataclass
+class FramedOwnStop(OwnStop):
+    """The own stop with arrival framing (:mod:`lime_sim.selection.framing`): where the rule first holds, one more
+    step to where the robot's own depth says the pointed object is seen whole and near, then the stop."""
+
+    framing: Framing | None = field(default_factory=Framing)
 
 
 
@@ -285,5 +334,5 @@ def sweep_stops(folder: str, variants: list[StopVariant]) -> list[dict]:
     return rows
 
 
-__all__ = ["OWN_STOP", "OWN_STOP_REASONS", "ArrivalRule", "LookOnly", "OwnStop", "StopVariant", "default_variants", "look_value",
+__all__ = ["OWN_STOP", "OWN_STOP_REASONS", "ArrivalRule", "FramedOwnStop", "LookOnly", "OwnStop", "StopVariant", "default_variants", "look_value",
            "pointed_depth", "replay_stop", "stop_rng", "sweep_stops"]
