@@ -62,7 +62,8 @@ def test_the_region_is_the_pointed_box_without_the_floor_and_the_wall_it_stands_
     T = camera_pose([1.6, 0.3, 1.2], 0.0, -0.35)
     depth, hit = raycast(T, [box])
     u, v = pointer_at([box[0][0], 0.0, 0.4], T)
-    mask, Q = object_region(depth, INTR.K, T, u, v)
+    mask, P = object_region(depth, INTR.K, T, u, v)
+    Q = P[mask]
     assert (hit[mask] == 0).mean() > 0.98  # the box's pixels only
     assert mask.sum() > 0.9 * (hit == 0).sum()  # and nearly all of them (the crease's own pixels are cut)
     assert Q[:, 2].min() >= 0.05 - 1e-6 and Q[:, 0].max() <= WALL_X - 1e-3
@@ -87,14 +88,22 @@ def test_a_small_object_seen_from_afar_is_framed_nearer_and_whole():
     assert not info["border"] and info["size_m"] == pytest.approx(0.5, abs=0.1)
 
 
-def test_a_large_object_cut_off_by_the_border_is_framed_from_farther():
+def test_an_object_cut_off_by_the_border_gets_no_framing_step():
     box = _box(2.0, 0.0, 0.9, 2.4, 0.5)  # a bed-sized box 0.55 m ahead: the frame cuts it at both sides
     T = camera_pose([1.0, 0.0, 1.0], 0.0, -0.6)
     depth, hit = raycast(T, [box], wall=False)
     assert (hit[:, 0] == 0).any() and (hit[:, -1] == 0).any()
-    goal, info = framing_pose(depth, INTR, T, *pointer_at([1.6, 0.0, 0.5], T))
-    assert info["border"]
-    assert _aabb_distance(goal[:3, 3], *box) > _aabb_distance(T[:3, 3], *box) + 0.15
+    mask, _ = object_region(depth, INTR.K, T, *pointer_at([1.6, 0.0, 0.5], T))
+    assert (hit[mask] == 0).all() and mask[:, 0].any()
+    assert framing_pose(depth, INTR, T, *pointer_at([1.6, 0.0, 0.5], T)) is None
+
+
+def test_a_chair_is_one_region_though_its_seat_and_back_meet_at_a_concave_crease():
+    seat, back = _box(2.5, 0.0, 0.5, 0.5, 0.45), _box(2.7, 0.0, 0.1, 0.5, 0.95)
+    T = camera_pose([1.2, 0.0, 1.2], 0.0, -0.4)
+    depth, hit = raycast(T, [seat, back])
+    mask, _ = object_region(depth, INTR.K, T, *pointer_at([2.3, 0.0, 0.45], T))  # pointed at the seat
+    assert mask[hit == 1].mean() > 0.9 and mask[hit == 0].mean() > 0.9 and not mask[hit == -1].any()
 
 
 def test_an_object_seen_whole_and_near_needs_no_framing():
