@@ -408,17 +408,17 @@ def test_the_framed_stop_takes_one_framing_step_then_stops(monkeypatch):
 
     monkeypatch.setattr(S.OwnStop, "should_stop", should_stop)
     rule = ArrivalRule(max_not_in_view=1.0, max_depth_m=100.0, edge=1.0)  # the rule holds at once
-    r, looks = _episode(monkeypatch, rule, steps=4, stop="framed", strategy="explore_then_mean")
+    r, looks = _episode(monkeypatch, rule, steps=4, stop="own", strategy="explore_then_mean")
     assert len(calls) == 1 and calls[0][:2] == (looks[0]["u"], looks[0]["v"])  # framed from the first look's pointer
     assert seen[0][3] is None and seen[0][2]["framing"]["stand_m"] == 0.8  # arrived, but one framing step first
     assert seen[1][1].startswith(FRAMING_REASON) and seen[1][2]["framed"] is True
     assert r.stopped_by == "own_stop" and r.steps == 2
-    # the same episode under the plain own stop ends where the rule first holds
-    plain, _ = _episode(monkeypatch, rule, steps=4, stop="own", strategy="explore_then_mean")
+    # the same episode under the own stop without framing ends where the rule first holds
+    plain, _ = _episode(monkeypatch, rule, steps=4, stop="unframed", strategy="explore_then_mean")
     assert plain.stopped_by == "own_stop" and plain.steps == 1
     # at the step limit there is no step left to frame: it stops there
     calls.clear()
-    last, _ = _episode(monkeypatch, rule, steps=1, stop="framed", strategy="explore_then_mean")
+    last, _ = _episode(monkeypatch, rule, steps=1, stop="own", strategy="explore_then_mean")
     assert last.stopped_by == "own_stop" and last.steps == 1 and calls == []
 
 
@@ -437,8 +437,8 @@ def test_the_framed_stop_reads_no_ground_truth(monkeypatch):
 
     monkeypatch.setattr(S, "framing_pose", spy)
     rule = ArrivalRule(max_not_in_view=1.0, max_depth_m=4.0, edge=1.0)
-    a, la = _episode(monkeypatch, rule, steps=4, stop="framed", strategy="explore_then_mean")
+    a, la = _episode(monkeypatch, rule, steps=4, stop="own", strategy="explore_then_mean")
     n = len(calls)
-    b, lb = _episode(monkeypatch, rule, poison=True, steps=4, stop="framed", strategy="explore_then_mean")
+    b, lb = _episode(monkeypatch, rule, poison=True, steps=4, stop="own", strategy="explore_then_mean")
     assert n == 1 and calls[:n] == calls[n:] and la == lb
     assert a.stopped_by == b.stopped_by == "own_stop" and a.steps == b.steps

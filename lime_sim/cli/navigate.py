@@ -28,10 +28,9 @@ SMALL_CAMERA = {"width": 320, "height": 180, "f": 150.0, "preview_width": 160}
 ROBOT_HELP = "Embodiment: legged_arm (default), fetch (mani-skill's wheeled Fetch) or free_camera."
 STRATEGY_HELP = (f"Sample selection strategy (navigation's default: {NAV_STRATEGY}, measured best for navigation on val; "
                  "also frontier_then_mean, frontier_steer_then_mean, explore_then_approach, look_then_mean, mean, ...).")
-STOP_HELP = ("How an episode ends: own (the robot's own stop: LIME's pointer and its own depth say it has arrived; "
-             "the oracle's privileged stop at its goal), framed (the own stop with arrival framing: where the rule "
-             "first holds, one more step to where the robot's own depth says the pointed object is seen whole and "
-             "near, then the stop), judge (the judge's first success ends it: the old rule, for "
+STOP_HELP = ("How an episode ends: own (the robot's own stop: LIME's pointer and its own depth say it has arrived, "
+             "then one framing step to where its own depth says the object is seen whole and near, when it is not; "
+             "the oracle's privileged stop at its goal), unframed (the own stop without the framing step), judge (the judge's first success ends it: the old rule, for "
              "comparison) or look (the own stop's look recorded in every step's stop_look, never stopping on it: for "
              "choosing the rule's thresholds on val).")
 

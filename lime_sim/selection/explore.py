@@ -41,6 +41,10 @@ camera looked a median 43° down from the fourth step on, and the samples then m
 looked in (ties: the shorter move), i.e. look somewhere new before walking somewhere new — what a person does
 when asked to find something in a room.
 
+When the own stop offers its framing step (``SelectionContext.extras["arrival_framing"]``, computed from the
+robot's own depth image and LIME's pointer, :mod:`lime_sim.selection.framing`), every strategy here tries it
+first, then its own ranking.
+
 "In view" is the policy's own belief: LIME's target pointer (``SelectionContext.policy_info
 ["pointer"]["not_in_view"]`` below ``in_view_below``). A policy without a pointer is judged by its
 samples' agreement instead: samples whose camera centres lie within ``agree_m`` of their mean (on
@@ -52,6 +56,7 @@ has been.
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from typing import ClassVar
 
 import numpy as np
 
@@ -71,6 +76,8 @@ class ExploreThenMean:
     """LIME's samples leading away from visited places until the target is in view, then their mean."""
 
     name: str = "explore_then_mean"
+    #: it takes the own stop's framing step first when one is offered (:mod:`lime_sim.selection.framing`)
+    takes_framing: ClassVar[bool] = True
     in_view_below: float = 0.5  # the pointer's not_in_view probability under which the target counts as in view
     agree_m: float = 0.35  # without a pointer: mean distance of the samples' camera centres to their mean
     s_t: float = 0.5

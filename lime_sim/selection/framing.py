@@ -72,6 +72,8 @@ class Framing:
     min_z: float = 0.5
     max_z: float = 1.6
     min_move_m: float = 0.12
+    recentre: bool = False
+    min_turn_deg: float = 10.0
     min_px: int = 12
     max_frac: float = 0.95
     crease_deg: float = 30.0
@@ -213,7 +215,7 @@ def framing_pose(depth: np.ndarray, intrinsics: Intrinsics, T_world_cam: np.ndar
     # anything nearer within the region's box in the image (the object's own nearer parts that a depth jump cut off,
     # e.g. a shelf's boards in front of its back panel, or something in front of it) counts as near as well
     ys, xs = np.nonzero(mask)
-    H, W = mask.shape
+    W = mask.shape[1]
     my = max(round(f.box_margin * (ys.max() - ys.min() + 1)), round(0.05 * W))
     mx = max(round(f.box_margin * (xs.max() - xs.min() + 1)), round(0.05 * W))
     box = P[max(0, ys.min() - my): ys.max() + my + 1, max(0, xs.min() - mx): xs.max() + mx + 1].reshape(-1, 3)
@@ -236,6 +238,11 @@ def framing_pose(depth: np.ndarray, intrinsics: Intrinsics, T_world_cam: np.ndar
     info = {"near3d_m": round(near3d, 3), "stand_m": round(stand, 3), "size_m": round(size, 3), "border": border,
             "pixels": int(mask.sum()), "move_m": round(move, 3), "turn_deg": round(turn, 1),
             "centre": np.round(centre, 3).tolist()}
+    if border and f.recentre:  # cut off by the frame: only turn to its centre, from where the robot stands
+        goal = look_at(cam, centre)
+        turn = float(np.degrees(np.arccos(np.clip(goal[:3, 2] @ T[:3, 2], -1.0, 1.0))))
+        info.update(move_m=0.0, turn_deg=round(turn, 1), recentre=True)
+        return (goal, info) if turn >= f.min_turn_deg else None
     if move < f.min_move_m and turn < 10.0:
         return None
     if border or near3d <= cap + f.slack_m:  # cut off by the frame (or not all of it seen), or near enough already

@@ -12,6 +12,16 @@ trajectory up to a stop is the one the episode would have taken without the rule
   image, x right, y down) says the named object is in view, and the median depth of a small window at the
   pointed pixel, the robot's own estimate of how far the object is, is below ``max_depth_m``.
 
+**Arrival framing** (``nav_own``; ``nav_own_unframed`` stops where the rule holds): the first time the rule
+holds, the robot may still stand where the object is not seen as it should be (too far for a small object).
+:func:`~lime_sim.selection.framing.framing_pose` reads the object's region from the robot's own depth image around
+the pointed pixel and, when the object is seen whole but farther than its size asks, publishes one framing step
+(``EpisodeContext.obs_extras[FRAMING_KEY]``) that a strategy which takes it (``takes_framing``: ``explore_then_mean``
+and its kin) tries first; after that step the robot stops when the pointer still sees the object (or the rule
+holds). Framing is offered once per episode, never on the last step or with less than ``framing_budget`` left.
+On the val navigation episodes it changed 5 of 180 episodes from failure to success and none the other way
+(``docs/results/navigation-v12-framing.md``).
+
 What it reads: the rendered RGB and depth of the robot's own camera (the policy gets the observation the loop
 would give it, whatever that policy reads), the proposal (samples, pointer, stop flag) and the intent text.
 Never a target box, pose or segmentation, and never the judge: the judge only scores the frame the robot
@@ -21,7 +31,8 @@ itself; its episodes end at the step limit or the budget.
 The thresholds (:data:`OWN_STOP`, with their val numbers) were chosen on val navigation episodes only
 (``--split val --split-offset 600 --seed 7``), never on the test episodes. Because the rule draws from its own
 generator, an own-stop episode is exactly the prefix, up to the first step the rule fires, of the same episode run
-without it: one val run to the step limit, with the rule's signals logged per step, scores every threshold.
+without it: one val run to the step limit, with the rule's signals logged per step, scores every threshold (of the
+rule without framing: a framing step is a new step, which the replay cannot take).
 """
 
 from __future__ import annotations
@@ -142,8 +153,9 @@ class OwnStop:
     fire: bool = True  # False: look and record, never stop on the look (:class:`LookOnly`)
     #: arrival framing (:mod:`lime_sim.selection.framing`): the first time the rule holds, the robot takes one more
     #: step, to where its own depth says the pointed object is seen whole and near, and stops after it when the
-    #: pointer still sees the object; None: stop where the rule holds
-    framing: Framing | None = None
+    #: pointer still sees the object; None (``nav_own_unframed``, ``navigate --stop unframed``): stop where the
+    #: rule holds
+    framing: Framing | None = field(default_factory=Framing)
     #: framing is offered only with at least this much budget left (a framing step that spent the rest would end
     #: the episode by the budget, not by the robot's stop)
     framing_budget: float = 15.0
@@ -201,6 +213,10 @@ class OwnStop:
         """Offer the next selection the framing step (``ctx.obs_extras[FRAMING_KEY]``) and return what it was computed
         from; None (stop now) on the last step, without enough budget, or when the robot already frames the object."""
         self.framed = True  # once per episode: a framing step that did not end in a stop is not offered again
+        from lime_sim.selection.strategies import STRATEGIES
+
+        if not getattr(STRATEGIES.get(ctx.config.strategy.name), "takes_framing", False):
+            return None  # the episode's strategy would not take the framing step: stop here
         if (self.framing is None or step.step >= self.max_steps or self.budget - step.cum_cost < self.framing_budget
                 or self.last_obs is None):
             return None
@@ -224,15 +240,13 @@ class LookOnly(OwnStop):
     fire: bool = False
 
 
-@STOP_RULES.register("nav_own_framed")
+@STOP_RULES.register("nav_own_unframed")
 @dataclass
-class FramedOwnStop(OwnStop):
-    """The own stop with arrival framing (:mod:`lime_sim.selection.framing`): where the rule first holds, one more
-    step to where the robot's own depth says the pointed object is seen whole and near, then the stop."""
+class UnframedOwnStop(OwnStop):
+    """The own stop without arrival framing: it stops where :class:`ArrivalRule` first holds (navigation's stop
+    before framing, 2026-12-24; ``navigate --stop unframed``, for comparison)."""
 
-    framing: Framing | None = field(default_factory=Framing)
-
-
+    framing: Framing | None = None
 
 
 # ------------------------------------------------------------------------------------ choosing the rule on val
@@ -334,5 +348,5 @@ def sweep_stops(folder: str, variants: list[StopVariant]) -> list[dict]:
     return rows
 
 
-__all__ = ["OWN_STOP", "OWN_STOP_REASONS", "ArrivalRule", "FramedOwnStop", "LookOnly", "OwnStop", "StopVariant", "default_variants", "look_value",
+__all__ = ["OWN_STOP", "OWN_STOP_REASONS", "ArrivalRule", "LookOnly", "OwnStop", "StopVariant", "UnframedOwnStop", "default_variants", "look_value",
            "pointed_depth", "replay_stop", "stop_rng", "sweep_stops"]

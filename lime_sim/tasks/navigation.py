@@ -76,11 +76,12 @@ P10_P90 = (0.2, 2.0)  # target-size percentiles of the adaptive threshold (the b
 #: navigation's default selection strategy (measured best for navigation on val: LIME's samples leading away from
 #: visited places until its pointer sees the target, then their mean; :mod:`lime_sim.selection.explore`)
 NAV_STRATEGY = "explore_then_mean"
-#: how an episode ends: "own" (the robot's own stop, :mod:`.nav_stop`; the reported rule), "framed" (the own stop
-#: with arrival framing, :mod:`lime_sim.selection.framing`: one more step to see the object whole and near), "judge" (the judge's
+#: how an episode ends: "own" (the robot's own stop, :mod:`.nav_stop`, with arrival framing,
+#: :mod:`lime_sim.selection.framing`: one more step to see the object whole and near; the reported rule), "unframed"
+#: (the own stop where its rule first holds, without framing), "judge" (the judge's
 #: first success ends it: the old rule, for comparison) or "look" (the own stop's look recorded in every step, never
 #: stopping on it: one val run to the step limit scores every threshold of the rule)
-NAV_STOPS = ("own", "framed", "judge", "look")
+NAV_STOPS = ("own", "unframed", "judge", "look")
 #: stop reasons that count as a stop for the SR: the robot's own, and the judge's under ``stop="judge"``
 STOP_REASONS = (*OWN_STOP_REASONS, "success")
 #: the oracle's privileged stop (``extras["target"]["stop_at_goal"]``): within this of its verified stand-off
@@ -615,7 +616,7 @@ def nav_episode_config(scene: str, scene_seed: int, drawn: dict, policy: str = "
     body = nav_body(embodiment)
     if stop not in NAV_STOPS:
         raise ValueError(f"navigation stops by {' or '.join(map(repr, NAV_STOPS))}, not {stop!r}")
-    own = stop in ("own", "framed", "look")
+    own = stop in ("own", "unframed", "look")
 
     rng = np.random.default_rng([seed, episode_id, scene_seed, 404])
     texts = phrasings or nav_phrasings(drawn["target"], rng)
@@ -635,7 +636,7 @@ def nav_episode_config(scene: str, scene_seed: int, drawn: dict, policy: str = "
         metrics=[Component(name="path"), Component(name="planning"), Component(name="clearance"),
                  Component(name="navigation", params={"shortest_path_m": drawn["shortest_path_m"], "footprint": list(body.footprint),
                                                       "camera_path": body.camera_path})],
-        stop=(StopConfig(name={"own": "nav_own", "framed": "nav_own_framed", "look": "nav_look"}[stop], max_steps=steps, budget=budget, stop_on_success=False, honour_policy_stop=True) if own
+        stop=(StopConfig(name={"own": "nav_own", "unframed": "nav_own_unframed", "look": "nav_look"}[stop], max_steps=steps, budget=budget, stop_on_success=False, honour_policy_stop=True) if own
               else StopConfig(max_steps=steps, budget=budget, stop_on_success=True, honour_policy_stop=True)),
         strategy=StrategyConfig(name=strategy, feasibility=True, max_attempts=3),
         # iteration-limited planning on the conservative grid, exact re-check (nav_planning's docstring)
