@@ -30,7 +30,8 @@ border. :func:`framing_pose` turns the stop's view into the one step that frames
    centre.
 
 None (no framing step) when the region touches the image border (the object is cut off, or what was taken for it
-runs on out of view: backing off from such views broke more stops than it mended on val), when its nearest point is
+runs on out of view: on val, backing off from such views broke more stops than it mended, and turning to the
+region's centre from where the robot stands mended as many as it broke), when its nearest point is
 within the cap (plus ``slack_m``) already, when the step would move the camera by less than ``min_move_m`` and turn it
 by less than 10°, or when the region holds fewer than ``min_px`` pixels or more than ``max_frac`` of the image.
 
@@ -72,8 +73,6 @@ class Framing:
     min_z: float = 0.5
     max_z: float = 1.6
     min_move_m: float = 0.12
-    recentre: bool = False
-    min_turn_deg: float = 10.0
     min_px: int = 12
     max_frac: float = 0.95
     crease_deg: float = 30.0
@@ -238,11 +237,6 @@ def framing_pose(depth: np.ndarray, intrinsics: Intrinsics, T_world_cam: np.ndar
     info = {"near3d_m": round(near3d, 3), "stand_m": round(stand, 3), "size_m": round(size, 3), "border": border,
             "pixels": int(mask.sum()), "move_m": round(move, 3), "turn_deg": round(turn, 1),
             "centre": np.round(centre, 3).tolist()}
-    if border and f.recentre:  # cut off by the frame: only turn to its centre, from where the robot stands
-        goal = look_at(cam, centre)
-        turn = float(np.degrees(np.arccos(np.clip(goal[:3, 2] @ T[:3, 2], -1.0, 1.0))))
-        info.update(move_m=0.0, turn_deg=round(turn, 1), recentre=True)
-        return (goal, info) if turn >= f.min_turn_deg else None
     if move < f.min_move_m and turn < 10.0:
         return None
     if border or near3d <= cap + f.slack_m:  # cut off by the frame (or not all of it seen), or near enough already
