@@ -35,7 +35,7 @@ nav:
       - results/index.md
       - One LIME (v12), chosen on val: results/one-lime-v12.md
       - Round 9 candidates (val, not shipped): results/round9-candidates.md
-      - Round 10 candidates (val, not shipped): results/round10-candidates.md
+      - Rounds 10 and 11 candidates (val, not shipped): results/round10-candidates.md
       - Benchmark v12: results/lime-bench-v2-full-v12.md
       - Error budget on val (v12, v11): results/error-budget-val-v12.md
       - One LIME (v11), chosen on val: results/one-lime-v11.md
@@ -52,6 +52,7 @@ nav:
       - Scanning study, rooms (v11): results/scan-study-rooms-v11.md
       - Scanning study v7: results/scan-study-v7.md
       - Team scan v7: results/team-lime-v7.md
+      - Navigation v12, arrival framing: results/navigation-v12-framing.md
       - Navigation v12, own stop: results/navigation-v12-own-stop.md
       - Navigation v12, stop rule and search: results/navigation-v12-stop-and-search.md
       - Navigation v11, own stop: results/navigation-v11-own-stop.md
