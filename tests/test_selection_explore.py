@@ -20,8 +20,39 @@ def test_out_of_view_prefers_the_sample_leading_away_from_visited_places():
     S = np.stack([cam(1.2, 0.2, 180), cam(2.0, 1.5, 90), cam(3.0, 0.0)])  # back, sideways, onward
     r = make_strategy("explore_then_mean").rank(S, _ctx(visited, {"pointer": {"not_in_view": 0.9, "u": 0.5, "v": 0.5}}))
     assert r[0].index in (1, 2) and r[0].index != 0  # never back to where it has been
-    assert [c.index for c in r][-2:] == [0, None]  # the way back last but one, the mean last
+    samples = [c for c in r if "no sample reachable" not in c.reason]
+    assert [c.index for c in samples][-2:] == [0, None]  # the way back last but one, then the mean
     assert "exploring" in r[0].reason and "pointer not-in-view 0.90" in r[0].reason
+
+
+def test_a_search_with_no_reachable_sample_turns_or_steps_back_and_turns():
+    """The last resort after LIME's samples and their mean: turning on the spot by +90° / -90° / 180°, then the
+    same after a step 0.5 m back, the gaze level; through the feasibility filter a reachable turn is taken instead
+    of the nearest reachable pose of an unreachable sample (facing a wall, that pose is no move at all)."""
+    from lime_sim.embodiment.base import Solution
+    from lime_sim.selection.strategies import Feasible
+
+    visited = [cam(0, 0), cam(1, 0, 90, z=1.2)]  # now at (1, 0), looking along +y
+    S = np.stack([cam(1.0, 1.0, 90), cam(1.2, 0.8, 60)])
+    ctx = _ctx(visited, {"pointer": {"not_in_view": 0.95, "u": 0.0, "v": 0.0}})
+    r = make_strategy("explore_then_mean").rank(S, ctx)
+    turns = [c for c in r if "no sample reachable" in c.reason]
+    assert r[-len(turns):] == turns and len(turns) == 6
+    heads = [np.degrees(np.arctan2(c.T_world_target[1, 2], c.T_world_target[0, 2])) for c in turns]
+    assert np.allclose(heads, [180.0, 0.0, -90.0] * 2, atol=1e-6)  # from +90°: +90 → 180, -90 → 0, 180 → -90
+    assert np.allclose([c.T_world_target[2, 2] for c in turns], 0.0)  # level gaze
+    assert np.allclose(turns[0].T_world_target[:3, 3], [1.0, 0.0, 1.2])  # on the spot
+    assert np.allclose(turns[3].T_world_target[:3, 3], [1.0, -0.5, 1.2])  # 0.5 m back along the gaze first
+    # every sample out of reach (only its nearest reachable pose is collision-free), the turns reachable
+    reach = {tuple(np.round(c.T_world_target[:3, 3], 6)) for c in turns}
+
+    def solve(T):
+        ok = tuple(np.round(np.asarray(T)[:3, 3], 6)) in reach
+        return Solution(None, np.asarray(T), 0.0 if ok else 1.0, 0.0, reachable=ok, collision_free=True)
+
+    got = list(Feasible(make_strategy("explore_then_mean"), solve).iter_rank(S, ctx))
+    assert "turning on the spot by +90°" in got[0].reason and "[feasible]" in got[0].reason
+    assert len(got) == 6 and not any("nearest reachable pose" in c.reason for c in got)  # no pose short of a sample
 
 
 def test_in_view_is_the_papers_mean():

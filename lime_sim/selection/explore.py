@@ -92,6 +92,9 @@ class ExploreThenMean:
     standoff_m: float = 0.6
     above_m: float = 0.45  # the approach's camera height above the pointed point (never above the current height)
     floor_m: float = 0.05  # a pointed point lower than this is the floor (z up, the floor at 0): no approach
+    #: the search's last resort when no sample can be reached: turning on the spot by these angles (degrees, left +)
+    turn_deg: tuple[float, ...] = (90.0, -90.0, 180.0)
+    back_m: float = 0.5  # ... or stepping back this far, then turning
 
     #: ``away="frontier"``: frontiers nearer than ``frontier_min_m`` are ignored (the floor the camera cannot see at
     #: the robot's feet), and the goal cell keeps ``frontier_margin_m`` from every obstacle seen
@@ -172,7 +175,19 @@ class ExploreThenMean:
         out = [Choice(T_world_samples[i].copy(), i, f"exploring ({why}): {what[i]}"
                       + ("" if k == 0 else f" (fallback #{k})"), float(away[i])) for k, i in enumerate(order)]
         out.append(Choice(mean_pose(T_world_samples), None, f"exploring ({why}): fallback mean of {len(P)} samples", 0.0))
+        out += self._turns(ctx, why)
         return ([goal] if goal is not None else []) + out
+
+    def _turns(self, ctx: SelectionContext, why: str) -> list[Choice]:
+        """The last resort of a search: turn on the spot, left, right or round (``turn_deg``), the gaze level, or step
+        back ``back_m`` and turn; tried only when none of LIME's samples (nor their mean) can be reached or planned,
+        where the robot would otherwise take the nearest reachable pose — facing a wall, that is no move at all."""
+        T = np.asarray(ctx.T_world_cam, dtype=np.float64)
+        yaw = _heading(T)
+        back = T[:3, 3] - self.back_m * np.array([np.cos(yaw), np.sin(yaw), 0.0])  # a step back first, then turn
+        return [Choice(camera_pose(eye, yaw + np.radians(d), 0.0), None,
+                       f"exploring ({why}): no sample reachable, {'turning on the spot' if k == 0 else f'stepping back {self.back_m:.1f} m and turning'} by {d:+.0f}°", 0.0)
+                for k, eye in enumerate((T[:3, 3], back)) for d in self.turn_deg]
 
     def frontier_pose(self, ctx: SelectionContext, why: str) -> Choice | None:
         """The camera at the frontier of the robot's floor map with the most cells per metre of walk (cells / (1 + d),
