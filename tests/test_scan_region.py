@@ -100,6 +100,37 @@ def test_seed_on_a_chair_seat_keeps_the_whole_chair_on_the_floor():
     assert _contains(reg, [0.8, -0.225, 0.004], [1.25, 0.225, 0.9])
 
 
+def test_a_chair_seat_beside_a_desk_is_not_the_desks_support():
+    # seen from close above, the desk's top fills the view and no floor shows; a chair seat beside it (0.46 m, below
+    # the top and within the support radius) is the only upward-facing surface below the seed. The desk does not
+    # stand on it, so the desk stands on the robot's floor: its legs below the seat's height are in the region.
+    top = (np.array([0.6, -0.65, 0.70]), np.array([1.3, 0.65, 0.75]))
+    legs = [(np.array([x, y, 0.0]), np.array([x + 0.05, y + 0.05, 0.70])) for x in (0.62, 1.23) for y in (-0.63, 0.58)]
+    seat = (np.array([0.75, 0.70, 0.0]), np.array([1.2, 1.15, 0.46]))
+    T = look_at([0.25, 0.0, 1.55], [0.8, 0.45, 0.75])
+    depth = _depth(T, [top, seat, *legs], floor_z=-50.0)  # the floor far out of range: never in view
+    reg = seed_region(depth, INTR.K, T)
+    assert reg.support_z == pytest.approx(0.0, abs=1e-9)
+    assert reg.lo[2] == pytest.approx(0.004, abs=1e-6)
+    # with the seat taken for the support (the rule before), the region began at 0.46 m and left the legs out
+    from lime_sim.recon.region import _points_image, support_height
+    P, valid = _points_image(depth, INTR.K, T)
+    r, c = INTR.height // 2, INTR.width // 2
+    assert support_height(P, valid, P[r, c], hold_m=np.inf) == pytest.approx(0.46, abs=0.01)
+    assert support_height(P, valid, P[r, c]) is None
+
+
+def test_hull_distance_inside_outside_and_degenerate():
+    from lime_sim.recon.region import hull_distance
+    sq = np.array([[0, 0], [1, 0], [1, 1], [0, 1], [0.5, 0.5]], float)
+    assert hull_distance(sq, [0.5, 0.2]) == 0.0
+    assert hull_distance(sq, [1.3, 0.5]) == pytest.approx(0.3)
+    assert hull_distance(sq, [2.0, 2.0]) == pytest.approx(np.sqrt(2))
+    assert hull_distance(np.array([[0, 0], [2, 0], [1, 0]], float), [1.0, 0.4]) == pytest.approx(0.4)  # collinear
+    assert hull_distance(np.array([[1, 1]], float), [1.0, 2.0]) == pytest.approx(1.0)
+    assert hull_distance(np.zeros((0, 2)), [0, 0]) == np.inf
+
+
 def test_seed_on_a_toy_bricks_top_beside_a_stud_keeps_the_brick():
     # the brick's top is its own, not a support: a 16 cm brick is no table, so its stud is no object on it
     brick = (np.array([0.92, -0.04, 0.0]), np.array([1.08, 0.04, 0.087]))

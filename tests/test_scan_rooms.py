@@ -286,3 +286,19 @@ def test_feasibility_filter_asks_the_solver_for_a_walkable_stance():
         assert not kept.collision_free and kept.reason == "ok; no walk reaches the stance"
     finally:
         teardown(ctx)
+
+
+#: the val rooms, where scanning's default is chosen (the rooms above are measured once)
+VAL_ROOM_SCENES = {"scanval_office": "teal armchair", "scanval_corridor": "red chair", "scanval_opening": "oak desk"}
+
+
+@pytest.mark.parametrize("scene", list(VAL_ROOM_SCENES))
+def test_val_room_scenes_load_and_have_a_start_stance(scene):
+    from lime_sim.tasks.scan import scan_start
+    from lime_sim.world.catalog import load_scene
+
+    sc = load_scene(scene)
+    assert sc.name == scene
+    target = next(i for i in sc.instances if i.name == VAL_ROOM_SCENES[scene])
+    x, y, _ = scan_start(sc, VAL_ROOM_SCENES[scene], 0)
+    assert 0.5 < float(np.hypot(x - target.center[0], y - target.center[1])) < 3.0

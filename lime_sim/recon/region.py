@@ -6,7 +6,9 @@ The scanning task gives a non-privileged method no target box: the region it fus
 * **Seed** (:func:`seed_region`): the start view's depth, the robot's camera pose and intrinsics, and one pixel
   where the named object is (the image centre: the scan's start view is aimed at the object; or the policy's
   target pointer). The support under the object is the most common height of the upward-facing surfaces within
-  ``support_radius_m`` around the seed pixel's point and below it (a table top, the floor). The object's segment
+  ``support_radius_m`` around the seed pixel's point and below it (a table top, the floor) whose seen patch lies
+  under that point (a chair seat beside a desk is below the desk's top and near it, but holds no part of it); without
+  one in view the object stands on the floor the robot stands on (the world's z = 0). The object's segment
   is the connected region of pixels above that support, split at depth discontinuities, that holds the seed pixel
   (or the nearest such pixel). When the seed pixel lies on an upward-facing surface itself (the pointer, or the
   image centre, landed on the table top, counter or shelf at the object's foot), that reading takes the table or
@@ -72,22 +74,56 @@ def _seed_pixel(valid: np.ndarray, pixel: tuple[float, float] | None) -> tuple[i
 
 
 def support_height(P: np.ndarray, valid: np.ndarray, p0: np.ndarray, radius: float = 0.5, bin_m: float = 0.01,
-                   min_nz: float = 0.95) -> float | None:
+                   min_nz: float = 0.95, hold_m: float = 0.1) -> float | None:
     """Height of the support under the point ``p0``: the most common height (``bin_m`` bins, refined to the median
-    of its bin) of upward-facing pixels within ``radius`` horizontally of ``p0`` and below it; None when none."""
+    of its bin) of upward-facing pixels within ``radius`` horizontally of ``p0`` and below it, among the heights
+    whose surface *holds* ``p0``: ``p0`` lies over the surface's seen patch (within ``hold_m`` of the convex hull of
+    its pixels' floor positions). A chair seat beside a desk is below the desk's top and near it, but the desk does
+    not stand on it. None when no height holds ``p0``."""
     nz = _normals_z(P)
     with np.errstate(invalid="ignore"):
         near = valid & (nz >= min_nz) & (np.linalg.norm(P[..., :2] - p0[:2], axis=-1) <= radius) & (P[..., 2] < p0[2] - 0.005)
     z = P[..., 2][near]
+    xy = P[..., :2][near]
     if z.size < 10:
         return None
     lo = float(z.min())
     idx = np.floor((z - lo) / bin_m).astype(np.int64)
     counts = np.bincount(idx)
-    best = int(np.argmax(counts))
-    # a height exactly on a bin edge splits between two bins: take the pair's points
-    sel = (idx == best) | (idx == best + 1) if best + 1 < len(counts) and counts[best + 1] > counts[best] / 2 else idx == best
-    return float(np.median(z[sel]))
+    for best in np.argsort(-counts, kind="stable"):
+        best = int(best)
+        if counts[best] < 10:
+            return None
+        # a height exactly on a bin edge splits between two bins: take the pair's points
+        sel = (idx == best) | (idx == best + 1) if best + 1 < len(counts) and counts[best + 1] > counts[best] / 2 else idx == best
+        zb = float(np.median(z[sel]))
+        patch = np.abs(z - zb) <= 1.5 * bin_m
+        if hull_distance(xy[patch], p0[:2]) <= hold_m:
+            return zb
+    return None
+
+
+def hull_distance(points: np.ndarray, q: np.ndarray) -> float:
+    """Distance (m) from the 2D point ``q`` to the convex hull of ``points`` (N, 2); 0 inside it, inf without
+    points. Degenerate hulls (collinear points, fewer than three) count as the segment or point they are."""
+    from scipy.spatial import ConvexHull, QhullError
+
+    pts = np.asarray(points, dtype=np.float64).reshape(-1, 2)
+    q = np.asarray(q, dtype=np.float64)
+    if not len(pts):
+        return float("inf")
+    try:
+        hull = ConvexHull(pts)
+        eq = hull.equations  # n·x + d ≤ 0 inside
+        if np.all(eq[:, :2] @ q + eq[:, 2] <= 1e-12):
+            return 0.0
+        ring = pts[hull.vertices]
+    except (QhullError, ValueError):
+        ring = pts[np.unique(np.lexsort(pts.T)[[0, -1]])] if len(pts) > 1 else pts
+    a, b = ring, np.roll(ring, -1, axis=0)
+    ab = b - a
+    t = np.clip(np.einsum("ij,ij->i", q - a, ab) / np.maximum(np.einsum("ij,ij->i", ab, ab), 1e-18), 0.0, 1.0)
+    return float(np.min(np.linalg.norm(a + t[:, None] * ab - q, axis=1)))
 
 
 def object_segment(P: np.ndarray, valid: np.ndarray, depth: np.ndarray, support_z: float, seed: tuple[int, int],
@@ -278,7 +314,7 @@ class OwnRegion:
 
 def seed_region(depth: np.ndarray, K: np.ndarray, T_world_cam: np.ndarray, pixel: tuple[float, float] | None = None,
                 support_radius_m: float = 0.5, margin_m: float = 0.02, max_factor: float = 3.0, min_cap_m: float = 0.6,
-                max_cap_m: float = 3.0, floor_cut: float = 0.004, near_m: float = 0.15) -> OwnRegion:
+                max_cap_m: float = 3.0, floor_cut: float = 0.004, near_m: float = 0.15, floor_z: float = 0.0) -> OwnRegion:
     """The region seeded from one depth frame (module docstring). ``pixel``: where the object is, (u, v) in [−1, 1]
     (x right, y down); None: the image centre. Raises :class:`NoSeedError` when the frame shows nothing there."""
     P, valid = _points_image(depth, K, T_world_cam)
@@ -291,10 +327,8 @@ def seed_region(depth: np.ndarray, K: np.ndarray, T_world_cam: np.ndarray, pixel
     k = int(np.argmin((rr + max(0, r - s) - r) ** 2 + (cc + max(0, c - s) - c) ** 2))
     p0 = P[rr[k] + max(0, r - s), cc[k] + max(0, c - s)]
     zs = support_height(P, valid, p0, support_radius_m)
-    if zs is None:  # no surface under it in view: stand it on the lowest point seen around it
-        with np.errstate(invalid="ignore"):
-            near = valid & (np.linalg.norm(P[..., :2] - p0[:2], axis=-1) <= support_radius_m)
-        zs = float(np.nanmin(P[..., 2][near])) if near.any() else float(p0[2]) - 0.05
+    if zs is None:  # no surface under it in view: it stands on the floor the robot stands on
+        zs = floor_z
     seg = object_segment(P, valid, depth, zs, (r, c))
     on = seed_on_support(P, valid, depth, (r, c), p0, seg, support_radius_m, near_m)
     if on is not None:  # the seed is on the table top, counter or shelf beside the object: that is its support
