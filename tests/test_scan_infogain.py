@@ -98,7 +98,7 @@ def test_infogain_sphere_adds_view_sphere_poses_round_the_seen_surface(seen_box)
     ctx = SelectionContext(T, [T], np.random.default_rng(0), {"scan_volume": vol})
     s = make_strategy("infogain_sphere")
     r = s.rank(np.stack([same]), ctx)
-    assert len(r) == 1 + 12 * 3 and sum(c.index is None for c in r) == 36
+    assert len(r) == 1 + 16 * 4 and sum(c.index is None for c in r) == 64
     assert r[0].index is None and r[0].reason.startswith("view-sphere pose")  # ... so a sphere view that sees more wins
     # the sphere: centred on the seen surface's voxels, radius 1.6 × the region's largest side within [0.6, 1.2] m
     occ = np.argwhere(vol.state == OCCUPIED)

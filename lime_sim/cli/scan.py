@@ -90,11 +90,11 @@ def scan(
     target: str = typer.Option("teddy bear", help="Name of the object to scan (an object of the scene)."),
     policy: str = typer.Option("lime", help="Policy: lime, orbit, nbv (privileged), nbv_own, random, oracle, ..."),
     ckpt: str = typer.Option(None, help="LIME checkpoint directory (default: the shipped one)."),
-    strategy: str = typer.Option(SCAN_STRATEGY, help="Sample selection: infogain_near (the default: the robot's own "
-                                                 "volume ranks LIME's samples, discounted by the distance to go), infogain "
-                                                 "(undiscounted), infogain_sphere (the volume chooses among LIME's samples and a "
-                                                 "view sphere round what it has seen: better for furniture in crowded rooms), "
-                                                 "novelty (the paper's), mean, random, first, medoid."),
+    strategy: str = typer.Option(SCAN_STRATEGY, help="Sample selection: infogain_sphere (the default: the robot's own "
+                                                 "volume chooses among LIME's samples and a view sphere round what it has "
+                                                 "seen, discounted by the distance to go), infogain_near (LIME's samples "
+                                                 "only), infogain (undiscounted), novelty (the paper's), mean, random, "
+                                                 "first, medoid."),
     views: int = typer.Option(12, min=2, help="Views to capture, the start view included (the scan's budget)."),
     max_path: float = typer.Option(None, "--max-path", min=0.01, help="Also stop after the move whose path reaches this many metres."),
     path_of: str = typer.Option("camera", "--path-of", help="Which path --max-path bounds: camera or base."),
@@ -283,7 +283,7 @@ def export(
 
 def demo(ctx: typer.Context, out: str = typer.Option(None, help="Run folder (default runs/demo-scan-<time>)."),
          quiet: bool = typer.Option(False, "--quiet")) -> None:
-    """The scanning demo: the shipped LIME checkpoint proposes, the robot's own volume chooses (``infogain_near``),
+    """The scanning demo: the shipped LIME checkpoint proposes, the robot's own volume chooses (``infogain_sphere``),
     12 views of the teddy bear in the studio."""
     if ctx.invoked_subcommand is not None:
         return

@@ -104,15 +104,18 @@ class InfoGainSphere(InfoGainNear):
 
     The sphere is ``nbv_own``'s: centred on the occupied voxels of the robot's own volume (the middle of the scan
     region before any), radius ``radius_factor`` × the region's largest side within [``min_radius_m``,
-    ``max_radius_m``], ``azimuths`` × ``elevations_deg`` views looking at the centre. Every candidate, sample or
+    ``max_radius_m``], ``azimuths`` × ``elevations_deg`` views looking at the centre (16 × 4). Every candidate, sample or
     sphere view, gets the same utility (gain · exp(−λ · distance)), so the volume chooses between what LIME proposes
     and what a classical next-best-view planner would try; LIME's samples win ties. In a crowded room LIME's few
     samples may all be out of reach, and the sphere gives the feasibility filter more to try. Reads what
     ``infogain`` reads: the sample poses, the visited views and the robot's own volume."""
 
     name: str = "infogain_sphere"
-    azimuths: int = 12
-    elevations_deg: tuple[float, ...] = (15.0, 40.0, 65.0)
+    #: 16 × 4 views, chosen on the val rooms and the studio val scans (``docs/results/scan-study-rooms-v12.md``)
+    #: over 12 × (15°, 40°, 65°): the low ring sees under tables and the sides of chairs that the 15° ring sees from
+    #: above, and more poses give the feasibility filter more to reach in a crowded room
+    azimuths: int = 16
+    elevations_deg: tuple[float, ...] = (5.0, 25.0, 45.0, 65.0)
     radius_factor: float = 1.6
     min_radius_m: float = 0.6
     max_radius_m: float = 1.2

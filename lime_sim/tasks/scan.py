@@ -59,11 +59,13 @@ STANCE_DISTANCES = (1.05, 1.25, 1.5, 1.8)
 #: views of a scan by default (the start view included)
 SCAN_VIEWS = 12
 #: scanning's default selection strategy (``lime-sim scan``, ``demo``, ``compare --task scan``'s first choice, the
-#: mission's scan): ``infogain_near``, the robot's own volume ranking LIME's samples, discounted by the distance to
-#: go. ``infogain_sphere`` (the same over LIME's samples and a view sphere) did not beat it on the studio val scans
-#: beyond noise (own region, 4 objects × 5 seeds, 12 views: mean 0.822 against 0.782, 7 scans better, 8 worse, paired
-#: Wilcoxon p = 0.95: the mean is the blue book's), so the default stays; ``novelty`` is the paper's rule.
-SCAN_STRATEGY = "infogain_near"
+#: mission's scan): ``infogain_sphere``, the robot's own volume ranking LIME's samples and 64 poses of a view sphere
+#: round the surface it has seen, discounted by the distance to go. Chosen on val only (own region, 12 views): on the
+#: val rooms (``scanval_office`` / ``scanval_corridor`` / ``scanval_opening``, 3 seeds each) mean coverage@2cm 0.782
+#: against ``infogain_near``'s 0.604 (where LIME's 8 samples are all out of reach in a crowded office, the sphere gives
+#: the feasibility filter poses it can reach); on the studio val scans (4 objects × 5 seeds) 0.922 against 0.862.
+#: ``novelty`` is the paper's rule.
+SCAN_STRATEGY = "infogain_sphere"
 #: the scan's StopConfig.budget: motion cost is recorded per view but never bounds a scan (views and path do)
 SCAN_COST_UNBOUNDED = 1e6
 PATH_KINDS = ("camera", "base")
