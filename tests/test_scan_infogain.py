@@ -118,6 +118,33 @@ def test_infogain_sphere_adds_view_sphere_poses_round_the_seen_surface(seen_box)
     assert len(bare) == 1 and bare[0].reason.startswith("no volume")
 
 
+def test_a_view_already_taken_scores_nothing_however_much_it_leaves_unknown(seen_box):
+    """The view the robot stands in keeps a leftover gain (unknown voxels its rays reach that its own frame did not
+    resolve); ranked on gain alone it would be chosen again and again. Within 5 cm and 5° of a visited view a
+    candidate scores 0, for LIME's samples and the sphere's poses alike."""
+    from lime_sim.selection.infogain import already_taken
+
+    _, vol, T = seen_box
+    K, (W, H) = vol.camera
+    assert vol.frontier_gain(T, K, W, H) > 0  # the leftover
+    again = T.copy()
+    again[:3, 3] += [0.0, 0.03, 0.0]  # 3 cm off, the same direction: the same view
+    moved = T.copy()
+    moved[:3, 3] += [0.0, 0.08, 0.0]  # 8 cm off: another view
+    turned = look_at(T[:3, 3], T[:3, 3] + T[:3, 2] + [0.0, 0.2, 0.0])  # the same place, 11° turned
+    np.testing.assert_array_equal(already_taken(np.stack([again, moved, turned]), [T]), [True, False, False])
+    assert not already_taken(np.stack([again]), []).any()
+    ctx = SelectionContext(T, [T], np.random.default_rng(0), {"scan_volume": vol})
+    for name, kw in (("infogain_sphere", {}), ("infogain", {"skip_taken": True}), ("infogain_near", {"skip_taken": True})):
+        r = make_strategy(name, **kw).rank(np.stack([again, moved]), ctx)
+        taken = [c for c in r if c.index == 0]
+        assert len(taken) == 1 and taken[0].score == 0.0 and "a view already taken" in taken[0].reason, name
+        assert r[0].index != 0 and r[0].score > 0, name
+    # infogain_near keeps the view's leftover gain (val chose it so): the view already taken scores above 0
+    r = make_strategy("infogain_near").rank(np.stack([again, moved]), ctx)
+    assert next(c for c in r if c.index == 0).score > 0
+
+
 def _obs(T, extras):
     H, W = 180, 320
     return Observation(np.zeros((H, W, 3), np.uint8), np.zeros((H, W), np.float32), np.full((H, W), -1, np.int32), INTR, T, extras)

@@ -36,6 +36,24 @@ if TYPE_CHECKING:
     from lime_sim.recon.volume import VisibilityVolume
 
 GAINS = ("frontier", "unknown")
+#: a candidate within this of a view already taken (position, viewing direction) is that view again: what it would
+#: show has been fused, so with ``skip_taken`` it scores nothing. Without this a view's leftover gain (unknown voxels
+#: its rays reach that its own frame could not resolve) kept ``infogain_sphere`` at the view it stood in: 8 of 11
+#: moves of a crowded-room scan.
+VISITED_M, VISITED_DEG = 0.05, 5.0
+
+
+def already_taken(T_world_cands: np.ndarray, visited: list[np.ndarray]) -> np.ndarray:
+    """Per candidate: within :data:`VISITED_M` and :data:`VISITED_DEG` (optical axes) of a visited view."""
+    T = np.asarray(T_world_cands, dtype=np.float64)
+    out = np.zeros(len(T), dtype=bool)
+    cos_max = np.cos(np.deg2rad(VISITED_DEG))
+    for V in visited:
+        V = np.asarray(V, dtype=np.float64)
+        near = np.linalg.norm(T[:, :3, 3] - V[:3, 3], axis=1) < VISITED_M
+        same_dir = np.einsum("ij,j->i", T[:, :3, 2], V[:3, 2]) > cos_max
+        out |= near & same_dir
+    return out
 
 
 @STRATEGIES.register("infogain")
@@ -54,6 +72,11 @@ class InfoGain:
     s_t: float = 0.5
     s_theta: float = float(np.pi / 4)
     path_weight: float = 0.0  # λ per metre of camera displacement (0: gain alone)
+    #: a candidate at a view already taken (:func:`already_taken`) scores 0. On for ``infogain_sphere`` (studio val
+    #: scans 0.948 against 0.922, 12 of 20 better, 1 worse; val rooms 0.798 against 0.782); off for ``infogain`` and
+    #: ``infogain_near``, for which val said otherwise (``infogain_near``: studio 0.808 against 0.862, 5 better,
+    #: 9 worse; val rooms 0.587 against 0.604)
+    skip_taken: bool = False
 
     def __post_init__(self) -> None:
         if self.gain not in GAINS:
@@ -81,11 +104,13 @@ class InfoGain:
                            float(nov[i])) for k, i in enumerate(order)]
         g = self.gains(T_world_samples, vol)
         d = np.linalg.norm(T_world_samples[:, :3, 3] - np.asarray(ctx.T_world_cam)[:3, 3], axis=1)
-        u = g * np.exp(-self.path_weight * d)
+        taken = already_taken(T_world_samples, ctx.visited) if self.skip_taken else np.zeros(len(g), dtype=bool)
+        u = np.where(taken, 0.0, g * np.exp(-self.path_weight * d))
         # stable lexicographic order: utility first, then novelty, then sample order
         order = sorted(range(len(T_world_samples)), key=lambda i: (-u[i], -nov[i], i))
         return [Choice(T_world_samples[i].copy(), i, f"{self.gain} gain {int(g[i])} voxels at {d[i]:.2f} m, novelty {nov[i]:.2f}"
-                       + ("" if k == 0 else f" (fallback #{k})"), float(u[i])) for k, i in enumerate(order)]
+                       + (", a view already taken" if taken[i] else "") + ("" if k == 0 else f" (fallback #{k})"), float(u[i]))
+                for k, i in enumerate(order)]
 
 
 @STRATEGIES.register("infogain_near")
@@ -111,6 +136,7 @@ class InfoGainSphere(InfoGainNear):
     ``infogain`` reads: the sample poses, the visited views and the robot's own volume."""
 
     name: str = "infogain_sphere"
+    skip_taken: bool = True
     #: 16 × 4 views, chosen on the val rooms and the studio val scans (``docs/results/scan-study-rooms-v12.md``)
     #: over 12 × (15°, 40°, 65°): the low ring sees under tables and the sides of chairs that the 15° ring sees from
     #: above, and more poses give the feasibility filter more to reach in a crowded room
@@ -146,7 +172,8 @@ class InfoGainSphere(InfoGainNear):
         allT = np.concatenate([S, V])
         g = self.gains(allT, vol)
         d = np.linalg.norm(allT[:, :3, 3] - np.asarray(ctx.T_world_cam)[:3, 3], axis=1)
-        u = g * np.exp(-self.path_weight * d)
+        taken = already_taken(allT, ctx.visited) if self.skip_taken else np.zeros(len(g), dtype=bool)
+        u = np.where(taken, 0.0, g * np.exp(-self.path_weight * d))
         nov = np.concatenate([novelty_scores(S, ctx.visited, self.s_t, self.s_theta), np.zeros(len(V))])
         n = len(S)
         order = sorted(range(len(allT)), key=lambda i: (-u[i], i >= n, -nov[i], i))
@@ -154,5 +181,6 @@ class InfoGainSphere(InfoGainNear):
         for k, i in enumerate(order):
             what = f"sample {i}" if i < n else f"view-sphere pose {i - n}"
             out.append(Choice(allT[i].copy(), i if i < n else None, f"{what}: {self.gain} gain {int(g[i])} voxels at "
-                              f"{d[i]:.2f} m" + ("" if k == 0 else f" (fallback #{k})"), float(u[i])))
+                              f"{d[i]:.2f} m" + (", a view already taken" if taken[i] else "")
+                              + ("" if k == 0 else f" (fallback #{k})"), float(u[i])))
         return out
