@@ -347,7 +347,7 @@ def _register_perf() -> None:
         emit({"policy": policy, "strategy": strategy, "views": views, "views_taken": len(m["curve"]), "stopped_by": rec.get("stopped_by"),
               "tsdf_integrate_ms_median": m["integrate_ms_median"], "scan_step_ms_median": st.get("median"),
               "scan_step_ms_p90": st.get("p90"), "scan_step_ms_mean": st.get("mean", tm.get("mean_step_ms")),
-              "policy_ms_mean": tm.get("mean_policy_ms"), "demo_total_s": total,
+              "policy_ms_mean": tm.get("mean_policy_ms"), "select_ms_mean": tm.get("mean_select_ms"), "demo_total_s": total,
               "final_coverage@2cm": m["final"].get("coverage@2cm"), "run_dir": d})
 
 

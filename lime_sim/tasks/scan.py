@@ -61,9 +61,9 @@ SCAN_VIEWS = 12
 #: scanning's default selection strategy (``lime-sim scan``, ``demo``, ``compare --task scan``'s first choice, the
 #: mission's scan): ``infogain_sphere``, the robot's own volume ranking LIME's samples and 64 poses of a view sphere
 #: round the surface it has seen, discounted by the distance to go. Chosen on val only (own region, 12 views): on the
-#: val rooms (``scanval_office`` / ``scanval_corridor`` / ``scanval_opening``, 3 seeds each) mean coverage@2cm 0.782
+#: val rooms (``scanval_office`` / ``scanval_corridor`` / ``scanval_opening``, 3 seeds each) mean coverage@2cm 0.798
 #: against ``infogain_near``'s 0.604 (where LIME's 8 samples are all out of reach in a crowded office, the sphere gives
-#: the feasibility filter poses it can reach); on the studio val scans (4 objects × 5 seeds) 0.922 against 0.862.
+#: the feasibility filter poses it can reach); on the studio val scans (4 objects × 5 seeds) 0.948 against 0.862.
 #: ``novelty`` is the paper's rule.
 SCAN_STRATEGY = "infogain_sphere"
 #: the scan's StopConfig.budget: motion cost is recorded per view but never bounds a scan (views and path do)
