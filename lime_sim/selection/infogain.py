@@ -95,6 +95,13 @@ class InfoGain:
         fn = vol.frontier_gain if self.gain == "frontier" else vol.view_gain
         return np.array([fn(T, K, W, H, rays=self.rays, max_range=self.max_range_m) for T in T_world_samples], dtype=np.float64)
 
+    def utility(self, T_world_cands: np.ndarray, g: np.ndarray, ctx: SelectionContext) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(camera displacement m, already taken, utility) of each candidate with gains ``g``: gain · exp(−λ · d), 0 for
+        a view already taken when ``skip_taken``."""
+        d = np.linalg.norm(np.asarray(T_world_cands)[:, :3, 3] - np.asarray(ctx.T_world_cam)[:3, 3], axis=1)
+        taken = already_taken(T_world_cands, ctx.visited) if self.skip_taken else np.zeros(len(g), dtype=bool)
+        return d, taken, np.where(taken, 0.0, g * np.exp(-self.path_weight * d))
+
     def rank(self, T_world_samples: np.ndarray, ctx: SelectionContext) -> list[Choice]:
         nov = novelty_scores(T_world_samples, ctx.visited, self.s_t, self.s_theta)
         vol = ctx.extras.get(self.volume_key)
@@ -103,9 +110,7 @@ class InfoGain:
             return [Choice(T_world_samples[i].copy(), i, f"no volume: novelty {nov[i]:.2f}" + ("" if k == 0 else f" (fallback #{k})"),
                            float(nov[i])) for k, i in enumerate(order)]
         g = self.gains(T_world_samples, vol)
-        d = np.linalg.norm(T_world_samples[:, :3, 3] - np.asarray(ctx.T_world_cam)[:3, 3], axis=1)
-        taken = already_taken(T_world_samples, ctx.visited) if self.skip_taken else np.zeros(len(g), dtype=bool)
-        u = np.where(taken, 0.0, g * np.exp(-self.path_weight * d))
+        d, taken, u = self.utility(T_world_samples, g, ctx)
         # stable lexicographic order: utility first, then novelty, then sample order
         order = sorted(range(len(T_world_samples)), key=lambda i: (-u[i], -nov[i], i))
         return [Choice(T_world_samples[i].copy(), i, f"{self.gain} gain {int(g[i])} voxels at {d[i]:.2f} m, novelty {nov[i]:.2f}"
@@ -171,9 +176,7 @@ class InfoGainSphere(InfoGainNear):
         V = self.sphere(vol)
         allT = np.concatenate([S, V])
         g = self.gains(allT, vol)
-        d = np.linalg.norm(allT[:, :3, 3] - np.asarray(ctx.T_world_cam)[:3, 3], axis=1)
-        taken = already_taken(allT, ctx.visited) if self.skip_taken else np.zeros(len(g), dtype=bool)
-        u = np.where(taken, 0.0, g * np.exp(-self.path_weight * d))
+        d, taken, u = self.utility(allT, g, ctx)
         nov = np.concatenate([novelty_scores(S, ctx.visited, self.s_t, self.s_theta), np.zeros(len(V))])
         n = len(S)
         order = sorted(range(len(allT)), key=lambda i: (-u[i], i >= n, -nov[i], i))
