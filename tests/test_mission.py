@@ -197,3 +197,102 @@ def test_the_missions_choices_do_not_read_the_target_box(tiny_ckpt, tmp_path, mo
     # the poison reached what reads the box: the judge's distance and the scan's ground-truth surface
     assert sa["navigation"]["distance_to_target_m"] != sb["navigation"]["distance_to_target_m"]
     assert sa["scan"]["coverage@2cm"] != sb["scan"]["coverage@2cm"] or sa["scan"]["chamfer_l1_m"] != sb["scan"]["chamfer_l1_m"]
+
+
+# ------------------------------------------------------------------------------------------- team missions
+def test_scan_order_and_rounds_by_hand():
+    from lime_sim.tasks.mission_team import scan_order, scan_rounds
+
+    a = {"base_xy_yaw": [0, 0, 0], "target_point": None}
+    b = {"base_xy_yaw": [1, 0, 0], "target_point": [1, 1, 0.5]}
+    # robots whose pointer saw the target scan first (the first one's start view seeds the region); no arrival: no scan
+    assert scan_order([a, b, None, dict(b)]) == [1, 3, 0]
+    assert scan_order([None, {"base_xy_yaw": None}]) == []
+    # views in all, the start views included: 2 robots, 12 views = 2 + 2 × 5
+    assert scan_rounds(12, 2) == 5 and scan_rounds(13, 2) == 6 and scan_rounds(3, 2) == 1 and scan_rounds(12, 1) == 11
+
+
+def test_team_starts_keep_the_given_ones_and_draw_free_others():
+    from lime_sim.planning.obstacles import oriented_rect, rects_overlap
+    from lime_sim.tasks.multi import team_starts
+    from lime_sim.world.catalog import load_scene
+
+    sc = load_scene("two_rooms")
+    got = team_starts(sc, 3, seed=4, given=[(1.0, 1.5, 90.0)])
+    assert got[0] == (1.0, 1.5, 90.0) and len(got) == 3
+    assert got == team_starts(sc, 3, seed=4, given=[(1.0, 1.5, 90.0)])  # seeded
+    rects = [oriented_rect(x, y, np.deg2rad(yw), -0.7, 1.0, -0.4, 0.4) for x, y, yw in got]
+    for i in range(3):
+        assert sc.room_of(got[i][:2]) is not None
+        for j in range(i + 1, 3):
+            assert not rects_overlap(rects[i], np.stack([rects[j]])).any(), (got[i], got[j])
+
+
+def test_a_team_mission_walks_each_robot_then_scans_with_one_volume_and_resumes(tiny_ckpt, tmp_path):
+    import yaml
+
+    from lime_sim.tasks.mission import MISSION_FILE, read_mission_file, run_mission
+
+    m = _mission(tiny_ckpt, robots=2, scan_views=4)
+    d = run_mission(m, out=str(tmp_path / "t"), quiet=True, echo=lambda *a: None)
+    for rel in (MISSION_FILE, "report.md", "mission.json", "cloud.ply", "navigate/team.json", "navigate/team_topdown.png",
+                "navigate/robot0/arrival.json", "navigate/robot1/arrival.json", "navigate/robot1/steps.jsonl",
+                "scan/team.json", "scan/robot0/recon/cloud.ply", "scan/robot1/steps.jsonl"):
+        assert os.path.isfile(os.path.join(d, rel)), rel
+    assert read_mission_file(d) == m
+    assert not os.path.exists(os.path.join(d, "scan", "robot1", "recon"))  # one cloud: the team's
+
+    arrivals = [_json(os.path.join(d, "navigate", f"robot{k}", "arrival.json")) for k in (0, 1)]
+    with open(os.path.join(d, "scan", "config.yaml")) as f:
+        scan_cfg = yaml.safe_load(f)
+    s = _json(os.path.join(d, "mission.json"))
+    order = s["scan"]["robots"]
+    assert sorted(order) == [0, 1]
+    assert [arrivals[k]["target_point"] is None for k in order] == sorted(arrivals[k]["target_point"] is None for k in order)
+    for i, k in enumerate(order):  # each scanning robot starts where its own walk ended, aimed at its own estimate
+        rc = scan_cfg["robots"][i]
+        last = _lines(os.path.join(d, "navigate", f"robot{k}", "steps.jsonl"))[-1]
+        assert rc["start"][:2] == pytest.approx(last["base_xy_yaw"][:2])
+        assert rc["judge"]["name"] == "team_scan_coverage" and rc["judge"]["params"].get("region") == "own"
+        shared = arrivals[order[0]]["target_point"]
+        if arrivals[k]["target_point"] is not None:
+            assert rc["start_look_at"] == pytest.approx(arrivals[k]["target_point"])
+            assert rc["labels"]["aim"] == "its own target point"
+        elif shared is not None:  # told where the team's first robot saw it
+            assert rc["start_look_at"] == pytest.approx(shared) and rc["labels"]["aim"] == f"robot {order[0]}'s target point"
+        else:
+            assert rc["start_look_at"] is None and rc["labels"]["aim"] == "its last view"
+    team = _json(os.path.join(d, "scan", "team.json"))
+    # 4 views in all: the 2 start views and one round of 2 steps, on one shared visited list
+    assert team["team"]["views"] == 4 and [r["steps"] for r in team["robots"]] == [1, 1]
+    assert s["scan"]["views"] == 4 and s["scan"]["rounds"] == 1
+    assert s["scan"]["coverage@2cm"] == team["team"]["final"]["coverage@2cm"]
+    nav = _json(os.path.join(d, "navigate", "team.json"))
+    assert [r["steps"] for r in s["navigation"]["robots"]] == [r["steps"] for r in nav["robots"]]
+    assert s["navigation"]["overlaps"] == 0 and s["navigation"]["robot_contacts"] == 0
+    report = _text(os.path.join(d, "report.md"))
+    for field in ("team mission: 2 robots", "The walks", "The team scan", "coverage@2cm", "team_topdown.png", "cloud.ply"):
+        assert field in report, field
+
+    # interrupted during the scan: resume runs the scan again from the same starts, the walks stay as they were
+    before = _text(os.path.join(d, "navigate", "team.json"))
+    os.remove(os.path.join(d, "scan", "team.json"))
+    run_mission(resume=d, quiet=True, echo=lambda *a: None)
+    assert _text(os.path.join(d, "navigate", "team.json")) == before
+    again = _json(os.path.join(d, "scan", "team.json"))
+    assert again["team"]["final"]["coverage@2cm"] == team["team"]["final"]["coverage@2cm"]
+    assert [r["steps"] for r in again["robots"]] == [1, 1]
+
+
+@pytest.mark.parametrize("args, hint, msg", [
+    (["--robots", "2", "--start", "1,1.5,0;2,1.5,0;3,1.5,0"], "--start", "3 start poses for 2 robots"),
+    (["--robots", "2", "--views", "2"], "--views", "2 views for 2 robots"),
+    (["--robots", "2", "--start", "1,1.5,0;20,2,0"], "--start", "outside every room"),
+])
+def test_cli_team_mission_bad_input(args, hint, msg, tmp_path):
+    out = tmp_path / "never"
+    res = _cli(["mission", "--scene", "two_rooms", "--target", "bunny", *args, "--out", str(out), "--quiet"])
+    flat = " ".join(res.output.split())
+    assert res.exit_code == 2, res.output
+    assert hint in flat and msg in flat, res.output
+    assert not out.exists()

@@ -51,6 +51,9 @@ def _echo_results(d: str, seconds: float) -> None:
 
     with open(os.path.join(d, "mission.json")) as f:
         s = json.load(f)
+    if s.get("team"):
+        _echo_team_results(d, s, seconds)
+        return
     nav, scan, exp = s.get("navigation") or {}, s.get("scan") or {}, s.get("export")
     if nav.get("status") == "ok":
         dist = nav.get("distance_to_target_m")
@@ -66,6 +69,30 @@ def _echo_results(d: str, seconds: float) -> None:
         typer.echo(f"scan {scan.get('status', 'not run')}: {scan.get('error')}", err=True)
     for label, p in (("report", os.path.join(d, "report.md")), ("cloud", exp["path"] if exp else None),
                      ("recording", s.get("recording"))):
+        if p and os.path.exists(p):
+            typer.echo(f"{label:>9}: {p}" + (f" ({exp['points']} points)" if label == "cloud" and exp else ""))
+    typer.echo(f"mission finished in {seconds:.0f} s")
+    if nav.get("status") != "ok" or scan.get("status") != "ok":
+        raise typer.Exit(1)
+
+
+def _echo_team_results(d: str, s: dict, seconds: float) -> None:
+    nav, scan, exp = s.get("navigation") or {}, s.get("scan") or {}, s.get("export")
+    if nav.get("status") == "ok":
+        for r in nav["robots"]:
+            dist = r.get("distance_to_target_m")
+            typer.echo(f"robot {r['robot']}: {'stopped itself' if r['own_stop'] else 'ended by ' + str(r['stopped_by'])} "
+                       f"after {r['steps']} steps and {r['path_m']:.1f} m"
+                       + (f", {dist:.2f} m from the {s['target']}" if dist is not None else "")
+                       + f" (judge: {'accepted' if r['judge_success'] else 'not accepted'})")
+    else:
+        typer.echo(f"the walks failed: {nav.get('error')}", err=True)
+    if scan.get("status") == "ok":
+        typer.echo(f"team scan (robots {', '.join(map(str, scan['robots']))}): coverage@2cm {scan['coverage@2cm']:.2f} "
+                   f"after {scan['views']} views in {scan['rounds']} rounds")
+    else:
+        typer.echo(f"scan {scan.get('status', 'not run')}: {scan.get('error')}", err=True)
+    for label, p in (("report", os.path.join(d, "report.md")), ("cloud", exp["path"] if exp else None)):
         if p and os.path.exists(p):
             typer.echo(f"{label:>9}: {p}" + (f" ({exp['points']} points)" if label == "cloud" and exp else ""))
     typer.echo(f"mission finished in {seconds:.0f} s")
@@ -96,9 +123,18 @@ def _resume_mission(resume: str, quiet: bool) -> None:
     _echo_results(d, time.time() - t0)
 
 
+def _parse_starts(start: str | None, robots: int) -> list[tuple[float, float, float]]:
+    """``--start``: one pose x,y,yaw°, or one per robot separated by ``;`` (robot 0's first)."""
+    poses = [p for p in (start or "").split(";") if p.strip()]
+    if len(poses) > robots:
+        raise typer.BadParameter(f"{len(poses)} start poses for {robots} robot{'s' if robots != 1 else ''} (give at most "
+                                 "one per robot, separated by ';')", param_hint="--start")
+    return [p for p in (_parse_start(x.strip()) for x in poses) if p is not None]
+
+
 def _mission_config(scene: str | None, target: str | None, start: str | None, policy: str, ckpt: str | None,
                     nav_strategy: str, nav_steps: int, scan_strategy: str, views: int, samples: int, seed: int,
-                    scene_seed: int, robot: str, small: bool, export: str, renderer: str, backend: str):
+                    scene_seed: int, robot: str, small: bool, export: str, renderer: str, backend: str, robots: int = 1):
     """``mission``'s options checked against the registries and the scene (exit 2) and turned into a MissionConfig."""
     from lime_sim.tasks.mission import EXPORT_FORMATS, MissionConfig
 
@@ -110,12 +146,17 @@ def _mission_config(scene: str | None, target: str | None, start: str | None, po
     _check_robots([robot])
     if export not in EXPORT_FORMATS:
         raise typer.BadParameter(f"{export!r}: the cloud is exported as {' or '.join(EXPORT_FORMATS)}", param_hint="--export")
-    st = _parse_start(start)
+    starts = _parse_starts(start, robots)
     sc = _load_scene(scene, scene_seed)
-    _check_start(sc, st)
+    for st in starts:
+        _check_start(sc, st)
     _check_target(sc, target)
     _check_lime(policy, ckpt)
-    return MissionConfig(scene=scene, scene_seed=scene_seed, target=target, start=st, policy=policy, checkpoint=ckpt,
+    if robots > 1 and views < robots + 1:
+        raise typer.BadParameter(f"{views} views for {robots} robots: the team needs its {robots} start views and at "
+                                 "least one more", param_hint="--views")
+    return MissionConfig(scene=scene, scene_seed=scene_seed, target=target, start=starts[0] if starts else None,
+                         team_starts=starts[1:], robots=robots, policy=policy, checkpoint=ckpt,
                          seed=seed, embodiment=robot, nav_strategy=nav_strategy, nav_steps=nav_steps,
                          scan_strategy=scan_strategy, scan_views=views, scan_samples=samples, renderer=renderer,
                          backend=backend, export=export, **({"camera": SMALL_CAMERA} if small else {}))
@@ -124,7 +165,10 @@ def _mission_config(scene: str | None, target: str | None, start: str | None, po
 def mission(
     scene: str = typer.Option(None, help="Scene file or preset (e.g. two_rooms)."),
     target: str = typer.Option(None, help="The object to walk to and scan (an object of the scene)."),
-    start: str = typer.Option(None, help="Start base pose x,y,yaw° (default: the scene's spawn)."),
+    start: str = typer.Option(None, help="Start base pose x,y,yaw° (default: the scene's spawn); with --robots, one "
+                              "per robot separated by ';' (those not given are drawn in the scene's rooms)."),
+    robots: int = typer.Option(1, min=1, max=6, help="Robots: more than one walk to the target each with its own "
+                               "stop, then scan it together (one shared volume; --views in all)."),
     policy: str = typer.Option("lime", help="Policy of both phases (the shipped LIME checkpoint by default)."),
     ckpt: str = typer.Option(None, help="LIME checkpoint directory (default: the shipped one, lime_sim/checkpoints/lime-small)."),
     nav_strategy: str = typer.Option(NAV_STRATEGY, help="Selection strategy of the walk (navigation's default)."),
@@ -149,15 +193,18 @@ def mission(
 
     One run folder: report.md, cloud.ply, recording.rrd (the whole mission) and the two episodes (`lime-sim view RUN --episode 0|1`).
 
+    With --robots N (a team mission) every robot walks with its own stop, then the team scans from where the walks ended, sharing one volume and its visited views, so each robot's strategy picks views the others have not taken; the folder holds the two team runs (navigate/, scan/, each with a top-down map), report.md and cloud.ply.
+
     Exits 2 on bad input (unknown scene, target, policy or strategy; a start outside the rooms) and 1 when a phase failed.
     """
     if resume:
         _resume_mission(resume, quiet)
         return
     m = _mission_config(scene, target, start, policy, ckpt, nav_strategy, nav_steps, scan_strategy, views, samples, seed,
-                        scene_seed, robot, small, export, renderer, backend)
+                        scene_seed, robot, small, export, renderer, backend, robots)
     if not quiet:
-        typer.echo(f"mission ({robot}): the {target!r} in {scene}; {policy}{_ckpt_note(policy, ckpt)}, walk "
+        team = f"{robots} × {robot}" if robots > 1 else robot
+        typer.echo(f"mission ({team}): the {target!r} in {scene}; {policy}{_ckpt_note(policy, ckpt)}, walk "
                    f"{nav_strategy} with its own stop, scan {scan_strategy} with its own region")
     _mission(m, out, quiet)
 
@@ -165,6 +212,8 @@ def mission(
 def demo_mission(
     policy: str = typer.Option("lime", help="Policy (the shipped LIME checkpoint by default)."),
     ckpt: str = typer.Option(None, "--ckpt", help="LIME checkpoint directory (default: the shipped one)."),
+    robots: int = typer.Option(1, min=1, max=6, help="Robots (2: a second robot starts in the kitchen, and the two "
+                               "scan the bowl together)."),
     out: str = typer.Option(None, help="Run folder (default runs/mission-<time>-<id>)."),
     quiet: bool = typer.Option(False, "--quiet"),
 ) -> None:
@@ -173,7 +222,7 @@ def demo_mission(
 
     _check_policies([policy])
     _check_lime(policy, ckpt)
-    m = MissionConfig(**DEMO, policy=policy, checkpoint=ckpt)
+    m = MissionConfig(**DEMO, policy=policy, checkpoint=ckpt, robots=robots)
     if not quiet:
         typer.echo(f"mission demo: the {DEMO['target']} in {DEMO['scene']}'s kitchen from the living room; "
                    f"{policy}{_ckpt_note(policy, ckpt)}, walk {DEMO['nav_strategy']} with its own stop, scan "

@@ -77,6 +77,10 @@ class MissionConfig(BaseModel):
     backend: str = "pybullet"
     export: str = Field("ply", description="Format of the exported cloud: ply or pcd.")
     gif: bool = True
+    robots: int = Field(1, ge=1, le=6, description="Robots of the mission; more than one: a team mission "
+                        "(lime_sim.tasks.mission_team).")
+    team_starts: list[tuple[float, float, float]] = Field(
+        default_factory=list, description="(x, y, yaw°) of robots 1, 2, …; those not given are drawn in the scene's rooms.")
 
     def policy_params(self) -> dict:
         return {"checkpoint": self.checkpoint} if (self.checkpoint and self.policy == "lime") else {}
@@ -207,8 +211,16 @@ def run_mission(m: MissionConfig | None = None, out: str | None = None, resume: 
         if m is None:
             raise MissionError("give a mission (or a folder to resume)")
         run_dir = out or new_run_dir("mission")
-        if read_episodes(os.path.join(run_dir, "episodes.jsonl")):
+        if read_episodes(os.path.join(run_dir, "episodes.jsonl")) or os.path.isfile(os.path.join(run_dir, "navigate", "team.json")):
             raise FileExistsError(f"{run_dir} already holds finished episodes; use --resume {run_dir} to finish it")
+    if m.robots > 1:
+        from lime_sim.tasks.mission_team import mission_starts, run_team_mission, team_nav_phase
+
+        team_nav_phase(m, mission_starts(m))  # checked (every start, every walk) before the folder exists
+        if not resume:
+            os.makedirs(run_dir, exist_ok=True)
+            write_mission_file(run_dir, m)
+        return run_team_mission(m, run_dir, bool(resume), quiet=quiet, echo=echo)
     nav = nav_config(m)  # checked (the target, the start) before the folder exists
     if not resume:
         os.makedirs(run_dir, exist_ok=True)

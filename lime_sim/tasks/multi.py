@@ -559,6 +559,37 @@ def team_scan_config(scene: str = "studio", scene_seed: int = 0, target: str = "
     return TeamConfig(task="team-scan", robots=robots, rounds=rounds)
 
 
+def team_starts(sc: Scene, n: int, seed: int = 0, given: list[tuple[float, float, float]] | None = None
+                ) -> list[tuple[float, float, float]]:
+    """``n`` start poses (x, y, yaw°) for a team walking in ``sc``: the ``given`` ones first, then the scene's robot
+    spawns, then free poses drawn (generator ``[seed, 99]``) in its rooms in turn, none overlapping another's
+    footprint (grown to an arm's reach)."""
+    from lime_sim.world.generator import spawn_pose
+
+    def rect(x: float, y: float, yaw: float) -> np.ndarray:
+        return oriented_rect(x, y, yaw, -0.7, 1.0, -0.4, 0.4)
+
+    picked: list[tuple[float, float, float]] = [(float(x), float(y), float(yw)) for x, y, yw in (given or [])][:n]
+    taken = [rect(x, y, np.deg2rad(yw)) for x, y, yw in picked]
+    for sp in sc.spec.robots:  # the scene's spawns that no given start stands on
+        x, y, yw = (float(v) for v in sp.pose)
+        if len(picked) < n and (not taken or _free_of(rect(x, y, np.deg2rad(yw)), taken)):
+            taken.append(rect(x, y, np.deg2rad(yw)))
+            picked.append((x, y, yw))
+    rng = np.random.default_rng([seed, 99])
+    for _ in range(2000):
+        if len(picked) >= n:
+            break
+        x, y, yaw = spawn_pose(sc, rng, sc.rooms[len(picked) % len(sc.rooms)].name)
+        r = rect(x, y, yaw)
+        if _free_of(r, taken):
+            taken.append(r)
+            picked.append((x, y, float(np.rad2deg(yaw))))
+    if len(picked) < n:
+        raise ValueError(f"no free start for {n} robots in {sc.name!r} (found {len(picked)})")
+    return picked
+
+
 def team_nav_config(scene: str = "two_rooms", scene_seed: int = 0, target: str = "silver fridge", n: int = 2,
                     policy: str = "oracle", policy_params: dict | None = None, rounds: int = 8, seed: int = 0,
                     starts: list[tuple[float, float, float]] | None = None, renderer: str = "auto",
@@ -569,21 +600,10 @@ def team_nav_config(scene: str = "two_rooms", scene_seed: int = 0, target: str =
     """
     from lime_sim.tasks.navigation import draw_episode, nav_episode_config
     from lime_sim.world.catalog import load_scene
-    from lime_sim.world.generator import spawn_pose
 
     sc = load_scene(scene, scene_seed)
     if starts is None:
-        picked: list[tuple[float, float, float]] = [(float(r.pose[0]), float(r.pose[1]), float(r.pose[2]))
-                                                    for r in sc.spec.robots][:n]
-        rng = np.random.default_rng([seed, 99])
-        taken = [oriented_rect(x, y, np.deg2rad(yw), -0.7, 1.0, -0.4, 0.4) for x, y, yw in picked]
-        while len(picked) < n:
-            x, y, yaw = spawn_pose(sc, rng, sc.rooms[len(picked) % len(sc.rooms)].name)
-            r = oriented_rect(x, y, yaw, -0.7, 1.0, -0.4, 0.4)
-            if _free_of(r, taken):
-                taken.append(r)
-                picked.append((x, y, float(np.rad2deg(yaw))))
-        starts = picked
+        starts = team_starts(sc, n, seed)
     robots = []
     for k, s in enumerate(starts[:n]):
         emb = cycle_embodiments(embodiments, n)[k]
@@ -598,7 +618,7 @@ def team_nav_config(scene: str = "two_rooms", scene_seed: int = 0, target: str =
 
 
 __all__ = ["Team", "TeamConfig", "TeamScanCoverage", "check_team_out", "cycle_embodiments", "robot_rect", "run_team",
-           "team_nav_config", "team_report_markdown", "team_scan_config", "team_scan_starts", "team_topdown",
+           "team_nav_config", "team_report_markdown", "team_scan_config", "team_scan_starts", "team_starts", "team_topdown",
            "write_team_config"]
 
 
