@@ -15,7 +15,8 @@ Task Description
        there. The work is split through
        what the team shares: one visited-view list and one fused volume and TSDF (the ``team_scan_coverage`` judge),
        so every robot's strategy scores its candidates against the views the whole team has taken, and the scan's
-       ``scan_views`` views (the start views included) are taken in ``ceil((scan_views − robots) / robots)`` rounds.
+       ``scan_views`` views (the start views included) are taken in ``ceil((scan_views − robots) / robots)`` rounds
+       (rounded up to whole rounds: ``robots`` × (rounds + 1) views in all).
        The scan region is seeded from the start view of the first robot whose pointer saw the target (robots that saw
        it scan first), and grows with the surface the team fuses.
 
