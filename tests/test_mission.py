@@ -208,6 +208,8 @@ def test_scan_order_and_rounds_by_hand():
     # robots whose pointer saw the target scan first (the first one's start view seeds the region); no arrival: no scan
     assert scan_order([a, b, None, dict(b)]) == [1, 3, 0]
     assert scan_order([None, {"base_xy_yaw": None}]) == []
+    far, near = dict(b, look={"depth_m": 1.2}), dict(b, look={"depth_m": 0.8})
+    assert scan_order([far, a, near]) == [2, 0, 1]  # the nearest sighting seeds the region
     # views in all, the start views included: 2 robots, 12 views = 2 + 2 × 5
     assert scan_rounds(12, 2) == 5 and scan_rounds(13, 2) == 6 and scan_rounds(3, 2) == 1 and scan_rounds(12, 1) == 11
 
@@ -296,3 +298,25 @@ def test_cli_team_mission_bad_input(args, hint, msg, tmp_path):
     assert res.exit_code == 2, res.output
     assert hint in flat and msg in flat, res.output
     assert not out.exists()
+
+
+def test_a_robot_that_stops_itself_shares_its_sighting_once():
+    from types import SimpleNamespace as NS
+
+    from lime_sim.selection.explore import TEAM_SIGHTING_KEY
+    from lime_sim.tasks.multi import _share_sighting
+
+    def loop(stopped_by, point):
+        return NS(res=NS(stopped_by=stopped_by), stop=NS(sighting=lambda: point))
+
+    team = NS(shared={}, ctxs=[NS(obs_extras={}, steps=[1, 2]) for _ in range(3)])
+    loops = [loop("max_steps", [9, 9, 9]), loop("own_stop", None), loop("own_stop", [1.0, 2.0, 0.5])]
+    _share_sighting(team, loops, 0)  # not its own stop
+    _share_sighting(team, loops, 1)  # its own stop, but its last look did not see the target
+    assert team.shared == {} and all(not c.obs_extras for c in team.ctxs)
+    _share_sighting(team, loops, 2)
+    assert team.shared["sighting"]["robot"] == 2
+    assert [c.obs_extras.get(TEAM_SIGHTING_KEY) for c in team.ctxs] == [{"point": [1.0, 2.0, 0.5], "robot": 2}] * 2 + [None]
+    loops[0] = loop("own_stop", [7.0, 7.0, 0.5])
+    _share_sighting(team, loops, 0)  # the first sighting stays the team's
+    assert team.ctxs[1].obs_extras[TEAM_SIGHTING_KEY]["point"] == [1.0, 2.0, 0.5]

@@ -186,3 +186,43 @@ def test_approach_explores_while_the_target_is_out_of_view_and_checks_its_option
         make_strategy("explore_then_mean", approach="teleport")
     with pytest.raises(ValueError, match="standoff_m"):
         make_strategy("explore_then_approach", standoff_m=0.0)
+
+
+def test_a_team_mates_sighting_comes_first_while_the_target_is_out_of_view():
+    """A team-mate that stopped itself published where it saw the target: out of view, the first candidate walks
+    there (1 m short on the floor, at the current height, looking at it); nearer, a turn to it when looking away;
+    in view, or without a sighting, the ranking is the one without it."""
+    from lime_sim.selection.explore import TEAM_REASON, TEAM_SIGHTING_KEY
+
+    visited = [cam(0, 0), cam(1, 0)]
+    S = np.stack([cam(1.5, 1.0, 90), cam(2.0, -0.5, 0)])
+    out_of_view = {"pointer": {"not_in_view": 0.9, "u": 0.0, "v": 0.0}}
+    plain = make_strategy("explore_then_mean").rank(S, _ctx(visited, out_of_view))
+    ctx = _ctx(visited, out_of_view)
+    ctx.extras[TEAM_SIGHTING_KEY] = {"point": [5.0, 3.0, 0.5], "robot": 1}
+    r = make_strategy("explore_then_mean").rank(S, ctx)
+    assert r[0].index is None and r[0].reason.startswith(TEAM_REASON) and "robot 1" in r[0].reason
+    T = r[0].T_world_target
+    # the point is 5 m away from (1, 0) along (0.8, 0.6): the camera 1 m short of it, at 1.5 m, looking at it
+    assert np.allclose(T[:3, 3], [5.0 - 0.8, 3.0 - 0.6, 1.5], atol=1e-9)
+    d = np.array([5.0, 3.0, 0.5]) - T[:3, 3]
+    assert np.allclose(T[:3, 2], d / np.linalg.norm(d), atol=1e-9)
+    team = [c for c in r if c.reason.startswith(TEAM_REASON)]
+    assert r[:len(team)] == team and len(team) == 10  # from its side first, then round the point, 1 m from it
+    for c in team:
+        assert np.linalg.norm(c.T_world_target[:2, 3] - [5.0, 3.0]) == pytest.approx(1.0)
+    assert np.allclose(team[-1].T_world_target[:3, 3], [5.8, 3.6, 1.5], atol=1e-9)  # 180°: the far side
+    assert [(c.index, c.reason) for c in r[len(team):]] == [(c.index, c.reason) for c in plain]
+    # near it and looking away (it is behind): a turn on the spot to it; near and facing it: nothing of the team's
+    near = _ctx([cam(4.5, 4.0, 180)], out_of_view)
+    near.extras[TEAM_SIGHTING_KEY] = {"point": [5.0, 4.0, 0.5], "robot": 1}
+    r = make_strategy("explore_then_mean").rank(S, near)
+    assert r[0].reason.startswith(TEAM_REASON) and "turning to it" in r[0].reason
+    assert np.allclose(r[0].T_world_target[:3, 3], [4.5, 4.0, 1.5])
+    facing = _ctx([cam(4.5, 4.0, 0)], out_of_view)
+    facing.extras[TEAM_SIGHTING_KEY] = {"point": [5.0, 4.0, 0.5], "robot": 1}
+    assert not make_strategy("explore_then_mean").rank(S, facing)[0].reason.startswith(TEAM_REASON)
+    # in view: the paper's mean, the sighting ignored
+    seen = _ctx(visited, {"pointer": {"not_in_view": 0.05, "u": 0.0, "v": 0.0}})
+    seen.extras[TEAM_SIGHTING_KEY] = {"point": [5.0, 4.0, 0.5], "robot": 1}
+    assert not any(c.reason.startswith(TEAM_REASON) for c in make_strategy("explore_then_mean").rank(S, seen))

@@ -45,6 +45,11 @@ When the own stop offers its framing step (``SelectionContext.extras["arrival_fr
 robot's own depth image and LIME's pointer, :mod:`lime_sim.selection.framing`), every strategy here tries it
 first, then its own ranking.
 
+In a team run with ``share_sightings`` (a team mission's walks), a robot that stopped itself publishes where its
+pointer and depth put the target (``SelectionContext.extras["team_sighting"]``); while their own pointer does not see
+the target, the other robots first walk there (1 m short of the point, looking at it), then search as before. That is
+a team-mate's perception, not the target's pose.
+
 "In view" is the policy's own belief: LIME's target pointer (``SelectionContext.policy_info
 ["pointer"]["not_in_view"]`` below ``in_view_below``). A policy without a pointer is judged by its
 samples' agreement instead: samples whose camera centres lie within ``agree_m`` of their mean (on
@@ -68,6 +73,11 @@ from lime_sim.selection.strategies import STRATEGIES, Choice, Mean, SelectionCon
 
 #: how an approach step's chosen reason begins (what ``lime-sim stop-sweep`` recognises an approach by)
 APPROACH_REASON = "approaching the pointed object"
+#: ``SelectionContext.extras`` key of a team-mate's sighting (``{"point": [x, y, z], "robot": k}``: where the team-mate
+#: that stopped itself saw the target, from its own pointer and depth; published by a team run with
+#: ``share_sightings``)
+TEAM_SIGHTING_KEY = "team_sighting"
+TEAM_REASON = "to the team's sighting"
 
 
 @STRATEGIES.register("explore_then_mean")
@@ -95,6 +105,7 @@ class ExploreThenMean:
     #: the search's last resort when no sample can be reached: turning on the spot by these angles (degrees, left +)
     turn_deg: tuple[float, ...] = (90.0, -90.0, 180.0)
     back_m: float = 0.5  # ... or stepping back this far, then turning
+    team_standoff_m: float = 1.0  # how far short of a team-mate's sighting (on the floor) the walk to it ends
 
     #: ``away="frontier"``: frontiers nearer than ``frontier_min_m`` are ignored (the floor the camera cannot see at
     #: the robot's feet), and the goal cell keeps ``frontier_margin_m`` from every obstacle seen
@@ -143,6 +154,7 @@ class ExploreThenMean:
         if self.floor_map is not None and ctx.depth is not None and ctx.intrinsics is not None:
             self.floor_map.integrate(ctx.depth, ctx.intrinsics.K, ctx.T_world_cam)
         seen, why = self.target_in_view(T_world_samples, ctx)
+        team = self.team_poses(ctx, why) if not seen else []
         if seen:
             out = Mean(s_t=self.s_t, s_theta=self.s_theta).rank(T_world_samples, ctx)
             for c in out:
@@ -150,7 +162,7 @@ class ExploreThenMean:
             goal = self.approach_pose(ctx) if self.approach == "pointer" else None
             return ([goal] if goal is not None else []) + out
         if self.away == "level":
-            return self._level(np.asarray(T_world_samples), why)
+            return team + self._level(np.asarray(T_world_samples), why)
         goal = self.frontier_pose(ctx, why) if self.away == "frontier" else None
         P = np.asarray(T_world_samples)[:, :3, 3]
         ahead = np.linalg.norm(P[:, :2] - np.asarray(ctx.T_world_cam)[:2, 3], axis=1)
@@ -176,7 +188,35 @@ class ExploreThenMean:
                       + ("" if k == 0 else f" (fallback #{k})"), float(away[i])) for k, i in enumerate(order)]
         out.append(Choice(mean_pose(T_world_samples), None, f"exploring ({why}): fallback mean of {len(P)} samples", 0.0))
         out += self._turns(ctx, why)
-        return ([goal] if goal is not None else []) + out
+        return team + ([goal] if goal is not None else []) + out
+
+    def team_poses(self, ctx: SelectionContext, why: str) -> list[Choice]:
+        """With a team-mate's sighting published (:data:`TEAM_SIGHTING_KEY`) and the target out of view: the camera
+        ``team_standoff_m`` from that point on the floor, at the current height, looking at it — from the robot's side
+        first, then from directions ever farther round it (±30°, ±60°, ±90°, ±135°, 180°), for the feasibility filter
+        to choose a reachable one; when nearer already, a turn on the spot to look at it if the camera looks more
+        than 30° away from it; else none (the robot's own pointer and stop decide from there)."""
+        ts = ctx.extras.get(TEAM_SIGHTING_KEY) if isinstance(ctx.extras, dict) else None
+        if not (isinstance(ts, dict) and ts.get("point") is not None):
+            return []
+        p = np.asarray(ts["point"], dtype=np.float64)
+        T = np.asarray(ctx.T_world_cam, dtype=np.float64)
+        h = T[:2, 3] - p[:2]
+        dist = float(np.linalg.norm(h))
+        who = f"robot {ts.get('robot', '?')}'s stop at {np.round(p, 2).tolist()}"
+        if dist > self.team_standoff_m + 0.2:
+            a0 = float(np.arctan2(h[1], h[0]))
+            out = []
+            for d in (0, 30, -30, 60, -60, 90, -90, 135, -135, 180):
+                a = a0 + np.radians(d)
+                eye = np.array([p[0] + self.team_standoff_m * np.cos(a), p[1] + self.team_standoff_m * np.sin(a), T[2, 3]])
+                out.append(Choice(look_at(eye, p), None, f"{TEAM_REASON} ({why}; {who}, {dist:.2f} m away on the floor)"
+                                  + ("" if d == 0 else f", from {d:+d}° round it"), dist))
+            return out
+        off = abs((float(np.arctan2(-h[1], -h[0])) - _heading(T) + np.pi) % (2 * np.pi) - np.pi)
+        if dist < 0.2 or off < np.radians(30.0):
+            return []
+        return [Choice(look_at(T[:3, 3], p), None, f"{TEAM_REASON} ({why}; {who}): turning to it, {dist:.2f} m away", dist)]
 
     def _turns(self, ctx: SelectionContext, why: str) -> list[Choice]:
         """The last resort of a search: turn on the spot, left, right or round (``turn_deg``), the gaze level, or step
@@ -332,4 +372,4 @@ class ExploreThenApproach(ExploreThenMean):
     approach: str = "pointer"
 
 
-__all__ = ["APPROACH_REASON", "ExploreThenApproach", "ExploreThenMean", "FrontierThenApproach", "FrontierThenMean", "LevelThenMean", "LookThenMean"]
+__all__ = ["APPROACH_REASON", "TEAM_REASON", "TEAM_SIGHTING_KEY", "ExploreThenApproach", "ExploreThenMean", "FrontierThenApproach", "FrontierThenMean", "LevelThenMean", "LookThenMean"]

@@ -7,7 +7,9 @@ Task Description
 
     1. ``navigate/``: every robot walks to the target from its own start ("go to the <target>", navigation's strategy)
        until its own stop rule says it has arrived, or the step limit; each records what it perceived at its last
-       view (``arrival.json``, as a single mission's walk does).
+       view (``arrival.json``, as a single mission's walk does). The first robot that stops itself on a sighting
+       tells the others where its pointer and depth put the target (``share_sightings``): while their own pointer
+       does not see it, they walk there first.
     2. ``scan/``: the team scans the target from where the walks ended, each robot at its end pose with its camera
        aimed at its own estimate of the target; a robot whose pointer did not see it at the end is aimed at the
        estimate of the first robot that did (what that robot perceived, shared), or, when none did, keeps its last
@@ -85,7 +87,7 @@ def team_nav_phase(m: MissionConfig, starts: list[tuple[float, float, float]]) -
             raise MissionError(f"robot {k}: {e}") from None
         robots.append(c.model_copy(update={"task": "team-navigate", "recorders": [r for r in c.recorders if r.name != "gif"],
                                            "labels": {**c.labels, "robot": k}}))
-    return TeamConfig(task="team-navigate", robots=robots, rounds=m.nav_steps, shared_visited=False)
+    return TeamConfig(task="team-navigate", robots=robots, rounds=m.nav_steps, shared_visited=False, share_sightings=True)
 
 
 def read_arrivals(run_dir: str, n: int) -> list[dict | None]:
@@ -102,10 +104,16 @@ def read_arrivals(run_dir: str, n: int) -> list[dict | None]:
 
 
 def scan_order(arrivals: list[dict | None]) -> list[int]:
-    """The robots that scan, those whose pointer saw the target at the end of their walk first (the first one's
-    start view seeds the scan region), each group in robot order; a robot with no arrival does not scan."""
+    """The robots that scan: those whose pointer saw the target at the end of their walk first, the one that saw it
+    nearest (its own pointed depth) first, since the first one's start view seeds the scan region; then the others
+    in robot order. A robot with no arrival does not scan."""
+    def key(k: int) -> tuple[bool, float, int]:
+        a = arrivals[k] or {}
+        d = (a.get("look") or {}).get("depth_m")
+        return (a.get("target_point") is None, float(d) if isinstance(d, int | float) else float("inf"), k)
+
     have = [k for k, a in enumerate(arrivals) if a is not None and a.get("base_xy_yaw") is not None]
-    return sorted(have, key=lambda k: (arrivals[k].get("target_point") is None, k))  # type: ignore[union-attr]
+    return sorted(have, key=key)
 
 
 def scan_rounds(views: int, n: int) -> int:

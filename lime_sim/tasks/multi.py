@@ -58,6 +58,9 @@ class TeamConfig(BaseModel):
 
     task: str = "team"
     robots: list[EpisodeConfig] = Field(min_length=1)
+    #: a robot that stops itself (navigation's own stop) tells the others where its pointer and depth put the target
+    #: (``obs_extras["team_sighting"]``, read by ``explore_then_mean`` and its kin); a team mission's walks set it
+    share_sightings: bool = False
     rounds: int | None = Field(None, ge=1, description="Rounds (each robot one step); default: the largest max_steps.")
     shared_visited: bool = Field(True, description="One visited-view memory for the team (novelty spreads the team).")
     reserve_paths: bool = Field(True, description="Other robots' last committed swept paths are obstacles too.")
@@ -267,6 +270,8 @@ def run_team(cfg: TeamConfig | dict, worker: Worker | None = None) -> dict:
         "views": len(shared_visited) if cfg.shared_visited else sum(len(c.visited) for c in team.ctxs),
         "final": curve[-1] if curve else {}, "episode_ms": (time.perf_counter() - t0) * 1e3,
     }
+    if cfg.share_sightings:
+        summary["sighting"] = team.shared.get("sighting")  # the sighting the team shared (None: nobody stopped on one)
     if art:
         summary["topdown"] = art
     out = {"robots": [r.to_dict() for r in results], "team": summary, "curve": curve}
@@ -321,6 +326,8 @@ def _team_rounds(cfg: TeamConfig, cfgs: list[EpisodeConfig], team: Team, loops: 
         for k in active:
             team.release(k)
             loops[k].step(r)
+            if cfg.share_sightings and loops[k].done:
+                _share_sighting(team, loops, k)
             step = team.ctxs[k].steps[-1]
             team.waits[k] += int(not step.moved)
             if loops[k].done:
@@ -329,6 +336,22 @@ def _team_rounds(cfg: TeamConfig, cfgs: list[EpisodeConfig], team: Team, loops: 
                 team.reserve(k, step)
             team.contacts += team.robot_contacts(k)
         curve.append(_curve_point(r, loops))
+
+
+def _share_sighting(team: Team, loops: list[RobotLoop], k: int) -> None:
+    """Robot k has stopped: when its own stop fired on a sighting of the target, the first such sighting becomes the
+    team's (``team.shared["sighting"]``), published to every other robot's observation extras."""
+    from lime_sim.selection.explore import TEAM_SIGHTING_KEY
+
+    if "sighting" in team.shared or loops[k].res.stopped_by != "own_stop":
+        return
+    point = getattr(loops[k].stop, "sighting", lambda: None)()
+    if point is None:
+        return
+    team.shared["sighting"] = {"point": point, "robot": k, "step": len(team.ctxs[k].steps)}
+    for j, ctx in enumerate(team.ctxs):
+        if j != k:
+            ctx.obs_extras[TEAM_SIGHTING_KEY] = {"point": point, "robot": k}
 
 
 def _write_team_run(cfg: TeamConfig, out: dict) -> None:

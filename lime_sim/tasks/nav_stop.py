@@ -172,6 +172,22 @@ class OwnStop:
         self.framed = False
         self.last_obs: Any = None
 
+    def sighting(self) -> list[float] | None:
+        """The world point of the last look's pointer at the robot's own depth there, when that look saw the target
+        (not-in-view below the rule's threshold, a return at the pointer); None otherwise. What a robot that stopped
+        itself can tell its team (:class:`~lime_sim.tasks.multi.TeamConfig` ``share_sightings``)."""
+        from lime_sim.geometry.camera import pointer_point
+
+        sig, obs = self.last, self.last_obs
+        if obs is None or not {"not_in_view", "u", "v"} <= set(sig) or sig["not_in_view"] >= self.rule.max_not_in_view:
+            return None
+        d = sig.get("depth_m")
+        if d is None or not np.isfinite(d):
+            return None
+        p = pointer_point(float(d), float(sig["u"]), float(sig["v"]), obs.intrinsics.K, obs.T_world_cam,
+                          (obs.intrinsics.height, obs.intrinsics.width))
+        return None if p is None else [float(v) for v in p]
+
     def look(self, ctx: EpisodeContext, step: int) -> tuple[bool, dict]:
         """Render the robot's own view now, ask the policy about it with step ``step + 1``'s phrasing; (arrived, signals)."""
         obs = ctx.robot.observe(ctx.extras())  # what the loop gives the policy at the next step
