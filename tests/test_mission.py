@@ -273,7 +273,10 @@ def test_a_team_mission_walks_each_robot_then_scans_with_one_volume_and_resumes(
     assert [r["steps"] for r in s["navigation"]["robots"]] == [r["steps"] for r in nav["robots"]]
     assert s["navigation"]["overlaps"] == 0 and s["navigation"]["robot_contacts"] == 0
     report = _text(os.path.join(d, "report.md"))
-    for field in ("team mission: 2 robots", "The walks", "The team scan", "coverage@2cm", "team_topdown.png", "cloud.ply"):
+    sh = nav["team"].get("sighting")
+    assert s["navigation"]["shared_sighting"] == sh
+    for field in ("team mission: 2 robots", "The walks", "The team scan", "coverage@2cm", "team_topdown.png", "cloud.ply",
+                  "Shared sighting: robot" if sh else "nothing was shared"):
         assert field in report, field
 
     # interrupted during the scan: resume runs the scan again from the same starts, the walks stay as they were

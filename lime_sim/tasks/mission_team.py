@@ -221,7 +221,8 @@ def team_mission_summary(run_dir: str, m: MissionConfig) -> dict[str, Any]:
         out["navigation"] = {"status": t["status"], "error": (t.get("error") or "").strip().splitlines()[0] if t.get("error") else None,
                              "robots": rows, "overlaps": t["overlaps"], "robot_contacts": t["robot_contacts"],
                              "episode_s": t["episode_ms"] / 1e3, "any_success": any(x["success"] for x in rows),
-                             "any_saw_target": any(x["target_point"] is not None for x in rows)}
+                             "any_saw_target": any(x["target_point"] is not None for x in rows),
+                             "shared_sighting": t.get("sighting")}
     scan = _read_team(run_dir, SCAN_DIR)
     if scan is not None:
         t = scan["team"]
@@ -295,7 +296,11 @@ def write_team_mission_report(run_dir: str, m: MissionConfig, s: dict[str, Any])
                      f"{_f(r['distance_to_target_m'])} | {'accepted' if r['judge_success'] else 'not accepted'} | "
                      f"{_f(r['spl'])} | {_f(r['path_m'])} | {_f(r['shortest_path_m'])} | "
                      f"{'yes' if r['target_point'] is not None else 'no'} |")
-        L += ["", f"Footprint overlaps {nav['overlaps']}, robot–robot contacts {nav['robot_contacts']}.", "",
+        sh = nav.get("shared_sighting")
+        L += ["", (f"Shared sighting: robot {sh['robot']} stopped itself after its step {sh['step']} seeing the {m.target} at "
+                   f"({', '.join(f'{v:.2f}' for v in sh['point'])}); the others were offered poses 1 m from it."
+                   if sh else "No robot stopped itself on a sighting before the others ended: nothing was shared."), "",
+              f"Footprint overlaps {nav['overlaps']}, robot–robot contacts {nav['robot_contacts']}.", "",
               f"![the walks, top-down]({NAV_DIR}/team_topdown.png)", ""]
     sc = s.get("scan")
     L += [f"## 2. The team scan (`{SCAN_DIR}/`)", ""]
