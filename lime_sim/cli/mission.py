@@ -54,7 +54,7 @@ def _echo_results(d: str, seconds: float) -> None:
     if s.get("team"):
         _echo_team_results(d, s, seconds)
         return
-    nav, scan, exp = s.get("navigation") or {}, s.get("scan") or {}, s.get("export")
+    nav, scan = s.get("navigation") or {}, s.get("scan") or {}
     if nav.get("status") == "ok":
         dist = nav.get("distance_to_target_m")
         typer.echo(f"navigation: {'stopped itself' if nav['own_stop'] else 'ended by ' + str(nav['stopped_by'])} after "
@@ -67,17 +67,23 @@ def _echo_results(d: str, seconds: float) -> None:
         typer.echo(f"scan: coverage@2cm {scan['coverage@2cm']:.2f} after {scan['views']} views")
     else:
         typer.echo(f"scan {scan.get('status', 'not run')}: {scan.get('error')}", err=True)
+    _echo_files(d, s, seconds)
+
+
+def _echo_files(d: str, s: dict, seconds: float) -> None:
+    """Where the report, cloud and recording are; exit 1 when a phase did not finish ok."""
+    exp = s.get("export")
     for label, p in (("report", os.path.join(d, "report.md")), ("cloud", exp["path"] if exp else None),
                      ("recording", s.get("recording"))):
         if p and os.path.exists(p):
             typer.echo(f"{label:>9}: {p}" + (f" ({exp['points']} points)" if label == "cloud" and exp else ""))
     typer.echo(f"mission finished in {seconds:.0f} s")
-    if nav.get("status") != "ok" or scan.get("status") != "ok":
+    if (s.get("navigation") or {}).get("status") != "ok" or (s.get("scan") or {}).get("status") != "ok":
         raise typer.Exit(1)
 
 
 def _echo_team_results(d: str, s: dict, seconds: float) -> None:
-    nav, scan, exp = s.get("navigation") or {}, s.get("scan") or {}, s.get("export")
+    nav, scan = s.get("navigation") or {}, s.get("scan") or {}
     if nav.get("status") == "ok":
         for r in nav["robots"]:
             dist = r.get("distance_to_target_m")
@@ -92,12 +98,7 @@ def _echo_team_results(d: str, s: dict, seconds: float) -> None:
                    f"after {scan['views']} views in {scan['rounds']} rounds")
     else:
         typer.echo(f"scan {scan.get('status', 'not run')}: {scan.get('error')}", err=True)
-    for label, p in (("report", os.path.join(d, "report.md")), ("cloud", exp["path"] if exp else None)):
-        if p and os.path.exists(p):
-            typer.echo(f"{label:>9}: {p}" + (f" ({exp['points']} points)" if label == "cloud" and exp else ""))
-    typer.echo(f"mission finished in {seconds:.0f} s")
-    if nav.get("status") != "ok" or scan.get("status") != "ok":
-        raise typer.Exit(1)
+    _echo_files(d, s, seconds)
 
 
 def _check_lime(policy: str, ckpt: str | None) -> None:

@@ -253,11 +253,12 @@ def run_mission(m: MissionConfig | None = None, out: str | None = None, resume: 
 
 
 # ------------------------------------------------------------------------------------------- the results
-def export_cloud(run_dir: str, fmt: str = "ply") -> tuple[str, int] | None:
-    """Export the scan's point cloud to ``run_dir/cloud.<fmt>``: (path, points), None without a scan cloud."""
+def export_cloud(run_dir: str, fmt: str = "ply", src: str | None = None) -> tuple[str, int] | None:
+    """Export the scan's point cloud (``src``; default the scan episode's ``recon/cloud.ply``) to
+    ``run_dir/cloud.<fmt>``: (path, points), None without a scan cloud."""
     from lime_sim.recon.export import read_point_cloud, write_point_cloud
 
-    src = os.path.join(run_dir, "episodes", f"ep_{SCAN_EPISODE:05d}", "recon", "cloud.ply")
+    src = src or os.path.join(run_dir, "episodes", f"ep_{SCAN_EPISODE:05d}", "recon", "cloud.ply")
     if not os.path.isfile(src):
         return None
     if fmt not in EXPORT_FORMATS:
@@ -307,14 +308,20 @@ def _first_line(text: str | None) -> str | None:
 
 
 def finish_mission(run_dir: str, m: MissionConfig) -> dict[str, Any]:
-    """Export the cloud, write ``mission.json``, ``report.md`` and ``recording.rrd``; returns the summary."""
-    s = mission_summary(run_dir, m)
-    exp = export_cloud(run_dir, m.export)
+    """Export the cloud, write ``mission.json``, ``report.md`` and (one robot) ``recording.rrd``; returns the summary.
+    A team mission (``m.robots`` > 1) has its own summary, report and cloud (:mod:`lime_sim.tasks.mission_team`)."""
+    if m.robots > 1:
+        from lime_sim.tasks.mission_team import TEAM_CLOUD, team_mission_summary, write_team_mission_report
+
+        s, src, report = team_mission_summary(run_dir, m), os.path.join(run_dir, TEAM_CLOUD), write_team_mission_report
+    else:
+        s, src, report = mission_summary(run_dir, m), None, write_mission_report
+    exp = export_cloud(run_dir, m.export, src)
     s["export"] = None if exp is None else {"path": exp[0], "points": exp[1]}
-    s["recording"] = write_mission_recording(run_dir)
+    s["recording"] = write_mission_recording(run_dir) if m.robots == 1 else None  # view replays one robot's folders
     with open(os.path.join(run_dir, "mission.json"), "w") as f:
         json.dump(s, f, indent=1, default=str)
-    write_mission_report(run_dir, m, s)
+    report(run_dir, m, s)
     return s
 
 

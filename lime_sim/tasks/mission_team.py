@@ -29,7 +29,7 @@ What it reads
 Run folder (``runs/mission-<time>-<id>/``)
     ``mission.yaml`` (the mission, what ``--resume`` reads back), ``navigate/`` and ``scan/`` (team run folders:
     ``config.yaml``, ``team.json``, ``team_topdown.png``, ``report.md``, ``robot<k>/``), ``cloud.ply``,
-    ``mission.json`` and ``report.md``. A phase counts as done once its ``team.json`` exists; ``resume`` runs the
+    ``mission.json`` and ``report.md`` (:func:`~lime_sim.tasks.mission.finish_mission`). A phase counts as done once its ``team.json`` exists; ``resume`` runs the
     phase that has none again from its start. ``lime-sim view`` replays single-robot folders only, so a team
     mission has no Rerun recording; its pictures are the two phases' top-down maps.
 """
@@ -45,7 +45,15 @@ from typing import TYPE_CHECKING, Any
 import yaml
 
 from lime_sim.tasks.config import Component, EpisodeConfig
-from lime_sim.tasks.mission import MissionConfig, MissionError, nav_config, scan_config
+from lime_sim.tasks.mission import (
+    MissionConfig,
+    MissionError,
+    _f,
+    _first_line,
+    finish_mission,
+    nav_config,
+    scan_config,
+)
 
 if TYPE_CHECKING:
     from lime_sim.tasks.multi import TeamConfig
@@ -53,6 +61,8 @@ if TYPE_CHECKING:
 #: the team mission's two phases (team run folders inside the mission's folder)
 NAV_DIR, SCAN_DIR = "navigate", "scan"
 TEAM_FILE = "team.json"
+#: the team's one fused cloud (the first scanning robot records it), relative to the mission's folder
+TEAM_CLOUD = os.path.join(SCAN_DIR, "robot0", "recon", "cloud.ply")
 
 
 def mission_starts(m: MissionConfig) -> list[tuple[float, float, float]]:
@@ -191,7 +201,7 @@ def run_team_mission(m: MissionConfig, run_dir: str, resume: bool, quiet: bool =
                     "no pointer saw it at the end: each starts from its last view)"))
             _fresh(os.path.join(run_dir, SCAN_DIR))
             run_team(scan.model_copy(update={"out_dir": os.path.join(run_dir, SCAN_DIR)}))
-    finish_team_mission(run_dir, m)
+    finish_mission(run_dir, m)
     return run_dir
 
 
@@ -218,7 +228,7 @@ def team_mission_summary(run_dir: str, m: MissionConfig) -> dict[str, Any]:
                          "end_base_xy_yaw": a.get("base_xy_yaw"), "pointer_in_view": a.get("in_view"),
                          "target_point": a.get("target_point")})
         t = nav["team"]
-        out["navigation"] = {"status": t["status"], "error": (t.get("error") or "").strip().splitlines()[0] if t.get("error") else None,
+        out["navigation"] = {"status": t["status"], "error": _first_line(t.get("error")),
                              "robots": rows, "overlaps": t["overlaps"], "robot_contacts": t["robot_contacts"],
                              "episode_s": t["episode_ms"] / 1e3, "any_success": any(x["success"] for x in rows),
                              "any_saw_target": any(x["target_point"] is not None for x in rows),
@@ -233,7 +243,7 @@ def team_mission_summary(run_dir: str, m: MissionConfig) -> dict[str, Any]:
                 aims = [(r.get("labels") or {}).get("aim") for r in (yaml.safe_load(f) or {}).get("robots", [])]
         except OSError:
             aims = []
-        out["scan"] = {"status": t["status"], "error": (t.get("error") or "").strip().splitlines()[0] if t.get("error") else None,
+        out["scan"] = {"status": t["status"], "error": _first_line(t.get("error")),
                        "robots": order, "aims": aims, "views": t["views"], "rounds": final.get("round"),
                        "coverage@2cm": final.get("coverage@2cm"),
                        "coverage@1cm": (scan["robots"][0].get("metrics") or {}).get("coverage@1cm"),
@@ -245,33 +255,6 @@ def team_mission_summary(run_dir: str, m: MissionConfig) -> dict[str, Any]:
         out["scan"] = {"status": "not run", "error": "the walks failed: nothing to start the scan from"
                        if nav["team"]["status"] != "ok" else "no robot recorded where its walk ended"}
     return out
-
-
-def export_team_cloud(run_dir: str, fmt: str = "ply") -> tuple[str, int] | None:
-    """The team's fused cloud (the first scanning robot's ``recon/cloud.ply``) as ``run_dir/cloud.<fmt>``."""
-    from lime_sim.recon.export import read_point_cloud, write_point_cloud
-
-    src = os.path.join(run_dir, SCAN_DIR, "robot0", "recon", "cloud.ply")
-    if not os.path.isfile(src):
-        return None
-    pts, cols = read_point_cloud(src)
-    return write_point_cloud(os.path.join(run_dir, f"cloud.{fmt}"), pts, cols if len(cols) else None), len(pts)
-
-
-def finish_team_mission(run_dir: str, m: MissionConfig) -> dict[str, Any]:
-    """Export the cloud, write ``mission.json`` and ``report.md``; returns the summary."""
-    s = team_mission_summary(run_dir, m)
-    exp = export_team_cloud(run_dir, m.export)
-    s["export"] = None if exp is None else {"path": exp[0], "points": exp[1]}
-    s["recording"] = None
-    with open(os.path.join(run_dir, "mission.json"), "w") as f:
-        json.dump(s, f, indent=1, default=str)
-    write_team_mission_report(run_dir, m, s)
-    return s
-
-
-def _f(v: object, fmt: str = "{:.2f}") -> str:
-    return "–" if v is None else fmt.format(v) if isinstance(v, int | float) and not isinstance(v, bool) else str(v)
 
 
 def write_team_mission_report(run_dir: str, m: MissionConfig, s: dict[str, Any]) -> str:
@@ -330,6 +313,6 @@ def write_team_mission_report(run_dir: str, m: MissionConfig, s: dict[str, Any])
     return path
 
 
-__all__ = ["NAV_DIR", "SCAN_DIR", "export_team_cloud", "finish_team_mission", "mission_starts", "read_arrivals",
+__all__ = ["NAV_DIR", "SCAN_DIR", "TEAM_CLOUD", "mission_starts", "read_arrivals",
            "run_team_mission", "scan_order", "scan_rounds", "team_mission_summary", "team_nav_phase", "team_scan_phase",
            "write_team_mission_report"]
