@@ -323,3 +323,45 @@ def test_a_robot_that_stops_itself_shares_its_sighting_once():
     loops[0] = loop("own_stop", [7.0, 7.0, 0.5])
     _share_sighting(team, loops, 0)  # the first sighting stays the team's
     assert team.ctxs[1].obs_extras[TEAM_SIGHTING_KEY]["point"] == [1.0, 2.0, 0.5]
+
+
+def _team_choices(d: str) -> dict:
+    out = {}
+    for phase in ("navigate", "scan"):
+        for k in (0, 1):
+            p = os.path.join(d, phase, f"robot{k}", "steps.jsonl")
+            if os.path.isfile(p):
+                st = _lines(p)
+                out[(phase, k)] = ([s["T_world_cam"] for s in st], [s["chosen_index"] for s in st])
+    out["sighting"] = _json(os.path.join(d, "navigate", "team.json"))["team"].get("sighting")
+    return out
+
+
+@pytest.mark.slow
+def test_the_team_missions_choices_do_not_read_the_target_box(tiny_ckpt, tmp_path, monkeypatch):
+    """As for one robot: a lying target box, pose and size and a segmentation that says every pixel is the target
+    leave both robots' walks, the shared sighting and the team scan's choices as they were."""
+    from lime_sim.tasks.mission import run_mission
+    from lime_sim.world.catalog import load_scene
+    from lime_sim.world.pybullet_backend import PyBulletBackend
+    from lime_sim.world.scene import Scene
+
+    m = _mission(tiny_ckpt, robots=2, scan_views=4)
+    a = run_mission(m, out=str(tmp_path / "a"), quiet=True, echo=lambda *x: None)
+    real_by_name, real_render = Scene.by_name, PyBulletBackend.render
+    target_id = load_scene(m.scene).by_name(m.target).id
+    with monkeypatch.context() as mp:
+        mp.setattr(Scene, "by_name", lambda self, name: _poisoned(real_by_name(self, name)) if name == m.target
+                   else real_by_name(self, name))
+
+        def render_wrong_seg(self, *args, **kw):
+            o = real_render(self, *args, **kw)
+            o.seg = np.full_like(o.seg, target_id)
+            return o
+
+        mp.setattr(PyBulletBackend, "render", render_wrong_seg)
+        b = run_mission(m, out=str(tmp_path / "b"), quiet=True, echo=lambda *x: None)
+    assert _team_choices(a) == _team_choices(b)
+    sa, sb = (_json(os.path.join(d, "mission.json")) for d in (a, b))
+    assert [r["distance_to_target_m"] for r in sa["navigation"]["robots"]] != \
+        [r["distance_to_target_m"] for r in sb["navigation"]["robots"]]  # the poison reached the judge
