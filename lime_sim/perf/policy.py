@@ -33,6 +33,10 @@ def perf_policy(
 ) -> dict:
     """Median / p90 ms per propose, the stages' medians, the head's sampling alone, and model sizes.
 
+    The observation is noise, so the pointer sees no target and every propose also looks at its close-ups
+    (:mod:`lime_sim.policy.zoom`, the worst case); the same policy without close-ups is timed in the same loop,
+    alternately, for ``propose_ms_median_no_close_ups``.
+
     Without a checkpoint (and none shipped), an untrained small model is timed with its gain capped at
     :data:`UNTRAINED_GAIN_TOKENS` tokens; the result says so under ``"checkpoint"``.
     """
@@ -50,14 +54,19 @@ def perf_policy(
     )
     policy = LimePolicy.from_config(cfg)
     model = policy.model
+    plain = LimePolicy(model, LimePolicyConfig(checkpoint=ckpt, allow_random_init=not trained,
+                                               max_gain_tokens=cfg.max_gain_tokens, zoom=0.0))
     rng = np.random.default_rng(0)
     obs = bench_observation(rng)
     rows = []
+    plain_ms = []
     gain_lens = []
     for i in range(warmup + repeats):
         p = policy.propose(obs, intent, n_samples, rng)
+        q = plain.propose(obs, intent, n_samples, rng)
         if i >= warmup:
             rows.append((p.ms_total, p.ms_encode, p.ms_gain, p.ms_head))
+            plain_ms.append(q.ms_total)
             gain_lens.append(len(p.info["gain_ids"]))
     a = np.array(rows)
 
@@ -85,6 +94,8 @@ def perf_policy(
         "condition_tokens": int(cond.shape[1]),
         "propose_ms_median": round(med, 3),
         "propose_ms_p90": round(float(np.percentile(a[:, 0], 90)), 3),
+        "close_ups_zoom": cfg.zoom,
+        "propose_ms_median_no_close_ups": round(float(np.median(plain_ms)), 3),
         "encode_ms_median": round(float(np.median(a[:, 1])), 3),
         "gain_ms_median": round(float(np.median(a[:, 2])), 3),
         "head_ms_median_in_propose": round(float(np.median(a[:, 3])), 3),

@@ -37,6 +37,12 @@ class LimePolicyConfig(PolicyConfig):
     starting-noise std (None = the checkpoint's, itself 1 — the paper's sampler — unless chosen on val); threads: torch threads
     (None = leave torch's setting); allow_random_init: build an *untrained* small model when no
     checkpoint exists (for tests and benchmarks only); random_init: its backbone/head overrides.
+
+    zoom: the magnification of the pointer's close-ups (:mod:`lime_sim.policy.zoom`; 0 = none; 2, chosen on the
+    val benchmark): when the whole image's pointer says "not in view" (probability ≥ ``zoom_below``), zoomed virtual
+    views of the same image tile its field of view and, if the pointer sees the target in one (below
+    ``zoom_accept``, 0.05), the policy answers from that close-up. It reads the camera image and its intrinsics only; a
+    model without a target pointer answers from the whole image.
     """
 
     spec_field: ClassVar[str | None] = "checkpoint"  # lime@CKPT_DIR
@@ -50,6 +56,9 @@ class LimePolicyConfig(PolicyConfig):
     device: str = "cpu"  # cpu, cuda, cuda:N or auto (CUDA when present)
     allow_random_init: bool = False
     random_init: dict[str, Any] = field(default_factory=dict)
+    zoom: float = 2.0
+    zoom_below: float = 0.5
+    zoom_accept: float = 0.05
 
     def __post_init__(self) -> None:
         if self.max_gain_tokens < 1:
@@ -60,6 +69,11 @@ class LimePolicyConfig(PolicyConfig):
             raise ValueError(f"LimePolicyConfig.threads must be ≥ 1, got {self.threads}")
         if not (self.device in ("cpu", "cuda", "auto") or str(self.device).startswith("cuda:")):
             raise ValueError(f"LimePolicyConfig.device must be cpu, cuda, cuda:N or auto, got {self.device!r}")
+        if not (self.zoom == 0 or 1.0 < float(self.zoom) <= 4.0):
+            raise ValueError(f"LimePolicyConfig.zoom must be 0 (no close-ups) or in (1, 4], got {self.zoom}")
+        if not (0.0 < self.zoom_accept <= self.zoom_below <= 1.0):
+            raise ValueError("LimePolicyConfig: need 0 < zoom_accept ≤ zoom_below ≤ 1, got "
+                             f"zoom_accept={self.zoom_accept}, zoom_below={self.zoom_below}")
 
     def build(self) -> LimePolicy:
         return LimePolicy.from_config(self)
@@ -130,14 +144,28 @@ class LimePolicy:
         intent = check_request(observation, intent, n_samples, rng)
         t0 = time.perf_counter()
         gen = torch.Generator().manual_seed(int(rng.integers(0, 2**63 - 1)))
-        pred = self.model.predict(observation.rgb, intent, int(n_samples), gen, self.config.max_gain_tokens,
-                                  noise_scale=self.config.noise_scale)
+        prefix = self.model.encode(observation.rgb, intent)
+        close = self._close_up(observation, intent, prefix) if self.config.zoom else None
+        image, view = observation.rgb, None
+        zinfo: dict[str, Any] = {}
+        if close is not None:
+            image, view, zinfo = close
+            prefix = zinfo["prefix"]  # the close-up, already encoded
+        pred = self.model.predict(image, intent, int(n_samples), gen, self.config.max_gain_tokens,
+                                  noise_scale=self.config.noise_scale, prefix=prefix)
         if not np.all(np.isfinite(pred.psi)):
             raise ValueError("LIME produced non-finite pose samples; refusing to return them")
         try:
             T = psi_inverse(pred.psi)
         except ValueError as e:  # degenerate rotation columns
             raise ValueError(f"LIME produced a degenerate pose sample: {e}") from e
+        if view is not None:
+            from lime_sim.policy.zoom import to_camera_poses, to_camera_uv
+
+            T = to_camera_poses(T, view)
+            assert pred.pointer is not None
+            u, v = to_camera_uv(pred.pointer["u"], pred.pointer["v"], observation.intrinsics, view, self._grid())
+            pred.pointer.update(u=u, v=v, close_up={k: val for k, val in zinfo.items() if k not in ("pointer", "prefix")})
         return Proposal(
             T_cam_target=T,
             gain_text=pred.gain_text,
@@ -147,3 +175,46 @@ class LimePolicy:
             ms_head=pred.ms_head,
             info={"gain_ids": pred.gain_ids, **({"pointer": pred.pointer} if pred.pointer is not None else {})},
         )
+
+    def pointer(self, observation: Observation, intent: str) -> dict | None:
+        """Where the policy's target pointer puts the named object in this view (``not_in_view``, ``(u, v)`` over the
+        camera image), close-ups included, without generating a gain or samples; None for a model without a pointer."""
+        prefix = self.model.encode(observation.rgb, intent)
+        close = self._close_up(observation, intent, prefix) if self.config.zoom else None
+        if close is None:
+            return self.model.pointer_of(prefix)
+        from lime_sim.policy.zoom import to_camera_uv
+
+        _, view, info = close
+        p = dict(info["pointer"])
+        p["u"], p["v"] = to_camera_uv(p["u"], p["v"], observation.intrinsics, view, self._grid())
+        return {**p, "close_up": {k: v for k, v in info.items() if k not in ("pointer", "prefix")}}
+
+    def _grid(self) -> tuple[int, int]:
+        """(rows, cols) of the pointer's patch grid."""
+        rows, cols = self.model.backbone.config.grid
+        return int(rows), int(cols)
+
+    def _close_up(self, observation: Observation, intent: str, prefix: Any) -> tuple[np.ndarray, Any, dict] | None:
+        """The close-up to answer from (its image, view and a summary), or None: the whole image's pointer sees the
+        target, or no close-up does (:mod:`lime_sim.policy.zoom`)."""
+        from lime_sim.policy.zoom import close_ups, render
+
+        full = self.model.pointer_of(prefix)
+        if full is None or full["not_in_view"] < self.config.zoom_below:
+            return None
+        bc = getattr(self.model.backbone, "config", None)
+        intr = observation.intrinsics
+        w, h = int(getattr(bc, "image_width", intr.width)), int(getattr(bc, "image_height", intr.height))
+        best = None
+        for k, view in enumerate(close_ups(intr, float(self.config.zoom), w, h)):
+            img = render(observation.rgb, intr, view)
+            pre = self.model.encode(img, intent)
+            p = self.model.pointer_of(pre)
+            if p is not None and p["not_in_view"] < self.config.zoom_accept and (best is None or p["not_in_view"] < best[0]):
+                best = (p["not_in_view"], k, img, view, p, pre)
+        if best is None:
+            return None
+        _, k, img, view, p, pre = best
+        return img, view, {"view": k, "zoom": float(self.config.zoom), "centre_px": [round(c, 1) for c in view.centre],
+                           "not_in_view_whole": round(float(full["not_in_view"]), 4), "pointer": p, "prefix": pre}

@@ -194,15 +194,16 @@ class LimeModel(nn.Module):
     @torch.inference_mode()
     def predict(
         self, image: Any, intent: str, n_samples: int, generator: torch.Generator, max_gain_tokens: int | None = None,
-        noise_scale: float | None = None,
+        noise_scale: float | None = None, prefix: Any = None,
     ) -> Prediction:
         """Encode, generate the gain greedily (KV cache), draw ``n_samples`` ψ in one batch. Raw ψ (n, 9).
 
-        ``noise_scale``: the sampler's starting-noise std (default: the head config's, 1 = the paper's)."""
+        ``noise_scale``: the sampler's starting-noise std (default: the head config's, 1 = the paper's);
+        ``prefix``: the image and intent already encoded (:meth:`encode`), so they are not encoded twice."""
         import time
 
         t0 = time.perf_counter()
-        prefix = self.backbone.encode(image, intent)
+        prefix = self.backbone.encode(image, intent) if prefix is None else prefix
         t1 = time.perf_counter()
         if self.config.use_gain:
             g = self.backbone.generate(prefix, max_gain_tokens or self.config.max_gain_tokens)
@@ -213,14 +214,9 @@ class LimeModel(nn.Module):
         yaw = self.prefix_yaw(prefix)
         psi_n = self.sample_head(cond, n_samples, generator, yaw=yaw, noise_scale=noise_scale)
         t3 = time.perf_counter()
-        pointer = None
-        probs = getattr(prefix, "pointer_probs", None)
-        if probs is not None:
-            p = probs[0].double()
-            uv = (p[:-1, None] * self.backbone.ptr_uv.double()).sum(0) / p[:-1].sum().clamp(min=1e-9)
-            pointer = {"not_in_view": float(p[-1]), "u": float(uv[0]), "v": float(uv[1])}
-            if self.config.pointer_frame:
-                pointer["frame_yaw"] = yaw
+        pointer = self.pointer_of(prefix)
+        if pointer is not None and self.config.pointer_frame:
+            pointer["frame_yaw"] = yaw
         return Prediction(
             pointer=pointer,
             gain_text=text,
@@ -230,6 +226,21 @@ class LimeModel(nn.Module):
             ms_gain=(t2 - t1) * 1e3,
             ms_head=(t3 - t2) * 1e3,
         )
+
+    @torch.inference_mode()
+    def encode(self, image: Any, intent: str) -> Any:
+        """The encoded image and intent (the backbone's prefix: H_x, the KV cache, the pointer if it has one)."""
+        return self.backbone.encode(image, intent)
+
+    def pointer_of(self, prefix: Any) -> dict | None:
+        """The target pointer of an encoded prefix: ``not_in_view`` and the expected patch centre ``(u, v)`` in
+        [−1, 1]; None for a backbone without a pointer."""
+        probs = getattr(prefix, "pointer_probs", None)
+        if probs is None:
+            return None
+        p = probs[0].double()
+        uv = (p[:-1, None] * self.backbone.ptr_uv.double()).sum(0) / p[:-1].sum().clamp(min=1e-9)
+        return {"not_in_view": float(p[-1]), "u": float(uv[0]), "v": float(uv[1])}
 
     def pointer_yaw(self, probs: Tensor) -> Tensor:
         """θ̂ (B,) of the pointer frame from pointer probabilities (B, P + 1): (1 − p_absent)·atan(k·u)."""

@@ -76,6 +76,11 @@ P10_P90 = (0.2, 2.0)  # target-size percentiles of the adaptive threshold (the b
 #: navigation's default selection strategy (measured best for navigation on val: LIME's samples leading away from
 #: visited places until its pointer sees the target, then their mean; :mod:`lime_sim.selection.explore`)
 NAV_STRATEGY = "explore_then_mean"
+#: navigation's LIME looks without the pointer's close-ups (``LimePolicyConfig.zoom``; :mod:`lime_sim.policy.zoom`): on
+#: 180 val episodes they found no target the whole image missed and added false sightings of look-alikes that the
+#: own stop ended on (seed 7: 0.467 SR both ways, 3 won and 3 lost; seed 8: 0.389 against 0.444, 0 won and 5 lost;
+#: docs/results/close-ups-v12.md). A ``zoom`` in the policy's parameters overrides it.
+NAV_CLOSE_UPS = 0.0
 #: how an episode ends: "own" (the robot's own stop, :mod:`.nav_stop`, with arrival framing,
 #: :mod:`lime_sim.selection.framing`: one more step to see the object whole and near; the reported rule), "unframed"
 #: (the own stop where its rule first holds, without framing), "judge" (the judge's
@@ -626,9 +631,12 @@ def nav_episode_config(scene: str, scene_seed: int, drawn: dict, policy: str = "
         if gif:
             recorders.append(Component(name="gif"))
     kw = {} if camera is None else {"camera": camera}
+    params = dict(policy_params or {})
+    if policy == "lime":
+        params.setdefault("zoom", NAV_CLOSE_UPS)
     return EpisodeConfig(
         task="navigate", run_seed=seed, episode_id=episode_id, scene=scene, scene_seed=scene_seed, embodiment=embodiment,
-        start=drawn["start"], renderer=renderer, backend=backend, policy=Component(name=policy, params=policy_params or {}), n_samples=samples,
+        start=drawn["start"], renderer=renderer, backend=backend, policy=Component(name=policy, params=params), n_samples=samples,
         intent=Component(name="cycle", params={"texts": texts}), target=drawn["target"], target_standoff_m=0.8,
         extras={"target": {"T_world_goal": drawn["T_world_goal"], **({"stop_at_goal": dict(ORACLE_STOP)} if own else {})}},
         judge=Component(name="benchmark", params={"family": "target_approaching", "threshold": drawn["threshold"],

@@ -55,7 +55,8 @@ class RunConfig(BaseModel):
                                           "comparisons); when given, `episodes` is its length.")
     provenance: list[dict[str, Any]] = Field(
         default_factory=list, description="What the run ran, written when it starts (policy, checkpoint name, version "
-                                          "and sha256, strategy, stop rule, judge); informational, never read back.")
+                                          "and sha256, close-ups, strategy, stop rule, judge); read back only to resume a run that started "
+                                          "before LIME's close-ups without them.")
 
     def episode_configs(self, run_dir: str | None) -> list[EpisodeConfig]:
         out = []
@@ -74,7 +75,20 @@ class RunConfig(BaseModel):
                 out.append(EpisodeConfig.model_validate(merged))
             else:
                 out.append(self.episode.model_copy(update=upd))
+        if self.before_close_ups():
+            out = [_without_close_ups(c) for c in out]
         return out
+
+    def before_close_ups(self) -> bool:
+        """A run that started before LIME's pointer had close-ups (its provenance names a ``lime`` row without
+        ``close_ups``): its LIME episodes run and are analysed without them, as they started."""
+        return any(d.get("policy") == "lime" and "close_ups" not in d for d in self.provenance)
+
+
+def _without_close_ups(c: EpisodeConfig) -> EpisodeConfig:
+    if c.policy.name != "lime" or "zoom" in c.policy.params:
+        return c
+    return c.model_copy(update={"policy": c.policy.model_copy(update={"params": {**c.policy.params, "zoom": 0.0}})})
 
 
 class RunConfigError(ValueError):
@@ -360,6 +374,10 @@ def what_episodes_run(configs: list[EpisodeConfig]) -> list[dict[str, Any]]:
             if path not in summaries:
                 summaries[path] = checkpoint_summary(path)
             d["checkpoint"] = summaries[path]
+        if c.policy.name == "lime":
+            from lime_sim.policy.lime import LimePolicyConfig
+
+            d["close_ups"] = float(c.policy.params.get("zoom", LimePolicyConfig.zoom))
         d.update(strategy=c.strategy.name, stop=c.stop.name, judge=c.judge.name)
         if d not in seen:
             seen.append(d)
@@ -374,6 +392,8 @@ def format_what_runs(rows: list[dict[str, Any]]) -> list[str]:
         if ck:
             cks = (f", checkpoint {ck['name']} ({ck['version']}, sha256 {ck['sha256'][:12]})" if ck.get("sha256")
                    else f", checkpoint {ck['name']} ({ck.get('error', 'unreadable')})")
+        if d.get("close_ups") is not None:
+            cks += f", close-ups ×{d['close_ups']:g}" if d["close_ups"] else ", no close-ups"
         out.append(f"{d['policy']}{cks}, strategy {d['strategy']}, stop {d['stop']}, judge {d['judge']}")
     return out
 

@@ -446,17 +446,15 @@ class _Pointer:
     def __init__(self, policy: Any) -> None:
         model = getattr(policy, "model", None)
         cfg = getattr(getattr(model, "backbone", None), "config", None)
+        self.policy = policy
         self.model = model if getattr(cfg, "pointer", False) else None
         self.grid = tuple(cfg.grid) if self.model is not None and cfg is not None else (1, 1)
 
-    def __call__(self, rgb: np.ndarray, intent: str) -> dict | None:
+    def __call__(self, obs: Observation, intent: str) -> dict | None:
         if self.model is None:
             return None
-        import torch
-
-        # the pointer comes from the prefix encoding alone: one gain token and one sample keep the rest cheap
-        pred = self.model.predict(rgb, intent, 1, torch.Generator().manual_seed(0), max_gain_tokens=1)
-        return pred.pointer
+        # the policy's own pointer on the whole view, its close-ups included when the run's policy has them
+        return self.policy.pointer(obs, intent)
 
 
 def _pose(x: Any) -> np.ndarray:
@@ -514,7 +512,7 @@ def episode_facts(cfg: EpisodeConfig, rec: dict, steps: list[dict], example: dic
     ptr_out = None
     if pointer is not None and pointer.model is not None:
         obs0 = render(T0)
-        p = pointer(obs0.rgb, cfg.intent.params.get("text", example["intent"]))
+        p = pointer(obs0, cfg.intent.params.get("text", example["intent"]))
         if p is not None:
             ptr_out = pointer_check(p, obs0.seg == inst.id, pointer.grid)  # type: ignore[arg-type]
 
