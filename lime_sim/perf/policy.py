@@ -33,9 +33,9 @@ def perf_policy(
 ) -> dict:
     """Median / p90 ms per propose, the stages' medians, the head's sampling alone, and model sizes.
 
-    The observation is noise, so the pointer sees no target and every propose also looks at its close-ups
-    (:mod:`lime_sim.policy.zoom`, the worst case); the same policy without close-ups is timed in the same loop,
-    alternately, for ``propose_ms_median_no_close_ups``.
+    The same policy without close-ups is timed in the same loop, alternately (``propose_ms_median_no_close_ups``),
+    and the close-up search alone (:mod:`lime_sim.policy.zoom`: every close-up warped, encoded and its pointer read,
+    what a propose adds when the whole image's pointer says "not in view") as ``close_up_search_ms_median``.
 
     Without a checkpoint (and none shipped), an untrained small model is timed with its gain capped at
     :data:`UNTRAINED_GAIN_TOKENS` tokens; the result says so under ``"checkpoint"``.
@@ -70,6 +70,19 @@ def perf_policy(
             gain_lens.append(len(p.info["gain_ids"]))
     a = np.array(rows)
 
+    from lime_sim.policy.zoom import close_ups, render
+
+    bc = model.backbone.config
+    views = close_ups(obs.intrinsics, float(cfg.zoom or 2.0), int(getattr(bc, "image_width", 640)),
+                      int(getattr(bc, "image_height", 360)))
+    search_ms = []
+    for i in range(warmup + repeats):
+        t0 = time.perf_counter()
+        for view in views:
+            model.pointer_of(model.encode(render(obs.rgb, obs.intrinsics, view), intent))
+        if i >= warmup:
+            search_ms.append((time.perf_counter() - t0) * 1e3)
+
     # the head's sampling alone, on a condition of the length a propose produces
     with torch.inference_mode():
         prefix = model.backbone.encode(obs.rgb, intent)
@@ -96,6 +109,8 @@ def perf_policy(
         "propose_ms_p90": round(float(np.percentile(a[:, 0], 90)), 3),
         "close_ups_zoom": cfg.zoom,
         "propose_ms_median_no_close_ups": round(float(np.median(plain_ms)), 3),
+        "close_ups": len(views),
+        "close_up_search_ms_median": round(float(np.median(search_ms)), 3),
         "encode_ms_median": round(float(np.median(a[:, 1])), 3),
         "gain_ms_median": round(float(np.median(a[:, 2])), 3),
         "head_ms_median_in_propose": round(float(np.median(a[:, 3])), 3),

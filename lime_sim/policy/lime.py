@@ -146,6 +146,7 @@ class LimePolicy:
         gen = torch.Generator().manual_seed(int(rng.integers(0, 2**63 - 1)))
         prefix = self.model.encode(observation.rgb, intent)
         close = self._close_up(observation, intent, prefix) if self.config.zoom else None
+        ms_encode = (time.perf_counter() - t0) * 1e3  # the whole image and, when looked at, the close-ups
         image, view = observation.rgb, None
         zinfo: dict[str, Any] = {}
         if close is not None:
@@ -170,7 +171,7 @@ class LimePolicy:
             T_cam_target=T,
             gain_text=pred.gain_text,
             ms_total=(time.perf_counter() - t0) * 1e3,
-            ms_encode=pred.ms_encode,
+            ms_encode=ms_encode + pred.ms_encode,
             ms_gain=pred.ms_gain,
             ms_head=pred.ms_head,
             info={"gain_ids": pred.gain_ids, **({"pointer": pred.pointer} if pred.pointer is not None else {})},
