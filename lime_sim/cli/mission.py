@@ -56,11 +56,7 @@ def _echo_results(d: str, seconds: float) -> None:
         return
     nav, scan = s.get("navigation") or {}, s.get("scan") or {}
     if nav.get("status") == "ok":
-        dist = nav.get("distance_to_target_m")
-        typer.echo(f"navigation: {'stopped itself' if nav['own_stop'] else 'ended by ' + str(nav['stopped_by'])} after "
-                   f"{nav['steps']} steps and {nav['path_m']:.1f} m"
-                   + (f", {dist:.2f} m from the {s['target']}" if dist is not None else "")
-                   + f" (judge: {'accepted' if nav['judge_success'] else 'not accepted'})")
+        typer.echo(f"navigation: {_walk_line(nav, s['target'])}")
     else:
         typer.echo(f"navigation failed: {nav.get('error')}", err=True)
     if scan.get("status") == "ok":
@@ -68,6 +64,14 @@ def _echo_results(d: str, seconds: float) -> None:
     else:
         typer.echo(f"scan {scan.get('status', 'not run')}: {scan.get('error')}", err=True)
     _echo_files(d, s, seconds)
+
+
+def _walk_line(w: dict, target: str) -> str:
+    """How one walk ended: its stop, steps, path, distance to the target and the judge's verdict."""
+    dist = w.get("distance_to_target_m")
+    return (f"{'stopped itself' if w['own_stop'] else 'ended by ' + str(w['stopped_by'])} after {w['steps']} steps and "
+            f"{w['path_m']:.1f} m" + (f", {dist:.2f} m from the {target}" if dist is not None else "")
+            + f" (judge: {'accepted' if w['judge_success'] else 'not accepted'})")
 
 
 def _echo_files(d: str, s: dict, seconds: float) -> None:
@@ -86,11 +90,7 @@ def _echo_team_results(d: str, s: dict, seconds: float) -> None:
     nav, scan = s.get("navigation") or {}, s.get("scan") or {}
     if nav.get("status") == "ok":
         for r in nav["robots"]:
-            dist = r.get("distance_to_target_m")
-            typer.echo(f"robot {r['robot']}: {'stopped itself' if r['own_stop'] else 'ended by ' + str(r['stopped_by'])} "
-                       f"after {r['steps']} steps and {r['path_m']:.1f} m"
-                       + (f", {dist:.2f} m from the {s['target']}" if dist is not None else "")
-                       + f" (judge: {'accepted' if r['judge_success'] else 'not accepted'})")
+            typer.echo(f"robot {r['robot']}: {_walk_line(r, s['target'])}")
     else:
         typer.echo(f"the walks failed: {nav.get('error')}", err=True)
     if scan.get("status") == "ok":

@@ -144,8 +144,7 @@ class LimePolicy:
         intent = check_request(observation, intent, n_samples, rng)
         t0 = time.perf_counter()
         gen = torch.Generator().manual_seed(int(rng.integers(0, 2**63 - 1)))
-        prefix = self.model.encode(observation.rgb, intent)
-        close = self._close_up(observation, intent, prefix) if self.config.zoom else None
+        prefix, close = self._look(observation, intent)
         ms_encode = (time.perf_counter() - t0) * 1e3  # the whole image and, when looked at, the close-ups
         image, view = observation.rgb, None
         zinfo: dict[str, Any] = {}
@@ -180,8 +179,7 @@ class LimePolicy:
     def pointer(self, observation: Observation, intent: str) -> dict | None:
         """Where the policy's target pointer puts the named object in this view (``not_in_view``, ``(u, v)`` over the
         camera image), close-ups included, without generating a gain or samples; None for a model without a pointer."""
-        prefix = self.model.encode(observation.rgb, intent)
-        close = self._close_up(observation, intent, prefix) if self.config.zoom else None
+        prefix, close = self._look(observation, intent)
         if close is None:
             return self.model.pointer_of(prefix)
         from lime_sim.policy.zoom import to_camera_uv
@@ -190,6 +188,11 @@ class LimePolicy:
         p = dict(info["pointer"])
         p["u"], p["v"] = to_camera_uv(p["u"], p["v"], observation.intrinsics, view, self._grid())
         return {**p, "close_up": {k: v for k, v in info.items() if k not in ("pointer", "prefix")}}
+
+    def _look(self, observation: Observation, intent: str) -> tuple[Any, tuple[np.ndarray, Any, dict] | None]:
+        """The whole image encoded, and the close-up to answer from (None: none looked at or none sees the target)."""
+        prefix = self.model.encode(observation.rgb, intent)
+        return prefix, (self._close_up(observation, intent, prefix) if self.config.zoom else None)
 
     def _grid(self) -> tuple[int, int]:
         """(rows, cols) of the pointer's patch grid."""

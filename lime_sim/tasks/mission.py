@@ -303,6 +303,15 @@ def mission_summary(run_dir: str, m: MissionConfig) -> dict[str, Any]:
     return out
 
 
+def _unfinished(phase: dict | None, missing: str) -> list[str]:
+    """A report's lines for a phase that did not finish ok (``missing`` when it has no record); [] when it did."""
+    if phase is None:
+        return [missing, ""]
+    if phase["status"] != "ok":
+        return [f"{'Failed' if phase['status'] == 'error' else 'Not run'}: `{phase['error']}`", ""]
+    return []
+
+
 def _first_line(text: str | None) -> str | None:
     return (text.strip().splitlines() or [""])[0] if text else None
 
@@ -343,11 +352,9 @@ def write_mission_report(run_dir: str, m: MissionConfig, s: dict[str, Any]) -> s
           "target's true box).", ""]
     nav = s.get("navigation")
     L += ["## 1. Navigation (episode 0)", ""]
-    if nav is None:
-        L += ["Not finished.", ""]
-    elif nav["status"] != "ok":
-        L += [f"Failed: `{nav['error']}`", ""]
-    else:
+    gap = _unfinished(nav, "Not finished.")
+    L += gap
+    if not gap and nav is not None:
         stop = "its own stop" if nav["own_stop"] else f"{nav['stopped_by']} (it did not stop itself)"
         L += ["| ended by | steps | distance to target at the stop (m) | judge's verdict (score) | SPL | path (m) | "
               "shortest walk (m) | collisions |", "|---|---|---|---|---|---|---|---|",
@@ -366,11 +373,9 @@ def write_mission_report(run_dir: str, m: MissionConfig, s: dict[str, Any]) -> s
         L += ["![navigation, top-down](episodes/ep_00000/topdown.png)", ""]
     sc = s.get("scan")
     L += ["## 2. Scan (episode 1)", ""]
-    if sc is None:
-        L += ["Not run.", ""]
-    elif sc["status"] != "ok":
-        L += [f"{'Failed' if sc['status'] == 'error' else 'Not run'}: `{sc['error']}`", ""]
-    else:
+    gap = _unfinished(sc, "Not run.")
+    L += gap
+    if not gap and sc is not None:
         L += ["| coverage@2cm | coverage@1cm | F-score@2cm | Chamfer-L1 (m) | views | camera path (m) | base path (m) |",
               "|---|---|---|---|---|---|---|",
               f"| {_f(sc['coverage@2cm'])} | {_f(sc['coverage@1cm'])} | {_f(sc['fscore@2cm'])} | "

@@ -50,6 +50,7 @@ from lime_sim.tasks.mission import (
     MissionError,
     _f,
     _first_line,
+    _unfinished,
     finish_mission,
     nav_config,
     scan_config,
@@ -266,11 +267,9 @@ def write_team_mission_report(run_dir: str, m: MissionConfig, s: dict[str, Any])
          "score (the verdicts and distances below read the target's true box).", ""]
     nav = s.get("navigation")
     L += ["## 1. The walks (`navigate/`)", ""]
-    if nav is None:
-        L += ["Not finished.", ""]
-    elif nav["status"] != "ok":
-        L += [f"Failed: `{nav['error']}`", ""]
-    else:
+    gap = _unfinished(nav, "Not finished.")
+    L += gap
+    if not gap and nav is not None:
         L += ["| robot | start (x, y, yaw°) | ended by | steps | distance to target (m) | judge's verdict (score) | SPL | "
               "path (m) | shortest walk (m) | its pointer saw the target at the end |", "|---|---|---|---|---|---|---|---|---|---|"]
         for r in nav["robots"]:
@@ -287,11 +286,9 @@ def write_team_mission_report(run_dir: str, m: MissionConfig, s: dict[str, Any])
               f"![the walks, top-down]({NAV_DIR}/team_topdown.png)", ""]
     sc = s.get("scan")
     L += [f"## 2. The team scan (`{SCAN_DIR}/`)", ""]
-    if sc is None:
-        L += ["Not run.", ""]
-    elif sc["status"] != "ok":
-        L += [f"{'Failed' if sc['status'] == 'error' else 'Not run'}: `{sc['error']}`", ""]
-    else:
+    gap = _unfinished(sc, "Not run.")
+    L += gap
+    if not gap and sc is not None:
         L += ["| robots (scan order) | coverage@2cm | coverage@1cm | F-score@2cm | views | rounds | camera path per robot (m) |",
               "|---|---|---|---|---|---|---|",
               f"| {', '.join(map(str, sc['robots']))} | {_f(sc['coverage@2cm'])} | {_f(sc['coverage@1cm'])} | "

@@ -364,6 +364,7 @@ def what_runs(config: RunConfig) -> list[dict[str, Any]]:
 def what_episodes_run(configs: list[EpisodeConfig]) -> list[dict[str, Any]]:
     """:func:`what_runs` for a list of episode configs (a team's robots)."""
     from lime_sim.policy.checkpoint_info import checkpoint_summary
+    from lime_sim.policy.lime import LimePolicyConfig
 
     seen: list[dict[str, Any]] = []
     summaries: dict[str | None, dict[str, Any]] = {}  # each checkpoint's config.json read once, not per episode
@@ -375,8 +376,6 @@ def what_episodes_run(configs: list[EpisodeConfig]) -> list[dict[str, Any]]:
                 summaries[path] = checkpoint_summary(path)
             d["checkpoint"] = summaries[path]
         if c.policy.name == "lime":
-            from lime_sim.policy.lime import LimePolicyConfig
-
             d["close_ups"] = float(c.policy.params.get("zoom", LimePolicyConfig.zoom))
         d.update(strategy=c.strategy.name, stop=c.stop.name, judge=c.judge.name)
         if d not in seen:
