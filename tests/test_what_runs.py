@@ -42,6 +42,7 @@ def test_a_run_prints_and_records_what_it_runs(tmp_path, capsys):
     assert [r["policy"] for r in rows] == ["random", "lime", "lime"]
     assert rows[1]["checkpoint"]["version"] == "v99" and rows[1]["strategy"] == "mean"
     assert rows[1]["close_ups"] == 2.0 and rows[2]["close_ups"] == 0.0  # the default zoom, then turned off
+    assert rows[1]["close_up_overrule_px"] == 40.0
     out = tmp_path / "run"
     try:
         run(rc, out=str(out), quiet=True)
@@ -49,8 +50,8 @@ def test_a_run_prints_and_records_what_it_runs(tmp_path, capsys):
         pass
     printed = capsys.readouterr().out.splitlines()
     assert printed[0] == "[run] random, strategy first, stop default, judge none"
-    assert printed[1] == (f"[run] lime, checkpoint ck (v99, sha256 {'ab' * 6}), close-ups ×2, strategy mean, "
-                          "stop default, judge none")
+    assert printed[1] == (f"[run] lime, checkpoint ck (v99, sha256 {'ab' * 6}), close-ups ×2 (overrule beyond 40 px), "
+                          "strategy mean, stop default, judge none")
     assert printed[2] == (f"[run] lime, checkpoint ck (v99, sha256 {'ab' * 6}), no close-ups, strategy mean, "
                           "stop default, judge none")
     saved = yaml.safe_load((out / "config.yaml").read_text())
@@ -70,6 +71,10 @@ def test_a_run_that_started_before_close_ups_resumes_and_is_analysed_without_the
     new = fresh.model_copy(update={"provenance": [{"policy": "lime", "close_ups": 2.0, "strategy": "mean"}]})
     assert not new.before_close_ups()
     assert all("zoom" not in c.policy.params for c in new.episode_configs(None))
+    # it started with close-ups but before a close-up could overrule the whole image: it resumes without that
+    assert [c.policy.params for c in new.episode_configs(None)] == [{"zoom_overrule": 0.0}] * 2
+    newest = fresh.model_copy(update={"provenance": [{"policy": "lime", "close_ups": 2.0, "close_up_overrule_px": 40.0}]})
+    assert all(c.policy.params == {} for c in newest.episode_configs(None))
     # a zoom the run's config gives is kept either way; other policies are untouched
     pinned = old.model_copy(update={"episode": base.model_copy(update={"policy": Component(name="lime", params={"zoom": 3.0})})})
     assert [c.policy.params["zoom"] for c in pinned.episode_configs(None)] == [3.0, 3.0]

@@ -1,6 +1,8 @@
 """The pointer's close-ups (lime_sim.policy.zoom): geometry by hand, the warp against a drawn image, and the policy
 answering from a close-up only when the whole image's pointer does not see the target and a close-up does."""
 
+import math
+
 import numpy as np
 import pytest
 
@@ -96,7 +98,7 @@ def _policy(**kw):
 def test_the_policy_answers_from_a_close_up_only_when_the_whole_image_misses_the_target(monkeypatch):
     obs = observation()
     plain = _policy(zoom=0)
-    zoomed = _policy(zoom=2.0)
+    zoomed = _policy(zoom=2.0, zoom_overrule=0.0)  # the overrule has its own test below
     a = plain.propose(obs, "go to the red bowl", 3, np.random.default_rng(1))
     model = zoomed.model
     calls = []
@@ -175,11 +177,49 @@ def test_the_close_up_answer_is_the_close_up_image_s_prediction_turned_back(monk
     np.testing.assert_allclose(got.T_cam_target, to_camera_poses(ref.T_cam_target, views[7]), atol=1e-9)
 
 
+def test_a_confident_close_up_overrules_the_whole_image_only_where_it_points_elsewhere(monkeypatch):
+    obs = observation()
+    bc = _policy(zoom=0).model.backbone.config
+    views = close_ups(obs.intrinsics, 2.0, bc.image_width, bc.image_height)
+    # the whole image points where close-up 2 (top right) looks: (u, v) of its centre over the camera image
+    u2, v2 = to_camera_uv(0.0, 0.0, obs.intrinsics, views[2], bc.grid)
+    u6, v6 = to_camera_uv(0.0, 0.0, obs.intrinsics, views[6], bc.grid)  # bottom left, far from it
+
+    def run(whole_nv, whole_uv, seeing, overrule):
+        pol = _policy(zoom=2.0, zoom_overrule=overrule)
+        calls = []
+
+        def pointer(prefix):
+            k = len(calls)
+            calls.append(k)
+            if k == 0:
+                return {"not_in_view": whole_nv, "u": whole_uv[0], "v": whole_uv[1]}
+            return {"not_in_view": 0.01 if k - 1 == seeing else 0.9, "u": 0.0, "v": 0.0}
+
+        monkeypatch.setattr(pol.model, "pointer_of", pointer)
+        return pol.propose(obs, "go to the red bowl", 3, np.random.default_rng(1)).info["pointer"].get("close_up")
+
+    assert run(0.1, (u2, v2), 6, 0.0) is None  # overruling off: the whole image's answer
+    got = run(0.1, (u2, v2), 6, 40.0)  # close-up 6 sees it, far from where the whole image points
+    assert got is not None and got["view"] == 6 and got["not_in_view_whole"] == 0.1
+    assert run(0.1, (u6, v6), 6, 40.0) is None  # it sees it where the whole image points: no overrule
+    assert run(0.005, (u2, v2), 6, 40.0) is None  # the whole image is the more confident
+    assert run(0.1, (u2, v2), None, 40.0) is None  # no close-up sees it
+    # the pixel distance decides: close-up 6's centre lies this far from close-up 2's
+    from lime_sim.policy.zoom import uv_to_pixel
+
+    gap = math.dist(uv_to_pixel(u2, v2, bc.grid, obs.intrinsics.width, obs.intrinsics.height),
+                    uv_to_pixel(u6, v6, bc.grid, obs.intrinsics.width, obs.intrinsics.height))
+    assert run(0.1, (u2, v2), 6, gap - 1.0) is not None and run(0.1, (u2, v2), 6, gap + 1.0) is None
+
+
 def test_zoom_settings_are_checked():
     with pytest.raises(ValueError, match="zoom must be 0"):
         _policy(zoom=1.0)
     with pytest.raises(ValueError, match="zoom_accept"):
         _policy(zoom=2.0, zoom_accept=0.6, zoom_below=0.5)
+    with pytest.raises(ValueError, match="zoom_overrule"):
+        _policy(zoom=2.0, zoom_overrule=-1.0)
 
 
 def test_navigation_looks_without_close_ups_unless_told_and_other_tasks_keep_the_default():

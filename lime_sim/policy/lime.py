@@ -7,6 +7,7 @@ absent it fails and says how to train one. Random weights only with ``allow_rand
 
 from __future__ import annotations
 
+import math
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -41,8 +42,11 @@ class LimePolicyConfig(PolicyConfig):
     zoom: the magnification of the pointer's close-ups (:mod:`lime_sim.policy.zoom`; 0 = none; 2, chosen on the
     val benchmark): when the whole image's pointer says "not in view" (probability ≥ ``zoom_below``), zoomed virtual
     views of the same image tile its field of view and, if the pointer sees the target in one (below
-    ``zoom_accept``, 0.05), the policy answers from that close-up. It reads the camera image and its intrinsics only; a
-    model without a target pointer answers from the whole image.
+    ``zoom_accept``, 0.05), the policy answers from that close-up. zoom_overrule: when the whole image's pointer
+    does see the target, the close-ups are looked at too, and a close-up that sees it (below ``zoom_accept``) more
+    confidently than the whole image and points more than ``zoom_overrule`` pixels of the camera image away from where
+    the whole image points overrules it (0 = never; 40, chosen on the val benchmark: SR 60.5 against 57.4). It reads
+    the camera image and its intrinsics only; a model without a target pointer answers from the whole image.
     """
 
     spec_field: ClassVar[str | None] = "checkpoint"  # lime@CKPT_DIR
@@ -59,6 +63,7 @@ class LimePolicyConfig(PolicyConfig):
     zoom: float = 2.0
     zoom_below: float = 0.5
     zoom_accept: float = 0.05
+    zoom_overrule: float = 40.0
 
     def __post_init__(self) -> None:
         if self.max_gain_tokens < 1:
@@ -74,6 +79,8 @@ class LimePolicyConfig(PolicyConfig):
         if not (0.0 < self.zoom_accept <= self.zoom_below <= 1.0):
             raise ValueError("LimePolicyConfig: need 0 < zoom_accept ≤ zoom_below ≤ 1, got "
                              f"zoom_accept={self.zoom_accept}, zoom_below={self.zoom_below}")
+        if not self.zoom_overrule >= 0.0:
+            raise ValueError(f"LimePolicyConfig.zoom_overrule must be ≥ 0 pixels (0 = never), got {self.zoom_overrule}")
 
     def build(self) -> LimePolicy:
         return LimePolicy.from_config(self)
@@ -205,7 +212,10 @@ class LimePolicy:
         from lime_sim.policy.zoom import close_ups, render
 
         full = self.model.pointer_of(prefix)
-        if full is None or full["not_in_view"] < self.config.zoom_below:
+        if full is None:
+            return None
+        sees = full["not_in_view"] < self.config.zoom_below
+        if sees and not self.config.zoom_overrule:
             return None
         bc = getattr(self.model.backbone, "config", None)
         intr = observation.intrinsics
@@ -220,5 +230,14 @@ class LimePolicy:
         if best is None:
             return None
         _, k, img, view, p, pre = best
+        if sees:  # the whole image sees the target: a close-up overrules it only more confident and elsewhere
+            from lime_sim.policy.zoom import to_camera_uv, uv_to_pixel
+
+            grid = self._grid()
+            here = uv_to_pixel(full["u"], full["v"], grid, intr.width, intr.height)
+            there = uv_to_pixel(*to_camera_uv(p["u"], p["v"], intr, view, grid), grid, intr.width, intr.height)
+            if not (p["not_in_view"] < full["not_in_view"]
+                    and math.dist(here, there) > self.config.zoom_overrule):
+                return None
         return img, view, {"view": k, "zoom": float(self.config.zoom), "centre_px": [round(c, 1) for c in view.centre],
                            "not_in_view_whole": round(float(full["not_in_view"]), 4), "pointer": p, "prefix": pre}

@@ -17,6 +17,12 @@ its pose samples, each turned back into the camera's frame by the close-up's rot
 close-up's, mapped back to the camera image's (u, v). An object seen through a longer lens looks nearer than it is,
 so the move a close-up proposes toward it is a part of the way, and the next view (where it is larger) continues.
 
+When the whole image's pointer does see the target, it may see it in the wrong place (a look-alike, a patch of
+wall): the close-ups are looked at as well, and one that sees the target more confidently than the whole image (below
+``zoom_accept`` and below the whole image's probability) and points more than ``LimePolicyConfig.zoom_overrule``
+pixels of the camera image (40) away from where the whole image points overrules it, with the same answer as above.
+A close-up pointing where the whole image points changes nothing.
+
 What this reads: the camera image and its intrinsics — nothing else (no depth, segmentation or target).
 """
 

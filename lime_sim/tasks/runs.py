@@ -55,8 +55,8 @@ class RunConfig(BaseModel):
                                           "comparisons); when given, `episodes` is its length.")
     provenance: list[dict[str, Any]] = Field(
         default_factory=list, description="What the run ran, written when it starts (policy, checkpoint name, version "
-                                          "and sha256, close-ups, strategy, stop rule, judge); read back only to resume a run that started "
-                                          "before LIME's close-ups without them.")
+                                          "and sha256, close-ups and their overrule, strategy, stop rule, judge); read back only to resume "
+                                          "a run that started before one of LIME's later behaviours without it.")
 
     def episode_configs(self, run_dir: str | None) -> list[EpisodeConfig]:
         out = []
@@ -75,20 +75,39 @@ class RunConfig(BaseModel):
                 out.append(EpisodeConfig.model_validate(merged))
             else:
                 out.append(self.episode.model_copy(update=upd))
-        if self.before_close_ups():
-            out = [_without_close_ups(c) for c in out]
+        before = self.lime_before()
+        if before:
+            out = [_lime_as_before(c, before) for c in out]
         return out
 
     def before_close_ups(self) -> bool:
         """A run that started before LIME's pointer had close-ups (its provenance names a ``lime`` row without
         ``close_ups``): its LIME episodes run and are analysed without them, as they started."""
-        return any(d.get("policy") == "lime" and "close_ups" not in d for d in self.provenance)
+        return "zoom" in self.lime_before()
+
+    def lime_before(self) -> dict[str, float]:
+        """The LIME parameters a run that started before a behaviour existed keeps as it started (a ``lime`` row of
+        its provenance without that behaviour's key, :data:`LIME_SINCE`): ``{param: the value before}``."""
+        out: dict[str, float] = {}
+        for d in self.provenance:
+            if d.get("policy") != "lime":
+                continue
+            for key, param, value in LIME_SINCE:
+                if key not in d:
+                    out.setdefault(param, value)
+        return out
 
 
-def _without_close_ups(c: EpisodeConfig) -> EpisodeConfig:
-    if c.policy.name != "lime" or "zoom" in c.policy.params:
+#: LIME behaviours added after runs existed: (the provenance key that records it, the policy parameter, its value in
+#: runs that started before it) — the pointer's close-ups, then a confident close-up overruling the whole image
+LIME_SINCE = (("close_ups", "zoom", 0.0), ("close_up_overrule_px", "zoom_overrule", 0.0))
+
+
+def _lime_as_before(c: EpisodeConfig, before: dict[str, float]) -> EpisodeConfig:
+    if c.policy.name != "lime":
         return c
-    return c.model_copy(update={"policy": c.policy.model_copy(update={"params": {**c.policy.params, "zoom": 0.0}})})
+    params = {**{k: v for k, v in before.items() if k not in c.policy.params}, **c.policy.params}
+    return c.model_copy(update={"policy": c.policy.model_copy(update={"params": params})})
 
 
 class RunConfigError(ValueError):
@@ -377,6 +396,7 @@ def what_episodes_run(configs: list[EpisodeConfig]) -> list[dict[str, Any]]:
             d["checkpoint"] = summaries[path]
         if c.policy.name == "lime":
             d["close_ups"] = float(c.policy.params.get("zoom", LimePolicyConfig.zoom))
+            d["close_up_overrule_px"] = float(c.policy.params.get("zoom_overrule", LimePolicyConfig.zoom_overrule))
         d.update(strategy=c.strategy.name, stop=c.stop.name, judge=c.judge.name)
         if d not in seen:
             seen.append(d)
@@ -393,6 +413,8 @@ def format_what_runs(rows: list[dict[str, Any]]) -> list[str]:
                    else f", checkpoint {ck['name']} ({ck.get('error', 'unreadable')})")
         if d.get("close_ups") is not None:
             cks += f", close-ups ×{d['close_ups']:g}" if d["close_ups"] else ", no close-ups"
+            if d["close_ups"] and d.get("close_up_overrule_px"):
+                cks += f" (overrule beyond {d['close_up_overrule_px']:g} px)"
         out.append(f"{d['policy']}{cks}, strategy {d['strategy']}, stop {d['stop']}, judge {d['judge']}")
     return out
 
