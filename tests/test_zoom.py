@@ -237,4 +237,15 @@ def test_navigation_looks_without_close_ups_unless_told_and_other_tasks_keep_the
     from lime_sim.policy.lime import LimePolicyConfig
 
     assert LimePolicyConfig().zoom == 2.0 and LimePolicyConfig().zoom_accept == 0.05
+    assert LimePolicyConfig().zoom_overrule == 40.0
     assert "zoom" not in MissionConfig(scene="two_rooms", target="red bowl").policy_params()
+
+
+def test_scanning_keeps_its_close_ups_without_the_overrule_unless_told():
+    from lime_sim.tasks.scan import SCAN_CLOSE_UP_OVERRULE, scan_episode_config
+
+    assert SCAN_CLOSE_UP_OVERRULE == 0.0
+    assert scan_episode_config("studio", 0, "teddy bear", "lime").policy.params == {"zoom_overrule": 0.0}
+    given = scan_episode_config("studio", 0, "teddy bear", "lime", {"zoom_overrule": 40.0}).policy.params
+    assert given == {"zoom_overrule": 40.0}
+    assert scan_episode_config("studio", 0, "teddy bear", "nbv").policy.params == {}

@@ -35,7 +35,8 @@ def perf_policy(
 
     The same policy without close-ups is timed in the same loop, alternately (``propose_ms_median_no_close_ups``),
     and the close-up search alone (:mod:`lime_sim.policy.zoom`: every close-up warped, encoded and its pointer read,
-    what a propose adds when the whole image's pointer says "not in view") as ``close_up_search_ms_median``.
+    what a propose adds whenever the close-ups are looked at: the whole image's pointer says "not in view" or, with
+    ``zoom_overrule`` on, that it sees the target) as ``close_up_search_ms_median``.
 
     Without a checkpoint (and none shipped), an untrained small model is timed with its gain capped at
     :data:`UNTRAINED_GAIN_TOKENS` tokens; the result says so under ``"checkpoint"``.

@@ -571,6 +571,14 @@ def scan_start(scene: Scene, target_name: str, seed: int = 0, distances: tuple[f
         "overlaps a wall, furniture or the outside of the scene (choose another target or give the object room)")
 
 
+#: scanning's LIME keeps its close-ups but never lets one overrule a whole image that sees the target
+#: (``LimePolicyConfig.zoom_overrule``; :mod:`lime_sim.policy.zoom`): on the val scans (the three val rooms × 3 seeds,
+#: the studio's 4 objects × 5 seeds; own region, 12 views) the overrule changed 12 of 29 scans, 3 for the better and
+#: 9 for the worse (val rooms 0.770 against 0.798, studio 0.972 against 0.948, 2026-12-24). A ``zoom_overrule`` in
+#: the policy's parameters overrides it.
+SCAN_CLOSE_UP_OVERRULE = 0.0
+
+
 def scan_episode_config(scene: str = "studio", scene_seed: int = 0, target: str = "teddy bear", policy: str = "lime",
                         policy_params: dict | None = None, strategy: str = "novelty", views: int = SCAN_VIEWS, samples: int = 8,
                         intent: str = DEFAULT_SCAN_INTENT, seed: int = 0, embodiment: str = "legged_arm",
@@ -628,10 +636,13 @@ def scan_episode_config(scene: str = "studio", scene_seed: int = 0, target: str 
         recorders.insert(1, Component(name="gif"))
     if replay:
         recorders.append(Component(name="frames", params={"depth": True}))
+    params = dict(policy_params or {})
+    if policy == "lime":
+        params.setdefault("zoom_overrule", SCAN_CLOSE_UP_OVERRULE)
     return EpisodeConfig(
         task="scan", run_seed=seed, scene=scene, scene_seed=scene_seed, embodiment=embodiment,
         start=(x, y, yaw), start_look_at=start_look_at, renderer=renderer, backend=backend,
-        policy=Component(name=policy, params=policy_params or {}), n_samples=samples,
+        policy=Component(name=policy, params=params), n_samples=samples,
         intent=Component(name="fixed", params={"text": intent}), target=target,
         target_standoff_m=max(0.6, 2.2 * float((inst.aabb[1] - inst.aabb[0]).max())),
         judge=judge,
