@@ -442,3 +442,44 @@ def test_the_framed_stop_reads_no_ground_truth(monkeypatch):
     b, lb = _episode(monkeypatch, rule, poison=True, steps=4, stop="own", strategy="explore_then_mean")
     assert n == 1 and calls[:n] == calls[n:] and la == lb
     assert a.stopped_by == b.stopped_by == "own_stop" and a.steps == b.steps
+
+
+def test_only_border_names_a_sighting_the_rule_refuses_for_its_edge_alone():
+    rule = ArrivalRule(max_not_in_view=0.5, max_depth_m=1.2, edge=0.8)
+    d = _depth()
+    assert rule.only_border(rule.signals(d, _prop(0.1, u=0.9)))  # near, seen, at the right edge
+    assert not rule.only_border(rule.signals(d, _prop(0.1, u=0.7)))  # inside the edge: the rule holds itself
+    assert not rule.only_border(rule.signals(d, _prop(0.9, u=0.9)))  # not seen
+    assert not rule.only_border(rule.signals(d, _prop(0.1, u=-0.9)))  # seen far (the left of the image is far)
+    assert not rule.only_border(rule.signals(d, _prop(None)))  # no pointer
+
+
+def test_a_sighting_at_the_border_turns_the_camera_to_it_once_then_the_rule_looks_again(monkeypatch):
+    import lime_sim.tasks.nav_stop as S
+
+    seen: list[tuple] = []
+    orig = S.OwnStop.should_stop
+
+    def should_stop(self, ctx, step, success_so_far):
+        why = orig(self, ctx, step, success_so_far)
+        seen.append((step.chosen_reason, dict(step.stop_look or {}), np.asarray(step.T_world_cam_before),
+                     np.asarray(step.T_world_reached), why))
+        return why
+
+    monkeypatch.setattr(S.OwnStop, "should_stop", should_stop)
+    # every sighting fails the border test (edge 0.01) and nothing else: the robot turns once, never stops itself
+    rule = ArrivalRule(max_not_in_view=1.0, max_depth_m=100.0, edge=0.01)
+    r, _ = _episode(monkeypatch, rule, steps=4, stop="own", strategy="explore_then_mean")
+    turns = [k for k, s in enumerate(seen) if str(s[0]).startswith(S.CENTRING_REASON)]
+    offered = [k for k, s in enumerate(seen) if "centring" in s[1]]
+    assert len(offered) == 1 and turns == [offered[0] + 1] and r.stopped_by == "max_steps"
+    k = turns[0]
+    before, after = seen[k][2], seen[k][3]
+    np.testing.assert_allclose(after[:3, 3], before[:3, 3], atol=0.02)  # on the spot
+    p = np.asarray(seen[offered[0]][1]["centring"]["point"])  # the pointed point of the look before it
+    ray = (p - after[:3, 3]) / np.linalg.norm(p - after[:3, 3])
+    assert float(ray @ after[:3, 2]) > np.cos(np.radians(3))  # the camera now looks at it
+    # without the turn (the own stop as it was before framing) no step turns to the pointer
+    seen.clear()
+    _episode(monkeypatch, rule, steps=4, stop="unframed", strategy="explore_then_mean")
+    assert not any(str(s[0]).startswith(S.CENTRING_REASON) for s in seen)

@@ -144,9 +144,9 @@ class ExploreThenMean:
         fr = ctx.extras.get(FRAMING_KEY) if isinstance(ctx.extras, dict) else None
         out = self._rank(T_world_samples, ctx)
         if isinstance(fr, dict) and "T_world_goal" in fr:  # the own stop asks for one framing step (its arrival)
-            goal = Choice(np.asarray(fr["T_world_goal"], dtype=np.float64), None,
-                          f"{FRAMING_REASON}: {fr.get('stand_m', 0):.2f} m from it (seen "
-                          f"{fr.get('near3d_m', 0):.2f} m away, {fr.get('size_m', 0):.2f} m across)", 0.0)
+            reason = fr.get("reason") or (f"{FRAMING_REASON}: {fr.get('stand_m', 0):.2f} m from it (seen "
+                                          f"{fr.get('near3d_m', 0):.2f} m away, {fr.get('size_m', 0):.2f} m across)")
+            goal = Choice(np.asarray(fr["T_world_goal"], dtype=np.float64), None, str(reason), 0.0)
             return [goal, *out]
         return out
 

@@ -22,6 +22,11 @@ holds). Framing is offered once per episode, never on the last step or with less
 On the val navigation episodes it changed 5 of 180 episodes from failure to success and none the other way
 (``docs/results/navigation-v12-framing.md``).
 
+**The centring turn** (``nav_own``): when the rule fails only by its border test (the pointer sees the object near,
+at the image's edge), the robot turns its camera on the spot to look at the pointed point of its own depth, once per
+episode, and the rule looks again from there (:meth:`OwnStop.centre`). On 180 val episodes it turned 5 failures into
+successes and none the other way (``docs/results/close-up-overrule-v12.md``).
+
 What it reads: the rendered RGB and depth of the robot's own camera (the policy gets the observation the loop
 would give it, whatever that policy reads), the proposal (samples, pointer, stop flag) and the intent text.
 Never a target box, pose or segmentation, and never the judge: the judge only scores the frame the robot
@@ -47,6 +52,9 @@ from lime_sim.selection.explore import APPROACH_REASON
 from lime_sim.selection.framing import FRAMING_KEY, FRAMING_REASON, Framing, framing_pose
 from lime_sim.tasks.components import INTENTS, STOP_RULES, EpisodeContext, build, common_stop
 from lime_sim.tasks.records import StepRecord
+
+#: how a centring turn's chosen reason begins (:meth:`OwnStop.centre`)
+CENTRING_REASON = "turning to the pointed object"
 
 #: stop reasons that are the robot's own decision (the rule's, or the policy's ``Proposal.stop`` on a step)
 OWN_STOP_REASONS = ("own_stop", "policy_stop")
@@ -107,6 +115,13 @@ class ArrivalRule:
             return False
         return self.max_move_m is None or sig["move_m"] <= self.max_move_m
 
+    def only_border(self, sig: dict) -> bool:
+        """Whether ``signals`` fail the rule only by the border test: the pointer sees the object near, at the image's
+        edge (beyond ``edge``), and nothing else is missing."""
+        if "u" not in sig or (abs(sig["u"]) <= self.edge and abs(sig["v"]) <= self.edge):
+            return False
+        return self.arrived({**sig, "u": 0.0, "v": 0.0})
+
     def decide(self, depth: np.ndarray, proposal: Any) -> tuple[bool, dict]:
         """(arrived, signals) for a proposal and the depth image of the view it was made for."""
         sig = self.signals(depth, proposal)
@@ -159,6 +174,10 @@ class OwnStop:
     #: framing is offered only with at least this much budget left (a framing step that spent the rest would end
     #: the episode by the budget, not by the robot's stop)
     framing_budget: float = 15.0
+    #: the centring turn: when the rule fails only by its border test (the pointer sees the object near, at the
+    #: image's edge), the robot turns its camera on the spot to look at the pointed point, once per episode, and the
+    #: rule looks again from there (and frames, and stops, as usual); False: no turn
+    centring: bool = True
     last: dict = field(default_factory=dict, init=False, repr=False)  # the signals of the last look (tests, debugging)
 
     def reset(self, ctx: EpisodeContext) -> None:
@@ -170,6 +189,7 @@ class OwnStop:
         self.policy = Worker.default().policy(cfg.policy)  # the loop's policy (the process's cache)
         self.last = {}
         self.framed = False
+        self.centred = False
         self.last_obs: Any = None
 
     def sighting(self) -> list[float] | None:
@@ -223,19 +243,52 @@ class OwnStop:
                     step.stop_look["framing"] = framing
                     return None
             return "own_stop"
+        elif self.centring and not self.centred and self.rule.only_border(self.last):
+            turn = self.centre(ctx, step)
+            if turn is not None:
+                step.stop_look["centring"] = turn
+                return None
         return common_stop(self, step, success_so_far)
+
+    def _offer(self, ctx: EpisodeContext, step: StepRecord) -> bool:
+        """Whether a framing or centring step can be offered after ``step``: the episode's strategy takes it, a step
+        and enough budget are left, and the look's view is there."""
+        from lime_sim.selection.strategies import STRATEGIES
+
+        if not getattr(STRATEGIES.get(ctx.config.strategy.name), "takes_framing", False):
+            return False  # the episode's strategy would not take the step
+        return not (step.step >= self.max_steps or self.budget - step.cum_cost < self.framing_budget
+                    or self.last_obs is None)
+
+    def centre(self, ctx: EpisodeContext, step: StepRecord) -> dict | None:
+        """Offer the next selection the centring turn (the camera where it is, looking at the pointed point of the
+        robot's own depth; ``ctx.obs_extras[FRAMING_KEY]`` with its reason) and return what it was computed from;
+        None when it cannot be offered (:meth:`_offer`) or the pointed pixel has no return."""
+        from lime_sim.geometry.camera import pointed_point
+        from lime_sim.geometry.se3 import look_at
+
+        self.centred = True  # once per episode
+        if not self._offer(ctx, step):
+            return None
+        obs = self.last_obs
+        p = pointed_point(obs.depth, obs.intrinsics.K, obs.T_world_cam, float(self.last["u"]), float(self.last["v"]),
+                          self.rule.window)
+        if p is None or p[2] < (self.framing or Framing()).floor_m:  # no return there, or the floor
+            return None
+        T = np.asarray(obs.T_world_cam, dtype=np.float64)
+        goal = look_at(T[:3, 3], p)
+        turn = float(np.degrees(np.arccos(np.clip(goal[:3, 2] @ T[:3, 2], -1.0, 1.0))))
+        ctx.obs_extras[FRAMING_KEY] = {"T_world_goal": goal.tolist(),
+                                       "reason": f"{CENTRING_REASON}: {turn:.0f}° on the spot, at the pointed point "
+                                                 f"{np.linalg.norm(p - T[:3, 3]):.2f} m away"}
+        return {"turn_deg": round(turn, 1), "point": np.round(p, 3).tolist()}
 
     def frame(self, ctx: EpisodeContext, step: StepRecord) -> dict | None:
         """Offer the next selection the framing step (``ctx.obs_extras[FRAMING_KEY]``) and return what it was computed
         from; None (stop now) on the last step, without enough budget, or when the robot already frames the object."""
         self.framed = True  # once per episode: a framing step that did not end in a stop is not offered again
-        from lime_sim.selection.strategies import STRATEGIES
-
-        if not getattr(STRATEGIES.get(ctx.config.strategy.name), "takes_framing", False):
-            return None  # the episode's strategy would not take the framing step: stop here
-        if (self.framing is None or step.step >= self.max_steps or self.budget - step.cum_cost < self.framing_budget
-                or self.last_obs is None):
-            return None
+        if self.framing is None or not self._offer(ctx, step):
+            return None  # stop here
         obs = self.last_obs
         fr = framing_pose(obs.depth, obs.intrinsics, obs.T_world_cam, float(self.last["u"]), float(self.last["v"]),
                           self.framing)
@@ -260,9 +313,10 @@ class LookOnly(OwnStop):
 @dataclass
 class UnframedOwnStop(OwnStop):
     """The own stop without arrival framing: it stops where :class:`ArrivalRule` first holds (navigation's stop
-    before framing, 2026-12-24; ``navigate --stop unframed``, for comparison)."""
+    before framing, 2026-12-24; ``navigate --stop unframed``, for comparison), nor the centring turn."""
 
     framing: Framing | None = None
+    centring: bool = False
 
 
 # ------------------------------------------------------------------------------------ choosing the rule on val
