@@ -469,7 +469,7 @@ def test_a_sighting_at_the_border_turns_the_camera_to_it_once_then_the_rule_look
     monkeypatch.setattr(S.OwnStop, "should_stop", should_stop)
     # every sighting fails the border test (edge 0.01) and nothing else: the robot turns once, never stops itself
     rule = ArrivalRule(max_not_in_view=1.0, max_depth_m=100.0, edge=0.01)
-    r, _ = _episode(monkeypatch, rule, steps=4, stop="own", strategy="explore_then_mean")
+    r, looks = _episode(monkeypatch, rule, steps=4, stop="own", strategy="explore_then_mean")
     turns = [k for k, s in enumerate(seen) if str(s[0]).startswith(S.CENTRING_REASON)]
     offered = [k for k, s in enumerate(seen) if "centring" in s[1]]
     assert len(offered) == 1 and turns == [offered[0] + 1] and r.stopped_by == "max_steps"
@@ -479,6 +479,11 @@ def test_a_sighting_at_the_border_turns_the_camera_to_it_once_then_the_rule_look
     p = np.asarray(seen[offered[0]][1]["centring"]["point"])  # the pointed point of the look before it
     ray = (p - after[:3, 3]) / np.linalg.norm(p - after[:3, 3])
     assert float(ray @ after[:3, 2]) > np.cos(np.radians(3))  # the camera now looks at it
+    # another target, a garbage goal and no judge: the same looks, the same turn to the same point
+    seen_a = [(s[0], s[1]) for s in seen]
+    seen.clear()
+    _, looks_b = _episode(monkeypatch, rule, poison=True, steps=4, stop="own", strategy="explore_then_mean")
+    assert [(s[0], s[1]) for s in seen] == seen_a and looks_b == looks
     # without the turn (the own stop as it was before framing) no step turns to the pointer
     seen.clear()
     _episode(monkeypatch, rule, steps=4, stop="unframed", strategy="explore_then_mean")
