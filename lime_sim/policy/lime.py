@@ -167,12 +167,11 @@ class LimePolicy:
         except ValueError as e:  # degenerate rotation columns
             raise ValueError(f"LIME produced a degenerate pose sample: {e}") from e
         if view is not None:
-            from lime_sim.policy.zoom import to_camera_poses, to_camera_uv
+            from lime_sim.policy.zoom import to_camera_poses
 
             T = to_camera_poses(T, view)
             assert pred.pointer is not None
-            u, v = to_camera_uv(pred.pointer["u"], pred.pointer["v"], observation.intrinsics, view, self._grid())
-            pred.pointer.update(u=u, v=v, close_up={k: val for k, val in zinfo.items() if k not in ("pointer", "prefix")})
+            pred.pointer.update(_camera_pointer(zinfo))
         return Proposal(
             T_cam_target=T,
             gain_text=pred.gain_text,
@@ -189,12 +188,8 @@ class LimePolicy:
         prefix, close = self._look(observation, intent)
         if close is None:
             return self.model.pointer_of(prefix)
-        from lime_sim.policy.zoom import to_camera_uv
-
-        _, view, info = close
-        p = dict(info["pointer"])
-        p["u"], p["v"] = to_camera_uv(p["u"], p["v"], observation.intrinsics, view, self._grid())
-        return {**p, "close_up": {k: v for k, v in info.items() if k not in ("pointer", "prefix")}}
+        info = close[2]
+        return {**info["pointer"], **_camera_pointer(info)}
 
     def _look(self, observation: Observation, intent: str) -> tuple[Any, tuple[np.ndarray, Any, dict] | None]:
         """The whole image encoded, and the close-up to answer from (None: none looked at or none sees the target)."""
@@ -209,7 +204,7 @@ class LimePolicy:
     def _close_up(self, observation: Observation, intent: str, prefix: Any) -> tuple[np.ndarray, Any, dict] | None:
         """The close-up to answer from (its image, view and a summary), or None: the whole image's pointer sees the
         target, or no close-up does (:mod:`lime_sim.policy.zoom`)."""
-        from lime_sim.policy.zoom import close_ups, render
+        from lime_sim.policy.zoom import close_ups, render, to_camera_uv, uv_to_pixel
 
         full = self.model.pointer_of(prefix)
         if full is None:
@@ -230,14 +225,24 @@ class LimePolicy:
         if best is None:
             return None
         _, k, img, view, p, pre = best
+        grid = self._grid()
+        uv = to_camera_uv(p["u"], p["v"], intr, view, grid)  # where the close-up points, over the camera image
         if sees:  # the whole image sees the target: a close-up overrules it only more confident and elsewhere
-            from lime_sim.policy.zoom import to_camera_uv, uv_to_pixel
-
-            grid = self._grid()
             here = uv_to_pixel(full["u"], full["v"], grid, intr.width, intr.height)
-            there = uv_to_pixel(*to_camera_uv(p["u"], p["v"], intr, view, grid), grid, intr.width, intr.height)
+            there = uv_to_pixel(*uv, grid, intr.width, intr.height)
             if not (p["not_in_view"] < full["not_in_view"]
                     and math.dist(here, there) > self.config.zoom_overrule):
                 return None
         return img, view, {"view": k, "zoom": float(self.config.zoom), "centre_px": [round(c, 1) for c in view.centre],
-                           "not_in_view_whole": round(float(full["not_in_view"]), 4), "pointer": p, "prefix": pre}
+                           "not_in_view_whole": round(float(full["not_in_view"]), 4), "pointer": p, "prefix": pre,
+                           "camera_uv": uv}
+
+
+#: the entries of a close-up's summary (:meth:`LimePolicy._close_up`) that are not reported under ``close_up``
+_CLOSE_UP_PRIVATE = ("pointer", "prefix", "camera_uv")
+
+
+def _camera_pointer(info: dict) -> dict:
+    """The pointer fields a close-up answer reports: its (u, v) over the camera image and the close-up's summary."""
+    u, v = info["camera_uv"]
+    return {"u": u, "v": v, "close_up": {k: val for k, val in info.items() if k not in _CLOSE_UP_PRIVATE}}
