@@ -226,3 +226,96 @@ def test_a_team_mates_sighting_comes_first_while_the_target_is_out_of_view():
     seen = _ctx(visited, {"pointer": {"not_in_view": 0.05, "u": 0.0, "v": 0.0}})
     seen.extras[TEAM_SIGHTING_KEY] = {"point": [5.0, 4.0, 0.5], "robot": 1}
     assert not any(c.reason.startswith(TEAM_REASON) for c in make_strategy("explore_then_mean").rank(S, seen))
+
+
+def _yaw(T):
+    return float(np.degrees(np.arctan2(T[1, 2], T[0, 2])))
+
+
+def test_sweep_then_mean_looks_around_first_toward_the_samples_side_walking_what_the_turn_costs():
+    from lime_sim.geometry.camera import Intrinsics
+
+    absent = {"pointer": {"not_in_view": 0.995}}
+    # f = 320 px on a 640 px wide image: a 90° horizontal field of view, so a turn of 0.8 × 90° = 72°, which costs
+    # 7.2 units of the budget, what 0.72 m of walking costs
+    K = Intrinsics.from_focal(640, 360, 320.0)
+    start = camera_pose([1.0, 2.0, 1.5], yaw=0.0, pitch=np.deg2rad(-35.0))
+    right = np.stack([cam(1.5, 1.5, -40), cam(1.6, 1.4, -30)])  # LIME's samples turn right; their mean 0.78 m away
+    s = make_strategy("sweep_then_explore")
+    ctx = SelectionContext(start, [start], np.random.default_rng(0), {}, absent, None, K)
+    r = s.rank(right, ctx)
+    assert r[0].index is None and r[0].reason.startswith("looking around (pointer not-in-view 0.99): turning right by "
+                                                         "72°, walking 0.72 m toward the samples")
+    d = np.array([0.55, -0.55]) / np.hypot(0.55, 0.55)
+    np.testing.assert_allclose(r[0].T_world_target[:3, 3], [1.0 + 0.72 * d[0], 2.0 + 0.72 * d[1], 1.5], atol=1e-9)
+    assert _yaw(r[0].T_world_target) == pytest.approx(-72.0)
+    assert np.degrees(np.arcsin(r[0].T_world_target[2, 2])) == pytest.approx(-20.0)  # the gaze raised to 20° below level
+    assert r[1].reason.startswith("exploring") and r[1].index is not None  # then explore_then_mean's ranking
+    # the second turn keeps the direction even where the samples now turn left; samples nearer than the allowance:
+    # the walk ends at their mean
+    now = r[0].T_world_target
+    p = now[:3, 3]
+    left = np.stack([camera_pose(p + np.array([0.1, 0.05, 0.2]), yaw=np.deg2rad(_yaw(now) + 40)),
+                     camera_pose(p + np.array([0.2, 0.1, 0.0]), yaw=np.deg2rad(_yaw(now) + 40))])
+    r2 = s.rank(left, SelectionContext(now, [start, now], np.random.default_rng(0), {}, absent, None, K))
+    assert "turning right" in r2[0].reason and _yaw(r2[0].T_world_target) == pytest.approx(-144.0)
+    np.testing.assert_allclose(r2[0].T_world_target[:3, 3], [p[0] + 0.15, p[1] + 0.075, p[2]], atol=1e-9)  # height kept
+    # on the spot
+    r3 = make_strategy("sweep_then_explore", sweep_walk_m=0.0).rank(right, ctx)
+    assert "on the spot" in r3[0].reason
+    np.testing.assert_allclose(r3[0].T_world_target[:3, 3], [1.0, 2.0, 1.5])
+
+
+def test_sweep_ends_where_every_heading_was_looked_in_then_explores_or_takes_the_mean():
+    absent = {"pointer": {"not_in_view": 0.995}}
+    S = np.stack([cam(0.5, 0.3, 20), cam(0.6, 0.2, 30)])  # left
+    views = [cam(0, 0, 0)]
+    s = make_strategy("sweep_then_explore", sweep_deg=90.0, sweep_walk_m=0.0)
+    m = make_strategy("sweep_then_mean", sweep_deg=90.0, sweep_walk_m=0.0, sweeps=1)
+    for want in (90.0, 180.0, -90.0):  # 0° → 90° → 180° → 270°, then 360° = 0° was looked in: done
+        before = [dict(sw, heads=list(sw["heads"])) for sw in s._sweeps]
+        r = s.rank(S, _ctx(views))  # a policy without a pointer: the paper's mean, the sweep untouched
+        assert r[0].reason == "mean of 2 samples" and s._sweeps == before
+        r = s.rank(S, _ctx(views, {"pointer": {"not_in_view": 0.3}}))  # in view, not surely: the sweep goes on after
+        assert "target in view" in r[0].reason
+        r = s.rank(S, _ctx(views, absent))
+        assert r[0].reason.startswith("looking around") and _yaw(r[0].T_world_target) == pytest.approx(want)
+        if want == 90.0:  # a doubting pointer begins no sweep …
+            fresh = make_strategy("sweep_then_mean", sweep_deg=90.0, sweep_walk_m=0.0)
+            assert fresh.rank(S, _ctx(views, {"pointer": {"not_in_view": 0.9}}))[0].reason.startswith("looked around")
+        else:  # … but one begun goes on while the target is out of view
+            assert s.rank(S, _ctx(views, {"pointer": {"not_in_view": 0.6}}))[0].reason.startswith("looking around")
+        np.testing.assert_allclose(m.rank(S, _ctx(views, absent))[0].T_world_target, r[0].T_world_target)
+        views.append(r[0].T_world_target)
+    r = s.rank(S, _ctx(views, absent))
+    assert r[0].reason.startswith("exploring") and r[0].index is not None  # explore_then_mean's search
+    r = m.rank(S, _ctx(views, absent))
+    assert r[0].index is None and r[0].reason.startswith("looked around") and "mean of 2 samples" in r[0].reason
+    np.testing.assert_allclose(r[0].T_world_target, make_strategy("mean").rank(S, _ctx(views))[0].T_world_target)
+    # one sweep per episode for sweep_then_explore: it does not begin again
+    assert s.rank(S, _ctx([*views, cam(1.0, 0.0, 0)], absent))[0].reason.startswith("exploring")
+    two = make_strategy("sweep_then_mean", sweep_deg=90.0, sweep_walk_m=0.0, _sweeps=[dict(sw) for sw in s._sweeps])
+    r = two.rank(S, _ctx([*views, cam(1.0, 0.0, 0)], absent))
+    assert "view 2 of the sweep" in r[0].reason and _yaw(r[0].T_world_target) == pytest.approx(90.0)
+
+
+def test_no_sweep_once_the_pointer_has_seen_the_target_surely():
+    """A target lost from view on the way to it is not searched for by turning away (``seen_below``, 0.2)."""
+    S = np.stack([cam(0.5, 0.3, 20), cam(0.6, 0.2, 30)])
+    views = [cam(0, 0, 0)]
+    s = make_strategy("sweep_then_mean", sweep_walk_m=0.0)
+    assert "target in view" in s.rank(S, _ctx(views, {"pointer": {"not_in_view": 0.3}}))[0].reason  # unsure: in view
+    assert s.rank(S, _ctx(views, {"pointer": {"not_in_view": 0.995}}))[0].reason.startswith("looking around")
+    assert "target in view" in s.rank(S, _ctx(views, {"pointer": {"not_in_view": 0.1}}))[0].reason  # seen surely
+    r = s.rank(S, _ctx(views, {"pointer": {"not_in_view": 0.995}}))
+    assert r[0].reason.startswith("looked around") and "mean of 2 samples" in r[0].reason  # no more turning away
+    free = make_strategy("sweep_then_mean", sweep_walk_m=0.0, seen_below=None)
+    free.rank(S, _ctx(views, {"pointer": {"not_in_view": 0.1}}))
+    assert free.rank(S, _ctx(views, {"pointer": {"not_in_view": 0.995}}))[0].reason.startswith("looking around")
+
+
+@pytest.mark.parametrize("bad, match", [({"seen_below": 1.5}, "seen_below"), ({"after": "walk"}, "after"), ({"sweep_deg": 5.0}, "sweep_deg"),
+                                        ({"sweeps": -1}, "sweeps"), ({"sweep_walk_m": -0.1}, "sweep_walk_m"), ({"sweep_pitch_deg": (10.0, -10.0)}, "pitch")])
+def test_sweep_then_mean_refuses_bad_parameters(bad, match):
+    with pytest.raises(ValueError, match=match):
+        make_strategy("sweep_then_mean", **bad)

@@ -41,6 +41,14 @@ camera looked a median 43° down from the fourth step on, and the samples then m
 looked in (ties: the shorter move), i.e. look somewhere new before walking somewhere new — what a person does
 when asked to find something in a room.
 
+``sweep_then_mean`` looks around before it searches, as a person asked to find something in a room does: with the
+target out of view it turns by 0.8 of the camera's horizontal field of view, always the same way (the side LIME's
+samples turn to), walking toward where the samples lead as far as the turn's own motion cost allows, until every
+heading has been looked in; then the paper's mean, and a second sweep once the first is done (``sweeps``).
+``sweep_then_explore`` does one sweep, then ``explore_then_mean``'s search. A policy without a pointer gets the
+paper's mean from them. On lime-bench-v2-val it is the benchmark's strategy for ``lime``
+(``docs/results/look-around-v12.md``).
+
 When the own stop offers its framing step (``SelectionContext.extras["arrival_framing"]``, computed from the
 robot's own depth image and LIME's pointer, :mod:`lime_sim.selection.framing`), every strategy here tries it
 first, then its own ranking.
@@ -66,7 +74,7 @@ from typing import ClassVar
 import numpy as np
 
 from lime_sim.geometry.camera import pointed_point
-from lime_sim.geometry.se3 import camera_pose, look_at, mean_pose
+from lime_sim.geometry.se3 import COST_ROTATION_RAD, COST_TRANSLATION_M, camera_pose, look_at, mean_pose
 from lime_sim.selection.framing import FRAMING_KEY, FRAMING_REASON
 from lime_sim.selection.frontier import FloorMap
 from lime_sim.selection.strategies import STRATEGIES, Choice, Mean, SelectionContext
@@ -373,3 +381,142 @@ class ExploreThenApproach(ExploreThenMean):
 
 
 __all__ = ["APPROACH_REASON", "TEAM_REASON", "TEAM_SIGHTING_KEY", "ExploreThenApproach", "ExploreThenMean", "FrontierThenApproach", "FrontierThenMean", "LevelThenMean", "LookThenMean"]
+
+
+#: how a look-around turn's chosen reason begins
+SWEEP_REASON = "looking around"
+
+
+@STRATEGIES.register("sweep_then_mean")
+@dataclass
+class SweepThenMean(ExploreThenMean):
+    """Look around before searching: with the target out of view, turn by most of the camera's field of view, always
+    the same way, until every heading has been looked in; then take the paper's mean (``after="mean"``) or search as
+    ``explore_then_mean`` (``after="explore"``, the strategy ``sweep_then_explore``); with the target in view, the
+    paper's mean.
+
+    The turn's direction is the side LIME's samples turn to at the sweep's first step (their mean heading against the
+    camera's; left when they keep it within 5°), kept for the whole sweep. Each turn also walks toward where LIME's
+    samples lead (their mean position on the floor, the height kept), as far as the turn's own motion cost allows
+    (a turn of 70° costs what 0.7 m of walking costs, the budget's rule), or at most ``sweep_walk_m``; 0: on the spot.
+    The sweep ends when the next turn would look within half a turn of a heading it already looked in; it pauses while
+    the target is in view. ``sweeps``: how many sweeps an episode may begin (one after the other). The gaze stays as it
+    is, within ``sweep_pitch_deg`` of the horizon. A policy without a target pointer (``random``, the oracles) gets the
+    paper's mean: the look-around acts on the policy's own belief that the target is out of view.
+
+    Reads LIME's samples and pointer, the camera intrinsics (the turn's size) and the camera's own pose; nothing of
+    the target.
+    """
+
+    name: str = "sweep_then_mean"
+    in_view_below: float = 0.5
+    #: the turn per step; None: ``sweep_fov_frac`` of the camera's horizontal field of view (75° without intrinsics)
+    sweep_deg: float | None = None
+    sweep_fov_frac: float = 0.8
+    #: the most a turn walks toward LIME's samples; None: what the turn's motion cost allows
+    sweep_walk_m: float | None = None
+    sweeps: int = 2
+    sweep_pitch_deg: tuple[float, float] = (-20.0, 0.0)
+    #: what the search does once the look-around is done: "mean" (the paper's) or "explore" (``explore_then_mean``'s)
+    after: str = "mean"
+    #: no sweep begins or goes on once the pointer has seen the target this surely in the episode (its not-in-view
+    #: probability below this): a target lost from view while approaching it is not searched for by turning away;
+    #: None: sweeps whenever the target is out of view
+    seen_below: float | None = 0.2
+    #: a sweep begins only where the pointer is this sure that the target is out of view (its not-in-view probability
+    #: at least this; once begun, it goes on while the target is out of view): where the pointer only doubts, LIME's
+    #: samples know better than a turn away (lime-bench-v2-val)
+    begin_above: float = 0.99
+    _seen: bool = field(default=False, repr=False, compare=False)
+    #: the sweeps begun: each {"sign": ±1, "heads": headings looked in (rad), "done": bool}
+    _sweeps: list = field(default_factory=list, repr=False, compare=False)
+
+    def __post_init__(self) -> None:
+        super().__post_init__()
+        if self.after not in ("explore", "mean"):
+            raise ValueError(f"{self.name}: after must be 'explore' or 'mean', got {self.after!r}")
+        if self.sweep_deg is not None and not (np.isfinite(self.sweep_deg) and 10.0 <= self.sweep_deg <= 180.0):
+            raise ValueError(f"{self.name}: sweep_deg must be in [10, 180] degrees, got {self.sweep_deg}")
+        if not (0.0 < self.sweep_fov_frac <= 1.5):
+            raise ValueError(f"{self.name}: sweep_fov_frac must be in (0, 1.5], got {self.sweep_fov_frac}")
+        if self.sweep_walk_m is not None and not (np.isfinite(self.sweep_walk_m) and self.sweep_walk_m >= 0):
+            raise ValueError(f"{self.name}: sweep_walk_m must be ≥ 0, got {self.sweep_walk_m}")
+        if self.sweeps < 0:
+            raise ValueError(f"{self.name}: sweeps must be ≥ 0, got {self.sweeps}")
+        if not 0.0 <= self.begin_above <= 1.0:
+            raise ValueError(f"{self.name}: begin_above must be in [0, 1], got {self.begin_above}")
+        if self.seen_below is not None and not 0.0 <= self.seen_below <= 1.0:
+            raise ValueError(f"{self.name}: seen_below must be in [0, 1] or None, got {self.seen_below}")
+        lo, hi = self.sweep_pitch_deg
+        if not -90.0 <= lo <= hi <= 90.0:
+            raise ValueError(f"{self.name}: sweep_pitch_deg must be (low, high) within ±90°, got {self.sweep_pitch_deg}")
+
+    def turn_step(self, ctx: SelectionContext) -> float:
+        """The turn per sweep step (radians)."""
+        if self.sweep_deg is not None:
+            return float(np.radians(self.sweep_deg))
+        if getattr(ctx.intrinsics, "fx", None) is None:
+            return float(np.radians(75.0))
+        hfov = 2.0 * np.arctan2(ctx.intrinsics.width / 2.0, ctx.intrinsics.fx)
+        return float(self.sweep_fov_frac * hfov)
+
+    def sweep_pose(self, T_world_samples: np.ndarray, ctx: SelectionContext, why: str) -> Choice | None:
+        """The next turn of the look-around, or None where it is done (or no sweep is left)."""
+        T = np.asarray(ctx.T_world_cam, dtype=np.float64)
+        M = mean_pose(np.asarray(T_world_samples))
+        sw = self._sweeps[-1] if self._sweeps and not self._sweeps[-1]["done"] else None
+        if sw is None:
+            ptr = ctx.policy_info.get("pointer") if isinstance(ctx.policy_info, dict) else None
+            if len(self._sweeps) >= self.sweeps or float((ptr or {}).get("not_in_view", 1.0)) < self.begin_above:
+                return None
+            d = (_heading(M) - _heading(T) + np.pi) % (2 * np.pi) - np.pi
+            sw = {"sign": -1.0 if d < -np.radians(5.0) else 1.0, "heads": [], "done": False}
+            self._sweeps.append(sw)
+        sw["heads"].append(_heading(T))
+        step = self.turn_step(ctx)
+        nxt = _heading(T) + sw["sign"] * step
+        gap = np.abs((np.array(sw["heads"]) - nxt + np.pi) % (2 * np.pi) - np.pi).min()
+        if gap < step / 2.0:
+            sw["done"] = True
+            return None
+        walk = step / COST_ROTATION_RAD * COST_TRANSLATION_M if self.sweep_walk_m is None else self.sweep_walk_m
+        h = M[:2, 3] - T[:2, 3]
+        dist = float(np.linalg.norm(h))
+        go = min(walk, dist)
+        eye = T[:3, 3].copy()
+        if go > 1e-9:
+            eye[:2] += h / dist * go
+        lo, hi = np.radians(self.sweep_pitch_deg)
+        pitch = float(np.clip(_pitch(T), lo, hi))
+        where = "on the spot" if go <= 1e-9 else f"walking {go:.2f} m toward the samples"
+        return Choice(camera_pose(eye, nxt, pitch), None,
+                      f"{SWEEP_REASON} ({why}): turning {'left' if sw['sign'] > 0 else 'right'} by "
+                      f"{np.degrees(step):.0f}°, {where}, view {len(sw['heads']) + 1} of the sweep", 0.0)
+
+    def _rank(self, T_world_samples: np.ndarray, ctx: SelectionContext) -> list[Choice]:
+        ptr = ctx.policy_info.get("pointer") if isinstance(ctx.policy_info, dict) else None
+        if not (isinstance(ptr, dict) and "not_in_view" in ptr):  # no belief about the target: the paper's mean
+            return Mean(s_t=self.s_t, s_theta=self.s_theta).rank(T_world_samples, ctx)
+        seen, why = self.target_in_view(T_world_samples, ctx)
+        if self.seen_below is not None and float(ptr["not_in_view"]) < self.seen_below:
+            self._seen = True
+        if seen:
+            return super()._rank(T_world_samples, ctx)
+        turn = None if self._seen else self.sweep_pose(T_world_samples, ctx, why)
+        if self.after == "mean" and turn is None:
+            out = Mean(s_t=self.s_t, s_theta=self.s_theta).rank(T_world_samples, ctx)
+            for c in out:
+                c.reason = f"looked around ({why}): {c.reason}"
+            return self.team_poses(ctx, why) + out + self._turns(ctx, why)
+        rest = super()._rank(T_world_samples, ctx)
+        return ([turn] if turn is not None else []) + rest
+
+
+@STRATEGIES.register("sweep_then_explore")
+@dataclass
+class SweepThenExplore(SweepThenMean):
+    """One look-around, then ``explore_then_mean``'s search (samples leading away from visited places)."""
+
+    name: str = "sweep_then_explore"
+    sweeps: int = 1
+    after: str = "explore"
