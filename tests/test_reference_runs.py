@@ -65,7 +65,8 @@ def run_benchmark(tmp: str) -> list[dict]:
     from lime_sim.tasks.runs import RunConfig, run
 
     frozen = str(make_tiny_checkpoint(os.path.join(tmp, "frozen-lime")))
-    rc, _ = evaluate_run_config(["random", f"lime@{frozen}"], runs=1, subset="quick")
+    # the paper's mean pinned for both, so that a new default strategy of lime's does not rewrite the reference
+    rc, _ = evaluate_run_config(["random", f"lime@{frozen}"], runs=1, subset="quick", strategy="mean")
     keep, fams = [], set()
     for ov in rc.overrides:
         fam = ov["labels"]["family"]

@@ -19,7 +19,8 @@ def evaluate(
     subset: str = typer.Option("quick", help="quick (30 examples) or full (425)."),
     benchmark: str = typer.Option(None, help="Benchmark JSON (default the shipped lime-bench-v2)."),
     samples: int = typer.Option(5, min=1, max=1024, help="Flow samples per step (at most 1024)."),
-    strategy: str = typer.Option("mean", help="Selection strategy (the paper uses mean)."),
+    strategy: str = typer.Option(None, help="Selection strategy of every policy (default: sweep_then_mean for lime, which "
+                                 "looks around before it searches, chosen on val; mean, the paper's, for the others)."),
     max_steps: int = typer.Option(24, min=1, max=1000, help="Step cap per episode; 24 lets fixed-step methods (explorer: cost 2.5–3 per move) spend the budget of 60."),
     ablations: bool = typer.Option(False, "--ablations", help="Ablation table for the first lime entry: flow samples 1 / 5 / 10, "
                                    "every other selection strategy, and the w/o-gain checkpoint (--nogain-ckpt, or "
@@ -96,7 +97,7 @@ def _check_resume(resume: str) -> None:
              f"evaluation; finish it with `lime-sim {TASK_COMMANDS.get(prior.task, 'run')} --resume {resume}`")
 
 
-def _evaluate_config(policies: str, runs: int, subset: str, benchmark: str | None, samples: int, strategy: str,
+def _evaluate_config(policies: str, runs: int, subset: str, benchmark: str | None, samples: int, strategy: str | None,
                      max_steps: int, ablations: bool, nogain_ckpt: str | None, judge: str, judge_url: str | None,
                      judge_model: str, judge_retries: int, judge_timeout: float, backend: str, device: str):
     """The evaluation's RunConfig and benchmark body from the options; bad ones exit 2 before any folder exists."""
@@ -109,7 +110,8 @@ def _evaluate_config(policies: str, runs: int, subset: str, benchmark: str | Non
         fail(f"--judge-timeout {judge_timeout:g}: give the seconds per VLM request, more than 0 and at most 3600")
     try:
         E.check_subset(subset)
-        E.check_strategy(strategy)
+        if strategy is not None:
+            E.check_strategy(strategy)
         if judge not in ("gt", "vlm"):
             raise E.EvaluateError(f"unknown --judge {judge!r} (gt, vlm)")
         if judge == "vlm" and not judge_url:

@@ -2,7 +2,8 @@
 
 The protocol is the paper's renderer-only one: the free camera starts at the example's pose with its
 intrinsics; each step the policy sees the current view and the intent, proposes ``n_samples`` motions,
-the selection strategy (``mean`` by default, as in the paper) picks one, the renderer applies it
+the selection strategy picks one (the paper's ``mean`` for every policy but ``lime``, which by default looks around
+before it searches, :data:`BENCH_LIME_STRATEGY`), the renderer applies it
 (``motion="teleport"``), and the loop repeats until the shared budget (cost ≤ 60) is spent, the step
 cap is reached or the policy signals stop. An example succeeds if any eligible frame satisfies the
 judge; CA-SR additionally needs every camera centre of the prefix up to the first success to keep
@@ -231,6 +232,17 @@ def check_subset(subset: str | None) -> None:
         raise EvaluateError(f"unknown subset {subset!r} (known: {', '.join(SUBSETS)})")
 
 
+#: the selection strategy of ``lime`` on the benchmark unless ``--strategy`` names one (chosen on lime-bench-v2-val,
+#: ``docs/results/look-around-v12.md``): look around before searching; every other policy gets the paper's ``mean``
+BENCH_LIME_STRATEGY = "sweep_then_mean"
+BENCH_STRATEGY = "mean"
+
+
+def default_strategy(policy: str) -> str:
+    """The benchmark's strategy for a ``--policies`` entry when ``--strategy`` is not given."""
+    return BENCH_LIME_STRATEGY if policy.partition("@")[0] == "lime" else BENCH_STRATEGY
+
+
 def check_strategy(strategy: str) -> None:
     from lime_sim.registry import RegistryError
     from lime_sim.selection.strategies import STRATEGIES
@@ -241,13 +253,14 @@ def check_strategy(strategy: str) -> None:
         raise EvaluateError(f"--strategy: {e}") from None
 
 
-def ablation_variants(policies: list[str], samples: int, strategy: str, nogain: str | None = None,
+def ablation_variants(policies: list[str], samples: int, strategy: str | None, nogain: str | None = None,
                       nogain_only: bool = False) -> list[dict]:
     """The ablation methods of the first ``lime`` entry: flow samples 1 / 5 / 10 (other than ``samples``), every
     other selection strategy, and the w/o-gain checkpoint ``nogain`` when given (only that with ``nogain_only``)."""
     from lime_sim.selection.strategies import STRATEGIES
 
     lime = next((p for p in policies if p.partition("@")[0] == "lime"), None)
+    strategy = strategy or default_strategy(lime or "lime")
     out: list[dict] = []
     if lime is not None and not nogain_only:
         for n in ABLATION_SAMPLES:
@@ -299,7 +312,7 @@ def checkpoint_info(policy: dict) -> dict | None:
 
 
 def evaluate_run_config(policies: list[str], runs: int = 3, subset: str | None = "quick", path: str | None = None,
-                        n_samples: int = 5, strategy: str = "mean", max_steps: int = 24, frames: bool = True,
+                        n_samples: int = 5, strategy: str | None = None, max_steps: int = 24, frames: bool = True,
                         variants: list[dict] | None = None, backend: str = "pybullet", judge: dict | None = None,
                         device: str = "cpu") -> tuple[RunConfig, dict]:
     """The RunConfig of a benchmark evaluation: one episode per (method, run, example).
@@ -315,7 +328,8 @@ def evaluate_run_config(policies: list[str], runs: int = 3, subset: str | None =
     check_subset(subset)
     body = load_benchmark(path, subset)
     p10, p90 = body["size_percentiles"]["p10"], body["size_percentiles"]["p90"]
-    methods: list[dict[str, Any]] = [{"method": p, "policy": policy_component(p), "n_samples": n_samples, "strategy": strategy,
+    methods: list[dict[str, Any]] = [{"method": p, "policy": policy_component(p), "n_samples": n_samples,
+                                      "strategy": strategy or default_strategy(p),
                 "group": "main", "setting": ""} for p in policies]
     methods += variants or []
     if device != "cpu":
@@ -328,7 +342,7 @@ def evaluate_run_config(policies: list[str], runs: int = 3, subset: str | None =
     base = EpisodeConfig(
         task="evaluate", embodiment="free_camera", motion="teleport", scene="apartment", backend=backend,
         stop=StopConfig(max_steps=max_steps, budget=60.0, stop_on_success=False),
-        strategy=StrategyConfig(name=strategy, feasibility=False, max_attempts=1),
+        strategy=StrategyConfig(name=strategy or BENCH_STRATEGY, feasibility=False, max_attempts=1),
         metrics=[Component(name="path"), Component(name="clearance")],
         recorders=[Component(name="steps")] + ([Component(name="bench_frames")] if frames else []),
         render_stride=0,
