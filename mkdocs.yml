@@ -33,6 +33,9 @@ nav:
   - Adding a plug-in: plugins.md
   - Results:
       - results/index.md
+      - Look around before searching (v12, the benchmark's strategy): results/look-around-v12.md
+      - Benchmark v12, look-around: results/lime-bench-v2-full-v12-look-around.md
+      - Error budget on val (look-around, mean): results/error-budget-val-v12-look-around.md
       - One LIME (v12), chosen on val: results/one-lime-v12.md
       - Round 9 candidates (val, not shipped): results/round9-candidates.md
       - Rounds 10 and 11 candidates (val, not shipped): results/round10-candidates.md
