@@ -488,3 +488,32 @@ def test_a_sighting_at_the_border_turns_the_camera_to_it_once_then_the_rule_look
     seen.clear()
     _episode(monkeypatch, rule, steps=4, stop="unframed", strategy="explore_then_mean")
     assert not any(str(s[0]).startswith(S.CENTRING_REASON) for s in seen)
+
+
+def test_the_look_around_reads_no_ground_truth(monkeypatch):
+    """Another target, a garbage goal and no judge: ``sweep_then_explore`` turns the same way to the same poses."""
+    import lime_sim.tasks.nav_stop as S
+    from lime_sim.selection.explore import ExploreThenMean, SweepThenMean
+
+    seen: list[tuple] = []
+    orig = S.OwnStop.should_stop
+
+    def should_stop(self, ctx, step, success_so_far):
+        seen.append((step.chosen_reason, step.T_world_cam.round(9).tolist()))
+        return orig(self, ctx, step, success_so_far)
+
+    monkeypatch.setattr(S.OwnStop, "should_stop", should_stop)
+    monkeypatch.setattr(ExploreThenMean, "target_in_view", lambda self, T, ctx: (False, "forced"))
+    post = SweepThenMean.__post_init__
+
+    def begin_always(self):  # the test policy's pointer is never sure enough: every out-of-view step may sweep
+        post(self)
+        self.begin_above, self.seen_below = 0.0, None
+
+    monkeypatch.setattr(SweepThenMean, "__post_init__", begin_always)
+    rule = ArrivalRule(max_not_in_view=0.0)  # never fires: every step is taken
+    _episode(monkeypatch, rule, steps=2, stop="look", strategy="sweep_then_explore")
+    n = len(seen)
+    _episode(monkeypatch, rule, poison=True, steps=2, stop="look", strategy="sweep_then_explore")
+    assert n == 2 and seen[:n] == seen[n:], [r for r, _ in seen]
+    assert all("looking around" in r for r, _ in seen[:n]), [r for r, _ in seen[:n]]
