@@ -380,7 +380,6 @@ class ExploreThenApproach(ExploreThenMean):
     approach: str = "pointer"
 
 
-__all__ = ["APPROACH_REASON", "TEAM_REASON", "TEAM_SIGHTING_KEY", "ExploreThenApproach", "ExploreThenMean", "FrontierThenApproach", "FrontierThenMean", "LevelThenMean", "LookThenMean"]
 
 
 #: how a look-around turn's chosen reason begins
@@ -460,14 +459,14 @@ class SweepThenMean(ExploreThenMean):
         hfov = 2.0 * np.arctan2(ctx.intrinsics.width / 2.0, ctx.intrinsics.fx)
         return float(self.sweep_fov_frac * hfov)
 
-    def sweep_pose(self, T_world_samples: np.ndarray, ctx: SelectionContext, why: str) -> Choice | None:
-        """The next turn of the look-around, or None where it is done (or no sweep is left)."""
+    def sweep_pose(self, T_world_samples: np.ndarray, ctx: SelectionContext, absent: float, why: str) -> Choice | None:
+        """The next turn of the look-around (``absent``: the pointer's not-in-view probability now), or None where it
+        is done (or no sweep is left)."""
         T = np.asarray(ctx.T_world_cam, dtype=np.float64)
         M = mean_pose(np.asarray(T_world_samples))
         sw = self._sweeps[-1] if self._sweeps and not self._sweeps[-1]["done"] else None
         if sw is None:
-            ptr = ctx.policy_info.get("pointer") if isinstance(ctx.policy_info, dict) else None
-            if len(self._sweeps) >= self.sweeps or float((ptr or {}).get("not_in_view", 1.0)) < self.begin_above:
+            if len(self._sweeps) >= self.sweeps or absent < self.begin_above:
                 return None
             d = (_heading(M) - _heading(T) + np.pi) % (2 * np.pi) - np.pi
             sw = {"sign": -1.0 if d < -np.radians(5.0) else 1.0, "heads": [], "done": False}
@@ -497,12 +496,13 @@ class SweepThenMean(ExploreThenMean):
         ptr = ctx.policy_info.get("pointer") if isinstance(ctx.policy_info, dict) else None
         if not (isinstance(ptr, dict) and "not_in_view" in ptr):  # no belief about the target: the paper's mean
             return Mean(s_t=self.s_t, s_theta=self.s_theta).rank(T_world_samples, ctx)
+        absent = float(ptr["not_in_view"])
         seen, why = self.target_in_view(T_world_samples, ctx)
-        if self.seen_below is not None and float(ptr["not_in_view"]) < self.seen_below:
+        if self.seen_below is not None and absent < self.seen_below:
             self._seen = True
         if seen:
             return super()._rank(T_world_samples, ctx)
-        turn = None if self._seen else self.sweep_pose(T_world_samples, ctx, why)
+        turn = None if self._seen else self.sweep_pose(T_world_samples, ctx, absent, why)
         if self.after == "mean" and turn is None:
             out = Mean(s_t=self.s_t, s_theta=self.s_theta).rank(T_world_samples, ctx)
             for c in out:
@@ -520,3 +520,7 @@ class SweepThenExplore(SweepThenMean):
     name: str = "sweep_then_explore"
     sweeps: int = 1
     after: str = "explore"
+
+
+__all__ = ["APPROACH_REASON", "SWEEP_REASON", "TEAM_REASON", "TEAM_SIGHTING_KEY", "ExploreThenApproach", "ExploreThenMean",
+           "FrontierThenApproach", "FrontierThenMean", "LevelThenMean", "LookThenMean", "SweepThenExplore", "SweepThenMean"]
