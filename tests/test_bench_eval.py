@@ -83,7 +83,7 @@ def test_report_md_is_the_benchmark_report(small_eval):
     abl = text.split("## Ablations")[1].split("## Efficiency")[0]
     assert "| oracle |" in main and "| random (n=1) |" not in main
     assert "| random (n=1) | flow samples 1 | 1 | mean |" in abl
-    assert "| lime | reference | 5 | sweep_then_mean |" in abl  # the main LIME row is the ablation's reference (its default strategy)
+    assert "| lime | reference | 5 | sweep_then_frontier |" in abl  # the main LIME row is the ablation's reference (its default strategy)
     # checkpoints: every LIME row with its weights' sha256
     ck = text.split("## Checkpoints evaluated")[1].split("## Main table")[0]
     assert f"`{_shipped_sha()}`" in ck and "(shipped default)" in ck
@@ -193,13 +193,14 @@ def test_run_bookkeeping_never_reaches_a_policy():
 def test_lime_looks_around_by_default_every_other_policy_takes_the_papers_mean():
     from lime_sim.tasks.benchmark.evaluate import BENCH_LIME_STRATEGY, ablation_variants, default_strategy
 
-    assert BENCH_LIME_STRATEGY == "sweep_then_mean"
+    assert BENCH_LIME_STRATEGY == "sweep_then_frontier"
     rc, _ = evaluate_run_config(["lime", "random", "visible_oracle"], runs=1, subset="quick")
     got = {ov["labels"]["method"]: ov["strategy"]["name"] for ov in rc.overrides}
-    assert got == {"lime": "sweep_then_mean", "random": "mean", "visible_oracle": "mean"}
+    assert got == {"lime": "sweep_then_frontier", "random": "mean", "visible_oracle": "mean"}
     rc, _ = evaluate_run_config(["lime", "random"], runs=1, subset="quick", strategy="first")  # --strategy: for all
     assert {ov["strategy"]["name"] for ov in rc.overrides} == {"first"}
-    assert default_strategy("lime@some/ckpt") == "sweep_then_mean" and default_strategy("oracle") == "mean"
+    assert default_strategy("lime@some/ckpt") == "sweep_then_frontier" and default_strategy("oracle") == "mean"
     v = ablation_variants(["lime"], 5, None)  # the ablation's "every other strategy" is relative to lime's default
-    assert "selection sweep_then_mean" not in [x["setting"] for x in v] and "selection mean" in [x["setting"] for x in v]
-    assert {x["strategy"] for x in v if x["setting"].startswith("flow")} == {"sweep_then_mean"}
+    assert "selection sweep_then_frontier" not in [x["setting"] for x in v] and "selection mean" in [x["setting"] for x in v]
+    assert "selection sweep_then_mean" in [x["setting"] for x in v]  # the look-around without the walks out
+    assert {x["strategy"] for x in v if x["setting"].startswith("flow")} == {"sweep_then_frontier"}

@@ -76,3 +76,78 @@ def test_frontier_strategy_walks_to_a_frontier_away_from_where_it_stood():
 def test_a_new_episode_gets_a_new_map():
     a, b = make_strategy("frontier_then_mean"), make_strategy("frontier_then_mean")
     assert a.floor_map is not b.floor_map
+
+
+def test_sweep_then_frontier_walks_a_step_toward_the_frontier_once_the_look_around_is_done():
+    """After the sweep (here: one already done), a step of at most ``frontier_step_m`` toward the frontier, looking
+    toward it; the samples' mean follows; with the target seen surely, the paper's mean and no walk."""
+    at = camera_pose([0, 0, 1.0], 0.0)
+    S = np.stack([camera_pose([0.3, 0.1, 1.0], 0.0), camera_pose([0.4, -0.1, 1.0], 0.2)])
+    absent = {"pointer": {"not_in_view": 0.995, "u": 0, "v": 0}}
+    done = [{"sign": 1.0, "heads": [0.0], "done": True}]
+    s = make_strategy("sweep_then_frontier", sweeps=1, _sweeps=[dict(sw) for sw in done])
+    ctx = SelectionContext(at, [at], np.random.default_rng(0), {}, absent, depth=wall_view(), intrinsics=INTR)
+    r = s.rank(S, ctx)
+    front = make_strategy("frontier_then_mean").rank(S, ctx)[0].T_world_target  # the frontier cell of the same map
+    assert r[0].index is None and "a frontier of the robot's floor map" in r[0].reason
+    assert r[0].reason.endswith("walking 1.00 m toward it")
+    h = front[:2, 3] / np.linalg.norm(front[:2, 3])
+    np.testing.assert_allclose(r[0].T_world_target[:3, 3], [h[0], h[1], 1.0], atol=1e-9)  # 1 m toward it, height kept
+    f = r[0].T_world_target[:3, 2]
+    assert np.arctan2(f[1], f[0]) == pytest.approx(np.arctan2(h[1], h[0]))  # looking toward it
+    assert r[1].reason.startswith("looked around") and "mean of 2 samples" in r[1].reason
+    # a longer step reaches the frontier cell and stops there
+    far = make_strategy("sweep_then_frontier", sweeps=1, frontier_step_m=50.0, _sweeps=[dict(sw) for sw in done])
+    np.testing.assert_allclose(far.rank(S, ctx)[0].T_world_target[:2, 3], front[:2, 3], atol=1e-9)
+    # seen surely once: no more walks away, the paper's mean
+    s.rank(S, SelectionContext(at, [at, at], np.random.default_rng(0), {}, {"pointer": {"not_in_view": 0.05}},
+                               depth=wall_view(), intrinsics=INTR))
+    r = s.rank(S, SelectionContext(at, [at, at, at], np.random.default_rng(0), {}, absent, depth=wall_view(), intrinsics=INTR))
+    assert r[0].reason.startswith("looked around") and "mean of 2 samples" in r[0].reason
+    # before any look-around, or where the pointer only doubts (not-in-view 0.9 < 0.99), no walk: the paper's mean
+    doubt = {"pointer": {"not_in_view": 0.9, "u": 0, "v": 0}}
+    for strat, info in ((make_strategy("sweep_then_frontier", sweeps=0), absent),
+                        (make_strategy("sweep_then_frontier", sweeps=1, _sweeps=[dict(sw) for sw in done]), doubt)):
+        r = strat.rank(S, SelectionContext(at, [at], np.random.default_rng(0), {}, info, depth=wall_view(), intrinsics=INTR))
+        assert r[0].reason.startswith("looked around") and "mean of 2 samples" in r[0].reason
+    # no depth, no map: the paper's mean after the sweep
+    bare = make_strategy("sweep_then_frontier", sweeps=1, _sweeps=[dict(sw) for sw in done])
+    r = bare.rank(S, SelectionContext(at, [at], np.random.default_rng(0), {}, absent))
+    assert r[0].reason.startswith("looked around") and "mean of 2 samples" in r[0].reason
+
+
+def test_a_sweep_can_walk_toward_the_frontier_and_the_map_takes_each_view_once():
+    at = camera_pose([0, 0, 1.0], 0.0)
+    S = np.stack([camera_pose([0.3, -0.5, 1.0], -0.3), camera_pose([0.4, -0.6, 1.0], -0.2)])  # right, behind the wall's end
+    absent = {"pointer": {"not_in_view": 0.995, "u": 0, "v": 0}}
+    s = make_strategy("sweep_then_frontier", sweep_toward="frontier", sweep_deg=60.0)
+    ctx = SelectionContext(at, [at], np.random.default_rng(0), {}, absent, depth=wall_view(), intrinsics=INTR)
+    r = s.rank(S, ctx)
+    assert r[0].reason.startswith("looking around") and "walking 0.60 m toward the frontier" in r[0].reason
+    front = make_strategy("frontier_then_mean").rank(S, ctx)[0].T_world_target[:2, 3]
+    np.testing.assert_allclose(r[0].T_world_target[:2, 3], 0.6 * front / np.linalg.norm(front), atol=1e-9)
+    grid = s.floor_map.grid.copy()
+    s._integrate(SelectionContext(camera_pose([0, 0, 1.0], 1.5), [at], depth=wall_view(), intrinsics=INTR))
+    np.testing.assert_array_equal(s.floor_map.grid, grid)  # the same step's view is not added twice
+
+
+@pytest.mark.parametrize("bad, match", [({"frontier_step_m": 0.0}, "frontier_step_m"), ({"sweep_toward": "door"}, "sweep_toward")])
+def test_sweep_then_frontier_refuses_bad_parameters(bad, match):
+    with pytest.raises(ValueError, match=match):
+        make_strategy("sweep_then_frontier", **bad)
+
+
+def test_frontier_lead_weighs_frontiers_by_where_the_samples_look():
+    """Two views 10 m apart, one along +x to a wall 3 m ahead and one along -x to a wall 2.5 m ahead, the robot
+    between them: without a lead one frontier wins; a strong lead toward the other side picks the other one."""
+    s = make_strategy("frontier_then_mean")
+    for x, yaw, wall in ((5.0, 0.0, 3.0), (-5.0, np.pi, 2.5)):
+        s.floor_map.integrate(wall_view(wall), INTR.K, camera_pose([x, 0, 1.0], yaw))
+    at = camera_pose([0, 0, 1.0], 0.0)
+    ctx = SelectionContext(at, [at], np.random.default_rng(0), {}, {})
+    side = np.sign(s.frontier_pose(ctx, "test").T_world_target[0, 3])
+    toward = {1.0: 0.0, -1.0: np.pi}
+    assert np.sign(s.frontier_pose(ctx, "test", lead_yaw=toward[-side], lead=20.0).T_world_target[0, 3]) == -side
+    assert np.sign(s.frontier_pose(ctx, "test", lead_yaw=toward[side], lead=20.0).T_world_target[0, 3]) == side
+    with pytest.raises(ValueError, match="frontier_lead"):
+        make_strategy("sweep_then_frontier", frontier_lead=-1.0)

@@ -490,8 +490,10 @@ def test_a_sighting_at_the_border_turns_the_camera_to_it_once_then_the_rule_look
     assert not any(str(s[0]).startswith(S.CENTRING_REASON) for s in seen)
 
 
-def test_the_look_around_reads_no_ground_truth(monkeypatch):
-    """Another target, a garbage goal and no judge: ``sweep_then_explore`` turns the same way to the same poses."""
+@pytest.mark.parametrize("strategy", ["sweep_then_explore", "sweep_then_frontier"])
+def test_the_look_around_reads_no_ground_truth(monkeypatch, strategy):
+    """Another target, a garbage goal and no judge: ``sweep_then_explore`` turns the same way to the same poses, and
+    ``sweep_then_frontier`` (half turns: its sweep ends after one) walks out to the same frontiers."""
     import lime_sim.tasks.nav_stop as S
     from lime_sim.selection.explore import ExploreThenMean, SweepThenMean
 
@@ -509,11 +511,16 @@ def test_the_look_around_reads_no_ground_truth(monkeypatch):
     def begin_always(self):  # the test policy's pointer is never sure enough: every out-of-view step may sweep
         post(self)
         self.begin_above, self.seen_below = 0.0, None
+        if self.after == "frontier":
+            self.sweep_deg = 180.0
 
     monkeypatch.setattr(SweepThenMean, "__post_init__", begin_always)
     rule = ArrivalRule(max_not_in_view=0.0)  # never fires: every step is taken
-    _episode(monkeypatch, rule, steps=2, stop="look", strategy="sweep_then_explore")
+    steps = 2 if strategy == "sweep_then_explore" else 3
+    _episode(monkeypatch, rule, steps=steps, stop="look", strategy=strategy)
     n = len(seen)
-    _episode(monkeypatch, rule, poison=True, steps=2, stop="look", strategy="sweep_then_explore")
-    assert n == 2 and seen[:n] == seen[n:], [r for r, _ in seen]
-    assert all("looking around" in r for r, _ in seen[:n]), [r for r, _ in seen[:n]]
+    _episode(monkeypatch, rule, poison=True, steps=steps, stop="look", strategy=strategy)
+    assert n == steps and seen[:n] == seen[n:], [r for r, _ in seen]
+    turns = 2 if strategy == "sweep_then_explore" else 1  # a half turn, then the next would look back at the start
+    assert all("looking around" in r for r, _ in seen[:turns]), [r for r, _ in seen[:n]]
+    assert all("a frontier of the robot's floor map" in r for r, _ in seen[turns:n]), [r for r, _ in seen[:n]]

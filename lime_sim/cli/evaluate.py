@@ -19,8 +19,9 @@ def evaluate(
     subset: str = typer.Option("quick", help="quick (30 examples) or full (425)."),
     benchmark: str = typer.Option(None, help="Benchmark JSON (default the shipped lime-bench-v2)."),
     samples: int = typer.Option(5, min=1, max=1024, help="Flow samples per step (at most 1024)."),
-    strategy: str = typer.Option(None, help="Selection strategy of every policy (default: sweep_then_mean for lime, which "
-                                 "looks around before it searches, chosen on val; mean, the paper's, for the others)."),
+    strategy: str = typer.Option(None, help="Selection strategy of every policy (default: sweep_then_frontier for lime, which "
+                                 "looks around, then walks out of what it has seen, chosen on val; mean, the paper's, "
+                                 "for the others)."),
     max_steps: int = typer.Option(24, min=1, max=1000, help="Step cap per episode; 24 lets fixed-step methods (explorer: cost 2.5–3 per move) spend the budget of 60."),
     ablations: bool = typer.Option(False, "--ablations", help="Ablation table for the first lime entry: flow samples 1 / 5 / 10, "
                                    "every other selection strategy, and the w/o-gain checkpoint (--nogain-ckpt, or "

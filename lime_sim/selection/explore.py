@@ -45,9 +45,13 @@ when asked to find something in a room.
 target out of view it turns by 0.8 of the camera's horizontal field of view, always the same way (the side LIME's
 samples turn to), walking toward where the samples lead as far as the turn's own motion cost allows, until every
 heading has been looked in; then the paper's mean, and a second sweep once the first is done (``sweeps``).
-``sweep_then_explore`` does one sweep, then ``explore_then_mean``'s search. A policy without a pointer gets the
-paper's mean from them. On lime-bench-v2-val it is the benchmark's strategy for ``lime``
-(``docs/results/look-around-v12.md``).
+``sweep_then_explore`` does one sweep, then ``explore_then_mean``'s search. ``sweep_then_frontier`` looks around
+the same way, and where the pointer still does not see the target it walks out of what it has seen: each step at
+most ``frontier_step_m`` (1 m) toward the frontier of a floor map built from the robot's own depth frames
+(:mod:`lime_sim.selection.frontier`; a doorway's floor seen through the door is such a frontier), looking where it
+walks; with the target in view, the paper's mean. A policy without a pointer gets the paper's mean from them.
+``sweep_then_frontier`` is the benchmark's strategy for ``lime`` (chosen on lime-bench-v2-val:
+``docs/results/leave-the-room-v12.md``; ``sweep_then_mean`` before it, ``docs/results/look-around-v12.md``).
 
 When the own stop offers its framing step (``SelectionContext.extras["arrival_framing"]``, computed from the
 robot's own depth image and LIME's pointer, :mod:`lime_sim.selection.framing`), every strategy here tries it
@@ -121,6 +125,7 @@ class ExploreThenMean:
     frontier_goal: bool = True  # False: the frontier only orders LIME's samples (nearest it first), no pose of its own
     frontier_margin_m: float = 0.3
     floor_map: FloorMap | None = field(default=None, repr=False, compare=False)
+    _mapped_at: int = field(default=-1, repr=False, compare=False)  # the step whose view the map took last
 
     def __post_init__(self) -> None:
         if self.away == "frontier" and self.floor_map is None:
@@ -137,6 +142,16 @@ class ExploreThenMean:
             raise ValueError(f"explore_then_mean: in_view_below must be in [0, 1], got {self.in_view_below}")
         if not (np.isfinite(self.agree_m) and self.agree_m >= 0):
             raise ValueError(f"explore_then_mean: agree_m must be ≥ 0, got {self.agree_m}")
+
+    def _integrate(self, ctx: SelectionContext) -> None:
+        """Add the current view to the robot's floor map (once per step; the map exists only where a rule reads it)."""
+        if self.floor_map is None or ctx.depth is None or ctx.intrinsics is None:
+            return
+        key = len(ctx.visited)
+        if self._mapped_at == key:
+            return
+        self._mapped_at = key
+        self.floor_map.integrate(ctx.depth, ctx.intrinsics.K, ctx.T_world_cam)
 
     def target_in_view(self, T_world_samples: np.ndarray, ctx: SelectionContext) -> tuple[bool, str]:
         """The policy's belief that the target is in view, and what it was read from."""
@@ -159,8 +174,7 @@ class ExploreThenMean:
         return out
 
     def _rank(self, T_world_samples: np.ndarray, ctx: SelectionContext) -> list[Choice]:
-        if self.floor_map is not None and ctx.depth is not None and ctx.intrinsics is not None:
-            self.floor_map.integrate(ctx.depth, ctx.intrinsics.K, ctx.T_world_cam)
+        self._integrate(ctx)
         seen, why = self.target_in_view(T_world_samples, ctx)
         team = self.team_poses(ctx, why) if not seen else []
         if seen:
@@ -237,12 +251,13 @@ class ExploreThenMean:
                        f"exploring ({why}): no sample reachable, {'turning on the spot' if k == 0 else f'stepping back {self.back_m:.1f} m and turning'} by {d:+.0f}°", 0.0)
                 for k, eye in enumerate((T[:3, 3], back)) for d in self.turn_deg]
 
-    def frontier_pose(self, ctx: SelectionContext, why: str) -> Choice | None:
+    def frontier_pose(self, ctx: SelectionContext, why: str, lead_yaw: float | None = None, lead: float = 0.0) -> Choice | None:
         """The camera at the frontier of the robot's floor map with the most cells per metre of walk (cells / (1 + d),
         d the distance to its nearest cell at least ``frontier_min_m`` from every place the camera has been and clear of seen obstacles by
         ``frontier_margin_m`` where such a cell exists; the goal is that cell), at the current height, looking onward
         (the direction from the robot to it), its gaze tilted as now but within 20° below the horizon; None
-        without a map or a frontier."""
+        without a map or a frontier. With ``lead`` > 0 a frontier's utility is also weighed by how near its direction
+        lies to ``lead_yaw`` (where LIME's samples look): × exp(lead · (cos Δ − 1))."""
         fm = self.floor_map
         if fm is None or fm.origin is None:
             return None
@@ -262,6 +277,9 @@ class ExploreThenMean:
             pick = clear if clear.any() else far
             k = int(np.flatnonzero(pick)[np.argmin(dist[pick])])
             utility = len(cells) / (1.0 + float(dist[k]))  # much unseen floor edge, not far
+            if lead > 0.0 and lead_yaw is not None and dist[k] > 1e-9:
+                off = float(np.arctan2(xy[k, 1] - c[1], xy[k, 0] - c[0])) - lead_yaw
+                utility *= float(np.exp(lead * (np.cos(off) - 1.0)))
             if best is None or utility > best[0]:
                 best = (utility, xy[k], len(cells), float(dist[k]))
         if best is None:
@@ -416,8 +434,18 @@ class SweepThenMean(ExploreThenMean):
     sweep_walk_m: float | None = None
     sweeps: int = 2
     sweep_pitch_deg: tuple[float, float] = (-20.0, 0.0)
-    #: what the search does once the look-around is done: "mean" (the paper's) or "explore" (``explore_then_mean``'s)
+    #: what the search does once the look-around is done: "mean" (the paper's), "explore" (``explore_then_mean``'s) or
+    #: "frontier" (a walk of at most ``frontier_step_m`` toward the frontier of the robot's own floor map, the
+    #: strategy ``sweep_then_frontier``)
     after: str = "mean"
+    #: ``after="frontier"``: the longest walk of one step toward the frontier (metres)
+    frontier_step_m: float = 1.0
+    #: ``after="frontier"``: how much the frontier's direction should agree with where LIME's samples look (0: not
+    #: at all; k: its utility × exp(k · (cos Δ − 1)), Δ the angle between the two)
+    frontier_lead: float = 0.0
+    #: where a sweep's turns walk: "samples" (the mean of LIME's samples) or "frontier" (the frontier of the robot's
+    #: floor map, where it has one; else the samples)
+    sweep_toward: str = "samples"
     #: no sweep begins or goes on once the pointer has seen the target this surely in the episode (its not-in-view
     #: probability below this): a target lost from view while approaching it is not searched for by turning away;
     #: None: sweeps whenever the target is out of view
@@ -432,8 +460,16 @@ class SweepThenMean(ExploreThenMean):
 
     def __post_init__(self) -> None:
         super().__post_init__()
-        if self.after not in ("explore", "mean"):
-            raise ValueError(f"{self.name}: after must be 'explore' or 'mean', got {self.after!r}")
+        if self.after not in ("explore", "mean", "frontier"):
+            raise ValueError(f"{self.name}: after must be 'explore', 'mean' or 'frontier', got {self.after!r}")
+        if self.sweep_toward not in ("samples", "frontier"):
+            raise ValueError(f"{self.name}: sweep_toward must be 'samples' or 'frontier', got {self.sweep_toward!r}")
+        if not (np.isfinite(self.frontier_lead) and self.frontier_lead >= 0):
+            raise ValueError(f"{self.name}: frontier_lead must be ≥ 0, got {self.frontier_lead}")
+        if not (np.isfinite(self.frontier_step_m) and self.frontier_step_m > 0):
+            raise ValueError(f"{self.name}: frontier_step_m must be > 0, got {self.frontier_step_m}")
+        if (self.after == "frontier" or self.sweep_toward == "frontier") and self.floor_map is None:
+            self.floor_map = FloorMap()
         if self.sweep_deg is not None and not (np.isfinite(self.sweep_deg) and 10.0 <= self.sweep_deg <= 180.0):
             raise ValueError(f"{self.name}: sweep_deg must be in [10, 180] degrees, got {self.sweep_deg}")
         if not (0.0 < self.sweep_fov_frac <= 1.5):
@@ -479,7 +515,12 @@ class SweepThenMean(ExploreThenMean):
             sw["done"] = True
             return None
         walk = step / COST_ROTATION_RAD * COST_TRANSLATION_M if self.sweep_walk_m is None else self.sweep_walk_m
-        h = M[:2, 3] - T[:2, 3]
+        toward, goal = "the samples", M[:2, 3]
+        if self.sweep_toward == "frontier":
+            fr = self.frontier_pose(ctx, why)
+            if fr is not None:
+                toward, goal = "the frontier", fr.T_world_target[:2, 3]
+        h = goal - T[:2, 3]
         dist = float(np.linalg.norm(h))
         go = min(walk, dist)
         eye = T[:3, 3].copy()
@@ -487,7 +528,7 @@ class SweepThenMean(ExploreThenMean):
             eye[:2] += h / dist * go
         lo, hi = np.radians(self.sweep_pitch_deg)
         pitch = float(np.clip(_pitch(T), lo, hi))
-        where = "on the spot" if go <= 1e-9 else f"walking {go:.2f} m toward the samples"
+        where = "on the spot" if go <= 1e-9 else f"walking {go:.2f} m toward {toward}"
         return Choice(camera_pose(eye, nxt, pitch), None,
                       f"{SWEEP_REASON} ({why}): turning {'left' if sw['sign'] > 0 else 'right'} by "
                       f"{np.degrees(step):.0f}°, {where}, view {len(sw['heads']) + 1} of the sweep", 0.0)
@@ -497,19 +538,44 @@ class SweepThenMean(ExploreThenMean):
         if not (isinstance(ptr, dict) and "not_in_view" in ptr):  # no belief about the target: the paper's mean
             return Mean(s_t=self.s_t, s_theta=self.s_theta).rank(T_world_samples, ctx)
         absent = float(ptr["not_in_view"])
+        self._integrate(ctx)
         seen, why = self.target_in_view(T_world_samples, ctx)
         if self.seen_below is not None and absent < self.seen_below:
             self._seen = True
         if seen:
             return super()._rank(T_world_samples, ctx)
         turn = None if self._seen else self.sweep_pose(T_world_samples, ctx, absent, why)
-        if self.after == "mean" and turn is None:
+        if self.after in ("mean", "frontier") and turn is None:
             out = Mean(s_t=self.s_t, s_theta=self.s_theta).rank(T_world_samples, ctx)
             for c in out:
                 c.reason = f"looked around ({why}): {c.reason}"
-            return self.team_poses(ctx, why) + out + self._turns(ctx, why)
+            # out of the room only after a look-around, and only where the pointer is as sure as a sweep needs
+            swept = bool(self._sweeps) and self._sweeps[-1]["done"]
+            walk = (self.frontier_walk(T_world_samples, ctx, why)
+                    if self.after == "frontier" and swept and absent >= self.begin_above and not self._seen else None)
+            return self.team_poses(ctx, why) + ([walk] if walk is not None else []) + out + self._turns(ctx, why)
         rest = super()._rank(T_world_samples, ctx)
         return ([turn] if turn is not None else []) + rest
+
+
+    def frontier_walk(self, T_world_samples: np.ndarray, ctx: SelectionContext, why: str) -> Choice | None:
+        """A step of at most ``frontier_step_m`` toward the frontier of the robot's floor map
+        (:meth:`frontier_pose`), looking toward it, the gaze as the sweep keeps it; None without a frontier."""
+        lead_yaw = _heading(mean_pose(np.asarray(T_world_samples))) if self.frontier_lead > 0 else None
+        fr = self.frontier_pose(ctx, why, lead_yaw, self.frontier_lead)
+        if fr is None:
+            return None
+        T = np.asarray(ctx.T_world_cam, dtype=np.float64)
+        h = fr.T_world_target[:2, 3] - T[:2, 3]
+        dist = float(np.linalg.norm(h))
+        go = min(self.frontier_step_m, dist)
+        eye = T[:3, 3].copy()
+        if dist > 1e-9:
+            eye[:2] += h / dist * go
+        yaw = float(np.arctan2(h[1], h[0])) if dist > 1e-9 else _heading(T)
+        lo, hi = np.radians(self.sweep_pitch_deg)
+        pitch = float(np.clip(_pitch(T), lo, hi))
+        return Choice(camera_pose(eye, yaw, pitch), None, f"{fr.reason}: walking {go:.2f} m toward it", dist)
 
 
 @STRATEGIES.register("sweep_then_explore")
@@ -522,5 +588,17 @@ class SweepThenExplore(SweepThenMean):
     after: str = "explore"
 
 
+@STRATEGIES.register("sweep_then_frontier")
+@dataclass
+class SweepThenFrontier(SweepThenMean):
+    """Look around, then walk toward the frontier of the robot's own floor map (out of the room, through what it saw
+    of the doorways) until the target is in view; then the paper's mean."""
+
+    name: str = "sweep_then_frontier"
+    after: str = "frontier"
+    sweeps: int = 1  # one look-around, then the walks out (two left no budget for them: lime-bench-v2-val)
+
+
 __all__ = ["APPROACH_REASON", "SWEEP_REASON", "TEAM_REASON", "TEAM_SIGHTING_KEY", "ExploreThenApproach", "ExploreThenMean",
-           "FrontierThenApproach", "FrontierThenMean", "LevelThenMean", "LookThenMean", "SweepThenExplore", "SweepThenMean"]
+           "FrontierThenApproach", "FrontierThenMean", "LevelThenMean", "LookThenMean", "SweepThenExplore", "SweepThenFrontier",
+           "SweepThenMean"]

@@ -233,8 +233,9 @@ def check_subset(subset: str | None) -> None:
 
 
 #: the selection strategy of ``lime`` on the benchmark unless ``--strategy`` names one (chosen on lime-bench-v2-val,
-#: ``docs/results/look-around-v12.md``): look around before searching; every other policy gets the paper's ``mean``
-BENCH_LIME_STRATEGY = "sweep_then_mean"
+#: ``docs/results/leave-the-room-v12.md``): look around before searching, then walk out toward the frontier of what
+#: the camera's own depth has shown; every other policy gets the paper's ``mean``
+BENCH_LIME_STRATEGY = "sweep_then_frontier"
 BENCH_STRATEGY = "mean"
 
 
