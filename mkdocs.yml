@@ -33,7 +33,10 @@ nav:
   - Adding a plug-in: plugins.md
   - Results:
       - results/index.md
-      - Look around before searching (v12, the benchmark's strategy): results/look-around-v12.md
+      - Look around, then leave the room (v12, the benchmark's strategy): results/leave-the-room-v12.md
+      - Benchmark v12, leave the room: results/lime-bench-v2-full-v12-leave-the-room.md
+      - Error budget on val (leave the room, look-around): results/error-budget-val-v12-leave-the-room.md
+      - Look around before searching (v12): results/look-around-v12.md
       - Benchmark v12, look-around: results/lime-bench-v2-full-v12-look-around.md
       - Error budget on val (look-around, mean): results/error-budget-val-v12-look-around.md
       - One LIME (v12), chosen on val: results/one-lime-v12.md
