@@ -2,7 +2,8 @@
 
 ``explore_then_mean`` with ``away="frontier"`` (registered as ``frontier_then_mean`` and
 ``frontier_then_approach``) explores toward the nearest *frontier*: a free floor cell next to one the robot has
-never seen. This is the classic frontier rule of mobile-robot exploration (Yamauchi 1997; the exploration module of
+never seen; ``sweep_then_frontier`` (the benchmark's strategy for ``lime``) walks toward one a metre at a time once
+it has looked around. This is the classic frontier rule of mobile-robot exploration (Yamauchi 1997; the exploration module of
 modular object-navigation systems), fed only with what the robot perceived:
 
 * every step, the depth image of the current view (``SelectionContext.depth``, metres along the optical axis, 0 =
