@@ -319,3 +319,20 @@ def test_no_sweep_once_the_pointer_has_seen_the_target_surely():
 def test_sweep_then_mean_refuses_bad_parameters(bad, match):
     with pytest.raises(ValueError, match=match):
         make_strategy("sweep_then_mean", **bad)
+
+
+def test_a_sweep_begins_after_steps_without_a_sighting_when_begin_after_is_set():
+    """A doubting pointer (0.9 < 0.99) begins no sweep, unless ``begin_after`` steps in a row did not see the target;
+    a step in view starts the count again."""
+    S = np.stack([cam(0.5, 0.3, 20), cam(0.6, 0.2, 30)])
+    views = [cam(0, 0, 0)]
+    doubt, seen = {"pointer": {"not_in_view": 0.9}}, {"pointer": {"not_in_view": 0.3}}
+    s = make_strategy("sweep_then_mean", sweep_walk_m=0.0, begin_after=2)
+    assert s.rank(S, _ctx(views, doubt))[0].reason.startswith("looked around")  # 1 step out of view
+    assert "target in view" in s.rank(S, _ctx(views, seen))[0].reason  # the count starts again
+    assert s.rank(S, _ctx(views, doubt))[0].reason.startswith("looked around")  # 1
+    assert s.rank(S, _ctx(views, doubt))[0].reason.startswith("looking around")  # 2 in a row: a sweep begins
+    plain = make_strategy("sweep_then_mean", sweep_walk_m=0.0)
+    assert all(plain.rank(S, _ctx(views, doubt))[0].reason.startswith("looked around") for _ in range(4))
+    with pytest.raises(ValueError, match="begin_after"):
+        make_strategy("sweep_then_mean", begin_after=0)

@@ -454,6 +454,10 @@ class SweepThenMean(ExploreThenMean):
     #: at least this; once begun, it goes on while the target is out of view): where the pointer only doubts, LIME's
     #: samples know better than a turn away (lime-bench-v2-val)
     begin_above: float = 0.99
+    #: a sweep also begins after this many steps running in which the pointer did not see the target (not-in-view at
+    #: least ``in_view_below``), however sure it was; None: only ``begin_above`` begins one
+    begin_after: int | None = None
+    _out_steps: int = field(default=0, repr=False, compare=False)
     _seen: bool = field(default=False, repr=False, compare=False)
     #: the sweeps begun: each {"sign": ±1, "heads": headings looked in (rad), "done": bool}
     _sweeps: list = field(default_factory=list, repr=False, compare=False)
@@ -480,6 +484,8 @@ class SweepThenMean(ExploreThenMean):
             raise ValueError(f"{self.name}: sweeps must be ≥ 0, got {self.sweeps}")
         if not 0.0 <= self.begin_above <= 1.0:
             raise ValueError(f"{self.name}: begin_above must be in [0, 1], got {self.begin_above}")
+        if self.begin_after is not None and self.begin_after < 1:
+            raise ValueError(f"{self.name}: begin_after must be ≥ 1 or None, got {self.begin_after}")
         if self.seen_below is not None and not 0.0 <= self.seen_below <= 1.0:
             raise ValueError(f"{self.name}: seen_below must be in [0, 1] or None, got {self.seen_below}")
         lo, hi = self.sweep_pitch_deg
@@ -502,7 +508,8 @@ class SweepThenMean(ExploreThenMean):
         M = mean_pose(np.asarray(T_world_samples))
         sw = self._sweeps[-1] if self._sweeps and not self._sweeps[-1]["done"] else None
         if sw is None:
-            if len(self._sweeps) >= self.sweeps or absent < self.begin_above:
+            long_out = self.begin_after is not None and self._out_steps >= self.begin_after
+            if len(self._sweeps) >= self.sweeps or (absent < self.begin_above and not long_out):
                 return None
             d = (_heading(M) - _heading(T) + np.pi) % (2 * np.pi) - np.pi
             sw = {"sign": -1.0 if d < -np.radians(5.0) else 1.0, "heads": [], "done": False}
@@ -540,6 +547,7 @@ class SweepThenMean(ExploreThenMean):
         absent = float(ptr["not_in_view"])
         self._integrate(ctx)
         seen, why = self.target_in_view(T_world_samples, ctx)
+        self._out_steps = 0 if seen else self._out_steps + 1
         if self.seen_below is not None and absent < self.seen_below:
             self._seen = True
         if seen:
@@ -597,6 +605,7 @@ class SweepThenFrontier(SweepThenMean):
     name: str = "sweep_then_frontier"
     after: str = "frontier"
     sweeps: int = 1  # one look-around, then the walks out (two left no budget for them: lime-bench-v2-val)
+    begin_after: int | None = 3  # a pointer that only doubts for three steps running looks around too (val)
 
 
 __all__ = ["APPROACH_REASON", "SWEEP_REASON", "TEAM_REASON", "TEAM_SIGHTING_KEY", "ExploreThenApproach", "ExploreThenMean",
