@@ -46,7 +46,8 @@ target out of view it turns by 0.8 of the camera's horizontal field of view, alw
 samples turn to), walking toward where the samples lead as far as the turn's own motion cost allows, until every
 heading has been looked in; then the paper's mean, and a second sweep once the first is done (``sweeps``).
 ``sweep_then_explore`` does one sweep, then ``explore_then_mean``'s search. ``sweep_then_frontier`` looks around
-the same way, and where the pointer still does not see the target it walks out of what it has seen: each step at
+the same way (once; also where the pointer has only doubted for ``begin_after`` = 3 steps running), and where the
+pointer is still sure the target is out of view it walks out of what it has seen: each step at
 most ``frontier_step_m`` (1 m) toward the frontier of a floor map built from the robot's own depth frames
 (:mod:`lime_sim.selection.frontier`; a doorway's floor seen through the door is such a frontier), looking where it
 walks; with the target in view, the paper's mean. A policy without a pointer gets the paper's mean from them.
