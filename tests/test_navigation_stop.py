@@ -267,10 +267,8 @@ def test_the_own_stop_reads_no_ground_truth(monkeypatch):
     assert all("depth_m" in s for s in la)
 
 
-# the approach walks across the room (about 16 s): in the slow set; its goal is checked by hand in test_selection_explore
-@pytest.mark.parametrize("strategy", ["frontier_then_mean", pytest.param("explore_then_approach", marks=pytest.mark.slow)])
-def test_the_depth_reading_strategies_read_no_ground_truth(monkeypatch, strategy):
-    """Another target, a garbage goal and no judge: the strategies that read the robot's depth choose the same."""
+def _record_steps(monkeypatch) -> list[tuple]:
+    """Every step's chosen reason and camera pose, as the own stop sees them (appended as the episode runs)."""
     import lime_sim.tasks.nav_stop as S
 
     seen: list[tuple] = []
@@ -281,6 +279,15 @@ def test_the_depth_reading_strategies_read_no_ground_truth(monkeypatch, strategy
         return orig(self, ctx, step, success_so_far)
 
     monkeypatch.setattr(S.OwnStop, "should_stop", should_stop)
+    return seen
+
+
+# the approach walks across the room (about 16 s): in the slow set; its goal is checked by hand in test_selection_explore
+@pytest.mark.parametrize("strategy", ["frontier_then_mean", pytest.param("explore_then_approach", marks=pytest.mark.slow)])
+def test_the_depth_reading_strategies_read_no_ground_truth(monkeypatch, strategy):
+    """Another target, a garbage goal and no judge: the strategies that read the robot's depth choose the same."""
+
+    seen = _record_steps(monkeypatch)
     from lime_sim.selection.explore import ExploreThenMean
 
     explore = strategy.startswith("frontier")  # the test policy's pointer decides nothing here: each branch is forced
@@ -494,17 +501,9 @@ def test_a_sighting_at_the_border_turns_the_camera_to_it_once_then_the_rule_look
 def test_the_look_around_reads_no_ground_truth(monkeypatch, strategy):
     """Another target, a garbage goal and no judge: ``sweep_then_explore`` turns the same way to the same poses, and
     ``sweep_then_frontier`` (half turns: its sweep ends after one) walks out to the same frontiers."""
-    import lime_sim.tasks.nav_stop as S
     from lime_sim.selection.explore import ExploreThenMean, SweepThenMean
 
-    seen: list[tuple] = []
-    orig = S.OwnStop.should_stop
-
-    def should_stop(self, ctx, step, success_so_far):
-        seen.append((step.chosen_reason, step.T_world_cam.round(9).tolist()))
-        return orig(self, ctx, step, success_so_far)
-
-    monkeypatch.setattr(S.OwnStop, "should_stop", should_stop)
+    seen = _record_steps(monkeypatch)
     monkeypatch.setattr(ExploreThenMean, "target_in_view", lambda self, T, ctx: (False, "forced"))
     post = SweepThenMean.__post_init__
 

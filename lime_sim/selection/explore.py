@@ -337,6 +337,19 @@ def _pitch(T_world_cam: np.ndarray) -> float:
     return float(np.arcsin(np.clip(np.asarray(T_world_cam)[2, 2], -1.0, 1.0)))
 
 
+def _step_toward(T_world_cam: np.ndarray, goal_xy: np.ndarray, max_m: float) -> tuple[np.ndarray, float, float]:
+    """The camera centre moved on the floor toward ``goal_xy`` by at most ``max_m`` (its height kept), the metres it
+    moved, and the goal's distance on the floor."""
+    T = np.asarray(T_world_cam, dtype=np.float64)
+    h = np.asarray(goal_xy, dtype=np.float64) - T[:2, 3]
+    dist = float(np.linalg.norm(h))
+    go = min(max_m, dist)
+    eye = T[:3, 3].copy()
+    if go > 1e-9:
+        eye[:2] += h / dist * go
+    return eye, go, dist
+
+
 def _heading(T_world_cam: np.ndarray) -> float:
     """World yaw of the camera's optical axis projected on the floor (z up)."""
     f = np.asarray(T_world_cam)[:3, 2]
@@ -528,14 +541,8 @@ class SweepThenMean(ExploreThenMean):
             fr = self.frontier_pose(ctx, why)
             if fr is not None:
                 toward, goal = "the frontier", fr.T_world_target[:2, 3]
-        h = goal - T[:2, 3]
-        dist = float(np.linalg.norm(h))
-        go = min(walk, dist)
-        eye = T[:3, 3].copy()
-        if go > 1e-9:
-            eye[:2] += h / dist * go
-        lo, hi = np.radians(self.sweep_pitch_deg)
-        pitch = float(np.clip(_pitch(T), lo, hi))
+        eye, go, _ = _step_toward(T, goal, walk)
+        pitch = self._sweep_pitch(T)
         where = "on the spot" if go <= 1e-9 else f"walking {go:.2f} m toward {toward}"
         return Choice(camera_pose(eye, nxt, pitch), None,
                       f"{SWEEP_REASON} ({why}): turning {'left' if sw['sign'] > 0 else 'right'} by "
@@ -566,6 +573,10 @@ class SweepThenMean(ExploreThenMean):
         rest = super()._rank(T_world_samples, ctx)
         return ([turn] if turn is not None else []) + rest
 
+    def _sweep_pitch(self, T: np.ndarray) -> float:
+        """The gaze as it is, kept within ``sweep_pitch_deg`` of the horizon."""
+        lo, hi = np.radians(self.sweep_pitch_deg)
+        return float(np.clip(_pitch(T), lo, hi))
 
     def frontier_walk(self, T_world_samples: np.ndarray, ctx: SelectionContext, why: str) -> Choice | None:
         """A step of at most ``frontier_step_m`` toward the frontier of the robot's floor map
@@ -575,16 +586,10 @@ class SweepThenMean(ExploreThenMean):
         if fr is None:
             return None
         T = np.asarray(ctx.T_world_cam, dtype=np.float64)
-        h = fr.T_world_target[:2, 3] - T[:2, 3]
-        dist = float(np.linalg.norm(h))
-        go = min(self.frontier_step_m, dist)
-        eye = T[:3, 3].copy()
-        if dist > 1e-9:
-            eye[:2] += h / dist * go
-        yaw = float(np.arctan2(h[1], h[0])) if dist > 1e-9 else _heading(T)
-        lo, hi = np.radians(self.sweep_pitch_deg)
-        pitch = float(np.clip(_pitch(T), lo, hi))
-        return Choice(camera_pose(eye, yaw, pitch), None, f"{fr.reason}: walking {go:.2f} m toward it", dist)
+        goal = fr.T_world_target[:2, 3]
+        eye, go, dist = _step_toward(T, goal, self.frontier_step_m)
+        yaw = float(np.arctan2(goal[1] - T[1, 3], goal[0] - T[0, 3])) if dist > 1e-9 else _heading(T)
+        return Choice(camera_pose(eye, yaw, self._sweep_pitch(T)), None, f"{fr.reason}: walking {go:.2f} m toward it", dist)
 
 
 @STRATEGIES.register("sweep_then_explore")
