@@ -151,3 +151,31 @@ def test_frontier_lead_weighs_frontiers_by_where_the_samples_look():
     assert np.sign(s.frontier_pose(ctx, "test", lead_yaw=toward[side], lead=20.0).T_world_target[0, 3]) == side
     with pytest.raises(ValueError, match="frontier_lead"):
         make_strategy("sweep_then_frontier", frontier_lead=-1.0)
+
+
+def test_the_overshoot_guard_holds_a_pose_off_the_pointed_point_along_its_walk():
+    """Target in view, LIME's mean 0.4 m from the wall the pointer shows (x = 3 m): held back along the walk to
+    0.8 m from the pointed point (x = 2.2), its rotation kept; far poses, a camera near already, the floor under the
+    pointer, no depth or no guard leave the pose alone."""
+    at = camera_pose([0, 0, 1.0], 0.0)
+    seen = {"pointer": {"not_in_view": 0.05, "u": 0.0, "v": 0.0}}
+    S = np.stack([camera_pose([2.6, 0.0, 1.0], 0.1), camera_pose([2.6, 0.0, 1.0], -0.1)])
+    guard = make_strategy("explore_then_mean", keep_m=0.8)
+    ctx = SelectionContext(at, [at], np.random.default_rng(0), {}, seen, depth=wall_view(), intrinsics=INTR)
+    r = guard.rank(S, ctx)
+    mean = make_strategy("explore_then_mean").rank(S, ctx)[0]
+    assert r[0].reason == f"{mean.reason} (held 0.80 m off the pointed point)" and r[0].index is None
+    np.testing.assert_allclose(r[0].T_world_target[:3, 3], [2.2, 0.0, 1.0], atol=0.02)
+    np.testing.assert_allclose(r[0].T_world_target[:3, :3], mean.T_world_target[:3, :3])
+    # a pose that stays 0.8 m off, a camera that is that near already, the floor, no depth, no guard: unchanged
+    far = np.stack([camera_pose([1.5, 0.0, 1.0], 0.0)] * 2)
+    np.testing.assert_allclose(guard.rank(far, ctx)[0].T_world_target, make_strategy("explore_then_mean").rank(far, ctx)[0].T_world_target)
+    near = camera_pose([2.5, 0.0, 1.0], 0.0)
+    ctx_near = SelectionContext(near, [near], np.random.default_rng(0), {}, seen, depth=wall_view(0.5), intrinsics=INTR)
+    assert "held" not in guard.rank(S, ctx_near)[0].reason
+    floor = {"pointer": {"not_in_view": 0.05, "u": 0.0, "v": 0.95}}
+    for c in (SelectionContext(at, [at], np.random.default_rng(0), {}, floor, depth=wall_view(), intrinsics=INTR),
+              SelectionContext(at, [at], np.random.default_rng(0), {}, seen)):
+        assert "held" not in guard.rank(S, c)[0].reason
+    with pytest.raises(ValueError, match="keep_m"):
+        make_strategy("explore_then_mean", keep_m=0.0)

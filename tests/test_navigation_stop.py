@@ -167,6 +167,20 @@ def test_episode_configs_stop_by_the_robot_or_by_the_judge():
         nav_episode_config("two_rooms", 0, d, stop="never")
 
 
+def test_navigation_gives_its_strategies_the_overshoot_guard():
+    from lime_sim.selection import make_strategy
+    from lime_sim.tasks.navigation import NAV_KEEP_M, draw_episode, nav_episode_config
+    from lime_sim.world.catalog import load_scene
+
+    d = draw_episode(load_scene("two_rooms"), np.random.default_rng(0), target="silver fridge", verify_view=False)
+    assert NAV_KEEP_M is not None
+    cfg = nav_episode_config("two_rooms", 0, d)
+    assert cfg.strategy.params == {"keep_m": NAV_KEEP_M}
+    assert make_strategy(cfg.strategy.name, **cfg.strategy.params).keep_m == NAV_KEEP_M  # what the loop builds
+    assert nav_episode_config("two_rooms", 0, d, strategy="frontier_then_mean").strategy.params == {"keep_m": NAV_KEEP_M}
+    assert nav_episode_config("two_rooms", 0, d, strategy="mean").strategy.params == {}  # no guard to give
+
+
 # ------------------------------------------------------------------------------------------- episodes
 @POLICIES.register("_nav_stop_test_pointer")
 @dataclass
@@ -283,13 +297,18 @@ def _record_steps(monkeypatch) -> list[tuple]:
 
 
 # the approach walks across the room (about 16 s): in the slow set; its goal is checked by hand in test_selection_explore
-@pytest.mark.parametrize("strategy", ["frontier_then_mean", pytest.param("explore_then_approach", marks=pytest.mark.slow)])
+@pytest.mark.parametrize("strategy", ["frontier_then_mean", "explore_then_mean",
+                                      pytest.param("explore_then_approach", marks=pytest.mark.slow)])
 def test_the_depth_reading_strategies_read_no_ground_truth(monkeypatch, strategy):
-    """Another target, a garbage goal and no judge: the strategies that read the robot's depth choose the same."""
+    """Another target, a garbage goal and no judge: the strategies that read the robot's depth choose the same
+    (``explore_then_mean`` through navigation's overshoot guard)."""
 
     seen = _record_steps(monkeypatch)
     from lime_sim.selection.explore import ExploreThenMean
+    from lime_sim.tasks import navigation
 
+    if strategy == "explore_then_mean":
+        monkeypatch.setattr(navigation, "NAV_KEEP_M", 1.0)  # the guard's geometry: test_frontier's hand-made view
     explore = strategy.startswith("frontier")  # the test policy's pointer decides nothing here: each branch is forced
     monkeypatch.setattr(ExploreThenMean, "target_in_view", lambda self, T, ctx: (not explore, "forced"))
     rule = ArrivalRule(max_not_in_view=0.0)  # never fires: every step is taken
@@ -297,8 +316,9 @@ def test_the_depth_reading_strategies_read_no_ground_truth(monkeypatch, strategy
     n = len(seen)
     _episode(monkeypatch, rule, poison=True, steps=2, stop="look", strategy=strategy)
     assert n == 2 and seen[:n] == seen[n:], [r for r, _ in seen]
-    used = "frontier of the robot's floor map" if explore else "approaching the pointed object"
-    assert any(used in r for r, _ in seen[:n]), [r for r, _ in seen[:n]]  # the depth-reading candidate was taken
+    if strategy != "explore_then_mean":
+        used = "frontier of the robot's floor map" if explore else "approaching the pointed object"
+        assert any(used in r for r, _ in seen[:n]), [r for r, _ in seen[:n]]  # the depth-reading candidate was taken
 
 
 # ------------------------------------------------------------------------------------------- the CLI

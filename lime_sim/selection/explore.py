@@ -8,7 +8,11 @@ the camera poses the robot has visited (``SelectionContext.visited``, its own tr
 * **target not in view**: LIME's samples ordered by how far they lead from every visited place
   (the horizontal distance from the sample's camera centre to the nearest visited one; ties: the
   sample farther from the current camera), then their mean;
-* **target in view**: the paper's mean (then the samples nearest it), as in :class:`~.strategies.Mean`.
+* **target in view**: the paper's mean (then the samples nearest it), as in :class:`~.strategies.Mean`; with
+  ``keep_m`` (navigation gives 1.0 m, ``NAV_KEEP_M`` in :mod:`lime_sim.tasks.navigation`) every such pose that would
+  end nearer than ``keep_m`` to the surface point the pointer shows (the robot's own depth at the pointer) is held
+  back along its walk to ``keep_m`` from it — the overshoot guard, which reads the robot's depth image, intrinsics and
+  camera pose besides the pointer.
 
 ``explore_then_approach`` explores the same way and, with the target in view, walks to what LIME's pointer points
 at: the pointer's pixel back-projected at the robot's own depth there (``SelectionContext.depth``, the median of a
@@ -113,6 +117,10 @@ class ExploreThenMean:
     #: mean); ``standoff_m``: how far short of the pointed surface point (on the floor) the approach stops
     approach: str = "mean"
     standoff_m: float = 0.6
+    #: the "in view" case's overshoot guard: a chosen pose that would bring the camera nearer than ``keep_m`` to the
+    #: pointed surface point (the robot's own depth at LIME's pointer) is moved back along its walk to ``keep_m`` from
+    #: it (its rotation kept); a camera already that near is left alone; None: no guard
+    keep_m: float | None = None
     above_m: float = 0.45  # the approach's camera height above the pointed point (never above the current height)
     floor_m: float = 0.05  # a pointed point lower than this is the floor (z up, the floor at 0): no approach
     #: the search's last resort when no sample can be reached: turning on the spot by these angles (degrees, left +)
@@ -143,6 +151,8 @@ class ExploreThenMean:
             raise ValueError(f"explore_then_mean: in_view_below must be in [0, 1], got {self.in_view_below}")
         if not (np.isfinite(self.agree_m) and self.agree_m >= 0):
             raise ValueError(f"explore_then_mean: agree_m must be ≥ 0, got {self.agree_m}")
+        if self.keep_m is not None and not (np.isfinite(self.keep_m) and self.keep_m > 0):
+            raise ValueError(f"{self.name}: keep_m must be > 0 or None, got {self.keep_m}")
 
     def _integrate(self, ctx: SelectionContext) -> None:
         """Add the current view to the robot's floor map (once per step; the map exists only where a rule reads it)."""
@@ -183,6 +193,8 @@ class ExploreThenMean:
             for c in out:
                 c.reason = f"target in view ({why}): {c.reason}"
             goal = self.approach_pose(ctx) if self.approach == "pointer" else None
+            if self.keep_m is not None:
+                out = self._keep_off(out, ctx)
             return ([goal] if goal is not None else []) + out
         if self.away == "level":
             return team + self._level(np.asarray(T_world_samples), why)
@@ -310,6 +322,34 @@ class ExploreThenMean:
         eye = np.array([*(p[:2] - h / dist * self.standoff_m), min(T[2, 3], p[2] + self.above_m)])
         return Choice(look_at(eye, p), None, f"{APPROACH_REASON} ({dist:.2f} m away on the floor, point "
                       f"{np.round(p, 2).tolist()}): {self.standoff_m:.2f} m short of it", dist)
+
+    def _keep_off(self, out: list[Choice], ctx: SelectionContext) -> list[Choice]:
+        """``out`` with every pose that would end nearer than ``keep_m`` to the pointed surface point moved back along
+        the straight walk from the camera to it, to ``keep_m`` from the point; unchanged without a pointer, the robot's
+        depth, a return at the pointer (or one on the floor), or when the camera is that near already."""
+        ptr = ctx.policy_info.get("pointer") if isinstance(ctx.policy_info, dict) else None
+        if not (isinstance(ptr, dict) and {"u", "v"} <= set(ptr)) or ctx.depth is None or ctx.intrinsics is None:
+            return out
+        T = np.asarray(ctx.T_world_cam, dtype=np.float64)
+        p = pointed_point(ctx.depth, ctx.intrinsics.K, T, float(ptr["u"]), float(ptr["v"]))
+        keep = float(self.keep_m or 0.0)
+        if p is None or p[2] < self.floor_m or np.linalg.norm(T[:3, 3] - p) <= keep:
+            return out
+        c0 = T[:3, 3]
+        kept = []
+        for c in out:
+            G = np.asarray(c.T_world_target, dtype=np.float64)
+            if np.linalg.norm(G[:3, 3] - p) >= keep:
+                kept.append(c)
+                continue
+            # the largest s in [0, 1] with |c0 + s (g - c0) - p| = keep (|c0 - p| > keep, |g - p| < keep: one root)
+            d, w = G[:3, 3] - c0, c0 - p
+            a, b, cc = float(d @ d), 2.0 * float(d @ w), float(w @ w) - keep**2
+            t = (-b - np.sqrt(max(b * b - 4 * a * cc, 0.0))) / (2 * a) if a > 1e-12 else 0.0
+            G = G.copy()
+            G[:3, 3] = c0 + float(np.clip(t, 0.0, 1.0)) * d
+            kept.append(Choice(G, None, f"{c.reason} (held {keep:.2f} m off the pointed point)", c.score))
+        return kept
 
     def _level(self, T_world_samples: np.ndarray, why: str) -> list[Choice]:
         """Target out of view: the mean of the samples whose gaze stays within ``level_deg`` of the horizon (a

@@ -76,6 +76,22 @@ P10_P90 = (0.2, 2.0)  # target-size percentiles of the adaptive threshold (the b
 #: navigation's default selection strategy (measured best for navigation on val: LIME's samples leading away from
 #: visited places until its pointer sees the target, then their mean; :mod:`lime_sim.selection.explore`)
 NAV_STRATEGY = "explore_then_mean"
+#: navigation's overshoot guard (``keep_m`` of ``explore_then_mean`` and its kin): with the target in view, a chosen
+#: pose is held this far (m) from the point LIME's pointer shows (the robot's own depth there), so the last step does not
+#: walk into a large object until the frame cuts it off. Chosen on 2 × 90 val episodes (v12, seeds 7 and 8, never the
+#: test): docs/results/navigation-v12-overshoot-guard.md. None: no guard
+NAV_KEEP_M: float | None = 1.0
+
+
+def nav_strategy_params(strategy: str) -> dict:
+    """The parameters navigation gives ``strategy``: the overshoot guard where the strategy has one."""
+    import dataclasses
+
+    from lime_sim.selection.strategies import STRATEGIES
+
+    cls = STRATEGIES.get(strategy)
+    has = dataclasses.is_dataclass(cls) and any(f.name == "keep_m" for f in dataclasses.fields(cls))
+    return {"keep_m": NAV_KEEP_M} if has and NAV_KEEP_M is not None else {}
 #: navigation's LIME looks without the pointer's close-ups (``LimePolicyConfig.zoom``; :mod:`lime_sim.policy.zoom`): on
 #: 180 val episodes they found no target the whole image missed and added false sightings of look-alikes that the
 #: own stop ended on (seed 7: 0.467 SR both ways, 3 won and 3 lost; seed 8: 0.389 against 0.444, 0 won and 5 lost;
@@ -646,7 +662,7 @@ def nav_episode_config(scene: str, scene_seed: int, drawn: dict, policy: str = "
                                                       "camera_path": body.camera_path})],
         stop=(StopConfig(name={"own": "nav_own", "unframed": "nav_own_unframed", "look": "nav_look"}[stop], max_steps=steps, budget=budget, stop_on_success=False, honour_policy_stop=True) if own
               else StopConfig(max_steps=steps, budget=budget, stop_on_success=True, honour_policy_stop=True)),
-        strategy=StrategyConfig(name=strategy, feasibility=True, max_attempts=3),
+        strategy=StrategyConfig(name=strategy, params=nav_strategy_params(strategy), feasibility=True, max_attempts=3),
         # iteration-limited planning on the conservative grid, exact re-check (nav_planning's docstring)
         planning=nav_planning(),
         recorders=recorders, render_stride=6 if gif else 0, **kw,
