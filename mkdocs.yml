@@ -58,6 +58,7 @@ nav:
       - Scanning study, rooms (v11): results/scan-study-rooms-v11.md
       - Scanning study v7: results/scan-study-v7.md
       - Team scan v7: results/team-lime-v7.md
+      - Navigation v12, overshoot guard: results/navigation-v12-overshoot-guard.md
       - Navigation v12, arrival framing: results/navigation-v12-framing.md
       - Navigation v12, own stop: results/navigation-v12-own-stop.md
       - Navigation v12, stop rule and search: results/navigation-v12-stop-and-search.md

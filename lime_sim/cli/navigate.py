@@ -26,7 +26,8 @@ SMALL_CAMERA = {"width": 320, "height": 180, "f": 150.0, "preview_width": 160}
 
 
 ROBOT_HELP = "Embodiment: legged_arm (default), fetch (mani-skill's wheeled Fetch) or free_camera."
-STRATEGY_HELP = (f"Sample selection strategy (navigation's default: {NAV_STRATEGY}, measured best for navigation on val; "
+STRATEGY_HELP = (f"Sample selection strategy (navigation's default: {NAV_STRATEGY} with its 1 m overshoot guard, measured "
+                 "best for navigation on val; "
                  "also frontier_then_mean, frontier_steer_then_mean, explore_then_approach, look_then_mean, mean, ...).")
 STOP_HELP = ("How an episode ends: own (the robot's own stop: LIME's pointer and its own depth say it has arrived, "
              "then one framing step to where its own depth says the object is seen whole and near, when it is not; "
