@@ -64,10 +64,6 @@ class LimePolicyConfig(PolicyConfig):
     zoom_below: float = 0.5
     zoom_accept: float = 0.05
     zoom_overrule: float = 40.0
-    #: room anchors (:mod:`lime_sim.policy.anchors`): besides its answer, the policy looks with its pointer for the
-    #: furniture that tells the intent's target's room from the others ("go to the <anchor>", one look per anchor of
-    #: the target) and publishes each look in ``Proposal.info["anchors"]``; False: no looks
-    anchors: bool = False
 
     def __post_init__(self) -> None:
         if self.max_gain_tokens < 1:
@@ -183,23 +179,8 @@ class LimePolicy:
             ms_encode=ms_encode + pred.ms_encode,
             ms_gain=pred.ms_gain,
             ms_head=pred.ms_head,
-            info={"gain_ids": pred.gain_ids, **({"pointer": pred.pointer} if pred.pointer is not None else {}),
-                  **({"anchors": self.anchor_looks(observation, intent)} if self.config.anchors else {})},
+            info={"gain_ids": pred.gain_ids, **({"pointer": pred.pointer} if pred.pointer is not None else {})},
         )
-
-    def anchor_looks(self, observation: Observation, intent: str) -> list[dict]:
-        """The pointer's look for every room anchor of the intent's target (:func:`~lime_sim.policy.anchors.anchors_for`):
-        ``{"category", "weight", "not_in_view", "u", "v"}`` each; empty for a model without a pointer or an intent whose
-        target has no anchors."""
-        from lime_sim.policy.anchors import anchors_for
-
-        out = []
-        for a, w in anchors_for(intent).items():
-            p = self.pointer(observation, f"go to the {a}")
-            if p is None:
-                return []
-            out.append({"category": a, "weight": float(w), **{k: float(p[k]) for k in ("not_in_view", "u", "v")}})
-        return out
 
     def pointer(self, observation: Observation, intent: str) -> dict | None:
         """Where the policy's target pointer puts the named object in this view (``not_in_view``, ``(u, v)`` over the

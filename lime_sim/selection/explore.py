@@ -121,16 +121,6 @@ class ExploreThenMean:
     #: pointed surface point (the robot's own depth at LIME's pointer) is moved back along its walk to ``keep_m`` from
     #: it (its rotation kept); a camera already that near is left alone; None: no guard
     keep_m: float | None = None
-    #: room anchors (:mod:`lime_sim.policy.anchors`): where the policy publishes its pointer's looks for the furniture
-    #: that tells the target's room from the others (``policy_info["anchors"]``), every sighting (not-in-view below
-    #: ``anchor_seen_below``, a return at the pointed pixel of the robot's own depth) is remembered as a world point with
-    #: its weight, and while the target is out of view a sample's distance from visited places gains ``anchor_weight``
-    #: metres times the weighted mean cosine between its walk and the directions to the remembered anchors (toward the
-    #: target's room, away from the others); 0: no anchors
-    anchor_weight: float = 0.0
-    anchor_seen_below: float = 0.2
-    _anchors: dict = field(default_factory=dict, repr=False, compare=False)  # category → (world point, weight)
-    _anchored_at: int = field(default=-1, repr=False, compare=False)
     above_m: float = 0.45  # the approach's camera height above the pointed point (never above the current height)
     floor_m: float = 0.05  # a pointed point lower than this is the floor (z up, the floor at 0): no approach
     #: the search's last resort when no sample can be reached: turning on the spot by these angles (degrees, left +)
@@ -222,12 +212,8 @@ class ExploreThenMean:
             visited = [np.asarray(v)[:3, 3] for v in ctx.visited] or [np.asarray(ctx.T_world_cam)[:3, 3]]
             V = np.stack(visited)
             away = np.linalg.norm(P[:, None, :2] - V[None, :, :2], axis=-1).min(axis=1)
-            what = [f"{a:.2f} m from visited places" for a in away]
-            lean = self.anchor_lean(P, ctx)
-            if lean is not None:
-                what = [f"{w}, {lean[i]:+.2f} toward the target's room" for i, w in enumerate(what)]
-                away = away + self.anchor_weight * lean
             order = sorted(range(len(P)), key=lambda i: (-round(float(away[i]), 6), -float(ahead[i]), i))
+            what = [f"{a:.2f} m from visited places" for a in away]
         if goal is not None and not self.frontier_goal:  # LIME's samples, nearest the frontier first
             near = np.linalg.norm(P[:, :2] - goal.T_world_target[:2, 3], axis=1)
             order = sorted(range(len(P)), key=lambda i: (round(float(near[i]), 6), i))
@@ -336,45 +322,6 @@ class ExploreThenMean:
         eye = np.array([*(p[:2] - h / dist * self.standoff_m), min(T[2, 3], p[2] + self.above_m)])
         return Choice(look_at(eye, p), None, f"{APPROACH_REASON} ({dist:.2f} m away on the floor, point "
                       f"{np.round(p, 2).tolist()}): {self.standoff_m:.2f} m short of it", dist)
-
-    def remember_anchors(self, ctx: SelectionContext) -> None:
-        """Add this step's anchor sightings (``policy_info["anchors"]``) to the remembered ones (once per step; a
-        category seen again moves to where it was seen last)."""
-        key = len(ctx.visited)
-        if self._anchored_at == key:
-            return
-        self._anchored_at = key
-        looks = ctx.policy_info.get("anchors") if isinstance(ctx.policy_info, dict) else None
-        if not looks or ctx.depth is None or ctx.intrinsics is None:
-            return
-        T = np.asarray(ctx.T_world_cam, dtype=np.float64)
-        for a in looks:
-            if float(a["not_in_view"]) >= self.anchor_seen_below:
-                continue
-            p = pointed_point(ctx.depth, ctx.intrinsics.K, T, float(a["u"]), float(a["v"]))
-            if p is not None and p[2] >= self.floor_m:
-                self._anchors[str(a["category"])] = (p, float(a["weight"]))
-
-    def anchor_lean(self, P: np.ndarray, ctx: SelectionContext) -> np.ndarray | None:
-        """Per sample camera centre ``P``: the weighted mean cosine between its walk on the floor and the directions to
-        the remembered anchors (in [-1, 1]); None without ``anchor_weight`` or without a remembered anchor."""
-        if not self.anchor_weight:
-            return None
-        self.remember_anchors(ctx)
-        if not self._anchors:
-            return None
-        c = np.asarray(ctx.T_world_cam, dtype=np.float64)[:2, 3]
-        walk = P[:, :2] - c
-        walk = walk / np.maximum(np.linalg.norm(walk, axis=1, keepdims=True), 1e-9)
-        num = np.zeros(len(P))
-        den = 0.0
-        for p, w in self._anchors.values():
-            d = p[:2] - c
-            if np.linalg.norm(d) < 0.5:  # standing at it: no direction
-                continue
-            num += w * (walk @ (d / np.linalg.norm(d)))
-            den += abs(w)
-        return None if den == 0 else num / den
 
     def _keep_off(self, out: list[Choice], ctx: SelectionContext) -> list[Choice]:
         """``out`` with every pose that would end nearer than ``keep_m`` to the pointed surface point moved back along

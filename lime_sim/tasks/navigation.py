@@ -81,10 +81,6 @@ NAV_STRATEGY = "explore_then_mean"
 #: walk into a large object until the frame cuts it off. Chosen on 2 × 90 val episodes (v12, seeds 7 and 8, never the
 #: test): docs/results/navigation-v12-overshoot-guard.md. None: no guard
 NAV_KEEP_M: float | None = 1.0
-#: room anchors while the target is out of view (:mod:`lime_sim.policy.anchors`): LIME looks with its pointer for the
-#: furniture that tells the target's room from the others, and ``explore_then_mean`` leans its search toward the
-#: target's room by this many metres of "distance from visited places" (``anchor_weight``); 0: no anchors
-NAV_ANCHOR_WEIGHT = 0.0
 
 
 def nav_strategy_params(strategy: str) -> dict:
@@ -94,13 +90,8 @@ def nav_strategy_params(strategy: str) -> dict:
     from lime_sim.selection.strategies import STRATEGIES
 
     cls = STRATEGIES.get(strategy)
-    fields: set[str] = {f.name for f in dataclasses.fields(cls)} if dataclasses.is_dataclass(cls) else set()
-    out: dict = {}
-    if "keep_m" in fields and NAV_KEEP_M is not None:
-        out["keep_m"] = NAV_KEEP_M
-    if "anchor_weight" in fields and NAV_ANCHOR_WEIGHT:
-        out["anchor_weight"] = NAV_ANCHOR_WEIGHT
-    return out
+    has = dataclasses.is_dataclass(cls) and any(f.name == "keep_m" for f in dataclasses.fields(cls))
+    return {"keep_m": NAV_KEEP_M} if has and NAV_KEEP_M is not None else {}
 #: navigation's LIME looks without the pointer's close-ups (``LimePolicyConfig.zoom``; :mod:`lime_sim.policy.zoom`): on
 #: 180 val episodes they found no target the whole image missed and added false sightings of look-alikes that the
 #: own stop ended on (seed 7: 0.467 SR both ways, 3 won and 3 lost; seed 8: 0.389 against 0.444, 0 won and 5 lost;
@@ -659,8 +650,6 @@ def nav_episode_config(scene: str, scene_seed: int, drawn: dict, policy: str = "
     params = dict(policy_params or {})
     if policy == "lime":
         params.setdefault("zoom", NAV_CLOSE_UPS)
-        if NAV_ANCHOR_WEIGHT and "anchor_weight" in nav_strategy_params(strategy):
-            params.setdefault("anchors", True)  # the pointer's looks the strategy leans by
     return EpisodeConfig(
         task="navigate", run_seed=seed, episode_id=episode_id, scene=scene, scene_seed=scene_seed, embodiment=embodiment,
         start=drawn["start"], renderer=renderer, backend=backend, policy=Component(name=policy, params=params), n_samples=samples,
