@@ -304,17 +304,25 @@ class ExploreThenMean:
                       f"robot's floor map ({size} cells), {dist:.2f} m away", dist)
 
 
+    def _pointed(self, ctx: SelectionContext) -> np.ndarray | None:
+        """The world point LIME's pointer shows at the robot's own depth; None without a pointer, without the robot's
+        depth, without a return at the pointer, or on the floor (a pointer slid off the object onto the floor in front
+        of the robot)."""
+        ptr = ctx.policy_info.get("pointer") if isinstance(ctx.policy_info, dict) else None
+        if not (isinstance(ptr, dict) and {"u", "v"} <= set(ptr)) or ctx.depth is None or ctx.intrinsics is None:
+            return None
+        p = pointed_point(ctx.depth, ctx.intrinsics.K, np.asarray(ctx.T_world_cam, dtype=np.float64), float(ptr["u"]),
+                          float(ptr["v"]))
+        return None if p is None or p[2] < self.floor_m else p
+
     def approach_pose(self, ctx: SelectionContext) -> Choice | None:
         """The camera ``standoff_m`` short of the pointed surface point on the floor, at the current height, looking
         at it; None without a pointer, without the robot's depth, without a return at the pointer, or when the robot
         is near enough already."""
-        ptr = ctx.policy_info.get("pointer") if isinstance(ctx.policy_info, dict) else None
-        if not (isinstance(ptr, dict) and {"u", "v"} <= set(ptr)) or ctx.depth is None or ctx.intrinsics is None:
+        p = self._pointed(ctx)
+        if p is None:
             return None
         T = np.asarray(ctx.T_world_cam, dtype=np.float64)
-        p = pointed_point(ctx.depth, ctx.intrinsics.K, T, float(ptr["u"]), float(ptr["v"]))
-        if p is None or p[2] < self.floor_m:  # the floor in front of the robot: a pointer slid off the object
-            return None
         h = p[:2] - T[:2, 3]
         dist = float(np.linalg.norm(h))
         if dist <= self.standoff_m + 0.2:
@@ -327,15 +335,11 @@ class ExploreThenMean:
         """``out`` with every pose that would end nearer than ``keep_m`` to the pointed surface point moved back along
         the straight walk from the camera to it, to ``keep_m`` from the point; unchanged without a pointer, the robot's
         depth, a return at the pointer (or one on the floor), or when the camera is that near already."""
-        ptr = ctx.policy_info.get("pointer") if isinstance(ctx.policy_info, dict) else None
-        if not (isinstance(ptr, dict) and {"u", "v"} <= set(ptr)) or ctx.depth is None or ctx.intrinsics is None:
-            return out
-        T = np.asarray(ctx.T_world_cam, dtype=np.float64)
-        p = pointed_point(ctx.depth, ctx.intrinsics.K, T, float(ptr["u"]), float(ptr["v"]))
+        p = self._pointed(ctx)
         keep = float(self.keep_m or 0.0)
-        if p is None or p[2] < self.floor_m or np.linalg.norm(T[:3, 3] - p) <= keep:
+        c0 = np.asarray(ctx.T_world_cam, dtype=np.float64)[:3, 3]
+        if p is None or np.linalg.norm(c0 - p) <= keep:
             return out
-        c0 = T[:3, 3]
         kept = []
         for c in out:
             G = np.asarray(c.T_world_target, dtype=np.float64)

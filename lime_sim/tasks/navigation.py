@@ -81,17 +81,6 @@ NAV_STRATEGY = "explore_then_mean"
 #: walk into a large object until the frame cuts it off. Chosen on 2 × 90 val episodes (v12, seeds 7 and 8, never the
 #: test): docs/results/navigation-v12-overshoot-guard.md. None: no guard
 NAV_KEEP_M: float | None = 1.0
-
-
-def nav_strategy_params(strategy: str) -> dict:
-    """The parameters navigation gives ``strategy``: the overshoot guard where the strategy has one."""
-    import dataclasses
-
-    from lime_sim.selection.strategies import STRATEGIES
-
-    cls = STRATEGIES.get(strategy)
-    has = dataclasses.is_dataclass(cls) and any(f.name == "keep_m" for f in dataclasses.fields(cls))
-    return {"keep_m": NAV_KEEP_M} if has and NAV_KEEP_M is not None else {}
 #: navigation's LIME looks without the pointer's close-ups (``LimePolicyConfig.zoom``; :mod:`lime_sim.policy.zoom`): on
 #: 180 val episodes they found no target the whole image missed and added false sightings of look-alikes that the
 #: own stop ended on (seed 7: 0.467 SR both ways, 3 won and 3 lost; seed 8: 0.389 against 0.444, 0 won and 5 lost;
@@ -614,6 +603,14 @@ def draw_episode(scene: Scene, rng: np.random.Generator, min_m: float = 3.0, max
             "other_room": bool(other), "T_world_goal": goal.tolist(), "goal_verified": verified,
             "threshold": target_threshold(inst), "max_side": float((inst.aabb[1] - inst.aabb[0]).max()),
             "embodiment": embodiment}
+
+
+def nav_strategy_params(strategy: str) -> dict:
+    """The parameters navigation gives ``strategy``: the overshoot guard where the strategy has one."""
+    from lime_sim.selection.strategies import STRATEGIES
+
+    has = hasattr(STRATEGIES.get(strategy), "keep_m")  # a dataclass field: its default is a class attribute
+    return {"keep_m": NAV_KEEP_M} if has and NAV_KEEP_M is not None else {}
 
 
 def nav_episode_config(scene: str, scene_seed: int, drawn: dict, policy: str = "oracle", policy_params: dict | None = None,
