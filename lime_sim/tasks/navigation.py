@@ -607,9 +607,12 @@ def draw_episode(scene: Scene, rng: np.random.Generator, min_m: float = 3.0, max
 
 def nav_strategy_params(strategy: str) -> dict:
     """The parameters navigation gives ``strategy``: the overshoot guard where the strategy has one."""
+    import dataclasses
+
     from lime_sim.selection.strategies import STRATEGIES
 
-    has = hasattr(STRATEGIES.get(strategy), "keep_m")  # a dataclass field: its default is a class attribute
+    cls = STRATEGIES.get(strategy)
+    has = dataclasses.is_dataclass(cls) and any(f.name == "keep_m" for f in dataclasses.fields(cls))
     return {"keep_m": NAV_KEEP_M} if has and NAV_KEEP_M is not None else {}
 
 
