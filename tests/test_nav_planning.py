@@ -309,3 +309,23 @@ def test_navigation_table_records_are_identical_twice_and_in_a_pool(tmp_path):
     assert any(len(s["base_path"]) > 1 for _, steps in a for s in steps)  # the robot walked
     assert a == b
     assert a == c
+
+
+def test_episodes_never_draw_a_target_whose_words_also_name_a_twin():
+    """"orange plant" and "orange plant 2" are both "the orange plant" in an intent: neither may be drawn (a robot
+    stopping at the twin did what it was told); with the twin gone, the plant is drawn again."""
+    from lime_sim.tasks.navigation import _said, draw_episode
+
+    assert _said("orange plant 2") == "orange plant" and _said("orange plant") == "orange plant"
+    assert _said("plant") == "plant" and _said("2") == "2"
+    objects = [{"name": "orange plant", "category": "plant", "color": "orange", "position": [4.3, 3.3]},
+               {"name": "orange plant 2", "category": "plant", "color": "orange", "position": [4.3, 0.7]},
+               {"name": "red chair", "category": "chair", "color": "red", "position": [3.5, 2.0]}]
+
+    def drawn(objs):
+        sc = _room_with(objs)
+        return {d["target"] for k in range(12)
+                if (d := draw_episode(sc, np.random.default_rng(k), 1.0, 10.0, start=(0.7, 0.7, 0.0), verify_view=False))}
+
+    assert drawn(objects) == {"red chair"}
+    assert "orange plant" in drawn(objects[::2])

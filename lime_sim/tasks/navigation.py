@@ -535,6 +535,13 @@ def _standoff_candidates(scene: Scene, inst: Instance, stances: GeodesicField, b
     return [c[4] for c in cands]
 
 
+def _said(name: str) -> str:
+    """An object's name as an intent can say it: the generator's twin counter dropped ("orange plant 2" → "orange
+    plant"), so an object whose said name is shared has a twin that the same words name."""
+    base, _, k = name.rpartition(" ")
+    return base if base and k.isdigit() else name
+
+
 def draw_episode(scene: Scene, rng: np.random.Generator, min_m: float = 3.0, max_m: float = 10.0,
                  start: tuple[float, float, float] | None = None, target: str | None = None,
                  embodiment: str = "legged_arm", verify_view: bool = True) -> dict | None:
@@ -572,10 +579,11 @@ def draw_episode(scene: Scene, rng: np.random.Generator, min_m: float = 3.0, max
             raise ValueError(f"the robot cannot walk to within reach of {target!r} from {start}")
         cands.append((inst.name, ell, cell_roomy or cell, scene.room_of(np.asarray(inst.center[:2])) is not room0))
         names = []
+    said = [_said(n) for n in names]  # how the intent says each name: "the orange plant" for "orange plant 2" too
     for name in sorted(set(names)):
         inst = scene.by_name(name)
-        if names.count(name) != 1 or name[-1].isdigit() or inst.parent is not None:
-            continue  # furniture standing on the floor, named unambiguously ("sofa 2" has a twin)
+        if said.count(_said(name)) != 1 or inst.parent is not None:
+            continue  # furniture standing on the floor, named unambiguously ("orange plant" and "orange plant 2" are twins)
         inst = scene.by_name(name)
         ell, cell = shortest_path_to_target(scene, start[:2], inst, body.radius, body.reach_m, field=field)
         if cell is None or not (min_m <= ell <= max_m):
