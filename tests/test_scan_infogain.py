@@ -270,3 +270,54 @@ def test_benchmark_ablation_leaves_out_strategies_that_need_the_scan_volume():
     assert {"selection novelty", "selection random", "selection first", "selection medoid"} <= settings
     assert "selection infogain" not in settings and "selection infogain_near" not in settings
     assert STRATEGIES.get("infogain").needs == ("scan_volume",) == STRATEGIES.get("infogain_near").needs
+
+
+def _plane_depth(tilt_deg: float, K: np.ndarray, H: int = 90, W: int = 160) -> np.ndarray:
+    """Depth of a plane through (0, 0, 1) m in the camera frame whose normal is tilted ``tilt_deg`` from the optical
+    axis about the camera's y axis (0: facing the camera); 0 where the plane lies behind."""
+    v, u = np.mgrid[0:H, 0:W]
+    x, y = (u - K[0, 2]) / K[0, 0], (v - K[1, 2]) / K[1, 1]
+    a = np.deg2rad(tilt_deg)
+    n = np.array([np.sin(a), 0.0, -np.cos(a)])
+    t = (n @ [0.0, 0.0, 1.0]) / (n[0] * x + n[1] * y + n[2])
+    return np.where(t > 0, t, 0.0)
+
+
+def test_the_incidence_of_each_return_matches_the_planes_by_hand():
+    from lime_sim.recon.volume import incidence_cos
+
+    K = np.array([[80.0, 0, 80], [0, 80.0, 45], [0, 0, 1]])
+    for tilt in (0.0, 40.0, 80.0):
+        D = _plane_depth(tilt, K)
+        c = incidence_cos(D, K, stride=4)
+        v, u = np.mgrid[0:90:4, 0:160:4]
+        ray = np.stack([(u - 80) / 80.0, (v - 45) / 80.0, np.ones(u.shape)], -1).reshape(-1, 3)
+        a = np.deg2rad(tilt)
+        want = np.abs(ray @ [np.sin(a), 0, -np.cos(a)]) / np.linalg.norm(ray, axis=1)
+        ok = c > 0
+        assert ok.mean() > 0.4, tilt
+        np.testing.assert_allclose(c[ok], want[ok], atol=1e-9)
+    step = np.ones((90, 160))
+    step[:, 80:] = 2.0  # a depth jump: no surface across it
+    c = incidence_cos(step, K, stride=4).reshape(23, 40)
+    assert (c[:, 19:21] == 0).all() and (c[:, :18] > 0.6).all()
+
+
+def test_a_face_seen_only_at_a_grazing_angle_stays_unknown_for_the_selector():
+    from lime_sim.recon.volume import OCCUPIED
+
+    K = np.array([[80.0, 0, 80], [0, 80.0, 45], [0, 0, 1]])
+    lo, hi = np.array([-1.0, -1.0, 0.0]), np.array([1.0, 1.0, 3.0])
+    for tilt, grazing in ((0.0, False), (80.0, True)):
+        D = _plane_depth(tilt, K)
+        plain, strict = VisibilityVolume(lo, hi, 0.05), VisibilityVolume(lo, hi, 0.05, max_incidence_deg=73.0)
+        for vol in (plain, strict):
+            vol.integrate(D, K, np.eye(4))
+        n_plain, n_strict = int((plain.state == OCCUPIED).sum()), int((strict.state == OCCUPIED).sum())
+        assert n_plain > 50, tilt
+        if grazing:  # the off-axis rays meet the 80° plane at 70–85°: most of it stays unknown
+            assert n_strict < 0.5 * n_plain, (n_strict, n_plain)
+        else:
+            assert n_strict > 0.9 * n_plain, (n_strict, n_plain)
+    with pytest.raises(ValueError, match="max_incidence_deg"):
+        VisibilityVolume(lo, hi, 0.05, max_incidence_deg=0.0)
