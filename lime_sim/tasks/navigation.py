@@ -547,7 +547,8 @@ def draw_episode(scene: Scene, rng: np.random.Generator, min_m: float = 3.0, max
                  embodiment: str = "legged_arm", verify_view: bool = True) -> dict | None:
     """A (start, target, shortest path, oracle goal) for ``scene``, or None when no object fits the range.
 
-    With ``target`` given, that object (any distance; KeyError for an unknown name, ValueError when the
+    Drawn targets are furniture standing on the floor whose words name nothing else (:func:`_said`: "the orange
+    plant" names "orange plant 2" too, so neither is drawn). With ``target`` given, that object (any distance; KeyError for an unknown name, ValueError when the
     robot cannot approach it). Footprint, reach and the oracle's stance follow ``embodiment``. The
     oracle's goal is the :func:`oracle_standoff` the judge would accept (``goal_verified``), rendered
     in a private world; ``verify_view=False`` (or no such pose) keeps the unverified :func:`oracle_goal`.
