@@ -16,15 +16,9 @@ UNKNOWN, FREE, OCCUPIED = 0, 1, 2
 class VisibilityVolume:
     """Dense voxel grid over an axis-aligned box; updated by ray-marching depth frames."""
 
-    def __init__(self, lo: np.ndarray, hi: np.ndarray, voxel: float = 0.02, max_incidence_deg: float | None = None) -> None:
+    def __init__(self, lo: np.ndarray, hi: np.ndarray, voxel: float = 0.02) -> None:
         self.lo = np.asarray(lo, dtype=np.float64)
         self.voxel = float(voxel)
-        if max_incidence_deg is not None and not 0.0 < max_incidence_deg <= 90.0:
-            raise ValueError(f"VisibilityVolume: max_incidence_deg must be in (0, 90] or None, got {max_incidence_deg}")
-        #: a depth return whose ray meets its surface at more than this from the surface normal (the normal estimated
-        #: from the depth image's neighbours) leaves its voxel as it was: a face seen only at a grazing angle stays
-        #: unknown, so a view that would see it face-on still gains (None: every return marks its voxel occupied)
-        self.max_incidence_deg = max_incidence_deg
         self.shape = tuple(np.maximum(1, np.ceil((np.asarray(hi) - self.lo) / voxel).astype(int)))
         self.hi = self.lo + np.array(self.shape) * voxel
         self.state = np.zeros(self.shape, dtype=np.uint8)
@@ -79,10 +73,7 @@ class VisibilityVolume:
             idx = idx[ok]
             free = self.state[idx[:, 0], idx[:, 1], idx[:, 2]] != OCCUPIED
             self.state[idx[free, 0], idx[free, 1], idx[free, 2]] = FREE
-        solid = hit
-        if self.max_incidence_deg is not None:
-            solid = hit & (incidence_cos(depth, K, stride) >= np.cos(np.deg2rad(self.max_incidence_deg)))
-        endp = o + dirs[solid] * z[solid, None]
+        endp = o + dirs[hit] * z[hit, None]
         idx, ok = self._index(endp)
         idx = idx[ok]
         self.state[idx[:, 0], idx[:, 1], idx[:, 2]] = OCCUPIED
@@ -156,28 +147,3 @@ class VisibilityVolume:
         n = self.state.size
         return {"unknown": float((self.state == UNKNOWN).sum() / n), "free": float((self.state == FREE).sum() / n),
                 "occupied": float((self.state == OCCUPIED).sum() / n)}
-
-
-def incidence_cos(depth: np.ndarray, K: np.ndarray, stride: int = 4) -> np.ndarray:
-    """|cos| of the angle between each strided pixel's ray and the surface normal there (flattened like
-    ``depth[::stride, ::stride]``), the normal from the back-projected points ``stride`` pixels away on either side;
-    0 where a neighbour has no return or lies across a depth jump (an edge: no surface to speak of)."""
-    D = np.asarray(depth, dtype=np.float64)
-    H, W = D.shape
-    v, u = np.mgrid[0:H, 0:W]
-    P = np.stack([(u - K[0, 2]) / K[0, 0] * D, (v - K[1, 2]) / K[1, 1] * D, D], -1)
-    s = int(stride)
-    vs, us = np.arange(0, H, s), np.arange(0, W, s)
-    V, U = np.meshgrid(vs, us, indexing="ij")
-    up, dn = np.clip(V - s, 0, H - 1), np.clip(V + s, 0, H - 1)
-    lf, rt = np.clip(U - s, 0, W - 1), np.clip(U + s, 0, W - 1)
-    du = P[V, rt] - P[V, lf]
-    dv = P[dn, U] - P[up, U]
-    n = np.cross(du, dv)
-    ray = P[V, U]
-    with np.errstate(invalid="ignore", divide="ignore"):
-        c = np.abs(np.einsum("...i,...i", n, ray)) / (np.linalg.norm(n, axis=-1) * np.linalg.norm(ray, axis=-1))
-    z = D[V, U]
-    near = [D[V, rt], D[V, lf], D[dn, U], D[up, U]]
-    ok = (z > 0) & np.all([(x > 0) & (np.abs(x - z) < 0.1 * z + 0.05) for x in near], axis=0)
-    return np.where(ok & np.isfinite(c), c, 0.0).reshape(-1)

@@ -277,9 +277,6 @@ class ScanCoverage:
     #: where the scan region comes from (:data:`REGIONS`; module docstring). The judge's own default is ``given``
     #: (configs written before the robot had its own region); :func:`scan_episode_config` picks by the policy
     region: str = "given"
-    #: the selection volume's grazing limit (:attr:`~lime_sim.recon.volume.VisibilityVolume.max_incidence_deg`): a
-    #: face seen only at more than this from its normal stays unknown for the selector; None: any return counts
-    volume_max_incidence_deg: float | None = None
     #: set by :func:`scan_episode_config` (``no_stance="record"``) when the scan cannot start: the episode
     #: then fails at once with this message (a recorded failure of a multi-episode run, not a crash)
     setup_error: str | None = None
@@ -358,8 +355,7 @@ class ScanCoverage:
             side = float((inst.aabb[1] - inst.aabb[0]).max())
             cfg = FusionConfig.for_object(side) if self.voxel_size is None else FusionConfig(voxel_size=self.voxel_size)
             crop = crop_box(inst.aabb, margin=max(0.02, 2 * cfg.voxel_size))
-        vol = VisibilityVolume(crop[0] - VOLUME_MARGIN, crop[1] + VOLUME_MARGIN, voxel=max(0.01, side / 25),
-                               max_incidence_deg=self.volume_max_incidence_deg)
+        vol = VisibilityVolume(crop[0] - VOLUME_MARGIN, crop[1] + VOLUME_MARGIN, voxel=max(0.01, side / 25))
         ctx.scan = ScanState(TSDFFusion(cfg), vol, instance_gt_points(inst, self.gt_points), crop, region=region)
         ctx.obs_extras["scan_volume"] = vol
         if self.short_moves:  # a robot whose solver has no short moves ignores it
