@@ -122,39 +122,3 @@ def test_bad_framing_parameters_are_refused():
         Framing(near_m=2.0)
     with pytest.raises(ValueError, match="fill"):
         Framing(fill=1.5)
-
-
-def test_the_framed_guard_holds_the_walk_off_the_objects_nearest_surface_not_only_the_pointed_point():
-    """A sofa 2 m wide (seat 0.45 m high in front of a 0.95 m back), the pointer on its back: the plain guard holds
-    LIME's mean 1 m from the pointed point, which leaves the camera 0.8 m from the seat's front edge; the framed guard
-    holds it on the same walk at the framing stand-off (1.05 m for an object this large) from the nearest surface the
-    robot's depth shows. Checked against the boxes' own distance."""
-    from lime_sim.selection import SelectionContext, make_strategy
-    from lime_sim.selection.framing import object_extent
-
-    seat, back = _box(2.6, 0.0, 0.8, 2.0, 0.45), _box(3.05, 0.0, 0.2, 2.0, 0.95)
-    T = camera_pose([0.0, 0.0, 1.2], 0.0, -0.25)
-    depth, hit = raycast(T, [seat, back])
-    u, v = pointer_at([2.95, 0.0, 0.8], T)
-    seen = {"pointer": {"not_in_view": 0.01, "u": u, "v": v}}
-    ctx = SelectionContext(T, [T], np.random.default_rng(0), {}, seen, depth=depth, intrinsics=INTR)
-    S = np.stack([camera_pose([2.3, 0.05, 1.2], 0.0, -0.3), camera_pose([2.3, -0.05, 1.2], 0.0, -0.3)])
-    plain = make_strategy("explore_then_mean", keep_m=1.0).rank(S, ctx)[0]
-    framed = make_strategy("explore_then_mean", keep_m=1.0, keep_framed=True).rank(S, ctx)[0]
-    ext = object_extent(depth, INTR, T, u, v)
-    assert ext is not None and ext.size > 1.6 and ext.stand == pytest.approx(1.05)
-
-    def to_sofa(p):
-        return min(_aabb_distance(p, *seat), _aabb_distance(p, *back))
-
-    c_plain, c_framed = plain.T_world_target[:3, 3], framed.T_world_target[:3, 3]
-    assert "held 1.00 m off the pointed point" in plain.reason and to_sofa(c_plain) < 0.9
-    assert "1.05 m off the object's nearest surface" in framed.reason
-    assert to_sofa(c_framed) == pytest.approx(1.05, abs=0.03)
-    # on the same straight walk from the camera, nearer the start than the plain hold, its rotation kept
-    d0, d1 = c_plain - T[:3, 3], c_framed - T[:3, 3]
-    assert np.linalg.norm(np.cross(d0, d1)) < 1e-6 and 0 < d1 @ d0 < d0 @ d0
-    np.testing.assert_allclose(framed.T_world_target[:3, :3], plain.T_world_target[:3, :3])
-    # a pose that ends off the sofa by more than the stand-off is left alone
-    far = np.stack([camera_pose([0.8, 0.0, 1.2], 0.0, -0.3)] * 2)
-    assert "held" not in make_strategy("explore_then_mean", keep_m=1.0, keep_framed=True).rank(far, ctx)[0].reason

@@ -84,7 +84,7 @@ import numpy as np
 
 from lime_sim.geometry.camera import pointed_point
 from lime_sim.geometry.se3 import COST_ROTATION_RAD, COST_TRANSLATION_M, camera_pose, look_at, mean_pose
-from lime_sim.selection.framing import FRAMING_KEY, FRAMING_REASON, Extent, object_extent
+from lime_sim.selection.framing import FRAMING_KEY, FRAMING_REASON
 from lime_sim.selection.frontier import FloorMap
 from lime_sim.selection.strategies import STRATEGIES, Choice, Mean, SelectionContext
 
@@ -121,10 +121,6 @@ class ExploreThenMean:
     #: pointed surface point (the robot's own depth at LIME's pointer) is moved back along its walk to ``keep_m`` from
     #: it (its rotation kept); a camera already that near is left alone; None: no guard
     keep_m: float | None = None
-    #: with ``keep_m``: also hold every such pose at the framing stand-off (:func:`~lime_sim.selection.framing.
-    #: object_extent`: 0.6–1.05 m by the object's size) from the nearest point of the pointed object's region in the
-    #: robot's depth (a shelf's front boards, a sofa's arm, a fridge's door), not only ``keep_m`` from the pointed point
-    keep_framed: bool = False
     above_m: float = 0.45  # the approach's camera height above the pointed point (never above the current height)
     floor_m: float = 0.05  # a pointed point lower than this is the floor (z up, the floor at 0): no approach
     #: the search's last resort when no sample can be reached: turning on the spot by these angles (degrees, left +)
@@ -337,62 +333,27 @@ class ExploreThenMean:
 
     def _keep_off(self, out: list[Choice], ctx: SelectionContext) -> list[Choice]:
         """``out`` with every pose that would end nearer than ``keep_m`` to the pointed surface point moved back along
-        the straight walk from the camera to it, to ``keep_m`` from the point (with ``keep_framed`` also to the
-        framing stand-off from the nearest point of the pointed object's region); unchanged without a pointer, the
-        robot's depth, a return at the pointer (or one on the floor), or when the camera is that near already."""
+        the straight walk from the camera to it, to ``keep_m`` from the point; unchanged without a pointer, the robot's
+        depth, a return at the pointer (or one on the floor), or when the camera is that near already."""
         p = self._pointed(ctx)
         keep = float(self.keep_m or 0.0)
         c0 = np.asarray(ctx.T_world_cam, dtype=np.float64)[:3, 3]
-        if p is None:
+        if p is None or np.linalg.norm(c0 - p) <= keep:
             return out
-        # what each pose must keep off: (points, distance, what), each only while the camera is farther than that now
-        offs = [(p[None], keep, f"{keep:.2f} m off the pointed point")] if np.linalg.norm(c0 - p) > keep else []
-        ext = self._extent(ctx) if self.keep_framed else None
-        if ext is not None and ext.near3d > ext.stand:
-            offs.append((ext.near_points[:: max(1, len(ext.near_points) // 1500)], ext.stand,
-                         f"{ext.stand:.2f} m off the object's nearest surface"))
-        if not offs:
-            return out
-
-        def clear(x: np.ndarray) -> bool:
-            return all(float(np.min(np.linalg.norm(Q - x, axis=1))) >= dist for Q, dist, _ in offs)
-
-        what = ", ".join(w for _, _, w in offs)
         kept = []
         for c in out:
             G = np.asarray(c.T_world_target, dtype=np.float64)
-            if clear(G[:3, 3]):
+            if np.linalg.norm(G[:3, 3] - p) >= keep:
                 kept.append(c)
                 continue
-            d = G[:3, 3] - c0
-            if len(offs) == 1 and len(offs[0][0]) == 1:
-                # the largest s in [0, 1] with |c0 + s (g - c0) - q| = dist (the camera farther, g nearer: one root)
-                q, dist = offs[0][0][0], offs[0][1]
-                w = c0 - q
-                a, b, cc = float(d @ d), 2.0 * float(d @ w), float(w @ w) - dist**2
-                s_ = (-b - np.sqrt(max(b * b - 4 * a * cc, 0.0))) / (2 * a) if a > 1e-12 else 0.0
-                s_ = float(np.clip(s_, 0.0, 1.0))
-            else:
-                # the first point of the walk at which it would come nearer than allowed: bisection on s ∈ [0, 1] (the
-                # camera, s = 0, keeps off by construction)
-                lo_s, hi_s = 0.0, 1.0
-                for _ in range(30):
-                    mid = (lo_s + hi_s) / 2
-                    lo_s, hi_s = (mid, hi_s) if clear(c0 + mid * d) else (lo_s, mid)
-                s_ = lo_s
+            # the largest s in [0, 1] with |c0 + s (g - c0) - p| = keep (|c0 - p| > keep, |g - p| < keep: one root)
+            d, w = G[:3, 3] - c0, c0 - p
+            a, b, cc = float(d @ d), 2.0 * float(d @ w), float(w @ w) - keep**2
+            t = (-b - np.sqrt(max(b * b - 4 * a * cc, 0.0))) / (2 * a) if a > 1e-12 else 0.0
             G = G.copy()
-            G[:3, 3] = c0 + s_ * d
-            kept.append(Choice(G, None, f"{c.reason} (held {what})", c.score))
+            G[:3, 3] = c0 + float(np.clip(t, 0.0, 1.0)) * d
+            kept.append(Choice(G, None, f"{c.reason} (held {keep:.2f} m off the pointed point)", c.score))
         return kept
-
-    def _extent(self, ctx: SelectionContext) -> Extent | None:
-        """The pointed object's extent in the robot's own depth (:func:`~lime_sim.selection.framing.object_extent`),
-        or None."""
-        ptr = ctx.policy_info.get("pointer") if isinstance(ctx.policy_info, dict) else None
-        if not (isinstance(ptr, dict) and {"u", "v"} <= set(ptr)) or ctx.depth is None or ctx.intrinsics is None:
-            return None
-        return object_extent(ctx.depth, ctx.intrinsics, np.asarray(ctx.T_world_cam, dtype=np.float64),
-                             float(ptr["u"]), float(ptr["v"]))
 
     def _level(self, T_world_samples: np.ndarray, why: str) -> list[Choice]:
         """Target out of view: the mean of the samples whose gaze stays within ``level_deg`` of the horizon (a

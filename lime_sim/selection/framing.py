@@ -186,28 +186,12 @@ def _concave(dP: np.ndarray, dN: np.ndarray, crease_deg: float) -> np.ndarray:
     return big & (np.sum(dP * dN, axis=-1) < -0.25 * ln * turn)
 
 
-@dataclass(frozen=True)
-class Extent:
-    """What the robot's own depth shows of the pointed object from where it stands (:func:`object_extent`)."""
-
-    centre: np.ndarray  # the centre of the part seen (world)
-    toward: np.ndarray  # unit direction from the object toward the robot, on the floor
-    front: float  # how far its surface reaches toward the robot from the centre (m)
-    top: float  # world height of its top (m)
-    near3d: float  # the camera's distance to its nearest point, or to anything nearer within its image box (m)
-    near_points: np.ndarray  # (n, 3) those points: the region's and the non-floor points of its widened image box
-    border: bool  # the region touches the image border
-    size: float  # the largest of width, height and twice the depth toward the robot (m)
-    stand: float  # the stand-off at which it is seen whole and near (m; within ``min_m`` … the size's cap)
-    cap: float  # the size's cap on the stand-off (m)
-    pixels: int
-
-
-def object_extent(depth: np.ndarray, intrinsics: Intrinsics, T_world_cam: np.ndarray, u: float, v: float,
-                  f: Framing = Framing()) -> Extent | None:
-    """The pointed object's extent as the robot's depth shows it (steps 1–4 of the module docstring), or None where
-    :func:`object_region` finds no region."""
-    reg = object_region(depth, intrinsics.K, T_world_cam, u, v, f)
+def framing_pose(depth: np.ndarray, intrinsics: Intrinsics, T_world_cam: np.ndarray, u: float, v: float,
+                 f: Framing = Framing()) -> tuple[np.ndarray, dict] | None:
+    """(the camera pose that frames the pointed object, what it was computed from) or None (see the module
+    docstring)."""
+    K = intrinsics.K
+    reg = object_region(depth, K, T_world_cam, u, v, f)
     if reg is None:
         return None
     mask, P = reg
@@ -243,35 +227,21 @@ def object_extent(depth: np.ndarray, intrinsics: Intrinsics, T_world_cam: np.nda
     # the distance at which the seen extent fills ``fill`` of each field of view
     fit = max(half_w / (np.tan(intrinsics.hfov / 2) * f.fill), half_h / (np.tan(intrinsics.vfov / 2) * f.fill))
     stand = float(np.clip(fit, f.min_m, cap))
-    return Extent(centre, w, front, float(hi[2]), near3d, np.concatenate([Q, box]), border, size, stand, cap,
-                  int(mask.sum()))
-
-
-def framing_pose(depth: np.ndarray, intrinsics: Intrinsics, T_world_cam: np.ndarray, u: float, v: float,
-                 f: Framing = Framing()) -> tuple[np.ndarray, dict] | None:
-    """(the camera pose that frames the pointed object, what it was computed from) or None (see the module
-    docstring)."""
-    ext = object_extent(depth, intrinsics, T_world_cam, u, v, f)
-    if ext is None:
-        return None
-    T = np.asarray(T_world_cam, dtype=np.float64)
-    cam = T[:3, 3]
-    stand, centre, w = ext.stand, ext.centre, ext.toward
-    eye_z = float(np.clip(ext.top + f.above_m, f.min_z, f.max_z))
-    rise = max(eye_z - ext.top, 0.0)  # the eye above the object's top: part of the stand-off is height
+    eye_z = float(np.clip(hi[2] + f.above_m, f.min_z, f.max_z))
+    rise = max(eye_z - float(hi[2]), 0.0)  # the eye above the object's top: part of the stand-off is height
     on_floor = float(np.sqrt(max(stand**2 - rise**2, 0.04)))
-    eye = np.array([*(centre[:2] + w * (ext.front + on_floor)), eye_z])
+    eye = np.array([*(centre[:2] + w * (front + on_floor)), eye_z])
     goal = look_at(eye, centre)
     move = float(np.linalg.norm(goal[:3, 3] - cam))
     turn = float(np.degrees(np.arccos(np.clip(goal[:3, 2] @ T[:3, 2], -1.0, 1.0))))
-    info = {"near3d_m": round(ext.near3d, 3), "stand_m": round(stand, 3), "size_m": round(ext.size, 3),
-            "border": ext.border, "pixels": ext.pixels, "move_m": round(move, 3), "turn_deg": round(turn, 1),
+    info = {"near3d_m": round(near3d, 3), "stand_m": round(stand, 3), "size_m": round(size, 3), "border": border,
+            "pixels": int(mask.sum()), "move_m": round(move, 3), "turn_deg": round(turn, 1),
             "centre": np.round(centre, 3).tolist()}
     if move < f.min_move_m and turn < 10.0:
         return None
-    if ext.border or ext.near3d <= ext.cap + f.slack_m:  # cut off by the frame (or not all of it seen), or near enough
+    if border or near3d <= cap + f.slack_m:  # cut off by the frame (or not all of it seen), or near enough already
         return None
     return goal, info
 
 
-__all__ = ["FRAMING_KEY", "FRAMING_REASON", "Extent", "Framing", "framing_pose", "object_extent", "object_region"]
+__all__ = ["FRAMING_KEY", "FRAMING_REASON", "Framing", "framing_pose", "object_region"]
