@@ -137,7 +137,7 @@ def _echo_paths(run_dir: str) -> None:
             typer.echo(f"{label:>8}: {p}")
 
 
-def navigate_one(scene: str, target: str, seed: int = 0, scene_seed: int = 0, policy: str = "oracle", ckpt: str | None = None,
+def navigate_one(scene: str, target: str, seed: int = 0, scene_seed: int = 0, policy: str = "lime", ckpt: str | None = None,
                  strategy: str | None = None, steps: int = 12, samples: int = 5, start: str | None = None, out: str | None = None,
                  quiet: bool = False, renderer: str = "auto", camera: dict | None = None, backend: str = "pybullet",
                  robot: str = "legged_arm", stop: str = "own") -> str:
@@ -239,7 +239,8 @@ def navigate(
     scene: str = typer.Option(None, help="Scene file or preset for one episode (with --target)."),
     target: str = typer.Option(None, help="Object to go to (one episode)."),
     episodes: int = typer.Option(0, min=0, help="N episodes on generated held-out scenes (a table) instead of one."),
-    policy: str = typer.Option("oracle", help="Policy, or comma-separated policies for a table: lime,random,explorer,oracle."),
+    policy: str = typer.Option("lime", help="Policy, or comma-separated policies for a table: lime (the shipped "
+                                            "checkpoint), random, explorer, oracle (privileged: walks to a verified goal)."),
     ckpt: str = typer.Option(None, help="LIME checkpoint directory (default: the shipped one, lime_sim/checkpoints/lime-small)."),
     strategy: str = typer.Option(NAV_STRATEGY, help=STRATEGY_HELP),
     stop: str = typer.Option("own", help=STOP_HELP),
@@ -353,7 +354,8 @@ def team(
     scene: str = typer.Option(None, help="Scene file or preset (default: studio for scan, two_rooms for navigate)."),
     scene_seed: int = typer.Option(0, help="Preset seed."),
     target: str = typer.Option(None, help="Object to scan / go to (default: teddy bear / silver fridge)."),
-    policy: str = typer.Option("nbv", help="Policy of every robot (lime, nbv, orbit, oracle, random, explorer)."),
+    policy: str = typer.Option("lime", help="Policy of every robot: lime (the shipped checkpoint), or nbv, orbit, oracle "
+                                            "(privileged), random, explorer."),
     ckpt: str = typer.Option(None, help="LIME checkpoint directory."),
     rounds: int = typer.Option(8, min=1, help="Rounds: each robot takes one step per round."),
     seed: int = typer.Option(0, help="Run seed."),
