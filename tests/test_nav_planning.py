@@ -329,3 +329,8 @@ def test_episodes_never_draw_a_target_whose_words_also_name_a_twin():
 
     assert drawn(objects) == {"red chair"}
     assert "orange plant" in drawn(objects[::2])
+    from lime_sim.tasks.navigation import twins_of
+
+    sc = _room_with(objects)
+    assert twins_of(sc, "orange plant") == ["orange plant 2"] and twins_of(sc, "orange plant 2") == ["orange plant"]
+    assert twins_of(sc, "red chair") == []

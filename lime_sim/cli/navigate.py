@@ -148,7 +148,7 @@ def navigate_one(scene: str, target: str, seed: int = 0, scene_seed: int = 0, po
     import numpy as np
 
     from lime_sim.tasks.config import Component
-    from lime_sim.tasks.navigation import NAV_STRATEGY, draw_episode, nav_episode_config
+    from lime_sim.tasks.navigation import NAV_STRATEGY, draw_episode, nav_episode_config, twins_of
     from lime_sim.tasks.runs import RunConfig, run
 
     strategy = strategy or NAV_STRATEGY
@@ -156,6 +156,11 @@ def navigate_one(scene: str, target: str, seed: int = 0, scene_seed: int = 0, po
     sc = _load_scene(scene, scene_seed)
     _check_start(sc, st)
     _check_target(sc, target)
+    twins = twins_of(sc, target)
+    if twins:  # the intent's words name them too, the judge scores the named one only
+        typer.echo(f"note: the intent's words for {target!r} also name {', '.join(map(repr, twins))} in this scene; "
+                   f"the judge scores {target!r} only (give its twin another colour or name to tell them apart)",
+                   err=True)
     if st is None and sc.spec.robots:
         st = tuple(sc.spec.robots[0].pose)  # the spawn, checked like a given start
     try:

@@ -542,6 +542,12 @@ def _said(name: str) -> str:
     return base if base and k.isdigit() else name
 
 
+def twins_of(scene: Scene, name: str) -> list[str]:
+    """The other objects of ``scene`` that an intent naming ``name`` names too (:func:`_said`), sorted."""
+    said = _said(name)
+    return sorted(o.name for o in scene.objects if o.name != name and _said(o.name) == said)
+
+
 def draw_episode(scene: Scene, rng: np.random.Generator, min_m: float = 3.0, max_m: float = 10.0,
                  start: tuple[float, float, float] | None = None, target: str | None = None,
                  embodiment: str = "legged_arm", verify_view: bool = True) -> dict | None:
