@@ -554,8 +554,8 @@ def draw_episode(scene: Scene, rng: np.random.Generator, min_m: float = 3.0, max
     """A (start, target, shortest path, oracle goal) for ``scene``, or None when no object fits the range.
 
     Drawn targets are furniture standing on the floor whose words name nothing else (:func:`_said`: "the orange
-    plant" names "orange plant 2" too, so neither is drawn). With ``target`` given, that object (any distance; KeyError for an unknown name, ValueError when the
-    robot cannot approach it). Footprint, reach and the oracle's stance follow ``embodiment``. The
+    plant" names "orange plant 2" too, so neither is drawn). With ``target`` given, that object (any distance;
+    KeyError for an unknown name, ValueError when the robot cannot approach it). Footprint, reach and the oracle's stance follow ``embodiment``. The
     oracle's goal is the :func:`oracle_standoff` the judge would accept (``goal_verified``), rendered
     in a private world; ``verify_view=False`` (or no such pose) keeps the unverified :func:`oracle_goal`.
     """
@@ -591,7 +591,6 @@ def draw_episode(scene: Scene, rng: np.random.Generator, min_m: float = 3.0, max
         inst = scene.by_name(name)
         if said.count(_said(name)) != 1 or inst.parent is not None:
             continue  # furniture standing on the floor, named unambiguously ("orange plant" and "orange plant 2" are twins)
-        inst = scene.by_name(name)
         ell, cell = shortest_path_to_target(scene, start[:2], inst, body.radius, body.reach_m, field=field)
         if cell is None or not (min_m <= ell <= max_m):
             continue
