@@ -543,3 +543,70 @@ def test_the_look_around_reads_no_ground_truth(monkeypatch, strategy):
     turns = 2 if strategy == "sweep_then_explore" else 1  # a half turn, then the next would look back at the start
     assert all("looking around" in r for r, _ in seen[:turns]), [r for r, _ in seen[:n]]
     assert all("a frontier of the robot's floor map" in r for r, _ in seen[turns:n]), [r for r, _ in seen[:n]]
+
+
+@POLICIES.register("_nav_stop_test_doubted")
+@dataclass
+class _DoubtedConfig(PolicyConfig):
+    """Test policy: ``_nav_stop_test_pointer`` whose pointer also carries a fixed category-verifier verdict."""
+
+    verified: float = 0.0
+
+    def build(self):
+        return _Doubted(self.verified)
+
+
+class _Doubted(_Pointer):
+    name = "_nav_stop_test_doubted"
+
+    def __init__(self, verified: float) -> None:
+        self.verified = verified
+
+    def propose(self, observation, intent, n_samples, rng):
+        p = super().propose(observation, intent, n_samples, rng)
+        p.info["pointer"]["verified"] = self.verified
+        return p
+
+
+@pytest.mark.parametrize("verified, stops", [(0.9, True), (0.05, False)])
+def test_the_verifier_holds_a_stop_back_and_the_search_goes_on(monkeypatch, verified, stops):
+    import lime_sim.tasks.nav_stop as S
+    from lime_sim.tasks.episode import run_episode
+    from lime_sim.tasks.navigation import draw_episode, nav_episode_config
+    from lime_sim.world.catalog import load_scene
+
+    reasons = _record_steps(monkeypatch)
+    monkeypatch.setattr(S, "OWN_STOP", ArrivalRule(max_not_in_view=1.0, max_depth_m=100.0, edge=1.0, min_verified=0.5))
+    d = draw_episode(load_scene("two_rooms"), np.random.default_rng(0), target="silver fridge", verify_view=False)
+    cfg = nav_episode_config("two_rooms", 0, d, "_nav_stop_test_doubted", {"verified": verified},
+                             strategy="explore_then_mean", renderer="tiny", camera=SMALL, steps=3, pictures=False)
+    r = run_episode(cfg)
+    assert r.status == "ok", r.error
+    if stops:  # the verifier agrees: the rule fires at once
+        assert r.stopped_by == "own_stop" and r.steps == 1
+    else:  # it doubts every look: no stop, and every step after a doubted look searches on
+        assert r.stopped_by == "max_steps" and r.steps == 3
+        assert all("the own stop's verifier doubted it (0.05)" in why for why, _ in reasons[1:])
+        assert "verifier" not in reasons[0][0]  # the first step had no look before it
+
+
+def test_the_sweep_scores_the_verifiers_threshold_when_the_looks_carry_it(tmp_path):
+    import json
+
+    from lime_sim.tasks.nav_stop import StopVariant, default_variants, looks_verified, replay_stop
+
+    assert len(default_variants(verified=True)) == 6 * len(default_variants())
+    assert all(v.rule.min_verified is None for v in default_variants())
+    near = {"not_in_view": 0.1, "depth_m": 0.9, "u": 0.0, "v": 0.0, "move_m": 0.5}
+    st = _look_steps([dict(near, verified=0.02), dict(near, verified=0.9)], [False, True])
+    rec = {"metrics": {"shortest_path_m": 1.0}}
+    assert replay_stop(rec, st, StopVariant(ArrivalRule(max_depth_m=1.1)))["stop_step"] == 1  # stops at the look-alike
+    held = replay_stop(rec, st, StopVariant(ArrivalRule(max_depth_m=1.1, min_verified=0.1)))
+    assert held["stop_step"] == 2 and held["success"]  # the doubted look is held back
+    assert "verified ≥ 0.1" in StopVariant(ArrivalRule(min_verified=0.1)).label()
+    ep = tmp_path / "episodes" / "ep_00000"
+    ep.mkdir(parents=True)
+    (ep / "steps.jsonl").write_text("".join(json.dumps(s) + "\n" for s in st))
+    assert looks_verified(str(tmp_path))
+    (ep / "steps.jsonl").write_text(json.dumps(_look_steps([near], [False])[0]) + "\n")
+    assert not looks_verified(str(tmp_path))

@@ -336,3 +336,20 @@ def test_a_sweep_begins_after_steps_without_a_sighting_when_begin_after_is_set()
     assert all(plain.rank(S, _ctx(views, doubt))[0].reason.startswith("looked around") for _ in range(4))
     with pytest.raises(ValueError, match="begin_after"):
         make_strategy("sweep_then_mean", begin_after=0)
+
+
+@pytest.mark.parametrize("verified, depth_m, within, seen", [
+    (0.9, 1.0, 1.5, True),   # the verifier agrees: in view
+    (0.05, 1.0, 1.5, False),  # it doubts a look-alike within reach: search on
+    (0.05, 3.0, 1.5, True),  # it doubts one far off: the pointer still leads there
+    (0.05, 3.0, None, False),  # without a depth limit every doubted sighting is out of view
+    (None, 1.0, 1.5, True),  # no verdict (no category named): the pointer alone
+])
+def test_the_verifier_doubts_a_near_look_alike(verified, depth_m, within, seen):
+    ptr = {"not_in_view": 0.05, "u": 0.0, "v": 0.0, **({} if verified is None else {"verified": verified})}
+    s = make_strategy("explore_then_mean", min_verified=0.1, doubt_within_m=within)
+    ok, why = s.target_in_view(SAMPLES, _actx(_depth_at(depth_m), ptr))
+    assert ok is seen
+    assert ("but the verifier" in why) is (not seen)
+    # without min_verified the pointer alone decides, whatever the verifier says
+    assert make_strategy("explore_then_mean").target_in_view(SAMPLES, _actx(_depth_at(depth_m), ptr))[0]

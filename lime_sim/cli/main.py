@@ -78,7 +78,7 @@ def _hide_native_stdout() -> None:
 GROUPS = [
     ("scenes", "scenes"), ("policy", "policy"), ("perf", "perf"), ("run", None), ("data", None),
     ("train", None), ("evaluate", "evaluate"), ("scan", None), ("navigate", None), ("serve", None), ("view", None),
-    ("mission", None),
+    ("mission", None), ("verifier", None),
 ]
 
 

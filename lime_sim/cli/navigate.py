@@ -482,13 +482,13 @@ def stop_sweep(
     Choose on val runs only."""
     import json
 
-    from lime_sim.tasks.nav_stop import OWN_STOP, StopVariant, default_variants, sweep_stops
+    from lime_sim.tasks.nav_stop import OWN_STOP, StopVariant, default_variants, looks_verified, sweep_stops
 
     d = folder if os.path.isfile(os.path.join(folder, "episodes.jsonl")) else os.path.join(folder, policy)
     if not os.path.isfile(os.path.join(d, "episodes.jsonl")):
         fail(f"{folder}: no episodes.jsonl here or under {policy}/ (a navigation run folder?)")
     try:
-        rows = sweep_stops(d, default_variants())
+        rows = sweep_stops(d, default_variants(looks_verified(d)))
     except ValueError as e:
         fail(str(e))
     shipped = StopVariant(OWN_STOP)

@@ -51,7 +51,8 @@ class LimePolicyConfig(PolicyConfig):
 
     spec_field: ClassVar[str | None] = "checkpoint"  # lime@CKPT_DIR
     spec_metavar: ClassVar[str] = "CHECKPOINT_DIR"
-    observation_fields: ClassVar[tuple[str, ...]] = ("rgb",)  # the model reads only the image
+    #: the model reads only the image; with the verifier (``verify``) a config also reads the depth (``__post_init__``)
+    observation_fields: ClassVar[tuple[str, ...]] = ("rgb",)
 
     checkpoint: str | None = None
     max_gain_tokens: int = 128
@@ -64,6 +65,12 @@ class LimePolicyConfig(PolicyConfig):
     zoom_below: float = 0.5
     zoom_accept: float = 0.05
     zoom_overrule: float = 40.0
+    #: the category verifier (:mod:`lime_sim.policy.verifier`): when on, the pointer also says how likely the pointed
+    #: pixel shows an object of the category the intent names (``pointer["verified"]``, from the camera's RGB and depth
+    #: image there; absent when the intent names no category the verifier knows or the pointed pixel has no depth);
+    #: ``verifier``: its checkpoint (None: the shipped one)
+    verify: bool = False
+    verifier: str | None = None
 
     def __post_init__(self) -> None:
         if self.max_gain_tokens < 1:
@@ -81,6 +88,8 @@ class LimePolicyConfig(PolicyConfig):
                              f"zoom_accept={self.zoom_accept}, zoom_below={self.zoom_below}")
         if not self.zoom_overrule >= 0.0:
             raise ValueError(f"LimePolicyConfig.zoom_overrule must be ≥ 0 pixels (0 = never), got {self.zoom_overrule}")
+        if self.verify:  # the verifier's crops are metric: it reads the depth at the pointed pixel
+            object.__setattr__(self, "observation_fields", ("rgb", "depth"))
 
     def build(self) -> LimePolicy:
         return LimePolicy.from_config(self)
@@ -172,6 +181,8 @@ class LimePolicy:
             T = to_camera_poses(T, view)
             assert pred.pointer is not None
             pred.pointer.update(_camera_pointer(zinfo))
+        if self.config.verify and pred.pointer is not None:
+            self._verify(observation, intent, pred.pointer)
         return Proposal(
             T_cam_target=T,
             gain_text=pred.gain_text,
@@ -181,6 +192,19 @@ class LimePolicy:
             ms_head=pred.ms_head,
             info={"gain_ids": pred.gain_ids, **({"pointer": pred.pointer} if pred.pointer is not None else {})},
         )
+
+    def _verify(self, observation: Observation, intent: str, pointer: dict) -> None:
+        """Add the category verifier's probability at the pointed pixel to ``pointer`` (``verified``)."""
+        from lime_sim.policy.verifier import SHIPPED, shipped_verifier
+
+        depth = getattr(observation, "depth", None)
+        if depth is None or not {"u", "v"} <= set(pointer):
+            return
+        v = shipped_verifier(self.config.verifier or SHIPPED)
+        p = v.intent_prob(observation.rgb, depth, float(observation.intrinsics.fx), float(pointer["u"]),
+                          float(pointer["v"]), intent)
+        if p is not None:
+            pointer["verified"] = round(p, 4)
 
     def pointer(self, observation: Observation, intent: str) -> dict | None:
         """Where the policy's target pointer puts the named object in this view (``not_in_view``, ``(u, v)`` over the

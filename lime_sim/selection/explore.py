@@ -67,6 +67,11 @@ pointer and depth put the target (``SelectionContext.extras["team_sighting"]``);
 the target, the other robots first walk there (1 m short of the point, looking at it), then search as before. That is
 a team-mate's perception, not the target's pose.
 
+With ``min_verified`` (off in navigation: ``docs/results/verifier-v12.md``), a sighting whose pointer carries the
+category verifier's doubt (``pointer["verified"]`` below it, :mod:`lime_sim.policy.verifier`) counts as out of view
+(within ``doubt_within_m`` of the robot's own depth at the pointer, when that is set); so does any sighting right
+after the own stop's verifier held a stop back (``SelectionContext.extras["doubted_sighting"]``).
+
 "In view" is the policy's own belief: LIME's target pointer (``SelectionContext.policy_info
 ["pointer"]["not_in_view"]`` below ``in_view_below``). A policy without a pointer is judged by its
 samples' agreement instead: samples whose camera centres lie within ``agree_m`` of their mean (on
@@ -82,7 +87,7 @@ from typing import ClassVar
 
 import numpy as np
 
-from lime_sim.geometry.camera import pointed_point
+from lime_sim.geometry.camera import pointed_depth, pointed_point
 from lime_sim.geometry.se3 import COST_ROTATION_RAD, COST_TRANSLATION_M, camera_pose, look_at, mean_pose
 from lime_sim.selection.framing import FRAMING_KEY, FRAMING_REASON
 from lime_sim.selection.frontier import FloorMap
@@ -95,6 +100,9 @@ APPROACH_REASON = "approaching the pointed object"
 #: ``share_sightings``)
 TEAM_SIGHTING_KEY = "team_sighting"
 TEAM_REASON = "to the team's sighting"
+#: ``SelectionContext.extras`` key the own stop sets when its category verifier held a stop back (the pointer saw the
+#: named object near, the verifier doubted it): the next selection searches on instead of walking to the look-alike
+DOUBTED_KEY = "doubted_sighting"
 
 
 @STRATEGIES.register("explore_then_mean")
@@ -127,6 +135,12 @@ class ExploreThenMean:
     turn_deg: tuple[float, ...] = (90.0, -90.0, 180.0)
     back_m: float = 0.5  # ... or stepping back this far, then turning
     team_standoff_m: float = 1.0  # how far short of a team-mate's sighting (on the floor) the walk to it ends
+    #: when set, a sighting whose pointer carries the category verifier's probability (``pointer["verified"]``,
+    #: :mod:`lime_sim.policy.verifier`) below this counts as "not in view" when the robot's own depth at the pointer is
+    #: at most ``doubt_within_m`` (None: at any depth): the robot searches on instead of standing at a look-alike;
+    #: None: the pointer alone decides
+    min_verified: float | None = None
+    doubt_within_m: float | None = None
 
     #: ``away="frontier"``: frontiers nearer than ``frontier_min_m`` are ignored (the floor the camera cannot see at
     #: the robot's feet), and the goal cell keeps ``frontier_margin_m`` from every obstacle seen
@@ -169,6 +183,14 @@ class ExploreThenMean:
         ptr = ctx.policy_info.get("pointer") if isinstance(ctx.policy_info, dict) else None
         if isinstance(ptr, dict) and "not_in_view" in ptr:
             p = float(ptr["not_in_view"])
+            ver = ptr.get("verified")
+            if p < self.in_view_below and self.min_verified is not None and ver is not None and ver < self.min_verified:
+                within = self.doubt_within_m
+                near = within is None
+                if within is not None and ctx.depth is not None and {"u", "v"} <= set(ptr):
+                    near = pointed_depth(ctx.depth, float(ptr["u"]), float(ptr["v"])) <= within
+                if near:
+                    return False, f"pointer not-in-view {p:.2f}, but the verifier {float(ver):.2f}"
             return p < self.in_view_below, f"pointer not-in-view {p:.2f}"
         P = np.asarray(T_world_samples)[:, :3, 3]
         spread = float(np.linalg.norm(P - P.mean(axis=0), axis=1).mean())
@@ -187,6 +209,9 @@ class ExploreThenMean:
     def _rank(self, T_world_samples: np.ndarray, ctx: SelectionContext) -> list[Choice]:
         self._integrate(ctx)
         seen, why = self.target_in_view(T_world_samples, ctx)
+        doubt = ctx.extras.get(DOUBTED_KEY) if isinstance(ctx.extras, dict) else None
+        if seen and isinstance(doubt, dict):
+            seen, why = False, f"{why}; the own stop's verifier doubted it ({float(doubt.get('verified', 0.0)):.2f})"
         team = self.team_poses(ctx, why) if not seen else []
         if seen:
             out = Mean(s_t=self.s_t, s_theta=self.s_theta).rank(T_world_samples, ctx)
@@ -599,6 +624,9 @@ class SweepThenMean(ExploreThenMean):
         absent = float(ptr["not_in_view"])
         self._integrate(ctx)
         seen, why = self.target_in_view(T_world_samples, ctx)
+        doubt = ctx.extras.get(DOUBTED_KEY) if isinstance(ctx.extras, dict) else None
+        if seen and isinstance(doubt, dict):
+            seen, why = False, f"{why}; the own stop's verifier doubted it ({float(doubt.get('verified', 0.0)):.2f})"
         self._out_steps = 0 if seen else self._out_steps + 1
         if self.seen_below is not None and absent < self.seen_below:
             self._seen = True

@@ -162,7 +162,8 @@ class PolicyServer:
         self.config = config or ServeConfig()
         self.spec = spec or getattr(policy, "name", type(policy).__name__)
         cls = type(policy_config) if policy_config is not None else PolicyConfig
-        fields = tuple(getattr(cls, "observation_fields", OBS_FIELDS))
+        # the config's own fields (a config may read more than its class says: LIME with its verifier reads the depth)
+        fields = tuple(getattr(policy_config if policy_config is not None else cls, "observation_fields", OBS_FIELDS))
         unknown = set(fields) - set(OBS_FIELDS)
         if unknown:
             raise ValueError(f"{cls.__name__}.observation_fields has unknown parts {sorted(unknown)} (known: {OBS_FIELDS})")

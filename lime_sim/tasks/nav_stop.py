@@ -27,6 +27,11 @@ at the image's edge), the robot turns its camera on the spot to look at the poin
 episode, and the rule looks again from there (:meth:`OwnStop.centre`). On 180 val episodes it turned 5 failures into
 successes and none the other way (``docs/results/close-up-overrule-v12.md``).
 
+**The category verifier** (an option, off in navigation: ``docs/results/verifier-v12.md``): with ``min_verified`` set,
+the rule also needs the verdict a policy with the verifier gives at its pointer (``pointer["verified"]``,
+:mod:`lime_sim.policy.verifier`: is an object of the named category at the pointed pixel?); a stop it holds back tells
+the next selection to search on (``doubt_search``; ``SelectionContext.extras["doubted_sighting"]``).
+
 What it reads: the rendered RGB and depth of the robot's own camera (the policy gets the observation the loop
 would give it, whatever that policy reads), the proposal (samples, pointer, stop flag) and the intent text.
 Never a target box, pose or segmentation, and never the judge: the judge only scores the frame the robot
@@ -42,13 +47,14 @@ rule without framing: a framing step is a new step, which the replay cannot take
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
 
 from lime_sim.geometry.camera import pointed_depth
-from lime_sim.selection.explore import APPROACH_REASON
+from lime_sim.selection.explore import APPROACH_REASON, DOUBTED_KEY
 from lime_sim.selection.framing import FRAMING_KEY, FRAMING_REASON, Framing, framing_pose
 from lime_sim.tasks.components import INTENTS, STOP_RULES, EpisodeContext, build, common_stop
 from lime_sim.tasks.records import StepRecord
@@ -78,6 +84,10 @@ class ArrivalRule:
     window: float = 0.03
     edge: float = 0.8
     max_move_m: float | None = None
+    #: when set, the category verifier's probability that the pointed thing is an object of the named category (the
+    #: pointer's ``verified``, :mod:`lime_sim.policy.verifier`) must be at least this; a look without it (a policy
+    #: without the verifier, an intent naming no category it knows, no depth at the pointer) is not held back
+    min_verified: float | None = None
 
     def __post_init__(self) -> None:
         if not 0.0 <= self.max_not_in_view <= 1.0:
@@ -90,6 +100,8 @@ class ArrivalRule:
             raise ValueError(f"ArrivalRule.edge must be in (0, 1], got {self.edge}")
         if self.max_move_m is not None and not self.max_move_m >= 0:
             raise ValueError(f"ArrivalRule.max_move_m must be ≥ 0, got {self.max_move_m}")
+        if self.min_verified is not None and not 0.0 <= self.min_verified <= 1.0:
+            raise ValueError(f"ArrivalRule.min_verified must be in [0, 1], got {self.min_verified}")
 
     def signals(self, depth: np.ndarray, proposal: Any) -> dict:
         """What the rule reads: the pointer, the pointed depth (m; inf without a return) and the samples' median
@@ -102,6 +114,8 @@ class ArrivalRule:
             return out
         p, u, v = (float(ptr[k]) for k in ("not_in_view", "u", "v"))
         out.update(not_in_view=p, u=u, v=v, depth_m=pointed_depth(depth, u, v, self.window))
+        if ptr.get("verified") is not None:  # the policy's category verifier at the pointed pixel
+            out["verified"] = float(ptr["verified"])
         return out
 
     def arrived(self, sig: dict) -> bool:
@@ -113,7 +127,14 @@ class ArrivalRule:
             return False
         if not (abs(sig["u"]) <= self.edge and abs(sig["v"]) <= self.edge):
             return False
+        if not self.verified(sig):
+            return False
         return self.max_move_m is None or sig["move_m"] <= self.max_move_m
+
+    def verified(self, sig: dict) -> bool:
+        """Whether the category verifier lets the look stand (``min_verified``; True without a verdict)."""
+        p = sig.get("verified")
+        return self.min_verified is None or p is None or not np.isfinite(p) or p >= self.min_verified
 
     def only_border(self, sig: dict) -> bool:
         """Whether ``signals`` fail the rule only by the border test: the pointer sees the object near, at the image's
@@ -178,6 +199,8 @@ class OwnStop:
     #: image's edge), the robot turns its camera on the spot to look at the pointed point, once per episode, and the
     #: rule looks again from there (and frames, and stops, as usual); False: no turn
     centring: bool = True
+    #: when the rule's category verifier holds a stop back, tell the next selection (``DOUBTED_KEY``) to search on
+    doubt_search: bool = True
     last: dict = field(default_factory=dict, init=False, repr=False)  # the signals of the last look (tests, debugging)
 
     def reset(self, ctx: EpisodeContext) -> None:
@@ -220,6 +243,7 @@ class OwnStop:
 
     def should_stop(self, ctx: EpisodeContext, step: StepRecord, success_so_far: bool) -> str | None:
         ctx.obs_extras.pop(FRAMING_KEY, None)  # a framing step is offered to the one selection after the look
+        ctx.obs_extras.pop(DOUBTED_KEY, None)  # so is a doubted sighting
         if step.cum_cost >= self.budget - 1e-9:
             return "budget"
         if self.stop_on_success and success_so_far:
@@ -229,10 +253,15 @@ class OwnStop:
         arrived, self.last = self.look(ctx, step.step)
         step.stop_look = {k: look_value(v) for k, v in self.last.items()}
         step.stop_look["arrived"] = bool(arrived)
+        if not arrived and self.doubt_search and self.rule.min_verified is not None \
+                and dataclasses.replace(self.rule, min_verified=None).arrived(self.last):
+            # the verifier held the stop back: the next selection searches on instead of walking to the look-alike
+            ctx.obs_extras[DOUBTED_KEY] = {"verified": self.last.get("verified")}
+            step.stop_look["doubted"] = True
         if not self.fire:
             return common_stop(self, step, success_so_far)
         if self.framing is not None and str(step.chosen_reason).startswith(FRAMING_REASON):
-            seen = self.last.get("not_in_view", 1.0) < self.rule.max_not_in_view
+            seen = self.last.get("not_in_view", 1.0) < self.rule.max_not_in_view and self.rule.verified(self.last)
             step.stop_look["framed"] = bool(seen)
             if seen or arrived:  # framed: the object is still in view from where the framing step left it
                 return "own_stop"
@@ -337,6 +366,7 @@ class StopVariant:
     def label(self) -> str:
         r = self.rule
         s = f"not-in-view < {r.max_not_in_view:g}, depth ≤ {r.max_depth_m:g} m, pointer within ±{r.edge:g}"
+        s += "" if r.min_verified is None else f", verified ≥ {r.min_verified:g}"
         return s + (", twice running" if self.persist else "") + (", or an approach reached" if self.after_approach else "")
 
     def fires(self, steps: list[dict], k: int) -> bool:
@@ -373,14 +403,33 @@ def replay_stop(record: dict, steps: list[dict], variant: StopVariant, budget: f
     return {"stop_step": 0, "own_stop": False, "success": False, "ever": False, "spl": 0.0, "path_m": 0.0}
 
 
-def default_variants() -> list[StopVariant]:
+def default_variants(verified: bool = False) -> list[StopVariant]:
     """The grid ``lime-sim stop-sweep`` scores: not-in-view below 0.5 / 0.2 / 0.05, pointed depth at most 0.9 to
-    1.5 m, the border test on or off (0.8 / 1.0), with and without persistence and the approach rule."""
+    1.5 m, the border test on or off (0.8 / 1.0), with and without persistence and the approach rule; with
+    ``verified`` (looks that carry the category verifier's probability) each also without the verifier and with it at
+    0.05 / 0.1 / 0.2 / 0.3 / 0.5."""
     import itertools
 
-    return [StopVariant(ArrivalRule(max_not_in_view=p, max_depth_m=d, edge=e), per, ap)
-            for p, d, e, per, ap in itertools.product((0.5, 0.2, 0.05), (0.9, 1.0, 1.1, 1.2, 1.3, 1.5), (0.8, 1.0),
-                                                      (False, True), (False, True))]
+    ver: tuple[float | None, ...] = (None, 0.05, 0.1, 0.2, 0.3, 0.5) if verified else (None,)
+    return [StopVariant(ArrivalRule(max_not_in_view=p, max_depth_m=d, edge=e, min_verified=t), per, ap)
+            for p, d, e, per, ap, t in itertools.product((0.5, 0.2, 0.05), (0.9, 1.0, 1.1, 1.2, 1.3, 1.5), (0.8, 1.0),
+                                                         (False, True), (False, True), ver)]
+
+
+def looks_verified(folder: str) -> bool:
+    """Whether a look-only run's looks carry the category verifier's probability (``stop_look["verified"]``)."""
+    import json
+    import os
+
+    eps = os.path.join(folder, "episodes")
+    for name in sorted(os.listdir(eps)) if os.path.isdir(eps) else []:
+        f = os.path.join(eps, name, "steps.jsonl")
+        if os.path.isfile(f):
+            with open(f) as fh:
+                for line in fh:
+                    if line.strip():
+                        return "verified" in (json.loads(line).get("stop_look") or {})
+    return False
 
 
 def sweep_stops(folder: str, variants: list[StopVariant]) -> list[dict]:
@@ -418,5 +467,5 @@ def sweep_stops(folder: str, variants: list[StopVariant]) -> list[dict]:
     return rows
 
 
-__all__ = ["OWN_STOP", "OWN_STOP_REASONS", "ArrivalRule", "LookOnly", "OwnStop", "StopVariant", "UnframedOwnStop", "default_variants", "look_value",
+__all__ = ["OWN_STOP", "OWN_STOP_REASONS", "ArrivalRule", "LookOnly", "OwnStop", "StopVariant", "UnframedOwnStop", "default_variants", "look_value", "looks_verified",
            "pointed_depth", "replay_stop", "stop_rng", "sweep_stops"]

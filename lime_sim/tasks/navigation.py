@@ -86,6 +86,14 @@ NAV_KEEP_M: float | None = 1.0
 #: own stop ended on (seed 7: 0.467 SR both ways, 3 won and 3 lost; seed 8: 0.389 against 0.444, 0 won and 5 lost;
 #: docs/results/close-ups-v12.md). A ``zoom`` in the policy's parameters overrides it.
 NAV_CLOSE_UPS = 0.0
+#: navigation's LIME asks the category verifier about its pointer (``LimePolicyConfig.verify``;
+#: :mod:`lime_sim.policy.verifier`); the own stop holds back a look the verifier doubts (``OWN_STOP.min_verified``) and
+#: the search walks on past one (``NAV_EXPLORE_VERIFIED``). A ``verify`` in the policy's parameters overrides it.
+NAV_VERIFY = False
+#: ``explore_then_mean``'s ``min_verified`` and ``doubt_within_m`` in navigation (None: the pointer alone decides what
+#: is in view)
+NAV_EXPLORE_VERIFIED: float | None = None
+NAV_DOUBT_WITHIN_M: float | None = None
 #: how an episode ends: "own" (the robot's own stop, :mod:`.nav_stop`, with arrival framing,
 #: :mod:`lime_sim.selection.framing`: one more step to see the object whole and near; the reported rule), "unframed"
 #: (the own stop where its rule first holds, without framing), "judge" (the judge's
@@ -626,8 +634,12 @@ def nav_strategy_params(strategy: str) -> dict:
     from lime_sim.selection.strategies import STRATEGIES
 
     cls = STRATEGIES.get(strategy)
-    has = dataclasses.is_dataclass(cls) and any(f.name == "keep_m" for f in dataclasses.fields(cls))
-    return {"keep_m": NAV_KEEP_M} if has and NAV_KEEP_M is not None else {}
+    names: set[str] = {f.name for f in dataclasses.fields(cls)} if dataclasses.is_dataclass(cls) else set()
+    out: dict = {"keep_m": NAV_KEEP_M} if "keep_m" in names and NAV_KEEP_M is not None else {}
+    if "min_verified" in names and NAV_EXPLORE_VERIFIED is not None:
+        out["min_verified"] = NAV_EXPLORE_VERIFIED
+        out["doubt_within_m"] = NAV_DOUBT_WITHIN_M
+    return out
 
 
 def nav_episode_config(scene: str, scene_seed: int, drawn: dict, policy: str = "oracle", policy_params: dict | None = None,
@@ -664,6 +676,7 @@ def nav_episode_config(scene: str, scene_seed: int, drawn: dict, policy: str = "
     params = dict(policy_params or {})
     if policy == "lime":
         params.setdefault("zoom", NAV_CLOSE_UPS)
+        params.setdefault("verify", NAV_VERIFY)
     return EpisodeConfig(
         task="navigate", run_seed=seed, episode_id=episode_id, scene=scene, scene_seed=scene_seed, embodiment=embodiment,
         start=drawn["start"], renderer=renderer, backend=backend, policy=Component(name=policy, params=params), n_samples=samples,
