@@ -16,7 +16,9 @@ TEXTS = [
     "turned right and looked at the tables",
 ]
 #: the checkpoints the package ships (every one is trained with the subword fallback)
-SHIPPED = sorted(p.parent for p in (Path(__file__).parents[1] / "lime_sim" / "checkpoints").glob("*/config.json"))
+# the shipped LIME checkpoints (their config has an architecture; the category verifier's has none)
+SHIPPED = sorted(p.parent for p in (Path(__file__).parents[1] / "lime_sim" / "checkpoints").glob("*/config.json")
+                 if "architecture" in json.loads(p.read_text()))
 
 
 @pytest.fixture(scope="module")

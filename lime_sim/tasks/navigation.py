@@ -676,7 +676,8 @@ def nav_episode_config(scene: str, scene_seed: int, drawn: dict, policy: str = "
     params = dict(policy_params or {})
     if policy == "lime":
         params.setdefault("zoom", NAV_CLOSE_UPS)
-        params.setdefault("verify", NAV_VERIFY)
+        if NAV_VERIFY:
+            params.setdefault("verify", True)
     return EpisodeConfig(
         task="navigate", run_seed=seed, episode_id=episode_id, scene=scene, scene_seed=scene_seed, embodiment=embodiment,
         start=drawn["start"], renderer=renderer, backend=backend, policy=Component(name=policy, params=params), n_samples=samples,
