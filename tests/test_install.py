@@ -21,12 +21,13 @@ def test_wheel_installs_and_runs_the_demo_from_another_directory(tmp_path):
     subprocess.run([sys.executable, "-m", "pip", "wheel", "--no-deps", "--no-build-isolation", "-q", "-w", str(wheels), str(REPO)],
                    check=True, capture_output=True, timeout=300)
     (whl,) = wheels.glob("lime_sim-*.whl")
-    # the package ships what its commands use: the default checkpoint and its w/o-gain partner, ≤ 40 MB in all
+    # the package ships what its commands use: the default checkpoint, its w/o-gain partner and the category verifier
+    # (LIME's option), ≤ 40 MB in all
     import zipfile
 
     with zipfile.ZipFile(whl) as z:
         ckpts = {n.split("/")[2] for n in z.namelist() if n.startswith("lime_sim/checkpoints/") and n.count("/") >= 3}
-    assert ckpts == {"lime-small", "lime-small-nogain"}, ckpts
+    assert ckpts == {"lime-small", "lime-small-nogain", "verifier"}, ckpts
     assert whl.stat().st_size <= 40e6, f"the wheel is {whl.stat().st_size / 1e6:.1f} MB (at most 40 MB)"
     subprocess.run([sys.executable, "-m", "pip", "install", "-q", "--no-deps", "--target", str(target), str(whl)],
                    check=True, capture_output=True, timeout=300)
