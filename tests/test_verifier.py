@@ -23,7 +23,7 @@ from lime_sim.tasks.nav_stop import ArrivalRule
 def test_named_category_reads_the_intents_words(intent, cat):
     from lime_sim.data.verifier_crops import category_words
 
-    assert V.named_category(intent, category_words()) == cat
+    assert V.named_categories(intent, category_words()) == ([] if cat is None else [cat])
 
 
 def test_the_verifier_knows_every_category_of_the_asset_library_and_its_words():
@@ -167,6 +167,12 @@ def test_lime_with_the_verifier_adds_it_to_its_pointer(chair_view):
     ptr = {"not_in_view": 0.0, "u": u, "v": v}
     pol._verify(obs, "take me to the red chair", ptr)
     assert ptr["verified"] > 0.5
+    # it reads no ground truth: a poisoned segmentation and a privileged target in the extras change nothing
+    bad = Observation(fr.rgb, fr.depth, np.random.default_rng(0).integers(-1, 50, fr.seg.shape).astype(np.int32), intr,
+                      np.eye(4), extras={"target": {"T_world_goal": np.eye(4).tolist(), "name": "grey sofa"}})
+    again = {"not_in_view": 0.0, "u": u, "v": v}
+    pol._verify(bad, "take me to the red chair", again)
+    assert again["verified"] == ptr["verified"]
     ptr = {"not_in_view": 0.0, "u": u, "v": v}
     pol._verify(obs, "take me to the grey sofa", ptr)
     assert ptr["verified"] < 0.5

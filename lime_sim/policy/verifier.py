@@ -20,7 +20,7 @@ object of that category lies at the crop's centre.
   cross-entropy per category.
 
 At run time (:meth:`CategoryVerifier.prob`) it reads the robot's own RGB and depth image, the pixel (the policy's
-pointer) and the intent's words, which name the category (:func:`named_category`, with the category names and
+pointer) and the intent's words, which name the category (:func:`named_categories`, with the category names and
 synonyms the checkpoint was trained with): never a segmentation, a box or a pose. The shipped weights lie in ``lime_sim/checkpoints/verifier`` (made by ``recipes/verifier.yaml``).
 """
 
@@ -64,12 +64,6 @@ def named_categories(intent: str, words: dict[str, list[str]]) -> list[str]:
     return cats
 
 
-def named_category(intent: str, words: dict[str, list[str]]) -> str | None:
-    """The first of :func:`named_categories` (None when the intent names none)."""
-    cats = named_categories(intent, words)
-    return cats[0] if cats else None
-
-
 def _pixel_depth(depth: np.ndarray, x: int, y: int, r: int = 4) -> float:
     d = np.asarray(depth, dtype=np.float64)[max(0, y - r): y + r + 1, max(0, x - r): x + r + 1]
     d = d[np.isfinite(d) & (d > 0)]
@@ -84,7 +78,6 @@ def crops(rgb: np.ndarray, depth: np.ndarray, fx: float, x: int, y: int, side: i
     d0 = _pixel_depth(depth, x, y)
     if not np.isfinite(d0):
         return None
-    H, W = depth.shape
     out = np.zeros((len(CROP_M), 4, side, side), dtype=np.float32)
     dep = np.where(np.isfinite(depth) & (depth > 0), depth, 0.0).astype(np.float32)
     for k, m in enumerate(CROP_M):
@@ -98,7 +91,6 @@ def crops(rgb: np.ndarray, depth: np.ndarray, fx: float, x: int, y: int, side: i
         out[k, :3] = c.transpose(2, 0, 1).astype(np.float32) / 255.0
         rel = np.where(dz > 0, np.clip((dz - d0) / m, -1.0, 1.0), 1.0)  # no return: far
         out[k, 3] = rel
-    _ = H, W
     return out
 
 
@@ -121,7 +113,6 @@ def dequantise(q: np.ndarray) -> np.ndarray:
 def centre_labels(seg: np.ndarray, cat_of: dict[int, str], x: int, y: int, r: int) -> np.ndarray:
     """(len(CATEGORIES),) 0/1: the categories whose pixels cover at least :data:`CENTRE_MIN` of the window of radius
     ``r`` pixels round ``(x, y)`` (the training label, from the renderer's segmentation)."""
-    _H, _W = seg.shape
     win = seg[max(0, y - r): y + r + 1, max(0, x - r): x + r + 1].ravel()
     lab = np.zeros(len(CATEGORIES), dtype=np.float32)
     if not win.size:
@@ -139,7 +130,7 @@ def centre_labels(seg: np.ndarray, cat_of: dict[int, str], x: int, y: int, r: in
 
 
 # ------------------------------------------------------------------------------------------------ the network
-def _net(side: int, width: int = 32) -> Any:
+def _net(width: int = 32) -> Any:
     import torch
     from torch import nn
 
@@ -164,7 +155,6 @@ def _net(side: int, width: int = 32) -> Any:
             f = self.trunk(x.reshape(B * K, *x.shape[2:])).reshape(B, -1)
             return self.head(f)
 
-    _ = side
     return VerifierNet()
 
 
@@ -178,7 +168,7 @@ class VerifierConfig:
 
 
 class CategoryVerifier:
-    """The trained verifier (module docstring): :meth:`prob` of the named category at a pixel."""
+    """The trained verifier (module docstring): :meth:`intent_prob` of what the intent names at the pointer."""
 
     def __init__(self, path: str | Path = SHIPPED) -> None:
         import torch
@@ -196,7 +186,7 @@ class CategoryVerifier:
         self.config, self.path = cfg, path
         #: category → the words that name it (the asset library's names and synonyms when it was trained)
         self.words: dict[str, list[str]] = {c: list(raw.get("words", {}).get(c, [c])) for c in CATEGORIES}
-        self.net = _net(cfg.side, cfg.width)
+        self.net = _net(cfg.width)
         self.net.load_state_dict(load_file(str(path / "model.safetensors")))
         self.net.eval()
         self._torch = torch
@@ -226,17 +216,6 @@ class CategoryVerifier:
             z = self.net(self._torch.from_numpy(c[None]))
         return self._torch.sigmoid(z)[0].numpy().astype(np.float64)
 
-    def prob(self, rgb: np.ndarray, depth: np.ndarray, fx: float, u: float, v: float, category: str) -> float | None:
-        """The probability that an object of ``category`` lies at the pointer ``(u, v)`` ([−1, 1], x right, y down);
-        None without depth there. Raises ValueError for a category the verifier does not know."""
-        from lime_sim.geometry.camera import pointer_pixel
-
-        if category not in CATEGORIES:
-            raise ValueError(f"the verifier knows no category {category!r}")
-        x, y = pointer_pixel(np.shape(depth), u, v)
-        p = self.probs(rgb, depth, fx, x, y)
-        return None if p is None else float(p[CATEGORIES.index(category)])
-
 
 _LOADED: dict[str, CategoryVerifier] = {}
 
@@ -251,9 +230,9 @@ def shipped_verifier(path: str | Path = SHIPPED) -> CategoryVerifier:
 
 # ------------------------------------------------------------------------------------------------ training
 def evaluate(net: Any, x: np.ndarray, y: np.ndarray, batch: int = 256) -> dict:
-    """Per-crop metrics on (x, y): for the crops with one category at the centre, the top-1 accuracy and the
-    probability the true category gets (median); for every (crop, category) pair, the rate of probabilities ≥ 0.5
-    among the negatives (false alarms) and among the positives (hits)."""
+    """Per-crop metrics on (x, y): for the crops with one category at the centre, the top-1 accuracy; over every
+    (crop, category) pair, the rate of probabilities ≥ 0.5 among the positives (hits) and the negatives (false
+    alarms); and how many crops with no category at the centre raise any above 0.5."""
     import torch
 
     net.eval()
@@ -287,7 +266,7 @@ def train_verifier(train: dict[str, np.ndarray], val: dict[str, np.ndarray] | No
         torch.set_num_threads(int(threads))
     torch.manual_seed(seed)
     rng = np.random.default_rng(seed)
-    net = _net(cfg.side, cfg.width)
+    net = _net(cfg.width)
     opt = torch.optim.AdamW(net.parameters(), lr=lr, weight_decay=1e-4)
     n = len(train["x"])
     steps = epochs * max(1, n // batch)

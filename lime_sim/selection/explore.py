@@ -179,7 +179,15 @@ class ExploreThenMean:
         self.floor_map.integrate(ctx.depth, ctx.intrinsics.K, ctx.T_world_cam)
 
     def target_in_view(self, T_world_samples: np.ndarray, ctx: SelectionContext) -> tuple[bool, str]:
-        """The policy's belief that the target is in view, and what it was read from."""
+        """The policy's belief that the target is in view, and what it was read from (a sighting the own stop's
+        verifier just doubted, :data:`DOUBTED_KEY`, is out of view)."""
+        seen, why = self._belief(T_world_samples, ctx)
+        doubt = ctx.extras.get(DOUBTED_KEY) if isinstance(ctx.extras, dict) else None
+        if seen and isinstance(doubt, dict):
+            return False, f"{why}; the own stop's verifier doubted it ({float(doubt.get('verified', 0.0)):.2f})"
+        return seen, why
+
+    def _belief(self, T_world_samples: np.ndarray, ctx: SelectionContext) -> tuple[bool, str]:
         ptr = ctx.policy_info.get("pointer") if isinstance(ctx.policy_info, dict) else None
         if isinstance(ptr, dict) and "not_in_view" in ptr:
             p = float(ptr["not_in_view"])
@@ -209,9 +217,6 @@ class ExploreThenMean:
     def _rank(self, T_world_samples: np.ndarray, ctx: SelectionContext) -> list[Choice]:
         self._integrate(ctx)
         seen, why = self.target_in_view(T_world_samples, ctx)
-        doubt = ctx.extras.get(DOUBTED_KEY) if isinstance(ctx.extras, dict) else None
-        if seen and isinstance(doubt, dict):
-            seen, why = False, f"{why}; the own stop's verifier doubted it ({float(doubt.get('verified', 0.0)):.2f})"
         team = self.team_poses(ctx, why) if not seen else []
         if seen:
             out = Mean(s_t=self.s_t, s_theta=self.s_theta).rank(T_world_samples, ctx)
@@ -624,9 +629,6 @@ class SweepThenMean(ExploreThenMean):
         absent = float(ptr["not_in_view"])
         self._integrate(ctx)
         seen, why = self.target_in_view(T_world_samples, ctx)
-        doubt = ctx.extras.get(DOUBTED_KEY) if isinstance(ctx.extras, dict) else None
-        if seen and isinstance(doubt, dict):
-            seen, why = False, f"{why}; the own stop's verifier doubted it ({float(doubt.get('verified', 0.0)):.2f})"
         self._out_steps = 0 if seen else self._out_steps + 1
         if self.seen_below is not None and absent < self.seen_below:
             self._seen = True
