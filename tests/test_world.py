@@ -251,3 +251,22 @@ def test_auto_renderer_says_when_another_backend_holds_egl():
         c.close()
     finally:
         a.close()
+
+
+@pytest.mark.parametrize("verbose", [False, True])
+def test_native_chatter_kept_out_of_the_terminal_unless_verbose(tmp_path, verbose):
+    """PyBullet's C code prints its build line and the EGL device on stderr: hidden by default, let through by
+    ``LIME_SIM_VERBOSE`` (so the test can fail: the verbose run must show what the quiet one hides)."""
+    import subprocess
+    import sys
+
+    code = ("from lime_sim.world.pybullet_backend import PyBulletBackend\n"
+            "b = PyBulletBackend()\nprint('made', flush=True)\nb.close()\n")
+    env = {k: v for k, v in os.environ.items() if k not in ("LIME_SIM_VERBOSE", "LIME_SIM_NO_EGL")}
+    if verbose:
+        env["LIME_SIM_VERBOSE"] = "1"
+    r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=env, cwd=tmp_path, timeout=120)
+    assert r.returncode == 0, r.stderr
+    both = r.stdout + r.stderr
+    assert "made" in r.stdout
+    assert ("pybullet build time" in both) is verbose, both

@@ -31,7 +31,7 @@ def _version(value: bool) -> None:
 def _root(
     version: bool = typer.Option(False, "--version", callback=_version, is_eager=True, help="Print the version and exit."),
     verbose: bool = typer.Option(False, "--verbose", help="Let the simulators' native output (PyBullet's build line, "
-                                 "EGL and OpenGL device messages) through to stdout; it is hidden by default."),
+                                 "EGL and OpenGL device messages) through to the terminal; it is hidden by default."),
 ) -> None:
     """lime_sim command line."""
     import os
