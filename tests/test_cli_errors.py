@@ -93,6 +93,17 @@ def test_scan_bad_input(args, needles):
     assert_usage_error(r, text, *needles)
 
 
+def test_scan_target_words_resolve_to_the_scene_name():
+    """What a user types names the object; the config, and so the run folder and the judge, hold the scene's name."""
+    from lime_sim.tasks.scan import UnknownTargetError, scan_episode_config
+
+    cfg = scan_episode_config("studio", 0, "the Teddy Bear", "orbit", None, "first", 3)
+    assert cfg.target == "teddy bear"
+    assert scan_episode_config("studio", 0, "mug", "orbit", None, "first", 3).target == "red mug"
+    with pytest.raises(UnknownTargetError, match="names 2 objects"):
+        scan_episode_config("studio", 0, "table", "orbit", None, "first", 3)
+
+
 def test_scan_without_a_free_stance_is_a_clear_error(tmp_path):
     r, text = invoke("scan", "--scene", closet_scene(tmp_path), "--target", "duck", "--policy", "orbit",
                      "--out", str(tmp_path / "run"))

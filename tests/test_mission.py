@@ -138,6 +138,7 @@ def _check_recording(d: str) -> None:
 
 @pytest.mark.parametrize("args, hint, msg", [
     (["--scene", "two_rooms", "--target", "bunnny"], "--target", "did you mean 'bunny'"),
+    (["--scene", "two_rooms", "--target", "the table"], "--target", "coffee table, dining table; give the full name"),
     (["--scene", "two_romos", "--target", "bunny"], "--scene", "two_rooms"),
     (["--scene", "two_rooms", "--target", "bunny", "--scan-strategy", "infogain_nera"], "--scan-strategy",
      "did you mean 'infogain_near'"),

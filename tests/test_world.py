@@ -270,3 +270,36 @@ def test_native_chatter_kept_out_of_the_terminal_unless_verbose(tmp_path, verbos
     both = r.stdout + r.stderr
     assert "made" in r.stdout
     assert ("pybullet build time" in both) is verbose, both
+
+
+def test_resolve_name_takes_what_a_user_types_and_refuses_what_is_ambiguous():
+    """Hand-made scene: one fridge, two chairs, a blue bed called "double bed", a dining table called "kitchen
+    table", a coffee table, an armchair (whose name ends with "armchair", not with "chair")."""
+    objs = [
+        {"name": "steel fridge", "category": "fridge", "color": "silver", "position": [0.5, 0.5]},
+        {"name": "office chair", "category": "chair", "color": "black", "position": [2.0, 0.6]},
+        {"name": "desk chair", "category": "chair", "color": "wood", "position": [3.0, 0.6]},
+        {"name": "double bed", "category": "bed", "color": "blue", "position": [8.0, 2.0]},
+        {"name": "kitchen table", "category": "dining table", "color": "wood", "position": [2.5, 2.6]},
+        {"name": "coffee table", "category": "coffee table", "color": "wood", "position": [4.3, 3.3]},
+        {"name": "yellow armchair", "category": "armchair", "color": "yellow", "position": [6.0, 0.8]},
+    ]
+    rooms = [ROOM, {"name": "b", "type": "bedroom", "footprint": [5, 0, 10, 4], "height": 2.6}]
+    doors = [{"rooms": ["r", "b"], "at": [5.0, 2.0]}]
+    s = build_scene(parse_scene(spec_with(objs, rooms, doors)))
+    assert s.resolve_name("steel fridge") == "steel fridge"          # exact
+    assert s.resolve_name("  The Steel   FRIDGE ") == "steel fridge"  # case, spaces, article
+    assert s.resolve_name("fridge") == "steel fridge"                # the name's last word
+    assert s.resolve_name("the blue bed") == "double bed"            # colour + category
+    assert s.resolve_name("bed") == "double bed"                     # category
+    assert s.resolve_name("armchair") == "yellow armchair"
+    assert s.resolve_name("easy chair") == "yellow armchair"         # the category's synonym
+    assert s.resolve_name("black chair") == "office chair"           # colour + category picks one of two chairs
+    with pytest.raises(KeyError, match="names 2 objects.*desk chair, office chair"):
+        s.resolve_name("chair")  # "armchair" does not end with the word "chair"
+    with pytest.raises(KeyError, match="names 2 objects.*coffee table, kitchen table"):
+        s.resolve_name("the table")  # "table" ends both names (and is the dining table's synonym)
+    with pytest.raises(KeyError, match="no object named 'sofa'"):
+        s.resolve_name("sofa")
+    with pytest.raises(KeyError, match="empty"):
+        s.resolve_name("  ")

@@ -11,7 +11,7 @@ from lime_sim.cli.navigate import (
     _check_policies,
     _check_robots,
     _check_start,
-    _check_target,
+    _resolve_target,
     _ckpt_note,
     _load_scene,
     _parse_start,
@@ -151,7 +151,7 @@ def _mission_config(scene: str | None, target: str | None, start: str | None, po
     sc = _load_scene(scene, scene_seed)
     for st in starts:
         _check_start(sc, st)
-    _check_target(sc, target)
+    target = _resolve_target(sc, target)
     _check_lime(policy, ckpt)
     if robots > 1 and views < robots + 1:
         raise typer.BadParameter(f"{views} views for {robots} robots: the team needs its {robots} start views and at "

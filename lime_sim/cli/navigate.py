@@ -112,6 +112,20 @@ def _check_start(sc, start: tuple[float, float, float] | None) -> None:
                                  param_hint="--start")
 
 
+def _resolve_target(sc, target: str) -> str:
+    """The scene's name for the object a user's ``--target`` names (:meth:`Scene.resolve_name`: "fridge", "the Steel
+    Fridge" → "steel fridge"), said on the terminal when it differs; otherwise a BadParameter with the candidates."""
+    try:
+        name = sc.resolve_name(target)
+    except KeyError as e:
+        names = sorted({i.name for i in sc.objects})
+        few = ", ".join(names[:20]) + (f", … ({len(names)} in all)" if len(names) > 20 else "")
+        raise typer.BadParameter(f"{e.args[0]} (objects: {few})", param_hint="--target") from None
+    if name != target:
+        typer.echo(f"--target {target!r}: the {name} of scene {sc.name!r}")
+    return name
+
+
 def _check_target(sc, target: str) -> None:
     """An object of the scene; otherwise "did you mean" and a few of the scene's object names."""
 
@@ -155,7 +169,7 @@ def navigate_one(scene: str, target: str, seed: int = 0, scene_seed: int = 0, po
     st = _parse_start(start)
     sc = _load_scene(scene, scene_seed)
     _check_start(sc, st)
-    _check_target(sc, target)
+    target = _resolve_target(sc, target)
     twins = twins_of(sc, target)
     if twins:  # the intent's words name them too, the judge scores the named one only
         typer.echo(f"note: the intent's words for {target!r} also name {', '.join(map(repr, twins))} in this scene; "
@@ -341,7 +355,7 @@ def _team_config(task: str, n: int, out: str | None, scene: str, scene_seed: int
     d = out or new_run_dir(f"team-{task}")
     check_team_out(d)  # before the scene is built
     sc = _load_scene(scene, scene_seed)
-    _check_target(sc, target)
+    target = _resolve_target(sc, target)
     if task == "scan":
         tc = team_scan_config(scene, scene_seed, target, n, policy, pp, rounds, seed, renderer=renderer, camera=cam,
                               backend=backend, embodiments=cycle_embodiments(embodiments, n))

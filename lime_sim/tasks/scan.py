@@ -526,15 +526,16 @@ def coverage_png(path: str, curves: dict[str, list[list[dict]]], x: str = "view"
 
 
 def scan_target(scene: Scene, target_name: str) -> Instance:
-    """The scene instance named ``target_name``; unknown names raise :class:`UnknownTargetError`."""
+    """The scene instance that ``target_name`` names (:meth:`Scene.resolve_name`: the exact name, or words that name
+    one object only, "fridge" for "steel fridge"); unknown or ambiguous names raise :class:`UnknownTargetError`."""
 
-    for inst in scene.instances:
-        if inst.name == target_name:
-            return inst
-    names = [i.name for i in scene.objects]
-    hint = did_you_mean(target_name, names)
-    shown = ", ".join(names[:12]) + (f", … ({len(names)} in all)" if len(names) > 12 else "")
-    raise UnknownTargetError(f"no object named {target_name!r} in scene {scene.name!r}{hint} (objects: {shown or 'none'})")
+    try:
+        name = scene.resolve_name(target_name)
+    except KeyError as e:
+        names = [i.name for i in scene.objects]
+        shown = ", ".join(names[:12]) + (f", … ({len(names)} in all)" if len(names) > 12 else "")
+        raise UnknownTargetError(f"{e.args[0]} (objects: {shown or 'none'})") from None
+    return scene.by_name(name)
 
 
 def scan_start(scene: Scene, target_name: str, seed: int = 0, distances: tuple[float, ...] = STANCE_DISTANCES,
@@ -614,6 +615,7 @@ def scan_episode_config(scene: str = "studio", scene_seed: int = 0, target: str 
         raise ValueError(f"region must be one of {', '.join(REGIONS)}, got {region!r}")
     sc = load_scene(scene, scene_seed)
     inst = scan_target(sc, target)
+    target = inst.name  # the scene's name for it: the config, the intent and the judge read that
     jp: dict = {} if short_moves else {"short_moves": False}
     if region != "given":  # the judge's own default is the given box
         jp["region"] = region

@@ -144,6 +144,31 @@ class Scene:
         hint = did_you_mean(name, [i.name for i in self.objects], cutoff=0.6)
         raise KeyError(f"no object named {name!r} in scene {self.name!r}{hint}")
 
+    def resolve_name(self, words: str) -> str:
+        """The name of the one object that ``words`` name, as a user types a target: the exact name; else the same
+        words without case, extra spaces or a leading article ("The Steel Fridge", "the steel fridge"); else the
+        one object whose name ends with the words ("fridge" → "steel fridge"), or whose category (or one of its
+        synonyms), alone or after its colour, they are ("couch", "blue bed"). KeyError when no object or more than
+        one object fits, naming the candidates; the scene is not changed."""
+        names = [o.name for o in self.objects]
+        if words in names:
+            return words
+        norm = _plain(words)
+        if not norm:
+            raise KeyError(f"an empty target name for scene {self.name!r}")
+        exact = sorted({n for n in names if _plain(n) == norm})
+        if len(exact) == 1:
+            return exact[0]
+        fits = sorted({o.name for o in self.objects if _names(norm, o)})
+        if len(fits) == 1:
+            return fits[0]
+        if len(fits) > 1 or len(exact) > 1:
+            both = exact or fits
+            raise KeyError(f"{words!r} names {len(both)} objects in scene {self.name!r}: {', '.join(both)}; "
+                           "give the full name")
+        hint = did_you_mean(words, names, cutoff=0.6)
+        raise KeyError(f"no object named {words!r} in scene {self.name!r}{hint}")
+
     @property
     def objects(self) -> list[Instance]:
         """Non-structural instances (furniture and small objects)."""
@@ -619,3 +644,30 @@ def _room_containing(spec: SceneSpec, xy: tuple[float, float]) -> RoomSpec | Non
         if x0 <= xy[0] <= x1 and y0 <= xy[1] <= y1:
             return r
     return None
+
+
+_ARTICLES = ("the ", "a ", "an ")
+
+
+def _plain(words: str) -> str:
+    """Lower case, single spaces, no leading article: how two spellings of one name are compared."""
+    w = " ".join(str(words).lower().split())
+    for a in _ARTICLES:
+        if w.startswith(a):
+            return w[len(a):]
+    return w
+
+
+def _names(norm: str, o: Instance) -> bool:
+    """Whether the plain words ``norm`` name ``o``: the last words of its name, or its category (or a synonym of
+    it) alone or after its colour."""
+    name = _plain(o.name)
+    if name.endswith(" " + norm):
+        return True
+    try:
+        cats = (o.category, *asset(o.category).synonyms)
+    except KeyError:  # a category outside the asset library names only itself
+        cats = (o.category,)
+    color = _plain(o.color)
+    return any(norm in (_plain(c), f"{color} {_plain(c)}") for c in cats)
+
