@@ -295,9 +295,9 @@ def test_resolve_name_takes_what_a_user_types_and_refuses_what_is_ambiguous():
     assert s.resolve_name("armchair") == "yellow armchair"
     assert s.resolve_name("easy chair") == "yellow armchair"         # the category's synonym
     assert s.resolve_name("black chair") == "office chair"           # colour + category picks one of two chairs
-    with pytest.raises(KeyError, match="names 2 objects.*desk chair, office chair"):
+    with pytest.raises(KeyError, match=r"names 2 objects.*desk chair, office chair"):
         s.resolve_name("chair")  # "armchair" does not end with the word "chair"
-    with pytest.raises(KeyError, match="names 2 objects.*coffee table, kitchen table"):
+    with pytest.raises(KeyError, match=r"names 2 objects.*coffee table, kitchen table"):
         s.resolve_name("the table")  # "table" ends both names (and is the dining table's synonym)
     with pytest.raises(KeyError, match="no object named 'sofa'"):
         s.resolve_name("sofa")

@@ -11,10 +11,10 @@ from lime_sim.cli.navigate import (
     _check_policies,
     _check_robots,
     _check_start,
-    _resolve_target,
     _ckpt_note,
     _load_scene,
     _parse_start,
+    _resolve_target,
 )
 from lime_sim.cli.options import BACKEND_HELP, backend_option, check_strategy, fail
 from lime_sim.cli.scan import demo_app

@@ -38,7 +38,6 @@ import numpy as np
 
 from lime_sim.embodiment.base import body_of
 from lime_sim.observation import Observation
-from lime_sim.registry import did_you_mean
 from lime_sim.tasks.components import JUDGES, STOP_RULES, EpisodeContext, common_stop
 from lime_sim.tasks.recorders import RECORDERS, out_dir_of
 
