@@ -296,3 +296,18 @@ def test_a_goal_stance_inside_another_robot_is_not_feasible(studio_scene, studio
         assert not motion_planner(robot, cfg, obstacles=there).goal_clear_of_others(st, g)
     finally:
         studio_backend.remove_robot(robot.handle)  # the backend is shared by the session's tests
+
+
+def test_team_summary_is_a_few_lines_from_team_json():
+    from lime_sim.cli.navigate import _team_summary
+
+    t = {"robots": 2, "status": "ok", "error": None, "overlaps": 0, "robot_contacts": 1, "views": 18,
+         "final": {"round": 8, "views": 18, "success": [True, False], "coverage@2cm": 0.91234},
+         "success_any": True, "success_all": False}
+    assert _team_summary(t).splitlines() == [
+        "status ok · 2 robots · 8 rounds, 18 views · footprint overlaps 0, robot contacts 1",
+        "  success: robot 0 yes, robot 1 no",
+        "  coverage@2cm: 0.912",
+        "  the team: a success yes, every robot no",
+    ]
+    assert _team_summary({"status": "failed", "error": "no stance"}).startswith("status failed: no stance · ? robots")

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import json
 import math
 import os
 
@@ -345,6 +344,28 @@ def _team_coverage(ns: list[int], out: str | None, scene: str, scene_seed: int, 
     typer.echo(f"   folder: {d} (coverage.json, coverage_vs_rounds.png, coverage_vs_views.png)")
 
 
+def _team_summary(t: dict) -> str:
+    """A team run's result in a few lines (``team.json`` holds all of it): status, the final round's figures per
+    robot, overlaps and contacts."""
+    fin = t.get("final") or {}
+    lines = [f"status {t.get('status', '?')}" + (f": {t['error']}" if t.get("error") else "")
+             + f" · {t.get('robots', '?')} robots · {fin.get('round', '?')} rounds, {t.get('views', '?')} views"
+             + f" · footprint overlaps {t.get('overlaps', '?')}, robot contacts {t.get('robot_contacts', '?')}"]
+    for k, v in fin.items():
+        if k in ("round", "views"):
+            continue
+        if isinstance(v, list):
+            vals = ", ".join(f"robot {i} {('yes' if x else 'no') if isinstance(x, bool) else x}" for i, x in enumerate(v))
+            lines.append(f"  {k}: {vals}")
+        elif isinstance(v, float):
+            lines.append(f"  {k}: {v:.3f}")
+        else:
+            lines.append(f"  {k}: {v}")
+    if "success_any" in t:
+        lines.append(f"  the team: a success {'yes' if t['success_any'] else 'no'}, every robot {'yes' if t.get('success_all') else 'no'}")
+    return "\n".join(lines)
+
+
 def _team_config(task: str, n: int, out: str | None, scene: str, scene_seed: int, target: str, policy: str,
                  pp: dict | None, rounds: int, seed: int, renderer: str, cam: dict | None, backend: str,
                  embodiments: list[str]):
@@ -420,7 +441,7 @@ def team(
                    + (", strategy explore_then_mean, stop own" if task == "navigate" else ""))
     res = run_team(tc.model_copy(update={"out_dir": d}))
     if not quiet:
-        typer.echo(json.dumps(res["team"], indent=1))
+        typer.echo(_team_summary(res["team"]))
     typer.echo(f"   folder: {d} (report.md, config.yaml, team.json, team_topdown.png)")
     if res["team"]["status"] != "ok":
         raise typer.Exit(1)
