@@ -165,3 +165,28 @@ def test_device_options_are_checked_before_any_work(tmp_path):
 
     with pytest.raises(ValueError, match="device"):
         LimePolicyConfig(device="gpu")
+
+
+def test_navigate_intent_is_said_at_every_step_and_refused_for_a_table(monkeypatch, tmp_path):
+    """``--intent`` replaces the three phrasings of one episode, ``{target}`` filled with the scene's name of the
+    object the user's words name; a table refuses it, a malformed template is a usage error."""
+    import lime_sim.tasks.runs as runs
+
+    seen = {}
+
+    def fake_run(rc, out=None, quiet=False):  # the config the one episode would run, not the episode
+        seen["rc"] = rc
+        os.makedirs(out, exist_ok=True)
+        return out
+
+    monkeypatch.setattr(runs, "run", fake_run)
+    r, text = invoke("navigate", "--scene", "two_rooms", "--target", "fridge", "--intent", "find the {target} please",
+                     "--quiet", "--out", str(tmp_path / "one"))
+    assert r.exit_code in (0, 1), r.output  # the fake run wrote no episodes
+    intent = seen["rc"].episode.intent
+    assert (intent.name, intent.params["texts"]) == ("cycle", ["find the silver fridge please"])
+    assert seen["rc"].episode.target == "silver fridge"
+    r, text = invoke("navigate", "--episodes", "2", "--intent", "find the {target}")
+    assert_usage_error(r, text, "--intent", "for one episode")
+    r, text = invoke("navigate", "--scene", "two_rooms", "--target", "bunny", "--intent", "go to {target:>999999999}")
+    assert_usage_error(r, text, "--intent")

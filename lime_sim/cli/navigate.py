@@ -153,10 +153,13 @@ def _echo_paths(run_dir: str) -> None:
 def navigate_one(scene: str, target: str, seed: int = 0, scene_seed: int = 0, policy: str = "lime", ckpt: str | None = None,
                  strategy: str | None = None, steps: int = 12, samples: int = 5, start: str | None = None, out: str | None = None,
                  quiet: bool = False, renderer: str = "auto", camera: dict | None = None, backend: str = "pybullet",
-                 robot: str = "legged_arm", stop: str = "own") -> str:
+                 robot: str = "legged_arm", stop: str = "own", intent: str | None = None) -> str:
     """One navigation episode with pictures (GIF, top-down map, frames); returns the run folder.
 
-    Bad input (unknown scene or target, a malformed ``start``) raises :class:`typer.BadParameter`.
+    ``intent``: the words of every step (``{target}`` is the target's scene name), instead of the three phrasings
+    the episode cycles through ("head over to the …", "bring the camera to the …", "take me to the …").
+
+    Bad input (unknown scene or target, a malformed ``start`` or ``intent``) raises :class:`typer.BadParameter`.
     """
     import numpy as np
 
@@ -169,6 +172,12 @@ def navigate_one(scene: str, target: str, seed: int = 0, scene_seed: int = 0, po
     sc = _load_scene(scene, scene_seed)
     _check_start(sc, st)
     target = _resolve_target(sc, target)
+    phrasings = None
+    if intent is not None:
+        from lime_sim.cli.run import check_intent
+
+        check_intent(intent, "--intent", target)
+        phrasings = [intent.replace("{target}", target)]
     twins = twins_of(sc, target)
     if twins:  # the intent's words name them too, the judge scores the named one only
         typer.echo(f"note: the intent's words for {target!r} also name {', '.join(map(repr, twins))} in this scene; "
@@ -183,7 +192,8 @@ def navigate_one(scene: str, target: str, seed: int = 0, scene_seed: int = 0, po
     if d is None:
         raise typer.BadParameter(f"scene {scene!r} has no robot spawn; give --start x,y,yaw", param_hint="--start")
     cfg = nav_episode_config(scene, scene_seed, d, policy, _policy_params(policy, ckpt), strategy, samples, steps, seed=seed,
-                             renderer=renderer, camera=camera, backend=backend, embodiment=robot, stop=stop)
+                             renderer=renderer, camera=camera, backend=backend, embodiment=robot, stop=stop,
+                             phrasings=phrasings)
     cfg = cfg.model_copy(update={"recorders": [*cfg.recorders, Component(name="frames", params={"depth": True})]})
     if not quiet:
         typer.echo(f"navigate ({robot}) to {d['target']!r}: shortest walk {d['shortest_path_m']:.2f} m"
@@ -255,7 +265,9 @@ def _check_navigate_options(policy: str, strategy: str, stop: str, robot: str, c
 
 def navigate(
     scene: str = typer.Option(None, help="Scene file or preset for one episode (with --target)."),
-    target: str = typer.Option(None, help="Object to go to (one episode)."),
+    target: str = typer.Option(None, help="Object to go to (one episode): its name, or words that name it alone."),
+    intent: str = typer.Option(None, help="One episode's words, said at every step ('{target}' is the target's "
+                               "name), e.g. 'find the {target} please'; default: three phrasings in turn."),
     episodes: int = typer.Option(0, min=0, help="N episodes on generated held-out scenes (a table) instead of one."),
     policy: str = typer.Option("lime", help="Policy, or comma-separated policies for a table: lime (the shipped "
                                             "checkpoint), random, explorer, oracle (privileged: walks to a verified goal)."),
@@ -292,6 +304,9 @@ def navigate(
         return
     policies = _check_navigate_options(policy, strategy, stop, robot, ckpt, split)
     if episodes > 0:
+        if intent is not None:
+            raise typer.BadParameter("a table's episodes cycle the navigation phrasings; --intent is for one episode "
+                                     "(--scene and --target)", param_hint="--intent")
         if not quiet:
             typer.echo(f"navigation table: {', '.join(p + _ckpt_note(p, ckpt) for p in policies)}; strategy {strategy}, "
                        f"stop {stop}")
@@ -309,7 +324,7 @@ def navigate(
                                  param_hint="--policy")
     try:
         d = navigate_one(scene, target, seed, scene_seed, policies[0], ckpt, strategy, steps, samples, start, out, quiet,
-                         renderer, cam, backend, robot, stop)
+                         renderer, cam, backend, robot, stop, intent=intent)
     except FileExistsError as e:
         fail(str(e))
     _echo_run(d)
