@@ -353,3 +353,43 @@ def test_the_verifier_doubts_a_near_look_alike(verified, depth_m, within, seen):
     assert ("but the verifier" in why) is (not seen)
     # without min_verified the pointer alone decides, whatever the verifier says
     assert make_strategy("explore_then_mean").target_in_view(SAMPLES, _actx(_depth_at(depth_m), ptr))[0]
+
+
+def test_the_search_walk_stretched_to_the_budget_left_per_step():
+    """visited: the start at the origin, then (1, 0): 10 of a budget of 150 spent, 11 of 12 steps left, so a step
+    may cost 140 / 11 = 12.73 (1.273 m of walk). A 0.5 m walk (cost 5) is stretched ×2 (the cap) to 1.0 m, a 1.0 m
+    walk ×1.273; a 1.5 m walk (cost 15) and a turn of 150° (cost 15) are left as sampled. Off by default."""
+    visited = [cam(0, 0), cam(1, 0)]
+    info = {"pointer": {"not_in_view": 0.95, "u": 0.0, "v": 0.0}}
+    st = make_strategy("explore_then_mean", stretch=(150.0, 12), stretch_max=2.0)
+    for walk_m, k in ((0.5, 2.0), (1.0, 140 / 11 * 0.1 / 1.0)):
+        S = np.stack([cam(1.0, walk_m)])  # sideways, away from the start
+        r = st.rank(S, _ctx(visited, info))
+        assert "its walk ×" in r[0].reason and r[0].index == 0
+        assert np.allclose(r[0].T_world_target[:3, 3], [1.0, k * walk_m, 1.5])
+        assert np.allclose(r[0].T_world_target[:3, :3], S[0][:3, :3])  # the rotation kept
+        assert np.allclose(r[1].T_world_target, S[0]) and "its walk" not in r[1].reason  # then as sampled
+    for S in (np.stack([cam(1.0, 1.5)]), np.stack([cam(1.0, 0.3, 150)])):
+        r = st.rank(S, _ctx(visited, info))
+        assert np.allclose(r[0].T_world_target, S[0]) and "its walk" not in r[0].reason
+    r = make_strategy("explore_then_mean").rank(np.stack([cam(1.0, 0.5)]), _ctx(visited, info))
+    assert np.allclose(r[0].T_world_target, cam(1.0, 0.5))  # no stretch unless asked
+    seen = {"pointer": {"not_in_view": 0.05, "u": 0.0, "v": 0.0}}
+    r = st.rank(np.stack([cam(1.0, 0.5)]), _ctx(visited, seen))
+    assert all("its walk" not in c.reason for c in r)  # the target in view: the paper's mean, never stretched
+
+
+def test_navigation_gives_the_stretch_only_when_its_constant_is_set(monkeypatch):
+    import lime_sim.tasks.navigation as nav
+
+    assert "stretch" not in nav.nav_strategy_params("explore_then_mean")
+    monkeypatch.setattr(nav, "NAV_STRETCH", 1.5)
+    p = nav.nav_strategy_params("explore_then_mean", steps=10, budget=120.0)
+    assert (p["stretch"], p["stretch_max"]) == ((120.0, 10), 1.5)
+    assert "stretch" not in nav.nav_strategy_params("mean")
+
+
+@pytest.mark.parametrize("bad", [{"stretch": (0.0, 12)}, {"stretch": (150.0, 0)}, {"stretch": (150.0, 12), "stretch_max": 0.5}])
+def test_a_bad_stretch_is_refused(bad):
+    with pytest.raises(ValueError, match="stretch"):
+        make_strategy("explore_then_mean", **bad)

@@ -82,13 +82,21 @@ has been.
 
 from __future__ import annotations
 
+import itertools
 from dataclasses import dataclass, field
 from typing import ClassVar
 
 import numpy as np
 
 from lime_sim.geometry.camera import pointed_depth, pointed_point
-from lime_sim.geometry.se3 import COST_ROTATION_RAD, COST_TRANSLATION_M, camera_pose, look_at, mean_pose
+from lime_sim.geometry.se3 import (
+    COST_ROTATION_RAD,
+    COST_TRANSLATION_M,
+    camera_pose,
+    look_at,
+    mean_pose,
+    motion_cost,
+)
 from lime_sim.selection.framing import FRAMING_KEY, FRAMING_REASON
 from lime_sim.selection.frontier import FloorMap
 from lime_sim.selection.strategies import STRATEGIES, Choice, Mean, SelectionContext
@@ -141,6 +149,11 @@ class ExploreThenMean:
     #: None: the pointer alone decides
     min_verified: float | None = None
     doubt_within_m: float | None = None
+    #: the search's walk stretched to the budget: with ``(budget, steps)`` of the episode set, the sample chosen to
+    #: explore is tried first with its walk lengthened (its rotation kept) until its motion cost is the budget left per
+    #: step left (the visited poses give both), at most ``stretch_max`` × its length; then as sampled. None: as sampled
+    stretch: tuple[float, int] | None = None
+    stretch_max: float = 2.0
 
     #: ``away="frontier"``: frontiers nearer than ``frontier_min_m`` are ignored (the floor the camera cannot see at
     #: the robot's feet), and the goal cell keeps ``frontier_margin_m`` from every obstacle seen
@@ -167,6 +180,11 @@ class ExploreThenMean:
             raise ValueError(f"explore_then_mean: agree_m must be ≥ 0, got {self.agree_m}")
         if self.keep_m is not None and not (np.isfinite(self.keep_m) and self.keep_m > 0):
             raise ValueError(f"{self.name}: keep_m must be > 0 or None, got {self.keep_m}")
+        if self.stretch is not None:
+            if len(self.stretch) != 2 or not (np.isfinite(self.stretch[0]) and self.stretch[0] > 0 and int(self.stretch[1]) >= 1):
+                raise ValueError(f"{self.name}: stretch must be (budget > 0, steps ≥ 1) or None, got {self.stretch}")
+            if not (np.isfinite(self.stretch_max) and self.stretch_max >= 1.0):
+                raise ValueError(f"{self.name}: stretch_max must be ≥ 1, got {self.stretch_max}")
 
     def _integrate(self, ctx: SelectionContext) -> None:
         """Add the current view to the robot's floor map (once per step; the map exists only where a rule reads it)."""
@@ -251,9 +269,38 @@ class ExploreThenMean:
             goal = None
         out = [Choice(T_world_samples[i].copy(), i, f"exploring ({why}): {what[i]}"
                       + ("" if k == 0 else f" (fallback #{k})"), float(away[i])) for k, i in enumerate(order)]
+        longer = self.stretched(out[0], ctx) if out and self.stretch is not None else None
+        if longer is not None:
+            out.insert(0, longer)
         out.append(Choice(mean_pose(T_world_samples), None, f"exploring ({why}): fallback mean of {len(P)} samples", 0.0))
         out += self._turns(ctx, why)
         return team + ([goal] if goal is not None else []) + out
+
+    def stretched(self, c: Choice, ctx: SelectionContext) -> Choice | None:
+        """``c`` with its walk (the camera's translation from where it stands) lengthened so that its motion cost is
+        the budget left per step left (``stretch``), at most ``stretch_max`` × as long, its rotation kept; None when
+        it already costs that much, walks less than 5 cm, or nothing is left."""
+        assert self.stretch is not None
+        budget, steps = self.stretch
+        V = [np.asarray(v, dtype=np.float64) for v in ctx.visited] or [np.asarray(ctx.T_world_cam, dtype=np.float64)]
+        spent = sum(motion_cost(a, b) for a, b in itertools.pairwise(V))
+        left = steps - (len(V) - 1)
+        if left < 1 or budget - spent <= 0:
+            return None
+        share = (budget - spent) / left
+        T = np.asarray(ctx.T_world_cam, dtype=np.float64)
+        walk = c.T_world_target[:3, 3] - T[:3, 3]
+        d = float(np.linalg.norm(walk))
+        cost = motion_cost(T, c.T_world_target)
+        if d < 0.05 or cost >= share:
+            return None
+        k = min(self.stretch_max, share * COST_TRANSLATION_M / d)
+        if k <= 1.0 + 1e-6:
+            return None
+        Tn = c.T_world_target.copy()
+        Tn[:3, 3] = T[:3, 3] + k * walk
+        return Choice(Tn, c.index, f"{c.reason}, its walk ×{k:.2f} ({d:.2f} → {k * d:.2f} m: {budget - spent:.0f} of "
+                                   f"the budget left for {left} steps)", c.score)
 
     def team_poses(self, ctx: SelectionContext, why: str) -> list[Choice]:
         """With a team-mate's sighting published (:data:`TEAM_SIGHTING_KEY`) and the target out of view: the camera

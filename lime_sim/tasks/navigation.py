@@ -94,6 +94,9 @@ NAV_VERIFY = False
 #: is in view)
 NAV_EXPLORE_VERIFIED: float | None = None
 NAV_DOUBT_WITHIN_M: float | None = None
+#: ``explore_then_mean``'s search walks stretched to the budget left per step (``stretch_max``; None: LIME's walks as
+#: sampled)
+NAV_STRETCH: float | None = None
 #: how an episode ends: "own" (the robot's own stop, :mod:`.nav_stop`, with arrival framing,
 #: :mod:`lime_sim.selection.framing`: one more step to see the object whole and near; the reported rule), "unframed"
 #: (the own stop where its rule first holds, without framing), "judge" (the judge's
@@ -627,8 +630,9 @@ def draw_episode(scene: Scene, rng: np.random.Generator, min_m: float = 3.0, max
             "embodiment": embodiment}
 
 
-def nav_strategy_params(strategy: str) -> dict:
-    """The parameters navigation gives ``strategy``: the overshoot guard where the strategy has one."""
+def nav_strategy_params(strategy: str, steps: int = NAV_STEPS, budget: float = NAV_BUDGET) -> dict:
+    """The parameters navigation gives ``strategy``: the overshoot guard where the strategy has one (and the search's
+    stretch to the episode's ``budget`` and ``steps`` when :data:`NAV_STRETCH` is set)."""
     import dataclasses
 
     from lime_sim.selection.strategies import STRATEGIES
@@ -639,6 +643,9 @@ def nav_strategy_params(strategy: str) -> dict:
     if "min_verified" in names and NAV_EXPLORE_VERIFIED is not None:
         out["min_verified"] = NAV_EXPLORE_VERIFIED
         out["doubt_within_m"] = NAV_DOUBT_WITHIN_M
+    if "stretch" in names and NAV_STRETCH is not None:
+        out["stretch"] = (float(budget), int(steps))
+        out["stretch_max"] = NAV_STRETCH
     return out
 
 
@@ -690,7 +697,7 @@ def nav_episode_config(scene: str, scene_seed: int, drawn: dict, policy: str = "
                                                       "camera_path": body.camera_path})],
         stop=(StopConfig(name={"own": "nav_own", "unframed": "nav_own_unframed", "look": "nav_look"}[stop], max_steps=steps, budget=budget, stop_on_success=False, honour_policy_stop=True) if own
               else StopConfig(max_steps=steps, budget=budget, stop_on_success=True, honour_policy_stop=True)),
-        strategy=StrategyConfig(name=strategy, params=nav_strategy_params(strategy), feasibility=True, max_attempts=3),
+        strategy=StrategyConfig(name=strategy, params=nav_strategy_params(strategy, steps, budget), feasibility=True, max_attempts=3),
         # iteration-limited planning on the conservative grid, exact re-check (nav_planning's docstring)
         planning=nav_planning(),
         recorders=recorders, render_stride=6 if gif else 0, **kw,
