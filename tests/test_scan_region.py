@@ -388,9 +388,9 @@ def test_cli_refuses_an_unknown_region():
 
 def test_a_furniture_sized_seed_keeps_the_near_side_it_saw():
     """A bed (2 m long, 1.6 m wide) against a wall, seen from its foot: its segment runs into the wall (3 m wide), the
-    hidden depth is guessed as deep as that, and the 3 m cap must be centred on what was seen, so that it cuts the
-    guess behind the wall, not the bed's foot that the camera saw (the cap centred on the guessed box began 0.6 m into
-    the bed)."""
+    hidden depth is guessed as deep as that, and the 3 m cap must hold what was seen, so that it cuts the guess
+    behind the wall, not the bed's foot that the camera saw (the cap centred on the guessed box began 0.26 m into the
+    bed here)."""
     bed = (np.array([1.5, -0.8, 0.0]), np.array([3.5, 0.8, 0.5]))
     wall = (np.array([3.5, -1.5, 0.0]), np.array([3.6, 1.5, 2.5]))
     T = look_at([0.3, 0.0, 1.3], (bed[0] + bed[1]) / 2)

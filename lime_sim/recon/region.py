@@ -18,9 +18,9 @@ The scanning task gives a non-privileged method no target box: the region it fus
   and a toy brick's top under its studs are no supports). The segment's back-projected points give a box
   standing on the support; the side the camera cannot see is assumed as deep as the visible part is wide (the
   box is extended away from the camera by that width). The region may never grow past a cap box:
-  ``max_factor`` × the seed's largest side (clipped to ``[min_cap_m, max_cap_m]``) around the seed's centre (for a
-  seed too large for its cap to hold it threefold, around the centre of the part seen, so that the guessed hidden
-  depth, not the seen near side, is what the cap cuts).
+  ``max_factor`` × the seed's largest side (clipped to ``[min_cap_m, max_cap_m]``) around the seed's centre, moved
+  toward the camera where it would cut what the camera saw of the object (a large seed whose guessed hidden depth
+  runs behind a wall), so that only the guess is cut.
 * **Growth** (:meth:`OwnRegion.grow`): after every view, the fused surface points inside the fusion box (the region
   grown by ``margin()``), above the support, are voxelised; the 26-connected clusters that reach into the region
   are the object's surface, and the region grows to hold them (never past the cap; it never shrinks). A separate
@@ -343,7 +343,7 @@ def seed_region(depth: np.ndarray, K: np.ndarray, T_world_cam: np.ndarray, pixel
     cap = float(np.clip(max_factor * min(first_side, max_cap_m), min_cap_m, max_cap_m))
     pts = pts[np.linalg.norm(pts[:, :2] - p0[:2], axis=1) <= cap / 2]
     lo, hi = pts.min(axis=0), pts.max(axis=0)
-    seen = (lo + hi) / 2  # the cap is centred on what was seen, never on the guess of the hidden depth
+    seen_lo, seen_hi = lo - margin_m, hi + margin_m  # what the camera saw: the cap never cuts it
     # the unseen depth: as deep as the visible part is wide, away from the camera
     view = np.asarray(T_world_cam, dtype=np.float64)[:3, 2].copy()
     view[2] = 0.0
@@ -356,9 +356,12 @@ def seed_region(depth: np.ndarray, K: np.ndarray, T_world_cam: np.ndarray, pixel
     lo[2] = zs + floor_cut
     side = float((hi - lo).max())
     cap = float(np.clip(max_factor * side, min_cap_m, max_cap_m))
-    # a furniture-sized seed (side over a third of the largest cap) fills its cap: centred on the box with its
-    # guessed hidden depth, the cap would cut off the near side the camera saw (a bed's foot, seen from there)
-    centre = (lo + hi) / 2 if max_factor * side <= max_cap_m else seen
+    centre = (lo + hi) / 2
+    # a furniture-sized seed fills its cap: centred on the box with its guessed hidden depth, the cap could cut off
+    # the near side the camera saw (a bed against a wall, seen from its foot); it moves toward the camera until it
+    # holds what was seen, so that only the guess behind is cut
+    for i in (0, 1):
+        centre[i] += max(0.0, seen_hi[i] - (centre[i] + cap / 2)) - max(0.0, (centre[i] - cap / 2) - seen_lo[i])
     cap_lo = np.array([centre[0] - cap / 2, centre[1] - cap / 2, lo[2]])
     cap_hi = np.array([centre[0] + cap / 2, centre[1] + cap / 2, lo[2] + cap])
     lo, hi = np.maximum(lo, cap_lo), np.minimum(hi, cap_hi)
