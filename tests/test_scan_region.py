@@ -398,3 +398,29 @@ def test_a_furniture_sized_seed_keeps_the_near_side_it_saw():
     assert reg.lo[0] <= bed[0][0] + 0.01  # the foot of the bed is in the region
     assert reg.cap_lo[0] <= bed[0][0] and reg.cap_hi[0] >= bed[1][0]  # the whole bed fits the cap
     assert np.all(reg.cap_hi - reg.cap_lo <= 3.0 + 1e-9)  # still the largest cap
+
+
+def test_furniture_named_so_stands_on_the_floor_not_on_a_board_it_holds():
+    """A bookcase (0.35 deep, 0.9 wide, 1.8 tall: two sides, a back, five boards) against a wall, seen from close by
+    and above, the view's centre on a board: read as a support, the board left everything under it out of the
+    region; furniture (by its name) stands on the floor."""
+    x0, x1, y0, y1 = 2.0, 2.35, -0.45, 0.45
+    parts = [(np.array([x0, y0, 0.0]), np.array([x1, y0 + 0.02, 1.8])), (np.array([x0, y1 - 0.02, 0.0]), np.array([x1, y1, 1.8])),
+             (np.array([x1 - 0.02, y0, 0.0]), np.array([x1, y1, 1.8]))]
+    parts += [(np.array([x0, y0, z]), np.array([x1, y1, z + 0.02])) for z in (0.0, 0.45, 0.9, 1.35, 1.78)]
+    wall = (np.array([x1, -1.5, 0.0]), np.array([x1 + 0.1, 1.5, 2.5]))
+    T = look_at([1.25, 0.0, 1.6], [2.17, 0.0, 0.92])
+    depth = _depth(T, [*parts, wall])
+    shelf = seed_region(depth, INTR.K, T)
+    assert shelf.support_z > 0.4  # what the seed reads without the name: a board (the failure this guards)
+    reg = seed_region(depth, INTR.K, T, on_floor=True)
+    assert reg.support_z == pytest.approx(0.0) and reg.lo[2] <= 0.01
+    assert reg.lo[0] <= x0 + 0.01 and reg.lo[1] <= y0 + 0.01 and reg.hi[1] >= y1 - 0.01
+
+
+def test_category_named_reads_the_words_only():
+    from lime_sim.world.assets import category_named
+
+    assert [category_named(w) for w in ("Steel Fridge", "bookcase", "a small plant", "tall plant", "kitchen table",
+                                        "the red mug", "widget")] == \
+        ["fridge", "shelf", "small plant", "plant", "dining table", "mug", None]

@@ -8,7 +8,8 @@ The scanning task gives a non-privileged method no target box: the region it fus
   target pointer). The support under the object is the most common height of the upward-facing surfaces within
   ``support_radius_m`` around the seed pixel's point and below it (a table top, the floor) whose seen patch lies
   under that point (a chair seat beside a desk is below the desk's top and near it, but holds no part of it); without
-  one in view the object stands on the floor the robot stands on (the world's z = 0). The object's segment
+  one in view, or when the object's name says it is furniture (``on_floor``: a bookcase, a bed, an armchair), the
+  object stands on the floor the robot stands on (the world's z = 0). The object's segment
   is the connected region of pixels above that support, split at depth discontinuities, that holds the seed pixel
   (or the nearest such pixel). When the seed pixel lies on an upward-facing surface itself (the pointer, or the
   image centre, landed on the table top, counter or shelf at the object's foot), that reading takes the table or
@@ -316,9 +317,13 @@ class OwnRegion:
 
 def seed_region(depth: np.ndarray, K: np.ndarray, T_world_cam: np.ndarray, pixel: tuple[float, float] | None = None,
                 support_radius_m: float = 0.5, margin_m: float = 0.02, max_factor: float = 3.0, min_cap_m: float = 0.6,
-                max_cap_m: float = 3.0, floor_cut: float = 0.004, near_m: float = 0.15, floor_z: float = 0.0) -> OwnRegion:
+                max_cap_m: float = 3.0, floor_cut: float = 0.004, near_m: float = 0.15, floor_z: float = 0.0,
+                on_floor: bool = False) -> OwnRegion:
     """The region seeded from one depth frame (module docstring). ``pixel``: where the object is, (u, v) in [−1, 1]
-    (x right, y down); None: the image centre. Raises :class:`NoSeedError` when the frame shows nothing there."""
+    (x right, y down); None: the image centre. ``on_floor``: the object is furniture that stands on the floor (what
+    its name says, :func:`lime_sim.world.assets.category_named`), so its support is the floor at ``floor_z``, never
+    a surface seen at the seed (a shelf board inside a bookcase seen from close by). Raises :class:`NoSeedError` when
+    the frame shows nothing there."""
     P, valid = _points_image(depth, K, T_world_cam)
     r, c = _seed_pixel(valid, pixel)
     s = 6
@@ -328,11 +333,11 @@ def seed_region(depth: np.ndarray, K: np.ndarray, T_world_cam: np.ndarray, pixel
     rr, cc = np.nonzero(win)
     k = int(np.argmin((rr + max(0, r - s) - r) ** 2 + (cc + max(0, c - s) - c) ** 2))
     p0 = P[rr[k] + max(0, r - s), cc[k] + max(0, c - s)]
-    zs = support_height(P, valid, p0, support_radius_m)
-    if zs is None:  # no surface under it in view: it stands on the floor the robot stands on
+    zs = None if on_floor else support_height(P, valid, p0, support_radius_m)
+    if zs is None:  # no surface under it in view (or furniture): it stands on the floor the robot stands on
         zs = floor_z
     seg = object_segment(P, valid, depth, zs, (r, c))
-    on = seed_on_support(P, valid, depth, (r, c), p0, seg, support_radius_m, near_m)
+    on = None if on_floor else seed_on_support(P, valid, depth, (r, c), p0, seg, support_radius_m, near_m)
     if on is not None:  # the seed is on the table top, counter or shelf beside the object: that is its support
         zs, seg = on
     if not seg.any():

@@ -345,8 +345,11 @@ class ScanCoverage:
         region = None
         if self.region == "own":
             from lime_sim.recon.region import seed_region
+            from lime_sim.world.assets import ASSETS, category_named
 
-            region = seed_region(obs.depth, obs.K, obs.T_world_cam)
+            named = category_named(ctx.config.target or "")  # the words the robot was asked to scan, not the scene
+            region = seed_region(obs.depth, obs.K, obs.T_world_cam,
+                                 on_floor=named is not None and not ASSETS[named].small)
             side = region.seed_side
             cfg = FusionConfig.for_object(side) if self.voxel_size is None else FusionConfig(voxel_size=self.voxel_size)
             crop = region.box()

@@ -293,6 +293,19 @@ ASSETS: dict[str, AssetDef] = {
 }
 
 
+def category_named(words: str) -> str | None:
+    """The asset category that an object's words name by their last words, its category's name or a synonym, the
+    longest first ("steel fridge" → fridge, "bookcase" → shelf, "a small plant" → small plant, "tall plant" →
+    plant); None when they name none. Words only: what a user calls the object, no scene."""
+    w = " ".join(str(words).lower().split())
+    names = sorted(((n, a.category) for a in ASSETS.values() for n in (a.category, *a.synonyms)),
+                   key=lambda t: -len(t[0]))
+    for n, cat in names:
+        if w == n or w.endswith(" " + n):
+            return cat
+    return None
+
+
 class UnknownAsset(KeyError):
     def __str__(self) -> str:
         return str(self.args[0])
