@@ -303,3 +303,39 @@ def test_resolve_name_takes_what_a_user_types_and_refuses_what_is_ambiguous():
         s.resolve_name("sofa")
     with pytest.raises(KeyError, match="empty"):
         s.resolve_name("  ")
+
+
+def test_a_scene_renders_the_same_whatever_the_worker_set_up_before():
+    """EGL: a robot set up and torn down without a frame rendered (a scan episode's set-up) left the next scene's
+    meshes stale in PyBullet's EGL plugin (two_rooms' white bunny rendered black), so images, and so episodes,
+    depended on what the process had done before; the backend lets the plugin take in new bodies before it removes
+    any. One worker sets the scan up first, a fresh one does not: the same view must come out."""
+    import hashlib
+
+    from lime_sim.tasks.config import Component, EpisodeConfig, StopConfig
+    from lime_sim.tasks.episode import setup_episode, teardown
+    from lime_sim.tasks.scan import scan_episode_config
+    from lime_sim.tasks.worker import Worker
+
+    cam = {"width": 160, "height": 90, "f": 75.0}
+    nav = EpisodeConfig(scene="two_rooms", renderer="auto", camera=cam, stop=StopConfig(max_steps=1),
+                        policy=Component(name="random"))
+    scan = scan_episode_config("scan_crowded", 0, "red chair", "random", None, "first", views=2, gif=False)
+
+    def shot(before: bool) -> tuple[str, str]:
+        w = Worker()
+        try:
+            if before:
+                teardown(setup_episode(scan.model_copy(update={"camera": scan.camera.model_copy(update=cam)}), worker=w))
+            ctx = setup_episode(nav, worker=w)
+            try:
+                return hashlib.md5(ctx.robot.observe({}).rgb.tobytes()).hexdigest(), ctx.backend.renderer
+            finally:
+                teardown(ctx)
+        finally:
+            w.close()
+
+    after, renderer = shot(True)
+    if renderer != "egl":
+        pytest.skip("the stale meshes were an EGL plugin's; this backend renders with TinyRenderer")
+    assert after == shot(False)[0]

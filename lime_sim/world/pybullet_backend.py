@@ -143,8 +143,16 @@ class PyBulletBackend:
         return ok
 
     # ------------------------------------------------------------------ scene
+    def _sync_renderer(self) -> None:
+        """Let the EGL plugin take in the bodies added since its last frame before any is removed: bodies added and
+        removed between two frames (a robot set up and torn down unrendered) left the next scene's meshes in a stale
+        state (a white bunny rendered black), so a scene's images depended on what the process had done before."""
+        if self.renderer == "egl":
+            self._client.getCameraImage(8, 8, renderer=pb.ER_BULLET_HARDWARE_OPENGL)
+
     def load_scene(self, scene: Scene) -> None:
         c = self._client
+        self._sync_renderer()
         for body in list(self._body_to_instance):
             if body not in {r["body"] for r in self._robots.values()}:
                 c.removeBody(body)
@@ -261,6 +269,7 @@ class PyBulletBackend:
         return body
 
     def remove_robot(self, handle: int) -> None:
+        self._sync_renderer()
         self._client.removeBody(handle)
         self._robots.pop(handle, None)
         self._body_to_instance.pop(handle, None)
