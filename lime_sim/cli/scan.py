@@ -79,6 +79,8 @@ def _scan(scene, seed, target, policy, ckpt, strategy, views, samples, intent, o
         fail(f"cannot scan {target!r}: {e}")
     except ValidationError as e:
         validation_error(e, SCAN_FIELDS)
+    if cfg.target != target and not quiet:  # the user's words named it (Scene.resolve_name)
+        typer.echo(f"--target {target!r}: the {cfg.target} of scene {scene!r}")
     return run_or_fail(run, RunConfig(task="scan", seed=seed, episodes=1, episode=cfg), out=out, quiet=quiet)
 
 
