@@ -366,3 +366,23 @@ def test_the_team_missions_choices_do_not_read_the_target_box(tiny_ckpt, tmp_pat
     sa, sb = (_json(os.path.join(d, "mission.json")) for d in (a, b))
     assert [r["distance_to_target_m"] for r in sa["navigation"]["robots"]] != \
         [r["distance_to_target_m"] for r in sb["navigation"]["robots"]]  # the poison reached the judge
+
+
+def test_the_walk_says_the_users_words_at_every_step():
+    """``--intent`` of a mission: the walk's episode cycles the one filled text, with the target's scene name; a
+    malformed template is refused before anything runs."""
+    import typer
+
+    from lime_sim.cli.mission import _mission_config
+    from lime_sim.tasks.mission import nav_config
+
+    args = dict(start=None, policy="lime", ckpt=None, nav_strategy="explore_then_mean", nav_steps=3,
+                scan_strategy="infogain_sphere", views=3, samples=2, seed=0, scene_seed=0, robot="legged_arm",
+                small=True, export="ply", renderer="auto", backend="pybullet")
+    m = _mission_config("two_rooms", "fridge", intent="I want to see the {target}", **args)
+    assert (m.target, m.nav_intent) == ("silver fridge", "I want to see the {target}")
+    cfg = nav_config(m)
+    assert cfg.intent.params["texts"] == ["I want to see the silver fridge"]
+    assert len(nav_config(_mission_config("two_rooms", "bunny", **args)).intent.params["texts"]) == 3
+    with pytest.raises(typer.BadParameter):
+        _mission_config("two_rooms", "bunny", intent="go to {target:>999999999}", **args)

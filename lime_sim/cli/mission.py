@@ -135,7 +135,8 @@ def _parse_starts(start: str | None, robots: int) -> list[tuple[float, float, fl
 
 def _mission_config(scene: str | None, target: str | None, start: str | None, policy: str, ckpt: str | None,
                     nav_strategy: str, nav_steps: int, scan_strategy: str, views: int, samples: int, seed: int,
-                    scene_seed: int, robot: str, small: bool, export: str, renderer: str, backend: str, robots: int = 1):
+                    scene_seed: int, robot: str, small: bool, export: str, renderer: str, backend: str, robots: int = 1,
+                    intent: str | None = None):
     """``mission``'s options checked against the registries and the scene (exit 2) and turned into a MissionConfig."""
     from lime_sim.tasks.mission import EXPORT_FORMATS, MissionConfig
 
@@ -152,6 +153,10 @@ def _mission_config(scene: str | None, target: str | None, start: str | None, po
     for st in starts:
         _check_start(sc, st)
     target = _resolve_target(sc, target)
+    if intent is not None:
+        from lime_sim.cli.run import check_intent
+
+        check_intent(intent, "--intent", target)
     _check_lime(policy, ckpt)
     if robots > 1 and views < robots + 1:
         raise typer.BadParameter(f"{views} views for {robots} robots: the team needs its {robots} start views and at "
@@ -160,12 +165,14 @@ def _mission_config(scene: str | None, target: str | None, start: str | None, po
                          team_starts=starts[1:], robots=robots, policy=policy, checkpoint=ckpt,
                          seed=seed, embodiment=robot, nav_strategy=nav_strategy, nav_steps=nav_steps,
                          scan_strategy=scan_strategy, scan_views=views, scan_samples=samples, renderer=renderer,
-                         backend=backend, export=export, **({"camera": SMALL_CAMERA} if small else {}))
+                         backend=backend, export=export, nav_intent=intent, **({"camera": SMALL_CAMERA} if small else {}))
 
 
 def mission(
     scene: str = typer.Option(None, help="Scene file or preset (e.g. two_rooms)."),
-    target: str = typer.Option(None, help="The object to walk to and scan (an object of the scene)."),
+    target: str = typer.Option(None, help="The object to walk to and scan: its name, or words that name it alone."),
+    intent: str = typer.Option(None, help="The walk's words, said at every step ('{target}' is the target's name), "
+                               "e.g. 'find the {target}'; default: navigation's three phrasings in turn."),
     start: str = typer.Option(None, help="Start base pose x,y,yaw° (default: the scene's spawn); with --robots, one "
                               "per robot separated by ';' (those not given are drawn in the scene's rooms)."),
     robots: int = typer.Option(1, min=1, max=6, help="Robots: more than one walk to the target each with its own "
@@ -202,10 +209,10 @@ def mission(
         _resume_mission(resume, quiet)
         return
     m = _mission_config(scene, target, start, policy, ckpt, nav_strategy, nav_steps, scan_strategy, views, samples, seed,
-                        scene_seed, robot, small, export, renderer, backend, robots)
+                        scene_seed, robot, small, export, renderer, backend, robots, intent)
     if not quiet:
         team = f"{robots} × {robot}" if robots > 1 else robot
-        typer.echo(f"mission ({team}): the {target!r} in {scene}; {policy}{_ckpt_note(policy, ckpt)}, walk "
+        typer.echo(f"mission ({team}): the {m.target!r} in {scene}; {policy}{_ckpt_note(policy, ckpt)}, walk "
                    f"{nav_strategy} with its own stop, scan {scan_strategy} with its own region")
     _mission(m, out, quiet)
 

@@ -68,6 +68,8 @@ class MissionConfig(BaseModel):
     nav_strategy: str = NAV_STRATEGY
     nav_steps: int = Field(10, ge=1, le=1000)
     nav_samples: int = Field(5, ge=1, le=1024)
+    nav_intent: str | None = Field(None, description="The walk's words, said at every step ('{target}': the target's "
+                                   "name); None: navigation's three phrasings in turn.")
     scan_strategy: str = MISSION_SCAN_STRATEGY
     scan_views: int = Field(12, ge=2, le=1000, description="Views of the scan, its start view included.")
     scan_samples: int = Field(8, ge=1, le=1024)
@@ -110,7 +112,8 @@ def nav_config(m: MissionConfig) -> EpisodeConfig:
         raise MissionError(f"no navigation episode to {m.target!r} from {start}")
     cfg = nav_episode_config(m.scene, m.scene_seed, d, m.policy, m.policy_params(), m.nav_strategy, m.nav_samples,
                              m.nav_steps, seed=m.seed, renderer=m.renderer, camera=m.camera.model_dump(), gif=m.gif,
-                             backend=m.backend, embodiment=m.embodiment, stop="own")
+                             backend=m.backend, embodiment=m.embodiment, stop="own",
+                             phrasings=[m.nav_intent.replace("{target}", m.target)] if m.nav_intent else None)
     return cfg.model_copy(update={
         "recorders": [*cfg.recorders, Component(name="frames", params={"depth": True}), Component(name="arrival")],
         "labels": {"phase": "navigate", "shortest_path_m": d["shortest_path_m"], "other_room": d["other_room"]}})
