@@ -183,8 +183,13 @@ def test_navigate_intent_is_said_at_every_step_and_refused_for_a_table(monkeypat
     r, text = invoke("navigate", "--scene", "two_rooms", "--target", "fridge", "--intent", "find the {target} please",
                      "--quiet", "--out", str(tmp_path / "one"))
     assert r.exit_code in (0, 1), r.output  # the fake run wrote no episodes
+    from types import SimpleNamespace
+
+    from lime_sim.tasks.components import CycleIntent
+
     intent = seen["rc"].episode.intent
-    assert (intent.name, intent.params["texts"]) == ("cycle", ["find the silver fridge please"])
+    said = CycleIntent(**intent.params).intent(SimpleNamespace(target=SimpleNamespace(name="silver fridge")), 1)
+    assert (intent.name, len(intent.params["texts"]), said) == ("cycle", 1, "find the silver fridge please")
     assert seen["rc"].episode.target == "silver fridge"
     r, text = invoke("navigate", "--episodes", "2", "--intent", "find the {target}")
     assert_usage_error(r, text, "--intent", "for one episode")

@@ -381,8 +381,14 @@ def test_the_walk_says_the_users_words_at_every_step():
                 small=True, export="ply", renderer="auto", backend="pybullet")
     m = _mission_config("two_rooms", "fridge", intent="I want to see the {target}", **args)
     assert (m.target, m.nav_intent) == ("silver fridge", "I want to see the {target}")
+    from types import SimpleNamespace
+
+    from lime_sim.tasks.components import CycleIntent
+
     cfg = nav_config(m)
-    assert cfg.intent.params["texts"] == ["I want to see the silver fridge"]
+    assert len(cfg.intent.params["texts"]) == 1
+    said = CycleIntent(**cfg.intent.params).intent(SimpleNamespace(target=SimpleNamespace(name=cfg.target)), 2)
+    assert said == "I want to see the silver fridge"
     assert len(nav_config(_mission_config("two_rooms", "bunny", **args)).intent.params["texts"]) == 3
     with pytest.raises(typer.BadParameter):
         _mission_config("two_rooms", "bunny", intent="go to {target:>999999999}", **args)

@@ -117,9 +117,7 @@ def _resolve_target(sc, target: str) -> str:
     try:
         name = sc.resolve_name(target)
     except KeyError as e:
-        names = sorted({i.name for i in sc.objects})
-        few = ", ".join(names[:20]) + (f", … ({len(names)} in all)" if len(names) > 20 else "")
-        raise typer.BadParameter(f"{e.args[0]} (objects: {few})", param_hint="--target") from None
+        raise typer.BadParameter(f"{e.args[0]} (objects: {_some_objects(sc)})", param_hint="--target") from None
     if name != target:
         typer.echo(f"--target {target!r}: the {name} of scene {sc.name!r}")
     return name
@@ -132,8 +130,14 @@ def _check_target(sc, target: str) -> None:
     if target in names:
         return
     hint = did_you_mean(target, names)
-    few = ", ".join(names[:20]) + (f", … ({len(names)} in all)" if len(names) > 20 else "")
-    raise typer.BadParameter(f"no object named {target!r} in scene {sc.name!r}{hint} (objects: {few})", param_hint="--target")
+    raise typer.BadParameter(f"no object named {target!r} in scene {sc.name!r}{hint} (objects: {_some_objects(sc)})",
+                             param_hint="--target")
+
+
+def _some_objects(sc) -> str:
+    """The scene's object names for an error message, the first 20."""
+    names = sorted({i.name for i in sc.objects})
+    return ", ".join(names[:20]) + (f", … ({len(names)} in all)" if len(names) > 20 else "")
 
 
 def _episode_errors(run_dir: str) -> list[str]:
@@ -177,7 +181,7 @@ def navigate_one(scene: str, target: str, seed: int = 0, scene_seed: int = 0, po
         from lime_sim.cli.run import check_intent
 
         check_intent(intent, "--intent", target)
-        phrasings = [intent.replace("{target}", target)]
+        phrasings = [intent]  # the intent source fills {target} (fill_target)
     twins = twins_of(sc, target)
     if twins:  # the intent's words name them too, the judge scores the named one only
         typer.echo(f"note: the intent's words for {target!r} also name {', '.join(map(repr, twins))} in this scene; "

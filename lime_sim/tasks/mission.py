@@ -113,7 +113,7 @@ def nav_config(m: MissionConfig) -> EpisodeConfig:
     cfg = nav_episode_config(m.scene, m.scene_seed, d, m.policy, m.policy_params(), m.nav_strategy, m.nav_samples,
                              m.nav_steps, seed=m.seed, renderer=m.renderer, camera=m.camera.model_dump(), gif=m.gif,
                              backend=m.backend, embodiment=m.embodiment, stop="own",
-                             phrasings=[m.nav_intent.replace("{target}", m.target)] if m.nav_intent else None)
+                             phrasings=[m.nav_intent] if m.nav_intent else None)  # {target}: fill_target
     return cfg.model_copy(update={
         "recorders": [*cfg.recorders, Component(name="frames", params={"depth": True}), Component(name="arrival")],
         "labels": {"phase": "navigate", "shortest_path_m": d["shortest_path_m"], "other_room": d["other_room"]}})
